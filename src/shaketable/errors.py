@@ -1,0 +1,25 @@
+"""The project's exception types.
+
+Every message names the value received, what was expected, and the fix, so that the CLI can
+print it as one line and exit with code 2 (a user mistake), without a traceback.
+"""
+
+
+class ShaketableError(Exception):
+    """Base class of every error caused by the user's input or configuration."""
+
+
+class ConfigError(ShaketableError):
+    """A parameter or configuration file is invalid (unknown key, bad value, wrong type)."""
+
+
+class MotionError(ShaketableError):
+    """A ground-motion record is missing, malformed, or cannot be used."""
+
+
+class LimitError(ShaketableError):
+    """A reference cannot fit the table's envelope, even scaled."""
+
+
+class VisionError(ShaketableError):
+    """A video cannot be read or measured."""

@@ -1,0 +1,24 @@
+"""One entry point for every supervisory controller, dispatched by an integer kind.
+
+The runner's compiled loop calls :func:`control_step`; each branch calls one controller's kernel
+with the contract of docs/architecture.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from shaketable.controllers.pid import pid_step
+
+CTRL_PID, CTRL_SMC, CTRL_SMC_SIGN, CTRL_FSMC = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def control_step(
+    kind: int, p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float
+) -> float:
+    """Torque command T* (N m) of controller ``kind`` for reference ``ref`` and feedback ``fb``."""
+    if kind == CTRL_PID:
+        return pid_step(p, s, ref, fb, dt)
+    return np.nan

@@ -1,0 +1,88 @@
+"""PID position controller with the nominal model's feedforward: the first, honest baseline.
+
+Tuning procedure (documented in docs/control.md): the nominal rigid plant from shaft torque to
+table position is ``x(s)/T(s) = l / (J s^2 + beta s)``. Pole placement puts the three closed-loop
+poles of the PID loop at ``-omega`` (a critically damped triple pole):
+``J s^3 + (beta + l Kd) s^2 + l Kp s + l Ki = J (s + omega)^3``. ``omega = 2 pi f_bw``; the
+default bandwidth is chosen from the 1 kHz sample rate, the current-loop bandwidth and the
+structure's first mode (see docs/control.md). The derivative acts on the fed-back velocity (no
+derivative kick), the integrator is clamped (anti-windup) to the drive's torque.
+
+With ``feedforward`` on, the same nominal inverse model that the sliding-mode controller's
+equivalent control uses (``beta_hat w_des + J_hat w_des'``) is added, so the comparison with the
+FSMC is on equal information; with it off the controller is the plain PID of the paper's Table 4.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from shaketable.params import require_positive
+
+
+@dataclass(frozen=True)
+class PIDParams:
+    """A PID position loop tuned by pole placement on the nominal model."""
+
+    bandwidth_hz: float = 8.0
+    feedforward: bool = True
+    inertia_kg_m2: float = 9.0596e-4  # J_hat (Table 2)
+    viscous_n_m_s: float = 3.035e-4  # beta_hat (Table 3 units, see docs/model.md)
+    lead_m: float = 0.020
+    torque_limit_n_m: float = 21.9  # integrator clamp: Kt * drive current limit
+
+    def __post_init__(self) -> None:
+        require_positive("pid.bandwidth_hz", self.bandwidth_hz)
+        require_positive("pid.inertia_kg_m2", self.inertia_kg_m2)
+        require_positive("pid.lead_m", self.lead_m)
+        require_positive("pid.torque_limit_n_m", self.torque_limit_n_m)
+
+    @property
+    def screw_m_per_rad(self) -> float:
+        return self.lead_m / (2.0 * math.pi)
+
+    def gains(self) -> tuple[float, float, float]:
+        """(Kp N m/m, Ki N m/(m s), Kd N m s/m) from the triple pole at -2 pi f_bw."""
+        w = 2.0 * math.pi * self.bandwidth_hz
+        j, b, l = self.inertia_kg_m2, self.viscous_n_m_s, self.screw_m_per_rad
+        kd = max(3.0 * j * w - b, 0.0) / l
+        kp = 3.0 * j * w * w / l
+        ki = j * w**3 / l
+        return kp, ki, kd
+
+    def to_array(self) -> np.ndarray:
+        kp, ki, kd = self.gains()
+        return np.array(
+            [kp, ki, kd, self.inertia_kg_m2, self.viscous_n_m_s, self.screw_m_per_rad,
+             1.0 if self.feedforward else 0.0, self.torque_limit_n_m],
+            dtype=np.float64,
+        )
+
+    @staticmethod
+    def initial_state() -> np.ndarray:
+        return np.zeros(1, dtype=np.float64)
+
+
+@njit(cache=True)
+def pid_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float) -> float:
+    """One 1 ms step: torque command on the motor shaft (N m). s[0] is the error integral."""
+    kp, ki, kd = p[0], p[1], p[2]
+    j_hat, b_hat, l = p[3], p[4], p[5]
+    e_x = ref[0] - fb[0]
+    e_v = ref[1] - fb[1]
+    t_ff = 0.0
+    if p[6] > 0.5:
+        t_ff = (b_hat * ref[1] + j_hat * ref[2]) / l
+    integ = s[0] + e_x * dt
+    # Anti-windup: the integral term alone never asks for more than the drive's torque.
+    lim = p[7] / ki if ki > 0.0 else 0.0
+    if integ > lim:
+        integ = lim
+    elif integ < -lim:
+        integ = -lim
+    s[0] = integ
+    return t_ff + kp * e_x + ki * integ + kd * e_v

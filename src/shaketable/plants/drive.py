@@ -1,0 +1,62 @@
+"""The servo drive: PI current loop at the drive's own rate, current and voltage limits.
+
+The drive runs id* = 0, iq* = T*/Kt (limited to the drive's peak current) with a PI controller per
+axis plus the usual dq decoupling (cross-coupling and back-EMF feed-forward), sampled at
+``current_loop_hz`` with the voltage held between samples (a PWM-average model). The voltage
+vector is limited to the bus, ``|v| <= V_bus / sqrt(3)`` (space-vector modulation), and the
+integrators stop while it is limited (conditional integration, anti-windup).
+
+PI tuning by pole-zero cancellation: kp = L w_c, ki = R w_c puts the current loop's closed-loop
+pole at w_c = 2 pi f_c.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from shaketable.params import require_positive
+
+
+@dataclass(frozen=True)
+class DriveParams:
+    bus_voltage_v: float = 310.0
+    current_limit_a: float = 10.0
+    current_loop_hz: float = 10000.0
+    current_bandwidth_hz: float = 500.0
+
+    def __post_init__(self) -> None:
+        require_positive("drive.bus_voltage_v", self.bus_voltage_v)
+        require_positive("drive.current_limit_a", self.current_limit_a)
+        require_positive("drive.current_loop_hz", self.current_loop_hz)
+        require_positive("drive.current_bandwidth_hz", self.current_bandwidth_hz)
+
+    @property
+    def voltage_limit_v(self) -> float:
+        return self.bus_voltage_v / math.sqrt(3.0)
+
+
+@njit(cache=True)
+def pi_current_step(
+    iq_ref: float, i_d: float, i_q: float, w: float, integ: np.ndarray,
+    kp_d: float, ki_d: float, kp_q: float, ki_q: float,
+    ld: float, lq: float, pole_pairs: float, flux: float, v_max: float, dt: float,
+) -> tuple[float, float]:
+    """One sample of the dq PI current loop; returns (vd, vq). ``integ`` = [int_ed, int_eq]."""
+    e_d = -i_d
+    e_q = iq_ref - i_q
+    pw = pole_pairs * w
+    vd = kp_d * e_d + ki_d * integ[0] - pw * lq * i_q
+    vq = kp_q * e_q + ki_q * integ[1] + pw * (ld * i_d + flux)
+    mag = math.sqrt(vd * vd + vq * vq)
+    if mag > v_max:
+        scale = v_max / mag
+        vd *= scale
+        vq *= scale
+    else:
+        integ[0] += e_d * dt
+        integ[1] += e_q * dt
+    return vd, vq

@@ -1,0 +1,95 @@
+"""ADXL203 MEMS accelerometer read through a 16-bit +-10 V DAQ.
+
+Signal chain, each stage a physical one of the real part:
+  sensing element (noise density, bias with random-walk drift, clipping at the +-1.7 g range)
+  -> output RC low-pass (the datasheet's C_X/C_Y capacitor sets the bandwidth)
+  -> cable to the DAQ, where the drive's PWM couples noise proportional to the motor current
+  -> DAQ: sensitivity 1 V/g, +-10 V range, 16-bit quantisation.
+The RC filter is integrated exactly at the plant's sub-step rate, with white noise of the
+datasheet's density at that rate, so the sampled noise has the right spectrum.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from shaketable.params import require_nonnegative, require_positive
+from shaketable.units import G
+
+
+@dataclass(frozen=True)
+class AccelerometerParams:
+    range_g: float = 1.7
+    noise_density_g_rt_hz: float = 110e-6
+    bandwidth_hz: float = 50.0
+    bias_g: float = 0.005
+    bias_walk_g_rt_s: float = 2e-4
+    emi_g_per_a: float = 0.002
+    sensitivity_v_per_g: float = 1.0
+    daq_range_v: float = 10.0
+    daq_bits: int = 16
+
+    def __post_init__(self) -> None:
+        require_positive("accelerometer.range_g", self.range_g)
+        require_nonnegative("accelerometer.noise_density_g_rt_hz", self.noise_density_g_rt_hz)
+        require_positive("accelerometer.bandwidth_hz", self.bandwidth_hz)
+        require_nonnegative("accelerometer.bias_walk_g_rt_s", self.bias_walk_g_rt_s)
+        require_nonnegative("accelerometer.emi_g_per_a", self.emi_g_per_a)
+        require_positive("accelerometer.sensitivity_v_per_g", self.sensitivity_v_per_g)
+        require_positive("accelerometer.daq_range_v", self.daq_range_v)
+        require_positive("accelerometer.daq_bits", self.daq_bits)
+
+    @property
+    def lsb_m_s2(self) -> float:
+        lsb_v = 2.0 * self.daq_range_v / 2**self.daq_bits
+        return lsb_v / self.sensitivity_v_per_g * G
+
+    def noise_variance_m2_s4(self, current_a: float = 0.0) -> float:
+        """Variance of one sample's noise: filtered white noise (pi/2 f_c ENBW), EMI, LSB^2/12."""
+        white = (self.noise_density_g_rt_hz * G) ** 2 * (math.pi / 2.0) * self.bandwidth_hz
+        emi = (self.emi_g_per_a * G * current_a) ** 2
+        return white + emi + self.lsb_m_s2**2 / 12.0
+
+    def pack(self) -> np.ndarray:
+        return np.array(
+            [self.range_g * G, self.noise_density_g_rt_hz * G, self.bandwidth_hz,
+             self.bias_g * G, self.bias_walk_g_rt_s * G, self.emi_g_per_a * G,
+             self.lsb_m_s2, self.daq_range_v / self.sensitivity_v_per_g * G],
+            dtype=np.float64,
+        )
+
+
+A_RANGE, A_ND, A_BW, A_BIAS0, A_WALK, A_EMI, A_LSB, A_DAQMAX = range(8)
+
+
+@njit(cache=True)
+def rc_filter_substep(ap: np.ndarray, y: float, a_true: float, bias: float, z: float,
+                      h: float) -> float:
+    """One exact sub-step of the output RC filter; the element clips before the filter."""
+    a_in = a_true + bias
+    lim = ap[A_RANGE]
+    if a_in > lim:
+        a_in = lim
+    elif a_in < -lim:
+        a_in = -lim
+    # White noise of density ND sampled at 1/h has standard deviation ND sqrt(1 / (2 h)).
+    a_in += ap[A_ND] * math.sqrt(0.5 / h) * z
+    alpha = 1.0 - math.exp(-2.0 * math.pi * ap[A_BW] * h)
+    return y + alpha * (a_in - y)
+
+
+@njit(cache=True)
+def daq_sample(ap: np.ndarray, y_filtered: float, current_a: float, z_emi: float) -> float:
+    """The DAQ's reading of the filtered output, with current-proportional EMI."""
+    v = y_filtered + ap[A_EMI] * abs(current_a) * z_emi
+    vmax = ap[A_DAQMAX]
+    if v > vmax:
+        v = vmax
+    elif v < -vmax:
+        v = -vmax
+    lsb = ap[A_LSB]
+    return math.floor(v / lsb + 0.5) * lsb

@@ -1,0 +1,71 @@
+"""The camera channel: 30 frames/s, exposure, transport latency.
+
+:class:`CameraChannel` is the seam between the loop and the camera: the runner hands it the
+table's true position over one exposure and gets back a measured position (or NaN). The
+:class:`ModelCamera` here is the statistical model (exposure average plus noise that grows with
+the motion during the exposure, i.e. motion blur); ``shaketable.vision.channel.RenderedCamera``
+renders the frames and measures them by image processing instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from shaketable.params import require_nonnegative, require_positive
+
+
+@dataclass(frozen=True)
+class CameraParams:
+    fps: float = 30.0
+    latency_s: float = 0.050
+    exposure_s: float = 0.008
+    noise_m: float = 1e-4
+    blur_noise_per_m: float = 0.1
+
+    def __post_init__(self) -> None:
+        require_positive("camera.fps", self.fps)
+        require_nonnegative("camera.latency_s", self.latency_s)
+        require_positive("camera.exposure_s", self.exposure_s)
+        require_nonnegative("camera.noise_m", self.noise_m)
+        require_nonnegative("camera.blur_noise_per_m", self.blur_noise_per_m)
+        if self.exposure_s > 1.0 / self.fps:
+            from shaketable.errors import ConfigError
+
+            raise ConfigError(
+                f"camera.exposure_s = {self.exposure_s}: expected at most the frame period "
+                f"{1.0 / self.fps:.4f} s; fix the value"
+            )
+
+
+@runtime_checkable
+class CameraChannel(Protocol):
+    fps: float
+    latency_s: float
+    exposure_s: float
+
+    def measure(self, positions_m: np.ndarray, rng: np.random.Generator) -> float:
+        """Measured position (m) from the true positions over the exposure, or NaN."""
+        ...
+
+
+class ModelCamera:
+    """Statistical camera: the exposure-average position plus Gaussian noise."""
+
+    def __init__(self, params: CameraParams) -> None:
+        self.params = params
+        self.fps = params.fps
+        self.latency_s = params.latency_s
+        self.exposure_s = params.exposure_s
+
+    def measure(self, positions_m: np.ndarray, rng: np.random.Generator) -> float:
+        if positions_m.size == 0 or not np.all(np.isfinite(positions_m)):
+            return float("nan")
+        travel = float(np.ptp(positions_m))
+        sigma = float(np.hypot(self.params.noise_m, self.params.blur_noise_per_m * travel))
+        return float(np.mean(positions_m) + sigma * rng.standard_normal())
+
+    def variance_m2(self) -> float:
+        return self.params.noise_m**2

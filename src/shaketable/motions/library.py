@@ -221,4 +221,3 @@ def load(
             "omit the units option"
         )
     return load_builtin(text)
-

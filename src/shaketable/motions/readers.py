@@ -150,9 +150,7 @@ class GroundMotion:
 def _units_factor(units: str, path: Path) -> float:
     key = units.strip().lower().replace(" ", "")
     if key not in UNITS:
-        raise MotionError(
-            f"{path}: units {units!r} not understood; use one of g, m/s^2, cm/s^2"
-        )
+        raise MotionError(f"{path}: units {units!r} not understood; use one of g, m/s^2, cm/s^2")
     return UNITS[key]
 
 
@@ -168,7 +166,9 @@ def _read_text(path: Path) -> str:
     try:
         raw = path.read_bytes()
     except OSError as exc:
-        raise MotionError(f"{path}: cannot be read ({exc.strerror}); check its permissions") from None
+        raise MotionError(
+            f"{path}: cannot be read ({exc.strerror}); check its permissions"
+        ) from None
     # Records are ASCII; latin-1 never fails, so a stray byte shows up as a malformed number
     # with its line number rather than as an opaque decoding error.
     text = raw.decode("latin-1")
@@ -227,9 +227,7 @@ def _check_finite(values: np.ndarray, lines: np.ndarray, path: Path, what: str) 
 # ---------------------------------------------------------------------------------------------
 # PEER AT2
 
-_NEW_HDR = re.compile(
-    rf"NPTS\s*=\s*(?P<npts>{_NUM})\s*,?\s*DT\s*=\s*(?P<dt>{_NUM})", re.IGNORECASE
-)
+_NEW_HDR = re.compile(rf"NPTS\s*=\s*(?P<npts>{_NUM})\s*,?\s*DT\s*=\s*(?P<dt>{_NUM})", re.IGNORECASE)
 _OLD_HDR = re.compile(
     rf"^\s*(?P<npts>{_NUM})\s*,?\s+(?P<dt>{_NUM})\s*,?\s*(?:SEC\s*,?\s*)?NPTS\s*,\s*DT",
     re.IGNORECASE,
@@ -346,9 +344,7 @@ def read_at2(path: str | Path, units: str | None = None) -> GroundMotion:
         "npts": npts,
         "dt_s": dt,
     }
-    return GroundMotion(
-        name=p.stem, dt_s=dt, accel_m_s2=acc * factor, source=str(p), metadata=meta
-    )
+    return GroundMotion(name=p.stem, dt_s=dt, accel_m_s2=acc * factor, source=str(p), metadata=meta)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -367,8 +363,14 @@ def _header_units(name: str) -> str | None:
         return u if u in UNITS else None
     for suffix in ("_m_s2", "_m/s^2", "_mps2", "_cm_s2", "_gal", "_g"):
         if n.endswith(suffix):
-            return {"_m_s2": "m/s^2", "_m/s^2": "m/s^2", "_mps2": "m/s^2", "_cm_s2": "cm/s^2",
-                    "_gal": "gal", "_g": "g"}[suffix]
+            return {
+                "_m_s2": "m/s^2",
+                "_m/s^2": "m/s^2",
+                "_mps2": "m/s^2",
+                "_cm_s2": "cm/s^2",
+                "_gal": "gal",
+                "_g": "g",
+            }[suffix]
     return None
 
 
@@ -424,8 +426,14 @@ def _finish_series(
             f"uniform step of {dt:.6g} s: the time column is not uniform; resample the record "
             "to a constant time step first"
         )
-    meta = {"format": fmt, "units_in_file": used, "npts": int(t.size), "dt_s": dt,
-            "t0_s": float(t[0]), **extra}
+    meta = {
+        "format": fmt,
+        "units_in_file": used,
+        "npts": int(t.size),
+        "dt_s": dt,
+        "t0_s": float(t[0]),
+        **extra,
+    }
     return GroundMotion(
         name=path.stem, dt_s=dt, accel_m_s2=a * factor, source=str(path), metadata=meta
     )
@@ -466,7 +474,13 @@ def read_two_column(path: str | Path, units: str | None = None) -> GroundMotion:
     arr = np.asarray(rows, dtype=np.float64)
     extra = {"header": header} if header is not None else {}
     return _finish_series(
-        arr[:, 0], arr[:, 1], np.asarray(row_lines), p, units, file_units, "two-column text",
+        arr[:, 0],
+        arr[:, 1],
+        np.asarray(row_lines),
+        p,
+        units,
+        file_units,
+        "two-column text",
         extra,
     )
 
@@ -511,16 +525,21 @@ def read_csv(path: str | Path, units: str | None = None) -> GroundMotion:
     for row, lineno in zip(rows, row_lines, strict=True):
         if len(row) <= max(t_col, a_col):
             raise MotionError(
-                f"{p}: line {lineno} has {len(row)} fields, the header {len(header)}; "
-                "fix that row"
+                f"{p}: line {lineno} has {len(row)} fields, the header {len(header)}; fix that row"
             )
         tv, av = _tokens_to_floats([row[t_col].strip(), row[a_col].strip()], p, lineno)
         t_vals.append(tv)
         a_vals.append(av)
     file_units = _header_units(header[a_col])
     return _finish_series(
-        np.asarray(t_vals), np.asarray(a_vals), np.asarray(row_lines), p, units, file_units,
-        "CSV", {"columns": [header[t_col], header[a_col]]},
+        np.asarray(t_vals),
+        np.asarray(a_vals),
+        np.asarray(row_lines),
+        p,
+        units,
+        file_units,
+        "CSV",
+        {"columns": [header[t_col], header[a_col]]},
     )
 
 
@@ -550,6 +569,4 @@ def read(path: str | Path, format: str | None = None, units: str | None = None) 
         return read_two_column(p, units)
     if fmt == "csv":
         return read_csv(p, units)
-    raise MotionError(
-        f"format {format!r} not known; use at2, two-column or csv"
-    )
+    raise MotionError(f"format {format!r} not known; use at2, two-column or csv")

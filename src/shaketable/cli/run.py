@@ -1,0 +1,130 @@
+"""``shaketable run``: play a ground motion on the simulated table and report the tracking."""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+import time
+from pathlib import Path
+
+import typer
+
+from shaketable.experiment.config import load_config
+from shaketable.experiment.output import json_safe, write_run
+from shaketable.experiment.reference import prepare_reference
+from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, simulate
+from shaketable.experiment.summary import estimation_metrics, tracking_metrics
+from shaketable.errors import ConfigError
+from shaketable.params import to_mapping
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", Path(text).stem.lower()).strip("-") or "motion"
+
+
+def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ConfigError(f"{name} {value!r} is unknown; expected one of {', '.join(allowed)}")
+    return value
+
+
+def run(
+    motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
+    controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign or fsmc."),
+    estimator: str = typer.Option("none", "--estimator",
+                                  help="none, ekf, ukf, aekf or aukf."),
+    structure: bool = typer.Option(False, "--structure",
+                                   help="Mount the 11.9 kg flexible test structure."),
+    seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same run)."),
+    duration: float | None = typer.Option(None, "--duration", help="Crop the record to SECONDS."),
+    scale: float | None = typer.Option(None, "--scale",
+                                       help="Amplitude factor (default: the largest that fits)."),
+    camera: str = typer.Option("model", "--camera", help="model or rendered."),
+    config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
+    out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    plot: bool = typer.Option(True, "--plot/--no-plot", help="Write tracking.png."),
+) -> None:
+    """Reproduce an earthquake on the simulated shaking table and show how well it tracked."""
+    _choice("controller", controller, CONTROLLERS)
+    _choice("estimator", estimator, ESTIMATORS)
+    _choice("camera", camera, CAMERAS)
+    cfg = load_config(config)
+    prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
+                                 scale=scale)
+    out_dir = out or Path("runs") / (
+        f"{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}-s{seed}"
+    )
+    meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
+            "binding_limit": prepared.binding_limit}
+
+    show_progress = sys.stderr.isatty()
+    started = time.perf_counter()
+    if show_progress:
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        with Progress(TextColumn("[bold]simulating[/] {task.description}"), BarColumn(),
+                      TextColumn("{task.percentage:>3.0f}%"), TimeRemainingColumn(),
+                      console=Console(stderr=True), transient=True) as bar:
+            task = bar.add_task(prepared.motion, total=prepared.reference.x_m.size)
+            result = simulate(prepared.reference, cfg, controller=controller,
+                              estimator=estimator, structure=structure, seed=seed,
+                              camera=camera, meta=meta,
+                              progress=lambda k, n: bar.update(task, completed=k))
+    else:
+        result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
+                          structure=structure, seed=seed, camera=camera, meta=meta)
+    wall = time.perf_counter() - started
+
+    summary = {
+        "motion": prepared.motion, "controller": controller, "estimator": estimator,
+        "structure": structure, "seed": seed, "camera": camera,
+        "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
+        **tracking_metrics(result), **estimation_metrics(result),
+        "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
+        "steps": result.steps, "steps_planned": result.meta["steps_planned"],
+        "wall_time_s": wall, "out_dir": str(out_dir),
+    }
+    for extra in ("command_rms", "chattering_rms_10_15s", "command_unit", "command_hf_power_pct"):
+        if extra in result.meta:
+            summary[extra] = result.meta[extra]
+    config_used = {"run": {k: v for k, v in summary.items()
+                           if k in ("motion", "controller", "estimator", "structure", "seed",
+                                    "camera", "scale_factor", "binding_limit")},
+                   **to_mapping(cfg)}
+    write_run(result, out_dir, summary, config_used, plot=plot)
+
+    if as_json:
+        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
+    else:
+        _print_human(summary)
+    if result.meta["interrupted"]:
+        sys.stderr.write(f"interrupted: partial results kept in {out_dir}\n")
+        raise typer.Exit(130)
+
+
+def _print_human(s: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"{s['motion']}  ({s['controller']} + {s['estimator']}"
+                    f"{', structure' if s['structure'] else ''}, seed {s['seed']})")
+    t.add_column("")
+    t.add_column("RMSE", justify="right")
+    t.add_column("NRMSE %", justify="right")
+    t.add_row("displacement (mm)", f"{s['rmse_displacement_mm']:.4g}",
+              f"{s['nrmse_displacement_pct']:.3g}")
+    t.add_row("velocity (mm/s)", f"{s['rmse_velocity_mm_s']:.4g}",
+              f"{s['nrmse_velocity_pct']:.3g}")
+    t.add_row("acceleration (m/s²)", f"{s['rmse_acceleration_m_s2']:.4g}",
+              f"{s['nrmse_acceleration_pct']:.3g}")
+    c = Console()
+    c.print(t)
+    c.print(f"scale factor {s['scale_factor']:.4g} (binding: {s['binding_limit']}), "
+            f"peak |x| {s['max_abs_displacement_mm']:.1f} mm, {s['steps']} steps in "
+            f"{s['wall_time_s']:.2f} s")
+    if s["safety_stop"]:
+        c.print(f"[bold red]safety stop:[/] {s['safety_stop']}")
+    c.print(f"results: {s['out_dir']}/ (signals.h5, metrics.json, config.toml, tracking.png)")

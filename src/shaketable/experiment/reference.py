@@ -1,0 +1,58 @@
+"""From a record name or path to the 1 kHz reference the table can play, with its scale."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from shaketable.experiment.config import TwinConfig
+from shaketable.params import require_positive
+
+
+@dataclass(frozen=True)
+class PreparedReference:
+    reference: Any  # shaketable.motions.processing.Reference
+    motion: str
+    scale_factor: float
+    binding_limit: str  # the limit that set the factor, or "user" for an explicit --scale
+    fit: Any  # the ScaleFit of the envelope (peaks and limits)
+
+
+def envelope_for(cfg: TwinConfig, structure: bool):
+    """The table's envelope: stroke with margin, velocity, acceleration, the drive's current."""
+    from shaketable.motions.scaling import Envelope
+
+    table = cfg.table
+    lim = cfg.limits
+    return Envelope(
+        stroke_m=lim.stroke_m,
+        max_velocity_m_s=lim.max_velocity_m_s,
+        max_acceleration_m_s2=lim.max_acceleration_m_s2,
+        max_current_a=cfg.drive.current_limit_a,
+        current_model=lambda a, v: table.required_current_a(a, v, structure),
+    )
+
+
+def prepare_reference(
+    motion: str, cfg: TwinConfig, *, structure: bool = False, duration_s: float | None = None,
+    scale: float | None = None, rate_hz: float = 1000.0,
+) -> PreparedReference:
+    """Load, process and scale ``motion``; an explicit ``scale`` is checked, never silently cut."""
+    from shaketable.motions import scaling
+    from shaketable.motions.library import load
+    from shaketable.motions.processing import process
+
+    if duration_s is not None:
+        require_positive("--duration", duration_s)
+    if scale is not None:
+        require_positive("--scale", scale)
+    gm = load(motion)
+    ref = process(gm, rate_hz, duration_s=duration_s)
+    env = envelope_for(cfg, structure)
+    fit = scaling.fit_scale(ref, env)
+    if scale is None:
+        factor, binding = fit.factor, fit.binding_limit
+    else:
+        scaling.check(ref, env, scale)
+        factor, binding = scale, "user"
+    return PreparedReference(scaling.apply(ref, factor), gm.name, float(factor), binding, fit)

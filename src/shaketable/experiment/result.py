@@ -1,0 +1,40 @@
+"""The result of one run: named signals (SI units) plus what the run was and how it ended."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class RunResult:
+    """Signals are 1-D arrays of equal length, one sample per 1 ms control step.
+
+    ``meta`` holds the run's identity (motion, controller, estimator, structure, seed, scale) and
+    its ending: ``safety_stop`` (None or the reason), ``partial`` (True when interrupted or
+    stopped early), ``steps`` done and ``steps_planned``.
+    """
+
+    signals: dict[str, np.ndarray]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise KeyError(f"no signal {name!r}; signals: {', '.join(self.signals)}") from None
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.signals)
+
+    @property
+    def steps(self) -> int:
+        return int(self.meta.get("steps", len(self.signals.get("t_s", ()))))
+
+    def to_pandas(self):  # pragma: no cover - thin convenience
+        import pandas as pd
+
+        return pd.DataFrame(self.signals).set_index("t_s")

@@ -1,0 +1,225 @@
+"""The runner: owns the closed loop of one run from reference to result.
+
+It builds every component from the configuration, draws all randomness from the run's seed,
+and advances the compiled loop (loop.py) in chunks between camera events: the camera channel
+(a statistical model or rendered frames measured by image processing) is called from here with
+the true positions over each exposure, and its sample is injected at its delivery step, after
+the exposure and the transport latency. Between chunks a progress callback runs and an interrupt
+(Ctrl-C) ends the run cleanly with what was recorded so far, marked partial.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from shaketable.errors import ConfigError
+from shaketable.experiment.config import TwinConfig
+from shaketable.experiment.loop import (
+    L_X,
+    LS_INT_D,
+    N_LOOP_S,
+    N_SIGNALS,
+    SIGNALS,
+    STATUS_LIMIT_SWITCH,
+    STATUS_NONFINITE,
+    advance,
+)
+from shaketable.experiment.result import RunResult
+from shaketable.plants.table import N_PLANT_X
+from shaketable.sensors.camera import CameraChannel, ModelCamera
+
+CONTROL_DT_S = 1e-3
+CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc")
+ESTIMATORS = ("none", "ekf", "ukf", "aekf", "aukf")
+CAMERAS = ("model", "rendered")
+
+
+class ReferenceLike(Protocol):
+    x_m: np.ndarray
+    v_m_s: np.ndarray
+    a_m_s2: np.ndarray
+
+
+@dataclass(frozen=True)
+class LoopComponents:
+    """The compiled-kernel view of a controller or an estimator: kind and flat arrays."""
+
+    kind: int
+    arrays: tuple[np.ndarray, ...]
+
+
+def build_controller(name: str, cfg: TwinConfig) -> LoopComponents:
+    """Controller kind, parameter array and initial state for the loop."""
+    if name not in CONTROLLERS:
+        raise ConfigError(
+            f"controller {name!r} is unknown; expected one of {', '.join(CONTROLLERS)}"
+        )
+    if name == "pid":
+        from shaketable.controllers.dispatch import CTRL_PID
+
+        return LoopComponents(CTRL_PID, (cfg.pid.to_array(), cfg.pid.initial_state()))
+    from shaketable.controllers.factory import make_controller
+
+    kind, p, s0, _ = make_controller(name, cfg)
+    return LoopComponents(kind, (np.asarray(p, float), np.asarray(s0, float)))
+
+
+def true_measurement_variances(cfg: TwinConfig) -> np.ndarray:
+    """The three sensors' noise variances [encoder m^2, camera m^2, accelerometer (m/s^2)^2]."""
+    return np.array([
+        cfg.linear_encoder.variance_m2,
+        cfg.camera.noise_m**2,
+        cfg.accelerometer.noise_variance_m2_s4(0.0),
+    ])
+
+
+def build_estimator(name: str, cfg: TwinConfig) -> tuple[LoopComponents, Any]:
+    """Estimator kind and its arrays (p, x, P, Q, R, aux); the Python object when one exists."""
+    if name not in ESTIMATORS:
+        raise ConfigError(
+            f"estimator {name!r} is unknown; expected one of {', '.join(ESTIMATORS)}"
+        )
+    if name == "none":
+        from shaketable.estimators.dispatch import EST_NONE
+
+        arrays = (np.zeros(1), np.zeros(5), np.zeros((5, 5)), np.zeros(5), np.zeros(3),
+                  np.zeros(1))
+        return LoopComponents(EST_NONE, arrays), None
+    from shaketable.estimators.factory import make_estimator_for_twin
+
+    est = make_estimator_for_twin(name, cfg)
+    return LoopComponents(est.kind, (est.p, est.x, est.P, est.Q, est.R, est.aux)), est
+
+
+def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
+    if kind not in CAMERAS:
+        raise ConfigError(f"camera {kind!r} is unknown; expected one of {', '.join(CAMERAS)}")
+    if kind == "model":
+        return ModelCamera(cfg.camera)
+    from shaketable.vision.channel import RenderedCamera
+
+    return RenderedCamera.from_camera_params(cfg.camera)
+
+
+def simulate(
+    reference: ReferenceLike,
+    cfg: TwinConfig,
+    *,
+    controller: str = "pid",
+    estimator: str = "none",
+    structure: bool = False,
+    seed: int = 0,
+    camera: str | CameraChannel = "model",
+    progress: Callable[[int, int], None] | None = None,
+    meta: dict[str, Any] | None = None,
+) -> RunResult:
+    """Run the closed loop over ``reference`` (sampled at 1 kHz) and return its result."""
+    x_ref = np.ascontiguousarray(reference.x_m, dtype=np.float64)
+    n = x_ref.size
+    if n < 2:
+        raise ConfigError(f"reference has {n} samples: expected at least 2; use a longer record")
+    ref = np.ascontiguousarray(
+        np.vstack([x_ref, reference.v_m_s, reference.a_m_s2]), dtype=np.float64
+    )
+    table = cfg.table
+    plant_p = table.pack(structure, CONTROL_DT_S)
+    nsub = table.substeps(CONTROL_DT_S)
+    ctrl = build_controller(controller, cfg)
+    est, est_obj = build_estimator(estimator, cfg)
+    cam = camera if not isinstance(camera, str) else build_camera(camera, cfg)
+
+    # All randomness from the seed, one independent stream per sensor.
+    acc_rng, cam_rng, walk_rng = np.random.default_rng(seed).spawn(3)
+    z_acc = acc_rng.standard_normal((n, nsub))
+    z_emi = acc_rng.standard_normal(n)
+    z_walk = walk_rng.standard_normal(n)
+
+    xp = np.zeros(N_PLANT_X)
+    ls = np.zeros(N_LOOP_S)
+    ls[LS_INT_D:LS_INT_D + 2] = 0.0
+    log = np.full((N_SIGNALS, n), np.nan)
+    acc_p = cfg.accelerometer.pack()
+    vfilt_alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.feedback.velocity_filter_hz * CONTROL_DT_S)
+    enc_res = cfg.linear_encoder.resolution_m
+    shaft_res = cfg.shaft_encoder.resolution_rad
+    stroke = cfg.limits.stroke_m
+
+    frame_dt = 1.0 / cam.fps
+    n_frames = int((n - 1) * CONTROL_DT_S / frame_dt) + 1
+    next_frame = 0
+    pending: deque[tuple[int, float, float]] = deque()
+
+    def frame_steps(i: int) -> tuple[int, int, int, float]:
+        t0 = i * frame_dt
+        ka = math.ceil(t0 / CONTROL_DT_S - 1e-9)
+        kb = max(ka, math.floor((t0 + cam.exposure_s) / CONTROL_DT_S + 1e-9))
+        t_avail = t0 + cam.exposure_s + cam.latency_s
+        kd = max(kb + 1, math.ceil(t_avail / CONTROL_DT_S - 1e-9))
+        return ka, kb, kd, t0 + 0.5 * cam.exposure_s
+
+    status = 0
+    k = 0
+    interrupted = False
+    start = time.perf_counter()
+    try:
+        while k < n:
+            # Frames whose exposure is fully recorded are measured now and queued.
+            while next_frame < n_frames:
+                ka, kb, kd, t_mid = frame_steps(next_frame)
+                if kb >= k:
+                    break
+                value = cam.measure(log[L_X, ka:kb + 1].copy(), cam_rng)
+                if kd < n:
+                    pending.append((kd, value, kd * CONTROL_DT_S - t_mid))
+                next_frame += 1
+            stop = n
+            if next_frame < n_frames:
+                stop = min(stop, frame_steps(next_frame)[1] + 1)
+            cam_step, cam_value, cam_age = -1, math.nan, 0.0
+            if pending and pending[0][0] == k:
+                cam_step, cam_value, cam_age = pending.popleft()
+            if pending:
+                stop = min(stop, pending[0][0])
+            stop = max(stop, k + 1)
+            k, status = advance(
+                k, stop, CONTROL_DT_S, ref, plant_p, xp, ls, acc_p, enc_res, shaft_res,
+                vfilt_alpha, z_acc, z_emi, z_walk, cam_step, cam_value, cam_age, stroke,
+                ctrl.kind, ctrl.arrays[0], ctrl.arrays[1],
+                est.kind, *est.arrays, log,
+            )
+            if progress is not None:
+                progress(k, n)
+            if status != 0:
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = time.perf_counter() - start
+
+    signals = {name: log[i, :k].copy() for i, name in enumerate(SIGNALS)}
+    safety_stop = None
+    if status == STATUS_LIMIT_SWITCH:
+        x_stop = float(log[L_X, k - 1])
+        safety_stop = (
+            f"limit switch: table beyond +-{stroke * 1e3:.0f} mm near x = {x_stop * 1e3:.1f} mm "
+            f"at t = {(k - 1) * CONTROL_DT_S:.3f} s; the table was shut down"
+        )
+    elif status == STATUS_NONFINITE:
+        safety_stop = f"non-finite command or state at t = {(k - 1) * CONTROL_DT_S:.3f} s"
+    info = dict(meta or {})
+    info.update(
+        controller=controller, estimator=estimator, structure=structure, seed=seed,
+        camera=camera if isinstance(camera, str) else type(camera).__name__,
+        steps=int(k), steps_planned=int(n), safety_stop=safety_stop,
+        interrupted=interrupted, partial=bool(interrupted or k < n),
+        wall_time_s=wall, true_R=true_measurement_variances(cfg).tolist(),
+    )
+    if est_obj is not None:
+        info["estimator_object"] = est_obj
+    return RunResult(signals=signals, meta=info)

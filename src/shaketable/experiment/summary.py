@@ -1,0 +1,50 @@
+"""The metrics of a run, as written to metrics.json and printed by ``shaketable run --json``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from shaketable.experiment.result import RunResult
+from shaketable.metrics.tracking import nrmse_pct, peak_error, rmse
+
+
+def tracking_metrics(result: RunResult) -> dict[str, Any]:
+    x, xr = result["x_m"], result["x_ref_m"]
+    v, vr = result["v_m_s"], result["v_ref_m_s"]
+    a, ar = result["a_m_s2"], result["a_ref_m_s2"]
+    return {
+        "rmse_displacement_mm": rmse(x, xr) * 1e3,
+        "rmse_velocity_mm_s": rmse(v, vr) * 1e3,
+        "rmse_acceleration_m_s2": rmse(a, ar),
+        "nrmse_displacement_pct": nrmse_pct(x, xr),
+        "nrmse_velocity_pct": nrmse_pct(v, vr),
+        "nrmse_acceleration_pct": nrmse_pct(a, ar),
+        "peak_error_displacement_mm": peak_error(x, xr) * 1e3,
+        "peak_error_velocity_mm_s": peak_error(v, vr) * 1e3,
+        "peak_error_acceleration_m_s2": peak_error(a, ar),
+        "max_abs_displacement_mm": float(np.max(np.abs(x))) * 1e3 if x.size else float("nan"),
+        "max_abs_current_a": float(np.max(np.abs(result["iq_a"]))) if x.size else float("nan"),
+    }
+
+
+def estimation_metrics(result: RunResult) -> dict[str, Any]:
+    """Estimate against the twin's truth, and the adapted noise statistics."""
+    if result.meta.get("estimator", "none") == "none":
+        return {}
+    m = result.meta
+    sig = result.signals
+    n = result.steps
+    out: dict[str, Any] = {
+        "est_rmse_displacement_mm": rmse(sig["x_hat_m"], sig["x_m"]) * 1e3,
+        "est_rmse_velocity_mm_s": rmse(sig["v_hat_m_s"], sig["v_m_s"]) * 1e3,
+        "est_rmse_acceleration_m_s2": rmse(sig["a_hat_m_s2"], sig["a_m_s2"]),
+        "true_R": m.get("true_R"),
+    }
+    if n:
+        out["adapted_R"] = [float(sig[k][-1]) for k in ("r_enc", "r_cam", "r_acc")]
+        out["adapted_Q"] = [float(sig[k][-1]) for k in ("q_id", "q_iq", "q_w", "q_theta",
+                                                        "q_tload")]
+        out["covariance_repairs"] = int(sig["covariance_repairs"][-1])
+    return out

@@ -191,12 +191,9 @@ def load_builtin(name: str) -> GroundMotion:
     )
 
 
-def _looks_like_path(text: str) -> bool:
-    return (
-        "/" in text
-        or "\\" in text
-        or text.startswith((".", "~"))
-        or any(text.lower().endswith(ext) for ext in FORMATS)
+def _surely_path(text: str) -> bool:
+    return text.startswith((".", "~", "/", "\\")) or any(
+        text.lower().endswith(ext) for ext in FORMATS
     )
 
 
@@ -212,8 +209,9 @@ def load(
     p = Path(text).expanduser()
     if isinstance(name_or_path, Path) or p.exists() or format is not None:
         return read(p, format=format, units=units)
-    # "KOBE/NIS000" looks like a path but is a component name, hence the look-up.
-    if _looks_like_path(text) and _slug(text) not in _index():
+    # "KOBE/NIS000" looks like a path but is a component name, hence the look-up; names
+    # never start with "/" or end with a record extension, which spares the library load.
+    if _surely_path(text) or (("/" in text or "\\" in text) and _slug(text) not in _index()):
         raise MotionError(f"motion file {text!r} not found; check the path")
     if units is not None:
         raise MotionError(

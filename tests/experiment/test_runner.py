@@ -1,0 +1,67 @@
+"""The closed loop: determinism, limit switches, partial results, tracking on a sine."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from shaketable.experiment.config import load_config
+from shaketable.experiment.runner import simulate
+from shaketable.metrics.tracking import rmse
+
+
+def _sine(amplitude_m=0.01, f_hz=1.0, duration_s=3.0, ramp_s=0.5):
+    t = np.arange(0.0, duration_s, 1e-3)
+    w = 2 * np.pi * f_hz
+    env = np.clip(t / ramp_s, 0, 1)
+    x = amplitude_m * env * np.sin(w * t)
+    v = np.gradient(x, 1e-3)
+    a = np.gradient(v, 1e-3)
+    return SimpleNamespace(x_m=x, v_m_s=v, a_m_s2=a)
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config()
+
+
+def test_same_seed_same_run(cfg):
+    ref = _sine(duration_s=1.0)
+    a = simulate(ref, cfg, seed=7)
+    b = simulate(ref, cfg, seed=7)
+    c = simulate(ref, cfg, seed=8)
+    for name in ("x_m", "acc_meas_m_s2", "cam_x_m", "torque_cmd_n_m"):
+        np.testing.assert_array_equal(a[name], b[name])
+    assert not np.array_equal(a["acc_meas_m_s2"], c["acc_meas_m_s2"])
+
+
+def test_pid_tracks_a_sine(cfg):
+    r = simulate(_sine(), cfg)
+    assert r.meta["safety_stop"] is None and not r.meta["partial"]
+    assert rmse(r["x_m"], r["x_ref_m"]) < 0.02 * 0.01  # < 2 % of the amplitude
+    cams = np.isfinite(r["cam_x_m"])
+    assert 80 <= cams.sum() <= 92  # 30 frames/s over 3 s, the first ones still in flight
+
+
+def test_limit_switch_stops_the_table_and_keeps_the_record(cfg):
+    t = np.arange(0.0, 4.0, 1e-3)
+    x = 0.12 * np.clip(t / 3.0, 0, 1)  # a ramp to 120 mm, beyond the 90 mm switches
+    ref = SimpleNamespace(x_m=x, v_m_s=np.gradient(x, 1e-3), a_m_s2=np.zeros_like(x))
+    r = simulate(ref, cfg)
+    assert r.meta["safety_stop"] is not None and "limit switch" in r.meta["safety_stop"]
+    assert r.meta["partial"]
+    assert r.steps < t.size
+    assert len(r["x_m"]) == r.steps and np.all(np.isfinite(r["x_m"]))
+    assert abs(r["x_m"][-1]) > 0.085
+    assert np.max(np.abs(r["x_m"])) < 0.0905
+
+
+def test_structure_changes_the_run(cfg):
+    ref = _sine(amplitude_m=0.005, f_hz=5.0, duration_s=2.0)
+    bare = simulate(ref, cfg)
+    flex = simulate(ref, cfg, structure=True)
+    assert np.max(np.abs(flex["struct_u_m"])) > 1e-4  # the specimen resonates
+    assert np.max(np.abs(bare["struct_u_m"])) == 0.0
+    assert np.max(np.abs(flex["iq_a"])) > 1.2 * np.max(np.abs(bare["iq_a"]))

@@ -179,8 +179,10 @@ def _read_text(path: Path) -> str:
 
 # A Fortran-style real: 1, 1., .5, -1.5E-03, 1.5D+02.
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[EeDd][-+]?\d+)?"
-_NUM_RE = re.compile(_NUM)
-_GLUED_RE = re.compile(rf"(?:{_NUM})+")
+# Glued values only occur in E-format output, each glued piece starting with its sign.
+_E_NUM = r"(?:\d+\.?\d*|\.\d+)[EeDd][-+]?\d+"
+_GLUED_RE = re.compile(rf"[-+]?{_E_NUM}(?:[-+]{_E_NUM})+")
+_E_PIECE_RE = re.compile(rf"[-+]?{_E_NUM}")
 
 
 def _parse_float(token: str) -> float:
@@ -206,7 +208,7 @@ def _tokens_to_floats(tokens: list[str], path: Path, lineno: int) -> list[float]
         # Fixed-width Fortran output can glue a negative value to the previous one
         # ("-.14E-03-.15E-03"); split such a token only when it is wholly numbers.
         if _GLUED_RE.fullmatch(tok):
-            out.extend(_parse_float(m) for m in _NUM_RE.findall(tok))
+            out.extend(_parse_float(m) for m in _E_PIECE_RE.findall(tok))
             continue
         raise MotionError(
             f"{path}: line {lineno}: {tok!r} is not a number; fix or remove that value"

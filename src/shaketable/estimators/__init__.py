@@ -1,0 +1,48 @@
+"""State estimation: EKF, UKF and their adaptive versions AEKF / AUKF (paper eqs. 28-63).
+
+The filters are Numba kernels on flat arrays (:func:`dispatch.estimate_step`, the runner's
+entry point); :func:`factory.make_estimator` builds the arrays and a Python ``step``.
+See docs/estimation.md.
+"""
+
+from shaketable.estimators.dispatch import (
+    EST_AEKF,
+    EST_AUKF,
+    EST_EKF,
+    EST_NONE,
+    EST_UKF,
+    estimate_step,
+)
+from shaketable.estimators.factory import (
+    ESTIMATOR_KINDS,
+    AdaptiveParams,
+    EstimatorKernel,
+    RobustParams,
+    UKFParams,
+    default_p0,
+    default_q,
+    default_r,
+    make_estimator,
+    make_estimator_for_twin,
+)
+from shaketable.estimators.model import EstimatorModelParams
+
+__all__ = [
+    "ESTIMATOR_KINDS",
+    "EST_AEKF",
+    "EST_AUKF",
+    "EST_EKF",
+    "EST_NONE",
+    "EST_UKF",
+    "AdaptiveParams",
+    "EstimatorKernel",
+    "EstimatorModelParams",
+    "RobustParams",
+    "UKFParams",
+    "default_p0",
+    "default_q",
+    "default_r",
+    "estimate_step",
+    "make_estimator",
+    "make_estimator_for_twin",
+]

@@ -1,7 +1,14 @@
-"""One entry point for every estimator, dispatched by an integer kind (docs/architecture.md).
+"""The estimator kernel the runner calls once per control step (docs/architecture.md).
 
-Placeholder written by the runner's author so the loop compiles before the filters land: only
-EST_NONE exists here; the estimators' author replaces this file with the full dispatch.
+    estimate_step(kind, p, x, P, Q, R, aux, u, y, mask, age, fb) -> int
+
+x = [id A, iq A, w rad/s, theta rad, T_load N m], P (5, 5), Q (5,) and R (3,) the diagonal
+process (per step) and measurement noise variances, adapted in place by AEKF / AUKF; aux the
+further state (history, windows, counters; layout in :mod:`shaketable.estimators.layout`).
+u = [vd_avg V, vq_avg V, iq_ref A]; y = [x_encoder m, x_camera m, a_accel m/s^2]; mask 1.0
+where y[i] is a new sample; age the seconds between the instant y[i] describes and t_k.
+fb (out) = [x m, v m/s, a m/s^2, T_load N m, 1.0] from the updated estimate. Returns the number
+of covariance repairs made in this step. EST_NONE returns 0 and touches nothing.
 """
 
 from __future__ import annotations
@@ -9,11 +16,39 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from shaketable.estimators.common import write_feedback
+from shaketable.estimators.ekf import ekf_step
+from shaketable.estimators.ukf import ukf_step
+
 EST_NONE, EST_EKF, EST_UKF, EST_AEKF, EST_AUKF = 0, 1, 2, 3, 4
 
 
 @njit(cache=True)
-def estimate_step(kind: int, p: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray,
-                  R: np.ndarray, aux: np.ndarray, u: np.ndarray, y: np.ndarray,
-                  mask: np.ndarray, age: np.ndarray, fb: np.ndarray) -> int:
-    return 0
+def estimate_step(
+    kind: int,
+    p: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    Q: np.ndarray,
+    R: np.ndarray,
+    aux: np.ndarray,
+    u: np.ndarray,
+    y: np.ndarray,
+    mask: np.ndarray,
+    age: np.ndarray,
+    fb: np.ndarray,
+) -> int:
+    if kind == EST_NONE:
+        return 0
+    if kind == EST_EKF:
+        n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, False)
+    elif kind == EST_UKF:
+        n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, False)
+    elif kind == EST_AEKF:
+        n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, True)
+    elif kind == EST_AUKF:
+        n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, True)
+    else:
+        raise ValueError("estimate_step: unknown estimator kind (expected 0..4)")
+    write_feedback(p, x, fb)
+    return n

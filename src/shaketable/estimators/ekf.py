@@ -1,0 +1,99 @@
+"""Extended Kalman filter kernel (eqs. 28-36), multi-rate, delay-compensated, optionally
+adaptive (AEKF: eqs. 41-63 through :mod:`shaketable.estimators.adaptive`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from shaketable.estimators import layout as lo
+from shaketable.estimators.adaptive import adapt
+from shaketable.estimators.common import (
+    apply_update,
+    finish_step,
+    gate_channels,
+    resolve_input,
+    select_channels,
+)
+from shaketable.estimators.linalg import repair_spd, sandwich
+from shaketable.estimators.model import measure, measure_jacobian, rk4_step_jacobian
+
+
+@njit(cache=True)
+def ekf_step(
+    p: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    Q: np.ndarray,
+    R: np.ndarray,
+    aux: np.ndarray,
+    u: np.ndarray,
+    y: np.ndarray,
+    mask: np.ndarray,
+    age: np.ndarray,
+    adaptive: bool,
+) -> int:
+    """One predict + update of the (A)EKF in place on x, P (and Q, R when adaptive).
+
+    Returns the number of covariance repairs made.
+    """
+    n = lo.N_X
+    repairs = 0
+    x_old = x.copy()
+    P_old = P.copy()
+    uu = np.empty(lo.N_U)
+    resolve_input(aux, u, uu)
+
+    # ---- predict: x = f(x, u) by RK4 (eq. 28), F its exact Jacobian (eq. 35)
+    xp = np.empty(n)
+    F = np.empty((n, n))
+    rk4_step_jacobian(p, x, uu, xp, F)
+    Pp = np.empty((n, n))
+    tmp = np.empty((n, n))
+    sandwich(F, P, Pp, tmp, n)  # eq. 29
+    for i in range(n):
+        Pp[i, i] += Q[i]
+    Lp = np.empty((n, n))
+    repairs += repair_spd(Pp, Lp, n, p[lo.P_JITTER_REL])
+
+    # ---- predicted measurements (eq. 32) and H at the prediction (eq. 36)
+    yhat = np.empty(lo.N_Y)
+    measure(p, xp, yhat)
+    Hf = np.empty((lo.N_Y, n))
+    measure_jacobian(p, xp, Hf)
+    idx = np.empty(3, dtype=np.int64)
+    e = np.empty(3)
+    m = select_channels(p, aux, y, mask, age, yhat, idx, e)
+
+    Hsel = np.empty((3, n))
+    PHt = np.empty((n, 3))
+    S = np.empty((3, 3))
+    for a in range(m):
+        for j in range(n):
+            Hsel[a, j] = Hf[idx[a], j]
+    for i in range(n):
+        for a in range(m):
+            s = 0.0
+            for t in range(n):
+                s += Pp[i, t] * Hsel[a, t]
+            PHt[i, a] = s
+    for a in range(m):
+        for b in range(m):
+            s = 0.0
+            for t in range(n):
+                s += Hsel[a, t] * PHt[t, b]
+            S[a, b] = s
+        S[a, a] += R[idx[a]]  # eq. 30
+    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel)
+
+    # ---- update (eqs. 31, 33, 34)
+    repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, True)
+    Lc = np.empty((n, n))
+    repairs += repair_spd(P, Lc, n, p[lo.P_JITTER_REL])
+
+    if adaptive and m > 0:
+        adapt(p, aux, Q, R, m, idx, e, S, Hsel)
+
+    repairs += finish_step(p, aux, x, P, x_old, P_old, Q)
+    aux[lo.A_REPAIRS] += repairs
+    return repairs

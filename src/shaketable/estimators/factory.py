@@ -1,0 +1,364 @@
+"""Build an estimator kernel: its kind and the flat arrays the runner passes to
+:func:`shaketable.estimators.dispatch.estimate_step`, plus a Python ``step`` for library use.
+
+>>> model = EstimatorModelParams.default()
+>>> est = make_estimator("aukf", model, default_q(), default_r())
+>>> fb = est.step(u=[0.0, 0.0, 0.0], y=[0.0, np.nan, 0.0], mask=[1, 0, 1], age=[0, 0, 0])
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from shaketable.errors import ConfigError
+from shaketable.estimators import layout as lo
+from shaketable.estimators.dispatch import (
+    EST_AEKF,
+    EST_AUKF,
+    EST_EKF,
+    EST_NONE,
+    EST_UKF,
+    estimate_step,
+)
+from shaketable.estimators.model import EstimatorModelParams
+from shaketable.params import require_nonnegative, require_positive, to_mapping
+from shaketable.units import G
+
+__all__ = [
+    "ESTIMATOR_KINDS",
+    "AdaptiveParams",
+    "EstimatorKernel",
+    "RobustParams",
+    "UKFParams",
+    "default_p0",
+    "default_q",
+    "default_r",
+    "make_estimator",
+    "make_estimator_for_twin",
+]
+
+ESTIMATOR_KINDS = {
+    "none": EST_NONE,
+    "ekf": EST_EKF,
+    "ukf": EST_UKF,
+    "aekf": EST_AEKF,
+    "aukf": EST_AUKF,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class UKFParams:
+    """Scaled sigma points (eq. 37). alpha = 1, kappa = 0 give W0m = 0 and spread sqrt(5):
+    no negative weight (a tiny alpha makes W0 about -1/alpha^2 and P lose definiteness)."""
+
+    alpha: float = 1.0
+    beta: float = 2.0
+    kappa: float = 0.0
+
+    def __post_init__(self) -> None:
+        require_positive("ukf.alpha", self.alpha)
+        require_nonnegative("ukf.beta", self.beta)
+        if not math.isfinite(self.kappa):
+            raise ConfigError(f"ukf.kappa = {self.kappa!r}: expected a finite number")
+        if self.alpha**2 * (lo.N_X + self.kappa) <= 0.0:
+            raise ConfigError(
+                f"ukf alpha = {self.alpha!r}, kappa = {self.kappa!r}: alpha^2 (L + kappa) must "
+                f"be > 0 (L = {lo.N_X}); raise kappa"
+            )
+
+
+@dataclasses.dataclass(frozen=True)
+class AdaptiveParams:
+    """The steepest-descent adaptation of R and Q (eqs. 41-63), docs/estimation.md.
+
+    Windows are in samples of each channel (encoder and accelerometer 1 kHz, camera 30 /s).
+    Floors and ceilings are relative to the initial r0, q0.
+    """
+
+    eta_r: float = 0.1  # the paper's suggestion
+    eta_q: float = 0.1
+    window_encoder: int = 200
+    window_camera: int = 30
+    window_accel: int = 200
+    adapt_r: bool = True
+    adapt_q: bool = True
+    max_log_step: float = 0.05
+    r_floor_rel: float = 1e-4
+    r_ceiling_rel: float = 1e4
+    q_floor_rel: float = 1e-4
+    q_ceiling_rel: float = 1e4
+
+    def __post_init__(self) -> None:
+        require_positive("adaptive.eta_r", self.eta_r)
+        require_positive("adaptive.eta_q", self.eta_q)
+        for name in ("window_encoder", "window_camera", "window_accel"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= lo.W_MAX:
+                raise ConfigError(
+                    f"adaptive.{name} = {v!r}: expected an integer in [1, {lo.W_MAX}]; "
+                    "fix the value"
+                )
+        require_positive("adaptive.max_log_step", self.max_log_step)
+        for name in ("r_floor_rel", "q_floor_rel"):
+            require_positive(f"adaptive.{name}", getattr(self, name))
+        for name in ("r_ceiling_rel", "q_ceiling_rel"):
+            require_positive(f"adaptive.{name}", getattr(self, name))
+        if self.r_floor_rel > 1.0 or self.q_floor_rel > 1.0:
+            raise ConfigError("adaptive floors are relative to r0/q0: expected <= 1; fix them")
+        if self.r_ceiling_rel < 1.0 or self.q_ceiling_rel < 1.0:
+            raise ConfigError(
+                "adaptive ceilings are relative to r0/q0: expected >= 1; fix them"
+            )
+
+
+@dataclasses.dataclass(frozen=True)
+class RobustParams:
+    """Innovation gate and covariance repair.
+
+    ``gate_nis``: a channel whose e^2 / S exceeds it is skipped at that step (0 disables);
+    100 is 10 sigma, far outside what Gaussian noise gives, meant for glitches. After
+    ``gate_release`` consecutive rejections the channel is accepted again (a filter whose
+    covariance became too small must not lock a sensor out).
+    """
+
+    gate_nis: float = 100.0
+    gate_release: int = 5
+    jitter_rel: float = 1e-9
+
+    def __post_init__(self) -> None:
+        require_nonnegative("robust.gate_nis", self.gate_nis)
+        if isinstance(self.gate_release, bool) or not isinstance(self.gate_release, int):
+            raise ConfigError(
+                f"robust.gate_release = {self.gate_release!r}: expected an integer >= 0"
+            )
+        if self.gate_release < 0:
+            raise ConfigError(
+                f"robust.gate_release = {self.gate_release!r}: expected an integer >= 0"
+            )
+        require_positive("robust.jitter_rel", self.jitter_rel)
+
+
+# ---- defaults ---------------------------------------------------------------------------------
+
+
+def default_r(
+    encoder_resolution_m: float = 5e-6,
+    camera_noise_m: float = 1e-4,
+    accel_noise_density_g_rt_hz: float = 110e-6,
+    accel_bandwidth_hz: float = 50.0,
+    accel_lsb_g: float = 20.0 / 2**16,
+) -> np.ndarray:
+    """The default sensors' noise variances [m^2, m^2, (m/s^2)^2] (data/table.toml).
+
+    Encoder: quantisation resolution^2 / 12. Camera: its noise std squared. Accelerometer:
+    white noise through the first-order output filter (noise bandwidth pi/2 f_c), plus the
+    16-bit +-10 V DAQ's quantisation (1 V/g: LSB = 20 V / 2^16 = 3.05e-4 g) LSB^2 / 12. The EMI
+    term that grows with motor current is left out: it is the adaptive filters' business.
+    """
+    enc = encoder_resolution_m**2 / 12.0
+    cam = camera_noise_m**2
+    acc = (accel_noise_density_g_rt_hz * G) ** 2 * (math.pi / 2.0) * accel_bandwidth_hz
+    acc += (accel_lsb_g * G) ** 2 / 12.0
+    return np.array([enc, cam, acc])
+
+
+def default_q() -> np.ndarray:
+    """Per-step (1 ms) process noise variances of [id, iq, w, theta, T_load].
+
+    Currents (0.01 A)^2: inverter dead time and voltage averaging error. Speed
+    (1e-3 rad/s)^2 (3 um/s at the table) and angle (1e-7 rad)^2: unmodelled mechanics beyond
+    the load torque. Load torque (0.01 N m)^2 per ms: the random walk must follow a friction
+    reversal (about 0.05 N m within a few ms) and the specimen's base shear (about 0.8 N m at
+    5 Hz for the 11.9 kg structure at 2 g, i.e. up to 0.025 N m per ms).
+    """
+    return np.array([1e-2**2, 1e-2**2, 1e-3**2, 1e-7**2, 1e-2**2])
+
+
+def default_p0(model: EstimatorModelParams) -> np.ndarray:
+    """Initial covariance: currents 0.5 A, speed 0.1 rad/s, position 1 mm, load 0.1 N m."""
+    return np.diag([0.5**2, 0.5**2, 0.1**2, (1e-3 / model.m_per_rad) ** 2, 0.1**2])
+
+
+# ---- the kernel object ------------------------------------------------------------------------
+
+
+class EstimatorKernel:
+    """An estimator's kind and arrays (``p, x, P, Q, R, aux``, float64, mutated in place by
+    :func:`estimate_step`), with a Python :meth:`step` and read-only accessors."""
+
+    def __init__(
+        self,
+        name: str,
+        kind: int,
+        model: EstimatorModelParams,
+        p: np.ndarray,
+        x: np.ndarray,
+        P: np.ndarray,
+        Q: np.ndarray,
+        R: np.ndarray,
+        aux: np.ndarray,
+    ) -> None:
+        self.name = name
+        self.kind = kind
+        self.model = model
+        self.p = p
+        self.x = x
+        self.P = P
+        self.Q = Q
+        self.R = R
+        self.aux = aux
+        self.fb = np.zeros(5)
+        self._u = np.zeros(lo.N_U)
+        self._y = np.zeros(lo.N_Y)
+        self._mask = np.zeros(lo.N_Y)
+        self._age = np.zeros(lo.N_Y)
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """(p, x, P, Q, R, aux) in the order estimate_step takes them."""
+        return self.p, self.x, self.P, self.Q, self.R, self.aux
+
+    def step(self, u: Any, y: Any, mask: Any, age: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
+        """One control step: predict with u, update with the channels in mask. Returns a copy
+        of fb = [x m, v m/s, a m/s^2, T_load N m, 1.0]."""
+        self._u[:] = u
+        self._y[:] = y
+        self._mask[:] = mask
+        self._age[:] = age
+        estimate_step(
+            self.kind, self.p, self.x, self.P, self.Q, self.R, self.aux,
+            self._u, self._y, self._mask, self._age, self.fb,
+        )
+        return self.fb.copy()
+
+    @property
+    def q_adapted(self) -> np.ndarray:
+        """Current (possibly adapted) process noise variances, a copy."""
+        return self.Q.copy()
+
+    @property
+    def r_adapted(self) -> np.ndarray:
+        """Current (possibly adapted) measurement noise variances, a copy."""
+        return self.R.copy()
+
+    @property
+    def repairs(self) -> int:
+        return int(self.aux[lo.A_REPAIRS])
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Counters and the last step's per-channel innovation statistics."""
+        a = self.aux
+        return {
+            "steps": int(a[lo.A_STEP]),
+            "repairs": int(a[lo.A_REPAIRS]),
+            "failed_steps": int(a[lo.A_FAILED_STEPS]),
+            "nan_skips": int(a[lo.A_NAN_SKIPS]),
+            "gate_rejects": int(a[lo.A_GATE_REJECTS]),
+            "stale_skips": int(a[lo.A_STALE_SKIPS]),
+            "adapt_steps": int(a[lo.A_ADAPT_STEPS]),
+            "innovation": a[lo.A_LAST_E : lo.A_LAST_E + 3].copy(),
+            "innovation_var": a[lo.A_LAST_S : lo.A_LAST_S + 3].copy(),
+            "used": a[lo.A_LAST_USED : lo.A_LAST_USED + 3].copy(),
+            "c_hat": a[lo.A_C_HAT : lo.A_C_HAT + 3].copy(),
+        }
+
+
+def _vector(name: str, v: Any, n: int, positive: bool) -> np.ndarray:
+    a = np.array(v, dtype=np.float64).reshape(-1)
+    if a.shape != (n,):
+        raise ConfigError(f"{name} has shape {a.shape}: expected ({n},); fix the value")
+    if not np.all(np.isfinite(a)) or (positive and np.any(a <= 0)):
+        raise ConfigError(
+            f"{name} = {a.tolist()}: expected {n} finite values"
+            + (" > 0" if positive else "") + "; fix the value"
+        )
+    return a
+
+
+def make_estimator(
+    name: str,
+    model: EstimatorModelParams,
+    q0: Any,
+    r0: Any,
+    x0: Any = None,
+    P0: Any = None,
+    ukf: UKFParams | None = None,
+    adaptive: AdaptiveParams | None = None,
+    robust: RobustParams | None = None,
+) -> EstimatorKernel:
+    """Build an estimator: ``name`` in {'none', 'ekf', 'ukf', 'aekf', 'aukf'}.
+
+    q0 (5,): per-step process noise variances of [id, iq, w, theta, T_load]; r0 (3,):
+    measurement noise variances [encoder m^2, camera m^2, accel (m/s^2)^2]; both are the
+    starting point of the adaptation for 'aekf'/'aukf' and fixed otherwise. x0 defaults to
+    zeros (table at rest at theta = 0), P0 to :func:`default_p0`.
+    """
+    if name not in ESTIMATOR_KINDS:
+        raise ConfigError(
+            f"estimator {name!r} is unknown; expected one of {', '.join(ESTIMATOR_KINDS)}"
+        )
+    if not isinstance(model, EstimatorModelParams):
+        raise ConfigError(f"model = {model!r}: expected an EstimatorModelParams")
+    ukf = ukf or UKFParams()
+    adaptive = adaptive or AdaptiveParams()
+    robust = robust or RobustParams()
+    q = _vector("q0", q0, lo.N_X, True)
+    r = _vector("r0", r0, lo.N_Y, True)
+    x = np.zeros(lo.N_X) if x0 is None else _vector("x0", x0, lo.N_X, False)
+    if P0 is None:
+        P = default_p0(model)
+    else:
+        P = np.array(P0, dtype=np.float64)
+        if P.shape == (lo.N_X,):
+            P = np.diag(P)
+        if P.shape != (lo.N_X, lo.N_X) or not np.all(np.isfinite(P)):
+            raise ConfigError(f"P0 has shape {P.shape}: expected finite (5, 5) or (5,)")
+        P = 0.5 * (P + P.T)
+        try:
+            np.linalg.cholesky(P)
+        except np.linalg.LinAlgError:
+            raise ConfigError("P0 is not positive definite; fix the value") from None
+    p = model.to_array()
+    p[lo.P_UKF_ALPHA] = ukf.alpha
+    p[lo.P_UKF_BETA] = ukf.beta
+    p[lo.P_UKF_KAPPA] = ukf.kappa
+    p[lo.P_ETA_R] = adaptive.eta_r
+    p[lo.P_ETA_Q] = adaptive.eta_q
+    p[lo.P_WIN + 0] = adaptive.window_encoder
+    p[lo.P_WIN + 1] = adaptive.window_camera
+    p[lo.P_WIN + 2] = adaptive.window_accel
+    p[lo.P_R_MIN : lo.P_R_MIN + 3] = r * adaptive.r_floor_rel
+    p[lo.P_R_MAX : lo.P_R_MAX + 3] = r * adaptive.r_ceiling_rel
+    p[lo.P_Q_MIN : lo.P_Q_MIN + 5] = q * adaptive.q_floor_rel
+    p[lo.P_Q_MAX : lo.P_Q_MAX + 5] = q * adaptive.q_ceiling_rel
+    p[lo.P_ADAPT_R] = 1.0 if adaptive.adapt_r else 0.0
+    p[lo.P_ADAPT_Q] = 1.0 if adaptive.adapt_q else 0.0
+    p[lo.P_MAX_LOG_STEP] = adaptive.max_log_step
+    p[lo.P_GATE] = robust.gate_nis
+    p[lo.P_GATE_RELEASE] = float(robust.gate_release)
+    p[lo.P_JITTER_REL] = robust.jitter_rel
+    aux = np.zeros(lo.N_AUX)
+    return EstimatorKernel(name, ESTIMATOR_KINDS[name], model, p, x, P, q.copy(), r.copy(), aux)
+
+
+def make_estimator_for_twin(name: str, cfg: Any, **settings: Any) -> EstimatorKernel:
+    """The runner's estimator: model from the twin's [motor], [screw], [stage]; r0 the twin's
+    true sensor variances; q0 :func:`default_q`. ``settings`` go to :func:`make_estimator`.
+
+    ``cfg`` is a :class:`shaketable.experiment.config.TwinConfig` (duck-typed here).
+    """
+    model = EstimatorModelParams.from_table_toml(
+        {"motor": to_mapping(cfg.motor), "screw": to_mapping(cfg.screw),
+         "stage": to_mapping(cfg.stage)}
+    )
+    enc = cfg.linear_encoder.variance_m2
+    enc = enc() if callable(enc) else enc
+    r0 = np.array([
+        float(enc),
+        float(cfg.camera.noise_m) ** 2,
+        float(cfg.accelerometer.noise_variance_m2_s4(0.0)),
+    ])
+    return make_estimator(name, model, default_q(), r0, **settings)

@@ -1,0 +1,74 @@
+"""Index layout of the flat float64 arrays the estimator kernels share with the runner.
+
+``p`` (parameters, read-only in the kernel) and ``aux`` (further mutable filter state) are
+flat arrays so that ``estimate_step`` compiles once and runs inside the runner's Numba loop.
+The factory (:mod:`shaketable.estimators.factory`) fills them; nothing else should need these
+indices except diagnostics and tests.
+"""
+
+from __future__ import annotations
+
+N_X = 5  # states [id A, iq A, w rad/s, theta rad, T_load N m]
+N_Y = 3  # channels [x_encoder m, x_camera m, a_accel m/s^2]
+N_U = 3  # inputs [vd_avg V, vq_avg V, iq_ref A]
+N_SIGMA = 2 * N_X + 1  # sigma points of the UKF (eq. 38)
+
+CH_ENCODER, CH_CAMERA, CH_ACCEL = 0, 1, 2
+
+# ---- p: the model (filled from EstimatorModelParams) ---------------------------------------
+P_R_OHM = 0
+P_LD_H = 1
+P_LQ_H = 2
+P_POLES = 3
+P_FLUX_WB = 4
+P_J_KG_M2 = 5  # reflected inertia on the motor shaft
+P_BETA_N_M_S = 6  # viscous damping
+P_L_M_PER_RAD = 7  # screw lead / (2 pi): table position per shaft angle
+P_DT_S = 8  # control / estimator period
+P_COUPLING = 9  # 1.0: dq cross-coupling p w L i on (the real model); 0.0: off (linear tests)
+# ---- p: the UKF (eq. 37) ---------------------------------------------------------------------
+P_UKF_ALPHA = 10
+P_UKF_BETA = 11
+P_UKF_KAPPA = 12
+# ---- p: the adaptive law (eqs. 41-63) ----------------------------------------------------------
+P_ETA_R = 13
+P_ETA_Q = 14
+P_WIN = 15  # 3 entries: window length M of each channel, in samples of that channel
+P_R_MIN = 18  # 3 entries: floor of each r_m
+P_R_MAX = 21  # 3 entries: ceiling of each r_m
+P_Q_MIN = 24  # 5 entries: floor of each q_n
+P_Q_MAX = 29  # 5 entries: ceiling of each q_n
+P_ADAPT_R = 34  # 1.0: adapt R
+P_ADAPT_Q = 35  # 1.0: adapt Q
+P_MAX_LOG_STEP = 36  # bound on |ln(r_new / r_old)| (and q) per adaptation step
+# ---- p: robustness --------------------------------------------------------------------------
+P_GATE = 37  # innovation gate on e_i^2 / S_ii (chi-square, 1 dof); 0.0 disables gating
+P_GATE_RELEASE = 38  # after this many consecutive rejections of a channel, accept again
+P_JITTER_REL = 39  # first jitter of a covariance repair, relative to the largest diagonal
+N_P = 40
+
+# ---- aux: counters and diagnostics -------------------------------------------------------------
+A_STEP = 0  # number of steps run
+A_REPAIRS = 1  # total covariance repairs
+A_NAN_SKIPS = 2  # measurements flagged present but NaN / inf (skipped)
+A_GATE_REJECTS = 3  # measurements rejected by the innovation gate
+A_STALE_SKIPS = 4  # delayed measurements older than the history buffer (skipped)
+A_ADAPT_STEPS = 5  # adaptation steps made (all channels)
+A_CONSEC_REJ = 6  # 3 entries: consecutive gate rejections per channel
+A_LAST_E = 9  # 3 entries: innovation e_i of the last step (eq. 41), NaN if channel unused
+A_LAST_S = 12  # 3 entries: predicted innovation variance S_ii of the last step
+A_LAST_USED = 15  # 3 entries: 1.0 if channel i was used in the last update
+A_WIN_COUNT = 18  # 3 entries: samples in each channel's window
+A_WIN_HEAD = 21  # 3 entries: next write position in each channel's window
+A_WIN_SUM = 24  # 3 entries: running sum of e^2 in each channel's window
+A_C_HAT = 27  # 3 entries: windowed innovation variance C_hat_ii (eq. 42)
+A_HIST_HEAD = 30  # next write position of the history ring buffer
+A_HIST_COUNT = 31  # entries in the history ring buffer
+A_LAST_U = 32  # 3 entries: last finite input (used when u is not finite)
+A_HAVE_U = 35  # 1.0 once a finite input was seen
+A_FAILED_STEPS = 36  # steps whose result was not finite and were rolled back
+A_HIST = 40  # history: N_HIST rows of [l theta_hat m, a_hat m/s^2] after each update
+N_HIST = 256  # 256 ms of history at 1 kHz: covers the camera latency (~60 ms) with margin
+W_MAX = 1024  # largest adaptation window per channel
+A_WIN = A_HIST + 2 * N_HIST  # windows: N_Y rows of W_MAX innovations squared
+N_AUX = A_WIN + N_Y * W_MAX

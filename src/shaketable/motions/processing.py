@@ -51,7 +51,7 @@ DEFAULTS: dict[str, float] = {
     "lowpass_hz": 25.0,
     "order": 4,
     "taper_s": 1.0,
-    "pad_s": 1.0,
+    "pad_s": 2.0,
 }
 
 

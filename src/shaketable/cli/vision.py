@@ -1,7 +1,250 @@
-"""``shaketable vision``: measure a video of the table's mark; render a run's video."""
+"""``shaketable vision``: measure a video of the table's mark; render a video to try it on."""
 
 from __future__ import annotations
 
+import json
+import math
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
 import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from shaketable.errors import ConfigError, VisionError
 
 app = typer.Typer(help="Camera displacement by image processing.", no_args_is_help=True)
+
+SYNTHETIC = ("sine", "chirp", "still")
+
+
+class Method(str, Enum):
+    paper = "paper"
+    subpixel = "subpixel"
+
+
+class Origin(str, Enum):
+    first = "first"
+    image = "image"
+
+
+@contextmanager
+def _progress(label: str) -> Iterator[Callable[[int, int], None]]:
+    """A rich progress bar on stderr when it is a terminal; a no-op otherwise."""
+    console = Console(stderr=True)
+    if not console.is_terminal:
+        yield lambda done, total: None
+        return
+    with Progress(
+        TextColumn(label),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total} frames"),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task(label, total=None)
+
+        def update(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield update
+
+
+@app.command("measure")
+def measure(
+    video: Path = typer.Argument(..., help="Video file (anything OpenCV reads)."),
+    mark_size_mm: tuple[float, float] = typer.Option(
+        ..., "--mark-size-mm", help="The mark's known size W H in mm (W along the motion)."
+    ),
+    method: Method = typer.Option(Method.subpixel, "--method", help="Centre-finding method."),
+    out: Path | None = typer.Option(
+        None, "--out", help="CSV time_s,x_mm,y_mm,valid (stdout when omitted and no --json)."
+    ),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+    mm_per_px: float | None = typer.Option(
+        None, "--mm-per-px", help="Pixel size on the screen; default: calibrate from the mark."
+    ),
+    origin: Origin = typer.Option(
+        Origin.first,
+        "--origin",
+        help="x/y relative to the first valid frame's centre, or to the image centre.",
+    ),
+    fps: float | None = typer.Option(None, "--fps", help="Frame rate (default: the file's)."),
+    calibration_frames: int = typer.Option(
+        30, "--calibration-frames", help="Frames at the start used for the mm/px calibration."
+    ),
+) -> None:
+    """Measure the mark's displacement in every frame of VIDEO (invalid frames: nan, valid=0)."""
+    from shaketable.vision.video import measure_video, write_csv
+
+    if calibration_frames < 1:
+        raise VisionError(f"--calibration-frames {calibration_frames}: expected >= 1")
+    with _progress("measuring") as update:
+        vm = measure_video(
+            video,
+            mark_size_mm[0],
+            mark_size_mm[1],
+            method=method.value,
+            calibration_frames=calibration_frames,
+            mm_per_px=mm_per_px,
+            origin=origin.value,
+            fps=fps,
+            progress=update,
+        )
+    if out is not None:
+        write_csv(out, vm)
+    elif not json_out:
+        write_csv(None, vm, sys.stdout)
+    if json_out:
+        xs = vm.x_mm[vm.valid]
+        summary = {
+            "video": str(video),
+            "frames": vm.frames,
+            "valid_frames": vm.valid_frames,
+            "fps": vm.fps,
+            "mm_per_px": vm.calibration.mm_per_px,
+            "mm_per_px_x": vm.calibration.mm_per_px_x,
+            "mm_per_px_y": vm.calibration.mm_per_px_y,
+            "mark_size_px": [vm.calibration.width_px, vm.calibration.height_px],
+            "calibration_frames": vm.calibration.frames_used,
+            "method": vm.method,
+            "origin": vm.origin,
+            "origin_px": list(vm.origin_px),
+            "x_mm_min": float(xs.min()),
+            "x_mm_max": float(xs.max()),
+            "invalid_reasons": vm.reason_counts(),
+            "out": str(out) if out is not None else None,
+        }
+        sys.stdout.write(json.dumps(summary) + "\n")
+    elif out is not None:
+        sys.stdout.write(
+            f"{vm.valid_frames}/{vm.frames} frames valid at {vm.fps:g} fps, "
+            f"{vm.calibration.mm_per_px:.5f} mm/px ({vm.method}) -> {out}\n"
+        )
+
+
+def _motion_history(
+    motion: str, duration: float | None, amplitude_mm: float, frequency_hz: float
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """(t_s, x_m, description) at 1 kHz for a synthetic motion name, a CSV, or a record."""
+    from shaketable.vision.video import read_displacement_csv
+
+    if motion in SYNTHETIC:
+        d = 5.0 if duration is None else duration
+        if not (math.isfinite(d) and d > 0):
+            raise VisionError(f"--duration {d!r}: expected a positive number of seconds")
+        if not (math.isfinite(frequency_hz) and frequency_hz > 0):
+            raise VisionError(f"--frequency-hz {frequency_hz!r}: expected a positive frequency")
+        t = np.arange(0.0, d + 1e-9, 1e-3)
+        a = amplitude_mm * 1e-3
+        if motion == "sine":
+            x = a * np.sin(2 * np.pi * frequency_hz * t)
+        elif motion == "chirp":
+            # linear sweep from frequency/10 to frequency over the duration
+            f0, f1 = 0.1 * frequency_hz, frequency_hz
+            x = a * np.sin(2 * np.pi * (f0 * t + 0.5 * (f1 - f0) / d * t**2))
+        else:
+            x = np.zeros_like(t)
+        return t, x, motion
+    if motion.lower().endswith(".csv") and Path(motion).is_file():
+        t, x = read_displacement_csv(motion)
+        return t, x, motion
+    # a ground-motion record: the table's reference displacement, scaled to the envelope
+    from shaketable.motions import library, processing, scaling
+
+    gm = library.load(motion)
+    ref = processing.process(gm, 1000.0, duration_s=duration)
+    fit = scaling.fit_scale(ref, scaling.default_envelope())
+    ref = scaling.apply(ref, fit.factor)
+    return np.asarray(ref.t_s), np.asarray(ref.x_m), f"{motion} x{fit.factor:.3g}"
+
+
+@app.command("render")
+def render(
+    out: Path = typer.Option(..., "--out", help="Video to write: .avi/.mkv (FFV1), .mp4."),
+    motion: str = typer.Option(
+        "sine",
+        "--motion",
+        help="sine, chirp, still, a built-in record name or record file (reference "
+        "displacement scaled to the table), or a CSV time_s,x_mm.",
+    ),
+    displacement: Path | None = typer.Option(
+        None, "--displacement", help="CSV time_s,x_mm (or x_m) history; overrides --motion."
+    ),
+    duration: float | None = typer.Option(
+        None, "--duration", help="Seconds (synthetic: default 5; records: crop)."
+    ),
+    amplitude_mm: float = typer.Option(20.0, "--amplitude-mm", help="Sine/chirp amplitude."),
+    frequency_hz: float = typer.Option(1.0, "--frequency-hz", help="Sine (chirp: final) Hz."),
+    seed: int = typer.Option(0, "--seed", help="Noise seed."),
+    fps: float = typer.Option(30.0, "--fps"),
+    exposure_s: float = typer.Option(0.008, "--exposure-s"),
+    width: int = typer.Option(640, "--width"),
+    height: int = typer.Option(480, "--height"),
+    mm_per_px: float = typer.Option(0.3125, "--mm-per-px", help="Pixel size on the screen."),
+    mark_size_mm: tuple[float, float] = typer.Option((40.0, 30.0), "--mark-size-mm"),
+    read_noise_dn: float = typer.Option(1.0, "--read-noise-dn"),
+    shot_noise_dn: float = typer.Option(0.02, "--shot-noise-dn", help="DN^2 per DN."),
+    gain: float = typer.Option(1.0, "--gain", help="Illumination gain."),
+    gradient_x: float = typer.Option(0.0, "--gradient-x", help="Relative light change in x."),
+    lighting_drift_per_s: float = typer.Option(0.0, "--lighting-drift-per-s"),
+    truth: Path | None = typer.Option(
+        None, "--truth", help="Also write the true positions: CSV time_s,x_mm (exposure mean)."
+    ),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Render a video of the mark riding on the table, for trying `vision measure` on."""
+    from shaketable.vision.render import CameraParams, SceneParams
+    from shaketable.vision.video import read_displacement_csv, render_video
+
+    if displacement is not None:
+        t, x = read_displacement_csv(displacement)
+        what = str(displacement)
+    else:
+        t, x, what = _motion_history(motion, duration, amplitude_mm, frequency_hz)
+    try:
+        camera = CameraParams(
+            width_px=width,
+            height_px=height,
+            mm_per_px=mm_per_px,
+            fps=fps,
+            exposure_s=exposure_s,
+            read_noise_dn=read_noise_dn,
+            shot_noise_dn=shot_noise_dn,
+            gain=gain,
+            gradient_x=gradient_x,
+            lighting_drift_per_s=lighting_drift_per_s,
+        )
+        scene = SceneParams(mark_width_mm=mark_size_mm[0], mark_height_mm=mark_size_mm[1])
+    except ConfigError as exc:
+        raise VisionError(f"render parameters: {exc}") from None
+    rng = np.random.default_rng(seed)
+    with _progress("rendering") as update:
+        rv = render_video(out, t, x, camera, rng, scene=scene, progress=update)
+    if truth is not None:
+        lines = ["time_s,x_mm"] + [
+            f"{tt:.6f},{xx * 1e3:.6f}" for tt, xx in zip(rv.t_s, rv.x_true_m, strict=True)
+        ]
+        truth.write_text("\n".join(lines) + "\n")
+    if json_out:
+        summary = {
+            "out": str(out),
+            "frames": int(rv.t_s.size),
+            "fps": fps,
+            "codec": rv.codec,
+            "motion": what,
+            "mm_per_px": mm_per_px,
+            "mark_size_mm": list(mark_size_mm),
+            "x_mm_min": float(rv.x_true_m.min() * 1e3),
+            "x_mm_max": float(rv.x_true_m.max() * 1e3),
+            "seed": seed,
+            "truth": str(truth) if truth is not None else None,
+        }
+        sys.stdout.write(json.dumps(summary) + "\n")
+    else:
+        sys.stdout.write(f"{rv.t_s.size} frames ({what}, {rv.codec}) -> {out}\n")

@@ -133,7 +133,9 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         with p.open("rb") as fh:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"configuration file {str(p)!r} is not valid TOML ({exc}); fix the file")
+        raise ConfigError(
+            f"configuration file {str(p)!r} is not valid TOML ({exc}); fix the file"
+        ) from None
 
 
 def merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:

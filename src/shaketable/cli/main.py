@@ -16,6 +16,18 @@ from shaketable.cli import run as run_cli
 from shaketable.cli import vision as vision_cli
 from shaketable.errors import ShaketableError
 
+try:  # typer >= 0.20 vendors its own copy of click; older ones use click itself.
+    from typer._click import exceptions as _tce
+except ImportError:  # pragma: no cover - depends on the installed typer
+    _tce = click.exceptions
+
+
+def _both(name: str) -> tuple[type[BaseException], ...]:
+    found = {getattr(mod, name, None) for mod in (click.exceptions, _tce)}
+    return tuple(c for c in found if isinstance(c, type))
+
+
+
 app = typer.Typer(
     name="shaketable",
     help="Digital twin, sensor fusion and fuzzy sliding-mode control of electric shaking tables.",
@@ -42,16 +54,20 @@ def main(argv: list[str] | None = None) -> None:
         app(args=argv, standalone_mode=False)
     except ShaketableError as exc:
         fail(str(exc))
-    except click.exceptions.NoArgsIsHelp:
+    except _both("NoArgsIsHelpError") + _both("NoArgsIsHelp") as exc:
+        ctx = getattr(exc, "ctx", None)
+        if ctx is not None:
+            sys.stdout.write(ctx.get_help() + "\n")
         raise SystemExit(0) from None
-    except click.UsageError as exc:
-        cmd = exc.ctx.command_path if exc.ctx is not None else "shaketable"
+    except _both("UsageError") as exc:
+        ctx = getattr(exc, "ctx", None)
+        cmd = ctx.command_path if ctx is not None else "shaketable"
         fail(f"{exc.format_message()} (see '{cmd} --help')")
-    except click.exceptions.Abort:
+    except (*_both("Abort"), typer.Abort):
         fail("interrupted", 130)
-    except click.exceptions.Exit as exc:
-        raise SystemExit(exc.exit_code) from None
-    except click.ClickException as exc:
+    except (*_both("Exit"), typer.Exit) as exc:
+        raise SystemExit(getattr(exc, "exit_code", 0)) from None
+    except _both("ClickException") as exc:
         fail(exc.format_message())
 
 

@@ -10,12 +10,12 @@ from pathlib import Path
 
 import typer
 
+from shaketable.errors import ConfigError
 from shaketable.experiment.config import load_config
 from shaketable.experiment.output import json_safe, write_run
 from shaketable.experiment.reference import prepare_reference
 from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, simulate
 from shaketable.experiment.summary import estimation_metrics, tracking_metrics
-from shaketable.errors import ConfigError
 from shaketable.params import to_mapping
 
 
@@ -90,11 +90,15 @@ def run(
     for extra in ("command_rms", "chattering_rms_10_15s", "command_unit", "command_hf_power_pct"):
         if extra in result.meta:
             summary[extra] = result.meta[extra]
-    config_used = {"run": {k: v for k, v in summary.items()
-                           if k in ("motion", "controller", "estimator", "structure", "seed",
-                                    "camera", "scale_factor", "binding_limit")},
-                   **to_mapping(cfg)}
-    write_run(result, out_dir, summary, config_used, plot=plot)
+    header = (
+        "The full configuration of this run; repeat it with\n"
+        f"  shaketable run --motion {motion} --controller {controller} --estimator {estimator}"
+        f"{' --structure' if structure else ''} --seed {seed} --camera {camera}"
+        f"{f' --duration {duration:g}' if duration is not None else ''}"
+        f" --scale {prepared.scale_factor!r} --config config.toml\n"
+        f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
+    )
+    write_run(result, out_dir, summary, to_mapping(cfg), plot=plot, header=header)
 
     if as_json:
         sys.stdout.write(json.dumps(json_safe(summary)) + "\n")

@@ -68,8 +68,12 @@ def json_safe(obj: Any) -> Any:
 
 
 def write_run(result: RunResult, out_dir: Path, metrics: dict[str, Any],
-              config: dict[str, Any], plot: bool = True) -> Path:
-    """Write the results folder; safe to call on a partial result."""
+              config: dict[str, Any], plot: bool = True, header: str = "") -> Path:
+    """Write the results folder; safe to call on a partial result.
+
+    ``config`` is the twin's full configuration (loadable again with ``--config``); ``header``
+    goes at the top of config.toml as comments (the command that made the run).
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     with h5py.File(out_dir / "signals.h5", "w") as h5:
         for name, values in result.signals.items():
@@ -80,7 +84,8 @@ def write_run(result: RunResult, out_dir: Path, metrics: dict[str, Any],
                 h5.attrs[k] = v
         h5.attrs["partial"] = bool(result.meta.get("partial", False))
     (out_dir / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2) + "\n")
-    (out_dir / "config.toml").write_text(to_toml(config))
+    comments = "".join(f"# {line}\n" for line in header.splitlines())
+    (out_dir / "config.toml").write_text(comments + to_toml(config))
     if plot and result.steps > 1:
         from shaketable.report.plots import tracking_figure
 

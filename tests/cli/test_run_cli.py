@@ -1,0 +1,89 @@
+"""`shaketable run` end to end: the JSON contract, the results folder, bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import pytest
+
+REQUIRED_KEYS = {
+    "motion", "controller", "estimator", "structure", "seed", "scale_factor", "binding_limit",
+    "rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2",
+    "nrmse_displacement_pct", "nrmse_velocity_pct", "nrmse_acceleration_pct",
+    "max_abs_displacement_mm", "safety_stop", "steps", "wall_time_s", "out_dir",
+}
+
+
+def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "shaketable.cli.main", *args],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_run_json_and_results_folder(tmp_path):
+    out = tmp_path / "r"
+    p = _cli("run", "--duration", "6", "--seed", "3", "--json", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)  # exactly one JSON object on stdout
+    assert set(data) >= REQUIRED_KEYS
+    assert data["motion"].startswith("kobe") and data["seed"] == 3
+    assert data["safety_stop"] is None and data["steps"] > 6000
+    assert data["binding_limit"] in {"stroke", "velocity", "acceleration", "current"}
+    for f in ("signals.h5", "metrics.json", "config.toml", "tracking.png"):
+        assert (out / f).is_file(), f
+    with h5py.File(out / "signals.h5") as h5:
+        assert h5["x_m"].shape == (data["steps"],)
+        assert h5["x_m"].attrs["unit"] == "m"
+    # the configuration written back reproduces the run
+    again = _cli("run", "--duration", "6", "--seed", "3", "--json", "--no-plot",
+                 "--config", str(out / "config.toml"), "--out", str(tmp_path / "r2"))
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["rmse_velocity_mm_s"] == data["rmse_velocity_mm_s"]
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (("run", "--bogus"), "No such option"),
+        (("run", "--controller", "lqr"), "controller 'lqr'"),
+        (("run", "--scale", "50", "--duration", "5"), "--scale"),
+        (("run", "--scale", "-1"), "--scale"),
+        (("run", "--duration", "0"), "--duration"),
+        (("run", "--motion", "no/such/file.AT2"), "not found"),
+        (("run", "--motion", "atlantis-1999"), "motions list"),
+    ],
+)
+def test_bad_input_gives_one_line_and_exit_2(args, needle):
+    p = _cli(*args)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
+    assert needle in lines[0]
+    assert "Traceback" not in p.stderr
+
+
+def test_unknown_configuration_key(tmp_path):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[motor]\nresistanse_ohm = 1.0\n")
+    p = _cli("run", "--config", str(cfg))
+    assert p.returncode == 2
+    assert "resistanse_ohm" in p.stderr and "[motor]" in p.stderr
+    cfg.write_text("[nonsense]\nx = 1\n")
+    p = _cli("run", "--config", str(cfg))
+    assert p.returncode == 2 and "nonsense" in p.stderr
+    cfg.write_text("[motor]\nresistance_ohm = -1.0\n")
+    p = _cli("run", "--config", str(cfg))
+    assert p.returncode == 2 and "resistance_ohm" in p.stderr
+
+
+def test_shared_records_run_bare_and_with_structure(kobe_at2, chalfant_at2, tmp_path):
+    for rec in (kobe_at2, chalfant_at2):
+        p = _cli("run", "--motion", str(rec), "--structure", "--duration", "8", "--json",
+                 "--no-plot", "--out", str(tmp_path / rec.stem))
+        assert p.returncode == 0, p.stderr
+        d = json.loads(p.stdout)
+        assert d["structure"] is True and d["safety_stop"] is None
+        assert d["max_abs_displacement_mm"] < 90.0

@@ -7,7 +7,7 @@ import math
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 
 import numpy as np
@@ -22,12 +22,12 @@ app = typer.Typer(help="Camera displacement by image processing.", no_args_is_he
 SYNTHETIC = ("sine", "chirp", "still")
 
 
-class Method(str, Enum):
+class Method(StrEnum):
     paper = "paper"
     subpixel = "subpixel"
 
 
-class Origin(str, Enum):
+class Origin(StrEnum):
     first = "first"
     image = "image"
 

@@ -83,9 +83,7 @@ class RenderedCamera:
         render = dict(render or {})
         bad = sorted(set(render) - {"camera", "scene"})
         if bad:
-            raise ConfigError(
-                f"unknown render key {bad[0]!r}; valid keys: camera, scene"
-            )
+            raise ConfigError(f"unknown render key {bad[0]!r}; valid keys: camera, scene")
         cam = from_mapping(CameraParams, render.get("camera", {}), "camera.render.camera")
         timing = {k: float(camera_section[k]) for k in _TIMING_KEYS if k in camera_section}
         cam = replace(cam, **timing)

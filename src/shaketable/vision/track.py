@@ -77,7 +77,9 @@ def _dark_mask(frame: np.ndarray, threshold: float | None, min_contrast_dn: floa
     return t, mask, ""
 
 
-def _bbox_reason(mask: np.ndarray, shape: tuple[int, int]) -> tuple[tuple[int, int, int, int], int, str]:
+def _bbox_reason(
+    mask: np.ndarray, shape: tuple[int, int]
+) -> tuple[tuple[int, int, int, int], int, str]:
     area = int(cv2.countNonZero(mask))
     if area == 0:
         return (0, 0, 0, 0), 0, "no mark (no dark pixels)"
@@ -240,7 +242,7 @@ def measure_subpixel(
     bxs = float(np.dot(u, cols_m) / np.dot(u, u))
     bys = float(np.dot(v, rows_m) / np.dot(v, v)) if v.size > 1 else 0.0
     dark_x = b0 + bxs * (np.arange(rw) - 0.5 * (cx0 + cx1 - 1))
-    dark = (dark_x[None, :] + bys * (np.arange(rh) - 0.5 * (cy0 + cy1 - 1))[:, None])
+    dark = dark_x[None, :] + bys * (np.arange(rh) - 0.5 * (cy0 + cy1 - 1))[:, None]
     span = bg - dark.astype(np.float32)
     if float(span.min()) < 0.1 * float(bg.mean()):
         return _invalid("mark not darker than the screen by 10 %", t)

@@ -299,8 +299,5 @@ def read_displacement_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             "time_s and x_mm (or x_m); fix the header"
         )
     t = data[:, header.index("time_s")]
-    if "x_mm" in header:
-        x = data[:, header.index("x_mm")] * MM
-    else:
-        x = data[:, header.index("x_m")]
+    x = data[:, header.index("x_mm")] * MM if "x_mm" in header else data[:, header.index("x_m")]
     return t, x

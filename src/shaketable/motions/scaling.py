@@ -175,22 +175,35 @@ def fit_scale(ref: Reference, envelope: Envelope) -> ScaleFit:
     model = envelope.current_model
     if model is not None:
         i_max = limits["current"]
+        # Friction alone: the current to slide at a tenth of the velocity limit with no
+        # acceleration (well above any friction smoothing scale). If that exceeds the limit the
+        # table cannot follow any useful motion, however small the scale.
+        v_probe = np.array([-0.1, 0.1]) * envelope.max_velocity_m_s
+        i_fric = float(np.max(np.abs(np.asarray(model(np.zeros(2), v_probe), dtype=float))))
+        if not i_fric <= i_max:
+            raise LimitError(
+                f"friction alone needs {i_fric:.3g} A to slide the table at "
+                f"{v_probe[1]:.3g} m/s, above the current limit {i_max:g} A, so no scale of "
+                f"{ref.name!r} fits; raise max_current_a or check the friction model"
+            )
         if _current_peak(model, ref, factor) > i_max:
-            lo, hi = factor * 1e-6, factor
-            if _current_peak(model, ref, lo) > i_max:
-                raise LimitError(
-                    f"reference {ref.name!r} needs {_current_peak(model, ref, lo):.3g} A even at "
-                    f"{lo:.2g} x its amplitude, above the current limit {i_max:g} A (friction "
-                    "alone exceeds it): no scale fits; raise max_current_a or reduce friction"
-                )
+            lo, hi = 0.0, factor
             # Invariant: lo fits, hi does not. The peak current grows with k (inertia and
             # viscous friction are linear in k, Coulomb friction is constant), so bisect.
-            while hi - lo > _BISECT_RTOL * hi:
+            for _ in range(200):  # bounded: a pathological model must not hang the fit
+                if hi - lo <= _BISECT_RTOL * hi:
+                    break
                 mid = 0.5 * (lo + hi)
                 if _current_peak(model, ref, mid) <= i_max:
                     lo = mid
                 else:
                     hi = mid
+            if lo <= 0.0:
+                raise LimitError(
+                    f"reference {ref.name!r} exceeds the current limit {i_max:g} A at every "
+                    f"scale down to {hi:.3g}; no scale fits: raise max_current_a or check the "
+                    "current model"
+                )
             factor, binding = lo, "current"
 
     return ScaleFit(
@@ -203,22 +216,24 @@ def fit_scale(ref: Reference, envelope: Envelope) -> ScaleFit:
 
 def check(ref: Reference, envelope: Envelope, factor: float) -> dict[str, float]:
     """Check ``factor * ref`` against every limit; return its peaks, else raise LimitError
-    naming the first violated limit, the peak, the limit and the fix."""
+    naming the most exceeded limit, the peak, the limit and the fix."""
     require_positive("scale factor", factor)
     limits = envelope.limits()
     pk = peaks(ref, envelope, factor)
-    for key in LIMITS:
-        if key in limits and pk[key] > limits[key]:
-            try:
-                hint = f"at most {fit_scale(ref, envelope).factor:.4g}"
-            except LimitError:
-                hint = "none fits"
-            what = "stroke (with margin)" if key == "stroke" else key
-            raise LimitError(
-                f"scale {factor:g} takes {ref.name!r} to a peak {key} of {pk[key]:.4g} "
-                f"{LIMITS[key]}, above the table's {what} limit {limits[key]:.4g} {LIMITS[key]}; "
-                f"use a smaller --scale ({hint}) or omit it to fit automatically"
-            )
+    over = {k: pk[k] / limits[k] for k in LIMITS if k in limits and pk[k] > limits[k]}
+    if over:
+        # Name the worst violation: it is the one a smaller scale must cure first.
+        key = max(over, key=lambda k: over[k])
+        try:
+            hint = f"at most {fit_scale(ref, envelope).factor:.4g}"
+        except LimitError:
+            hint = "none fits"
+        what = "stroke (with margin)" if key == "stroke" else key
+        raise LimitError(
+            f"scale {factor:g} takes {ref.name!r} to a peak {key} of {pk[key]:.4g} "
+            f"{LIMITS[key]}, above the table's {what} limit {limits[key]:.4g} {LIMITS[key]}; "
+            f"use a smaller --scale ({hint}) or omit it to fit automatically"
+        )
     return pk
 
 

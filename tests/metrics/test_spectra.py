@@ -26,15 +26,18 @@ def test_psa_matches_a_direct_integration():
     t, a = _record()
     for period in (0.1, 0.5, 1.5):
         w, z = 2 * math.pi / period, 0.05
-        sol = solve_ivp(lambda tt, y: [y[1], -np.interp(tt, t, a) - 2 * z * w * y[1] - w * w * y[0]],
-                        (0, t[-1]), [0, 0], t_eval=t, rtol=1e-9, atol=1e-12, max_step=5e-4)
+
+        def rhs(tt, y, w=w, z=z):
+            return [y[1], -np.interp(tt, t, a) - 2 * z * w * y[1] - w * w * y[0]]
+
+        sol = solve_ivp(rhs, (0, t[-1]), [0, 0], t_eval=t, rtol=1e-9, atol=1e-12, max_step=5e-4)
         direct = w * w * np.max(np.abs(sol.y[0]))
         ours = pseudo_acceleration_spectrum(a, 1e-3, np.array([period]))[0]
         assert ours == pytest.approx(direct, rel=2e-3)
 
 
 def test_psa_tends_to_pga_at_short_periods():
-    t, a = _record()
+    _, a = _record()
     psa = pseudo_acceleration_spectrum(a, 1e-3, np.array([0.01]))[0]
     assert psa == pytest.approx(np.max(np.abs(a)), rel=0.03)
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from shaketable.errors import ConfigError
+from shaketable.errors import ConfigError, VisionError
 from shaketable.params import from_mapping
 from shaketable.vision.calibrate import Calibration, calibrate
 from shaketable.vision.render import MM, CameraParams, SceneParams, render_frame
@@ -51,9 +51,15 @@ class RenderedCamera:
         self.exposure_s = self.camera.exposure_s
         self._measure = METHODS[method]
         ref = render_frame(self.camera, self.scene, 0.0, None)
-        self.calibration: Calibration = calibrate(
-            ref, self.scene.mark_width_mm, self.scene.mark_height_mm
-        )
+        try:
+            self.calibration: Calibration = calibrate(
+                ref, self.scene.mark_width_mm, self.scene.mark_height_mm
+            )
+        except VisionError as exc:
+            raise ConfigError(
+                f"the rendered mark at table zero is not measurable ({exc}); fix the "
+                "camera/scene parameters (mark size, offset, field of view)"
+            ) from None
         m0 = self._measure(ref, expected_px=self.calibration.expected_px)
         if not m0.valid:
             raise ConfigError(
@@ -89,6 +95,18 @@ class RenderedCamera:
         cam = replace(cam, **timing)
         scene = from_mapping(SceneParams, render.get("scene", {}), "camera.render.scene")
         return cls(cam, scene, method)
+
+    @classmethod
+    def from_camera_params(
+        cls,
+        params: Any,
+        render: Mapping[str, Any] | None = None,
+        method: str = "subpixel",
+    ) -> RenderedCamera:
+        """Build from ``shaketable.sensors.camera.CameraParams`` (or anything with ``fps``,
+        ``latency_s`` and ``exposure_s``); render parameters as in :meth:`from_config`."""
+        section = {k: getattr(params, k) for k in _TIMING_KEYS}
+        return cls.from_config(section, render, method)
 
     def measure(self, positions_m: np.ndarray, rng: np.random.Generator) -> float:
         """Render the frame blurred over ``positions_m`` (the table's true position at 1 kHz

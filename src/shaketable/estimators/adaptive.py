@@ -103,16 +103,19 @@ def adapt(
     e: np.ndarray,
     S: np.ndarray,
     Hsel: np.ndarray,
+    gq: np.ndarray,
 ) -> None:
     """Adapt R (eq. 45) and Q (eq. 44) in place from the channels used at this step.
 
     S is the predicted innovation covariance of the used channels (m x m, R included),
-    computed with the R and Q in force before this call; Hsel their sensitivity rows (m x 5).
+    computed with the R and Q in force before this call; Hsel their sensitivity rows (m x 5);
+    gq a scratch vector (5,).
     """
     adapt_r = p[lo.P_ADAPT_R] > 0.5
     adapt_q = p[lo.P_ADAPT_Q] > 0.5
     max_log = p[lo.P_MAX_LOG_STEP]
-    gq = np.zeros(lo.N_X)
+    for n in range(lo.N_X):
+        gq[n] = 0.0
     any_q = False
     for a in range(m):
         c = idx[a]

@@ -107,6 +107,7 @@ def gate_channels(
     S: np.ndarray,
     PHt: np.ndarray,
     Hsel: np.ndarray,
+    keep: np.ndarray,
 ) -> int:
     """Drop channels whose normalised innovation e_i^2 / S_ii exceeds the gate; compact.
 
@@ -116,7 +117,6 @@ def gate_channels(
     """
     gate = p[lo.P_GATE]
     release = p[lo.P_GATE_RELEASE]
-    keep = np.empty(3, dtype=np.int64)
     k = 0
     for a in range(m):
         c = idx[a]
@@ -161,12 +161,14 @@ def apply_update(
     PHt: np.ndarray,
     Hsel: np.ndarray,
     joseph: bool,
+    work: np.ndarray,
 ) -> int:
     """x = xp + K e (eq. 33), K = PHt S^-1 (eq. 31 without its stray F; UKF: Pxy Pyy^-1).
 
     ``joseph``: EKF, P = (I - K H) Pp (I - K H)^T + K R K^T (eq. 34 in Joseph form, which
     stays symmetric positive semi-definite under rounding); else the UKF form
-    P = Pp - K S K^T (eq. 40). Returns the number of covariance repairs.
+    P = Pp - K S K^T (eq. 40). work: scratch (>= 5, >= 5, >= 5). Returns the number of
+    covariance repairs.
     """
     n = lo.N_X
     repairs = 0
@@ -176,14 +178,14 @@ def apply_update(
             for j in range(n):
                 P[i, j] = Pp[i, j]
         return 0
-    Ls = np.empty((3, 3))
+    Ls = work[0, :3, :3]
     repairs += repair_spd(S, Ls, m, p[lo.P_JITTER_REL])
     # K^T = S^-1 PHt^T  (S symmetric)
-    B = np.empty((3, n))
+    B = work[1, :3, :n]
     for a in range(m):
         for j in range(n):
             B[a, j] = PHt[j, a]
-    Kt = np.empty((3, n))
+    Kt = work[2, :3, :n]
     cholesky_solve(Ls, B, Kt, m, n)
     for i in range(n):
         s = xp[i]
@@ -191,14 +193,14 @@ def apply_update(
             s += Kt[a, i] * e[a]
         x[i] = s
     if joseph:
-        IKH = np.empty((n, n))
+        IKH = work[3, :n, :n]
         for i in range(n):
             for j in range(n):
                 s = 1.0 if i == j else 0.0
                 for a in range(m):
                     s -= Kt[a, i] * Hsel[a, j]
                 IKH[i, j] = s
-        T = np.empty((n, n))
+        T = work[4, :n, :n]
         for i in range(n):
             for j in range(n):
                 s = 0.0

@@ -39,35 +39,43 @@ def ekf_step(
     """
     n = lo.N_X
     repairs = 0
-    x_old = x.copy()
-    P_old = P.copy()
-    uu = np.empty(lo.N_U)
+    # one allocation per step; every matrix below is a view into it
+    W = np.empty((16, 5, 5))
+    ib = np.empty(6, dtype=np.int64)
+    idx = ib[0:3]
+    keep = ib[3:6]
+    x_old = W[0, 0]
+    P_old = W[1]
+    for i in range(n):
+        x_old[i] = x[i]
+        for j in range(n):
+            P_old[i, j] = P[i, j]
+    uu = W[0, 1, :3]
     resolve_input(aux, u, uu)
 
     # ---- predict: x = f(x, u) by RK4 (eq. 28), F its exact Jacobian (eq. 35)
-    xp = np.empty(n)
-    F = np.empty((n, n))
+    xp = W[0, 2]
+    F = W[2]
     rk4_step_jacobian(p, x, uu, xp, F)
-    Pp = np.empty((n, n))
-    tmp = np.empty((n, n))
+    Pp = W[3]
+    tmp = W[4]
     sandwich(F, P, Pp, tmp, n)  # eq. 29
     for i in range(n):
         Pp[i, i] += Q[i]
-    Lp = np.empty((n, n))
+    Lp = W[5]
     repairs += repair_spd(Pp, Lp, n, p[lo.P_JITTER_REL])
 
     # ---- predicted measurements (eq. 32) and H at the prediction (eq. 36)
-    yhat = np.empty(lo.N_Y)
+    yhat = W[0, 3, :3]
     measure(p, xp, yhat)
-    Hf = np.empty((lo.N_Y, n))
+    Hf = W[6, :3, :]
     measure_jacobian(p, xp, Hf)
-    idx = np.empty(3, dtype=np.int64)
-    e = np.empty(3)
+    e = W[0, 4, :3]
     m = select_channels(p, aux, y, mask, age, yhat, idx, e)
 
-    Hsel = np.empty((3, n))
-    PHt = np.empty((n, 3))
-    S = np.empty((3, 3))
+    Hsel = W[7, :3, :]
+    PHt = W[8, :, :3]
+    S = W[9, :3, :3]
     for a in range(m):
         for j in range(n):
             Hsel[a, j] = Hf[idx[a], j]
@@ -84,15 +92,15 @@ def ekf_step(
                 s += Hsel[a, t] * PHt[t, b]
             S[a, b] = s
         S[a, a] += R[idx[a]]  # eq. 30
-    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel)
+    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep)
 
     # ---- update (eqs. 31, 33, 34)
-    repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, True)
-    Lc = np.empty((n, n))
+    repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, True, W[10:15])
+    Lc = W[15]
     repairs += repair_spd(P, Lc, n, p[lo.P_JITTER_REL])
 
     if adaptive and m > 0:
-        adapt(p, aux, Q, R, m, idx, e, S, Hsel)
+        adapt(p, aux, Q, R, m, idx, e, S, Hsel, W[6, 4])
 
     repairs += finish_step(p, aux, x, P, x_old, P_old, Q)
     aux[lo.A_REPAIRS] += repairs

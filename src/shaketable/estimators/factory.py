@@ -82,7 +82,7 @@ class AdaptiveParams:
     eta_r: float = 0.1  # the paper's suggestion
     eta_q: float = 0.1
     window_encoder: int = 200
-    window_camera: int = 30
+    window_camera: int = 60
     window_accel: int = 200
     adapt_r: bool = True
     adapt_q: bool = True

@@ -249,24 +249,66 @@ def deriv_jacobian(p: np.ndarray, x: np.ndarray, A: np.ndarray) -> None:
 @njit(cache=True)
 def rk4_step(p: np.ndarray, x: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
     """One classical RK4 step of length dt with u held: out = f(x, u) (eq. 25's f)."""
+    work = np.empty((5, 5))
+    rk4_step_w(p, x, u, out, work)
+
+
+@njit(cache=True)
+def _rates(
+    R: float, iLd: float, iLq: float, Ld: float, Lq: float, pp: float, lam: float, c: float,
+    iJ: float, beta: float, i_d: float, i_q: float, w: float, tl: float, vd: float, vq: float,
+) -> tuple[float, float, float]:
+    """(did/dt, diq/dt, dw/dt) of :func:`deriv` in scalars (dtheta/dt = w, dT_load/dt = 0)."""
+    did = (vd - R * i_d + c * pp * w * Lq * i_q) * iLd
+    diq = (vq - R * i_q - pp * w * (c * Ld * i_d + lam)) * iLq
+    dw = (1.5 * pp * (lam * i_q + (Ld - Lq) * i_d * i_q) - beta * w - tl) * iJ
+    return did, diq, dw
+
+
+@njit(cache=True)
+def rk4_step_w(
+    p: np.ndarray, x: np.ndarray, u: np.ndarray, out: np.ndarray, work: np.ndarray
+) -> None:
+    """:func:`rk4_step` without allocation: the four stages in scalars (registers), the
+    structure used (theta integrates w, T_load is constant over the step). ``work`` is
+    unused (kept for a uniform signature)."""
     h = p[lo.P_DT_S]
-    k1 = np.empty(5)
-    k2 = np.empty(5)
-    k3 = np.empty(5)
-    k4 = np.empty(5)
-    xs = np.empty(5)
-    deriv(p, x, u, k1)
-    for i in range(5):
-        xs[i] = x[i] + 0.5 * h * k1[i]
-    deriv(p, xs, u, k2)
-    for i in range(5):
-        xs[i] = x[i] + 0.5 * h * k2[i]
-    deriv(p, xs, u, k3)
-    for i in range(5):
-        xs[i] = x[i] + h * k3[i]
-    deriv(p, xs, u, k4)
-    for i in range(5):
-        out[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    R = p[lo.P_R_OHM]
+    Ld = p[lo.P_LD_H]
+    Lq = p[lo.P_LQ_H]
+    pp = p[lo.P_POLES]
+    lam = p[lo.P_FLUX_WB]
+    c = p[lo.P_COUPLING]
+    beta = p[lo.P_BETA_N_M_S]
+    iLd = 1.0 / Ld
+    iLq = 1.0 / Lq
+    iJ = 1.0 / p[lo.P_J_KG_M2]
+    vd = u[0]
+    vq = u[1]
+    i_d = x[0]
+    i_q = x[1]
+    w = x[2]
+    tl = x[4]
+    hh = 0.5 * h
+    a1, b1, c1 = _rates(R, iLd, iLq, Ld, Lq, pp, lam, c, iJ, beta, i_d, i_q, w, tl, vd, vq)
+    w2 = w + hh * c1
+    a2, b2, c2 = _rates(
+        R, iLd, iLq, Ld, Lq, pp, lam, c, iJ, beta, i_d + hh * a1, i_q + hh * b1, w2, tl, vd, vq
+    )
+    w3 = w + hh * c2
+    a3, b3, c3 = _rates(
+        R, iLd, iLq, Ld, Lq, pp, lam, c, iJ, beta, i_d + hh * a2, i_q + hh * b2, w3, tl, vd, vq
+    )
+    w4 = w + h * c3
+    a4, b4, c4 = _rates(
+        R, iLd, iLq, Ld, Lq, pp, lam, c, iJ, beta, i_d + h * a3, i_q + h * b3, w4, tl, vd, vq
+    )
+    h6 = h / 6.0
+    out[0] = i_d + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    out[1] = i_q + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+    out[2] = w + h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+    out[3] = x[3] + h6 * (w + 2.0 * w2 + 2.0 * w3 + w4)
+    out[4] = tl
 
 
 @njit(cache=True)
@@ -280,16 +322,17 @@ def rk4_step_jacobian(
     filter actually uses, not of a continuous-time approximation.
     """
     h = p[lo.P_DT_S]
-    k1 = np.empty(5)
-    k2 = np.empty(5)
-    k3 = np.empty(5)
-    k4 = np.empty(5)
-    xs = np.empty(5)
-    A = np.empty((5, 5))
-    D1 = np.empty((5, 5))
-    D2 = np.empty((5, 5))
-    D3 = np.empty((5, 5))
-    D4 = np.empty((5, 5))
+    work = np.empty((11, 5, 5))
+    k1 = work[0, 0]
+    k2 = work[0, 1]
+    k3 = work[0, 2]
+    k4 = work[0, 3]
+    xs = work[0, 4]
+    A = work[1]
+    D1 = work[2]
+    D2 = work[3]
+    D3 = work[4]
+    D4 = work[5]
     # stage 1
     deriv(p, x, u, k1)
     deriv_jacobian(p, x, D1)

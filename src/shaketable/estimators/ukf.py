@@ -16,7 +16,7 @@ from shaketable.estimators.common import (
     select_channels,
 )
 from shaketable.estimators.linalg import cholesky_solve, repair_spd
-from shaketable.estimators.model import accel_m_s2, rk4_step
+from shaketable.estimators.model import accel_m_s2, rk4_step_w
 from shaketable.estimators.sigma_points import merwe_weights, sigma_points
 
 
@@ -42,35 +42,47 @@ def ukf_step(
     n = lo.N_X
     ns = lo.N_SIGMA
     repairs = 0
-    x_old = x.copy()
-    P_old = P.copy()
-    uu = np.empty(lo.N_U)
+    # one allocation per step; every array below is a view into it
+    W = np.empty((17, ns, n))
+    ib = np.empty(6, dtype=np.int64)
+    idx = ib[0:3]
+    keep = ib[3:6]
+    x_old = W[0, 0]
+    P_old = W[1, :n, :]
+    for i in range(n):
+        x_old[i] = x[i]
+        for j in range(n):
+            P_old[i, j] = P[i, j]
+    uu = W[0, 1, :3]
     resolve_input(aux, u, uu)
-    Wm = np.empty(ns)
-    Wc = np.empty(ns)
+    Wm = W[2, :, 0]
+    Wc = W[2, :, 1]
     spread = merwe_weights(p, Wm, Wc)
     jitter = p[lo.P_JITTER_REL]
 
     # ---- sigma points of the posterior (eq. 38), through the RK4 model
-    Lf = np.empty((n, n))
+    Lf = W[3, :n, :]
     repairs += repair_spd(P, Lf, n, jitter)
-    chi = np.empty((ns, n))
+    chi = W[4]
     sigma_points(x, Lf, spread, chi)
-    xs = np.empty(n)
-    out = np.empty(n)
+    xs = W[0, 2]
+    out = W[0, 3]
+    rk_work = W[5, :n, :]
     for i in range(ns):
         for j in range(n):
             xs[j] = chi[i, j]
-        rk4_step(p, xs, uu, out)
+        rk4_step_w(p, xs, uu, out, rk_work)
         for j in range(n):
             chi[i, j] = out[j]
     # ---- predicted mean and covariance (eq. 39)
-    xp = np.zeros(n)
+    xp = W[0, 4]
+    xp[:] = 0.0
     for i in range(ns):
         for j in range(n):
             xp[j] += Wm[i] * chi[i, j]
-    Pp = np.zeros((n, n))
-    d = np.empty(n)
+    Pp = W[6, :n, :]
+    Pp[:, :] = 0.0
+    d = W[0, 5]
     for i in range(ns):
         for j in range(n):
             d[j] = chi[i, j] - xp[j]
@@ -83,32 +95,34 @@ def ukf_step(
             Pp[k, j] = Pp[j, k]
         Pp[j, j] += Q[j]
     # redraw the points from (xp, Pp) so that Q reaches the measurement statistics (as FilterPy)
-    Lp = np.empty((n, n))
+    Lp = W[7, :n, :]
     repairs += repair_spd(Pp, Lp, n, jitter)
     sigma_points(xp, Lp, spread, chi)
 
     # ---- predicted measurements (eq. 39): [l theta, l theta, l dw/dt] at each point
     lm = p[lo.P_L_M_PER_RAD]
-    Y = np.empty((ns, lo.N_Y))
+    Y = W[8, :, :3]
     for i in range(ns):
         for j in range(n):
             xs[j] = chi[i, j]
         Y[i, 0] = lm * xs[3]
         Y[i, 1] = Y[i, 0]
         Y[i, 2] = accel_m_s2(p, xs)
-    yhat = np.zeros(lo.N_Y)
+    yhat = W[0, 6, :3]
+    yhat[:] = 0.0
     for i in range(ns):
         for c in range(lo.N_Y):
             yhat[c] += Wm[i] * Y[i, c]
 
-    idx = np.empty(3, dtype=np.int64)
-    e = np.empty(3)
+    e = W[0, 7, :3]
     m = select_channels(p, aux, y, mask, age, yhat, idx, e)
 
     # ---- Pyy and Pxy of the channels present (eq. 40; weights W^c, see docs/estimation.md)
-    S = np.zeros((3, 3))
-    PHt = np.zeros((n, 3))
-    dy = np.empty(3)
+    S = W[9, :3, :3]
+    S[:, :] = 0.0
+    PHt = W[10, :n, :3]
+    PHt[:, :] = 0.0
+    dy = W[0, 8, :3]
     for i in range(ns):
         w = Wc[i]
         for a in range(m):
@@ -120,22 +134,23 @@ def ukf_step(
                 PHt[j, a] += w * (chi[i, j] - xp[j]) * dy[a]
     for a in range(m):
         S[a, a] += R[idx[a]]
-    Hsel = np.zeros((3, n))  # filled below for the adaptation only
-    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel)
+    Hsel = W[11, :3, :]  # filled below for the adaptation only
+    Hsel[:, :] = 0.0
+    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep)
 
     # ---- update: K = Pxy Pyy^-1, x = xp + K e, P = Pp - K Pyy K^T (eq. 40)
-    repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, False)
-    Lc = np.empty((n, n))
+    repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, False, W[12:17, :n, :n])
+    Lc = W[3, :n, :]
     repairs += repair_spd(P, Lc, n, jitter)  # P - K Pyy K^T can lose definiteness by rounding
 
     if adaptive and m > 0:
         # statistical linearisation H = Pxy^T Pp^-1 (Pp symmetric: H^T = Pp^-1 Pxy)
-        Ht = np.empty((n, 3))
+        Ht = W[5, :n, :3]
         cholesky_solve(Lp, PHt, Ht, n, m)
         for a in range(m):
             for j in range(n):
                 Hsel[a, j] = Ht[j, a]
-        adapt(p, aux, Q, R, m, idx, e, S, Hsel)
+        adapt(p, aux, Q, R, m, idx, e, S, Hsel, W[0, 9])
 
     repairs += finish_step(p, aux, x, P, x_old, P_old, Q)
     aux[lo.A_REPAIRS] += repairs

@@ -9,7 +9,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from shaketable.controllers.fsmc import fsmc_step
 from shaketable.controllers.pid import pid_step
+from shaketable.controllers.sliding_mode import smc_sign_step, smc_step
 
 CTRL_PID, CTRL_SMC, CTRL_SMC_SIGN, CTRL_FSMC = 0, 1, 2, 3
 
@@ -21,4 +23,10 @@ def control_step(
     """Torque command T* (N m) of controller ``kind`` for reference ``ref`` and feedback ``fb``."""
     if kind == CTRL_PID:
         return pid_step(p, s, ref, fb, dt)
+    if kind == CTRL_SMC:
+        return smc_step(p, s, ref, fb, dt)
+    if kind == CTRL_SMC_SIGN:
+        return smc_sign_step(p, s, ref, fb, dt)
+    if kind == CTRL_FSMC:
+        return fsmc_step(p, s, ref, fb, dt)
     return np.nan

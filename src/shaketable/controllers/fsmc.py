@@ -1,0 +1,113 @@
+"""Fuzzy sliding-mode controller (paper Section II-A, Table 1): the paper's supervisory law.
+
+Reading of Table 1 (DESIGN.md section 6). Table 1's output is signed (nb ... pb), so it cannot
+be a boundary-layer thickness (which is positive). We read it as the normalised switching
+action itself::
+
+    T* = u_eq + k * FIS(s / s_scale, s_dot / sdot_scale) / FIS(1, 1)
+
+with u_eq the same equivalent control as the SMC (eq. 15 for the n = 2 surface, shaft N m),
+and the sign convention of :mod:`shaketable.controllers.sliding_mode` (errors are reference
+minus measurement, so the paper's ``- k sat(S / phi)`` with S = x - x_des is ``+ k ...`` here).
+
+The FIS's two inputs, "velocity error" and "acceleration error", are the sliding variable
+``s = e_v + alpha e_x`` (m/s) and its derivative ``s_dot = e_a + alpha e_v`` (m/s^2): with the
+position term the surface is still on the velocity error, and s, s_dot reduce to the velocity
+and acceleration errors when alpha = 0. Using s (not the bare velocity error) is what keeps the
+table from drifting: the fuzzy action drives the n = 2 surface to zero.
+
+Why this is "a boundary layer whose width varies with the errors": Table 1 is monotone in both
+inputs and the crisp output saturates only when both errors are large and of the same sign.
+With s alone the output rises steeply near s = 0 and levels off at 0.6 k for |s| >= s_scale / 2
+(rule ze -> pm); the acceleration error then decides whether the action grows to k (the state
+is still moving away from the surface: same signs) or falls to 0 (it is already coming back:
+opposite signs, Table 1's anti-diagonal is ze). So the action is strong when the state moves
+away from the surface and soft when it is returning, which is what removes the sign-like
+overshoot-and-reverse cycle of a fixed layer. Division by ``FIS(1, 1)`` (= 0.8333, the centroid
+of the pb end triangle) makes k the switching authority at saturation, as in the SMC.
+
+s_dot uses the fed-back acceleration fb[2] (accelerometer or estimator), which is noisy; a
+first-order low-pass of time constant ``1 / (2 pi accel_filter_hz)`` on s_dot (0 = off) keeps
+the accelerometer's noise and EMI out of the command. The FIS is evaluated by the compiled
+kernel :func:`shaketable.controllers.fuzzy.fis_eval` at every step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from shaketable.controllers.fuzzy import DEFAULT_RESOLUTION, fis_eval, validate_resolution
+from shaketable.controllers.sliding_mode import equivalent_control, sliding_variable
+from shaketable.params import require_nonnegative, require_positive
+
+
+@dataclass(frozen=True)
+class FSMCParams:
+    """Fuzzy sliding-mode controller: Table 1's FIS as the switching action."""
+
+    switching_gain_n_m: float = 0.88  # k (Table 2), shaft torque at full fuzzy output
+    s_scale_m_s: float = 0.01  # s normalisation (FIS input 1 = s / s_scale, clipped)
+    sdot_scale_m_s2: float = 2.5  # s_dot normalisation (FIS input 2), docs/control.md
+    accel_filter_hz: float = 50.0  # low-pass on s_dot; 0 disables
+    alpha_per_s: float = 50.0  # position weight in s = e_v + alpha e_x
+    inertia_kg_m2: float = 9.0596e-4  # J_hat (Table 2)
+    viscous_n_m_s: float = 3.035e-4  # beta_hat (Table 3 units)
+    lead_m: float = 0.020
+    use_load_estimate: bool = True  # add fb[3] when fb[4] == 1.0
+    resolution: int = DEFAULT_RESOLUTION  # output-universe samples (skfuzzy-compatible)
+
+    def __post_init__(self) -> None:
+        require_nonnegative("fsmc.switching_gain_n_m", self.switching_gain_n_m)
+        require_positive("fsmc.s_scale_m_s", self.s_scale_m_s)
+        require_positive("fsmc.sdot_scale_m_s2", self.sdot_scale_m_s2)
+        require_nonnegative("fsmc.accel_filter_hz", self.accel_filter_hz)
+        require_nonnegative("fsmc.alpha_per_s", self.alpha_per_s)
+        require_positive("fsmc.inertia_kg_m2", self.inertia_kg_m2)
+        require_nonnegative("fsmc.viscous_n_m_s", self.viscous_n_m_s)
+        require_positive("fsmc.lead_m", self.lead_m)
+        validate_resolution("fsmc.resolution", self.resolution)
+
+    @property
+    def screw_m_per_rad(self) -> float:
+        return self.lead_m / (2.0 * math.pi)
+
+    def to_array(self) -> np.ndarray:
+        peak = float(fis_eval(1.0, 1.0, self.resolution))
+        return np.array(
+            [self.switching_gain_n_m, self.s_scale_m_s, self.sdot_scale_m_s2,
+             self.accel_filter_hz, self.alpha_per_s, self.inertia_kg_m2, self.viscous_n_m_s,
+             self.screw_m_per_rad, 1.0 if self.use_load_estimate else 0.0,
+             float(self.resolution), 1.0 / peak],
+            dtype=np.float64,
+        )
+
+    @staticmethod
+    def initial_state() -> np.ndarray:
+        """s[0] = last s (m/s), s[1] = last switching torque (N m), s[2] = filtered s_dot
+        (m/s^2), s[3] = 1.0 once the filter is initialised."""
+        return np.zeros(4, dtype=np.float64)
+
+
+@njit(cache=True)
+def fsmc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float) -> float:
+    """One step: T* = u_eq + k FIS(s / s_scale, s_dot / sdot_scale) / FIS(1, 1), shaft N m."""
+    k, s_scale, sd_scale, f_hz, alpha = p[0], p[1], p[2], p[3], p[4]
+    sv = sliding_variable(alpha, ref, fb)
+    sd = (ref[2] - fb[2]) + alpha * (ref[1] - fb[1])  # d/dt of eq. (12), n = 2
+    if f_hz > 0.0:
+        if s[3] < 0.5:
+            s[2] = sd
+            s[3] = 1.0
+        else:
+            # Exact discretisation of the first-order low-pass over one period.
+            g = 1.0 - math.exp(-2.0 * math.pi * f_hz * dt)
+            s[2] += g * (sd - s[2])
+        sd = s[2]
+    u_sw = k * fis_eval(sv / s_scale, sd / sd_scale, int(p[9])) * p[10]
+    s[0] = sv
+    s[1] = u_sw
+    return equivalent_control(p[5], p[6], p[7], alpha, p[8], ref, fb) + u_sw

@@ -1,0 +1,138 @@
+"""Sliding-mode supervisory controller (paper Section II-A, eqs. 12-20): the SMC baselines.
+
+Sign convention. Errors are reference minus measurement, in table coordinates::
+
+    e_x = x_ref - x   (m),   e_v = v_ref - v   (m/s),   e_a = a_ref - a   (m/s^2)
+
+and the sliding variable is eq. (12) with n = 2 on the position error, i.e. the velocity error
+plus a position term that keeps the table from drifting::
+
+    s = e_v + alpha e_x                        (m/s, table velocity)
+
+The paper writes the tracking error the other way round (x~ = x - x_des) and subtracts the
+switching action (eqs. 19-20: ``u = u_eq - k sgn(S)``); with S = -s both are the same law::
+
+    T* = u_eq + k sgn(s)          (eq. 19, CTRL_SMC_SIGN)
+    T* = u_eq + k sat(s / phi)    (eq. 20, CTRL_SMC)
+
+Equivalent control (eq. 15), in shaft coordinates (the output is the shaft torque, N m). With
+table position x = l theta (l = lead / 2 pi) and the nominal model ``J_hat w' = T - beta_hat w
+- T_load``, setting ds/dt = e_a + alpha e_v = 0 gives::
+
+    u_eq = beta_hat w + T_load_hat + J_hat (a_ref + alpha e_v) / l,     w = v / l
+
+which is eq. (15) with w_des' = (a_ref + alpha e_v) / l (the n = 2 surface adds alpha e_v to the
+desired acceleration). T_load_hat = fb[3] is used only when the estimator provides it
+(fb[4] == 1.0); otherwise it is 0 and the switching term has to absorb the load.
+
+Units of s and the meaning of phi. s is a table velocity in m/s, so Table 2's phi = 0.01 is a
+boundary layer of 10 mm/s (10 % of the table's 0.1 m/s). Inside the layer the law is a
+proportional velocity loop of gain k / phi = 88 N m per m/s at the shaft, i.e. a closed-loop
+bandwidth (k / (phi l)) / (J / l^2) of about 250 rad/s (40 Hz) with the true J = 1.1e-3 kg m^2:
+fast, and stable at the 1 ms period (k l dt / (phi J) = 0.25 << 2). Read in shaft rad/s, the
+same phi would be 32 um/s at the table, and the "boundary layer" loop would have
+k dt / (phi J) = 80: unstable at 1 kHz, i.e. sign switching under any encoder noise. Hence m/s.
+
+k = 0.88 N m (Table 2) against the disturbances the model does not have (docs/control.md has
+the budget): Coulomb friction about 0.05 N m, viscous guide friction up to 0.015 N m, the
+11.9 kg 5 Hz structure about 0.01 N m per m/s^2 of its base shear, the inertia error
+(J - J_hat) a / l: 0.07 N m per m/s^2 of table acceleration with the true J, up to 0.16 N m per
+m/s^2 at the ends of Table 2's range. For earthquake references scaled to the table (peak
+accelerations of a few m/s^2) k = 0.88 N m dominates the sum, and it is kept as the default;
+at the 2 g envelope with J at Table 2's bounds it does not (3 N m would be needed), and the
+guarantee degrades to the boundary-layer loop's linear disturbance rejection.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from shaketable.params import require_nonnegative, require_positive
+
+
+@dataclass(frozen=True)
+class SMCParams:
+    """Sliding-mode controller on the table velocity with a position term (eqs. 12-20)."""
+
+    switching_gain_n_m: float = 0.88  # k (Table 2), shaft torque
+    boundary_layer_m_s: float = 0.01  # phi (Table 2), read as table velocity
+    alpha_per_s: float = 50.0  # position weight in s = e_v + alpha e_x (docs/control.md)
+    inertia_kg_m2: float = 9.0596e-4  # J_hat (Table 2)
+    viscous_n_m_s: float = 3.035e-4  # beta_hat (Table 3 units, DESIGN.md section 3)
+    lead_m: float = 0.020
+    use_load_estimate: bool = True  # add fb[3] when fb[4] == 1.0
+
+    def __post_init__(self) -> None:
+        require_nonnegative("smc.switching_gain_n_m", self.switching_gain_n_m)
+        require_positive("smc.boundary_layer_m_s", self.boundary_layer_m_s)
+        require_nonnegative("smc.alpha_per_s", self.alpha_per_s)
+        require_positive("smc.inertia_kg_m2", self.inertia_kg_m2)
+        require_nonnegative("smc.viscous_n_m_s", self.viscous_n_m_s)
+        require_positive("smc.lead_m", self.lead_m)
+
+    @property
+    def screw_m_per_rad(self) -> float:
+        return self.lead_m / (2.0 * math.pi)
+
+    def to_array(self) -> np.ndarray:
+        return np.array(
+            [self.switching_gain_n_m, self.boundary_layer_m_s, self.alpha_per_s,
+             self.inertia_kg_m2, self.viscous_n_m_s, self.screw_m_per_rad,
+             1.0 if self.use_load_estimate else 0.0],
+            dtype=np.float64,
+        )
+
+    @staticmethod
+    def initial_state() -> np.ndarray:
+        """s[0] = last sliding variable (m/s), s[1] = last switching torque (N m): diagnostics."""
+        return np.zeros(2, dtype=np.float64)
+
+
+@njit(cache=True)
+def equivalent_control(
+    j_hat: float, b_hat: float, l: float, alpha: float, use_load: float,
+    ref: np.ndarray, fb: np.ndarray,
+) -> float:
+    """Eq. (15) for the n = 2 surface, shaft torque (N m); see the module docstring."""
+    w = fb[1] / l
+    t_load = fb[3] if (use_load > 0.5 and fb[4] == 1.0) else 0.0
+    return b_hat * w + t_load + j_hat * (ref[2] + alpha * (ref[1] - fb[1])) / l
+
+
+@njit(cache=True)
+def sliding_variable(alpha: float, ref: np.ndarray, fb: np.ndarray) -> float:
+    """Eq. (12), n = 2: s = e_v + alpha e_x (m/s), errors reference minus measurement."""
+    return (ref[1] - fb[1]) + alpha * (ref[0] - fb[0])
+
+
+@njit(cache=True)
+def smc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float) -> float:
+    """Eq. (20): T* = u_eq + k sat(s / phi), shaft torque (N m)."""
+    k, phi, alpha = p[0], p[1], p[2]
+    sv = sliding_variable(alpha, ref, fb)
+    r = sv / phi
+    if r > 1.0:
+        r = 1.0
+    elif r < -1.0:
+        r = -1.0
+    u_sw = k * r
+    s[0] = sv
+    s[1] = u_sw
+    return equivalent_control(p[3], p[4], p[5], alpha, p[6], ref, fb) + u_sw
+
+
+@njit(cache=True)
+def smc_sign_step(
+    p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float
+) -> float:
+    """Eq. (19): T* = u_eq + k sgn(s), shaft torque (N m); phi (p[1]) is unused."""
+    k, alpha = p[0], p[2]
+    sv = sliding_variable(alpha, ref, fb)
+    u_sw = k if sv > 0.0 else (-k if sv < 0.0 else 0.0)
+    s[0] = sv
+    s[1] = u_sw
+    return equivalent_control(p[3], p[4], p[5], alpha, p[6], ref, fb) + u_sw

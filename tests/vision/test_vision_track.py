@@ -21,18 +21,20 @@ SCENE = SceneParams(mark_offset_y_mm=0.77)  # y centre off the pixel grid, so y 
 
 
 def sequence(cam: CameraParams, speed_m_s: float, n: int = 60, seed: int = 1):
-    """n frames at random positions in +-60 mm, each moving at ``speed_m_s`` during the
+    """n frames at random positions in +-60 mm (y +-5 mm), each moving at ``speed_m_s`` during the
     exposure; returns frames and the true centres (px) of the exposure-mean positions."""
     rng = np.random.default_rng(seed)
     frames, truth = [], []
     for _ in range(n):
         x0 = rng.uniform(-0.06, 0.06)
+        # the mark's height on the screen varies too, so y is tested at all sub-pixel phases
+        scene = replace(SCENE, mark_offset_y_mm=rng.uniform(-5.0, 5.0))
         if cam.exposure_s > 0:
             pos = x0 + speed_m_s * np.linspace(0.0, cam.exposure_s, 9)
         else:
             pos = np.array([x0])
-        frames.append(render_frame(cam, SCENE, pos, rng))
-        truth.append(mark_centre_px(cam, SCENE, float(pos.mean())))
+        frames.append(render_frame(cam, scene, pos, rng))
+        truth.append(mark_centre_px(cam, scene, float(pos.mean())))
     return frames, np.array(truth)
 
 

@@ -131,3 +131,16 @@ def test_library_errors_are_vision_errors(tmp_path):
     bad.write_text("t,x\n0,0\n1,1\n")
     with pytest.raises(VisionError, match="header"):
         read_displacement_csv(bad)
+
+
+def test_lossy_mp4_video_is_still_measured(tmp_path):
+    # a stand-in for real footage: mp4v's block artefacts ring around the mark's edges
+    t = np.arange(0.0, 1.5, 1e-3)
+    x = 0.03 * np.sin(2 * np.pi * 1.1 * t)
+    video = tmp_path / "lossy.mp4"
+    rv = render_video(video, t, x, CameraParams(), np.random.default_rng(5))
+    assert rv.codec == "mp4v"
+    vm = measure_video(video, 40.0, 30.0)
+    assert vm.valid.mean() > 0.95
+    err = vm.x_mm - (rv.x_true_m - rv.x_true_m[0]) * 1e3
+    assert np.sqrt(np.nanmean(err**2)) < 0.03

@@ -161,8 +161,9 @@ def measure_subpixel(
     expected_px: tuple[float, float] | None = None,
     threshold: float | None = None,
     min_contrast_dn: float = 30.0,
-    size_tol: float = 0.015,
+    size_tol: float = 0.005,
     margin_px: int = 4,
+    dip_tol_px: float = 2.0,
 ) -> Measurement:
     """Sub-pixel centre: the centroid of the background-normalised darkness inside a ROI.
 
@@ -178,8 +179,8 @@ def measure_subpixel(
        exposure).
     4. Checks (an occluded or wrong mark is flagged, not measured): the row sums of the core
        rows must be flat (= the width, blur or not), the column profile must be unimodal
-       (no dip), the total mass must equal width * height, and the size must match
-       ``expected_px`` within ``size_tol`` (relative, at least 1 px).
+       (no dip deeper than ``dip_tol_px``), the total mass must equal width * height, and the
+       size must match ``expected_px`` within ``size_tol`` (relative, at least 0.5 px).
     """
     frame = _as_gray(frame)
     H, W = frame.shape
@@ -259,12 +260,16 @@ def measure_subpixel(
     # noise floor of the sums, from the background's residual noise
     sd = resid_std / float(span.mean())
     row_tol = max(1.0, 0.01 * w_meas, 6.0 * sd * math.sqrt(rw))
-    col_tol = max(1.0, 0.01 * h_meas, 6.0 * sd * math.sqrt(rh))
+    # a dip of 2 px of column sum moves the centroid by < 0.02 px; below that lossy codecs'
+    # ringing at the edges (mp4v: up to 1.6 px) would reject good frames
+    col_tol = max(dip_tol_px, 0.01 * h_meas, 6.0 * sd * math.sqrt(rh))
     mass_tol = max(0.005 * w_meas * h_meas, 6.0 * sd * math.sqrt(rw * rh))
     if float(np.abs(rowsum[cy0:cy1] - w_meas).max()) > row_tol:
         return _invalid("mark partly occluded (row profile not flat)", t)
     envelope = np.minimum(np.maximum.accumulate(colsum), np.maximum.accumulate(colsum[::-1])[::-1])
-    if float((envelope - colsum).max()) > col_tol:
+    # judged inside the thresholded box only: outside it lossy codecs ring by ~1 px of column
+    # sum, which is no occlusion
+    if float((envelope - colsum)[mx : mx + bw].max()) > col_tol:
         return _invalid("mark partly occluded (dip in the column profile)", t)
     if abs(mass - w_meas * h_meas) > mass_tol:
         return _invalid("mark partly occluded (mass differs from width x height)", t)
@@ -276,7 +281,10 @@ def measure_subpixel(
         return _invalid("mark edge wider than the ROI (blur?)", t)
     if expected_px is not None:
         ew, eh = expected_px
-        if abs(w_meas - ew) > max(1.0, size_tol * ew) or abs(h_meas - eh) > max(1.0, size_tol * eh):
+        # tight: the size is measured to ~0.05 px, and a strip hidden at the mark's very edge
+        # (which no profile check can tell from a narrower mark) moves the centre by half
+        # the width it hides
+        if abs(w_meas - ew) > max(0.5, size_tol * ew) or abs(h_meas - eh) > max(0.5, size_tol * eh):
             return _invalid(
                 f"mark size {w_meas:.1f}x{h_meas:.1f} px differs from the expected "
                 f"{ew:.1f}x{eh:.1f} px",

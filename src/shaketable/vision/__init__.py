@@ -1,0 +1,11 @@
+"""Camera displacement by image processing (docs/vision.md).
+
+render.py   frames of the mark on the table: exact area coverage, motion blur, lighting, noise
+track.py    the mark's centre: the paper's column/row method and a sub-pixel centroid
+calibrate.py  mm/px from the mark's known size
+channel.py  RenderedCamera, the loop's CameraChannel that renders and measures each frame
+video.py    video files: read, write (FFV1), render a displacement history, measure a video
+
+The submodules are imported on use (``from shaketable.vision.track import measure_subpixel``),
+so importing the package does not load OpenCV or compile Numba kernels.
+"""

@@ -50,8 +50,8 @@ class FSMCParams:
     """Fuzzy sliding-mode controller: Table 1's FIS as the switching action."""
 
     switching_gain_n_m: float = 0.88  # k (Table 2), shaft torque at full fuzzy output
-    s_scale_m_s: float = 0.01  # s normalisation (FIS input 1 = s / s_scale, clipped)
-    sdot_scale_m_s2: float = 2.5  # s_dot normalisation (FIS input 2), docs/control.md
+    s_scale_m_s: float = 0.0175  # s normalisation (input 1 = s / s_scale), docs/control.md
+    sdot_scale_m_s2: float = 5.4  # s_dot normalisation (input 2), docs/control.md
     accel_filter_hz: float = 50.0  # low-pass on s_dot; 0 disables
     alpha_per_s: float = 50.0  # position weight in s = e_v + alpha e_x
     inertia_kg_m2: float = 9.0596e-4  # J_hat (Table 2)

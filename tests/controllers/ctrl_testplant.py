@@ -64,7 +64,8 @@ def _deriv(pp: np.ndarray, y: np.ndarray, t_cmd: float, out: np.ndarray) -> None
 @njit(cache=True)
 def simulate(kind: int, p: np.ndarray, s: np.ndarray, ref: np.ndarray, pp: np.ndarray,
              noisy: bool, noise: np.ndarray, vel_filter_hz: float, accel_noise: float,
-             emi_per_a: float, use_load: bool):
+             emi_per_a: float, use_load: bool, x0_offset_m: float = 0.0,
+             v0_offset_m_s: float = 0.0):
     """Closed loop at 1 ms. ref is (N, 3). Returns x, v, a (true), u (commanded), and s[0]
     (the sliding variable the SMC / FSMC kernels keep) after each step."""
     n = ref.shape[0]
@@ -73,8 +74,8 @@ def simulate(kind: int, p: np.ndarray, s: np.ndarray, ref: np.ndarray, pp: np.nd
     h = dt / sub
     l = L_M_PER_RAD
     y = np.zeros(5)
-    y[1] = ref[0, 1] / l
-    y[0] = ref[0, 0] / l
+    y[1] = (ref[0, 1] + v0_offset_m_s) / l
+    y[0] = (ref[0, 0] + x0_offset_m) / l
     k1 = np.zeros(5)
     k2 = np.zeros(5)
     k3 = np.zeros(5)
@@ -86,8 +87,8 @@ def simulate(kind: int, p: np.ndarray, s: np.ndarray, ref: np.ndarray, pp: np.nd
     us = np.zeros(n)
     ss = np.zeros(n)
     fb = np.zeros(5)
-    x_prev = ref[0, 0]
-    v_filt = ref[0, 1]
+    x_prev = l * y[0]
+    v_filt = l * y[1]
     g = 1.0 - math.exp(-2.0 * math.pi * vel_filter_hz * dt) if vel_filter_hz > 0 else 1.0
     a_true = 0.0
     u = 0.0

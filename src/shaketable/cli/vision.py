@@ -15,7 +15,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-from shaketable.errors import ConfigError, VisionError
+from shaketable.errors import ConfigError, MotionError, VisionError
 
 app = typer.Typer(help="Camera displacement by image processing.", no_args_is_help=True)
 
@@ -157,7 +157,10 @@ def _motion_history(
     # a ground-motion record: the table's reference displacement, scaled to the envelope
     from shaketable.motions import library, processing, scaling
 
-    gm = library.load(motion)
+    try:
+        gm = library.load(motion)
+    except MotionError as exc:
+        raise VisionError(f"--motion {motion!r}: {exc}; or use sine, chirp, still") from None
     ref = processing.process(gm, 1000.0, duration_s=duration)
     fit = scaling.fit_scale(ref, scaling.default_envelope())
     ref = scaling.apply(ref, fit.factor)

@@ -1,4 +1,4 @@
-"""shaketable: digital twin, sensor fusion and fuzzy sliding-mode control of electric shaking tables.
+"""shaketable: digital twin, sensor fusion and fuzzy sliding-mode control of shaking tables.
 
 Implements and extends Rajabi Namini, Havangi and Abolmasoumi, "Controlling and Estimating the
 Speed of Shaking Table by Fusing Camera, Encoder and Accelerometer using AUKF and Fuzzy Sliding
@@ -6,3 +6,7 @@ Mode Controller". SI units inside; conversions only at the edges (records in g, 
 """
 
 __version__ = "0.1.0"
+
+from shaketable import _numba_cache
+
+_numba_cache.configure()

@@ -80,8 +80,13 @@ def true_measurement_variances(cfg: TwinConfig) -> np.ndarray:
     ])
 
 
-def build_estimator(name: str, cfg: TwinConfig) -> tuple[LoopComponents, Any]:
-    """Estimator kind and its arrays (p, x, P, Q, R, aux); the Python object when one exists."""
+def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
+                    q0_factor: float = 1.0) -> tuple[LoopComponents, Any]:
+    """Estimator kind and its arrays (p, x, P, Q, R, aux); the Python object when one exists.
+
+    The filter starts from R = r0_factor x the sensors' true variances and Q = q0_factor x the
+    default process noise (the adaptive filters then learn them).
+    """
     if name not in ESTIMATORS:
         raise ConfigError(
             f"estimator {name!r} is unknown; expected one of {', '.join(ESTIMATORS)}"
@@ -92,9 +97,15 @@ def build_estimator(name: str, cfg: TwinConfig) -> tuple[LoopComponents, Any]:
         arrays = (np.zeros(1), np.zeros(5), np.zeros((5, 5)), np.zeros(5), np.zeros(3),
                   np.zeros(1))
         return LoopComponents(EST_NONE, arrays), None
-    from shaketable.estimators.factory import make_estimator_for_twin
+    from shaketable.estimators.factory import default_q, make_estimator
+    from shaketable.estimators.model import EstimatorModelParams
+    from shaketable.params import to_mapping
 
-    est = make_estimator_for_twin(name, cfg)
+    model = EstimatorModelParams.from_table_toml(
+        {"motor": to_mapping(cfg.motor), "screw": to_mapping(cfg.screw),
+         "stage": to_mapping(cfg.stage)})
+    est = make_estimator(name, model, q0_factor * default_q(),
+                         r0_factor * true_measurement_variances(cfg))
     return LoopComponents(est.kind, (est.p, est.x, est.P, est.Q, est.R, est.aux)), est
 
 
@@ -117,6 +128,7 @@ def simulate(
     structure: bool = False,
     seed: int = 0,
     camera: str | CameraChannel = "model",
+    estimator_init: dict[str, float] | None = None,
     progress: Callable[[int, int], None] | None = None,
     meta: dict[str, Any] | None = None,
 ) -> RunResult:
@@ -132,7 +144,7 @@ def simulate(
     plant_p = table.pack(structure, CONTROL_DT_S)
     nsub = table.substeps(CONTROL_DT_S)
     ctrl = build_controller(controller, cfg)
-    est, est_obj = build_estimator(estimator, cfg)
+    est, est_obj = build_estimator(estimator, cfg, **(estimator_init or {}))
     cam = camera if not isinstance(camera, str) else build_camera(camera, cfg)
 
     # All randomness from the seed, one independent stream per sensor.

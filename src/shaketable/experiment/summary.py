@@ -48,3 +48,18 @@ def estimation_metrics(result: RunResult) -> dict[str, Any]:
                                                         "q_tload")]
         out["covariance_repairs"] = int(sig["covariance_repairs"][-1])
     return out
+
+
+def command_metrics(result: RunResult, window_s: tuple[float, float] = (10.0, 15.0),
+                    hf_cutoff_hz: float | None = None) -> dict[str, Any]:
+    """The supervisory command's size and chattering (the paper's Table 6 window)."""
+    from shaketable.metrics import chattering
+
+    t, u = result["t_s"], result["torque_cmd_n_m"]
+    kwargs = {} if hf_cutoff_hz is None else {"cutoff_hz": hf_cutoff_hz}
+    return {
+        "command_unit": "N m",
+        "command_rms": chattering.command_rms(t, u),
+        "chattering_rms_10_15s": chattering.window_rms(t, u, *window_s),
+        "command_hf_power_pct": chattering.hf_power_pct(t, u, **kwargs),
+    }

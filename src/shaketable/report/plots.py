@@ -7,10 +7,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from shaketable.experiment.result import RunResult  # noqa: E402
+from shaketable.experiment.result import RunResult
 
 _PANELS = (
     ("x_ref_m", "x_m", "displacement (mm)", 1e3),
@@ -56,5 +56,65 @@ def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> 
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+_COLORS = {"PID": "tab:gray", "FSMC+EKF": "tab:green", "FSMC+UKF": "tab:purple",
+           "FSMC+AEKF": "tab:blue", "FSMC+AUKF": "tab:red", "SMC+AUKF": "tab:orange"}
+
+
+def comparison_figure(signals: dict[str, dict[str, np.ndarray]], path: Path, title: str,
+                      zoom_s: tuple[float, float] | None = None) -> Path:
+    """Reference against several configurations' achieved motion (the paper's Figures 3-6)."""
+    names = list(signals)
+    first = signals[names[0]]
+    t = np.asarray(first["t_s"], dtype=float)
+    lo, hi = zoom_s or _zoom_window(t, np.asarray(first["a_ref_m_s2"], dtype=float), 3.0)
+    zoom = (t >= lo) & (t <= hi)
+    fig, axes = plt.subplots(3, 2, figsize=(13, 8.5), sharex="col",
+                             gridspec_kw={"width_ratios": [2.2, 1]})
+    for row, (ref_name, ach_name, label, scale) in enumerate(_PANELS):
+        for col, sel in enumerate((slice(None), zoom)):
+            ax = axes[row, col]
+            ax.plot(t[sel], np.asarray(first[ref_name])[sel] * scale, color="k", lw=1.2,
+                    label="reference")
+            for name in names:
+                ax.plot(t[sel], np.asarray(signals[name][ach_name])[sel] * scale,
+                        color=_COLORS.get(name), lw=0.8, alpha=0.85, label=name)
+            ax.grid(alpha=0.3)
+            if col == 0:
+                ax.set_ylabel(label)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[0, 1].set_title(f"zoom {lo:.1f}-{hi:.1f} s", fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def spectra_figure(spectra: dict[str, dict[str, list[float]]], path: Path, title: str) -> Path:
+    """5 %-damped PSa of the reference and of each configuration's achieved acceleration."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    first = next(iter(spectra.values()))
+    periods = np.asarray(first["periods_s"])
+    ref = np.asarray(first["psa_reference_m_s2"])
+    ax.fill_between(periods, 0.9 * ref, 1.1 * ref, color="0.85", label="reference ±10 %")
+    ax.plot(periods, ref, color="k", lw=1.4, label="reference")
+    for name, sp in spectra.items():
+        ax.plot(periods, sp["psa_achieved_m_s2"], color=_COLORS.get(name), lw=1.0, label=name)
+    ax.set_xscale("log")
+    ax.set_xlabel("period (s)")
+    ax.set_ylabel("PSa, 5 % damping (m/s²)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

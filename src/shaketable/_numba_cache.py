@@ -1,0 +1,49 @@
+"""Keep Numba's on-disk cache consistent with the package's sources.
+
+Numba invalidates a cached kernel only when the file of the kernel itself changes, not when a
+kernel it calls (in another module) does, so an edited controller could silently run stale code
+inside the cached loop. The cache therefore goes in a folder named by a fingerprint of every
+source file of the package: any change gives a fresh cache. A user's own NUMBA_CACHE_DIR wins.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+
+def configure() -> None:
+    if "NUMBA_CACHE_DIR" in os.environ:
+        return
+    pkg = Path(__file__).resolve().parent
+    h = hashlib.sha1()
+    for path in sorted(pkg.rglob("*.py")):
+        st = path.stat()
+        h.update(f"{path.relative_to(pkg)}:{st.st_size}:{st.st_mtime_ns}".encode())
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    cache = base / "shaketable" / "numba" / h.hexdigest()[:16]
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+    except OSError:  # read-only home: fall back to Numba's default placement
+        return
+    os.environ["NUMBA_CACHE_DIR"] = str(cache)
+    _prune(cache.parent, keep=cache, n_keep=4)
+    if "numba" in sys.modules:
+        from numba.core import config
+
+        config.reload_config()
+
+
+def _prune(root: Path, keep: Path, n_keep: int) -> None:
+    """Drop all but the ``n_keep`` most recently used caches (old sources' kernels)."""
+    import shutil
+
+    try:
+        dirs = sorted((d for d in root.iterdir() if d.is_dir() and d != keep),
+                      key=lambda d: d.stat().st_mtime, reverse=True)
+    except OSError:
+        return
+    for d in dirs[n_keep - 1:]:
+        shutil.rmtree(d, ignore_errors=True)

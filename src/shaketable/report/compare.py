@@ -1,0 +1,303 @@
+"""The comparison's report: Tables 4-7 beside the paper's, figures, report.md/html, JSON."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shaketable.experiment.output import json_safe
+
+METRIC_KEYS = ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2",
+               "nrmse_displacement_pct", "nrmse_velocity_pct", "nrmse_acceleration_pct",
+               "peak_error_displacement_mm", "peak_error_acceleration_m_s2",
+               "spectrum_within_10pct_pct", "pga_ratio", "chattering_rms_10_15s",
+               "command_rms", "command_hf_power_pct")
+
+
+def aggregate(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per record x structure x configuration: mean and spread over seeds."""
+    groups: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
+    for r in results:
+        j = r["job"]
+        groups[(j["record"], j["structure"], j["config"])].append(r)
+    rows = []
+    for (record, structure, config), rs in groups.items():
+        row: dict[str, Any] = {
+            "motion": record, "motion_source": rs[0]["job"]["motion"],
+            "structure": structure, "config": config, "seeds": len(rs),
+            "scale_factor": rs[0]["job"]["scale"],
+            "safety_stops": sum(1 for r in rs if r["safety_stop"]),
+        }
+        for key in METRIC_KEYS:
+            vals = np.array([r["metrics"].get(key, np.nan) for r in rs], dtype=float)
+            row[key] = float(np.nanmean(vals)) if np.isfinite(vals).any() else None
+            row[f"{key}_std"] = (float(np.nanstd(vals, ddof=1)) if np.isfinite(vals).sum() > 1
+                                 else 0.0)
+        rows.append(row)
+    return rows
+
+
+def chattering_summary(rows: list[dict[str, Any]], record: str, smc: str, fsmc: str
+                       ) -> dict[str, Any]:
+    def pick(cfg: str) -> dict[str, Any] | None:
+        return next((r for r in rows if r["motion"] == record and not r["structure"]
+                     and r["config"] == cfg), None)
+
+    a, b = pick(smc), pick(fsmc)
+    if a is None or b is None or not a["chattering_rms_10_15s"]:
+        return {"smc": None, "fsmc": None, "reduction_pct": None, "unit": "N m"}
+    s, f = a["chattering_rms_10_15s"], b["chattering_rms_10_15s"]
+    return {"smc": s, "fsmc": f, "reduction_pct": 100.0 * (1.0 - f / s), "unit": "N m",
+            "smc_std": a["chattering_rms_10_15s_std"], "fsmc_std": b["chattering_rms_10_15s_std"],
+            "smc_config": smc, "fsmc_config": fsmc, "record": record,
+            "smc_hf_power_pct": a["command_hf_power_pct"],
+            "fsmc_hf_power_pct": b["command_hf_power_pct"]}
+
+
+def _fmt(v: Any, sd: Any = None, digits: int = 3) -> str:
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return "n/a"
+    s = f"{v:.{digits}g}"
+    return f"{s} ± {sd:.2g}" if sd else s
+
+
+def tracking_table(rows: list[dict[str, Any]], structure: bool, paper: dict[str, Any],
+                   configs: list[str]) -> str:
+    key = "table5" if structure else "table4"
+    lines = ["| record | configuration | displacement RMSE (mm) | velocity RMSE (mm/s) | "
+             "acceleration RMSE (m/s²) | NRMSE a (%) | PSa in ±10 % (%) | PGA ratio | "
+             "paper (d, v, a) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for record in dict.fromkeys(r["motion"] for r in rows):
+        for cfg in configs:
+            r = next((x for x in rows if x["motion"] == record and x["structure"] == structure
+                      and x["config"] == cfg), None)
+            if r is None:
+                continue
+            pv = paper.get(key, {}).get(record, {}).get(cfg)
+            lines.append(
+                f"| {record} | {cfg}"
+                f" | {_fmt(r['rmse_displacement_mm'], r['rmse_displacement_mm_std'])}"
+                f" | {_fmt(r['rmse_velocity_mm_s'], r['rmse_velocity_mm_s_std'])}"
+                f" | {_fmt(r['rmse_acceleration_m_s2'], r['rmse_acceleration_m_s2_std'])}"
+                f" | {_fmt(r['nrmse_acceleration_pct'])}"
+                f" | {_fmt(r['spectrum_within_10pct_pct'])} | {_fmt(r['pga_ratio'])}"
+                f" | {', '.join(str(v) for v in pv) if pv else '-'} |")
+    return "\n".join(lines)
+
+
+def _img_tag(path: Path) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return f'<img alt="{html.escape(path.stem)}" src="data:image/png;base64,{data}">'
+
+
+def markdown_to_html(md: str, base: Path) -> str:
+    """A small Markdown subset (headings, tables, paragraphs, images) to self-contained HTML."""
+    out, table = [], []
+
+    def flush_table() -> None:
+        if not table:
+            return
+        cells = [[c.strip() for c in row.strip("|").split("|")] for row in table
+                 if not re.match(r"^\|[-| ]+\|$", row)]
+        out.append("<table>")
+        for i, row in enumerate(cells):
+            tag = "th" if i == 0 else "td"
+            out.append("<tr>" + "".join(f"<{tag}>{html.escape(c)}</{tag}>" for c in row)
+                       + "</tr>")
+        out.append("</table>")
+        table.clear()
+
+    for line in md.splitlines():
+        if line.startswith("|"):
+            table.append(line)
+            continue
+        flush_table()
+        m = re.match(r"^!\[(.*)\]\((.*)\)$", line)
+        if m:
+            out.append(f"<figure>{_img_tag(base / m.group(2))}"
+                       f"<figcaption>{html.escape(m.group(1))}</figcaption></figure>")
+        elif line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            out.append(f"<h{level}>{html.escape(line[level:].strip())}</h{level}>")
+        elif line.strip():
+            out.append(f"<p>{html.escape(line)}</p>")
+    flush_table()
+    style = ("body{font-family:sans-serif;max-width:1200px;margin:2em auto;line-height:1.4}"
+             "table{border-collapse:collapse;margin:1em 0;font-size:90%}"
+             "td,th{border:1px solid #bbb;padding:3px 7px}th{background:#eee}"
+             "img{max-width:100%}figcaption{font-size:90%;color:#444}")
+    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>shaketable comparison"
+            f"</title><style>{style}</style></head><body>" + "\n".join(out) + "</body></html>")
+
+
+def write_outputs(out_dir: Path, md: str, results_json: dict[str, Any]) -> dict[str, Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"md": out_dir / "report.md", "html": out_dir / "report.html",
+             "json": out_dir / "results.json"}
+    paths["md"].write_text(md)
+    paths["html"].write_text(markdown_to_html(md, out_dir))
+    paths["json"].write_text(json.dumps(json_safe(results_json), indent=2) + "\n")
+    return paths
+
+
+def _ranking(rows: list[dict[str, Any]], record: str, structure: bool, key: str
+             ) -> list[str]:
+    sel = [r for r in rows if r["motion"] == record and r["structure"] == structure
+           and r[key] is not None and not r["config"].startswith("SMC")]
+    return [r["config"] for r in sorted(sel, key=lambda r: r[key])]
+
+
+def _paper_ranking(paper: dict[str, Any], record: str, structure: bool, idx: int) -> list[str]:
+    vals = paper.get("table5" if structure else "table4", {}).get(record, {})
+    return [k for k, _ in sorted(vals.items(), key=lambda kv: kv[1][idx])]
+
+
+def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str, Any],
+              costs: dict[str, float]) -> list[str]:
+    """Plain statements of where the regenerated results agree with the paper and where not."""
+    lines = []
+    quantities = (("rmse_displacement_mm", 0, "displacement"),
+                  ("rmse_velocity_mm_s", 1, "velocity"),
+                  ("rmse_acceleration_m_s2", 2, "acceleration"))
+    for record in dict.fromkeys(r["motion"] for r in rows):
+        for structure in (False, True):
+            case = f"{record}, {'with structure' if structure else 'bare'}"
+            for key, idx, label in quantities:
+                ours = _ranking(rows, record, structure, key)
+                theirs = [c for c in _paper_ranking(paper, record, structure, idx) if c in ours]
+                if not ours:
+                    continue
+                same = ours == theirs
+                lines.append(f"- {case}, {label} RMSE ranking (best first): ours "
+                             f"{' < '.join(ours)}; paper {' < '.join(theirs) or 'n/a'} - "
+                             f"{'agrees' if same else 'differs'}.")
+            by = {r["config"]: r for r in rows if r["motion"] == record
+                  and r["structure"] == structure}
+            if "PID" in by and "FSMC+AUKF" in by and by["PID"]["rmse_acceleration_m_s2"]:
+                p = by["PID"]["rmse_acceleration_m_s2"]
+                a = by["FSMC+AUKF"]["rmse_acceleration_m_s2"]
+                lines.append(f"- {case}: FSMC+AUKF acceleration RMSE is "
+                             f"{100 * (1 - a / p):+.0f} % relative to PID (the paper: "
+                             "45-60 % lower).")
+    if chat.get("reduction_pct") is not None:
+        lines.append(f"- Chattering (Table 6): FSMC {chat['fsmc']:.3g} against SMC "
+                     f"{chat['smc']:.3g} {chat['unit']} RMS over 10-15 s, a "
+                     f"{chat['reduction_pct']:.0f} % reduction (the paper: 67 %, in volts).")
+    if "PID" in costs:
+        worst = max(costs, key=costs.get)
+        lines.append(f"- Cost (Table 7): the dearest configuration, {worst}, takes "
+                     f"{costs[worst]:.2f} us per step, {costs[worst] / costs['PID']:.1f} x PID "
+                     f"(the paper: 0.19 / 0.12 = 1.6 x).")
+    return lines
+
+
+def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple[float, str]],
+                 costs: dict[str, float], notes: list[str], paper: dict[str, Any],
+                 out_dir: Path, *, seeds: int, duration_s: float,
+                 records: dict[str, str]) -> dict[str, Any]:
+    """Write figures, report.md, report.html and results.json; return the summary."""
+    from shaketable.report.plots import comparison_figure, spectra_figure
+
+    rows = aggregate(results)
+    configs = [c.name for c in sc.configs]
+    smc_name = next((r["config"] for r in rows if r["config"].startswith("SMC")), "")
+    fsmc_name = next((c.name for c in sc.configs if c.controller == "fsmc"
+                      and c.estimator == sc.chattering_estimator), "")
+    chat = chattering_summary(rows, sc.chattering_record, smc_name, fsmc_name)
+    figs_dir = out_dir / "figures"
+    figures: list[tuple[str, str]] = []
+    fig_no = {("kobe", False): 3, ("chalfant", False): 4, ("kobe", True): 5,
+              ("chalfant", True): 6}
+    for record in records:
+        for structure in (False, True):
+            sel = [r for r in results if r["job"]["record"] == record
+                   and r["job"]["structure"] == structure and "signals" in r]
+            sig = {r["job"]["config"]: r["signals"] for r in sel
+                   if r["job"]["estimator"] in ("aekf", "aukf")}
+            tag = f"{record}-{'structure' if structure else 'bare'}"
+            n = fig_no.get((record, structure))
+            label = f"Figure {n}" if n else "Figure"
+            if sig:
+                p = comparison_figure(sig, figs_dir / f"tracking-{tag}.png",
+                                      f"{label}: {record}, {'with' if structure else 'without'}"
+                                      " structure: reference against FSMC+AEKF and FSMC+AUKF")
+                figures.append((f"{label}: {tag}, reference against AEKF and AUKF runs",
+                                str(p.relative_to(out_dir))))
+            spec = {r["job"]["config"]: r["spectrum"] for r in sel}
+            if spec:
+                case = "with structure" if structure else "bare"
+                p = spectra_figure(spec, figs_dir / f"spectra-{tag}.png",
+                                   f"5 % damped PSa, {record} {case}")
+                figures.append((f"Response spectra: {tag}", str(p.relative_to(out_dir))))
+
+    cost_lines = ["| configuration | us per control step | ratio to PID | paper |",
+                  "|---|---|---|---|"]
+    for name, us in costs.items():
+        ratio = us / costs["PID"] if costs.get("PID") else float("nan")
+        cost_lines.append(f"| {name} | {us:.3g} | {ratio:.2f} | "
+                          f"{paper.get('table7', {}).get(name, '-')} |")
+    scale_lines = [f"- {k}: {records[k]} scaled by {f:.4g} (binding limit: {b})"
+                   for k, (f, b) in scales.items()]
+    statements = agreement(rows, paper, chat, costs)
+    md = "\n".join([
+        "# shaketable: the paper's evaluation, regenerated",
+        "",
+        f"Each record x {{bare, 11.9 kg structure}} x {len(configs)} configurations x {seeds} "
+        f"seeds, {duration_s:g} s of each record, on the twin (docs/evaluation.md). All filters "
+        f"start from R = {sc.r0_factor:g} x and Q = {sc.q0_factor:g} x the truth. Values are "
+        "mean ± standard deviation over seeds; the paper's values (experimental, units not "
+        "stated, read as mm, mm/s, m/s²) stand beside them for reference.",
+        "",
+        *scale_lines,
+        *(f"- note: {n}" for n in notes),
+        "",
+        "## Table 4: RMSE without structure",
+        "",
+        tracking_table(rows, False, paper, configs),
+        "",
+        "## Table 5: RMSE with the 11.9 kg structure",
+        "",
+        tracking_table(rows, True, paper, configs),
+        "",
+        "## Table 6: chattering of the supervisory command, 10-15 s",
+        "",
+        "| controller | RMS command (N m) | share of power above the cut-off (%) | paper (V) |",
+        "|---|---|---|---|",
+        f"| {chat.get('smc_config', 'SMC')} | {_fmt(chat.get('smc'), chat.get('smc_std'))} | "
+        f"{_fmt(chat.get('smc_hf_power_pct'))} | 12.45 |",
+        f"| {chat.get('fsmc_config', 'FSMC')} | {_fmt(chat.get('fsmc'), chat.get('fsmc_std'))}"
+        f" | {_fmt(chat.get('fsmc_hf_power_pct'))} | 4.08 |",
+        "",
+        f"Relative reduction: {_fmt(chat.get('reduction_pct'))} % (the paper: 67 %).",
+        "",
+        "## Table 7: computational cost",
+        "",
+        *cost_lines,
+        "",
+        "## Where the results agree with the paper and where not",
+        "",
+        *statements,
+        "",
+        "## Figures",
+        "",
+        *(f"![{cap}]({path})" for cap, path in figures),
+        "",
+    ])
+    results_json = {"rows": rows, "chattering": chat, "cost_us": costs,
+                    "scales": {k: {"factor": f, "binding_limit": b}
+                               for k, (f, b) in scales.items()},
+                    "notes": notes, "agreement": statements, "seeds": seeds,
+                    "duration_s": duration_s,
+                    "runs": [{k: v for k, v in r.items() if k not in ("signals",)}
+                             for r in results]}
+    paths = write_outputs(out_dir, md, results_json)
+    return {"rows": rows, "chattering": chat, "cost_us": costs, "report": str(paths["md"]),
+            "notes": notes}

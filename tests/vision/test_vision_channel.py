@@ -41,6 +41,9 @@ def test_measures_the_exposure_mean_position_in_metres():
         errs.append(cam.measure(pos, rng) - 0.5 * (pos[:-1] + pos[1:]).mean())
     rms = float(np.sqrt(np.mean(np.square(errs))))
     assert rms < 0.05 * 0.3125e-3  # 0.05 px
+    # the variance it advertises to an estimator is not smaller than what it does
+    assert cam.variance_m2() >= rms**2
+    assert RenderedCamera(method="paper").variance_m2() > cam.variance_m2()
     assert cam.frames == 45 and cam.last is not None and cam.last.valid
 
 

@@ -20,6 +20,11 @@ from shaketable.vision.calibrate import Calibration, calibrate
 from shaketable.vision.render import MM, CameraParams, SceneParams, render_frame
 from shaketable.vision.track import METHODS, Measurement
 
+# Nominal RMS error per method in px (benchmarks/bench_vision.py, docs/vision.md): the paper's
+# whole-pixel thresholding is a uniform quantisation, 1/sqrt(12) px; the sub-pixel centroid
+# measures 0.006-0.03 px from moderate to heavy noise, 0.02 px is a fair middle.
+NOMINAL_RMS_PX = {"paper": 1.0 / 12**0.5, "subpixel": 0.02}
+
 # keys of the [camera] section used by the noise-model camera only; ignored here
 _MODEL_ONLY_KEYS = frozenset({"noise_m", "blur_noise_per_m"})
 _TIMING_KEYS = frozenset({"fps", "latency_s", "exposure_s"})
@@ -107,6 +112,12 @@ class RenderedCamera:
         ``latency_s`` and ``exposure_s``); render parameters as in :meth:`from_config`."""
         section = {k: getattr(params, k) for k in _TIMING_KEYS}
         return cls.from_config(section, render, method)
+
+    def variance_m2(self) -> float:
+        """The measurement variance (m^2) an estimator should assume for this camera: the
+        method's nominal RMS error in px times the calibrated pixel size (like
+        ``ModelCamera.variance_m2``)."""
+        return (NOMINAL_RMS_PX[self.method] * self.calibration.mm_per_px_x * MM) ** 2
 
     def measure(self, positions_m: np.ndarray, rng: np.random.Generator) -> float:
         """Render the frame blurred over ``positions_m`` (the table's true position at 1 kHz

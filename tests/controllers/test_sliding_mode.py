@@ -45,7 +45,7 @@ def test_equivalent_control_and_sign_convention() -> None:
     fb = np.array([0.001, 0.04, 1.0, 0.2, 1.0])
     l = L_M_PER_RAD
     e_x, e_v = 0.001, 0.01
-    s_var = e_v + 50.0 * e_x  # 0.06 m/s > phi: saturated
+    assert e_v + 50.0 * e_x > 0.01  # s = 0.06 m/s > phi: saturated
     u_eq = BETA_HAT * 0.04 / l + 0.2 + J_HAT * (3.0 + 50.0 * e_v) / l
     assert control_step(CTRL_SMC, p.to_array(), p.initial_state(), ref, fb, 1e-3) == \
         pytest.approx(u_eq + 0.88, rel=1e-12)
@@ -67,7 +67,7 @@ def test_nominal_reaching_and_staying(name: str) -> None:
     # Exact nominal model (J = J_hat, beta = beta_hat, nothing else), exact feedback, the
     # table starts 3 mm and 40 mm/s off the reference: s(0) = -0.04 - 50 * 0.003 = -0.19 m/s.
     ref = sine_reference(3.0, 1.0, 0.08, ramp_s=0.5)
-    x, v, a, u, s = _run(name, ref, plant_params(), False, x0=0.003, v0=0.04)
+    x, _, _, _, s = _run(name, ref, plant_params(), False, x0=0.003, v0=0.04)
     k, phi = 0.88, 0.01
     s0 = abs(s[0])
     assert s0 > 10 * phi
@@ -104,11 +104,11 @@ def test_fsmc_robust_to_table_2_ranges(jf: float, bf: float) -> None:
     pp = plant_params(j=jf * J_HAT, beta=bf * BETA_HAT, coulomb_n=15.0, viscous_n_s_m=40.0,
                       struct_kg=11.9, current_lag_s=3e-4)
     q = quake_reference(20.0, seed=1)
-    x, v, a, u, s = _run("fsmc", q, pp, True)
+    x, v, _, _, _ = _run("fsmc", q, pp, True)
     assert _nrmse(v, q[:, 1]) < 2.5
     assert _nrmse(x, q[:, 0]) < 1.0
     sine = sine_reference(4.0, 2.0, 0.1)
-    x, v, a, u, s = _run("fsmc", sine, pp, True)
+    _, v, _, _, _ = _run("fsmc", sine, pp, True)
     assert _nrmse(v[1000:], sine[1000:, 1]) < 2.5
 
 
@@ -119,7 +119,7 @@ def test_chattering_sign_vs_sat_vs_fsmc(capsys) -> None:
     q = quake_reference(20.0, seed=1)
     out = {}
     for name in ("smc-sign", "smc", "fsmc"):
-        x, v, a, u, s = _run(name, q, pp, True)
+        _, v, _, u, _ = _run(name, q, pp, True)
         out[name] = (window_rms(T, u), hf_power_pct(T, u), _nrmse(v, q[:, 1]))
     with capsys.disabled():
         for name, (r, hf, ve) in out.items():
@@ -149,7 +149,7 @@ def test_factory_and_validation() -> None:
     assert s0.shape == (4,) and not s0.any()
     tv = {"screw": {"lead_m": 0.01}, "motor": {"pole_pairs": 8, "flux_wb": 0.1827},
           "drive": {"current_limit_a": 5.0}}
-    _, p_pid, _, pid = make_controller("pid", tv)
+    _, _, _, pid = make_controller("pid", tv)
     assert isinstance(pid, PIDParams)
     assert pid.torque_limit_n_m == pytest.approx(1.5 * 8 * 0.1827 * 5.0)
     assert pid.lead_m == 0.01

@@ -35,7 +35,7 @@ k dt / (phi J) = 80: unstable at 1 kHz, i.e. sign switching under any encoder no
 
 k = 0.88 N m (Table 2) against the disturbances the model does not have (docs/control.md has
 the budget): Coulomb friction about 0.05 N m, viscous guide friction up to 0.015 N m, the
-11.9 kg 5 Hz structure about 0.01 N m per m/s^2 of its base shear, the inertia error
+11.9 kg 5 Hz structure 0.042 N m per m/s^2 of its absolute acceleration, the inertia error
 (J - J_hat) a / l: 0.07 N m per m/s^2 of table acceleration with the true J, up to 0.16 N m per
 m/s^2 at the ends of Table 2's range. For earthquake references scaled to the table (peak
 accelerations of a few m/s^2) k = 0.88 N m dominates the sum, and it is kept as the default;

@@ -71,17 +71,26 @@ def build_controller(name: str, cfg: TwinConfig) -> LoopComponents:
     return LoopComponents(kind, (np.asarray(p, float), np.asarray(s0, float)))
 
 
-def true_measurement_variances(cfg: TwinConfig) -> np.ndarray:
-    """The three sensors' noise variances [encoder m^2, camera m^2, accelerometer (m/s^2)^2]."""
+def true_measurement_variances(cfg: TwinConfig, camera: CameraChannel | None = None
+                               ) -> np.ndarray:
+    """The three sensors' noise variances [encoder m^2, camera m^2, accelerometer (m/s^2)^2].
+
+    The camera's is its channel's own (a rendered camera measured by image processing is far
+    more precise than the statistical model's default) when the channel states one.
+    """
+    cam_var = cfg.camera.noise_m**2
+    if camera is not None and hasattr(camera, "variance_m2"):
+        cam_var = float(camera.variance_m2())
     return np.array([
         cfg.linear_encoder.variance_m2,
-        cfg.camera.noise_m**2,
+        cam_var,
         cfg.accelerometer.noise_variance_m2_s4(0.0),
     ])
 
 
 def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
-                    q0_factor: float = 1.0) -> tuple[LoopComponents, Any]:
+                    q0_factor: float = 1.0, camera: CameraChannel | None = None
+                    ) -> tuple[LoopComponents, Any]:
     """Estimator kind and its arrays (p, x, P, Q, R, aux); the Python object when one exists.
 
     The filter starts from R = r0_factor x the sensors' true variances and Q = q0_factor x the
@@ -105,7 +114,7 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
         {"motor": to_mapping(cfg.motor), "screw": to_mapping(cfg.screw),
          "stage": to_mapping(cfg.stage)})
     est = make_estimator(name, model, q0_factor * default_q(),
-                         r0_factor * true_measurement_variances(cfg))
+                         r0_factor * true_measurement_variances(cfg, camera))
     return LoopComponents(est.kind, (est.p, est.x, est.P, est.Q, est.R, est.aux)), est
 
 
@@ -144,8 +153,8 @@ def simulate(
     plant_p = table.pack(structure, CONTROL_DT_S)
     nsub = table.substeps(CONTROL_DT_S)
     ctrl = build_controller(controller, cfg)
-    est, est_obj = build_estimator(estimator, cfg, **(estimator_init or {}))
     cam = camera if not isinstance(camera, str) else build_camera(camera, cfg)
+    est, est_obj = build_estimator(estimator, cfg, camera=cam, **(estimator_init or {}))
 
     # All randomness from the seed, one independent stream per sensor.
     acc_rng, cam_rng, walk_rng = np.random.default_rng(seed).spawn(3)
@@ -230,7 +239,7 @@ def simulate(
         camera=camera if isinstance(camera, str) else type(camera).__name__,
         steps=int(k), steps_planned=int(n), safety_stop=safety_stop,
         interrupted=interrupted, partial=bool(interrupted or k < n),
-        wall_time_s=wall, true_R=true_measurement_variances(cfg).tolist(),
+        wall_time_s=wall, true_R=true_measurement_variances(cfg, cam).tolist(),
     )
     if est_obj is not None:
         info["estimator_object"] = est_obj

@@ -184,9 +184,10 @@ def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str,
             if "PID" in by and "FSMC+AUKF" in by and by["PID"]["rmse_acceleration_m_s2"]:
                 p = by["PID"]["rmse_acceleration_m_s2"]
                 a = by["FSMC+AUKF"]["rmse_acceleration_m_s2"]
+                change = 100 * (a / p - 1)
                 lines.append(f"- {case}: FSMC+AUKF acceleration RMSE is "
-                             f"{100 * (1 - a / p):+.0f} % relative to PID (the paper: "
-                             "45-60 % lower).")
+                             f"{abs(change):.0f} % {'lower' if change < 0 else 'higher'} than "
+                             "PID's (the paper: 45-60 % lower).")
     if chat.get("reduction_pct") is not None:
         lines.append(f"- Chattering (Table 6): FSMC {chat['fsmc']:.3g} against SMC "
                      f"{chat['smc']:.3g} {chat['unit']} RMS over 10-15 s, a "

@@ -1,0 +1,74 @@
+"""A shortened comparison end to end: every table, figure and file, with finite numbers."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+CONFIGS = {"PID", "FSMC+EKF", "FSMC+UKF", "FSMC+AEKF", "FSMC+AUKF"}
+
+
+def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
+    out = tmp_path / "cmp"
+    p = subprocess.run(
+        [sys.executable, "-m", "shaketable.cli.main", "compare", "--records",
+         str(kobe_at2.parent), "--seeds", "1", "--duration", "12", "--jobs", "2",
+         "--out", str(out), "--json"],
+        capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    rows = data["rows"]
+    cases = {(r["motion"], r["structure"], r["config"]) for r in rows}
+    for motion in ("kobe", "chalfant"):
+        for structure in (False, True):
+            assert {(motion, structure, c) for c in CONFIGS} <= cases
+    for r in rows:
+        assert r["seeds"] == 1
+        for key in ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2"):
+            assert math.isfinite(r[key]) and r[key] > 0, (r["config"], key)
+            assert r[f"{key}_std"] == 0.0
+    chat = data["chattering"]
+    assert chat["smc"] > 0 and chat["fsmc"] > 0 and math.isfinite(chat["reduction_pct"])
+    assert set(data["cost_us"]) == CONFIGS and all(v > 0 for v in data["cost_us"].values())
+    for name in ("report.md", "report.html", "results.json"):
+        assert (out / name).is_file()
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") >= 8  # Figures 3-6 and four spectra, embedded
+    md = (out / "report.md").read_text()
+    for heading in ("Table 4", "Table 5", "Table 6", "Table 7", "agree"):
+        assert heading in md
+    assert "nan" not in md.lower().replace("nan/", "")
+
+
+def test_comparison_without_records_says_so(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    scen = tmp_path / "s.toml"
+    scen.write_text(
+        '[run]\nduration_s = 6.0\nseeds = 1\n'
+        '[records.kobe]\npeer_file = "RSN1106_KOBE_KJM000.AT2"\nfallback = "kobe"\n'
+        '[records.chalfant]\npeer_file = "RSN558_CHALFANT.A_A-ZAK270.AT2"\n'
+        '[configs.PID]\ncontroller = "pid"\nestimator = "none"\n'
+        '[configs."FSMC+AUKF"]\ncontroller = "fsmc"\nestimator = "aukf"\n'
+        '[chattering]\nrecord = "kobe"\nestimator = "aukf"\nwindow_s = [2.0, 5.0]\n'
+        '[filters]\nr0_factor = 10.0\nq0_factor = 0.1\n')
+    p = subprocess.run(
+        [sys.executable, "-m", "shaketable.cli.main", "compare", "--records", str(empty),
+         "--scenario", str(scen), "--jobs", "1", "--out", str(tmp_path / "o"), "--json"],
+        capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    notes = " ".join(data["notes"])
+    assert "RSN1106_KOBE_KJM000.AT2 absent" in notes and "built-in 'kobe'" in notes
+    assert "RSN558_CHALFANT.A_A-ZAK270.AT2 absent" in notes
+    assert {r["motion"] for r in data["rows"]} == {"kobe"}
+
+
+def test_bad_scenario_key(tmp_path):
+    scen = tmp_path / "s.toml"
+    scen.write_text("[run]\nsedes = 3\n")
+    p = subprocess.run([sys.executable, "-m", "shaketable.cli.main", "compare", "--scenario",
+                        str(scen)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "sedes" in p.stderr and len(p.stderr.splitlines()) == 1

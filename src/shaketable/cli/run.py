@@ -11,12 +11,6 @@ from pathlib import Path
 import typer
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
-from shaketable.experiment.output import json_safe, write_run
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, simulate
-from shaketable.experiment.summary import estimation_metrics, tracking_metrics
-from shaketable.params import to_mapping
 
 
 def _slug(text: str) -> str:
@@ -47,6 +41,18 @@ def run(
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write tracking.png."),
 ) -> None:
     """Reproduce an earthquake on the simulated shaking table and show how well it tracked."""
+    # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
+    from shaketable.experiment.config import load_config
+    from shaketable.experiment.output import json_safe, write_run
+    from shaketable.experiment.reference import prepare_reference
+    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, simulate
+    from shaketable.experiment.summary import (
+        command_metrics,
+        estimation_metrics,
+        tracking_metrics,
+    )
+    from shaketable.params import to_mapping
+
     _choice("controller", controller, CONTROLLERS)
     _choice("estimator", estimator, ESTIMATORS)
     _choice("camera", camera, CAMERAS)
@@ -82,14 +88,11 @@ def run(
         "motion": prepared.motion, "controller": controller, "estimator": estimator,
         "structure": structure, "seed": seed, "camera": camera,
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
-        **tracking_metrics(result), **estimation_metrics(result),
+        **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
         "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
         "steps": result.steps, "steps_planned": result.meta["steps_planned"],
         "wall_time_s": wall, "out_dir": str(out_dir),
     }
-    for extra in ("command_rms", "chattering_rms_10_15s", "command_unit", "command_hf_power_pct"):
-        if extra in result.meta:
-            summary[extra] = result.meta[extra]
     header = (
         "The full configuration of this run; repeat it with\n"
         f"  shaketable run --motion {motion} --controller {controller} --estimator {estimator}"

@@ -11,6 +11,7 @@ import sys
 import click
 import typer
 
+from shaketable.cli import bench as bench_cli
 from shaketable.cli import compare as compare_cli
 from shaketable.cli import motions as motions_cli
 from shaketable.cli import run as run_cli
@@ -39,6 +40,7 @@ app = typer.Typer(
 )
 app.command("run")(run_cli.run)
 app.command("compare")(compare_cli.compare)
+app.command("bench")(bench_cli.bench)
 app.add_typer(motions_cli.app, name="motions")
 app.add_typer(vision_cli.app, name="vision")
 

@@ -1,0 +1,84 @@
+"""Compiled batch loops the benchmark times from Python.
+
+Each loop runs ``n`` steps of one kernel over recorded inputs (row ``(start + j) % m``), so the
+branches taken are those of a real closed-loop run, and returns a number derived from the
+outputs so that the work cannot be optimised away. Timing a whole batch from Python and dividing
+by ``n`` removes the interpreter-to-Numba call overhead (~0.3 us) from the per-step figure,
+which is what the runner's compiled loop pays too.
+
+Kept to four small kernels on purpose: every new kernel that calls ``estimate_step`` re-links
+and re-optimises the whole estimator library on a cold cache (seconds each).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from shaketable.controllers.dispatch import control_step
+from shaketable.controllers.fuzzy import fis_eval
+from shaketable.estimators.dispatch import estimate_step
+from shaketable.plants.table import drive_and_integrate
+
+
+@njit(cache=True)
+def plant_loop(n: int, start: int, p: np.ndarray, x: np.ndarray, integ: np.ndarray,
+               work: np.ndarray, vavg: np.ndarray, torque: np.ndarray, dt: float) -> float:
+    """n control periods of drive + RK4 sub-steps under recorded torque commands."""
+    acc = 0.0
+    m = torque.shape[0]
+    for j in range(n):
+        acc += drive_and_integrate(p, x, torque[(start + j) % m], integ, dt, work, vavg)
+    return acc + x[0]
+
+
+@njit(cache=True)
+def estimator_loop(n: int, start: int, kind: int, p: np.ndarray, x: np.ndarray, P: np.ndarray,
+                   Q: np.ndarray, R: np.ndarray, aux: np.ndarray, rows: np.ndarray) -> float:
+    """n estimator steps; rows as timing.recorded_inputs (ref x3, u x3, y x3, mask x3, age x3)."""
+    u = np.zeros(3)
+    y = np.zeros(3)
+    mask = np.zeros(3)
+    age = np.zeros(3)
+    fb = np.zeros(5)
+    acc = 0.0
+    m = rows.shape[0]
+    for j in range(n):
+        row = rows[(start + j) % m]
+        for i in range(3):
+            u[i] = row[3 + i]
+            y[i] = row[6 + i]
+            mask[i] = row[9 + i]
+            age[i] = row[12 + i]
+        estimate_step(kind, p, x, P, Q, R, aux, u, y, mask, age, fb)
+        acc += fb[1]
+    return acc
+
+
+@njit(cache=True)
+def controller_loop(n: int, start: int, kind: int, p: np.ndarray, s: np.ndarray,
+                    rows: np.ndarray, dt: float) -> float:
+    """n supervisory-controller steps; rows = (ref x3, fb x5) recorded from a run."""
+    ref = np.zeros(3)
+    fb = np.zeros(5)
+    acc = 0.0
+    m = rows.shape[0]
+    for j in range(n):
+        row = rows[(start + j) % m]
+        for i in range(3):
+            ref[i] = row[i]
+        for i in range(5):
+            fb[i] = row[3 + i]
+        acc += control_step(kind, p, s, ref, fb, dt)
+    return acc
+
+
+@njit(cache=True)
+def fuzzy_loop(n: int, start: int, xs: np.ndarray, resolution: int) -> float:
+    """n Table 1 inferences on the (x_v, x_a) pairs of ``xs`` (m, 2)."""
+    acc = 0.0
+    m = xs.shape[0]
+    for j in range(n):
+        r = (start + j) % m
+        acc += fis_eval(xs[r, 0], xs[r, 1], resolution)
+    return acc

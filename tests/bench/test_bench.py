@@ -1,0 +1,47 @@
+"""Smoke test of ``shaketable bench --quick --json``: the object's shape, never its timings."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import subprocess
+import sys
+
+STEP_KEYS = ("plant", "ekf", "ukf", "aekf", "aukf", "pid", "smc", "fsmc", "fuzzy",
+             "pid+none", "fsmc+ekf", "fsmc+ukf", "fsmc+aekf", "fsmc+aukf")
+PEER_KEYS = ("filterpy_ukf", "filterpy_ekf", "skfuzzy", "filterpy_ukf+skfuzzy")
+RUN_KEYS = ("run_40s_cold_s", "run_40s_cold_nocache_s", "run_40s_warm_s")
+MACHINE_KEYS = ("cpu", "cores", "python", "numpy", "numba", "scipy", "filterpy", "skfuzzy")
+
+
+def _positive(v: object) -> bool:
+    return isinstance(v, int | float) and math.isfinite(v) and v > 0
+
+
+def test_bench_quick_json() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "shaketable.cli.main", "bench", "--quick", "--json"],
+        capture_output=True, text=True, timeout=600, check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stdout  # exactly one JSON object
+    res = json.loads(lines[0])
+
+    for k in STEP_KEYS:
+        assert _positive(res["step_us"][k]), (k, res["step_us"].get(k))
+    peers_there = all(importlib.util.find_spec(m) for m in ("filterpy", "skfuzzy", "networkx"))
+    for k in PEER_KEYS:
+        v = res["peers_us"][k]
+        assert _positive(v) if peers_there else v is None, (k, v)
+    for name, v in res["ratios"].items():
+        assert (_positive(v) if peers_there else v is None), (name, v)
+    assert "filterpy_ukf/ukf" in res["ratios"]
+    for k in RUN_KEYS:
+        assert _positive(res[k]), (k, res[k])
+    for k in MACHINE_KEYS:
+        assert k in res["machine"]
+    assert res["machine"]["cores"] >= 1
+    assert set(res["targets"]) >= {"ukf", "aukf", "fuzzy", "fsmc+aukf", "run_40s_warm_s",
+                                   "run_40s_cold_s"}

@@ -8,8 +8,12 @@ from __future__ import annotations
 
 import sys
 
-import click
 import typer
+
+try:  # typer >= 0.20 vendors its own copy of click; older ones use click itself.
+    from typer._click import exceptions as _click_exceptions
+except ImportError:  # pragma: no cover - depends on the installed typer
+    from click import exceptions as _click_exceptions
 
 from shaketable.cli import bench as bench_cli
 from shaketable.cli import compare as compare_cli
@@ -18,16 +22,11 @@ from shaketable.cli import run as run_cli
 from shaketable.cli import vision as vision_cli
 from shaketable.errors import ShaketableError
 
-try:  # typer >= 0.20 vendors its own copy of click; older ones use click itself.
-    from typer._click import exceptions as _tce
-except ImportError:  # pragma: no cover - depends on the installed typer
-    _tce = click.exceptions
 
-
-def _both(name: str) -> tuple[type[BaseException], ...]:
-    found = {getattr(mod, name, None) for mod in (click.exceptions, _tce)}
-    return tuple(c for c in found if isinstance(c, type))
-
+def _exc(name: str) -> tuple[type[BaseException], ...]:
+    """click's exception class ``name`` (as a tuple, empty when this click lacks it)."""
+    found = getattr(_click_exceptions, name, None)
+    return (found,) if isinstance(found, type) else ()
 
 
 app = typer.Typer(
@@ -58,20 +57,20 @@ def main(argv: list[str] | None = None) -> None:
         app(args=argv, standalone_mode=False)
     except ShaketableError as exc:
         fail(str(exc))
-    except _both("NoArgsIsHelpError") + _both("NoArgsIsHelp") as exc:
+    except _exc("NoArgsIsHelpError") + _exc("NoArgsIsHelp") as exc:
         ctx = getattr(exc, "ctx", None)
         if ctx is not None:
             sys.stdout.write(ctx.get_help() + "\n")
         raise SystemExit(0) from None
-    except _both("UsageError") as exc:
+    except _exc("UsageError") as exc:
         ctx = getattr(exc, "ctx", None)
         cmd = ctx.command_path if ctx is not None else "shaketable"
         fail(f"{exc.format_message()} (see '{cmd} --help')")
-    except (*_both("Abort"), typer.Abort):
+    except (*_exc("Abort"), typer.Abort):
         fail("interrupted", 130)
-    except (*_both("Exit"), typer.Exit) as exc:
+    except (*_exc("Exit"), typer.Exit) as exc:
         raise SystemExit(getattr(exc, "exit_code", 0)) from None
-    except _both("ClickException") as exc:
+    except _exc("ClickException") as exc:
         fail(exc.format_message())
 
 

@@ -4,8 +4,8 @@ Tuning procedure (documented in docs/control.md): the nominal rigid plant from s
 table position is ``x(s)/T(s) = l / (J s^2 + beta s)``. Pole placement puts the three closed-loop
 poles of the PID loop at ``-omega`` (a critically damped triple pole):
 ``J s^3 + (beta + l Kd) s^2 + l Kp s + l Ki = J (s + omega)^3``. ``omega = 2 pi f_bw``; the
-default bandwidth is chosen from the 1 kHz sample rate, the current-loop bandwidth and the
-structure's first mode (see docs/control.md). The derivative acts on the fed-back velocity (no
+default bandwidth comes from a sweep on records outside the comparison (tools/tune_pid.py,
+docs/control.md). The derivative acts on the fed-back velocity (no
 derivative kick), the integrator is clamped (anti-windup) to the drive's torque.
 
 With ``feedforward`` on, the same nominal inverse model that the sliding-mode controller's
@@ -28,7 +28,7 @@ from shaketable.params import require_positive
 class PIDParams:
     """A PID position loop tuned by pole placement on the nominal model."""
 
-    bandwidth_hz: float = 8.0
+    bandwidth_hz: float = 5.0  # tools/tune_pid.py, docs/control.md
     feedforward: bool = True
     inertia_kg_m2: float = 9.0596e-4  # J_hat (Table 2)
     viscous_n_m_s: float = 3.035e-4  # beta_hat (Table 3 units, see docs/model.md)

@@ -9,7 +9,10 @@ from typing import Any
 from shaketable.experiment.campaign import Job, fit_scale, resolve_records, run_jobs
 from shaketable.experiment.scenarios import Scenario, paper_tables
 
-SMC_CONFIG = "SMC+{est}"
+
+def chattering_config_name(controller: str, estimator: str) -> str:
+    """The configuration name of a Table 6 run, e.g. "SMC+AUKF"."""
+    return f"{controller.upper()}+{estimator.upper()}"
 
 
 def build_jobs(sc: Scenario, resolved: list, scales: dict[str, tuple[float, str]],
@@ -26,11 +29,13 @@ def build_jobs(sc: Scenario, resolved: list, scales: dict[str, tuple[float, str]
                                     cfg.estimator, seed, duration_s, scale, sc.r0_factor,
                                     sc.q0_factor, keep_signals=(seed == 0)))
         if spec.key == sc.chattering_record:
-            # Table 6: the SMC with the same estimator as the FSMC it is compared with.
-            name = SMC_CONFIG.format(est=sc.chattering_estimator.upper())
-            for seed in range(seeds):
-                jobs.append(Job(spec.key, motion, False, name, "smc", sc.chattering_estimator,
-                                seed, duration_s, scale, sc.r0_factor, sc.q0_factor))
+            # Table 6: the SMCs with the same estimator as the FSMC they are compared with.
+            for ctrl in sc.chattering_controllers:
+                name = chattering_config_name(ctrl, sc.chattering_estimator)
+                for seed in range(seeds):
+                    jobs.append(Job(spec.key, motion, False, name, ctrl,
+                                    sc.chattering_estimator, seed, duration_s, scale,
+                                    sc.r0_factor, sc.q0_factor))
     return jobs
 
 

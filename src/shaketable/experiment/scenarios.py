@@ -38,6 +38,7 @@ class Scenario:
     r0_factor: float
     q0_factor: float
     rate_hz: float = 1000.0
+    chattering_controllers: tuple[str, ...] = ("smc",)
 
     def __post_init__(self) -> None:
         require_positive("scenario run.duration_s", self.duration_s)
@@ -50,6 +51,12 @@ class Scenario:
                     f"scenario config {c.name!r}: controller {c.controller!r} / estimator "
                     f"{c.estimator!r}: expected one of {CONTROLLERS} / {ESTIMATORS}; fix the file"
                 )
+        bad = [c for c in self.chattering_controllers if c not in CONTROLLERS]
+        if bad or not self.chattering_controllers:
+            raise ConfigError(
+                f"scenario chattering.controllers = {list(self.chattering_controllers)}: "
+                f"expected a non-empty list from {CONTROLLERS}; fix the file"
+            )
         if self.chattering_record not in {r.key for r in self.records}:
             raise ConfigError(
                 f"scenario chattering.record = {self.chattering_record!r}: expected one of the "
@@ -96,7 +103,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         configs.append(ConfigSpec(name, spec.get("controller", "pid"),
                                   spec.get("estimator", "none")))
     chat = _expect_keys("chattering", data.get("chattering", {}),
-                        {"record", "estimator", "window_s"})
+                        {"record", "estimator", "window_s", "controllers"})
     filt = _expect_keys("filters", data.get("filters", {}), {"r0_factor", "q0_factor"})
     if not recs or not configs:
         raise ConfigError("scenario needs at least one [records.X] and one [configs.X]; add them")
@@ -114,6 +121,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         chattering_window_s=(window[0], window[1]),
         r0_factor=float(filt.get("r0_factor", 10.0)),
         q0_factor=float(filt.get("q0_factor", 0.1)),
+        chattering_controllers=tuple(str(c) for c in chat.get("controllers", ("smc",))),
     )
 
 

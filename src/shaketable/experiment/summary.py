@@ -57,9 +57,18 @@ def command_metrics(result: RunResult, window_s: tuple[float, float] = (10.0, 15
 
     t, u = result["t_s"], result["torque_cmd_n_m"]
     kwargs = {} if hf_cutoff_hz is None else {"cutoff_hz": hf_cutoff_hz}
+    if t.size < 2 or t[-1] < window_s[1]:
+        # A run shorter than the window (or stopped early) has no Table 6 figure.
+        return {"command_unit": "N m",
+                "command_rms": chattering.command_rms(t, u) if t.size > 1 else float("nan"),
+                "chattering_rms_10_15s": float("nan"),
+                "chattering_hf_rms_10_15s": float("nan"),
+                "command_hf_power_pct": (chattering.hf_power_pct(t, u, **kwargs)
+                                         if t.size > 64 else float("nan"))}
     return {
         "command_unit": "N m",
         "command_rms": chattering.command_rms(t, u),
         "chattering_rms_10_15s": chattering.window_rms(t, u, *window_s),
+        "chattering_hf_rms_10_15s": chattering.window_hf_rms(t, u, *window_s, **kwargs),
         "command_hf_power_pct": chattering.hf_power_pct(t, u, **kwargs),
     }

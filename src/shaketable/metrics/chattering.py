@@ -71,3 +71,29 @@ def hf_power_pct(t: np.ndarray, u: np.ndarray, cutoff_hz: float = DEFAULT_CUTOFF
     if total <= 0.0:
         return 0.0
     return float(100.0 * np.sum(pxx[f > cutoff_hz]) / total)
+
+
+def window_hf_rms(t: np.ndarray, u: np.ndarray, t0: float = 10.0, t1: float = 15.0,
+                  cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> float:
+    """RMS over ``t0 <= t < t1`` of the command's part above ``cutoff_hz``: the chattering proper.
+
+    A zero-phase 4th-order Butterworth high-pass over the whole record (so the window has no
+    filter transient), then the window's RMS. Unlike :func:`window_rms` it leaves out the useful
+    low-frequency command (feedforward) that every controller shares.
+    """
+    t, u = _check(t, u)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    if not 0.0 < cutoff_hz < 0.5 * fs:
+        raise ShaketableError(
+            f"cutoff_hz = {cutoff_hz!r}: expected a value in (0, {0.5 * fs:g}) Hz (Nyquist); "
+            "fix the cut-off"
+        )
+    sos = signal.butter(4, cutoff_hz, btype="highpass", fs=fs, output="sos")
+    hf = signal.sosfiltfilt(sos, u - np.mean(u)) if u.size > 30 else u - np.mean(u)
+    sel = (t >= t0) & (t < t1)
+    if not np.any(sel):
+        raise ShaketableError(
+            f"window [{t0}, {t1}) s holds no samples (record spans {t[0]:.3f}-{t[-1]:.3f} s): "
+            "choose a window inside the record"
+        )
+    return float(np.sqrt(np.mean(hf[sel] ** 2)))

@@ -18,6 +18,7 @@ METRIC_KEYS = ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_
                "nrmse_displacement_pct", "nrmse_velocity_pct", "nrmse_acceleration_pct",
                "peak_error_displacement_mm", "peak_error_acceleration_m_s2",
                "spectrum_within_10pct_pct", "pga_ratio", "chattering_rms_10_15s",
+               "chattering_hf_rms_10_15s",
                "command_rms", "command_hf_power_pct")
 
 
@@ -44,21 +45,36 @@ def aggregate(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def chattering_summary(rows: list[dict[str, Any]], record: str, smc: str, fsmc: str
+def chattering_summary(rows: list[dict[str, Any]], record: str, smcs: list[str], fsmc: str
                        ) -> dict[str, Any]:
+    """Table 6: the first SMC in ``smcs`` is the reference of the reduction."""
     def pick(cfg: str) -> dict[str, Any] | None:
         return next((r for r in rows if r["motion"] == record and not r["structure"]
                      and r["config"] == cfg), None)
 
-    a, b = pick(smc), pick(fsmc)
-    if a is None or b is None or not a["chattering_rms_10_15s"]:
-        return {"smc": None, "fsmc": None, "reduction_pct": None, "unit": "N m"}
-    s, f = a["chattering_rms_10_15s"], b["chattering_rms_10_15s"]
-    return {"smc": s, "fsmc": f, "reduction_pct": 100.0 * (1.0 - f / s), "unit": "N m",
-            "smc_std": a["chattering_rms_10_15s_std"], "fsmc_std": b["chattering_rms_10_15s_std"],
-            "smc_config": smc, "fsmc_config": fsmc, "record": record,
-            "smc_hf_power_pct": a["command_hf_power_pct"],
-            "fsmc_hf_power_pct": b["command_hf_power_pct"]}
+    table = []
+    for cfg in [*smcs, fsmc]:
+        r = pick(cfg)
+        if r is not None:
+            table.append({"config": cfg,
+                          "rms": r["chattering_rms_10_15s"],
+                          "rms_std": r["chattering_rms_10_15s_std"],
+                          "hf_rms": r["chattering_hf_rms_10_15s"],
+                          "hf_rms_std": r["chattering_hf_rms_10_15s_std"],
+                          "hf_power_pct": r["command_hf_power_pct"]})
+    ref = pick(smcs[0]) if smcs else None
+    fz = pick(fsmc)
+    out: dict[str, Any] = {"smc": None, "fsmc": None, "reduction_pct": None, "unit": "N m",
+                           "record": record, "table": table}
+    if ref is None or fz is None or not ref["chattering_rms_10_15s"]:
+        return out
+    s_, f_ = ref["chattering_rms_10_15s"], fz["chattering_rms_10_15s"]
+    out.update(smc=s_, fsmc=f_, reduction_pct=100.0 * (1.0 - f_ / s_),
+               smc_config=smcs[0], fsmc_config=fsmc)
+    if ref["chattering_hf_rms_10_15s"]:
+        out["hf_reduction_pct"] = 100.0 * (1.0 - fz["chattering_hf_rms_10_15s"]
+                                           / ref["chattering_hf_rms_10_15s"])
+    return out
 
 
 def _fmt(v: Any, sd: Any = None, digits: int = 3) -> str:
@@ -189,9 +205,14 @@ def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str,
                              f"{abs(change):.0f} % {'lower' if change < 0 else 'higher'} than "
                              "PID's (the paper: 45-60 % lower).")
     if chat.get("reduction_pct") is not None:
-        lines.append(f"- Chattering (Table 6): FSMC {chat['fsmc']:.3g} against SMC "
-                     f"{chat['smc']:.3g} {chat['unit']} RMS over 10-15 s, a "
-                     f"{chat['reduction_pct']:.0f} % reduction (the paper: 67 %, in volts).")
+        lines.append(f"- Chattering (Table 6): FSMC {chat['fsmc']:.3g} against "
+                     f"{chat['smc_config']} {chat['smc']:.3g} {chat['unit']} RMS over 10-15 s, "
+                     f"a {chat['reduction_pct']:.0f} % reduction (the paper: 67 %, in volts).")
+        for row in chat["table"][1:-1]:
+            if row["rms"]:
+                lines.append(f"- Against {row['config']} ({row['rms']:.3g} {chat['unit']}) the "
+                             f"FSMC's RMS command is {100 * (1 - chat['fsmc'] / row['rms']):.0f} "
+                             "% lower.")
     if "PID" in costs:
         worst = max(costs, key=costs.get)
         lines.append(f"- Cost (Table 7): the dearest configuration, {worst}, takes "
@@ -209,10 +230,13 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
 
     rows = aggregate(results)
     configs = [c.name for c in sc.configs]
-    smc_name = next((r["config"] for r in rows if r["config"].startswith("SMC")), "")
+    from shaketable.experiment.comparison import chattering_config_name
+
+    smc_names = [chattering_config_name(c, sc.chattering_estimator)
+                 for c in sc.chattering_controllers]
     fsmc_name = next((c.name for c in sc.configs if c.controller == "fsmc"
                       and c.estimator == sc.chattering_estimator), "")
-    chat = chattering_summary(rows, sc.chattering_record, smc_name, fsmc_name)
+    chat = chattering_summary(rows, sc.chattering_record, smc_names, fsmc_name)
     figs_dir = out_dir / "figures"
     figures: list[tuple[str, str]] = []
     fig_no = {("kobe", False): 3, ("chalfant", False): 4, ("kobe", True): 5,
@@ -239,6 +263,8 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
                                    f"5 % damped PSa, {record} {case}")
                 figures.append((f"Response spectra: {tag}", str(p.relative_to(out_dir))))
 
+    paper_v = {"SMC": paper.get("table6", {}).get("smc_v", "-"),
+               "FSMC": paper.get("table6", {}).get("fsmc_v", "-")}
     cost_lines = ["| configuration | us per control step | ratio to PID | paper |",
                   "|---|---|---|---|"]
     for name, us in costs.items():
@@ -270,14 +296,16 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
         "",
         "## Table 6: chattering of the supervisory command, 10-15 s",
         "",
-        "| controller | RMS command (N m) | share of power above the cut-off (%) | paper (V) |",
-        "|---|---|---|---|",
-        f"| {chat.get('smc_config', 'SMC')} | {_fmt(chat.get('smc'), chat.get('smc_std'))} | "
-        f"{_fmt(chat.get('smc_hf_power_pct'))} | 12.45 |",
-        f"| {chat.get('fsmc_config', 'FSMC')} | {_fmt(chat.get('fsmc'), chat.get('fsmc_std'))}"
-        f" | {_fmt(chat.get('fsmc_hf_power_pct'))} | 4.08 |",
+        "| controller | RMS command (N m) | RMS above 25 Hz (N m) | power above 25 Hz (%) |"
+        " paper RMS (V) |",
+        "|---|---|---|---|---|",
+        *(f"| {r['config']} | {_fmt(r['rms'], r['rms_std'])} | "
+          f"{_fmt(r['hf_rms'], r['hf_rms_std'])} | {_fmt(r['hf_power_pct'])} | "
+          f"{paper_v.get(r['config'].split('+')[0], '-')} |" for r in chat["table"]),
         "",
-        f"Relative reduction: {_fmt(chat.get('reduction_pct'))} % (the paper: 67 %).",
+        f"Relative reduction of the RMS command, FSMC against {chat.get('smc_config', 'SMC')}: "
+        f"{_fmt(chat.get('reduction_pct'))} % (the paper: 67 %); of its part above 25 Hz: "
+        f"{_fmt(chat.get('hf_reduction_pct'))} %.",
         "",
         "## Table 7: computational cost",
         "",

@@ -65,3 +65,18 @@ def test_structure_changes_the_run(cfg):
     assert np.max(np.abs(flex["struct_u_m"])) > 1e-4  # the specimen resonates
     assert np.max(np.abs(bare["struct_u_m"])) == 0.0
     assert np.max(np.abs(flex["iq_a"])) > 1.2 * np.max(np.abs(bare["iq_a"]))
+
+
+def test_rendered_camera_in_the_loop(cfg):
+    """--camera rendered: frames rendered from the twin and measured by image processing."""
+    ref = _sine(amplitude_m=0.02, f_hz=0.5, duration_s=2.0)
+    r = simulate(ref, cfg, estimator="ukf", camera="rendered", seed=2)
+    assert r.meta["camera"] == "rendered"
+    cam = r["cam_x_m"]
+    k = np.flatnonzero(np.isfinite(cam))
+    assert 50 <= k.size <= 60
+    # Each sample describes the exposure ~58 ms before its delivery: compare with the truth there.
+    lag = round((cfg.camera.latency_s + cfg.camera.exposure_s / 2) / 1e-3)
+    err = cam[k] - r["x_m"][k - lag]
+    assert np.sqrt(np.mean(err**2)) < 2e-4
+    assert r.meta["true_R"][1] < (cfg.camera.noise_m) ** 2  # the rendered camera's own variance

@@ -21,8 +21,9 @@ def test_encoder_quantisation_is_a_counter():
     counts = q / res
     assert np.allclose(counts, np.round(counts), atol=1e-6)
     err = xs - q
-    assert np.all(err >= -1e-15) and np.all(err < res)
-    assert np.var(err) == pytest.approx(res**2 / 12, rel=0.1)
+    assert np.all(np.abs(err) <= res / 2 + 1e-15)
+    assert abs(np.mean(err)) < 0.05 * res  # zero-mean: the filters' R = res^2 / 12 holds
+    assert np.mean(err**2) == pytest.approx(res**2 / 12, rel=0.1)
 
 
 def test_shaft_encoder_resolution():

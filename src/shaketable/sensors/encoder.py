@@ -47,5 +47,11 @@ class ShaftEncoderParams:
 
 @njit(cache=True)
 def quantize(value: float, resolution: float) -> float:
-    """The counter's reading: the value rounded down to a whole count (as a counter does)."""
-    return math.floor(value / resolution) * resolution
+    """The counter's reading: the nearest whole count.
+
+    A counter truncates, but its zero is referenced to the middle of a count (the index pulse
+    sets it there), so the reading error is uniform on [-res/2, res/2]: zero mean, variance
+    res^2 / 12, the R the filters are told. A truncating reading would add a res/2 bias that
+    no filter model expects (the adaptive filters then inflate R to res^2 / 3 to absorb it).
+    """
+    return math.floor(value / resolution + 0.5) * resolution

@@ -49,7 +49,8 @@ def test_info_kobe_json() -> None:
     assert fit["binding_limit"] == "velocity"
     assert fit["factor"] == pytest.approx(0.1 / proc["pgv_m_s"], rel=1e-6)
     assert fit["limits"]["stroke"] == pytest.approx(0.072)
-    assert data["envelope"]["current_checked"] is False
+    assert data["envelope"]["current_checked"] is True
+    assert 0 < data["fit"]["peaks"]["current"] <= 10.0
 
 
 def test_info_shared_record_text() -> None:

@@ -1,8 +1,8 @@
 """``shaketable motions``: list the built-in records, inspect any record.
 
 ``info`` processes the record exactly as a run would (``motions.process`` at 1 kHz) and fits it
-to the default table's envelope (``data/table.toml`` [limits], [drive].current_limit_a). The
-drive-current limit is not checked here yet: the current model comes from the plant later.
+to the default table's envelope (``data/table.toml`` [limits], [drive].current_limit_a), the
+drive's current from the plant's quasi-static inverse model (bare table).
 """
 
 from __future__ import annotations
@@ -133,7 +133,10 @@ def info(
     )
     if time_scale != 1.0:
         ref = scaling.compress_time(ref, time_scale)
-    env = scaling.default_envelope()
+    from shaketable.experiment.config import load_config
+    from shaketable.experiment.reference import envelope_for
+
+    env = envelope_for(load_config(), structure=False)
     fit = scaling.fit_scale(ref, env)
     checked = scaling.check(ref, env, scale) if scale is not None else None
 
@@ -161,7 +164,7 @@ def info(
             "pad_s": pm["pad_s"],
             "time_scale": time_scale,
         },
-        "envelope": {**fit.limits, "current_checked": False},
+        "envelope": {**fit.limits, "current_checked": True},
         "fit": fit.as_dict(),
     }
     if checked is not None:
@@ -190,7 +193,6 @@ def info(
             f"    {key:<20}{fit.peaks[key]:.4g} of {lim:.4g} {units_of[key]} "
             f"({100 * fit.peaks[key] / lim:.0f} %)"
         )
-    lines.append("  (drive current not checked: no current model yet)")
     if checked is not None:
         lines.append(
             f"  {'--scale ' + format(scale, 'g'):<22}fits: "

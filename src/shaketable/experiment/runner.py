@@ -23,7 +23,6 @@ from shaketable.errors import ConfigError
 from shaketable.experiment.config import TwinConfig
 from shaketable.experiment.loop import (
     L_X,
-    LS_INT_D,
     N_LOOP_S,
     N_SIGNALS,
     SIGNALS,
@@ -32,7 +31,7 @@ from shaketable.experiment.loop import (
     advance,
 )
 from shaketable.experiment.result import RunResult
-from shaketable.plants.table import N_PLANT_X
+from shaketable.plants.table import N_PLANT_X, X_THETA
 from shaketable.sensors.camera import CameraChannel, ModelCamera
 
 CONTROL_DT_S = 1e-3
@@ -164,7 +163,6 @@ def simulate(
 
     xp = np.zeros(N_PLANT_X)
     ls = np.zeros(N_LOOP_S)
-    ls[LS_INT_D:LS_INT_D + 2] = 0.0
     log = np.full((N_SIGNALS, n), np.nan)
     acc_p = cfg.accelerometer.pack()
     vfilt_alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.feedback.velocity_filter_hz * CONTROL_DT_S)
@@ -226,10 +224,10 @@ def simulate(
     signals = {name: log[i, :k].copy() for i, name in enumerate(SIGNALS)}
     safety_stop = None
     if status == STATUS_LIMIT_SWITCH:
-        x_stop = float(log[L_X, k - 1])
+        x_stop = table.screw_m_per_rad * float(xp[X_THETA])
         safety_stop = (
-            f"limit switch: table beyond +-{stroke * 1e3:.0f} mm near x = {x_stop * 1e3:.1f} mm "
-            f"at t = {(k - 1) * CONTROL_DT_S:.3f} s; the table was shut down"
+            f"limit switch: table beyond +-{stroke * 1e3:.0f} mm at x = {x_stop * 1e3:.1f} mm, "
+            f"t = {k * CONTROL_DT_S:.3f} s; the table was shut down"
         )
     elif status == STATUS_NONFINITE:
         safety_stop = f"non-finite command or state at t = {(k - 1) * CONTROL_DT_S:.3f} s"

@@ -34,6 +34,8 @@ def run(
     duration: float | None = typer.Option(None, "--duration", help="Crop the record to SECONDS."),
     scale: float | None = typer.Option(None, "--scale",
                                        help="Amplitude factor (default: the largest that fits)."),
+    time_scale: float = typer.Option(
+        1.0, "--time-scale", help="Play the record this many times faster (similitude)."),
     camera: str = typer.Option("model", "--camera", help="model or rendered."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
@@ -58,7 +60,7 @@ def run(
     _choice("camera", camera, CAMERAS)
     cfg = load_config(config)
     prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
-                                 scale=scale)
+                                 scale=scale, time_scale=time_scale)
     out_dir = out or Path("runs") / (
         f"{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}-s{seed}"
     )
@@ -86,7 +88,7 @@ def run(
 
     summary = {
         "motion": prepared.motion, "controller": controller, "estimator": estimator,
-        "structure": structure, "seed": seed, "camera": camera,
+        "structure": structure, "seed": seed, "camera": camera, "time_scale": time_scale,
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
         **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
         "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
@@ -98,6 +100,7 @@ def run(
         f"  shaketable run --motion {motion} --controller {controller} --estimator {estimator}"
         f"{' --structure' if structure else ''} --seed {seed} --camera {camera}"
         f"{f' --duration {duration:g}' if duration is not None else ''}"
+        f"{f' --time-scale {time_scale:g}' if time_scale != 1.0 else ''}"
         f" --scale {prepared.scale_factor!r} --config config.toml\n"
         f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
     )

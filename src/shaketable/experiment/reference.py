@@ -35,9 +35,13 @@ def envelope_for(cfg: TwinConfig, structure: bool):
 
 def prepare_reference(
     motion: str, cfg: TwinConfig, *, structure: bool = False, duration_s: float | None = None,
-    scale: float | None = None, rate_hz: float = 1000.0,
+    scale: float | None = None, rate_hz: float = 1000.0, time_scale: float = 1.0,
 ) -> PreparedReference:
-    """Load, process and scale ``motion``; an explicit ``scale`` is checked, never silently cut."""
+    """Load, process and scale ``motion``; an explicit ``scale`` is checked, never silently cut.
+
+    ``time_scale`` > 1 plays the record that many times faster (similitude for a reduced-scale
+    specimen: velocity x lambda, acceleration x lambda^2 at equal displacement) before fitting.
+    """
     from shaketable.motions import scaling
     from shaketable.motions.library import load
     from shaketable.motions.processing import process
@@ -48,6 +52,8 @@ def prepare_reference(
         require_positive("--scale", scale)
     gm = load(motion)
     ref = process(gm, rate_hz, duration_s=duration_s)
+    if time_scale != 1.0:
+        ref = scaling.compress_time(ref, time_scale)
     env = envelope_for(cfg, structure)
     fit = scaling.fit_scale(ref, env)
     if scale is None:

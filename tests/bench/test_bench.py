@@ -31,12 +31,17 @@ def test_bench_quick_json() -> None:
 
     for k in STEP_KEYS:
         assert _positive(res["step_us"][k]), (k, res["step_us"].get(k))
-    peers_there = all(importlib.util.find_spec(m) for m in ("filterpy", "skfuzzy", "networkx"))
+    fp = importlib.util.find_spec("filterpy") is not None
+    sk = all(importlib.util.find_spec(m) for m in ("skfuzzy", "networkx"))
+    # Each peer is measured when its library is installed, else null (the bench extra).
+    expected = {"filterpy_ukf": fp, "filterpy_ekf": fp, "skfuzzy": sk,
+                "filterpy_ukf+skfuzzy": fp and sk}
     for k in PEER_KEYS:
         v = res["peers_us"][k]
-        assert _positive(v) if peers_there else v is None, (k, v)
+        assert _positive(v) if expected[k] else v is None, (k, v)
     for name, v in res["ratios"].items():
-        assert (_positive(v) if peers_there else v is None), (name, v)
+        peer = name.split("/")[0]
+        assert _positive(v) if expected[peer] else v is None, (name, v)
     assert "filterpy_ukf/ukf" in res["ratios"]
     for k in RUN_KEYS:
         assert _positive(res[k]), (k, res[k])

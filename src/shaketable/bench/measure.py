@@ -172,20 +172,23 @@ def measure(reps: Reps, log: Callable[[str], None] = lambda s: None) -> dict[str
                                          repeats=reps.reps)
     out["step_us"] = step
 
-    # Peers, on the same rows (all channels present) and the same model.
-    gone = peers.missing()
-    if gone:
-        out["peers_us"] = {"filterpy_ukf": None, "filterpy_ekf": None, "skfuzzy": None,
-                           "filterpy_ukf+skfuzzy": None}
-        out["notes"] = [
-            f"peers not measured: {', '.join(gone)} not installed; "
-            "install them with pip install 'shaketable[bench]'"]
-    else:
-        import warnings
+    # Peers, on the same rows (all channels present) and the same model; whichever of them
+    # is installed is measured, the others are null.
+    import warnings
 
-        pu: dict[str, float | None] = {}
-        with warnings.catch_warnings():  # skfuzzy/networkx deprecations are not ours to show
-            warnings.simplefilter("ignore")
+    gone = peers.missing()
+    have_fp = "filterpy" not in gone
+    have_sk = "scikit-fuzzy" not in gone and "networkx" not in gone
+    pu: dict[str, float | None] = dict.fromkeys(
+        ("filterpy_ukf", "filterpy_ekf", "skfuzzy", "filterpy_ukf+skfuzzy"))
+    out["notes"] = []
+    if gone:
+        out["notes"].append(
+            f"peers not measured: {', '.join(gone)} not installed; "
+            "install them with pip install 'shaketable[bench]'")
+    with warnings.catch_warnings():  # skfuzzy/networkx deprecations are not ours to show
+        warnings.simplefilter("ignore")
+        if have_fp:
             log("peer: FilterPy UKF")
             pu["filterpy_ukf"] = median_step_us(
                 _python_loop(peers.filterpy_ukf_step(ests["ukf"]), rows_all),
@@ -194,17 +197,18 @@ def measure(reps: Reps, log: Callable[[str], None] = lambda s: None) -> dict[str
             pu["filterpy_ekf"] = median_step_us(
                 _python_loop(peers.filterpy_ekf_step(ests["ekf"]), rows_all),
                 reps.peer_batch, reps.peer_reps)
+        if have_sk:
             log("peer: scikit-fuzzy")
             one = peers.skfuzzy_step(peers.skfuzzy_simulation(DEFAULT_RESOLUTION))
             pu["skfuzzy"] = median_step_us(
                 _python_loop(lambda r: one(r[0], r[1]), xs), reps.fuzzy_batch, reps.fuzzy_reps)
+        if have_fp and have_sk:
             log("peer: FilterPy UKF + scikit-fuzzy control step")
             _, est_new = build_estimator("ukf", cfg)
             pu["filterpy_ukf+skfuzzy"] = median_step_us(
                 _python_loop(peers.peer_control_step(est_new, fsmc), rows_all),
                 reps.fuzzy_batch, reps.fuzzy_reps)
-        out["peers_us"] = pu
-        out["notes"] = []
+    out["peers_us"] = pu
     return out
 
 

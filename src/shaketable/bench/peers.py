@@ -12,7 +12,8 @@ Everything here is optional: :func:`missing` names what is not installed.
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -26,9 +27,13 @@ PEAKS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 def missing() -> list[str]:
     """Distribution names of the peers that cannot be imported (empty when all are there)."""
     out = []
-    for mod, dist in (("filterpy", "filterpy"), ("skfuzzy", "scikit-fuzzy"),
+    for mod, dist in (("filterpy.kalman", "filterpy"), ("skfuzzy.control", "scikit-fuzzy"),
                       ("networkx", "networkx")):
-        if importlib.util.find_spec(mod) is None:
+        try:  # import, not just find: a broken install must count as missing, not crash later
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                importlib.import_module(mod)
+        except Exception:
             out.append(dist)
     return out
 

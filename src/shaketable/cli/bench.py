@@ -85,8 +85,8 @@ def bench(
     gone = missing()
     if gone:
         sys.stderr.write(
-            f"bench: peers not measured ({', '.join(gone)} not installed); reported as null. "
-            "Install them with: pip install 'shaketable[bench]'\n")
+            f"bench: {', '.join(gone)} not installed: the peers that need it are reported "
+            "as null; install the bench extra with: pip install 'shaketable[bench]'\n")
     log = None
     if sys.stderr.isatty() and not as_json:
         def log(msg: str) -> None:

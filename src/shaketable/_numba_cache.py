@@ -2,8 +2,9 @@
 
 Numba invalidates a cached kernel only when the file of the kernel itself changes, not when a
 kernel it calls (in another module) does, so an edited controller could silently run stale code
-inside the cached loop. The cache therefore goes in a folder named by a fingerprint of every
-source file of the package: any change gives a fresh cache. A user's own NUMBA_CACHE_DIR wins.
+inside the cached loop. The cache therefore goes in a folder named by a fingerprint of the contents
+of every source file of the package: any change gives a fresh cache, a mere touch or checkout
+does not. A user's own NUMBA_CACHE_DIR wins.
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ def configure() -> None:
     pkg = Path(__file__).resolve().parent
     h = hashlib.sha1()
     for path in sorted(pkg.rglob("*.py")):
-        st = path.stat()
-        h.update(f"{path.relative_to(pkg)}:{st.st_size}:{st.st_mtime_ns}".encode())
+        h.update(str(path.relative_to(pkg)).encode())
+        h.update(path.read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     cache = base / "shaketable" / "numba" / h.hexdigest()[:16]
     try:
@@ -47,3 +48,11 @@ def _prune(root: Path, keep: Path, n_keep: int) -> None:
         return
     for d in dirs[n_keep - 1:]:
         shutil.rmtree(d, ignore_errors=True)
+
+
+def loop_is_compiled() -> bool:
+    """Whether the closed loop's kernel is in the cache (False: the next run compiles it)."""
+    root = os.environ.get("NUMBA_CACHE_DIR")
+    if not root:
+        return True  # Numba's default placement: nothing cheap to look at, assume warm
+    return any(Path(root).glob("experiment_*/loop.advance-*.nbi"))

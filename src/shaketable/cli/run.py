@@ -67,6 +67,11 @@ def run(
     meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
             "binding_limit": prepared.binding_limit}
 
+    from shaketable._numba_cache import loop_is_compiled
+
+    if not loop_is_compiled():
+        sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
+                         "update, about 25 s\n")
     show_progress = sys.stderr.isatty()
     started = time.perf_counter()
     if show_progress:

@@ -40,14 +40,13 @@ def estimate_step(
 ) -> int:
     if kind == EST_NONE:
         return 0
-    if kind == EST_EKF:
-        n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, False)
-    elif kind == EST_UKF:
-        n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, False)
-    elif kind == EST_AEKF:
-        n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, True)
-    elif kind == EST_AUKF:
-        n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, True)
+    # The adaptive flag is a runtime value, not a literal: Numba would compile each filter once
+    # per literal (twice the compile time for no speed).
+    adaptive = kind == EST_AEKF or kind == EST_AUKF
+    if kind == EST_EKF or kind == EST_AEKF:
+        n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, adaptive)
+    elif kind == EST_UKF or kind == EST_AUKF:
+        n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, adaptive)
     else:
         raise ValueError("estimate_step: unknown estimator kind (expected 0..4)")
     write_feedback(p, x, fb)

@@ -42,10 +42,10 @@ def estimate_step(
         return 0
     # The adaptive flag is a runtime value, not a literal: Numba would compile each filter once
     # per literal (twice the compile time for no speed).
-    adaptive = kind == EST_AEKF or kind == EST_AUKF
-    if kind == EST_EKF or kind == EST_AEKF:
+    adaptive = kind in (EST_AEKF, EST_AUKF)
+    if kind in (EST_EKF, EST_AEKF):
         n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, adaptive)
-    elif kind == EST_UKF or kind == EST_AUKF:
+    elif kind in (EST_UKF, EST_AUKF):
         n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, adaptive)
     else:
         raise ValueError("estimate_step: unknown estimator kind (expected 0..4)")

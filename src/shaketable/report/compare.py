@@ -81,7 +81,9 @@ def _fmt(v: Any, sd: Any = None, digits: int = 3) -> str:
     if v is None or (isinstance(v, float) and not np.isfinite(v)):
         return "n/a"
     s = f"{v:.{digits}g}"
-    return f"{s} ± {sd:.2g}" if sd else s
+    # A spread below rounding (identical runs, e.g. a controller that ignores the noisy sensor)
+    # is no spread.
+    return f"{s} ± {sd:.2g}" if sd and sd > 1e-9 * abs(v) else s
 
 
 def tracking_table(rows: list[dict[str, Any]], structure: bool, paper: dict[str, Any],

@@ -80,3 +80,25 @@ def test_rendered_camera_in_the_loop(cfg):
     err = cam[k] - r["x_m"][k - lag]
     assert np.sqrt(np.mean(err**2)) < 2e-4
     assert r.meta["true_R"][1] < (cfg.camera.noise_m) ** 2  # the rendered camera's own variance
+
+
+def test_interrupt_keeps_what_was_recorded(cfg, tmp_path):
+    """Ctrl-C between chunks ends the run cleanly; the folder says it is partial."""
+    import json
+
+    import h5py
+
+    from shaketable.experiment.output import write_run
+
+    def interrupt(k, n):
+        if k > 500:
+            raise KeyboardInterrupt
+
+    r = simulate(_sine(duration_s=3.0), cfg, progress=interrupt)
+    assert r.meta["interrupted"] and r.meta["partial"]
+    assert 500 < r.steps < 3000
+    assert np.all(np.isfinite(r["x_m"])) and len(r["t_s"]) == r.steps
+    write_run(r, tmp_path, {"partial": r.meta["partial"], "steps": r.steps}, {}, plot=False)
+    assert json.loads((tmp_path / "metrics.json").read_text())["partial"] is True
+    with h5py.File(tmp_path / "signals.h5") as h5:
+        assert bool(h5.attrs["partial"]) and h5["x_m"].shape == (r.steps,)

@@ -124,17 +124,19 @@ def _print_human(s: dict) -> None:
     from rich.console import Console
     from rich.table import Table
 
+    has_est = "est_rmse_displacement_mm" in s
     t = Table(title=f"{s['motion']}  ({s['controller']} + {s['estimator']}"
                     f"{', structure' if s['structure'] else ''}, seed {s['seed']})")
-    t.add_column("")
-    t.add_column("RMSE", justify="right")
-    t.add_column("NRMSE %", justify="right")
-    t.add_row("displacement (mm)", f"{s['rmse_displacement_mm']:.4g}",
-              f"{s['nrmse_displacement_pct']:.3g}")
-    t.add_row("velocity (mm/s)", f"{s['rmse_velocity_mm_s']:.4g}",
-              f"{s['nrmse_velocity_pct']:.3g}")
-    t.add_row("acceleration (m/s²)", f"{s['rmse_acceleration_m_s2']:.4g}",
-              f"{s['nrmse_acceleration_pct']:.3g}")
+    for name in ("", "RMSE", "NRMSE %", *(("estimate RMSE",) if has_est else ())):
+        t.add_column(name, justify="right" if name else "left")
+    for label, quantity in (("displacement (mm)", "displacement_mm"),
+                            ("velocity (mm/s)", "velocity_mm_s"),
+                            ("acceleration (m/s²)", "acceleration_m_s2")):
+        name = quantity.split("_")[0]
+        row = [label, f"{s['rmse_' + quantity]:.4g}", f"{s[f'nrmse_{name}_pct']:.3g}"]
+        if has_est:
+            row.append(f"{s['est_rmse_' + quantity]:.4g}")
+        t.add_row(*row)
     c = Console()
     c.print(t)
     c.print(f"scale factor {s['scale_factor']:.4g} (binding: {s['binding_limit']}), "

@@ -51,7 +51,10 @@ def _prune(root: Path, keep: Path, n_keep: int) -> None:
 
 
 def loop_is_compiled() -> bool:
-    """Whether the closed loop's kernel is in the cache (False: the next run compiles it)."""
+    """Whether any closed-loop kernel is in the cache (False: the next run compiles one).
+
+    The loop is cached per estimator family; this only tells a fresh cache from a used one.
+    """
     root = os.environ.get("NUMBA_CACHE_DIR")
     if not root:
         return True  # Numba's default placement: nothing cheap to look at, assume warm

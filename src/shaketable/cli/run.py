@@ -71,7 +71,7 @@ def run(
 
     if not loop_is_compiled():
         sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
-                         "update, about 25 s\n")
+                         "update, 5-15 s\n")
     show_progress = sys.stderr.isatty()
     started = time.perf_counter()
     if show_progress:

@@ -14,7 +14,8 @@ of covariance repairs made in this step. EST_NONE returns 0 and touches nothing.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from shaketable.estimators.common import write_feedback
 from shaketable.estimators.ekf import ekf_step
@@ -51,3 +52,40 @@ def estimate_step(
         raise ValueError("estimate_step: unknown estimator kind (expected 0..4)")
     write_feedback(p, x, fb)
     return n
+
+
+# Families: the filter code a run needs. The closed loop passes an empty marker array whose
+# dtype names the family, so Numba compiles (and caches) the loop once per family with only
+# that family's filter in it: a run with no estimator, or with the UKF, never compiles the EKF.
+FAMILY_DTYPES = {"none": np.int8, "ekf": np.int16, "ukf": np.int32}
+_KIND_FAMILY = {EST_NONE: "none", EST_EKF: "ekf", EST_AEKF: "ekf", EST_UKF: "ukf",
+                EST_AUKF: "ukf"}
+
+
+def family_marker(kind: int) -> np.ndarray:
+    """The empty array whose dtype selects ``kind``'s family in :func:`estimate_family_step`."""
+    return np.zeros(0, dtype=FAMILY_DTYPES[_KIND_FAMILY[kind]])
+
+
+def estimate_family_step(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
+    """:func:`estimate_step` restricted at compile time to the family ``marker`` names."""
+    raise NotImplementedError("estimate_family_step runs inside compiled code only")
+
+
+@overload(estimate_family_step, jit_options={"cache": True})
+def _estimate_family_step(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
+    dtype = marker.dtype
+    if dtype == types.int16:
+        def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
+            n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, kind == EST_AEKF)
+            write_feedback(p, x, fb)
+            return n
+    elif dtype == types.int32:
+        def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
+            n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, kind == EST_AUKF)
+            write_feedback(p, x, fb)
+            return n
+    else:
+        def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
+            return 0
+    return impl

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.controllers.dispatch import control_step
-from shaketable.estimators.dispatch import EST_NONE, estimate_step
+from shaketable.estimators.dispatch import EST_NONE, estimate_family_step
 from shaketable.plants.table import (
     P_L,
     P_STRUCT,
@@ -31,11 +31,13 @@ from shaketable.plants.table import (
 from shaketable.sensors.accelerometer import A_BIAS0, A_WALK, daq_sample, rc_filter_substep
 from shaketable.sensors.encoder import quantize
 
+# One column per control step k. vd_v and vq_v are the drive's average applied voltages over the
+# period ending at t_k (what the estimator takes at k); iq_ref_a and torque_cmd_n_m are set at k.
 SIGNALS: tuple[str, ...] = (
     "t_s", "x_ref_m", "v_ref_m_s", "a_ref_m_s2",
     "x_m", "v_m_s", "a_m_s2", "struct_u_m", "struct_a_abs_m_s2",
     "id_a", "iq_a", "iq_ref_a", "vd_v", "vq_v", "torque_cmd_n_m",
-    "enc_x_m", "shaft_x_m", "acc_meas_m_s2", "cam_x_m",
+    "enc_x_m", "shaft_x_m", "acc_meas_m_s2", "cam_x_m", "cam_age_s",
     "x_hat_m", "v_hat_m_s", "a_hat_m_s2", "tload_hat_n_m",
     "r_enc", "r_cam", "r_acc", "q_id", "q_iq", "q_w", "q_theta", "q_tload",
     "covariance_repairs",
@@ -43,8 +45,8 @@ SIGNALS: tuple[str, ...] = (
 S = {name: i for i, name in enumerate(SIGNALS)}
 N_SIGNALS = len(SIGNALS)
 (L_T, L_XREF, L_VREF, L_AREF, L_X, L_V, L_A, L_SU, L_SA, L_ID, L_IQ, L_IQREF, L_VD, L_VQ, L_TCMD,
- L_ENC, L_SHAFT, L_ACC, L_CAM, L_XH, L_VH, L_AH, L_TLH, L_R0, L_R1, L_R2, L_Q0, L_Q1, L_Q2, L_Q3,
- L_Q4, L_REP) = range(N_SIGNALS)
+ L_ENC, L_SHAFT, L_ACC, L_CAM, L_CAMAGE, L_XH, L_VH, L_AH, L_TLH, L_R0, L_R1, L_R2, L_Q0, L_Q1,
+ L_Q2, L_Q3, L_Q4, L_REP) = range(N_SIGNALS)
 
 STATUS_OK, STATUS_LIMIT_SWITCH, STATUS_NONFINITE = 0, 1, 2
 
@@ -63,7 +65,8 @@ def advance(
     cam_step: int, cam_value: float, cam_age_s: float,
     stroke_m: float,
     ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
-    est_kind: int, est_p: np.ndarray, ex: np.ndarray, eP: np.ndarray, eQ: np.ndarray,
+    est_family: np.ndarray, est_kind: int, est_p: np.ndarray, ex: np.ndarray,
+    eP: np.ndarray, eQ: np.ndarray,
     eR: np.ndarray, eaux: np.ndarray,
     log: np.ndarray,
 ) -> tuple[int, int]:
@@ -108,8 +111,8 @@ def advance(
             fb[3] = 0.0
             fb[4] = 0.0
         else:
-            ls[LS_REPAIRS] += estimate_step(est_kind, est_p, ex, eP, eQ, eR, eaux,
-                                            u, y, mask, age, fb)
+            ls[LS_REPAIRS] += estimate_family_step(est_family, est_kind, est_p, ex, eP, eQ,
+                                                   eR, eaux, u, y, mask, age, fb)
         # 3. Supervisory controller.
         refk[0] = ref[0, k]
         refk[1] = ref[1, k]
@@ -136,6 +139,7 @@ def advance(
         log[L_SHAFT, k] = shaft_x
         log[L_ACC, k] = acc
         log[L_CAM, k] = y[1]
+        log[L_CAMAGE, k] = cam_age_s if mask[1] > 0.5 else np.nan
         log[L_XH, k] = fb[0]
         log[L_VH, k] = fb[1]
         log[L_AH, k] = fb[2]

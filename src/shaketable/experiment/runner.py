@@ -20,6 +20,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from shaketable.errors import ConfigError
+from shaketable.estimators.dispatch import family_marker
 from shaketable.experiment.config import TwinConfig
 from shaketable.experiment.loop import (
     L_X,
@@ -211,7 +212,7 @@ def simulate(
                 k, stop, CONTROL_DT_S, ref, plant_p, xp, ls, acc_p, enc_res, shaft_res,
                 vfilt_alpha, z_acc, z_emi, z_walk, cam_step, cam_value, cam_age, stroke,
                 ctrl.kind, ctrl.arrays[0], ctrl.arrays[1],
-                est.kind, *est.arrays, log,
+                family_marker(est.kind), est.kind, *est.arrays, log,
             )
             if progress is not None:
                 progress(k, n)

@@ -15,12 +15,12 @@ import numpy as np
 from numba import njit
 
 from shaketable.controllers.dispatch import control_step
-from shaketable.estimators.dispatch import EST_NONE, estimate_step
+from shaketable.estimators.dispatch import EST_NONE, estimate_family_step, family_marker
 
 
 @njit(cache=True)
-def _steps(n: int, start: int, est_kind: int, est_p: np.ndarray, ex: np.ndarray,
-           eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
+def _steps(n: int, start: int, est_family: np.ndarray, est_kind: int, est_p: np.ndarray,
+           ex: np.ndarray, eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
            ctrl_kind: int, cp: np.ndarray, cs: np.ndarray, inputs: np.ndarray,
            dt: float) -> float:
     """n control steps from recorded ``inputs`` rows (ref x3, u x3, y x3, mask x3, age x3)."""
@@ -45,12 +45,13 @@ def _steps(n: int, start: int, est_kind: int, est_p: np.ndarray, ex: np.ndarray,
             fb[1] = ref[1]
             fb[2] = y[2]
         else:
-            estimate_step(est_kind, est_p, ex, eP, eQ, eR, eaux, u, y, mask, age, fb)
+            estimate_family_step(est_family, est_kind, est_p, ex, eP, eQ, eR, eaux, u, y, mask,
+                                 age, fb)
         acc += control_step(ctrl_kind, cp, cs, ref, fb, dt)
     return acc
 
 
-def recorded_inputs(result: Any, camera_age_s: float = 0.054) -> np.ndarray:
+def recorded_inputs(result: Any) -> np.ndarray:
     """The per-step inputs of estimator and controller, from a run's signals."""
     s = result.signals
     cam = s["cam_x_m"]
@@ -58,10 +59,11 @@ def recorded_inputs(result: Any, camera_age_s: float = 0.054) -> np.ndarray:
     n = cam.size
     rows = np.zeros((n, 15))
     rows[:, 0], rows[:, 1], rows[:, 2] = s["x_ref_m"], s["v_ref_m_s"], s["a_ref_m_s2"]
-    rows[1:, 3], rows[1:, 4], rows[1:, 5] = s["vd_v"][:-1], s["vq_v"][:-1], s["iq_ref_a"][:-1]
+    # vd_v, vq_v at k are the drive's average over the period ending at t_k; iq_ref is k-1's.
+    rows[:, 3], rows[:, 4], rows[1:, 5] = s["vd_v"], s["vq_v"], s["iq_ref_a"][:-1]
     rows[:, 6], rows[:, 7], rows[:, 8] = s["enc_x_m"], cam, s["acc_meas_m_s2"]
     rows[:, 9], rows[:, 10], rows[:, 11] = 1.0, has_cam.astype(float), 1.0
-    rows[:, 13] = camera_age_s
+    rows[:, 13] = np.where(has_cam, s["cam_age_s"], 0.0)
     return rows
 
 
@@ -72,8 +74,8 @@ def control_step_cost_us(controller: str, estimator: str, cfg: Any, inputs: np.n
 
     ctrl = build_controller(controller, cfg)
     est, _ = build_estimator(estimator, cfg)
-    args = (est.kind, *est.arrays, ctrl.kind, ctrl.arrays[0], ctrl.arrays[1], inputs,
-            CONTROL_DT_S)
+    args = (family_marker(est.kind), est.kind, *est.arrays, ctrl.kind, ctrl.arrays[0],
+            ctrl.arrays[1], inputs, CONTROL_DT_S)
     _steps(batch, 0, *args)  # compile and warm up
     times = []
     for r in range(repeats):

@@ -344,9 +344,11 @@ def make_estimator(
     return EstimatorKernel(name, ESTIMATOR_KINDS[name], model, p, x, P, q.copy(), r.copy(), aux)
 
 
-def make_estimator_for_twin(name: str, cfg: Any, **settings: Any) -> EstimatorKernel:
-    """The runner's estimator: model from the twin's [motor], [screw], [stage]; r0 the twin's
-    true sensor variances; q0 :func:`default_q`. ``settings`` go to :func:`make_estimator`.
+def make_estimator_for_twin(name: str, cfg: Any, r0: Any = None, q0: Any = None,
+                            **settings: Any) -> EstimatorKernel:
+    """The runner's estimator: model from the twin's [motor], [screw], [stage]; r0 (default: the
+    twin's true sensor variances) and q0 (default :func:`default_q`) as given. ``settings`` go to
+    :func:`make_estimator`.
 
     ``cfg`` is a :class:`shaketable.experiment.config.TwinConfig` (duck-typed here).
     """
@@ -354,11 +356,10 @@ def make_estimator_for_twin(name: str, cfg: Any, **settings: Any) -> EstimatorKe
         {"motor": to_mapping(cfg.motor), "screw": to_mapping(cfg.screw),
          "stage": to_mapping(cfg.stage)}
     )
-    enc = cfg.linear_encoder.variance_m2
-    enc = enc() if callable(enc) else enc
-    r0 = np.array([
-        float(enc),
-        float(cfg.camera.noise_m) ** 2,
-        float(cfg.accelerometer.noise_variance_m2_s4(0.0)),
-    ])
-    return make_estimator(name, model, default_q(), r0, **settings)
+    if r0 is None:
+        r0 = np.array([
+            float(cfg.linear_encoder.variance_m2),
+            float(cfg.camera.noise_m) ** 2,
+            float(cfg.accelerometer.noise_variance_m2_s4(0.0)),
+        ])
+    return make_estimator(name, model, default_q() if q0 is None else q0, r0, **settings)

@@ -106,15 +106,10 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
         arrays = (np.zeros(1), np.zeros(5), np.zeros((5, 5)), np.zeros(5), np.zeros(3),
                   np.zeros(1))
         return LoopComponents(EST_NONE, arrays), None
-    from shaketable.estimators.factory import default_q, make_estimator
-    from shaketable.estimators.model import EstimatorModelParams
-    from shaketable.params import to_mapping
+    from shaketable.estimators.factory import default_q, make_estimator_for_twin
 
-    model = EstimatorModelParams.from_table_toml(
-        {"motor": to_mapping(cfg.motor), "screw": to_mapping(cfg.screw),
-         "stage": to_mapping(cfg.stage)})
-    est = make_estimator(name, model, q0_factor * default_q(),
-                         r0_factor * true_measurement_variances(cfg, camera))
+    est = make_estimator_for_twin(name, cfg, r0=r0_factor * true_measurement_variances(cfg, camera),
+                                  q0=q0_factor * default_q())
     return LoopComponents(est.kind, (est.p, est.x, est.P, est.Q, est.R, est.aux)), est
 
 

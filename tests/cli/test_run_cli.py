@@ -87,3 +87,28 @@ def test_shared_records_run_bare_and_with_structure(kobe_at2, chalfant_at2, tmp_
         d = json.loads(p.stdout)
         assert d["structure"] is True and d["safety_stop"] is None
         assert d["max_abs_displacement_mm"] < 90.0
+
+
+AT2_HEAD = ("PEER NGA STRONG MOTION DATABASE RECORD\nTest\nACCELERATION TIME SERIES IN UNITS OF G\n"
+            "NPTS=   {n}, DT=   {dt} SEC,\n")
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "needle"),
+    [
+        ("empty.AT2", "", "empty"),
+        ("short.AT2", AT2_HEAD.format(n=10, dt=".01") + "  .1  .2  .3\n", "3"),
+        ("nan.AT2", AT2_HEAD.format(n=4, dt=".01") + "  .1  nan  .3  .4\n", "nan"),
+        ("dt.AT2", AT2_HEAD.format(n=4, dt="-.01") + "  .1  .2  .3  .4\n", "dt"),
+        ("bad.txt", "0.0 0.1\n0.01 abc\n", "abc"),
+        ("nonuniform.txt", "0.0 0.1\n0.01 0.2\n0.03 0.1\n0.04 0.0\n", "uniform"),
+    ],
+)
+def test_bad_record_files(tmp_path, name, text, needle):
+    f = tmp_path / name
+    f.write_text(text)
+    p = _cli("run", "--motion", str(f))
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in p.stderr
+    assert needle.lower() in lines[0].lower(), lines[0]

@@ -112,3 +112,18 @@ def test_bad_record_files(tmp_path, name, text, needle):
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in p.stderr
     assert needle.lower() in lines[0].lower(), lines[0]
+
+
+def test_record_that_cannot_fit_the_table(tmp_path):
+    zero = tmp_path / "zero.txt"
+    zero.write_text("0.0 0.0\n0.01 0.0\n0.02 0.0\n0.03 0.0\n")
+    p = _cli("run", "--motion", str(zero))
+    assert p.returncode == 2 and "no scale factor fits" in p.stderr
+    t = [i * 0.01 for i in range(2000)]
+    quake = tmp_path / "quake.txt"
+    quake.write_text("".join(f"{ti} {0.3 * (-1) ** int(ti * 4)}\n" for ti in t))
+    weak = tmp_path / "weak.toml"
+    weak.write_text("[drive]\ncurrent_limit_a = 0.01\n")
+    p = _cli("run", "--motion", str(quake), "--config", str(weak))
+    assert p.returncode == 2 and "current limit" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1

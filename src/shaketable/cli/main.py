@@ -54,7 +54,8 @@ def fail(message: str, code: int = 2) -> None:
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point."""
     try:
-        app(args=argv, standalone_mode=False)
+        # Without standalone mode click returns an Exit's code instead of exiting with it.
+        code = app(args=argv, standalone_mode=False)
     except ShaketableError as exc:
         fail(str(exc))
     except _exc("NoArgsIsHelpError") + _exc("NoArgsIsHelp") as exc:
@@ -72,6 +73,8 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(getattr(exc, "exit_code", 0)) from None
     except _exc("ClickException") as exc:
         fail(exc.format_message())
+    if isinstance(code, int) and code != 0:
+        raise SystemExit(code)
 
 
 if __name__ == "__main__":

@@ -144,4 +144,6 @@ def _print_human(s: dict) -> None:
             f"{s['wall_time_s']:.2f} s")
     if s["safety_stop"]:
         c.print(f"[bold red]safety stop:[/] {s['safety_stop']}")
-    c.print(f"results: {s['out_dir']}/ (signals.h5, metrics.json, config.toml, tracking.png)")
+    written = sorted(f.name for f in Path(s["out_dir"]).iterdir() if f.is_file())
+    c.print(f"results: {s['out_dir']}/ ({', '.join(written)})"
+            f"{'  [PARTIAL]' if s['partial'] else ''}")

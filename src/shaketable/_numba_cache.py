@@ -14,6 +14,11 @@ import os
 import sys
 from pathlib import Path
 
+# Folders whose code never runs inside (nor is baked into) a compiled kernel: editing them must
+# not throw the compiled loop away. Everything else counts, constants modules included, since
+# Numba freezes the globals a kernel reads.
+_NO_KERNELS = frozenset({"cli", "report"})
+
 
 def configure() -> None:
     if "NUMBA_CACHE_DIR" in os.environ:
@@ -21,7 +26,10 @@ def configure() -> None:
     pkg = Path(__file__).resolve().parent
     h = hashlib.sha1()
     for path in sorted(pkg.rglob("*.py")):
-        h.update(str(path.relative_to(pkg)).encode())
+        rel = path.relative_to(pkg)
+        if rel.parts[0] in _NO_KERNELS:
+            continue
+        h.update(str(rel).encode())
         h.update(path.read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     cache = base / "shaketable" / "numba" / h.hexdigest()[:16]

@@ -102,3 +102,19 @@ def test_interrupt_keeps_what_was_recorded(cfg, tmp_path):
     assert json.loads((tmp_path / "metrics.json").read_text())["partial"] is True
     with h5py.File(tmp_path / "signals.h5") as h5:
         assert bool(h5.attrs["partial"]) and h5["x_m"].shape == (r.steps,)
+
+
+def test_controller_sections_of_the_configuration(tmp_path):
+    from shaketable.experiment.config import load_config
+    from shaketable.experiment.runner import build_controller
+
+    f = tmp_path / "c.toml"
+    f.write_text("[screw]\nlead_m = 0.01\n[smc]\nboundary_layer_m_s = 0.002\n")
+    cfg = load_config(f)
+    assert cfg.smc.boundary_layer_m_s == 0.002
+    assert cfg.smc.lead_m == cfg.fsmc.lead_m == cfg.pid.lead_m == 0.01  # follows the screw
+    default = build_controller("smc", load_config()).arrays[0]
+    assert not np.array_equal(build_controller("smc", cfg).arrays[0], default)
+    f.write_text("[fsmc]\nswitching_gain = 1.0\n")
+    with pytest.raises(Exception, match="switching_gain"):
+        load_config(f)

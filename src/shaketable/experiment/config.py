@@ -6,12 +6,14 @@ is an error naming it and the valid ones.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
+from shaketable.controllers.sliding_mode import SMCParams
 from shaketable.params import from_mapping, merge, read_toml, require_positive
 from shaketable.plants.drive import DriveParams
 from shaketable.plants.friction import FrictionParams
@@ -48,6 +50,8 @@ class TwinConfig:
     camera: CameraParams = field(default_factory=CameraParams)
     feedback: FeedbackParams = field(default_factory=FeedbackParams)
     pid: PIDParams = field(default_factory=PIDParams)
+    smc: SMCParams = field(default_factory=SMCParams)
+    fsmc: FSMCParams = field(default_factory=FSMCParams)
 
     @property
     def table(self) -> TableParams:
@@ -67,15 +71,17 @@ def load_config(path: str | Path | None = None) -> TwinConfig:
     if path is not None:
         data = merge(data, read_toml(path))
     cfg = from_mapping(TwinConfig, data)
-    # The PID's nominal model and clamp come from the table unless the user set them.
-    user_pid = data.get("pid", {})
-    if "torque_limit_n_m" not in user_pid or "lead_m" not in user_pid:
-        from dataclasses import replace
-
-        pid = cfg.pid
-        if "torque_limit_n_m" not in user_pid:
-            pid = replace(pid, torque_limit_n_m=cfg.table.torque_limit_n_m)
-        if "lead_m" not in user_pid:
-            pid = replace(pid, lead_m=cfg.screw.lead_m)
-        cfg = replace(cfg, pid=pid)
-    return cfg
+    # The controllers' screw lead (and the PID's integrator clamp) come from the table unless
+    # the user set them in the controller's own section.
+    updates = {}
+    for section in ("pid", "smc", "fsmc"):
+        user = data.get(section, {})
+        params = getattr(cfg, section)
+        changes = {}
+        if "lead_m" not in user:
+            changes["lead_m"] = cfg.screw.lead_m
+        if section == "pid" and "torque_limit_n_m" not in user:
+            changes["torque_limit_n_m"] = cfg.table.torque_limit_n_m
+        if changes:
+            updates[section] = replace(params, **changes)
+    return replace(cfg, **updates) if updates else cfg

@@ -10,6 +10,7 @@ the exposure and the transport latency. Between chunks a progress callback runs 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import deque
@@ -61,13 +62,10 @@ def build_controller(name: str, cfg: TwinConfig) -> LoopComponents:
         raise ConfigError(
             f"controller {name!r} is unknown; expected one of {', '.join(CONTROLLERS)}"
         )
-    if name == "pid":
-        from shaketable.controllers.dispatch import CTRL_PID
-
-        return LoopComponents(CTRL_PID, (cfg.pid.to_array(), cfg.pid.initial_state()))
     from shaketable.controllers.factory import make_controller
 
-    kind, p, s0, _ = make_controller(name, cfg)
+    params = {"pid": cfg.pid, "smc": cfg.smc, "smc-sign": cfg.smc, "fsmc": cfg.fsmc}[name]
+    kind, p, s0, _ = make_controller(name, None, **dataclasses.asdict(params))
     return LoopComponents(kind, (np.asarray(p, float), np.asarray(s0, float)))
 
 

@@ -32,6 +32,7 @@ def run(
                                    help="Mount the 11.9 kg flexible test structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same run)."),
     duration: float | None = typer.Option(None, "--duration", help="Crop the record to SECONDS."),
+    start: float = typer.Option(0.0, "--start", help="Start the crop at SECONDS of the record."),
     scale: float | None = typer.Option(None, "--scale",
                                        help="Amplitude factor (default: the largest that fits)."),
     time_scale: float = typer.Option(
@@ -58,9 +59,14 @@ def run(
     _choice("controller", controller, CONTROLLERS)
     _choice("estimator", estimator, ESTIMATORS)
     _choice("camera", camera, CAMERAS)
+    if start < 0:
+        raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
+    if not 0.01 <= time_scale <= 100:
+        raise ConfigError(f"--time-scale {time_scale:g}: expected a factor in [0.01, 100]; "
+                          "give a factor like 2 to play the record twice as fast")
     cfg = load_config(config)
     prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
-                                 scale=scale, time_scale=time_scale)
+                                 scale=scale, time_scale=time_scale, start_s=start)
     out_dir = out or Path("runs") / (
         f"{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}-s{seed}"
     )
@@ -104,6 +110,7 @@ def run(
         "The full configuration of this run; repeat it with\n"
         f"  shaketable run --motion {motion} --controller {controller} --estimator {estimator}"
         f"{' --structure' if structure else ''} --seed {seed} --camera {camera}"
+        f"{f' --start {start:g}' if start else ''}"
         f"{f' --duration {duration:g}' if duration is not None else ''}"
         f"{f' --time-scale {time_scale:g}' if time_scale != 1.0 else ''}"
         f" --scale {prepared.scale_factor!r} --config config.toml\n"

@@ -36,6 +36,7 @@ def envelope_for(cfg: TwinConfig, structure: bool):
 def prepare_reference(
     motion: str, cfg: TwinConfig, *, structure: bool = False, duration_s: float | None = None,
     scale: float | None = None, rate_hz: float = 1000.0, time_scale: float = 1.0,
+    start_s: float = 0.0,
 ) -> PreparedReference:
     """Load, process and scale ``motion``; an explicit ``scale`` is checked, never silently cut.
 
@@ -51,7 +52,7 @@ def prepare_reference(
     if scale is not None:
         require_positive("--scale", scale)
     gm = load(motion)
-    ref = process(gm, rate_hz, duration_s=duration_s)
+    ref = process(gm, rate_hz, start_s=start_s, duration_s=duration_s)
     if time_scale != 1.0:
         ref = scaling.compress_time(ref, time_scale)
     env = envelope_for(cfg, structure)

@@ -135,6 +135,10 @@ def test_ctrl_c_keeps_partial_results(tmp_path, kobe_at2):
     import time
 
     out = tmp_path / "r"
+    args = ["--estimator", "ukf", "--camera", "rendered", "--no-plot"]
+    # Compile first, so that the interrupt lands in the loop, not in a first-run compilation.
+    warm = _cli("run", "--duration", "1", *args, "--out", str(tmp_path / "warm"))
+    assert warm.returncode == 0, warm.stderr
     p = subprocess.Popen(
         [sys.executable, "-m", "shaketable.cli.main", "run", "--motion", str(kobe_at2),
          "--estimator", "ukf", "--camera", "rendered", "--no-plot", "--out", str(out)],

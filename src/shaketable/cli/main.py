@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> None:
         code = app(args=argv, standalone_mode=False)
     except ShaketableError as exc:
         fail(str(exc))
+    except KeyboardInterrupt:
+        # Before the loop started (a run interrupted in its loop ends cleanly by itself).
+        fail("interrupted before any result was recorded", 130)
     except _exc("NoArgsIsHelpError") + _exc("NoArgsIsHelp") as exc:
         ctx = getattr(exc, "ctx", None)
         if ctx is not None:

@@ -9,6 +9,7 @@ does not. A user's own NUMBA_CACHE_DIR wins.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import sys
@@ -58,12 +59,23 @@ def _prune(root: Path, keep: Path, n_keep: int) -> None:
         shutil.rmtree(d, ignore_errors=True)
 
 
-def loop_is_compiled() -> bool:
-    """Whether any closed-loop kernel is in the cache (False: the next run compiles one).
-
-    The loop is cached per estimator family; this only tells a fresh cache from a used one.
-    """
+def _family_stamp(family: str) -> Path | None:
     root = os.environ.get("NUMBA_CACHE_DIR")
-    if not root:
-        return True  # Numba's default placement: nothing cheap to look at, assume warm
-    return any(Path(root).glob("experiment_*/loop.advance-*.nbi"))
+    return Path(root) / f"shaketable-loop-{family}.compiled" if root else None
+
+
+def loop_is_compiled(family: str) -> bool:
+    """Whether the closed loop of estimator ``family`` (none, ekf, ukf) is in the cache.
+
+    Told by the stamp :func:`mark_compiled` leaves after a run; with Numba's default cache
+    placement there is nothing cheap to look at, and the answer is True.
+    """
+    stamp = _family_stamp(family)
+    return stamp is None or stamp.exists()
+
+
+def mark_compiled(family: str) -> None:
+    stamp = _family_stamp(family)
+    if stamp is not None:
+        with contextlib.suppress(OSError):
+            stamp.touch()

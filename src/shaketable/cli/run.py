@@ -73,9 +73,10 @@ def run(
     meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
             "binding_limit": prepared.binding_limit}
 
-    from shaketable._numba_cache import loop_is_compiled
+    from shaketable._numba_cache import loop_is_compiled, mark_compiled
 
-    if not loop_is_compiled():
+    family = {"none": "none", "ekf": "ekf", "aekf": "ekf", "ukf": "ukf", "aukf": "ukf"}[estimator]
+    if not loop_is_compiled(family):
         sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
                          "update, 5-15 s\n")
     show_progress = sys.stderr.isatty()
@@ -96,6 +97,8 @@ def run(
         result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
                           structure=structure, seed=seed, camera=camera, meta=meta)
     wall = time.perf_counter() - started
+    if result.steps > 0:
+        mark_compiled(family)
 
     summary = {
         "motion": prepared.motion, "controller": controller, "estimator": estimator,

@@ -153,3 +153,32 @@ def test_ctrl_c_keeps_partial_results(tmp_path, kobe_at2):
     assert metrics["partial"] is True and metrics["steps"] < metrics["steps_planned"]
     with h5py.File(out / "signals.h5") as h5:
         assert h5["x_m"].shape == (metrics["steps"],)
+
+
+def test_video_of_a_run_measures_back_its_displacement(tmp_path):
+    """run -> vision render --run -> vision measure recovers the run's displacement."""
+    import csv
+
+    import numpy as np
+
+    run = tmp_path / "run"
+    assert _cli("run", "--duration", "4", "--start", "5", "--no-plot", "--json",
+                "--out", str(run)).returncode == 0
+    video = tmp_path / "run.avi"
+    p = _cli("vision", "render", "--out", str(video), "--run", str(run))
+    assert p.returncode == 0, p.stderr
+    table = tmp_path / "run.csv"
+    p = _cli("vision", "measure", str(video), "--mark-size-mm", "40", "30", "--out", str(table))
+    assert p.returncode == 0, p.stderr
+    with table.open() as fh:
+        rows = [r for r in csv.DictReader(fh) if r["valid"] in ("1", "True", "true")]
+    t = np.array([float(r["time_s"]) for r in rows])
+    x_mm = np.array([float(r["x_mm"]) for r in rows])
+    with h5py.File(run / "signals.h5") as h5:
+        t_run, x_run = np.asarray(h5["t_s"]), np.asarray(h5["x_m"]) * 1e3
+    assert len(rows) > 100
+    # x_mm is relative to the first frame; each frame is the mean over its 8 ms exposure.
+    truth = np.interp(t + 0.004, t_run, x_run)
+    truth -= truth[0]
+    assert np.sqrt(np.mean((x_mm - truth) ** 2)) < 0.05  # mm
+    assert np.ptp(truth) > 5.0  # the run really moved

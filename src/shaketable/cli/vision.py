@@ -167,6 +167,24 @@ def _motion_history(
     return np.asarray(ref.t_s), np.asarray(ref.x_m), f"{motion} x{fit.factor:.3g}"
 
 
+def _run_displacement(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The achieved table displacement (t_s, x_m) a run recorded in its signals.h5."""
+    import h5py
+
+    path = run_dir / "signals.h5"
+    if not path.is_file():
+        raise VisionError(f"--run {str(run_dir)!r} has no signals.h5: expected a results folder "
+                          "of `shaketable run`; check the path")
+    try:
+        with h5py.File(path, "r") as h5:
+            t, x = np.asarray(h5["t_s"]), np.asarray(h5["x_m"])
+    except (OSError, KeyError) as exc:
+        raise VisionError(f"{str(path)!r} cannot be read ({exc}); rerun the simulation") from None
+    if t.size < 2:
+        raise VisionError(f"{str(path)!r} holds {t.size} samples: expected a run of at least two")
+    return t, x
+
+
 @app.command("render")
 def render(
     out: Path = typer.Option(..., "--out", help="Video to write: .avi/.mkv (FFV1), .mp4."),
@@ -176,6 +194,8 @@ def render(
         help="sine, chirp, still, a built-in record name or record file (reference "
         "displacement scaled to the table), or a CSV time_s,x_mm.",
     ),
+    run_dir: Path | None = typer.Option(
+        None, "--run", help="A `shaketable run` results folder: film its achieved displacement."),
     displacement: Path | None = typer.Option(
         None, "--displacement", help="CSV time_s,x_mm (or x_m) history; overrides --motion."
     ),
@@ -205,7 +225,10 @@ def render(
     from shaketable.vision.render import CameraParams, SceneParams
     from shaketable.vision.video import read_displacement_csv, render_video
 
-    if displacement is not None:
+    if run_dir is not None:
+        t, x = _run_displacement(run_dir)
+        what = f"run {run_dir}"
+    elif displacement is not None:
         t, x = read_displacement_csv(displacement)
         what = str(displacement)
     else:

@@ -182,3 +182,10 @@ def test_video_of_a_run_measures_back_its_displacement(tmp_path):
     truth -= truth[0]
     assert np.sqrt(np.mean((x_mm - truth) ** 2)) < 0.05  # mm
     assert np.ptp(truth) > 5.0  # the run really moved
+
+
+def test_warmup_compiles_every_family():
+    p = _cli("warmup")
+    assert p.returncode == 0, p.stderr
+    for family in ("none", "ekf", "ukf"):
+        assert f"estimator family {family}: ready" in p.stderr

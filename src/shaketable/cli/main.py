@@ -20,6 +20,7 @@ from shaketable.cli import compare as compare_cli
 from shaketable.cli import motions as motions_cli
 from shaketable.cli import run as run_cli
 from shaketable.cli import vision as vision_cli
+from shaketable.cli import warmup as warmup_cli
 from shaketable.errors import ShaketableError
 
 
@@ -39,6 +40,7 @@ app = typer.Typer(
 )
 app.command("run")(run_cli.run)
 app.command("compare")(compare_cli.compare)
+app.command("warmup")(warmup_cli.warmup)
 app.command("bench")(bench_cli.bench)
 app.add_typer(motions_cli.app, name="motions")
 app.add_typer(vision_cli.app, name="vision")

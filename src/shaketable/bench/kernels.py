@@ -18,6 +18,7 @@ from numba import njit
 from shaketable.controllers.dispatch import control_step
 from shaketable.controllers.fuzzy import fis_eval
 from shaketable.estimators.dispatch import estimate_step
+from shaketable.experiment.timing import unpack_inputs
 from shaketable.plants.table import drive_and_integrate
 
 
@@ -36,6 +37,7 @@ def plant_loop(n: int, start: int, p: np.ndarray, x: np.ndarray, integ: np.ndarr
 def estimator_loop(n: int, start: int, kind: int, p: np.ndarray, x: np.ndarray, P: np.ndarray,
                    Q: np.ndarray, R: np.ndarray, aux: np.ndarray, rows: np.ndarray) -> float:
     """n estimator steps; rows as timing.recorded_inputs (ref x3, u x3, y x3, mask x3, age x3)."""
+    ref = np.zeros(3)
     u = np.zeros(3)
     y = np.zeros(3)
     mask = np.zeros(3)
@@ -44,12 +46,7 @@ def estimator_loop(n: int, start: int, kind: int, p: np.ndarray, x: np.ndarray, 
     acc = 0.0
     m = rows.shape[0]
     for j in range(n):
-        row = rows[(start + j) % m]
-        for i in range(3):
-            u[i] = row[3 + i]
-            y[i] = row[6 + i]
-            mask[i] = row[9 + i]
-            age[i] = row[12 + i]
+        unpack_inputs(rows[(start + j) % m], ref, u, y, mask, age)
         estimate_step(kind, p, x, P, Q, R, aux, u, y, mask, age, fb)
         acc += fb[1]
     return acc

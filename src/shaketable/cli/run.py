@@ -74,8 +74,9 @@ def run(
             "binding_limit": prepared.binding_limit}
 
     from shaketable._numba_cache import loop_is_compiled, mark_compiled
+    from shaketable.estimators.dispatch import FAMILY_OF
 
-    family = {"none": "none", "ekf": "ekf", "aekf": "ekf", "ukf": "ukf", "aukf": "ukf"}[estimator]
+    family = FAMILY_OF[estimator]
     if not loop_is_compiled(family):
         sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
                          "update, 5-15 s\n")

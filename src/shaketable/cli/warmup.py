@@ -17,6 +17,7 @@ def warmup(
     import numpy as np
 
     from shaketable._numba_cache import mark_compiled
+    from shaketable.estimators.dispatch import FAMILY_DTYPES
     from shaketable.experiment.config import load_config
     from shaketable.experiment.runner import simulate
 
@@ -25,9 +26,9 @@ def warmup(
     x = 1e-3 * np.sin(2 * np.pi * t) ** 2
     ref = SimpleNamespace(x_m=x, v_m_s=np.gradient(x, 1e-3),
                           a_m_s2=np.gradient(np.gradient(x, 1e-3), 1e-3))
-    for family, estimator in (("none", "none"), ("ekf", "ekf"), ("ukf", "ukf")):
+    for family in FAMILY_DTYPES:  # each family's plain filter compiles the family's loop
         start = time.perf_counter()
-        simulate(ref, cfg, controller="fsmc", estimator=estimator)
+        simulate(ref, cfg, controller="fsmc", estimator=family)
         mark_compiled(family)
         if not quiet:
             sys.stderr.write(f"loop with estimator family {family}: ready "

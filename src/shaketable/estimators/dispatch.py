@@ -58,6 +58,7 @@ def estimate_step(
 # dtype names the family, so Numba compiles (and caches) the loop once per family with only
 # that family's filter in it: a run with no estimator, or with the UKF, never compiles the EKF.
 FAMILY_DTYPES = {"none": np.int8, "ekf": np.int16, "ukf": np.int32}
+FAMILY_OF = {"none": "none", "ekf": "ekf", "aekf": "ekf", "ukf": "ukf", "aukf": "ukf"}
 _KIND_FAMILY = {EST_NONE: "none", EST_EKF: "ekf", EST_AEKF: "ekf", EST_UKF: "ukf",
                 EST_AUKF: "ukf"}
 

@@ -43,17 +43,16 @@ class Job:
 def resolve_records(records: Iterable[RecordSpec], records_dir: Path | None
                     ) -> list[tuple[RecordSpec, str, str]]:
     """(spec, motion, note) per record: the PEER file in ``records_dir``, else the fallback."""
+    where = str(records_dir) if records_dir is not None else "no --records folder"
     out = []
     for spec in records:
         path = records_dir / spec.peer_file if records_dir is not None else None
         if path is not None and path.is_file():
             out.append((spec, str(path), f"PEER file {path}"))
         elif spec.fallback:
-            where = f"{records_dir}" if records_dir is not None else "no --records folder"
             out.append((spec, spec.fallback,
                         f"{spec.peer_file} absent ({where}); built-in {spec.fallback!r} used"))
         else:
-            where = f"{records_dir}" if records_dir is not None else "no --records folder"
             out.append((spec, "", f"{spec.peer_file} absent ({where}); record skipped"))
     return out
 

@@ -19,6 +19,18 @@ from shaketable.estimators.dispatch import EST_NONE, estimate_family_step, famil
 
 
 @njit(cache=True)
+def unpack_inputs(row: np.ndarray, ref: np.ndarray, u: np.ndarray, y: np.ndarray,
+                  mask: np.ndarray, age: np.ndarray) -> None:
+    """Split one :func:`recorded_inputs` row into (ref, u, y, mask, age), three values each."""
+    for i in range(3):
+        ref[i] = row[i]
+        u[i] = row[3 + i]
+        y[i] = row[6 + i]
+        mask[i] = row[9 + i]
+        age[i] = row[12 + i]
+
+
+@njit(cache=True)
 def _steps(n: int, start: int, est_family: np.ndarray, est_kind: int, est_p: np.ndarray,
            ex: np.ndarray, eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
            ctrl_kind: int, cp: np.ndarray, cs: np.ndarray, inputs: np.ndarray,
@@ -33,13 +45,7 @@ def _steps(n: int, start: int, est_family: np.ndarray, est_kind: int, est_p: np.
     acc = 0.0
     m = inputs.shape[0]
     for j in range(n):
-        row = inputs[(start + j) % m]
-        for i in range(3):
-            ref[i] = row[i]
-            u[i] = row[3 + i]
-            y[i] = row[6 + i]
-            mask[i] = row[9 + i]
-            age[i] = row[12 + i]
+        unpack_inputs(inputs[(start + j) % m], ref, u, y, mask, age)
         if est_kind == EST_NONE:
             fb[0] = y[0]
             fb[1] = ref[1]

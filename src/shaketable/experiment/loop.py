@@ -1,9 +1,12 @@
-"""The compiled 1 kHz closed loop: sensors, estimator, supervisory controller, drive and plant.
+"""The compiled 1 kHz closed loop: the controller step and the twin's rig step, composed.
 
 :func:`advance` runs control steps ``k0 .. k1-1`` (docs/architecture.md gives the order within a
-step) and writes one column of the log per step. The Python runner calls it in chunks between
-camera events, so the camera (a model or rendered frames) lives outside the compiled code and a
-progress bar or an interrupt can act between chunks.
+step) and writes one column of the log per step. Each step is the controller step
+(experiment/controller_step.py: sample in, command out) followed by the rig step
+(rig/twin.py: command in, next sample out), exactly the split a virtual or a real rig uses.
+The Python runner calls it in chunks between camera events, so the camera (a model or rendered
+frames) lives outside the compiled code and a progress bar or an interrupt can act between
+chunks.
 """
 
 from __future__ import annotations
@@ -13,23 +16,30 @@ import math
 import numpy as np
 from numba import njit
 
-from shaketable.controllers.dispatch import control_step
-from shaketable.estimators.dispatch import EST_NONE, estimate_family_step
-from shaketable.plants.table import (
-    P_L,
-    P_STRUCT,
-    X_ID,
-    X_IQ,
-    X_THETA,
-    X_U,
-    X_UD,
-    X_W,
-    current_reference,
-    derivative,
-    drive_substep,
+from shaketable.experiment.controller_step import CS_REPAIRS, CS_SHAFT_PREV, controller_step
+from shaketable.plants.table import X_IQ, X_W
+from shaketable.rig.datagram import (
+    CMD_TORQUE,
+    SMP_CAM_AGE,
+    SMP_CAM_X,
+    SMP_STATUS,
+    SMP_VD,
+    SMP_VQ,
+    ST_LIMIT_NEG,
+    ST_LIMIT_POS,
 )
-from shaketable.sensors.accelerometer import A_BIAS0, A_WALK, daq_sample, rc_filter_substep
-from shaketable.sensors.encoder import quantize
+from shaketable.rig.twin import (
+    RS_IQREF,
+    T_A,
+    T_ID,
+    T_IQ,
+    T_SA,
+    T_SU,
+    T_V,
+    T_X,
+    rig_step,
+    twin_truth,
+)
 
 # One column per control step k. vd_v and vq_v are the drive's average applied voltages over the
 # period ending at t_k (what the estimator takes at k); iq_ref_a and torque_cmd_n_m are set at k.
@@ -50,30 +60,21 @@ N_SIGNALS = len(SIGNALS)
 
 STATUS_OK, STATUS_LIMIT_SWITCH, STATUS_NONFINITE = 0, 1, 2
 
-# Loop state vector (besides the plant's): the drive's integrators, sensor memories.
-(LS_INT_D, LS_INT_Q, LS_ACC_Y, LS_BIAS, LS_VD, LS_VQ, LS_IQREF, LS_SHAFT_PREV, LS_VFILT,
- LS_REPAIRS) = range(10)
-N_LOOP_S = 10
-
 
 @njit(cache=True)
 def advance(
-    k0: int, k1: int, dt: float, ref: np.ndarray,
-    plant_p: np.ndarray, xp: np.ndarray, ls: np.ndarray,
-    acc_p: np.ndarray, enc_res_m: float, shaft_res_rad: float, vfilt_alpha: float,
+    k0: int, k1: int, ref: np.ndarray,
+    plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray, acc_p: np.ndarray, sp: np.ndarray,
     z_acc: np.ndarray, z_emi: np.ndarray, z_walk: np.ndarray,
     cam_step: int, cam_value: float, cam_age_s: float,
-    stroke_m: float,
+    cp: np.ndarray, cs: np.ndarray,
     ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
     est_family: np.ndarray, est_kind: int, est_p: np.ndarray, ex: np.ndarray,
-    eP: np.ndarray, eQ: np.ndarray,
-    eR: np.ndarray, eaux: np.ndarray,
-    log: np.ndarray,
+    eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
+    smp: np.ndarray, log: np.ndarray,
 ) -> tuple[int, int]:
-    """Run steps k0..k1-1; returns (next step, status). Stops early on a limit switch."""
-    nsub = z_acc.shape[1]
-    h = dt / nsub
-    l = plant_p[P_L]
+    """Run steps k0..k1-1 from sample ``smp`` (the sample at k0, left holding the next one);
+    returns (next step, status). Stops early on a limit switch or a non-finite value."""
     work = np.zeros((5, xp.shape[0]))
     dx = np.zeros(xp.shape[0])
     refk = np.zeros(3)
@@ -82,64 +83,41 @@ def advance(
     y = np.zeros(3)
     mask = np.zeros(3)
     age = np.zeros(3)
+    cmd = np.zeros(4)
+    truth = np.zeros(7)
     for k in range(k0, k1):
-        # 1. Sensors at t_k.
-        x_true = l * xp[X_THETA]
-        enc = quantize(x_true, enc_res_m)
-        shaft_x = l * quantize(xp[X_THETA], shaft_res_rad)
-        acc = daq_sample(acc_p, ls[LS_ACC_Y], xp[X_IQ], z_emi[k])
-        if k == 0:
-            ls[LS_SHAFT_PREV] = shaft_x
-        v_raw = (shaft_x - ls[LS_SHAFT_PREV]) / dt
-        ls[LS_SHAFT_PREV] = shaft_x
-        ls[LS_VFILT] += vfilt_alpha * (v_raw - ls[LS_VFILT])
-        y[0] = enc
-        y[1] = cam_value if k == cam_step else np.nan
-        y[2] = acc
-        mask[0] = 1.0
-        mask[1] = 1.0 if k == cam_step and not math.isnan(cam_value) else 0.0
-        mask[2] = 1.0
-        age[1] = cam_age_s
-        # 2. Estimator, with the inputs the drive applied over the last period.
-        u[0] = ls[LS_VD]
-        u[1] = ls[LS_VQ]
-        u[2] = ls[LS_IQREF]
-        if est_kind == EST_NONE:
-            fb[0] = enc
-            fb[1] = ls[LS_VFILT]
-            fb[2] = acc
-            fb[3] = 0.0
-            fb[4] = 0.0
-        else:
-            ls[LS_REPAIRS] += estimate_family_step(est_family, est_kind, est_p, ex, eP, eQ,
-                                                   eR, eaux, u, y, mask, age, fb)
-        # 3. Supervisory controller.
+        # 1. A camera sample whose delivery time has come rides in the sample at t_k.
+        if k == cam_step:
+            smp[SMP_CAM_X] = cam_value
+            smp[SMP_CAM_AGE] = cam_age_s
+        # 2-3. Controller step: estimator and supervisory controller, sample in, command out.
         refk[0] = ref[0, k]
         refk[1] = ref[1, k]
         refk[2] = ref[2, k]
-        torque = control_step(ctrl_kind, ctrl_p, ctrl_s, refk, fb, dt)
+        controller_step(smp, refk, cp, cs, ctrl_kind, ctrl_p, ctrl_s, est_family, est_kind,
+                        est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd)
+        torque = cmd[CMD_TORQUE]
         # Log the step's inputs and the state at t_k before the plant moves on.
-        derivative(plant_p, xp, ls[LS_VD], ls[LS_VQ], dx)
-        a_true = l * dx[X_W]
-        log[L_T, k] = k * dt
+        twin_truth(plant_p, xp, rs, dx, truth)
+        log[L_T, k] = k * cp[0]
         log[L_XREF, k] = refk[0]
         log[L_VREF, k] = refk[1]
         log[L_AREF, k] = refk[2]
-        log[L_X, k] = x_true
-        log[L_V, k] = l * xp[X_W]
-        log[L_A, k] = a_true
-        log[L_SU, k] = xp[X_U]
-        log[L_SA, k] = a_true + dx[X_UD] if plant_p[P_STRUCT] > 0.5 else a_true
-        log[L_ID, k] = xp[X_ID]
-        log[L_IQ, k] = xp[X_IQ]
-        log[L_VD, k] = ls[LS_VD]
-        log[L_VQ, k] = ls[LS_VQ]
+        log[L_X, k] = truth[T_X]
+        log[L_V, k] = truth[T_V]
+        log[L_A, k] = truth[T_A]
+        log[L_SU, k] = truth[T_SU]
+        log[L_SA, k] = truth[T_SA]
+        log[L_ID, k] = truth[T_ID]
+        log[L_IQ, k] = truth[T_IQ]
+        log[L_VD, k] = smp[SMP_VD]
+        log[L_VQ, k] = smp[SMP_VQ]
         log[L_TCMD, k] = torque
-        log[L_ENC, k] = enc
-        log[L_SHAFT, k] = shaft_x
-        log[L_ACC, k] = acc
+        log[L_ENC, k] = y[0]
+        log[L_SHAFT, k] = cs[CS_SHAFT_PREV]
+        log[L_ACC, k] = y[2]
         log[L_CAM, k] = y[1]
-        log[L_CAMAGE, k] = cam_age_s if mask[1] > 0.5 else np.nan
+        log[L_CAMAGE, k] = smp[SMP_CAM_AGE] if mask[1] > 0.5 else np.nan
         log[L_XH, k] = fb[0]
         log[L_VH, k] = fb[1]
         log[L_AH, k] = fb[2]
@@ -149,31 +127,16 @@ def advance(
         log[L_R2, k] = eR[2]
         for i in range(5):
             log[L_Q0 + i, k] = eQ[i]
-        log[L_REP, k] = ls[LS_REPAIRS]
+        log[L_REP, k] = cs[CS_REPAIRS]
         if not math.isfinite(torque):
             log[L_IQREF, k] = np.nan
             return k + 1, STATUS_NONFINITE
-        # 4. Drive and plant over [t_k, t_k+1]; the accelerometer's RC filter at each sub-step.
-        ls[LS_BIAS] += acc_p[A_WALK] * math.sqrt(dt) * z_walk[k]
-        bias = acc_p[A_BIAS0] + ls[LS_BIAS]
-        iq_ref = current_reference(plant_p, torque)
-        integ = ls[LS_INT_D:LS_INT_Q + 1]
-        vsum_d = 0.0
-        vsum_q = 0.0
-        for j in range(nsub):
-            vd, vq = drive_substep(plant_p, xp, iq_ref, integ, h, work)
-            vsum_d += vd
-            vsum_q += vq
-            derivative(plant_p, xp, vd, vq, dx)
-            ls[LS_ACC_Y] = rc_filter_substep(acc_p, ls[LS_ACC_Y], l * dx[X_W], bias,
-                                             z_acc[k, j], h)
-        ls[LS_VD] = vsum_d / nsub
-        ls[LS_VQ] = vsum_q / nsub
-        ls[LS_IQREF] = iq_ref
-        log[L_IQREF, k] = iq_ref
+        # 4. Rig step: drive and plant over [t_k, t_k+1], then the sample at t_k+1.
+        rig_step(k, cmd, plant_p, xp, rs, acc_p, sp, z_acc, z_emi, z_walk, work, dx, smp)
+        log[L_IQREF, k] = rs[RS_IQREF]
         if not (math.isfinite(xp[X_W]) and math.isfinite(xp[X_IQ])):
             return k + 1, STATUS_NONFINITE
         # 5. Limit switches (CNY70 at +-stroke) shut the table down.
-        if abs(l * xp[X_THETA]) > stroke_m:
+        if int(smp[SMP_STATUS]) & (ST_LIMIT_POS | ST_LIMIT_NEG):
             return k + 1, STATUS_LIMIT_SWITCH
     return k1, STATUS_OK

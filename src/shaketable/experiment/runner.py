@@ -23,9 +23,9 @@ import numpy as np
 from shaketable.errors import ConfigError
 from shaketable.estimators.dispatch import family_marker
 from shaketable.experiment.config import TwinConfig
+from shaketable.experiment.controller_step import N_CS, controller_constants
 from shaketable.experiment.loop import (
     L_X,
-    N_LOOP_S,
     N_SIGNALS,
     SIGNALS,
     STATUS_LIMIT_SWITCH,
@@ -34,6 +34,9 @@ from shaketable.experiment.loop import (
 )
 from shaketable.experiment.result import RunResult
 from shaketable.plants.table import N_PLANT_X, X_THETA
+from shaketable.rig.datagram import N_SAMPLE
+from shaketable.rig.twin import N_RS, sensor_constants, twin_sense
+from shaketable.sensors.accelerometer import A_LSB
 from shaketable.sensors.camera import CameraChannel, ModelCamera
 
 CONTROL_DT_S = 1e-3
@@ -152,17 +155,23 @@ def simulate(
     # All randomness from the seed, one independent stream per sensor.
     acc_rng, cam_rng, walk_rng = np.random.default_rng(seed).spawn(3)
     z_acc = acc_rng.standard_normal((n, nsub))
-    z_emi = acc_rng.standard_normal(n)
+    z_emi = acc_rng.standard_normal(n + 1)  # one per sample, the last one after the run
     z_walk = walk_rng.standard_normal(n)
 
     xp = np.zeros(N_PLANT_X)
-    ls = np.zeros(N_LOOP_S)
+    rs = np.zeros(N_RS)
     log = np.full((N_SIGNALS, n), np.nan)
     acc_p = cfg.accelerometer.pack()
-    vfilt_alpha = 1.0 - math.exp(-2.0 * math.pi * cfg.feedback.velocity_filter_hz * CONTROL_DT_S)
-    enc_res = cfg.linear_encoder.resolution_m
-    shaft_res = cfg.shaft_encoder.resolution_rad
     stroke = cfg.limits.stroke_m
+    sp = sensor_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
+                          cfg.shaft_encoder.resolution_rad, stroke)
+    # The controller side knows the rig only through the handshake's scales.
+    cp = controller_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
+                              cfg.shaft_encoder.resolution_rad, table.screw_m_per_rad,
+                              float(acc_p[A_LSB]), cfg.feedback.velocity_filter_hz)
+    cs = np.zeros(N_CS)
+    smp = np.zeros(N_SAMPLE)
+    twin_sense(0, plant_p, xp, rs, acc_p, sp, z_emi, smp)
 
     frame_dt = 1.0 / cam.fps
     n_frames = int((n - 1) * CONTROL_DT_S / frame_dt) + 1
@@ -202,10 +211,10 @@ def simulate(
                 stop = min(stop, pending[0][0])
             stop = max(stop, k + 1)
             k, status = advance(
-                k, stop, CONTROL_DT_S, ref, plant_p, xp, ls, acc_p, enc_res, shaft_res,
-                vfilt_alpha, z_acc, z_emi, z_walk, cam_step, cam_value, cam_age, stroke,
+                k, stop, ref, plant_p, xp, rs, acc_p, sp, z_acc, z_emi, z_walk,
+                cam_step, cam_value, cam_age, cp, cs,
                 ctrl.kind, ctrl.arrays[0], ctrl.arrays[1],
-                family_marker(est.kind), est.kind, *est.arrays, log,
+                family_marker(est.kind), est.kind, *est.arrays, smp, log,
             )
             if progress is not None:
                 progress(k, n)

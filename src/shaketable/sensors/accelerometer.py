@@ -83,13 +83,21 @@ def rc_filter_substep(ap: np.ndarray, y: float, a_true: float, bias: float, z: f
 
 
 @njit(cache=True)
-def daq_sample(ap: np.ndarray, y_filtered: float, current_a: float, z_emi: float) -> float:
-    """The DAQ's reading of the filtered output, with current-proportional EMI."""
+def daq_code(ap: np.ndarray, y_filtered: float, current_a: float, z_emi: float) -> float:
+    """The DAQ's integer code for the filtered output, with current-proportional EMI.
+
+    One code is ``ap[A_LSB]`` m/s^2 (the rig's handshake states the scale).
+    """
     v = y_filtered + ap[A_EMI] * abs(current_a) * z_emi
     vmax = ap[A_DAQMAX]
     if v > vmax:
         v = vmax
     elif v < -vmax:
         v = -vmax
-    lsb = ap[A_LSB]
-    return math.floor(v / lsb + 0.5) * lsb
+    return math.floor(v / ap[A_LSB] + 0.5)
+
+
+@njit(cache=True)
+def daq_sample(ap: np.ndarray, y_filtered: float, current_a: float, z_emi: float) -> float:
+    """The DAQ's reading in m/s^2 (:func:`daq_code` times the LSB)."""
+    return daq_code(ap, y_filtered, current_a, z_emi) * ap[A_LSB]

@@ -46,6 +46,12 @@ class ShaftEncoderParams:
 
 
 @njit(cache=True)
+def count(value: float, resolution: float) -> float:
+    """The counter's whole count nearest ``value`` (what the rig sends, :func:`quantize`)."""
+    return math.floor(value / resolution + 0.5)
+
+
+@njit(cache=True)
 def quantize(value: float, resolution: float) -> float:
     """The counter's reading: the nearest whole count.
 
@@ -54,4 +60,4 @@ def quantize(value: float, resolution: float) -> float:
     res^2 / 12, the R the filters are told. A truncating reading would add a res/2 bias that
     no filter model expects (the adaptive filters then inflate R to res^2 / 3 to absorb it).
     """
-    return math.floor(value / resolution + 0.5) * resolution
+    return count(value, resolution) * resolution

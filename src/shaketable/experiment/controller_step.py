@@ -1,0 +1,119 @@
+"""The controller step: one sample in, one command out (the controller side of the rig boundary).
+
+    controller_step(smp, refk, cp, cs, ctrl..., est..., y, mask, age, u, fb, cmd) -> repairs
+
+1. Convert the sample's raw channels with the handshake's scales (``cp``).
+2. Estimator: predict with the drive's monitors for the last period (average applied voltages
+   and current reference, see docs/rig-protocol.md), update with the channels present.
+   Without an estimator, feedback comes from the raw sensors: linear encoder, the shaft
+   encoder's filtered backward difference and the accelerometer.
+3. Supervisory controller: torque command from the reference at t_k and the feedback.
+
+The same compiled function runs in the batch loop (loop.py), and, called from Python once per
+period, against a virtual or a real rig. It reads nothing of the plant but the sample.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from shaketable.controllers.dispatch import control_step
+from shaketable.estimators.dispatch import EST_NONE, estimate_family_step
+from shaketable.rig.datagram import (
+    CMD_ENABLE,
+    CMD_ESTOP,
+    CMD_SEQ,
+    CMD_TORQUE,
+    N_COMMAND,
+    SMP_ACC,
+    SMP_CAM_AGE,
+    SMP_CAM_X,
+    SMP_ENC,
+    SMP_IQ_CMD,
+    SMP_SEQ,
+    SMP_SHAFT,
+    SMP_VD,
+    SMP_VQ,
+)
+
+# The controller's constants (cp): the period, the handshake's scales, the nominal screw.
+CP_DT, CP_ENC_M, CP_SHAFT_RAD, CP_SCREW_M_PER_RAD, CP_ACC_M_S2, CP_VFILT_ALPHA = range(6)
+N_CP = 6
+# The controller's own memory besides controller and estimator (cs).
+CS_SHAFT_PREV, CS_VFILT, CS_REPAIRS, CS_STARTED = range(4)
+N_CS = 4
+
+
+def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_count: float,
+                         screw_m_per_rad: float, acc_m_s2_per_code: float,
+                         velocity_filter_hz: float) -> np.ndarray:
+    """The ``cp`` array: control period, channel scales, nominal screw, raw-feedback filter."""
+    cp = np.zeros(N_CP)
+    cp[CP_DT] = dt_s
+    cp[CP_ENC_M] = enc_m_per_count
+    cp[CP_SHAFT_RAD] = shaft_rad_per_count
+    cp[CP_SCREW_M_PER_RAD] = screw_m_per_rad
+    cp[CP_ACC_M_S2] = acc_m_s2_per_code
+    cp[CP_VFILT_ALPHA] = 1.0 - math.exp(-2.0 * math.pi * velocity_filter_hz * dt_s)
+    return cp
+
+
+@njit(cache=True)
+def controller_step(
+    smp: np.ndarray, refk: np.ndarray, cp: np.ndarray, cs: np.ndarray,
+    ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
+    est_family: np.ndarray, est_kind: int, est_p: np.ndarray, ex: np.ndarray,
+    eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
+    y: np.ndarray, mask: np.ndarray, age: np.ndarray, u: np.ndarray, fb: np.ndarray,
+    cmd: np.ndarray,
+) -> int:
+    """Command ``cmd`` for sample ``smp`` and reference ``refk`` = [x, v, a] at its instant.
+
+    ``y``, ``mask``, ``age``, ``u`` and ``fb`` are work arrays left holding the step's
+    measurements and feedback (for the log). Returns the estimator's covariance repairs.
+    """
+    dt = cp[CP_DT]
+    enc = smp[SMP_ENC] * cp[CP_ENC_M]
+    shaft_x = cp[CP_SCREW_M_PER_RAD] * (smp[SMP_SHAFT] * cp[CP_SHAFT_RAD])
+    acc = smp[SMP_ACC] * cp[CP_ACC_M_S2]
+    if cs[CS_STARTED] < 0.5:
+        cs[CS_SHAFT_PREV] = shaft_x
+        cs[CS_STARTED] = 1.0
+    v_raw = (shaft_x - cs[CS_SHAFT_PREV]) / dt
+    cs[CS_SHAFT_PREV] = shaft_x
+    cs[CS_VFILT] += cp[CP_VFILT_ALPHA] * (v_raw - cs[CS_VFILT])
+    cam = smp[SMP_CAM_X]
+    y[0] = enc
+    y[1] = cam
+    y[2] = acc
+    mask[0] = 1.0
+    mask[1] = 0.0 if math.isnan(cam) else 1.0
+    mask[2] = 1.0
+    age[1] = smp[SMP_CAM_AGE]
+    u[0] = smp[SMP_VD]
+    u[1] = smp[SMP_VQ]
+    u[2] = smp[SMP_IQ_CMD]
+    repairs = 0
+    if est_kind == EST_NONE:
+        fb[0] = enc
+        fb[1] = cs[CS_VFILT]
+        fb[2] = acc
+        fb[3] = 0.0
+        fb[4] = 0.0
+    else:
+        repairs = estimate_family_step(est_family, est_kind, est_p, ex, eP, eQ, eR, eaux,
+                                       u, y, mask, age, fb)
+        cs[CS_REPAIRS] += repairs
+    torque = control_step(ctrl_kind, ctrl_p, ctrl_s, refk, fb, dt)
+    cmd[CMD_SEQ] = smp[SMP_SEQ]
+    cmd[CMD_TORQUE] = torque
+    cmd[CMD_ENABLE] = 1.0
+    cmd[CMD_ESTOP] = 0.0
+    return repairs
+
+
+def new_command() -> np.ndarray:
+    return np.zeros(N_COMMAND)

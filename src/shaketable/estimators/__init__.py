@@ -23,7 +23,7 @@ from shaketable.estimators.factory import (
     default_q,
     default_r,
     make_estimator,
-    make_estimator_for_twin,
+    make_estimator_from_config,
 )
 from shaketable.estimators.model import EstimatorModelParams
 
@@ -44,5 +44,5 @@ __all__ = [
     "default_r",
     "estimate_step",
     "make_estimator",
-    "make_estimator_for_twin",
+    "make_estimator_from_config",
 ]

@@ -25,7 +25,7 @@ from shaketable.estimators.dispatch import (
     estimate_step,
 )
 from shaketable.estimators.model import EstimatorModelParams
-from shaketable.params import require_nonnegative, require_positive, to_mapping
+from shaketable.params import require_nonnegative, require_positive
 from shaketable.units import G
 
 __all__ = [
@@ -38,7 +38,7 @@ __all__ = [
     "default_q",
     "default_r",
     "make_estimator",
-    "make_estimator_for_twin",
+    "make_estimator_from_config",
 ]
 
 ESTIMATOR_KINDS = {
@@ -344,18 +344,18 @@ def make_estimator(
     return EstimatorKernel(name, ESTIMATOR_KINDS[name], model, p, x, P, q.copy(), r.copy(), aux)
 
 
-def make_estimator_for_twin(name: str, cfg: Any, r0: Any = None, q0: Any = None,
-                            **settings: Any) -> EstimatorKernel:
-    """The runner's estimator: model from the twin's [motor], [screw], [stage]; r0 (default: the
-    twin's true sensor variances) and q0 (default :func:`default_q`) as given. ``settings`` go to
-    :func:`make_estimator`.
+def make_estimator_from_config(name: str, cfg: Any, r0: Any = None, q0: Any = None,
+                               **settings: Any) -> EstimatorKernel:
+    """The runner's estimator, built from the configuration's nominal model (``cfg.model``, the
+    [model] section: what the lab believes), never from the plant's truth. r0 (default: the
+    sensors' datasheet variances) and q0 (default :func:`default_q`) as given; ``settings`` go
+    to :func:`make_estimator`.
 
     ``cfg`` is a :class:`shaketable.experiment.config.TwinConfig` (duck-typed here).
     """
-    model = EstimatorModelParams.from_table_toml(
-        {"motor": to_mapping(cfg.motor), "screw": to_mapping(cfg.screw),
-         "stage": to_mapping(cfg.stage)}
-    )
+    model = cfg.model
+    if not isinstance(model, EstimatorModelParams):
+        raise ConfigError(f"cfg.model = {model!r}: expected the [model] section's parameters")
     if r0 is None:
         r0 = np.array([
             float(cfg.linear_encoder.variance_m2),

@@ -14,12 +14,15 @@ from typing import Any
 from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
 from shaketable.controllers.sliding_mode import SMCParams
+from shaketable.estimators.model import EstimatorModelParams
 from shaketable.params import from_mapping, merge, read_toml, require_positive
-from shaketable.plants.drive import DriveParams
-from shaketable.plants.friction import FrictionParams
-from shaketable.plants.pmsm import MotorParams
+from shaketable.plants.drive import DriveEffectsParams, DriveParams
+from shaketable.plants.drivetrain import DrivetrainParams
+from shaketable.plants.friction import FrictionParams, GuideFrictionParams, ScrewFrictionParams
+from shaketable.plants.pmsm import MotorEffectsParams, MotorParams
 from shaketable.plants.structure import StructureParams
 from shaketable.plants.table import LimitsParams, ScrewParams, StageParams, TableParams
+from shaketable.rig.latency import LatencyParams
 from shaketable.sensors.accelerometer import AccelerometerParams
 from shaketable.sensors.camera import CameraParams
 from shaketable.sensors.encoder import LinearEncoderParams, ShaftEncoderParams
@@ -52,6 +55,16 @@ class TwinConfig:
     pid: PIDParams = field(default_factory=PIDParams)
     smc: SMCParams = field(default_factory=SMCParams)
     fsmc: FSMCParams = field(default_factory=FSMCParams)
+    # The realistic twin's truth beyond the rigid one (ignored by --twin ideal).
+    drivetrain: DrivetrainParams = field(default_factory=DrivetrainParams)
+    guide_friction: GuideFrictionParams = field(default_factory=GuideFrictionParams)
+    screw_friction: ScrewFrictionParams = field(default_factory=ScrewFrictionParams)
+    motor_effects: MotorEffectsParams = field(default_factory=MotorEffectsParams)
+    drive_effects: DriveEffectsParams = field(default_factory=DriveEffectsParams)
+    latency: LatencyParams = field(default_factory=LatencyParams)
+    # What the algorithms believe: the nominal model a lab takes from the datasheet and the
+    # paper's Table 3. Estimators and controllers are built from this, never from the truth.
+    model: EstimatorModelParams = field(default_factory=EstimatorModelParams)
 
     @property
     def table(self) -> TableParams:
@@ -71,17 +84,18 @@ def load_config(path: str | Path | None = None) -> TwinConfig:
     if path is not None:
         data = merge(data, read_toml(path))
     cfg = from_mapping(TwinConfig, data)
-    # The controllers' screw lead (and the PID's integrator clamp) come from the table unless
-    # the user set them in the controller's own section.
+    # The controllers' screw lead (and the PID's integrator clamp) come from the nominal model
+    # unless the user set them in the controller's own section.
     updates = {}
+    torque_limit = cfg.model.torque_constant_n_m_per_a * cfg.drive.current_limit_a
     for section in ("pid", "smc", "fsmc"):
         user = data.get(section, {})
         params = getattr(cfg, section)
         changes = {}
         if "lead_m" not in user:
-            changes["lead_m"] = cfg.screw.lead_m
+            changes["lead_m"] = cfg.model.lead_m
         if section == "pid" and "torque_limit_n_m" not in user:
-            changes["torque_limit_n_m"] = cfg.table.torque_limit_n_m
+            changes["torque_limit_n_m"] = torque_limit
         if changes:
             updates[section] = replace(params, **changes)
     return replace(cfg, **updates) if updates else cfg

@@ -98,7 +98,7 @@ def advance(
                         est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd)
         torque = cmd[CMD_TORQUE]
         # Log the step's inputs and the state at t_k before the plant moves on.
-        twin_truth(plant_p, xp, rs, dx, truth)
+        twin_truth(plant_p, xp, rs, sp, dx, truth)
         log[L_T, k] = k * cp[0]
         log[L_XREF, k] = refk[0]
         log[L_VREF, k] = refk[1]

@@ -33,9 +33,17 @@ from shaketable.experiment.loop import (
     advance,
 )
 from shaketable.experiment.result import RunResult
-from shaketable.plants.table import N_PLANT_X, X_THETA
+from shaketable.plants.compliant import pack_compliant
+from shaketable.plants.uncertainty import draw_plant
 from shaketable.rig.datagram import N_SAMPLE
-from shaketable.rig.twin import N_RS, sensor_constants, twin_sense
+from shaketable.rig.twin import (
+    TWIN_IDEAL,
+    TWIN_REALISTIC,
+    initial_state,
+    seed_twin_noise,
+    sensor_constants,
+    twin_sense,
+)
 from shaketable.sensors.accelerometer import A_LSB
 from shaketable.sensors.camera import CameraChannel, ModelCamera
 
@@ -43,6 +51,7 @@ CONTROL_DT_S = 1e-3
 CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc")
 ESTIMATORS = ("none", "ekf", "ukf", "aekf", "aukf")
 CAMERAS = ("model", "rendered")
+TWINS = ("realistic", "ideal")
 
 
 class ReferenceLike(Protocol):
@@ -107,10 +116,10 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
         arrays = (np.zeros(1), np.zeros(5), np.zeros((5, 5)), np.zeros(5), np.zeros(3),
                   np.zeros(1))
         return LoopComponents(EST_NONE, arrays), None
-    from shaketable.estimators.factory import default_q, make_estimator_for_twin
+    from shaketable.estimators.factory import default_q, make_estimator_from_config
 
-    est = make_estimator_for_twin(name, cfg, r0=r0_factor * true_measurement_variances(cfg, camera),
-                                  q0=q0_factor * default_q())
+    r0 = r0_factor * true_measurement_variances(cfg, camera)
+    est = make_estimator_from_config(name, cfg, r0=r0, q0=q0_factor * default_q())
     return LoopComponents(est.kind, (est.p, est.x, est.P, est.Q, est.R, est.aux)), est
 
 
@@ -136,8 +145,19 @@ def simulate(
     estimator_init: dict[str, float] | None = None,
     progress: Callable[[int, int], None] | None = None,
     meta: dict[str, Any] | None = None,
+    twin: str = "realistic",
+    plant_seed: int | None = None,
 ) -> RunResult:
-    """Run the closed loop over ``reference`` (sampled at 1 kHz) and return its result."""
+    """Run the closed loop over ``reference`` (sampled at 1 kHz) and return its result.
+
+    ``twin``: "realistic" (compliant drivetrain, friction with stiction, the real drive and
+    motor, delays, imperfect sensors) or "ideal" (the rigid twin the algorithms' model
+    describes exactly). ``plant_seed`` draws the realistic plant's uncertain parameters
+    (plants/uncertainty.py); None is the nominal plant. The estimator and the controller are
+    built from ``cfg``'s nominal model and their own sections only.
+    """
+    if twin not in TWINS:
+        raise ConfigError(f"twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
     x_ref = np.ascontiguousarray(reference.x_m, dtype=np.float64)
     n = x_ref.size
     if n < 2:
@@ -145,30 +165,37 @@ def simulate(
     ref = np.ascontiguousarray(
         np.vstack([x_ref, reference.v_m_s, reference.a_m_s2]), dtype=np.float64
     )
-    table = cfg.table
-    plant_p = table.pack(structure, CONTROL_DT_S)
+    plant_cfg = cfg if plant_seed is None else draw_plant(cfg, plant_seed)
+    table = plant_cfg.table
+    twin_kind = TWIN_REALISTIC if twin == "realistic" else TWIN_IDEAL
+    if twin_kind == TWIN_REALISTIC:
+        plant_p = pack_compliant(plant_cfg, structure, CONTROL_DT_S)
+    else:
+        plant_p = table.pack(structure, CONTROL_DT_S)
     nsub = table.substeps(CONTROL_DT_S)
     ctrl = build_controller(controller, cfg)
     cam = camera if not isinstance(camera, str) else build_camera(camera, cfg)
     est, est_obj = build_estimator(estimator, cfg, camera=cam, **(estimator_init or {}))
 
     # All randomness from the seed, one independent stream per sensor.
-    acc_rng, cam_rng, walk_rng = np.random.default_rng(seed).spawn(3)
+    acc_rng, cam_rng, walk_rng, twin_rng, frame_rng = np.random.default_rng(seed).spawn(5)
     z_acc = acc_rng.standard_normal((n, nsub))
     z_emi = acc_rng.standard_normal(n + 1)  # one per sample, the last one after the run
     z_walk = walk_rng.standard_normal(n)
 
-    xp = np.zeros(N_PLANT_X)
-    rs = np.zeros(N_RS)
+    xp, rs = initial_state(plant_p, twin_kind)
+    if twin_kind == TWIN_REALISTIC:
+        seed_twin_noise(int(twin_rng.integers(2**31 - 1)))
     log = np.full((N_SIGNALS, n), np.nan)
-    acc_p = cfg.accelerometer.pack()
+    acc_p = plant_cfg.accelerometer.pack()
     stroke = cfg.limits.stroke_m
     sp = sensor_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
-                          cfg.shaft_encoder.resolution_rad, stroke)
+                          cfg.shaft_encoder.resolution_rad, stroke, twin_kind)
     # The controller side knows the rig only through the handshake's scales.
     cp = controller_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
-                              cfg.shaft_encoder.resolution_rad, table.screw_m_per_rad,
-                              float(acc_p[A_LSB]), cfg.feedback.velocity_filter_hz)
+                              cfg.shaft_encoder.resolution_rad, cfg.model.m_per_rad,
+                              float(cfg.accelerometer.pack()[A_LSB]),
+                              cfg.feedback.velocity_filter_hz)
     cs = np.zeros(N_CS)
     smp = np.zeros(N_SAMPLE)
     twin_sense(0, plant_p, xp, rs, acc_p, sp, z_emi, smp)
@@ -177,14 +204,23 @@ def simulate(
     n_frames = int((n - 1) * CONTROL_DT_S / frame_dt) + 1
     next_frame = 0
     pending: deque[tuple[int, float, float]] = deque()
+    # The realistic camera loses frames and delivers late by a one-sided jitter; the host
+    # stamps a frame assuming the nominal latency, so the age it reports misses the jitter.
+    jitter = np.zeros(n_frames)
+    dropped = np.zeros(n_frames, dtype=bool)
+    if twin_kind == TWIN_REALISTIC:
+        jitter = frame_rng.exponential(cfg.camera.latency_jitter_s, n_frames) \
+            if cfg.camera.latency_jitter_s > 0 else jitter
+        dropped = frame_rng.random(n_frames) < cfg.camera.drop_probability
 
     def frame_steps(i: int) -> tuple[int, int, int, float]:
         t0 = i * frame_dt
         ka = math.ceil(t0 / CONTROL_DT_S - 1e-9)
         kb = max(ka, math.floor((t0 + cam.exposure_s) / CONTROL_DT_S + 1e-9))
-        t_avail = t0 + cam.exposure_s + cam.latency_s
+        t_avail = t0 + cam.exposure_s + cam.latency_s + jitter[i]
         kd = max(kb + 1, math.ceil(t_avail / CONTROL_DT_S - 1e-9))
-        return ka, kb, kd, t0 + 0.5 * cam.exposure_s
+        # The host's stamp of the exposure's middle (true instant + the jitter it cannot see).
+        return ka, kb, kd, t0 + 0.5 * cam.exposure_s + jitter[i]
 
     status = 0
     k = 0
@@ -198,7 +234,7 @@ def simulate(
                 if kb >= k:
                     break
                 value = cam.measure(log[L_X, ka:kb + 1].copy(), cam_rng)
-                if kd < n:
+                if kd < n and not dropped[next_frame]:
                     pending.append((kd, value, kd * CONTROL_DT_S - t_mid))
                 next_frame += 1
             stop = n
@@ -227,7 +263,7 @@ def simulate(
     signals = {name: log[i, :k].copy() for i, name in enumerate(SIGNALS)}
     safety_stop = None
     if status == STATUS_LIMIT_SWITCH:
-        x_stop = table.screw_m_per_rad * float(xp[X_THETA])
+        x_stop = float(log[L_X, k - 1])
         safety_stop = (
             f"limit switch: table beyond +-{stroke * 1e3:.0f} mm at x = {x_stop * 1e3:.1f} mm, "
             f"t = {k * CONTROL_DT_S:.3f} s; the table was shut down"
@@ -238,6 +274,7 @@ def simulate(
     info.update(
         controller=controller, estimator=estimator, structure=structure, seed=seed,
         camera=camera if isinstance(camera, str) else type(camera).__name__,
+        twin=twin, plant_seed=plant_seed,
         steps=int(k), steps_planned=int(n), safety_stop=safety_stop,
         interrupted=interrupted, partial=bool(interrupted or k < n),
         wall_time_s=wall, true_R=true_measurement_variances(cfg, cam).tolist(),

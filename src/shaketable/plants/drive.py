@@ -60,3 +60,39 @@ def pi_current_step(
         integ[0] += e_d * dt
         integ[1] += e_q * dt
     return vd, vq
+
+
+@dataclass(frozen=True)
+class DriveEffectsParams:
+    """What the real drive has beyond the ideal current loop (the realistic twin).
+
+    Phase-current sensing (two Hall sensors) with offsets left after the drive's auto-zero,
+    white noise and a 12-bit ADC over +-15 A; the PWM applies the voltage computed at one
+    sample during the next (one period of delay). The decoupling and the PI gains use the
+    nameplate R, L and lambda, never the motor's true, warm values.
+    """
+
+    current_offset_a_a: float = 0.020
+    current_offset_b_a: float = -0.015
+    current_noise_a: float = 0.010
+    current_adc_bits: int = 12
+    current_range_a: float = 15.0
+    pwm_delay_samples: int = 1
+
+    def __post_init__(self) -> None:
+        from shaketable.params import require_finite, require_nonnegative
+
+        require_finite("drive_effects.current_offset_a_a", self.current_offset_a_a)
+        require_finite("drive_effects.current_offset_b_a", self.current_offset_b_a)
+        require_nonnegative("drive_effects.current_noise_a", self.current_noise_a)
+        require_positive("drive_effects.current_adc_bits", self.current_adc_bits)
+        require_positive("drive_effects.current_range_a", self.current_range_a)
+        if self.pwm_delay_samples not in (0, 1):
+            from shaketable.errors import ConfigError
+
+            raise ConfigError(f"drive_effects.pwm_delay_samples = {self.pwm_delay_samples!r}: "
+                              "expected 0 or 1; fix the value")
+
+    @property
+    def current_lsb_a(self) -> float:
+        return 2.0 * self.current_range_a / 2**self.current_adc_bits

@@ -7,7 +7,10 @@ its full value at 1 mm/s, far below the 100 mm/s the table moves at.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+from numba import njit
 
 from shaketable.params import require_nonnegative, require_positive
 
@@ -22,3 +25,63 @@ class FrictionParams:
         require_nonnegative("friction.coulomb_n", self.coulomb_n)
         require_nonnegative("friction.viscous_n_s_m", self.viscous_n_s_m)
         require_positive("friction.smoothing_m_s", self.smoothing_m_s)
+
+
+@dataclass(frozen=True)
+class StribeckParams:
+    """Friction with stiction, a Stribeck dip and a viscous part (the realistic twin).
+
+    ``F(v) = [F_c + (F_s - F_c) exp(-(v / v_s)^2)] tanh(v / v_eps) + sigma_2 v``: the static
+    (breakaway) level F_s near rest, falling to the Coulomb level F_c above the Stribeck
+    velocity v_s, plus viscous drag. ``v_eps`` regularises the sign at rest; it is chosen so
+    that the map's slope at rest, F_s / v_eps, keeps the 10 kHz RK4 stable (checked by the
+    twin, docs/model.md): a static map rather than LuGre's bristle state, whose stiffness would
+    need far smaller steps for a presliding regime (a few um) at the encoder's 5 um resolution.
+    Units follow the side it acts on: N and m/s at the stage, N m and rad/s on the screw.
+    """
+
+    coulomb: float
+    static: float
+    stribeck_velocity: float
+    viscous: float
+    regularisation_velocity: float
+
+    def __post_init__(self) -> None:
+        require_nonnegative("friction.coulomb", self.coulomb)
+        require_nonnegative("friction.static", self.static)
+        require_positive("friction.stribeck_velocity", self.stribeck_velocity)
+        require_nonnegative("friction.viscous", self.viscous)
+        require_positive("friction.regularisation_velocity", self.regularisation_velocity)
+
+
+@njit(cache=True)
+def stribeck_force(v: float, fc: float, fs: float, vs: float, visc: float, veps: float) -> float:
+    """The Stribeck map of :class:`StribeckParams` at velocity v."""
+    r = v / vs
+    return (fc + (fs - fc) * math.exp(-r * r)) * math.tanh(v / veps) + visc * v
+
+
+@dataclass(frozen=True)
+class GuideFrictionParams(StribeckParams):
+    """The linear guides at the stage (N, m/s): four carriages, 0.0025 x the 26.75 kg moving
+    mass's weight rolling plus about 1 N of seal drag each; static 1.75 x dynamic; Stribeck
+    velocity 2 mm/s; the lubricant's viscous drag; the sign regularised at 0.05 mm/s."""
+
+    coulomb: float = 4.7
+    static: float = 8.2
+    stribeck_velocity: float = 0.002
+    viscous: float = 40.0
+    regularisation_velocity: float = 5e-5
+
+
+@dataclass(frozen=True)
+class ScrewFrictionParams(StribeckParams):
+    """The screw's preload drag and support bearings on the motor side (N m, rad/s): 0.075 N m
+    (catalogues: a few hundredths of N m for a preloaded 20 mm nut), static 1.75 x; the same
+    2 mm/s and 0.05 mm/s at the stage expressed as shaft speeds (/ l)."""
+
+    coulomb: float = 0.075
+    static: float = 0.13
+    stribeck_velocity: float = 0.002 / (0.020 / (2.0 * math.pi))
+    viscous: float = 0.0
+    regularisation_velocity: float = 5e-5 / (0.020 / (2.0 * math.pi))

@@ -21,7 +21,7 @@ from numba import njit
 from shaketable.params import require_nonnegative, require_positive, require_range
 from shaketable.plants.drive import DriveParams, pi_current_step
 from shaketable.plants.friction import FrictionParams
-from shaketable.plants.pmsm import MotorParams
+from shaketable.plants.pmsm import MotorParams, dq_current_rates, dq_torque
 from shaketable.plants.structure import StructureParams
 from shaketable.units import G
 
@@ -151,16 +151,15 @@ class TableParams:
 @njit(cache=True)
 def electromagnetic_torque(p: np.ndarray, i_d: float, i_q: float) -> float:
     """Te = 1.5 p (lam iq + (Ld - Lq) id iq)   (eq. 1)."""
-    return 1.5 * p[P_POLES] * (p[P_FLUX] * i_q + (p[P_LD] - p[P_LQ]) * i_d * i_q)
+    return dq_torque(p[P_POLES], p[P_FLUX], p[P_LD], p[P_LQ], i_d, i_q)
 
 
 @njit(cache=True)
 def derivative(p: np.ndarray, x: np.ndarray, vd: float, vq: float, dx: np.ndarray) -> None:
     """dx/dt of the plant state for held voltages (vd, vq)."""
     i_d, i_q, w = x[X_ID], x[X_IQ], x[X_W]
-    pw = p[P_POLES] * w
-    dx[X_ID] = (vd - p[P_R] * i_d + pw * p[P_LQ] * i_q) / p[P_LD]
-    dx[X_IQ] = (vq - p[P_R] * i_q - pw * (p[P_LD] * i_d + p[P_FLUX])) / p[P_LQ]
+    dx[X_ID], dx[X_IQ] = dq_current_rates(p[P_LD], p[P_LQ], p[P_R], p[P_FLUX], p[P_POLES] * w,
+                                          i_d, i_q, vd, vq)
     l = p[P_L]
     v = l * w
     f_fric = p[P_FC] * math.tanh(v / p[P_VS]) + p[P_CV] * v

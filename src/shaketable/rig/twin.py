@@ -17,7 +17,25 @@ import math
 import numpy as np
 from numba import njit
 
+from shaketable.plants.compliant import (
+    C_ID,
+    C_IQ,
+    C_U,
+    C_UD,
+    C_VS,
+    C_XS,
+    N_COMPLIANT_X,
+    Q_CMD_DELAY,
+    Q_SENS,
+    Q_TSTART,
+    compliant_derivative,
+    compliant_drive_substep,
+    measured_currents,
+    mount_substep,
+    winding_temperature_step,
+)
 from shaketable.plants.table import (
+    N_PLANT_X,
     P_IMAX,
     P_KT,
     P_L,
@@ -53,6 +71,7 @@ from shaketable.rig.datagram import (
     ST_LIMIT_NEG,
     ST_LIMIT_POS,
 )
+from shaketable.rig.latency import MAX_DELAY_STEPS
 from shaketable.sensors.accelerometer import A_BIAS0, A_WALK, daq_code, rc_filter_substep
 from shaketable.sensors.encoder import count
 
@@ -60,30 +79,62 @@ from shaketable.sensors.encoder import count
 # accelerometer's filter output and bias walk.
 (RS_INT_D, RS_INT_Q, RS_ACC_Y, RS_BIAS, RS_VD, RS_VQ, RS_IQREF, RS_ENABLED,
  RS_LIMITED) = range(9)
-N_RS = 9
+# The realistic twin's further memory: winding temperature, the accelerometer mount's motion,
+# the PWM's pending voltage, the drive's current monitor, the command delay line.
+(RS_TEMP, RS_MOUNT, _RS_MOUNT1, RS_VPEND, _RS_VPEND_Q, RS_IQ_MEAS, RS_CMD_HEAD) = range(9, 16)
+RS_CMDQ = 16
+N_CMDQ = MAX_DELAY_STEPS + 1
+N_RS = RS_CMDQ + N_CMDQ
 # The twin's sensor constants (sp).
-SP_DT, SP_ENC_RES_M, SP_SHAFT_RES_RAD, SP_STROKE_M = range(4)
-N_SP = 4
+SP_DT, SP_ENC_RES_M, SP_SHAFT_RES_RAD, SP_STROKE_M, SP_TWIN = range(5)
+N_SP = 5
+TWIN_IDEAL, TWIN_REALISTIC = 0, 1
 # Ground truth of the twin at t_k (for the log, never for the controller).
 (T_X, T_V, T_A, T_SU, T_SA, T_ID, T_IQ) = range(7)
 N_TRUTH = 7
 
 
 def sensor_constants(dt_s: float, enc_res_m: float, shaft_res_rad: float,
-                     stroke_m: float) -> np.ndarray:
+                     stroke_m: float, twin: int = TWIN_IDEAL) -> np.ndarray:
     sp = np.zeros(N_SP)
     sp[SP_DT], sp[SP_ENC_RES_M], sp[SP_SHAFT_RES_RAD], sp[SP_STROKE_M] = (
         dt_s, enc_res_m, shaft_res_rad, stroke_m)
+    sp[SP_TWIN] = twin
     return sp
+
+
+@njit(cache=True)
+def seed_twin_noise(seed: int) -> None:
+    """Seed the generator the realistic twin draws its per-sub-step noise from (Numba's own,
+    seeded from the run's seed, so the pre-drawn arrays stay small)."""
+    np.random.seed(seed)
+
+
+def initial_state(plant_p: np.ndarray, twin: int) -> tuple[np.ndarray, np.ndarray]:
+    """(plant state, rig state) of a twin at rest at x = 0."""
+    rs = np.zeros(N_RS)
+    if twin == TWIN_REALISTIC:
+        rs[RS_TEMP] = plant_p[Q_TSTART]
+        return np.zeros(N_COMPLIANT_X), rs
+    return np.zeros(N_PLANT_X), rs
 
 
 @njit(cache=True)
 def twin_sense(k: int, plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray,
                acc_p: np.ndarray, sp: np.ndarray, z_emi: np.ndarray,
                smp: np.ndarray) -> None:
-    """The sample at t_k: encoders and DAQ read the plant; the drive reports its monitors."""
-    l = plant_p[P_L]
-    x = l * xp[X_THETA]
+    """The sample at t_k: encoders and DAQ read the plant; the drive reports its monitors.
+
+    The linear encoder reads the stage, the shaft encoder the motor: on the rigid twin both
+    see l theta, on the realistic one the drivetrain's compliance, lost motion and lead error
+    come between them.
+    """
+    if sp[SP_TWIN] == TWIN_REALISTIC:
+        x = xp[C_XS]
+        iq_meas = rs[RS_IQ_MEAS]
+    else:
+        x = plant_p[P_L] * xp[X_THETA]
+        iq_meas = xp[X_IQ]
     smp[SMP_SEQ] = k
     smp[SMP_T] = k * sp[SP_DT]
     smp[SMP_ENC] = count(x, sp[SP_ENC_RES_M])
@@ -94,7 +145,7 @@ def twin_sense(k: int, plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray,
     smp[SMP_IQ_CMD] = rs[RS_IQREF]
     smp[SMP_VD] = rs[RS_VD]
     smp[SMP_VQ] = rs[RS_VQ]
-    smp[SMP_IQ_MEAS] = xp[X_IQ]
+    smp[SMP_IQ_MEAS] = iq_meas
     status = 0
     if x > sp[SP_STROKE_M]:
         status |= ST_LIMIT_POS
@@ -108,10 +159,20 @@ def twin_sense(k: int, plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray,
 
 
 @njit(cache=True)
-def twin_truth(plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray, dx: np.ndarray,
-               out: np.ndarray) -> None:
+def twin_truth(plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray, sp: np.ndarray,
+               dx: np.ndarray, out: np.ndarray) -> None:
     """Ground truth at t_k: table x, v, a, the structure's drift and absolute acceleration,
     the dq currents (acceleration under the voltages of the period ending at t_k)."""
+    if sp[SP_TWIN] == TWIN_REALISTIC:
+        compliant_derivative(plant_p, xp, rs[RS_VD], rs[RS_VQ], dx)
+        out[T_X] = xp[C_XS]
+        out[T_V] = xp[C_VS]
+        out[T_A] = dx[C_VS]
+        out[T_SU] = xp[C_U]
+        out[T_SA] = dx[C_VS] + dx[C_UD] if plant_p[P_STRUCT] > 0.5 else dx[C_VS]
+        out[T_ID] = xp[C_ID]
+        out[T_IQ] = xp[C_IQ]
+        return
     l = plant_p[P_L]
     derivative(plant_p, xp, rs[RS_VD], rs[RS_VQ], dx)
     a = l * dx[X_W]
@@ -130,6 +191,9 @@ def twin_apply(k: int, cmd: np.ndarray, plant_p: np.ndarray, xp: np.ndarray, rs:
                work: np.ndarray, dx: np.ndarray) -> None:
     """Drive and plant over [t_k, t_k+1]: the drive's current loop at each sub-step, RK4,
     and the accelerometer's RC filter; the monitors then describe this period."""
+    if sp[SP_TWIN] == TWIN_REALISTIC:
+        _apply_compliant(k, cmd, plant_p, xp, rs, acc_p, sp, z_acc, z_walk, work, dx)
+        return
     dt = sp[SP_DT]
     nsub = z_acc.shape[1]
     h = dt / nsub
@@ -163,3 +227,46 @@ def rig_step(k: int, cmd: np.ndarray, plant_p: np.ndarray, xp: np.ndarray, rs: n
     """One rig step: apply ``cmd`` over [t_k, t_k+1], then write the sample at t_k+1."""
     twin_apply(k, cmd, plant_p, xp, rs, acc_p, sp, z_acc, z_walk, work, dx)
     twin_sense(k + 1, plant_p, xp, rs, acc_p, sp, z_emi, smp)
+
+
+@njit(cache=True)
+def _apply_compliant(k: int, cmd: np.ndarray, plant_p: np.ndarray, xp: np.ndarray,
+                     rs: np.ndarray, acc_p: np.ndarray, sp: np.ndarray, z_acc: np.ndarray,
+                     z_walk: np.ndarray, work: np.ndarray, dx: np.ndarray) -> None:
+    """:func:`twin_apply` for the realistic twin: the command through the delay line, the real
+    drive (measured currents, PWM delay, nameplate decoupling), the compliant plant, the
+    accelerometer on its mount, and the winding's temperature."""
+    dt = sp[SP_DT]
+    nsub = z_acc.shape[1]
+    h = dt / nsub
+    rs[RS_BIAS] += acc_p[A_WALK] * math.sqrt(dt) * z_walk[k]
+    bias = acc_p[A_BIAS0] + rs[RS_BIAS]
+    enabled = cmd[CMD_ENABLE] > 0.5 and cmd[CMD_ESTOP] < 0.5
+    # The delay line: the torque computed d periods ago is the one the drive applies now.
+    head = int(rs[RS_CMD_HEAD])
+    rs[RS_CMDQ + head] = cmd[CMD_TORQUE]
+    delay = int(plant_p[Q_CMD_DELAY])
+    torque = rs[RS_CMDQ + (head - delay) % N_CMDQ] if enabled else 0.0
+    rs[RS_CMD_HEAD] = (head + 1) % N_CMDQ
+    iq_ref = current_reference(plant_p, torque)
+    integ = rs[RS_INT_D:RS_INT_Q + 1]
+    vpend = rs[RS_VPEND:RS_VPEND + 2]
+    mount = rs[RS_MOUNT:RS_MOUNT + 2]
+    sens = plant_p[Q_SENS]
+    vsum_d = 0.0
+    vsum_q = 0.0
+    for j in range(nsub):
+        vd, vq = compliant_drive_substep(plant_p, xp, iq_ref, integ, vpend, h, work)
+        vsum_d += vd
+        vsum_q += vq
+        compliant_derivative(plant_p, xp, vd, vq, dx)
+        a_elem = mount_substep(plant_p, mount, dx[C_VS])
+        rs[RS_ACC_Y] = rc_filter_substep(acc_p, rs[RS_ACC_Y], sens * a_elem, bias,
+                                         z_acc[k, j], h)
+    rs[RS_VD] = vsum_d / nsub
+    rs[RS_VQ] = vsum_q / nsub
+    rs[RS_IQREF] = iq_ref
+    rs[RS_ENABLED] = 1.0 if enabled else 0.0
+    rs[RS_LIMITED] = 1.0 if abs(torque / plant_p[P_KT]) > plant_p[P_IMAX] else 0.0
+    rs[RS_IQ_MEAS] = measured_currents(plant_p, xp)[1]
+    rs[RS_TEMP] = winding_temperature_step(plant_p, xp, rs[RS_TEMP], dt)

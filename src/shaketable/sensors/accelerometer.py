@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from shaketable.params import require_nonnegative, require_positive
+from shaketable.params import require_nonnegative, require_positive, require_range
 from shaketable.units import G
 
 
@@ -32,8 +32,17 @@ class AccelerometerParams:
     sensitivity_v_per_g: float = 1.0
     daq_range_v: float = 10.0
     daq_bits: int = 16
+    # The realistic twin only: the part's sensitivity differs from the one the lab uses
+    # (ADXL203: 960-1040 mV/g at 5 V, ratiometric with the supply), and the bracket it is
+    # screwed to resonates (a second-order mount between stage and sensing element).
+    scale_factor_error: float = 0.02
+    mount_frequency_hz: float = 2000.0
+    mount_damping_ratio: float = 0.05
 
     def __post_init__(self) -> None:
+        require_range("accelerometer.scale_factor_error", self.scale_factor_error, -0.5, 0.5)
+        require_positive("accelerometer.mount_frequency_hz", self.mount_frequency_hz)
+        require_range("accelerometer.mount_damping_ratio", self.mount_damping_ratio, 1e-4, 2.0)
         require_positive("accelerometer.range_g", self.range_g)
         require_nonnegative("accelerometer.noise_density_g_rt_hz", self.noise_density_g_rt_hz)
         require_positive("accelerometer.bandwidth_hz", self.bandwidth_hz)

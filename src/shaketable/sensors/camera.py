@@ -24,8 +24,17 @@ class CameraParams:
     exposure_s: float = 0.008
     noise_m: float = 1e-4
     blur_noise_per_m: float = 0.1
+    # The realistic twin only: USB cameras drop frames under load and deliver them with a
+    # one-sided transport jitter (exponential, this mean); the host stamps a frame on arrival
+    # assuming the nominal latency, so the age the filter is given misses the jitter.
+    drop_probability: float = 0.01
+    latency_jitter_s: float = 0.004
 
     def __post_init__(self) -> None:
+        from shaketable.params import require_range
+
+        require_range("camera.drop_probability", self.drop_probability, 0.0, 0.9)
+        require_nonnegative("camera.latency_jitter_s", self.latency_jitter_s)
         require_positive("camera.fps", self.fps)
         require_nonnegative("camera.latency_s", self.latency_s)
         require_positive("camera.exposure_s", self.exposure_s)

@@ -70,7 +70,8 @@ def test_structure_changes_the_run(cfg):
 def test_rendered_camera_in_the_loop(cfg):
     """--camera rendered: frames rendered from the twin and measured by image processing."""
     ref = _sine(amplitude_m=0.02, f_hz=0.5, duration_s=2.0)
-    r = simulate(ref, cfg, estimator="ukf", camera="rendered", seed=2)
+    # The ideal twin's camera has the exact latency this test compares at.
+    r = simulate(ref, cfg, estimator="ukf", camera="rendered", seed=2, twin="ideal")
     assert r.meta["camera"] == "rendered"
     cam = r["cam_x_m"]
     k = np.flatnonzero(np.isfinite(cam))
@@ -109,10 +110,10 @@ def test_controller_sections_of_the_configuration(tmp_path):
     from shaketable.experiment.runner import build_controller
 
     f = tmp_path / "c.toml"
-    f.write_text("[screw]\nlead_m = 0.01\n[smc]\nboundary_layer_m_s = 0.002\n")
+    f.write_text("[model]\nlead_m = 0.01\n[smc]\nboundary_layer_m_s = 0.002\n")
     cfg = load_config(f)
     assert cfg.smc.boundary_layer_m_s == 0.002
-    assert cfg.smc.lead_m == cfg.fsmc.lead_m == cfg.pid.lead_m == 0.01  # follows the screw
+    assert cfg.smc.lead_m == cfg.fsmc.lead_m == cfg.pid.lead_m == 0.01  # follows the model's lead
     default = build_controller("smc", load_config()).arrays[0]
     assert not np.array_equal(build_controller("smc", cfg).arrays[0], default)
     f.write_text("[fsmc]\nswitching_gain = 1.0\n")

@@ -38,6 +38,10 @@ def run(
     time_scale: float = typer.Option(
         1.0, "--time-scale", help="Play the record this many times faster (similitude)."),
     camera: str = typer.Option("model", "--camera", help="model or rendered."),
+    twin: str = typer.Option("realistic", "--twin",
+                             help="realistic (compliant, delayed, imperfect) or ideal (rigid)."),
+    plant_seed: int | None = typer.Option(
+        None, "--plant-seed", help="Draw the plant's uncertain parameters (default: nominal)."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -48,7 +52,7 @@ def run(
     from shaketable.experiment.config import load_config
     from shaketable.experiment.output import json_safe, write_run
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, simulate
+    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, TWINS, simulate
     from shaketable.experiment.summary import (
         command_metrics,
         estimation_metrics,
@@ -59,6 +63,13 @@ def run(
     _choice("controller", controller, CONTROLLERS)
     _choice("estimator", estimator, ESTIMATORS)
     _choice("camera", camera, CAMERAS)
+    _choice("twin", twin, TWINS)
+    if plant_seed is not None and not 0 <= plant_seed < 2**63:
+        raise ConfigError(f"--plant-seed {plant_seed}: expected a whole number in "
+                          "[0, 2**63 - 1]; give --plant-seed 0, 1, 2, ...")
+    if plant_seed is not None and twin == "ideal":
+        raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin has "
+                          "none: drop --plant-seed or use --twin realistic")
     if start < 0:
         raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
     if not 0.01 <= time_scale <= 100:
@@ -72,6 +83,7 @@ def run(
     )
     meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
             "binding_limit": prepared.binding_limit}
+    twin_options = {"twin": twin, "plant_seed": plant_seed}
 
     from shaketable._numba_cache import loop_is_compiled, mark_compiled
     from shaketable.estimators.dispatch import FAMILY_OF
@@ -92,18 +104,20 @@ def run(
             task = bar.add_task(prepared.motion, total=prepared.reference.x_m.size)
             result = simulate(prepared.reference, cfg, controller=controller,
                               estimator=estimator, structure=structure, seed=seed,
-                              camera=camera, meta=meta,
+                              camera=camera, meta=meta, **twin_options,
                               progress=lambda k, n: bar.update(task, completed=k))
     else:
         result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
-                          structure=structure, seed=seed, camera=camera, meta=meta)
+                          structure=structure, seed=seed, camera=camera, meta=meta,
+                          **twin_options)
     wall = time.perf_counter() - started
     if result.steps > 0:
         mark_compiled(family)
 
     summary = {
         "motion": prepared.motion, "controller": controller, "estimator": estimator,
-        "structure": structure, "seed": seed, "camera": camera, "time_scale": time_scale,
+        "structure": structure, "seed": seed, "camera": camera, "twin": twin,
+        "plant_seed": plant_seed, "time_scale": time_scale,
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
         **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
         "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
@@ -113,7 +127,8 @@ def run(
     header = (
         "The full configuration of this run; repeat it with\n"
         f"  shaketable run --motion {motion} --controller {controller} --estimator {estimator}"
-        f"{' --structure' if structure else ''} --seed {seed} --camera {camera}"
+        f"{' --structure' if structure else ''} --seed {seed} --camera {camera} --twin {twin}"
+        f"{f' --plant-seed {plant_seed}' if plant_seed is not None else ''}"
         f"{f' --start {start:g}' if start else ''}"
         f"{f' --duration {duration:g}' if duration is not None else ''}"
         f"{f' --time-scale {time_scale:g}' if time_scale != 1.0 else ''}"

@@ -102,8 +102,13 @@ def test_rk4_is_fourth_order_on_the_compliant_plant(cfg):
 def _white_noise_torque_run(cfg, seconds=8.0):
     """Open loop: band-limited white-noise torque through the realistic rig step."""
     from shaketable.rig.datagram import N_SAMPLE
-    from shaketable.rig.twin import TWIN_REALISTIC, initial_state, rig_step, sensor_constants
-    from shaketable.rig.twin import seed_twin_noise
+    from shaketable.rig.twin import (
+        TWIN_REALISTIC,
+        initial_state,
+        rig_step,
+        seed_twin_noise,
+        sensor_constants,
+    )
 
     cfg = only(cfg, ["drive"])
     p = c.pack_compliant(cfg, False)
@@ -205,9 +210,20 @@ def test_plant_draws_vary_the_truth_not_the_model(cfg):
         draw_plant(cfg, -1)
 
 
-def test_a_too_stiff_friction_map_is_refused(cfg):
+def test_friction_regularisation_keeps_rk4_stable(cfg):
     c2 = replace(cfg, guide_friction=replace(cfg.guide_friction, regularisation_velocity=1e-7))
-    with pytest.raises(ConfigError, match="guide_friction"):
+    p = c.pack_compliant(c2, False)
+    h = 1e-4
+    assert p[c.Q_G_FS] / p[c.Q_G_VEPS] / p[c.Q_MSTAGE] * h == pytest.approx(c.FRICTION_RATE_H)
+    p0 = c.pack_compliant(cfg, False)  # the defaults are left as configured
+    assert p0[c.Q_G_VEPS] == cfg.guide_friction.regularisation_velocity
+
+
+def test_a_too_stiff_drivetrain_is_refused(cfg):
+    c2 = replace(cfg, drivetrain=replace(cfg.drivetrain, housing_stiffness_n_m=1e12,
+                                         nut_stiffness_n_m=1e12, bearing_stiffness_n_m=1e12,
+                                         screw_modulus_pa=1e14))
+    with pytest.raises(ConfigError, match="axial mode"):
         c.pack_compliant(c2, False)
 
 

@@ -304,25 +304,30 @@ def pack_compliant(cfg, structure: bool, control_dt_s: float = 1e-3) -> np.ndarr
     p[Q_SENS] = 1.0 + acc.scale_factor_error
     p[Q_CMD_DELAY] = float(cfg.latency.total_steps)
     set_temperature(p, me.start_temperature_c)
+    _regularise_for_rk4(p, h)
     _check_step(p, h)
     return p
 
 
+# RK4's real-axis stability bound is 2.78 / h; the friction maps' slope at rest is kept to this.
+FRICTION_RATE_H = 1.5
+
+
+def _regularise_for_rk4(p: np.ndarray, h: float) -> None:
+    """Raise a friction map's regularisation velocity where its slope at rest (F_s / v_eps over
+    the mass it acts on) would be too stiff for the sub-step: v_eps is a numerical smoothing, not
+    a property of the guide, and a heavy-friction, light-inertia plant draw must still run."""
+    p[Q_G_VEPS] = max(p[Q_G_VEPS], p[Q_G_FS] * h / (FRICTION_RATE_H * p[Q_MSTAGE]))
+    p[Q_S_VEPS] = max(p[Q_S_VEPS], p[Q_S_FS] * h / (FRICTION_RATE_H * p[P_J]))
+
+
 def _check_step(p: np.ndarray, h: float) -> None:
-    """RK4's real-axis stability bound (2.78 / h) against the stiffest rates of the plant:
-    the friction maps' slope at rest and the axial mode."""
+    """The axial mode against RK4's stability bound (2.78 / h, with margin)."""
     from shaketable.errors import ConfigError
 
-    rates = {
-        "guide_friction (static / regularisation_velocity / stage mass)":
-            p[Q_G_FS] / p[Q_G_VEPS] / p[Q_MSTAGE],
-        "screw_friction (static / regularisation_velocity / motor inertia)":
-            p[Q_S_FS] / p[Q_S_VEPS] / p[P_J],
-        "drivetrain stiffness (axial mode)": 2.0 * math.pi * axial_mode_hz(p),
-    }
-    for what, rate in rates.items():
-        if rate * h > 2.0:
-            raise ConfigError(
-                f"{what} gives a rate of {rate:.3g} /s, too stiff for the drive's sub-step "
-                f"h = {h:.3g} s (expected rate x h <= 2); raise the regularisation velocity, "
-                "soften the value or raise drive.current_loop_hz")
+    rate = 2.0 * math.pi * axial_mode_hz(p)
+    if rate * h > 2.0:
+        raise ConfigError(
+            f"drivetrain stiffness puts the axial mode at {rate / (2 * math.pi):.0f} Hz, too "
+            f"stiff for the drive's sub-step h = {h:.3g} s (expected 2 pi f h <= 2); soften "
+            "the drivetrain or raise drive.current_loop_hz")

@@ -13,6 +13,7 @@ from shaketable.estimators import (
     estimate_step,
     make_estimator,
 )
+from shaketable.estimators.fault_detection import FaultDetectionParams
 
 MODEL = EstimatorModelParams()
 Q, R = default_q(), default_r()
@@ -70,7 +71,10 @@ def test_encoder_glitch_does_not_diverge(scenario, gate):
     sc = scenario
     Y = sc.Y.copy()
     Y[10000:10004, 0] += np.array([5e-3, -8e-3, 2e-2, 5e-3])  # wild samples
-    est = make_estimator("aukf", MODEL, Q, R, robust=RobustParams(gate_nis=gate))
+    # The innovation gate alone (the channel fault detector would isolate the encoder instead;
+    # tests/estimators/test_fault_detection.py).
+    est = make_estimator("aukf", MODEL, Q, R, robust=RobustParams(gate_nis=gate),
+                         detection=FaultDetectionParams(enabled=False))
     run = run_filter(est, sc, Y=Y)
     err = _pos_err(run, sc)
     assert np.all(np.isfinite(run.X)) and np.all(np.isfinite(run.P))

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.estimators import layout as lo
+from shaketable.estimators.fault_detection import observe_channel
 from shaketable.estimators.linalg import cholesky_solve, repair_spd, symmetrize
 from shaketable.estimators.model import accel_m_s2
 
@@ -108,8 +109,10 @@ def gate_channels(
     PHt: np.ndarray,
     Hsel: np.ndarray,
     keep: np.ndarray,
+    y: np.ndarray,
 ) -> int:
-    """Drop channels whose normalised innovation e_i^2 / S_ii exceeds the gate; compact.
+    """Drop channels whose normalised innovation e_i^2 / S_ii exceeds the gate, and channels
+    the fault detector isolates (fault_detection.py); compact.
 
     A channel rejected ``P_GATE_RELEASE`` times in a row is accepted again, so that a filter
     whose R or P became too small cannot lock itself out of a sensor for good. Records the
@@ -123,6 +126,8 @@ def gate_channels(
         s = S[a, a]
         aux[lo.A_LAST_E + c] = e[a]
         aux[lo.A_LAST_S + c] = s
+        if observe_channel(p, aux, c, e[a], s, y[c], y[c] - e[a]):
+            continue
         if gate > 0.0 and e[a] * e[a] > gate * s and aux[lo.A_CONSEC_REJ + c] < release:
             aux[lo.A_CONSEC_REJ + c] += 1.0
             aux[lo.A_GATE_REJECTS] += 1.0

@@ -92,7 +92,7 @@ def ekf_step(
                 s += Hsel[a, t] * PHt[t, b]
             S[a, b] = s
         S[a, a] += R[idx[a]]  # eq. 30
-    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep)
+    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep, y)
 
     # ---- update (eqs. 31, 33, 34)
     repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, True, W[10:15])

@@ -24,6 +24,7 @@ from shaketable.estimators.dispatch import (
     EST_UKF,
     estimate_step,
 )
+from shaketable.estimators.fault_detection import FaultDetectionParams, reset_detector
 from shaketable.estimators.model import EstimatorModelParams
 from shaketable.params import require_nonnegative, require_positive
 from shaketable.units import G
@@ -263,6 +264,8 @@ class EstimatorKernel:
             "innovation_var": a[lo.A_LAST_S : lo.A_LAST_S + 3].copy(),
             "used": a[lo.A_LAST_USED : lo.A_LAST_USED + 3].copy(),
             "c_hat": a[lo.A_C_HAT : lo.A_C_HAT + 3].copy(),
+            "isolated": a[lo.A_FD_FAILED : lo.A_FD_FAILED + 3].copy(),
+            "detections": a[lo.A_FD_DETECTIONS : lo.A_FD_DETECTIONS + 3].copy(),
         }
 
 
@@ -288,6 +291,8 @@ def make_estimator(
     ukf: UKFParams | None = None,
     adaptive: AdaptiveParams | None = None,
     robust: RobustParams | None = None,
+    detection: FaultDetectionParams | None = None,
+    camera_fps: float = 30.0,
 ) -> EstimatorKernel:
     """Build an estimator: ``name`` in {'none', 'ekf', 'ukf', 'aekf', 'aukf'}.
 
@@ -340,7 +345,10 @@ def make_estimator(
     p[lo.P_GATE] = robust.gate_nis
     p[lo.P_GATE_RELEASE] = float(robust.gate_release)
     p[lo.P_JITTER_REL] = robust.jitter_rel
+    rate = 1.0 / model.dt_s
+    (detection or FaultDetectionParams()).fill(p, (rate, camera_fps, rate))
     aux = np.zeros(lo.N_AUX)
+    reset_detector(aux)
     return EstimatorKernel(name, ESTIMATOR_KINDS[name], model, p, x, P, q.copy(), r.copy(), aux)
 
 
@@ -362,4 +370,6 @@ def make_estimator_from_config(name: str, cfg: Any, r0: Any = None, q0: Any = No
             float(cfg.camera.noise_m) ** 2,
             float(cfg.accelerometer.noise_variance_m2_s4(0.0)),
         ])
+    settings.setdefault("detection", getattr(cfg, "fault_detection", None))
+    settings.setdefault("camera_fps", float(cfg.camera.fps))
     return make_estimator(name, model, default_q() if q0 is None else q0, r0, **settings)

@@ -45,7 +45,16 @@ P_MAX_LOG_STEP = 36  # bound on |ln(r_new / r_old)| (and q) per adaptation step
 P_GATE = 37  # innovation gate on e_i^2 / S_ii (chi-square, 1 dof); 0.0 disables gating
 P_GATE_RELEASE = 38  # after this many consecutive rejections of a channel, accept again
 P_JITTER_REL = 39  # first jitter of a covariance repair, relative to the largest diagonal
-N_P = 40
+# ---- p: fault detection and isolation (estimators/fault_detection.py) ------------------------
+P_FD_ON = 40  # 1.0: detection on
+P_FD_WIN = 41  # 3 entries: window of normalised innovations per channel, in its samples
+P_FD_THR = 44  # 3 entries: chi-square threshold on the window's sum of e^2 / S
+P_FD_STUCK_N = 47  # 3 entries: identical samples in a row that may mean a frozen channel
+P_FD_STUCK_MOVE = 50  # 3 entries: predicted change over them that makes it a frozen channel
+P_FD_RECOVER_N = 53  # 3 entries: consistent samples in a row before a channel is taken back
+P_FD_BASE_ALPHA = 56  # 3 entries: per-sample weight of the baseline's exponential average
+P_FD_RATIO = 59  # the window's mean e^2 must exceed this times the baseline
+N_P = 60
 
 # ---- aux: counters and diagnostics -------------------------------------------------------------
 A_STEP = 0  # number of steps run
@@ -71,4 +80,20 @@ A_HIST = 40  # history: N_HIST rows of [l theta_hat m, a_hat m/s^2] after each u
 N_HIST = 256  # 256 ms of history at 1 kHz: covers the camera latency (~60 ms) with margin
 W_MAX = 1024  # largest adaptation window per channel
 A_WIN = A_HIST + 2 * N_HIST  # windows: N_Y rows of W_MAX innovations squared
-N_AUX = A_WIN + N_Y * W_MAX
+# ---- aux: fault detection, 3 entries each (one per channel) ------------------------------------
+A_FD = A_WIN + N_Y * W_MAX
+A_FD_FAILED = A_FD  # 1.0 while the channel is isolated
+A_FD_GOOD = A_FD + 3  # consistent samples in a row while isolated
+A_FD_SAME = A_FD + 6  # identical samples in a row
+A_FD_LASTY = A_FD + 9  # the last sample
+A_FD_REF0 = A_FD + 12  # the predicted measurement when the run of identical samples began
+A_FD_SUM = A_FD + 15  # sum of the window's e^2 / S
+A_FD_COUNT = A_FD + 18  # entries in the window
+A_FD_HEAD = A_FD + 21  # next write position
+A_FD_DETECTIONS = A_FD + 24  # times the channel was declared failed
+A_FD_BASE = A_FD + 27  # the channel's usual e^2 (slow average while healthy)
+A_FD_E2SUM = A_FD + 30  # sum of the window's e^2
+FD_WMAX = 128  # longest detection window
+A_FD_WIN = A_FD + 33  # N_Y rows of FD_WMAX normalised innovations e^2 / S
+A_FD_E2WIN = A_FD_WIN + N_Y * FD_WMAX  # N_Y rows of FD_WMAX innovations squared
+N_AUX = A_FD_E2WIN + N_Y * FD_WMAX

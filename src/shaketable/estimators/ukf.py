@@ -136,7 +136,7 @@ def ukf_step(
         S[a, a] += R[idx[a]]
     Hsel = W[11, :3, :]  # filled below for the adaptation only
     Hsel[:, :] = 0.0
-    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep)
+    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep, y)
 
     # ---- update: K = Pxy Pyy^-1, x = xp + K e, P = Pp - K Pyy K^T (eq. 40)
     repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, False, W[12:17, :n, :n])

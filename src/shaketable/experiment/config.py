@@ -14,6 +14,7 @@ from typing import Any
 from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
 from shaketable.controllers.sliding_mode import SMCParams
+from shaketable.estimators.fault_detection import FaultDetectionParams
 from shaketable.estimators.model import EstimatorModelParams
 from shaketable.params import from_mapping, merge, read_toml, require_positive
 from shaketable.plants.drive import DriveEffectsParams, DriveParams
@@ -65,6 +66,8 @@ class TwinConfig:
     # What the algorithms believe: the nominal model a lab takes from the datasheet and the
     # paper's Table 3. Estimators and controllers are built from this, never from the truth.
     model: EstimatorModelParams = field(default_factory=EstimatorModelParams)
+    # The filters' per-channel fault detection and isolation.
+    fault_detection: FaultDetectionParams = field(default_factory=FaultDetectionParams)
 
     @property
     def table(self) -> TableParams:

@@ -16,6 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
+from shaketable.estimators.dispatch import EST_NONE
+from shaketable.estimators.layout import A_FD_FAILED
 from shaketable.experiment.controller_step import CS_REPAIRS, CS_SHAFT_PREV, controller_step
 from shaketable.plants.table import X_IQ, X_W
 from shaketable.rig.datagram import (
@@ -50,13 +52,13 @@ SIGNALS: tuple[str, ...] = (
     "enc_x_m", "shaft_x_m", "acc_meas_m_s2", "cam_x_m", "cam_age_s",
     "x_hat_m", "v_hat_m_s", "a_hat_m_s2", "tload_hat_n_m",
     "r_enc", "r_cam", "r_acc", "q_id", "q_iq", "q_w", "q_theta", "q_tload",
-    "covariance_repairs",
+    "covariance_repairs", "isolated_encoder", "isolated_camera", "isolated_accel",
 )
 S = {name: i for i, name in enumerate(SIGNALS)}
 N_SIGNALS = len(SIGNALS)
 (L_T, L_XREF, L_VREF, L_AREF, L_X, L_V, L_A, L_SU, L_SA, L_ID, L_IQ, L_IQREF, L_VD, L_VQ, L_TCMD,
  L_ENC, L_SHAFT, L_ACC, L_CAM, L_CAMAGE, L_XH, L_VH, L_AH, L_TLH, L_R0, L_R1, L_R2, L_Q0, L_Q1,
- L_Q2, L_Q3, L_Q4, L_REP) = range(N_SIGNALS)
+ L_Q2, L_Q3, L_Q4, L_REP, L_ISO0, L_ISO1, L_ISO2) = range(N_SIGNALS)
 
 STATUS_OK, STATUS_LIMIT_SWITCH, STATUS_NONFINITE = 0, 1, 2
 
@@ -128,6 +130,8 @@ def advance(
         for i in range(5):
             log[L_Q0 + i, k] = eQ[i]
         log[L_REP, k] = cs[CS_REPAIRS]
+        for i in range(3):
+            log[L_ISO0 + i, k] = eaux[A_FD_FAILED + i] if est_kind != EST_NONE else 0.0
         if not math.isfinite(torque):
             log[L_IQREF, k] = np.nan
             return k + 1, STATUS_NONFINITE

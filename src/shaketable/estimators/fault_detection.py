@@ -1,0 +1,177 @@
+"""Fault detection and isolation per measurement channel, inside the filters.
+
+Two tests on each channel's samples, against the filter's own prediction:
+
+- **Consistency**: the sum of the last W normalised innovations e^2 / S (S the predicted
+  innovation variance, eq. 30 / Pyy) is chi-square with W degrees of freedom while the channel
+  behaves as its model says. It is declared failed above the (1 - p_fa) quantile *and* when the
+  window's mean e^2 exceeds ``min_nis_ratio`` (25: five times the usual innovation) times the
+  channel's baseline, a slow average of its e^2 while healthy (``baseline_s``). The baseline is
+  what a real table needs: the model leaves out the accelerometer's output filter and a
+  compliant drivetrain, so in strong motion a healthy channel's innovations run well above
+  their predicted variance, and an adaptive filter moves that variance itself (R is adapted);
+  a fault is a gross *change* of the innovations against their own history. A noise level that
+  changes by less than the ratio is not a fault but what the adaptive filters are for (the
+  paper's premise). This catches bias steps, drifts, gross extra noise, spikes and saturation.
+- **Stuck value**: a frozen channel repeats its last value exactly. Identical samples alone are
+  normal at rest (an encoder standing on a count), so the channel is declared frozen only when
+  they repeat for N samples while the filter predicts the quantity moved by more than a margin.
+
+A failed channel is isolated: it is neither fused nor seen by the adaptation of R and Q, so an
+adaptive filter never learns a fault into R. Its innovations are still watched against the
+prediction, and it is taken back once both tests have passed for a set time. With no alarm the
+tests only observe: a fault-free run is the same with detection on or off.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from shaketable.errors import ConfigError
+from shaketable.estimators import layout as lo
+from shaketable.params import require_positive, require_range
+
+CHANNELS = ("encoder", "camera", "accel")
+
+
+@dataclass(frozen=True)
+class FaultDetectionParams:
+    """Windows and stuck counts in each channel's own samples (1 kHz, 30 /s, 1 kHz)."""
+
+    enabled: bool = True
+    false_alarm_probability: float = 1e-6  # per window, of the chi-square test
+    min_nis_ratio: float = 25.0  # and a mean e^2 / S above this (five sigma)
+    window_encoder: int = 50
+    window_camera: int = 6
+    window_accel: int = 50
+    stuck_samples_encoder: int = 20
+    stuck_samples_camera: int = 3
+    stuck_samples_accel: int = 20
+    stuck_motion_encoder_m: float = 50e-6  # ten counts of the 5 um encoder
+    stuck_motion_camera_m: float = 1e-3
+    stuck_motion_accel_m_s2: float = 0.05
+    recover_s: float = 0.5
+    baseline_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        require_range("fault_detection.false_alarm_probability", self.false_alarm_probability,
+                      1e-15, 0.5)
+        for name in ("window_encoder", "window_camera", "window_accel", "stuck_samples_encoder",
+                     "stuck_samples_camera", "stuck_samples_accel"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= lo.FD_WMAX:
+                raise ConfigError(f"fault_detection.{name} = {v!r}: expected a whole number in "
+                                  f"[1, {lo.FD_WMAX}]; fix the value")
+        require_positive("fault_detection.min_nis_ratio", self.min_nis_ratio)
+        for name in ("stuck_motion_encoder_m", "stuck_motion_camera_m",
+                     "stuck_motion_accel_m_s2", "recover_s", "baseline_s"):
+            require_positive(f"fault_detection.{name}", getattr(self, name))
+
+    def thresholds(self) -> np.ndarray:
+        """Each channel's chi-square (1 - p_fa) quantile of its window's sum of e^2 / S."""
+        from scipy.stats import chi2
+
+        wins = (self.window_encoder, self.window_camera, self.window_accel)
+        return np.array([chi2.isf(self.false_alarm_probability, w) for w in wins])
+
+    def fill(self, p: np.ndarray, rates_hz: tuple[float, float, float]) -> None:
+        """Write the detector's entries of the estimator's parameter array ``p``."""
+        p[lo.P_FD_ON] = 1.0 if self.enabled else 0.0
+        p[lo.P_FD_WIN:lo.P_FD_WIN + 3] = (self.window_encoder, self.window_camera,
+                                         self.window_accel)
+        p[lo.P_FD_THR:lo.P_FD_THR + 3] = self.thresholds()
+        p[lo.P_FD_STUCK_N:lo.P_FD_STUCK_N + 3] = (
+            self.stuck_samples_encoder, self.stuck_samples_camera, self.stuck_samples_accel)
+        p[lo.P_FD_STUCK_MOVE:lo.P_FD_STUCK_MOVE + 3] = (
+            self.stuck_motion_encoder_m, self.stuck_motion_camera_m,
+            self.stuck_motion_accel_m_s2)
+        p[lo.P_FD_RECOVER_N:lo.P_FD_RECOVER_N + 3] = [
+            max(1, math.ceil(self.recover_s * r)) for r in rates_hz]
+        p[lo.P_FD_BASE_ALPHA:lo.P_FD_BASE_ALPHA + 3] = [
+            1.0 - math.exp(-1.0 / (self.baseline_s * r)) for r in rates_hz]
+        p[lo.P_FD_RATIO] = self.min_nis_ratio
+
+
+def reset_detector(aux: np.ndarray) -> None:
+    """A fresh detector: every channel healthy, its baseline at the nominal e^2 / S = 1."""
+    aux[lo.A_FD:lo.A_FD_WIN] = 0.0
+    aux[lo.A_FD_BASE:lo.A_FD_BASE + 3] = np.nan  # set from the first sample's S
+    aux[lo.A_FD_LASTY:lo.A_FD_LASTY + 3] = np.nan
+
+
+@njit(cache=True)
+def _reset_window(aux: np.ndarray, c: int) -> None:
+    aux[lo.A_FD_SUM + c] = 0.0
+    aux[lo.A_FD_E2SUM + c] = 0.0
+    aux[lo.A_FD_COUNT + c] = 0.0
+    aux[lo.A_FD_HEAD + c] = 0.0
+
+
+@njit(cache=True)
+def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, y: float,
+                    yref: float) -> bool:
+    """Update channel c's tests with a sample (its innovation e and predicted variance S, its
+    value, the prediction it was compared with); True while the channel is isolated."""
+    if p[lo.P_FD_ON] < 0.5:
+        return False
+    nis = e * e / S
+    e2 = e * e
+    if not math.isfinite(nis):
+        nis = 1e12
+        e2 = 1e12
+    w = int(p[lo.P_FD_WIN + c])
+    base = lo.A_FD_WIN + c * lo.FD_WMAX
+    base2 = lo.A_FD_E2WIN + c * lo.FD_WMAX
+    head = int(aux[lo.A_FD_HEAD + c])
+    count = int(aux[lo.A_FD_COUNT + c])
+    s = aux[lo.A_FD_SUM + c]
+    s2 = aux[lo.A_FD_E2SUM + c]
+    if count >= w:
+        s -= aux[base + head]
+        s2 -= aux[base2 + head]
+    else:
+        count += 1
+    aux[base + head] = nis
+    aux[base2 + head] = e2
+    s += nis
+    s2 += e2
+    aux[lo.A_FD_SUM + c] = s
+    aux[lo.A_FD_E2SUM + c] = s2
+    aux[lo.A_FD_COUNT + c] = count
+    aux[lo.A_FD_HEAD + c] = (head + 1) % w
+    usual = aux[lo.A_FD_BASE + c]
+    if not math.isfinite(usual):
+        usual = S
+    inconsistent = (count >= w and s > p[lo.P_FD_THR + c]
+                    and s2 > w * p[lo.P_FD_RATIO] * usual)
+    if y == aux[lo.A_FD_LASTY + c]:
+        aux[lo.A_FD_SAME + c] += 1.0
+    else:
+        aux[lo.A_FD_SAME + c] = 0.0
+        aux[lo.A_FD_REF0 + c] = yref
+        aux[lo.A_FD_LASTY + c] = y
+    stuck = (aux[lo.A_FD_SAME + c] >= p[lo.P_FD_STUCK_N + c]
+             and abs(yref - aux[lo.A_FD_REF0 + c]) > p[lo.P_FD_STUCK_MOVE + c])
+    bad = inconsistent or stuck
+    if aux[lo.A_FD_FAILED + c] < 0.5 and not bad:
+        # The healthy channel's usual e^2; one sample counts at most a hundredfold.
+        aux[lo.A_FD_BASE + c] = usual + p[lo.P_FD_BASE_ALPHA + c] * (
+            min(e2, 100.0 * usual) - usual)
+    if aux[lo.A_FD_FAILED + c] > 0.5:
+        aux[lo.A_FD_GOOD + c] = 0.0 if bad else aux[lo.A_FD_GOOD + c] + 1.0
+        if aux[lo.A_FD_GOOD + c] >= p[lo.P_FD_RECOVER_N + c]:
+            aux[lo.A_FD_FAILED + c] = 0.0
+            _reset_window(aux, c)
+            return False
+        return True
+    if bad:
+        aux[lo.A_FD_FAILED + c] = 1.0
+        aux[lo.A_FD_GOOD + c] = 0.0
+        aux[lo.A_FD_DETECTIONS + c] += 1.0
+        _reset_window(aux, c)
+        return True
+    return False

@@ -42,6 +42,9 @@ def run(
                              help="realistic (compliant, delayed, imperfect) or ideal (rigid)."),
     plant_seed: int | None = typer.Option(
         None, "--plant-seed", help="Draw the plant's uncertain parameters (default: nominal)."),
+    fault: list[str] = typer.Option(
+        [], "--fault", help="Inject a sensor fault KIND:CHANNEL@START[+DURATION][=VALUE] "
+        "(repeatable), e.g. freeze:linear_encoder@8."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -56,6 +59,7 @@ def run(
     from shaketable.experiment.summary import (
         command_metrics,
         estimation_metrics,
+        fault_metrics,
         tracking_metrics,
     )
     from shaketable.params import to_mapping
@@ -75,6 +79,9 @@ def run(
     if not 0.01 <= time_scale <= 100:
         raise ConfigError(f"--time-scale {time_scale:g}: expected a factor in [0.01, 100]; "
                           "give a factor like 2 to play the record twice as fast")
+    from shaketable.sensors.faults import parse_fault
+
+    faults = [parse_fault(f) for f in fault]
     cfg = load_config(config)
     prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                  scale=scale, time_scale=time_scale, start_s=start)
@@ -83,7 +90,7 @@ def run(
     )
     meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
             "binding_limit": prepared.binding_limit}
-    twin_options = {"twin": twin, "plant_seed": plant_seed}
+    twin_options = {"twin": twin, "plant_seed": plant_seed, "faults": faults}
 
     from shaketable._numba_cache import loop_is_compiled, mark_compiled
     from shaketable.estimators.dispatch import FAMILY_OF
@@ -120,6 +127,7 @@ def run(
         "plant_seed": plant_seed, "time_scale": time_scale,
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
         **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
+        **fault_metrics(result, cfg.fault_detection.recover_s),
         "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
         "steps": result.steps, "steps_planned": result.meta["steps_planned"],
         "wall_time_s": wall, "out_dir": str(out_dir),
@@ -129,6 +137,7 @@ def run(
         f"  shaketable run --motion {motion} --controller {controller} --estimator {estimator}"
         f"{' --structure' if structure else ''} --seed {seed} --camera {camera} --twin {twin}"
         f"{f' --plant-seed {plant_seed}' if plant_seed is not None else ''}"
+        f"{''.join(f' --fault {f}' for f in fault)}"
         f"{f' --start {start:g}' if start else ''}"
         f"{f' --duration {duration:g}' if duration is not None else ''}"
         f"{f' --time-scale {time_scale:g}' if time_scale != 1.0 else ''}"

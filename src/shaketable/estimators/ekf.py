@@ -15,6 +15,7 @@ from shaketable.estimators.common import (
     resolve_input,
     select_channels,
 )
+from shaketable.estimators.fault_detection import inflate_on_isolation
 from shaketable.estimators.linalg import repair_spd, sandwich
 from shaketable.estimators.model import measure, measure_jacobian, rk4_step_jacobian
 
@@ -102,6 +103,7 @@ def ekf_step(
     if adaptive and m > 0:
         adapt(p, aux, Q, R, m, idx, e, S, Hsel, W[6, 4])
 
+    inflate_on_isolation(p, aux, P)
     repairs += finish_step(p, aux, x, P, x_old, P_old, Q)
     aux[lo.A_REPAIRS] += repairs
     return repairs

@@ -346,7 +346,8 @@ def make_estimator(
     p[lo.P_GATE_RELEASE] = float(robust.gate_release)
     p[lo.P_JITTER_REL] = robust.jitter_rel
     rate = 1.0 / model.dt_s
-    (detection or FaultDetectionParams()).fill(p, (rate, camera_fps, rate))
+    (detection or FaultDetectionParams()).fill(p, (rate, camera_fps, rate),
+                                               np.diag(default_p0(model)))
     aux = np.zeros(lo.N_AUX)
     reset_detector(aux)
     return EstimatorKernel(name, ESTIMATOR_KINDS[name], model, p, x, P, q.copy(), r.copy(), aux)

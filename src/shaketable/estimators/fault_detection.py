@@ -18,7 +18,13 @@ Two tests on each channel's samples, against the filter's own prediction:
   they repeat for N samples while the filter predicts the quantity moved by more than a margin.
 
 A failed channel is isolated: it is neither fused nor seen by the adaptation of R and Q, so an
-adaptive filter never learns a fault into R. Its innovations are still watched against the
+adaptive filter never learns a fault into R. The samples it gave before the alarm have pulled
+the state (a frozen 5 um encoder makes the filter infer a large load torque within
+milliseconds), so at isolation the filter's covariance is inflated by its initial P0, and the
+remaining channels pull the state back. One channel at a time (the single-fault hypothesis):
+while one is isolated, the others are not, since a model thrown off by the first fault makes
+every channel look inconsistent and isolating them all would leave the filter blind. Its
+innovations are still watched against the
 prediction, and it is taken back once both tests have passed for a set time. With no alarm the
 tests only observe: a fault-free run is the same with detection on or off.
 """
@@ -48,10 +54,10 @@ class FaultDetectionParams:
     window_encoder: int = 50
     window_camera: int = 6
     window_accel: int = 50
-    stuck_samples_encoder: int = 20
+    stuck_samples_encoder: int = 3
     stuck_samples_camera: int = 3
     stuck_samples_accel: int = 20
-    stuck_motion_encoder_m: float = 50e-6  # ten counts of the 5 um encoder
+    stuck_motion_encoder_m: float = 15e-6  # three counts of the 5 um encoder
     stuck_motion_camera_m: float = 1e-3
     stuck_motion_accel_m_s2: float = 0.05
     recover_s: float = 0.5
@@ -78,7 +84,8 @@ class FaultDetectionParams:
         wins = (self.window_encoder, self.window_camera, self.window_accel)
         return np.array([chi2.isf(self.false_alarm_probability, w) for w in wins])
 
-    def fill(self, p: np.ndarray, rates_hz: tuple[float, float, float]) -> None:
+    def fill(self, p: np.ndarray, rates_hz: tuple[float, float, float],
+             p0_diag: np.ndarray | None = None) -> None:
         """Write the detector's entries of the estimator's parameter array ``p``."""
         p[lo.P_FD_ON] = 1.0 if self.enabled else 0.0
         p[lo.P_FD_WIN:lo.P_FD_WIN + 3] = (self.window_encoder, self.window_camera,
@@ -94,6 +101,8 @@ class FaultDetectionParams:
         p[lo.P_FD_BASE_ALPHA:lo.P_FD_BASE_ALPHA + 3] = [
             1.0 - math.exp(-1.0 / (self.baseline_s * r)) for r in rates_hz]
         p[lo.P_FD_RATIO] = self.min_nis_ratio
+        if p0_diag is not None:
+            p[lo.P_FD_INFLATE:lo.P_FD_INFLATE + lo.N_X] = p0_diag
 
 
 def reset_detector(aux: np.ndarray) -> None:
@@ -168,10 +177,25 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
             _reset_window(aux, c)
             return False
         return True
-    if bad:
+    others = 0.0
+    for j in range(lo.N_Y):
+        if j != c:
+            others += aux[lo.A_FD_FAILED + j]
+    if bad and others < 0.5:
         aux[lo.A_FD_FAILED + c] = 1.0
+        aux[lo.A_FD_NEW] = 1.0
         aux[lo.A_FD_GOOD + c] = 0.0
         aux[lo.A_FD_DETECTIONS + c] += 1.0
         _reset_window(aux, c)
         return True
     return False
+
+
+@njit(cache=True)
+def inflate_on_isolation(p: np.ndarray, aux: np.ndarray, P: np.ndarray) -> None:
+    """After a step that isolated a channel: P += diag(P0), so the others pull the state back."""
+    if aux[lo.A_FD_NEW] < 0.5:
+        return
+    aux[lo.A_FD_NEW] = 0.0
+    for i in range(lo.N_X):
+        P[i, i] += p[lo.P_FD_INFLATE + i]

@@ -54,7 +54,8 @@ P_FD_STUCK_MOVE = 50  # 3 entries: predicted change over them that makes it a fr
 P_FD_RECOVER_N = 53  # 3 entries: consistent samples in a row before a channel is taken back
 P_FD_BASE_ALPHA = 56  # 3 entries: per-sample weight of the baseline's exponential average
 P_FD_RATIO = 59  # the window's mean e^2 must exceed this times the baseline
-N_P = 60
+P_FD_INFLATE = 60  # 5 entries: variances added to P's diagonal when a channel is isolated
+N_P = 65
 
 # ---- aux: counters and diagnostics -------------------------------------------------------------
 A_STEP = 0  # number of steps run
@@ -93,7 +94,8 @@ A_FD_HEAD = A_FD + 21  # next write position
 A_FD_DETECTIONS = A_FD + 24  # times the channel was declared failed
 A_FD_BASE = A_FD + 27  # the channel's usual e^2 (slow average while healthy)
 A_FD_E2SUM = A_FD + 30  # sum of the window's e^2
+A_FD_NEW = A_FD + 33  # 1.0: a channel was isolated at this step (the filter inflates P)
 FD_WMAX = 128  # longest detection window
-A_FD_WIN = A_FD + 33  # N_Y rows of FD_WMAX normalised innovations e^2 / S
+A_FD_WIN = A_FD + 34  # N_Y rows of FD_WMAX normalised innovations e^2 / S
 A_FD_E2WIN = A_FD_WIN + N_Y * FD_WMAX  # N_Y rows of FD_WMAX innovations squared
 N_AUX = A_FD_E2WIN + N_Y * FD_WMAX

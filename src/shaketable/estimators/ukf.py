@@ -15,6 +15,7 @@ from shaketable.estimators.common import (
     resolve_input,
     select_channels,
 )
+from shaketable.estimators.fault_detection import inflate_on_isolation
 from shaketable.estimators.linalg import cholesky_solve, repair_spd
 from shaketable.estimators.model import accel_m_s2, rk4_step_w
 from shaketable.estimators.sigma_points import merwe_weights, sigma_points
@@ -152,6 +153,7 @@ def ukf_step(
                 Hsel[a, j] = Ht[j, a]
         adapt(p, aux, Q, R, m, idx, e, S, Hsel, W[0, 9])
 
+    inflate_on_isolation(p, aux, P)
     repairs += finish_step(p, aux, x, P, x_old, P_old, Q)
     aux[lo.A_REPAIRS] += repairs
     return repairs

@@ -43,8 +43,8 @@ from shaketable.rig.datagram import (
 CP_DT, CP_ENC_M, CP_SHAFT_RAD, CP_SCREW_M_PER_RAD, CP_ACC_M_S2, CP_VFILT_ALPHA = range(6)
 N_CP = 6
 # The controller's own memory besides controller and estimator (cs).
-CS_SHAFT_PREV, CS_VFILT, CS_REPAIRS, CS_STARTED = range(4)
-N_CS = 4
+CS_SHAFT_PREV, CS_VFILT, CS_REPAIRS, CS_STARTED, CS_LAST_ENC, CS_LAST_ACC = range(6)
+N_CS = 6
 
 
 def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_count: float,
@@ -79,6 +79,16 @@ def controller_step(
     enc = smp[SMP_ENC] * cp[CP_ENC_M]
     shaft_x = cp[CP_SCREW_M_PER_RAD] * (smp[SMP_SHAFT] * cp[CP_SHAFT_RAD])
     acc = smp[SMP_ACC] * cp[CP_ACC_M_S2]
+    # A channel missing from the sample (NaN: a dropout) is not fused; raw feedback holds its
+    # last value, and a missing shaft count leaves the velocity to its filter.
+    enc_ok = not math.isnan(enc)
+    acc_ok = not math.isnan(acc)
+    if math.isnan(shaft_x):
+        shaft_x = cs[CS_SHAFT_PREV]
+    if enc_ok:
+        cs[CS_LAST_ENC] = enc
+    if acc_ok:
+        cs[CS_LAST_ACC] = acc
     if cs[CS_STARTED] < 0.5:
         cs[CS_SHAFT_PREV] = shaft_x
         cs[CS_STARTED] = 1.0
@@ -89,18 +99,18 @@ def controller_step(
     y[0] = enc
     y[1] = cam
     y[2] = acc
-    mask[0] = 1.0
+    mask[0] = 1.0 if enc_ok else 0.0
     mask[1] = 0.0 if math.isnan(cam) else 1.0
-    mask[2] = 1.0
+    mask[2] = 1.0 if acc_ok else 0.0
     age[1] = smp[SMP_CAM_AGE]
     u[0] = smp[SMP_VD]
     u[1] = smp[SMP_VQ]
     u[2] = smp[SMP_IQ_CMD]
     repairs = 0
     if est_kind == EST_NONE:
-        fb[0] = enc
+        fb[0] = cs[CS_LAST_ENC]
         fb[1] = cs[CS_VFILT]
-        fb[2] = acc
+        fb[2] = cs[CS_LAST_ACC]
         fb[3] = 0.0
         fb[4] = 0.0
     else:

@@ -42,6 +42,7 @@ from shaketable.rig.twin import (
     rig_step,
     twin_truth,
 )
+from shaketable.sensors.faults import apply_faults
 
 # One column per control step k. vd_v and vq_v are the drive's average applied voltages over the
 # period ending at t_k (what the estimator takes at k); iq_ref_a and torque_cmd_n_m are set at k.
@@ -74,6 +75,7 @@ def advance(
     est_family: np.ndarray, est_kind: int, est_p: np.ndarray, ex: np.ndarray,
     eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
     smp: np.ndarray, log: np.ndarray,
+    fp: np.ndarray, fs: np.ndarray, fault_seed: int, spike_p: np.ndarray,
 ) -> tuple[int, int]:
     """Run steps k0..k1-1 from sample ``smp`` (the sample at k0, left holding the next one);
     returns (next step, status). Stops early on a limit switch or a non-finite value."""
@@ -92,6 +94,8 @@ def advance(
         if k == cam_step:
             smp[SMP_CAM_X] = cam_value
             smp[SMP_CAM_AGE] = cam_age_s
+        # Injected sensor faults act on the finished sample, as a rig would deliver it.
+        apply_faults(k, smp, fp, fs, fault_seed, spike_p)
         # 2-3. Controller step: estimator and supervisory controller, sample in, command out.
         refk[0] = ref[0, k]
         refk[1] = ref[1, k]

@@ -46,6 +46,7 @@ from shaketable.rig.twin import (
 )
 from shaketable.sensors.accelerometer import A_LSB
 from shaketable.sensors.camera import CameraChannel, ModelCamera
+from shaketable.sensors.faults import FaultSpec, fault_table
 
 CONTROL_DT_S = 1e-3
 CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc")
@@ -147,6 +148,7 @@ def simulate(
     meta: dict[str, Any] | None = None,
     twin: str = "realistic",
     plant_seed: int | None = None,
+    faults: list[FaultSpec] | tuple[FaultSpec, ...] = (),
 ) -> RunResult:
     """Run the closed loop over ``reference`` (sampled at 1 kHz) and return its result.
 
@@ -154,7 +156,8 @@ def simulate(
     motor, delays, imperfect sensors) or "ideal" (the rigid twin the algorithms' model
     describes exactly). ``plant_seed`` draws the realistic plant's uncertain parameters
     (plants/uncertainty.py); None is the nominal plant. The estimator and the controller are
-    built from ``cfg``'s nominal model and their own sections only.
+    built from ``cfg``'s nominal model and their own sections only. ``faults`` are injected
+    into the sensors' readings (sensors/faults.py).
     """
     if twin not in TWINS:
         raise ConfigError(f"twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
@@ -178,7 +181,8 @@ def simulate(
     est, est_obj = build_estimator(estimator, cfg, camera=cam, **(estimator_init or {}))
 
     # All randomness from the seed, one independent stream per sensor.
-    acc_rng, cam_rng, walk_rng, twin_rng, frame_rng = np.random.default_rng(seed).spawn(5)
+    acc_rng, cam_rng, walk_rng, twin_rng, frame_rng, fault_rng = (
+        np.random.default_rng(seed).spawn(6))
     z_acc = acc_rng.standard_normal((n, nsub))
     z_emi = acc_rng.standard_normal(n + 1)  # one per sample, the last one after the run
     z_walk = walk_rng.standard_normal(n)
@@ -198,6 +202,15 @@ def simulate(
                               cfg.feedback.velocity_filter_hz)
     cs = np.zeros(N_CS)
     smp = np.zeros(N_SAMPLE)
+    faults = list(faults)
+    fp = fault_table(faults, CONTROL_DT_S, (
+        cfg.linear_encoder.resolution_m,
+        cfg.model.m_per_rad * cfg.shaft_encoder.resolution_rad,
+        float(cfg.accelerometer.pack()[A_LSB])))
+    fs = np.zeros((fp.shape[0], 2))
+    fault_seed = int(fault_rng.integers(2**62))
+    spike_p = np.array([(f.value or 0.0) * (1.0 / cfg.camera.fps if f.channel == "camera"
+                                            else CONTROL_DT_S) for f in faults] or [0.0])
     twin_sense(0, plant_p, xp, rs, acc_p, sp, z_emi, smp)
 
     frame_dt = 1.0 / cam.fps
@@ -251,6 +264,7 @@ def simulate(
                 cam_step, cam_value, cam_age, cp, cs,
                 ctrl.kind, ctrl.arrays[0], ctrl.arrays[1],
                 family_marker(est.kind), est.kind, *est.arrays, smp, log,
+                fp, fs, fault_seed, spike_p,
             )
             if progress is not None:
                 progress(k, n)
@@ -275,6 +289,7 @@ def simulate(
         controller=controller, estimator=estimator, structure=structure, seed=seed,
         camera=camera if isinstance(camera, str) else type(camera).__name__,
         twin=twin, plant_seed=plant_seed,
+        faults=[dataclasses.asdict(f) for f in faults],
         steps=int(k), steps_planned=int(n), safety_stop=safety_stop,
         interrupted=interrupted, partial=bool(interrupted or k < n),
         wall_time_s=wall, true_R=true_measurement_variances(cfg, cam).tolist(),

@@ -72,3 +72,51 @@ def command_metrics(result: RunResult, window_s: tuple[float, float] = (10.0, 15
         "chattering_hf_rms_10_15s": chattering.window_hf_rms(t, u, *window_s, **kwargs),
         "command_hf_power_pct": chattering.hf_power_pct(t, u, **kwargs),
     }
+
+
+# The estimators' isolation flag of each faultable channel (the shaft encoder feeds only the
+# raw-sensor velocity; the filters do not use it).
+ISOLATION_SIGNAL = {"linear_encoder": "isolated_encoder", "camera": "isolated_camera",
+                    "accelerometer": "isolated_accel"}
+
+
+def _onsets(flag: np.ndarray) -> np.ndarray:
+    f = flag > 0.5
+    return np.flatnonzero(f & ~np.r_[False, f[:-1]])
+
+
+def fault_metrics(result: RunResult, recover_s: float = 0.5) -> dict[str, Any]:
+    """Per injected fault: when the filters isolated its channel and took it back; and the
+    isolations that no fault explains (false alarms: onsets outside every fault of their
+    channel, from its start to its end plus the recovery time)."""
+    faults = result.meta.get("faults") or []
+    sig, dt = result.signals, 1e-3
+    out_faults = []
+    explained: dict[str, list[tuple[float, float]]] = {}
+    for f in faults:
+        name = ISOLATION_SIGNAL.get(f["channel"])
+        entry = {"spec": f["spec"], "channel": f["channel"], "start_s": f["start_s"],
+                 "detected_at_s": None, "recovered_at_s": None}
+        end = f["start_s"] + (f["duration_s"] if f["duration_s"] is not None else 1e12)
+        if name is not None and name in sig:
+            explained.setdefault(name, []).append((f["start_s"], end + recover_s + 0.1))
+            flag = sig[name] > 0.5
+            k0 = int(np.ceil(f["start_s"] / dt - 1e-9))
+            hits = np.flatnonzero(flag[k0:])
+            if hits.size:
+                kd = k0 + int(hits[0])
+                entry["detected_at_s"] = kd * dt
+                back = np.flatnonzero(~flag[kd:])
+                if back.size:
+                    entry["recovered_at_s"] = (kd + int(back[0])) * dt
+        out_faults.append(entry)
+    false_alarms = {}
+    for name in ISOLATION_SIGNAL.values():
+        if name not in sig or result.meta.get("estimator", "none") == "none":
+            continue
+        t_on = _onsets(sig[name]) * dt
+        windows = explained.get(name, [])
+        false_alarms[name.removeprefix("isolated_")] = int(sum(
+            1 for t in t_on if not any(a <= t <= b for a, b in windows)))
+    return {"faults": out_faults, "false_alarms": false_alarms,
+            "false_alarms_total": int(sum(false_alarms.values()))}

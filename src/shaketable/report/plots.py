@@ -44,6 +44,9 @@ def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> 
             ax.grid(alpha=0.3)
             if col == 0:
                 ax.set_ylabel(label)
+            _shade_faults(ax, result, first=(row == 0 and col == 0))
+            if t.size:
+                ax.set_xlim(*((t[0], t[-1]) if col == 0 else (lo, hi)))
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[0, 1].set_title(f"zoom {lo:.1f}-{hi:.1f} s", fontsize=9)
     axes[-1, 0].set_xlabel("time (s)")
@@ -58,6 +61,30 @@ def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> 
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _intervals(flag: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
+    f = np.r_[False, flag > 0.5, False]
+    edges = np.flatnonzero(np.diff(f.astype(int)))
+    return [(t[a], t[min(b, t.size - 1)]) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def _shade_faults(ax, result: RunResult, first: bool) -> None:
+    """Injected faults in orange, the filters' isolation of a channel in blue."""
+    t = result["t_s"]
+    if t.size == 0:
+        return
+    for i, f in enumerate(result.meta.get("faults") or []):
+        end = t[-1] if f["duration_s"] is None else f["start_s"] + f["duration_s"]
+        ax.axvspan(f["start_s"], end, color="tab:orange", alpha=0.15,
+                   label="fault" if first and i == 0 else None)
+    n = 0
+    for name in ("isolated_encoder", "isolated_camera", "isolated_accel"):
+        if name in result.signals:
+            for a, b in _intervals(result[name], t):
+                ax.axvspan(a, b, color="tab:blue", alpha=0.12,
+                           label="channel isolated" if first and n == 0 else None)
+                n += 1
 
 
 _COLORS = {"PID": "tab:gray", "FSMC+EKF": "tab:green", "FSMC+UKF": "tab:purple",

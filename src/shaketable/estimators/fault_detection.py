@@ -25,8 +25,10 @@ remaining channels pull the state back. One channel at a time (the single-fault 
 while one is isolated, the others are not, since a model thrown off by the first fault makes
 every channel look inconsistent and isolating them all would leave the filter blind. Its
 innovations are still watched against the
-prediction, and it is taken back once both tests have passed for a set time. With no alarm the
-tests only observe: a fault-free run is the same with detection on or off.
+prediction, and it is taken back once it has been consistent with the prediction (the
+chi-square test alone, against S, which has grown while the channel was out, relaxed tenfold
+since the estimate without the channel is biased by what remains) and not stuck for a set time.
+With no alarm the tests only observe: a fault-free run is the same with detection on or off.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from shaketable.estimators import layout as lo
 from shaketable.params import require_positive, require_range
 
 CHANNELS = ("encoder", "camera", "accel")
+RECOVERY_RELAX = 10.0
 
 
 @dataclass(frozen=True)
@@ -108,7 +111,6 @@ class FaultDetectionParams:
 def reset_detector(aux: np.ndarray) -> None:
     """A fresh detector: every channel healthy, its baseline at the nominal e^2 / S = 1."""
     aux[lo.A_FD:lo.A_FD_WIN] = 0.0
-    aux[lo.A_FD_BASE:lo.A_FD_BASE + 3] = np.nan  # set from the first sample's S
     aux[lo.A_FD_LASTY:lo.A_FD_LASTY + 3] = np.nan
 
 
@@ -152,11 +154,13 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
     aux[lo.A_FD_E2SUM + c] = s2
     aux[lo.A_FD_COUNT + c] = count
     aux[lo.A_FD_HEAD + c] = (head + 1) % w
-    usual = aux[lo.A_FD_BASE + c]
-    if not math.isfinite(usual):
-        usual = S
-    inconsistent = (count >= w and s > p[lo.P_FD_THR + c]
-                    and s2 > w * p[lo.P_FD_RATIO] * usual)
+    # The usual e^2: an exponential average corrected for its start (so the first samples, taken
+    # while the filter converges from P0, weigh no more than later ones); S before any sample.
+    weight = aux[lo.A_FD_BASEW + c]
+    usual = aux[lo.A_FD_BASE + c] / weight if weight > 0.0 else S
+    ratio = s2 / (count * usual) if usual > 0.0 else 0.0
+    aux[lo.A_FD_RATIO + c] = ratio
+    inconsistent = (count >= w and s > p[lo.P_FD_THR + c] and ratio > p[lo.P_FD_RATIO])
     if y == aux[lo.A_FD_LASTY + c]:
         aux[lo.A_FD_SAME + c] += 1.0
     else:
@@ -168,20 +172,31 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
     bad = inconsistent or stuck
     if aux[lo.A_FD_FAILED + c] < 0.5 and not bad:
         # The healthy channel's usual e^2; one sample counts at most a hundredfold.
-        aux[lo.A_FD_BASE + c] = usual + p[lo.P_FD_BASE_ALPHA + c] * (
-            min(e2, 100.0 * usual) - usual)
+        a = p[lo.P_FD_BASE_ALPHA + c]
+        aux[lo.A_FD_BASE + c] = (1.0 - a) * aux[lo.A_FD_BASE + c] + a * min(e2, 100.0 * usual)
+        aux[lo.A_FD_BASEW + c] = (1.0 - a) * weight + a
     if aux[lo.A_FD_FAILED + c] > 0.5:
-        aux[lo.A_FD_GOOD + c] = 0.0 if bad else aux[lo.A_FD_GOOD + c] + 1.0
+        # Taken back when consistent with the filter's prediction as it now stands: without
+        # this channel its covariance has grown, and S says how far off the channel may be.
+        # The estimate without this channel is biased by what remains (the camera's delay),
+        # so the test is relaxed tenfold: a channel still faulty by more stays out.
+        consistent = count >= w and s <= RECOVERY_RELAX * p[lo.P_FD_THR + c] and not stuck
+        aux[lo.A_FD_GOOD + c] = aux[lo.A_FD_GOOD + c] + 1.0 if consistent else 0.0
         if aux[lo.A_FD_GOOD + c] >= p[lo.P_FD_RECOVER_N + c]:
             aux[lo.A_FD_FAILED + c] = 0.0
             _reset_window(aux, c)
             return False
         return True
+    # Isolate the channel that departs most from its history: a fault on one channel makes
+    # the others' innovations grow too, less.
     others = 0.0
+    largest = True
     for j in range(lo.N_Y):
         if j != c:
             others += aux[lo.A_FD_FAILED + j]
-    if bad and others < 0.5:
+            if aux[lo.A_FD_RATIO + j] > ratio and not stuck:
+                largest = False
+    if bad and others < 0.5 and largest:
         aux[lo.A_FD_FAILED + c] = 1.0
         aux[lo.A_FD_NEW] = 1.0
         aux[lo.A_FD_GOOD + c] = 0.0

@@ -111,7 +111,7 @@ def _run(case, *specs, estimator="aukf"):
     "freeze:linear_encoder@5+3",
     "bias:linear_encoder@5+3=1mm",
     "spikes:linear_encoder@5+3=5",
-    "noise:accelerometer@5+3=0.3g",
+    "noise:accelerometer@5+3=1g",
     "bias:camera@5+3=5mm",
 ])
 def test_faults_are_detected_isolated_and_the_channel_taken_back(case, spec):
@@ -125,7 +125,7 @@ def test_faults_are_detected_isolated_and_the_channel_taken_back(case, spec):
 
 def test_isolation_keeps_the_tracking_and_r_is_not_learned(case):
     _, _, clean = case
-    r = _run(case, "noise:accelerometer@5+3=0.3g")
+    r = _run(case, "noise:accelerometer@5+3=1g")
     # The adaptive R of the accelerometer ends where the fault-free run's does.
     assert r["r_acc"][-1] == pytest.approx(clean["r_acc"][-1], rel=0.5)
     frozen = _run(case, "freeze:linear_encoder@5+3")

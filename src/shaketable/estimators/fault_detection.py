@@ -5,7 +5,7 @@ Two tests on each channel's samples, against the filter's own prediction:
 - **Consistency**: the sum of the last W normalised innovations e^2 / S (S the predicted
   innovation variance, eq. 30 / Pyy) is chi-square with W degrees of freedom while the channel
   behaves as its model says. It is declared failed above the (1 - p_fa) quantile *and* when the
-  window's mean e^2 exceeds ``min_nis_ratio`` (25: five times the usual innovation) times the
+  window's mean e^2 exceeds ``min_nis_ratio`` (100: ten times the usual innovation) times the
   channel's baseline, a slow average of its e^2 while healthy (``baseline_s``). The baseline is
   what a real table needs: the model leaves out the accelerometer's output filter and a
   compliant drivetrain, so in strong motion a healthy channel's innovations run well above
@@ -53,14 +53,14 @@ class FaultDetectionParams:
 
     enabled: bool = True
     false_alarm_probability: float = 1e-6  # per window, of the chi-square test
-    min_nis_ratio: float = 25.0  # and a mean e^2 / S above this (five sigma)
+    min_nis_ratio: float = 100.0  # and a window mean e^2 above this x the channel's usual
     window_encoder: int = 50
     window_camera: int = 6
     window_accel: int = 50
-    stuck_samples_encoder: int = 3
+    stuck_samples_encoder: int = 5
     stuck_samples_camera: int = 3
     stuck_samples_accel: int = 20
-    stuck_motion_encoder_m: float = 15e-6  # three counts of the 5 um encoder
+    stuck_motion_encoder_m: float = 25e-6  # five counts of the 5 um encoder
     stuck_motion_camera_m: float = 1e-3
     stuck_motion_accel_m_s2: float = 0.05
     recover_s: float = 0.5

@@ -44,6 +44,17 @@ def require_range(name: str, value: float, lo: float, hi: float) -> None:
         raise ConfigError(f"{name} = {value!r}: expected a value in [{lo}, {hi}]; fix the value")
 
 
+# Seeds are stored in the results (an HDF5 int64 attribute): NumPy takes any integer >= 0.
+SEED_MAX = 2**63 - 1
+
+
+def require_seed(name: str, value: int) -> None:
+    """A seed NumPy and HDF5 both accept: a whole number in [0, 2**63 - 1]."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= SEED_MAX:
+        raise ConfigError(f"{name} {value}: expected a whole number from 0 to 2**63 - 1 "
+                          f"({SEED_MAX}); give e.g. {name} 0")
+
+
 def _is_dataclass_type(tp: Any) -> bool:
     return isinstance(tp, type) and dataclasses.is_dataclass(tp)
 

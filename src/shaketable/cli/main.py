@@ -55,14 +55,31 @@ def fail(message: str, code: int = 2) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point."""
+    import signal
+
+    from shaketable.experiment.folders import install_signal_handlers
+
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    install_signal_handlers()
+    try:
+        _main(argv)
+    finally:
+        # Called in-process (tests, scripts), leave the caller's handlers as they were.
+        for s, handler in saved.items():
+            if handler is not None:
+                signal.signal(s, handler)
+
+
+def _main(argv: list[str] | None) -> None:
     try:
         # Without standalone mode click returns an Exit's code instead of exiting with it.
         code = app(args=argv, standalone_mode=False)
     except ShaketableError as exc:
         fail(str(exc))
-    except KeyboardInterrupt:
-        # Before the loop started (a run interrupted in its loop ends cleanly by itself).
-        fail("interrupted before any result was recorded", 130)
+    except KeyboardInterrupt as exc:
+        # Outside the loop (a run interrupted in its loop ends cleanly by itself, and one
+        # interrupted while writing says what it kept).
+        fail(str(exc) or "interrupted before any result was written", 130)
     except _exc("NoArgsIsHelpError") + _exc("NoArgsIsHelp") as exc:
         ctx = getattr(exc, "ctx", None)
         if ctx is not None:

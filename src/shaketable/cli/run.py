@@ -4,17 +4,67 @@ from __future__ import annotations
 
 import json
 import re
+import shlex
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from shaketable.errors import ConfigError
 
+if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
+    from shaketable.experiment.config import TwinConfig
+    from shaketable.experiment.folders import ResultFolder
+    from shaketable.experiment.reference import PreparedReference
+
 
 def _slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", Path(text).stem.lower()).strip("-") or "motion"
+
+
+def default_out_dir(motion: str, controller: str, estimator: str, structure: bool, seed: int,
+                    *, start: float = 0.0, duration: float | None = None,
+                    scale: float | None = None, time_scale: float = 1.0,
+                    camera: str = "model", config: Path | None = None) -> Path:
+    """runs/NAME, NAME telling every choice that changes the run, so different runs differ."""
+    parts = [_slug(motion), controller, estimator]
+    if structure:
+        parts.append("structure")
+    parts.append(f"s{seed}")
+    if start:
+        parts.append(f"from{start:g}s")
+    if duration is not None:
+        parts.append(f"{duration:g}s")
+    if scale is not None:
+        parts.append(f"x{scale:g}")
+    if time_scale != 1.0:
+        parts.append(f"ts{time_scale:g}")
+    if camera != "model":
+        parts.append(camera)
+    if config is not None:
+        parts.append(_slug(str(config)))
+    return Path("runs") / "-".join(parts)
+
+
+def repeat_command(motion: str, controller: str, estimator: str, structure: bool, seed: int,
+                   camera: str, start: float, duration: float | None, time_scale: float,
+                   scale_factor: float, config_toml: Path) -> str:
+    """The shell command that repeats a run, paths absolute and quoted for the shell."""
+    if Path(motion).exists():
+        motion = str(Path(motion).resolve())
+    args = ["shaketable", "run", "--motion", motion, "--controller", controller,
+            "--estimator", estimator, *(["--structure"] if structure else []),
+            "--seed", str(seed), "--camera", camera]
+    if start:
+        args += ["--start", f"{start:g}"]
+    if duration is not None:
+        args += ["--duration", f"{duration:g}"]
+    if time_scale != 1.0:
+        args += ["--time-scale", f"{time_scale:g}"]
+    args += ["--scale", repr(scale_factor), "--config", str(config_toml)]
+    return shlex.join(args)
 
 
 def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
@@ -46,15 +96,11 @@ def run(
     """Reproduce an earthquake on the simulated shaking table and show how well it tracked."""
     # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
     from shaketable.experiment.config import load_config
-    from shaketable.experiment.output import json_safe, write_run
+    from shaketable.experiment.folders import ResultFolder
+    from shaketable.experiment.output import RUN_FILES
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, simulate
-    from shaketable.experiment.summary import (
-        command_metrics,
-        estimation_metrics,
-        tracking_metrics,
-    )
-    from shaketable.params import to_mapping
+    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS
+    from shaketable.params import require_seed
 
     _choice("controller", controller, CONTROLLERS)
     _choice("estimator", estimator, ESTIMATORS)
@@ -64,12 +110,37 @@ def run(
     if not 0.01 <= time_scale <= 100:
         raise ConfigError(f"--time-scale {time_scale:g}: expected a factor in [0.01, 100]; "
                           "give a factor like 2 to play the record twice as fast")
+    require_seed("--seed", seed)
     cfg = load_config(config)
+    # The results folder is checked (and then locked) before the work, not found wanting
+    # after it.
+    if out is None:
+        out = default_out_dir(motion, controller, estimator, structure, seed, start=start,
+                              duration=duration, scale=scale, time_scale=time_scale,
+                              camera=camera, config=config)
+    folder = ResultFolder(out, "--out", known=RUN_FILES)
     prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                  scale=scale, time_scale=time_scale, start_s=start)
-    out_dir = out or Path("runs") / (
-        f"{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}-s{seed}"
+    with folder:
+        _run_into(folder, out, prepared, motion, controller, estimator, structure, seed,
+                  duration, start, time_scale, camera, cfg, as_json, plot)
+
+
+def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, motion: str,
+              controller: str, estimator: str, structure: bool, seed: int,
+              duration: float | None, start: float, time_scale: float, camera: str,
+              cfg: TwinConfig, as_json: bool, plot: bool) -> None:
+    """The run proper, its folder locked: simulate, write the folder whole, report."""
+    from shaketable.experiment.folders import test_pause
+    from shaketable.experiment.output import json_safe, write_run
+    from shaketable.experiment.runner import simulate
+    from shaketable.experiment.summary import (
+        command_metrics,
+        estimation_metrics,
+        tracking_metrics,
     )
+    from shaketable.params import to_mapping
+
     meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
             "binding_limit": prepared.binding_limit}
 
@@ -93,10 +164,12 @@ def run(
             result = simulate(prepared.reference, cfg, controller=controller,
                               estimator=estimator, structure=structure, seed=seed,
                               camera=camera, meta=meta,
-                              progress=lambda k, n: bar.update(task, completed=k))
+                              progress=lambda k, n: (bar.update(task, completed=k),
+                                                     test_pause("loop")))
     else:
         result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
-                          structure=structure, seed=seed, camera=camera, meta=meta)
+                          structure=structure, seed=seed, camera=camera, meta=meta,
+                          progress=lambda k, n: test_pause("loop"))
     wall = time.perf_counter() - started
     if result.steps > 0:
         mark_compiled(family)
@@ -110,17 +183,16 @@ def run(
         "steps": result.steps, "steps_planned": result.meta["steps_planned"],
         "wall_time_s": wall, "out_dir": str(out_dir),
     }
+    command = repeat_command(motion, controller, estimator, structure, seed, camera, start,
+                             duration, time_scale, prepared.scale_factor,
+                             folder.path / "config.toml")
     header = (
         "The full configuration of this run; repeat it with\n"
-        f"  shaketable run --motion {motion} --controller {controller} --estimator {estimator}"
-        f"{' --structure' if structure else ''} --seed {seed} --camera {camera}"
-        f"{f' --start {start:g}' if start else ''}"
-        f"{f' --duration {duration:g}' if duration is not None else ''}"
-        f"{f' --time-scale {time_scale:g}' if time_scale != 1.0 else ''}"
-        f" --scale {prepared.scale_factor!r} --config config.toml\n"
+        f"  {command}\n"
         f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
     )
-    write_run(result, out_dir, summary, to_mapping(cfg), plot=plot, header=header)
+    folder.write(lambda tmp: write_run(result, tmp, summary, to_mapping(cfg), plot=plot,
+                                       header=header))
 
     if as_json:
         sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
@@ -128,6 +200,9 @@ def run(
         _print_human(summary)
     if result.meta["interrupted"]:
         sys.stderr.write(f"interrupted: partial results kept in {out_dir}\n")
+        raise typer.Exit(130)
+    if folder.interrupted_late:
+        sys.stderr.write(f"interrupted after the results were complete: kept in {out_dir}\n")
         raise typer.Exit(130)
 
 

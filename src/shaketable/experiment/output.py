@@ -67,27 +67,42 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
+# What a run's folder holds: a previous folder with anything else in it is not replaced.
+RUN_FILES = frozenset({"signals.h5", "metrics.json", "config.toml", "tracking.png"})
+
+
 def write_run(result: RunResult, out_dir: Path, metrics: dict[str, Any],
               config: dict[str, Any], plot: bool = True, header: str = "") -> Path:
     """Write the results folder; safe to call on a partial result.
 
     ``config`` is the twin's full configuration (loadable again with ``--config``); ``header``
-    goes at the top of config.toml as comments (the command that made the run).
+    goes at the top of config.toml as comments (the command that made the run). Between files
+    and datasets it passes :func:`~shaketable.experiment.folders.checkpoint`, where a deferred
+    Ctrl-C or SIGTERM stops the write (the caller writes into a temporary folder).
     """
+    from shaketable.experiment.folders import checkpoint, test_pause
+
     out_dir.mkdir(parents=True, exist_ok=True)
     with h5py.File(out_dir / "signals.h5", "w") as h5:
-        for name, values in result.signals.items():
+        for i, (name, values) in enumerate(result.signals.items()):
+            if i == 1:
+                test_pause("signals")
+            checkpoint()
             ds = h5.create_dataset(name, data=values, compression="gzip", compression_opts=4)
             ds.attrs["unit"] = _unit(name)
         for k, v in result.meta.items():
             if isinstance(v, str | int | float | bool):
                 h5.attrs[k] = v
         h5.attrs["partial"] = bool(result.meta.get("partial", False))
+    test_pause("metrics")
+    checkpoint()
     (out_dir / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2) + "\n")
     comments = "".join(f"# {line}\n" for line in header.splitlines())
     (out_dir / "config.toml").write_text(comments + to_toml(config))
     if plot and result.steps > 1:
         from shaketable.report.plots import tracking_figure
 
+        test_pause("plot")
+        checkpoint()
         tracking_figure(result, out_dir / "tracking.png")
     return out_dir

@@ -25,9 +25,9 @@ def compare(
 ) -> None:
     """Run every record x structure x configuration x seed and write the report."""
     from shaketable.experiment.campaign import default_jobs
-    from shaketable.experiment.comparison import run_comparison
     from shaketable.experiment.scenarios import load_scenario
 
+    started = time.perf_counter()
     sc = load_scenario(scenario)
     if seeds is not None and seeds < 1:
         raise ConfigError(f"--seeds {seeds}: expected at least 1; give a positive count")
@@ -35,11 +35,49 @@ def compare(
         raise ConfigError(f"--duration {duration}: expected a positive number of seconds")
     if jobs is not None and jobs < 1:
         raise ConfigError(f"--jobs {jobs}: expected at least 1 process")
-    if records is not None and not records.is_dir():
-        raise ConfigError(f"--records {str(records)!r} is not a folder; check the path")
-    n_jobs = jobs or default_jobs()
+    _check_records(records, sc)
+    from shaketable.experiment.folders import ResultFolder
 
-    started = time.perf_counter()
+    folder = ResultFolder(out, "--out", known=REPORT_FILES)  # checked before the runs
+    n_jobs = jobs or default_jobs()
+    with folder:
+        tmp = folder.begin()
+        summary = _run(sc, records, seeds, duration, n_jobs, tmp)
+        folder.commit()
+    # The report was written in the temporary folder, now moved to ``out``.
+    summary["report"] = str(folder.path / Path(summary["report"]).relative_to(tmp))
+    _print(summary, started, as_json)
+    if folder.interrupted_late:
+        sys.stderr.write(f"interrupted after the report was complete: kept in {folder.path}\n")
+        raise typer.Exit(130)
+
+
+# What a report folder holds: a previous folder with anything else in it is not replaced.
+REPORT_FILES = frozenset({"report.md", "report.html", "results.json", "figures"})
+
+
+def _check_records(records: Path | None, sc) -> None:
+    """--records must hold every PEER file of the scenario; without it, say what replaces them."""
+    wanted = [spec.peer_file for spec in sc.records]
+    if records is None:
+        sys.stderr.write("warning: no --records folder given: the paper's PEER records ("
+                         f"{', '.join(wanted)}) are replaced by built-in stand-ins, so the "
+                         "report is not the paper's case; give --records ../shared/motions\n")
+        return
+    if not records.is_dir():
+        raise ConfigError(f"--records {str(records)!r} is not a folder: expected the folder "
+                          f"holding {', '.join(wanted)}; check the path")
+    missing = [name for name in wanted if not (records / name).is_file()]
+    if missing:
+        raise ConfigError(f"--records {str(records)!r} lacks {', '.join(missing)}: expected "
+                          "the paper's PEER NGA-West2 files there; download them from PEER "
+                          "into that folder, or omit --records to use built-in stand-ins")
+
+
+def _run(sc, records: Path | None, seeds: int | None, duration: float | None, n_jobs: int,
+         out: Path) -> dict:
+    from shaketable.experiment.comparison import run_comparison
+
     progress_cb = None
     bar_ctx = None
     if sys.stderr.isatty():
@@ -68,6 +106,10 @@ def compare(
     else:
         summary = run_comparison(sc, records_dir=records, seeds=seeds, duration_s=duration,
                                  n_procs=n_jobs, out_dir=out, progress=None)
+    return summary
+
+
+def _print(summary: dict, started: float, as_json: bool) -> None:
     summary["wall_time_s"] = time.perf_counter() - started
     if as_json:
         from shaketable.experiment.output import json_safe

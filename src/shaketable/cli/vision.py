@@ -80,10 +80,13 @@ def measure(
     ),
 ) -> None:
     """Measure the mark's displacement in every frame of VIDEO (invalid frames: nan, valid=0)."""
+    from shaketable.experiment.folders import atomic_file, check_file_target
     from shaketable.vision.video import measure_video, write_csv
 
     if calibration_frames < 1:
         raise VisionError(f"--calibration-frames {calibration_frames}: expected >= 1")
+    if out is not None:
+        out = check_file_target(out, "--out", "measured.csv")  # before measuring every frame
     with _progress("measuring") as update:
         vm = measure_video(
             video,
@@ -97,7 +100,8 @@ def measure(
             progress=update,
         )
     if out is not None:
-        write_csv(out, vm)
+        with atomic_file(out) as tmp:  # a complete table or none, never half of one
+            write_csv(tmp, vm)
     elif not json_out:
         write_csv(None, vm, sys.stdout)
     if json_out:
@@ -222,9 +226,15 @@ def render(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Render a video of the mark riding on the table, for trying `vision measure` on."""
+    from shaketable.experiment.folders import check_file_target
+    from shaketable.params import require_seed
     from shaketable.vision.render import CameraParams, SceneParams
     from shaketable.vision.video import read_displacement_csv, render_video
 
+    require_seed("--seed", seed)
+    check_file_target(out, "--out", "table.avi")  # before rendering every frame
+    if truth is not None:
+        check_file_target(truth, "--truth", "truth.csv")
     if run_dir is not None:
         t, x = _run_displacement(run_dir)
         what = f"run {run_dir}"

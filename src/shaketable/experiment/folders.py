@@ -194,12 +194,15 @@ def check_folder_target(path: Path, option: str = "--out",
     return path
 
 
-def check_file_target(path: Path, option: str = "--out") -> Path:
-    """Check, before the work, that ``path`` can be written as a file; return it absolute."""
+def check_file_target(path: Path, option: str = "--out", example: str = "out.csv") -> Path:
+    """Check, before the work, that ``path`` can be written as a file; return it absolute.
+
+    ``example``: a file name to suggest inside a folder given by mistake.
+    """
     path = Path(os.path.abspath(path))
     if path.is_dir():
         raise ConfigError(f"{option} {str(path)!r} is a folder: expected a file name; give e.g. "
-                          f"{option} {path / 'measured.csv'}")
+                          f"{option} {path / example}")
     _check_parent(path, option, "the file")
     _probe_file(path, option)
     return path
@@ -371,7 +374,8 @@ class ResultFolder:
 @contextlib.contextmanager
 def atomic_file(path: Path) -> Iterator[Path]:
     """Yield a temporary sibling of ``path`` to write; it replaces ``path`` only when complete."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    # The suffix is kept: writers choose the format by it.
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
     try:
         with _deferred_signals():
             yield tmp

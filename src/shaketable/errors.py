@@ -23,3 +23,9 @@ class LimitError(ShaketableError):
 
 class VisionError(ShaketableError):
     """A video cannot be read or measured."""
+
+
+class RunInterruptedError(ShaketableError):
+    """Ctrl-C or SIGTERM stopped a command; the message says what was kept (exit code 130)."""
+
+    exit_code = 130

@@ -129,32 +129,6 @@ def test_record_that_cannot_fit_the_table(tmp_path):
     assert len(p.stderr.strip().splitlines()) == 1
 
 
-def test_ctrl_c_keeps_partial_results(tmp_path, kobe_at2):
-    """SIGINT mid-run: the folder is written, says partial, and the exit code is 130."""
-    import signal
-    import time
-
-    out = tmp_path / "r"
-    args = ["--estimator", "ukf", "--camera", "rendered", "--no-plot"]
-    # Compile first, so that the interrupt lands in the loop, not in a first-run compilation.
-    warm = _cli("run", "--duration", "1", *args, "--out", str(tmp_path / "warm"))
-    assert warm.returncode == 0, warm.stderr
-    p = subprocess.Popen(
-        [sys.executable, "-m", "shaketable.cli.main", "run", "--motion", str(kobe_at2),
-         "--estimator", "ukf", "--camera", "rendered", "--no-plot", "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(4.0)  # the run takes > 9 s: 4500 rendered frames at ~2 ms
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=120)
-    assert p.returncode == 130, err
-    assert "partial results kept" in err
-    metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["partial"] is True and metrics["steps"] < metrics["steps_planned"]
-    with h5py.File(out / "signals.h5") as h5:
-        assert h5["x_m"].shape == (metrics["steps"],)
-
-
 def test_video_of_a_run_measures_back_its_displacement(tmp_path):
     """run -> vision render --run -> vision measure recovers the run's displacement."""
     import csv

@@ -40,6 +40,8 @@ def compare(
 
     folder = ResultFolder(out, "--out", known=REPORT_FILES)  # checked before the runs
     n_jobs = jobs or default_jobs()
+    if records is None:
+        sys.stderr.write(_NO_RECORDS.format(", ".join(s.peer_file for s in sc.records)))
     with folder:
         tmp = folder.begin()
         summary = _run(sc, records, seeds, duration, n_jobs, tmp)
@@ -56,14 +58,16 @@ def compare(
 REPORT_FILES = frozenset({"report.md", "report.html", "results.json", "figures"})
 
 
+_NO_RECORDS = ("warning: no --records folder given: the paper's PEER records ({}) are replaced "
+               "by built-in stand-ins, so the report is not the paper's case; give --records "
+               "../shared/motions\n")
+
+
 def _check_records(records: Path | None, sc) -> None:
-    """--records must hold every PEER file of the scenario; without it, say what replaces them."""
-    wanted = [spec.peer_file for spec in sc.records]
+    """--records, when given, must hold every PEER file of the scenario (no silent stand-in)."""
     if records is None:
-        sys.stderr.write("warning: no --records folder given: the paper's PEER records ("
-                         f"{', '.join(wanted)}) are replaced by built-in stand-ins, so the "
-                         "report is not the paper's case; give --records ../shared/motions\n")
         return
+    wanted = [spec.peer_file for spec in sc.records]
     if not records.is_dir():
         raise ConfigError(f"--records {str(records)!r} is not a folder: expected the folder "
                           f"holding {', '.join(wanted)}; check the path")

@@ -75,7 +75,7 @@ def _main(argv: list[str] | None) -> None:
         # Without standalone mode click returns an Exit's code instead of exiting with it.
         code = app(args=argv, standalone_mode=False)
     except ShaketableError as exc:
-        fail(str(exc))
+        fail(str(exc), getattr(exc, "exit_code", 2))
     except KeyboardInterrupt as exc:
         # Outside the loop (a run interrupted in its loop ends cleanly by itself, and one
         # interrupted while writing says what it kept).

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from shaketable.errors import ConfigError
+from shaketable.errors import ConfigError, RunInterruptedError
 
 if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
     from shaketable.experiment.config import TwinConfig
@@ -122,8 +122,13 @@ def run(
     prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                  scale=scale, time_scale=time_scale, start_s=start)
     with folder:
-        _run_into(folder, out, prepared, motion, controller, estimator, structure, seed,
-                  duration, start, time_scale, camera, cfg, as_json, plot)
+        try:
+            _run_into(folder, out, prepared, motion, controller, estimator, structure, seed,
+                      duration, start, time_scale, camera, cfg, as_json, plot)
+        except KeyboardInterrupt:
+            # Outside the loop (the loop's own interrupt gives a partial result).
+            raise RunInterruptedError(f"interrupted before the results were written; {folder.path} "
+                              "is unchanged") from None
 
 
 def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, motion: str,

@@ -32,12 +32,12 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from shaketable.errors import ConfigError
+from shaketable.errors import ConfigError, RunInterruptedError
 
 __all__ = [
     "FolderInUseError",
     "ResultFolder",
-    "WriteInterrupted",
+    "WriteInterruptedError",
     "atomic_file",
     "check_file_target",
     "check_folder_target",
@@ -51,8 +51,12 @@ class FolderInUseError(ConfigError):
     """Another shaketable process holds the folder's lock."""
 
 
-class WriteInterrupted(KeyboardInterrupt):
-    """A signal arrived while results were being written; nothing was moved into place."""
+class WriteInterruptedError(RunInterruptedError):
+    """A signal arrived while results were being written; nothing was moved into place.
+
+    Not a KeyboardInterrupt: click would turn that into a silent exit code 130; this one is
+    printed as one line and leaves with 130.
+    """
 
 
 # ---------------------------------------------------------------------------------------------
@@ -106,9 +110,9 @@ def _deferred_signals() -> Iterator[None]:
 
 
 def checkpoint() -> None:
-    """Raise :class:`WriteInterrupted` if a signal arrived since the write began."""
+    """Raise :class:`WriteInterruptedError` if a signal arrived since the write began."""
     if _pending:
-        raise WriteInterrupted
+        raise WriteInterruptedError
 
 
 def test_pause(point: str) -> None:
@@ -345,15 +349,15 @@ class ResultFolder:
         with _deferred_signals():
             try:
                 self._move()
-            except WriteInterrupted:
-                raise WriteInterrupted(self._kept_message()) from None
+            except WriteInterruptedError:
+                raise WriteInterruptedError(self._kept_message()) from None
         shutil.rmtree(self._aside, ignore_errors=True)
         return self.path
 
     def write(self, writer: Callable[[Path], object]) -> Path:
         """Call ``writer(tmp)`` with signals deferred to its checkpoints, then move it in place.
 
-        A signal before the move raises :class:`WriteInterrupted`: the temporary folder is
+        A signal before the move raises :class:`WriteInterruptedError`: the temporary folder is
         removed and the previous folder, if any, is left as it was. A signal after it sets
         :attr:`interrupted_late` (the new folder is complete).
         """
@@ -361,9 +365,9 @@ class ResultFolder:
             try:
                 writer(self.begin())
                 self._move()
-            except WriteInterrupted:
+            except WriteInterruptedError:
                 shutil.rmtree(self.tmp, ignore_errors=True)
-                raise WriteInterrupted(self._kept_message()) from None
+                raise WriteInterruptedError(self._kept_message()) from None
             except BaseException:
                 shutil.rmtree(self.tmp, ignore_errors=True)
                 raise

@@ -1,0 +1,346 @@
+"""Result folders: checked before the work, locked, replaced whole, safe against signals."""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from shaketable.errors import ConfigError
+from shaketable.experiment import folders
+from shaketable.experiment.folders import ResultFolder
+
+RUN_FAST = ("--duration", "2", "--no-plot")
+
+
+def _cli(*args: str, cwd: Path | None = None, env: dict | None = None
+         ) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "shaketable.cli.main", *args],
+                          capture_output=True, text=True, cwd=cwd, timeout=300,
+                          env={**os.environ, **(env or {})})
+
+
+def _one_error_line(p: subprocess.CompletedProcess, code: int = 2) -> str:
+    assert p.returncode == code, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
+    assert "Traceback" not in p.stderr
+    return lines[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# checked before the work
+
+
+def test_run_out_naming_a_file_or_a_path_below_a_file(tmp_path):
+    f = tmp_path / "notes.txt"
+    f.write_text("mine\n")
+    line = _one_error_line(_cli("run", "--out", str(f)))
+    assert str(f) in line and "is a file" in line and "--out" in line
+    line = _one_error_line(_cli("run", "--out", str(f / "sub")))
+    assert str(f) in line and "cannot be made" in line
+    assert f.read_text() == "mine\n"
+
+
+@pytest.mark.skipif(not Path("/sys").is_dir(), reason="needs Linux's /sys, never writable")
+def test_run_out_in_an_unwritable_place():
+    line = _one_error_line(_cli("run", "--out", "/sys/shaketable-results"))
+    assert "/sys/shaketable-results" in line and "cannot be written" in line
+
+
+def test_run_out_holding_foreign_files_is_not_replaced(tmp_path):
+    out = tmp_path / "thesis"
+    out.mkdir()
+    (out / "chapter1.tex").write_text("precious\n")
+    line = _one_error_line(_cli("run", "--out", str(out)))
+    assert "chapter1.tex" in line and "not a shaketable result" in line
+    assert (out / "chapter1.tex").read_text() == "precious\n"
+
+
+def test_compare_out_naming_a_file(tmp_path):
+    f = tmp_path / "report"
+    f.write_text("")
+    line = _one_error_line(_cli("compare", "--out", str(f), "--seeds", "1"))
+    assert str(f) in line and "is a file" in line
+
+
+def test_vision_measure_out_naming_a_folder(tmp_path):
+    video = tmp_path / "v.avi"
+    video.write_bytes(b"not read: the --out check comes first")
+    line = _one_error_line(_cli("vision", "measure", str(video), "--mark-size-mm", "40", "30",
+                                "--out", str(tmp_path)))
+    assert str(tmp_path) in line and "is a folder" in line and "--out" in line
+
+
+@pytest.mark.parametrize("seed", ["-1", str(2**70), str(2**63)])
+def test_seed_out_of_range(tmp_path, seed):
+    line = _one_error_line(_cli("run", "--seed", seed, "--out", str(tmp_path / "r")))
+    assert seed in line and "2**63 - 1" in line
+    assert not (tmp_path / "r").exists()
+
+
+def test_largest_seed_is_accepted(tmp_path):
+    from shaketable.params import SEED_MAX, require_seed
+
+    require_seed("--seed", SEED_MAX)
+    require_seed("--seed", 0)
+    with pytest.raises(ConfigError):
+        require_seed("--seed", SEED_MAX + 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# compare --records
+
+
+def test_compare_records_folder_without_the_papers_files(tmp_path):
+    empty = tmp_path / "motions"
+    empty.mkdir()
+    line = _one_error_line(_cli("compare", "--records", str(empty), "--out",
+                                str(tmp_path / "c")))
+    assert "RSN1106_KOBE_KJM000.AT2" in line and "RSN558_CHALFANT.A_A-ZAK270.AT2" in line
+    assert str(empty) in line
+    # One of the two present: only the other is named.
+    (empty / "RSN1106_KOBE_KJM000.AT2").write_text("")
+    line = _one_error_line(_cli("compare", "--records", str(empty), "--out",
+                                str(tmp_path / "c")))
+    assert "RSN558_CHALFANT" in line and "KOBE" not in line
+    assert not (tmp_path / "c").exists()
+
+
+def test_compare_without_records_says_so_on_stderr(tmp_path, monkeypatch, capsys):
+    """Without --records the built-in stand-ins are used, and stderr says so before the runs."""
+    import shaketable.cli.compare as compare_cli
+
+    seen: dict = {}
+
+    def fake_run(sc, records, *args):
+        seen["records"] = records
+        raise KeyboardInterrupt  # stop here: the runs themselves are not this test's subject
+
+    monkeypatch.setattr(compare_cli, "_run", fake_run)
+    from shaketable.cli.main import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["compare", "--out", str(tmp_path / "c")])
+    assert exc.value.code == 130 and seen["records"] is None
+    err = capsys.readouterr().err
+    assert err.startswith("warning: no --records folder given") and "RSN558_CHALFANT" in err
+    assert not (tmp_path / "c").exists() and not list(tmp_path.iterdir())
+
+
+# ---------------------------------------------------------------------------------------------
+# names, lock, replacement
+
+
+def test_default_folder_names_tell_runs_apart():
+    from shaketable.cli.run import default_out_dir
+
+    base = default_out_dir("kobe", "pid", "none", False, 0)
+    assert base == Path("runs/kobe-pid-none-s0")  # the README's name, unchanged
+    variants = {
+        default_out_dir("kobe", "pid", "none", False, 0, duration=10),
+        default_out_dir("kobe", "pid", "none", False, 0, duration=20),
+        default_out_dir("kobe", "pid", "none", False, 0, scale=0.1),
+        default_out_dir("kobe", "pid", "none", False, 0, time_scale=4),
+        default_out_dir("kobe", "pid", "none", False, 0, start=5),
+        default_out_dir("kobe", "pid", "none", False, 0, camera="rendered"),
+        default_out_dir("kobe", "pid", "none", False, 0, config=Path("weak.toml")),
+    }
+    assert len(variants) == 7 and base not in variants
+
+
+def test_second_run_replaces_the_folder_whole(tmp_path):
+    out = tmp_path / "r"
+    first = _cli("run", "--duration", "2", "--out", str(out))
+    assert first.returncode == 0, first.stderr
+    assert (out / "tracking.png").is_file()
+    second = _cli("run", *RUN_FAST, "--seed", "1", "--out", str(out))
+    assert second.returncode == 0, second.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "metrics.json",
+                                                     "signals.h5"]
+    assert json.loads((out / "metrics.json").read_text())["seed"] == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]  # no lock, no temporary left
+
+
+def test_folder_in_use_is_refused_at_once(tmp_path):
+    out = tmp_path / "r"
+    with ResultFolder(out):
+        line = _one_error_line(_cli("run", *RUN_FAST, "--out", str(out)))
+    assert f"in use by another shaketable run (pid {os.getpid()})" in line
+    assert str(out) in line and "--out" in line
+    assert not out.exists()
+
+
+def test_lock_is_exclusive_in_one_process_too(tmp_path):
+    with ResultFolder(tmp_path / "r"), pytest.raises(folders.FolderInUseError):
+        ResultFolder(tmp_path / "r").__enter__()
+    with ResultFolder(tmp_path / "r"):  # released
+        pass
+
+
+@pytest.mark.parametrize("exchange", [True, False])
+def test_write_replaces_whole_with_and_without_the_atomic_exchange(tmp_path, monkeypatch,
+                                                                    exchange):
+    if not exchange:
+        monkeypatch.setattr(folders, "_exchange", lambda a, b: False)
+    out = tmp_path / "r"
+    with ResultFolder(out) as f:
+        f.write(lambda d: (d / "a.txt").write_text("1"))
+    with ResultFolder(out) as f:
+        f.write(lambda d: (d / "b.txt").write_text("2"))
+    assert [p.name for p in out.iterdir()] == ["b.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def test_a_failed_write_leaves_the_previous_folder(tmp_path):
+    out = tmp_path / "r"
+    with ResultFolder(out) as f:
+        f.write(lambda d: (d / "a.txt").write_text("1"))
+
+    def broken(d: Path) -> None:
+        (d / "half.txt").write_text("half")
+        raise OSError("disk full")
+
+    with ResultFolder(out) as f, pytest.raises(OSError, match="disk full"):
+        f.write(broken)
+    assert [p.name for p in out.iterdir()] == ["a.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def test_next_run_repairs_what_a_crash_left(tmp_path):
+    out = tmp_path / "r"
+    # A crash between the two renames of the fallback: the previous folder is aside.
+    aside = tmp_path / ".r.old-999999"
+    aside.mkdir()
+    (aside / "metrics.json").write_text("{}")
+    (tmp_path / ".r.tmp-999998").mkdir()
+    (tmp_path / ".r.b.tmp-1").mkdir()  # another folder's name: not touched
+    with ResultFolder(out):
+        assert (out / "metrics.json").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".r.b.tmp-1", "r"]
+
+
+def test_repeat_command_quotes_paths_and_repeats_the_run(tmp_path):
+    records = tmp_path / "my records"
+    records.mkdir()
+    t = np.arange(0, 6, 0.01)
+    a_g = 0.05 * np.sin(2 * np.pi * 1.0 * t) * np.clip(t, 0, 1) * np.clip(6 - t, 0, 1)
+    (records / "sine quake.txt").write_text("".join(f"{ti:.2f} {ai:.6f}\n"
+                                                    for ti, ai in zip(t, a_g, strict=True)))
+    first = _cli("run", "--motion", "my records/sine quake.txt", "--no-plot", "--json",
+                 "--out", "out dir", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    toml = (tmp_path / "out dir" / "config.toml").read_text().splitlines()
+    command = shlex.split(toml[1].lstrip("# "))
+    assert command[:2] == ["shaketable", "run"]
+    assert command[command.index("--motion") + 1] == str(records / "sine quake.txt")
+    assert command[command.index("--config") + 1] == str(tmp_path / "out dir" / "config.toml")
+    # Run it from elsewhere, into another folder: the same result.
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    again = _cli(*command[1:], "--no-plot", "--json", "--out", "again", cwd=elsewhere)
+    assert again.returncode == 0, again.stderr
+    assert (json.loads(again.stdout)["rmse_velocity_mm_s"]
+            == json.loads(first.stdout)["rmse_velocity_mm_s"])
+
+
+# ---------------------------------------------------------------------------------------------
+# signals at every moment: the process stops at a named point (folders.test_pause) and is
+# signalled there, so each case is hit exactly, whatever the machine's speed.
+
+
+def _start_paused(point: str, args: list[str], tmp_path: Path, sigint: bool = False
+                  ) -> subprocess.Popen:
+    markers = tmp_path / "markers"
+    markers.mkdir(exist_ok=True)
+    env = {**os.environ, "SHAKETABLE_TEST_PAUSE": point,
+           "SHAKETABLE_TEST_PAUSE_DIR": str(markers)}
+    p = subprocess.Popen(
+        [sys.executable, "-m", "shaketable.cli.main", "run", *args],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        # A shell's background job may inherit an ignored SIGINT; the test needs it live.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL) if sigint else None)
+    marker = markers / point
+    deadline = time.monotonic() + 240.0  # a guard against a hung child, not a measurement
+    while not marker.exists():
+        if p.poll() is not None:
+            _, err = p.communicate()
+            pytest.fail(f"exited ({p.returncode}) before reaching {point!r}: {err}")
+        if time.monotonic() > deadline:
+            p.kill()
+            pytest.fail(f"never reached {point!r}")
+        time.sleep(0.02)
+    p.send_signal(signal.SIGINT if sigint else signal.SIGTERM)
+    return p
+
+
+def _previous_run(out: Path) -> dict:
+    p = _cli("run", *RUN_FAST, "--seed", "7", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    return json.loads((out / "metrics.json").read_text())
+
+
+@pytest.mark.parametrize(("point", "sigint"), [("signals", False), ("metrics", True),
+                                              ("plot", False), ("commit", False)])
+def test_signal_during_the_write_leaves_the_previous_folder(tmp_path, point, sigint):
+    out = tmp_path / "r"
+    before = _previous_run(out)
+    p = _start_paused(point, ["--duration", "2", "--seed", "8", "--out", str(out)], tmp_path,
+                      sigint)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "Exception ignored" not in err and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == (
+        f"error: interrupted while writing {out}: the previous results there are unchanged")
+    assert json.loads((out / "metrics.json").read_text()) == before
+    assert not (out / "tracking.png").exists()
+    with h5py.File(out / "signals.h5") as h5:
+        assert h5["x_m"].shape == (before["steps"],)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["markers", "r"]
+
+
+def test_signal_during_the_first_write_leaves_nothing(tmp_path):
+    out = tmp_path / "r"
+    p = _start_paused("signals", ["--duration", "2", "--no-plot", "--out", str(out)], tmp_path)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert f"interrupted while writing {out}: nothing was written there" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["markers"]
+
+
+def test_signal_just_after_the_move_keeps_the_complete_new_folder(tmp_path):
+    out = tmp_path / "r"
+    _previous_run(out)
+    p = _start_paused("moved", ["--duration", "2", "--seed", "8", "--out", str(out)],
+                      tmp_path)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "interrupted after the results were complete" in err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["seed"] == 8 and metrics["partial"] is False
+    assert (out / "tracking.png").is_file()
+
+
+@pytest.mark.parametrize("sigint", [False, True])
+def test_signal_in_the_loop_keeps_partial_results(tmp_path, sigint):
+    """SIGTERM like SIGINT mid-run: the folder is written, says partial, the exit code is 130."""
+    out = tmp_path / "r"
+    p = _start_paused("loop", ["--estimator", "ukf", "--no-plot", "--out", str(out)],
+                      tmp_path, sigint)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "partial results kept" in err and "Traceback" not in err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["partial"] is True and 0 < metrics["steps"] < metrics["steps_planned"]
+    with h5py.File(out / "signals.h5") as h5:
+        assert h5["x_m"].shape == (metrics["steps"],)
+        assert bool(h5.attrs["partial"]) is True

@@ -17,6 +17,13 @@ class MotionError(ShaketableError):
     """A ground-motion record is missing, malformed, or cannot be used."""
 
 
+class RecordFormatError(MotionError):
+    """A record file's format is not the one its extension says (or it has no known one).
+
+    Commands with a format option add how to give it; the message itself does not name one.
+    """
+
+
 class LimitError(ShaketableError):
     """A reference cannot fit the table's envelope, even scaled."""
 

@@ -16,32 +16,43 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
+
 from shaketable.errors import ConfigError
 
 T = TypeVar("T")
 
 
+def _show(value: Any) -> str:
+    """A value for a message: numbers plainly (``nan``, ``0.5``; never ``np.float64(nan)``)."""
+    if isinstance(value, int | float | np.number) and not isinstance(value, bool):
+        return f"{float(value):g}" if isinstance(value, float | np.floating) else str(value)
+    return repr(value)
+
+
 def require_finite(name: str, value: float) -> None:
-    if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
-        raise ConfigError(f"{name} = {value!r}: expected a finite number; fix the value")
+    if (not isinstance(value, int | float | np.number) or isinstance(value, bool)
+            or not math.isfinite(value)):
+        raise ConfigError(f"{name} = {_show(value)}: expected a finite number; fix the value")
 
 
 def require_positive(name: str, value: float) -> None:
     require_finite(name, value)
     if value <= 0:
-        raise ConfigError(f"{name} = {value!r}: expected a value > 0; fix the value")
+        raise ConfigError(f"{name} = {_show(value)}: expected a value > 0; fix the value")
 
 
 def require_nonnegative(name: str, value: float) -> None:
     require_finite(name, value)
     if value < 0:
-        raise ConfigError(f"{name} = {value!r}: expected a value >= 0; fix the value")
+        raise ConfigError(f"{name} = {_show(value)}: expected a value >= 0; fix the value")
 
 
 def require_range(name: str, value: float, lo: float, hi: float) -> None:
     require_finite(name, value)
     if not lo <= value <= hi:
-        raise ConfigError(f"{name} = {value!r}: expected a value in [{lo}, {hi}]; fix the value")
+        raise ConfigError(f"{name} = {_show(value)}: expected a value in [{lo:g}, {hi:g}]; fix "
+                          "the value")
 
 
 # Seeds are stored in the results (an HDF5 int64 attribute): NumPy takes any integer >= 0.
@@ -67,15 +78,21 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], where: str = "") -> T:
     """
     if not isinstance(data, Mapping):
         raise ConfigError(
-            f"[{where or cls.__name__}] = {data!r}: expected a table of keys; fix the file"
+            f"[{where}] = {data!r}: expected a table of keys; fix the file" if where else
+            f"the configuration is {data!r}: expected a table of keys; fix the file"
         )
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(data) - set(fields))
     if unknown:
-        section = f"[{where}]" if where else cls.__name__
+        # The user knows the sections and keys of a TOML file, not our classes.
+        if not where:
+            raise ConfigError(
+                f"unknown configuration section [{unknown[0]}]; valid sections: "
+                f"{', '.join(sorted(fields))}"
+            )
         raise ConfigError(
-            f"unknown configuration key {unknown[0]!r} in {section}; valid keys: "
+            f"unknown configuration key {unknown[0]!r} in [{where}]; valid keys: "
             f"{', '.join(sorted(fields))}"
         )
     kwargs: dict[str, Any] = {}

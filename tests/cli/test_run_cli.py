@@ -163,3 +163,34 @@ def test_warmup_compiles_every_family():
     assert p.returncode == 0, p.stderr
     for family in ("none", "ekf", "ukf"):
         assert f"estimator family {family}: ready" in p.stderr
+
+
+def test_record_format_messages_fit_the_command(tmp_path):
+    """run has no --format: its message says to rename; motions info adds its --format."""
+    f = tmp_path / "rec.AT2"
+    f.write_text("0.0 0.1\n0.01 0.2\n0.02 0.1\n")  # two-column text named .AT2
+    line = _one_line(_cli("run", "--motion", str(f)))
+    assert "--format" not in line and ".txt" in line
+    line = _one_line(_cli("motions", "info", str(f)))
+    assert "give --format at2, two-column or csv" in line
+    g = tmp_path / "rec.xyz"
+    g.write_text("0.0 0.1\n0.01 0.2\n")
+    line = _one_line(_cli("run", "--motion", str(g)))
+    assert "--format" not in line and "rename the file" in line
+
+
+def test_configuration_messages_name_sections_not_classes(tmp_path):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("nonsense = 1\n")
+    line = _one_line(_cli("run", "--config", str(cfg)))
+    assert "TwinConfig" not in line and "[nonsense]" in line and "valid sections" in line
+    cfg.write_text("[motor]\nresistance_ohm = nan\n")
+    line = _one_line(_cli("run", "--config", str(cfg)))
+    assert "np.float64" not in line and "resistance_ohm = nan" in line
+
+
+def _one_line(p: subprocess.CompletedProcess) -> str:
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in p.stderr
+    return lines[0]

@@ -330,3 +330,117 @@ def test_ground_motion_is_frozen_and_validated() -> None:
         GroundMotion("x", 0.01, np.array([0.0, np.inf]))
     with pytest.raises(MotionError, match="1-D"):
         GroundMotion("x", 0.01, np.zeros((2, 2)))
+
+
+# --- files as record collections and spreadsheets write them -----------------------------------
+
+
+def test_two_column_with_descriptive_lines_before_the_column_header(tmp_path: Path) -> None:
+    # Written here, in the layout several record collections ship: a title, the station and
+    # the sampling in words, then a column header stating the units, then the data.
+    p = tmp_path / "kobe station record.txt"
+    p.write_text(
+        "Kobe earthquake, 17 January 1995, 05:46 JST\n"
+        "Station: a test station, component EW (090)\n"
+        "Sampling: 100 samples per second, 4 samples\n"
+        "Time[s]     Accel[g]\n"
+        "0.00   0.000\n0.01   0.125\n0.02  -0.250\n0.03   0.000\n"
+    )
+    gm = read(p)
+    assert gm.npts == 4 and gm.dt_s == pytest.approx(0.01)
+    np.testing.assert_allclose(gm.accel_m_s2, np.array([0.0, 0.125, -0.25, 0.0]) * G)
+    assert gm.metadata["header"] == "Time[s]     Accel[g]"
+    assert len(gm.metadata["preamble"]) == 4
+
+
+def test_two_column_header_units_in_brackets_are_used(tmp_path: Path) -> None:
+    p = tmp_path / "r.txt"
+    p.write_text("Test record\nTime [s]   Acceleration [cm/s^2]\n0 100\n0.01 -50\n0.02 0\n")
+    np.testing.assert_allclose(read(p).accel_m_s2, [1.0, -0.5, 0.0])
+
+
+def test_two_column_bad_first_data_row_is_still_an_error(tmp_path: Path) -> None:
+    p = tmp_path / "r.txt"
+    p.write_text("Time[s] Accel[g]\n0.00 abc\n0.01 0.1\n")
+    with pytest.raises(MotionError) as exc:
+        read(p)
+    _one_line_error(exc, p, "line 2", "'abc'")
+
+
+@pytest.mark.parametrize(
+    "rows",
+    ["0,00;0,10\n0,01;-0,20\n0,02;0,30\n", "0,00\t0,10\n0,01\t-0,20\n0,02\t0,30\n",
+     "0,00 0,10\n0,01 -0,20\n0,02 0,30\n", "0.00, 0.10\n0.01, -0.20\n0.02, 0.30\n"],
+    ids=["semicolon", "tab", "space", "comma-space"],
+)
+def test_two_column_separators_and_decimal_commas(tmp_path: Path, rows: str) -> None:
+    p = tmp_path / "r.txt"
+    p.write_text("time acc\n" + rows)
+    gm = read(p)
+    assert gm.dt_s == pytest.approx(0.01)
+    np.testing.assert_allclose(gm.accel_m_s2, np.array([0.1, -0.2, 0.3]) * G)
+
+
+def test_csv_with_a_utf8_byte_order_mark(tmp_path: Path) -> None:
+    p = tmp_path / "excel.csv"
+    p.write_bytes(b"\xef\xbb\xbftime_s,accel_g\r\n0,0.1\r\n0.01,0.2\r\n0.02,-0.1\r\n")
+    gm = read(p)
+    assert gm.metadata["columns"] == ["time_s", "accel_g"]
+    np.testing.assert_allclose(gm.accel_m_s2, np.array([0.1, 0.2, -0.1]) * G)
+
+
+def test_csv_semicolons_and_decimal_commas(tmp_path: Path) -> None:
+    p = tmp_path / "europe.csv"
+    p.write_bytes("\ufefftime_s;accel_m_s2;note\n0,00;1,5;a\n0,01;-2,25;b\n0,02;0,0;\n"
+                  .encode())
+    gm = read(p)
+    assert gm.dt_s == pytest.approx(0.01)
+    np.testing.assert_allclose(gm.accel_m_s2, [1.5, -2.25, 0.0])
+    assert gm.metadata["separator"] == ";"
+
+
+def test_csv_decimal_commas_in_a_comma_separated_file_are_refused(tmp_path: Path) -> None:
+    p = tmp_path / "ambiguous.csv"
+    p.write_text("time,acc\n0,00,0,10\n0,01,0,20\n")
+    with pytest.raises(MotionError) as exc:
+        read(p)
+    _one_line_error(exc, p, "line 2", "4 fields", "decimal commas", "';'")
+
+
+def test_csv_missing_column_message_shows_the_separator(tmp_path: Path) -> None:
+    p = tmp_path / "r.csv"
+    p.write_text("zeit\tbeschl\n0\t1\n0.01\t2\n")
+    with pytest.raises(MotionError) as exc:
+        read(p)
+    _one_line_error(exc, p, "'zeit'", "'\\t'", "lacks a time column")
+
+
+@pytest.mark.parametrize(
+    ("spelling", "factor"),
+    [("G", G), ("CM/SEC**2", 0.01), ("CM/S^2", 0.01), ("CM/S/S", 0.01), ("CM/SEC/SEC", 0.01),
+     ("GAL", 0.01), ("M/S2", 1.0), ("M/SEC**2", 1.0), ("M/S/S", 1.0), ("MM/S^2", 1e-3),
+     ("cm/s²", 0.01)],
+)
+def test_at2_unit_spellings(tmp_path: Path, spelling: str, factor: float) -> None:
+    p = _at2(tmp_path, "NPTS= 12, DT= .01 SEC", VALUES, units=spelling)
+    gm = read(p)
+    np.testing.assert_allclose(gm.accel_m_s2, np.array([float(v) for v in VALUES]) * factor)
+
+
+def test_at2_velocity_units_are_refused(tmp_path: Path) -> None:
+    p = _at2(tmp_path, "NPTS= 12, DT= .01 SEC", VALUES, units="CM/SEC")
+    with pytest.raises(MotionError) as exc:
+        read(p)
+    _one_line_error(exc, p, "'cm/s'", "acceleration records only")
+
+
+def test_messages_show_plain_numbers(tmp_path: Path) -> None:
+    p = tmp_path / "r.txt"
+    p.write_text("0 0\n0.01 1\n0.005 2\n")
+    with pytest.raises(MotionError) as exc:
+        read(p)
+    assert "np.float64" not in str(exc.value) and "time 0.005 does not increase" in str(exc.value)
+    p.write_text("0 0\n0.01 1\n0.03 2\n0.04 3\n0.05 4\n")
+    with pytest.raises(MotionError) as exc:
+        read(p)
+    assert "np.float64" not in str(exc.value) and "time 0.03 is" in str(exc.value)

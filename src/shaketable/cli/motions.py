@@ -14,6 +14,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
+from shaketable.errors import RecordFormatError
 from shaketable.units import G
 
 app = typer.Typer(
@@ -123,7 +124,13 @@ def info(
     """Metadata, PGA/PGV/PGD of the processed record, and the scale that fits the table."""
     from shaketable.motions import library, processing, scaling
 
-    gm = library.load(record, format=fmt, units=units)
+    try:
+        gm = library.load(record, format=fmt, units=units)
+    except RecordFormatError as exc:
+        # Only this command has --format: say so here, not in the readers' own message.
+        if fmt is not None:
+            raise
+        raise RecordFormatError(f"{exc}; or give --format at2, two-column or csv") from None
     ref = processing.process(
         gm,
         start_s=start_s,

@@ -87,8 +87,8 @@ class Reference:
             bad = np.flatnonzero(~np.isfinite(arr))
             if bad.size:
                 raise MotionError(
-                    f"{where}: {key}[{int(bad[0])}] = {arr[bad[0]]!r}: expected finite values; "
-                    "repair the series"
+                    f"{where}: {key}[{int(bad[0])}] = {float(arr[bad[0]]):g}: expected finite "
+                    "values; repair the series"
                 )
             arrays[key] = arr
         sizes = {k: a.size for k, a in arrays.items()}
@@ -101,7 +101,7 @@ class Reference:
         grid = t[0] + self.dt_s * np.arange(t.size)
         if np.max(np.abs(t - grid)) > 1e-6 * self.dt_s + 1e-12 * abs(t[-1]):
             raise MotionError(
-                f"{where}: t_s is not a uniform grid of step dt_s = {self.dt_s!r}; "
+                f"{where}: t_s is not a uniform grid of step dt_s = {float(self.dt_s):g}; "
                 "resample onto t = k * dt_s"
             )
         for key, arr in arrays.items():
@@ -225,14 +225,14 @@ def process(
     i0 = round(start_s / dt)
     if i0 >= a.size - 1:
         raise MotionError(
-            f"start_s = {start_s!r} s is past the end of {gm.name!r} ({gm.duration_s:.3f} s); "
+            f"start_s = {start_s:g} s is past the end of {gm.name!r} ({gm.duration_s:.3f} s); "
             "choose an earlier start"
         )
     i1 = a.size if duration_s is None else min(a.size, i0 + round(duration_s / dt) + 1)
     a = a[i0:i1].copy()
     if a.size < 4:
         raise MotionError(
-            f"duration_s = {duration_s!r} s keeps only {a.size} samples of {gm.name!r} "
+            f"duration_s = {duration_s:g} s keeps only {a.size} samples of {gm.name!r} "
             f"(dt = {dt:g} s); choose a longer duration"
         )
 
@@ -240,7 +240,7 @@ def process(
     lp = min(lowpass_hz, 0.8 * 0.5 * fs, 0.8 * 0.5 * rate_hz)
     if highpass_hz >= lp:
         raise ConfigError(
-            f"highpass_hz = {highpass_hz!r} is not below the effective low-pass corner "
+            f"highpass_hz = {highpass_hz:g} is not below the effective low-pass corner "
             f"{lp:.4g} Hz (lowpass_hz, limited to 0.8 x Nyquist); lower highpass_hz"
         )
 

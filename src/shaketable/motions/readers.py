@@ -12,13 +12,18 @@ PEER NGA AT2 (``.at2``)
     only the last data line may be short. Both header styles are accepted, with any spacing:
     ``NPTS=   7999, DT=   .0050 SEC,`` (NGA-West2) and ``  4000    0.0050    NPTS, DT`` (NGA-West1).
 Two-column text (``.txt``, ``.dat``, ``.acc``, ``.tsv``, ``.th``)
-    ``time acceleration`` a line, separated by whitespace or a comma; ``#`` starts a comment;
-    one non-numeric header line is allowed. The time column must be uniform.
+    ``time acceleration`` a line, separated by whitespace, a comma, a semicolon or a tab, with
+    a decimal point or (when the separator is not a comma) a decimal comma; ``#`` starts a
+    comment. Descriptive lines and a column header (``Time[s] Accel[g]``) may precede the
+    data, as several record collections ship them. The time column must be uniform.
 CSV (``.csv``)
     A header row naming a time column (``time``, ``t``, ``time_s`` ...) and an acceleration
     column (``acc``, ``accel``, ``acceleration``, ``accel_g`` ...); other columns are ignored.
+    Separated by commas, or by semicolons with decimal commas (what spreadsheets write in
+    much of Europe); a UTF-8 byte-order mark is skipped.
 
-Units: ``g`` (default, the convention of strong-motion records), ``m/s^2``, ``cm/s^2`` (gal).
+Units: ``g`` (default, the convention of strong-motion records), ``m/s^2``, ``cm/s^2`` (gal),
+``mm/s^2``, spelled in any of the usual ways (``CM/SEC**2``, ``cm/s2``, ``M/S/S``, ``gal`` ...).
 A header that states its units (``accel_g``, ``acc (m/s^2)``, AT2's ``UNITS OF G``) is used when
 ``units`` is not given; an explicit ``units`` that contradicts the file is an error.
 """
@@ -35,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from shaketable.errors import MotionError
+from shaketable.errors import MotionError, RecordFormatError
 from shaketable.units import G
 
 __all__ = [
@@ -48,7 +53,7 @@ __all__ = [
     "read_two_column",
 ]
 
-# Factor to m/s^2 for each accepted spelling of the units.
+# Factor to m/s^2 for each accepted spelling of the units (after :func:`normalize_units`).
 UNITS: dict[str, float] = {
     "g": G,
     "m/s^2": 1.0,
@@ -62,6 +67,7 @@ UNITS: dict[str, float] = {
     "cm/sec/sec": 0.01,
     "cm_s2": 0.01,
     "gal": 0.01,
+    "mm/s^2": 0.001,
 }
 
 # Extension -> format name. Unknown extensions are an error unless ``format`` is given.
@@ -96,7 +102,7 @@ class GroundMotion:
             raise MotionError(f"{where}: dt_s = {self.dt_s!r}: expected a number; fix the value")
         if not math.isfinite(self.dt_s) or self.dt_s <= 0:
             raise MotionError(
-                f"{where}: time step dt_s = {self.dt_s!r}: expected a finite value > 0; "
+                f"{where}: time step dt_s = {_num(self.dt_s)}: expected a finite value > 0; "
                 "fix the time step"
             )
         a = np.array(self.accel_m_s2, dtype=np.float64, copy=True)
@@ -108,7 +114,7 @@ class GroundMotion:
         bad = np.flatnonzero(~np.isfinite(a))
         if bad.size:
             raise MotionError(
-                f"{where}: acceleration sample {int(bad[0])} is {a[bad[0]]!r}: expected finite "
+                f"{where}: acceleration sample {int(bad[0])} is {_num(a[bad[0]])}: expected finite "
                 "values; repair or remove the bad samples"
             )
         a.flags.writeable = False
@@ -147,15 +153,33 @@ class GroundMotion:
 # helpers
 
 
+def normalize_units(units: str) -> str:
+    """One spelling per unit: ``CM/SEC**2``, ``cm/s2``, ``cm/s/s``, ``cm/sec^2`` -> ``cm/s^2``."""
+    u = units.strip().lower().replace(" ", "").rstrip(",.;:")
+    u = u.replace("**", "^").replace("²", "^2").replace("sec", "s")
+    u = re.sub(r"/s/s$", "/s^2", u)
+    u = re.sub(r"/s2$", "/s^2", u)
+    return {"m_s2": "m/s^2", "mps2": "m/s^2", "cm_s2": "cm/s^2", "gals": "gal"}.get(u, u)
+
+
+def _factor(units: str) -> float | None:
+    return UNITS.get(normalize_units(units))
+
+
 def _units_factor(units: str, path: Path) -> float:
-    key = units.strip().lower().replace(" ", "")
-    if key not in UNITS:
+    factor = _factor(units)
+    if factor is None:
         raise MotionError(f"{path}: units {units!r} not understood; use one of g, m/s^2, cm/s^2")
-    return UNITS[key]
+    return factor
 
 
 def _same_units(a: str, b: str) -> bool:
-    return UNITS[a.strip().lower().replace(" ", "")] == UNITS[b.strip().lower().replace(" ", "")]
+    return _factor(a) == _factor(b)
+
+
+def _num(x: float) -> str:
+    """A number for a message: ``0.03``, ``nan``, never ``np.float64(0.03)``."""
+    return f"{float(x):g}"
 
 
 def _read_text(path: Path) -> str:
@@ -169,9 +193,13 @@ def _read_text(path: Path) -> str:
         raise MotionError(
             f"{path}: cannot be read ({exc.strerror}); check its permissions"
         ) from None
-    # Records are ASCII; latin-1 never fails, so a stray byte shows up as a malformed number
-    # with its line number rather than as an opaque decoding error.
-    text = raw.decode("latin-1")
+    try:
+        # UTF-8 (which ASCII records are), skipping the byte-order mark spreadsheets write.
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        # Else latin-1, which never fails: a stray byte shows up as a malformed number with
+        # its line number rather than as an opaque decoding error.
+        text = raw.decode("latin-1")
     if not text.strip():
         raise MotionError(f"{path}: the file is empty; download or export the record again")
     return text
@@ -221,7 +249,8 @@ def _check_finite(values: np.ndarray, lines: np.ndarray, path: Path, what: str) 
     if bad.size:
         i = int(bad[0])
         raise MotionError(
-            f"{path}: line {int(lines[i])}: {what} value {values[i]!r} (sample {i}) is not finite; "
+            f"{path}: line {int(lines[i])}: {what} value {_num(values[i])} (sample {i}) is not "
+            "finite; "
             "repair or remove the bad samples"
         )
 
@@ -234,7 +263,7 @@ _OLD_HDR = re.compile(
     rf"^\s*(?P<npts>{_NUM})\s*,?\s+(?P<dt>{_NUM})\s*,?\s*(?:SEC\s*,?\s*)?NPTS\s*,\s*DT",
     re.IGNORECASE,
 )
-_AT2_UNITS = re.compile(r"UNITS\s+OF\s+(?P<units>[A-Z/^0-9]+)", re.IGNORECASE)
+_AT2_UNITS = re.compile(r"UNITS\s+OF\s+(?P<units>[^\s,;]+)", re.IGNORECASE)
 
 
 def read_at2(path: str | Path, units: str | None = None) -> GroundMotion:
@@ -258,9 +287,9 @@ def read_at2(path: str | Path, units: str | None = None) -> GroundMotion:
             hdr_idx, match, style = i, m, "old"
             break
     if hdr_idx is None or match is None:
-        raise MotionError(
+        raise RecordFormatError(
             f"{p}: no 'NPTS= ..., DT= ...' line in the first 10 lines: not a PEER AT2 file; "
-            "check the file or give --format two-column / csv"
+            "check the file, or if it is two-column text or CSV name it .txt or .csv"
         )
 
     npts_txt, dt_txt = match.group("npts"), match.group("dt")
@@ -283,12 +312,13 @@ def read_at2(path: str | Path, units: str | None = None) -> GroundMotion:
     for ln in header:
         m = _AT2_UNITS.search(ln)
         if m:
-            file_units = m.group("units").lower()
+            file_units = normalize_units(m.group("units"))
             break
-    if file_units is not None and file_units.replace(" ", "") not in UNITS:
+    if file_units is not None and _factor(file_units) is None:
         raise MotionError(
-            f"{p}: header says units {file_units!r}, not understood; expected G, CM/S/S or "
-            "M/S/S (this reader handles acceleration records only)"
+            f"{p}: header says units {file_units!r}, not understood; expected G, CM/S^2 "
+            "(CM/SEC**2, CM/S/S, GAL), MM/S^2 or M/S^2 (this reader handles acceleration "
+            "records only)"
         )
     if units is not None and file_units is not None and not _same_units(units, file_units):
         raise MotionError(
@@ -361,7 +391,7 @@ def _header_units(name: str) -> str | None:
     n = name.strip().lower().replace(" ", "")
     m = re.search(r"[\(\[](.+?)[\)\]]", n)
     if m:
-        u = m.group(1)
+        u = normalize_units(m.group(1))
         return u if u in UNITS else None
     for suffix in ("_m_s2", "_m/s^2", "_mps2", "_cm_s2", "_gal", "_g"):
         if n.endswith(suffix):
@@ -413,8 +443,8 @@ def _finish_series(
     if np.any(steps <= 0):
         i = int(np.flatnonzero(steps <= 0)[0])
         raise MotionError(
-            f"{path}: line {int(lines[i + 1])}: time {t[i + 1]!r} does not increase "
-            f"(previous {t[i]!r}): non-positive time step; sort the rows or fix the time column"
+            f"{path}: line {int(lines[i + 1])}: time {_num(t[i + 1])} does not increase "
+            f"(previous {_num(t[i])}): non-positive time step; sort the rows or fix the time column"
         )
     dt = float((t[-1] - t[0]) / (t.size - 1))
     # Compare each sample with the uniform grid rather than step with step: times printed to
@@ -424,7 +454,7 @@ def _finish_series(
     worst = int(np.argmax(dev))
     if dev[worst] > 0.01 * dt:
         raise MotionError(
-            f"{path}: line {int(lines[worst])}: time {t[worst]!r} is {dev[worst]:.3g} s off a "
+            f"{path}: line {int(lines[worst])}: time {_num(t[worst])} is {dev[worst]:.3g} s off a "
             f"uniform step of {dt:.6g} s: the time column is not uniform; resample the record "
             "to a constant time step first"
         )
@@ -441,20 +471,57 @@ def _finish_series(
     )
 
 
+# A number written with a decimal comma: "0,01", "-1,5E-03".
+_DECIMAL_COMMA = re.compile(r"[-+]?\d*,\d+(?:[EeDd][-+]?\d+)?")
+
+
+def _split_fields(line: str) -> list[str]:
+    """The fields of a two-column line: whitespace, ';' or tab separated, else ',' separated.
+
+    When the separator is not a comma, a comma inside a field is a decimal comma.
+    """
+    toks = [t.strip(",") for t in re.split(r"[\s;]+", line)]
+    toks = [t for t in toks if t]
+    if len(toks) == 1:
+        return [t.strip() for t in toks[0].split(",") if t.strip()]
+    return [t.replace(",", ".") if _DECIMAL_COMMA.fullmatch(t) else t for t in toks]
+
+
+def _header_line_units(header: str) -> str | None:
+    """The acceleration's units in a column header: ``Time[s] Accel[g]``, ``t_s accel_m_s2``."""
+    stated = [normalize_units(u) for u in re.findall(r"[\(\[]([^\)\]]+)[\)\]]", header)]
+    stated = [u for u in stated if u in UNITS]
+    if stated:
+        return stated[-1]
+    cols = _split_fields(header)
+    return _header_units(cols[1]) if len(cols) >= 2 else None
+
+
+def _looks_like_data(toks: list[str]) -> bool:
+    """A line meant as a data row: two fields, the first a number (so a bad value is an error,
+    not silently taken for a descriptive line)."""
+    return len(toks) == 2 and _is_number(toks[0])
+
+
 def read_two_column(path: str | Path, units: str | None = None) -> GroundMotion:
-    """Read ``time acceleration`` rows (whitespace or comma separated); default units g."""
+    """Read ``time acceleration`` rows (whitespace, comma or semicolon separated); default g.
+
+    Lines before the first data row that are not data (a title, a station, a column header)
+    are kept as the file's preamble; the last of them, when it names columns, may state the
+    units (``Time[s] Accel[g]``).
+    """
     p = Path(path)
     text = _read_text(p)
     rows: list[list[float]] = []
     row_lines: list[int] = []
-    header: str | None = None
+    preamble: list[str] = []
     for j, raw in enumerate(text.splitlines()):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
-        toks = line.replace(",", " ").replace(";", " ").split()
-        if not rows and header is None and not any(_is_number(t) for t in toks):
-            header = line  # one leading column-name line is allowed
+        toks = _split_fields(line)
+        if not rows and not _looks_like_data(toks) and not all(_is_number(t) for t in toks):
+            preamble.append(line)
             continue
         if len(toks) != 2:
             raise MotionError(
@@ -468,13 +535,12 @@ def read_two_column(path: str | Path, units: str | None = None) -> GroundMotion:
             f"{p}: no data rows (only comments or a header); the file is empty: export the "
             "record again"
         )
-    file_units = None
-    if header is not None:
-        cols = header.replace(",", " ").replace(";", " ").split()
-        if len(cols) >= 2:
-            file_units = _header_units(cols[1])
+    header = preamble[-1] if preamble else None
+    file_units = _header_line_units(header) if header is not None else None
     arr = np.asarray(rows, dtype=np.float64)
-    extra = {"header": header} if header is not None else {}
+    extra: dict[str, Any] = {}
+    if header is not None:
+        extra = {"header": header, "preamble": preamble}
     return _finish_series(
         arr[:, 0],
         arr[:, 1],
@@ -487,13 +553,28 @@ def read_two_column(path: str | Path, units: str | None = None) -> GroundMotion:
     )
 
 
+def _csv_dialect(lines: list[str]) -> tuple[str, bool]:
+    """(separator, decimal comma) of a CSV from its first non-comment line.
+
+    A semicolon in the header means the European convention: ';' between fields and a
+    decimal comma in the numbers. A tab without commas means a tab-separated export.
+    """
+    first = next((ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")), "")
+    if ";" in first:
+        return ";", True
+    if "\t" in first and "," not in first:
+        return "\t", False
+    return ",", False
+
+
 def read_csv(path: str | Path, units: str | None = None) -> GroundMotion:
     """Read a CSV with a header row naming a time and an acceleration column."""
     p = Path(path)
     text = _read_text(p)
     # Keep the physical line numbers for messages: blank out comment lines instead of dropping.
-    body = "\n".join("" if ln.lstrip().startswith("#") else ln for ln in text.splitlines())
-    reader = csv.reader(io.StringIO(body))
+    lines = ["" if ln.lstrip().startswith("#") else ln for ln in text.splitlines()]
+    sep, decimal_comma = _csv_dialect(lines)
+    reader = csv.reader(io.StringIO("\n".join(lines)), delimiter=sep)
     header: list[str] | None = None
     header_line = 0
     rows: list[list[str]] = []
@@ -516,8 +597,8 @@ def read_csv(path: str | Path, units: str | None = None) -> GroundMotion:
     )
     if t_col is None or a_col is None:
         raise MotionError(
-            f"{p}: line {header_line}: header {header!r} lacks a "
-            f"{'time' if t_col is None else 'acceleration'} column; name the columns "
+            f"{p}: line {header_line}: header {header!r} (fields separated by {sep!r}) lacks "
+            f"a {'time' if t_col is None else 'acceleration'} column; name the columns "
             "e.g. 'time_s,accel_g'"
         )
     if not rows:
@@ -525,11 +606,21 @@ def read_csv(path: str | Path, units: str | None = None) -> GroundMotion:
     t_vals: list[float] = []
     a_vals: list[float] = []
     for row, lineno in zip(rows, row_lines, strict=True):
-        if len(row) <= max(t_col, a_col):
+        # Trailing empty fields (a trailing separator) are harmless; extra values are not:
+        # "0,01,0,5" under a two-column header is decimal commas, and guessing would be wrong.
+        while len(row) > len(header) and not row[-1].strip():
+            row = row[:-1]
+        if len(row) <= max(t_col, a_col) or len(row) > len(header):
+            hint = (" (decimal commas in a comma-separated file? save it with ';' between "
+                    "fields, or '.' as the decimal mark)" if len(row) > len(header) else "")
             raise MotionError(
-                f"{p}: line {lineno} has {len(row)} fields, the header {len(header)}; fix that row"
+                f"{p}: line {lineno} has {len(row)} fields, the header {len(header)}; fix that "
+                f"row{hint}"
             )
-        tv, av = _tokens_to_floats([row[t_col].strip(), row[a_col].strip()], p, lineno)
+        fields = [row[t_col].strip(), row[a_col].strip()]
+        if decimal_comma:
+            fields = [f.replace(",", ".") for f in fields]
+        tv, av = _tokens_to_floats(fields, p, lineno)
         t_vals.append(tv)
         a_vals.append(av)
     file_units = _header_units(header[a_col])
@@ -541,7 +632,7 @@ def read_csv(path: str | Path, units: str | None = None) -> GroundMotion:
         units,
         file_units,
         "CSV",
-        {"columns": [header[t_col], header[a_col]]},
+        {"columns": [header[t_col], header[a_col]], "separator": sep},
     )
 
 
@@ -556,10 +647,10 @@ def read(path: str | Path, format: str | None = None, units: str | None = None) 
         if fmt is None:
             if not p.exists():
                 raise MotionError(f"motion file {str(p)!r} not found; check the path")
-            raise MotionError(
+            raise RecordFormatError(
                 f"{p}: unknown record format (extension {p.suffix or 'none'!r}); expected "
-                f"{', '.join(sorted(FORMATS))}: rename the file or give the format "
-                "(at2, two-column, csv)"
+                f"{', '.join(sorted(FORMATS))}: rename the file with the extension of its "
+                "format (.AT2 for PEER, .txt for two-column text, .csv)"
             )
     else:
         fmt = format.strip().lower().replace("_", "-")

@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from shaketable.errors import ShaketableError
 from shaketable.metrics.chattering import command_rms, hf_power_pct, window_rms
-
-KOBE = Path("/work/shared/motions/RSN1106_KOBE_KJM000.AT2")
 
 
 def test_metrics_on_known_signals() -> None:
@@ -32,16 +28,14 @@ def test_metrics_on_known_signals() -> None:
         command_rms(t, u[:-1])
 
 
-def test_fsmc_chatters_less_than_smc_on_kobe() -> None:
-    runner = pytest.importorskip("shaketable.experiment.runner")
-    if not KOBE.is_file():
-        pytest.skip(f"{KOBE} not available")
+def test_fsmc_chatters_less_than_smc_on_kobe(kobe_at2) -> None:
+    from shaketable.experiment import runner
     from shaketable.experiment.config import load_config
     from shaketable.experiment.reference import prepare_reference
     from shaketable.experiment.summary import command_metrics
 
     cfg = load_config()
-    ref = prepare_reference(str(KOBE), cfg, duration_s=16.0).reference
+    ref = prepare_reference(str(kobe_at2), cfg, duration_s=16.0).reference
     m = {c: command_metrics(runner.simulate(ref, cfg, controller=c, estimator="none", seed=0))
          for c in ("smc", "fsmc", "smc-sign")}
     # Measured (bare table, exact-model-free twin, encoder feedback): SMC 0.1265 N m,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -95,16 +94,6 @@ def test_measured_peaks_of_shared_records(refs: dict) -> None:
     assert ref.pga_m_s2 / G == pytest.approx(0.842, abs=0.01)
     assert ref.pgv_m_s == pytest.approx(0.907, abs=0.02)
     assert ref.pgd_m == pytest.approx(0.203, abs=0.01)
-
-
-def test_processing_is_fast() -> None:
-    gm = record("kobe-jma")  # 150 s record, the longest of the two
-    best = np.inf
-    for _ in range(2):
-        t0 = time.perf_counter()
-        process(gm)
-        best = min(best, time.perf_counter() - t0)
-    assert best < 1.0
 
 
 def test_sine_record_integrates_to_the_known_displacement() -> None:

@@ -344,3 +344,15 @@ def test_signal_in_the_loop_keeps_partial_results(tmp_path, sigint):
     with h5py.File(out / "signals.h5") as h5:
         assert h5["x_m"].shape == (metrics["steps"],)
         assert bool(h5.attrs["partial"]) is True
+
+
+def test_a_symlinked_results_folder_is_followed(tmp_path):
+    real = tmp_path / "real"
+    with ResultFolder(real) as f:
+        f.write(lambda d: (d / "a.txt").write_text("1"))
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    with ResultFolder(link) as f:
+        f.write(lambda d: (d / "b.txt").write_text("2"))
+    assert link.is_symlink() and [p.name for p in real.iterdir()] == ["b.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]

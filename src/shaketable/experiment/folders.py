@@ -177,7 +177,8 @@ def check_folder_target(path: Path, option: str = "--out",
     ``known``: the names a previous results folder of this command holds; an existing folder
     with anything else in it is refused rather than replaced (it is not ours to delete).
     """
-    path = Path(os.path.abspath(path))
+    # Resolved: a symbolic link to a results folder is followed, never replaced by a folder.
+    path = Path(os.path.realpath(path))
     if path.exists() and not path.is_dir():
         raise ConfigError(f"{option} {str(path)!r} is a file: expected a folder for the results; "
                           f"give a folder name, e.g. {option} {path.parent / (path.stem + '-run')}")

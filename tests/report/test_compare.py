@@ -43,8 +43,8 @@ def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
 
 
 def test_comparison_without_records_says_so(tmp_path):
-    empty = tmp_path / "empty"
-    empty.mkdir()
+    # Without --records the built-in stand-ins are used, and said so (an empty --records
+    # folder is an error instead: tests/cli/test_results_folders.py).
     scen = tmp_path / "s.toml"
     scen.write_text(
         '[run]\nduration_s = 6.0\nseeds = 1\n'
@@ -55,10 +55,11 @@ def test_comparison_without_records_says_so(tmp_path):
         '[chattering]\nrecord = "kobe"\nestimator = "aukf"\nwindow_s = [2.0, 5.0]\n'
         '[filters]\nr0_factor = 10.0\nq0_factor = 0.1\n')
     p = subprocess.run(
-        [sys.executable, "-m", "shaketable.cli.main", "compare", "--records", str(empty),
+        [sys.executable, "-m", "shaketable.cli.main", "compare",
          "--scenario", str(scen), "--jobs", "1", "--out", str(tmp_path / "o"), "--json"],
         capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
+    assert p.stderr.startswith("warning: no --records folder given")
     data = json.loads(p.stdout)
     notes = " ".join(data["notes"])
     assert "RSN1106_KOBE_KJM000.AT2 absent" in notes and "built-in 'kobe'" in notes

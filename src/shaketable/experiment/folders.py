@@ -105,13 +105,17 @@ def _deferred_signals() -> Iterator[None]:
         yield
     finally:
         _deferring = False
+        _pending.clear()  # reported by then (interrupted_late) or raised at a checkpoint
         for s, old in saved.items():
             signal.signal(s, old)
 
 
 def checkpoint() -> None:
-    """Raise :class:`WriteInterruptedError` if a signal arrived since the write began."""
-    if _pending:
+    """Raise :class:`WriteInterruptedError` if a signal arrived since the write began.
+
+    Outside a deferred write (``write_run`` called by a script) signals raise by themselves.
+    """
+    if _deferring and _pending:
         raise WriteInterruptedError
 
 

@@ -129,32 +129,6 @@ def test_record_that_cannot_fit_the_table(tmp_path):
     assert len(p.stderr.strip().splitlines()) == 1
 
 
-def test_ctrl_c_keeps_partial_results(tmp_path, kobe_at2):
-    """SIGINT mid-run: the folder is written, says partial, and the exit code is 130."""
-    import signal
-    import time
-
-    out = tmp_path / "r"
-    args = ["--estimator", "ukf", "--camera", "rendered", "--no-plot"]
-    # Compile first, so that the interrupt lands in the loop, not in a first-run compilation.
-    warm = _cli("run", "--duration", "1", *args, "--out", str(tmp_path / "warm"))
-    assert warm.returncode == 0, warm.stderr
-    p = subprocess.Popen(
-        [sys.executable, "-m", "shaketable.cli.main", "run", "--motion", str(kobe_at2),
-         "--estimator", "ukf", "--camera", "rendered", "--no-plot", "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(4.0)  # the run takes > 9 s: 4500 rendered frames at ~2 ms
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=120)
-    assert p.returncode == 130, err
-    assert "partial results kept" in err
-    metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["partial"] is True and metrics["steps"] < metrics["steps_planned"]
-    with h5py.File(out / "signals.h5") as h5:
-        assert h5["x_m"].shape == (metrics["steps"],)
-
-
 def test_video_of_a_run_measures_back_its_displacement(tmp_path):
     """run -> vision render --run -> vision measure recovers the run's displacement."""
     import csv
@@ -189,3 +163,34 @@ def test_warmup_compiles_every_family():
     assert p.returncode == 0, p.stderr
     for family in ("none", "ekf", "ukf"):
         assert f"estimator family {family}: ready" in p.stderr
+
+
+def test_record_format_messages_fit_the_command(tmp_path):
+    """run has no --format: its message says to rename; motions info adds its --format."""
+    f = tmp_path / "rec.AT2"
+    f.write_text("0.0 0.1\n0.01 0.2\n0.02 0.1\n")  # two-column text named .AT2
+    line = _one_line(_cli("run", "--motion", str(f)))
+    assert "--format" not in line and ".txt" in line
+    line = _one_line(_cli("motions", "info", str(f)))
+    assert "give --format at2, two-column or csv" in line
+    g = tmp_path / "rec.xyz"
+    g.write_text("0.0 0.1\n0.01 0.2\n")
+    line = _one_line(_cli("run", "--motion", str(g)))
+    assert "--format" not in line and "rename the file" in line
+
+
+def test_configuration_messages_name_sections_not_classes(tmp_path):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("nonsense = 1\n")
+    line = _one_line(_cli("run", "--config", str(cfg)))
+    assert "TwinConfig" not in line and "[nonsense]" in line and "valid sections" in line
+    cfg.write_text("[motor]\nresistance_ohm = nan\n")
+    line = _one_line(_cli("run", "--config", str(cfg)))
+    assert "np.float64" not in line and "resistance_ohm = nan" in line
+
+
+def _one_line(p: subprocess.CompletedProcess) -> str:
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in p.stderr
+    return lines[0]

@@ -4,17 +4,80 @@ from __future__ import annotations
 
 import json
 import re
+import shlex
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
-from shaketable.errors import ConfigError
+from shaketable.errors import ConfigError, RunInterruptedError
+
+if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
+    from shaketable.experiment.config import TwinConfig
+    from shaketable.experiment.folders import ResultFolder
+    from shaketable.experiment.reference import PreparedReference
 
 
 def _slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", Path(text).stem.lower()).strip("-") or "motion"
+
+
+def default_out_dir(motion: str, controller: str, estimator: str, structure: bool, seed: int,
+                    *, start: float = 0.0, duration: float | None = None,
+                    scale: float | None = None, time_scale: float = 1.0,
+                    camera: str = "model", config: Path | None = None, twin: str = "realistic",
+                    plant_seed: int | None = None, faults: tuple[str, ...] = ()) -> Path:
+    """runs/NAME, NAME telling every choice that changes the run, so different runs differ."""
+    parts = [_slug(motion), controller, estimator]
+    if structure:
+        parts.append("structure")
+    parts.append(f"s{seed}")
+    if start:
+        parts.append(f"from{start:g}s")
+    if duration is not None:
+        parts.append(f"{duration:g}s")
+    if scale is not None:
+        parts.append(f"x{scale:g}")
+    if time_scale != 1.0:
+        parts.append(f"ts{time_scale:g}")
+    if camera != "model":
+        parts.append(camera)
+    if config is not None:
+        parts.append(_slug(str(config)))
+    if twin != "realistic":
+        parts.append(twin)
+    if plant_seed is not None:
+        parts.append(f"p{plant_seed}")
+    if faults:
+        parts.append("fault-" + "-".join(_slug(f.replace(":", "-").replace("@", "-"))
+                                         for f in faults))
+    return Path("runs") / "-".join(parts)
+
+
+def repeat_command(motion: str, controller: str, estimator: str, structure: bool, seed: int,
+                   camera: str, start: float, duration: float | None, time_scale: float,
+                   scale_factor: float, config_toml: Path, twin: str = "realistic",
+                   plant_seed: int | None = None, faults: tuple[str, ...] = ()) -> str:
+    """The shell command that repeats a run, paths absolute and quoted for the shell."""
+    if Path(motion).exists():
+        motion = str(Path(motion).resolve())
+    args = ["shaketable", "run", "--motion", motion, "--controller", controller,
+            "--estimator", estimator, *(["--structure"] if structure else []),
+            "--seed", str(seed), "--camera", camera, "--twin", twin]
+    if plant_seed is not None:
+        args += ["--plant-seed", str(plant_seed)]
+    for f in faults:
+        args += ["--fault", f]
+    if start:
+        args += ["--start", f"{start:g}"]
+    if duration is not None:
+        args += ["--duration", f"{duration:g}"]
+    if time_scale != 1.0:
+        args += ["--time-scale", f"{time_scale:g}"]
+    args += ["--scale", repr(scale_factor), "--config", str(config_toml)]
+    return shlex.join(args)
 
 
 def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
@@ -53,9 +116,62 @@ def run(
     """Reproduce an earthquake on the simulated shaking table and show how well it tracked."""
     # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
     from shaketable.experiment.config import load_config
-    from shaketable.experiment.output import json_safe, write_run
+    from shaketable.experiment.folders import ResultFolder
+    from shaketable.experiment.output import RUN_FILES
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, TWINS, simulate
+    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, TWINS
+    from shaketable.params import require_seed
+    from shaketable.sensors.faults import parse_fault
+
+    _choice("controller", controller, CONTROLLERS)
+    _choice("estimator", estimator, ESTIMATORS)
+    _choice("camera", camera, CAMERAS)
+    _choice("twin", twin, TWINS)
+    if plant_seed is not None:
+        require_seed("--plant-seed", plant_seed)
+        if twin == "ideal":
+            raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin "
+                              "has none: drop --plant-seed or use --twin realistic")
+    faults = tuple(fault)
+    twin_options = {"twin": twin, "plant_seed": plant_seed,
+                    "faults": [parse_fault(f) for f in faults]}
+    if start < 0:
+        raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
+    if not 0.01 <= time_scale <= 100:
+        raise ConfigError(f"--time-scale {time_scale:g}: expected a factor in [0.01, 100]; "
+                          "give a factor like 2 to play the record twice as fast")
+    require_seed("--seed", seed)
+    cfg = load_config(config)
+    # The results folder is checked (and then locked) before the work, not found wanting
+    # after it.
+    if out is None:
+        out = default_out_dir(motion, controller, estimator, structure, seed, start=start,
+                              duration=duration, scale=scale, time_scale=time_scale,
+                              camera=camera, config=config, twin=twin,
+                              plant_seed=plant_seed, faults=faults)
+    folder = ResultFolder(out, "--out", known=RUN_FILES)
+    prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
+                                 scale=scale, time_scale=time_scale, start_s=start)
+    with folder:
+        try:
+            _run_into(folder, out, prepared, motion, controller, estimator, structure, seed,
+                      duration, start, time_scale, camera, cfg, as_json, plot, twin_options,
+                      faults)
+        except KeyboardInterrupt:
+            # Outside the loop (the loop's own interrupt gives a partial result).
+            raise RunInterruptedError(f"interrupted before the results were written; {folder.path} "
+                              "is unchanged") from None
+
+
+def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, motion: str,
+              controller: str, estimator: str, structure: bool, seed: int,
+              duration: float | None, start: float, time_scale: float, camera: str,
+              cfg: TwinConfig, as_json: bool, plot: bool, twin_options: dict,
+              faults: tuple[str, ...]) -> None:
+    """The run proper, its folder locked: simulate, write the folder whole, report."""
+    from shaketable.experiment.folders import test_pause
+    from shaketable.experiment.output import json_safe, write_run
+    from shaketable.experiment.runner import simulate
     from shaketable.experiment.summary import (
         command_metrics,
         estimation_metrics,
@@ -64,33 +180,8 @@ def run(
     )
     from shaketable.params import to_mapping
 
-    _choice("controller", controller, CONTROLLERS)
-    _choice("estimator", estimator, ESTIMATORS)
-    _choice("camera", camera, CAMERAS)
-    _choice("twin", twin, TWINS)
-    if plant_seed is not None and not 0 <= plant_seed < 2**63:
-        raise ConfigError(f"--plant-seed {plant_seed}: expected a whole number in "
-                          "[0, 2**63 - 1]; give --plant-seed 0, 1, 2, ...")
-    if plant_seed is not None and twin == "ideal":
-        raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin has "
-                          "none: drop --plant-seed or use --twin realistic")
-    if start < 0:
-        raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
-    if not 0.01 <= time_scale <= 100:
-        raise ConfigError(f"--time-scale {time_scale:g}: expected a factor in [0.01, 100]; "
-                          "give a factor like 2 to play the record twice as fast")
-    from shaketable.sensors.faults import parse_fault
-
-    faults = [parse_fault(f) for f in fault]
-    cfg = load_config(config)
-    prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
-                                 scale=scale, time_scale=time_scale, start_s=start)
-    out_dir = out or Path("runs") / (
-        f"{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}-s{seed}"
-    )
     meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
             "binding_limit": prepared.binding_limit}
-    twin_options = {"twin": twin, "plant_seed": plant_seed, "faults": faults}
 
     from shaketable._numba_cache import loop_is_compiled, mark_compiled
     from shaketable.estimators.dispatch import FAMILY_OF
@@ -112,19 +203,20 @@ def run(
             result = simulate(prepared.reference, cfg, controller=controller,
                               estimator=estimator, structure=structure, seed=seed,
                               camera=camera, meta=meta, **twin_options,
-                              progress=lambda k, n: bar.update(task, completed=k))
+                              progress=lambda k, n: (bar.update(task, completed=k),
+                                                     test_pause("loop")))
     else:
         result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
                           structure=structure, seed=seed, camera=camera, meta=meta,
-                          **twin_options)
+                          progress=lambda k, n: test_pause("loop"), **twin_options)
     wall = time.perf_counter() - started
     if result.steps > 0:
         mark_compiled(family)
 
     summary = {
         "motion": prepared.motion, "controller": controller, "estimator": estimator,
-        "structure": structure, "seed": seed, "camera": camera, "twin": twin,
-        "plant_seed": plant_seed, "time_scale": time_scale,
+        "structure": structure, "seed": seed, "camera": camera, "twin": twin_options["twin"],
+        "plant_seed": twin_options["plant_seed"], "time_scale": time_scale,
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
         **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
         **fault_metrics(result, cfg.fault_detection.recover_s),
@@ -132,19 +224,17 @@ def run(
         "steps": result.steps, "steps_planned": result.meta["steps_planned"],
         "wall_time_s": wall, "out_dir": str(out_dir),
     }
+    command = repeat_command(motion, controller, estimator, structure, seed, camera, start,
+                             duration, time_scale, prepared.scale_factor,
+                             folder.path / "config.toml", twin_options["twin"],
+                             twin_options["plant_seed"], faults)
     header = (
         "The full configuration of this run; repeat it with\n"
-        f"  shaketable run --motion {motion} --controller {controller} --estimator {estimator}"
-        f"{' --structure' if structure else ''} --seed {seed} --camera {camera} --twin {twin}"
-        f"{f' --plant-seed {plant_seed}' if plant_seed is not None else ''}"
-        f"{''.join(f' --fault {f}' for f in fault)}"
-        f"{f' --start {start:g}' if start else ''}"
-        f"{f' --duration {duration:g}' if duration is not None else ''}"
-        f"{f' --time-scale {time_scale:g}' if time_scale != 1.0 else ''}"
-        f" --scale {prepared.scale_factor!r} --config config.toml\n"
+        f"  {command}\n"
         f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
     )
-    write_run(result, out_dir, summary, to_mapping(cfg), plot=plot, header=header)
+    folder.write(lambda tmp: write_run(result, tmp, summary, to_mapping(cfg), plot=plot,
+                                       header=header))
 
     if as_json:
         sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
@@ -152,6 +242,9 @@ def run(
         _print_human(summary)
     if result.meta["interrupted"]:
         sys.stderr.write(f"interrupted: partial results kept in {out_dir}\n")
+        raise typer.Exit(130)
+    if folder.interrupted_late:
+        sys.stderr.write(f"interrupted after the results were complete: kept in {out_dir}\n")
         raise typer.Exit(130)
 
 

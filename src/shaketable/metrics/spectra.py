@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from functools import lru_cache
 
 import numpy as np
 from scipy.signal import BadCoefficients, cont2discrete, lfilter, ss2tf
@@ -25,16 +26,25 @@ def pseudo_acceleration_spectrum(
     out = np.empty(len(periods_s))
     for i, period in enumerate(periods_s):
         w = 2.0 * math.pi / period
-        A = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
-        B = np.array([[0.0], [-1.0]])
-        C = np.array([[1.0, 0.0]])
-        with warnings.catch_warnings():
-            # The FOH numerator's leading term is small at 1 kHz; it is exact, not ill-posed.
-            warnings.simplefilter("ignore", BadCoefficients)
-            num, den, _ = cont2discrete(ss2tf(A, B, C, np.zeros((1, 1))), dt_s, method="foh")
-        u = lfilter(np.ravel(num), den, a)
+        num, den = _sdof_filter(float(period), float(dt_s), float(damping))
+        u = lfilter(num, den, a)
         out[i] = w * w * np.max(np.abs(u))
     return out
+
+
+@lru_cache(maxsize=1024)
+def _sdof_filter(period: float, dt_s: float, damping: float) -> tuple[np.ndarray, np.ndarray]:
+    """The oscillator's discrete transfer function; cached, since a campaign asks for the same
+    periods thousands of times and the matrix exponential dominates a short run's metrics."""
+    w = 2.0 * math.pi / period
+    A = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
+    B = np.array([[0.0], [-1.0]])
+    C = np.array([[1.0, 0.0]])
+    with warnings.catch_warnings():
+        # The FOH numerator's leading term is small at 1 kHz; it is exact, not ill-posed.
+        warnings.simplefilter("ignore", BadCoefficients)
+        num, den, _ = cont2discrete(ss2tf(A, B, C, np.zeros((1, 1))), dt_s, method="foh")
+    return np.ravel(num), np.asarray(den)
 
 
 def spectrum_match(

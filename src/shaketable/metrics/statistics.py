@@ -1,0 +1,176 @@
+"""Paired comparisons of configurations with bootstrap confidence intervals.
+
+Two configurations run on the same record, structure, seed and plant draw see the same sensor
+noise and the same plant (common random numbers), so their difference on such a unit is paired
+and the spread of the noise largely cancels. The mean of the paired differences gets a bootstrap
+interval; a configuration pair whose interval covers zero is reported as tied.
+
+When the pairs come from several records, records are the resampling unit (a one-stage cluster
+bootstrap: a record's pairs travel together), because runs of one record are not independent
+draws; with a single record the pairs (seeds, plant draws) are resampled. Intervals are per pair
+of configurations at the stated level, without a correction for the number of pairs compared.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import norm
+
+PAIR_UNITS = ("record", "structure", "seed", "plant_seed")
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A bootstrap confidence interval of a mean."""
+
+    estimate: float
+    low: float
+    high: float
+    n: int  # pairs
+    clusters: int  # resampling units
+    level: float
+    method: str
+
+    @property
+    def resolved(self) -> bool:
+        """A sign can be told: the interval exists and excludes zero."""
+        return math.isfinite(self.low) and (self.low > 0 or self.high < 0)
+
+    def as_dict(self) -> dict[str, float | int | str]:
+        return {"estimate": self.estimate, "low": self.low, "high": self.high, "n": self.n,
+                "clusters": self.clusters, "level": self.level, "method": self.method}
+
+
+def bootstrap_mean(values: Sequence[float] | np.ndarray, clusters: Sequence | None = None, *,
+                   level: float = 0.95, n_boot: int = 4000, seed: int = 0,
+                   method: str = "bca") -> Interval:
+    """Interval of the mean of ``values``, resampling ``clusters`` (default: each value).
+
+    ``method`` is "percentile" or "bca" (bias-corrected and accelerated, Efron 1987; the
+    acceleration from the leave-one-cluster-out jackknife). Fewer than two clusters give no
+    interval (NaN bounds).
+    """
+    if method not in ("percentile", "bca"):
+        raise ValueError(f"method {method!r}: expected 'percentile' or 'bca'")
+    x = np.asarray(values, dtype=float)
+    keep = np.isfinite(x)
+    x = x[keep]
+    ids = np.arange(x.size) if clusters is None else np.asarray(clusters, dtype=object)[keep]
+    _, inverse = np.unique(ids.astype(str), return_inverse=True)
+    k = int(inverse.max()) + 1 if x.size else 0
+    sums = np.bincount(inverse, weights=x, minlength=k)
+    counts = np.bincount(inverse, minlength=k).astype(float)
+    estimate = float(x.mean()) if x.size else math.nan
+    if k < 2:
+        return Interval(estimate, math.nan, math.nan, int(x.size), k, level, method)
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, k, size=(n_boot, k))
+    boot = sums[pick].sum(axis=1) / counts[pick].sum(axis=1)
+    alpha = (1.0 - level) / 2.0
+    if np.ptp(boot) == 0.0:  # every resample equal: no spread to speak of
+        return Interval(estimate, float(boot[0]), float(boot[0]), int(x.size), k, level, method)
+    if method == "percentile":
+        lo, hi = np.quantile(boot, [alpha, 1.0 - alpha])
+        return Interval(estimate, float(lo), float(hi), int(x.size), k, level, method)
+    # BCa: bias from the share of resamples below the estimate, acceleration from the jackknife.
+    share = (np.sum(boot < estimate) + 0.5 * np.sum(boot == estimate)) / n_boot
+    z0 = norm.ppf(np.clip(share, 1.0 / n_boot, 1.0 - 1.0 / n_boot))
+    jack = (sums.sum() - sums) / (counts.sum() - counts)
+    d = jack.mean() - jack
+    den = 6.0 * np.sum(d**2) ** 1.5
+    acc = float(np.sum(d**3) / den) if den > 0 else 0.0
+    qs = []
+    for z in (norm.ppf(alpha), norm.ppf(1.0 - alpha)):
+        qs.append(float(norm.cdf(z0 + (z0 + z) / (1.0 - acc * (z0 + z)))))
+    lo, hi = np.quantile(boot, qs)
+    return Interval(estimate, float(lo), float(hi), int(x.size), k, level, method)
+
+
+@dataclass(frozen=True)
+class PairComparison:
+    """``a`` against ``b`` on one metric: the interval of mean(a - b) over paired units."""
+
+    a: str
+    b: str
+    metric: str
+    interval: Interval
+    lower_is_better: bool = True
+
+    @property
+    def verdict(self) -> str:
+        """"a better", "b better", "tied" (interval covers zero) or "n/a" (no interval)."""
+        iv = self.interval
+        if not math.isfinite(iv.low):
+            return "n/a"
+        if not iv.resolved:
+            return "tied"
+        a_lower = iv.high < 0
+        return "a better" if a_lower == self.lower_is_better else "b better"
+
+    def as_dict(self) -> dict[str, object]:
+        return {"a": self.a, "b": self.b, "metric": self.metric, "verdict": self.verdict,
+                **{f"diff_{k}": v for k, v in self.interval.as_dict().items()}}
+
+
+def paired_differences(rows, metric: str, a: str, b: str, *, config_col: str = "config",
+                       units: Sequence[str] = PAIR_UNITS):
+    """A frame of the units both ``a`` and ``b`` ran, with ``diff`` = a - b and the record.
+
+    ``rows`` is a pandas DataFrame with one row per run; units missing from either side (a
+    failed run) are left out, never imputed.
+    """
+    import pandas as pd
+
+    cols = [u for u in units if u in rows.columns]
+    left = rows[rows[config_col] == a][[*cols, metric]]
+    right = rows[rows[config_col] == b][[*cols, metric]]
+    # NaN plant seeds (the nominal plant) must still match each other.
+    left = left.fillna({c: -1 for c in cols if c == "plant_seed"})
+    right = right.fillna({c: -1 for c in cols if c == "plant_seed"})
+    both = pd.merge(left, right, on=cols, suffixes=("_a", "_b"))
+    both["diff"] = both[f"{metric}_a"] - both[f"{metric}_b"]
+    return both
+
+
+def compare_pair(rows, metric: str, a: str, b: str, *, level: float = 0.95, seed: int = 0,
+                 method: str = "bca", lower_is_better: bool = True,
+                 config_col: str = "config") -> PairComparison:
+    """The paired comparison of ``a`` and ``b``; records are the clusters when there are many."""
+    both = paired_differences(rows, metric, a, b, config_col=config_col)
+    clusters = None
+    if "record" in both.columns and both["record"].nunique() > 1:
+        clusters = both["record"].to_numpy()
+    iv = bootstrap_mean(both["diff"].to_numpy(), clusters, level=level, seed=seed,
+                        method=method)
+    return PairComparison(a, b, metric, iv, lower_is_better)
+
+
+def rank_with_ties(rows, metric: str, configs: Sequence[str], **kw) -> list[list[str]]:
+    """``configs`` best first, in groups: neighbours whose paired interval covers zero share one.
+
+    Ties are judged between neighbours in the order of the means, so a group can hold two
+    configurations that differ from each other but not from the one between them.
+    """
+    means = {c: float(rows.loc[rows[kw.get("config_col", "config")] == c, metric].mean())
+             for c in configs}
+    order = sorted((c for c in configs if math.isfinite(means[c])), key=means.__getitem__)
+    lower = kw.get("lower_is_better", True)
+    if not lower:
+        order.reverse()
+    groups: list[list[str]] = []
+    for c in order:
+        if groups and compare_pair(rows, metric, groups[-1][-1], c, **kw).verdict in (
+                "tied", "n/a"):
+            groups[-1].append(c)
+        else:
+            groups.append([c])
+    return groups
+
+
+def ranking_text(groups: list[list[str]]) -> str:
+    """"A < B ~ C": "<" a resolved step, "~" tied (interval covers zero)."""
+    return " < ".join(" ~ ".join(g) for g in groups)

@@ -1,0 +1,87 @@
+"""The paired bootstrap on synthetic data whose answer is known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from shaketable.metrics.statistics import (
+    bootstrap_mean,
+    compare_pair,
+    rank_with_ties,
+    ranking_text,
+)
+
+
+@pytest.mark.parametrize("method", ["percentile", "bca"])
+def test_interval_covers_the_true_mean_at_about_its_level(method):
+    # 300 samples of 40 normal differences with mean 0.7: a 90 % interval should hold 0.7 in
+    # about 90 % of them (the bootstrap undercovers a little at n = 40).
+    rng = np.random.default_rng(1)
+    hits = 0
+    for i in range(300):
+        d = rng.normal(0.7, 2.0, 40)
+        iv = bootstrap_mean(d, level=0.90, n_boot=1000, seed=i, method=method)
+        hits += iv.low <= 0.7 <= iv.high
+    assert 0.83 <= hits / 300 <= 0.96
+
+
+def test_interval_width_shrinks_like_one_over_root_n():
+    rng = np.random.default_rng(2)
+    w = [np.mean([(lambda iv: iv.high - iv.low)(bootstrap_mean(rng.normal(0, 1, n), seed=s))
+                  for s in range(20)]) for n in (25, 400)]
+    assert 3.0 < w[0] / w[1] < 5.0  # sqrt(400 / 25) = 4
+
+
+def _runs(diff: float, n_seeds: int, records: int = 1, seed: int = 0) -> pd.DataFrame:
+    """Two configurations on shared units: B = A + diff + noise, A varying a lot by unit."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for r in range(records):
+        level = rng.uniform(1, 10)  # records differ far more than the configurations
+        for s in range(n_seeds):
+            base = level + rng.normal(0, 1.0)
+            rows.append({"record": f"r{r}", "structure": False, "seed": s, "plant_seed": None,
+                         "config": "A", "m": base})
+            rows.append({"record": f"r{r}", "structure": False, "seed": s, "plant_seed": None,
+                         "config": "B", "m": base + diff + rng.normal(0, 0.05)})
+    return pd.DataFrame(rows)
+
+
+def test_a_known_difference_is_found_with_its_sign():
+    cmp = compare_pair(_runs(0.3, 20), "m", "A", "B")
+    assert cmp.verdict == "a better"  # A is lower by 0.3
+    assert cmp.interval.low <= -0.3 <= cmp.interval.high
+    assert cmp.interval.high < 0
+
+
+def test_zero_difference_is_tied():
+    cmp = compare_pair(_runs(0.0, 20), "m", "A", "B")
+    assert cmp.verdict == "tied"
+    assert cmp.interval.low < 0 < cmp.interval.high
+
+
+def test_pairing_matters_the_unpaired_spread_would_hide_it():
+    # Unit-to-unit spread (sd 1) dwarfs the difference (0.1); pairing removes it.
+    runs = _runs(0.1, 10)
+    assert compare_pair(runs, "m", "A", "B").verdict == "a better"
+
+
+def test_records_are_the_resampling_unit():
+    cmp = compare_pair(_runs(0.2, 3, records=8), "m", "A", "B")
+    assert cmp.interval.clusters == 8 and cmp.interval.n == 24
+
+
+def test_one_seed_gives_no_interval():
+    cmp = compare_pair(_runs(0.3, 1), "m", "A", "B")
+    assert cmp.verdict == "n/a"
+
+
+def test_ranking_groups_ties():
+    a = _runs(0.0, 20)
+    c = a[a.config == "B"].assign(config="C")
+    c["m"] = c["m"] + 1.0
+    groups = rank_with_ties(pd.concat([a, c]), "m", ["C", "B", "A"])
+    assert len(groups) == 2 and set(groups[0]) == {"A", "B"} and groups[1] == ["C"]
+    assert ranking_text(groups).endswith("< C")

@@ -1,0 +1,176 @@
+"""The client side of a campaign on Dask distributed.
+
+Runs already in the store are skipped before any cluster starts (a finished campaign reruns in
+a moment). The rest are submitted record by record: the client prepares a record once, scatters
+it to every worker (broadcast, so a dying worker does not take the only copy with it) and
+submits that record's runs; each result is written to the store the moment it arrives.
+
+A worker that dies has its runs rescheduled by the scheduler on the others; a run whose workers
+die ``ALLOWED_FAILURES + 1`` times (a run that kills its worker) ends as a recorded failure.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from shaketable.campaign.runs import RunSpec
+from shaketable.campaign.store import ResultStore
+from shaketable.errors import ConfigError
+
+ALLOWED_FAILURES = 3  # dask's own default; set explicitly for the LocalCluster
+
+Progress = Callable[[int, int, int], None]  # (finished, failed, to run)
+
+
+@dataclass
+class Outcome:
+    runs_total: int
+    runs_run: int = 0
+    runs_skipped: int = 0
+    failures: int = 0
+    interrupted: bool = False
+    wall_time_s: float = 0.0
+    workers: int = 0
+    errors: list[str] = field(default_factory=list)
+
+
+def open_client(scheduler: str | None, workers: int) -> tuple[Any, Any]:
+    """A client of the cluster at ``scheduler``, or of a new LocalCluster of ``workers``
+    single-threaded processes (the loop is serial; threads would only contend for the GIL)."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(
+                f"--scheduler {scheduler!r}: no Dask scheduler answered ({exc}); start one with "
+                "'dask scheduler' and give its tcp://HOST:PORT, or omit --scheduler"
+            ) from None
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, worker_dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def pending_runs(runs: list[RunSpec], store: ResultStore) -> list[RunSpec]:
+    """The runs not yet in the store, each key once, in definition order."""
+    done = store.done_keys()
+    seen: set[str] = set()
+    out = []
+    for r in runs:
+        if r.key not in done and r.key not in seen:
+            seen.add(r.key)
+            out.append(r)
+    return out
+
+
+def execute(runs: list[RunSpec], store: ResultStore, *, scheduler: str | None = None,
+            workers: int = 1, progress: Progress | None = None) -> Outcome:
+    """Run what is missing from ``store``; every result or failure is written as it comes."""
+    from shaketable.campaign.references import prepare
+    from shaketable.campaign.task import config_columns, run_task
+
+    store.create()
+    keys = {r.key for r in runs}
+    todo = pending_runs(runs, store)
+    outcome = Outcome(runs_total=len(keys), runs_skipped=len(keys) - len(todo))
+    if not todo:
+        return outcome
+    started = time.perf_counter()
+    client, cluster = open_client(scheduler, workers)
+    futures: dict[Any, RunSpec] = {}
+    finished = 0
+
+    def report() -> None:
+        if progress is not None:
+            progress(finished, outcome.failures, len(todo))
+
+    def fail(spec: RunSpec, error: str, detail: str = "") -> None:
+        store.write_failure(spec.key, config_columns(spec), error, detail)
+        outcome.failures += 1
+        if len(outcome.errors) < 5:
+            outcome.errors.append(f"{spec.record} {spec.config} seed {spec.seed}: {error}")
+
+    try:
+        from distributed import as_completed
+
+        outcome.workers = len(client.scheduler_info().get("workers", {}))
+        report()
+        collected = as_completed()
+        groups: dict[tuple, list[RunSpec]] = {}
+        for r in todo:
+            groups.setdefault(r.reference_key, []).append(r)
+        configs: dict[str | None, Any] = {}
+        for group in groups.values():
+            first = group[0]
+            try:
+                if first.config_path not in configs:
+                    from shaketable.experiment.config import load_config
+
+                    configs[first.config_path] = client.scatter(
+                        load_config(first.config_path), broadcast=True)
+                ref = client.scatter(prepare(first, _local_config(first.config_path)),
+                                     broadcast=True)
+            except Exception as exc:  # an unreadable or unplayable record fails its runs
+                for spec in group:
+                    fail(spec, f"{type(exc).__name__}: {exc}")
+                    finished += 1
+                report()
+                continue
+            for spec in group:
+                fut = client.submit(run_task, spec, ref, configs[first.config_path],
+                                    key=f"shaketable-run-{spec.key}", pure=False)
+                futures[fut] = spec
+                collected.add(fut)
+            finished += _drain(collected, futures, store, fail, block=False)
+            report()
+        while futures:
+            finished += _drain(collected, futures, store, fail, block=True)
+            report()
+    except KeyboardInterrupt:
+        outcome.interrupted = True
+        client.cancel(list(futures))
+    finally:
+        outcome.runs_run = finished - outcome.failures
+        outcome.wall_time_s = time.perf_counter() - started
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return outcome
+
+
+_configs_local: dict[str | None, Any] = {}
+
+
+def _local_config(path: str | None):
+    from shaketable.experiment.config import load_config
+
+    if path not in _configs_local:
+        _configs_local[path] = load_config(path)
+    return _configs_local[path]
+
+
+def _drain(collected, futures: dict[Any, RunSpec], store: ResultStore, fail, *, block: bool
+           ) -> int:
+    """Write every finished run (waiting for at least one when ``block``); how many."""
+    batch = collected.next_batch(block=block)
+    for fut in batch:
+        spec = futures.pop(fut)
+        try:
+            out = fut.result()
+        except Exception as exc:  # the scheduler gave up (KilledWorker) or lost its data
+            fail(spec, f"{type(exc).__name__}: {exc}")
+        else:
+            if "error" in out:
+                fail(spec, out["error"], out.get("traceback", ""))
+            else:
+                store.write_result(out["row"], out.get("signals"))
+        fut.release()
+    return len(batch)

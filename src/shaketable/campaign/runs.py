@@ -1,0 +1,109 @@
+"""The runs of a campaign, each a plain picklable record with a deterministic key.
+
+The key is a hash of everything that decides a run's outcome: the record's identity (a built-in
+name, or the hash of a file's bytes, so a moved file keeps its runs and an edited one does not),
+controller, estimator, structure, seed, plant draw, duration, scale, the filters' start, the
+twin options and the hash of the whole twin configuration. Display names (the record's key,
+the configuration's name) are not part of it, so renaming reruns nothing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from shaketable.campaign.definition import CampaignDefinition
+
+KEY_VERSION = 1  # bump when the meaning of a field changes, so old results are not reused
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    record: str  # display key of the record
+    motion: str  # built-in name or file path, as loaded
+    motion_id: str  # "builtin:<name>" or "sha1:<hash of the file>"
+    structure: bool
+    config: str  # display name, e.g. "FSMC+AUKF"
+    controller: str
+    estimator: str
+    seed: int
+    duration_s: float | None
+    scale: float | None
+    r0_factor: float
+    q0_factor: float
+    config_digest: str
+    plant_seed: int | None = None
+    config_path: str | None = None
+    twin_options: dict[str, Any] = field(default_factory=dict)
+    keep_signals: bool = False  # an output choice, not part of the key
+
+    @property
+    def key(self) -> str:
+        ident = {"v": KEY_VERSION, "motion": self.motion_id, "structure": self.structure,
+                 "controller": self.controller, "estimator": self.estimator,
+                 "seed": self.seed, "plant_seed": self.plant_seed,
+                 "duration_s": self.duration_s, "scale": self.scale,
+                 "r0_factor": self.r0_factor, "q0_factor": self.q0_factor,
+                 "config": self.config_digest, "twin": self.twin_options}
+        blob = json.dumps(ident, sort_keys=True, separators=(",", ":"), default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:24]
+
+    @property
+    def reference_key(self) -> tuple:
+        """Runs sharing this share one prepared reference (the scale fits with the structure,
+        so the bare and structure runs of a record play the same motion)."""
+        return (self.motion_id, self.duration_s, self.scale, self.config_digest)
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@lru_cache(maxsize=256)
+def motion_identity(motion: str) -> str:
+    p = Path(motion).expanduser()
+    if p.is_file():
+        return "sha1:" + hashlib.sha1(p.read_bytes()).hexdigest()
+    return f"builtin:{motion.lower()}"
+
+
+def record_key(motion: str) -> str:
+    p = Path(motion)
+    text = p.stem if p.suffix else motion
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-") or "record"
+
+
+def config_digest(config_path: str | None) -> str:
+    """Hash of the complete twin configuration (defaults merged with the file)."""
+    from shaketable.experiment.config import load_config
+    from shaketable.params import to_mapping
+
+    blob = json.dumps(to_mapping(load_config(config_path)), sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def expand(defn: CampaignDefinition) -> list[RunSpec]:
+    """Every run of the definition: record x structure x configuration x plant draw x seed."""
+    digest = config_digest(defn.config_path)
+    draws = [None] if defn.plant_draws is None else list(range(defn.plant_draws))
+    runs = []
+    for motion in defn.records:
+        ident, key = motion_identity(motion), record_key(motion)
+        for structure in defn.structures:
+            for conf in defn.configurations:
+                for plant_seed in draws:
+                    for seed in range(defn.seeds):
+                        runs.append(RunSpec(
+                            record=key, motion=motion, motion_id=ident, structure=structure,
+                            config=conf.name, controller=conf.controller,
+                            estimator=conf.estimator, seed=seed, duration_s=defn.duration_s,
+                            scale=defn.scale, r0_factor=defn.r0_factor,
+                            q0_factor=defn.q0_factor, config_digest=digest,
+                            plant_seed=plant_seed, config_path=defn.config_path,
+                            twin_options=dict(defn.twin_options),
+                            keep_signals=defn.signals))
+    return runs

@@ -1,0 +1,102 @@
+"""The results store of a campaign folder.
+
+    <campaign>/results/<run_key>.parquet   one row per finished run: configuration + metrics
+    <campaign>/failures/<run_key>.json     a run that raised: its configuration and the error
+    <campaign>/signals/<run_key>.npz       the figure signals of a run, only when asked for
+
+A Parquet file cannot be appended to, so each run is its own small file, written to a hidden
+temporary name and renamed into place: a reader never sees half a file, an interrupt loses
+nothing finished, and a run written twice (a retry after a worker died) replaces itself, so
+every run is in the store exactly once. The files are read together as one dataset.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+class ResultStore:
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        self.results_dir = self.root / "results"
+        self.failures_dir = self.root / "failures"
+        self.signals_dir = self.root / "signals"
+
+    def create(self) -> ResultStore:
+        for d in (self.results_dir, self.failures_dir):
+            d.mkdir(parents=True, exist_ok=True)
+        return self
+
+    def done_keys(self) -> set[str]:
+        """Keys of the runs already in the store (results only; failures are retried)."""
+        if not self.results_dir.is_dir():
+            return set()
+        return {p.stem for p in self.results_dir.glob("*.parquet")}
+
+    def write_result(self, row: dict[str, Any], signals: dict[str, np.ndarray] | None = None
+                     ) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        key = row["run_key"]
+        if signals is not None:  # before the row, so a stored row implies its signals
+            self.signals_dir.mkdir(parents=True, exist_ok=True)
+
+            def save(path: Path) -> None:
+                with open(path, "wb") as f:
+                    np.savez_compressed(f, **signals)
+
+            _atomic_write(self.signals_dir / f"{key}.npz", save)
+        table = pa.Table.from_pylist([row])
+        _atomic_write(self.results_dir / f"{key}.parquet", lambda p: pq.write_table(table, p))
+        (self.failures_dir / f"{key}.json").unlink(missing_ok=True)
+
+    def write_failure(self, key: str, config: dict[str, Any], error: str, detail: str = ""
+                      ) -> None:
+        import datetime as dt
+
+        record = {"run_key": key, "error": error, "detail": detail,
+                  "failed_utc": dt.datetime.now(dt.UTC).isoformat(), "config": config}
+        _atomic_write(self.failures_dir / f"{key}.json",
+                      lambda p: p.write_text(json.dumps(record, indent=1, default=str) + "\n"))
+
+    def failures(self) -> list[dict[str, Any]]:
+        if not self.failures_dir.is_dir():
+            return []
+        return [json.loads(p.read_text()) for p in sorted(self.failures_dir.glob("*.json"))]
+
+    def read(self, keys: set[str] | None = None):
+        """The stored runs (all, or those in ``keys``) as one pandas DataFrame."""
+        import pandas as pd
+        import pyarrow as pa
+        import pyarrow.dataset as ds
+        import pyarrow.parquet as pq
+
+        files = sorted(self.results_dir.glob("*.parquet")) if self.results_dir.is_dir() else []
+        if keys is not None:
+            files = [f for f in files if f.stem in keys]
+        if not files:
+            return pd.DataFrame()
+        # Runs differ in columns (no estimator, no estimation metrics): one unified schema.
+        schema = pa.unify_schemas([pq.read_schema(f) for f in files],
+                                  promote_options="permissive")
+        return ds.dataset([str(f) for f in files], schema=schema, format="parquet").to_table(
+        ).to_pandas()
+
+    def signals(self, key: str) -> dict[str, np.ndarray] | None:
+        path = self.signals_dir / f"{key}.npz"
+        if not path.is_file():
+            return None
+        with np.load(path) as data:
+            return {k: data[k] for k in data.files}

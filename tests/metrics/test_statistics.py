@@ -85,3 +85,10 @@ def test_ranking_groups_ties():
     groups = rank_with_ties(pd.concat([a, c]), "m", ["C", "B", "A"])
     assert len(groups) == 2 and set(groups[0]) == {"A", "B"} and groups[1] == ["C"]
     assert ranking_text(groups).endswith("< C")
+
+
+def test_few_records_are_strata_many_are_clusters():
+    few = compare_pair(_runs(0.2, 6, records=2), "m", "A", "B")
+    many = compare_pair(_runs(0.2, 3, records=10), "m", "A", "B")
+    assert few.interval.clusters == 12 and many.interval.clusters == 10
+    assert few.interval.low <= -0.2 <= few.interval.high

@@ -16,6 +16,7 @@ except ImportError:  # pragma: no cover - depends on the installed typer
     from click import exceptions as _click_exceptions
 
 from shaketable.cli import bench as bench_cli
+from shaketable.cli import campaign as campaign_cli
 from shaketable.cli import compare as compare_cli
 from shaketable.cli import motions as motions_cli
 from shaketable.cli import run as run_cli
@@ -40,6 +41,7 @@ app = typer.Typer(
 )
 app.command("run")(run_cli.run)
 app.command("compare")(compare_cli.compare)
+app.command("campaign")(campaign_cli.campaign)
 app.command("warmup")(warmup_cli.warmup)
 app.command("bench")(bench_cli.bench)
 app.add_typer(motions_cli.app, name="motions")

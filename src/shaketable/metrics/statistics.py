@@ -5,9 +5,11 @@ noise and the same plant (common random numbers), so their difference on such a 
 and the spread of the noise largely cancels. The mean of the paired differences gets a bootstrap
 interval; a configuration pair whose interval covers zero is reported as tied.
 
-When the pairs come from several records, records are the resampling unit (a one-stage cluster
-bootstrap: a record's pairs travel together), because runs of one record are not independent
-draws; with a single record the pairs (seeds, plant draws) are resampled. Intervals are per pair
+When the pairs come from many records (a suite), records are the resampling unit (a one-stage
+cluster bootstrap: a record's pairs travel together), because runs of one record are not
+independent draws and the suite stands for a population of records; with a few records the
+pairs (seeds, plant draws) are resampled within each record, and the interval speaks of those
+records only. Intervals are per pair
 of configurations at the stated level, without a correction for the number of pairs compared.
 """
 
@@ -21,6 +23,9 @@ import numpy as np
 from scipy.stats import norm
 
 PAIR_UNITS = ("record", "structure", "seed", "plant_seed")
+# Below this many records a record-level bootstrap has too few units to mean anything (two
+# records give two distinct resamples); the records are then taken as fixed.
+MIN_RECORD_CLUSTERS = 8
 
 
 @dataclass(frozen=True)
@@ -46,13 +51,15 @@ class Interval:
 
 
 def bootstrap_mean(values: Sequence[float] | np.ndarray, clusters: Sequence | None = None, *,
-                   level: float = 0.95, n_boot: int = 4000, seed: int = 0,
-                   method: str = "bca") -> Interval:
-    """Interval of the mean of ``values``, resampling ``clusters`` (default: each value).
+                   strata: Sequence | None = None, level: float = 0.95, n_boot: int = 4000,
+                   seed: int = 0, method: str = "bca") -> Interval:
+    """Interval of the mean of ``values``.
 
-    ``method`` is "percentile" or "bca" (bias-corrected and accelerated, Efron 1987; the
-    acceleration from the leave-one-cluster-out jackknife). Fewer than two clusters give no
-    interval (NaN bounds).
+    Resampling units are the ``clusters`` (a cluster's values travel together) or, by default,
+    each value; with ``strata`` the units are resampled within each stratum, keeping its size
+    (inference conditional on the strata, e.g. on a handful of fixed records). ``method`` is
+    "percentile" or "bca" (bias-corrected and accelerated, Efron 1987, the acceleration from
+    the leave-one-unit-out jackknife). Fewer than two units give no interval (NaN bounds).
     """
     if method not in ("percentile", "bca"):
         raise ValueError(f"method {method!r}: expected 'percentile' or 'bca'")
@@ -60,16 +67,28 @@ def bootstrap_mean(values: Sequence[float] | np.ndarray, clusters: Sequence | No
     keep = np.isfinite(x)
     x = x[keep]
     ids = np.arange(x.size) if clusters is None else np.asarray(clusters, dtype=object)[keep]
-    _, inverse = np.unique(ids.astype(str), return_inverse=True)
-    k = int(inverse.max()) + 1 if x.size else 0
-    sums = np.bincount(inverse, weights=x, minlength=k)
-    counts = np.bincount(inverse, minlength=k).astype(float)
+    _, unit = np.unique(ids.astype(str), return_inverse=True)
+    k = int(unit.max()) + 1 if x.size else 0
+    sums = np.bincount(unit, weights=x, minlength=k)
+    counts = np.bincount(unit, minlength=k).astype(float)
     estimate = float(x.mean()) if x.size else math.nan
     if k < 2:
         return Interval(estimate, math.nan, math.nan, int(x.size), k, level, method)
     rng = np.random.default_rng(seed)
-    pick = rng.integers(0, k, size=(n_boot, k))
-    boot = sums[pick].sum(axis=1) / counts[pick].sum(axis=1)
+    if strata is None:
+        groups = [np.arange(k)]
+    else:
+        st = np.asarray(strata, dtype=object)[keep].astype(str)
+        unit_stratum = np.empty(k, dtype=object)
+        unit_stratum[unit] = st
+        groups = [np.flatnonzero(unit_stratum == g) for g in np.unique(unit_stratum)]
+    tot_s = np.zeros(n_boot)
+    tot_n = np.zeros(n_boot)
+    for g in groups:
+        pick = g[rng.integers(0, g.size, size=(n_boot, g.size))]
+        tot_s += sums[pick].sum(axis=1)
+        tot_n += counts[pick].sum(axis=1)
+    boot = tot_s / tot_n
     alpha = (1.0 - level) / 2.0
     if np.ptp(boot) == 0.0:  # every resample equal: no spread to speak of
         return Interval(estimate, float(boot[0]), float(boot[0]), int(x.size), k, level, method)
@@ -88,6 +107,15 @@ def bootstrap_mean(values: Sequence[float] | np.ndarray, clusters: Sequence | No
         qs.append(float(norm.cdf(z0 + (z0 + z) / (1.0 - acc * (z0 + z)))))
     lo, hi = np.quantile(boot, qs)
     return Interval(estimate, float(lo), float(hi), int(x.size), k, level, method)
+
+
+def resampling(records: np.ndarray) -> dict[str, np.ndarray | None]:
+    """How to resample runs of these records: as whole records when there are enough of them
+    to stand for a population of records, else the runs within each (fixed) record."""
+    n = len(set(records.tolist()))
+    if n >= MIN_RECORD_CLUSTERS:
+        return {"clusters": records, "strata": None}
+    return {"clusters": None, "strata": records if n > 1 else None}
 
 
 @dataclass(frozen=True)
@@ -141,11 +169,8 @@ def compare_pair(rows, metric: str, a: str, b: str, *, level: float = 0.95, seed
                  config_col: str = "config") -> PairComparison:
     """The paired comparison of ``a`` and ``b``; records are the clusters when there are many."""
     both = paired_differences(rows, metric, a, b, config_col=config_col)
-    clusters = None
-    if "record" in both.columns and both["record"].nunique() > 1:
-        clusters = both["record"].to_numpy()
-    iv = bootstrap_mean(both["diff"].to_numpy(), clusters, level=level, seed=seed,
-                        method=method)
+    how = resampling(both["record"].to_numpy()) if "record" in both.columns else {}
+    iv = bootstrap_mean(both["diff"].to_numpy(), **how, level=level, seed=seed, method=method)
     return PairComparison(a, b, metric, iv, lower_is_better)
 
 

@@ -1,0 +1,148 @@
+"""The campaign report: per-configuration tables with bootstrap intervals, paired differences,
+rankings with ties, the controller x estimator grid of a factorial, and the summary figure.
+
+Intervals of a configuration's mean resample records (each record's runs together) when there
+are several records, else runs; differences are paired over record, structure, seed and plant
+draw (metrics/statistics.py).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from shaketable.experiment.output import json_safe
+from shaketable.metrics.statistics import (
+    MIN_RECORD_CLUSTERS,
+    bootstrap_mean,
+    compare_pair,
+    rank_with_ties,
+    ranking_text,
+    resampling,
+)
+
+# (column, label, lower is better)
+TABLE_METRICS = (
+    ("rmse_displacement_mm", "RMSE d (mm)", True),
+    ("rmse_velocity_mm_s", "RMSE v (mm/s)", True),
+    ("rmse_acceleration_m_s2", "RMSE a (m/s²)", True),
+    ("nrmse_acceleration_pct", "NRMSE a (%)", True),
+    ("spectrum_within_10pct_pct", "PSa in ±10 % (%)", False),
+)
+PAIR_METRICS = ("rmse_displacement_mm", "rmse_acceleration_m_s2", "nrmse_acceleration_pct")
+FIGURE_METRICS = [("nrmse_displacement_pct", "NRMSE displacement (%)"),
+                  ("nrmse_velocity_pct", "NRMSE velocity (%)"),
+                  ("nrmse_acceleration_pct", "NRMSE acceleration (%)")]
+
+
+def _g(v: float, digits: int = 3) -> str:
+    return "n/a" if v is None or not math.isfinite(v) else f"{v:.{digits}g}"
+
+
+def _ci(iv) -> str:
+    if not math.isfinite(iv.low):
+        return f"{_g(iv.estimate)} [n/a]"
+    return f"{_g(iv.estimate)} [{_g(iv.low)}, {_g(iv.high)}]"
+
+
+def _mean_interval(df, key: str, level: float):
+    return bootstrap_mean(df[key].to_numpy(float), **resampling(df["record"].to_numpy()),
+                          level=level)
+
+
+def config_table(df, configs: list[str], level: float) -> tuple[str, list[dict[str, Any]]]:
+    head = " | ".join(label for _, label, _ in TABLE_METRICS)
+    lines = [f"| configuration | runs | safety stops | {head} |",
+             "|---|---|---|" + "---|" * len(TABLE_METRICS)]
+    rows = []
+    for c in configs:
+        sel = df[df["config"] == c]
+        if sel.empty:
+            continue
+        stops = int((sel["safety_stop"].fillna("") != "").sum())
+        cells, row = [], {"config": c, "runs": len(sel), "safety_stops": stops}
+        for key, _, _ in TABLE_METRICS:
+            iv = _mean_interval(sel, key, level)
+            cells.append(_ci(iv))
+            row[key] = iv.as_dict()
+        rows.append(row)
+        lines.append(f"| {c} | {len(sel)} | {stops} | " + " | ".join(cells) + " |")
+    return "\n".join(lines), rows
+
+
+def pair_table(df, configs: list[str], level: float) -> tuple[str, list[dict[str, Any]]]:
+    lines = ["| metric | A | B | mean A - B [CI] | pairs | verdict |", "|---|---|---|---|---|---|"]
+    rows = []
+    for key in PAIR_METRICS:
+        for a, b in itertools.combinations(configs, 2):
+            cmp = compare_pair(df, key, a, b, level=level)
+            iv = cmp.interval
+            if iv.n == 0:
+                continue
+            verdict = {"a better": f"{a} lower", "b better": f"{b} lower",
+                       "tied": "tied (interval covers 0)", "n/a": "n/a (too few pairs)"}
+            lines.append(f"| {key} | {a} | {b} | {_ci(iv)} | {iv.n} | {verdict[cmp.verdict]} |")
+            rows.append(cmp.as_dict())
+    return "\n".join(lines), rows
+
+
+def factorial_grid(df, key: str) -> str | None:
+    ctrls = list(dict.fromkeys(df["controller"]))
+    ests = list(dict.fromkeys(df["estimator"]))
+    # Only where effects separate: an estimator seen with two controllers and vice versa.
+    pairs = set(zip(df["controller"], df["estimator"], strict=True))
+    if not (any(sum((c, e) in pairs for c in ctrls) > 1 for e in ests)
+            and any(sum((c, e) in pairs for e in ests) > 1 for c in ctrls)):
+        return None
+    lines = ["| controller \\ estimator | " + " | ".join(ests) + " |",
+             "|---|" + "---|" * len(ests)]
+    for c in ctrls:
+        cells = []
+        for e in ests:
+            v = df.loc[(df["controller"] == c) & (df["estimator"] == e), key]
+            cells.append(_g(float(v.mean())) if len(v) else "-")
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_campaign_report(df, configs: list[str], out_dir: Path, *, title: str,
+                          description: list[str], level: float = 0.95) -> dict[str, Any]:
+    """report.md, summary.json and errors-by-configuration.png in ``out_dir``."""
+    from shaketable.report.campaign_figure import error_distributions
+
+    configs = [c for c in configs if c in set(df["config"])]
+    md = [f"# {title}", "", *description, "",
+          f"Values are means over runs with {100 * level:.0f} % bootstrap intervals (BCa; "
+          f"records resampled as wholes when there are at least {MIN_RECORD_CLUSTERS}, else "
+          "runs within each record). Differences are paired over "
+          "record, structure, seed and plant draw; a pair is tied when its interval covers 0. "
+          "Intervals are per pair, not corrected for the number of pairs.", ""]
+    summary: dict[str, Any] = {"level": level, "cases": []}
+    for structure in sorted(set(df["structure"])):
+        case = df[df["structure"] == structure]
+        label = "with the test structure" if structure else "bare table"
+        table, rows = config_table(case, configs, level)
+        pairs, pair_rows = pair_table(case, configs, level)
+        rankings = {key: ranking_text(rank_with_ties(case, key, configs, lower_is_better=low))
+                    for key, _, low in TABLE_METRICS}
+        md += [f"## Configurations, {label}", "", table, "",
+               "### Rankings, best first (~: tied)", "",
+               *(f"- {k}: {v}" for k, v in rankings.items()), "",
+               "### Paired differences", "", pairs, ""]
+        grid = factorial_grid(case, "nrmse_acceleration_pct")
+        if grid:
+            md += ["### Controller x estimator: mean NRMSE of acceleration (%)", "", grid, ""]
+        fig = error_distributions(
+            case, configs, FIGURE_METRICS,
+            out_dir / f"errors-by-configuration-{'structure' if structure else 'bare'}.png",
+            f"Tracking error per run, {label} ({case['record'].nunique()} records)")
+        md += [f"![Error distributions per configuration, {label}]({fig.name})", ""]
+        summary["cases"].append({"structure": bool(structure), "configs": rows,
+                                 "pairs": pair_rows, "rankings": rankings})
+    (out_dir / "report.md").write_text("\n".join(md))
+    (out_dir / "summary.json").write_text(json.dumps(json_safe(summary), indent=1) + "\n")
+    return summary
+

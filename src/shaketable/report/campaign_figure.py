@@ -1,0 +1,35 @@
+"""The campaign's summary figure: the distribution of each error over runs, per configuration."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+
+def error_distributions(df, configs: list[str], metrics: list[tuple[str, str]], path: Path,
+                        title: str) -> Path:
+    """Violins (the shape) with box plots inside (median, quartiles), one panel per metric."""
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 4.6), squeeze=False)
+    for ax, (key, label) in zip(axes[0], metrics, strict=True):
+        data = [df.loc[df["config"] == c, key].dropna().to_numpy(float) for c in configs]
+        pos = [i + 1 for i, d in enumerate(data) if d.size]
+        shown = [d for d in data if d.size]
+        if shown:
+            if all(np.ptp(d) > 0 for d in shown):
+                ax.violinplot(shown, positions=pos, showextrema=False)
+            ax.boxplot(shown, positions=pos, widths=0.25, showfliers=True,
+                       flierprops={"markersize": 3})
+        ax.set_xticks(range(1, len(configs) + 1), configs, rotation=35, ha="right")
+        ax.set_ylabel(label)
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,139 @@
+"""The campaign on a real Dask cluster on loopback: a worker killed mid-way loses no run, none is
+stored twice, and a rerun does no work."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("distributed")
+pq = pytest.importorskip("pyarrow.parquet")
+
+import shaketable  # noqa: E402
+
+SRC = str(Path(shaketable.__file__).resolve().parents[1])
+RECORDS = ["kobe", "northridge-mul009"]
+CONFIGS = ["PID+NONE", "FSMC+EKF"]
+SEEDS = 8
+N_RUNS = len(RECORDS) * len(CONFIGS) * SEEDS
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([SRC, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return env
+
+
+def _poll(condition, timeout_s: float, what: str, interval_s: float = 0.05):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(interval_s)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+def _port_open(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+@pytest.fixture
+def cluster():
+    """A `dask scheduler` and two single-threaded `dask worker` processes without nannies (so
+    killing a worker kills it, rather than having its nanny restart it)."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+         "--port", str(port), "--no-dashboard"],
+        env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True)]
+    try:
+        _poll(lambda: _port_open(port), 60, "the scheduler")
+        workers = [subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+             "--no-nanny", "--no-dashboard", "--host", "127.0.0.1", "--name", f"w{i}"],
+            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            start_new_session=True) for i in range(2)]
+        procs += workers
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address, workers
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.kill()
+            p.wait(timeout=30)
+
+
+def _busy_worker(address: str) -> int:
+    """The index of a worker that holds runs right now (the one to kill)."""
+    from distributed import Client
+
+    with Client(address, timeout="30s") as client:
+        names = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
+        busy = _poll(lambda: [names[a] for a, keys in client.processing().items() if keys],
+                     30, "a worker holding runs", interval_s=0.01)
+    return int(str(busy[0]).removeprefix("w"))
+
+
+def _campaign(tmp_path: Path, address: str) -> subprocess.Popen:
+    definition = tmp_path / "study.toml"
+    definition.write_text(
+        "[campaign]\n"
+        f"records = {json.dumps(RECORDS)}\n"
+        f"configs = {json.dumps([c.lower() for c in CONFIGS])}\n"
+        f"seeds = {SEEDS}\nduration_s = 6.0\n")
+    return subprocess.Popen(
+        [sys.executable, "-m", "shaketable.cli.main", "campaign", str(definition),
+         "--out", str(tmp_path / "study"), "--scheduler", address, "--json", "--no-report"],
+        env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_a_killed_worker_loses_no_run_and_a_rerun_does_nothing(tmp_path, cluster):
+    address, workers = cluster
+    results = tmp_path / "study" / "results"
+    proc = _campaign(tmp_path, address)
+    # As soon as the first run is stored, kill a worker that holds runs (others are queued).
+    _poll(lambda: (results.is_dir() and any(results.glob("*.parquet")))
+          or proc.poll() is not None, 120, "the first stored run", interval_s=0.02)
+    stored_at_kill = len(list(results.glob("*.parquet")))
+    victim = _busy_worker(address)
+    os.killpg(workers[victim].pid, signal.SIGKILL)
+    out, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    assert 0 < stored_at_kill < N_RUNS, "the worker must die mid-way for the test to mean much"
+    summary = json.loads(out)
+    assert summary["runs_total"] == N_RUNS and summary["failures"] == 0
+    assert summary["runs_run"] == N_RUNS and summary["runs_skipped"] == 0
+
+    table = pq.ParquetDataset(summary["store"]).read().to_pandas()
+    assert len(table) == N_RUNS and table["run_key"].is_unique
+    cases = set(zip(table["record"], table["config"], table["seed"], strict=True))
+    assert cases == {(r, c, s) for r in RECORDS for c in CONFIGS for s in range(SEEDS)}
+    assert table["rmse_displacement_mm"].gt(0).all()
+
+    again = _campaign(tmp_path, address)
+    out, err = again.communicate(timeout=120)
+    assert again.returncode == 0, err
+    summary = json.loads(out)
+    assert summary["runs_run"] == 0 and summary["runs_skipped"] == N_RUNS
+    assert len(list(results.glob("*.parquet"))) == N_RUNS

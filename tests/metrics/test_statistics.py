@@ -73,8 +73,9 @@ def test_records_are_the_resampling_unit():
     assert cmp.interval.clusters == 8 and cmp.interval.n == 24
 
 
-def test_one_seed_gives_no_interval():
-    cmp = compare_pair(_runs(0.3, 1), "m", "A", "B")
+@pytest.mark.parametrize("seeds", [1, 2])
+def test_one_or_two_seeds_give_no_interval(seeds):
+    cmp = compare_pair(_runs(0.3, seeds), "m", "A", "B")
     assert cmp.verdict == "n/a"
 
 

@@ -1,4 +1,6 @@
-"""The paper's comparison: build the jobs of a scenario, run them, measure costs, report."""
+"""The paper's comparison as one campaign: the scenario's runs on the campaign engine (Dask, the
+Parquet store in the report folder, so a rerun skips what is done), then costs and the report.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +8,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from shaketable.experiment.campaign import Job, fit_scale, resolve_records, run_jobs
+from shaketable.campaign.runs import RunSpec, config_digest, motion_identity
+from shaketable.experiment.campaign import resolve_records
 from shaketable.experiment.scenarios import Scenario, paper_tables
+from shaketable.report.compare import METRIC_KEYS
 
 
 def chattering_config_name(controller: str, estimator: str) -> str:
@@ -15,28 +19,59 @@ def chattering_config_name(controller: str, estimator: str) -> str:
     return f"{controller.upper()}+{estimator.upper()}"
 
 
-def build_jobs(sc: Scenario, resolved: list, scales: dict[str, tuple[float, str]],
-               seeds: int, duration_s: float) -> list[Job]:
-    jobs: list[Job] = []
-    for spec, motion, _ in resolved:
-        if not motion:
-            continue
-        scale = scales[spec.key][0]
+def build_runs(sc: Scenario, used: list, seeds: int, duration_s: float) -> list[RunSpec]:
+    """Record x structure x configuration x seed, and Table 6's SMC runs; seed 0 keeps its
+    signals for the figures. The scale fits each record with the structure (references.py)."""
+    digest = config_digest(None)
+    common = {"duration_s": duration_s, "scale": None, "r0_factor": sc.r0_factor,
+              "q0_factor": sc.q0_factor, "config_digest": digest}
+    runs: list[RunSpec] = []
+    for spec, motion, _ in used:
+        ident = motion_identity(motion)
         for structure in (False, True):
             for cfg in sc.configs:
                 for seed in range(seeds):
-                    jobs.append(Job(spec.key, motion, structure, cfg.name, cfg.controller,
-                                    cfg.estimator, seed, duration_s, scale, sc.r0_factor,
-                                    sc.q0_factor, keep_signals=(seed == 0)))
+                    runs.append(RunSpec(spec.key, motion, ident, structure, cfg.name,
+                                        cfg.controller, cfg.estimator, seed,
+                                        keep_signals=(seed == 0), **common))
         if spec.key == sc.chattering_record:
             # Table 6: the SMCs with the same estimator as the FSMC they are compared with.
             for ctrl in sc.chattering_controllers:
                 name = chattering_config_name(ctrl, sc.chattering_estimator)
                 for seed in range(seeds):
-                    jobs.append(Job(spec.key, motion, False, name, ctrl,
-                                    sc.chattering_estimator, seed, duration_s, scale,
-                                    sc.r0_factor, sc.q0_factor))
-    return jobs
+                    runs.append(RunSpec(spec.key, motion, ident, False, name, ctrl,
+                                        sc.chattering_estimator, seed, **common))
+    return runs
+
+
+def stored_results(store, runs: list[RunSpec]) -> list[dict[str, Any]]:
+    """The stored rows of ``runs`` in the shape the report reads (job, metrics, spectrum...)."""
+    df = store.read({r.key for r in runs})
+    by_key = {row["run_key"]: row for row in df.to_dict("records")} if len(df) else {}
+    out = []
+    for r in runs:
+        row = by_key.get(r.key)
+        if row is None:  # failed: listed in the notes
+            continue
+        res: dict[str, Any] = {
+            # The names of this scenario (a run shared with another campaign keeps its own).
+            "job": {"record": r.record, "motion": r.motion, "structure": r.structure,
+                    "config": r.config, "controller": r.controller, "estimator": r.estimator,
+                    "seed": r.seed, "duration_s": r.duration_s,
+                    "scale": float(row["scale_factor"])},
+            "metrics": {k: row.get(k) for k in METRIC_KEYS},
+            "spectrum": {k: list(row[k]) for k in ("periods_s", "psa_reference_m_s2",
+                                                   "psa_achieved_m_s2")},
+            "safety_stop": row.get("safety_stop") or None,
+            "binding_limit": str(row["binding_limit"]),
+            "steps": int(row["steps"]), "wall_time_s": float(row["wall_time_s"]),
+            "wall_per_step_us": float(row["wall_per_step_us"]),
+        }
+        sig = store.signals(r.key) if r.keep_signals else None
+        if sig is not None:
+            res["signals"] = sig
+        out.append(res)
+    return out
 
 
 def measure_costs(sc: Scenario, duration_s: float = 5.0) -> dict[str, float]:
@@ -56,7 +91,10 @@ def measure_costs(sc: Scenario, duration_s: float = 5.0) -> dict[str, float]:
 
 def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
                    duration_s: float | None, n_procs: int, out_dir: Path,
-                   progress: Callable[[int, int, str], None] | None) -> dict[str, Any]:
+                   progress: Callable[[int, int, str], None] | None,
+                   scheduler: str | None = None) -> dict[str, Any]:
+    from shaketable.campaign.engine import execute
+    from shaketable.campaign.store import ResultStore
     from shaketable.report.compare import build_report
 
     seeds = seeds or sc.seeds
@@ -66,32 +104,40 @@ def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
     if records_dir is None:
         notes.append("no --records folder given: the paper's PEER records were not used "
                      "(give --records ../shared/motions)")
-    used = [(s, m, n) for s, m, n in resolved if m]
     # The same record may stand in for two (both fall back to the built-in Kobe): run it once.
     seen: set[str] = set()
     unique = []
-    for s, m, n in used:
-        if m not in seen:
+    for s, m, n in resolved:
+        if m and m not in seen:
             seen.add(m)
             unique.append((s, m, n))
-    scales = {s.key: fit_scale(m, duration_s) for s, m, _ in unique}
-    jobs = build_jobs(sc, unique, scales, seeds, duration_s)
-    done = 0
-
-    def on_done(_r: dict[str, Any]) -> None:
-        nonlocal done
-        done += 1
-        if progress:
-            progress(done, len(jobs), "runs")
-
+    runs = build_runs(sc, unique, seeds, duration_s)
+    store = ResultStore(out_dir)
+    bar = None if progress is None else (lambda done, _failed, total: progress(done, total,
+                                                                              "runs"))
+    outcome = execute(runs, store, scheduler=scheduler, workers=n_procs, progress=bar)
+    if outcome.interrupted:
+        raise KeyboardInterrupt
+    if outcome.runs_skipped:
+        notes.append(f"{outcome.runs_skipped} of {outcome.runs_total} runs were already in "
+                     f"{store.results_dir} and were reused")
+    failed = [f for f in store.failures() if f["run_key"] in {r.key for r in runs}]
+    if failed:
+        notes.append(f"{len(failed)} runs failed and are missing from the tables (errors in "
+                     f"{store.failures_dir}); first: {failed[0]['error']}")
+    results = stored_results(store, runs)
+    scales: dict[str, tuple[float, str]] = {}
+    for res in results:  # the factor and binding limit each record was played at
+        scales.setdefault(res["job"]["record"], (res["job"]["scale"], res["binding_limit"]))
     if progress:
-        progress(0, len(jobs), "runs")
-    results = run_jobs(jobs, n_procs, on_done)
-    if progress:
-        progress(len(jobs), len(jobs), "costs")
+        progress(len(runs), len(runs), "costs")
     costs = measure_costs(sc)
-    summary = build_report(sc, results, scales, costs, notes, paper_tables(), out_dir,
-                           seeds=seeds, duration_s=duration_s,
+    summary = build_report(sc, results, scales, costs, notes, paper_tables(),
+                           out_dir, seeds=seeds, duration_s=duration_s,
                            records={s.key: m for s, m, _ in unique})
-    summary["runs"] = len(jobs)
+    summary["runs"] = len(runs)
+    summary["outcome"] = {"runs_total": outcome.runs_total, "runs_run": outcome.runs_run,
+                          "runs_skipped": outcome.runs_skipped, "failures": outcome.failures,
+                          "store": str(store.results_dir)}
     return summary
+

@@ -26,6 +26,9 @@ PAIR_UNITS = ("record", "structure", "seed", "plant_seed")
 # Below this many records a record-level bootstrap has too few units to mean anything (two
 # records give two distinct resamples); the records are then taken as fixed.
 MIN_RECORD_CLUSTERS = 8
+# Two units resample to three distinct means only: no interval worth the name. Even at ten the
+# bootstrap undercovers a little (it ignores the t-distribution's wider tails).
+MIN_UNITS = 3
 
 
 @dataclass(frozen=True)
@@ -59,7 +62,8 @@ def bootstrap_mean(values: Sequence[float] | np.ndarray, clusters: Sequence | No
     each value; with ``strata`` the units are resampled within each stratum, keeping its size
     (inference conditional on the strata, e.g. on a handful of fixed records). ``method`` is
     "percentile" or "bca" (bias-corrected and accelerated, Efron 1987, the acceleration from
-    the leave-one-unit-out jackknife). Fewer than two units give no interval (NaN bounds).
+    the leave-one-unit-out jackknife). Fewer than MIN_UNITS units give no interval (NaN
+    bounds).
     """
     if method not in ("percentile", "bca"):
         raise ValueError(f"method {method!r}: expected 'percentile' or 'bca'")
@@ -72,7 +76,7 @@ def bootstrap_mean(values: Sequence[float] | np.ndarray, clusters: Sequence | No
     sums = np.bincount(unit, weights=x, minlength=k)
     counts = np.bincount(unit, minlength=k).astype(float)
     estimate = float(x.mean()) if x.size else math.nan
-    if k < 2:
+    if k < MIN_UNITS:
         return Interval(estimate, math.nan, math.nan, int(x.size), k, level, method)
     rng = np.random.default_rng(seed)
     if strata is None:

@@ -166,21 +166,64 @@ def write_outputs(out_dir: Path, md: str, results_json: dict[str, Any]) -> dict[
     return paths
 
 
-def _ranking(rows: list[dict[str, Any]], record: str, structure: bool, key: str
-             ) -> list[str]:
-    sel = [r for r in rows if r["motion"] == record and r["structure"] == structure
-           and r[key] is not None and not r["config"].startswith("SMC")]
-    return [r["config"] for r in sorted(sel, key=lambda r: r[key])]
+def seed_frame(results: list[dict[str, Any]]):
+    """One row per run (record, structure, config, seed and the metrics) for the statistics."""
+    import pandas as pd
+
+    return pd.DataFrame([{"record": r["job"]["record"], "structure": r["job"]["structure"],
+                          "config": r["job"]["config"], "seed": r["job"]["seed"],
+                          **{k: r["metrics"].get(k) for k in METRIC_KEYS}} for r in results])
 
 
-def _paper_ranking(paper: dict[str, Any], record: str, structure: bool, idx: int) -> list[str]:
+def _paper_order(paper: dict[str, Any], record: str, structure: bool, idx: int) -> dict[str, float]:
     vals = paper.get("table5" if structure else "table4", {}).get(record, {})
-    return [k for k, _ in sorted(vals.items(), key=lambda kv: kv[1][idx])]
+    return {k: v[idx] for k, v in vals.items()}
+
+
+def ranking_statement(case_df, key: str, configs: list[str], paper_vals: dict[str, float]
+                      ) -> str:
+    """Our ranking with ties (paired bootstrap over seeds) against the paper's, judged pair by
+    pair: a pair agrees when our interval excludes 0 on the paper's side, differs when it
+    excludes 0 on the other side, and is unresolved when it covers 0."""
+    from shaketable.metrics.statistics import compare_pair, rank_with_ties, ranking_text
+
+    ours = ranking_text(rank_with_ties(case_df, key, configs))
+    both = [c for c in configs if c in paper_vals]
+    theirs = " < ".join(sorted(both, key=paper_vals.__getitem__))
+    agree, differ, tied = [], [], []
+    for i, a in enumerate(both):
+        for b in both[i + 1:]:
+            if paper_vals[a] == paper_vals[b]:
+                continue
+            verdict = compare_pair(case_df, key, a, b).verdict
+            paper_a_better = paper_vals[a] < paper_vals[b]
+            if verdict in ("tied", "n/a"):
+                tied.append(f"{a} ~ {b}")
+            elif (verdict == "a better") == paper_a_better:
+                agree.append(f"{a}/{b}")
+            else:
+                differ.append(f"{a}/{b}")
+    if not both:
+        verdict_text = "no paper values to compare"
+    elif differ:
+        verdict_text = (f"differs: {', '.join(differ)} in the opposite order with an interval "
+                        "excluding 0")
+    elif tied:
+        verdict_text = (f"agrees where resolved ({len(agree)} pairs); not resolved (interval "
+                        f"covers 0): {', '.join(tied)}")
+    else:
+        verdict_text = f"agrees (all {len(agree)} pairs resolved)"
+    return f"ours {ours}; paper {theirs or 'n/a'} - {verdict_text}"
 
 
 def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str, Any],
-              costs: dict[str, float]) -> list[str]:
-    """Plain statements of where the regenerated results agree with the paper and where not."""
+              costs: dict[str, float], results: list[dict[str, Any]] | None = None
+              ) -> list[str]:
+    """Plain statements of where the regenerated results agree with the paper and where not,
+    judged on 95 % paired bootstrap intervals over seeds ("~": tied, the interval covers 0)."""
+    from shaketable.metrics.statistics import compare_pair
+
+    df = seed_frame(results or [])
     lines = []
     quantities = (("rmse_displacement_mm", 0, "displacement"),
                   ("rmse_velocity_mm_s", 1, "velocity"),
@@ -188,24 +231,31 @@ def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str,
     for record in dict.fromkeys(r["motion"] for r in rows):
         for structure in (False, True):
             case = f"{record}, {'with structure' if structure else 'bare'}"
+            sel = df[(df["record"] == record) & (df["structure"] == structure)] if len(df) \
+                else df
+            configs = [c for c in dict.fromkeys(sel["config"]) if not c.startswith("SMC")] \
+                if len(sel) else []
+            if not configs:
+                continue
             for key, idx, label in quantities:
-                ours = _ranking(rows, record, structure, key)
-                theirs = [c for c in _paper_ranking(paper, record, structure, idx) if c in ours]
-                if not ours:
-                    continue
-                same = ours == theirs
-                lines.append(f"- {case}, {label} RMSE ranking (best first): ours "
-                             f"{' < '.join(ours)}; paper {' < '.join(theirs) or 'n/a'} - "
-                             f"{'agrees' if same else 'differs'}.")
+                text = ranking_statement(sel, key, configs,
+                                         _paper_order(paper, record, structure, idx))
+                lines.append(f"- {case}, {label} RMSE ranking (best first): {text}.")
             by = {r["config"]: r for r in rows if r["motion"] == record
                   and r["structure"] == structure}
             if "PID" in by and "FSMC+AUKF" in by and by["PID"]["rmse_acceleration_m_s2"]:
                 p = by["PID"]["rmse_acceleration_m_s2"]
-                a = by["FSMC+AUKF"]["rmse_acceleration_m_s2"]
-                change = 100 * (a / p - 1)
+                cmp = compare_pair(sel, "rmse_acceleration_m_s2", "FSMC+AUKF", "PID")
+                iv = cmp.interval
+                change = 100 * iv.estimate / p
+                ci = (f"95 % CI {100 * iv.low / p:+.0f} to {100 * iv.high / p:+.0f} %"
+                      if np.isfinite(iv.low) else "no interval with one seed")
+                word = {"a better": "a resolved difference", "b better": "a resolved difference",
+                        "tied": "tied: the interval covers 0", "n/a": "not resolved"}
                 lines.append(f"- {case}: FSMC+AUKF acceleration RMSE is "
                              f"{abs(change):.0f} % {'lower' if change < 0 else 'higher'} than "
-                             "PID's (the paper: 45-60 % lower).")
+                             f"PID's ({ci} of PID's, paired over seeds, {word[cmp.verdict]}; "
+                             "the paper: 45-60 % lower).")
     if chat.get("reduction_pct") is not None:
         lines.append(f"- Chattering (Table 6): FSMC {chat['fsmc']:.3g} against "
                      f"{chat['smc_config']} {chat['smc']:.3g} {chat['unit']} RMS over 10-15 s, "
@@ -275,7 +325,7 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
                           f"{paper.get('table7', {}).get(name, '-')} |")
     scale_lines = [f"- {k}: {records[k]} scaled by {f:.4g} (binding limit: {b})"
                    for k, (f, b) in scales.items()]
-    statements = agreement(rows, paper, chat, costs)
+    statements = agreement(rows, paper, chat, costs, results)
     md = "\n".join([
         "# shaketable: the paper's evaluation, regenerated",
         "",
@@ -314,6 +364,10 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
         *cost_lines,
         "",
         "## Where the results agree with the paper and where not",
+        "",
+        "Rankings and differences are judged on 95 % paired bootstrap intervals over seeds "
+        "(BCa; metrics/statistics.py): \"~\" marks a tie, where the interval of the paired "
+        "difference covers 0, so the seeds cannot tell the two apart.",
         "",
         *statements,
         "",

@@ -201,7 +201,8 @@ def build(settings: dict[str, Any]) -> CampaignDefinition:
     if structure not in STRUCTURES:
         raise ConfigError(f"structure {structure!r}: expected one of {', '.join(STRUCTURES)}")
     defn = CampaignDefinition(
-        records=records, configurations=configs, seeds=int(settings.get("seeds") or 3),
+        records=records, configurations=configs,
+        seeds=3 if settings.get("seeds") is None else int(settings["seeds"]),
         plant_draws=(None if settings.get("plant_draws") is None
                      else int(settings["plant_draws"])),
         duration_s=(None if settings.get("duration_s") is None

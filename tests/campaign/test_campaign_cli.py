@@ -1,0 +1,137 @@
+"""``shaketable campaign`` on a local cluster: the JSON contract, the store, resume, failures
+kept, the report, and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+
+from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS, simulate
+
+
+def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "shaketable.cli.main", "campaign", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _record(path, freq_hz: float = 1.5, seconds: float = 4.0) -> None:
+    """A two-column record (time s, acceleration g): a tapered sine."""
+    t = np.arange(0, seconds, 0.01)
+    a = 0.05 * np.sin(2 * np.pi * freq_hz * t) * np.sin(np.pi * t / seconds) ** 2
+    path.write_text("\n".join(f"{ti:.3f} {ai:.6e}" for ti, ai in zip(t, a, strict=True)))
+
+
+def test_campaign_stores_every_run_resumes_and_keeps_failures(tmp_path):
+    recs = tmp_path / "records"
+    recs.mkdir()
+    _record(recs / "slow.txt", 1.0)
+    _record(recs / "fast.txt", 2.5)
+    (recs / "broken.txt").write_text("0 0\n0.01 abc\n")  # unreadable: its runs must fail
+    out = tmp_path / "camp"
+    args = ["--records", str(recs), "--configs", "pid+none,fsmc+ekf", "--seeds", "3",
+            "--workers", "1", "--out", str(out), "--json"]
+    p = _cli(*args)
+    assert p.returncode == 1, p.stderr  # failures make the exit code non-zero
+    s = json.loads(p.stdout)
+    assert set(s) >= {"runs_total", "runs_run", "runs_skipped", "failures", "store"}
+    assert s["runs_total"] == 18 and s["runs_run"] == 12 and s["failures"] == 6
+    assert "broken" in p.stderr
+    failures = list((out / "failures").glob("*.json"))
+    assert len(failures) == 6
+    first = json.loads(failures[0].read_text())
+    assert first["config"]["record"] == "broken" and first["error"]
+
+    import pyarrow.parquet as pq
+
+    table = pq.ParquetDataset(s["store"]).read().to_pandas()
+    assert len(table) == 12 and table["run_key"].is_unique
+    assert set(table["config"]) == {"PID+NONE", "FSMC+EKF"}
+    for col in ("record", "controller", "estimator", "structure", "seed", "duration_s",
+                "scale_factor", "twin_options", "config_digest", "rmse_acceleration_m_s2",
+                "est_rmse_displacement_mm", "command_rms", "safety_stop"):
+        assert col in table.columns, col
+    assert table["rmse_acceleration_m_s2"].gt(0).all()
+
+    md = (out / "report.md").read_text()
+    assert "Paired differences" in md and "FSMC+EKF" in md
+    assert (out / "errors-by-configuration-bare.png").stat().st_size > 1000
+
+    (recs / "broken.txt").unlink()  # the rerun retries nothing that is done
+    p = _cli(*args)
+    assert p.returncode == 0, p.stderr
+    s = json.loads(p.stdout)
+    assert s["runs_total"] == 12 and s["runs_run"] == 0 and s["runs_skipped"] == 12
+
+
+def test_factorial_expands_every_controller_with_every_estimator():
+    from shaketable.campaign.definition import build
+    from shaketable.campaign.runs import expand
+
+    defn = build({"records": ["kobe"], "factorial": True, "seeds": 2, "duration_s": 2.0})
+    runs = expand(defn)
+    assert {(r.controller, r.estimator) for r in runs} == {
+        (c, e) for c in CONTROLLERS for e in ESTIMATORS}
+    assert len(runs) == len(CONTROLLERS) * len(ESTIMATORS) * 2
+    assert len({r.key for r in runs}) == len(runs)
+
+
+def test_run_keys_are_deterministic_and_ignore_display_names():
+    from dataclasses import replace
+
+    from shaketable.campaign.definition import build
+    from shaketable.campaign.runs import expand
+
+    settings = {"records": ["kobe"], "configs": "pid,fsmc+aukf", "seeds": 2, "duration_s": 3.0}
+    a, b = expand(build(settings)), expand(build(settings))
+    assert [r.key for r in a] == [r.key for r in b]
+    r = a[0]
+    assert replace(r, config="renamed", record="x", keep_signals=True).key == r.key
+    for change in ({"seed": 9}, {"duration_s": 4.0}, {"structure": True},
+                   {"config_digest": "other"}, {"twin_options": {"twin": "ideal"}}):
+        assert replace(r, **change).key != r.key, change
+
+
+def test_store_writes_a_run_once_even_when_written_twice(tmp_path):
+    from shaketable.campaign.store import ResultStore
+
+    store = ResultStore(tmp_path).create()
+    store.write_result({"run_key": "k1", "config": "A", "m": 1.0, "safety_stop": ""})
+    store.write_result({"run_key": "k1", "config": "A", "m": 1.0, "safety_stop": ""})
+    store.write_result({"run_key": "k2", "config": "B", "extra": [1.0, 2.0]})
+    df = store.read()
+    assert sorted(df["run_key"]) == ["k1", "k2"] and "extra" in df.columns
+    assert store.done_keys() == {"k1", "k2"}
+
+
+_HAS_PLANT_SEED = "plant_seed" in inspect.signature(simulate).parameters
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["--suite", "fema-nearfield"], "fema-nearfield"),
+    (["--suite", "fema-farfield", "--configs", "pid+kalman"], "pid+kalman"),
+    (["--suite", "fema-farfield", "--seeds", "0"], "seeds = 0"),
+    (["--suite", "fema-farfield", "--workers", "0"], "--workers 0"),
+    (["--records", "/nonexistent/records"], "/nonexistent/records"),
+    (["--configs", "pid"], "--records DIR or --suite NAME"),
+    (["--suite", "fema-farfield", "--structure", "upside-down"], "upside-down"),
+    (["--suite", "fema-farfield", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
+     "--workers"),
+])
+def test_bad_input_is_one_line(args, needle, tmp_path):
+    p = _cli(*args, "--out", str(tmp_path / "o"), timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.startswith("error: ") and len(p.stderr.splitlines()) == 1, p.stderr
+    assert needle in p.stderr
+
+
+@pytest.mark.skipif(_HAS_PLANT_SEED, reason="the twin draws plants: --plant-draws is valid")
+def test_plant_draws_before_the_twin_has_them(tmp_path):
+    p = _cli("--suite", "fema-farfield", "--plant-draws", "2", "--out", str(tmp_path / "o"))
+    assert p.returncode == 2 and "plant_seed" in p.stderr and len(p.stderr.splitlines()) == 1

@@ -9,7 +9,7 @@ the runner knows it.
 from __future__ import annotations
 
 import inspect
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -216,6 +216,3 @@ def build(settings: dict[str, Any]) -> CampaignDefinition:
         signals=bool(settings.get("signals", False)), source=source)
     return check(defn)
 
-
-def with_records(defn: CampaignDefinition, records: tuple[str, ...]) -> CampaignDefinition:
-    return replace(defn, records=records)

@@ -117,7 +117,11 @@ def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
                                                                               "runs"))
     outcome = execute(runs, store, scheduler=scheduler, workers=n_procs, progress=bar)
     if outcome.interrupted:
-        raise KeyboardInterrupt
+        import sys
+
+        sys.stderr.write(f"interrupted: {outcome.runs_run} finished runs are kept in "
+                         f"{store.results_dir}; rerun the same command to continue\n")
+        raise SystemExit(130)
     if outcome.runs_skipped:
         notes.append(f"{outcome.runs_skipped} of {outcome.runs_total} runs were already in "
                      f"{store.results_dir} and were reused")

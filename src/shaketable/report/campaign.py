@@ -73,11 +73,26 @@ def config_table(df, configs: list[str], level: float) -> tuple[str, list[dict[s
     return "\n".join(lines), rows
 
 
+def pairs_to_compare(df, configs: list[str]) -> tuple[list[tuple[str, str]], tuple[str, ...]]:
+    """Every pair, or for a large factorial the pairs differing in one factor only (the
+    controller's effect at a fixed estimator, the estimator's at a fixed controller) on the
+    main metric, which keeps the table readable and the effects apart."""
+    pairs = list(itertools.combinations(configs, 2))
+    if len(configs) <= 8:
+        return pairs, PAIR_METRICS
+    parts = {c: df.loc[df["config"] == c, ["controller", "estimator"]].iloc[0].tolist()
+             for c in configs}
+    one = [(a, b) for a, b in pairs
+           if (parts[a][0] == parts[b][0]) != (parts[a][1] == parts[b][1])]
+    return one, ("nrmse_acceleration_pct",)
+
+
 def pair_table(df, configs: list[str], level: float) -> tuple[str, list[dict[str, Any]]]:
     lines = ["| metric | A | B | mean A - B [CI] | pairs | verdict |", "|---|---|---|---|---|---|"]
     rows = []
-    for key in PAIR_METRICS:
-        for a, b in itertools.combinations(configs, 2):
+    pairs, metrics = pairs_to_compare(df, configs)
+    for key in metrics:
+        for a, b in pairs:
             cmp = compare_pair(df, key, a, b, level=level)
             iv = cmp.interval
             if iv.n == 0:

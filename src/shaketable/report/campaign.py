@@ -88,7 +88,8 @@ def pairs_to_compare(df, configs: list[str]) -> tuple[list[tuple[str, str]], tup
 
 
 def pair_table(df, configs: list[str], level: float) -> tuple[str, list[dict[str, Any]]]:
-    lines = ["| metric | A | B | mean A - B [CI] | pairs | verdict |", "|---|---|---|---|---|---|"]
+    lines = ["| metric | A | B | mean A - B [CI] | A - B, % of B's mean [CI] | pairs | verdict |",
+             "|---|---|---|---|---|---|---|"]
     rows = []
     pairs, metrics = pairs_to_compare(df, configs)
     for key in metrics:
@@ -99,8 +100,12 @@ def pair_table(df, configs: list[str], level: float) -> tuple[str, list[dict[str
                 continue
             verdict = {"a better": f"{a} lower", "b better": f"{b} lower",
                        "tied": "tied (interval covers 0)", "n/a": "n/a (too few pairs)"}
-            lines.append(f"| {key} | {a} | {b} | {_ci(iv)} | {iv.n} | {verdict[cmp.verdict]} |")
-            rows.append(cmp.as_dict())
+            ref = float(df.loc[df["config"] == b, key].mean())
+            rel = (f"{100 * iv.estimate / ref:+.1f} [{100 * iv.low / ref:+.1f}, "
+                   f"{100 * iv.high / ref:+.1f}]" if ref and math.isfinite(iv.low) else "n/a")
+            lines.append(f"| {key} | {a} | {b} | {_ci(iv)} | {rel} | {iv.n} | "
+                         f"{verdict[cmp.verdict]} |")
+            rows.append({**cmp.as_dict(), "mean_b": ref})
     return "\n".join(lines), rows
 
 

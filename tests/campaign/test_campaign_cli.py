@@ -135,3 +135,34 @@ def test_bad_input_is_one_line(args, needle, tmp_path):
 def test_plant_draws_before_the_twin_has_them(tmp_path):
     p = _cli("--suite", "fema-farfield", "--plant-draws", "2", "--out", str(tmp_path / "o"))
     assert p.returncode == 2 and "plant_seed" in p.stderr and len(p.stderr.splitlines()) == 1
+
+
+def test_plant_draws_and_twin_options_reach_a_simulate_that_takes_them(monkeypatch):
+    """Once simulate() gains plant_seed and twin, the campaign passes them (checked here with a
+    stand-in of that signature wrapping today's simulate)."""
+    import shaketable.experiment.runner as runner
+    from shaketable.campaign.definition import build
+    from shaketable.campaign.references import prepare
+    from shaketable.campaign.runs import expand
+    from shaketable.campaign.task import run_task
+    from shaketable.experiment.config import load_config
+
+    seen = []
+    real = runner.simulate
+
+    def simulate(reference, cfg, *, plant_seed=None, twin="realistic", **kw):
+        seen.append((plant_seed, twin))
+        return real(reference, cfg, **kw)
+
+    monkeypatch.setattr(runner, "simulate", simulate)
+    defn = build({"records": ["kobe"], "configs": "pid", "seeds": 1, "duration_s": 2.0,
+                  "plant_draws": 2, "twin": {"twin": "ideal"}})
+    runs = expand(defn)
+    assert [r.plant_seed for r in runs] == [0, 1] and runs[0].key != runs[1].key
+    cfg = load_config()
+    ref = prepare(runs[0], cfg)
+    rows = [run_task(r, ref, cfg) for r in runs]
+    assert all("row" in r for r in rows), rows
+    assert seen == [(0, "ideal"), (1, "ideal")]
+    assert [r["row"]["plant_seed"] for r in rows] == [0, 1]
+    assert json.loads(rows[0]["row"]["twin_options"]) == {"twin": "ideal"}

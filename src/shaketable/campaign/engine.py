@@ -107,17 +107,18 @@ def execute(runs: list[RunSpec], store: ResultStore, *, scheduler: str | None = 
         groups: dict[tuple, list[RunSpec]] = {}
         for r in todo:
             groups.setdefault(r.reference_key, []).append(r)
-        configs: dict[str | None, Any] = {}
+        from shaketable.experiment.config import load_config
+
+        local: dict[str | None, Any] = {}  # twin configurations, loaded once each
+        configs: dict[str | None, Any] = {}  # ... and their futures on the workers
         for group in groups.values():
             first = group[0]
             try:
                 if first.config_path not in configs:
-                    from shaketable.experiment.config import load_config
-
-                    configs[first.config_path] = client.scatter(
-                        load_config(first.config_path), broadcast=True)
-                ref = client.scatter(prepare(first, _local_config(first.config_path)),
-                                     broadcast=True)
+                    local[first.config_path] = load_config(first.config_path)
+                    configs[first.config_path] = client.scatter(local[first.config_path],
+                                                                broadcast=True)
+                ref = client.scatter(prepare(first, local[first.config_path]), broadcast=True)
             except Exception as exc:  # an unreadable or unplayable record fails its runs
                 for spec in group:
                     fail(spec, f"{type(exc).__name__}: {exc}")
@@ -144,17 +145,6 @@ def execute(runs: list[RunSpec], store: ResultStore, *, scheduler: str | None = 
         if cluster is not None:
             cluster.close()
     return outcome
-
-
-_configs_local: dict[str | None, Any] = {}
-
-
-def _local_config(path: str | None):
-    from shaketable.experiment.config import load_config
-
-    if path not in _configs_local:
-        _configs_local[path] = load_config(path)
-    return _configs_local[path]
 
 
 def _drain(collected, futures: dict[Any, RunSpec], store: ResultStore, fail, *, block: bool

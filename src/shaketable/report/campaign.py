@@ -109,9 +109,10 @@ def pair_table(df, configs: list[str], level: float) -> tuple[str, list[dict[str
     return "\n".join(lines), rows
 
 
-def factorial_grid(df, key: str) -> str | None:
-    ctrls = list(dict.fromkeys(df["controller"]))
-    ests = list(dict.fromkeys(df["estimator"]))
+def factorial_grid(df, key: str, configs: list[str]) -> str | None:
+    first = {c: df.loc[df["config"] == c].iloc[0] for c in configs}  # in the definition's order
+    ctrls = list(dict.fromkeys(r["controller"] for r in first.values()))
+    ests = list(dict.fromkeys(r["estimator"] for r in first.values()))
     # Only where effects separate: an estimator seen with two controllers and vice versa.
     pairs = set(zip(df["controller"], df["estimator"], strict=True))
     if not (any(sum((c, e) in pairs for c in ctrls) > 1 for e in ests)
@@ -152,7 +153,8 @@ def write_campaign_report(df, configs: list[str], out_dir: Path, *, title: str,
                "### Rankings, best first (~: tied)", "",
                *(f"- {k}: {v}" for k, v in rankings.items()), "",
                "### Paired differences", "", pairs, ""]
-        grid = factorial_grid(case, "nrmse_acceleration_pct")
+        grid = factorial_grid(case, "nrmse_acceleration_pct",
+                              [c for c in configs if c in set(case["config"])])
         if grid:
             md += ["### Controller x estimator: mean NRMSE of acceleration (%)", "", grid, ""]
         fig = error_distributions(

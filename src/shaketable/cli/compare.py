@@ -20,6 +20,7 @@ def compare(
                                           help="Seconds of each record (default 30)."),
     jobs: int | None = typer.Option(None, "--jobs", help="Processes (default: all cores)."),
     scenario: Path | None = typer.Option(None, "--scenario", help="Scenario TOML to use."),
+    twin: str = typer.Option("realistic", "--twin", help="realistic or ideal."),
     out: Path = typer.Option(Path("runs/compare"), "--out", help="Report folder."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
@@ -35,6 +36,10 @@ def compare(
         raise ConfigError(f"--duration {duration}: expected a positive number of seconds")
     if jobs is not None and jobs < 1:
         raise ConfigError(f"--jobs {jobs}: expected at least 1 process")
+    from shaketable.experiment.runner import TWINS
+
+    if twin not in TWINS:
+        raise ConfigError(f"--twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
     _check_records(records, sc)
     from shaketable.experiment.folders import ResultFolder
 
@@ -44,7 +49,7 @@ def compare(
         sys.stderr.write(_NO_RECORDS.format(", ".join(s.peer_file for s in sc.records)))
     with folder:
         tmp = folder.begin()
-        summary = _run(sc, records, seeds, duration, n_jobs, tmp)
+        summary = _run(sc, records, seeds, duration, n_jobs, tmp, twin)
         folder.commit()
     # The report was written in the temporary folder, now moved to ``out``.
     summary["report"] = str(folder.path / Path(summary["report"]).relative_to(tmp))
@@ -79,7 +84,7 @@ def _check_records(records: Path | None, sc) -> None:
 
 
 def _run(sc, records: Path | None, seeds: int | None, duration: float | None, n_jobs: int,
-         out: Path) -> dict:
+         out: Path, twin: str = "realistic") -> dict:
     from shaketable.experiment.comparison import run_comparison
 
     progress_cb = None
@@ -106,10 +111,10 @@ def _run(sc, records: Path | None, seeds: int | None, duration: float | None, n_
 
             summary = run_comparison(sc, records_dir=records, seeds=seeds,
                                      duration_s=duration, n_procs=n_jobs, out_dir=out,
-                                     progress=progress_cb)
+                                     progress=progress_cb, twin=twin)
     else:
         summary = run_comparison(sc, records_dir=records, seeds=seeds, duration_s=duration,
-                                 n_procs=n_jobs, out_dir=out, progress=None)
+                                 n_procs=n_jobs, out_dir=out, progress=None, twin=twin)
     return summary
 
 

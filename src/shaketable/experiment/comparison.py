@@ -19,12 +19,14 @@ def chattering_config_name(controller: str, estimator: str) -> str:
     return f"{controller.upper()}+{estimator.upper()}"
 
 
-def build_runs(sc: Scenario, used: list, seeds: int, duration_s: float) -> list[RunSpec]:
+def build_runs(sc: Scenario, used: list, seeds: int, duration_s: float,
+               twin: str = "realistic") -> list[RunSpec]:
     """Record x structure x configuration x seed, and Table 6's SMC runs; seed 0 keeps its
     signals for the figures. The scale fits each record with the structure (references.py)."""
     digest = config_digest(None)
     common = {"duration_s": duration_s, "scale": None, "r0_factor": sc.r0_factor,
-              "q0_factor": sc.q0_factor, "config_digest": digest}
+              "q0_factor": sc.q0_factor, "config_digest": digest,
+              "twin_options": {"twin": twin}}
     runs: list[RunSpec] = []
     for spec, motion, _ in used:
         ident = motion_identity(motion)
@@ -92,7 +94,7 @@ def measure_costs(sc: Scenario, duration_s: float = 5.0) -> dict[str, float]:
 def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
                    duration_s: float | None, n_procs: int, out_dir: Path,
                    progress: Callable[[int, int, str], None] | None,
-                   scheduler: str | None = None) -> dict[str, Any]:
+                   scheduler: str | None = None, twin: str = "realistic") -> dict[str, Any]:
     from shaketable.campaign.engine import execute
     from shaketable.campaign.store import ResultStore
     from shaketable.report.compare import build_report
@@ -111,7 +113,9 @@ def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
         if m and m not in seen:
             seen.add(m)
             unique.append((s, m, n))
-    runs = build_runs(sc, unique, seeds, duration_s)
+    runs = build_runs(sc, unique, seeds, duration_s, twin)
+    notes.append(f"twin: {twin} (docs/model.md; --twin ideal gives the rigid twin of the "
+                 "earlier reports)")
     store = ResultStore(out_dir)
     bar = None if progress is None else (lambda done, _failed, total: progress(done, total,
                                                                               "runs"))

@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -46,6 +45,7 @@ from shaketable.rig.twin import (
 )
 from shaketable.sensors.accelerometer import A_LSB
 from shaketable.sensors.camera import CameraChannel, ModelCamera
+from shaketable.sensors.camera_schedule import CameraSchedule
 
 CONTROL_DT_S = 1e-3
 CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc")
@@ -200,27 +200,11 @@ def simulate(
     smp = np.zeros(N_SAMPLE)
     twin_sense(0, plant_p, xp, rs, acc_p, sp, z_emi, smp)
 
-    frame_dt = 1.0 / cam.fps
-    n_frames = int((n - 1) * CONTROL_DT_S / frame_dt) + 1
-    next_frame = 0
-    pending: deque[tuple[int, float, float]] = deque()
-    # The realistic camera loses frames and delivers late by a one-sided jitter; the host
-    # stamps a frame assuming the nominal latency, so the age it reports misses the jitter.
-    jitter = np.zeros(n_frames)
-    dropped = np.zeros(n_frames, dtype=bool)
-    if twin_kind == TWIN_REALISTIC:
-        jitter = frame_rng.exponential(cfg.camera.latency_jitter_s, n_frames) \
-            if cfg.camera.latency_jitter_s > 0 else jitter
-        dropped = frame_rng.random(n_frames) < cfg.camera.drop_probability
-
-    def frame_steps(i: int) -> tuple[int, int, int, float]:
-        t0 = i * frame_dt
-        ka = math.ceil(t0 / CONTROL_DT_S - 1e-9)
-        kb = max(ka, math.floor((t0 + cam.exposure_s) / CONTROL_DT_S + 1e-9))
-        t_avail = t0 + cam.exposure_s + cam.latency_s + jitter[i]
-        kd = max(kb + 1, math.ceil(t_avail / CONTROL_DT_S - 1e-9))
-        # The host's stamp of the exposure's middle (true instant + the jitter it cannot see).
-        return ka, kb, kd, t0 + 0.5 * cam.exposure_s + jitter[i]
+    # The realistic camera loses frames and delivers late by a one-sided jitter
+    # (sensors/camera_schedule.py, shared with the virtual rig).
+    schedule = CameraSchedule.for_run(
+        cam, n, CONTROL_DT_S, frame_rng, cam_rng, twin_kind == TWIN_REALISTIC,
+        cfg.camera.latency_jitter_s, cfg.camera.drop_probability)
 
     status = 0
     k = 0
@@ -229,23 +213,13 @@ def simulate(
     try:
         while k < n:
             # Frames whose exposure is fully recorded are measured now and queued.
-            while next_frame < n_frames:
-                ka, kb, kd, t_mid = frame_steps(next_frame)
-                if kb >= k:
-                    break
-                value = cam.measure(log[L_X, ka:kb + 1].copy(), cam_rng)
-                if kd < n and not dropped[next_frame]:
-                    pending.append((kd, value, kd * CONTROL_DT_S - t_mid))
-                next_frame += 1
-            stop = n
-            if next_frame < n_frames:
-                stop = min(stop, frame_steps(next_frame)[1] + 1)
+            schedule.measure_ready(k, log[L_X])
             cam_step, cam_value, cam_age = -1, math.nan, 0.0
-            if pending and pending[0][0] == k:
-                cam_step, cam_value, cam_age = pending.popleft()
-            if pending:
-                stop = min(stop, pending[0][0])
-            stop = max(stop, k + 1)
+            delivered = schedule.delivery(k)
+            if delivered is not None:
+                cam_step = k
+                cam_value, cam_age = delivered
+            stop = max(min(n, schedule.next_event()), k + 1)
             k, status = advance(
                 k, stop, ref, plant_p, xp, rs, acc_p, sp, z_acc, z_emi, z_walk,
                 cam_step, cam_value, cam_age, cp, cs,

@@ -18,6 +18,7 @@ except ImportError:  # pragma: no cover - depends on the installed typer
 from shaketable.cli import bench as bench_cli
 from shaketable.cli import compare as compare_cli
 from shaketable.cli import motions as motions_cli
+from shaketable.cli import rig as rig_cli
 from shaketable.cli import run as run_cli
 from shaketable.cli import vision as vision_cli
 from shaketable.cli import warmup as warmup_cli
@@ -44,6 +45,7 @@ app.command("warmup")(warmup_cli.warmup)
 app.command("bench")(bench_cli.bench)
 app.add_typer(motions_cli.app, name="motions")
 app.add_typer(vision_cli.app, name="vision")
+app.add_typer(rig_cli.app, name="rig")
 
 
 def fail(message: str, code: int = 2) -> None:

@@ -23,6 +23,7 @@ from shaketable.plants.pmsm import MotorEffectsParams, MotorParams
 from shaketable.plants.structure import StructureParams
 from shaketable.plants.table import LimitsParams, ScrewParams, StageParams, TableParams
 from shaketable.rig.latency import LatencyParams
+from shaketable.rig.safety import SafetyParams
 from shaketable.sensors.accelerometer import AccelerometerParams
 from shaketable.sensors.camera import CameraParams
 from shaketable.sensors.encoder import LinearEncoderParams, ShaftEncoderParams
@@ -65,6 +66,8 @@ class TwinConfig:
     # What the algorithms believe: the nominal model a lab takes from the datasheet and the
     # paper's Table 3. Estimators and controllers are built from this, never from the truth.
     model: EstimatorModelParams = field(default_factory=EstimatorModelParams)
+    # The real-time loop's interlocks (`shaketable rig run`; the batch loop ignores them).
+    safety: SafetyParams = field(default_factory=SafetyParams)
 
     @property
     def table(self) -> TableParams:

@@ -42,6 +42,7 @@ ST_DRIVE_ENABLED = 4  # the drive's power stage is on
 ST_DRIVE_FAULT = 8  # the drive reports a fault (over-current, bus, its own watchdog)
 ST_WATCHDOG = 16  # the rig's communication watchdog has fired (torque off)
 ST_CURRENT_LIMIT = 32  # the drive limited the current reference this period
+ST_ARMED = 64  # the rig accepted ARM: the run is on and commands with ENABLE apply torque
 
 # Scales the rig states at the handshake: SI units per raw unit, in this order.
 (SC_ENC_M, SC_SHAFT_RAD, SC_ACC_M_S2) = range(3)

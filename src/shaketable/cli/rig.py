@@ -1,0 +1,258 @@
+"""``shaketable rig``: a virtual rig serving the twin over UDP, and the real-time controller.
+
+    shaketable rig virtual --port 5005             # the twin behind the protocol, 1 kHz
+    shaketable rig run --rig udp://127.0.0.1:5005  # the controller in real time against it
+
+The protocol is docs/rig-protocol.md; a real table's front end that speaks it takes the place
+of the virtual rig.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import typer
+
+from shaketable.errors import ConfigError
+
+app = typer.Typer(help="Run the controller in real time against a rig (virtual or real).",
+                  no_args_is_help=True, add_completion=False, rich_markup_mode=None)
+
+
+def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ConfigError(f"{name} {value!r} is unknown; expected one of {', '.join(allowed)}")
+    return value
+
+
+@app.command("virtual")
+def virtual(
+    port: int = typer.Option(5005, "--port", help="UDP port to listen on (0: any free one)."),
+    host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on."),
+    lockstep: bool = typer.Option(False, "--lockstep",
+                                  help="One rig step per command (exact tests), no clock."),
+    twin: str = typer.Option("realistic", "--twin", help="realistic or ideal."),
+    structure: bool = typer.Option(False, "--structure", help="Mount the test structure."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the twin's noise (each session)."),
+    plant_seed: int | None = typer.Option(None, "--plant-seed",
+                                          help="Draw the realistic plant's parameters."),
+    config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
+    camera: str = typer.Option("model", "--camera", help="model or rendered."),
+    watchdog_ms: float = typer.Option(10.0, "--watchdog-ms",
+                                      help="Drive watchdog: torque off after this long "
+                                           "without a valid command."),
+    drop_pct: float = typer.Option(0.0, "--drop-pct", help="Lose this % of datagrams."),
+    delay_ms: float = typer.Option(0.0, "--delay-ms", help="Delay every sample this long."),
+    jitter_ms: float = typer.Option(0.0, "--jitter-ms",
+                                    help="Plus a uniform random delay up to this long."),
+    freeze_sensor: list[str] = typer.Option(
+        [], "--freeze-sensor", help="NAME@SECONDS (enc, shaft, acc, cam): hold from then on."),
+    stop_answering_after: float | None = typer.Option(
+        None, "--stop-answering-after", help="Go silent after SECONDS of run time."),
+    realtime: bool = typer.Option(True, "--realtime/--no-realtime",
+                                  help="Ask for SCHED_FIFO and a pinned CPU."),
+) -> None:
+    """Serve the twin behind the rig protocol until stopped (Ctrl-C), one session after
+    another."""
+    from shaketable.experiment.config import load_config
+    from shaketable.experiment.runner import CAMERAS, TWINS
+    from shaketable.rig.twin_session import TwinOptions
+    from shaketable.rig.virtual import Faults, VirtualRig, parse_freeze
+
+    _choice("twin", twin, TWINS)
+    _choice("camera", camera, CAMERAS)
+    if plant_seed is not None and twin == "ideal":
+        raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin has "
+                          "none: drop --plant-seed or use --twin realistic")
+    if not 0 <= port < 65536:
+        raise ConfigError(f"--port {port}: expected 0..65535; give a free port or 0")
+    faults = Faults(drop_pct, delay_ms, jitter_ms,
+                    tuple(parse_freeze(f) for f in freeze_sensor), stop_answering_after)
+    cfg = load_config(config)
+    opts = TwinOptions(twin, structure, seed, plant_seed, camera)
+    rig = VirtualRig(cfg, opts, host=host, port=port, lockstep=lockstep,
+                     watchdog_s=watchdog_ms * 1e-3, faults=faults)
+    if realtime and not lockstep:
+        from shaketable.rig.realtime import setup_realtime
+
+        info = setup_realtime(40, 0)
+        for k, v in info.items():
+            sys.stderr.write(f"virtual rig: real time: {k}: {v}\n")
+    # Warm the twin's kernels before the first session (a first session would wait for them).
+    from shaketable.rig.twin_session import TwinSession
+
+    warm = TwinSession(cfg, opts, 10)
+    warm.idle_sample()
+    warm.start_run()
+    warm.step(warm.off)
+    sys.stdout.write(f"listening on udp://{rig.address[0]}:{rig.address[1]} "
+                     f"({'lockstep' if lockstep else '1 kHz wall clock'}, twin {twin}, "
+                     f"seed {seed})\n")
+    sys.stdout.flush()
+    rig.serve()
+
+
+@app.command("run")
+def run(
+    rig: str = typer.Option(..., "--rig", help="udp://HOST:PORT of the rig."),
+    motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
+    controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign or fsmc."),
+    estimator: str = typer.Option("none", "--estimator", help="none, ekf, ukf, aekf or aukf."),
+    structure: bool = typer.Option(False, "--structure",
+                                   help="The test structure is mounted (scaling)."),
+    seed: int = typer.Option(0, "--seed", help="Recorded with the run (the rig draws noise)."),
+    duration: float | None = typer.Option(None, "--duration", help="Crop the record to SECONDS."),
+    start: float = typer.Option(0.0, "--start", help="Start the crop at SECONDS of the record."),
+    scale: float | None = typer.Option(None, "--scale", help="Amplitude factor."),
+    time_scale: float = typer.Option(1.0, "--time-scale", help="Play this many times faster."),
+    camera: str = typer.Option("model", "--camera",
+                               help="The camera model the estimator's noise is set from."),
+    config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
+    out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    plot: bool = typer.Option(True, "--plot/--no-plot", help="Write tracking.png, timing.png."),
+    realtime: bool = typer.Option(True, "--realtime/--no-realtime",
+                                  help="Ask for SCHED_FIFO, mlockall and a pinned CPU."),
+) -> None:
+    """Play a ground motion on a rig in real time: handshake, pretest, arm, ramp in, run, ramp
+    out, disarm. Exit 3 on a safety stop (folder written, marked partial)."""
+    from shaketable.cli.run import _slug
+    from shaketable.experiment.config import load_config
+    from shaketable.experiment.output import json_safe, write_run
+    from shaketable.experiment.reference import prepare_reference
+    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS
+    from shaketable.params import to_mapping
+    from shaketable.rig.client import parse_rig_url
+    from shaketable.rig.rtloop import PretestError, run_on_rig
+
+    host, port = parse_rig_url(rig)
+    _choice("controller", controller, CONTROLLERS)
+    _choice("estimator", estimator, ESTIMATORS)
+    _choice("camera", camera, CAMERAS)
+    if start < 0:
+        raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
+    cfg = load_config(config)
+    prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
+                                 scale=scale, time_scale=time_scale, start_s=start)
+    out_dir = out or Path("runs") / (
+        f"rig-{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}"
+        f"-s{seed}")
+    started = time.perf_counter()
+    try:
+        rr = run_on_rig(host, port, prepared.reference, cfg, controller=controller,
+                        estimator=estimator, camera=camera, realtime=realtime)
+    except PretestError as exc:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "pretest.json").write_text(json.dumps(json_safe(exc.report), indent=2)
+                                              + "\n")
+        sys.stderr.write(f"error: pretest failed, not armed: {exc}\n")
+        raise typer.Exit(3) from None
+    wall = time.perf_counter() - started
+    result = rr.result
+    result.meta.update(motion=prepared.motion, scale_factor=prepared.scale_factor,
+                       binding_limit=prepared.binding_limit, structure=structure, seed=seed)
+    summary = {
+        "motion": prepared.motion, "controller": controller, "estimator": estimator,
+        "structure": structure, "seed": seed, "camera": camera, "rig": rig,
+        "rig_description": rr.rig, "time_scale": time_scale,
+        "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
+        **_metrics(result),
+        "safety_stop": rr.safety_stop, "detector": rr.detector,
+        "partial": result.meta["partial"], "steps": result.steps,
+        "steps_planned": result.meta["steps_planned"], "timing": rr.timing,
+        "link": rr.link, "pretest": rr.pretest, "realtime": rr.realtime,
+        "wall_time_s": wall, "out_dir": str(out_dir),
+    }
+    header = (
+        "The configuration of this rig run; repeat it with\n"
+        f"  shaketable rig run --rig {rig} --motion {motion} --controller {controller} "
+        f"--estimator {estimator}{' --structure' if structure else ''} --seed {seed}"
+        f"{f' --duration {duration:g}' if duration is not None else ''}"
+        f" --scale {prepared.scale_factor!r} --config config.toml"
+    )
+    from shaketable.experiment.result import RunResult
+
+    # Every armed step (ramps and any ramp-down included) with its phase and the rig's status.
+    full = RunResult(rr.full_signals, dict(result.meta))
+    write_run(full if full.signals else result, out_dir, summary, to_mapping(cfg),
+              plot=plot, header=header)
+    if plot and rr.timing["cycles"] > 0:
+        _timing_plot(rr, out_dir / "timing.png")
+    if as_json:
+        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
+    else:
+        _print_human(summary)
+    if rr.exit_code:
+        if rr.safety_stop:
+            sys.stderr.write(f"safety stop: {rr.safety_stop}; partial results in {out_dir}\n")
+        raise typer.Exit(rr.exit_code)
+
+
+def _metrics(result) -> dict:
+    from shaketable.experiment.result import RunResult
+    from shaketable.experiment.summary import (
+        command_metrics,
+        estimation_metrics,
+        tracking_metrics,
+    )
+
+    if result.steps == 0:
+        return {}
+    if result.meta.get("truth"):
+        return {"tracking_source": "truth (virtual rig's debug extension)",
+                **tracking_metrics(result), **estimation_metrics(result),
+                **command_metrics(result)}
+    # A real rig has no truth: the table's motion as measured (linear encoder, estimate).
+    sig = dict(result.signals)
+    sig["x_m"], sig["v_m_s"] = sig["enc_x_m"], sig["v_hat_m_s"]
+    sig["a_m_s2"], sig["iq_a"] = sig["acc_meas_m_s2"], sig["iq_ref_a"]
+    measured = RunResult(sig, result.meta)
+    return {"tracking_source": "measured (linear encoder, estimated velocity, accelerometer)",
+            **tracking_metrics(measured), **command_metrics(measured)}
+
+
+def _timing_plot(rr, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = rr.timing
+    fig, ax = plt.subplots(1, 1, figsize=(7, 3.2))
+    ax.set_title(f"loop timing: {t['cycles']} cycles, {t['missed_deadlines']} missed deadlines"
+                 f" ({t['mode']})", fontsize=9)
+    if t["p50_lateness_us"] is not None:
+        ax.semilogy(rr.lateness_ns / 1e3 + 0.01, ".", ms=1, label="wake lateness (us)")
+    ax.semilogy(rr.compute_ns / 1e3 + 0.01, ".", ms=1, label="compute (us)")
+    ax.axhline(1000, color="r", lw=0.8, label="1 ms period")
+    ax.set_xlabel("cycle")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _print_human(s: dict) -> None:
+    t = s["timing"]
+    lines = [f"{s['motion']} on {s['rig']} ({s['rig_description']}): {s['controller']} + "
+             f"{s['estimator']}, {s['steps']} of {s['steps_planned']} steps"]
+    if "rmse_displacement_mm" in s:
+        lines.append(f"  RMSE displacement {s['rmse_displacement_mm']:.4g} mm, velocity "
+                     f"{s['rmse_velocity_mm_s']:.4g} mm/s, acceleration "
+                     f"{s['rmse_acceleration_m_s2']:.4g} m/s^2 ({s['tracking_source']})")
+    if t["p50_lateness_us"] is not None:
+        lines.append(f"  timing: lateness p50 {t['p50_lateness_us']:.1f} us, p99 "
+                     f"{t['p99_lateness_us']:.1f} us, max {t['max_lateness_us']:.1f} us; "
+                     f"{t['missed_deadlines']} missed deadlines in {t['cycles']} cycles")
+    else:
+        lines.append(f"  timing: {t['mode']}; compute p99 {t['p99_compute_us']:.1f} us")
+    lk = s["link"]
+    lines.append(f"  link: {lk['samples_received']} samples, {lk['samples_missing']} missing, "
+                 f"{lk['commands_not_applied']} commands not applied by the rig")
+    if s["safety_stop"]:
+        lines.append(f"  safety stop: {s['safety_stop']}")
+    lines.append(f"  results: {s['out_dir']}/{'  [PARTIAL]' if s['partial'] else ''}")
+    sys.stdout.write("\n".join(lines) + "\n")

@@ -1,0 +1,692 @@
+"""The real-time controller against a rig: handshake, pretest, arm, ramp in, run, ramp out.
+
+Each cycle (1 ms, absolute deadlines on CLOCK_MONOTONIC, sleep then spin): take the newest
+sample (older ones are stale and dropped, lost ones counted), the compiled ``controller_step``
+(the same function the batch loop runs), the interlocks (rig/safety.py), the command back.
+Every array is allocated before the loop; every cycle's wake lateness, compute time and round
+trip go into a preallocated ring. In lock step (a virtual rig advancing one step per command)
+there is no clock: timing checks are skipped and said so, and the run is the batch run.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from shaketable.estimators.dispatch import family_marker
+from shaketable.experiment.config import TwinConfig
+from shaketable.experiment.controller_step import (
+    CS_REPAIRS,
+    CS_SHAFT_PREV,
+    N_CS,
+    controller_constants,
+    controller_step,
+)
+from shaketable.experiment.loop import (
+    L_A,
+    L_ACC,
+    L_AH,
+    L_AREF,
+    L_CAM,
+    L_CAMAGE,
+    L_ENC,
+    L_ID,
+    L_IQ,
+    L_IQREF,
+    L_Q0,
+    L_R0,
+    L_R1,
+    L_R2,
+    L_REP,
+    L_SA,
+    L_SHAFT,
+    L_SU,
+    L_T,
+    L_TCMD,
+    L_TLH,
+    L_V,
+    L_VD,
+    L_VH,
+    L_VQ,
+    L_VREF,
+    L_X,
+    L_XH,
+    L_XREF,
+    N_SIGNALS,
+    SIGNALS,
+)
+from shaketable.experiment.result import RunResult
+from shaketable.experiment.runner import (
+    CONTROL_DT_S,
+    build_camera,
+    build_controller,
+    build_estimator,
+    true_measurement_variances,
+)
+from shaketable.rig import protocol as proto
+from shaketable.rig import safety as sf
+from shaketable.rig.client import U4_ACK, U4_HOLD, U4_RUN_STEP, RigClient, decode_sample
+from shaketable.rig.datagram import (
+    CMD_TORQUE,
+    N_COMMAND,
+    N_SAMPLE,
+    SMP_ACC,
+    SMP_CAM_X,
+    SMP_ENC,
+    SMP_IQ_CMD,
+    SMP_STATUS,
+    SMP_VD,
+    SMP_VQ,
+    ST_LIMIT_NEG,
+    ST_LIMIT_POS,
+)
+from shaketable.rig.realtime import (
+    default_cpu,
+    freeze_gc,
+    now_ns,
+    release_realtime,
+    setup_realtime,
+    sleep_until,
+    thaw_gc,
+)
+from shaketable.rig.twin import N_TRUTH
+from shaketable.sensors.accelerometer import A_DAQMAX, A_RANGE
+
+PERIOD_NS = 1_000_000
+SAMPLE_WAIT_NS = 500_000  # after its wake-up a cycle waits this long for its sample
+DEADLINE_NS = 600_000  # its command must be sent by then (the rig's window is 700 us)
+LOCKSTEP_TIMEOUT_S = 0.05  # lock step: a sample not back in this long is lost (resend)
+LOCKSTEP_PRETEST = 150  # lock step: idle exchanges before arming (camera frames arrive)
+PH_RAMP_IN, PH_RUN, PH_RAMP_OUT, PH_RAMP_DOWN = 0, 1, 2, 3
+PHASES = ("ramp_in", "run", "ramp_out", "ramp_down")
+RAMP_DOWN_MAX_S = 3.0
+
+
+class PretestError(Exception):
+    def __init__(self, reason: str, report: dict[str, Any]) -> None:
+        super().__init__(reason)
+        self.report = report
+
+
+@dataclass
+class RigRun:
+    """What ``run_on_rig`` returns: the result (run window), its extras, the exit status."""
+
+    result: RunResult
+    timing: dict[str, Any]
+    pretest: dict[str, Any]
+    realtime: dict[str, str]
+    link: dict[str, Any]
+    safety_stop: str | None
+    detector: str | None
+    exit_code: int
+    full_signals: dict[str, np.ndarray] = field(default_factory=dict)
+    rig: str = ""
+    lateness_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    compute_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+
+
+@njit(cache=True)
+def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarray,
+             truth: np.ndarray, y: np.ndarray, mask: np.ndarray, cs: np.ndarray,
+             fb: np.ndarray, eR: np.ndarray, eQ: np.ndarray, torque: float) -> None:
+    """Column j of the log, in the batch loop's layout (experiment/loop.py)."""
+    log[L_T, j] = t
+    log[L_XREF, j] = refk[0]
+    log[L_VREF, j] = refk[1]
+    log[L_AREF, j] = refk[2]
+    log[L_X, j] = truth[0]
+    log[L_V, j] = truth[1]
+    log[L_A, j] = truth[2]
+    log[L_SU, j] = truth[3]
+    log[L_SA, j] = truth[4]
+    log[L_ID, j] = truth[5]
+    log[L_IQ, j] = truth[6]
+    log[L_VD, j] = smp[SMP_VD]
+    log[L_VQ, j] = smp[SMP_VQ]
+    log[L_TCMD, j] = torque
+    log[L_ENC, j] = y[0]
+    log[L_SHAFT, j] = cs[CS_SHAFT_PREV]
+    log[L_ACC, j] = y[2]
+    log[L_CAM, j] = y[1]
+    log[L_CAMAGE, j] = smp[6] if mask[1] > 0.5 else np.nan
+    log[L_XH, j] = fb[0]
+    log[L_VH, j] = fb[1]
+    log[L_AH, j] = fb[2]
+    log[L_TLH, j] = fb[3]
+    log[L_R0, j] = eR[0]
+    log[L_R1, j] = eR[1]
+    log[L_R2, j] = eR[2]
+    for i in range(5):
+        log[L_Q0 + i, j] = eQ[i]
+    log[L_REP, j] = cs[CS_REPAIRS]
+
+
+def _pct(a: np.ndarray, q: float) -> float:
+    return float(np.percentile(a, q)) if a.size else float("nan")
+
+
+def timing_summary(lateness_ns: np.ndarray, compute_ns: np.ndarray, rtt_ns: np.ndarray,
+                   missed: int, cycles: int, lockstep: bool) -> dict[str, Any]:
+    rtt = rtt_ns[rtt_ns >= 0]
+    out: dict[str, Any] = {
+        "p50_lateness_us": None if lockstep else _pct(lateness_ns, 50) / 1e3,
+        "p99_lateness_us": None if lockstep else _pct(lateness_ns, 99) / 1e3,
+        "max_lateness_us": None if lockstep else (float(lateness_ns.max()) / 1e3
+                                                  if lateness_ns.size else None),
+        "missed_deadlines": int(missed),
+        "cycles": int(cycles),
+        "p50_compute_us": _pct(compute_ns, 50) / 1e3,
+        "p99_compute_us": _pct(compute_ns, 99) / 1e3,
+        "max_compute_us": float(compute_ns.max()) / 1e3 if compute_ns.size else None,
+        "p50_round_trip_us": _pct(rtt, 50) / 1e3 if rtt.size else None,
+        "p99_round_trip_us": _pct(rtt, 99) / 1e3 if rtt.size else None,
+        "max_round_trip_us": float(rtt.max()) / 1e3 if rtt.size else None,
+        "mode": "lockstep: no clock, lateness not measured" if lockstep else "wall clock",
+    }
+    return out
+
+
+def build_plan(reference: Any, x_start: float, cfg: TwinConfig) -> tuple[np.ndarray, np.ndarray,
+                                                                           int]:
+    """The reference played on the rig: a ramp from the measured position to the record's
+    start (none if already there), the record, a ramp home, a dwell at rest.
+    Returns (3 x m reference, phase per step, index of the record's first step)."""
+    sp = cfg.safety
+    ref = np.vstack([reference.x_m, reference.v_m_s, reference.a_m_s2]).astype(np.float64)
+    x0 = float(ref[0, 0])
+    ramp_in = (sf.cosine_move(x_start, x0, sp.ramp_velocity_m_s, sp.ramp_accel_m_s2,
+                             CONTROL_DT_S) if abs(x_start - x0) > sp.ramp_tolerance_m
+               else np.zeros((3, 0)))
+    x_end, v_end = float(ref[0, -1]), float(ref[1, -1])
+    stop = np.zeros((3, 0))
+    if v_end != 0.0:
+        t_stop = abs(v_end) / sp.ramp_accel_m_s2
+        m = math.ceil(t_stop / CONTROL_DT_S)
+        out = np.zeros((3, m))
+        col = np.zeros(3)
+        for i in range(m):
+            sf.ramp_down_ref(x_end, v_end, sp.ramp_accel_m_s2, (i + 1) * CONTROL_DT_S, col)
+            out[:, i] = col
+        stop = out
+        x_end = float(out[0, -1])
+    home = (sf.cosine_move(x_end, 0.0, sp.ramp_velocity_m_s, sp.ramp_accel_m_s2, CONTROL_DT_S)
+            if abs(x_end) > sp.ramp_tolerance_m else np.zeros((3, 0)))
+    dwell = np.zeros((3, max(1, round(sp.settle_s / CONTROL_DT_S))))
+    dwell[0, :] = 0.0 if home.shape[1] or abs(x_end) > sp.ramp_tolerance_m else x_end
+    plan = np.ascontiguousarray(np.hstack([ramp_in, ref, stop, home, dwell]))
+    phase = np.full(plan.shape[1], PH_RAMP_OUT, dtype=np.int8)
+    phase[:ramp_in.shape[1]] = PH_RAMP_IN
+    phase[ramp_in.shape[1]:ramp_in.shape[1] + ref.shape[1]] = PH_RUN
+    return plan, phase, ramp_in.shape[1]
+
+
+class _Stop:
+    """Ctrl-C and SIGTERM set a flag the loop reads: a controlled ramp-down, not an abort."""
+
+    def __init__(self) -> None:
+        self.flag = False
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _Stop:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def _handler(self, *_: Any) -> None:
+        self.flag = True
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, h in self._old.items():
+            signal.signal(sig, h)
+
+
+def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
+               controller: str, estimator: str, camera: str = "model",
+               realtime: bool = True, log=None) -> RigRun:
+    """Connect, pretest, arm, play ``reference`` (1 kHz), disarm; see the module doc."""
+    import sys
+
+    log = log or sys.stderr
+    n = int(np.asarray(reference.x_m).size)
+    client = RigClient(url_host, url_port)
+    try:
+        w = client.handshake(n, want_truth=True)
+        return _run(client, w, reference, n, cfg, controller, estimator, camera, realtime, log)
+    finally:
+        release_realtime()
+        thaw_gc()
+        client.close()
+
+
+def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinConfig,
+         controller: str, estimator: str, camera: str, realtime: bool, log) -> RigRun:
+    lockstep = w.lockstep
+    if w.period_ns != PERIOD_NS:
+        raise proto.ProtocolError(f"rig period {w.period_ns} ns: this controller runs "
+                                  f"{PERIOD_NS} ns")
+    sp = cfg.safety
+    ctrl = build_controller(controller, cfg)
+    cam = build_camera(camera, cfg)
+    est, est_obj = build_estimator(estimator, cfg, camera=cam)
+    cp = controller_constants(CONTROL_DT_S, w.scale("enc"), w.scale("shaft"), cfg.model.m_per_rad,
+                              w.scale("acc"), cfg.feedback.velocity_filter_hz)
+    # Codes at or beyond the sensor's range are saturation, not a stale sensor.
+    ap = cfg.accelerometer.pack()
+    acc_code_max = 0.98 * min(ap[A_RANGE], ap[A_DAQMAX]) / w.scale("acc")
+    th = sf.thresholds(sp, w.stroke_m, w.scale("enc"),
+                      w.scale("shaft") * cfg.model.m_per_rad, acc_code_max)
+    ctrl_p, ctrl_s = ctrl.arrays[0], ctrl.arrays[1].copy()
+    est_p, ex, eP, eQ, eR, eaux = (a.copy() for a in est.arrays)
+    fam = family_marker(est.kind)
+    cs = np.zeros(N_CS)
+    smp = np.zeros(N_SAMPLE)
+    truth = np.full(N_TRUTH, np.nan)
+    refk = np.zeros(3)
+    y, mask, age, u = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+    fb = np.zeros(5)
+    cmd = np.zeros(N_COMMAND)
+    value = np.zeros(1)
+    stst = np.zeros(sf.N_ST)
+    scales = client.scales
+    u4, i4, f8, tr = client.k_u4, client.k_i4, client.k_f8, client.k_tr
+
+    # Compile (or load) every kernel before any deadline: one call of each on scratch state.
+    scratch = [a.copy() for a in (ctrl_s, ex, eP, eQ, eR, eaux)]
+    smp0 = np.zeros(N_SAMPLE)
+    smp0[SMP_CAM_X] = np.nan
+    controller_step(smp0, refk, cp, np.zeros(N_CS), ctrl.kind, ctrl_p, scratch[0], fam,
+                    est.kind, est_p, *scratch[1:], y, mask, age, u, fb, cmd)
+    sf.check(smp0, 1, fb, 0.0, 0.0, th, np.zeros(sf.N_ST), value)
+    decode_sample(u4, i4, f8, tr, False, scales, smp0, truth)
+    scratch_log = np.zeros((N_SIGNALS, 1))
+    log_step(scratch_log, 0, 0.0, refk, smp0, truth, y, mask, cs, fb, eR, eQ, 0.0)
+
+    rt = ({"mode": "lockstep: no real-time scheduling needed"} if lockstep or not realtime
+          else setup_realtime(50, default_cpu()))
+    for k_, v_ in rt.items():
+        log.write(f"real time: {k_}: {v_}\n")
+    freeze_gc()
+
+    stopper = _Stop()
+    with stopper:
+        pre = _pretest(client, w, lockstep, smp, truth, cp, ctrl, fam, est, est_p,
+                       [a.copy() for a in (ctrl_s, ex, eP, eQ, eR, eaux)], sp, stopper)
+        if pre["verdict"] != "pass":
+            thaw_gc()
+            raise PretestError(pre["verdict"], pre)
+        x_start = pre["encoder_m"]
+        plan, phase, i0 = build_plan(reference, x_start, cfg)
+        m = plan.shape[1]
+        cap = m + int(RAMP_DOWN_MAX_S / CONTROL_DT_S) + int(sp.settle_s / CONTROL_DT_S) + 10
+        logarr = np.full((N_SIGNALS, cap), np.nan)
+        ph_log = np.full(cap, -1, dtype=np.int8)
+        st_log = np.zeros(cap, dtype=np.uint32)
+        lat = np.zeros(cap, dtype=np.int64)
+        comp = np.zeros(cap, dtype=np.int64)
+        rtt = np.full(cap, -1, dtype=np.int64)
+        res = _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ctrl_p,
+                    ctrl_s, fam, est, est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd,
+                    value, stst, th, sp, logarr, ph_log, st_log, lat, comp, rtt, stopper,
+                    scales, u4, i4, f8, tr)
+    release_realtime()
+    thaw_gc()
+    cycles = res["cycles"]
+    steps = res["steps"]  # columns of the log filled (run steps seen)
+    timing = timing_summary(lat[:cycles], comp[:cycles], rtt[:cycles], res["missed"], cycles,
+                            lockstep)
+    detector = res["detector"]
+    safety_stop = None
+    if detector != sf.D_NONE:
+        t_trip = res["trip_t"]
+        thr = {sf.D_POSITION: th[sf.TH_POS], sf.D_VELOCITY: th[sf.TH_VEL],
+               sf.D_ACCELERATION: th[sf.TH_ACC], sf.D_COMMAND: th[sf.TH_CMD],
+               sf.D_TRACKING: th[sf.TH_TRACK], sf.D_STALE_ENC: sp.stale_sensor_s,
+               sf.D_STALE_SHAFT: sp.stale_sensor_s, sf.D_STALE_ACC: sp.stale_sensor_s,
+               sf.D_STALE_CAMERA: sp.stale_camera_s, sf.D_RIG_TIMEOUT: sp.rig_timeout_s,
+               sf.D_MISSED_DEADLINES: sp.missed_deadlines_in_row}.get(detector)
+        safety_stop = sf.describe(detector, res["trip_value"], t_trip - i0 * CONTROL_DT_S,
+                                 thr)
+    # The run window: the record's own steps, as `shaketable run` logs them.
+    full = {name: logarr[i, :steps].copy() for i, name in enumerate(SIGNALS)}
+    full["phase"] = ph_log[:steps].astype(np.int64)
+    full["rig_status"] = st_log[:steps].astype(np.int64)
+    received = np.isfinite(full["t_s"])
+    sel = (full["phase"] == PH_RUN) & received
+    signals = {name: v[sel] for name, v in full.items() if name in SIGNALS}
+    if signals["t_s"].size:
+        signals["t_s"] = signals["t_s"] - i0 * CONTROL_DT_S
+    full["t_s"] = full["t_s"] - i0 * CONTROL_DT_S
+    run_steps = int(sel.sum())
+    interrupted = detector == sf.D_INTERRUPT
+    meta = dict(controller=controller, estimator=estimator, camera=camera,
+                steps=run_steps, steps_planned=n, safety_stop=safety_stop,
+                interrupted=interrupted, partial=bool(detector != sf.D_NONE or run_steps < n),
+                true_R=true_measurement_variances(cfg, cam).tolist(),
+                truth=bool(res["truth"]), rig=w.description)
+    if est_obj is not None:
+        meta["estimator_object"] = est_obj
+    link = {k: res[k] for k in ("samples_received", "samples_missing", "samples_stale",
+                                "commands_not_applied")}
+    code = 0 if detector == sf.D_NONE else (130 if interrupted else 3)
+    return RigRun(RunResult(signals, meta), timing, pre, rt, link, safety_stop,
+                  None if detector == sf.D_NONE else sf.DETECTORS[detector], code, full,
+                  w.description, lat[:cycles].copy(), comp[:cycles].copy())
+
+
+def _newest(client: RigClient, armed: bool, last_seq: int) -> int:
+    """Drain the socket; keep the newest sample of the right kind (run or idle) in the decode
+    buffer's stead: returns its run step (or seq when idle), -1 if nothing new. Older ones
+    are stale: counted by the caller from the gaps."""
+    best = -1
+    while True:
+        got = client.recv_sample()
+        if got < 0:
+            return best
+        if got == 0:
+            continue
+        run_step = int(client.rx_u4[U4_RUN_STEP])
+        key = run_step if armed else int(client.rx_u4[0])
+        if armed and run_step == proto.NONE_U32:
+            continue
+        if key > last_seq and key > best:
+            best = key
+            client.keep()
+    return best
+
+
+def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarray,
+             truth: np.ndarray, cp, ctrl, fam, est, est_p, scratch, sp, stopper
+             ) -> dict[str, Any]:
+    """Idle cycles before arming: channels alive and sane, and the loop's own timing measured
+    with the real controller step on scratch state."""
+    cycles = LOCKSTEP_PRETEST if lockstep else max(100, round(sp.pretest_s / CONTROL_DT_S))
+    lat = np.zeros(cycles, dtype=np.int64)
+    comp = np.zeros(cycles, dtype=np.int64)
+    enc = np.full(cycles, np.nan)
+    acc = np.full(cycles, np.nan)
+    cam_err = []
+    status = 0
+    refk = np.zeros(3)
+    y, mask, age, u, fb, cmd = (np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
+                                np.zeros(5), np.zeros(N_COMMAND))
+    cs = np.zeros(N_CS)
+    ctrl_s, ex, eP, eQ, eR, eaux = scratch
+    last = -1
+    got_n = 0
+    client.set_blocking(LOCKSTEP_TIMEOUT_S if lockstep else None)
+    t0 = now_ns()
+    for j in range(cycles):
+        if stopper.flag:
+            return {"verdict": "interrupted during the pretest"}
+        if lockstep:
+            key = -1
+            for _ in range(20):
+                key = _newest_blocking(client, last)
+                if key >= 0:
+                    break
+                client.send_command(last, 0.0, 0)  # our command or its answer was lost
+            if key < 0:
+                return {"verdict": "the rig stopped answering during the pretest"}
+            wake = now_ns()
+        else:
+            deadline = t0 + j * PERIOD_NS
+            wake = sleep_until(deadline)
+            lat[j] = wake - deadline
+            key = _newest(client, False, last)
+            spin_end = deadline + SAMPLE_WAIT_NS
+            while key < 0 and now_ns() < spin_end:
+                key = _newest(client, False, last)
+            if key < 0:
+                continue
+        client.decode_kept(smp, truth)
+        last = key
+        got_n += 1
+        status |= int(smp[SMP_STATUS])
+        enc[j] = smp[SMP_ENC] * cp[1]
+        acc[j] = smp[SMP_ACC] * cp[4]
+        t_in = now_ns()
+        controller_step(smp, refk, cp, cs, ctrl.kind, ctrl.arrays[0], ctrl_s, fam, est.kind,
+                        est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd)
+        if not math.isnan(smp[SMP_CAM_X]):
+            cam_err.append(smp[SMP_CAM_X] - enc[j])
+        client.send_command(key, 0.0, 0)  # drive off: the command only pets the watchdog
+        comp[j] = now_ns() - t_in
+    rep: dict[str, Any] = {"cycles": cycles, "samples": got_n}
+    if got_n < cycles // 2:
+        rep["verdict"] = (f"only {got_n} of {cycles} samples arrived in the pretest; check the "
+                          "link to the rig")
+        return rep
+    enc_ok = enc[np.isfinite(enc)]
+    rep["encoder_m"] = float(enc_ok[-1])
+    rep["accel_offset_m_s2"] = float(np.nanmean(acc))
+    rep["camera_vs_encoder_m"] = float(np.max(np.abs(cam_err))) if cam_err else None
+    rep["camera_samples"] = len(cam_err)
+    rep["limit_switches"] = ("clear" if not status & (ST_LIMIT_POS | ST_LIMIT_NEG)
+                             else f"status 0x{status:02x}")
+    if lockstep:
+        rep["timing"] = "skipped: lock step has no clock (timing checks need the wall clock)"
+    else:
+        total = lat + comp
+        rep["timing"] = {"p50_lateness_us": _pct(lat, 50) / 1e3,
+                         "p99_lateness_us": _pct(lat, 99) / 1e3,
+                         "max_lateness_us": float(lat.max()) / 1e3,
+                         "p99_compute_us": _pct(comp, 99) / 1e3,
+                         "p99_cycle_us": _pct(total, 99) / 1e3,
+                         "budget_us": sp.timing_budget_s * 1e6}
+    if rep["limit_switches"] != "clear":
+        rep["verdict"] = f"a limit switch is active ({rep['limit_switches']}); free the table"
+    elif abs(rep["accel_offset_m_s2"]) > sp.accel_offset_max_m_s2:
+        rep["verdict"] = (f"accelerometer reads {rep['accel_offset_m_s2']:.3g} m/s^2 at rest, "
+                          f"beyond +-{sp.accel_offset_max_m_s2:g}; recalibrate its offset")
+    elif not cam_err:
+        rep["verdict"] = "no camera sample arrived in the pretest; check the camera"
+    elif rep["camera_vs_encoder_m"] > sp.camera_agree_m:
+        rep["verdict"] = (f"camera and linear encoder disagree by "
+                          f"{rep['camera_vs_encoder_m'] * 1e3:.2f} mm at rest (limit "
+                          f"{sp.camera_agree_m * 1e3:g} mm); recalibrate the camera")
+    elif not lockstep and rep["timing"]["p99_cycle_us"] > sp.timing_budget_s * 1e6:
+        rep["verdict"] = (f"loop timing over budget: p99 of lateness + compute "
+                          f"{rep['timing']['p99_cycle_us']:.0f} us > "
+                          f"{sp.timing_budget_s * 1e6:.0f} us; use a real-time host "
+                          "(PREEMPT_RT, isolated CPU) or raise safety.timing_budget_s")
+    else:
+        rep["verdict"] = "pass"
+    return rep
+
+
+def _newest_blocking(client: RigClient, last: int, armed: bool = False) -> int:
+    """Lock step: wait (up to the socket timeout) for a sample newer than ``last``."""
+    client.set_blocking(LOCKSTEP_TIMEOUT_S)
+    deadline = time.monotonic() + LOCKSTEP_TIMEOUT_S
+    while time.monotonic() < deadline:
+        got = client.recv_sample()
+        if got < 0:
+            return -1
+        if got == 0:
+            continue
+        run_step = int(client.rx_u4[U4_RUN_STEP])
+        if armed and run_step == proto.NONE_U32:
+            continue
+        key = run_step if armed else int(client.rx_u4[0])
+        if key > last:
+            client.keep()
+            return key
+    return -1
+
+
+def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ctrl_p, ctrl_s,
+          fam, est, est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd, value, stst, th,
+          sp, logarr, ph_log, st_log, lat, comp, rtt, stopper, scales, u4, i4, f8,
+          tr) -> dict[str, Any]:
+    """Arm, play ``plan``, stop (normally or by a trip), disarm."""
+    m = plan.shape[1]
+    kind, ekind = ctrl.kind, est.kind
+    k_in_row = sp.missed_deadlines_in_row
+    timeout_cycles = max(1, round(sp.rig_timeout_s / CONTROL_DT_S))
+    settle_cycles = max(1, round(sp.settle_s / CONTROL_DT_S))
+    a_down = sp.ramp_down_accel_m_s2
+    res: dict[str, Any] = dict(missed=0, samples_received=0, samples_missing=0,
+                               samples_stale=0, commands_not_applied=0, truth=False,
+                               detector=sf.D_NONE, trip_value=float("nan"), trip_t=0.0)
+    # ARM, and the run's first sample.
+    client.send_arm(True)
+    first = -1
+    for _ in range(20):
+        first = _newest_blocking(client, -1, armed=True)
+        if first >= 0:
+            break
+        client.send_arm(True)
+    if first < 0:
+        res.update(cycles=0, steps=0, detector=sf.D_RIG_TIMEOUT, trip_value=1.0)
+        return res
+    client.set_blocking(LOCKSTEP_TIMEOUT_S if lockstep else None)
+    t0 = now_ns()
+    have = first  # run step of the sample in the decode buffer
+    last = -1  # run step of the last sample used
+    missing_row = 0
+    missed_row = 0
+    cycle = 0
+    step = 0  # the loop's own time in periods since ARM (what the detectors' timing uses)
+    sent_ns = 0
+    sent_seq = -1
+    trip = sf.D_NONE
+    stopping = False
+    stop_x = stop_v = 0.0
+    stop_t0 = 0
+    rest_cycles = 0
+    off = False
+    max_col = 0
+    while cycle < cap:
+        # -- wait for this cycle's sample -----------------------------------------------
+        if lockstep:
+            key = have if have > last else _newest_blocking(client, last, armed=True)
+            wake = now_ns()
+            late = 0
+        else:
+            deadline = t0 + step * PERIOD_NS
+            wake = sleep_until(deadline)
+            late = wake - deadline
+            key = have if have > last else _newest(client, True, last)
+            if key < 0:
+                end = deadline + SAMPLE_WAIT_NS
+                while key < 0 and now_ns() < end:
+                    key = _newest(client, True, last)
+        have = -1
+        lat[cycle] = late
+        if key < 0:
+            # No sample this cycle: the rig holds the last command. Count, resend in lock
+            # step (the command or its answer was lost), stop when the rig is gone.
+            res["samples_missing"] += 1
+            missing_row += 1
+            comp[cycle] = 0
+            cycle += 1
+            step += 1
+            if lockstep and sent_seq >= 0 and not off:
+                client.send_command(sent_seq, cmd[CMD_TORQUE], proto.CF_ENABLE)
+            if missing_row >= timeout_cycles:
+                trip = sf.D_RIG_TIMEOUT
+                res["trip_value"] = missing_row * CONTROL_DT_S
+                res["trip_t"] = step * CONTROL_DT_S
+                break
+            continue
+        t_in = now_ns()
+        client.decode_kept(smp, truth)
+        if client.has_truth():
+            res["truth"] = True
+        # Round trip of the previous command: its answer's arrival minus the rig's hold.
+        if sent_seq >= 0 and int(u4[U4_ACK]) == client.cmd_seq:
+            rtt[cycle] = client.kept_ns - sent_ns - int(u4[U4_HOLD])
+        elif sent_seq >= 0:
+            res["commands_not_applied"] += 1
+        gap = key - last if last >= 0 else 1
+        if gap > 1:
+            res["samples_stale"] += 0
+            res["samples_missing"] += gap - 1
+        if not lockstep and key > step:
+            step = key  # our schedule lagged the rig's (we woke late): catch up
+        missing_row = 0
+        last = key
+        res["samples_received"] += 1
+        col = key
+        if col >= cap:
+            break
+        max_col = max(max_col, col + 1)
+        # -- reference --------------------------------------------------------------------
+        if stopping:
+            at_rest = sf.ramp_down_ref(stop_x, stop_v, a_down, (col - stop_t0) * CONTROL_DT_S,
+                                      refk)
+            rest_cycles = rest_cycles + 1 if at_rest else 0
+            ph = PH_RAMP_DOWN
+        elif col < m:
+            refk[0] = plan[0, col]
+            refk[1] = plan[1, col]
+            refk[2] = plan[2, col]
+            ph = phase[col]
+        else:
+            break  # the plan is over (ramp out and dwell included)
+        # -- controller step and interlocks ----------------------------------------------
+        controller_step(smp, refk, cp, cs, kind, ctrl_p, ctrl_s, fam, ekind, est_p, ex, eP,
+                        eQ, eR, eaux, y, mask, age, u, fb, cmd)
+        torque = cmd[CMD_TORQUE]
+        det = sf.check(smp, gap, fb, refk[0], torque, th, stst, value)
+        if stopper.flag and trip == sf.D_NONE:
+            det = sf.D_INTERRUPT
+            value[0] = float("nan")
+        if det != sf.D_NONE and (not stopping or det in sf.IMMEDIATE_OFF):
+            if trip == sf.D_NONE:
+                trip = det
+                res["trip_value"] = float(value[0])
+                res["trip_t"] = col * CONTROL_DT_S
+            if det in sf.IMMEDIATE_OFF:
+                off = True
+            elif not stopping:
+                stopping, stop_x, stop_v, stop_t0 = True, float(fb[0]), float(fb[1]), col
+                sf.ramp_down_ref(stop_x, stop_v, a_down, 0.0, refk)
+                controller_step(smp, refk, cp, cs, kind, ctrl_p, ctrl_s, fam, ekind, est_p,
+                                ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd)
+                torque = cmd[CMD_TORQUE]
+                ph = PH_RAMP_DOWN
+        if stopping and rest_cycles >= settle_cycles:
+            off = True
+        flags = 0 if off else proto.CF_ENABLE
+        if off:
+            torque = 0.0
+        sent_seq = int(u4[0])
+        client.send_command(sent_seq, torque, flags)
+        sent_ns = now_ns()
+        comp[cycle] = sent_ns - t_in
+        # -- log --------------------------------------------------------------------------
+        log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, y, mask, cs, fb, eR, eQ,
+                 torque)
+        if col > 0:
+            logarr[L_IQREF, col - 1] = smp[SMP_IQ_CMD]
+        ph_log[col] = ph
+        st_log[col] = int(smp[SMP_STATUS])
+        # -- overrun policy -----------------------------------------------------------------
+        if not lockstep:
+            if sent_ns - (t0 + step * PERIOD_NS) > DEADLINE_NS:
+                res["missed"] += 1
+                missed_row += 1
+            else:
+                missed_row = 0
+            if missed_row >= k_in_row and trip == sf.D_NONE:
+                trip = sf.D_MISSED_DEADLINES
+                res["trip_value"] = float(missed_row)
+                res["trip_t"] = col * CONTROL_DT_S
+                stopping, stop_x, stop_v, stop_t0 = True, float(fb[0]), float(fb[1]), col
+        cycle += 1
+        step += 1
+        if off:
+            break
+    # Disarm: torque off (again), DISARM.
+    client.send_command(max(sent_seq, 0), 0.0, 0)
+    client.send_arm(False)
+    res.update(cycles=cycle, steps=max_col, detector=trip)
+    return res

@@ -255,6 +255,8 @@ def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
 
     log = log or sys.stderr
     n = int(np.asarray(reference.x_m).size)
+    # Load (or compile) every kernel before the session: a rig may time out a silent peer.
+    warm_kernels(cfg, controller, estimator, camera)
     client = RigClient(url_host, url_port)
     try:
         w = client.handshake(n, want_truth=True)
@@ -263,6 +265,28 @@ def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
         release_realtime()
         thaw_gc()
         client.close()
+
+
+def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) -> None:
+    """One call of each kernel of the loop on scratch state, so none compiles at a deadline."""
+    ctrl = build_controller(controller, cfg)
+    est, _ = build_estimator(estimator, cfg, camera=build_camera(camera, cfg))
+    cp = controller_constants(CONTROL_DT_S, 1e-6, 1e-3, cfg.model.m_per_rad, 1e-3, 80.0)
+    smp0 = np.zeros(N_SAMPLE)
+    smp0[SMP_CAM_X] = np.nan
+    y, mask, age, u, fb, cmd, refk = (np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
+                                      np.zeros(5), np.zeros(N_COMMAND), np.zeros(3))
+    arrays = [a.copy() for a in est.arrays]
+    controller_step(smp0, refk, cp, np.zeros(N_CS), ctrl.kind, ctrl.arrays[0],
+                    ctrl.arrays[1].copy(), family_marker(est.kind), est.kind, *arrays, y, mask,
+                    age, u, fb, cmd)
+    th = np.zeros(sf.N_TH)
+    sf.check(smp0, 1, fb, 0.0, 0.0, th, np.zeros(sf.N_ST), np.zeros(1))
+    truth = np.zeros(N_TRUTH)
+    decode_sample(np.zeros(7, np.uint32), np.zeros(3, np.int32), np.zeros(6), np.zeros(7),
+                  False, np.ones(6), smp0, truth)
+    log_step(np.zeros((N_SIGNALS, 1)), 0, 0.0, refk, smp0, truth, y, mask, np.zeros(N_CS), fb,
+             arrays[4], arrays[3], 0.0)
 
 
 def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinConfig,
@@ -296,17 +320,6 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     stst = np.zeros(sf.N_ST)
     scales = client.scales
     u4, i4, f8, tr = client.k_u4, client.k_i4, client.k_f8, client.k_tr
-
-    # Compile (or load) every kernel before any deadline: one call of each on scratch state.
-    scratch = [a.copy() for a in (ctrl_s, ex, eP, eQ, eR, eaux)]
-    smp0 = np.zeros(N_SAMPLE)
-    smp0[SMP_CAM_X] = np.nan
-    controller_step(smp0, refk, cp, np.zeros(N_CS), ctrl.kind, ctrl_p, scratch[0], fam,
-                    est.kind, est_p, *scratch[1:], y, mask, age, u, fb, cmd)
-    sf.check(smp0, 1, fb, 0.0, 0.0, th, np.zeros(sf.N_ST), value)
-    decode_sample(u4, i4, f8, tr, False, scales, smp0, truth)
-    scratch_log = np.zeros((N_SIGNALS, 1))
-    log_step(scratch_log, 0, 0.0, refk, smp0, truth, y, mask, cs, fb, eR, eQ, 0.0)
 
     rt = ({"mode": "lockstep: no real-time scheduling needed"} if lockstep or not realtime
           else setup_realtime(50, default_cpu()))
@@ -367,7 +380,8 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     interrupted = detector == sf.D_INTERRUPT
     meta = dict(controller=controller, estimator=estimator, camera=camera,
                 steps=run_steps, steps_planned=n, safety_stop=safety_stop,
-                interrupted=interrupted, partial=bool(detector != sf.D_NONE or run_steps < n),
+                interrupted=interrupted,
+                partial=bool(detector != sf.D_NONE or res["steps"] < i0 + n),
                 true_R=true_measurement_variances(cfg, cam).tolist(),
                 truth=bool(res["truth"]), rig=w.description)
     if est_obj is not None:
@@ -420,8 +434,14 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
     ctrl_s, ex, eP, eQ, eR, eaux = scratch
     last = -1
     got_n = 0
-    client.set_blocking(LOCKSTEP_TIMEOUT_S if lockstep else None)
     t0 = now_ns()
+    if not lockstep:
+        # Phase the schedule on the rig's clock: cycle j wakes when sample j is due.
+        for _ in range(40):
+            if _newest_blocking(client, -1) >= 0:
+                break
+        t0 = client.kept_ns + PERIOD_NS
+    client.set_blocking(LOCKSTEP_TIMEOUT_S if lockstep else None)
     for j in range(cycles):
         if stopper.flag:
             return {"verdict": "interrupted during the pretest"}
@@ -547,13 +567,14 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
         res.update(cycles=0, steps=0, detector=sf.D_RIG_TIMEOUT, trip_value=1.0)
         return res
     client.set_blocking(LOCKSTEP_TIMEOUT_S if lockstep else None)
-    t0 = now_ns()
+    # The schedule's phase: cycle k wakes when the rig's sample k is due.
+    t0 = client.kept_ns - first * PERIOD_NS
     have = first  # run step of the sample in the decode buffer
     last = -1  # run step of the last sample used
     missing_row = 0
     missed_row = 0
     cycle = 0
-    step = 0  # the loop's own time in periods since ARM (what the detectors' timing uses)
+    step = first  # the loop's own time in periods since ARM (what the detectors' timing uses)
     sent_ns = 0
     sent_seq = -1
     trip = sf.D_NONE
@@ -578,6 +599,11 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
                 end = deadline + SAMPLE_WAIT_NS
                 while key < 0 and now_ns() < end:
                     key = _newest(client, True, last)
+                if key >= 0:
+                    # Phase lock: we woke before the sample; wake a little later next time.
+                    t0 += min(client.kept_ns - wake, 50_000) // 4
+            elif key > last:
+                t0 -= 2_000  # it was waiting for us: wake a little earlier next time
         have = -1
         lat[cycle] = late
         if key < 0:

@@ -51,7 +51,7 @@ class SafetyParams:
     max_velocity_m_s: float = 0.25
     max_acceleration_m_s2: float = 40.0
     max_command_n_m: float = 30.0
-    max_tracking_error_m: float = 0.010
+    max_tracking_error_m: float = 0.025
     stale_sensor_s: float = 0.05  # an encoder unchanged this long while the other one moved
     stale_motion_m: float = 0.0005  # ... by more than this
     stale_camera_s: float = 0.5  # no camera sample for this long

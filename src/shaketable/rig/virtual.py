@@ -52,6 +52,7 @@ from shaketable.sensors.accelerometer import A_LSB
 
 SENSORS = ("enc", "shaft", "acc", "cam")
 PERIOD_NS = 1_000_000
+IDLE_TIMEOUT_NS = 10_000_000_000  # an idle session with a silent controller is dropped
 COMMAND_WINDOW_NS = 700_000  # a command must arrive within this of its sample's send
 
 
@@ -143,6 +144,7 @@ class VirtualRig:
         self.latched = 0  # ST_WATCHDOG, ST_DRIVE_FAULT, limit bits: until DISARM
         self.frozen: dict[str, tuple[float, float]] = {}
         self.silent = False
+        self.fresh = False
         self.truth = False
         self.outq: list[tuple[int, int, bytes]] = []
         self.stats = RigStats()
@@ -316,6 +318,8 @@ class VirtualRig:
             self.last_valid_ns = now_ns()
             if self.lockstep:
                 self._send_sample()
+            else:
+                self.fresh = True  # sample 0 goes out at the next tick, unstepped
         elif arm and self.lockstep and not self.answered:
             self._send_sample()  # our answer to the ARM was lost
         elif not arm and self.armed:
@@ -444,7 +448,7 @@ class VirtualRig:
             self._drain(deadline + COMMAND_WINDOW_NS, stop_on_answer=True)
             if not self.session or self.twin is None:
                 continue
-            if self.armed and not self.answered:
+            if self.armed and not self.answered and not self.fresh:
                 self.stats.held_periods += 1
             now = now_ns()
             if self.armed and now - self.last_valid_ns > self.watchdog_ns and \
@@ -453,12 +457,15 @@ class VirtualRig:
                 self.stats.watchdog_trips += 1
                 self.log.write(f"virtual rig: drive watchdog: no valid command for "
                                f"{(now - self.last_valid_ns) / 1e6:.1f} ms, torque off\n")
-            if not self.armed and now - self.last_valid_ns > 2_000_000_000:
-                self._end_session("no datagram for 2 s")
+            if not self.armed and now - self.last_valid_ns > IDLE_TIMEOUT_NS:
+                self._end_session(f"no datagram for {IDLE_TIMEOUT_NS / 1e9:.0f} s")
                 self._reset_session()
                 continue
             # 3. The period under that command (or the held one), then the next sample.
-            self._next_sample()
+            if self.fresh:
+                self.fresh = False
+            else:
+                self._next_sample()
             deadline += PERIOD_NS
 
 

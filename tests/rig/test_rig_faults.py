@@ -1,0 +1,76 @@
+"""Faults on the virtual rig: a rig that goes silent, lost datagrams, a frozen encoder, a
+reference beyond the rig's limit switches. Exact ones in lock step (loop time = cycles)."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+from rigproc import rig_run, virtual_rig
+
+RUN = ["--duration", "2", "--controller", "pid", "--estimator", "none"]
+
+
+def _partial_folder(out):
+    assert (out / "metrics.json").is_file() and (out / "signals.h5").is_file()
+    with h5py.File(out / "signals.h5") as h5:
+        assert bool(h5.attrs["partial"]) is True
+        return {k: h5[k][:] for k in ("x_m", "phase", "rig_status", "torque_cmd_n_m")}
+
+
+def test_silent_rig_trips_the_watchdog_within_10_ms(tmp_path):
+    with virtual_rig("--lockstep", "--twin", "ideal", "--stop-answering-after", "1.0") as port:
+        p, got = rig_run(port, tmp_path / "r", *RUN)
+    assert p.returncode == 3, p.stderr
+    assert got["detector"] == "rig_timeout" and got["partial"]
+    assert "rig_timeout" in got["safety_stop"]
+    # The rig fell silent at run step 1000; the trip came within 10 ms of loop time.
+    t_trip = float(got["safety_stop"].split("t = ")[1].split(" s")[0])
+    assert 1.0 <= t_trip <= 1.010, got["safety_stop"]
+    sig = _partial_folder(tmp_path / "r")
+    assert sig["x_m"].size < 1100
+
+
+def test_frozen_encoder_trips_the_stale_sensor_detector(tmp_path):
+    with virtual_rig("--lockstep", "--twin", "ideal", "--freeze-sensor", "enc@0.8") as port:
+        p, got = rig_run(port, tmp_path / "r", "--duration", "3", "--controller", "pid",
+                         "--estimator", "none")
+    assert p.returncode == 3, p.stderr
+    assert got["detector"] == "stale_encoder", got["safety_stop"]
+    t_trip = float(got["safety_stop"].split("t = ")[1].split(" s")[0])
+    assert t_trip > 0.8
+    sig = _partial_folder(tmp_path / "r")
+    # A controlled ramp-down followed, then the drive was disabled.
+    assert (sig["phase"] == 3).sum() > 100
+    assert sig["torque_cmd_n_m"][-1] == 0.0
+
+
+def test_reference_beyond_the_rigs_limit_trips_position_before_the_switch(tmp_path):
+    # The rig's limit switches sit at +-20 mm; the record is scaled for the controller's 90 mm.
+    cfg = tmp_path / "small.toml"
+    cfg.write_text("[limits]\nstroke_m = 0.020\n")
+    with virtual_rig("--lockstep", "--twin", "ideal", "--config", str(cfg)) as port:
+        p, got = rig_run(port, tmp_path / "r", "--duration", "6", "--controller", "pid",
+                         "--estimator", "none")
+    assert p.returncode == 3, p.stderr
+    assert got["detector"] == "position", got["safety_stop"]
+    sig = _partial_folder(tmp_path / "r")
+    assert np.nanmax(np.abs(sig["x_m"])) < 0.020  # the switch was never reached
+    assert not np.any(sig["rig_status"] & 3)
+
+
+def test_five_percent_lost_datagrams_are_survived_and_counted(tmp_path):
+    # Wall clock: this shared machine is no real-time host, so the overrun policy is relaxed
+    # here (the point is the losses); timing is not asserted.
+    cfg = tmp_path / "loose.toml"
+    cfg.write_text("[safety]\nmissed_deadlines_in_row = 200\nrig_timeout_s = 0.2\n"
+                   "timing_budget_s = 0.5\n")
+    with virtual_rig("--twin", "ideal", "--drop-pct", "5", "--watchdog-ms", "200") as port:
+        p, got = rig_run(port, tmp_path / "r", *RUN, "--config", str(cfg))
+    assert p.returncode == 0, p.stderr
+    assert got["safety_stop"] is None
+    link = got["link"]
+    n = link["samples_received"] + link["samples_missing"]
+    # About 5 % of samples lost on the way back, and some commands on the way out.
+    assert 0.01 < link["samples_missing"] / n < 0.2, link
+    assert link["commands_not_applied"] > 0
+    assert got["timing"]["cycles"] > 0 and got["rmse_displacement_mm"] < 5

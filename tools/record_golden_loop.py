@@ -1,5 +1,6 @@
 """Record golden runs of the pre-split loop (run once, before the split)."""
 import numpy as np
+
 from shaketable.experiment.config import load_config
 from shaketable.experiment.reference import prepare_reference
 from shaketable.experiment.runner import simulate

@@ -102,8 +102,13 @@ def test_rk4_is_fourth_order_on_the_compliant_plant(cfg):
 def _white_noise_torque_run(cfg, seconds=8.0):
     """Open loop: band-limited white-noise torque through the realistic rig step."""
     from shaketable.rig.datagram import N_SAMPLE
-    from shaketable.rig.twin import TWIN_REALISTIC, initial_state, rig_step, sensor_constants
-    from shaketable.rig.twin import seed_twin_noise
+    from shaketable.rig.twin import (
+        TWIN_REALISTIC,
+        initial_state,
+        rig_step,
+        seed_twin_noise,
+        sensor_constants,
+    )
 
     cfg = only(cfg, ["drive"])
     p = c.pack_compliant(cfg, False)

@@ -460,9 +460,14 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
             wake = sleep_until(deadline)
             lat[j] = wake - deadline
             key = _newest(client, False, last)
-            spin_end = deadline + SAMPLE_WAIT_NS
-            while key < 0 and now_ns() < spin_end:
-                key = _newest(client, False, last)
+            if key < 0:
+                spin_end = deadline + SAMPLE_WAIT_NS
+                while key < 0 and now_ns() < spin_end:
+                    key = _newest(client, False, last)
+                if key >= 0:  # phase lock, as in the run (see _loop)
+                    t0 += min(client.kept_ns - wake, 50_000) // 4
+            else:
+                t0 -= 2_000
             if key < 0:
                 continue
         client.decode_kept(smp, truth)

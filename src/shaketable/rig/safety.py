@@ -55,7 +55,7 @@ class SafetyParams:
     stale_sensor_s: float = 0.05  # an encoder unchanged this long while the other one moved
     stale_motion_m: float = 0.0005  # ... by more than this
     stale_camera_s: float = 0.5  # no camera sample for this long
-    rig_timeout_s: float = 0.005  # no sample from the rig for this long
+    rig_timeout_s: float = 0.008  # no sample from the rig for this long (< 10 ms)
     missed_deadlines_in_row: int = 3
     ramp_down_accel_m_s2: float = 5.0
     settle_s: float = 0.2

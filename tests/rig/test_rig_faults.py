@@ -74,3 +74,35 @@ def test_five_percent_lost_datagrams_are_survived_and_counted(tmp_path):
     assert 0.01 < link["samples_missing"] / n < 0.2, link
     assert link["commands_not_applied"] > 0
     assert got["timing"]["cycles"] > 0 and got["rmse_displacement_mm"] < 5
+
+
+def test_the_rigs_own_watchdog_turns_the_torque_off():
+    """A controller that arms and then falls silent: the drive's watchdog fires (ST_WATCHDOG),
+    and the rig keeps reporting."""
+    import socket
+
+    from shaketable.rig import protocol as p
+    from shaketable.rig.datagram import ST_ARMED, ST_DRIVE_ENABLED, ST_WATCHDOG
+
+    with virtual_rig("--twin", "ideal", "--watchdog-ms", "10", "--no-realtime") as port:
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.settimeout(5.0)
+        s.connect(("127.0.0.1", port))
+        s.send(p.pack_hello(p.Hello(77, 3000)))
+        assert p.message_type(s.recv(2048))[0] == p.T_WELCOME
+        first = p.unpack_sample(s.recv(2048))
+        s.send(p.pack_arm(77, 1))
+        seen = []
+        for _ in range(3000):
+            smp = p.unpack_sample(s.recv(2048))
+            if smp.run_step != p.NONE_U32:
+                seen.append((smp.run_step, smp.status))
+                if smp.status & ST_WATCHDOG:
+                    break
+        s.send(p.pack_bye(77))
+    assert first.run_step == p.NONE_U32 and not first.status & ST_ARMED
+    step, status = seen[-1]
+    assert status & ST_WATCHDOG and status & ST_ARMED
+    assert 10 <= step <= 60  # 10 ms of rig time without a command (loose: not a timing test)
+    # One period later the drive is off.
+    assert not (status & ST_DRIVE_ENABLED)

@@ -628,6 +628,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
                 break
             continue
         t_in = now_ns()
+        skipped = 0
         client.decode_kept(smp, truth)
         if client.has_truth():
             res["truth"] = True
@@ -641,7 +642,12 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
             res["samples_stale"] += 0
             res["samples_missing"] += gap - 1
         if not lockstep and key > step:
-            step = key  # our schedule lagged the rig's (we woke late): catch up
+            # We woke so late that the rig's newer samples came: the cycles in between
+            # missed their deadlines (the rig held the last command); catch up.
+            skipped = key - step
+            res["missed"] += skipped
+            missed_row += skipped
+            step = key
         missing_row = 0
         last = key
         res["samples_received"] += 1
@@ -702,10 +708,11 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
         st_log[col] = int(smp[SMP_STATUS])
         # -- overrun policy -----------------------------------------------------------------
         if not lockstep:
-            if sent_ns - (t0 + step * PERIOD_NS) > DEADLINE_NS:
+            late_send = sent_ns - (t0 + step * PERIOD_NS) > DEADLINE_NS
+            if late_send:
                 res["missed"] += 1
                 missed_row += 1
-            else:
+            elif not skipped:
                 missed_row = 0
             if missed_row >= k_in_row and trip == sf.D_NONE:
                 trip = sf.D_MISSED_DEADLINES

@@ -106,3 +106,38 @@ def test_the_rigs_own_watchdog_turns_the_torque_off():
     assert 10 <= step <= 60  # 10 ms of rig time without a command (loose: not a timing test)
     # One period later the drive is off.
     assert not (status & ST_DRIVE_ENABLED)
+
+
+def test_sigterm_is_a_controlled_ramp_down(tmp_path):
+    """SIGTERM during the run: ramp down, disable, folder written and marked partial."""
+    import json
+    import signal
+    import subprocess
+    import time
+
+    from rigproc import CLI
+
+    rig = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", "--lockstep", "--twin",
+                            "ideal"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        port = int(rig.stdout.readline().split("udp://")[1].split()[0].split(":")[1])
+        out = tmp_path / "r"
+        run = subprocess.Popen([*CLI, "rig", "run", "--rig", f"udp://127.0.0.1:{port}",
+                                "--duration", "20", "--json", "--no-plot", "--out", str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:  # poll the rig's log for the ARM
+            if "armed" in rig.stderr.readline():
+                break
+        run.send_signal(signal.SIGTERM)
+        stdout, stderr = run.communicate(timeout=120)
+    finally:
+        rig.terminate()
+        rig.wait(10)
+    assert run.returncode == 130, stderr
+    got = json.loads(stdout)
+    assert got["detector"] == "interrupt" and got["partial"]
+    assert "ramped down" in got["safety_stop"]
+    sig = _partial_folder(out)
+    assert (sig["phase"] == 3).any() and sig["torque_cmd_n_m"][-1] == 0.0

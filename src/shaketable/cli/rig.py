@@ -116,6 +116,11 @@ def run(
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write tracking.png, timing.png."),
     realtime: bool = typer.Option(True, "--realtime/--no-realtime",
                                   help="Ask for SCHED_FIFO, mlockall and a pinned CPU."),
+    live_camera: str | None = typer.Option(
+        None, "--live-camera",
+        help="Camera on this host (device index, video file or URL) instead of the rig's."),
+    mark_size_mm: tuple[float, float] = typer.Option(
+        (40.0, 30.0), "--mark-size-mm", help="The tracked mark's width and height, mm."),
 ) -> None:
     """Play a ground motion on a rig in real time: handshake, pretest, arm, ramp in, run, ramp
     out, disarm. Exit 3 on a safety stop (folder written, marked partial)."""
@@ -140,16 +145,32 @@ def run(
     out_dir = out or Path("runs") / (
         f"rig-{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}"
         f"-s{seed}")
+    lc = None
+    if live_camera is not None:
+        from shaketable.rig.live_camera import LiveCamera
+
+        # The tracker's thread must not hold the interpreter for long: switch often.
+        sys.setswitchinterval(2e-4)
+        src: int | str = int(live_camera) if live_camera.isdigit() else live_camera
+        lc = LiveCamera(src, mark_size_mm, exposure_s=cfg.camera.exposure_s,
+                        loop_file=True).start()
     started = time.perf_counter()
     try:
         rr = run_on_rig(host, port, prepared.reference, cfg, controller=controller,
-                        estimator=estimator, camera=camera, realtime=realtime)
+                        estimator=estimator, camera=camera, realtime=realtime,
+                        live_camera=lc)
     except PretestError as exc:
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "pretest.json").write_text(json.dumps(json_safe(exc.report), indent=2)
                                               + "\n")
+        if exc.report.get("interrupted"):
+            sys.stderr.write("interrupted in the pretest: not armed\n")
+            raise typer.Exit(130) from None
         sys.stderr.write(f"error: pretest failed, not armed: {exc}\n")
         raise typer.Exit(3) from None
+    finally:
+        if lc is not None:
+            lc.stop()
     wall = time.perf_counter() - started
     result = rr.result
     result.meta.update(motion=prepared.motion, scale_factor=prepared.scale_factor,

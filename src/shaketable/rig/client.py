@@ -109,6 +109,7 @@ class RigClient:
         self.tx_f8 = self.tx[24:32].view("<f8")
         self.tx_mv = memoryview(self.tx)
         self.cmd_seq = 0
+        self.stale = 0  # samples dropped as older than one already used
         self.scales = np.ones(6)
 
     # -- session ---------------------------------------------------------------------------

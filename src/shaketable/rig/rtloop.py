@@ -77,6 +77,7 @@ from shaketable.rig.datagram import (
     N_COMMAND,
     N_SAMPLE,
     SMP_ACC,
+    SMP_CAM_AGE,
     SMP_CAM_X,
     SMP_ENC,
     SMP_IQ_CMD,
@@ -249,7 +250,7 @@ class _Stop:
 
 def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
                controller: str, estimator: str, camera: str = "model",
-               realtime: bool = True, log=None) -> RigRun:
+               realtime: bool = True, live_camera: Any = None, log=None) -> RigRun:
     """Connect, pretest, arm, play ``reference`` (1 kHz), disarm; see the module doc."""
     import sys
 
@@ -260,7 +261,8 @@ def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
     client = RigClient(url_host, url_port)
     try:
         w = client.handshake(n, want_truth=True)
-        return _run(client, w, reference, n, cfg, controller, estimator, camera, realtime, log)
+        return _run(client, w, reference, n, cfg, controller, estimator, camera, realtime, log,
+                    live_camera)
     finally:
         release_realtime()
         thaw_gc()
@@ -290,7 +292,8 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
 
 
 def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinConfig,
-         controller: str, estimator: str, camera: str, realtime: bool, log) -> RigRun:
+         controller: str, estimator: str, camera: str, realtime: bool, log,
+         live_camera: Any = None) -> RigRun:
     lockstep = w.lockstep
     if w.period_ns != PERIOD_NS:
         raise proto.ProtocolError(f"rig period {w.period_ns} ns: this controller runs "
@@ -330,7 +333,8 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     stopper = _Stop()
     with stopper:
         pre = _pretest(client, w, lockstep, smp, truth, cp, ctrl, fam, est, est_p,
-                       [a.copy() for a in (ctrl_s, ex, eP, eQ, eR, eaux)], sp, stopper)
+                       [a.copy() for a in (ctrl_s, ex, eP, eQ, eR, eaux)], sp, stopper,
+                       live_camera)
         if pre["verdict"] != "pass":
             thaw_gc()
             raise PretestError(pre["verdict"], pre)
@@ -347,7 +351,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
         res = _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ctrl_p,
                     ctrl_s, fam, est, est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd,
                     value, stst, th, sp, logarr, ph_log, st_log, lat, comp, rtt, stopper,
-                    scales, u4, i4, f8, tr)
+                    scales, u4, i4, f8, tr, live_camera)
     release_realtime()
     thaw_gc()
     cycles = res["cycles"]
@@ -387,7 +391,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     if est_obj is not None:
         meta["estimator_object"] = est_obj
     link = {k: res[k] for k in ("samples_received", "samples_missing", "samples_stale",
-                                "commands_not_applied")}
+                                "empty_cycles", "commands_not_applied")}
     code = 0 if detector == sf.D_NONE else (130 if interrupted else 3)
     return RigRun(RunResult(signals, meta), timing, pre, rt, link, safety_stop,
                   None if detector == sf.D_NONE else sf.DETECTORS[detector], code, full,
@@ -410,14 +414,18 @@ def _newest(client: RigClient, armed: bool, last_seq: int) -> int:
         if armed and run_step == proto.NONE_U32:
             continue
         if key > last_seq and key > best:
+            if best >= 0:
+                client.stale += 1  # superseded by a newer one in the same drain
             best = key
             client.keep()
+        else:
+            client.stale += 1  # older than one already used: stale, dropped
     return best
 
 
 def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarray,
-             truth: np.ndarray, cp, ctrl, fam, est, est_p, scratch, sp, stopper
-             ) -> dict[str, Any]:
+             truth: np.ndarray, cp, ctrl, fam, est, est_p, scratch, sp, stopper,
+             live_camera: Any = None) -> dict[str, Any]:
     """Idle cycles before arming: channels alive and sane, and the loop's own timing measured
     with the real controller step on scratch state."""
     cycles = LOCKSTEP_PRETEST if lockstep else max(100, round(sp.pretest_s / CONTROL_DT_S))
@@ -444,7 +452,7 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
     client.set_blocking(LOCKSTEP_TIMEOUT_S if lockstep else None)
     for j in range(cycles):
         if stopper.flag:
-            return {"verdict": "interrupted during the pretest"}
+            return {"verdict": "interrupted during the pretest", "interrupted": True}
         if lockstep:
             key = -1
             for _ in range(20):
@@ -471,6 +479,8 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
             if key < 0:
                 continue
         client.decode_kept(smp, truth)
+        if live_camera is not None:
+            smp[SMP_CAM_X], smp[SMP_CAM_AGE] = live_camera.latest()
         last = key
         got_n += 1
         status |= int(smp[SMP_STATUS])
@@ -549,7 +559,7 @@ def _newest_blocking(client: RigClient, last: int, armed: bool = False) -> int:
 def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ctrl_p, ctrl_s,
           fam, est, est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd, value, stst, th,
           sp, logarr, ph_log, st_log, lat, comp, rtt, stopper, scales, u4, i4, f8,
-          tr) -> dict[str, Any]:
+          tr, live_camera: Any = None) -> dict[str, Any]:
     """Arm, play ``plan``, stop (normally or by a trip), disarm."""
     m = plan.shape[1]
     kind, ekind = ctrl.kind, est.kind
@@ -557,11 +567,12 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
     timeout_cycles = max(1, round(sp.rig_timeout_s / CONTROL_DT_S))
     settle_cycles = max(1, round(sp.settle_s / CONTROL_DT_S))
     a_down = sp.ramp_down_accel_m_s2
-    res: dict[str, Any] = dict(missed=0, samples_received=0, samples_missing=0,
+    res: dict[str, Any] = dict(missed=0, samples_received=0, samples_missing=0, empty_cycles=0,
                                samples_stale=0, commands_not_applied=0, truth=False,
                                detector=sf.D_NONE, trip_value=float("nan"), trip_t=0.0)
     # ARM, and the run's first sample.
     client.send_arm(True)
+    client.stale = 0
     first = -1
     for _ in range(20):
         first = _newest_blocking(client, -1, armed=True)
@@ -614,7 +625,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
         if key < 0:
             # No sample this cycle: the rig holds the last command. Count, resend in lock
             # step (the command or its answer was lost), stop when the rig is gone.
-            res["samples_missing"] += 1
+            res["empty_cycles"] += 1  # (lost samples are counted from the gap later)
             missing_row += 1
             comp[cycle] = 0
             cycle += 1
@@ -630,6 +641,8 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
         t_in = now_ns()
         skipped = 0
         client.decode_kept(smp, truth)
+        if live_camera is not None:  # a camera on this host replaces the rig's channel
+            smp[SMP_CAM_X], smp[SMP_CAM_AGE] = live_camera.latest()
         if client.has_truth():
             res["truth"] = True
         # Round trip of the previous command: its answer's arrival minus the rig's hold.
@@ -639,7 +652,6 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
             res["commands_not_applied"] += 1
         gap = key - last if last >= 0 else 1
         if gap > 1:
-            res["samples_stale"] += 0
             res["samples_missing"] += gap - 1
         if not lockstep and key > step:
             # We woke so late that the rig's newer samples came: the cycles in between
@@ -726,5 +738,5 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
     # Disarm: torque off (again), DISARM.
     client.send_command(max(sent_seq, 0), 0.0, 0)
     client.send_arm(False)
-    res.update(cycles=cycle, steps=max_col, detector=trip)
+    res.update(cycles=cycle, steps=max_col, detector=trip, samples_stale=client.stale)
     return res

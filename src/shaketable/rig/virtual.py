@@ -316,6 +316,8 @@ class VirtualRig:
             self.twin.start_run()
             self.answered = False
             self.last_valid_ns = now_ns()
+            self.log.write(f"virtual rig: armed, session {self.session:08x}\n")
+            self.log.flush()
             if self.lockstep:
                 self._send_sample()
             else:

@@ -324,8 +324,12 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     scales = client.scales
     u4, i4, f8, tr = client.k_u4, client.k_i4, client.k_f8, client.k_tr
 
-    rt = ({"mode": "lockstep: no real-time scheduling needed"} if lockstep or not realtime
-          else setup_realtime(50, default_cpu()))
+    if lockstep:
+        rt = {"mode": "lockstep: no real-time scheduling needed"}
+    elif not realtime:
+        rt = {"mode": "real-time scheduling not requested (--no-realtime)"}
+    else:
+        rt = setup_realtime(50, default_cpu())
     for k_, v_ in rt.items():
         log.write(f"real time: {k_}: {v_}\n")
     freeze_gc()

@@ -114,8 +114,8 @@ class RigClient:
 
     # -- session ---------------------------------------------------------------------------
 
-    def handshake(self, steps_planned: int, want_truth: bool, timeout_s: float = 2.0,
-                  tries: int = 3) -> proto.Welcome:
+    def handshake(self, steps_planned: int, want_truth: bool, timeout_s: float = 6.0,
+                  tries: int = 6) -> proto.Welcome:
         hello = proto.pack_hello(proto.Hello(self.session, steps_planned,
                                              proto.HF_WANT_TRUTH if want_truth else 0))
         self.sock.settimeout(timeout_s / tries)

@@ -259,6 +259,9 @@ class VirtualRig:
                                            f"period {h.period_ns} ns: this rig runs "
                                            f"{PERIOD_NS} ns"), addr)
             return
+        if h.session == self.session and addr == self.peer and not self.armed:
+            self.sock.sendto(self.welcome(), addr)  # our WELCOME was lost or slow: repeat it
+            return
         if self.session:
             self._end_session("a new HELLO replaced it")
         self._reset_session()

@@ -72,6 +72,10 @@ def virtual(
     faults = Faults(drop_pct, delay_ms, jitter_ms,
                     tuple(parse_freeze(f) for f in freeze_sensor), stop_answering_after)
     cfg = load_config(config)
+    if camera == "rendered" and not lockstep:
+        sys.stderr.write("virtual rig: note: --camera rendered renders and tracks each frame "
+                         "inside the 1 kHz loop (milliseconds per frame); expect late ticks "
+                         "without --lockstep\n")
     opts = TwinOptions(twin, structure, seed, plant_seed, camera)
     rig = VirtualRig(cfg, opts, host=host, port=port, lockstep=lockstep,
                      watchdog_s=watchdog_ms * 1e-3, faults=faults)

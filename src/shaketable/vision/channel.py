@@ -26,7 +26,8 @@ from shaketable.vision.track import METHODS, Measurement
 NOMINAL_RMS_PX = {"paper": 1.0 / 12**0.5, "subpixel": 0.02}
 
 # keys of the [camera] section used by the noise-model camera only; ignored here
-_MODEL_ONLY_KEYS = frozenset({"noise_m", "blur_noise_per_m"})
+_MODEL_ONLY_KEYS = frozenset({"noise_m", "blur_noise_per_m", "drop_probability",
+                              "latency_jitter_s"})
 _TIMING_KEYS = frozenset({"fps", "latency_s", "exposure_s"})
 
 

@@ -24,6 +24,7 @@ from shaketable.plants.pmsm import MotorEffectsParams, MotorParams
 from shaketable.plants.structure import StructureParams
 from shaketable.plants.table import LimitsParams, ScrewParams, StageParams, TableParams
 from shaketable.rig.latency import LatencyParams
+from shaketable.rig.safety import SafetyParams
 from shaketable.sensors.accelerometer import AccelerometerParams
 from shaketable.sensors.camera import CameraParams
 from shaketable.sensors.encoder import LinearEncoderParams, ShaftEncoderParams
@@ -68,6 +69,8 @@ class TwinConfig:
     model: EstimatorModelParams = field(default_factory=EstimatorModelParams)
     # The filters' per-channel fault detection and isolation.
     fault_detection: FaultDetectionParams = field(default_factory=FaultDetectionParams)
+    # The real-time loop's interlocks (`shaketable rig run`; the batch loop ignores them).
+    safety: SafetyParams = field(default_factory=SafetyParams)
 
     @property
     def table(self) -> TableParams:

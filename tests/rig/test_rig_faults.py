@@ -1,0 +1,143 @@
+"""Faults on the virtual rig: a rig that goes silent, lost datagrams, a frozen encoder, a
+reference beyond the rig's limit switches. Exact ones in lock step (loop time = cycles)."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+from rigproc import rig_run, virtual_rig
+
+RUN = ["--duration", "2", "--controller", "pid", "--estimator", "none"]
+
+
+def _partial_folder(out):
+    assert (out / "metrics.json").is_file() and (out / "signals.h5").is_file()
+    with h5py.File(out / "signals.h5") as h5:
+        assert bool(h5.attrs["partial"]) is True
+        return {k: h5[k][:] for k in ("x_m", "phase", "rig_status", "torque_cmd_n_m")}
+
+
+def test_silent_rig_trips_the_watchdog_within_10_ms(tmp_path):
+    with virtual_rig("--lockstep", "--twin", "ideal", "--stop-answering-after", "1.0") as port:
+        p, got = rig_run(port, tmp_path / "r", *RUN)
+    assert p.returncode == 3, p.stderr
+    assert got["detector"] == "rig_timeout" and got["partial"]
+    assert "rig_timeout" in got["safety_stop"]
+    # The rig fell silent at run step 1000; the trip came within 10 ms of loop time.
+    t_trip = float(got["safety_stop"].split("t = ")[1].split(" s")[0])
+    assert 1.0 <= t_trip <= 1.010, got["safety_stop"]
+    sig = _partial_folder(tmp_path / "r")
+    assert sig["x_m"].size < 1100
+
+
+def test_frozen_encoder_trips_the_stale_sensor_detector(tmp_path):
+    with virtual_rig("--lockstep", "--twin", "ideal", "--freeze-sensor", "enc@0.8") as port:
+        p, got = rig_run(port, tmp_path / "r", "--duration", "3", "--controller", "pid",
+                         "--estimator", "none")
+    assert p.returncode == 3, p.stderr
+    assert got["detector"] == "stale_encoder", got["safety_stop"]
+    t_trip = float(got["safety_stop"].split("t = ")[1].split(" s")[0])
+    assert t_trip > 0.8
+    sig = _partial_folder(tmp_path / "r")
+    # A controlled ramp-down followed, then the drive was disabled.
+    assert (sig["phase"] == 3).sum() > 100
+    assert sig["torque_cmd_n_m"][-1] == 0.0
+
+
+def test_reference_beyond_the_rigs_limit_trips_position_before_the_switch(tmp_path):
+    # The rig's limit switches sit at +-20 mm; the record is scaled for the controller's 90 mm.
+    cfg = tmp_path / "small.toml"
+    cfg.write_text("[limits]\nstroke_m = 0.020\n")
+    with virtual_rig("--lockstep", "--twin", "ideal", "--config", str(cfg)) as port:
+        p, got = rig_run(port, tmp_path / "r", "--duration", "6", "--controller", "pid",
+                         "--estimator", "none")
+    assert p.returncode == 3, p.stderr
+    assert got["detector"] == "position", got["safety_stop"]
+    sig = _partial_folder(tmp_path / "r")
+    assert np.nanmax(np.abs(sig["x_m"])) < 0.020  # the switch was never reached
+    assert not np.any(sig["rig_status"] & 3)
+
+
+def test_five_percent_lost_datagrams_are_survived_and_counted(tmp_path):
+    # Wall clock: this shared machine is no real-time host, so the overrun policy is relaxed
+    # here (the point is the losses); timing is not asserted.
+    cfg = tmp_path / "loose.toml"
+    cfg.write_text("[safety]\nmissed_deadlines_in_row = 200\nrig_timeout_s = 0.2\n"
+                   "timing_budget_s = 0.5\n")
+    with virtual_rig("--twin", "ideal", "--drop-pct", "5", "--watchdog-ms", "200") as port:
+        p, got = rig_run(port, tmp_path / "r", *RUN, "--config", str(cfg))
+    assert p.returncode == 0, p.stderr
+    assert got["safety_stop"] is None
+    link = got["link"]
+    n = link["samples_received"] + link["samples_missing"]
+    # About 5 % of samples lost on the way back, and some commands on the way out.
+    assert 0.01 < link["samples_missing"] / n < 0.2, link
+    assert link["commands_not_applied"] > 0
+    assert got["timing"]["cycles"] > 0 and got["rmse_displacement_mm"] < 5
+
+
+def test_the_rigs_own_watchdog_turns_the_torque_off():
+    """A controller that arms and then falls silent: the drive's watchdog fires (ST_WATCHDOG),
+    and the rig keeps reporting."""
+    import socket
+
+    from shaketable.rig import protocol as p
+    from shaketable.rig.datagram import ST_ARMED, ST_DRIVE_ENABLED, ST_WATCHDOG
+
+    with virtual_rig("--twin", "ideal", "--watchdog-ms", "10", "--no-realtime") as port:
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.settimeout(5.0)
+        s.connect(("127.0.0.1", port))
+        s.send(p.pack_hello(p.Hello(77, 3000)))
+        assert p.message_type(s.recv(2048))[0] == p.T_WELCOME
+        first = p.unpack_sample(s.recv(2048))
+        s.send(p.pack_arm(77, 1))
+        seen = []
+        for _ in range(3000):
+            smp = p.unpack_sample(s.recv(2048))
+            if smp.run_step != p.NONE_U32:
+                seen.append((smp.run_step, smp.status))
+                if smp.status & ST_WATCHDOG:
+                    break
+        s.send(p.pack_bye(77))
+    assert first.run_step == p.NONE_U32 and not first.status & ST_ARMED
+    step, status = seen[-1]
+    assert status & ST_WATCHDOG and status & ST_ARMED
+    assert 10 <= step <= 60  # 10 ms of rig time without a command (loose: not a timing test)
+    # One period later the drive is off.
+    assert not (status & ST_DRIVE_ENABLED)
+
+
+def test_sigterm_is_a_controlled_ramp_down(tmp_path):
+    """SIGTERM during the run: ramp down, disable, folder written and marked partial."""
+    import json
+    import signal
+    import subprocess
+    import time
+
+    from rigproc import CLI
+
+    rig = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", "--lockstep", "--twin",
+                            "ideal"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        port = int(rig.stdout.readline().split("udp://")[1].split()[0].split(":")[1])
+        out = tmp_path / "r"
+        run = subprocess.Popen([*CLI, "rig", "run", "--rig", f"udp://127.0.0.1:{port}",
+                                "--duration", "20", "--json", "--no-plot", "--out", str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:  # poll the rig's log for the ARM
+            if "armed" in rig.stderr.readline():
+                break
+        run.send_signal(signal.SIGTERM)
+        stdout, stderr = run.communicate(timeout=120)
+    finally:
+        rig.terminate()
+        rig.wait(10)
+    assert run.returncode == 130, stderr
+    got = json.loads(stdout)
+    assert got["detector"] == "interrupt" and got["partial"]
+    assert "ramped down" in got["safety_stop"]
+    sig = _partial_folder(out)
+    assert (sig["phase"] == 3).any() and sig["torque_cmd_n_m"][-1] == 0.0

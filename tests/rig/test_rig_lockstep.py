@@ -12,16 +12,22 @@ FIGURES = ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2
            "command_rms", "max_abs_current_a")
 
 
-@pytest.mark.parametrize(("twin", "controller", "estimator", "seed", "structure"), [
-    ("realistic", "fsmc", "aukf", 4, False),
-    ("ideal", "pid", "none", 1, True),
+@pytest.mark.parametrize(("twin", "controller", "estimator", "seed", "structure", "fault"), [
+    ("realistic", "fsmc", "aukf", 4, False, None),
+    ("ideal", "pid", "none", 1, True, None),
+    # A sensor fault acts where the rig delivers the reading: the same in both.
+    ("realistic", "pid", "aukf", 2, False, "bias:linear_encoder@1+0.5=0.2mm"),
 ])
 def test_lockstep_reproduces_the_batch_run(tmp_path, twin, controller, estimator, seed,
-                                           structure):
-    common = ["--twin", twin, "--seed", str(seed)] + (["--structure"] if structure else [])
+                                           structure, fault):
+    faults = ["--fault", fault] if fault else []
+    common = ["--twin", twin, "--seed", str(seed), *faults] + (
+        ["--structure"] if structure else [])
     opts = ["--duration", "2", "--controller", controller, "--estimator", estimator,
             "--seed", str(seed)] + (["--structure"] if structure else [])
-    want = batch_run(tmp_path / "batch", *opts, "--twin", twin)
+    want = batch_run(tmp_path / "batch", *opts, "--twin", twin, *faults)
+    if fault:
+        assert want["faults"][0]["detected_at_s"] is not None
     with virtual_rig("--lockstep", *common) as port:
         p, got = rig_run(port, tmp_path / "rig", *opts)
         assert p.returncode == 0, p.stderr

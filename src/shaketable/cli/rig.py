@@ -52,6 +52,9 @@ def virtual(
         [], "--freeze-sensor", help="NAME@SECONDS (enc, shaft, acc, cam): hold from then on."),
     stop_answering_after: float | None = typer.Option(
         None, "--stop-answering-after", help="Go silent after SECONDS of run time."),
+    fault: list[str] = typer.Option(
+        [], "--fault", help="A sensor fault as `run --fault` injects it: "
+        "KIND:CHANNEL@START[+DURATION][=VALUE] (repeatable)."),
     realtime: bool = typer.Option(True, "--realtime/--no-realtime",
                                   help="Ask for SCHED_FIFO and a pinned CPU."),
 ) -> None:
@@ -76,7 +79,10 @@ def virtual(
         sys.stderr.write("virtual rig: note: --camera rendered renders and tracks each frame "
                          "inside the 1 kHz loop (milliseconds per frame); expect late ticks "
                          "without --lockstep\n")
-    opts = TwinOptions(twin, structure, seed, plant_seed, camera)
+    from shaketable.sensors.faults import parse_fault
+
+    opts = TwinOptions(twin, structure, seed, plant_seed, camera,
+                       tuple(parse_fault(f) for f in fault))
     rig = VirtualRig(cfg, opts, host=host, port=port, lockstep=lockstep,
                      watchdog_s=watchdog_ms * 1e-3, faults=faults)
     if realtime and not lockstep:

@@ -46,7 +46,7 @@ from shaketable.rig.twin import (
 from shaketable.sensors.accelerometer import A_LSB
 from shaketable.sensors.camera import CameraChannel, ModelCamera
 from shaketable.sensors.camera_schedule import CameraSchedule
-from shaketable.sensors.faults import FaultSpec, fault_table
+from shaketable.sensors.faults import FaultSpec, fault_arrays
 
 CONTROL_DT_S = 1e-3
 CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc")
@@ -203,14 +203,7 @@ def simulate(
     cs = np.zeros(N_CS)
     smp = np.zeros(N_SAMPLE)
     faults = list(faults)
-    fp = fault_table(faults, CONTROL_DT_S, (
-        cfg.linear_encoder.resolution_m,
-        cfg.model.m_per_rad * cfg.shaft_encoder.resolution_rad,
-        float(cfg.accelerometer.pack()[A_LSB])))
-    fs = np.zeros((fp.shape[0], 2))
-    fault_seed = int(fault_rng.integers(2**62))
-    spike_p = np.array([(f.value or 0.0) * (1.0 / cfg.camera.fps if f.channel == "camera"
-                                            else CONTROL_DT_S) for f in faults] or [0.0])
+    fa = fault_arrays(faults, cfg, fault_rng, CONTROL_DT_S)
     twin_sense(0, plant_p, xp, rs, acc_p, sp, z_emi, smp)
 
     # The realistic camera loses frames and delivers late by a one-sided jitter
@@ -238,7 +231,7 @@ def simulate(
                 cam_step, cam_value, cam_age, cp, cs,
                 ctrl.kind, ctrl.arrays[0], ctrl.arrays[1],
                 family_marker(est.kind), est.kind, *est.arrays, smp, log,
-                fp, fs, fault_seed, spike_p,
+                fa.fp, fa.fs, fa.seed, fa.spike_p,
             )
             if progress is not None:
                 progress(k, n)

@@ -42,6 +42,7 @@ from shaketable.rig.twin import (
     twin_truth,
 )
 from shaketable.sensors.camera_schedule import CameraSchedule
+from shaketable.sensors.faults import FaultSpec, apply_faults, fault_arrays
 
 DEFAULT_STEPS = 600_000  # a session that does not say its length: 10 min of noise
 EXTENSION_STEPS = 120_000  # steps past the planned run (ramp-out, ramp-down): 2 min
@@ -54,6 +55,7 @@ class TwinOptions:
     seed: int = 0
     plant_seed: int | None = None
     camera: str = "model"
+    faults: tuple[FaultSpec, ...] = ()  # injected into the samples, as `run --fault` does
 
 
 class TwinSession:
@@ -73,8 +75,8 @@ class TwinSession:
         nsub = table.substeps(CONTROL_DT_S)
         self.cam = build_camera(opts.camera, cfg)
         # The run's streams, drawn as runner.simulate draws them.
-        acc_rng, cam_rng, walk_rng, twin_rng, frame_rng = np.random.default_rng(
-            opts.seed).spawn(5)
+        acc_rng, cam_rng, walk_rng, twin_rng, frame_rng, fault_rng = np.random.default_rng(
+            opts.seed).spawn(6)
         z_acc = acc_rng.standard_normal((n, nsub))
         z_emi = acc_rng.standard_normal(n + 1)
         z_walk = walk_rng.standard_normal(n)
@@ -102,6 +104,7 @@ class TwinSession:
             else 0.0,
             extra_drop_probability=cfg.camera.drop_probability if self.kind == TWIN_REALISTIC
             else 0.0)
+        self.faults = fault_arrays(list(opts.faults), cfg, fault_rng, CONTROL_DT_S)
         self.true_x = np.full(self.capacity + 1, np.nan)
         self.work = np.zeros((5, self.xp.shape[0]))
         self.dx = np.zeros(self.xp.shape[0])
@@ -165,6 +168,8 @@ class TwinSession:
         delivered = self.schedule.delivery(k)
         if delivered is not None:
             self.sample[SMP_CAM_X], self.sample[SMP_CAM_AGE] = delivered
+        f = self.faults
+        apply_faults(k, self.sample, f.fp, f.fs, f.seed, f.spike_p)
 
     @property
     def finite(self) -> bool:

@@ -148,6 +148,33 @@ def fault_table(faults: list[FaultSpec], dt_s: float, scales_m: tuple[float, flo
     return fp
 
 
+@dataclass(frozen=True)
+class FaultArrays:
+    """What :func:`apply_faults` takes besides the step and the sample, for one run."""
+
+    fp: np.ndarray
+    fs: np.ndarray
+    seed: int
+    spike_p: np.ndarray
+
+
+def fault_arrays(faults: list[FaultSpec], cfg, rng: np.random.Generator,
+                 dt_s: float) -> FaultArrays:
+    """The fault table of a run in the sample's raw units (scales of the configuration's
+    sensors and nominal lead), its freeze memory, its seed (one draw of ``rng``) and each
+    fault's spike probability per sample. The batch runner and the virtual rig both build it
+    here, from the same stream, so a fault acts the same in both."""
+    from shaketable.sensors.accelerometer import A_LSB
+
+    fp = fault_table(faults, dt_s, (
+        cfg.linear_encoder.resolution_m,
+        cfg.model.m_per_rad * cfg.shaft_encoder.resolution_rad,
+        float(cfg.accelerometer.pack()[A_LSB])))
+    spike_p = np.array([(f.value or 0.0) * (1.0 / cfg.camera.fps if f.channel == "camera"
+                                            else dt_s) for f in faults] or [0.0])
+    return FaultArrays(fp, np.zeros((fp.shape[0], 2)), int(rng.integers(2**62)), spike_p)
+
+
 @njit(cache=True)
 def _uniform(seed: int, k: int, i: int, j: int) -> float:
     """A counter-based uniform in (0, 1): splitmix64 of (seed, step, fault, draw)."""

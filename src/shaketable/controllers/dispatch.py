@@ -12,8 +12,9 @@ from numba import njit
 from shaketable.controllers.fsmc import fsmc_step
 from shaketable.controllers.pid import pid_step
 from shaketable.controllers.sliding_mode import smc_sign_step, smc_step
+from shaketable.controllers.tvc import tvc_step
 
-CTRL_PID, CTRL_SMC, CTRL_SMC_SIGN, CTRL_FSMC = 0, 1, 2, 3
+CTRL_PID, CTRL_SMC, CTRL_SMC_SIGN, CTRL_FSMC, CTRL_TVC = 0, 1, 2, 3, 4
 
 
 @njit(cache=True)
@@ -29,4 +30,6 @@ def control_step(
         return smc_sign_step(p, s, ref, fb, dt)
     if kind == CTRL_FSMC:
         return fsmc_step(p, s, ref, fb, dt)
+    if kind == CTRL_TVC:
+        return tvc_step(p, s, ref, fb, dt)
     return np.nan

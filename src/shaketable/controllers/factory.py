@@ -15,10 +15,17 @@ from typing import Any
 
 import numpy as np
 
-from shaketable.controllers.dispatch import CTRL_FSMC, CTRL_PID, CTRL_SMC, CTRL_SMC_SIGN
+from shaketable.controllers.dispatch import (
+    CTRL_FSMC,
+    CTRL_PID,
+    CTRL_SMC,
+    CTRL_SMC_SIGN,
+    CTRL_TVC,
+)
 from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
 from shaketable.controllers.sliding_mode import SMCParams
+from shaketable.controllers.tvc import TVCParams
 from shaketable.errors import ConfigError
 
 CONTROLLERS: dict[str, tuple[int, type]] = {
@@ -26,6 +33,7 @@ CONTROLLERS: dict[str, tuple[int, type]] = {
     "smc": (CTRL_SMC, SMCParams),
     "smc-sign": (CTRL_SMC_SIGN, SMCParams),
     "fsmc": (CTRL_FSMC, FSMCParams),
+    "tvc": (CTRL_TVC, TVCParams),
 }
 
 
@@ -45,7 +53,7 @@ def _get(table_values: Any, section: str, key: str) -> float | None:
 def make_controller(
     name: str, table_values: Mapping[str, Any] | Any | None = None, **overrides: Any
 ) -> tuple[int, np.ndarray, np.ndarray, Any]:
-    """``(kind, p, s0, params)`` for controller ``name`` in {'pid', 'smc', 'smc-sign', 'fsmc'}.
+    """``(kind, p, s0, params)`` for ``name`` in {'pid', 'smc', 'smc-sign', 'fsmc', 'tvc'}.
 
     ``overrides`` are fields of the controller's params dataclass (e.g. ``alpha_per_s=40``);
     they win over the values derived from ``table_values``. ``p`` and ``s0`` are fresh arrays
@@ -68,7 +76,7 @@ def make_controller(
         lead = _get(table_values, "screw", "lead_m")
         if lead is not None:
             kwargs["lead_m"] = lead
-        if cls is PIDParams:
+        if cls in (PIDParams, TVCParams):
             p_pairs = _get(table_values, "motor", "pole_pairs")
             flux = _get(table_values, "motor", "flux_wb")
             i_max = _get(table_values, "drive", "current_limit_a")

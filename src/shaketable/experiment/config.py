@@ -14,6 +14,7 @@ from typing import Any
 from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
 from shaketable.controllers.sliding_mode import SMCParams
+from shaketable.controllers.tvc import TVCParams
 from shaketable.params import from_mapping, merge, read_toml, require_positive
 from shaketable.plants.drive import DriveParams
 from shaketable.plants.friction import FrictionParams
@@ -52,6 +53,7 @@ class TwinConfig:
     pid: PIDParams = field(default_factory=PIDParams)
     smc: SMCParams = field(default_factory=SMCParams)
     fsmc: FSMCParams = field(default_factory=FSMCParams)
+    tvc: TVCParams = field(default_factory=TVCParams)
 
     @property
     def table(self) -> TableParams:
@@ -74,13 +76,13 @@ def load_config(path: str | Path | None = None) -> TwinConfig:
     # The controllers' screw lead (and the PID's integrator clamp) come from the table unless
     # the user set them in the controller's own section.
     updates = {}
-    for section in ("pid", "smc", "fsmc"):
+    for section in ("pid", "smc", "fsmc", "tvc"):
         user = data.get(section, {})
         params = getattr(cfg, section)
         changes = {}
         if "lead_m" not in user:
             changes["lead_m"] = cfg.screw.lead_m
-        if section == "pid" and "torque_limit_n_m" not in user:
+        if section in ("pid", "tvc") and "torque_limit_n_m" not in user:
             changes["torque_limit_n_m"] = cfg.table.torque_limit_n_m
         if changes:
             updates[section] = replace(params, **changes)

@@ -37,7 +37,7 @@ from shaketable.plants.table import N_PLANT_X, X_THETA
 from shaketable.sensors.camera import CameraChannel, ModelCamera
 
 CONTROL_DT_S = 1e-3
-CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc")
+CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc", "tvc")
 ESTIMATORS = ("none", "ekf", "ukf", "aekf", "aukf")
 CAMERAS = ("model", "rendered")
 
@@ -64,7 +64,7 @@ def build_controller(name: str, cfg: TwinConfig) -> LoopComponents:
         )
     from shaketable.controllers.factory import make_controller
 
-    params = {"pid": cfg.pid, "smc": cfg.smc, "smc-sign": cfg.smc, "fsmc": cfg.fsmc}[name]
+    params = getattr(cfg, "smc" if name == "smc-sign" else name)  # the [section] of the name
     kind, p, s0, _ = make_controller(name, None, **dataclasses.asdict(params))
     return LoopComponents(kind, (np.asarray(p, float), np.asarray(s0, float)))
 

@@ -1,0 +1,100 @@
+"""The H1 frequency-response estimate with its coherence, resonances and usable band.
+
+H1(f) = G_xy(f) / G_xx(f) (Bendat and Piersol, Random Data, sec. 9.2): cross spectrum of drive x
+and response y over the drive's auto spectrum, both Welch averages (Hann windows, 50 % overlap,
+scipy.signal.csd/welch with the same segments). H1 is unbiased by noise on the response, which
+is where the twin's noise is (quantisation, current ripple): the drive is known exactly.
+The ordinary coherence gamma^2 = |G_xy|^2 / (G_xx G_yy) says which share of the response's power
+is linearly explained by the drive at each frequency; where it is high the estimate's random
+error is small (normalised error of |H| about sqrt(1 - gamma^2) / (|gamma| sqrt(2 n_d))).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+
+@dataclass(frozen=True)
+class FRF:
+    """One estimated response: frequency (Hz), complex H1, coherence, averages used."""
+
+    f_hz: np.ndarray
+    h: np.ndarray
+    coherence: np.ndarray
+    n_averages: int
+
+    @property
+    def magnitude_db(self) -> np.ndarray:
+        return 20.0 * np.log10(np.maximum(np.abs(self.h), 1e-300))
+
+    @property
+    def phase_deg(self) -> np.ndarray:
+        return np.degrees(np.unwrap(np.angle(self.h)))
+
+    def at(self, f_hz: np.ndarray) -> np.ndarray:
+        """H interpolated (real and imaginary parts linearly) at ``f_hz``; 0 outside."""
+        re = np.interp(f_hz, self.f_hz, self.h.real, left=0.0, right=0.0)
+        im = np.interp(f_hz, self.f_hz, self.h.imag, left=0.0, right=0.0)
+        return re + 1j * im
+
+    def coherence_at(self, f_hz: np.ndarray) -> np.ndarray:
+        return np.interp(f_hz, self.f_hz, self.coherence, left=0.0, right=0.0)
+
+
+def h1_estimate(drive: np.ndarray, response: np.ndarray, dt_s: float,
+                nperseg: int = 4096, overlap: float = 0.5) -> FRF:
+    """H1 and coherence of ``response`` to ``drive`` (equal lengths, sampled at 1 / dt_s)."""
+    x = np.asarray(drive, dtype=float)
+    y = np.asarray(response, dtype=float)
+    nperseg = min(nperseg, x.size)
+    noverlap = int(overlap * nperseg)
+    fs = 1.0 / dt_s
+    kw = dict(fs=fs, window="hann", nperseg=nperseg, noverlap=noverlap, detrend="constant")
+    f, gxx = signal.welch(x, **kw)
+    _, gyy = signal.welch(y, **kw)
+    _, gxy = signal.csd(x, y, **kw)  # conj(X) Y averaged: H1 = Gxy / Gxx
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = np.where(gxx > 0, gxy / gxx, 0.0)
+        coh = np.where((gxx > 0) & (gyy > 0), np.abs(gxy) ** 2 / (gxx * gyy), 0.0)
+    n_avg = 1 + (x.size - nperseg) // (nperseg - noverlap)
+    return FRF(f, h, np.clip(coh.real, 0.0, 1.0), int(n_avg))
+
+
+def usable_band(frf: FRF, threshold: float = 0.9, within_hz: tuple[float, float] | None = None
+                ) -> tuple[float, float] | None:
+    """The widest contiguous frequency range where coherence >= threshold (inside ``within``)."""
+    ok = frf.coherence >= threshold
+    if within_hz is not None:
+        ok &= (frf.f_hz >= within_hz[0]) & (frf.f_hz <= within_hz[1])
+    best: tuple[int, int] | None = None
+    i = 0
+    n = ok.size
+    while i < n:
+        if ok[i]:
+            j = i
+            while j + 1 < n and ok[j + 1]:
+                j += 1
+            if best is None or j - i > best[1] - best[0]:
+                best = (i, j)
+            i = j + 1
+        else:
+            i += 1
+    if best is None or best[1] == best[0]:
+        return None
+    return float(frf.f_hz[best[0]]), float(frf.f_hz[best[1]])
+
+
+def resonances(frf: FRF, band_hz: tuple[float, float] | None, prominence_db: float = 3.0,
+               count: int = 3) -> list[float]:
+    """The first ``count`` peaks of |H| (in dB, prominence >= prominence_db) inside the band."""
+    if band_hz is None:
+        return []
+    sel = (frf.f_hz >= band_hz[0]) & (frf.f_hz <= band_hz[1])
+    idx = np.flatnonzero(sel)
+    if idx.size < 3:
+        return []
+    peaks, _ = signal.find_peaks(frf.magnitude_db[idx], prominence=prominence_db)
+    return [float(frf.f_hz[idx[p]]) for p in peaks[:count]]

@@ -17,6 +17,8 @@ except ImportError:  # pragma: no cover - depends on the installed typer
 
 from shaketable.cli import bench as bench_cli
 from shaketable.cli import compare as compare_cli
+from shaketable.cli import identify as identify_cli
+from shaketable.cli import iterate as iterate_cli
 from shaketable.cli import motions as motions_cli
 from shaketable.cli import run as run_cli
 from shaketable.cli import vision as vision_cli
@@ -40,6 +42,8 @@ app = typer.Typer(
 )
 app.command("run")(run_cli.run)
 app.command("compare")(compare_cli.compare)
+app.command("identify")(identify_cli.identify)
+app.command("iterate")(iterate_cli.iterate)
 app.command("warmup")(warmup_cli.warmup)
 app.command("bench")(bench_cli.bench)
 app.add_typer(motions_cli.app, name="motions")

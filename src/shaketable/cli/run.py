@@ -42,6 +42,9 @@ def run(
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write tracking.png."),
+    drive: Path | None = typer.Option(
+        None, "--drive", help="Play this drive file (shaketable iterate); metrics against its "
+        "target. Replaces --motion, --scale and the crop."),
 ) -> None:
     """Reproduce an earthquake on the simulated shaking table and show how well it tracked."""
     # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
@@ -65,8 +68,18 @@ def run(
         raise ConfigError(f"--time-scale {time_scale:g}: expected a factor in [0.01, 100]; "
                           "give a factor like 2 to play the record twice as fast")
     cfg = load_config(config)
-    prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
-                                 scale=scale, time_scale=time_scale, start_s=start)
+    played = None
+    if drive is not None:  # the drive is the reference; the metrics compare with its target
+        if scale is not None or duration is not None or start or time_scale != 1.0:
+            raise ConfigError("--drive with --scale/--duration/--start/--time-scale: the drive "
+                              "file fixes the record and its scale; leave those options out")
+        from shaketable.lab.drive_file import prepared_from_drive
+
+        prepared, played = prepared_from_drive(drive)
+        motion = str(drive)
+    else:
+        prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
+                                     scale=scale, time_scale=time_scale, start_s=start)
     out_dir = out or Path("runs") / (
         f"{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}-s{seed}"
     )
@@ -98,6 +111,10 @@ def run(
         result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
                           structure=structure, seed=seed, camera=camera, meta=meta)
     wall = time.perf_counter() - started
+    if played is not None:
+        from shaketable.lab.drive_file import retarget
+
+        retarget(result, played)
     if result.steps > 0:
         mark_compiled(family)
 

@@ -25,6 +25,7 @@ class FRF:
     h: np.ndarray
     coherence: np.ndarray
     n_averages: int
+    excited_hz: tuple[float, float] | None = None  # the excitation's band, where H means anything
 
     @property
     def magnitude_db(self) -> np.ndarray:
@@ -65,7 +66,12 @@ def h1_estimate(drive: np.ndarray, response: np.ndarray, dt_s: float,
 
 def usable_band(frf: FRF, threshold: float = 0.9, within_hz: tuple[float, float] | None = None
                 ) -> tuple[float, float] | None:
-    """The widest contiguous frequency range where coherence >= threshold (inside ``within``)."""
+    """The widest contiguous frequency range where coherence >= threshold.
+
+    Only inside ``within_hz`` (default: the band the excitation covered): below and above it the
+    coherence of slow drifts or of nothing at all is meaningless.
+    """
+    within_hz = within_hz or frf.excited_hz
     ok = frf.coherence >= threshold
     if within_hz is not None:
         ok &= (frf.f_hz >= within_hz[0]) & (frf.f_hz <= within_hz[1])

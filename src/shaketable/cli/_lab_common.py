@@ -1,0 +1,33 @@
+"""Options shared by ``identify`` and ``iterate``: parsing lists and the runner's extra keywords."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from shaketable.errors import ConfigError
+
+
+def parse_floats(option: str, text: str, count: int | None = None) -> tuple[float, ...]:
+    """'0.5,100' -> (0.5, 100.0); a malformed list is an error naming the option."""
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        values = ()
+    if not values or (count is not None and len(values) != count):
+        want = f"{count} comma-separated numbers" if count else "comma-separated numbers"
+        raise ConfigError(f"{option} {text!r}: expected {want}; give e.g. "
+                          f"{'0.5,100' if count == 2 else '0.25,0.5,1.0'}")
+    return values
+
+
+def choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ConfigError(f"{name} {value!r} is unknown; expected one of {', '.join(allowed)}")
+    return value
+
+
+def runner_options(twin: str | None) -> dict[str, Any]:
+    """Extra simulate() keywords: ``twin`` only where the runner has it (lab.twin)."""
+    from shaketable.lab.twin import twin_options
+
+    return twin_options(twin)

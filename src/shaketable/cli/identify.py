@@ -1,0 +1,73 @@
+"""``shaketable identify``: random excitation under the table's controller, H1 and coherence.
+
+There is no ``--rig URL`` yet: the rig interface is being written (DESIGN.md section 9); the
+option will come with it, and until then this command identifies the twin only.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import typer
+
+
+def identify(
+    controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign, fsmc, tvc."),
+    estimator: str = typer.Option("none", "--estimator", help="none, ekf, ukf, aekf or aukf."),
+    structure: bool = typer.Option(False, "--structure", help="Mount the 11.9 kg structure."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the excitation and the sensor noise."),
+    signal: str = typer.Option("white", "--signal", help="white, pink or chirp."),
+    band: str = typer.Option("0.5,100", "--band", help="Excitation band LOW,HIGH in Hz."),
+    rms: float = typer.Option(0.5, "--rms", help="Acceleration RMS of the excitation, m/s^2."),
+    duration: float = typer.Option(60.0, "--duration", help="Seconds of excitation."),
+    coherence: float = typer.Option(0.9, "--coherence",
+                                    help="Coherence threshold of the usable band."),
+    config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
+    twin: str | None = typer.Option(None, "--twin",
+                                    help="Twin variant, passed to the runner when it has one."),
+    out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/identify-"
+                                                        "CONTROLLER...)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    plot: bool = typer.Option(True, "--plot/--no-plot", help="Write frf.png."),
+) -> None:
+    """Identify the table's drive-to-achieved response (H1, Hann, 50 % overlap) with coherence."""
+    from shaketable.cli._lab_common import choice, parse_floats, runner_options
+    from shaketable.errors import ConfigError
+    from shaketable.experiment.config import load_config
+    from shaketable.experiment.output import json_safe
+    from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
+    from shaketable.lab.identify import identify as run_identify
+    from shaketable.lab.identify import save_identification
+
+    choice("controller", controller, CONTROLLERS)
+    choice("estimator", estimator, ESTIMATORS)
+    lo, hi = parse_floats("--band", band, 2)
+    if not 0 < coherence < 1:
+        raise ConfigError(f"--coherence {coherence:g}: expected a value in (0, 1); give 0.9")
+    options = runner_options(twin)
+    cfg = load_config(config)
+    out_dir = out or Path("runs") / (f"identify-{controller}-{estimator}"
+                                     f"{'-structure' if structure else ''}-s{seed}")
+    ident = run_identify(cfg, controller=controller, estimator=estimator, structure=structure,
+                         seed=seed, signal=signal, band_hz=(lo, hi), rms_m_s2=rms,
+                         duration_s=duration, coherence_threshold=coherence, options=options)
+    save_identification(ident, out_dir, plot=plot)
+    summary = {**ident.summary(), "out_dir": str(out_dir)}
+    if as_json:
+        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
+        return
+    band_txt = ("none" if ident.usable_band_hz is None else
+                f"{ident.usable_band_hz[0]:.2f}-{ident.usable_band_hz[1]:.2f} Hz")
+    res = ", ".join(f"{f:.2f}" for f in ident.resonances_hz) or "none in the band"
+    anti = ", ".join(f"{f:.2f}" for f in ident.antiresonances_hz) or "none"
+    sys.stdout.write(
+        f"{ident.excitation.name}, {controller} + {estimator}"
+        f"{', structure' if structure else ''}: {ident.frf_a.n_averages} averages, "
+        f"{ident.frf_a.f_hz[1]:.3f} Hz resolution\n"
+        f"usable band (coherence >= {coherence:g}): {band_txt}\n"
+        f"resonances (Hz): {res}; antiresonances (Hz): {anti}\n"
+        + (f"fitted inertia {ident.inertia_fit_kg_m2:.4g} kg m^2 (tvc.toml)\n"
+           if ident.inertia_fit_kg_m2 else "")
+        + f"results: {out_dir}/ ({', '.join(sorted(p.name for p in out_dir.iterdir()))})\n")

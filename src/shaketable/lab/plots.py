@@ -1,0 +1,89 @@
+"""Figures of the lab workflow: the identified response and the iteration's convergence."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def frf_figure(ident: Any, path: Path) -> Path:
+    """Magnitude, phase and coherence of H_aa and H_xx, the usable band shaded."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    lo, hi = ident.excitation.band_hz
+    for frf, label in ((ident.frf_a, "acceleration (H_aa)"), (ident.frf_x, "displacement (H_xx)")):
+        sel = (frf.f_hz >= 0.5 * lo) & (frf.f_hz <= 1.5 * hi)
+        ax[0].semilogx(frf.f_hz[sel], frf.magnitude_db[sel], label=label)
+        ax[1].semilogx(frf.f_hz[sel], frf.phase_deg[sel], label=label)
+        ax[2].semilogx(frf.f_hz[sel], frf.coherence[sel], label=label)
+    if ident.usable_band_hz:
+        for a in ax:
+            a.axvspan(*ident.usable_band_hz, color="0.9", zorder=0)
+    for f in ident.resonances_hz:
+        ax[0].axvline(f, color="r", ls=":", lw=1)
+    ax[2].axhline(ident.coherence_threshold, color="k", ls="--", lw=0.8)
+    ax[0].set_ylabel("|H| (dB)")
+    ax[1].set_ylabel("phase (deg)")
+    ax[2].set_ylabel("coherence")
+    ax[2].set_xlabel("frequency (Hz)")
+    ax[0].legend(loc="best", fontsize=8)
+    run = ident.run
+    ax[0].set_title(f"drive to achieved: {run.get('controller')} + {run.get('estimator')}"
+                    f"{', structure' if run.get('structure') else ''}; "
+                    f"{ident.excitation.name}; shaded: coherence >= "
+                    f"{ident.coherence_threshold:g}", fontsize=9)
+    for a in ax:
+        a.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def convergence_figure(history: list[dict[str, Any]], spectra: list[dict[str, Any]],
+                       path: Path) -> Path:
+    """NRMSE and spectrum share per pass (top), target and achieved spectra (bottom)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(2, 1, figsize=(8, 8))
+    k = np.arange(len(history))
+    ax[0].plot(k, [h["nrmse_acceleration_pct"] for h in history], "o-",
+               label="acceleration NRMSE (%)")
+    ax2 = ax[0].twinx()
+    ax2.plot(k, [h["psa_within_10pct"] for h in history], "s--", color="C1",
+             label="PSa within +-10 % (%)")
+    ax2.set_ylim(0, 105)
+    ax[0].set_xticks(k, [f"L{h['level']:g}/{h['pass']}" for h in history], fontsize=8)
+    ax[0].set_xlabel("level / pass")
+    ax[0].set_ylabel("NRMSE (%)")
+    ax2.set_ylabel("share of periods (%)")
+    lines = ax[0].get_lines() + ax2.get_lines()
+    ax[0].legend(lines, [ln.get_label() for ln in lines], loc="upper right", fontsize=8)
+    ax[0].grid(True, alpha=0.3)
+    if spectra:
+        periods = np.asarray(spectra[-1]["periods_s"])
+        ref = np.asarray(spectra[-1]["psa_reference_m_s2"])
+        ax[1].loglog(periods, ref, "k", lw=2, label="target (last level)")
+        ax[1].fill_between(periods, 0.9 * ref, 1.1 * ref, color="0.85", label="+-10 %")
+        for h, s in zip(history, spectra, strict=True):
+            if s is spectra[-1] or h["level"] == history[-1]["level"]:
+                ax[1].loglog(periods, s["psa_achieved_m_s2"], lw=1,
+                             label=f"pass {h['pass']} (level {h['level']:g})")
+        ax[1].set_xlabel("period (s)")
+        ax[1].set_ylabel("PSa, 5 % damping (m/s^2)")
+        ax[1].legend(fontsize=7)
+        ax[1].grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,104 @@
+"""Drive iteration: it reduces the error on a linear plant; drives are consistent and at rest."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from shaketable.errors import ConfigError
+from shaketable.lab import iterate as it
+from shaketable.lab.drive_file import Triple, read_drive, write_drive
+from shaketable.lab.frf import FRF, h1_estimate
+from shaketable.lab.spectral import consistent_triple
+
+DT = 1e-3
+
+
+def _target(n=5000, seed=3):
+    rng = np.random.default_rng(seed)
+    a = np.convolve(rng.standard_normal(n), np.hanning(40), "same")
+    x, v, a = consistent_triple(a, DT, 0.5, ramp_s=0.5)
+    return Triple(x, v, a, DT)
+
+
+class _Result(dict):
+    def __init__(self, acc, n):
+        super().__init__(a_m_s2=acc)
+        self.steps = n
+        self.meta = {}
+
+
+def test_iteration_reduces_the_error_on_a_linear_plant(monkeypatch, tmp_path):
+    b, a = [0.0, 0.7, 0.6], [1.0, -0.2]  # DC gain 1.6, a 1-2 sample lag, high-frequency droop
+    calls = []
+
+    def fake_run(drive, cfg, seed=0, **kw):
+        calls.append(seed)
+        return _Result(lfilter(b, a, drive.a_m_s2), drive.n)
+
+    monkeypatch.setattr(it, "run_reference", fake_run)
+    # Identify the plant as identify would: white drive, H1.
+    x = np.random.default_rng(1).standard_normal(40000)
+    frf = h1_estimate(x, lfilter(b, a, x), DT, 1024)
+    frf = FRF(frf.f_hz, frf.h, frf.coherence, frf.n_averages, (0.5, 100.0))
+    target = _target()
+    settings = it.IterationSettings(levels=(0.5, 1.0), iterations=3, stop_early=False)
+    out = it.iterate_drive(target, frf, None, settings, out_dir=tmp_path, seed=10,
+                           drive_attrs={"target_name": "synthetic", "target_scale": 1.0})
+    assert [h["level"] for h in out.history] == [0.5] * 4 + [1.0] * 4
+    first, full = out.history[0], [h for h in out.history if h["level"] == 1.0]
+    assert out.baseline["nrmse_acceleration_pct"] > 10  # the plant alone is far off
+    # the regularised inverse does most of the work; iterating removes its bias
+    assert first["nrmse_acceleration_pct"] < 0.2 * out.baseline["nrmse_acceleration_pct"]
+    lv = [h["nrmse_acceleration_pct"] for h in out.history[:4]]
+    assert lv[-1] < 0.5 * lv[0] and all(b < a for a, b in itertools.pairwise(lv))
+    # a linear table: the drive found at half level works at full level
+    assert full[0]["nrmse_acceleration_pct"] < 1.1 * lv[-1]
+    assert full[-1]["psa_within_10pct"] == 100.0
+    assert abs(full[-1]["pga_ratio"] - 1.0) < 0.05
+    # a new seed per pass, and each pass's drive saved in a file run --drive can read
+    assert calls[1:] == list(range(10, 10 + len(out.history)))
+    d = read_drive(full[-1]["drive"])
+    assert d.target_name == "synthetic" and d.attrs["level"] == 1.0
+    np.testing.assert_allclose(d.target.a_m_s2, target.a_m_s2)
+    _assert_consistent(d.drive)
+
+
+def _assert_consistent(tr: Triple) -> None:
+    """v is the derivative of x and a of v (central differences), and the ends are at rest."""
+    v_num = np.gradient(tr.x_m, DT)
+    a_num = np.gradient(tr.v_m_s, DT)
+    assert np.max(np.abs(v_num - tr.v_m_s)[1:-1]) < 1e-3 * np.max(np.abs(tr.v_m_s))
+    assert np.max(np.abs(a_num - tr.a_m_s2)[1:-1]) < 1e-2 * np.max(np.abs(tr.a_m_s2))
+    for s in (tr.x_m, tr.v_m_s, tr.a_m_s2):
+        assert abs(s[0]) < 1e-9 * max(1.0, np.max(np.abs(s))) and abs(s[-1]) < 1e-6
+
+
+def test_consistent_triple_is_consistent_and_at_rest():
+    tr = _target(6000, seed=5)
+    _assert_consistent(tr)
+    assert np.max(np.abs(tr.x_m)) > 0  # not a trivial zero series
+
+
+def test_settings_reject_bad_input():
+    for kw, needle in (({"levels": (0.5, 0.25)}, "--levels"), ({"levels": (1.5,)}, "--levels"),
+                       ({"iterations": -1}, "--iterations"), ({"gain": 0.0}, "--gain"),
+                       ({"eps": 2.0}, "--eps")):
+        with pytest.raises(ConfigError, match=needle):
+            it.IterationSettings(**kw)
+
+
+def test_drive_file_round_trip_and_bad_files(tmp_path):
+    tr = _target(1000)
+    p = write_drive(tmp_path / "d.h5", tr, tr.scaled(2.0), target_name="rec", target_scale=0.3)
+    d = read_drive(p)
+    assert d.target_scale == 0.3 and d.drive.n == 1000
+    np.testing.assert_allclose(d.target.x_m, 2.0 * tr.x_m)
+    (tmp_path / "bad.h5").write_text("not hdf5")
+    with pytest.raises(ConfigError, match="cannot be read"):
+        read_drive(tmp_path / "bad.h5")
+    with pytest.raises(ConfigError, match="not found"):
+        read_drive(tmp_path / "missing.h5")

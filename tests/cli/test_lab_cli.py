@@ -1,0 +1,71 @@
+"""`shaketable identify`, `iterate` and `run --drive` end to end: JSON contracts, files, errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "shaketable.cli.main", *args],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_identify_iterate_and_play_back(tmp_path: Path):
+    p = _cli("identify", "--duration", "20", "--band", "0.5,50", "--json", "--out",
+             str(tmp_path / "id"))
+    assert p.returncode == 0, p.stderr
+    ident = json.loads(p.stdout)
+    lo, hi = ident["usable_band_hz"]
+    assert lo < 1.5 and hi > 40 and isinstance(ident["resonances_hz"], list)
+    for key in ("frf_h5", "frf_csv", "frf_png", "tvc_toml"):
+        assert Path(ident[key]).is_file(), key
+    p = _cli("iterate", "--motion", "northridge-los270", "--duration", "6", "--frf",
+             ident["frf_h5"], "--iterations", "1", "--no-stop", "--json", "--out",
+             str(tmp_path / "it"))
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    its = out["iterations"]
+    assert len(its) == 2
+    for e in its:
+        assert set(e) >= {"nrmse_acceleration_pct", "rmse_acceleration_m_s2",
+                          "psa_within_10pct", "pga_ratio", "drive"}
+    assert its[1]["nrmse_acceleration_pct"] < its[0]["nrmse_acceleration_pct"]
+    # the saved drive plays back, measured against its target: the same error as the pass
+    p = _cli("run", "--drive", its[1]["drive"], "--json", "--no-plot", "--seed",
+             str(its[1]["seed"]), "--out", str(tmp_path / "run"))
+    assert p.returncode == 0, p.stderr
+    run = json.loads(p.stdout)
+    assert run["nrmse_acceleration_pct"] == pytest.approx(its[1]["nrmse_acceleration_pct"],
+                                                          rel=1e-9)
+    assert run["motion"].startswith("northridge")
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (("identify", "--band", "50,5"), "--band"),
+        (("identify", "--band", "x"), "--band"),
+        (("identify", "--rms", "20"), "--rms"),
+        (("identify", "--signal", "sine"), "--signal"),
+        (("identify", "--twin", "realistic"), "--twin"),
+        (("identify", "--controller", "lqr"), "controller 'lqr'"),
+        (("iterate", "--levels", "1,0.5"), "--levels"),
+        (("iterate", "--frf", "no/such.h5", "--duration", "5"), "--frf"),
+        (("run", "--drive", "no/such.h5"), "--drive"),
+    ],
+)
+def test_bad_input_gives_one_line_and_exit_2(args, needle):
+    from shaketable.lab.twin import simulate_keywords
+
+    if "--twin" in args and "twin" in simulate_keywords():
+        pytest.skip("this runner has twin variants: --twin realistic is valid")
+    p = _cli(*args)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
+    assert needle in lines[0] and "Traceback" not in p.stderr

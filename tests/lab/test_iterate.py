@@ -45,7 +45,8 @@ def test_iteration_reduces_the_error_on_a_linear_plant(monkeypatch, tmp_path):
     frf = h1_estimate(x, lfilter(b, a, x), DT, 1024)
     frf = FRF(frf.f_hz, frf.h, frf.coherence, frf.n_averages, (0.5, 100.0))
     target = _target()
-    settings = it.IterationSettings(levels=(0.5, 1.0), iterations=3, stop_early=False)
+    settings = it.IterationSettings(levels=(0.5, 1.0), iterations=3, stop_early=False,
+                                    carry="scale")  # exact for a linear table
     out = it.iterate_drive(target, frf, None, settings, out_dir=tmp_path, seed=10,
                            drive_attrs={"target_name": "synthetic", "target_scale": 1.0})
     assert [h["level"] for h in out.history] == [0.5] * 4 + [1.0] * 4
@@ -55,7 +56,7 @@ def test_iteration_reduces_the_error_on_a_linear_plant(monkeypatch, tmp_path):
     assert first["nrmse_acceleration_pct"] < 0.2 * out.baseline["nrmse_acceleration_pct"]
     lv = [h["nrmse_acceleration_pct"] for h in out.history[:4]]
     assert lv[-1] < 0.5 * lv[0] and all(b < a for a, b in itertools.pairwise(lv))
-    # a linear table: the drive found at half level works at full level
+    # a linear table: the drive found at half level, scaled, works at full level
     assert full[0]["nrmse_acceleration_pct"] < 1.1 * lv[-1]
     assert full[-1]["psa_within_10pct"] == 100.0
     assert abs(full[-1]["pga_ratio"] - 1.0) < 0.05

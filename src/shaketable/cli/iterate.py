@@ -38,6 +38,9 @@ def iterate(
     spectrum_target: float = typer.Option(95.0, "--spectrum-target",
                                           help="Stop when this share (%) of PSa is within "
                                                "+-10 %."),
+    carry: str = typer.Option("add", "--carry",
+                              help="Next level's first drive: add the correction (add) or "
+                                   "scale the drive (scale)."),
     stop: bool = typer.Option(True, "--stop/--no-stop",
                               help="Stop a level when the spectrum target is met or the error "
                                    "stops improving (--no-stop: every iteration)."),
@@ -65,7 +68,7 @@ def iterate(
         levels=parse_floats("--levels", levels), iterations=iterations, gain=gain, eps=eps,
         coherence_threshold=coherence,
         band_hz=parse_floats("--band", band, 2) if band else None,
-        spectrum_target_pct=spectrum_target, stop_early=stop)
+        spectrum_target_pct=spectrum_target, stop_early=stop, carry=carry)
     options = runner_options(twin)
     cfg = load_config(config)
     prep = prepare_reference(motion, cfg, structure=structure, duration_s=duration,

@@ -93,12 +93,19 @@ def usable_band(frf: FRF, threshold: float = 0.9, within_hz: tuple[float, float]
     return float(frf.f_hz[best[0]]), float(frf.f_hz[best[1]])
 
 
-def resonances(frf: FRF, band_hz: tuple[float, float] | None, prominence_db: float = 3.0,
-               count: int = 3) -> list[float]:
-    """The first ``count`` peaks of |H| (in dB, prominence >= prominence_db) inside the band."""
+def resonances(frf: FRF, band_hz: tuple[float, float] | None, prominence_db: float = 2.0,
+               count: int = 3, min_coherence: float = 0.5) -> list[float]:
+    """The first ``count`` peaks of |H| (dB, prominence >= prominence_db) inside the band.
+
+    Searched where the coherence is at least ``min_coherence``, not only in the usable band: a
+    specimen's resonance is exactly where the coherence dips (its response is least linear in
+    the drive), and it must still be found. The random error of |H| at coherence 0.5 and 27
+    averages is about 14 % (1.2 dB), below the 2 dB prominence.
+    """
     if band_hz is None:
         return []
-    sel = (frf.f_hz >= band_hz[0]) & (frf.f_hz <= band_hz[1])
+    sel = ((frf.f_hz >= band_hz[0]) & (frf.f_hz <= band_hz[1])
+           & (frf.coherence >= min_coherence))
     idx = np.flatnonzero(sel)
     if idx.size < 3:
         return []

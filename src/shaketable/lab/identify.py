@@ -116,7 +116,7 @@ def identify(cfg: Any, *, controller: str = "pid", estimator: str = "none",
     inv = FRF(frf_a.f_hz, np.where(frf_a.h != 0, 1.0 / np.where(frf_a.h != 0, frf_a.h, 1), 0),
               frf_a.coherence, frf_a.n_averages, exc.band_hz)
     ident = Identification(
-        frf_a, frf_x, exc, band, resonances(frf_a, band), resonances(inv, band),
+        frf_a, frf_x, exc, band, resonances(frf_a, band_hz), resonances(inv, band_hz),
         coherence_threshold,
         run={"controller": controller, "estimator": estimator, "structure": structure,
              "seed": seed, **{k: v for k, v in (options or {}).items()

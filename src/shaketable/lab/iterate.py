@@ -18,9 +18,14 @@ is the target itself (at low frequency the position loop's integral makes H -> 1
 band nothing is known). Each correction is brought to rest at the ends (0.5 s ramps inside the
 record's quiet lead-in and lead-out) so the drive starts and ends at rest.
 
-Levels (e.g. 0.25, 0.5, 1.0): each level's target is the level times the full target; its first
-drive is the previous level's best drive scaled by the ratio of levels (the table is assumed
-linear between levels -- the known weak point of TFI, DESIGN.md section 11). Each pass runs on
+Levels (e.g. 0.25, 0.5, 1.0): each level's target is the level times the full target. Its first
+drive carries the previous level's best correction over: ``carry = "add"`` (default) adds the
+correction (best drive - previous target) unscaled to the new target, ``"scale"`` scales the
+whole drive by the ratio of levels (textbook TFI: exact for a linear table). On this twin the
+residual after the first pass is mostly level-independent (Coulomb friction at reversals,
+encoder quantisation), so "add" starts each level closer (docs/workflow.md has the numbers);
+either way assumes the table behaves alike between levels -- the known weak point of TFI
+(DESIGN.md section 11). Each pass runs on
 a new noise realisation (seed + pass number), as a real table would. A level stops when the
 spectrum criterion is met (share of periods within +-10 % >= spectrum_target_pct) or when the
 acceleration NRMSE stops improving (by less than min_improvement, relative); the best pass's
@@ -57,6 +62,8 @@ class IterationSettings:
     spectrum_target_pct: float = 95.0
     min_improvement: float = 0.02
     stop_early: bool = True  # False: run every iteration at every level
+    carry: str = "add"  # next level's first drive: the best drive's correction (drive -
+    #                     target) "add"ed unscaled to the new target, or the drive "scale"d
 
     def __post_init__(self) -> None:
         if not self.levels or any(not 0 < lv <= 1.0 for lv in self.levels) or list(
@@ -69,6 +76,8 @@ class IterationSettings:
             raise ConfigError(f"--gain {self.gain:g}: expected a value in (0, 1.5]; give 0.5-1")
         if not 0 < self.eps < 1:
             raise ConfigError(f"--eps {self.eps:g}: expected a value in (0, 1); give 0.01")
+        if self.carry not in ("scale", "add"):
+            raise ConfigError(f"--carry {self.carry!r}: expected scale or add")
         if not 0 < self.coherence_threshold < 1:
             raise ConfigError(f"--coherence {self.coherence_threshold:g}: expected a value in "
                               "(0, 1); give 0.9")
@@ -189,6 +198,8 @@ def iterate_drive(target: Triple, frf: FRF, cfg: Any, settings: IterationSetting
             # H^-1 in band (regularised), identity outside: target + W (H^-1 - 1) target.
             w = band_weight(frf, f, band, settings.coherence_threshold)
             drive = tgt + correction((G - w) * spec_t, n_fft, n, dt, f_min)
+        elif settings.carry == "add":
+            drive = tgt + (best + target.scaled(-prev_level))
         else:
             drive = best.scaled(level / prev_level)
         best_nrmse = math.inf

@@ -23,7 +23,7 @@ def frf_figure(ident: Any, path: Path) -> Path:
     fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     lo, hi = ident.excitation.band_hz
     for frf, label in ((ident.frf_a, "acceleration (H_aa)"), (ident.frf_x, "displacement (H_xx)")):
-        sel = (frf.f_hz >= 0.5 * lo) & (frf.f_hz <= 1.5 * hi)
+        sel = (frf.f_hz >= lo) & (frf.f_hz <= hi)  # outside the excitation H means nothing
         ax[0].semilogx(frf.f_hz[sel], frf.magnitude_db[sel], label=label)
         ax[1].semilogx(frf.f_hz[sel], frf.phase_deg[sel], label=label)
         ax[2].semilogx(frf.f_hz[sel], frf.coherence[sel], label=label)
@@ -32,6 +32,8 @@ def frf_figure(ident: Any, path: Path) -> Path:
             a.axvspan(*ident.usable_band_hz, color="0.9", zorder=0)
     for f in ident.resonances_hz:
         ax[0].axvline(f, color="r", ls=":", lw=1)
+    for f in ident.antiresonances_hz:
+        ax[0].axvline(f, color="b", ls=":", lw=1)
     ax[2].axhline(ident.coherence_threshold, color="k", ls="--", lw=0.8)
     ax[0].set_ylabel("|H| (dB)")
     ax[1].set_ylabel("phase (deg)")

@@ -55,7 +55,7 @@ def frf_figure(ident: Any, path: Path) -> Path:
 
 def convergence_figure(history: list[dict[str, Any]], spectra: list[dict[str, Any]],
                        path: Path) -> Path:
-    """NRMSE and spectrum share per pass (top), target and achieved spectra (bottom)."""
+    """NRMSE and spectrum share per pass (top); achieved over target PSa per pass (bottom)."""
     plt = _pyplot()
     fig, ax = plt.subplots(2, 1, figsize=(8, 8))
     k = np.arange(len(history))
@@ -70,20 +70,22 @@ def convergence_figure(history: list[dict[str, Any]], spectra: list[dict[str, An
     ax[0].set_ylabel("NRMSE (%)")
     ax2.set_ylabel("share of periods (%)")
     lines = ax[0].get_lines() + ax2.get_lines()
-    ax[0].legend(lines, [ln.get_label() for ln in lines], loc="upper right", fontsize=8)
+    ax[0].legend(lines, [ln.get_label() for ln in lines], loc="center right", fontsize=8)
     ax[0].grid(True, alpha=0.3)
     if spectra:
-        periods = np.asarray(spectra[-1]["periods_s"])
-        ref = np.asarray(spectra[-1]["psa_reference_m_s2"])
-        ax[1].loglog(periods, ref, "k", lw=2, label="target (last level)")
-        ax[1].fill_between(periods, 0.9 * ref, 1.1 * ref, color="0.85", label="+-10 %")
-        for h, s in zip(history, spectra, strict=True):
-            if s is spectra[-1] or h["level"] == history[-1]["level"]:
-                ax[1].loglog(periods, s["psa_achieved_m_s2"], lw=1,
-                             label=f"pass {h['pass']} (level {h['level']:g})")
+        # The spectra of the passes lie on top of each other at this scale; their ratio to the
+        # target is what the +-10 % criterion reads.
+        for h, sp in zip(history, spectra, strict=True):
+            if h["level"] != history[-1]["level"] and h is not history[0]:
+                continue
+            ratio = np.asarray(sp["psa_achieved_m_s2"]) / np.asarray(sp["psa_reference_m_s2"])
+            ax[1].semilogx(sp["periods_s"], ratio, lw=1,
+                           label=f"level {h['level']:g}, pass {h['pass']}")
+        ax[1].axhspan(0.9, 1.1, color="0.9", zorder=0, label="+-10 %")
+        ax[1].axhline(1.0, color="k", lw=0.8)
         ax[1].set_xlabel("period (s)")
-        ax[1].set_ylabel("PSa, 5 % damping (m/s^2)")
-        ax[1].legend(fontsize=7)
+        ax[1].set_ylabel("PSa achieved / target (5 % damping)")
+        ax[1].legend(fontsize=7, loc="best")
         ax[1].grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -57,6 +57,8 @@ def test_identify_iterate_and_play_back(tmp_path: Path):
         (("iterate", "--levels", "1,0.5"), "--levels"),
         (("iterate", "--frf", "no/such.h5", "--duration", "5"), "--frf"),
         (("run", "--drive", "no/such.h5"), "--drive"),
+        (("run", "--drive", "x.h5", "--scale", "0.1"), "--drive with --scale"),
+        (("iterate", "--carry", "double", "--duration", "5"), "--carry"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(args, needle):

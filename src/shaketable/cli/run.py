@@ -137,6 +137,9 @@ def run(
         f" --scale {prepared.scale_factor!r} --config config.toml\n"
         f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
     )
+    if drive is not None:  # the drive file carries the record and its scale
+        header = re.sub(r" --scale \S+", "", header.replace(f"--motion {motion}",
+                                                            f"--drive {drive}"))
     write_run(result, out_dir, summary, to_mapping(cfg), plot=plot, header=header)
 
     if as_json:

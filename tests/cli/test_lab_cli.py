@@ -16,8 +16,9 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_identify_iterate_and_play_back(tmp_path: Path):
-    p = _cli("identify", "--duration", "20", "--band", "0.5,50", "--json", "--out",
-             str(tmp_path / "id"))
+    # The ideal twin: its response is flat and coherent (the realistic one: docs/workflow.md).
+    p = _cli("identify", "--twin", "ideal", "--duration", "20", "--band", "0.5,50", "--json",
+             "--out", str(tmp_path / "id"))
     assert p.returncode == 0, p.stderr
     ident = json.loads(p.stdout)
     lo, hi = ident["usable_band_hz"]
@@ -25,7 +26,8 @@ def test_identify_iterate_and_play_back(tmp_path: Path):
     for key in ("frf_h5", "frf_csv", "frf_png", "tvc_toml"):
         assert Path(ident[key]).is_file(), key
     p = _cli("iterate", "--motion", "northridge-los270", "--duration", "6", "--frf",
-             ident["frf_h5"], "--iterations", "1", "--no-stop", "--json", "--out",
+             ident["frf_h5"], "--twin", "ideal", "--iterations", "1", "--no-stop", "--json",
+             "--out",
              str(tmp_path / "it"))
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
@@ -36,7 +38,7 @@ def test_identify_iterate_and_play_back(tmp_path: Path):
                           "psa_within_10pct", "pga_ratio", "drive"}
     assert its[1]["nrmse_acceleration_pct"] < its[0]["nrmse_acceleration_pct"]
     # the saved drive plays back, measured against its target: the same error as the pass
-    p = _cli("run", "--drive", its[1]["drive"], "--json", "--no-plot", "--seed",
+    p = _cli("run", "--drive", its[1]["drive"], "--twin", "ideal", "--json", "--no-plot", "--seed",
              str(its[1]["seed"]), "--out", str(tmp_path / "run"))
     assert p.returncode == 0, p.stderr
     run = json.loads(p.stdout)

@@ -9,6 +9,7 @@ from shaketable.experiment.config import load_config
 from shaketable.lab.frf import h1_estimate, usable_band
 from shaketable.lab.identify import identify
 from shaketable.lab.linear_model import closed_loop_response
+from shaketable.lab.twin import twin_options
 
 # Stated tolerance: where the coherence is >= 0.95 inside the usable band the measured H_aa is
 # within 10 % (complex relative error, so magnitude and phase together: 0.1 rad ~ 6 deg) of the
@@ -24,8 +25,9 @@ def cfg():
 
 @pytest.mark.parametrize("controller", ["pid", "tvc"])
 def test_identified_response_matches_linearised_twin(cfg, controller):
+    # The linearised model is the ideal (rigid) twin's; the realistic twin adds what it lacks.
     ident = identify(cfg, controller=controller, band_hz=(0.5, 50.0), rms_m_s2=0.5,
-                     duration_s=24.0, seed=1, nperseg=2048)
+                     duration_s=24.0, seed=1, nperseg=2048, options=twin_options("ideal"))
     band = ident.usable_band_hz
     assert band is not None and band[0] < 2.0 and band[1] > 40.0
     f, h, coh = ident.frf_a.f_hz, ident.frf_a.h, ident.frf_a.coherence

@@ -26,8 +26,11 @@ def choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
     return value
 
 
-def runner_options(twin: str | None) -> dict[str, Any]:
+def runner_options(twin: str | None, plant_seed: int | None = None) -> dict[str, Any]:
     """Extra simulate() keywords: ``twin`` only where the runner has it (lab.twin)."""
     from shaketable.lab.twin import twin_options
 
-    return twin_options(twin)
+    if plant_seed is not None and twin == "ideal":
+        raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin has "
+                          "none: drop --plant-seed or use --twin realistic")
+    return twin_options(twin, plant_seed=plant_seed)

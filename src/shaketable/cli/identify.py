@@ -20,13 +20,15 @@ def identify(
     seed: int = typer.Option(0, "--seed", help="Seed of the excitation and the sensor noise."),
     signal: str = typer.Option("white", "--signal", help="white, pink or chirp."),
     band: str = typer.Option("0.5,100", "--band", help="Excitation band LOW,HIGH in Hz."),
-    rms: float = typer.Option(0.5, "--rms", help="Acceleration RMS of the excitation, m/s^2."),
+    rms: float = typer.Option(1.0, "--rms", help="Acceleration RMS of the excitation, m/s^2."),
     duration: float = typer.Option(60.0, "--duration", help="Seconds of excitation."),
-    coherence: float = typer.Option(0.9, "--coherence",
+    coherence: float = typer.Option(0.8, "--coherence",
                                     help="Coherence threshold of the usable band."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     twin: str | None = typer.Option(None, "--twin",
                                     help="Twin variant, passed to the runner when it has one."),
+    plant_seed: int | None = typer.Option(None, "--plant-seed",
+                                          help="Draw the realistic plant's uncertain parameters."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/identify-"
                                                         "CONTROLLER...)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -46,7 +48,7 @@ def identify(
     lo, hi = parse_floats("--band", band, 2)
     if not 0 < coherence < 1:
         raise ConfigError(f"--coherence {coherence:g}: expected a value in (0, 1); give 0.9")
-    options = runner_options(twin)
+    options = runner_options(twin, plant_seed)
     cfg = load_config(config)
     out_dir = out or Path("runs") / (f"identify-{controller}-{estimator}"
                                      f"{'-structure' if structure else ''}-s{seed}")

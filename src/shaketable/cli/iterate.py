@@ -47,6 +47,8 @@ def iterate(
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     twin: str | None = typer.Option(None, "--twin",
                                     help="Twin variant, passed to the runner when it has one."),
+    plant_seed: int | None = typer.Option(None, "--plant-seed",
+                                          help="Draw the realistic plant's uncertain parameters."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default "
                                                         "runs/iterate-NAME...)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -69,7 +71,7 @@ def iterate(
         coherence_threshold=coherence,
         band_hz=parse_floats("--band", band, 2) if band else None,
         spectrum_target_pct=spectrum_target, stop_early=stop, carry=carry)
-    options = runner_options(twin)
+    options = runner_options(twin, plant_seed)
     cfg = load_config(config)
     prep = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                              scale=scale, start_s=start)

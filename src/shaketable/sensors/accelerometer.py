@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from shaketable.params import require_nonnegative, require_positive
+from shaketable.params import require_nonnegative, require_positive, require_range
 from shaketable.units import G
 
 
@@ -32,8 +32,17 @@ class AccelerometerParams:
     sensitivity_v_per_g: float = 1.0
     daq_range_v: float = 10.0
     daq_bits: int = 16
+    # The realistic twin only: the part's sensitivity differs from the one the lab uses
+    # (ADXL203: 960-1040 mV/g at 5 V, ratiometric with the supply), and the bracket it is
+    # screwed to resonates (a second-order mount between stage and sensing element).
+    scale_factor_error: float = 0.02
+    mount_frequency_hz: float = 2000.0
+    mount_damping_ratio: float = 0.05
 
     def __post_init__(self) -> None:
+        require_range("accelerometer.scale_factor_error", self.scale_factor_error, -0.5, 0.5)
+        require_positive("accelerometer.mount_frequency_hz", self.mount_frequency_hz)
+        require_range("accelerometer.mount_damping_ratio", self.mount_damping_ratio, 1e-4, 2.0)
         require_positive("accelerometer.range_g", self.range_g)
         require_nonnegative("accelerometer.noise_density_g_rt_hz", self.noise_density_g_rt_hz)
         require_positive("accelerometer.bandwidth_hz", self.bandwidth_hz)
@@ -83,13 +92,21 @@ def rc_filter_substep(ap: np.ndarray, y: float, a_true: float, bias: float, z: f
 
 
 @njit(cache=True)
-def daq_sample(ap: np.ndarray, y_filtered: float, current_a: float, z_emi: float) -> float:
-    """The DAQ's reading of the filtered output, with current-proportional EMI."""
+def daq_code(ap: np.ndarray, y_filtered: float, current_a: float, z_emi: float) -> float:
+    """The DAQ's integer code for the filtered output, with current-proportional EMI.
+
+    One code is ``ap[A_LSB]`` m/s^2 (the rig's handshake states the scale).
+    """
     v = y_filtered + ap[A_EMI] * abs(current_a) * z_emi
     vmax = ap[A_DAQMAX]
     if v > vmax:
         v = vmax
     elif v < -vmax:
         v = -vmax
-    lsb = ap[A_LSB]
-    return math.floor(v / lsb + 0.5) * lsb
+    return math.floor(v / ap[A_LSB] + 0.5)
+
+
+@njit(cache=True)
+def daq_sample(ap: np.ndarray, y_filtered: float, current_a: float, z_emi: float) -> float:
+    """The DAQ's reading in m/s^2 (:func:`daq_code` times the LSB)."""
+    return daq_code(ap, y_filtered, current_a, z_emi) * ap[A_LSB]

@@ -27,9 +27,9 @@ encoder quantisation), so "add" starts each level closer (docs/workflow.md has t
 either way assumes the table behaves alike between levels -- the known weak point of TFI
 (DESIGN.md section 11). Each pass runs on
 a new noise realisation (seed + pass number), as a real table would. A level stops when the
-spectrum criterion is met (share of periods within +-10 % >= spectrum_target_pct) or when the
-acceleration NRMSE stops improving (by less than min_improvement, relative); the best pass's
-drive goes on to the next level.
+spectrum criterion is met (share of periods within +-10 % >= spectrum_target_pct) or when
+neither the acceleration NRMSE (by min_improvement, relative) nor the spectrum share improve;
+the best pass's drive (largest spectrum share, then lowest NRMSE) goes on to the next level.
 """
 
 from __future__ import annotations
@@ -202,17 +202,23 @@ def iterate_drive(target: Triple, frf: FRF, cfg: Any, settings: IterationSetting
             drive = tgt + (best + target.scaled(-prev_level))
         else:
             drive = best.scaled(level / prev_level)
-        best_nrmse = math.inf
-        last = math.inf
+        # Best pass: the largest share of the spectrum within +-10 % first (what the test is
+        # judged by; on the realistic twin the NRMSE is dominated by a high-frequency rattle
+        # that changes from pass to pass), then the lowest NRMSE.
+        best_key = (math.inf, math.inf)
+        last = (math.inf, -math.inf)
         for it in range(settings.iterations + 1):
             achieved = run(drive, tgt, level, it)
             entry = out.history[-1]
             nr = entry["nrmse_acceleration_pct"]
-            if nr < best_nrmse:
-                best_nrmse, best, out.best_pass = nr, drive, len(out.history) - 1
+            share = entry["psa_within_10pct"]
+            if (-share, nr) < best_key:
+                best_key, best, out.best_pass = (-share, nr), drive, len(out.history) - 1
             met = entry["psa_within_10pct"] >= settings.spectrum_target_pct
-            stalled = it > 0 and nr > last * (1.0 - settings.min_improvement)
-            last = nr
+            # "stops improving": neither the NRMSE (by min_improvement) nor the spectrum share
+            stalled = (it > 0 and nr > last[0] * (1.0 - settings.min_improvement)
+                       and share <= last[1])
+            last = (nr, share)
             early = settings.stop_early and it > 0 and (met or stalled)
             if it == settings.iterations or early:
                 break

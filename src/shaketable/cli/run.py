@@ -4,17 +4,80 @@ from __future__ import annotations
 
 import json
 import re
+import shlex
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import typer
 
-from shaketable.errors import ConfigError
+from shaketable.errors import ConfigError, RunInterruptedError
+
+if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
+    from shaketable.experiment.config import TwinConfig
+    from shaketable.experiment.folders import ResultFolder
+    from shaketable.experiment.reference import PreparedReference
 
 
 def _slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", Path(text).stem.lower()).strip("-") or "motion"
+
+
+def default_out_dir(motion: str, controller: str, estimator: str, structure: bool, seed: int,
+                    *, start: float = 0.0, duration: float | None = None,
+                    scale: float | None = None, time_scale: float = 1.0,
+                    camera: str = "model", config: Path | None = None, twin: str = "realistic",
+                    plant_seed: int | None = None, faults: tuple[str, ...] = ()) -> Path:
+    """runs/NAME, NAME telling every choice that changes the run, so different runs differ."""
+    parts = [_slug(motion), controller, estimator]
+    if structure:
+        parts.append("structure")
+    parts.append(f"s{seed}")
+    if start:
+        parts.append(f"from{start:g}s")
+    if duration is not None:
+        parts.append(f"{duration:g}s")
+    if scale is not None:
+        parts.append(f"x{scale:g}")
+    if time_scale != 1.0:
+        parts.append(f"ts{time_scale:g}")
+    if camera != "model":
+        parts.append(camera)
+    if config is not None:
+        parts.append(_slug(str(config)))
+    if twin != "realistic":
+        parts.append(twin)
+    if plant_seed is not None:
+        parts.append(f"p{plant_seed}")
+    if faults:
+        parts.append("fault-" + "-".join(_slug(f.replace(":", "-").replace("@", "-"))
+                                         for f in faults))
+    return Path("runs") / "-".join(parts)
+
+
+def repeat_command(motion: str, controller: str, estimator: str, structure: bool, seed: int,
+                   camera: str, start: float, duration: float | None, time_scale: float,
+                   scale_factor: float, config_toml: Path, twin: str = "realistic",
+                   plant_seed: int | None = None, faults: tuple[str, ...] = ()) -> str:
+    """The shell command that repeats a run, paths absolute and quoted for the shell."""
+    if Path(motion).exists():
+        motion = str(Path(motion).resolve())
+    args = ["shaketable", "run", "--motion", motion, "--controller", controller,
+            "--estimator", estimator, *(["--structure"] if structure else []),
+            "--seed", str(seed), "--camera", camera, "--twin", twin]
+    if plant_seed is not None:
+        args += ["--plant-seed", str(plant_seed)]
+    for f in faults:
+        args += ["--fault", f]
+    if start:
+        args += ["--start", f"{start:g}"]
+    if duration is not None:
+        args += ["--duration", f"{duration:g}"]
+    if time_scale != 1.0:
+        args += ["--time-scale", f"{time_scale:g}"]
+    args += ["--scale", repr(scale_factor), "--config", str(config_toml)]
+    return shlex.join(args)
 
 
 def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
@@ -42,6 +105,9 @@ def run(
                              help="realistic (compliant, delayed, imperfect) or ideal (rigid)."),
     plant_seed: int | None = typer.Option(
         None, "--plant-seed", help="Draw the plant's uncertain parameters (default: nominal)."),
+    fault: list[str] = typer.Option(
+        [], "--fault", help="Inject a sensor fault KIND:CHANNEL@START[+DURATION][=VALUE] "
+        "(repeatable), e.g. freeze:linear_encoder@8."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -53,31 +119,31 @@ def run(
     """Reproduce an earthquake on the simulated shaking table and show how well it tracked."""
     # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
     from shaketable.experiment.config import load_config
-    from shaketable.experiment.output import json_safe, write_run
+    from shaketable.experiment.folders import ResultFolder
+    from shaketable.experiment.output import RUN_FILES
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, TWINS, simulate
-    from shaketable.experiment.summary import (
-        command_metrics,
-        estimation_metrics,
-        tracking_metrics,
-    )
-    from shaketable.params import to_mapping
+    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, TWINS
+    from shaketable.params import require_seed
+    from shaketable.sensors.faults import parse_fault
 
     _choice("controller", controller, CONTROLLERS)
     _choice("estimator", estimator, ESTIMATORS)
     _choice("camera", camera, CAMERAS)
     _choice("twin", twin, TWINS)
-    if plant_seed is not None and not 0 <= plant_seed < 2**63:
-        raise ConfigError(f"--plant-seed {plant_seed}: expected a whole number in "
-                          "[0, 2**63 - 1]; give --plant-seed 0, 1, 2, ...")
-    if plant_seed is not None and twin == "ideal":
-        raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin has "
-                          "none: drop --plant-seed or use --twin realistic")
+    if plant_seed is not None:
+        require_seed("--plant-seed", plant_seed)
+        if twin == "ideal":
+            raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin "
+                              "has none: drop --plant-seed or use --twin realistic")
+    faults = tuple(fault)
+    twin_options = {"twin": twin, "plant_seed": plant_seed,
+                    "faults": [parse_fault(f) for f in faults]}
     if start < 0:
         raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
     if not 0.01 <= time_scale <= 100:
         raise ConfigError(f"--time-scale {time_scale:g}: expected a factor in [0.01, 100]; "
                           "give a factor like 2 to play the record twice as fast")
+    require_seed("--seed", seed)
     cfg = load_config(config)
     played = None
     if drive is not None:  # the drive is the reference; the metrics compare with its target
@@ -88,15 +154,47 @@ def run(
 
         prepared, played = prepared_from_drive(drive)
         motion = str(drive)
-    else:
+    # The results folder is checked (and then locked) before the work, not found wanting
+    # after it.
+    if out is None:
+        out = default_out_dir(motion, controller, estimator, structure, seed, start=start,
+                              duration=duration, scale=scale, time_scale=time_scale,
+                              camera=camera, config=config, twin=twin,
+                              plant_seed=plant_seed, faults=faults)
+    folder = ResultFolder(out, "--out", known=RUN_FILES)
+    if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                      scale=scale, time_scale=time_scale, start_s=start)
-    out_dir = out or Path("runs") / (
-        f"{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}-s{seed}"
+    with folder:
+        try:
+            _run_into(folder, out, prepared, motion, controller, estimator, structure, seed,
+                      duration, start, time_scale, camera, cfg, as_json, plot, twin_options,
+                      faults, played)
+        except KeyboardInterrupt:
+            # Outside the loop (the loop's own interrupt gives a partial result).
+            raise RunInterruptedError(f"interrupted before the results were written; {folder.path} "
+                              "is unchanged") from None
+
+
+def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, motion: str,
+              controller: str, estimator: str, structure: bool, seed: int,
+              duration: float | None, start: float, time_scale: float, camera: str,
+              cfg: TwinConfig, as_json: bool, plot: bool, twin_options: dict,
+              faults: tuple[str, ...], played: Any = None) -> None:
+    """The run proper, its folder locked: simulate, write the folder whole, report."""
+    from shaketable.experiment.folders import test_pause
+    from shaketable.experiment.output import json_safe, write_run
+    from shaketable.experiment.runner import simulate
+    from shaketable.experiment.summary import (
+        command_metrics,
+        estimation_metrics,
+        fault_metrics,
+        tracking_metrics,
     )
+    from shaketable.params import to_mapping
+
     meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
             "binding_limit": prepared.binding_limit}
-    twin_options = {"twin": twin, "plant_seed": plant_seed}
 
     from shaketable._numba_cache import loop_is_compiled, mark_compiled
     from shaketable.estimators.dispatch import FAMILY_OF
@@ -118,11 +216,12 @@ def run(
             result = simulate(prepared.reference, cfg, controller=controller,
                               estimator=estimator, structure=structure, seed=seed,
                               camera=camera, meta=meta, **twin_options,
-                              progress=lambda k, n: bar.update(task, completed=k))
+                              progress=lambda k, n: (bar.update(task, completed=k),
+                                                     test_pause("loop")))
     else:
         result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
                           structure=structure, seed=seed, camera=camera, meta=meta,
-                          **twin_options)
+                          progress=lambda k, n: test_pause("loop"), **twin_options)
     wall = time.perf_counter() - started
     if played is not None:
         from shaketable.lab.drive_file import retarget
@@ -133,29 +232,28 @@ def run(
 
     summary = {
         "motion": prepared.motion, "controller": controller, "estimator": estimator,
-        "structure": structure, "seed": seed, "camera": camera, "twin": twin,
-        "plant_seed": plant_seed, "time_scale": time_scale,
+        "structure": structure, "seed": seed, "camera": camera, "twin": twin_options["twin"],
+        "plant_seed": twin_options["plant_seed"], "time_scale": time_scale,
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
         **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
+        **fault_metrics(result, cfg.fault_detection.recover_s),
         "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
         "steps": result.steps, "steps_planned": result.meta["steps_planned"],
         "wall_time_s": wall, "out_dir": str(out_dir),
     }
+    command = repeat_command(motion, controller, estimator, structure, seed, camera, start,
+                             duration, time_scale, prepared.scale_factor,
+                             folder.path / "config.toml", twin_options["twin"],
+                             twin_options["plant_seed"], faults)
+    if played is not None:  # the drive file carries the record and its scale
+        command = re.sub(r" --scale \S+", "", command.replace(" --motion ", " --drive ", 1))
     header = (
         "The full configuration of this run; repeat it with\n"
-        f"  shaketable run --motion {motion} --controller {controller} --estimator {estimator}"
-        f"{' --structure' if structure else ''} --seed {seed} --camera {camera} --twin {twin}"
-        f"{f' --plant-seed {plant_seed}' if plant_seed is not None else ''}"
-        f"{f' --start {start:g}' if start else ''}"
-        f"{f' --duration {duration:g}' if duration is not None else ''}"
-        f"{f' --time-scale {time_scale:g}' if time_scale != 1.0 else ''}"
-        f" --scale {prepared.scale_factor!r} --config config.toml\n"
+        f"  {command}\n"
         f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
     )
-    if drive is not None:  # the drive file carries the record and its scale
-        header = re.sub(r" --scale \S+", "", header.replace(f"--motion {motion}",
-                                                            f"--drive {drive}"))
-    write_run(result, out_dir, summary, to_mapping(cfg), plot=plot, header=header)
+    folder.write(lambda tmp: write_run(result, tmp, summary, to_mapping(cfg), plot=plot,
+                                       header=header))
 
     if as_json:
         sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
@@ -163,6 +261,9 @@ def run(
         _print_human(summary)
     if result.meta["interrupted"]:
         sys.stderr.write(f"interrupted: partial results kept in {out_dir}\n")
+        raise typer.Exit(130)
+    if folder.interrupted_late:
+        sys.stderr.write(f"interrupted after the results were complete: kept in {out_dir}\n")
         raise typer.Exit(130)
 
 

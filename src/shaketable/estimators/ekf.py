@@ -15,6 +15,7 @@ from shaketable.estimators.common import (
     resolve_input,
     select_channels,
 )
+from shaketable.estimators.fault_detection import inflate_on_isolation
 from shaketable.estimators.linalg import repair_spd, sandwich
 from shaketable.estimators.model import measure, measure_jacobian, rk4_step_jacobian
 
@@ -92,7 +93,7 @@ def ekf_step(
                 s += Hsel[a, t] * PHt[t, b]
             S[a, b] = s
         S[a, a] += R[idx[a]]  # eq. 30
-    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep)
+    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep, y)
 
     # ---- update (eqs. 31, 33, 34)
     repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, True, W[10:15])
@@ -102,6 +103,7 @@ def ekf_step(
     if adaptive and m > 0:
         adapt(p, aux, Q, R, m, idx, e, S, Hsel, W[6, 4])
 
+    inflate_on_isolation(p, aux, P)
     repairs += finish_step(p, aux, x, P, x_old, P_old, Q)
     aux[lo.A_REPAIRS] += repairs
     return repairs

@@ -16,6 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
+from shaketable.estimators.dispatch import EST_NONE
+from shaketable.estimators.layout import A_FD_FAILED
 from shaketable.experiment.controller_step import CS_REPAIRS, CS_SHAFT_PREV, controller_step
 from shaketable.plants.table import X_IQ, X_W
 from shaketable.rig.datagram import (
@@ -40,6 +42,7 @@ from shaketable.rig.twin import (
     rig_step,
     twin_truth,
 )
+from shaketable.sensors.faults import apply_faults
 
 # One column per control step k. vd_v and vq_v are the drive's average applied voltages over the
 # period ending at t_k (what the estimator takes at k); iq_ref_a and torque_cmd_n_m are set at k.
@@ -50,13 +53,13 @@ SIGNALS: tuple[str, ...] = (
     "enc_x_m", "shaft_x_m", "acc_meas_m_s2", "cam_x_m", "cam_age_s",
     "x_hat_m", "v_hat_m_s", "a_hat_m_s2", "tload_hat_n_m",
     "r_enc", "r_cam", "r_acc", "q_id", "q_iq", "q_w", "q_theta", "q_tload",
-    "covariance_repairs",
+    "covariance_repairs", "isolated_encoder", "isolated_camera", "isolated_accel",
 )
 S = {name: i for i, name in enumerate(SIGNALS)}
 N_SIGNALS = len(SIGNALS)
 (L_T, L_XREF, L_VREF, L_AREF, L_X, L_V, L_A, L_SU, L_SA, L_ID, L_IQ, L_IQREF, L_VD, L_VQ, L_TCMD,
  L_ENC, L_SHAFT, L_ACC, L_CAM, L_CAMAGE, L_XH, L_VH, L_AH, L_TLH, L_R0, L_R1, L_R2, L_Q0, L_Q1,
- L_Q2, L_Q3, L_Q4, L_REP) = range(N_SIGNALS)
+ L_Q2, L_Q3, L_Q4, L_REP, L_ISO0, L_ISO1, L_ISO2) = range(N_SIGNALS)
 
 STATUS_OK, STATUS_LIMIT_SWITCH, STATUS_NONFINITE = 0, 1, 2
 
@@ -72,6 +75,7 @@ def advance(
     est_family: np.ndarray, est_kind: int, est_p: np.ndarray, ex: np.ndarray,
     eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
     smp: np.ndarray, log: np.ndarray,
+    fp: np.ndarray, fs: np.ndarray, fault_seed: int, spike_p: np.ndarray,
 ) -> tuple[int, int]:
     """Run steps k0..k1-1 from sample ``smp`` (the sample at k0, left holding the next one);
     returns (next step, status). Stops early on a limit switch or a non-finite value."""
@@ -90,6 +94,8 @@ def advance(
         if k == cam_step:
             smp[SMP_CAM_X] = cam_value
             smp[SMP_CAM_AGE] = cam_age_s
+        # Injected sensor faults act on the finished sample, as a rig would deliver it.
+        apply_faults(k, smp, fp, fs, fault_seed, spike_p)
         # 2-3. Controller step: estimator and supervisory controller, sample in, command out.
         refk[0] = ref[0, k]
         refk[1] = ref[1, k]
@@ -128,6 +134,8 @@ def advance(
         for i in range(5):
             log[L_Q0 + i, k] = eQ[i]
         log[L_REP, k] = cs[CS_REPAIRS]
+        for i in range(3):
+            log[L_ISO0 + i, k] = eaux[A_FD_FAILED + i] if est_kind != EST_NONE else 0.0
         if not math.isfinite(torque):
             log[L_IQREF, k] = np.nan
             return k + 1, STATUS_NONFINITE

@@ -8,7 +8,7 @@ import shlex
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import typer
 
@@ -112,6 +112,9 @@ def run(
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write tracking.png."),
+    drive: Path | None = typer.Option(
+        None, "--drive", help="Play this drive file (shaketable iterate); metrics against its "
+        "target. Replaces --motion, --scale and the crop."),
 ) -> None:
     """Reproduce an earthquake on the simulated shaking table and show how well it tracked."""
     # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
@@ -142,6 +145,15 @@ def run(
                           "give a factor like 2 to play the record twice as fast")
     require_seed("--seed", seed)
     cfg = load_config(config)
+    played = None
+    if drive is not None:  # the drive is the reference; the metrics compare with its target
+        if scale is not None or duration is not None or start or time_scale != 1.0:
+            raise ConfigError("--drive with --scale/--duration/--start/--time-scale: the drive "
+                              "file fixes the record and its scale; leave those options out")
+        from shaketable.lab.drive_file import prepared_from_drive
+
+        prepared, played = prepared_from_drive(drive)
+        motion = str(drive)
     # The results folder is checked (and then locked) before the work, not found wanting
     # after it.
     if out is None:
@@ -150,13 +162,14 @@ def run(
                               camera=camera, config=config, twin=twin,
                               plant_seed=plant_seed, faults=faults)
     folder = ResultFolder(out, "--out", known=RUN_FILES)
-    prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
-                                 scale=scale, time_scale=time_scale, start_s=start)
+    if played is None:
+        prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
+                                     scale=scale, time_scale=time_scale, start_s=start)
     with folder:
         try:
             _run_into(folder, out, prepared, motion, controller, estimator, structure, seed,
                       duration, start, time_scale, camera, cfg, as_json, plot, twin_options,
-                      faults)
+                      faults, played)
         except KeyboardInterrupt:
             # Outside the loop (the loop's own interrupt gives a partial result).
             raise RunInterruptedError(f"interrupted before the results were written; {folder.path} "
@@ -167,7 +180,7 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
               controller: str, estimator: str, structure: bool, seed: int,
               duration: float | None, start: float, time_scale: float, camera: str,
               cfg: TwinConfig, as_json: bool, plot: bool, twin_options: dict,
-              faults: tuple[str, ...]) -> None:
+              faults: tuple[str, ...], played: Any = None) -> None:
     """The run proper, its folder locked: simulate, write the folder whole, report."""
     from shaketable.experiment.folders import test_pause
     from shaketable.experiment.output import json_safe, write_run
@@ -210,6 +223,10 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
                           structure=structure, seed=seed, camera=camera, meta=meta,
                           progress=lambda k, n: test_pause("loop"), **twin_options)
     wall = time.perf_counter() - started
+    if played is not None:
+        from shaketable.lab.drive_file import retarget
+
+        retarget(result, played)
     if result.steps > 0:
         mark_compiled(family)
 
@@ -228,6 +245,8 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
                              duration, time_scale, prepared.scale_factor,
                              folder.path / "config.toml", twin_options["twin"],
                              twin_options["plant_seed"], faults)
+    if played is not None:  # the drive file carries the record and its scale
+        command = re.sub(r" --scale \S+", "", command.replace(" --motion ", " --drive ", 1))
     header = (
         "The full configuration of this run; repeat it with\n"
         f"  {command}\n"

@@ -14,6 +14,7 @@ from typing import Any
 from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
 from shaketable.controllers.sliding_mode import SMCParams
+from shaketable.controllers.tvc import TVCParams
 from shaketable.estimators.fault_detection import FaultDetectionParams
 from shaketable.estimators.model import EstimatorModelParams
 from shaketable.params import from_mapping, merge, read_toml, require_positive
@@ -57,6 +58,7 @@ class TwinConfig:
     pid: PIDParams = field(default_factory=PIDParams)
     smc: SMCParams = field(default_factory=SMCParams)
     fsmc: FSMCParams = field(default_factory=FSMCParams)
+    tvc: TVCParams = field(default_factory=TVCParams)
     # The realistic twin's truth beyond the rigid one (ignored by --twin ideal).
     drivetrain: DrivetrainParams = field(default_factory=DrivetrainParams)
     guide_friction: GuideFrictionParams = field(default_factory=GuideFrictionParams)
@@ -94,13 +96,13 @@ def load_config(path: str | Path | None = None) -> TwinConfig:
     # unless the user set them in the controller's own section.
     updates = {}
     torque_limit = cfg.model.torque_constant_n_m_per_a * cfg.drive.current_limit_a
-    for section in ("pid", "smc", "fsmc"):
+    for section in ("pid", "smc", "fsmc", "tvc"):
         user = data.get(section, {})
         params = getattr(cfg, section)
         changes = {}
         if "lead_m" not in user:
             changes["lead_m"] = cfg.model.lead_m
-        if section == "pid" and "torque_limit_n_m" not in user:
+        if section in ("pid", "tvc") and "torque_limit_n_m" not in user:
             changes["torque_limit_n_m"] = torque_limit
         if changes:
             updates[section] = replace(params, **changes)

@@ -3,7 +3,6 @@ kept, the report, and one-line errors for bad input."""
 
 from __future__ import annotations
 
-import inspect
 import json
 import subprocess
 import sys
@@ -13,7 +12,7 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS, simulate
+from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
 
 
 def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -110,7 +109,6 @@ def test_store_writes_a_run_once_even_when_written_twice(tmp_path):
     assert store.done_keys() == {"k1", "k2"}
 
 
-_HAS_PLANT_SEED = "plant_seed" in inspect.signature(simulate).parameters
 
 
 @pytest.mark.parametrize(("args", "needle"), [
@@ -129,12 +127,6 @@ def test_bad_input_is_one_line(args, needle, tmp_path):
     assert p.returncode == 2, p.stderr
     assert p.stderr.startswith("error: ") and len(p.stderr.splitlines()) == 1, p.stderr
     assert needle in p.stderr
-
-
-@pytest.mark.skipif(_HAS_PLANT_SEED, reason="the twin draws plants: --plant-draws is valid")
-def test_plant_draws_before_the_twin_has_them(tmp_path):
-    p = _cli("--suite", "fema-farfield", "--plant-draws", "2", "--out", str(tmp_path / "o"))
-    assert p.returncode == 2 and "plant_seed" in p.stderr and len(p.stderr.splitlines()) == 1
 
 
 def test_plant_draws_and_twin_options_reach_a_simulate_that_takes_them(monkeypatch):

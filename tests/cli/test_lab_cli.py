@@ -54,7 +54,7 @@ def test_identify_iterate_and_play_back(tmp_path: Path):
         (("identify", "--band", "x"), "--band"),
         (("identify", "--rms", "20"), "--rms"),
         (("identify", "--signal", "sine"), "--signal"),
-        (("identify", "--twin", "realistic"), "--twin"),
+        (("identify", "--twin", "rigid"), "twin 'rigid'"),
         (("identify", "--controller", "lqr"), "controller 'lqr'"),
         (("iterate", "--levels", "1,0.5"), "--levels"),
         (("iterate", "--frf", "no/such.h5", "--duration", "5"), "--frf"),
@@ -64,10 +64,6 @@ def test_identify_iterate_and_play_back(tmp_path: Path):
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(args, needle):
-    from shaketable.lab.twin import simulate_keywords
-
-    if "--twin" in args and "twin" in simulate_keywords():
-        pytest.skip("this runner has twin variants: --twin realistic is valid")
     p = _cli(*args)
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()

@@ -123,7 +123,12 @@ def compliant_derivative(p: np.ndarray, x: np.ndarray, vd: float, vq: float,
 @njit(cache=True)
 def compliant_rk4(p: np.ndarray, x: np.ndarray, vd: float, vq: float, h: float,
                   work: np.ndarray) -> None:
-    """One classical RK4 step of the compliant plant (``work`` is (5, 8))."""
+    """One classical RK4 step of the compliant plant (``work`` is (5, 8)).
+
+    The same steps as plants/table.py's ``rk4_step`` with the other right-hand side: a shared
+    integrator taking the derivative as an argument makes Numba refuse to cache the loop
+    ("dynamic globals"), which would recompile it in every process.
+    """
     n = x.shape[0]
     k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
     compliant_derivative(p, x, vd, vq, k1)

@@ -202,7 +202,7 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     family = FAMILY_OF[estimator]
     if not loop_is_compiled(family):
         sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
-                         "update, 5-15 s\n")
+                         "update, 10-25 s\n")
     show_progress = sys.stderr.isatty()
     started = time.perf_counter()
     if show_progress:

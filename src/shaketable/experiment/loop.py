@@ -18,7 +18,12 @@ from numba import njit
 
 from shaketable.estimators.dispatch import EST_NONE
 from shaketable.estimators.layout import A_FD_FAILED
-from shaketable.experiment.controller_step import CS_REPAIRS, CS_SHAFT_PREV, controller_step
+from shaketable.experiment.controller_step import (
+    CP_DT,
+    CS_REPAIRS,
+    CS_SHAFT_PREV,
+    controller_step,
+)
 from shaketable.plants.table import X_IQ, X_W
 from shaketable.rig.datagram import (
     CMD_TORQUE,
@@ -65,6 +70,47 @@ STATUS_OK, STATUS_LIMIT_SWITCH, STATUS_NONFINITE = 0, 1, 2
 
 
 @njit(cache=True)
+def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarray,
+             truth: np.ndarray, y: np.ndarray, mask: np.ndarray, cs: np.ndarray,
+             fb: np.ndarray, eR: np.ndarray, eQ: np.ndarray, eaux: np.ndarray, est_kind: int,
+             torque: float) -> None:
+    """Column j of the log: the step's inputs and outputs and the truth at its instant (the
+    batch loop here; the real-time loop, rig/rtloop.py, with the virtual rig's truth). The
+    current reference of the period (L_IQREF) is known only after the rig step."""
+    log[L_T, j] = t
+    log[L_XREF, j] = refk[0]
+    log[L_VREF, j] = refk[1]
+    log[L_AREF, j] = refk[2]
+    log[L_X, j] = truth[T_X]
+    log[L_V, j] = truth[T_V]
+    log[L_A, j] = truth[T_A]
+    log[L_SU, j] = truth[T_SU]
+    log[L_SA, j] = truth[T_SA]
+    log[L_ID, j] = truth[T_ID]
+    log[L_IQ, j] = truth[T_IQ]
+    log[L_VD, j] = smp[SMP_VD]
+    log[L_VQ, j] = smp[SMP_VQ]
+    log[L_TCMD, j] = torque
+    log[L_ENC, j] = y[0]
+    log[L_SHAFT, j] = cs[CS_SHAFT_PREV]
+    log[L_ACC, j] = y[2]
+    log[L_CAM, j] = y[1]
+    log[L_CAMAGE, j] = smp[SMP_CAM_AGE] if mask[1] > 0.5 else np.nan
+    log[L_XH, j] = fb[0]
+    log[L_VH, j] = fb[1]
+    log[L_AH, j] = fb[2]
+    log[L_TLH, j] = fb[3]
+    log[L_R0, j] = eR[0]
+    log[L_R1, j] = eR[1]
+    log[L_R2, j] = eR[2]
+    for i in range(5):
+        log[L_Q0 + i, j] = eQ[i]
+    log[L_REP, j] = cs[CS_REPAIRS]
+    for i in range(3):
+        log[L_ISO0 + i, j] = eaux[A_FD_FAILED + i] if est_kind != EST_NONE else 0.0
+
+
+@njit(cache=True)
 def advance(
     k0: int, k1: int, ref: np.ndarray,
     plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray, acc_p: np.ndarray, sp: np.ndarray,
@@ -105,37 +151,8 @@ def advance(
         torque = cmd[CMD_TORQUE]
         # Log the step's inputs and the state at t_k before the plant moves on.
         twin_truth(plant_p, xp, rs, sp, dx, truth)
-        log[L_T, k] = k * cp[0]
-        log[L_XREF, k] = refk[0]
-        log[L_VREF, k] = refk[1]
-        log[L_AREF, k] = refk[2]
-        log[L_X, k] = truth[T_X]
-        log[L_V, k] = truth[T_V]
-        log[L_A, k] = truth[T_A]
-        log[L_SU, k] = truth[T_SU]
-        log[L_SA, k] = truth[T_SA]
-        log[L_ID, k] = truth[T_ID]
-        log[L_IQ, k] = truth[T_IQ]
-        log[L_VD, k] = smp[SMP_VD]
-        log[L_VQ, k] = smp[SMP_VQ]
-        log[L_TCMD, k] = torque
-        log[L_ENC, k] = y[0]
-        log[L_SHAFT, k] = cs[CS_SHAFT_PREV]
-        log[L_ACC, k] = y[2]
-        log[L_CAM, k] = y[1]
-        log[L_CAMAGE, k] = smp[SMP_CAM_AGE] if mask[1] > 0.5 else np.nan
-        log[L_XH, k] = fb[0]
-        log[L_VH, k] = fb[1]
-        log[L_AH, k] = fb[2]
-        log[L_TLH, k] = fb[3]
-        log[L_R0, k] = eR[0]
-        log[L_R1, k] = eR[1]
-        log[L_R2, k] = eR[2]
-        for i in range(5):
-            log[L_Q0 + i, k] = eQ[i]
-        log[L_REP, k] = cs[CS_REPAIRS]
-        for i in range(3):
-            log[L_ISO0 + i, k] = eaux[A_FD_FAILED + i] if est_kind != EST_NONE else 0.0
+        log_step(log, k, k * cp[CP_DT], refk, smp, truth, y, mask, cs, fb, eR, eQ, eaux,
+                 est_kind, torque)
         if not math.isfinite(torque):
             log[L_IQREF, k] = np.nan
             return k + 1, STATUS_NONFINITE

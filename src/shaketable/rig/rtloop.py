@@ -17,50 +17,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from shaketable.estimators.dispatch import family_marker
 from shaketable.experiment.config import TwinConfig
 from shaketable.experiment.controller_step import (
-    CS_REPAIRS,
-    CS_SHAFT_PREV,
     N_CS,
     controller_constants,
     controller_step,
 )
-from shaketable.experiment.loop import (
-    L_A,
-    L_ACC,
-    L_AH,
-    L_AREF,
-    L_CAM,
-    L_CAMAGE,
-    L_ENC,
-    L_ID,
-    L_IQ,
-    L_IQREF,
-    L_Q0,
-    L_R0,
-    L_R1,
-    L_R2,
-    L_REP,
-    L_SA,
-    L_SHAFT,
-    L_SU,
-    L_T,
-    L_TCMD,
-    L_TLH,
-    L_V,
-    L_VD,
-    L_VH,
-    L_VQ,
-    L_VREF,
-    L_X,
-    L_XH,
-    L_XREF,
-    N_SIGNALS,
-    SIGNALS,
-)
+from shaketable.experiment.loop import L_IQREF, N_SIGNALS, SIGNALS, log_step
 from shaketable.experiment.result import RunResult
 from shaketable.experiment.runner import (
     CONTROL_DT_S,
@@ -82,8 +47,6 @@ from shaketable.rig.datagram import (
     SMP_ENC,
     SMP_IQ_CMD,
     SMP_STATUS,
-    SMP_VD,
-    SMP_VQ,
     ST_LIMIT_NEG,
     ST_LIMIT_POS,
 )
@@ -131,42 +94,6 @@ class RigRun:
     rig: str = ""
     lateness_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     compute_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-
-
-@njit(cache=True)
-def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarray,
-             truth: np.ndarray, y: np.ndarray, mask: np.ndarray, cs: np.ndarray,
-             fb: np.ndarray, eR: np.ndarray, eQ: np.ndarray, torque: float) -> None:
-    """Column j of the log, in the batch loop's layout (experiment/loop.py)."""
-    log[L_T, j] = t
-    log[L_XREF, j] = refk[0]
-    log[L_VREF, j] = refk[1]
-    log[L_AREF, j] = refk[2]
-    log[L_X, j] = truth[0]
-    log[L_V, j] = truth[1]
-    log[L_A, j] = truth[2]
-    log[L_SU, j] = truth[3]
-    log[L_SA, j] = truth[4]
-    log[L_ID, j] = truth[5]
-    log[L_IQ, j] = truth[6]
-    log[L_VD, j] = smp[SMP_VD]
-    log[L_VQ, j] = smp[SMP_VQ]
-    log[L_TCMD, j] = torque
-    log[L_ENC, j] = y[0]
-    log[L_SHAFT, j] = cs[CS_SHAFT_PREV]
-    log[L_ACC, j] = y[2]
-    log[L_CAM, j] = y[1]
-    log[L_CAMAGE, j] = smp[6] if mask[1] > 0.5 else np.nan
-    log[L_XH, j] = fb[0]
-    log[L_VH, j] = fb[1]
-    log[L_AH, j] = fb[2]
-    log[L_TLH, j] = fb[3]
-    log[L_R0, j] = eR[0]
-    log[L_R1, j] = eR[1]
-    log[L_R2, j] = eR[2]
-    for i in range(5):
-        log[L_Q0 + i, j] = eQ[i]
-    log[L_REP, j] = cs[CS_REPAIRS]
 
 
 def _pct(a: np.ndarray, q: float) -> float:
@@ -288,7 +215,7 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
     decode_sample(np.zeros(7, np.uint32), np.zeros(3, np.int32), np.zeros(6), np.zeros(7),
                   False, np.ones(6), smp0, truth)
     log_step(np.zeros((N_SIGNALS, 1)), 0, 0.0, refk, smp0, truth, y, mask, np.zeros(N_CS), fb,
-             arrays[4], arrays[3], 0.0)
+             arrays[4], arrays[3], arrays[5], est.kind, 0.0)
 
 
 def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinConfig,
@@ -717,7 +644,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
         comp[cycle] = sent_ns - t_in
         # -- log --------------------------------------------------------------------------
         log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, y, mask, cs, fb, eR, eQ,
-                 torque)
+                 eaux, ekind, torque)
         if col > 0:
             logarr[L_IQREF, col - 1] = smp[SMP_IQ_CMD]
         ph_log[col] = ph

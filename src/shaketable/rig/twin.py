@@ -186,38 +186,80 @@ def twin_truth(plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray, sp: np.ndarr
 
 
 @njit(cache=True)
+def _accelerometer_substep(plant_p: np.ndarray, rs: np.ndarray, acc_p: np.ndarray,
+                           realistic: bool, a_stage: float, bias: float, z: float,
+                           h: float) -> None:
+    """The accelerometer over one sub-step: on the realistic twin through its resonant mount
+    and with its scale error, then the element's clipping and output RC filter."""
+    a_in = a_stage
+    if realistic:
+        a_in = plant_p[Q_SENS] * mount_substep(plant_p, rs[RS_MOUNT:RS_MOUNT + 2], a_stage)
+    rs[RS_ACC_Y] = rc_filter_substep(acc_p, rs[RS_ACC_Y], a_in, bias, z, h)
+
+
+@njit(cache=True)
 def twin_apply(k: int, cmd: np.ndarray, plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray,
                acc_p: np.ndarray, sp: np.ndarray, z_acc: np.ndarray, z_walk: np.ndarray,
                work: np.ndarray, dx: np.ndarray) -> None:
     """Drive and plant over [t_k, t_k+1]: the drive's current loop at each sub-step, RK4,
-    and the accelerometer's RC filter; the monitors then describe this period."""
-    if sp[SP_TWIN] == TWIN_REALISTIC:
-        _apply_compliant(k, cmd, plant_p, xp, rs, acc_p, sp, z_acc, z_walk, work, dx)
-        return
+    and the accelerometer; the monitors then describe this period.
+
+    On the realistic twin the command passes the delay line, the drive is the real one
+    (measured currents, PWM delay, nameplate decoupling), the plant the compliant one, and the
+    winding's temperature moves R and lambda.
+    """
+    realistic = sp[SP_TWIN] == TWIN_REALISTIC
     dt = sp[SP_DT]
     nsub = z_acc.shape[1]
     h = dt / nsub
-    l = plant_p[P_L]
     rs[RS_BIAS] += acc_p[A_WALK] * math.sqrt(dt) * z_walk[k]
     bias = acc_p[A_BIAS0] + rs[RS_BIAS]
     enabled = cmd[CMD_ENABLE] > 0.5 and cmd[CMD_ESTOP] < 0.5
-    torque = cmd[CMD_TORQUE] if enabled else 0.0
+    torque = cmd[CMD_TORQUE]
+    if realistic:
+        # The delay line: the torque computed d periods ago is the one the drive applies now.
+        head = int(rs[RS_CMD_HEAD])
+        rs[RS_CMDQ + head] = cmd[CMD_TORQUE]
+        torque = rs[RS_CMDQ + (head - int(plant_p[Q_CMD_DELAY])) % N_CMDQ]
+        rs[RS_CMD_HEAD] = (head + 1) % N_CMDQ
+    if not enabled:
+        torque = 0.0
     iq_ref = current_reference(plant_p, torque)
     integ = rs[RS_INT_D:RS_INT_Q + 1]
+    vpend = rs[RS_VPEND:RS_VPEND + 2]
+    # The table's acceleration at the end of a sub-step is the next sub-step's first RK4
+    # stage (work[0]; the voltages do not enter it), so the accelerometer is fed one sub-step
+    # late from there and only the last sub-step needs a derivative of its own.
+    iw = C_VS if realistic else X_W
+    scale = 1.0 if realistic else plant_p[P_L]
     vsum_d = 0.0
     vsum_q = 0.0
+    vd = 0.0
+    vq = 0.0
     for j in range(nsub):
-        vd, vq = drive_substep(plant_p, xp, iq_ref, integ, h, work)
+        if realistic:
+            vd, vq = compliant_drive_substep(plant_p, xp, iq_ref, integ, vpend, h, work)
+        else:
+            vd, vq = drive_substep(plant_p, xp, iq_ref, integ, h, work)
         vsum_d += vd
         vsum_q += vq
+        if j > 0:
+            _accelerometer_substep(plant_p, rs, acc_p, realistic, scale * work[0, iw], bias,
+                                   z_acc[k, j - 1], h)
+    if realistic:
+        compliant_derivative(plant_p, xp, vd, vq, dx)
+    else:
         derivative(plant_p, xp, vd, vq, dx)
-        rs[RS_ACC_Y] = rc_filter_substep(acc_p, rs[RS_ACC_Y], l * dx[X_W], bias,
-                                         z_acc[k, j], h)
+    _accelerometer_substep(plant_p, rs, acc_p, realistic, scale * dx[iw], bias,
+                           z_acc[k, nsub - 1], h)
     rs[RS_VD] = vsum_d / nsub
     rs[RS_VQ] = vsum_q / nsub
     rs[RS_IQREF] = iq_ref
     rs[RS_ENABLED] = 1.0 if enabled else 0.0
     rs[RS_LIMITED] = 1.0 if abs(torque / plant_p[P_KT]) > plant_p[P_IMAX] else 0.0
+    if realistic:
+        rs[RS_IQ_MEAS] = measured_currents(plant_p, xp)[1]
+        rs[RS_TEMP] = winding_temperature_step(plant_p, xp, rs[RS_TEMP], dt)
 
 
 @njit(cache=True)
@@ -228,45 +270,3 @@ def rig_step(k: int, cmd: np.ndarray, plant_p: np.ndarray, xp: np.ndarray, rs: n
     twin_apply(k, cmd, plant_p, xp, rs, acc_p, sp, z_acc, z_walk, work, dx)
     twin_sense(k + 1, plant_p, xp, rs, acc_p, sp, z_emi, smp)
 
-
-@njit(cache=True)
-def _apply_compliant(k: int, cmd: np.ndarray, plant_p: np.ndarray, xp: np.ndarray,
-                     rs: np.ndarray, acc_p: np.ndarray, sp: np.ndarray, z_acc: np.ndarray,
-                     z_walk: np.ndarray, work: np.ndarray, dx: np.ndarray) -> None:
-    """:func:`twin_apply` for the realistic twin: the command through the delay line, the real
-    drive (measured currents, PWM delay, nameplate decoupling), the compliant plant, the
-    accelerometer on its mount, and the winding's temperature."""
-    dt = sp[SP_DT]
-    nsub = z_acc.shape[1]
-    h = dt / nsub
-    rs[RS_BIAS] += acc_p[A_WALK] * math.sqrt(dt) * z_walk[k]
-    bias = acc_p[A_BIAS0] + rs[RS_BIAS]
-    enabled = cmd[CMD_ENABLE] > 0.5 and cmd[CMD_ESTOP] < 0.5
-    # The delay line: the torque computed d periods ago is the one the drive applies now.
-    head = int(rs[RS_CMD_HEAD])
-    rs[RS_CMDQ + head] = cmd[CMD_TORQUE]
-    delay = int(plant_p[Q_CMD_DELAY])
-    torque = rs[RS_CMDQ + (head - delay) % N_CMDQ] if enabled else 0.0
-    rs[RS_CMD_HEAD] = (head + 1) % N_CMDQ
-    iq_ref = current_reference(plant_p, torque)
-    integ = rs[RS_INT_D:RS_INT_Q + 1]
-    vpend = rs[RS_VPEND:RS_VPEND + 2]
-    mount = rs[RS_MOUNT:RS_MOUNT + 2]
-    sens = plant_p[Q_SENS]
-    vsum_d = 0.0
-    vsum_q = 0.0
-    for j in range(nsub):
-        vd, vq = compliant_drive_substep(plant_p, xp, iq_ref, integ, vpend, h, work)
-        vsum_d += vd
-        vsum_q += vq
-        compliant_derivative(plant_p, xp, vd, vq, dx)
-        a_elem = mount_substep(plant_p, mount, dx[C_VS])
-        rs[RS_ACC_Y] = rc_filter_substep(acc_p, rs[RS_ACC_Y], sens * a_elem, bias,
-                                         z_acc[k, j], h)
-    rs[RS_VD] = vsum_d / nsub
-    rs[RS_VQ] = vsum_q / nsub
-    rs[RS_IQREF] = iq_ref
-    rs[RS_ENABLED] = 1.0 if enabled else 0.0
-    rs[RS_LIMITED] = 1.0 if abs(torque / plant_p[P_KT]) > plant_p[P_IMAX] else 0.0
-    rs[RS_IQ_MEAS] = measured_currents(plant_p, xp)[1]
-    rs[RS_TEMP] = winding_temperature_step(plant_p, xp, rs[RS_TEMP], dt)

@@ -9,6 +9,7 @@ friction alone does on top of the drivetrain.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from typing import Any
 
@@ -20,7 +21,7 @@ def _friction(cfg: Any) -> dict[str, Any]:
     # The ideal twin's law: 15 N Coulomb and 40 N s/m at the stage, smoothed at 1 mm/s, no
     # stiction, no Stribeck dip, no screw drag.
     f = cfg.friction
-    l = cfg.screw.lead_m / (2.0 * 3.141592653589793)
+    l = cfg.screw.lead_m / (2.0 * math.pi)
     guide = GuideFrictionParams(coulomb=f.coulomb_n, static=f.coulomb_n, stribeck_velocity=1.0,
                                 viscous=f.viscous_n_s_m, regularisation_velocity=f.smoothing_m_s)
     screw = ScrewFrictionParams(coulomb=0.0, static=0.0, stribeck_velocity=1.0, viscous=0.0,

@@ -1,0 +1,48 @@
+"""False alarms of the filters' channel fault detection on fault-free runs.
+
+    python tools/false_alarms.py [--duration 30] [--estimators ekf,aukf]
+
+Runs PID with each estimator on both twins and two records outside the paper's comparison
+(Kobe Nishi-Akashi, Northridge Mulholland), and prints every isolation onset (a false alarm,
+since no fault is injected) with the table's velocity at that instant, then the total.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from shaketable.experiment.config import load_config
+from shaketable.experiment.reference import prepare_reference
+from shaketable.experiment.runner import simulate
+
+RECORDS = ("kobe", "northridge-mul009")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--estimators", default="ekf,aukf")
+    args = ap.parse_args()
+    cfg = load_config()
+    total, runs = 0, 0
+    for motion in RECORDS:
+        prep = prepare_reference(motion, cfg, duration_s=args.duration)
+        for twin in ("ideal", "realistic"):
+            for est in args.estimators.split(","):
+                r = simulate(prep.reference, cfg, controller="pid", estimator=est, twin=twin)
+                runs += 1
+                for ch in ("encoder", "camera", "accel"):
+                    f = r["isolated_" + ch] > 0.5
+                    onsets = np.flatnonzero(f & ~np.r_[False, f[:-1]])
+                    total += onsets.size
+                    for k in onsets:
+                        print(f"{motion} {twin} {est} {ch}: isolated at {k * 1e-3:.3f} s, "
+                              f"v = {r['v_m_s'][k] * 1e3:.1f} mm/s")
+    print(f"{total} false alarms in {runs} fault-free runs of {args.duration:g} s "
+          f"(each run watches 3 channels)")
+
+
+if __name__ == "__main__":
+    main()

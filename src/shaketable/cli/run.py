@@ -176,21 +176,84 @@ def run(
                               "is unchanged") from None
 
 
-def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, motion: str,
-              controller: str, estimator: str, structure: bool, seed: int,
-              duration: float | None, start: float, time_scale: float, camera: str,
-              cfg: TwinConfig, as_json: bool, plot: bool, twin_options: dict,
-              faults: tuple[str, ...], played: Any = None) -> None:
-    """The run proper, its folder locked: simulate, write the folder whole, report."""
-    from shaketable.experiment.folders import test_pause
-    from shaketable.experiment.output import json_safe, write_run
-    from shaketable.experiment.runner import simulate
+class _Bar:
+    """The run's progress on a terminal (stderr): the simulation, then each file written."""
+
+    def __init__(self, enabled: bool, motion: str, n: int) -> None:
+        self.enabled = enabled
+        self.motion = motion
+        self.n = n
+        self._progress: Any = None
+        self._task: Any = None
+
+    def __enter__(self) -> _Bar:
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self._progress = Progress(
+                TextColumn("[bold]{task.fields[phase]}[/] {task.description}"), BarColumn(),
+                TextColumn("{task.percentage:>3.0f}%"), TimeRemainingColumn(),
+                console=Console(stderr=True), transient=True)
+            self._progress.__enter__()
+            self._task = self._progress.add_task(self.motion, total=self.n, phase="simulating")
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._progress is not None:
+            self._progress.__exit__(None, None, None)
+            self._progress = None
+
+    def loop(self, k: int, n: int) -> None:
+        from shaketable.experiment.folders import test_pause
+
+        if self._progress is not None:
+            self._progress.update(self._task, completed=k)
+        test_pause("loop")
+
+    def writing(self, what: str, done: int, total: int) -> None:
+        """The write after the loop, step ``done`` of ``total``: not a bar standing at 100 %."""
+        if self._progress is not None:
+            self._progress.update(self._task, phase="writing", description=what,
+                                  completed=done, total=total)
+
+
+def run_summary(result: Any, prepared: PreparedReference, controller: str, estimator: str,
+                structure: bool, seed: int, camera: str, time_scale: float, cfg: TwinConfig,
+                twin_options: dict, wall: float, out_dir: Path) -> dict[str, Any]:
+    """What metrics.json and ``--json`` hold for a run."""
     from shaketable.experiment.summary import (
         command_metrics,
         estimation_metrics,
         fault_metrics,
         tracking_metrics,
     )
+
+    return {
+        "motion": prepared.motion, "controller": controller, "estimator": estimator,
+        "structure": structure, "seed": seed, "camera": camera, "twin": twin_options["twin"],
+        "plant_seed": twin_options["plant_seed"], "time_scale": time_scale,
+        "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
+        **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
+        **fault_metrics(result, cfg.fault_detection.recover_s),
+        "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
+        "steps": result.steps, "steps_planned": result.meta["steps_planned"],
+        "wall_time_s": wall, "out_dir": str(out_dir),
+    }
+
+
+def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, motion: str,
+              controller: str, estimator: str, structure: bool, seed: int,
+              duration: float | None, start: float, time_scale: float, camera: str,
+              cfg: TwinConfig, as_json: bool, plot: bool, twin_options: dict,
+              faults: tuple[str, ...], played: Any = None) -> None:
+    """The run proper, its folder locked: simulate, streaming the signals into the temporary
+    folder, then write the rest and move the folder in place whole; report."""
+    from shaketable.experiment.folders import checkpoint, test_pause
+    from shaketable.experiment.loop import SIGNALS
+    from shaketable.experiment.output import json_safe, write_beside_signals
+    from shaketable.experiment.runner import simulate
+    from shaketable.experiment.stream import SignalWriter, announcement
     from shaketable.params import to_mapping
 
     meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
@@ -203,44 +266,10 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     if not loop_is_compiled(family):
         sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
                          "update, 10-25 s\n")
-    show_progress = sys.stderr.isatty()
-    started = time.perf_counter()
-    if show_progress:
-        from rich.console import Console
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-        with Progress(TextColumn("[bold]simulating[/] {task.description}"), BarColumn(),
-                      TextColumn("{task.percentage:>3.0f}%"), TimeRemainingColumn(),
-                      console=Console(stderr=True), transient=True) as bar:
-            task = bar.add_task(prepared.motion, total=prepared.reference.x_m.size)
-            result = simulate(prepared.reference, cfg, controller=controller,
-                              estimator=estimator, structure=structure, seed=seed,
-                              camera=camera, meta=meta, **twin_options,
-                              progress=lambda k, n: (bar.update(task, completed=k),
-                                                     test_pause("loop")))
-    else:
-        result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
-                          structure=structure, seed=seed, camera=camera, meta=meta,
-                          progress=lambda k, n: test_pause("loop"), **twin_options)
-    wall = time.perf_counter() - started
-    if played is not None:
-        from shaketable.lab.drive_file import retarget
-
-        retarget(result, played)
-    if result.steps > 0:
-        mark_compiled(family)
-
-    summary = {
-        "motion": prepared.motion, "controller": controller, "estimator": estimator,
-        "structure": structure, "seed": seed, "camera": camera, "twin": twin_options["twin"],
-        "plant_seed": twin_options["plant_seed"], "time_scale": time_scale,
-        "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
-        **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
-        **fault_metrics(result, cfg.fault_detection.recover_s),
-        "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
-        "steps": result.steps, "steps_planned": result.meta["steps_planned"],
-        "wall_time_s": wall, "out_dir": str(out_dir),
-    }
+    n = prepared.reference.x_m.size
+    said = announcement(len(SIGNALS), n, folder.path)
+    if said is not None:
+        sys.stderr.write(said + "\n")
     command = repeat_command(motion, controller, estimator, structure, seed, camera, start,
                              duration, time_scale, prepared.scale_factor,
                              folder.path / "config.toml", twin_options["twin"],
@@ -252,8 +281,45 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
         f"  {command}\n"
         f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
     )
-    folder.write(lambda tmp: write_run(result, tmp, summary, to_mapping(cfg), plot=plot,
-                                       header=header))
+    show_progress = sys.stderr.isatty()
+    summary: dict[str, Any] = {}
+    # The signals go to the temporary folder as the run goes (experiment/stream.py); it is
+    # moved into place whole once the rest is written, or removed if that fails.
+    tmp = folder.begin()
+    with _Bar(show_progress, prepared.motion, n) as bar, \
+            SignalWriter(tmp / "signals.h5", SIGNALS) as writer:
+        started = time.perf_counter()
+        result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
+                          structure=structure, seed=seed, camera=camera, meta=meta,
+                          progress=bar.loop, sink=writer, **twin_options)
+        wall = time.perf_counter() - started
+        if played is not None:
+            from shaketable.lab.drive_file import retarget
+
+            retarget(result, played)
+        if result.steps > 0:
+            mark_compiled(family)
+        if said is not None and not show_progress:
+            sys.stderr.write(f"writing the results into {folder.path}\n")
+        total = 4 if plot and result.steps > 1 else 3
+
+        def write(tmp: Path) -> None:
+            bar.writing("signals.h5", 0, total)
+            test_pause("signals")
+            checkpoint()
+            writer.finish(result.meta)
+            bar.writing("metrics", 1, total)
+            summary.update(run_summary(result, prepared, controller, estimator, structure,
+                                       seed, camera, time_scale, cfg, twin_options, wall,
+                                       out_dir))
+            steps = iter(range(1, total))
+            write_beside_signals(result, tmp, summary, to_mapping(cfg), plot=plot,
+                                 header=header,
+                                 status=lambda what: bar.writing(what, next(steps), total))
+            writer.close()
+            bar.writing(f"moving into place: {folder.path}", total - 1, total)
+
+        folder.write(write, fresh=False)
 
     if as_json:
         sys.stdout.write(json.dumps(json_safe(summary)) + "\n")

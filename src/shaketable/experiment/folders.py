@@ -359,16 +359,17 @@ class ResultFolder:
         shutil.rmtree(self._aside, ignore_errors=True)
         return self.path
 
-    def write(self, writer: Callable[[Path], object]) -> Path:
+    def write(self, writer: Callable[[Path], object], fresh: bool = True) -> Path:
         """Call ``writer(tmp)`` with signals deferred to its checkpoints, then move it in place.
 
         A signal before the move raises :class:`WriteInterruptedError`: the temporary folder is
         removed and the previous folder, if any, is left as it was. A signal after it sets
-        :attr:`interrupted_late` (the new folder is complete).
+        :attr:`interrupted_late` (the new folder is complete). ``fresh=False``: the temporary
+        folder was made by :meth:`begin` and already holds files (a streamed signals.h5).
         """
         with _deferred_signals():
             try:
-                writer(self.begin())
+                writer(self.begin() if fresh else self.tmp)
                 self._move()
             except WriteInterruptedError:
                 shutil.rmtree(self.tmp, ignore_errors=True)

@@ -120,11 +120,14 @@ def advance(
     ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
     est_family: np.ndarray, est_kind: int, est_p: np.ndarray, ex: np.ndarray,
     eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
-    smp: np.ndarray, log: np.ndarray,
+    smp: np.ndarray, log: np.ndarray, log_k0: int,
     fp: np.ndarray, fs: np.ndarray, fault_seed: int, spike_p: np.ndarray,
 ) -> tuple[int, int]:
     """Run steps k0..k1-1 from sample ``smp`` (the sample at k0, left holding the next one);
-    returns (next step, status). Stops early on a limit switch or a non-finite value."""
+    returns (next step, status). Stops early on a limit switch or a non-finite value.
+
+    Step k is logged in column ``k - log_k0``: the log may be a buffer of the latest steps
+    (streamed to disk by the runner between calls) rather than the whole run."""
     work = np.zeros((5, xp.shape[0]))
     dx = np.zeros(xp.shape[0])
     refk = np.zeros(3)
@@ -151,14 +154,14 @@ def advance(
         torque = cmd[CMD_TORQUE]
         # Log the step's inputs and the state at t_k before the plant moves on.
         twin_truth(plant_p, xp, rs, sp, dx, truth)
-        log_step(log, k, k * cp[CP_DT], refk, smp, truth, y, mask, cs, fb, eR, eQ, eaux,
+        log_step(log, k - log_k0, k * cp[CP_DT], refk, smp, truth, y, mask, cs, fb, eR, eQ, eaux,
                  est_kind, torque)
         if not math.isfinite(torque):
-            log[L_IQREF, k] = np.nan
+            log[L_IQREF, k - log_k0] = np.nan
             return k + 1, STATUS_NONFINITE
         # 4. Rig step: drive and plant over [t_k, t_k+1], then the sample at t_k+1.
         rig_step(k, cmd, plant_p, xp, rs, acc_p, sp, z_acc, z_emi, z_walk, work, dx, smp)
-        log[L_IQREF, k] = rs[RS_IQREF]
+        log[L_IQREF, k - log_k0] = rs[RS_IQREF]
         if not (math.isfinite(xp[X_W]) and math.isfinite(xp[X_IQ])):
             return k + 1, STATUS_NONFINITE
         # 5. Limit switches (CNY70 at +-stroke) shut the table down.

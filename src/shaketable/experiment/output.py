@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -94,8 +95,20 @@ def write_run(result: RunResult, out_dir: Path, metrics: dict[str, Any],
             if isinstance(v, str | int | float | bool):
                 h5.attrs[k] = v
         h5.attrs["partial"] = bool(result.meta.get("partial", False))
+    return write_beside_signals(result, out_dir, metrics, config, plot, header)
+
+
+def write_beside_signals(result: RunResult, out_dir: Path, metrics: dict[str, Any],
+                         config: dict[str, Any], plot: bool = True, header: str = "",
+                         status: Callable[[str], None] | None = None) -> Path:
+    """metrics.json, config.toml and tracking.png beside a signals.h5 already written (by
+    :func:`write_run`, or streamed during the run); ``status`` is told each file."""
+    from shaketable.experiment.folders import checkpoint, test_pause
+
     test_pause("metrics")
     checkpoint()
+    if status is not None:
+        status("metrics.json, config.toml")
     (out_dir / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2) + "\n")
     comments = "".join(f"# {line}\n" for line in header.splitlines())
     (out_dir / "config.toml").write_text(comments + to_toml(config))
@@ -104,5 +117,7 @@ def write_run(result: RunResult, out_dir: Path, metrics: dict[str, Any],
 
         test_pause("plot")
         checkpoint()
+        if status is not None:
+            status("tracking.png")
         tracking_figure(result, out_dir / "tracking.png")
     return out_dir

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import MutableMapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -12,12 +13,15 @@ import numpy as np
 class RunResult:
     """Signals are 1-D arrays of equal length, one sample per 1 ms control step.
 
+    ``signals`` is a dict, or for a run streamed to disk a mapping that reads each signal from
+    its signals.h5 when asked for (experiment/stream.py): ask for a signal once and keep it.
+
     ``meta`` holds the run's identity (motion, controller, estimator, structure, seed, scale) and
     its ending: ``safety_stop`` (None or the reason), ``partial`` (True when interrupted or
     stopped early), ``steps`` done and ``steps_planned``.
     """
 
-    signals: dict[str, np.ndarray]
+    signals: MutableMapping[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:

@@ -6,6 +6,10 @@ and advances the compiled loop (loop.py) in chunks between camera events: the ca
 the true positions over each exposure, and its sample is injected at its delivery step, after
 the exposure and the transport latency. Between chunks a progress callback runs and an interrupt
 (Ctrl-C) ends the run cleanly with what was recorded so far, marked partial.
+
+Given a ``sink`` (experiment/stream.py), the loop logs into a buffer of the latest steps that is
+appended to the run's signals.h5 whenever it is full, so a long run's memory does not grow with
+its length; the result then reads its signals back from that file.
 """
 
 from __future__ import annotations
@@ -13,9 +17,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, MutableMapping
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -47,6 +51,9 @@ from shaketable.sensors.accelerometer import A_LSB
 from shaketable.sensors.camera import CameraChannel, ModelCamera
 from shaketable.sensors.camera_schedule import CameraSchedule
 from shaketable.sensors.faults import FaultSpec, fault_arrays
+
+if TYPE_CHECKING:
+    from shaketable.experiment.stream import SignalWriter
 
 CONTROL_DT_S = 1e-3
 CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc", "tvc")
@@ -134,6 +141,17 @@ def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
     return RenderedCamera.from_camera_params(cfg.camera)
 
 
+def _append(sink: SignalWriter, log: np.ndarray, log_k0: int, k: int) -> int:
+    """Append the log's steps not yet on disk (up to step k) to the sink and keep its latest
+    steps at the buffer's start; returns the step of column 0 from now on."""
+    from shaketable.experiment.stream import KEEP_STEPS
+
+    sink.append(log[:, sink.length - log_k0:k - log_k0])
+    keep = min(KEEP_STEPS, k - log_k0)
+    log[:, :keep] = log[:, k - keep - log_k0:k - log_k0]
+    return k - keep
+
+
 def simulate(
     reference: ReferenceLike,
     cfg: TwinConfig,
@@ -149,6 +167,7 @@ def simulate(
     twin: str = "realistic",
     plant_seed: int | None = None,
     faults: list[FaultSpec] | tuple[FaultSpec, ...] = (),
+    sink: SignalWriter | None = None,
 ) -> RunResult:
     """Run the closed loop over ``reference`` (sampled at 1 kHz) and return its result.
 
@@ -157,7 +176,9 @@ def simulate(
     describes exactly). ``plant_seed`` draws the realistic plant's uncertain parameters
     (plants/uncertainty.py); None is the nominal plant. The estimator and the controller are
     built from ``cfg``'s nominal model and their own sections only. ``faults`` are injected
-    into the sensors' readings (sensors/faults.py).
+    into the sensors' readings (sensors/faults.py). ``sink``: stream the signals to its
+    signals.h5 as the run goes (the result's signals are then read from it); without one they
+    are kept in memory.
     """
     if twin not in TWINS:
         raise ConfigError(f"twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
@@ -190,7 +211,11 @@ def simulate(
     xp, rs = initial_state(plant_p, twin_kind)
     if twin_kind == TWIN_REALISTIC:
         seed_twin_noise(int(twin_rng.integers(2**31 - 1)))
-    log = np.full((N_SIGNALS, n), np.nan)
+    # The log: the whole run, or, streamed, a buffer of the latest steps (column 0 is step
+    # log_k0) appended to the sink when full, keeping the last few for the camera's exposures.
+    cap = n if sink is None else min(n, sink.buffer_steps)
+    log = np.full((N_SIGNALS, cap), np.nan)
+    log_k0 = 0
     acc_p = plant_cfg.accelerometer.pack()
     stroke = cfg.limits.stroke_m
     sp = sensor_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
@@ -218,19 +243,21 @@ def simulate(
     start = time.perf_counter()
     try:
         while k < n:
+            if k - log_k0 == cap:  # the buffer is full (streamed runs only)
+                log_k0 = _append(sink, log, log_k0, k)
             # Frames whose exposure is fully recorded are measured now and queued.
-            schedule.measure_ready(k, log[L_X])
+            schedule.measure_ready(k, log[L_X], log_k0)
             cam_step, cam_value, cam_age = -1, math.nan, 0.0
             delivered = schedule.delivery(k)
             if delivered is not None:
                 cam_step = k
                 cam_value, cam_age = delivered
-            stop = max(min(n, schedule.next_event()), k + 1)
+            stop = max(min(n, schedule.next_event(), log_k0 + cap), k + 1)
             k, status = advance(
                 k, stop, ref, plant_p, xp, rs, acc_p, sp, z_acc, z_emi, z_walk,
                 cam_step, cam_value, cam_age, cp, cs,
                 ctrl.kind, ctrl.arrays[0], ctrl.arrays[1],
-                family_marker(est.kind), est.kind, *est.arrays, smp, log,
+                family_marker(est.kind), est.kind, *est.arrays, smp, log, log_k0,
                 fa.fp, fa.fs, fa.seed, fa.spike_p,
             )
             if progress is not None:
@@ -241,10 +268,15 @@ def simulate(
         interrupted = True
     wall = time.perf_counter() - start
 
-    signals = {name: log[i, :k].copy() for i, name in enumerate(SIGNALS)}
+    signals: MutableMapping[str, np.ndarray]
+    if sink is None:
+        signals = {name: log[i, :k].copy() for i, name in enumerate(SIGNALS)}
+    else:
+        sink.append(log[:, sink.length - log_k0:k - log_k0])
+        signals = sink.signals()
     safety_stop = None
     if status == STATUS_LIMIT_SWITCH:
-        x_stop = float(log[L_X, k - 1])
+        x_stop = float(log[L_X, k - 1 - log_k0])
         safety_stop = (
             f"limit switch: table beyond +-{stroke * 1e3:.0f} mm at x = {x_stop * 1e3:.1f} mm, "
             f"t = {k * CONTROL_DT_S:.3f} s; the table was shut down"

@@ -11,21 +11,35 @@ from shaketable.metrics.tracking import nrmse_pct, peak_error, rmse
 
 
 def tracking_metrics(result: RunResult) -> dict[str, Any]:
-    x, xr = result["x_m"], result["x_ref_m"]
-    v, vr = result["v_m_s"], result["v_ref_m_s"]
-    a, ar = result["a_m_s2"], result["a_ref_m_s2"]
+    # One pair of signals at a time: a streamed run reads each from its file (58 MB each for a
+    # 2-hour run), so holding all six at once would be most of its memory.
+    per: dict[str, tuple[float, float, float]] = {}
+    empty, max_x = True, float("nan")
+    for quantity, ach, ref, scale in (("displacement", "x_m", "x_ref_m", 1e3),
+                                      ("velocity", "v_m_s", "v_ref_m_s", 1e3),
+                                      ("acceleration", "a_m_s2", "a_ref_m_s2", None)):
+        x, xr = result[ach], result[ref]
+        if scale is None:
+            per[quantity] = (rmse(x, xr), nrmse_pct(x, xr), peak_error(x, xr))
+        else:
+            per[quantity] = (rmse(x, xr) * scale, nrmse_pct(x, xr), peak_error(x, xr) * scale)
+        if ach == "x_m" and x.size:
+            empty, max_x = False, float(np.max(np.abs(x))) * 1e3
+        del x, xr
+    max_i = float("nan") if empty else float(np.max(np.abs(result["iq_a"])))
+    d, v, a = per["displacement"], per["velocity"], per["acceleration"]
     return {
-        "rmse_displacement_mm": rmse(x, xr) * 1e3,
-        "rmse_velocity_mm_s": rmse(v, vr) * 1e3,
-        "rmse_acceleration_m_s2": rmse(a, ar),
-        "nrmse_displacement_pct": nrmse_pct(x, xr),
-        "nrmse_velocity_pct": nrmse_pct(v, vr),
-        "nrmse_acceleration_pct": nrmse_pct(a, ar),
-        "peak_error_displacement_mm": peak_error(x, xr) * 1e3,
-        "peak_error_velocity_mm_s": peak_error(v, vr) * 1e3,
-        "peak_error_acceleration_m_s2": peak_error(a, ar),
-        "max_abs_displacement_mm": float(np.max(np.abs(x))) * 1e3 if x.size else float("nan"),
-        "max_abs_current_a": float(np.max(np.abs(result["iq_a"]))) if x.size else float("nan"),
+        "rmse_displacement_mm": d[0],
+        "rmse_velocity_mm_s": v[0],
+        "rmse_acceleration_m_s2": a[0],
+        "nrmse_displacement_pct": d[1],
+        "nrmse_velocity_pct": v[1],
+        "nrmse_acceleration_pct": a[1],
+        "peak_error_displacement_mm": d[2],
+        "peak_error_velocity_mm_s": v[2],
+        "peak_error_acceleration_m_s2": a[2],
+        "max_abs_displacement_mm": max_x,
+        "max_abs_current_a": max_i,
     }
 
 

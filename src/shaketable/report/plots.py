@@ -28,25 +28,71 @@ def _zoom_window(t: np.ndarray, ref: np.ndarray, width_s: float = 4.0) -> tuple[
     return lo, min(float(t[-1]), lo + width_s)
 
 
+# The full-record panels of a longer run show each signal's envelope: the min and max of each of
+# ENVELOPE_BINS runs of samples (10,000 points, ten per pixel of the panel), not every sample.
+ENVELOPE_ABOVE = 200_000  # samples (200 s); shorter runs are drawn sample by sample
+ENVELOPE_BINS = 5000
+
+
+def envelope(t: np.ndarray, y: np.ndarray, bins: int = ENVELOPE_BINS
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of ``y`` that a line of the whole record shows: per bin of equal length its
+    smallest and its largest, in time order (NaN for a bin without a finite sample)."""
+    n = y.size
+    width = -(-n // bins)  # samples per bin
+    nb = -(-n // width)
+    pad = nb * width - n
+    finite = np.isfinite(y)
+    lo = np.where(finite, y, np.inf)
+    hi = np.where(finite, y, -np.inf)
+    if pad:
+        lo = np.concatenate([lo, np.full(pad, np.inf)])
+        hi = np.concatenate([hi, np.full(pad, -np.inf)])
+    base = np.arange(nb) * width
+    i_lo = base + np.argmin(lo.reshape(nb, width), axis=1)
+    i_hi = base + np.argmax(hi.reshape(nb, width), axis=1)
+    del lo, hi
+    idx = np.sort(np.stack([i_lo, i_hi], axis=1), axis=1).ravel()
+    idx = np.minimum(idx, n - 1)
+    ye = y[idx].astype(float)
+    ye[~finite[idx]] = np.nan
+    return t[idx], ye
+
+
 def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> Path:
-    """Reference against achieved displacement, velocity and acceleration, full and zoomed."""
-    t = result["t_s"]
+    """Reference against achieved displacement, velocity and acceleration, full and zoomed.
+
+    Each signal is asked for once (a streamed run reads it from its file); a run longer than
+    ENVELOPE_ABOVE samples shows its envelope in the full-record panels.
+    """
+    t = np.asarray(result["t_s"])
+    lo, hi = _zoom_window(t, result["a_ref_m_s2"])
+    # t is increasing: the zoom is the slice of the samples in [lo, hi].
+    zoom = slice(int(np.searchsorted(t, lo, "left")), int(np.searchsorted(t, hi, "right")))
+    isolated = {name: _intervals(result[name], t) for name in _ISOLATION
+                if name in result.signals}
+    long_run = t.size > ENVELOPE_ABOVE
     fig, axes = plt.subplots(3, 2, figsize=(13, 8.5), sharex="col",
                              gridspec_kw={"width_ratios": [2.2, 1]})
-    lo, hi = _zoom_window(t, result["a_ref_m_s2"])
-    zoom = (t >= lo) & (t <= hi)
     for row, (ref_name, ach_name, label, scale) in enumerate(_PANELS):
-        for col, sel in enumerate((slice(None), zoom)):
+        ref, ach = result[ref_name], result[ach_name]
+        for col in (0, 1):
+            if col == 1:
+                tt, r, a = t[zoom], ref[zoom], ach[zoom]
+            elif long_run:
+                (tt, r), (_, a) = envelope(t, ref), envelope(t, ach)
+            else:
+                tt, r, a = t, ref, ach
             ax = axes[row, col]
-            ax.plot(t[sel], result[ref_name][sel] * scale, color="0.15", lw=1.0, label="reference")
-            ax.plot(t[sel], result[ach_name][sel] * scale, color="tab:red", lw=0.8, alpha=0.85,
-                    label="achieved")
+            ax.plot(tt, r * scale, color="0.15", lw=1.0, label="reference")
+            ax.plot(tt, a * scale, color="tab:red", lw=0.8, alpha=0.85, label="achieved")
             ax.grid(alpha=0.3)
             if col == 0:
                 ax.set_ylabel(label)
-            _shade_faults(ax, result, first=(row == 0 and col == 0))
+            _shade_faults(ax, result, t, isolated, first=(row == 0 and col == 0))
             if t.size:
                 ax.set_xlim(*((t[0], t[-1]) if col == 0 else (lo, hi)))
+        del ref, ach
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[0, 1].set_title(f"zoom {lo:.1f}-{hi:.1f} s", fontsize=9)
     axes[-1, 0].set_xlabel("time (s)")
@@ -63,15 +109,18 @@ def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> 
     return path
 
 
+_ISOLATION = ("isolated_encoder", "isolated_camera", "isolated_accel")
+
+
 def _intervals(flag: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
     f = np.r_[False, flag > 0.5, False]
     edges = np.flatnonzero(np.diff(f.astype(int)))
     return [(t[a], t[min(b, t.size - 1)]) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
-def _shade_faults(ax, result: RunResult, first: bool) -> None:
+def _shade_faults(ax, result: RunResult, t: np.ndarray,
+                  isolated: dict[str, list[tuple[float, float]]], first: bool) -> None:
     """Injected faults in orange, the filters' isolation of a channel in blue."""
-    t = result["t_s"]
     if t.size == 0:
         return
     for i, f in enumerate(result.meta.get("faults") or []):
@@ -79,12 +128,11 @@ def _shade_faults(ax, result: RunResult, first: bool) -> None:
         ax.axvspan(f["start_s"], end, color="tab:orange", alpha=0.15,
                    label="fault" if first and i == 0 else None)
     n = 0
-    for name in ("isolated_encoder", "isolated_camera", "isolated_accel"):
-        if name in result.signals:
-            for a, b in _intervals(result[name], t):
-                ax.axvspan(a, b, color="tab:blue", alpha=0.12,
-                           label="channel isolated" if first and n == 0 else None)
-                n += 1
+    for intervals in isolated.values():
+        for a, b in intervals:
+            ax.axvspan(a, b, color="tab:blue", alpha=0.12,
+                       label="channel isolated" if first and n == 0 else None)
+            n += 1
 
 
 _COLORS = {"PID": "tab:gray", "FSMC+EKF": "tab:green", "FSMC+UKF": "tab:purple",

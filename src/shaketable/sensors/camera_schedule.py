@@ -88,8 +88,9 @@ class CameraSchedule:
         return self.next_frame < self.jitter.size or (
             self.deliver_beyond and self.extra_rng is not None)
 
-    def measure_ready(self, k: int, true_x: np.ndarray) -> None:
-        """Measure every frame whose exposure ended before step k (``true_x`` by step)."""
+    def measure_ready(self, k: int, true_x: np.ndarray, k_first: int = 0) -> None:
+        """Measure every frame whose exposure ended before step k (``true_x`` by step, its
+        element 0 being step ``k_first``: the runner keeps only the latest steps in memory)."""
         while self._more_frames():
             i = self.next_frame
             jitter, dropped = self._frame_jitter(i) if i >= self.jitter.size else (
@@ -101,7 +102,10 @@ class CameraSchedule:
                     self.jitter = np.append(self.jitter, jitter)
                     self.dropped = np.append(self.dropped, dropped)
                 break
-            value = self.cam.measure(true_x[ka:kb + 1].copy(), self.rng)
+            if ka < k_first:
+                raise RuntimeError(f"frame {i} exposed from step {ka}, before the kept "
+                                   f"positions (from step {k_first}): keep more steps")
+            value = self.cam.measure(true_x[ka - k_first:kb + 1 - k_first].copy(), self.rng)
             if (kd < self.n or self.deliver_beyond) and not dropped:
                 heapq.heappush(self.pending, (kd, i, value, kd * self.dt - t_mid))
             self.next_frame += 1

@@ -32,3 +32,13 @@ def test_pid_bandwidth_in_control_doc_is_the_configured_one():
 
 def test_estimation_doc_does_not_ask_to_delete_caches_by_hand():
     assert "delete the stale caches" not in _text("docs/estimation.md")
+
+
+def test_readme_states_the_streamed_runs_append_size():
+    from shaketable.experiment.stream import BUFFER_STEPS, KEEP_STEPS
+
+    readme, arch = _text("README.md"), _text("docs/architecture.md")
+    assert f"every {BUFFER_STEPS:,} steps ({BUFFER_STEPS / 1000:.1f} s of" in readme
+    assert f"at most the last {BUFFER_STEPS:,} steps" in readme
+    assert f"buffer of the latest {BUFFER_STEPS:,} steps" in arch
+    assert f"The last {KEEP_STEPS} steps stay" in arch

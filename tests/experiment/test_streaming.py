@@ -253,3 +253,16 @@ def test_sigterm_after_appends_keeps_the_partial_folder(tmp_path):
     with h5py.File(out / "signals.h5") as h5:
         assert h5["x_m"].shape == (metrics["steps"],) and bool(h5.attrs["partial"]) is True
     assert sorted(q.name for q in tmp_path.iterdir()) == ["markers", "r"]
+
+
+def test_the_bar_shows_the_writing_instead_of_standing_at_100_percent():
+    from shaketable.cli.run import _Bar
+
+    with _Bar(True, "kobe", 1000) as bar:
+        bar.loop(1000, 1000)
+        task = bar._progress.tasks[0]
+        assert task.fields["phase"] == "simulating" and task.percentage == 100
+        bar.writing("tracking.png", 2, 4)
+        task = bar._progress.tasks[0]
+        assert task.fields["phase"] == "writing" and task.description == "tracking.png"
+        assert task.percentage == 50

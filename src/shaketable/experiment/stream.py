@@ -40,9 +40,9 @@ CHUNK_STEPS = 1 << 14
 COMPRESSION: dict[str, Any] = {"compression": "gzip", "compression_opts": 1, "shuffle": True}
 
 # What signals.h5 takes per step, from the raw size and the compression's ratio on this
-# project's runs (docs/benchmarks.md: 0.35-0.42 for PID without estimator, 0.58 for FSMC + AUKF
-# with the structure).
-RATIO_RANGE = (0.35, 0.60)
+# project's runs (docs/benchmarks.md: 0.33 for 2 hours of PID without estimator, 0.42 for
+# 100 s of it, 0.58 for FSMC + AUKF with the structure).
+RATIO_RANGE = (0.30, 0.60)
 ANNOUNCE_BYTES = 100e6  # a run whose signals.h5 may exceed this says so before it starts
 
 

@@ -266,3 +266,30 @@ def test_the_bar_shows_the_writing_instead_of_standing_at_100_percent():
         task = bar._progress.tasks[0]
         assert task.fields["phase"] == "writing" and task.description == "tracking.png"
         assert task.percentage == 50
+
+
+def test_an_interrupt_during_an_append_arrives_after_it(tmp_path):
+    """Ctrl-C while the datasets grow: the append completes, then the interrupt is raised."""
+
+    class Interrupting:
+        def __init__(self, ds: h5py.Dataset) -> None:
+            self.ds = ds
+
+        def resize(self, shape: tuple[int]) -> None:
+            os.kill(os.getpid(), signal.SIGINT)  # held by the kernel until the append ends
+            time.sleep(0.05)
+            self.ds.resize(shape)
+
+        def __setitem__(self, key, value) -> None:
+            self.ds[key] = value
+
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    w = SignalWriter(tmp_path / "signals.h5", ("a", "b", "c"), buffer_steps=512)
+    with w:
+        w._datasets = [Interrupting(ds) if i == 0 else ds for i, ds in enumerate(w._datasets)]
+        with pytest.raises(KeyboardInterrupt):
+            w.append(np.arange(30.0).reshape(3, 10))
+        assert w.length == 10
+    with h5py.File(tmp_path / "signals.h5") as h5:
+        for i, name in enumerate("abc"):
+            np.testing.assert_array_equal(h5[name][...], np.arange(10.0) + 10 * i)

@@ -8,9 +8,9 @@ channels they need back from the file (:class:`StreamedSignals`), one at a time;
 gives the very arrays the loop computed, so every metric is bit-identical to the in-memory
 run's (an incremental RMSE would sum in another order and differ in the last bits).
 
-Each append runs with SIGINT and SIGTERM blocked, so an interrupt never stops h5py half-way
-(the appends are whole: the kernel delivers the signal when the block ends and the runner ends
-the run there, partial). After each append the file is flushed: a SIGKILL, which nothing can
+Each append runs with SIGINT and SIGTERM held, so an interrupt never stops h5py half-way (the
+appends are whole: the signal is delivered when the append ends and the runner ends the run
+there, partial). After each append the file is flushed: a SIGKILL, which nothing can
 catch, leaves in the temporary folder a signals.h5 that opens, marked partial, with every
 append but the one in progress (at most :data:`BUFFER_STEPS` steps lost).
 """
@@ -46,21 +46,39 @@ RATIO_RANGE = (0.30, 0.60)
 ANNOUNCE_BYTES = 100e6  # a run whose signals.h5 may exceed this says so before it starts
 
 
+_HELD = (signal.SIGINT, signal.SIGTERM)
+
+
 @contextlib.contextmanager
-def signals_blocked() -> Iterator[None]:
-    """SIGINT and SIGTERM held by the kernel inside, delivered on leaving.
+def signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM recorded inside and delivered to their handlers on leaving.
 
     So no h5py call (an append, a flush, the close) is interrupted half-way: the interrupt
-    arrives between two whole appends, where the runner turns it into a partial result.
+    arrives between two whole appends, where the runner turns it into a partial result. The
+    handlers are swapped rather than the signals masked: a mask holds only this thread's
+    signals, and the kernel hands a process's signal to any thread that does not mask it
+    (numpy's BLAS threads), whose C handler would still make Python raise here.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    got: list[int] = []
+    saved = {s: signal.getsignal(s) for s in _HELD}
+    for s, old in saved.items():
+        if old is not signal.SIG_IGN and old is not None:
+            signal.signal(s, lambda signum, frame: got.append(signum))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s, old in saved.items():
+            if old is not None:
+                signal.signal(s, old)
+        for s in dict.fromkeys(got):
+            old = saved[s]
+            if callable(old):
+                old(s, None)  # KeyboardInterrupt, or a deferred write's record of it
+            elif old == signal.SIG_DFL:
+                signal.raise_signal(s)  # what the signal would have done
 
 
 def size_estimate(n_signals: int, n_steps: int) -> tuple[int, int, int]:
@@ -102,7 +120,7 @@ class SignalWriter:
                              f"{2 * KEEP_STEPS} (twice the steps kept for the camera)")
         self.length = 0  # steps on disk
         self._extra: dict[str, np.ndarray] = {}
-        with signals_blocked():
+        with signals_held():
             self._h5: h5py.File | None = h5py.File(self.path, "w")
             for name in self.names:
                 ds = self._h5.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8",
@@ -132,7 +150,7 @@ class SignalWriter:
         if m == 0:
             return
         n0, n1 = self.length, self.length + m
-        with signals_blocked():
+        with signals_held():
             for ds, row in zip(self._datasets, block, strict=True):
                 ds.resize((n1,))
                 ds[n0:n1] = row
@@ -155,7 +173,7 @@ class SignalWriter:
         from shaketable.experiment.output import _unit
 
         h5 = self._file
-        with signals_blocked():
+        with signals_held():
             for name, values in self._extra.items():
                 if name in h5 and h5[name].shape == values.shape:
                     h5[name][...] = values
@@ -172,7 +190,7 @@ class SignalWriter:
 
     def close(self) -> None:
         if self._h5 is not None:
-            with signals_blocked():
+            with signals_held():
                 self._h5.close()
                 self._h5 = None
 

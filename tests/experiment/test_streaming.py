@@ -293,3 +293,18 @@ def test_an_interrupt_during_an_append_arrives_after_it(tmp_path):
     with h5py.File(tmp_path / "signals.h5") as h5:
         for i, name in enumerate("abc"):
             np.testing.assert_array_equal(h5[name][...], np.arange(10.0) + 10 * i)
+
+
+def test_a_long_exposure_straddling_appends(tmp_path, cfg):
+    """A slow camera (2 frames/s, 0.4 s exposures): the buffer keeps each exposure whole."""
+    import dataclasses
+
+    slow = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, fps=2.0,
+                                                               exposure_s=0.4))
+    ref = _sine(3.0)
+    mem = simulate(ref, slow, estimator="ekf")
+    w, streamed = _streamed(tmp_path, ref, slow, estimator="ekf")
+    with w:
+        assert np.isfinite(mem["cam_x_m"]).sum() >= 4
+        for name in ("cam_x_m", "x_hat_m", "x_m"):
+            np.testing.assert_array_equal(streamed[name], mem[name], err_msg=name)

@@ -141,13 +141,11 @@ def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
     return RenderedCamera.from_camera_params(cfg.camera)
 
 
-def _append(sink: SignalWriter, log: np.ndarray, log_k0: int, k: int) -> int:
+def _append(sink: SignalWriter, log: np.ndarray, log_k0: int, k: int, keep: int) -> int:
     """Append the log's steps not yet on disk (up to step k) to the sink and keep its latest
-    steps at the buffer's start; returns the step of column 0 from now on."""
-    from shaketable.experiment.stream import KEEP_STEPS
-
+    ``keep`` steps at the buffer's start; returns the step of column 0 from now on."""
     sink.append(log[:, sink.length - log_k0:k - log_k0])
-    keep = min(KEEP_STEPS, k - log_k0)
+    keep = min(keep, k - log_k0 - 1)
     log[:, :keep] = log[:, k - keep - log_k0:k - log_k0]
     return k - keep
 
@@ -216,6 +214,12 @@ def simulate(
     cap = n if sink is None else min(n, sink.buffer_steps)
     log = np.full((N_SIGNALS, cap), np.nan)
     log_k0 = 0
+    if sink is not None:
+        from shaketable.experiment.stream import KEEP_STEPS
+
+        # A frame is measured from the positions over its whole exposure (a configured one
+        # may be long), once the exposure has ended.
+        keep = KEEP_STEPS + math.ceil(cam.exposure_s / CONTROL_DT_S)
     acc_p = plant_cfg.accelerometer.pack()
     stroke = cfg.limits.stroke_m
     sp = sensor_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
@@ -244,7 +248,7 @@ def simulate(
     try:
         while k < n:
             if k - log_k0 == cap:  # the buffer is full (streamed runs only)
-                log_k0 = _append(sink, log, log_k0, k)
+                log_k0 = _append(sink, log, log_k0, k, keep)
             # Frames whose exposure is fully recorded are measured now and queued.
             schedule.measure_ready(k, log[L_X], log_k0)
             cam_step, cam_value, cam_age = -1, math.nan, 0.0

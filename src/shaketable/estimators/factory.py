@@ -27,7 +27,6 @@ from shaketable.estimators.dispatch import (
 from shaketable.estimators.fault_detection import FaultDetectionParams, reset_detector
 from shaketable.estimators.model import EstimatorModelParams
 from shaketable.params import require_nonnegative, require_positive
-from shaketable.units import G
 
 __all__ = [
     "ESTIMATOR_KINDS",
@@ -146,25 +145,21 @@ class RobustParams:
 # ---- defaults ---------------------------------------------------------------------------------
 
 
-def default_r(
-    encoder_resolution_m: float = 5e-6,
-    camera_noise_m: float = 1e-4,
-    accel_noise_density_g_rt_hz: float = 110e-6,
-    accel_bandwidth_hz: float = 50.0,
-    accel_lsb_g: float = 20.0 / 2**16,
-) -> np.ndarray:
-    """The default sensors' noise variances [m^2, m^2, (m/s^2)^2] (data/table.toml).
+def default_r() -> np.ndarray:
+    """The default sensors' noise variances [m^2, m^2, (m/s^2)^2], from their datasheet
+    parameters (data/table.toml's defaults) and their own variance formulas.
 
     Encoder: quantisation resolution^2 / 12. Camera: its noise std squared. Accelerometer:
-    white noise through the first-order output filter (noise bandwidth pi/2 f_c), plus the
-    16-bit +-10 V DAQ's quantisation (1 V/g: LSB = 20 V / 2^16 = 3.05e-4 g) LSB^2 / 12. The EMI
-    term that grows with motor current is left out: it is the adaptive filters' business.
+    white noise through the first-order output filter (noise bandwidth pi/2 f_c) plus the
+    DAQ's LSB^2 / 12. The EMI term that grows with motor current is left out: it is the
+    adaptive filters' business.
     """
-    enc = encoder_resolution_m**2 / 12.0
-    cam = camera_noise_m**2
-    acc = (accel_noise_density_g_rt_hz * G) ** 2 * (math.pi / 2.0) * accel_bandwidth_hz
-    acc += (accel_lsb_g * G) ** 2 / 12.0
-    return np.array([enc, cam, acc])
+    from shaketable.sensors.accelerometer import AccelerometerParams
+    from shaketable.sensors.camera import CameraParams
+    from shaketable.sensors.encoder import LinearEncoderParams
+
+    return np.array([LinearEncoderParams().variance_m2, CameraParams().noise_m ** 2,
+                     AccelerometerParams().noise_variance_m2_s4(0.0)])
 
 
 def default_q() -> np.ndarray:

@@ -33,6 +33,7 @@ from numba import njit
 from shaketable.errors import ConfigError
 from shaketable.estimators import layout as lo
 from shaketable.params import require_positive
+from shaketable.plants.pmsm import dq_current_rates, dq_torque
 
 __all__ = [
     "EstimatorModelParams",
@@ -209,9 +210,8 @@ def deriv(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray) -> None:
     i_d = x[0]
     i_q = x[1]
     w = x[2]
-    dx[0] = (u[0] - R * i_d + c * pp * w * Lq * i_q) / Ld
-    dx[1] = (u[1] - R * i_q - pp * w * (c * Ld * i_d + lam)) / Lq
-    te = 1.5 * pp * (lam * i_q + (Ld - Lq) * i_d * i_q)
+    dx[0], dx[1] = dq_current_rates(Ld, Lq, R, lam, pp * w, i_d, i_q, u[0], u[1], c)
+    te = dq_torque(pp, lam, Ld, Lq, i_d, i_q)
     dx[2] = (te - p[lo.P_BETA_N_M_S] * w - x[4]) / p[lo.P_J_KG_M2]
     dx[3] = w
     dx[4] = 0.0
@@ -258,7 +258,12 @@ def _rates(
     R: float, iLd: float, iLq: float, Ld: float, Lq: float, pp: float, lam: float, c: float,
     iJ: float, beta: float, i_d: float, i_q: float, w: float, tl: float, vd: float, vq: float,
 ) -> tuple[float, float, float]:
-    """(did/dt, diq/dt, dw/dt) of :func:`deriv` in scalars (dtheta/dt = w, dT_load/dt = 0)."""
+    """(did/dt, diq/dt, dw/dt) of :func:`deriv` in scalars (dtheta/dt = w, dT_load/dt = 0).
+
+    The UKF's hot path: plants/pmsm.py's equations written out with the reciprocals of L and
+    J, which the eleven sigma points reuse at every stage. Calling the shared functions would
+    change the rounding, and the closed loop amplifies a last-bit change of the estimate
+    into tens of um within a run (measured against tests/data/golden_loop_v1.npz)."""
     did = (vd - R * i_d + c * pp * w * Lq * i_q) * iLd
     diq = (vq - R * i_q - pp * w * (c * Ld * i_d + lam)) * iLq
     dw = (1.5 * pp * (lam * i_q + (Ld - Lq) * i_d * i_q) - beta * w - tl) * iJ
@@ -379,7 +384,7 @@ def accel_m_s2(p: np.ndarray, x: np.ndarray) -> float:
     Lq = p[lo.P_LQ_H]
     pp = p[lo.P_POLES]
     lam = p[lo.P_FLUX_WB]
-    te = 1.5 * pp * (lam * x[1] + (Ld - Lq) * x[0] * x[1])
+    te = dq_torque(pp, lam, Ld, Lq, x[0], x[1])
     return p[lo.P_L_M_PER_RAD] * (te - p[lo.P_BETA_N_M_S] * x[2] - x[4]) / p[lo.P_J_KG_M2]
 
 

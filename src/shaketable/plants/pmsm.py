@@ -90,10 +90,14 @@ class MotorEffectsParams:
 
 @njit(cache=True)
 def dq_current_rates(ld: float, lq: float, r: float, flux: float, pw: float, i_d: float,
-                     i_q: float, vd: float, vq: float) -> tuple[float, float]:
-    """(did/dt, diq/dt) of the dq voltage equations above; pw = p w (electrical speed)."""
-    did = (vd - r * i_d + pw * lq * i_q) / ld
-    diq = (vq - r * i_q - pw * (ld * i_d + flux)) / lq
+                     i_q: float, vd: float, vq: float,
+                     coupling: float = 1.0) -> tuple[float, float]:
+    """(did/dt, diq/dt) of the dq voltage equations above; pw = p w (electrical speed).
+
+    ``coupling`` = 0 drops the p w L i cross terms (the estimators' linear validation model;
+    the back-EMF p w lam stays); 1 is the machine."""
+    did = (vd - r * i_d + coupling * pw * lq * i_q) / ld
+    diq = (vq - r * i_q - pw * (coupling * ld * i_d + flux)) / lq
     return did, diq
 
 

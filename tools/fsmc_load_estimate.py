@@ -1,0 +1,52 @@
+"""FSMC on the realistic twin with and without the estimator's load-torque estimate fed
+forward, over the nominal plant and three drawn plants, on a record outside the comparison.
+
+    python tools/fsmc_load_estimate.py [--motion northridge-mul009] [--duration 30]
+
+Prints the Markdown table of docs/model.md ("Why FSMC+AUKF loses the table").
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+from shaketable.experiment.config import load_config
+from shaketable.experiment.reference import prepare_reference
+from shaketable.experiment.runner import simulate
+from shaketable.experiment.summary import tracking_metrics
+
+PLANTS = (None, 1, 2, 3)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--motion", default="northridge-mul009")
+    ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    base = load_config()
+    prep = prepare_reference(args.motion, base, duration_s=args.duration)
+    print(f"{prep.motion}, {args.duration:g} s, scale {prep.scale_factor:.3g}, seed {args.seed}; "
+          "x RMSE mm / a NRMSE %, (stopped) = limit switch\n")
+    plants = " | ".join("nominal" if p is None else f"plant {p}" for p in PLANTS)
+    print(f"| FSMC with | load estimate fed forward | {plants} |\n|---|---|"
+          + "---:|" * len(PLANTS))
+    for estimator in ("none", "ekf", "aukf"):
+        for use in ((True, False) if estimator != "none" else (True,)):
+            cfg = dataclasses.replace(
+                base, fsmc=dataclasses.replace(base.fsmc, use_load_estimate=use))
+            cells = []
+            for plant in PLANTS:
+                r = simulate(prep.reference, cfg, controller="fsmc", estimator=estimator,
+                             seed=args.seed, plant_seed=plant)
+                m = tracking_metrics(r)
+                stop = " (stopped)" if r.meta["safety_stop"] else ""
+                cells.append(f"{m['rmse_displacement_mm']:.3f} / "
+                             f"{m['nrmse_acceleration_pct']:.0f}{stop}")
+            fed = "-" if estimator == "none" else ("yes" if use else "no")
+            print(f"| {estimator.upper()} | {fed} | " + " | ".join(cells) + " |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

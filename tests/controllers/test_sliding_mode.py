@@ -23,6 +23,7 @@ from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
 from shaketable.controllers.sliding_mode import SMCParams
 from shaketable.errors import ConfigError
+from shaketable.estimators.model import EstimatorModelParams
 from shaketable.metrics.chattering import hf_power_pct, window_rms
 
 T = np.arange(20000) * 1e-3
@@ -147,9 +148,9 @@ def test_factory_and_validation() -> None:
     kind, p, s0, params = make_controller("FSMC", alpha_per_s=40.0)
     assert kind == CTRL_FSMC and params.alpha_per_s == 40.0 and p[4] == 40.0
     assert s0.shape == (4,) and not s0.any()
-    tv = {"screw": {"lead_m": 0.01}, "motor": {"pole_pairs": 8, "flux_wb": 0.1827},
-          "drive": {"current_limit_a": 5.0}}
-    _, _, _, pid = make_controller("pid", tv)
+    # From the lab's nominal model only: the plant's values have no way in.
+    tv = EstimatorModelParams(lead_m=0.01, pole_pairs=8, flux_wb=0.1827)
+    _, _, _, pid = make_controller("pid", tv, current_limit_a=5.0)
     assert isinstance(pid, PIDParams)
     assert pid.torque_limit_n_m == pytest.approx(1.5 * 8 * 0.1827 * 5.0)
     assert pid.lead_m == 0.01

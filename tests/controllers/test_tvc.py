@@ -12,6 +12,7 @@ from shaketable.controllers.dispatch import CTRL_TVC, control_step
 from shaketable.controllers.factory import make_controller
 from shaketable.controllers.tvc import TVCParams
 from shaketable.errors import ConfigError
+from shaketable.estimators.model import EstimatorModelParams
 
 
 def _nrmse(y: np.ndarray, r: np.ndarray) -> float:
@@ -66,5 +67,7 @@ def test_validation_and_factory():
             TVCParams(**kw)
     with pytest.raises(ConfigError, match="unknown tvc parameter"):
         make_controller("tvc", gain=1.0)
-    kind, _, s0, params = make_controller("tvc", {"screw": {"lead_m": 0.01}})
+    model = EstimatorModelParams(lead_m=0.01)
+    kind, _, s0, params = make_controller("tvc", model, current_limit_a=5.0)
     assert kind == CTRL_TVC and params.lead_m == 0.01 and s0.shape == (2,)
+    assert params.torque_limit_n_m == pytest.approx(model.torque_constant_n_m_per_a * 5.0)

@@ -153,9 +153,7 @@ def measure(reps: Reps, log: Callable[[str], None] = lambda s: None) -> dict[str
             reps.batch, reps.reps)
 
     # The fuzzy inference alone, on the normalised inputs the FSMC fed it in the run.
-    from shaketable.controllers.factory import make_controller
-
-    _, _, _, fsmc = make_controller("fsmc", cfg)
+    fsmc = cfg.fsmc
     sv = (crow[:, 1] - crow[:, 4]) + fsmc.alpha_per_s * (crow[:, 0] - crow[:, 3])
     sd = (crow[:, 2] - crow[:, 5]) + fsmc.alpha_per_s * (crow[:, 1] - crow[:, 4])
     xs = np.ascontiguousarray(np.clip(np.column_stack(

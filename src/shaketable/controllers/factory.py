@@ -1,16 +1,14 @@
 """Build any supervisory controller by name: kind, parameter array, initial state, params.
 
-``table_values`` is the table's configuration mapping (the sections of ``data/table.toml``)
-or an object with the same sections as attributes (the runner's ``TwinConfig``);
-from it the factory takes the screw lead and the drive's torque limit (Kt * current limit,
-Kt = 1.5 p lam). The nominal model J_hat, beta_hat is the controller's own (Table 2, with
-beta in Table 3's units), *not* the twin's true values: the controller must not know them.
+The screw lead and the drive's torque limit (Kt_hat * current limit) come from the lab's
+nominal model (``[model]``, :func:`nominal_fields`), J_hat and beta_hat from the controller's
+own section (Table 2, with beta in Table 3's units): never the twin's true values, which a
+controller must not know.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -37,23 +35,24 @@ CONTROLLERS: dict[str, tuple[int, type]] = {
 }
 
 
-def _get(table_values: Any, section: str, key: str) -> float | None:
-    """``table_values[section][key]`` from a mapping, or ``table_values.section.key`` from a
-    configuration object (the runner passes its TwinConfig); None when absent."""
-    if isinstance(table_values, Mapping):
-        sec = table_values.get(section)
-        if not isinstance(sec, Mapping) or key not in sec:
-            return None
-        return float(sec[key])
-    sec = getattr(table_values, section, None)
-    value = getattr(sec, key, None) if sec is not None else None
-    return None if value is None else float(value)
+def nominal_fields(cls: type, model: Any, current_limit_a: float | None) -> dict[str, float]:
+    """The fields a controller takes from the lab's nominal model (the ``[model]`` section,
+    an :class:`~shaketable.estimators.model.EstimatorModelParams`): the screw lead, and for
+    the PID and TVC the integrator clamp Kt_hat * the drive's current limit."""
+    out = {"lead_m": float(model.lead_m)}
+    if cls in (PIDParams, TVCParams) and current_limit_a is not None:
+        out["torque_limit_n_m"] = float(model.torque_constant_n_m_per_a * current_limit_a)
+    return out
 
 
 def make_controller(
-    name: str, table_values: Mapping[str, Any] | Any | None = None, **overrides: Any
+    name: str, model: Any | None = None, current_limit_a: float | None = None,
+    **overrides: Any,
 ) -> tuple[int, np.ndarray, np.ndarray, Any]:
     """``(kind, p, s0, params)`` for ``name`` in {'pid', 'smc', 'smc-sign', 'fsmc', 'tvc'}.
+
+    ``model`` (the lab's nominal model, never the plant) gives the fields of
+    :func:`nominal_fields`.
 
     ``overrides`` are fields of the controller's params dataclass (e.g. ``alpha_per_s=40``);
     they win over the values derived from ``table_values``. ``p`` and ``s0`` are fresh arrays
@@ -72,16 +71,8 @@ def make_controller(
             f"unknown {key} parameter {unknown[0]!r}; valid parameters: {', '.join(sorted(fields))}"
         )
     kwargs: dict[str, Any] = {}
-    if table_values is not None:
-        lead = _get(table_values, "screw", "lead_m")
-        if lead is not None:
-            kwargs["lead_m"] = lead
-        if cls in (PIDParams, TVCParams):
-            p_pairs = _get(table_values, "motor", "pole_pairs")
-            flux = _get(table_values, "motor", "flux_wb")
-            i_max = _get(table_values, "drive", "current_limit_a")
-            if p_pairs is not None and flux is not None and i_max is not None:
-                kwargs["torque_limit_n_m"] = 1.5 * p_pairs * flux * i_max
+    if model is not None:
+        kwargs.update(nominal_fields(cls, model, current_limit_a))
     kwargs.update(overrides)
     params = cls(**kwargs)
     return kind, params.to_array(), params.initial_state(), params

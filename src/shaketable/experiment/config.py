@@ -92,18 +92,16 @@ def load_config(path: str | Path | None = None) -> TwinConfig:
     if path is not None:
         data = merge(data, read_toml(path))
     cfg = from_mapping(TwinConfig, data)
-    # The controllers' screw lead (and the PID's integrator clamp) come from the nominal model
-    # unless the user set them in the controller's own section.
+    # The controllers' screw lead (and the PID's and TVC's integrator clamp) come from the
+    # nominal model unless the user set them in the controller's own section.
+    from shaketable.controllers.factory import nominal_fields
+
     updates = {}
-    torque_limit = cfg.model.torque_constant_n_m_per_a * cfg.drive.current_limit_a
     for section in ("pid", "smc", "fsmc", "tvc"):
         user = data.get(section, {})
         params = getattr(cfg, section)
-        changes = {}
-        if "lead_m" not in user:
-            changes["lead_m"] = cfg.model.lead_m
-        if section in ("pid", "tvc") and "torque_limit_n_m" not in user:
-            changes["torque_limit_n_m"] = torque_limit
+        nominal = nominal_fields(type(params), cfg.model, cfg.drive.current_limit_a)
+        changes = {k: v for k, v in nominal.items() if k not in user}
         if changes:
             updates[section] = replace(params, **changes)
     return replace(cfg, **updates) if updates else cfg

@@ -5,6 +5,11 @@ a moment). The rest are submitted record by record: the client prepares a record
 it to every worker (broadcast, so a dying worker does not take the only copy with it) and
 submits that record's runs; each result is written to the store the moment it arrives.
 
+Runs on an iterated drive depend on two tasks submitted before them (campaign/iteration.py):
+the identification of their table setup, once per campaign, and the drive's iteration for the
+record, once, both on the workers. A finished drive is written to the store as it arrives (a
+rerun reuses it; a drive already there is scattered instead of iterated).
+
 A worker that dies has its runs rescheduled by the scheduler on the others; a run whose workers
 die ``ALLOWED_FAILURES + 1`` times (a run that kills its worker) ends as a recorded failure.
 """
@@ -74,6 +79,7 @@ def pending_runs(runs: list[RunSpec], store: ResultStore) -> list[RunSpec]:
 def execute(runs: list[RunSpec], store: ResultStore, *, scheduler: str | None = None,
             workers: int = 1, progress: Progress | None = None) -> Outcome:
     """Run what is missing from ``store``; every result or failure is written as it comes."""
+    from shaketable.campaign.iteration import identify_task, iterate_task
     from shaketable.campaign.references import prepare
     from shaketable.campaign.task import config_columns, run_task
 
@@ -111,6 +117,37 @@ def execute(runs: list[RunSpec], store: ResultStore, *, scheduler: str | None = 
 
         local: dict[str | None, Any] = {}  # twin configurations, loaded once each
         configs: dict[str | None, Any] = {}  # ... and their futures on the workers
+        identified: dict[str, Any] = {}  # identify_key -> future of the identification
+        drives: dict[str, Any] = {}  # drive_key -> future (iterating or scattered from store)
+        iterating: dict[str, Any] = {}  # drive_key -> future, written to the store when done
+
+        def drive_for(spec: RunSpec, ref: Any, cfg: Any) -> Any:
+            dk = spec.drive_key
+            if dk in drives:
+                return drives[dk]
+            cached = store.read_drive(dk)
+            if cached is not None:
+                drives[dk] = client.scatter(cached, broadcast=True)
+                return drives[dk]
+            ik = spec.identify_key
+            if ik not in identified:
+                identified[ik] = client.submit(identify_task, spec, cfg,
+                                               key=f"shaketable-identify-{ik}", pure=False)
+            drives[dk] = iterating[dk] = client.submit(
+                iterate_task, spec, ref, cfg, identified[ik],
+                key=f"shaketable-drive-{dk}", pure=False)
+            return drives[dk]
+
+        def save_drives(block: bool) -> None:
+            for dk, fut in list(iterating.items()):
+                if block or fut.done():
+                    try:
+                        res = fut.result()
+                    except Exception:  # its runs failed with the reason; nothing to keep
+                        res = None
+                    if res is not None and res.error is None:
+                        store.write_drive(dk, res)
+                    del iterating[dk]
         for group in groups.values():
             first = group[0]
             try:
@@ -125,16 +162,21 @@ def execute(runs: list[RunSpec], store: ResultStore, *, scheduler: str | None = 
                     finished += 1
                 report()
                 continue
+            cfg_f = configs[first.config_path]
             for spec in group:
-                fut = client.submit(run_task, spec, ref, configs[first.config_path],
+                drive = drive_for(spec, ref, cfg_f) if spec.iteration else None
+                fut = client.submit(run_task, spec, ref, cfg_f, drive,
                                     key=f"shaketable-run-{spec.key}", pure=False)
                 futures[fut] = spec
                 collected.add(fut)
             finished += _drain(collected, futures, store, fail, block=False)
+            save_drives(block=False)
             report()
         while futures:
             finished += _drain(collected, futures, store, fail, block=True)
+            save_drives(block=False)
             report()
+        save_drives(block=True)
     except KeyboardInterrupt:
         outcome.interrupted = True
         client.cancel(list(futures))

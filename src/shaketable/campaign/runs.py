@@ -3,8 +3,14 @@
 The key is a hash of everything that decides a run's outcome: the record's identity (a built-in
 name, or the hash of a file's bytes, so a moved file keeps its runs and an edited one does not),
 controller, estimator, structure, seed, plant draw, duration, scale, the filters' start, the
-twin options and the hash of the whole twin configuration. Display names (the record's key,
-the configuration's name) are not part of it, so renaming reruns nothing.
+twin options and the hash of the whole twin configuration, and for a run on an iterated drive
+the iteration's settings. Display names (the record's key, the configuration's name) are not part
+of it, so renaming reruns nothing.
+
+A run on an iterated drive (``iteration`` not empty) plays the drive a lab would have iterated
+for its record before the test (campaign/iteration.py). Its table setup is identified once
+(``identify_key``: configuration, structure, twin, filters' start, not the record) and the drive
+is iterated once per record (``drive_key``) and kept in the store, for all the seeds.
 """
 
 from __future__ import annotations
@@ -41,6 +47,9 @@ class RunSpec:
     config_path: str | None = None
     twin_options: dict[str, Any] = field(default_factory=dict)
     keep_signals: bool = False  # an output choice, not part of the key
+    # empty: the record is the reference; else the iterated drive's settings (seed, levels,
+    # iterations), which are part of the key
+    iteration: dict[str, Any] = field(default_factory=dict)
 
     @property
     def key(self) -> str:
@@ -50,8 +59,29 @@ class RunSpec:
                  "duration_s": self.duration_s, "scale": self.scale,
                  "r0_factor": self.r0_factor, "q0_factor": self.q0_factor,
                  "config": self.config_digest, "twin": self.twin_options}
-        blob = json.dumps(ident, sort_keys=True, separators=(",", ":"), default=str)
-        return hashlib.sha256(blob.encode()).hexdigest()[:24]
+        if self.iteration:  # only then: the keys of the record's runs stay as they were
+            ident["iteration"] = self.iteration
+        return _digest(ident, 24)
+
+    @property
+    def identify_key(self) -> str | None:
+        """Runs sharing this share one identification (the table setup, not the record)."""
+        if not self.iteration:
+            return None
+        return _digest({"v": KEY_VERSION, "structure": self.structure,
+                        "controller": self.controller, "estimator": self.estimator,
+                        "plant_seed": self.plant_seed, "r0_factor": self.r0_factor,
+                        "q0_factor": self.q0_factor, "config": self.config_digest,
+                        "twin": self.twin_options, "seed": self.iteration.get("seed")}, 20)
+
+    @property
+    def drive_key(self) -> str | None:
+        """Runs sharing this (every seed of a record and configuration) share one drive."""
+        if not self.iteration:
+            return None
+        return _digest({"identify": self.identify_key, "motion": self.motion_id,
+                        "duration_s": self.duration_s, "scale": self.scale,
+                        "iteration": self.iteration}, 20)
 
     @property
     def reference_key(self) -> tuple:
@@ -61,6 +91,11 @@ class RunSpec:
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def _digest(ident: dict[str, Any], length: int) -> str:
+    blob = json.dumps(ident, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:length]
 
 
 @lru_cache(maxsize=256)

@@ -3,6 +3,8 @@
     <campaign>/results/<run_key>.parquet   one row per finished run: configuration + metrics
     <campaign>/failures/<run_key>.json     a run that raised: its configuration and the error
     <campaign>/signals/<run_key>.npz       the figure signals of a run, only when asked for
+    <campaign>/drives/<drive_key>.h5       an iterated drive (a drive file `run --drive` plays)
+                                           with its iteration history, shared by its runs
 
 A Parquet file cannot be appended to, so each run is its own small file, written to a hidden
 temporary name and renamed into place: a reader never sees half a file, an interrupt loses
@@ -32,6 +34,7 @@ class ResultStore:
         self.results_dir = self.root / "results"
         self.failures_dir = self.root / "failures"
         self.signals_dir = self.root / "signals"
+        self.drives_dir = self.root / "drives"
 
     def create(self) -> ResultStore:
         for d in (self.results_dir, self.failures_dir):
@@ -93,6 +96,35 @@ class ResultStore:
                                   promote_options="permissive")
         return ds.dataset([str(f) for f in files], schema=schema, format="parquet").to_table(
         ).to_pandas()
+
+    def drive_path(self, drive_key: str) -> Path:
+        return self.drives_dir / f"{drive_key}.h5"
+
+    def write_drive(self, drive_key: str, result: Any) -> None:
+        """An iterated drive (campaign.iteration.DriveResult), so a rerun does not iterate."""
+        from shaketable.lab.drive_file import write_drive
+
+        self.drives_dir.mkdir(parents=True, exist_ok=True)
+        d = result.drive
+        _atomic_write(self.drive_path(drive_key),
+                      lambda p: write_drive(p, d.drive, d.target, **d.attrs,
+                                            summary_json=json.dumps(result.summary,
+                                                                    default=float)))
+
+    def read_drive(self, drive_key: str) -> Any:
+        """The stored DriveResult of ``drive_key``, or None when it was not iterated yet."""
+        from shaketable.campaign.iteration import DriveResult
+        from shaketable.lab.drive_file import Drive, read_drive
+
+        path = self.drive_path(drive_key)
+        if not path.is_file():
+            return None
+        d = read_drive(path)
+        attrs = dict(d.attrs)
+        summary = json.loads(str(attrs.pop("summary_json", "{}")))
+        for k in ("format", "version", "dt_s"):  # the file's own, written again on save
+            attrs.pop(k, None)
+        return DriveResult(Drive(d.drive, d.target, attrs), summary)
 
     def signals(self, key: str) -> dict[str, np.ndarray] | None:
         path = self.signals_dir / f"{key}.npz"

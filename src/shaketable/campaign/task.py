@@ -1,9 +1,11 @@
 """One run on a worker: simulate, measure, return a flat row (configuration + metrics).
 
 The metrics are those of ``shaketable run --json`` (experiment/summary.py) plus the response
-spectrum match and the PGA ratio of the comparison. An error inside the run is returned as a
-row with its message and traceback rather than raised, so one bad run never looks like a dead
-worker to the scheduler (which would retry it elsewhere and count it against the worker).
+spectrum match and the PGA ratio of the comparison. A run on an iterated drive plays the drive
+and is measured against the record, as ``shaketable run --drive`` is. An error inside the run
+is returned as a row with its message and traceback rather than raised, so one bad run never
+looks like a dead worker to the scheduler (which would retry it elsewhere and count it against
+the worker).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from shaketable.campaign.iteration import DriveResult
 from shaketable.campaign.references import ShippedReference
 from shaketable.campaign.runs import RunSpec
 
@@ -31,13 +34,20 @@ def config_columns(spec: RunSpec) -> dict[str, Any]:
     d = spec.as_dict()
     d.pop("keep_signals")
     d["twin_options"] = json.dumps(spec.twin_options, sort_keys=True)
-    return {"run_key": spec.key, **d}
+    # JSON text too: Parquet has no struct without fields (the record's runs have none)
+    d["iteration"] = json.dumps(spec.iteration, sort_keys=True)
+    return {"run_key": spec.key, "drive_key": spec.drive_key or "", **d}
 
 
-def run_task(spec: RunSpec, ref: ShippedReference, cfg) -> dict[str, Any]:
-    """Run ``spec`` on the shipped reference; {"row": ..., "signals": ...} or {"error": ...}."""
+def run_task(spec: RunSpec, ref: ShippedReference, cfg, drive: DriveResult | None = None
+             ) -> dict[str, Any]:
+    """Run ``spec`` on the shipped reference, or on ``drive`` (its iterated drive) judged against
+    the reference; {"row": ..., "signals": ...} or {"error": ...}."""
+    if spec.iteration and (drive is None or drive.drive is None):
+        why = drive.error if drive is not None else "no drive was given to the run"
+        return {"error": f"iterated drive: {why}", "traceback": "", "worker": _where()}
     try:
-        return _run(spec, ref, cfg)
+        return _run(spec, ref, cfg, drive)
     except Exception as exc:  # reported, stored as a failure, never dropped
         return {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(),
                 "worker": _where()}
@@ -47,7 +57,8 @@ def _where() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def _run(spec: RunSpec, ref: ShippedReference, cfg) -> dict[str, Any]:
+def _run(spec: RunSpec, ref: ShippedReference, cfg, drive: DriveResult | None
+         ) -> dict[str, Any]:
     from shaketable.experiment.runner import simulate
     from shaketable.experiment.summary import (
         command_metrics,
@@ -62,10 +73,16 @@ def _run(spec: RunSpec, ref: ShippedReference, cfg) -> dict[str, Any]:
         if "plant_seed" not in inspect.signature(simulate).parameters:
             raise TypeError("this worker's simulate() takes no plant_seed; update shaketable")
         extra["plant_seed"] = spec.plant_seed
-    result = simulate(ref, cfg, controller=spec.controller, estimator=spec.estimator,
+    played = ref if drive is None or drive.drive is None else drive.drive.drive
+    result = simulate(played, cfg, controller=spec.controller, estimator=spec.estimator,
                       structure=spec.structure, seed=spec.seed,
                       estimator_init={"r0_factor": spec.r0_factor, "q0_factor": spec.q0_factor},
                       meta={"motion": ref.motion}, **extra)
+    if drive is not None and drive.drive is not None:
+        from shaketable.lab.drive_file import retarget
+
+        # every metric below then compares with the record (the drive's target), not the drive
+        retarget(result, drive.drive)
     spec_m = spectrum_match(result["a_m_s2"], result["a_ref_m_s2"], CONTROL_DT_S)
     row: dict[str, Any] = {
         **config_columns(spec),

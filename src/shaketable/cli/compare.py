@@ -49,6 +49,7 @@ def compare(
         sys.stderr.write(_NO_RECORDS.format(", ".join(s.peer_file for s in sc.records)))
     with folder:
         tmp = folder.begin()
+        _carry_store(folder.path, tmp)
         summary = _run(sc, records, seeds, duration, n_jobs, tmp, twin)
         folder.commit()
     # The report was written in the temporary folder, now moved to ``out``.
@@ -60,7 +61,22 @@ def compare(
 
 
 # What a report folder holds: a previous folder with anything else in it is not replaced.
-REPORT_FILES = frozenset({"report.md", "report.html", "results.json", "figures"})
+REPORT_FILES = frozenset({"report.md", "report.html", "results.json", "figures", "results",
+                          "failures", "signals", "drives"})
+# The campaign store's folders a rerun starts from (campaign/store.py): runs and iterated
+# drives already done are reused by key, failures are retried.
+STORE_DIRS = ("results", "signals", "drives")
+
+
+def _carry_store(previous: Path, tmp: Path) -> None:
+    """Copy the previous report's store into the new folder, so the rerun skips what is done
+    (the folder is still replaced whole, and a run's key holds everything that decides it)."""
+    import shutil
+
+    for name in STORE_DIRS:
+        src = previous / name
+        if src.is_dir():
+            shutil.copytree(src, tmp / name)
 
 
 _NO_RECORDS = ("warning: no --records folder given: the paper's PEER records ({}) are replaced "
@@ -123,7 +139,8 @@ def _print(summary: dict, started: float, as_json: bool) -> None:
     if as_json:
         from shaketable.experiment.output import json_safe
 
-        keys = ("rows", "chattering", "cost_us", "report", "notes", "wall_time_s")
+        keys = ("rows", "chattering", "cost_us", "report", "notes", "lab", "iterations",
+                "wall_time_s")
         sys.stdout.write(json.dumps(json_safe({k: summary[k] for k in keys})) + "\n")
     else:
         sys.stdout.write(f"report: {summary['report']}\n")

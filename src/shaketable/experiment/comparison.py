@@ -1,5 +1,9 @@
 """The paper's comparison as one campaign: the scenario's runs on the campaign engine (Dask, the
 Parquet store in the report folder, so a rerun skips what is done), then costs and the report.
+
+The configurations with ``drive = "iterated"`` play the drive a lab iterates for each record
+before the test (campaign/iteration.py): identified and iterated on the same twin and record,
+on the scenario's [iteration] seeds (not the evaluation seeds), judged against the record.
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ def build_runs(sc: Scenario, used: list, seeds: int, duration_s: float,
     common = {"duration_s": duration_s, "scale": None, "r0_factor": sc.r0_factor,
               "q0_factor": sc.q0_factor, "config_digest": digest,
               "twin_options": {"twin": twin}}
+    it = sc.iteration
+    iteration = {"seed": it.seed, "levels": list(it.levels), "iterations": it.iterations}
     runs: list[RunSpec] = []
     for spec, motion, _ in used:
         ident = motion_identity(motion)
@@ -35,7 +41,9 @@ def build_runs(sc: Scenario, used: list, seeds: int, duration_s: float,
                 for seed in range(seeds):
                     runs.append(RunSpec(spec.key, motion, ident, structure, cfg.name,
                                         cfg.controller, cfg.estimator, seed,
-                                        keep_signals=(seed == 0), **common))
+                                        keep_signals=(seed == 0),
+                                        iteration=iteration if cfg.drive == "iterated" else {},
+                                        **common))
         if spec.key == sc.chattering_record:
             # Table 6: the SMCs with the same estimator as the FSMC they are compared with.
             for ctrl in sc.chattering_controllers:
@@ -60,7 +68,7 @@ def stored_results(store, runs: list[RunSpec]) -> list[dict[str, Any]]:
             "job": {"record": r.record, "motion": r.motion, "structure": r.structure,
                     "config": r.config, "controller": r.controller, "estimator": r.estimator,
                     "seed": r.seed, "duration_s": r.duration_s,
-                    "scale": float(row["scale_factor"])},
+                    "scale": float(row["scale_factor"]), "drive_key": r.drive_key},
             "metrics": {k: row.get(k) for k in METRIC_KEYS},
             "spectrum": {k: list(row[k]) for k in ("periods_s", "psa_reference_m_s2",
                                                    "psa_achieved_m_s2")},
@@ -76,8 +84,25 @@ def stored_results(store, runs: list[RunSpec]) -> list[dict[str, Any]]:
     return out
 
 
+def iterated_drives(store, runs: list[RunSpec]) -> list[dict[str, Any]]:
+    """The stored iteration summary of each iterated drive the runs played, once each."""
+    out, seen = [], set()
+    for r in runs:
+        if r.drive_key is None or r.drive_key in seen:
+            continue
+        seen.add(r.drive_key)
+        res = store.read_drive(r.drive_key)
+        if res is not None:
+            out.append({**res.summary, "record": r.record, "config": r.config,
+                        "structure": r.structure, "drive_file": str(store.drive_path(
+                            r.drive_key))})
+    return out
+
+
 def measure_costs(sc: Scenario, duration_s: float = 5.0) -> dict[str, float]:
-    """Median microseconds per control step (estimator + controller) of each configuration."""
+    """Median microseconds per control step (estimator + controller) of each configuration;
+    an iterated drive changes the reference, not the step, so those rows have no cost of their
+    own (their offline iteration's wall time is in the report's iteration table)."""
     from shaketable.experiment.config import load_config
     from shaketable.experiment.reference import prepare_reference
     from shaketable.experiment.runner import simulate
@@ -87,7 +112,7 @@ def measure_costs(sc: Scenario, duration_s: float = 5.0) -> dict[str, float]:
     prep = prepare_reference("kobe", cfg, duration_s=duration_s)
     inputs = recorded_inputs(simulate(prep.reference, cfg))
     costs = {c.name: control_step_cost_us(c.controller, c.estimator, cfg, inputs)
-             for c in sc.configs}
+             for c in sc.configs if c.drive == "record"}
     return costs
 
 
@@ -142,7 +167,8 @@ def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
     costs = measure_costs(sc)
     summary = build_report(sc, results, scales, costs, notes, paper_tables(),
                            out_dir, seeds=seeds, duration_s=duration_s,
-                           records={s.key: m for s, m, _ in unique})
+                           records={s.key: m for s, m, _ in unique},
+                           iterations=iterated_drives(store, runs))
     summary["runs"] = len(runs)
     summary["outcome"] = {"runs_total": outcome.runs_total, "runs_run": outcome.runs_run,
                           "runs_skipped": outcome.runs_skipped, "failures": outcome.failures,

@@ -1,4 +1,6 @@
-"""The comparison scenario (data/scenario.toml): records, configurations, seeds, filters' start."""
+"""The comparison scenario (data/scenario.toml): records, configurations, seeds, filters' start,
+and how the drive of the iterated configurations is iterated ([iteration]).
+"""
 
 from __future__ import annotations
 
@@ -19,11 +21,29 @@ class RecordSpec:
     fallback: str | None = None
 
 
+DRIVES = ("record", "iterated")
+
+
 @dataclass(frozen=True)
 class ConfigSpec:
     name: str
     controller: str
     estimator: str
+    # "record": the scaled record is the reference; "iterated": the drive iterated offline for
+    # the record on the same table setup (lab.drives, docs/workflow.md), judged against the record
+    drive: str = "record"
+
+
+@dataclass(frozen=True)
+class IterationSpec:
+    """How a lab iterates the drive before the test: the `iterate` command's defaults (one
+    level, three corrections after the first pass), on noise seeds of its own."""
+
+    # identification and pass k use seed + k: far from the evaluation seeds 0, 1, ..., so the
+    # drive is never fitted to the noise realisation it is judged on
+    seed: int = 1000
+    levels: tuple[float, ...] = (1.0,)
+    iterations: int = 3
 
 
 @dataclass(frozen=True)
@@ -39,6 +59,7 @@ class Scenario:
     q0_factor: float
     rate_hz: float = 1000.0
     chattering_controllers: tuple[str, ...] = ("smc",)
+    iteration: IterationSpec = IterationSpec()
 
     def __post_init__(self) -> None:
         require_positive("scenario run.duration_s", self.duration_s)
@@ -51,6 +72,9 @@ class Scenario:
                     f"scenario config {c.name!r}: controller {c.controller!r} / estimator "
                     f"{c.estimator!r}: expected one of {CONTROLLERS} / {ESTIMATORS}; fix the file"
                 )
+            if c.drive not in DRIVES:
+                raise ConfigError(f"scenario config {c.name!r}: drive {c.drive!r}: expected one "
+                                  f"of {', '.join(DRIVES)}; fix the file")
         bad = [c for c in self.chattering_controllers if c not in CONTROLLERS]
         if bad or not self.chattering_controllers:
             raise ConfigError(
@@ -89,7 +113,8 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
             data = read_toml(p)
     else:
         data = read_toml(path)
-    _expect_keys("scenario", data, {"run", "records", "configs", "chattering", "filters"})
+    _expect_keys("scenario", data, {"run", "records", "configs", "chattering", "filters",
+                                    "iteration"})
     run = _expect_keys("run", data.get("run", {}), {"duration_s", "seeds", "rate_hz"})
     recs = []
     for key, spec in data.get("records", {}).items():
@@ -99,12 +124,14 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         recs.append(RecordSpec(key, str(spec["peer_file"]), spec.get("fallback")))
     configs = []
     for name, spec in data.get("configs", {}).items():
-        spec = _expect_keys(f"configs.{name}", spec, {"controller", "estimator"})
+        spec = _expect_keys(f"configs.{name}", spec, {"controller", "estimator", "drive"})
         configs.append(ConfigSpec(name, spec.get("controller", "pid"),
-                                  spec.get("estimator", "none")))
+                                  spec.get("estimator", "none"), str(spec.get("drive", "record"))))
     chat = _expect_keys("chattering", data.get("chattering", {}),
                         {"record", "estimator", "window_s", "controllers"})
     filt = _expect_keys("filters", data.get("filters", {}), {"r0_factor", "q0_factor"})
+    iteration = _iteration(_expect_keys("iteration", data.get("iteration", {}),
+                                        {"seed", "levels", "iterations"}))
     if not recs or not configs:
         raise ConfigError("scenario needs at least one [records.X] and one [configs.X]; add them")
     window = tuple(float(v) for v in chat.get("window_s", (10.0, 15.0)))
@@ -122,7 +149,33 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         r0_factor=float(filt.get("r0_factor", 10.0)),
         q0_factor=float(filt.get("q0_factor", 0.1)),
         chattering_controllers=tuple(str(c) for c in chat.get("controllers", ("smc",))),
+        iteration=iteration,
     )
+
+
+def _iteration(table: dict[str, Any]) -> IterationSpec:
+    """[iteration], checked as `iterate` checks its options (one message naming the value)."""
+    from shaketable.lab.iterate import IterationSettings
+
+    default = IterationSpec()
+    try:
+        levels = tuple(float(v) for v in table.get("levels", default.levels))
+        spec = IterationSpec(seed=int(table.get("seed", default.seed)), levels=levels,
+                             iterations=int(table.get("iterations", default.iterations)))
+    except (TypeError, ValueError):
+        raise ConfigError(f"scenario [iteration] = {table!r}: expected seed (integer), levels "
+                          "(list of factors), iterations (integer); fix the file") from None
+    if spec.seed < 0:
+        raise ConfigError(f"scenario iteration.seed = {spec.seed}: expected 0 or more")
+    if spec.levels and spec.levels[-1] != 1.0:
+        # the test is played at the record's level; a drive iterated for less is not its drive
+        raise ConfigError(f"scenario iteration.levels = {list(spec.levels)}: expected the last "
+                          "level to be 1.0, e.g. [0.25, 0.5, 1.0]; fix the file")
+    try:  # the checks of `iterate`, whose messages name its options
+        IterationSettings(levels=spec.levels, iterations=spec.iterations)
+    except ConfigError as exc:
+        raise ConfigError(f"scenario [iteration]: {exc}; fix the file") from None
+    return spec
 
 
 def paper_tables() -> dict[str, Any]:

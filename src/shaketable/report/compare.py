@@ -1,4 +1,9 @@
-"""The comparison's report: Tables 4-7 beside the paper's, figures, report.md/html, JSON."""
+"""The comparison's report: Tables 4-7 beside the paper's, figures, report.md/html, JSON.
+
+Beside the paper's configurations stand the lab's (issue 12): TVC, and TVC and FSMC+AUKF on the
+drive iterated for each record. The report says in words which of them beats FSMC+AUKF, on the
+same paired intervals as the paper's rankings, and shows each drive's iteration history.
+"""
 
 from __future__ import annotations
 
@@ -273,11 +278,110 @@ def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str,
     return lines
 
 
+# The lab's rows against the paper's best and against each other: (row, compared with).
+LAB_PAIRS = (("TVC + iterated drive", "FSMC+AUKF"),
+             ("TVC + iterated drive", "FSMC+AUKF + iterated drive"),
+             ("FSMC+AUKF + iterated drive", "FSMC+AUKF"),
+             ("TVC + iterated drive", "TVC"),
+             ("TVC", "PID"))
+_QUANTITIES = (("rmse_displacement_mm", "displacement", "mm"),
+               ("rmse_velocity_mm_s", "velocity", "mm/s"),
+               ("rmse_acceleration_m_s2", "acceleration", "m/s²"))
+
+
+def lab_statements(rows: list[dict[str, Any]], results: list[dict[str, Any]]) -> list[str]:
+    """Per case, each pair of LAB_PAIRS present: who is better in each RMSE, in words, judged
+    on the paired interval over seeds; the first pair's verdict leads (the issue's question:
+    does the lab's own practice beat the paper's FSMC+AUKF?)."""
+    from shaketable.metrics.statistics import compare_pair
+
+    df = seed_frame(results)
+    lines: list[str] = []
+    if not len(df):
+        return lines
+    for record in dict.fromkeys(r["motion"] for r in rows):
+        for structure in (False, True):
+            case = f"{record}, {'with structure' if structure else 'bare'}"
+            sel = df[(df["record"] == record) & (df["structure"] == structure)]
+            present = set(sel["config"])
+            by = {r["config"]: r for r in rows if r["motion"] == record
+                  and r["structure"] == structure}
+            for a, b in LAB_PAIRS:
+                if a not in present or b not in present:
+                    continue
+                wins, losses, ties, parts = [], [], [], []
+                lower, higher = [], []  # by the means alone, when there is no interval
+                for key, label, unit in _QUANTITIES:
+                    va, vb = by[a][key], by[b][key]
+                    if va is None or vb is None:
+                        continue
+                    verdict = compare_pair(sel, key, a, b).verdict
+                    if verdict == "a better":
+                        wins.append(label)
+                    elif verdict == "b better":
+                        losses.append(label)
+                    elif verdict == "tied":
+                        ties.append(label)
+                    else:
+                        (lower if va < vb else higher).append(label)
+                    word = {"a better": "resolved", "b better": "resolved",
+                            "tied": "interval covers 0", "n/a": "no interval"}[verdict]
+                    parts.append(f"{label} {va:.3g} against {vb:.3g} {unit} ({word})")
+                if not parts:
+                    continue
+                said = []
+                if wins:
+                    said.append(f"**{a} beats {b}** in {_and(wins)} RMSE")
+                if losses:
+                    said.append(f"{b} beats {a} in {_and(losses)} RMSE")
+                if ties:
+                    said.append(f"not resolved in {_and(ties)} (the seeds cannot tell them "
+                                "apart)")
+                if lower or higher:
+                    said.append(f"one seed, so no interval: {a} is lower in "
+                                f"{_and(lower) if lower else 'none'} and higher in "
+                                f"{_and(higher) if higher else 'none'}, by the means alone")
+                lines.append(f"- {case}: {'; '.join(said)}: {', '.join(parts)}.")
+    return lines
+
+
+def _and(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def iteration_table(iterations: list[dict[str, Any]], rows: list[dict[str, Any]]) -> str:
+    """Each iterated drive: its first and best pass (on the iteration's own seeds), the passes
+    run, the time it took, and what the comparison's seeds then measured with it."""
+    lines = ["| record | case | configuration | passes (seeds) | first pass: NRMSE a / PSa in "
+             "±10 % | best pass: NRMSE a / PSa | comparison (mean of seeds): NRMSE a / PSa | "
+             "identify + iterate (s) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for it in iterations:
+        hist = it.get("history") or []
+        if not hist:
+            continue
+        first, best = hist[0], hist[it.get("best_pass", -1)]
+        row = next((r for r in rows if r["motion"] == it["record"]
+                    and r["structure"] == it["structure"] and r["config"] == it["config"]), {})
+        seeds = f"{hist[0]['seed']}-{hist[-1]['seed']}" if len(hist) > 1 else str(hist[0]["seed"])
+        lines.append(
+            f"| {it['record']} | {'structure' if it['structure'] else 'bare'} | {it['config']}"
+            f" | {len(hist)} ({seeds}) | {_fmt(first['nrmse_acceleration_pct'])} % / "
+            f"{_fmt(first['psa_within_10pct'])} % | {_fmt(best['nrmse_acceleration_pct'])} % / "
+            f"{_fmt(best['psa_within_10pct'])} % (pass {best['pass']}) | "
+            f"{_fmt(row.get('nrmse_acceleration_pct'))} % / "
+            f"{_fmt(row.get('spectrum_within_10pct_pct'))} % | "
+            f"{_fmt(it.get('identify_wall_time_s', 0) + it.get('iterate_wall_time_s', 0))} |")
+    return "\n".join(lines)
+
+
 def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple[float, str]],
                  costs: dict[str, float], notes: list[str], paper: dict[str, Any],
                  out_dir: Path, *, seeds: int, duration_s: float,
-                 records: dict[str, str]) -> dict[str, Any]:
-    """Write figures, report.md, report.html and results.json; return the summary."""
+                 records: dict[str, str], iterations: list[dict[str, Any]] | None = None
+                 ) -> dict[str, Any]:
+    """Write figures, report.md, report.html and results.json; return the summary.
+    ``iterations``: the summary of each iterated drive (campaign/iteration.py)."""
     from shaketable.report.plots import comparison_figure, spectra_figure
 
     rows = aggregate(results)
@@ -287,7 +391,8 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
     smc_names = [chattering_config_name(c, sc.chattering_estimator)
                  for c in sc.chattering_controllers]
     fsmc_name = next((c.name for c in sc.configs if c.controller == "fsmc"
-                      and c.estimator == sc.chattering_estimator), "")
+                      and c.estimator == sc.chattering_estimator
+                      and getattr(c, "drive", "record") == "record"), "")
     chat = chattering_summary(rows, sc.chattering_record, smc_names, fsmc_name)
     figs_dir = out_dir / "figures"
     figures: list[tuple[str, str]] = []
@@ -297,8 +402,10 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
         for structure in (False, True):
             sel = [r for r in results if r["job"]["record"] == record
                    and r["job"]["structure"] == structure and "signals" in r]
+            # the paper's figures: its adaptive filters on the record (not the iterated drive)
             sig = {r["job"]["config"]: r["signals"] for r in sel
-                   if r["job"]["estimator"] in ("aekf", "aukf")}
+                   if r["job"]["estimator"] in ("aekf", "aukf")
+                   and not r["job"].get("drive_key")}
             tag = f"{record}-{'structure' if structure else 'bare'}"
             n = fig_no.get((record, structure))
             label = f"Figure {n}" if n else "Figure"
@@ -326,6 +433,34 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
     scale_lines = [f"- {k}: {records[k]} scaled by {f:.4g} (binding limit: {b})"
                    for k, (f, b) in scales.items()]
     statements = agreement(rows, paper, chat, costs, results)
+    iterations = iterations or []
+    lab = lab_statements(rows, results)
+    lab_configs = [c.name for c in sc.configs if c.name not in paper.get("table7", {})]
+    it_spec = getattr(sc, "iteration", None)
+    lab_section = [] if not lab_configs else [
+        "## The lab's practice beside the paper's",
+        "",
+        f"{', '.join(lab_configs)} are not in the paper: they are what a lab runs today "
+        "(docs/workflow.md). TVC is three-variable control with Table 2's nominal model. An "
+        "iterated drive is identified (white noise under the same controller, estimator and "
+        "specimen) and iterated offline for each record on the same twin, as `shaketable "
+        "iterate` does by default"
+        + (f" (levels {', '.join(f'{v:g}' for v in it_spec.levels)}, {it_spec.iterations} "
+           f"corrections after the first pass, stopping early as iterate does), on seeds "
+           f"{it_spec.seed} and up; the evaluation "
+           f"{'seed is 0' if seeds == 1 else f'seeds are 0-{seeds - 1}'}, so no drive is "
+           "judged on the noise it was iterated on" if it_spec else "")
+        + ". The best pass's drive is then played on every evaluation seed and measured "
+        "against the record.",
+        "",
+        *lab,
+        "",
+        "Each iterated drive, its iteration on its own seeds, and what the comparison then "
+        "measured with it (acceleration NRMSE; PSa ordinates 0.05-2 s within ±10 %):",
+        "",
+        iteration_table(iterations, rows) if iterations else "(no iterated drive was stored)",
+        "",
+    ]
     md = "\n".join([
         "# shaketable: the paper's evaluation, regenerated",
         "",
@@ -363,6 +498,9 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
         "",
         *cost_lines,
         "",
+        "A configuration on an iterated drive runs the same control step as on the record; "
+        "its offline identification and iteration time is in the iteration table below.",
+        "",
         "## Where the results agree with the paper and where not",
         "",
         "Rankings and differences are judged on 95 % paired bootstrap intervals over seeds "
@@ -371,6 +509,7 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
         "",
         *statements,
         "",
+        *lab_section,
         "## Figures",
         "",
         *(f"![{cap}]({path})" for cap, path in figures),
@@ -379,10 +518,11 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
     results_json = {"rows": rows, "chattering": chat, "cost_us": costs,
                     "scales": {k: {"factor": f, "binding_limit": b}
                                for k, (f, b) in scales.items()},
-                    "notes": notes, "agreement": statements, "seeds": seeds,
+                    "notes": notes, "agreement": statements, "lab": lab,
+                    "iterations": iterations, "seeds": seeds,
                     "duration_s": duration_s,
                     "runs": [{k: v for k, v in r.items() if k not in ("signals",)}
                              for r in results]}
     paths = write_outputs(out_dir, md, results_json)
     return {"rows": rows, "chattering": chat, "cost_us": costs, "report": str(paths["md"]),
-            "notes": notes}
+            "notes": notes, "lab": lab, "iterations": iterations}

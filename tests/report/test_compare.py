@@ -7,7 +7,9 @@ import math
 import subprocess
 import sys
 
-CONFIGS = {"PID", "FSMC+EKF", "FSMC+UKF", "FSMC+AEKF", "FSMC+AUKF"}
+CONFIGS = {"PID", "FSMC+EKF", "FSMC+UKF", "FSMC+AEKF", "FSMC+AUKF", "TVC"}
+# the lab's rows on an iterated drive: a row each, no control-step cost of their own
+ITERATED = {"TVC + iterated drive", "FSMC+AUKF + iterated drive"}
 
 
 def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
@@ -23,7 +25,7 @@ def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
     cases = {(r["motion"], r["structure"], r["config"]) for r in rows}
     for motion in ("kobe", "chalfant"):
         for structure in (False, True):
-            assert {(motion, structure, c) for c in CONFIGS} <= cases
+            assert {(motion, structure, c) for c in CONFIGS | ITERATED} <= cases
     for r in rows:
         assert r["seeds"] == 1
         for key in ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2"):
@@ -37,7 +39,7 @@ def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64,") >= 8  # Figures 3-6 and four spectra, embedded
     md = (out / "report.md").read_text()
-    for heading in ("Table 4", "Table 5", "Table 6", "Table 7", "agree"):
+    for heading in ("Table 4", "Table 5", "Table 6", "Table 7", "agree", "lab's practice"):
         assert heading in md
     assert "nan" not in md.lower().replace("nan/", "")
 

@@ -51,12 +51,14 @@ def run_options(spec: RunSpec) -> dict[str, Any]:
 
 def identify_task(spec: RunSpec, cfg: Any) -> IdentifyResult:
     """The table's response under the spec's controller and estimator, with its specimen."""
-    from shaketable.lab.identify import identify
+    from shaketable.lab.identify import DEFAULT_DURATION_S, identify
 
     started = time.perf_counter()
     try:
         ident = identify(cfg, controller=spec.controller, estimator=spec.estimator,
                          structure=spec.structure, seed=int(spec.iteration["seed"]),
+                         duration_s=float(spec.iteration.get("identify_s",
+                                                             DEFAULT_DURATION_S)),
                          options=run_options(spec))
     except Exception as exc:
         return IdentifyResult(error=f"identification: {type(exc).__name__}: {exc}")

@@ -72,7 +72,8 @@ class RunSpec:
                         "controller": self.controller, "estimator": self.estimator,
                         "plant_seed": self.plant_seed, "r0_factor": self.r0_factor,
                         "q0_factor": self.q0_factor, "config": self.config_digest,
-                        "twin": self.twin_options, "seed": self.iteration.get("seed")}, 20)
+                        "twin": self.twin_options, "seed": self.iteration.get("seed"),
+                        "identify_s": self.iteration.get("identify_s")}, 20)
 
     @property
     def drive_key(self) -> str | None:

@@ -33,6 +33,8 @@ def build_runs(sc: Scenario, used: list, seeds: int, duration_s: float,
               "twin_options": {"twin": twin}}
     it = sc.iteration
     iteration = {"seed": it.seed, "levels": list(it.levels), "iterations": it.iterations}
+    if it.identify_s is not None:  # only then: the default's keys stay as they are
+        iteration["identify_s"] = it.identify_s
     runs: list[RunSpec] = []
     for spec, motion, _ in used:
         ident = motion_identity(motion)

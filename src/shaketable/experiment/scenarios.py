@@ -44,6 +44,7 @@ class IterationSpec:
     seed: int = 1000
     levels: tuple[float, ...] = (1.0,)
     iterations: int = 3
+    identify_s: float | None = None  # the identification's length; None: identify's default
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
                         {"record", "estimator", "window_s", "controllers"})
     filt = _expect_keys("filters", data.get("filters", {}), {"r0_factor", "q0_factor"})
     iteration = _iteration(_expect_keys("iteration", data.get("iteration", {}),
-                                        {"seed", "levels", "iterations"}))
+                                        {"seed", "levels", "iterations", "identify_s"}))
     if not recs or not configs:
         raise ConfigError("scenario needs at least one [records.X] and one [configs.X]; add them")
     window = tuple(float(v) for v in chat.get("window_s", (10.0, 15.0)))
@@ -161,10 +162,17 @@ def _iteration(table: dict[str, Any]) -> IterationSpec:
     try:
         levels = tuple(float(v) for v in table.get("levels", default.levels))
         spec = IterationSpec(seed=int(table.get("seed", default.seed)), levels=levels,
-                             iterations=int(table.get("iterations", default.iterations)))
+                             iterations=int(table.get("iterations", default.iterations)),
+                             identify_s=(float(table["identify_s"]) if "identify_s" in table
+                                         else None))
     except (TypeError, ValueError):
         raise ConfigError(f"scenario [iteration] = {table!r}: expected seed (integer), levels "
-                          "(list of factors), iterations (integer); fix the file") from None
+                          "(list of factors), iterations (integer), identify_s (seconds); fix "
+                          "the file") from None
+    if spec.identify_s is not None and not 10.0 <= spec.identify_s <= 600.0:
+        # under 10 s the 4096-sample Welch segments give too few averages for a coherence
+        raise ConfigError(f"scenario iteration.identify_s = {spec.identify_s:g}: expected "
+                          "10-600 seconds; give e.g. 60")
     if spec.seed < 0:
         raise ConfigError(f"scenario iteration.seed = {spec.seed}: expected 0 or more")
     if spec.levels and spec.levels[-1] != 1.0:

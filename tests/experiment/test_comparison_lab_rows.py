@@ -1,0 +1,180 @@
+"""compare's lab rows (issue 12): TVC, TVC + iterated drive, FSMC+AUKF + iterated drive.
+
+The end-to-end test runs a small compare (one record, one seed, a few seconds, the ideal twin)
+and checks that the iterated rows really played an iterated drive: the stored drive differs from
+the record, it was iterated on seeds apart from the evaluation's, and the row's acceleration
+error is below the iteration's first pass. The others are fast checks of the pieces.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shaketable.campaign.iteration import DriveResult
+from shaketable.campaign.runs import RunSpec
+from shaketable.campaign.store import ResultStore
+from shaketable.lab.drive_file import Drive, Triple
+
+LAB_ROWS = ("TVC", "TVC + iterated drive", "FSMC+AUKF + iterated drive")
+
+SCENARIO = """
+[run]
+duration_s = 8.0
+seeds = 1
+[records.kobe]
+peer_file = "RSN1106_KOBE_KJM000.AT2"
+fallback = "kobe"
+[configs.TVC]
+controller = "tvc"
+estimator = "none"
+[configs."TVC + iterated drive"]
+controller = "tvc"
+estimator = "none"
+drive = "iterated"
+[configs."FSMC+AUKF + iterated drive"]
+controller = "fsmc"
+estimator = "aukf"
+drive = "iterated"
+[chattering]
+record = "kobe"
+estimator = "none"
+window_s = [2.0, 5.0]
+controllers = ["smc"]
+[filters]
+r0_factor = 10.0
+q0_factor = 0.1
+[iteration]
+seed = 1000
+levels = [1.0]
+iterations = 3
+identify_s = 20.0  # a short identification: the ideal twin is coherent with 8 averages
+"""
+
+
+def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "shaketable.cli.main", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_small_compare_has_the_lab_rows_from_iterated_drives(tmp_path):
+    scen = tmp_path / "s.toml"
+    scen.write_text(SCENARIO)
+    out = tmp_path / "cmp"
+    p = _cli("compare", "--scenario", str(scen), "--twin", "ideal", "--jobs", "2",
+             "--out", str(out), "--json")
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    rows = {(r["config"], r["structure"]): r for r in data["rows"]}
+    for name in LAB_ROWS:
+        for structure in (False, True):
+            assert (name, structure) in rows, (name, structure)
+    # an iterated drive per record x case x iterated configuration, iterated on its own seeds
+    iterations = {(it["config"], it["structure"]): it for it in data["iterations"]}
+    assert set(iterations) == {(n, s) for n in LAB_ROWS[1:] for s in (False, True)}
+    for it in iterations.values():
+        seeds = [h["seed"] for h in it["history"]]
+        assert seeds[0] == 1000 and 0 not in seeds  # the evaluation seed is 0
+        stored = ResultStore(out).read_drive(Path(it["drive_file"]).stem)
+        d = stored.drive
+        diff = np.max(np.abs(d.drive.a_m_s2 - d.target.a_m_s2))
+        assert diff > 0.05 * np.max(np.abs(d.target.a_m_s2))  # the drive is not the record
+    # on the ideal twin the iterated drive beats its own first pass, on the evaluation seed
+    for structure in (False, True):
+        it = iterations[("TVC + iterated drive", structure)]
+        row = rows[("TVC + iterated drive", structure)]
+        first = it["history"][0]["nrmse_acceleration_pct"]
+        assert row["nrmse_acceleration_pct"] < 0.9 * first
+        # ... and the record played as it is, by TVC
+        assert row["nrmse_acceleration_pct"] < rows[("TVC", structure)]["nrmse_acceleration_pct"]
+    md = (out / "report.md").read_text()
+    assert "## The lab's practice beside the paper's" in md
+    assert "TVC + iterated drive" in md and "first pass" in md
+    # the cost table has no row of its own for an iterated drive (same control step)
+    assert set(data["cost_us"]) == {"TVC"}
+
+
+def _spec(**kw) -> RunSpec:
+    base = dict(record="kobe", motion="kobe", motion_id="builtin:kobe", structure=False,
+                config="TVC + iterated drive", controller="tvc", estimator="none", seed=0,
+                duration_s=8.0, scale=None, r0_factor=10.0, q0_factor=0.1,
+                config_digest="abc", twin_options={"twin": "ideal"},
+                iteration={"seed": 1000, "levels": [1.0], "iterations": 3})
+    return RunSpec(**{**base, **kw})
+
+
+def test_keys_share_the_identification_and_the_drive_where_a_lab_would():
+    a = _spec()
+    # every seed of a record plays one drive; every record of a setup shares one identification
+    assert _spec(seed=3).drive_key == a.drive_key and _spec(seed=3).key != a.key
+    other = _spec(record="chalfant", motion="x.AT2", motion_id="sha1:1")
+    assert other.identify_key == a.identify_key and other.drive_key != a.drive_key
+    assert _spec(structure=True).identify_key != a.identify_key
+    assert _spec(iteration={**a.iteration, "seed": 7}).drive_key != a.drive_key
+    # the record's runs keep their keys (a store of earlier runs stays valid)
+    plain = _spec(config="TVC", iteration={})
+    assert plain.drive_key is None and plain.identify_key is None
+    assert plain.key != a.key
+    assert pickle.loads(pickle.dumps(a)) == a  # shipped to Dask workers
+
+
+def test_store_keeps_an_iterated_drive(tmp_path):
+    t = np.linspace(0, 1, 1000)
+    target = Triple(np.sin(t), np.cos(t), -np.sin(t))
+    res = DriveResult(Drive(target.scaled(1.1), target, {"target_name": "kobe", "seed": 1000}),
+                      {"history": [{"pass": 0, "nrmse_acceleration_pct": 2.0}], "best_pass": 0})
+    res = pickle.loads(pickle.dumps(res))
+    store = ResultStore(tmp_path)
+    assert store.read_drive("k") is None
+    store.write_drive("k", res)
+    back = store.read_drive("k")
+    np.testing.assert_array_equal(back.drive.drive.a_m_s2, res.drive.drive.a_m_s2)
+    assert back.summary == res.summary and back.drive.attrs["seed"] == 1000
+    # the stored drive is a drive file `shaketable run --drive` plays
+    from shaketable.lab.drive_file import read_drive
+
+    assert read_drive(store.drive_path("k")).target_name == "kobe"
+
+
+def _result(config: str, seed: int, acc: float, disp: float) -> dict:
+    return {"job": {"record": "kobe", "motion": "kobe", "structure": False, "config": config,
+                    "seed": seed, "scale": 0.3},
+            "metrics": {"rmse_displacement_mm": disp, "rmse_velocity_mm_s": 1.0 + 0.01 * seed,
+                        "rmse_acceleration_m_s2": acc},
+            "safety_stop": None}
+
+
+def test_report_says_when_tvc_with_iteration_beats_fsmc_aukf():
+    from shaketable.report.compare import aggregate, lab_statements
+
+    rng = np.random.default_rng(0)
+    results = []
+    for seed in range(5):
+        e = 0.01 * rng.standard_normal(4)
+        results += [_result("TVC + iterated drive", seed, 0.10 + e[0], 0.30 + e[1]),
+                    _result("FSMC+AUKF", seed, 0.20 + e[2], 0.10 + e[3])]
+    lines = lab_statements(aggregate(results), results)
+    assert len(lines) == 1
+    assert "**TVC + iterated drive beats FSMC+AUKF** in acceleration RMSE" in lines[0]
+    assert "FSMC+AUKF beats TVC + iterated drive in displacement RMSE" in lines[0]
+
+
+@pytest.mark.parametrize(("extra", "needle"), [
+    ('[configs.X]\ncontroller = "tvc"\nestimator = "none"\ndrive = "replayed"\n', "replayed"),
+    ('[configs.X]\ncontroller = "tvc"\n[iteration]\nlevels = [0.25, 0.5]\n', "levels"),
+    ('[configs.X]\ncontroller = "tvc"\n[iteration]\nlevels = [1.0]\nrepeats = 2\n', "repeats"),
+    ('[configs.X]\ncontroller = "tvc"\n[iteration]\nidentify_s = 2\n', "identify_s"),
+])
+def test_bad_iteration_settings_are_one_line_errors(tmp_path, extra, needle):
+    scen = tmp_path / "s.toml"
+    scen.write_text('[records.kobe]\npeer_file = "K.AT2"\nfallback = "kobe"\n' + extra)
+    p = _cli("compare", "--scenario", str(scen), "--out", str(tmp_path / "o"), timeout=60)
+    assert p.returncode == 2, p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and needle in p.stderr
+    assert p.stderr.startswith("error:")

@@ -117,6 +117,7 @@ def test_keys_share_the_identification_and_the_drive_where_a_lab_would():
     assert other.identify_key == a.identify_key and other.drive_key != a.drive_key
     assert _spec(structure=True).identify_key != a.identify_key
     assert _spec(iteration={**a.iteration, "seed": 7}).drive_key != a.drive_key
+    assert _spec(iteration={**a.iteration, "identify_s": 20.0}).identify_key != a.identify_key
     # the record's runs keep their keys (a store of earlier runs stays valid)
     plain = _spec(config="TVC", iteration={})
     assert plain.drive_key is None and plain.identify_key is None

@@ -68,12 +68,14 @@ class RunSpec:
         """Runs sharing this share one identification (the table setup, not the record)."""
         if not self.iteration:
             return None
-        return _digest({"v": KEY_VERSION, "structure": self.structure,
-                        "controller": self.controller, "estimator": self.estimator,
-                        "plant_seed": self.plant_seed, "r0_factor": self.r0_factor,
-                        "q0_factor": self.q0_factor, "config": self.config_digest,
-                        "twin": self.twin_options, "seed": self.iteration.get("seed"),
-                        "identify_s": self.iteration.get("identify_s")}, 20)
+        ident = {"v": KEY_VERSION, "structure": self.structure,
+                 "controller": self.controller, "estimator": self.estimator,
+                 "plant_seed": self.plant_seed, "r0_factor": self.r0_factor,
+                 "q0_factor": self.q0_factor, "config": self.config_digest,
+                 "twin": self.twin_options, "seed": self.iteration.get("seed")}
+        if "identify_s" in self.iteration:  # only then: identify's default keeps its keys
+            ident["identify_s"] = self.iteration["identify_s"]
+        return _digest(ident, 20)
 
     @property
     def drive_key(self) -> str | None:

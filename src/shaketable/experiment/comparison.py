@@ -154,8 +154,9 @@ def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
                          f"{store.results_dir}; rerun the same command to continue\n")
         raise SystemExit(130)
     if outcome.runs_skipped:
+        # (the store is copied from the previous report in --out, so not named by its path)
         notes.append(f"{outcome.runs_skipped} of {outcome.runs_total} runs were already in "
-                     f"{store.results_dir} and were reused")
+                     "the report folder's store and were reused")
     failed = [f for f in store.failures() if f["run_key"] in {r.key for r in runs}]
     if failed:
         notes.append(f"{len(failed)} runs failed and are missing from the tables (errors in "

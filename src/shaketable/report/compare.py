@@ -354,8 +354,8 @@ def iteration_table(iterations: list[dict[str, Any]], rows: list[dict[str, Any]]
     run, the time it took, and what the comparison's seeds then measured with it."""
     lines = ["| record | case | configuration | passes (seeds) | first pass: NRMSE a / PSa in "
              "±10 % | best pass: NRMSE a / PSa | comparison (mean of seeds): NRMSE a / PSa | "
-             "identify + iterate (s) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "identify (s, once for all records) | iterate (s) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for it in iterations:
         hist = it.get("history") or []
         if not hist:
@@ -371,7 +371,7 @@ def iteration_table(iterations: list[dict[str, Any]], rows: list[dict[str, Any]]
             f"{_fmt(best['psa_within_10pct'])} % (pass {best['pass']}) | "
             f"{_fmt(row.get('nrmse_acceleration_pct'))} % / "
             f"{_fmt(row.get('spectrum_within_10pct_pct'))} % | "
-            f"{_fmt(it.get('identify_wall_time_s', 0) + it.get('iterate_wall_time_s', 0))} |")
+            f"{_fmt(it.get('identify_wall_time_s'))} | {_fmt(it.get('iterate_wall_time_s'))} |")
     return "\n".join(lines)
 
 

@@ -179,3 +179,44 @@ def test_bad_iteration_settings_are_one_line_errors(tmp_path, extra, needle):
     assert p.returncode == 2, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and needle in p.stderr
     assert p.stderr.startswith("error:")
+
+
+def test_a_rerun_reuses_the_stored_drive_and_plays_it_identically(tmp_path):
+    # One iterated row, short, on one warm cluster: the second comparison finds the drive in
+    # the store and does not iterate again (the file is untouched); its runs, redone, give the
+    # same numbers (the drive and the runs are deterministic in their seeds).
+    import shutil
+
+    from distributed import LocalCluster
+
+    from shaketable.experiment.comparison import run_comparison
+    from shaketable.experiment.scenarios import load_scenario
+
+    scen = tmp_path / "s.toml"
+    text = SCENARIO.replace("duration_s = 8.0", "duration_s = 6.0").replace(
+        "identify_s = 20.0", "identify_s = 10.0")
+    start, end = text.index("[configs.TVC]"), text.index("[chattering]")
+    scen.write_text(text[:start] + '[configs."TVC + iterated drive"]\ncontroller = "tvc"\n'
+                    'estimator = "none"\ndrive = "iterated"\n' + text[end:])
+    sc = load_scenario(scen)
+    out = tmp_path / "cmp"
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        def compare() -> dict:
+            return run_comparison(sc, records_dir=None, seeds=None, duration_s=None,
+                                  n_procs=2, out_dir=out, progress=None, twin="ideal",
+                                  scheduler=cluster.scheduler_address)
+
+        first = compare()
+        drives = sorted((out / "drives").glob("*.h5"))
+        assert len(drives) == 2  # bare and structure
+        stamps = [p.stat().st_mtime_ns for p in drives]
+        shutil.rmtree(out / "results")  # the runs are redone, the drives are not
+        second = compare()
+    assert [p.stat().st_mtime_ns for p in sorted((out / "drives").glob("*.h5"))] == stamps
+    assert second["outcome"]["runs_run"] == first["outcome"]["runs_run"] > 0
+    rows = [{(r["config"], r["structure"]): r["rmse_acceleration_m_s2"] for r in res["rows"]}
+            for res in (first, second)]
+    assert rows[0] == rows[1]
+    assert [it["history"] for it in first["iterations"]] == [
+        it["history"] for it in second["iterations"]]

@@ -1,14 +1,13 @@
 """compare's lab rows (issue 12): TVC, TVC + iterated drive, FSMC+AUKF + iterated drive.
 
-The end-to-end test runs a small compare (one record, one seed, a few seconds, the ideal twin)
-and checks that the iterated rows really played an iterated drive: the stored drive differs from
+The end-to-end tests run small comparisons (one record, one seed, a few seconds, the ideal twin)
+and check that the iterated rows really played an iterated drive: the stored drive differs from
 the record, it was iterated on seeds apart from the evaluation's, and the row's acceleration
 error is below the iteration's first pass. The others are fast checks of the pieces.
 """
 
 from __future__ import annotations
 
-import json
 import pickle
 import subprocess
 import sys
@@ -63,14 +62,32 @@ def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=timeout)
 
 
-def test_small_compare_has_the_lab_rows_from_iterated_drives(tmp_path):
+@pytest.fixture(scope="module")
+def scheduler():
+    """One local cluster for the comparisons of this module: its workers load the compiled
+    kernels once (that, not the runs, is most of a small comparison's time)."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        yield cluster.scheduler_address
+
+
+def _compare(scenario_text: str, tmp_path: Path, scheduler: str, out: Path) -> dict:
+    """run_comparison as `compare --twin ideal` calls it, on the module's cluster."""
+    from shaketable.experiment.comparison import run_comparison
+    from shaketable.experiment.scenarios import load_scenario
+
     scen = tmp_path / "s.toml"
-    scen.write_text(SCENARIO)
+    scen.write_text(scenario_text)
+    return run_comparison(load_scenario(scen), records_dir=None, seeds=None, duration_s=None,
+                          n_procs=2, out_dir=out, progress=None, twin="ideal",
+                          scheduler=scheduler)
+
+
+def test_small_compare_has_the_lab_rows_from_iterated_drives(tmp_path, scheduler):
     out = tmp_path / "cmp"
-    p = _cli("compare", "--scenario", str(scen), "--twin", "ideal", "--jobs", "2",
-             "--out", str(out), "--json")
-    assert p.returncode == 0, p.stderr
-    data = json.loads(p.stdout)
+    data = _compare(SCENARIO, tmp_path, scheduler, out)
     rows = {(r["config"], r["structure"]): r for r in data["rows"]}
     for name in LAB_ROWS:
         for structure in (False, True):
@@ -98,6 +115,33 @@ def test_small_compare_has_the_lab_rows_from_iterated_drives(tmp_path):
     assert "TVC + iterated drive" in md and "first pass" in md
     # the cost table has no row of its own for an iterated drive (same control step)
     assert set(data["cost_us"]) == {"TVC"}
+
+
+def test_a_rerun_reuses_the_stored_drive_and_plays_it_identically(tmp_path, scheduler):
+    # One iterated row, short: the second comparison finds the drive in the store and does
+    # not iterate again (the file is untouched); its runs, redone, give the same numbers (the
+    # drive and the runs are deterministic in their seeds).
+    import shutil
+
+    text = SCENARIO.replace("duration_s = 8.0", "duration_s = 6.0").replace(
+        "identify_s = 20.0", "identify_s = 10.0")
+    start, end = text.index("[configs.TVC]"), text.index("[chattering]")
+    text = (text[:start] + '[configs."TVC + iterated drive"]\ncontroller = "tvc"\n'
+            'estimator = "none"\ndrive = "iterated"\n' + text[end:])
+    out = tmp_path / "cmp"
+    first = _compare(text, tmp_path, scheduler, out)
+    drives = sorted((out / "drives").glob("*.h5"))
+    assert len(drives) == 2  # bare and structure
+    stamps = [p.stat().st_mtime_ns for p in drives]
+    shutil.rmtree(out / "results")  # the runs are redone, the drives are not
+    second = _compare(text, tmp_path, scheduler, out)
+    assert [p.stat().st_mtime_ns for p in sorted((out / "drives").glob("*.h5"))] == stamps
+    assert second["outcome"]["runs_run"] == first["outcome"]["runs_run"] > 0
+    rows = [{(r["config"], r["structure"]): r["rmse_acceleration_m_s2"] for r in res["rows"]}
+            for res in (first, second)]
+    assert rows[0] == rows[1]
+    assert [it["history"] for it in first["iterations"]] == [
+        it["history"] for it in second["iterations"]]
 
 
 def _spec(**kw) -> RunSpec:
@@ -179,44 +223,3 @@ def test_bad_iteration_settings_are_one_line_errors(tmp_path, extra, needle):
     assert p.returncode == 2, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and needle in p.stderr
     assert p.stderr.startswith("error:")
-
-
-def test_a_rerun_reuses_the_stored_drive_and_plays_it_identically(tmp_path):
-    # One iterated row, short, on one warm cluster: the second comparison finds the drive in
-    # the store and does not iterate again (the file is untouched); its runs, redone, give the
-    # same numbers (the drive and the runs are deterministic in their seeds).
-    import shutil
-
-    from distributed import LocalCluster
-
-    from shaketable.experiment.comparison import run_comparison
-    from shaketable.experiment.scenarios import load_scenario
-
-    scen = tmp_path / "s.toml"
-    text = SCENARIO.replace("duration_s = 8.0", "duration_s = 6.0").replace(
-        "identify_s = 20.0", "identify_s = 10.0")
-    start, end = text.index("[configs.TVC]"), text.index("[chattering]")
-    scen.write_text(text[:start] + '[configs."TVC + iterated drive"]\ncontroller = "tvc"\n'
-                    'estimator = "none"\ndrive = "iterated"\n' + text[end:])
-    sc = load_scenario(scen)
-    out = tmp_path / "cmp"
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
-        def compare() -> dict:
-            return run_comparison(sc, records_dir=None, seeds=None, duration_s=None,
-                                  n_procs=2, out_dir=out, progress=None, twin="ideal",
-                                  scheduler=cluster.scheduler_address)
-
-        first = compare()
-        drives = sorted((out / "drives").glob("*.h5"))
-        assert len(drives) == 2  # bare and structure
-        stamps = [p.stat().st_mtime_ns for p in drives]
-        shutil.rmtree(out / "results")  # the runs are redone, the drives are not
-        second = compare()
-    assert [p.stat().st_mtime_ns for p in sorted((out / "drives").glob("*.h5"))] == stamps
-    assert second["outcome"]["runs_run"] == first["outcome"]["runs_run"] > 0
-    rows = [{(r["config"], r["structure"]): r["rmse_acceleration_m_s2"] for r in res["rows"]}
-            for res in (first, second)]
-    assert rows[0] == rows[1]
-    assert [it["history"] for it in first["iterations"]] == [
-        it["history"] for it in second["iterations"]]

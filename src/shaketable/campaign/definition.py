@@ -89,10 +89,11 @@ def parse_configs(text: str | list[str], where: str = "--configs") -> tuple[Conf
 
 
 def factorial() -> tuple[Configuration, ...]:
-    """Every controller with every estimator the runner knows."""
-    from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
+    """Every controller with every one of the paper's estimators (the anchors are named in
+    --configs when wanted: they are comparison points, not factors of the paper's design)."""
+    from shaketable.experiment.runner import CONTROLLERS, PAPER_ESTIMATORS
 
-    return tuple(Configuration(c, e) for c in CONTROLLERS for e in ESTIMATORS)
+    return tuple(Configuration(c, e) for c in CONTROLLERS for e in PAPER_ESTIMATORS)
 
 
 def suite_records(name: str) -> tuple[str, ...]:

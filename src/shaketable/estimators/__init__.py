@@ -1,4 +1,5 @@
-"""State estimation: EKF, UKF and their adaptive versions AEKF / AUKF (paper eqs. 28-63).
+"""State estimation: EKF, UKF and their adaptive versions AEKF / AUKF (paper eqs. 28-63), and
+the anchors: the paper's adaptive law as written, Sage-Husa and VB-AKF (estimators/anchors.py).
 
 The filters are Numba kernels on flat arrays (:func:`dispatch.estimate_step`, the runner's
 entry point); :func:`factory.make_estimator` builds the arrays and a Python ``step``.
@@ -18,7 +19,9 @@ from shaketable.estimators.factory import (
     AdaptiveParams,
     EstimatorKernel,
     RobustParams,
+    SageHusaParams,
     UKFParams,
+    VBParams,
     default_p0,
     default_q,
     default_r,
@@ -38,7 +41,9 @@ __all__ = [
     "EstimatorKernel",
     "EstimatorModelParams",
     "RobustParams",
+    "SageHusaParams",
     "UKFParams",
+    "VBParams",
     "default_p0",
     "default_q",
     "default_r",

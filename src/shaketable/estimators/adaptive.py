@@ -111,6 +111,9 @@ def adapt(
     computed with the R and Q in force before this call; Hsel their sensitivity rows (m x 5);
     gq a scratch vector (5,).
     """
+    if p[lo.P_ADAPT_LAW] > 0.5:
+        adapt_paper(p, aux, Q, R, m, idx, e, S, Hsel, gq)
+        return
     adapt_r = p[lo.P_ADAPT_R] > 0.5
     adapt_q = p[lo.P_ADAPT_Q] > 0.5
     max_log = p[lo.P_MAX_LOG_STEP]
@@ -142,3 +145,92 @@ def adapt(
                 Q[n] = _descent(
                     Q[n], gq[n], p[lo.P_ETA_Q], max_log, p[lo.P_Q_MIN + n], p[lo.P_Q_MAX + n]
                 )
+
+
+# ---- the paper's law as written (estimators "aekf-paper", "aukf-paper") ----------------------
+
+
+@njit(cache=True)
+def _sgn(v: float) -> float:
+    return 1.0 if v >= 0.0 else -1.0
+
+
+@njit(cache=True)
+def _clip(v: float, lo_: float, hi: float, aux: np.ndarray) -> float:
+    """The wide floor / ceiling (1e-4 .. 1e4 x r0, q0) the stabilised law uses too: the only
+    guard added to the paper's law. Without it |.| lets a variance reach 0 (a singular S) or
+    grow without bound; each hit is counted (aux A_PL_CLIPS) so that a run shows it."""
+    if not math.isfinite(v) or v > hi:
+        aux[lo.A_PL_CLIPS] += 1.0
+        return hi
+    if v < lo_:
+        aux[lo.A_PL_CLIPS] += 1.0
+        return lo_
+    return v
+
+
+@njit(cache=True)
+def adapt_paper(
+    p: np.ndarray,
+    aux: np.ndarray,
+    Q: np.ndarray,
+    R: np.ndarray,
+    m: int,
+    idx: np.ndarray,
+    e: np.ndarray,
+    S: np.ndarray,
+    Hsel: np.ndarray,
+    gq: np.ndarray,
+) -> None:
+    """Eqs. 41-63 as printed, with DESIGN.md section 5's corrections only.
+
+    Corrections kept: eta_Q in eq. 48 (the paper prints eta_R), d mu in eq. 49, eqs. 62-63
+    read as eqs. 60-61 with q and H dQ/dq_n H^T; the gradients reduce to
+    dJ/dr_m = (S - C)_mm (eqs. 54-56) and dJ/dq_n = (H^T (S - C) H)_nn (eqs. 57-59); the UKF's
+    H is the statistical linearisation. Per-channel windows as in the stabilised law
+    (channels are not sampled together, DESIGN.md section 5), so S - C is used on its
+    diagonal. What the stabilised law changes and this one does not: no 1/S^2 weighting
+    (raw gradients in each channel's units squared), lambda and mu persist from step to step
+    (eqs. 60-63 are recursions in lambda, mu), no bound on the step; only the wide floor and
+    ceiling (:func:`_clip`).
+    """
+    eta_r = p[lo.P_ETA_R]
+    eta_q = p[lo.P_ETA_Q]
+    for n in range(lo.N_X):
+        gq[n] = 0.0
+    any_q = False
+    for a in range(m):
+        c = idx[a]
+        full = window_push(p, aux, c, e[a] * e[a])
+        if not full:
+            continue
+        g = S[a, a] - aux[lo.A_C_HAT + c]  # dJ/dr_m, eqs. 54-56
+        if p[lo.P_ADAPT_R] > 0.5:
+            lam = aux[lo.A_PL_LAM_R + c]
+            mu = aux[lo.A_PL_MU_R + c]
+            r_prev = aux[lo.A_PL_R_PREV + c]
+            sg = _sgn(lam * r_prev + mu)  # eqs. 50-51
+            lam = lam - eta_r * r_prev * sg * g  # eq. 60
+            mu = mu - eta_r * sg * g  # eq. 61
+            r_new = _clip(abs(lam * R[c] + mu), p[lo.P_R_MIN + c], p[lo.P_R_MAX + c], aux)
+            aux[lo.A_PL_LAM_R + c] = lam  # eq. 45: r_{k+1} = |lambda_{k+1} r_k + mu_{k+1}|
+            aux[lo.A_PL_MU_R + c] = mu
+            aux[lo.A_PL_R_PREV + c] = R[c]
+            R[c] = r_new
+        for n in range(lo.N_X):
+            gq[n] += Hsel[a, n] * Hsel[a, n] * g  # (H^T (S - C) H)_nn, eqs. 57-59
+        any_q = True
+        aux[lo.A_ADAPT_STEPS] += 1.0
+    if any_q and p[lo.P_ADAPT_Q] > 0.5:
+        for n in range(lo.N_X):
+            lam = aux[lo.A_PL_LAM_Q + n]
+            mu = aux[lo.A_PL_MU_Q + n]
+            q_prev = aux[lo.A_PL_Q_PREV + n]
+            sg = _sgn(lam * q_prev + mu)  # eqs. 52-53
+            lam = lam - eta_q * q_prev * sg * gq[n]  # eq. 62
+            mu = mu - eta_q * sg * gq[n]  # eq. 63
+            q_new = _clip(abs(lam * Q[n] + mu), p[lo.P_Q_MIN + n], p[lo.P_Q_MAX + n], aux)
+            aux[lo.A_PL_LAM_Q + n] = lam  # eq. 44
+            aux[lo.A_PL_MU_Q + n] = mu
+            aux[lo.A_PL_Q_PREV + n] = Q[n]
+            Q[n] = q_new

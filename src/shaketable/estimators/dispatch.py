@@ -17,11 +17,15 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from shaketable.estimators.anchors import sage_husa_step, vb_akf_step
 from shaketable.estimators.common import write_feedback
 from shaketable.estimators.ekf import ekf_step
 from shaketable.estimators.ukf import ukf_step
 
 EST_NONE, EST_EKF, EST_UKF, EST_AEKF, EST_AUKF = 0, 1, 2, 3, 4
+# The anchors (docs/estimation.md): the paper's adaptive law as written (same kernels as
+# AEKF / AUKF, the law chosen by p[P_ADAPT_LAW]), Sage-Husa and VB-AKF (anchors.py).
+EST_AEKF_PAPER, EST_AUKF_PAPER, EST_SAGE_HUSA, EST_VB_AKF = 5, 6, 7, 8
 
 
 @njit(cache=True)
@@ -43,13 +47,17 @@ def estimate_step(
         return 0
     # The adaptive flag is a runtime value, not a literal: Numba would compile each filter once
     # per literal (twice the compile time for no speed).
-    adaptive = kind in (EST_AEKF, EST_AUKF)
-    if kind in (EST_EKF, EST_AEKF):
+    adaptive = kind in (EST_AEKF, EST_AUKF, EST_AEKF_PAPER, EST_AUKF_PAPER)
+    if kind in (EST_EKF, EST_AEKF, EST_AEKF_PAPER):
         n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, adaptive)
-    elif kind in (EST_UKF, EST_AUKF):
+    elif kind in (EST_UKF, EST_AUKF, EST_AUKF_PAPER):
         n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, adaptive)
+    elif kind == EST_SAGE_HUSA:
+        n = sage_husa_step(p, x, P, Q, R, aux, u, y, mask, age)
+    elif kind == EST_VB_AKF:
+        n = vb_akf_step(p, x, P, Q, R, aux, u, y, mask, age)
     else:
-        raise ValueError("estimate_step: unknown estimator kind (expected 0..4)")
+        raise ValueError("estimate_step: unknown estimator kind (expected 0..8)")
     write_feedback(p, x, fb)
     return n
 
@@ -57,10 +65,13 @@ def estimate_step(
 # Families: the filter code a run needs. The closed loop passes an empty marker array whose
 # dtype names the family, so Numba compiles (and caches) the loop once per family with only
 # that family's filter in it: a run with no estimator, or with the UKF, never compiles the EKF.
-FAMILY_DTYPES = {"none": np.int8, "ekf": np.int16, "ukf": np.int32}
-FAMILY_OF = {"none": "none", "ekf": "ekf", "aekf": "ekf", "ukf": "ukf", "aukf": "ukf"}
+FAMILY_DTYPES = {"none": np.int8, "ekf": np.int16, "ukf": np.int32, "anchor": np.int64}
+FAMILY_OF = {"none": "none", "ekf": "ekf", "aekf": "ekf", "ukf": "ukf", "aukf": "ukf",
+             "aekf-paper": "ekf", "aukf-paper": "ukf", "sage-husa": "anchor",
+             "vb-akf": "anchor"}
 _KIND_FAMILY = {EST_NONE: "none", EST_EKF: "ekf", EST_AEKF: "ekf", EST_UKF: "ukf",
-                EST_AUKF: "ukf"}
+                EST_AUKF: "ukf", EST_AEKF_PAPER: "ekf", EST_AUKF_PAPER: "ukf",
+                EST_SAGE_HUSA: "anchor", EST_VB_AKF: "anchor"}
 
 
 def family_marker(kind: int) -> np.ndarray:
@@ -78,12 +89,22 @@ def _estimate_family_step(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb)
     dtype = marker.dtype
     if dtype == types.int16:
         def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
-            n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, kind == EST_AEKF)
+            n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age,
+                         kind == EST_AEKF or kind == EST_AEKF_PAPER)
             write_feedback(p, x, fb)
             return n
     elif dtype == types.int32:
         def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
-            n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, kind == EST_AUKF)
+            n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age,
+                         kind == EST_AUKF or kind == EST_AUKF_PAPER)
+            write_feedback(p, x, fb)
+            return n
+    elif dtype == types.int64:
+        def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
+            if kind == EST_SAGE_HUSA:
+                n = sage_husa_step(p, x, P, Q, R, aux, u, y, mask, age)
+            else:
+                n = vb_akf_step(p, x, P, Q, R, aux, u, y, mask, age)
             write_feedback(p, x, fb)
             return n
     else:

@@ -18,10 +18,14 @@ from shaketable.errors import ConfigError
 from shaketable.estimators import layout as lo
 from shaketable.estimators.dispatch import (
     EST_AEKF,
+    EST_AEKF_PAPER,
     EST_AUKF,
+    EST_AUKF_PAPER,
     EST_EKF,
     EST_NONE,
+    EST_SAGE_HUSA,
     EST_UKF,
+    EST_VB_AKF,
     estimate_step,
 )
 from shaketable.estimators.fault_detection import FaultDetectionParams, reset_detector
@@ -34,7 +38,9 @@ __all__ = [
     "AdaptiveParams",
     "EstimatorKernel",
     "RobustParams",
+    "SageHusaParams",
     "UKFParams",
+    "VBParams",
     "default_p0",
     "default_q",
     "default_r",
@@ -48,7 +54,13 @@ ESTIMATOR_KINDS = {
     "ukf": EST_UKF,
     "aekf": EST_AEKF,
     "aukf": EST_AUKF,
+    # the anchors (docs/estimation.md, "Anchors")
+    "aekf-paper": EST_AEKF_PAPER,
+    "aukf-paper": EST_AUKF_PAPER,
+    "sage-husa": EST_SAGE_HUSA,
+    "vb-akf": EST_VB_AKF,
 }
+PAPER_LAW = ("aekf-paper", "aukf-paper")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,6 +126,47 @@ class AdaptiveParams:
             raise ConfigError(
                 "adaptive ceilings are relative to r0/q0: expected >= 1; fix them"
             )
+
+
+@dataclasses.dataclass(frozen=True)
+class SageHusaParams:
+    """Sage-Husa adaptation (anchors.py): forgetting factor b in (0, 1); the weight of the
+    newest sample tends to 1 - b (b = 0.98: a memory of about 50 samples of each channel, 50 ms
+    of the 1 kHz channels, 1.7 s of the camera). Q is not estimated by default: with R
+    and Q both free the innovations cannot tell them apart (docs/estimation.md,
+    "Identifiability") and the Q recursion is the one known to diverge."""
+
+    forgetting: float = 0.98
+    adapt_r: bool = True
+    adapt_q: bool = False
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.forgetting, (int, float)) and 0.0 < self.forgetting < 1.0):
+            raise ConfigError(f"sage_husa.forgetting = {self.forgetting!r}: expected a number "
+                              "in (0, 1), e.g. 0.98")
+
+
+@dataclasses.dataclass(frozen=True)
+class VBParams:
+    """VB-AKF (Huang et al., IEEE TAC 2018; anchors.py): N fixed-point iterations, tau the
+    confidence in the nominal predicted covariance, rho the forgetting of R's inverse-Wishart
+    parameters, u0 R's initial degrees of freedom (m + 2 = 3: E[R] = R0, the paper's
+    choice). The paper's values: N = 10, tau = 3, rho = 1 - exp(-4)."""
+
+    iterations: int = 10
+    tau: float = 3.0
+    rho: float = 1.0 - math.exp(-4.0)
+    u0: float = 3.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) \
+                or self.iterations < 1:
+            raise ConfigError(f"vb.iterations = {self.iterations!r}: expected an integer >= 1")
+        require_positive("vb.tau", self.tau)
+        if not (isinstance(self.rho, (int, float)) and 0.0 < self.rho <= 1.0):
+            raise ConfigError(f"vb.rho = {self.rho!r}: expected a number in (0, 1]")
+        if not (isinstance(self.u0, (int, float)) and self.u0 > 2.0):
+            raise ConfigError(f"vb.u0 = {self.u0!r}: expected a number > 2 (m + 1, m = 1)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -260,6 +313,8 @@ class EstimatorKernel:
             "gate_rejects": int(a[lo.A_GATE_REJECTS]),
             "stale_skips": int(a[lo.A_STALE_SKIPS]),
             "adapt_steps": int(a[lo.A_ADAPT_STEPS]),
+            "paper_law_clips": int(a[lo.A_PL_CLIPS]),
+            "sage_husa_fallbacks": int(a[lo.A_SH_FALLBACK]),
             "innovation": a[lo.A_LAST_E : lo.A_LAST_E + 3].copy(),
             "innovation_var": a[lo.A_LAST_S : lo.A_LAST_S + 3].copy(),
             "used": a[lo.A_LAST_USED : lo.A_LAST_USED + 3].copy(),
@@ -293,8 +348,12 @@ def make_estimator(
     robust: RobustParams | None = None,
     detection: FaultDetectionParams | None = None,
     camera_fps: float = 30.0,
+    sage_husa: SageHusaParams | None = None,
+    vb: VBParams | None = None,
 ) -> EstimatorKernel:
-    """Build an estimator: ``name`` in {'none', 'ekf', 'ukf', 'aekf', 'aukf'}.
+    """Build an estimator: ``name`` in {'none', 'ekf', 'ukf', 'aekf', 'aukf'} or one of the
+    anchors {'aekf-paper', 'aukf-paper' (the paper's adaptive law as written), 'sage-husa',
+    'vb-akf'} (docs/estimation.md, "Anchors").
 
     q0 (5,): per-step process noise variances of [id, iq, w, theta, T_load]; r0 (3,):
     measurement noise variances [encoder m^2, camera m^2, accel (m/s^2)^2]; both are the
@@ -348,8 +407,26 @@ def make_estimator(
     rate = 1.0 / model.dt_s
     (detection or FaultDetectionParams()).fill(p, (rate, camera_fps, rate),
                                                np.diag(default_p0(model)))
+    # the anchors
+    sh = sage_husa or SageHusaParams()
+    vbp = vb or VBParams()
+    p[lo.P_ADAPT_LAW] = 1.0 if name in PAPER_LAW else 0.0
+    p[lo.P_SH_B] = sh.forgetting
+    p[lo.P_SH_ADAPT_R] = 1.0 if sh.adapt_r else 0.0
+    p[lo.P_SH_ADAPT_Q] = 1.0 if sh.adapt_q else 0.0
+    p[lo.P_VB_N] = float(vbp.iterations)
+    p[lo.P_VB_TAU] = vbp.tau
+    p[lo.P_VB_RHO] = vbp.rho
     aux = np.zeros(lo.N_AUX)
     reset_detector(aux)
+    # paper's law: lambda = 1, mu = 0 (r_k = r_{k-1} until the first step), r_{k-1} = r0
+    aux[lo.A_PL_LAM_R : lo.A_PL_LAM_R + 3] = 1.0
+    aux[lo.A_PL_R_PREV : lo.A_PL_R_PREV + 3] = r
+    aux[lo.A_PL_LAM_Q : lo.A_PL_LAM_Q + 5] = 1.0
+    aux[lo.A_PL_Q_PREV : lo.A_PL_Q_PREV + 5] = q
+    # VB: IW(R; u0, U0) with E[R] = U0 / (u0 - 2) = r0
+    aux[lo.A_VB_U : lo.A_VB_U + 3] = vbp.u0
+    aux[lo.A_VB_UU : lo.A_VB_UU + 3] = (vbp.u0 - 2.0) * r
     return EstimatorKernel(name, ESTIMATOR_KINDS[name], model, p, x, P, q.copy(), r.copy(), aux)
 
 

@@ -55,7 +55,15 @@ P_FD_RECOVER_N = 53  # 3 entries: consistent samples in a row before a channel i
 P_FD_BASE_ALPHA = 56  # 3 entries: per-sample weight of the baseline's exponential average
 P_FD_RATIO = 59  # the window's mean e^2 must exceed this times the baseline
 P_FD_INFLATE = 60  # 5 entries: variances added to P's diagonal when a channel is isolated
-N_P = 65
+# ---- p: the anchors (docs/estimation.md, "Anchors"; estimators/anchors.py) ---------------------
+P_ADAPT_LAW = 65  # 0.0: the stabilised law (adaptive.adapt); 1.0: the paper's law as written
+P_SH_B = 66  # Sage-Husa forgetting factor b (0 < b < 1)
+P_SH_ADAPT_R = 67  # 1.0: Sage-Husa estimates R
+P_SH_ADAPT_Q = 68  # 1.0: Sage-Husa estimates Q
+P_VB_N = 69  # VB-AKF: fixed-point iterations per step (Huang et al. 2018, N)
+P_VB_TAU = 70  # VB-AKF: tau, confidence of the nominal predicted covariance
+P_VB_RHO = 71  # VB-AKF: rho, forgetting of R's inverse-Wishart parameters
+N_P = 72
 
 # ---- aux: counters and diagnostics -------------------------------------------------------------
 A_STEP = 0  # number of steps run
@@ -100,4 +108,19 @@ A_FD_RATIO = A_FD + 37  # 3 entries: the window's mean e^2 over the baseline, la
 FD_WMAX = 128  # longest detection window
 A_FD_WIN = A_FD + 40  # N_Y rows of FD_WMAX normalised innovations e^2 / S
 A_FD_E2WIN = A_FD_WIN + N_Y * FD_WMAX  # N_Y rows of FD_WMAX innovations squared
-N_AUX = A_FD_E2WIN + N_Y * FD_WMAX
+# ---- aux: the paper's law as written (eqs. 44-45, 60-63): persistent lambda, mu and r_{k-1}
+A_PL_LAM_R = A_FD_E2WIN + N_Y * FD_WMAX  # 3 entries: lambda_r
+A_PL_MU_R = A_PL_LAM_R + 3  # 3 entries: mu_r
+A_PL_R_PREV = A_PL_MU_R + 3  # 3 entries: r_{k-1}
+A_PL_LAM_Q = A_PL_R_PREV + 3  # 5 entries: lambda_q
+A_PL_MU_Q = A_PL_LAM_Q + 5  # 5 entries: mu_q
+A_PL_Q_PREV = A_PL_MU_Q + 5  # 5 entries: q_{k-2}
+A_PL_CLIPS = A_PL_Q_PREV + 5  # adaptation steps that hit a floor or a ceiling
+# ---- aux: Sage-Husa (samples seen per channel, steps seen for Q) and VB-AKF (per channel
+# inverse-Wishart dof u and scale U of R, Huang et al. 2018)
+A_SH_K = A_PL_CLIPS + 1  # 3 entries
+A_SH_KQ = A_SH_K + 3
+A_SH_FALLBACK = A_SH_KQ + 1  # innovation-based estimates not positive: the residual form used
+A_VB_U = A_SH_FALLBACK + 1  # 3 entries: u_{k-1|k-1}
+A_VB_UU = A_VB_U + 3  # 3 entries: U_{k-1|k-1}
+N_AUX = A_VB_UU + 3

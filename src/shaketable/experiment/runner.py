@@ -50,7 +50,10 @@ from shaketable.sensors.faults import FaultSpec, fault_arrays
 
 CONTROL_DT_S = 1e-3
 CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc", "tvc")
-ESTIMATORS = ("none", "ekf", "ukf", "aekf", "aukf")
+# The paper's five (the factorial of campaigns) and the anchors (docs/estimation.md, "Anchors").
+PAPER_ESTIMATORS = ("none", "ekf", "ukf", "aekf", "aukf")
+ANCHOR_ESTIMATORS = ("aekf-paper", "aukf-paper", "sage-husa", "vb-akf")
+ESTIMATORS = PAPER_ESTIMATORS + ANCHOR_ESTIMATORS
 CAMERAS = ("model", "rendered")
 TWINS = ("realistic", "ideal")
 

@@ -90,13 +90,13 @@ def _estimate_family_step(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb)
     if dtype == types.int16:
         def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
             n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age,
-                         kind == EST_AEKF or kind == EST_AEKF_PAPER)
+                         kind in (EST_AEKF, EST_AEKF_PAPER))
             write_feedback(p, x, fb)
             return n
     elif dtype == types.int32:
         def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
             n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age,
-                         kind == EST_AUKF or kind == EST_AUKF_PAPER)
+                         kind in (EST_AUKF, EST_AUKF_PAPER))
             write_feedback(p, x, fb)
             return n
     elif dtype == types.int64:

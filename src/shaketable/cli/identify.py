@@ -12,10 +12,12 @@ from pathlib import Path
 
 import typer
 
+from shaketable.cli._estimator_help import ESTIMATOR_HELP
+
 
 def identify(
     controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign, fsmc, tvc."),
-    estimator: str = typer.Option("none", "--estimator", help="none, ekf, ukf, aekf or aukf."),
+    estimator: str = typer.Option("none", "--estimator", help=ESTIMATOR_HELP),
     structure: bool = typer.Option(False, "--structure", help="Mount the 11.9 kg structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of the excitation and the sensor noise."),
     signal: str = typer.Option("white", "--signal", help="white, pink or chirp."),

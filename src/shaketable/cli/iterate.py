@@ -9,6 +9,8 @@ from pathlib import Path
 
 import typer
 
+from shaketable.cli._estimator_help import ESTIMATOR_HELP
+
 
 def _slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", Path(text).stem.lower()).strip("-") or "motion"
@@ -17,7 +19,7 @@ def _slug(text: str) -> str:
 def iterate(
     motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
     controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign, fsmc, tvc."),
-    estimator: str = typer.Option("none", "--estimator", help="none, ekf, ukf, aekf or aukf."),
+    estimator: str = typer.Option("none", "--estimator", help=ESTIMATOR_HELP),
     structure: bool = typer.Option(False, "--structure", help="Mount the 11.9 kg structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of the first pass (pass k: seed + k)."),
     duration: float | None = typer.Option(None, "--duration", help="Crop the record to SECONDS."),

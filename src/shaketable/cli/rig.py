@@ -16,6 +16,7 @@ from pathlib import Path
 
 import typer
 
+from shaketable.cli._estimator_help import ESTIMATOR_HELP
 from shaketable.errors import ConfigError
 
 app = typer.Typer(help="Run the controller in real time against a rig (virtual or real).",
@@ -110,7 +111,7 @@ def run(
     rig: str = typer.Option(..., "--rig", help="udp://HOST:PORT of the rig."),
     motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
     controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign or fsmc."),
-    estimator: str = typer.Option("none", "--estimator", help="none, ekf, ukf, aekf or aukf."),
+    estimator: str = typer.Option("none", "--estimator", help=ESTIMATOR_HELP),
     structure: bool = typer.Option(False, "--structure",
                                    help="The test structure is mounted (scaling)."),
     seed: int = typer.Option(0, "--seed", help="Recorded with the run (the rig draws noise)."),

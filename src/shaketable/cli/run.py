@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
+from shaketable.cli._estimator_help import ESTIMATOR_HELP
 from shaketable.errors import ConfigError, RunInterruptedError
 
 if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
@@ -90,7 +91,7 @@ def run(
     motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
     controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign or fsmc."),
     estimator: str = typer.Option("none", "--estimator",
-                                  help="none, ekf, ukf, aekf or aukf."),
+                                  help=ESTIMATOR_HELP),
     structure: bool = typer.Option(False, "--structure",
                                    help="Mount the 11.9 kg flexible test structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same run)."),

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.estimators.dispatch import EST_NONE
-from shaketable.estimators.layout import A_FD_FAILED
+from shaketable.estimators.layout import A_FD_FAILED, A_LAST_E, A_LAST_S, P_L_M_PER_RAD
 from shaketable.experiment.controller_step import (
     CP_DT,
     CS_REPAIRS,
@@ -59,21 +59,60 @@ SIGNALS: tuple[str, ...] = (
     "x_hat_m", "v_hat_m_s", "a_hat_m_s2", "tload_hat_n_m",
     "r_enc", "r_cam", "r_acc", "q_id", "q_iq", "q_w", "q_theta", "q_tload",
     "covariance_repairs", "isolated_encoder", "isolated_camera", "isolated_accel",
+    "nees", "nis_enc", "nis_cam", "nis_acc",
 )
 S = {name: i for i, name in enumerate(SIGNALS)}
 N_SIGNALS = len(SIGNALS)
 (L_T, L_XREF, L_VREF, L_AREF, L_X, L_V, L_A, L_SU, L_SA, L_ID, L_IQ, L_IQREF, L_VD, L_VQ, L_TCMD,
  L_ENC, L_SHAFT, L_ACC, L_CAM, L_CAMAGE, L_XH, L_VH, L_AH, L_TLH, L_R0, L_R1, L_R2, L_Q0, L_Q1,
- L_Q2, L_Q3, L_Q4, L_REP, L_ISO0, L_ISO1, L_ISO2) = range(N_SIGNALS)
+ L_Q2, L_Q3, L_Q4, L_REP, L_ISO0, L_ISO1, L_ISO2, L_NEES, L_NIS0, L_NIS1, L_NIS2
+ ) = range(N_SIGNALS)
+NEES_DOF = 4  # the states the twin knows: id, iq, table velocity l w, table position l theta
 
 STATUS_OK, STATUS_LIMIT_SWITCH, STATUS_NONFINITE = 0, 1, 2
+
+
+@njit(cache=True)
+def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: float) -> float:
+    """NEES e^T P^-1 e of the four states the twin knows, [id, iq, l w, l theta] (the load
+    torque has no counterpart in the twin: it lumps friction, the specimen and model error).
+
+    e is the estimate minus the truth at t_k; P the filter's covariance of those states,
+    T P T^T with T = diag(1, 1, l, l) on [id, iq, w, theta]. NaN when P is not positive
+    definite (never seen; then no figure is better than a wrong one)."""
+    e = np.empty(4)
+    e[0] = ex[0] - truth[T_ID]
+    e[1] = ex[1] - truth[T_IQ]
+    e[2] = l_m * ex[2] - truth[T_V]
+    e[3] = l_m * ex[3] - truth[T_X]
+    sc = np.array([1.0, 1.0, l_m, l_m])
+    L = np.zeros((4, 4))
+    for i in range(4):  # Cholesky of T P T^T, lower
+        for j in range(i + 1):
+            s = sc[i] * sc[j] * eP[i, j]
+            for t in range(j):
+                s -= L[i, t] * L[j, t]
+            if i == j:
+                if not s > 0.0:
+                    return np.nan
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    nees = 0.0
+    for i in range(4):  # |L^-1 e|^2
+        s = e[i]
+        for t in range(i):
+            s -= L[i, t] * e[t]
+        e[i] = s / L[i, i]
+        nees += e[i] * e[i]
+    return nees
 
 
 @njit(cache=True)
 def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarray,
              truth: np.ndarray, y: np.ndarray, mask: np.ndarray, cs: np.ndarray,
              fb: np.ndarray, eR: np.ndarray, eQ: np.ndarray, eaux: np.ndarray, est_kind: int,
-             torque: float) -> None:
+             torque: float, ex: np.ndarray, eP: np.ndarray, l_m: float) -> None:
     """Column j of the log: the step's inputs and outputs and the truth at its instant (the
     batch loop here; the real-time loop, rig/rtloop.py, with the virtual rig's truth). The
     current reference of the period (L_IQREF) is known only after the rig step."""
@@ -108,6 +147,13 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     log[L_REP, j] = cs[CS_REPAIRS]
     for i in range(3):
         log[L_ISO0 + i, j] = eaux[A_FD_FAILED + i] if est_kind != EST_NONE else 0.0
+    # consistency: NEES against the truth, NIS e^2 / S of each channel that had a sample
+    if est_kind != EST_NONE:
+        log[L_NEES, j] = nees_known_states(truth, ex, eP, l_m)
+        for i in range(3):
+            e = eaux[A_LAST_E + i]
+            s = eaux[A_LAST_S + i]
+            log[L_NIS0 + i, j] = e * e / s if math.isfinite(e) and s > 0.0 else np.nan
 
 
 @njit(cache=True)
@@ -152,7 +198,8 @@ def advance(
         # Log the step's inputs and the state at t_k before the plant moves on.
         twin_truth(plant_p, xp, rs, sp, dx, truth)
         log_step(log, k, k * cp[CP_DT], refk, smp, truth, y, mask, cs, fb, eR, eQ, eaux,
-                 est_kind, torque)
+                 est_kind, torque, ex, eP, est_p[P_L_M_PER_RAD] if est_kind != EST_NONE
+                 else 0.0)
         if not math.isfinite(torque):
             log[L_IQREF, k] = np.nan
             return k + 1, STATUS_NONFINITE

@@ -6,7 +6,9 @@ from typing import Any
 
 import numpy as np
 
+from shaketable.experiment.loop import NEES_DOF
 from shaketable.experiment.result import RunResult
+from shaketable.metrics.consistency import run_consistency
 from shaketable.metrics.tracking import nrmse_pct, peak_error, rmse
 
 
@@ -47,6 +49,9 @@ def estimation_metrics(result: RunResult) -> dict[str, Any]:
         out["adapted_Q"] = [float(sig[k][-1]) for k in ("q_id", "q_iq", "q_w", "q_theta",
                                                         "q_tload")]
         out["covariance_repairs"] = int(sig["covariance_repairs"][-1])
+        # NEES of the states the twin knows (id, iq, l w, l theta) and NIS per channel, with
+        # their chi-square 95 % bands (metrics/consistency.py; docs/estimation.md)
+        out.update(run_consistency(sig, NEES_DOF))
     return out
 
 

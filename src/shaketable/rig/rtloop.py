@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from shaketable.estimators.dispatch import family_marker
+from shaketable.estimators.dispatch import EST_NONE, family_marker
+from shaketable.estimators.layout import P_L_M_PER_RAD
 from shaketable.experiment.config import TwinConfig
 from shaketable.experiment.controller_step import (
     N_CS,
@@ -196,6 +197,11 @@ def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
         client.close()
 
 
+def _l_m(kind: int, est_p: np.ndarray) -> float:
+    """The filter's screw lead / 2 pi (for the NEES of the log; 0 without an estimator)."""
+    return float(est_p[P_L_M_PER_RAD]) if kind != EST_NONE else 0.0
+
+
 def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) -> None:
     """One call of each kernel of the loop on scratch state, so none compiles at a deadline."""
     ctrl = build_controller(controller, cfg)
@@ -215,7 +221,8 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
     decode_sample(np.zeros(7, np.uint32), np.zeros(3, np.int32), np.zeros(6), np.zeros(7),
                   False, np.ones(6), smp0, truth)
     log_step(np.zeros((N_SIGNALS, 1)), 0, 0.0, refk, smp0, truth, y, mask, np.zeros(N_CS), fb,
-             arrays[4], arrays[3], arrays[5], est.kind, 0.0)
+             arrays[4], arrays[3], arrays[5], est.kind, 0.0, arrays[1], arrays[2],
+             _l_m(est.kind, arrays[0]))
 
 
 def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinConfig,
@@ -494,6 +501,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
     """Arm, play ``plan``, stop (normally or by a trip), disarm."""
     m = plan.shape[1]
     kind, ekind = ctrl.kind, est.kind
+    l_m = _l_m(ekind, est_p)
     k_in_row = sp.missed_deadlines_in_row
     timeout_cycles = max(1, round(sp.rig_timeout_s / CONTROL_DT_S))
     settle_cycles = max(1, round(sp.settle_s / CONTROL_DT_S))
@@ -644,7 +652,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
         comp[cycle] = sent_ns - t_in
         # -- log --------------------------------------------------------------------------
         log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, y, mask, cs, fb, eR, eQ,
-                 eaux, ekind, torque)
+                 eaux, ekind, torque, ex, eP, l_m)
         if col > 0:
             logarr[L_IQREF, col - 1] = smp[SMP_IQ_CMD]
         ph_log[col] = ph

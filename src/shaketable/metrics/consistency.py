@@ -1,0 +1,71 @@
+"""Filter consistency: NEES and NIS against chi-square bounds (Bar-Shalom, Li, Kirubarajan,
+"Estimation with Applications to Tracking and Navigation", 2001, section 5.4).
+
+A consistent filter's NEES e^T P^-1 e (e the estimation error, known on the twin) is
+chi-square with n degrees of freedom (n states), and its NIS nu^2 / S (nu the innovation) is
+chi-square with 1 degree of freedom per channel. Two figures each:
+
+- the **mean** over N samples, whose two-sided 95 % band is chi2.ppf([0.025, 0.975], N dof) / N.
+  The band assumes independent samples; consecutive 1 kHz samples are not, so the mean is taken
+  over samples ``stride`` apart (100 ms: nearly independent for the filter's time constants;
+  each camera frame for the camera);
+- the **share of samples inside the per-sample 95 % band** chi2.ppf([0.025, 0.975], dof), which
+  a consistent filter keeps near 95 %.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.stats import chi2
+
+
+def chi2_mean_band(dof: int, samples: int, level: float = 0.95) -> tuple[float, float]:
+    """The two-sided ``level`` band of the mean of ``samples`` independent chi2(dof) values."""
+    if samples < 1:
+        return float("nan"), float("nan")
+    a = (1.0 - level) / 2.0
+    lo, hi = chi2.ppf([a, 1.0 - a], dof * samples) / samples
+    return float(lo), float(hi)
+
+
+def consistency_stats(values: np.ndarray, dof: int, stride: int = 1, skip: int = 0,
+                      level: float = 0.95) -> dict[str, float]:
+    """Mean of the finite ``values`` (every ``stride``-th after ``skip``), its chi-square band,
+    and the share of all finite values (after ``skip``) inside the per-sample band."""
+    v = np.asarray(values, dtype=float)[skip:]
+    v = v[np.isfinite(v)]
+    thin = v[::max(1, stride)]
+    n = int(thin.size)
+    lo, hi = chi2_mean_band(dof, n, level)
+    a = (1.0 - level) / 2.0
+    plo, phi = chi2.ppf([a, 1.0 - a], dof)
+    inside = float(np.mean((v >= plo) & (v <= phi)) * 100.0) if v.size else float("nan")
+    return {"mean": float(np.mean(thin)) if n else float("nan"), "samples": n,
+            "mean_lo95": lo, "mean_hi95": hi, "inside_band_pct": inside}
+
+
+NEES_STRIDE = 100  # 100 ms at 1 kHz
+NIS_STRIDE = (100, 1, 100)  # encoder, camera (every frame), accelerometer
+
+
+def run_consistency(signals: dict[str, np.ndarray], nees_dof: int, skip: int = 1000
+                    ) -> dict[str, Any]:
+    """NEES and NIS figures of a run's log (signals "nees", "nis_enc", "nis_cam", "nis_acc");
+    the first ``skip`` steps (1 s, the filters' start from P0) are left out."""
+    out: dict[str, Any] = {}
+    if "nees" not in signals:
+        return out
+    ne = consistency_stats(signals["nees"], nees_dof, NEES_STRIDE, skip)
+    out.update({"nees_dof": nees_dof, "nees_mean": ne["mean"], "nees_samples": ne["samples"],
+                "nees_mean_lo95": ne["mean_lo95"], "nees_mean_hi95": ne["mean_hi95"],
+                "nees_inside_band_pct": ne["inside_band_pct"]})
+    stats = []
+    for name, stride in zip(("nis_enc", "nis_cam", "nis_acc"), NIS_STRIDE, strict=True):
+        v = signals[name]
+        # the camera's samples are sparse: skip by time, then every frame
+        stats.append(consistency_stats(v[skip:], 1, stride if name != "nis_cam" else 1))
+    for key in ("mean", "samples", "mean_lo95", "mean_hi95", "inside_band_pct"):
+        out[f"nis_{key}"] = [s[key] for s in stats]
+    return out

@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
+from shaketable.experiment.runner import CONTROLLERS, PAPER_ESTIMATORS
 
 
 def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -76,8 +76,8 @@ def test_factorial_expands_every_controller_with_every_estimator():
     defn = build({"records": ["kobe"], "factorial": True, "seeds": 2, "duration_s": 2.0})
     runs = expand(defn)
     assert {(r.controller, r.estimator) for r in runs} == {
-        (c, e) for c in CONTROLLERS for e in ESTIMATORS}
-    assert len(runs) == len(CONTROLLERS) * len(ESTIMATORS) * 2
+        (c, e) for c in CONTROLLERS for e in PAPER_ESTIMATORS}
+    assert len(runs) == len(CONTROLLERS) * len(PAPER_ESTIMATORS) * 2
     assert len({r.key for r in runs}) == len(runs)
 
 

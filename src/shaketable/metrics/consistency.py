@@ -6,9 +6,10 @@ chi-square with n degrees of freedom (n states), and its NIS nu^2 / S (nu the in
 chi-square with 1 degree of freedom per channel. Two figures each:
 
 - the **mean** over N samples, whose two-sided 95 % band is chi2.ppf([0.025, 0.975], N dof) / N.
-  The band assumes independent samples; consecutive 1 kHz samples are not, so the mean is taken
-  over samples ``stride`` apart (100 ms: nearly independent for the filter's time constants;
-  each camera frame for the camera);
+  The band assumes independent samples. Estimation errors at 1 kHz are strongly correlated, so
+  the NEES mean is taken over samples ``NEES_STRIDE`` = 100 ms apart; a consistent filter's
+  innovations are white, so the NIS mean takes every sample (on a real table they are not white,
+  and a NIS outside its band says so);
 - the **share of samples inside the per-sample 95 % band** chi2.ppf([0.025, 0.975], dof), which
   a consistent filter keeps near 95 %.
 """
@@ -47,7 +48,7 @@ def consistency_stats(values: np.ndarray, dof: int, stride: int = 1, skip: int =
 
 
 NEES_STRIDE = 100  # 100 ms at 1 kHz
-NIS_STRIDE = (100, 1, 100)  # encoder, camera (every frame), accelerometer
+NIS_STRIDE = 1  # every sample: the innovations of a consistent filter are white
 
 
 def run_consistency(signals: dict[str, np.ndarray], nees_dof: int, skip: int = 1000
@@ -62,10 +63,8 @@ def run_consistency(signals: dict[str, np.ndarray], nees_dof: int, skip: int = 1
                 "nees_mean_lo95": ne["mean_lo95"], "nees_mean_hi95": ne["mean_hi95"],
                 "nees_inside_band_pct": ne["inside_band_pct"]})
     stats = []
-    for name, stride in zip(("nis_enc", "nis_cam", "nis_acc"), NIS_STRIDE, strict=True):
-        v = signals[name]
-        # the camera's samples are sparse: skip by time, then every frame
-        stats.append(consistency_stats(v[skip:], 1, stride if name != "nis_cam" else 1))
+    for name in ("nis_enc", "nis_cam", "nis_acc"):
+        stats.append(consistency_stats(signals[name], 1, NIS_STRIDE, skip))
     for key in ("mean", "samples", "mean_lo95", "mean_hi95", "inside_band_pct"):
         out[f"nis_{key}"] = [s[key] for s in stats]
     return out

@@ -89,7 +89,9 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
             data = read_toml(p)
     else:
         data = read_toml(path)
-    _expect_keys("scenario", data, {"run", "records", "configs", "chattering", "filters"})
+    # [q_tuning] documents tools/tune_q.py's result (the command, its records, the value)
+    _expect_keys("scenario", data, {"run", "records", "configs", "chattering", "filters",
+                                    "q_tuning"})
     run = _expect_keys("run", data.get("run", {}), {"duration_s", "seeds", "rate_hz"})
     recs = []
     for key, spec in data.get("records", {}).items():

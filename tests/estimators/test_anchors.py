@@ -213,8 +213,9 @@ def test_nees_of_the_log_is_the_full_formula():
     T = np.diag([1.0, 1.0, L_M, L_M])
     e = T @ x[:4] - truth[[T_ID, T_IQ, T_V, T_X]]
     want = e @ np.linalg.solve(T @ P[:4, :4] @ T, e)
-    assert nees_known_states(truth, x, P, L_M) == pytest.approx(want, rel=1e-9)
-    assert math.isnan(nees_known_states(truth, x, -P, L_M))
+    w = np.zeros((6, 4))
+    assert nees_known_states(truth, x, P, L_M, w) == pytest.approx(want, rel=1e-9)
+    assert math.isnan(nees_known_states(truth, x, -P, L_M, w))
 
 
 def test_chi_square_band_of_the_mean():
@@ -244,10 +245,11 @@ def _consistency_signals(est, sc):
     run = run_filter(est, sc)
     truth = np.zeros(N_TRUTH)
     nees = np.empty(len(sc.U))
+    w = np.zeros((6, 4))
     for k in range(len(sc.U)):
         truth[T_ID], truth[T_IQ] = sc.X[k, 0], sc.X[k, 1]
         truth[T_V], truth[T_X] = L_M * sc.X[k, 2], L_M * sc.X[k, 3]
-        nees[k] = nees_known_states(truth, run.X[k], run.P[k], L_M)
+        nees[k] = nees_known_states(truth, run.X[k], run.P[k], L_M, w)
     nis = np.where(run.USED > 0.5, run.E**2 / run.S, np.nan)
     return {"nees": nees, "nis_enc": nis[:, 0], "nis_cam": nis[:, 1], "nis_acc": nis[:, 2]}
 

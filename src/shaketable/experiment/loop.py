@@ -73,20 +73,26 @@ STATUS_OK, STATUS_LIMIT_SWITCH, STATUS_NONFINITE = 0, 1, 2
 
 
 @njit(cache=True)
-def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: float) -> float:
+def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: float,
+                      w: np.ndarray) -> float:
     """NEES e^T P^-1 e of the four states the twin knows, [id, iq, l w, l theta] (the load
     torque has no counterpart in the twin: it lumps friction, the specimen and model error).
 
     e is the estimate minus the truth at t_k; P the filter's covariance of those states,
     T P T^T with T = diag(1, 1, l, l) on [id, iq, w, theta]. NaN when P is not positive
-    definite (never seen; then no figure is better than a wrong one)."""
-    e = np.empty(4)
+    definite (never seen; then no figure is better than a wrong one). ``w`` is (6, 4) scratch
+    (the loop allocates nothing per step)."""
+    e = w[0]
     e[0] = ex[0] - truth[T_ID]
     e[1] = ex[1] - truth[T_IQ]
     e[2] = l_m * ex[2] - truth[T_V]
     e[3] = l_m * ex[3] - truth[T_X]
-    sc = np.array([1.0, 1.0, l_m, l_m])
-    L = np.zeros((4, 4))
+    sc = w[1]
+    sc[0] = 1.0
+    sc[1] = 1.0
+    sc[2] = l_m
+    sc[3] = l_m
+    L = w[2:6]
     for i in range(4):  # Cholesky of T P T^T, lower
         for j in range(i + 1):
             s = sc[i] * sc[j] * eP[i, j]
@@ -112,7 +118,8 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
 def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarray,
              truth: np.ndarray, y: np.ndarray, mask: np.ndarray, cs: np.ndarray,
              fb: np.ndarray, eR: np.ndarray, eQ: np.ndarray, eaux: np.ndarray, est_kind: int,
-             torque: float, ex: np.ndarray, eP: np.ndarray, l_m: float) -> None:
+             torque: float, ex: np.ndarray, eP: np.ndarray, l_m: float,
+             nees_w: np.ndarray) -> None:
     """Column j of the log: the step's inputs and outputs and the truth at its instant (the
     batch loop here; the real-time loop, rig/rtloop.py, with the virtual rig's truth). The
     current reference of the period (L_IQREF) is known only after the rig step."""
@@ -149,7 +156,7 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
         log[L_ISO0 + i, j] = eaux[A_FD_FAILED + i] if est_kind != EST_NONE else 0.0
     # consistency: NEES against the truth, NIS e^2 / S of each channel that had a sample
     if est_kind != EST_NONE:
-        log[L_NEES, j] = nees_known_states(truth, ex, eP, l_m)
+        log[L_NEES, j] = nees_known_states(truth, ex, eP, l_m, nees_w)
         for i in range(3):
             e = eaux[A_LAST_E + i]
             s = eaux[A_LAST_S + i]
@@ -181,6 +188,8 @@ def advance(
     age = np.zeros(3)
     cmd = np.zeros(4)
     truth = np.zeros(7)
+    nees_w = np.zeros((6, 4))
+    l_m = est_p[P_L_M_PER_RAD] if est_kind != EST_NONE else 0.0
     for k in range(k0, k1):
         # 1. A camera sample whose delivery time has come rides in the sample at t_k.
         if k == cam_step:
@@ -198,8 +207,7 @@ def advance(
         # Log the step's inputs and the state at t_k before the plant moves on.
         twin_truth(plant_p, xp, rs, sp, dx, truth)
         log_step(log, k, k * cp[CP_DT], refk, smp, truth, y, mask, cs, fb, eR, eQ, eaux,
-                 est_kind, torque, ex, eP, est_p[P_L_M_PER_RAD] if est_kind != EST_NONE
-                 else 0.0)
+                 est_kind, torque, ex, eP, l_m, nees_w)
         if not math.isfinite(torque):
             log[L_IQREF, k] = np.nan
             return k + 1, STATUS_NONFINITE

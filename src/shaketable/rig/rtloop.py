@@ -222,7 +222,7 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
                   False, np.ones(6), smp0, truth)
     log_step(np.zeros((N_SIGNALS, 1)), 0, 0.0, refk, smp0, truth, y, mask, np.zeros(N_CS), fb,
              arrays[4], arrays[3], arrays[5], est.kind, 0.0, arrays[1], arrays[2],
-             _l_m(est.kind, arrays[0]))
+             _l_m(est.kind, arrays[0]), np.zeros((6, 4)))
 
 
 def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinConfig,
@@ -502,6 +502,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
     m = plan.shape[1]
     kind, ekind = ctrl.kind, est.kind
     l_m = _l_m(ekind, est_p)
+    nees_w = np.zeros((6, 4))
     k_in_row = sp.missed_deadlines_in_row
     timeout_cycles = max(1, round(sp.rig_timeout_s / CONTROL_DT_S))
     settle_cycles = max(1, round(sp.settle_s / CONTROL_DT_S))
@@ -652,7 +653,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
         comp[cycle] = sent_ns - t_in
         # -- log --------------------------------------------------------------------------
         log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, y, mask, cs, fb, eR, eQ,
-                 eaux, ekind, torque, ex, eP, l_m)
+                 eaux, ekind, torque, ex, eP, l_m, nees_w)
         if col > 0:
             logarr[L_IQREF, col - 1] = smp[SMP_IQ_CMD]
         ph_log[col] = ph

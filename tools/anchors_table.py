@@ -7,7 +7,9 @@ FSMC on the twin with every filter (the paper's four, the paper's law as written
 VB-AKF), all started from the same R and Q (default: the comparison's start, data/scenario.toml
 [filters]); one Markdown row per filter: means over the seeds of the table's tracking RMSE, the
 estimate's RMSE against the twin's truth, NEES (4 states) and NIS per channel with their 95 %
-bands, and how many runs a limit switch stopped.
+bands, and how many runs a limit switch stopped. A stopped run's figures are left out of the
+means (its estimate has left the table); "-" when every run stopped. The worst seed's
+estimate error is shown beside the mean, since one seed losing its estimate dominates a mean.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.motion}, {args.duration:g} s, {args.twin} twin, FSMC, R0 = "
           f"{args.r0_factor:g} x true, Q0 = {args.q0_factor:g} x default_q(), seeds 0.."
           f"{args.seeds - 1}\n")
-    print("| estimator | x RMSE mm | est. x RMSE um | est. v RMSE mm/s | NEES (4 dof) | "
+    print("| estimator | x RMSE mm | est. x RMSE um (worst) | est. v RMSE mm/s | NEES (4 dof) | "
           "NIS enc | NIS cam | NIS acc | stopped |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     band = None
@@ -63,22 +65,28 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"error: {exc}", file=sys.stderr)
                 return 2
             m = {**tracking_metrics(r), **estimation_metrics(r)}
-            stopped += bool(r.meta.get("safety_stop"))
+            if r.meta.get("safety_stop"):
+                stopped += 1
+                continue
             rows.append(m)
             if band is None and "nees_mean_lo95" in m and np.isfinite(m["nees_mean_lo95"]):
                 band = (m["nees_mean_lo95"], m["nees_mean_hi95"],
                         m["nis_mean_lo95"][0], m["nis_mean_hi95"][0])
 
-        def mean(key: str, i: int | None = None, rows: list = rows) -> float:
+        def values(key: str, i: int | None = None, rows: list = rows) -> list[float]:
             v = [(r[key][i] if i is not None else r[key]) for r in rows if key in r]
-            v = [x for x in v if x is not None and np.isfinite(x)]
-            return float(np.mean(v)) if v else float("nan")
+            return [x for x in v if x is not None and np.isfinite(x)]
 
-        print(f"| {est} | {mean('rmse_displacement_mm'):.3f} | "
-              f"{1e3 * mean('est_rmse_displacement_mm'):.2f} | "
-              f"{mean('est_rmse_velocity_mm_s'):.3f} | {mean('nees_mean'):.1f} | "
-              f"{mean('nis_mean', 0):.2f} | {mean('nis_mean', 1):.2f} | "
-              f"{mean('nis_mean', 2):.2f} | {stopped}/{args.seeds} |")
+        def fmt(v: list[float], scale: float = 1.0, spec: str = ".3g") -> str:
+            return format(scale * float(np.mean(v)), spec) if v else "-"
+
+        ex = values("est_rmse_displacement_mm")
+        worst = f" ({1e3 * max(ex):.3g})" if ex else ""
+        print(f"| {est} | {fmt(values('rmse_displacement_mm'))} | "
+              f"{fmt(ex, 1e3)}{worst} | {fmt(values('est_rmse_velocity_mm_s'))} | "
+              f"{fmt(values('nees_mean'))} | {fmt(values('nis_mean', 0))} | "
+              f"{fmt(values('nis_mean', 1))} | {fmt(values('nis_mean', 2))} | "
+              f"{stopped}/{args.seeds} |")
     if band:
         print(f"\n95 % bands of one run's means: NEES [{band[0]:.2f}, {band[1]:.2f}], NIS of the "
               f"encoder [{band[2]:.3f}, {band[3]:.3f}] (camera and accelerometer: see a run's "

@@ -161,7 +161,7 @@ def test_video_of_a_run_measures_back_its_displacement(tmp_path):
 def test_warmup_compiles_every_family():
     p = _cli("warmup")
     assert p.returncode == 0, p.stderr
-    for family in ("none", "ekf", "ukf"):
+    for family in ("none", "ekf", "ukf", "anchor"):
         assert f"estimator family {family}: ready" in p.stderr
 
 

@@ -17,7 +17,7 @@ def warmup(
     import numpy as np
 
     from shaketable._numba_cache import mark_compiled
-    from shaketable.estimators.dispatch import FAMILY_DTYPES
+    from shaketable.estimators.dispatch import FAMILY_DTYPES, FAMILY_EXAMPLE
     from shaketable.experiment.config import load_config
     from shaketable.experiment.runner import simulate
 
@@ -28,7 +28,7 @@ def warmup(
                           a_m_s2=np.gradient(np.gradient(x, 1e-3), 1e-3))
     for family in FAMILY_DTYPES:  # each family's plain filter compiles the family's loop
         start = time.perf_counter()
-        simulate(ref, cfg, controller="fsmc", estimator=family)
+        simulate(ref, cfg, controller="fsmc", estimator=FAMILY_EXAMPLE[family])
         mark_compiled(family)
         if not quiet:
             sys.stderr.write(f"loop with estimator family {family}: ready "

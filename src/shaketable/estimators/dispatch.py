@@ -69,6 +69,8 @@ FAMILY_DTYPES = {"none": np.int8, "ekf": np.int16, "ukf": np.int32, "anchor": np
 FAMILY_OF = {"none": "none", "ekf": "ekf", "aekf": "ekf", "ukf": "ukf", "aukf": "ukf",
              "aekf-paper": "ekf", "aukf-paper": "ukf", "sage-husa": "anchor",
              "vb-akf": "anchor"}
+# One estimator of each family: running it compiles the family's loop (cli/warmup.py).
+FAMILY_EXAMPLE = {"none": "none", "ekf": "ekf", "ukf": "ukf", "anchor": "sage-husa"}
 _KIND_FAMILY = {EST_NONE: "none", EST_EKF: "ekf", EST_AEKF: "ekf", EST_UKF: "ukf",
                 EST_AUKF: "ukf", EST_AEKF_PAPER: "ekf", EST_AUKF_PAPER: "ukf",
                 EST_SAGE_HUSA: "anchor", EST_VB_AKF: "anchor"}

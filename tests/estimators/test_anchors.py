@@ -257,3 +257,22 @@ def _consistency_signals(est, sc):
 def test_layout_has_room_for_the_anchors():
     assert lo.A_VB_UU + 3 == lo.N_AUX
     assert lo.P_VB_RHO < lo.N_P
+
+
+@pytest.mark.parametrize("name", ["sage-husa", "vb-akf", "aekf-paper"])
+def test_a_channel_without_a_fresh_sample_is_neither_fused_nor_adapted(name, linear_short):
+    """Camera flagged present but NaN (a lost frame): skipped and counted, its R untouched,
+    while the encoder's and the accelerometer's R move."""
+    sc = linear_short
+    Y = sc.Y.copy()
+    Y[:, 1] = np.nan
+    MASK = sc.MASK.copy()
+    MASK[::33, 1] = 1.0  # flagged at the camera's rate
+    r0 = 10.0 * R_TRUE
+    est = make_estimator(name, LINEAR, Q_WELL, r0)
+    run = run_filter(est, sc, Y=Y, MASK=MASK)
+    assert np.all(np.isfinite(run.X))
+    assert est.diagnostics()["nan_skips"] == int(MASK[:, 1].sum())
+    assert np.all(run.USED[:, 1] == 0.0)
+    assert np.all(run.R[:, 1] == r0[1])
+    assert run.R[-1, 0] != r0[0] and run.R[-1, 2] != r0[2]

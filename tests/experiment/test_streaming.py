@@ -118,8 +118,9 @@ def test_set_signals_are_written_by_finish(tmp_path, cfg):
 def test_announcement_only_for_large_files(tmp_path):
     assert stream.announcement(len(SIGNALS), 44_001, tmp_path) is None  # a 40 s run
     line = stream.announcement(len(SIGNALS), 7_200_000, tmp_path / "r")  # two hours
-    assert line is not None and "36 signals x 7,200,000 steps" in line
-    assert "2.1 GB uncompressed" in line and str(tmp_path / "r") in line
+    assert line is not None and f"{len(SIGNALS)} signals x 7,200,000 steps" in line
+    raw_gb = len(SIGNALS) * 7_200_000 * 8 / 1e9
+    assert f"{raw_gb:.1f} GB uncompressed" in line and str(tmp_path / "r") in line
 
 
 def test_envelope_keeps_every_bins_extremes():

@@ -3,7 +3,7 @@
 The runner (experiment/runner.py) logs the loop into a buffer of :data:`BUFFER_STEPS` steps
 instead of the whole run and, each time it is full, appends it to one resizable, chunked
 dataset per signal of the temporary result folder (:class:`SignalWriter`), flushing the file:
-a 2-hour run holds 19 MB of log rather than 2 x 2.1 GB. Metrics and the plot then read the few
+a 2-hour run holds 21 MB of log rather than 2 x 2.3 GB. Metrics and the plot then read the few
 channels they need back from the file (:class:`StreamedSignals`), one at a time; re-reading
 gives the very arrays the loop computed, so every metric is bit-identical to the in-memory
 run's (an incremental RMSE would sum in another order and differ in the last bits).
@@ -27,7 +27,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-# Steps per append: 65.5 s of run, 19 MB of log (36 float64 signals); large enough that the
+# Steps per append: 65.5 s of run, 21 MB of log (40 float64 signals); large enough that the
 # appends cost nothing next to the loop, small enough that a kill loses little.
 BUFFER_STEPS = 1 << 16
 # The latest steps kept in the buffer after an append: the camera measures each frame from the

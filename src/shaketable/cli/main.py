@@ -18,6 +18,7 @@ except ImportError:  # pragma: no cover - depends on the installed typer
 from shaketable.cli import bench as bench_cli
 from shaketable.cli import campaign as campaign_cli
 from shaketable.cli import compare as compare_cli
+from shaketable.cli import dashboard as dashboard_cli
 from shaketable.cli import identify as identify_cli
 from shaketable.cli import iterate as iterate_cli
 from shaketable.cli import motions as motions_cli
@@ -49,6 +50,7 @@ app.command("identify")(identify_cli.identify)
 app.command("iterate")(iterate_cli.iterate)
 app.command("warmup")(warmup_cli.warmup)
 app.command("bench")(bench_cli.bench)
+app.command("dashboard")(dashboard_cli.dashboard)
 app.add_typer(motions_cli.app, name="motions")
 app.add_typer(vision_cli.app, name="vision")
 app.add_typer(rig_cli.app, name="rig")

@@ -132,6 +132,9 @@ def run(
         help="Camera on this host (device index, video file or URL) instead of the rig's."),
     mark_size_mm: tuple[float, float] = typer.Option(
         (40.0, 30.0), "--mark-size-mm", help="The tracked mark's width and height, mm."),
+    tap: Path | None = typer.Option(
+        None, "--tap", help="Copy each cycle into a shared ring at PATH for "
+        "`shaketable dashboard` (it passes this itself)."),
 ) -> None:
     """Play a ground motion on a rig in real time: handshake, pretest, arm, ramp in, run, ramp
     out, disarm. Exit 3 on a safety stop (folder written, marked partial)."""
@@ -165,11 +168,20 @@ def run(
         src: int | str = int(live_camera) if live_camera.isdigit() else live_camera
         lc = LiveCamera(src, mark_size_mm, exposure_s=cfg.camera.exposure_s,
                         loop_file=True).start()
+    tap_writer = None
+    if tap is not None:
+        from shaketable.dashboard.tap import TapWriter
+
+        try:
+            tap_writer = TapWriter(tap)
+        except OSError as exc:
+            raise ConfigError(f"--tap {tap}: cannot create the ring there ({exc}); give a "
+                              "writable path, e.g. under /dev/shm") from None
     started = time.perf_counter()
     try:
         rr = run_on_rig(host, port, prepared.reference, cfg, controller=controller,
                         estimator=estimator, camera=camera, realtime=realtime,
-                        live_camera=lc)
+                        live_camera=lc, tap=tap_writer)
     except PretestError as exc:
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "pretest.json").write_text(json.dumps(json_safe(exc.report), indent=2)

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from shaketable.dashboard.tap import write_row
 from shaketable.estimators.dispatch import EST_NONE, family_marker
 from shaketable.estimators.layout import P_L_M_PER_RAD
 from shaketable.experiment.config import TwinConfig
@@ -178,20 +179,28 @@ class _Stop:
 
 def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
                controller: str, estimator: str, camera: str = "model",
-               realtime: bool = True, live_camera: Any = None, log=None) -> RigRun:
-    """Connect, pretest, arm, play ``reference`` (1 kHz), disarm; see the module doc."""
+               realtime: bool = True, live_camera: Any = None, log=None,
+               tap: Any = None) -> RigRun:
+    """Connect, pretest, arm, play ``reference`` (1 kHz), disarm; see the module doc.
+
+    ``tap``: a :class:`shaketable.dashboard.tap.TapWriter` the loop copies each cycle's row
+    into (for the live dashboard), or None. The loop only writes it, never waits on it."""
     import sys
 
     log = log or sys.stderr
     n = int(np.asarray(reference.x_m).size)
     # Load (or compile) every kernel before the session: a rig may time out a silent peer.
     warm_kernels(cfg, controller, estimator, camera)
+    if tap is not None:
+        tap.warm()
     client = RigClient(url_host, url_port)
     try:
         w = client.handshake(n, want_truth=True)
         return _run(client, w, reference, n, cfg, controller, estimator, camera, realtime, log,
-                    live_camera)
+                    live_camera, tap)
     finally:
+        if tap is not None:
+            tap.finish()
         release_realtime()
         thaw_gc()
         client.close()
@@ -227,7 +236,7 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
 
 def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinConfig,
          controller: str, estimator: str, camera: str, realtime: bool, log,
-         live_camera: Any = None) -> RigRun:
+         live_camera: Any = None, tap: Any = None) -> RigRun:
     lockstep = w.lockstep
     if w.period_ns != PERIOD_NS:
         raise proto.ProtocolError(f"rig period {w.period_ns} ns: this controller runs "
@@ -279,6 +288,8 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
         x_start = pre["encoder_m"]
         plan, phase, i0 = build_plan(reference, x_start, cfg)
         m = plan.shape[1]
+        if tap is not None:
+            tap.write_meta(_tap_meta(th, sp, w, i0, n, controller, estimator, lockstep))
         cap = m + int(RAMP_DOWN_MAX_S / CONTROL_DT_S) + int(sp.settle_s / CONTROL_DT_S) + 10
         logarr = np.full((N_SIGNALS, cap), np.nan)
         ph_log = np.full(cap, -1, dtype=np.int8)
@@ -289,7 +300,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
         res = _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ctrl_p,
                     ctrl_s, fam, est, est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd,
                     value, stst, th, sp, logarr, ph_log, st_log, lat, comp, rtt, stopper,
-                    scales, u4, i4, f8, tr, live_camera)
+                    scales, u4, i4, f8, tr, live_camera, tap)
     release_realtime()
     thaw_gc()
     cycles = res["cycles"]
@@ -334,6 +345,28 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     return RigRun(RunResult(signals, meta), timing, pre, rt, link, safety_stop,
                   None if detector == sf.D_NONE else sf.DETECTORS[detector], code, full,
                   w.description, lat[:cycles].copy(), comp[:cycles].copy())
+
+
+def _tap_meta(th: np.ndarray, sp: Any, w: proto.Welcome, i0: int, n: int, controller: str,
+              estimator: str, lockstep: bool) -> dict[str, Any]:
+    """What the dashboard shows beside each interlock: its threshold, in the loop's units."""
+    return {
+        "source": "rig", "rig": w.description, "controller": controller,
+        "estimator": estimator, "record_start_step": i0, "steps_planned": n,
+        "lockstep": lockstep, "period_s": CONTROL_DT_S,
+        "thresholds": {
+            "position_m": float(th[sf.TH_POS]), "velocity_m_s": float(th[sf.TH_VEL]),
+            "acceleration_m_s2": float(th[sf.TH_ACC]), "command_n_m": float(th[sf.TH_CMD]),
+            "tracking_error_m": float(th[sf.TH_TRACK]),
+            "stale_sensor_cycles": float(th[sf.TH_STALE_N]),
+            "stale_camera_cycles": float(th[sf.TH_CAM_N]),
+            "rig_timeout_cycles": max(1, round(sp.rig_timeout_s / CONTROL_DT_S)),
+            "missed_deadlines_in_row": int(sp.missed_deadlines_in_row),
+            "deadline_us": DEADLINE_NS / 1e3,
+        },
+        "detectors": list(sf.DETECTORS),
+        "phases": list(PHASES),
+    }
 
 
 def _newest(client: RigClient, armed: bool, last_seq: int) -> int:
@@ -497,7 +530,7 @@ def _newest_blocking(client: RigClient, last: int, armed: bool = False) -> int:
 def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ctrl_p, ctrl_s,
           fam, est, est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd, value, stst, th,
           sp, logarr, ph_log, st_log, lat, comp, rtt, stopper, scales, u4, i4, f8,
-          tr, live_camera: Any = None) -> dict[str, Any]:
+          tr, live_camera: Any = None, tap: Any = None) -> dict[str, Any]:
     """Arm, play ``plan``, stop (normally or by a trip), disarm."""
     m = plan.shape[1]
     kind, ekind = ctrl.kind, est.kind
@@ -671,6 +704,16 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
                 res["trip_value"] = float(missed_row)
                 res["trip_t"] = col * CONTROL_DT_S
                 stopping, stop_x, stop_v, stop_t0 = True, float(fb[0]), float(fb[1]), col
+        if tap is not None:
+            # After the command went out: the copy (about a microsecond) delays nothing of
+            # this cycle's deadline, and no reader can make it wait (see dashboard/tap.py).
+            # int(ph): the phase array's int8 would be another signature, compiled at the
+            # first armed cycle (a 0.2 s stall) instead of in TapWriter.warm.
+            write_row(tap.ring, tap.seq, step, int(ph), logarr, col, late, comp[cycle],
+                      rtt[cycle], res["missed"], missed_row, missing_row,
+                      res["samples_missing"], client.stale, int(smp[SMP_STATUS]), stst, trip,
+                      stopping)
+            tap.publish()
         cycle += 1
         step += 1
         if off:

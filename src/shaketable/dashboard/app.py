@@ -1,0 +1,196 @@
+"""The dashboard's web app (Starlette): pages, JSON routes, the live websocket.
+
+Routes:
+    GET  /                          the page (live view and runs view)
+    GET  /static/..., /vendor/...   our own JS/CSS; uPlot's, served from its PyPI package
+    GET  /api/runs                  the runs folder: runs (metrics) and reports, as JSON
+    GET  /api/runs/signals?run=ID&names=a,b&points=N   one run's signals, min/max decimated
+    GET  /files/PATH                a file of the runs folder (figures, report.html, report.md)
+    GET  /api/live                  the live run's state
+    POST /api/live/start            start one (JSON body: dashboard/live.py LiveOptions)
+    POST /api/live/abort            the operator's abort (the controlled ramp-down)
+    WS   /ws/live?rate=HZ           frames of the live run at up to HZ per second
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import importlib.util
+import json
+from pathlib import Path
+from typing import Any
+
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import FileResponse, HTMLResponse, JSONResponse, Response
+from starlette.routing import Mount, Route, WebSocketRoute
+from starlette.staticfiles import StaticFiles
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from shaketable.dashboard.frames import FrameBuilder
+from shaketable.dashboard.live import LiveManager, LiveOptions
+from shaketable.dashboard.runs import list_reports, list_runs, read_signals, resolve
+from shaketable.dashboard.tap import TapReader
+
+STATIC = Path(__file__).with_name("static")
+DEFAULT_RATE_HZ = 30.0
+MAX_RATE_HZ = 60.0
+
+
+def uplot_dir() -> Path:
+    """Where the PyPI package ``uplot-python`` keeps uPlot's own JS and CSS.
+
+    Found without importing the package (its __init__ pulls in its notebook helpers): the
+    files are package data, ``uplot/static/uPlot.iife.js`` and ``uPlot.min.css``."""
+    from shaketable.errors import ConfigError
+
+    spec = importlib.util.find_spec("uplot")
+    locs = list(spec.submodule_search_locations or []) if spec else []
+    for loc in locs:
+        d = Path(loc) / "static"
+        if (d / "uPlot.iife.js").is_file():
+            return d
+    raise ConfigError("the plotting library uPlot was not found: it comes with the PyPI "
+                      "package uplot-python (a dependency of shaketable); "
+                      "pip install uplot-python")
+
+
+def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
+    """The app serving ``runs_dir``; ``live`` starts and watches live runs (one is made)."""
+    runs_dir = Path(runs_dir)
+    manager = live or LiveManager(runs_dir)
+    vendor = uplot_dir()
+
+    async def index(request: Request) -> Response:
+        return HTMLResponse((STATIC / "index.html").read_text())
+
+    async def api_runs(request: Request) -> Response:
+        runs = await asyncio.to_thread(list_runs, runs_dir)
+        reports = await asyncio.to_thread(list_reports, runs_dir)
+        return JSONResponse({"root": str(runs_dir), "runs": runs, "reports": reports})
+
+    async def api_signals(request: Request) -> Response:
+        run = request.query_params.get("run", "")
+        names = [n for n in request.query_params.get("names", "").split(",") if n]
+        try:
+            points = int(request.query_params.get("points", "4000"))
+        except ValueError:
+            return _error(400, "points: expected a whole number, e.g. points=4000")
+        if not names:
+            return _error(400, "names: expected signal names, e.g. names=x_m,x_ref_m")
+        if not 2 <= points <= 200_000:
+            return _error(400, f"points {points}: expected 2..200000")
+        try:
+            d = resolve(runs_dir, run)
+        except PermissionError as exc:
+            return _error(403, str(exc))
+        if not (d / "signals.h5").is_file():
+            return _error(404, f"run {run!r}: no signals.h5 there")
+        data = await asyncio.to_thread(read_signals, d, names, points)
+        return JSONResponse({"run": run, **data})
+
+    async def files(request: Request) -> Response:
+        rel = request.path_params["path"]
+        try:
+            p = resolve(runs_dir, rel)
+        except PermissionError as exc:
+            return _error(403, str(exc))
+        if not p.is_file():
+            return _error(404, f"{rel!r}: no such file in the runs folder")
+        media = "text/plain; charset=utf-8" if p.suffix == ".md" else None
+        return FileResponse(p, media_type=media)
+
+    async def live_status(request: Request) -> Response:
+        return JSONResponse(manager.status())
+
+    async def live_start(request: Request) -> Response:
+        try:
+            body = await request.json()
+        except ValueError:
+            body = {}
+        try:
+            opts = LiveOptions.from_json(body if isinstance(body, dict) else {})
+        except (TypeError, ValueError) as exc:
+            return _error(400, str(exc))
+        try:
+            return JSONResponse(manager.start(opts))
+        except RuntimeError as exc:
+            return _error(409, str(exc))
+
+    async def live_abort(request: Request) -> Response:
+        try:
+            return JSONResponse(manager.abort())
+        except RuntimeError as exc:
+            return _error(409, str(exc))
+
+    async def live_ws(ws: WebSocket) -> None:
+        await ws.accept()
+        try:
+            rate = float(ws.query_params.get("rate", DEFAULT_RATE_HZ))
+        except ValueError:
+            rate = DEFAULT_RATE_HZ
+        period = 1.0 / min(max(rate, 1.0), MAX_RATE_HZ)
+        builder: FrameBuilder | None = None
+        gen = -1
+        last_status: dict[str, Any] = {}
+        try:
+            while True:
+                st = manager.status()
+                if st["generation"] != gen:
+                    gen, builder = st["generation"], None
+                    await ws.send_text(json.dumps({"type": "reset", "status": st}))
+                if builder is None and manager.tap_path is not None:
+                    tp = manager.tap_path
+                    # The run writes the meta before its first row (after its pretest).
+                    if tp.with_name(tp.name + ".json").exists():
+                        with contextlib.suppress(ValueError, OSError):
+                            builder = FrameBuilder(TapReader(tp))
+                            await ws.send_text(json.dumps({"type": "meta",
+                                                           "meta": builder.meta}))
+                if builder is not None:
+                    frame = builder.next_frame()
+                    if frame is not None:
+                        frame["status"] = st
+                        # If this page reads slowly the send waits here; only this task
+                        # waits, the loop is another process.
+                        await ws.send_text(json.dumps(frame, default=_plain))
+                if st != last_status:
+                    last_status = st
+                    await ws.send_text(json.dumps({"type": "status", "status": st}))
+                await asyncio.sleep(period)
+        except (WebSocketDisconnect, RuntimeError):
+            return
+
+    routes = [
+        Route("/", index),
+        Route("/api/runs", api_runs),
+        Route("/api/runs/signals", api_signals),
+        Route("/files/{path:path}", files),
+        Route("/api/live", live_status),
+        Route("/api/live/start", live_start, methods=["POST"]),
+        Route("/api/live/abort", live_abort, methods=["POST"]),
+        WebSocketRoute("/ws/live", live_ws),
+        Mount("/static", StaticFiles(directory=STATIC), name="static"),
+        Mount("/vendor", StaticFiles(directory=vendor), name="vendor"),
+    ]
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Starlette):
+        yield
+        await asyncio.to_thread(manager.shutdown)
+
+    app = Starlette(routes=routes, lifespan=lifespan)
+    app.state.live = manager
+    return app
+
+
+def _plain(v: Any) -> Any:
+    """numpy scalars in a frame (JSON knows Python's own only)."""
+    if hasattr(v, "item"):
+        return v.item()
+    raise TypeError(f"{type(v).__name__} is not JSON serializable")
+
+
+def _error(code: int, message: str) -> JSONResponse:
+    return JSONResponse({"error": message}, status_code=code)

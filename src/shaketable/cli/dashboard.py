@@ -103,7 +103,9 @@ def dashboard(
 
     # The sans-I/O websockets protocol where this uvicorn has it (the older one is deprecated).
     ws = "websockets-sansio" if "websockets-sansio" in WS_PROTOCOLS else "websockets"
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on", ws=ws))
+    # A page left open must not keep the server from stopping (Ctrl-C, SIGTERM).
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on", ws=ws,
+                                           timeout_graceful_shutdown=3))
     try:
         server.run(sockets=[sock])
     except KeyboardInterrupt:

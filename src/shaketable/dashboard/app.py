@@ -134,8 +134,16 @@ def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
         builder: FrameBuilder | None = None
         gen = -1
         last_status: dict[str, Any] = {}
+
+        async def until_closed() -> None:
+            # The page sends nothing; this only notices that it went away (or that the server
+            # is shutting down), which a loop that only sends would learn at its next send.
+            while (await ws.receive())["type"] != "websocket.disconnect":
+                pass
+
+        closed = asyncio.ensure_future(until_closed())
         try:
-            while True:
+            while not closed.done():
                 st = manager.status()
                 if st["generation"] != gen:
                     gen, builder = st["generation"], None
@@ -161,6 +169,8 @@ def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
                 await asyncio.sleep(period)
         except (WebSocketDisconnect, RuntimeError):
             return
+        finally:
+            closed.cancel()
 
     routes = [
         Route("/", index),

@@ -30,17 +30,21 @@ def _zoom_window(t: np.ndarray, ref: np.ndarray, width_s: float = 4.0) -> tuple[
 
 def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> Path:
     """Reference against achieved displacement, velocity and acceleration, full and zoomed."""
-    t = result["t_s"]
+    # A rig run's folder holds every armed step; a step whose sample never came has no time
+    # (NaN), which would make the axis limits NaN.
+    ok = np.isfinite(result["t_s"])
+    t = result["t_s"][ok]
     fig, axes = plt.subplots(3, 2, figsize=(13, 8.5), sharex="col",
                              gridspec_kw={"width_ratios": [2.2, 1]})
-    lo, hi = _zoom_window(t, result["a_ref_m_s2"])
+    lo, hi = _zoom_window(t, result["a_ref_m_s2"][ok])
     zoom = (t >= lo) & (t <= hi)
     for row, (ref_name, ach_name, label, scale) in enumerate(_PANELS):
         for col, sel in enumerate((slice(None), zoom)):
             ax = axes[row, col]
-            ax.plot(t[sel], result[ref_name][sel] * scale, color="0.15", lw=1.0, label="reference")
-            ax.plot(t[sel], result[ach_name][sel] * scale, color="tab:red", lw=0.8, alpha=0.85,
-                    label="achieved")
+            ax.plot(t[sel], result[ref_name][ok][sel] * scale, color="0.15", lw=1.0,
+                    label="reference")
+            ax.plot(t[sel], result[ach_name][ok][sel] * scale, color="tab:red", lw=0.8,
+                    alpha=0.85, label="achieved")
             ax.grid(alpha=0.3)
             if col == 0:
                 ax.set_ylabel(label)

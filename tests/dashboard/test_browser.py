@@ -7,6 +7,7 @@ import json
 import h5py
 import numpy as np
 import pytest
+
 from conftest import RELAXED
 
 

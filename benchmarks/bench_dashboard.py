@@ -24,6 +24,7 @@ import base64
 import json
 import os
 import re
+import shutil
 import socket
 import subprocess
 import sys
@@ -137,7 +138,12 @@ def run_dash(work: Path, cfg: Path, a: argparse.Namespace, mode: str) -> dict:
     try:
         opts = {"source": "virtual", "motion": a.motion, "duration_s": a.duration,
                 "config": str(cfg), "watchdog_ms": 200, "name": "run"}
-        if mode == "browser":
+        if mode == "replay":
+            # The page alone, with no real-time processes spinning on the CPUs: a finished
+            # run played at real-time pace.
+            shutil.copytree(work.parent / "plain-0" / "plain", runs / "done")
+            opts = {"source": "replay", "replay": "done", "name": "run"}
+        if mode in ("browser", "replay"):
             from playwright.sync_api import sync_playwright
 
             pw = sync_playwright().start()
@@ -150,7 +156,7 @@ def run_dash(work: Path, cfg: Path, a: argparse.Namespace, mode: str) -> dict:
             stalled = stalled_client(d.host, d.port)
         d.api("/api/live/start", opts)
         d.wait_running()
-        if mode == "browser":
+        if mode in ("browser", "replay"):
             page.wait_for_function("window.dash.framesReceived >= 1", timeout=300_000)
             t0, f0 = time.monotonic(), page.evaluate(
                 "[window.dash.framesReceived, window.dash.framesDrawn]")
@@ -177,7 +183,7 @@ def run_dash(work: Path, cfg: Path, a: argparse.Namespace, mode: str) -> dict:
         if pw is not None:
             pw.stop()
         d.close()
-    s = st["summary"] or {}
+    s = st["summary"] or {"failed": f"{st['state']}: {st['message']}"}
     s["page"] = page_stats
     return s
 
@@ -195,7 +201,7 @@ def main() -> None:
         cfg = work / "relaxed.toml"
         cfg.write_text(RELAXED)
         for rep in range(a.repeat):
-            for mode in ("plain", "nopage", "browser", "stalled"):
+            for mode in ("plain", "nopage", "browser", "stalled", "replay"):
                 w = work / f"{mode}-{rep}"
                 w.mkdir()
                 load = os.getloadavg()[0]
@@ -203,15 +209,21 @@ def main() -> None:
                 t = s.get("timing", {})
                 row = {"mode": mode, "load1": load, **{k: t.get(k) for k in KEYS},
                        "samples_missing": s.get("link", {}).get("samples_missing"),
-                       "safety_stop": s.get("safety_stop"), "page": s.get("page", {})}
+                       "safety_stop": s.get("safety_stop"), "page": s.get("page", {}),
+                       "failed": s.get("failed")}
                 rows.append(row)
                 print(json.dumps(row), flush=True)
-    names = {"plain": "no dashboard", "nopage": "dashboard, no page",
+    names = {"replay": "replay of a finished run, page only", "plain": "no dashboard",
+             "nopage": "dashboard, no page",
              "browser": "dashboard + browser", "stalled": "dashboard + stalled reader"}
     print("\n| run | load | cycles | lateness p50 / p99 / max (µs) | compute p50 / p99 / max (µs)"
           " | missed deadlines | samples lost |")
     print("|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
+        if r["cycles"] is None:
+            if r["mode"] != "replay":
+                print(f"| {names[r['mode']]} | {r['load1']:.1f} | {r['failed']} |")
+            continue
         print(f"| {names[r['mode']]} | {r['load1']:.1f} | {r['cycles']} | "
               f"{r['p50_lateness_us']:.2f} / {r['p99_lateness_us']:.1f} / "
               f"{r['max_lateness_us']:.0f} | {r['p50_compute_us']:.0f} / "
@@ -220,7 +232,8 @@ def main() -> None:
     for r in rows:
         if r["page"]:
             p = r["page"]
-            print(f"\npage: {p['frames_per_s_received']:.1f} frames/s received, "
+            print(f"\npage ({names[r['mode']]}): {p['frames_per_s_received']:.1f} frames/s "
+                  "received, "
                   f"{p['frames_per_s_drawn']:.1f} drawn, {p['rows_received']} rows")
     if a.json:
         a.json.write_text(json.dumps(rows, indent=1))

@@ -71,6 +71,9 @@ def run_plain(work: Path, cfg: Path, a: argparse.Namespace) -> dict:
     finally:
         rig.terminate()
         rig.wait(10)
+    if not p.stdout.strip().startswith("{"):
+        err = [ln for ln in p.stderr.splitlines() if ln.strip()]
+        return {"failed": f"exit {p.returncode}: {err[-1] if err else ''}"}
     return json.loads(p.stdout)
 
 
@@ -141,7 +144,7 @@ def run_dash(work: Path, cfg: Path, a: argparse.Namespace, mode: str) -> dict:
         if mode == "replay":
             # The page alone, with no real-time processes spinning on the CPUs: a finished
             # run played at real-time pace.
-            shutil.copytree(work.parent / "plain-0" / "plain", runs / "done")
+            shutil.copytree(work.parent / "browser-0" / "runs-browser" / "run", runs / "done")
             opts = {"source": "replay", "replay": "done", "name": "run"}
         if mode in ("browser", "replay"):
             from playwright.sync_api import sync_playwright

@@ -19,12 +19,13 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
                  "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync"]
 # A live run that a loaded CI machine does not stop by itself before the test aborts it: the
-# interlocks that a stock kernel's millisecond stalls trip (docs/real-time.md) relaxed, the
-# others as shipped.
+# interlocks that a stock kernel's millisecond stalls trip (docs/real-time.md) relaxed, and the
+# pretest's timing budget (a loaded host refuses to arm otherwise); the others as shipped.
 RELAXED = """[safety]
 missed_deadlines_in_row = 100000
 rig_timeout_s = 0.2
 max_tracking_error_m = 0.1
+timing_budget_s = 0.05
 """
 # A tiny valid PNG (1 x 1 pixel), so a figure is there to show.
 PNG = bytes.fromhex("89504e470d0a1a0a0000000d4948445200000001000000010806000000"

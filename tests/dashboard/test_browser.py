@@ -3,12 +3,27 @@
 from __future__ import annotations
 
 import json
+import time
 
 import h5py
 import numpy as np
 import pytest
 
 from conftest import RELAXED
+
+
+def _wait_frames(page, dashboard, n: int, timeout_s: float) -> None:
+    """Until the page has received ``n`` frames; fail at once, with the reason, if the live
+    run failed instead (a pretest refusal, a crash)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if page.evaluate("window.dash.framesReceived") >= n:
+            return
+        st = dashboard.get("/api/live").json()
+        assert st["state"] != "failed", st
+        time.sleep(0.2)
+    raise AssertionError(f"{page.evaluate('window.dash.framesReceived')} frames, waited for "
+                         f"{n}: {dashboard.get('/api/live').json()}")
 
 
 @pytest.fixture
@@ -58,7 +73,7 @@ def test_live_plot_receives_a_replayed_run(page, dashboard):
     page.wait_for_function("document.getElementById('conn').textContent === 'connected'")
     r = dashboard.post("/api/live/start", {"source": "replay", "replay": "fsmc-b"})
     assert r.status_code == 200, r.text
-    page.wait_for_function("window.dash.framesReceived >= 15", timeout=30_000)
+    _wait_frames(page, dashboard, 15, 30)
     assert int(page.inner_text("#frames-received")) >= 15
     assert page.evaluate("window.dash.framesDrawn") >= 1
     assert float(page.inner_text("#live-t")) > 0
@@ -76,7 +91,7 @@ def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir, tm
                                            "config": str(cfg), "watchdog_ms": 200,
                                            "name": "live-abort"})
     assert r.status_code == 200, r.text
-    page.wait_for_function("window.dash.framesReceived >= 20", timeout=120_000)
+    _wait_frames(page, dashboard, 20, 120)
     assert page.is_enabled("#abort")
     # Cancelled at the confirmation: nothing happens.
     page.once("dialog", lambda d: d.dismiss())

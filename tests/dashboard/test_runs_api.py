@@ -57,3 +57,4 @@ def test_live_start_rejects_bad_options(client):
     r = client.post("/api/live/start", json={"bogus": 1})
     assert r.status_code == 400 and "bogus" in r.json()["error"]
     assert client.post("/api/live/abort").status_code == 409  # nothing to abort
+

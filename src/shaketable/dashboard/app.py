@@ -7,9 +7,11 @@ Routes:
     GET  /api/runs/signals?run=ID&names=a,b&points=N   one run's signals, min/max decimated
     GET  /files/PATH                a file of the runs folder (figures, report.html, report.md)
     GET  /api/live                  the live run's state
+    GET  /api/live/clients          the pages connected: frames sent to each, acknowledged
     POST /api/live/start            start one (JSON body: dashboard/live.py LiveOptions)
     POST /api/live/abort            the operator's abort (the controlled ramp-down)
-    WS   /ws/live?rate=HZ           frames of the live run at up to HZ per second
+    WS   /ws/live?rate=HZ           frames of the live run at up to HZ per second; the page
+                                    sends "ack" for each (at most MAX_IN_FLIGHT unacknowledged)
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import asyncio
 import contextlib
 import importlib.util
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +39,7 @@ from shaketable.dashboard.tap import TapReader
 STATIC = Path(__file__).with_name("static")
 DEFAULT_RATE_HZ = 30.0
 MAX_RATE_HZ = 60.0
+MAX_IN_FLIGHT = 8  # frames sent to a page and not yet acknowledged by it
 
 
 def uplot_dir() -> Path:
@@ -124,6 +128,12 @@ def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
         except RuntimeError as exc:
             return _error(409, str(exc))
 
+    clients: dict[int, dict[str, Any]] = {}
+
+    async def api_clients(request: Request) -> Response:
+        return JSONResponse({"clients": list(clients.values()),
+                             "max_in_flight": MAX_IN_FLIGHT})
+
     async def live_ws(ws: WebSocket) -> None:
         await ws.accept()
         try:
@@ -135,11 +145,23 @@ def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
         gen = -1
         last_status: dict[str, Any] = {}
 
+        acked = [0]
+        sent = 0
+        me = {"peer": f"{ws.client.host}:{ws.client.port}" if ws.client else "?",
+              "sent": 0, "acked": 0, "since": time.time()}
+        clients[id(me)] = me
+
         async def until_closed() -> None:
-            # The page sends nothing; this only notices that it went away (or that the server
-            # is shutting down), which a loop that only sends would learn at its next send.
-            while (await ws.receive())["type"] != "websocket.disconnect":
-                pass
+            # The page acknowledges each frame it has taken; this also notices that it went
+            # away (or that the server is shutting down), which a loop that only sends would
+            # learn at its next send.
+            while True:
+                msg = await ws.receive()
+                if msg["type"] == "websocket.disconnect":
+                    return
+                if msg.get("text") == "ack":
+                    acked[0] += 1
+                    me["acked"] = acked[0]
 
         closed = asyncio.ensure_future(until_closed())
         try:
@@ -156,13 +178,18 @@ def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
                             builder = FrameBuilder(TapReader(tp))
                             await ws.send_text(json.dumps({"type": "meta",
                                                            "meta": builder.meta}))
-                if builder is not None:
+                # Credit-based flow control: the server's websocket buffers whatever it is
+                # given, so a page that stopped reading would grow this process by every frame
+                # sent to it. At most MAX_IN_FLIGHT frames go out unacknowledged; meanwhile the
+                # ring is not read for this page, which skips to the newest data when it
+                # acknowledges again. (The loop is another process and never sees any of it.)
+                if builder is not None and sent - acked[0] < MAX_IN_FLIGHT:
                     frame = builder.next_frame()
                     if frame is not None:
                         frame["status"] = st
-                        # If this page reads slowly the send waits here; only this task
-                        # waits, the loop is another process.
                         await ws.send_text(json.dumps(frame, default=_plain))
+                        sent += 1
+                        me["sent"] = sent
                 if st != last_status:
                     last_status = st
                     await ws.send_text(json.dumps({"type": "status", "status": st}))
@@ -171,6 +198,7 @@ def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
             return
         finally:
             closed.cancel()
+            clients.pop(id(me), None)
 
     routes = [
         Route("/", index),
@@ -178,6 +206,7 @@ def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
         Route("/api/runs/signals", api_signals),
         Route("/files/{path:path}", files),
         Route("/api/live", live_status),
+        Route("/api/live/clients", api_clients),
         Route("/api/live/start", live_start, methods=["POST"]),
         Route("/api/live/abort", live_abort, methods=["POST"]),
         WebSocketRoute("/ws/live", live_ws),

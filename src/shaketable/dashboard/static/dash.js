@@ -217,6 +217,7 @@ function connect() {
       showTiming(m.timing);
       showInterlocks(m.interlocks);
       showStatus(m.status);
+      ws.send("ack");  // the server sends at most a few frames ahead of our acks
     }
   };
 }

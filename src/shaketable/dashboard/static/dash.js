@@ -63,13 +63,21 @@ function makeCharts() {
     const opts = {
       width: chartWidth(el), height: c.wide ? 170 : 150,
       scales: { x: { time: false }, y: c.log ? { distr: 3 } : {} },
-      axes: [{ label: "t (s)", size: 30 }, { size: 60 }],
+      axes: [{ label: "t (s)", size: 30 }, { size: 64, values: (u, splits) => splits.map(axisLabel) }],
       series, legend: { live: false },
       cursor: { drag: { x: false, y: false } },
     };
     live.charts[id] = new uPlot(opts, emptyData(c), el);
   }
   window.addEventListener("resize", resizeAll);
+}
+// uPlot's default tick labels round small values (R of 1e-10, accelerations of 0.01) to "0".
+function axisLabel(v) {
+  if (v === null || v === undefined) return "";
+  const a = Math.abs(v);
+  if (a === 0) return "0";
+  if (a < 1e-2 || a >= 1e5) return v.toExponential(0);
+  return String(+v.toPrecision(3));
 }
 function emptyData(c) { return [[], ...c.series.map(() => [])]; }
 function resizeAll() {
@@ -203,7 +211,12 @@ function connect() {
   ws.onmessage = (ev) => {
     const m = JSON.parse(ev.data);
     if (m.type === "reset") { resetLive(); showStatus(m.status); }
-    else if (m.type === "meta") { window.dash.meta = m.meta; }
+    else if (m.type === "meta") {
+      window.dash.meta = m.meta;
+      // A replay has no control loop: its "lateness" is the playback's own pacing.
+      $("timing-title").textContent = m.meta.source === "replay"
+        ? "Replay pacing (µs): a playback, not a control loop" : "Loop timing (µs)";
+    }
     else if (m.type === "status") { showStatus(m.status); }
     else if (m.type === "frame") {
       window.dash.framesReceived++;

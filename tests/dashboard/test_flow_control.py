@@ -29,8 +29,10 @@ def test_a_page_that_stops_reading_is_sent_only_a_few_frames(dashboard):
                 if m["type"] == "frame":
                     got["frames"] += 1
                     await ws.send("ack")
-                    if m["done"]:
-                        return
+                # The last rows may go out before the replay says it is done: its status
+                # message then ends the wait.
+                if m.get("status", {}).get("state") == "done" and got["frames"]:
+                    return
 
     try:
         asyncio.run(keen())

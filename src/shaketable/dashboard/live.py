@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from shaketable.dashboard.tap import COLUMNS, N_COLUMNS, C, TapWriter, default_tap_path
+from shaketable.dashboard.tap import COLUMNS, N_COLUMNS, C, TapReader, TapWriter, default_tap_path
 
 CLI = [sys.executable, "-m", "shaketable.cli.main"]
 SOURCES = ("virtual", "sim", "replay")
@@ -111,16 +111,33 @@ class LiveManager:
         self._run: subprocess.Popen | None = None
         self._stop_replay = threading.Event()
         self._thread: threading.Thread | None = None
+        self._reader: TapReader | None = None
 
     # -- queries ---------------------------------------------------------------------------
 
     def status(self) -> dict[str, Any]:
         with self._lock:
             s = self.st
-            return {"state": s.state, "source": s.source, "run": s.run, "tap": s.tap,
-                    "message": s.message, "exit_code": s.exit_code, "summary": s.summary,
+            state, message = s.state, s.message
+            if state == "running" and not self._armed(s.tap):
+                # The run's process is up but has not armed: imports, kernels, the pretest.
+                state = "starting"
+                message = message or "not armed yet: warming up and pretest"
+            return {"state": state, "source": s.source, "run": s.run, "tap": s.tap,
+                    "message": message, "exit_code": s.exit_code, "summary": s.summary,
                     "abort_requested": s.abort_requested, "generation": s.generation,
                     "log": s.log[-20:]}
+
+    def _armed(self, tap: str | None) -> bool:
+        """Has the run written its first row (it writes rows only once armed)?"""
+        if not tap:
+            return False
+        if self._reader is None or str(self._reader.path) != tap:
+            try:
+                self._reader = TapReader(Path(tap))
+            except (OSError, ValueError):  # not there yet, or still being sized
+                return False
+        return self._reader.written > 0
 
     @property
     def tap_path(self) -> Path | None:

@@ -39,11 +39,13 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
                  "--disable-component-update", "--disable-sync"]
 # The interlocks a stock kernel's stalls trip, relaxed so every run records its whole length
 # (as docs/real-time.md measures); the tracking limit too (fsmc on the realistic twin reaches
-# it on kobe now and then, which would end runs at different lengths).
+# it on kobe now and then, which would end runs at different lengths), and the pretest's
+# timing budget (a loaded host refuses to arm otherwise).
 RELAXED = """[safety]
 missed_deadlines_in_row = 100000
 rig_timeout_s = 0.2
 max_tracking_error_m = 0.1
+timing_budget_s = 0.05
 """
 KEYS = ("p50_lateness_us", "p99_lateness_us", "max_lateness_us", "missed_deadlines",
         "cycles", "p50_compute_us", "p99_compute_us", "max_compute_us")

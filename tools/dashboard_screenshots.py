@@ -24,6 +24,7 @@ RELAXED = """[safety]
 missed_deadlines_in_row = 100000
 rig_timeout_s = 0.2
 max_tracking_error_m = 0.1
+timing_budget_s = 0.05
 """
 
 
@@ -52,7 +53,11 @@ def main() -> None:
                 headers: {'content-type': 'application/json'},
                 body: JSON.stringify({source: 'virtual', duration_s: 30, watchdog_ms: 200,
                                       config: cfg, name: 'live-screenshot'})})""", str(cfg))
-            page.wait_for_function("window.dash.framesReceived >= 1", timeout=300_000)
+            while page.evaluate("window.dash.framesReceived") < 1:
+                st = page.evaluate("window.dash.lastStatus")
+                if st and st["state"] == "failed":
+                    raise SystemExit(f"the live run failed: {st['message']}")
+                time.sleep(0.5)
             time.sleep(a.live_seconds)
             page.screenshot(path=str(a.out / "dashboard-live.png"), full_page=True)
             page.once("dialog", lambda d: d.accept())

@@ -63,7 +63,11 @@ function makeCharts() {
     const opts = {
       width: chartWidth(el), height: c.wide ? 170 : 150,
       scales: { x: { time: false }, y: c.log ? { distr: 3 } : {} },
-      axes: [{ label: "t (s)", size: 30 }, { size: 64, values: (u, splits) => splits.map(axisLabel) }],
+      axes: [{ label: "t (s)", size: 30 }, { size: 64, values: (u, splits) => {
+        // A log axis gets a split per decade: label at most about five of them.
+        const every = c.log ? Math.max(1, Math.ceil(splits.length / 5)) : 1;
+        return splits.map((v, i) => (i % every ? "" : axisLabel(v)));
+      } }],
       series, legend: { live: false },
       cursor: { drag: { x: false, y: false } },
     };

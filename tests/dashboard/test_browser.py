@@ -8,8 +8,7 @@ import time
 import h5py
 import numpy as np
 import pytest
-
-from conftest import RELAXED
+from dashproc import RELAXED
 
 
 def _wait_frames(page, dashboard, n: int, timeout_s: float) -> None:

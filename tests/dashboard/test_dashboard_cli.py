@@ -3,7 +3,7 @@
 import socket
 import subprocess
 
-from conftest import CLI
+from dashproc import CLI
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:

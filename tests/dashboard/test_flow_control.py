@@ -7,11 +7,9 @@ def test_a_page_that_stops_reading_is_sent_only_a_few_frames(dashboard):
     otherwise), while a client that acknowledges gets the whole run."""
     import asyncio
     import json
-    import sys
-    from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-    from bench_dashboard import stalled_client
+    from dashproc import stalled_client
+
     from shaketable.dashboard.app import MAX_IN_FLIGHT
 
     host, port = dashboard.url.split("//")[1].split(":")

@@ -24,7 +24,7 @@ SERIES = (
     "x_ref_m", "x_ach_m", "x_hat_m", "v_ref_m_s", "v_ach_m_s", "v_hat_m_s", "a_ref_m_s2",
     "a_ach_m_s2", "a_hat_m_s2", "torque_cmd_n_m", "cam_age_s", "enc_minus_shaft_m",
     "r_enc", "r_cam", "r_acc", "q_id", "q_iq", "q_w", "q_theta", "q_tload", "lateness_us",
-    "compute_us",
+    "compute_us", "nees", "nis_enc", "nis_cam", "nis_acc",
 )
 # Interlocks: (name, how the loop's detector measures it, threshold key, unit)
 INTERLOCKS = (
@@ -59,7 +59,10 @@ def derived(rows: np.ndarray) -> dict[str, np.ndarray]:
         x, y = rows[:, C[a]], rows[:, C[b]]
         return np.where(np.isfinite(x), x, y)
 
-    out = {name: rows[:, C[name]] for name in SERIES if name in C}
+    # Every series is sent (NaN where this version's loop does not log it), so the page's
+    # layout does not depend on the loop's.
+    nan = np.full(rows.shape[0], np.nan)
+    out = {name: rows[:, C[name]] if name in C else nan for name in SERIES}
     out["x_ach_m"] = pick("x_m", "enc_x_m")
     out["v_ach_m_s"] = pick("v_m_s", "v_hat_m_s")
     out["a_ach_m_s2"] = pick("a_m_s2", "acc_meas_m_s2")

@@ -43,6 +43,7 @@ const CHARTS = {
   "ch-health": { series: [["cam_age_s", "camera age (ms)", 1e3], ["enc_minus_shaft_m", "encoder − shaft (mm)", 1e3]] },
   "ch-r": { log: true, series: [["r_enc", "R encoder", 1], ["r_cam", "R camera", 1], ["r_acc", "R accel", 1]] },
   "ch-q": { log: true, series: [["q_id", "Q id", 1], ["q_iq", "Q iq", 1], ["q_w", "Q ω", 1], ["q_theta", "Q θ", 1], ["q_tload", "Q load", 1]] },
+  "ch-nis": { log: true, series: [["nis_enc", "NIS encoder", 1], ["nis_cam", "NIS camera", 1], ["nis_acc", "NIS accel", 1], ["nees", "NEES (needs the truth)", 1]] },
   "ch-timing": { log: true, series: [["lateness_us", "wake lateness", 1], ["compute_us", "compute", 1]] },
 };
 
@@ -57,7 +58,9 @@ function makeCharts() {
     const el = $(id);
     const series = [{}];
     c.series.forEach(([k, label], i) => {
-      series.push({ label, stroke: COLORS[i % COLORS.length], width: 1, spanGaps: false });
+      // Camera series have a value a frame (30 Hz) and gaps between: join those points; every
+      // other gap is a real one (no sample) and stays a gap.
+      series.push({ label, stroke: COLORS[i % COLORS.length], width: 1, spanGaps: k.includes("cam") });
       live.cols[k] = [];
     });
     const opts = {

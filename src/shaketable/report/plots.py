@@ -65,17 +65,27 @@ def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> 
     Each signal is asked for once (a streamed run reads it from its file); a run longer than
     ENVELOPE_ABOVE samples shows its envelope in the full-record panels.
     """
-    t = np.asarray(result["t_s"])
-    lo, hi = _zoom_window(t, result["a_ref_m_s2"])
+    # A rig run's folder holds every armed step; a step whose sample never came has no time
+    # (NaN), which would make the axis limits NaN: such steps are left out.
+    t_all = np.asarray(result["t_s"])
+    ok = np.isfinite(t_all)
+    every = bool(ok.all())
+    t = t_all if every else t_all[ok]
+
+    def pick(name: str) -> np.ndarray:
+        v = np.asarray(result[name])
+        return v if every else v[ok]
+
+    lo, hi = _zoom_window(t, pick("a_ref_m_s2"))
     # t is increasing: the zoom is the slice of the samples in [lo, hi].
     zoom = slice(int(np.searchsorted(t, lo, "left")), int(np.searchsorted(t, hi, "right")))
-    isolated = {name: _intervals(result[name], t) for name in _ISOLATION
+    isolated = {name: _intervals(pick(name), t) for name in _ISOLATION
                 if name in result.signals}
     long_run = t.size > ENVELOPE_ABOVE
     fig, axes = plt.subplots(3, 2, figsize=(13, 8.5), sharex="col",
                              gridspec_kw={"width_ratios": [2.2, 1]})
     for row, (ref_name, ach_name, label, scale) in enumerate(_PANELS):
-        ref, ach = result[ref_name], result[ach_name]
+        ref, ach = pick(ref_name), pick(ach_name)
         for col in (0, 1):
             if col == 1:
                 tt, r, a = t[zoom], ref[zoom], ach[zoom]

@@ -266,7 +266,7 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     family = FAMILY_OF[estimator]
     if not loop_is_compiled(family):
         sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
-                         "update, 10-25 s\n")
+                         "update, 20-60 s\n")
     n = prepared.reference.x_m.size
     said = announcement(len(SIGNALS), n, folder.path)
     if said is not None:

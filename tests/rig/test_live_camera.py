@@ -11,14 +11,14 @@ import pytest
 
 from shaketable.errors import VisionError
 from shaketable.rig.live_camera import LiveCamera
-from shaketable.vision.render import CameraParams
+from shaketable.vision.render import ImagerParams
 from shaketable.vision.video import render_video
 
 
 def test_live_camera_tracks_a_rendered_video(tmp_path):
     t = np.arange(0, 1.5, 1e-3)
     x = 0.02 * np.sin(2 * np.pi * 1.0 * t)
-    cam = CameraParams()
+    cam = ImagerParams()
     rv = render_video(tmp_path / "v.avi", t, x, cam, np.random.default_rng(1))
     got: list[tuple[float, float, int]] = []
     longest = 0.0

@@ -7,7 +7,7 @@ import pytest
 
 from shaketable.errors import VisionError
 from shaketable.vision.calibrate import calibrate
-from shaketable.vision.render import CameraParams, Occluder, SceneParams, render_frame
+from shaketable.vision.render import ImagerParams, Occluder, SceneParams, render_frame
 
 
 @pytest.mark.parametrize(
@@ -15,7 +15,7 @@ from shaketable.vision.render import CameraParams, Occluder, SceneParams, render
     [(0.3125, (40.0, 30.0)), (0.2731, (40.0, 30.0)), (0.41, (55.0, 35.0)), (0.25, (30.0, 30.0))],
 )
 def test_pixel_size_is_recovered_within_half_a_percent(mm_per_px, mark_mm):
-    cam = CameraParams(mm_per_px=mm_per_px)
+    cam = ImagerParams(mm_per_px=mm_per_px)
     scene = SceneParams(mark_width_mm=mark_mm[0], mark_height_mm=mark_mm[1],
                         mark_offset_y_mm=0.61)  # fmt: skip
     rng = np.random.default_rng(0)
@@ -35,7 +35,7 @@ def test_pixel_size_is_recovered_within_half_a_percent(mm_per_px, mark_mm):
 
 
 def test_occluded_calibration_frames_are_outvoted():
-    cam, scene = CameraParams(), SceneParams()
+    cam, scene = ImagerParams(), SceneParams()
     rng = np.random.default_rng(1)
     occ = Occluder(300.0, 200.0, 330.0, 300.0, 255.0)
     frames = [render_frame(cam, scene, 0.0, rng, occluder=occ)] + [
@@ -47,7 +47,7 @@ def test_occluded_calibration_frames_are_outvoted():
 
 
 def test_calibration_errors_name_the_problem():
-    cam, scene = CameraParams(), SceneParams()
+    cam, scene = ImagerParams(), SceneParams()
     frame = render_frame(cam, scene, 0.0, np.random.default_rng(2))
     with pytest.raises(VisionError, match="does not match the mark size"):
         calibrate(frame, 30.0, 40.0)  # width and height swapped

@@ -15,7 +15,7 @@ import pytest
 import shaketable
 from shaketable.cli.main import main
 from shaketable.errors import VisionError
-from shaketable.vision.render import CameraParams
+from shaketable.vision.render import ImagerParams
 from shaketable.vision.video import (
     VideoReader,
     measure_video,
@@ -75,7 +75,7 @@ def test_invalid_frames_are_nan_in_the_csv(tmp_path):
     t = np.arange(0.0, 1.0, 1e-3)
     x = np.where(t < 0.5, 0.0, 0.09)  # the mark leaves the view half-way
     video = tmp_path / "leave.avi"
-    render_video(video, t, x, CameraParams(), np.random.default_rng(0))
+    render_video(video, t, x, ImagerParams(), np.random.default_rng(0))
     vm = measure_video(video, 40.0, 30.0)
     assert vm.valid[:10].all() and not vm.valid[-10:].any()
     assert np.isnan(vm.x_mm[-1])
@@ -125,7 +125,7 @@ def test_library_errors_are_vision_errors(tmp_path):
     with pytest.raises(VisionError, match="no complete mark"):
         measure_video(blank, 40.0, 30.0)
     with pytest.raises(VisionError, match="extension"):
-        render_video(tmp_path / "x.gif", np.arange(3.0), np.zeros(3), CameraParams(),
+        render_video(tmp_path / "x.gif", np.arange(3.0), np.zeros(3), ImagerParams(),
                      np.random.default_rng(0))  # fmt: skip
     bad = tmp_path / "bad.csv"
     bad.write_text("t,x\n0,0\n1,1\n")
@@ -138,7 +138,7 @@ def test_lossy_mp4_video_is_still_measured(tmp_path):
     t = np.arange(0.0, 1.5, 1e-3)
     x = 0.03 * np.sin(2 * np.pi * 1.1 * t)
     video = tmp_path / "lossy.mp4"
-    rv = render_video(video, t, x, CameraParams(), np.random.default_rng(5))
+    rv = render_video(video, t, x, ImagerParams(), np.random.default_rng(5))
     assert rv.codec == "mp4v"
     vm = measure_video(video, 40.0, 30.0)
     assert vm.valid.mean() > 0.95

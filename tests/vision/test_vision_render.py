@@ -7,7 +7,7 @@ import pytest
 
 from shaketable.errors import ConfigError
 from shaketable.vision.render import (
-    CameraParams,
+    ImagerParams,
     Occluder,
     SceneParams,
     blurred_box_coverage,
@@ -48,7 +48,7 @@ def test_blurred_coverage_of_a_still_box_is_the_box():
 
 
 def test_noise_free_frame_encodes_the_coverage():
-    cam, scene = CameraParams(read_noise_dn=0.0, shot_noise_dn=0.0), SceneParams()
+    cam, scene = ImagerParams(read_noise_dn=0.0, shot_noise_dn=0.0), SceneParams()
     f = render_frame(cam, scene, 0.0123, None)
     assert f.dtype == np.uint8 and f.shape == (480, 640)
     d = (scene.white_dn - f.astype(float)) / (scene.white_dn - scene.black_dn)
@@ -58,7 +58,7 @@ def test_noise_free_frame_encodes_the_coverage():
 
 
 def test_noise_is_seeded_and_has_the_modelled_std():
-    cam, scene = CameraParams(read_noise_dn=2.0, shot_noise_dn=0.05), SceneParams()
+    cam, scene = ImagerParams(read_noise_dn=2.0, shot_noise_dn=0.05), SceneParams()
     a = render_frame(cam, scene, 0.0, np.random.default_rng(7))
     b = render_frame(cam, scene, 0.0, np.random.default_rng(7))
     c = render_frame(cam, scene, 0.0, np.random.default_rng(8))
@@ -71,19 +71,19 @@ def test_noise_is_seeded_and_has_the_modelled_std():
 
 def test_lighting_gain_gradient_and_drift():
     scene = SceneParams()
-    f = render_frame(CameraParams(gain=0.5, gradient_x=0.2, read_noise_dn=0), scene, 0.0, None)
+    f = render_frame(ImagerParams(gain=0.5, gradient_x=0.2, read_noise_dn=0), scene, 0.0, None)
     left, right = f[10, 0], f[10, 639]
     assert left == pytest.approx(110 * (1 - 0.1), abs=1) and right == pytest.approx(
         110 * (1 + 0.1), abs=1
     )
-    drift = CameraParams(lighting_drift_per_s=-0.5, read_noise_dn=0, shot_noise_dn=0)
+    drift = ImagerParams(lighting_drift_per_s=-0.5, read_noise_dn=0, shot_noise_dn=0)
     g = render_frame(drift, scene, 0.0, None, t_s=1.0)
     assert g[10, 10] == 110
 
 
 def test_occluder_covers_its_rectangle():
     occ = Occluder(300.0, 220.0, 340.5, 260.0, level_dn=255.0)
-    f = render_frame(CameraParams(read_noise_dn=0, shot_noise_dn=0), SceneParams(), 0.0, None,
+    f = render_frame(ImagerParams(read_noise_dn=0, shot_noise_dn=0), SceneParams(), 0.0, None,
                      occluder=occ)  # fmt: skip
     # pixel c covers [c - 1/2, c + 1/2]: 300 is half covered, 301..340 fully, 341 not at all
     assert f[240, 320] == 255 and f[240, 301] == 255 and f[240, 340] == 255
@@ -103,7 +103,7 @@ def test_occluder_covers_its_rectangle():
 )
 def test_camera_params_are_validated(kwargs):
     with pytest.raises(ConfigError):
-        CameraParams(**kwargs)
+        ImagerParams(**kwargs)
 
 
 def test_scene_and_occluder_are_validated():
@@ -116,7 +116,7 @@ def test_scene_and_occluder_are_validated():
 
 
 def test_frame_times_keep_every_exposure_inside_the_history():
-    cam = CameraParams(fps=30.0, exposure_s=0.008)
+    cam = ImagerParams(fps=30.0, exposure_s=0.008)
     t = np.arange(0.0, 1.0001, 1e-3)
     times = frame_times(t, cam)
     assert times[0] == pytest.approx(0.004)

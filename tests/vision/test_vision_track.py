@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from shaketable.vision.render import (
-    CameraParams,
+    ImagerParams,
     Occluder,
     SceneParams,
     mark_centre_px,
@@ -20,7 +20,7 @@ from shaketable.vision.track import measure, measure_paper, measure_subpixel, pr
 SCENE = SceneParams(mark_offset_y_mm=0.77)  # y centre off the pixel grid, so y is tested too
 
 
-def sequence(cam: CameraParams, speed_m_s: float, n: int = 60, seed: int = 1):
+def sequence(cam: ImagerParams, speed_m_s: float, n: int = 60, seed: int = 1):
     """n frames at random positions in +-60 mm (y +-5 mm), each moving at ``speed_m_s`` during the
     exposure; returns frames and the true centres (px) of the exposure-mean positions."""
     rng = np.random.default_rng(seed)
@@ -55,7 +55,7 @@ def test_processed_lines_follow_eq24():
 
 
 def test_accuracy_without_blur_moderate_noise():
-    cam = CameraParams(exposure_s=0.0, read_noise_dn=1.5, shot_noise_dn=0.02)
+    cam = ImagerParams(exposure_s=0.0, read_noise_dn=1.5, shot_noise_dn=0.02)
     frames, truth = sequence(cam, 0.0)
     exp = mark_size_px(cam, SCENE)
     paper = rms_errors(frames, truth, measure_paper, exp)
@@ -68,7 +68,7 @@ def test_accuracy_without_blur_moderate_noise():
 
 @pytest.mark.parametrize("speed_m_s", [0.1, 0.4])  # the table's limit, and 4x beyond it
 def test_accuracy_with_motion_blur(speed_m_s):
-    cam = CameraParams(exposure_s=0.008)
+    cam = ImagerParams(exposure_s=0.008)
     frames, truth = sequence(cam, speed_m_s, n=40, seed=2)
     exp = mark_size_px(cam, SCENE)
     assert rms_errors(frames, truth, measure_paper, exp).max() < 0.5
@@ -77,7 +77,7 @@ def test_accuracy_with_motion_blur(speed_m_s):
 
 
 def test_accuracy_with_heavy_noise():
-    cam = CameraParams(read_noise_dn=6.0, shot_noise_dn=0.1)
+    cam = ImagerParams(read_noise_dn=6.0, shot_noise_dn=0.1)
     frames, truth = sequence(cam, 0.05, n=40, seed=3)
     exp = mark_size_px(cam, SCENE)
     assert rms_errors(frames, truth, measure_subpixel, exp).max() < 0.05
@@ -85,7 +85,7 @@ def test_accuracy_with_heavy_noise():
 
 
 def test_size_is_measured_sub_pixel():
-    cam = CameraParams()
+    cam = ImagerParams()
     frames, _ = sequence(cam, 0.1, n=10)
     w, h = mark_size_px(cam, SCENE)
     for f in frames:
@@ -94,7 +94,7 @@ def test_size_is_measured_sub_pixel():
         assert m.height_px == pytest.approx(h, abs=0.05)
 
 
-CAM = CameraParams()
+CAM = ImagerParams()
 XC, YC = mark_centre_px(CAM, SCENE, 0.0)
 OCCLUDERS = {
     "white strip through the mark": Occluder(XC - 20, YC - 80, XC - 14, YC + 80, 255.0),
@@ -165,10 +165,10 @@ def test_wrong_mark_size_is_flagged(method):
 
 
 LIGHTING = {
-    "dim": CameraParams(gain=0.45),
-    "bright, saturating": CameraParams(gain=1.2),
-    "gradient": CameraParams(gradient_x=0.4, gradient_y=-0.3),
-    "dim, offset and gradient": CameraParams(gain=0.6, offset_dn=30.0, gradient_x=-0.5),
+    "dim": ImagerParams(gain=0.45),
+    "bright, saturating": ImagerParams(gain=1.2),
+    "gradient": ImagerParams(gradient_x=0.4, gradient_y=-0.3),
+    "dim, offset and gradient": ImagerParams(gain=0.6, offset_dn=30.0, gradient_x=-0.5),
 }
 
 

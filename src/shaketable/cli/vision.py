@@ -228,7 +228,7 @@ def render(
     """Render a video of the mark riding on the table, for trying `vision measure` on."""
     from shaketable.experiment.folders import check_file_target
     from shaketable.params import require_seed
-    from shaketable.vision.render import CameraParams, SceneParams
+    from shaketable.vision.render import ImagerParams, SceneParams
     from shaketable.vision.video import read_displacement_csv, render_video
 
     require_seed("--seed", seed)
@@ -244,7 +244,7 @@ def render(
     else:
         t, x, what = _motion_history(motion, duration, amplitude_mm, frequency_hz)
     try:
-        camera = CameraParams(
+        camera = ImagerParams(
             width_px=width,
             height_px=height,
             mm_per_px=mm_per_px,

@@ -17,7 +17,7 @@ import numpy as np
 from shaketable.errors import ConfigError, VisionError
 from shaketable.params import from_mapping
 from shaketable.vision.calibrate import Calibration, calibrate
-from shaketable.vision.render import MM, CameraParams, SceneParams, render_frame
+from shaketable.vision.render import MM, ImagerParams, SceneParams, render_frame
 from shaketable.vision.track import METHODS, Measurement
 
 # Nominal RMS error per method in px (benchmarks/bench_vision.py, docs/vision.md): the paper's
@@ -44,13 +44,13 @@ class RenderedCamera:
 
     def __init__(
         self,
-        camera: CameraParams | None = None,
+        camera: ImagerParams | None = None,
         scene: SceneParams | None = None,
         method: str = "subpixel",
     ) -> None:
         if method not in METHODS:
             raise ConfigError(f"camera method {method!r}: expected one of {sorted(METHODS)}")
-        self.camera = camera if camera is not None else CameraParams()
+        self.camera = camera if camera is not None else ImagerParams()
         self.scene = scene if scene is not None else SceneParams()
         self.method = method
         self.fps = self.camera.fps
@@ -86,7 +86,7 @@ class RenderedCamera:
     ) -> RenderedCamera:
         """Build from the [camera] TOML section (fps, latency_s, exposure_s; the noise-model
         keys noise_m and blur_noise_per_m are ignored) and optional render parameters
-        ``{"camera": {CameraParams keys}, "scene": {SceneParams keys}}``."""
+        ``{"camera": {ImagerParams keys}, "scene": {SceneParams keys}}``."""
         unknown = sorted(set(camera_section) - _TIMING_KEYS - _MODEL_ONLY_KEYS)
         if unknown:
             raise ConfigError(
@@ -97,7 +97,7 @@ class RenderedCamera:
         bad = sorted(set(render) - {"camera", "scene"})
         if bad:
             raise ConfigError(f"unknown render key {bad[0]!r}; valid keys: camera, scene")
-        cam = from_mapping(CameraParams, render.get("camera", {}), "camera.render.camera")
+        cam = from_mapping(ImagerParams, render.get("camera", {}), "camera.render.camera")
         timing = {k: float(camera_section[k]) for k in _TIMING_KEYS if k in camera_section}
         cam = replace(cam, **timing)
         scene = from_mapping(SceneParams, render.get("scene", {}), "camera.render.scene")

@@ -42,8 +42,10 @@ MM = 1e-3  # m per mm
 
 
 @dataclass(frozen=True)
-class CameraParams:
-    """The camera: sensor size, optics scale on the screen, timing, radiometry and noise."""
+class ImagerParams:
+    """The rendered camera's imager: sensor size, optics scale on the screen, timing,
+    radiometry and noise. (``sensors.camera.CameraParams`` is the loop's statistical camera:
+    timing and a noise model; a rendered camera takes its timing from it.)"""
 
     width_px: int = 640
     height_px: int = 480
@@ -140,12 +142,12 @@ class SceneParams:
             raise ConfigError(f"occluder = {self.occluder!r}: expected an Occluder; fix it")
 
 
-def mark_size_px(camera: CameraParams, scene: SceneParams) -> tuple[float, float]:
+def mark_size_px(camera: ImagerParams, scene: SceneParams) -> tuple[float, float]:
     """The mark's true (width, height) in pixels."""
     return scene.mark_width_mm / camera.mm_per_px, scene.mark_height_mm / camera.mm_per_px
 
 
-def mark_centre_px(camera: CameraParams, scene: SceneParams, x_m: float) -> tuple[float, float]:
+def mark_centre_px(camera: ImagerParams, scene: SceneParams, x_m: float) -> tuple[float, float]:
     """True image position (x, y) of the mark's centre when the table is at ``x_m``."""
     xc, yc = camera.centre_px
     return (
@@ -250,7 +252,7 @@ def _compose(cov_y, cov_x, occ_y, occ_x, white, black, occ_level, gain, gx, gy, 
 
 
 def render_frame(
-    camera: CameraParams,
+    camera: ImagerParams,
     scene: SceneParams,
     positions_m: np.ndarray | float,
     rng: np.random.Generator | None,
@@ -309,7 +311,7 @@ def exposure_positions(
     return np.interp(tt, t_s, x_m)
 
 
-def frame_times(t_s: np.ndarray, camera: CameraParams) -> np.ndarray:
+def frame_times(t_s: np.ndarray, camera: ImagerParams) -> np.ndarray:
     """Exposure-centre times of the frames that fit in the history ``t_s`` (frame k at
     t0 + exposure/2 + k / fps, so that every exposure window lies inside the history)."""
     t0 = float(t_s[0]) + 0.5 * camera.exposure_s

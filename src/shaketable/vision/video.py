@@ -20,7 +20,7 @@ from shaketable.errors import VisionError
 from shaketable.vision.calibrate import Calibration, calibrate
 from shaketable.vision.render import (
     MM,
-    CameraParams,
+    ImagerParams,
     Occluder,
     SceneParams,
     exposure_positions,
@@ -97,7 +97,7 @@ def render_video(
     path: str | Path,
     t_s: np.ndarray,
     x_m: np.ndarray,
-    camera: CameraParams,
+    camera: ImagerParams,
     rng: np.random.Generator,
     scene: SceneParams | None = None,
     occluder_at: Callable[[float], Occluder | None] | None = None,

@@ -14,13 +14,12 @@ from typing import Any
 
 from shaketable.campaign.runs import RunSpec, config_digest, motion_identity
 from shaketable.experiment.campaign import resolve_records
-from shaketable.experiment.scenarios import Scenario, paper_tables
-from shaketable.report.compare import METRIC_KEYS
-
-
-def chattering_config_name(controller: str, estimator: str) -> str:
-    """The configuration name of a Table 6 run, e.g. "SMC+AUKF"."""
-    return f"{controller.upper()}+{estimator.upper()}"
+from shaketable.experiment.scenarios import (
+    METRIC_KEYS,
+    Scenario,
+    chattering_config_name,
+    paper_tables,
+)
 
 
 def build_runs(sc: Scenario, used: list, seeds: int, duration_s: float,

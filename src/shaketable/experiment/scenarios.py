@@ -13,6 +13,19 @@ from shaketable.errors import ConfigError
 from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
 from shaketable.params import read_toml, require_positive
 
+# The metrics a comparison reports for every run (metrics.json keys).
+METRIC_KEYS = ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2",
+               "nrmse_displacement_pct", "nrmse_velocity_pct", "nrmse_acceleration_pct",
+               "peak_error_displacement_mm", "peak_error_acceleration_m_s2",
+               "spectrum_within_10pct_pct", "pga_ratio", "chattering_rms_10_15s",
+               "chattering_hf_rms_10_15s",
+               "command_rms", "command_hf_power_pct")
+
+
+def chattering_config_name(controller: str, estimator: str) -> str:
+    """The configuration name of a Table 6 run, e.g. "SMC+AUKF"."""
+    return f"{controller.upper()}+{estimator.upper()}"
+
 
 @dataclass(frozen=True)
 class RecordSpec:

@@ -18,13 +18,7 @@ from typing import Any
 import numpy as np
 
 from shaketable.experiment.output import json_safe
-
-METRIC_KEYS = ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2",
-               "nrmse_displacement_pct", "nrmse_velocity_pct", "nrmse_acceleration_pct",
-               "peak_error_displacement_mm", "peak_error_acceleration_m_s2",
-               "spectrum_within_10pct_pct", "pga_ratio", "chattering_rms_10_15s",
-               "chattering_hf_rms_10_15s",
-               "command_rms", "command_hf_power_pct")
+from shaketable.experiment.scenarios import METRIC_KEYS, chattering_config_name
 
 
 def aggregate(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -388,7 +382,6 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
 
     rows = aggregate(results)
     configs = [c.name for c in sc.configs]
-    from shaketable.experiment.comparison import chattering_config_name
 
     smc_names = [chattering_config_name(c, sc.chattering_estimator)
                  for c in sc.chattering_controllers]

@@ -44,7 +44,10 @@ def test_bench_quick_json() -> None:
         assert _positive(v) if expected[peer] else v is None, (name, v)
     assert "filterpy_ukf/ukf" in res["ratios"]
     for k in RUN_KEYS:
-        assert _positive(res[k]), (k, res[k])
+        if k == "run_40s_cold_nocache_s" and res["quick"]:
+            assert res[k] is None and any("empty-cache" in n for n in res["notes"])
+        else:
+            assert _positive(res[k]), (k, res[k])
     for k in MACHINE_KEYS:
         assert k in res["machine"]
     assert res["machine"]["cores"] >= 1

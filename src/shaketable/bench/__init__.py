@@ -122,18 +122,26 @@ def _targets(res: dict[str, Any]) -> dict[str, dict[str, Any]]:
 def run_bench(quick: bool = False, log: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Measure everything; returns the ``shaketable bench --json`` object."""
     say = log or (lambda s: None)
-    cache = tempfile.mkdtemp(prefix="shaketable-bench-numba-")
+    # A quick run is a smoke test: it uses the package's own Numba cache (compiling into it
+    # what is missing, for later runs to use) and leaves the empty-cache start unmeasured, the
+    # one figure that costs a whole compile of the loop.
+    own_cache = not quick or "NUMBA_CACHE_DIR" not in os.environ
+    cache = (tempfile.mkdtemp(prefix="shaketable-bench-numba-") if own_cache
+             else os.environ["NUMBA_CACHE_DIR"])
+    nocache: dict[str, Any] | None = None
     try:
-        say("cold 40 s run, empty Numba cache (compiles the whole loop; ~30 s)")
-        nocache = cold_run(cache, profile=True)
+        if own_cache:
+            say("cold 40 s run, empty Numba cache (compiles the whole loop; ~60 s)")
+            nocache = cold_run(cache, profile=True)
         say("cold 40 s run, warm Numba cache")
         warm_cache = cold_run(cache)
         say("per-step medians, peers and warm run (in a child using the same cache)")
         res = _measure_child(cache, quick, verbose=log is not None)
     finally:
-        shutil.rmtree(cache, ignore_errors=True)
+        if own_cache:
+            shutil.rmtree(cache, ignore_errors=True)
 
-    compile_records = nocache.pop("compile", [])
+    compile_records = nocache.pop("compile", []) if nocache is not None else []
     per_kernel = self_times(compile_records)
     top = sorted(per_kernel.items(), key=lambda kv: -kv[1]["self_s"])[:15]
     out: dict[str, Any] = {
@@ -141,7 +149,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] | None = None) -> 
         "peers_us": res["peers_us"],
         "ratios": {},
         "run_40s_cold_s": warm_cache["wall_s"],
-        "run_40s_cold_nocache_s": nocache["wall_s"],
+        "run_40s_cold_nocache_s": nocache["wall_s"] if nocache is not None else None,
         "run_40s_warm_s": res["run_40s_warm_s"],
         "run_steps": res["run_steps"],
         "cold_phases_s": {"nocache": nocache, "cache": warm_cache},
@@ -152,7 +160,9 @@ def run_bench(quick: bool = False, log: Callable[[str], None] | None = None) -> 
             "compiles": {k: int(v["compiles"]) for k, v in top},
         },
         "quick": quick,
-        "notes": list(res.get("notes", [])),
+        "notes": list(res.get("notes", [])) + (
+            [] if nocache is not None else
+            ["quick: the empty-cache start was not measured (run without --quick)"]),
         "machine": machine_info(),
     }
     if res.get("run_safety_stop"):

@@ -76,7 +76,8 @@ def render(res: dict[str, Any]) -> None:
 def bench(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     quick: bool = typer.Option(False, "--quick",
-                               help="Few repetitions (a smoke test, not a measurement)."),
+                               help="Few repetitions and no empty-cache start (a smoke test, "
+                                    "not a measurement)."),
 ) -> None:
     """Time every hot path against FilterPy and scikit-fuzzy, and a 40 s run cold and warm."""
     from shaketable.bench import run_bench

@@ -53,77 +53,10 @@ from shaketable.estimators import layout as lo
 from shaketable.estimators.common import (
     apply_update,
     finish_step,
-    gate_channels,
-    resolve_input,
-    select_channels,
 )
+from shaketable.estimators.ekf import ekf_predict_select, innovation_cov
 from shaketable.estimators.fault_detection import inflate_on_isolation
-from shaketable.estimators.linalg import repair_spd, sandwich
-from shaketable.estimators.model import measure, measure_jacobian, rk4_step_jacobian
-
-
-@njit(cache=True)
-def _predict_select(
-    p: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-    aux: np.ndarray, u: np.ndarray, y: np.ndarray, mask: np.ndarray, age: np.ndarray,
-    W: np.ndarray, idx: np.ndarray, keep: np.ndarray,
-) -> tuple[int, int]:
-    """The EKF's predict, channel selection and gate (as ekf.ekf_step), into the views of W:
-    W[0,0] x_old, W[1] P_old, W[0,2] xp, W[2] F, W[3] Pp, W[0,4] e, W[7] Hsel, W[8] PHt,
-    W[9] S. Returns (channels kept, repairs)."""
-    n = lo.N_X
-    repairs = 0
-    x_old = W[0, 0]
-    P_old = W[1]
-    for i in range(n):
-        x_old[i] = x[i]
-        for j in range(n):
-            P_old[i, j] = P[i, j]
-    uu = W[0, 1, :3]
-    resolve_input(aux, u, uu)
-    xp = W[0, 2]
-    F = W[2]
-    rk4_step_jacobian(p, x, uu, xp, F)  # eq. 28 by RK4, eq. 35
-    Pp = W[3]
-    sandwich(F, P, Pp, W[4], n)  # eq. 29
-    for i in range(n):
-        Pp[i, i] += Q[i]
-    repairs += repair_spd(Pp, W[5], n, p[lo.P_JITTER_REL])
-    yhat = W[0, 3, :3]
-    measure(p, xp, yhat)
-    Hf = W[6, :3, :]
-    measure_jacobian(p, xp, Hf)  # eq. 36 at the prediction
-    e = W[0, 4, :3]
-    m = select_channels(p, aux, y, mask, age, yhat, idx, e)
-    Hsel = W[7, :3, :]
-    PHt = W[8, :, :3]
-    S = W[9, :3, :3]
-    for a in range(m):
-        for j in range(n):
-            Hsel[a, j] = Hf[idx[a], j]
-    _innovation_cov(Pp, R, m, idx, Hsel, PHt, S)
-    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep, y)
-    return m, repairs
-
-
-@njit(cache=True)
-def _innovation_cov(Pp: np.ndarray, R: np.ndarray, m: int, idx: np.ndarray, Hsel: np.ndarray,
-                    PHt: np.ndarray, S: np.ndarray) -> None:
-    """PHt = Pp H^T, S = H Pp H^T + R (eq. 30) for the m selected channels."""
-    n = lo.N_X
-    for i in range(n):
-        for a in range(m):
-            s = 0.0
-            for t in range(n):
-                s += Pp[i, t] * Hsel[a, t]
-            PHt[i, a] = s
-    for a in range(m):
-        for b in range(m):
-            s = 0.0
-            for t in range(n):
-                s += Hsel[a, t] * PHt[t, b]
-            S[a, b] = s
-        S[a, a] += R[idx[a]]
+from shaketable.estimators.linalg import repair_spd
 
 
 @njit(cache=True)
@@ -157,7 +90,7 @@ def sage_husa_step(
     ib = np.empty(6, dtype=np.int64)
     idx = ib[0:3]
     keep = ib[3:6]
-    m, repairs = _predict_select(p, x, P, Q, R, aux, u, y, mask, age, W, idx, keep)
+    m, repairs = ekf_predict_select(p, x, P, Q, R, aux, u, y, mask, age, W, idx, keep)
     xp = W[0, 2]
     Pp = W[3]
     e = W[0, 4, :3]
@@ -220,7 +153,7 @@ def vb_akf_step(
     ib = np.empty(6, dtype=np.int64)
     idx = ib[0:3]
     keep = ib[3:6]
-    m, repairs = _predict_select(p, x, P, Q, R, aux, u, y, mask, age, W, idx, keep)
+    m, repairs = ekf_predict_select(p, x, P, Q, R, aux, u, y, mask, age, W, idx, keep)
     xp = W[0, 2]
     Pp = W[3]  # the nominal P~_{k|k-1} = F P F^T + Q~
     e = W[0, 4, :3]
@@ -263,7 +196,7 @@ def vb_akf_step(
                 B[a] = eps * eps + _hph(Hsel, P, a)
                 Rt[idx[a]] = (B[a] + U_pred[a]) / (u_pred[a] + 1.0 - 2.0)
             # q(x_k): the Kalman update with P~^(i+1), R~^(i+1) (the Joseph form)
-            _innovation_cov(Pt, Rt, m, idx, Hsel, PHt, S)
+            innovation_cov(Pt, Rt, m, idx, Hsel, PHt, S)
             repairs += apply_update(p, xp, Pt, x, P, Rt, m, idx, e, S, PHt, Hsel, True,
                                     W[10:15])
         for a in range(m):

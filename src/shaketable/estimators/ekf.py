@@ -39,61 +39,14 @@ def ekf_step(
     Returns the number of covariance repairs made.
     """
     n = lo.N_X
-    repairs = 0
     # one allocation per step; every matrix below is a view into it
     W = np.empty((16, 5, 5))
     ib = np.empty(6, dtype=np.int64)
     idx = ib[0:3]
     keep = ib[3:6]
-    x_old = W[0, 0]
-    P_old = W[1]
-    for i in range(n):
-        x_old[i] = x[i]
-        for j in range(n):
-            P_old[i, j] = P[i, j]
-    uu = W[0, 1, :3]
-    resolve_input(aux, u, uu)
-
-    # ---- predict: x = f(x, u) by RK4 (eq. 28), F its exact Jacobian (eq. 35)
-    xp = W[0, 2]
-    F = W[2]
-    rk4_step_jacobian(p, x, uu, xp, F)
-    Pp = W[3]
-    tmp = W[4]
-    sandwich(F, P, Pp, tmp, n)  # eq. 29
-    for i in range(n):
-        Pp[i, i] += Q[i]
-    Lp = W[5]
-    repairs += repair_spd(Pp, Lp, n, p[lo.P_JITTER_REL])
-
-    # ---- predicted measurements (eq. 32) and H at the prediction (eq. 36)
-    yhat = W[0, 3, :3]
-    measure(p, xp, yhat)
-    Hf = W[6, :3, :]
-    measure_jacobian(p, xp, Hf)
-    e = W[0, 4, :3]
-    m = select_channels(p, aux, y, mask, age, yhat, idx, e)
-
-    Hsel = W[7, :3, :]
-    PHt = W[8, :, :3]
-    S = W[9, :3, :3]
-    for a in range(m):
-        for j in range(n):
-            Hsel[a, j] = Hf[idx[a], j]
-    for i in range(n):
-        for a in range(m):
-            s = 0.0
-            for t in range(n):
-                s += Pp[i, t] * Hsel[a, t]
-            PHt[i, a] = s
-    for a in range(m):
-        for b in range(m):
-            s = 0.0
-            for t in range(n):
-                s += Hsel[a, t] * PHt[t, b]
-            S[a, b] = s
-        S[a, a] += R[idx[a]]  # eq. 30
-    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep, y)
+    m, repairs = ekf_predict_select(p, x, P, Q, R, aux, u, y, mask, age, W, idx, keep)
+    x_old, P_old, xp, Pp = W[0, 0], W[1], W[0, 2], W[3]
+    e, Hsel, PHt, S = W[0, 4, :3], W[7, :3, :], W[8, :, :3], W[9, :3, :3]
 
     # ---- update (eqs. 31, 33, 34)
     repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, True, W[10:15])
@@ -107,3 +60,68 @@ def ekf_step(
     repairs += finish_step(p, aux, x, P, x_old, P_old, Q)
     aux[lo.A_REPAIRS] += repairs
     return repairs
+
+
+@njit(cache=True)
+def ekf_predict_select(
+    p: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
+    aux: np.ndarray, u: np.ndarray, y: np.ndarray, mask: np.ndarray, age: np.ndarray,
+    W: np.ndarray, idx: np.ndarray, keep: np.ndarray,
+) -> tuple[int, int]:
+    """The EKF's predict (eqs. 28-29, 35), predicted measurements (eqs. 32, 36), channel
+    selection and gate, into the views of W (shared by ekf_step and the anchors):
+    W[0,0] x_old, W[1] P_old, W[0,2] xp, W[2] F, W[3] Pp, W[0,4] e, W[7] Hsel, W[8] PHt,
+    W[9] S. Returns (channels kept, repairs)."""
+    n = lo.N_X
+    repairs = 0
+    x_old = W[0, 0]
+    P_old = W[1]
+    for i in range(n):
+        x_old[i] = x[i]
+        for j in range(n):
+            P_old[i, j] = P[i, j]
+    uu = W[0, 1, :3]
+    resolve_input(aux, u, uu)
+    xp = W[0, 2]
+    F = W[2]
+    rk4_step_jacobian(p, x, uu, xp, F)  # eq. 28 by RK4, eq. 35
+    Pp = W[3]
+    sandwich(F, P, Pp, W[4], n)  # eq. 29
+    for i in range(n):
+        Pp[i, i] += Q[i]
+    repairs += repair_spd(Pp, W[5], n, p[lo.P_JITTER_REL])
+    yhat = W[0, 3, :3]
+    measure(p, xp, yhat)
+    Hf = W[6, :3, :]
+    measure_jacobian(p, xp, Hf)  # eq. 36 at the prediction
+    e = W[0, 4, :3]
+    m = select_channels(p, aux, y, mask, age, yhat, idx, e)
+    Hsel = W[7, :3, :]
+    PHt = W[8, :, :3]
+    S = W[9, :3, :3]
+    for a in range(m):
+        for j in range(n):
+            Hsel[a, j] = Hf[idx[a], j]
+    innovation_cov(Pp, R, m, idx, Hsel, PHt, S)
+    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep, y)
+    return m, repairs
+
+
+@njit(cache=True)
+def innovation_cov(Pp: np.ndarray, R: np.ndarray, m: int, idx: np.ndarray, Hsel: np.ndarray,
+                    PHt: np.ndarray, S: np.ndarray) -> None:
+    """PHt = Pp H^T, S = H Pp H^T + R (eq. 30) for the m selected channels."""
+    n = lo.N_X
+    for i in range(n):
+        for a in range(m):
+            s = 0.0
+            for t in range(n):
+                s += Pp[i, t] * Hsel[a, t]
+            PHt[i, a] = s
+    for a in range(m):
+        for b in range(m):
+            s = 0.0
+            for t in range(n):
+                s += Hsel[a, t] * PHt[t, b]
+            S[a, b] = s
+        S[a, a] += R[idx[a]]

@@ -18,6 +18,7 @@ from numba import njit
 
 from shaketable.estimators.dispatch import EST_NONE
 from shaketable.estimators.layout import A_FD_FAILED, A_LAST_E, A_LAST_S, P_L_M_PER_RAD
+from shaketable.estimators.linalg import cholesky_lower
 from shaketable.experiment.controller_step import (
     CP_DT,
     CS_REPAIRS,
@@ -93,17 +94,12 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
     sc[2] = l_m
     sc[3] = l_m
     L = w[2:6]
-    for i in range(4):  # Cholesky of T P T^T, lower
+    for i in range(4):
         for j in range(i + 1):
-            s = sc[i] * sc[j] * eP[i, j]
-            for t in range(j):
-                s -= L[i, t] * L[j, t]
-            if i == j:
-                if not s > 0.0:
-                    return np.nan
-                L[i, i] = math.sqrt(s)
-            else:
-                L[i, j] = s / L[j, j]
+            L[i, j] = sc[i] * sc[j] * eP[i, j]
+    # Factored in place (cholesky_lower reads each lower entry before it writes it there).
+    if not cholesky_lower(L, L, 4):
+        return np.nan
     nees = 0.0
     for i in range(4):  # |L^-1 e|^2
         s = e[i]

@@ -15,6 +15,7 @@ its length; the result then reads its signals back from that file.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 import time
 from collections.abc import Callable, MutableMapping
@@ -248,6 +249,11 @@ def simulate(
     k = 0
     interrupted = False
     start = time.perf_counter()
+    # The cyclic collector stays off while the loop runs: between chunks the runner makes only
+    # short-lived, acyclic objects (freed by reference counting), and a full collection over
+    # the compiled kernels' objects cost 7 % of a run's time.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
     try:
         while k < n:
             if k - log_k0 == cap:  # the buffer is full (streamed runs only)
@@ -273,6 +279,9 @@ def simulate(
                 break
     except KeyboardInterrupt:
         interrupted = True
+    finally:
+        if gc_was_enabled:
+            gc.enable()
     wall = time.perf_counter() - start
 
     signals: MutableMapping[str, np.ndarray]

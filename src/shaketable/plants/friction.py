@@ -57,8 +57,15 @@ class StribeckParams:
 @njit(cache=True)
 def stribeck_force(v: float, fc: float, fs: float, vs: float, visc: float, veps: float) -> float:
     """The Stribeck map of :class:`StribeckParams` at velocity v."""
+    return stribeck_signed(v, math.tanh(v / veps), fc, fs, vs, visc)
+
+
+@njit(cache=True)
+def stribeck_signed(v: float, sgn: float, fc: float, fs: float, vs: float, visc: float) -> float:
+    """The Stribeck map at velocity v with its regularised sign ``sgn`` = tanh(v / v_eps)
+    already computed (the screw's efficiency loss shares it)."""
     r = v / vs
-    return (fc + (fs - fc) * math.exp(-r * r)) * math.tanh(v / veps) + visc * v
+    return (fc + (fs - fc) * math.exp(-r * r)) * sgn + visc * v
 
 
 @dataclass(frozen=True)

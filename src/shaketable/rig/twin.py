@@ -193,7 +193,7 @@ def _accelerometer_substep(plant_p: np.ndarray, rs: np.ndarray, acc_p: np.ndarra
     and with its scale error, then the element's clipping and output RC filter."""
     a_in = a_stage
     if realistic:
-        a_in = plant_p[Q_SENS] * mount_substep(plant_p, rs[RS_MOUNT:RS_MOUNT + 2], a_stage)
+        a_in = plant_p[Q_SENS] * mount_substep(plant_p, rs, RS_MOUNT, a_stage)
     rs[RS_ACC_Y] = rc_filter_substep(acc_p, rs[RS_ACC_Y], a_in, bias, z, h)
 
 

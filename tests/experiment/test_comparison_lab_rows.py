@@ -196,7 +196,8 @@ def _result(config: str, seed: int, acc: float, disp: float) -> dict:
 
 
 def test_report_says_when_tvc_with_iteration_beats_fsmc_aukf():
-    from shaketable.report.compare import aggregate, lab_statements
+    from shaketable.report.compare_rows import aggregate
+    from shaketable.report.verdicts import lab_statements
 
     rng = np.random.default_rng(0)
     results = []

@@ -47,9 +47,11 @@ def test_campaign_stores_every_run_resumes_and_keeps_failures(tmp_path):
     first = json.loads(failures[0].read_text())
     assert first["config"]["record"] == "broken" and first["error"]
 
-    import pyarrow.parquet as pq
+    from shaketable.campaign.store import ResultStore
 
-    table = pq.ParquetDataset(s["store"]).read().to_pandas()
+    # the store's reader unifies the runs' schemas (a PID run has no estimation columns);
+    # pyarrow's ParquetDataset takes the first file's, so the columns hung on the key order
+    table = ResultStore(out).read()
     assert len(table) == 12 and table["run_key"].is_unique
     assert set(table["config"]) == {"PID+NONE", "FSMC+EKF"}
     for col in ("record", "controller", "estimator", "structure", "seed", "duration_s",

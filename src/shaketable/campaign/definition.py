@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from shaketable.errors import ConfigError
+from shaketable.experiment.q_tuning import TUNED, resolve_q0_factor, tuned_q0_factor
 from shaketable.params import read_toml
 
 SUITES = ("fema-farfield",)
@@ -47,7 +48,9 @@ class CampaignDefinition:
     config_path: str | None = None  # twin TOML over the packaged defaults
     twin_options: dict[str, Any] = field(default_factory=dict)  # extra simulate() keywords
     r0_factor: float = 10.0
-    q0_factor: float = 0.1
+    # the comparison's start: R x10 the truth, Q the tuned scale ([q_tuning]); build() resolves
+    # "tuned", so a definition always holds the number its runs used
+    q0_factor: float = field(default_factory=tuned_q0_factor)
     signals: bool = False
     source: str = ""  # where the records came from, for the report
 
@@ -213,7 +216,7 @@ def build(settings: dict[str, Any]) -> CampaignDefinition:
         config_path=settings.get("config"),
         twin_options=dict(settings.get("twin") or {}),
         r0_factor=float(settings.get("r0_factor", 10.0)),
-        q0_factor=float(settings.get("q0_factor", 0.1)),
+        q0_factor=resolve_q0_factor(settings.get("q0_factor", TUNED), "q0_factor"),
         signals=bool(settings.get("signals", False)), source=source)
     return check(defn)
 

@@ -29,6 +29,9 @@ def campaign(
     config: Path | None = typer.Option(None, "--config", help="Twin TOML over the defaults."),
     twin: str | None = typer.Option(None, "--twin",
                                     help="simulate()'s twin option, e.g. realistic or ideal."),
+    q0_factor: float | None = typer.Option(
+        None, "--q0-factor", help="Filters' start Q = FACTOR x default_q() (default: the tuned "
+        "scale, data/scenario.toml [q_tuning]; 0.1 is the paper's premise)."),
     signals: bool = typer.Option(False, "--signals", help="Also keep each run's signals."),
     out: Path = typer.Option(Path("runs/campaign"), "--out", help="Campaign folder."),
     scheduler: str | None = typer.Option(
@@ -54,7 +57,7 @@ def campaign(
     given = {"records": None if records is None else str(records), "suite": suite,
              "configs": configs, "seeds": seeds, "plant_draws": plant_draws,
              "duration_s": duration, "structure": structure,
-             "config": None if config is None else str(config)}
+             "config": None if config is None else str(config), "q0_factor": q0_factor}
     settings.update({k: v for k, v in given.items() if v is not None})
     if factorial:
         settings["factorial"] = True
@@ -128,6 +131,7 @@ def _execute_with_bar(execute, runs, store, scheduler, workers):
 
 
 def _report(store, runs, defn, out: Path, outcome) -> Path:
+    from shaketable.experiment.q_tuning import q_label
     from shaketable.report.campaign import write_campaign_report
 
     df = store.read({r.key for r in runs})
@@ -137,7 +141,8 @@ def _report(store, runs, defn, out: Path, outcome) -> Path:
             f"{len(configs)} configurations; {defn.seeds} seeds"
             f"{f'; {defn.plant_draws} plant draws' if defn.plant_draws else ''}; "
             f"{'whole records' if defn.duration_s is None else f'{defn.duration_s:g} s each'}; "
-            f"filters start from R = {defn.r0_factor:g} x, Q = {defn.q0_factor:g} x the truth.",
+            f"filters start from R = {defn.r0_factor:g} x the truth, "
+            f"Q = {q_label(defn.q0_factor)}.",
             f"Runs in the store: {len(df)} of {outcome.runs_total}; failures: "
             f"{len(store.failures())} (see failures/)."]
     write_campaign_report(df, configs, out, title="shaketable campaign", description=desc)

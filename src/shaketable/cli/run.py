@@ -29,7 +29,8 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
                     *, start: float = 0.0, duration: float | None = None,
                     scale: float | None = None, time_scale: float = 1.0,
                     camera: str = "model", config: Path | None = None, twin: str = "realistic",
-                    plant_seed: int | None = None, faults: tuple[str, ...] = ()) -> Path:
+                    plant_seed: int | None = None, faults: tuple[str, ...] = (),
+                    q0_factor: float | None = None) -> Path:
     """runs/NAME, NAME telling every choice that changes the run, so different runs differ."""
     parts = [_slug(motion), controller, estimator]
     if structure:
@@ -51,6 +52,8 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
         parts.append(twin)
     if plant_seed is not None:
         parts.append(f"p{plant_seed}")
+    if q0_factor is not None:
+        parts.append(f"q{q0_factor:g}")
     if faults:
         parts.append("fault-" + "-".join(_slug(f.replace(":", "-").replace("@", "-"))
                                          for f in faults))
@@ -60,7 +63,8 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
 def repeat_command(motion: str, controller: str, estimator: str, structure: bool, seed: int,
                    camera: str, start: float, duration: float | None, time_scale: float,
                    scale_factor: float, config_toml: Path, twin: str = "realistic",
-                   plant_seed: int | None = None, faults: tuple[str, ...] = ()) -> str:
+                   plant_seed: int | None = None, faults: tuple[str, ...] = (),
+                   q0_factor: float | None = None) -> str:
     """The shell command that repeats a run, paths absolute and quoted for the shell."""
     if Path(motion).exists():
         motion = str(Path(motion).resolve())
@@ -71,6 +75,8 @@ def repeat_command(motion: str, controller: str, estimator: str, structure: bool
         args += ["--plant-seed", str(plant_seed)]
     for f in faults:
         args += ["--fault", f]
+    if q0_factor is not None:
+        args += ["--q0-factor", f"{q0_factor!r}"]
     if start:
         args += ["--start", f"{start:g}"]
     if duration is not None:
@@ -109,6 +115,9 @@ def run(
     fault: list[str] = typer.Option(
         [], "--fault", help="Inject a sensor fault KIND:CHANNEL@START[+DURATION][=VALUE] "
         "(repeatable), e.g. freeze:linear_encoder@8."),
+    q0_factor: float | None = typer.Option(
+        None, "--q0-factor", help="The filter's start Q = FACTOR x default_q() (default: the "
+        "tuned scale of data/scenario.toml [q_tuning], as compare uses)."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -137,8 +146,12 @@ def run(
             raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin "
                               "has none: drop --plant-seed or use --twin realistic")
     faults = tuple(fault)
+    if q0_factor is not None and not q0_factor > 0:
+        raise ConfigError(f"--q0-factor {q0_factor:g}: expected a positive factor, e.g. 0.1")
     twin_options = {"twin": twin, "plant_seed": plant_seed,
                     "faults": [parse_fault(f) for f in faults]}
+    if q0_factor is not None:  # else simulate()'s default: the tuned Q
+        twin_options["estimator_init"] = {"q0_factor": q0_factor}
     if start < 0:
         raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
     if not 0.01 <= time_scale <= 100:
@@ -161,7 +174,7 @@ def run(
         out = default_out_dir(motion, controller, estimator, structure, seed, start=start,
                               duration=duration, scale=scale, time_scale=time_scale,
                               camera=camera, config=config, twin=twin,
-                              plant_seed=plant_seed, faults=faults)
+                              plant_seed=plant_seed, faults=faults, q0_factor=q0_factor)
     folder = ResultFolder(out, "--out", known=RUN_FILES)
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
@@ -219,6 +232,16 @@ class _Bar:
                                   completed=done, total=total)
 
 
+def _q0_used(estimator: str, twin_options: dict) -> float | None:
+    """The filter's Q scale this run starts from (None without a filter)."""
+    if estimator == "none":
+        return None
+    from shaketable.experiment.q_tuning import tuned_q0_factor
+
+    given = twin_options.get("estimator_init", {}).get("q0_factor")
+    return tuned_q0_factor() if given is None else float(given)
+
+
 def run_summary(result: Any, prepared: PreparedReference, controller: str, estimator: str,
                 structure: bool, seed: int, camera: str, time_scale: float, cfg: TwinConfig,
                 twin_options: dict, wall: float, out_dir: Path) -> dict[str, Any]:
@@ -234,6 +257,7 @@ def run_summary(result: Any, prepared: PreparedReference, controller: str, estim
         "motion": prepared.motion, "controller": controller, "estimator": estimator,
         "structure": structure, "seed": seed, "camera": camera, "twin": twin_options["twin"],
         "plant_seed": twin_options["plant_seed"], "time_scale": time_scale,
+        "q0_factor": _q0_used(estimator, twin_options),
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
         **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
         **fault_metrics(result, cfg.fault_detection.recover_s),
@@ -271,10 +295,13 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     said = announcement(len(SIGNALS), n, folder.path)
     if said is not None:
         sys.stderr.write(said + "\n")
+    q0 = _q0_used(estimator, twin_options)
+    # the Q is written out even when it was the default, so the command still repeats this run
+    # after [q_tuning] is retuned
     command = repeat_command(motion, controller, estimator, structure, seed, camera, start,
                              duration, time_scale, prepared.scale_factor,
                              folder.path / "config.toml", twin_options["twin"],
-                             twin_options["plant_seed"], faults)
+                             twin_options["plant_seed"], faults, q0)
     if played is not None:  # the drive file carries the record and its scale
         command = re.sub(r" --scale \S+", "", command.replace(" --motion ", " --drive ", 1))
     header = (

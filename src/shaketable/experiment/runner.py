@@ -110,13 +110,20 @@ def true_measurement_variances(cfg: TwinConfig, camera: CameraChannel | None = N
 
 
 def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
-                    q0_factor: float = 1.0, camera: CameraChannel | None = None
+                    q0_factor: float | None = None, camera: CameraChannel | None = None
                     ) -> tuple[LoopComponents, Any]:
     """Estimator kind and its arrays (p, x, P, Q, R, aux); the Python object when one exists.
 
     The filter starts from R = r0_factor x the sensors' true variances and Q = q0_factor x the
-    default process noise (the adaptive filters then learn them).
+    default process noise (the adaptive filters then learn them). ``q0_factor`` None is the
+    tuned scale (data/scenario.toml [q_tuning]), the comparison's: a single run and the
+    comparison start from the same Q. R stays the truth here: a lab knows its sensors' data
+    sheets, and the comparison's R x10 is the paper's test of adaptation, not a setting.
     """
+    if q0_factor is None:
+        from shaketable.experiment.q_tuning import tuned_q0_factor
+
+        q0_factor = tuned_q0_factor()
     if name not in ESTIMATORS:
         raise ConfigError(
             f"estimator {name!r} is unknown; expected one of {', '.join(ESTIMATORS)}"

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from shaketable.errors import ConfigError
+from shaketable.experiment.q_tuning import TUNED, resolve_q0_factor
 from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
 from shaketable.params import read_toml, require_positive
 
@@ -162,7 +163,9 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         chattering_estimator=str(chat.get("estimator", "aukf")),
         chattering_window_s=(window[0], window[1]),
         r0_factor=float(filt.get("r0_factor", 10.0)),
-        q0_factor=float(filt.get("q0_factor", 0.1)),
+        # "tuned" (and the default) is [q_tuning]'s value: this file's, else the packaged one
+        q0_factor=resolve_q0_factor(filt.get("q0_factor", TUNED), "scenario filters.q0_factor",
+                                    data),
         chattering_controllers=tuple(str(c) for c in chat.get("controllers", ("smc",))),
         iteration=iteration,
     )

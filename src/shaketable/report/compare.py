@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from shaketable.experiment.q_tuning import q_label
 from shaketable.experiment.scenarios import METRIC_KEYS, chattering_config_name
 from shaketable.report.html_page import write_outputs
 
@@ -400,7 +401,7 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
         "",
         f"Each record x {{bare, 11.9 kg structure}} x {len(configs)} configurations x {seeds} "
         f"seeds, {duration_s:g} s of each record, on the twin (docs/evaluation.md). All filters "
-        f"start from R = {sc.r0_factor:g} x and Q = {sc.q0_factor:g} x the truth. Values are "
+        f"start from R = {sc.r0_factor:g} x the truth and Q = {q_label(sc.q0_factor)}. Values are "
         "mean ± standard deviation over seeds; the paper's values (experimental, units not "
         "stated, read as mm, mm/s, m/s²) stand beside them for reference.",
         "",

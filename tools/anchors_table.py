@@ -33,6 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--motion", default="imperial-valley-h-e11140")
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--seeds", type=int, default=3)
+    # the paper's premise, as docs/estimation.md's first anchors table; its second gives 3.162
     ap.add_argument("--q0-factor", type=float, default=0.1)
     ap.add_argument("--r0-factor", type=float, default=10.0)
     ap.add_argument("--twin", default="realistic")

@@ -25,7 +25,9 @@ def main() -> None:
     motion = sys.argv[1] if len(sys.argv) > 1 else "kobe"
     base = load_config()
     prep = prepare_reference(motion, base, duration_s=30.0)
-    init = {"r0_factor": 10.0, "q0_factor": 0.1}  # the comparison's start (data/scenario.toml)
+    # the paper's premise, the comparison's start when docs/control.md's sweep was measured
+    # (the comparison now starts from the tuned Q, data/scenario.toml [q_tuning])
+    init = {"r0_factor": 10.0, "q0_factor": 0.1}
     print("phi m/s | controller | RMS 10-15 s N m | RMS > 25 Hz N m | accel RMSE m/s^2")
     for phi in PHIS_M_S:
         cfg = dataclasses.replace(

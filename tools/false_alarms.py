@@ -20,6 +20,11 @@ from shaketable.experiment.runner import simulate
 RECORDS = ("kobe", "northridge-mul009")
 
 
+# The filters' start of the documented table: the sensors' true R and Q = 1 x default_q(),
+# simulate()'s default until the tuned Q became it (2026-12-17); kept so the table repeats.
+Q_AT_MEASUREMENT = {"q0_factor": 1.0}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=30.0)
@@ -31,7 +36,8 @@ def main() -> None:
         prep = prepare_reference(motion, cfg, duration_s=args.duration)
         for twin in ("ideal", "realistic"):
             for est in args.estimators.split(","):
-                r = simulate(prep.reference, cfg, controller="pid", estimator=est, twin=twin)
+                r = simulate(prep.reference, cfg, controller="pid", estimator=est, twin=twin,
+                             estimator_init=Q_AT_MEASUREMENT)
                 runs += 1
                 for ch in ("encoder", "camera", "accel"):
                     f = r["isolated_" + ch] > 0.5

@@ -30,6 +30,11 @@ CONFIGS = (("pid", "none"), ("fsmc", "ekf"), ("fsmc", "ukf"), ("fsmc", "aekf"), 
            ("pid", "aukf"))
 
 
+# The filters' start of the documented table: the sensors' true R and Q = 1 x default_q(),
+# simulate()'s default until the tuned Q became it (2026-12-17); kept so the table repeats.
+Q_AT_MEASUREMENT = {"q0_factor": 1.0}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--motion", default="northridge-mul009")
@@ -43,7 +48,8 @@ def main() -> None:
     print("| fault | configuration | x RMSE mm (x fault-free) | estimate x RMSE mm | "
           "isolated after s | safety stop |\n|---|---|---:|---:|---:|---|")
     for controller, estimator in CONFIGS:
-        kw = dict(controller=controller, estimator=estimator, twin=args.twin, seed=args.seed)
+        kw = dict(controller=controller, estimator=estimator, twin=args.twin, seed=args.seed,
+                  estimator_init=Q_AT_MEASUREMENT)
         base = simulate(prep.reference, cfg, **kw)
         b = tracking_metrics(base)["rmse_displacement_mm"]
         name = f"{controller.upper()}+{estimator.upper()}"

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 
 from shaketable.experiment.config import load_config
+from shaketable.experiment.q_tuning import tuned_q0_factor
 from shaketable.experiment.reference import prepare_reference
 from shaketable.experiment.runner import simulate
 from shaketable.experiment.summary import estimation_metrics, fault_metrics, tracking_metrics
@@ -32,7 +33,8 @@ CONFIGS = (("pid", "none"), ("fsmc", "ekf"), ("fsmc", "ukf"), ("fsmc", "aekf"), 
 
 # The filters' start of the documented table: the sensors' true R and Q = 1 x default_q(),
 # simulate()'s default until the tuned Q became it (2026-12-17); kept so the table repeats.
-Q_AT_MEASUREMENT = {"q0_factor": 1.0}
+# --q0-factor tuned measures at today's default instead.
+Q_AT_MEASUREMENT = 1.0
 
 
 def main() -> None:
@@ -41,15 +43,19 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--twin", default="realistic")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--q0-factor", default=str(Q_AT_MEASUREMENT),
+                    help="Q's scale of default_q(), or 'tuned' ([q_tuning], the default of run)")
     args = ap.parse_args()
+    q0 = tuned_q0_factor() if args.q0_factor == "tuned" else float(args.q0_factor)
     cfg = load_config()
     prep = prepare_reference(args.motion, cfg, duration_s=args.duration)
-    print(f"{prep.motion}, {args.duration:g} s, {args.twin} twin, seed {args.seed}\n")
+    print(f"{prep.motion}, {args.duration:g} s, {args.twin} twin, seed {args.seed}, "
+          f"Q = {q0:g} x default_q()\n")
     print("| fault | configuration | x RMSE mm (x fault-free) | estimate x RMSE mm | "
           "isolated after s | safety stop |\n|---|---|---:|---:|---:|---|")
     for controller, estimator in CONFIGS:
         kw = dict(controller=controller, estimator=estimator, twin=args.twin, seed=args.seed,
-                  estimator_init=Q_AT_MEASUREMENT)
+                  estimator_init={"q0_factor": q0})
         base = simulate(prep.reference, cfg, **kw)
         b = tracking_metrics(base)["rmse_displacement_mm"]
         name = f"{controller.upper()}+{estimator.upper()}"

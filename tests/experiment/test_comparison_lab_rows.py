@@ -224,3 +224,15 @@ def test_bad_iteration_settings_are_one_line_errors(tmp_path, extra, needle):
     assert p.returncode == 2, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and needle in p.stderr
     assert p.stderr.startswith("error:")
+
+
+def test_tracking_table_counts_the_stopped_seeds():
+    """A run stopped by a limit switch stays in the means; the table says how many there are."""
+    from shaketable.report.compare import tracking_table
+    from shaketable.report.compare_rows import aggregate
+
+    results = [_result("FSMC+AUKF", seed, 0.2, 0.1) for seed in range(3)]
+    results[1]["safety_stop"] = "limit switch: table beyond +-30 mm"
+    table = tracking_table(aggregate(results), False, {}, ["FSMC+AUKF"])
+    assert "| FSMC+AUKF | 1 of 3 |" in table
+    assert table.splitlines()[0].count("|") == table.splitlines()[2].count("|")

@@ -32,10 +32,12 @@ def _fmt(v: Any, sd: Any = None, digits: int = 3) -> str:
 def tracking_table(rows: list[dict[str, Any]], structure: bool, paper: dict[str, Any],
                    configs: list[str]) -> str:
     key = "table5" if structure else "table4"
-    lines = ["| record | configuration | displacement RMSE (mm) | velocity RMSE (mm/s) | "
-             "acceleration RMSE (m/s²) | NRMSE a (%) | PSa in ±10 % (%) | PGA ratio | "
-             "paper (d, v, a) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    # A run stopped by a limit switch is in the means (its errors up to the stop): the stops
+    # column says how many of the seeds that is.
+    lines = ["| record | configuration | safety stops | displacement RMSE (mm) | "
+             "velocity RMSE (mm/s) | acceleration RMSE (m/s²) | NRMSE a (%) | "
+             "PSa in ±10 % (%) | PGA ratio | paper (d, v, a) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for record in dict.fromkeys(r["motion"] for r in rows):
         for cfg in configs:
             r = next((x for x in rows if x["motion"] == record and x["structure"] == structure
@@ -44,7 +46,7 @@ def tracking_table(rows: list[dict[str, Any]], structure: bool, paper: dict[str,
                 continue
             pv = paper.get(key, {}).get(record, {}).get(cfg)
             lines.append(
-                f"| {record} | {cfg}"
+                f"| {record} | {cfg} | {r['safety_stops']} of {r['seeds']}"
                 f" | {_fmt(r['rmse_displacement_mm'], r['rmse_displacement_mm_std'])}"
                 f" | {_fmt(r['rmse_velocity_mm_s'], r['rmse_velocity_mm_s_std'])}"
                 f" | {_fmt(r['rmse_acceleration_m_s2'], r['rmse_acceleration_m_s2_std'])}"

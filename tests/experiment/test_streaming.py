@@ -53,8 +53,10 @@ def _streamed(tmp_path: Path, ref, cfg, **kw):
 
 @pytest.mark.parametrize("kw", [
     {},
+    # Q = 1 x default_q(): a run that completes under the fault (from the tuned Q this one
+    # meets a limit switch 8 steps before the end, and the blocks below assume all 2500 steps).
     {"controller": "fsmc", "estimator": "aukf", "structure": True, "seed": 3,
-     "faults": [parse_fault("freeze:linear_encoder@1+0.5")]},
+     "faults": [parse_fault("freeze:linear_encoder@1+0.5")], "estimator_init": {"q0_factor": 1.0}},
     {"controller": "smc", "estimator": "ukf", "camera": "rendered", "seed": 2},
 ], ids=["pid", "fsmc-aukf-fault", "smc-ukf-rendered"])
 def test_streamed_run_equals_the_in_memory_run(tmp_path, cfg, kw):

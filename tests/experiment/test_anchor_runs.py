@@ -26,8 +26,8 @@ PAIRS = [("aekf-paper", "aekf"), ("aukf-paper", "aukf")]
 def test_paper_law_as_written_loses_the_table_where_the_stabilised_law_does_not(
         kobe3, paper, stabilised):
     """Seeded and deterministic: FSMC on the realistic twin, Kobe, both filters started from the
-    sensors' true R and Q = 1 x default_q() (``shaketable run``'s start until the tuned Q, where
-    docs/estimation.md measured it; from the tuned Q the paper law stops the run at 1.7 s). The
+    sensors' true R and Q = 1 x default_q() (``shaketable run``'s start, where docs/estimation.md
+    measured it; from the comparison's tuned Q the paper law stops the run at 1.7 s). The
     raw-gradient recursion of eqs. 60-63 drives R_accel and Q onto their ceilings within a
     fraction of a second, the estimate leaves the table and the limit switch stops the run; the
     stabilised law runs the 3 s."""

@@ -11,7 +11,7 @@ from shaketable.errors import ConfigError
 from shaketable.experiment.q_tuning import resolve_q0_factor, tuned_q0_factor
 
 
-def test_comparison_campaign_and_single_run_start_from_the_tuned_q():
+def test_comparison_and_campaign_start_from_the_tuned_q_and_a_single_run_from_one():
     from shaketable.campaign.definition import build
     from shaketable.estimators.factory import default_q
     from shaketable.experiment.config import load_config
@@ -23,6 +23,8 @@ def test_comparison_campaign_and_single_run_start_from_the_tuned_q():
     assert load_scenario().q0_factor == q
     assert build({"suite": "fema-farfield"}).q0_factor == q
     _, est = build_estimator("ekf", load_config())
+    np.testing.assert_allclose(est.Q, default_q())  # RUN_Q0_FACTOR: see runner.py for why
+    _, est = build_estimator("ekf", load_config(), q0_factor=q)
     np.testing.assert_allclose(est.Q, q * default_q())
 
 

@@ -115,9 +115,9 @@ def run(
     fault: list[str] = typer.Option(
         [], "--fault", help="Inject a sensor fault KIND:CHANNEL@START[+DURATION][=VALUE] "
         "(repeatable), e.g. freeze:linear_encoder@8."),
-    q0_factor: float | None = typer.Option(
-        None, "--q0-factor", help="The filter's start Q = FACTOR x default_q() (default: the "
-        "tuned scale of data/scenario.toml [q_tuning], as compare uses)."),
+    q0_factor: str | None = typer.Option(
+        None, "--q0-factor", help="The filter's start Q = FACTOR x default_q(), or 'tuned' "
+        "for compare's scale (data/scenario.toml [q_tuning]); default 1."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -146,11 +146,13 @@ def run(
             raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin "
                               "has none: drop --plant-seed or use --twin realistic")
     faults = tuple(fault)
-    if q0_factor is not None and not q0_factor > 0:
-        raise ConfigError(f"--q0-factor {q0_factor:g}: expected a positive factor, e.g. 0.1")
+    if q0_factor is not None:
+        from shaketable.experiment.q_tuning import resolve_q0_factor
+
+        q0_factor = resolve_q0_factor(q0_factor, "--q0-factor")
     twin_options = {"twin": twin, "plant_seed": plant_seed,
                     "faults": [parse_fault(f) for f in faults]}
-    if q0_factor is not None:  # else simulate()'s default: the tuned Q
+    if q0_factor is not None:  # else simulate()'s default, RUN_Q0_FACTOR
         twin_options["estimator_init"] = {"q0_factor": q0_factor}
     if start < 0:
         raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
@@ -236,10 +238,10 @@ def _q0_used(estimator: str, twin_options: dict) -> float | None:
     """The filter's Q scale this run starts from (None without a filter)."""
     if estimator == "none":
         return None
-    from shaketable.experiment.q_tuning import tuned_q0_factor
+    from shaketable.experiment.runner import RUN_Q0_FACTOR
 
     given = twin_options.get("estimator_init", {}).get("q0_factor")
-    return tuned_q0_factor() if given is None else float(given)
+    return RUN_Q0_FACTOR if given is None else float(given)
 
 
 def run_summary(result: Any, prepared: PreparedReference, controller: str, estimator: str,

@@ -110,21 +110,27 @@ def true_measurement_variances(cfg: TwinConfig, camera: CameraChannel | None = N
     ])
 
 
+# A single run's filters start from Q = 1 x default_q(), not the comparison's tuned scale
+# ([q_tuning], 3.162): the tuning minimised the fault-free estimate's error, and from it a
+# channel isolated for a few seconds is never taken back (the estimate on the other sensors
+# drifts beyond the recovery test: tests/sensors/test_faults.py), nor does PID on the AUKF ride
+# a frozen encoder (9 mm RMSE against 2 mm, docs/estimation.md). `run --q0-factor tuned` asks
+# for the comparison's start.
+RUN_Q0_FACTOR = 1.0
+
+
 def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
                     q0_factor: float | None = None, camera: CameraChannel | None = None
                     ) -> tuple[LoopComponents, Any]:
     """Estimator kind and its arrays (p, x, P, Q, R, aux); the Python object when one exists.
 
     The filter starts from R = r0_factor x the sensors' true variances and Q = q0_factor x the
-    default process noise (the adaptive filters then learn them). ``q0_factor`` None is the
-    tuned scale (data/scenario.toml [q_tuning]), the comparison's: a single run and the
-    comparison start from the same Q. R stays the truth here: a lab knows its sensors' data
-    sheets, and the comparison's R x10 is the paper's test of adaptation, not a setting.
+    default process noise (the adaptive filters then learn them). ``q0_factor`` None is
+    :data:`RUN_Q0_FACTOR`. R stays the truth here: a lab knows its sensors' data sheets, and
+    the comparison's R x10 is the paper's test of adaptation, not a setting.
     """
     if q0_factor is None:
-        from shaketable.experiment.q_tuning import tuned_q0_factor
-
-        q0_factor = tuned_q0_factor()
+        q0_factor = RUN_Q0_FACTOR
     if name not in ESTIMATORS:
         raise ConfigError(
             f"estimator {name!r} is unknown; expected one of {', '.join(ESTIMATORS)}"

@@ -89,13 +89,12 @@ def axial_force(p: np.ndarray, x: np.ndarray) -> tuple[float, float, float, floa
 
 
 @njit(cache=True)
-def compliant_rates(p: np.ndarray, x: np.ndarray, vd: float,
-                    vq: float) -> tuple[float, float, float, float, float, float, float, float]:
-    """dx/dt of the compliant plant for held voltages (vd, vq), as a tuple (RK4 keeps its
-    stages in registers instead of array views)."""
+def compliant_derivative(p: np.ndarray, x: np.ndarray, vd: float, vq: float,
+                         dx: np.ndarray) -> None:
+    """dx/dt of the compliant plant for held voltages (vd, vq)."""
     i_d, i_q, w, th = x[C_ID], x[C_IQ], x[C_W], x[C_THETA]
-    did, diq = dq_current_rates(p[P_LD], p[P_LQ], p[P_R], p[P_FLUX], p[P_POLES] * w,
-                                i_d, i_q, vd, vq)
+    dx[C_ID], dx[C_IQ] = dq_current_rates(p[P_LD], p[P_LQ], p[P_R], p[P_FLUX], p[P_POLES] * w,
+                                          i_d, i_q, vd, vq)
     te = dq_torque(p[P_POLES], p[P_FLUX], p[P_LD], p[P_LQ], i_d, i_q)
     te *= 1.0 + p[Q_RIP] * math.sin(p[Q_RIP_N] * p[P_POLES] * th)
     t_cog = p[Q_COG_AMP] * math.sin(p[Q_COG_N] * th)
@@ -105,51 +104,45 @@ def compliant_rates(p: np.ndarray, x: np.ndarray, vd: float,
     sgn_w = math.tanh(w / p[Q_S_VEPS])
     t_eff = p[Q_ETA_LOSS] * abs(t_ax) * sgn_w
     t_fs = stribeck_signed(w, sgn_w, p[Q_S_FC], p[Q_S_FS], p[Q_S_VS], p[Q_S_VISC])
-    dw = (te - t_cog - p[P_BETA] * w - t_ax - t_eff - t_fs) / p[P_J]
+    dx[C_W] = (te - t_cog - p[P_BETA] * w - t_ax - t_eff - t_fs) / p[P_J]
+    dx[C_THETA] = w
     f_struct = 0.0
     if p[P_STRUCT] > 0.5:
         f_struct = p[P_KS] * x[C_U] + p[P_CS] * x[C_UD]
     f_g = stribeck_force(x[C_VS], p[Q_G_FC], p[Q_G_FS], p[Q_G_VS], p[Q_G_VISC], p[Q_G_VEPS])
     f_grad = 0.5 * k * k / p[Q_AE] * dz * dz
     dvs = (f_ax - f_g + f_struct + f_grad) / p[Q_MSTAGE]
-    du, dud = 0.0, 0.0
+    dx[C_XS] = x[C_VS]
+    dx[C_VS] = dvs
     if p[P_STRUCT] > 0.5:
-        du, dud = x[C_UD], -f_struct / p[P_MS] - dvs
-    return did, diq, dw, w, x[C_VS], dvs, du, dud
-
-
-@njit(cache=True)
-def compliant_derivative(p: np.ndarray, x: np.ndarray, vd: float, vq: float,
-                         dx: np.ndarray) -> None:
-    """dx/dt of the compliant plant for held voltages (vd, vq), into ``dx``."""
-    r = compliant_rates(p, x, vd, vq)
-    for i in range(N_COMPLIANT_X):
-        dx[i] = r[i]
+        dx[C_U] = x[C_UD]
+        dx[C_UD] = -f_struct / p[P_MS] - dvs
+    else:
+        dx[C_U] = 0.0
+        dx[C_UD] = 0.0
 
 
 @njit(cache=True)
 def compliant_rk4(p: np.ndarray, x: np.ndarray, vd: float, vq: float, h: float,
                   work: np.ndarray) -> None:
-    """One classical RK4 step of the compliant plant (``work`` is (5, 8); row 0 is left
-    holding the first stage, the rates at the step's start).
+    """One classical RK4 step of the compliant plant (``work`` is (5, 8)).
 
     The same steps as plants/table.py's ``rk4_step`` with the other right-hand side: a shared
     integrator taking the derivative as an argument makes Numba refuse to cache the loop
     ("dynamic globals"), which would recompile it in every process.
     """
-    n = N_COMPLIANT_X
-    tmp = work[4]
-    k1 = compliant_rates(p, x, vd, vq)
+    n = x.shape[0]
+    k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
+    compliant_derivative(p, x, vd, vq, k1)
     for i in range(n):
-        work[0, i] = k1[i]
         tmp[i] = x[i] + 0.5 * h * k1[i]
-    k2 = compliant_rates(p, tmp, vd, vq)
+    compliant_derivative(p, tmp, vd, vq, k2)
     for i in range(n):
         tmp[i] = x[i] + 0.5 * h * k2[i]
-    k3 = compliant_rates(p, tmp, vd, vq)
+    compliant_derivative(p, tmp, vd, vq, k3)
     for i in range(n):
         tmp[i] = x[i] + h * k3[i]
-    k4 = compliant_rates(p, tmp, vd, vq)
+    compliant_derivative(p, tmp, vd, vq, k4)
     for i in range(n):
         x[i] += h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
 

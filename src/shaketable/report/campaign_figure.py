@@ -8,7 +8,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+import matplotlib.ticker
 import numpy as np
+
+# A panel whose positive values span more than this ratio is drawn on log10 of them: a run a
+# limit switch stopped can be 1e5 times worse than a completed one, and a linear axis would
+# flatten every completed run onto zero.
+LOG_SPAN = 100.0
 
 
 def error_distributions(df, configs: list[str], metrics: list[tuple[str, str]], path: Path,
@@ -19,6 +25,12 @@ def error_distributions(df, configs: list[str], metrics: list[tuple[str, str]], 
         data = [df.loc[df["config"] == c, key].dropna().to_numpy(float) for c in configs]
         pos = [i + 1 for i, d in enumerate(data) if d.size]
         shown = [d for d in data if d.size]
+        every = np.concatenate(shown) if shown else np.zeros(0)
+        if every.size and every.min() > 0 and every.max() > LOG_SPAN * every.min():
+            shown = [np.log10(d) for d in shown]
+            ax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(
+                lambda v, _: f"{10 ** v:.3g}"))
+            label = f"{label} (log scale)"
         if shown:
             if all(np.ptp(d) > 0 for d in shown):
                 ax.violinplot(shown, positions=pos, showextrema=False)

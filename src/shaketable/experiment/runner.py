@@ -120,17 +120,15 @@ RUN_Q0_FACTOR = 1.0
 
 
 def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
-                    q0_factor: float | None = None, camera: CameraChannel | None = None
+                    q0_factor: float = RUN_Q0_FACTOR, camera: CameraChannel | None = None
                     ) -> tuple[LoopComponents, Any]:
     """Estimator kind and its arrays (p, x, P, Q, R, aux); the Python object when one exists.
 
     The filter starts from R = r0_factor x the sensors' true variances and Q = q0_factor x the
-    default process noise (the adaptive filters then learn them). ``q0_factor`` None is
-    :data:`RUN_Q0_FACTOR`. R stays the truth here: a lab knows its sensors' data sheets, and
-    the comparison's R x10 is the paper's test of adaptation, not a setting.
+    default process noise (the adaptive filters then learn them). R stays the truth here: a lab
+    knows its sensors' data sheets, and the comparison's R x10 is the paper's test of
+    adaptation, not a setting.
     """
-    if q0_factor is None:
-        q0_factor = RUN_Q0_FACTOR
     if name not in ESTIMATORS:
         raise ConfigError(
             f"estimator {name!r} is unknown; expected one of {', '.join(ESTIMATORS)}"

@@ -86,8 +86,11 @@ def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir, tm
     cfg.write_text(RELAXED)
     page.goto(dashboard.url + "/")
     page.wait_for_function("document.getElementById('conn').textContent === 'connected'")
+    # The rig's watchdog at 2 s: with Chromium, the server, the rig and the loop on two shared
+    # cores a process can stall for a few hundred ms (a full-suite run once tripped a 200 ms
+    # watchdog at 0.85 s); this test is about the abort, the watchdog has its own (tests/rig).
     r = dashboard.post("/api/live/start", {"source": "virtual", "duration_s": 30,
-                                           "config": str(cfg), "watchdog_ms": 200,
+                                           "config": str(cfg), "watchdog_ms": 2000,
                                            "name": "live-abort"})
     assert r.status_code == 200, r.text
     _wait_frames(page, dashboard, 20, 120)

@@ -19,11 +19,6 @@ from shaketable.experiment.summary import tracking_metrics
 CONFIGS = (("pid", "none"), ("fsmc", "aukf"))
 
 
-# The filters' start of the documented table: the sensors' true R and Q = 1 x default_q(),
-# simulate()'s default until the tuned Q became it (2026-12-17); kept so the table repeats.
-Q_AT_MEASUREMENT = {"q0_factor": 1.0}
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--motion", default="northridge-mul009")
@@ -45,7 +40,7 @@ def main() -> None:
             twin = "ideal" if groups is None else "realistic"
             c = cfg if groups is None else only(cfg, groups)
             r = simulate(prep.reference, c, controller=controller, estimator=estimator,
-                         seed=args.seed, twin=twin, estimator_init=Q_AT_MEASUREMENT)
+                         seed=args.seed, twin=twin)
             m = tracking_metrics(r)
             stop = " (stopped)" if r.meta["safety_stop"] else ""
             cells.append(f"{m['rmse_displacement_mm']:.3f} / {m['nrmse_acceleration_pct']:.1f}"

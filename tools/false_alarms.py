@@ -14,27 +14,22 @@ import argparse
 import numpy as np
 
 from shaketable.experiment.config import load_config
-from shaketable.experiment.q_tuning import tuned_q0_factor
+from shaketable.experiment.q_tuning import resolve_q0_factor
 from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
+from shaketable.experiment.runner import RUN_Q0_FACTOR, simulate
 
 RECORDS = ("kobe", "northridge-mul009")
-
-
-# The filters' start of the documented table: the sensors' true R and Q = 1 x default_q(),
-# simulate()'s default until the tuned Q became it (2026-12-17); kept so the table repeats.
-# --q0-factor tuned measures at today's default instead.
-Q_AT_MEASUREMENT = 1.0
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--estimators", default="ekf,aukf")
-    ap.add_argument("--q0-factor", default=str(Q_AT_MEASUREMENT),
-                    help="Q's scale of default_q(), or 'tuned' ([q_tuning], the default of run)")
+    # the documented table's start is a run's (RUN_Q0_FACTOR); "tuned" is the comparison's
+    ap.add_argument("--q0-factor", default=str(RUN_Q0_FACTOR),
+                    help="Q's scale of default_q(), or 'tuned' ([q_tuning], compare's start)")
     args = ap.parse_args()
-    q0 = tuned_q0_factor() if args.q0_factor == "tuned" else float(args.q0_factor)
+    q0 = resolve_q0_factor(args.q0_factor, "--q0-factor")
     cfg = load_config()
     total, runs = 0, 0
     for motion in RECORDS:

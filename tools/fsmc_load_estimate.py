@@ -19,11 +19,6 @@ from shaketable.experiment.summary import tracking_metrics
 PLANTS = (None, 1, 2, 3)
 
 
-# The filters' start of the documented table: the sensors' true R and Q = 1 x default_q(),
-# simulate()'s default until the tuned Q became it (2026-12-17); kept so the table repeats.
-Q_AT_MEASUREMENT = {"q0_factor": 1.0}
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--motion", default="northridge-mul009")
@@ -44,7 +39,7 @@ def main() -> None:
             cells = []
             for plant in PLANTS:
                 r = simulate(prep.reference, cfg, controller="fsmc", estimator=estimator,
-                             seed=args.seed, plant_seed=plant, estimator_init=Q_AT_MEASUREMENT)
+                             seed=args.seed, plant_seed=plant)
                 m = tracking_metrics(r)
                 stop = " (stopped)" if r.meta["safety_stop"] else ""
                 cells.append(f"{m['rmse_displacement_mm']:.3f} / "

@@ -5,17 +5,12 @@ from shaketable.experiment.config import load_config
 from shaketable.experiment.reference import prepare_reference
 from shaketable.experiment.runner import simulate
 
-# The golden runs' filters' start: the sensors' true R and Q = 1 x default_q(), simulate()'s
-# default when they were recorded (tests/experiment/test_loop_split.py passes the same).
-Q_AT_MEASUREMENT = {"q0_factor": 1.0}
-
 cfg = load_config()
 cases = [("pid", "none", False, 0), ("fsmc", "aukf", True, 3), ("smc", "ekf", False, 1)]
 out = {}
 for ctrl, est, struct, seed in cases:
     prep = prepare_reference("kobe", cfg, structure=struct, duration_s=4.0, start_s=8.0)
-    r = simulate(prep.reference, cfg, controller=ctrl, estimator=est, structure=struct, seed=seed,
-                 estimator_init=Q_AT_MEASUREMENT)
+    r = simulate(prep.reference, cfg, controller=ctrl, estimator=est, structure=struct, seed=seed)
     key = f"{ctrl}_{est}_{int(struct)}_{seed}"
     for name in ("x_m", "v_m_s", "iq_a", "torque_cmd_n_m", "acc_meas_m_s2",
                  "cam_x_m", "x_hat_m", "v_hat_m_s", "r_acc"):

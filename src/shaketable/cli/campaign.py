@@ -29,9 +29,9 @@ def campaign(
     config: Path | None = typer.Option(None, "--config", help="Twin TOML over the defaults."),
     twin: str | None = typer.Option(None, "--twin",
                                     help="simulate()'s twin option, e.g. realistic or ideal."),
-    q0_factor: float | None = typer.Option(
-        None, "--q0-factor", help="Filters' start Q = FACTOR x default_q() (default: the tuned "
-        "scale, data/scenario.toml [q_tuning]; 0.1 is the paper's premise)."),
+    q0_factor: str | None = typer.Option(
+        None, "--q0-factor", help="Filters' start Q = FACTOR x default_q(), or 'tuned' (the "
+        "default: data/scenario.toml [q_tuning]; 0.1 is the paper's premise)."),
     signals: bool = typer.Option(False, "--signals", help="Also keep each run's signals."),
     out: Path = typer.Option(Path("runs/campaign"), "--out", help="Campaign folder."),
     scheduler: str | None = typer.Option(

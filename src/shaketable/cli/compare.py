@@ -21,9 +21,9 @@ def compare(
     jobs: int | None = typer.Option(None, "--jobs", help="Processes (default: all cores)."),
     scenario: Path | None = typer.Option(None, "--scenario", help="Scenario TOML to use."),
     twin: str = typer.Option("realistic", "--twin", help="realistic or ideal."),
-    q0_factor: float | None = typer.Option(
-        None, "--q0-factor", help="Filters' start Q = FACTOR x default_q() (default: the "
-        "scenario's, the tuned [q_tuning] value; 0.1 is the paper's premise)."),
+    q0_factor: str | None = typer.Option(
+        None, "--q0-factor", help="Filters' start Q = FACTOR x default_q(), or 'tuned' "
+        "(default: the scenario's, the tuned [q_tuning] value; 0.1 is the paper's premise)."),
     out: Path = typer.Option(Path("runs/compare"), "--out", help="Report folder."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
@@ -34,11 +34,11 @@ def compare(
     started = time.perf_counter()
     sc = load_scenario(scenario)
     if q0_factor is not None:
-        if not q0_factor > 0:
-            raise ConfigError(f"--q0-factor {q0_factor:g}: expected a positive factor, e.g. 0.1")
         import dataclasses
 
-        sc = dataclasses.replace(sc, q0_factor=q0_factor)
+        from shaketable.experiment.q_tuning import resolve_q0_factor
+
+        sc = dataclasses.replace(sc, q0_factor=resolve_q0_factor(q0_factor, "--q0-factor"))
     if seeds is not None and seeds < 1:
         raise ConfigError(f"--seeds {seeds}: expected at least 1; give a positive count")
     if duration is not None and duration <= 0:

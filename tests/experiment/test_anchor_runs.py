@@ -26,17 +26,13 @@ PAIRS = [("aekf-paper", "aekf"), ("aukf-paper", "aukf")]
 def test_paper_law_as_written_loses_the_table_where_the_stabilised_law_does_not(
         kobe3, paper, stabilised):
     """Seeded and deterministic: FSMC on the realistic twin, Kobe, both filters started from the
-    sensors' true R and Q = 1 x default_q() (``shaketable run``'s start, where docs/estimation.md
-    measured it; from the comparison's tuned Q the paper law stops the run at 1.7 s). The
-    raw-gradient recursion of eqs. 60-63 drives R_accel and Q onto their ceilings within a
-    fraction of a second, the estimate leaves the table and the limit switch stops the run; the
-    stabilised law runs the 3 s."""
+    sensors' true R and the default Q (``shaketable run``'s start). The raw-gradient recursion
+    of eqs. 60-63 drives R_accel and Q onto their ceilings within a fraction of a second, the
+    estimate leaves the table and the limit switch stops the run; the stabilised law runs the
+    3 s."""
     cfg, prep = kobe3
-    init = {"q0_factor": 1.0}
-    bad = simulate(prep.reference, cfg, controller="fsmc", estimator=paper, seed=0,
-                   estimator_init=init)
-    good = simulate(prep.reference, cfg, controller="fsmc", estimator=stabilised, seed=0,
-                    estimator_init=init)
+    bad = simulate(prep.reference, cfg, controller="fsmc", estimator=paper, seed=0)
+    good = simulate(prep.reference, cfg, controller="fsmc", estimator=stabilised, seed=0)
     assert "limit switch" in (bad.meta["safety_stop"] or ""), bad.meta["safety_stop"]
     assert bad.steps < 1000
     assert not good.meta["safety_stop"]

@@ -53,10 +53,8 @@ def _streamed(tmp_path: Path, ref, cfg, **kw):
 
 @pytest.mark.parametrize("kw", [
     {},
-    # Q = 1 x default_q() (run's start) named: the blocks below assume a run that completes,
-    # and from the comparison's tuned Q this one meets a limit switch 8 steps before the end.
     {"controller": "fsmc", "estimator": "aukf", "structure": True, "seed": 3,
-     "faults": [parse_fault("freeze:linear_encoder@1+0.5")], "estimator_init": {"q0_factor": 1.0}},
+     "faults": [parse_fault("freeze:linear_encoder@1+0.5")]},
     {"controller": "smc", "estimator": "ukf", "camera": "rendered", "seed": 2},
 ], ids=["pid", "fsmc-aukf-fault", "smc-ukf-rendered"])
 def test_streamed_run_equals_the_in_memory_run(tmp_path, cfg, kw):

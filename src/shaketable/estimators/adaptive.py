@@ -122,6 +122,8 @@ def adapt(
     any_q = False
     for a in range(m):
         c = idx[a]
+        if c >= lo.N_Y:
+            continue  # the shaft encoder's standby is not adapted (standby.py)
         full = window_push(p, aux, c, e[a] * e[a])
         if not full:
             continue
@@ -201,6 +203,8 @@ def adapt_paper(
     any_q = False
     for a in range(m):
         c = idx[a]
+        if c >= lo.N_Y:
+            continue  # the shaft encoder's standby is not adapted (standby.py)
         full = window_push(p, aux, c, e[a] * e[a])
         if not full:
             continue

@@ -87,9 +87,9 @@ def sage_husa_step(
     """One predict + update of the Sage-Husa adaptive EKF in place (x, P, R, Q)."""
     n = lo.N_X
     W = np.empty((17, 5, 5))
-    ib = np.empty(6, dtype=np.int64)
-    idx = ib[0:3]
-    keep = ib[3:6]
+    ib = np.empty(8, dtype=np.int64)  # up to N_YS candidates (standby.py)
+    idx = ib[0:4]
+    keep = ib[4:8]
     m, repairs = ekf_predict_select(p, x, P, Q, R, aux, u, y, mask, age, W, idx, keep)
     xp = W[0, 2]
     Pp = W[3]
@@ -150,9 +150,9 @@ def vb_akf_step(
     """
     n = lo.N_X
     W = np.empty((18, 5, 5))
-    ib = np.empty(6, dtype=np.int64)
-    idx = ib[0:3]
-    keep = ib[3:6]
+    ib = np.empty(8, dtype=np.int64)  # up to N_YS candidates (standby.py)
+    idx = ib[0:4]
+    keep = ib[4:8]
     m, repairs = ekf_predict_select(p, x, P, Q, R, aux, u, y, mask, age, W, idx, keep)
     xp = W[0, 2]
     Pp = W[3]  # the nominal P~_{k|k-1} = F P F^T + Q~
@@ -196,7 +196,7 @@ def vb_akf_step(
                 B[a] = eps * eps + _hph(Hsel, P, a)
                 Rt[idx[a]] = (B[a] + U_pred[a]) / (u_pred[a] + 1.0 - 2.0)
             # q(x_k): the Kalman update with P~^(i+1), R~^(i+1) (the Joseph form)
-            innovation_cov(Pt, Rt, m, idx, Hsel, PHt, S)
+            innovation_cov(p, Pt, Rt, m, idx, Hsel, PHt, S)
             repairs += apply_update(p, xp, Pt, x, P, Rt, m, idx, e, S, PHt, Hsel, True,
                                     W[10:15])
         for a in range(m):

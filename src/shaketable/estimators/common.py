@@ -19,6 +19,7 @@ from shaketable.estimators import layout as lo
 from shaketable.estimators.fault_detection import observe_channel
 from shaketable.estimators.linalg import cholesky_solve, repair_spd, symmetrize
 from shaketable.estimators.model import accel_m_s2
+from shaketable.estimators.standby import measurement_variance, standby_wanted
 
 
 @njit(cache=True)
@@ -60,7 +61,8 @@ def select_channels(
     idx: np.ndarray,
     e: np.ndarray,
 ) -> int:
-    """Channels present at this step and their innovations e_i (eq. 41); returns their count.
+    """Channels present at this step and their innovations e_i (eq. 41); returns their count
+(at most N_Y + 1: the shaft encoder's standby comes last, standby.py).
 
     For a sample of age > 0 the innovation is formed against the estimate of the quantity at
     t_k - age, linearly interpolated in the history of posterior estimates (lag 0 is the
@@ -95,6 +97,11 @@ def select_channels(
         idx[m] = i
         e[m] = y[i] - ref
         m += 1
+    if standby_wanted(p, aux, y, mask):
+        # the shaft encoder is read at t_k: no delay to compensate
+        idx[m] = lo.CH_SHAFT
+        e[m] = y[lo.CH_SHAFT] - yhat[lo.CH_SHAFT]
+        m += 1
     return m
 
 
@@ -124,6 +131,20 @@ def gate_channels(
     for a in range(m):
         c = idx[a]
         s = S[a, a]
+        if c == lo.CH_SHAFT:
+            # the standby, last of the candidates: not when the linear encoder was taken back
+            # at this step, not past the gate (its own count of rejections)
+            if aux[lo.A_LAST_USED + lo.CH_ENCODER] > 0.5:
+                continue
+            if gate > 0.0 and e[a] * e[a] > gate * s and aux[lo.A_SB_CONSEC] < release:
+                aux[lo.A_SB_CONSEC] += 1.0
+                aux[lo.A_GATE_REJECTS] += 1.0
+                continue
+            aux[lo.A_SB_CONSEC] = 0.0
+            aux[lo.A_SB_STEPS] += 1.0
+            keep[k] = a
+            k += 1
+            continue
         aux[lo.A_LAST_E + c] = e[a]
         aux[lo.A_LAST_S + c] = s
         if observe_channel(p, aux, c, e[a], s, y[c], y[c] - e[a]):
@@ -218,7 +239,7 @@ def apply_update(
                 for t in range(n):
                     s += T[i, t] * IKH[j, t]
                 for a in range(m):
-                    s += Kt[a, i] * R[idx[a]] * Kt[a, j]
+                    s += Kt[a, i] * measurement_variance(p, R, idx[a]) * Kt[a, j]
                 P[i, j] = s
                 P[j, i] = s
     else:

@@ -18,6 +18,7 @@ from shaketable.estimators.common import (
 from shaketable.estimators.fault_detection import inflate_on_isolation
 from shaketable.estimators.linalg import repair_spd, sandwich
 from shaketable.estimators.model import measure, measure_jacobian, rk4_step_jacobian
+from shaketable.estimators.standby import measurement_variance
 
 
 @njit(cache=True)
@@ -41,12 +42,12 @@ def ekf_step(
     n = lo.N_X
     # one allocation per step; every matrix below is a view into it
     W = np.empty((16, 5, 5))
-    ib = np.empty(6, dtype=np.int64)
-    idx = ib[0:3]
-    keep = ib[3:6]
+    ib = np.empty(8, dtype=np.int64)
+    idx = ib[0:4]
+    keep = ib[4:8]
     m, repairs = ekf_predict_select(p, x, P, Q, R, aux, u, y, mask, age, W, idx, keep)
     x_old, P_old, xp, Pp = W[0, 0], W[1], W[0, 2], W[3]
-    e, Hsel, PHt, S = W[0, 4, :3], W[7, :3, :], W[8, :, :3], W[9, :3, :3]
+    e, Hsel, PHt, S = W[0, 4, :4], W[7, :4, :], W[8, :, :4], W[9, :4, :4]
 
     # ---- update (eqs. 31, 33, 34)
     repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, True, W[10:15])
@@ -90,26 +91,26 @@ def ekf_predict_select(
     for i in range(n):
         Pp[i, i] += Q[i]
     repairs += repair_spd(Pp, W[5], n, p[lo.P_JITTER_REL])
-    yhat = W[0, 3, :3]
+    yhat = W[0, 3, :4]  # the three channels and the standby (standby.py)
     measure(p, xp, yhat)
-    Hf = W[6, :3, :]
+    Hf = W[6, :4, :]
     measure_jacobian(p, xp, Hf)  # eq. 36 at the prediction
-    e = W[0, 4, :3]
+    e = W[0, 4, :4]
     m = select_channels(p, aux, y, mask, age, yhat, idx, e)
-    Hsel = W[7, :3, :]
-    PHt = W[8, :, :3]
-    S = W[9, :3, :3]
+    Hsel = W[7, :4, :]
+    PHt = W[8, :, :4]
+    S = W[9, :4, :4]
     for a in range(m):
         for j in range(n):
             Hsel[a, j] = Hf[idx[a], j]
-    innovation_cov(Pp, R, m, idx, Hsel, PHt, S)
+    innovation_cov(p, Pp, R, m, idx, Hsel, PHt, S)
     m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep, y)
     return m, repairs
 
 
 @njit(cache=True)
-def innovation_cov(Pp: np.ndarray, R: np.ndarray, m: int, idx: np.ndarray, Hsel: np.ndarray,
-                    PHt: np.ndarray, S: np.ndarray) -> None:
+def innovation_cov(p: np.ndarray, Pp: np.ndarray, R: np.ndarray, m: int, idx: np.ndarray,
+                   Hsel: np.ndarray, PHt: np.ndarray, S: np.ndarray) -> None:
     """PHt = Pp H^T, S = H Pp H^T + R (eq. 30) for the m selected channels."""
     n = lo.N_X
     for i in range(n):
@@ -124,4 +125,4 @@ def innovation_cov(Pp: np.ndarray, R: np.ndarray, m: int, idx: np.ndarray, Hsel:
             for t in range(n):
                 s += Hsel[a, t] * PHt[t, b]
             S[a, b] = s
-        S[a, a] += R[idx[a]]
+        S[a, a] += measurement_variance(p, R, idx[a])

@@ -262,9 +262,9 @@ class EstimatorKernel:
         self.aux = aux
         self.fb = np.zeros(5)
         self._u = np.zeros(lo.N_U)
-        self._y = np.zeros(lo.N_Y)
-        self._mask = np.zeros(lo.N_Y)
-        self._age = np.zeros(lo.N_Y)
+        self._y = np.zeros(lo.N_YS)
+        self._mask = np.zeros(lo.N_YS)
+        self._age = np.zeros(lo.N_YS)
 
     def arrays(self) -> tuple[np.ndarray, ...]:
         """(p, x, P, Q, R, aux) in the order estimate_step takes them."""
@@ -272,11 +272,18 @@ class EstimatorKernel:
 
     def step(self, u: Any, y: Any, mask: Any, age: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
         """One control step: predict with u, update with the channels in mask. Returns a copy
-        of fb = [x m, v m/s, a m/s^2, T_load N m, 1.0]."""
+        of fb = [x m, v m/s, a m/s^2, T_load N m, 1.0].
+
+        y, mask, age: the three channels, or four with the shaft encoder's l theta (the
+        standby for the linear encoder, estimators/standby.py)."""
         self._u[:] = u
-        self._y[:] = y
-        self._mask[:] = mask
-        self._age[:] = age
+        for dst, src in ((self._y, y), (self._mask, mask), (self._age, age)):
+            a = np.asarray(src, dtype=np.float64).reshape(-1)
+            if a.shape[0] not in (lo.N_Y, lo.N_YS):
+                raise ConfigError(f"step: {a.shape[0]} channel values given; expected "
+                                  f"{lo.N_Y} (or {lo.N_YS} with the shaft encoder)")
+            dst[:] = 0.0
+            dst[:a.shape[0]] = a
         estimate_step(
             self.kind, self.p, self.x, self.P, self.Q, self.R, self.aux,
             self._u, self._y, self._mask, self._age, self.fb,
@@ -310,6 +317,7 @@ class EstimatorKernel:
             "adapt_steps": int(a[lo.A_ADAPT_STEPS]),
             "paper_law_clips": int(a[lo.A_PL_CLIPS]),
             "sage_husa_fallbacks": int(a[lo.A_SH_FALLBACK]),
+            "standby_steps": int(a[lo.A_SB_STEPS]),
             "innovation": a[lo.A_LAST_E : lo.A_LAST_E + 3].copy(),
             "innovation_var": a[lo.A_LAST_S : lo.A_LAST_S + 3].copy(),
             "used": a[lo.A_LAST_USED : lo.A_LAST_USED + 3].copy(),
@@ -345,6 +353,7 @@ def make_estimator(
     camera_fps: float = 30.0,
     sage_husa: SageHusaParams | None = None,
     vb: VBParams | None = None,
+    shaft_m_per_count: float | None = None,
 ) -> EstimatorKernel:
     """Build an estimator: ``name`` in {'none', 'ekf', 'ukf', 'aekf', 'aukf'} or one of the
     anchors {'aekf-paper', 'aukf-paper' (the paper's adaptive law as written), 'sage-husa',
@@ -353,7 +362,9 @@ def make_estimator(
     q0 (5,): per-step process noise variances of [id, iq, w, theta, T_load]; r0 (3,):
     measurement noise variances [encoder m^2, camera m^2, accel (m/s^2)^2]; both are the
     starting point of the adaptation for 'aekf'/'aukf' and fixed otherwise. x0 defaults to
-    zeros (table at rest at theta = 0), P0 to :func:`default_p0`.
+    zeros (table at rest at theta = 0), P0 to :func:`default_p0`. ``shaft_m_per_count``, the
+    shaft encoder's resolution at the table, turns on its standby for the linear encoder
+    (estimators/standby.py; not for Sage-Husa and VB-AKF, which estimate R per channel).
     """
     if name not in ESTIMATOR_KINDS:
         raise ConfigError(
@@ -400,8 +411,9 @@ def make_estimator(
     p[lo.P_GATE_RELEASE] = float(robust.gate_release)
     p[lo.P_JITTER_REL] = robust.jitter_rel
     rate = 1.0 / model.dt_s
+    standby = None if name in ("sage-husa", "vb-akf") else shaft_m_per_count
     (detection or FaultDetectionParams()).fill(p, (rate, camera_fps, rate),
-                                               np.diag(default_p0(model)))
+                                               np.diag(default_p0(model)), standby)
     # the anchors
     sh = sage_husa or SageHusaParams()
     vbp = vb or VBParams()
@@ -445,4 +457,6 @@ def make_estimator_from_config(name: str, cfg: Any, r0: Any = None, q0: Any = No
         ])
     settings.setdefault("detection", getattr(cfg, "fault_detection", None))
     settings.setdefault("camera_fps", float(cfg.camera.fps))
+    settings.setdefault("shaft_m_per_count",
+                        model.m_per_rad * float(cfg.shaft_encoder.resolution_rad))
     return make_estimator(name, model, default_q() if q0 is None else q0, r0, **settings)

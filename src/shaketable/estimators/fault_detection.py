@@ -65,6 +65,10 @@ class FaultDetectionParams:
     stuck_motion_accel_m_s2: float = 0.05
     recover_s: float = 0.5
     baseline_s: float = 2.0
+    # The shaft encoder stands in for an isolated or missing linear encoder (standby.py); its
+    # error as a stage position from the screw's catalogue class (docs/estimation.md).
+    shaft_standby: bool = True
+    shaft_position_sd_m: float = 10e-6
 
     def __post_init__(self) -> None:
         require_range("fault_detection.false_alarm_probability", self.false_alarm_probability,
@@ -77,7 +81,8 @@ class FaultDetectionParams:
                                   f"[1, {lo.FD_WMAX}]; fix the value")
         require_positive("fault_detection.min_nis_ratio", self.min_nis_ratio)
         for name in ("stuck_motion_encoder_m", "stuck_motion_camera_m",
-                     "stuck_motion_accel_m_s2", "recover_s", "baseline_s"):
+                     "stuck_motion_accel_m_s2", "recover_s", "baseline_s",
+                     "shaft_position_sd_m"):
             require_positive(f"fault_detection.{name}", getattr(self, name))
 
     def thresholds(self) -> np.ndarray:
@@ -88,8 +93,10 @@ class FaultDetectionParams:
         return np.array([chi2.isf(self.false_alarm_probability, w) for w in wins])
 
     def fill(self, p: np.ndarray, rates_hz: tuple[float, float, float],
-             p0_diag: np.ndarray | None = None) -> None:
-        """Write the detector's entries of the estimator's parameter array ``p``."""
+             p0_diag: np.ndarray | None = None,
+             shaft_m_per_count: float | None = None) -> None:
+        """Write the detector's entries of the estimator's parameter array ``p``; the shaft
+        encoder's standby is on where its resolution at the table is given."""
         p[lo.P_FD_ON] = 1.0 if self.enabled else 0.0
         p[lo.P_FD_WIN:lo.P_FD_WIN + 3] = (self.window_encoder, self.window_camera,
                                          self.window_accel)
@@ -106,6 +113,11 @@ class FaultDetectionParams:
         p[lo.P_FD_RATIO] = self.min_nis_ratio
         if p0_diag is not None:
             p[lo.P_FD_INFLATE:lo.P_FD_INFLATE + lo.N_X] = p0_diag
+        on = self.shaft_standby and shaft_m_per_count is not None
+        p[lo.P_SB_ON] = 1.0 if on else 0.0
+        if on:
+            require_positive("shaft encoder resolution at the table (m)", shaft_m_per_count)
+            p[lo.P_SB_R] = self.shaft_position_sd_m ** 2 + shaft_m_per_count ** 2 / 12.0
 
 
 def reset_detector(aux: np.ndarray) -> None:

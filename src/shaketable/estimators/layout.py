@@ -14,6 +14,11 @@ N_U = 3  # inputs [vd_avg V, vq_avg V, iq_ref A]
 N_SIGMA = 2 * N_X + 1  # sigma points of the UKF (eq. 38)
 
 CH_ENCODER, CH_CAMERA, CH_ACCEL = 0, 1, 2
+# The shaft encoder's l theta: a standby for the linear encoder, fused in its place only while
+# that one is isolated or missing (estimators/standby.py). Not a detected channel: y, mask and
+# age carry N_YS entries where the caller provides it, N_Y otherwise (no standby then).
+CH_SHAFT = 3
+N_YS = 4
 
 # ---- p: the model (filled from EstimatorModelParams) ---------------------------------------
 P_R_OHM = 0
@@ -63,7 +68,10 @@ P_SH_ADAPT_Q = 68  # 1.0: Sage-Husa estimates Q
 P_VB_N = 69  # VB-AKF: fixed-point iterations per step (Huang et al. 2018, N)
 P_VB_TAU = 70  # VB-AKF: tau, confidence of the nominal predicted covariance
 P_VB_RHO = 71  # VB-AKF: rho, forgetting of R's inverse-Wishart parameters
-N_P = 72
+# ---- p: the shaft encoder standing in for the linear encoder (estimators/standby.py)
+P_SB_ON = 72  # 1.0: the standby is fused while the linear encoder is isolated or missing
+P_SB_R = 73  # its variance as a measurement of the stage position, m^2
+N_P = 74
 
 # ---- aux: counters and diagnostics -------------------------------------------------------------
 A_STEP = 0  # number of steps run
@@ -123,4 +131,7 @@ A_SH_KQ = A_SH_K + 3
 A_SH_FALLBACK = A_SH_KQ + 1  # innovation-based estimates not positive: the residual form used
 A_VB_U = A_SH_FALLBACK + 1  # 3 entries: u_{k-1|k-1}
 A_VB_UU = A_VB_U + 3  # 3 entries: U_{k-1|k-1}
-N_AUX = A_VB_UU + 3
+# ---- aux: the standby
+A_SB_CONSEC = A_VB_UU + 3  # consecutive gate rejections of the standby
+A_SB_STEPS = A_SB_CONSEC + 1  # steps at which the standby was fused
+N_AUX = A_SB_STEPS + 1

@@ -390,27 +390,32 @@ def accel_m_s2(p: np.ndarray, x: np.ndarray) -> float:
 
 @njit(cache=True)
 def measure(p: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
-    """h(x) of eq. 21: [l theta, l theta, l dw/dt] (the camera's delay is handled outside)."""
+    """h(x) of eq. 21: [l theta, l theta, l dw/dt] (the camera's delay is handled outside),
+    and l theta of the shaft encoder's standby where y has its entry (standby.py)."""
     lm = p[lo.P_L_M_PER_RAD]
     y[0] = lm * x[3]
     y[1] = lm * x[3]
     y[2] = accel_m_s2(p, x)
+    if y.shape[0] > lo.CH_SHAFT:
+        y[lo.CH_SHAFT] = y[0]
 
 
 @njit(cache=True)
 def measure_jacobian(p: np.ndarray, x: np.ndarray, H: np.ndarray) -> None:
-    """H = dh/dx (3 x 5, eq. 36), analytic."""
+    """H = dh/dx (3 x 5, eq. 36; 4 x 5 with the standby's row), analytic."""
     Ld = p[lo.P_LD_H]
     Lq = p[lo.P_LQ_H]
     pp = p[lo.P_POLES]
     lam = p[lo.P_FLUX_WB]
     lm = p[lo.P_L_M_PER_RAD]
     g = lm / p[lo.P_J_KG_M2]
-    for i in range(3):
+    for i in range(H.shape[0]):
         for j in range(5):
             H[i, j] = 0.0
     H[0, 3] = lm
     H[1, 3] = lm
+    if H.shape[0] > lo.CH_SHAFT:
+        H[lo.CH_SHAFT, 3] = lm
     H[2, 0] = g * 1.5 * pp * (Ld - Lq) * x[1]
     H[2, 1] = g * 1.5 * pp * (lam + (Ld - Lq) * x[0])
     H[2, 2] = -g * p[lo.P_BETA_N_M_S]

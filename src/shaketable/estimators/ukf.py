@@ -19,6 +19,7 @@ from shaketable.estimators.fault_detection import inflate_on_isolation
 from shaketable.estimators.linalg import cholesky_solve, repair_spd
 from shaketable.estimators.model import accel_m_s2, rk4_step_w
 from shaketable.estimators.sigma_points import merwe_weights, sigma_points
+from shaketable.estimators.standby import measurement_variance
 
 
 @njit(cache=True)
@@ -45,9 +46,9 @@ def ukf_step(
     repairs = 0
     # one allocation per step; every array below is a view into it
     W = np.empty((17, ns, n))
-    ib = np.empty(6, dtype=np.int64)
-    idx = ib[0:3]
-    keep = ib[3:6]
+    ib = np.empty(8, dtype=np.int64)
+    idx = ib[0:4]
+    keep = ib[4:8]
     x_old = W[0, 0]
     P_old = W[1, :n, :]
     for i in range(n):
@@ -100,30 +101,32 @@ def ukf_step(
     repairs += repair_spd(Pp, Lp, n, jitter)
     sigma_points(xp, Lp, spread, chi)
 
-    # ---- predicted measurements (eq. 39): [l theta, l theta, l dw/dt] at each point
+    # ---- predicted measurements (eq. 39): [l theta, l theta, l dw/dt, l theta] at each point
+    # (the last the shaft encoder's standby, standby.py)
     lm = p[lo.P_L_M_PER_RAD]
-    Y = W[8, :, :3]
+    Y = W[8, :, :4]
     for i in range(ns):
         for j in range(n):
             xs[j] = chi[i, j]
         Y[i, 0] = lm * xs[3]
         Y[i, 1] = Y[i, 0]
         Y[i, 2] = accel_m_s2(p, xs)
-    yhat = W[0, 6, :3]
+        Y[i, 3] = Y[i, 0]
+    yhat = W[0, 6, :4]
     yhat[:] = 0.0
     for i in range(ns):
-        for c in range(lo.N_Y):
+        for c in range(lo.N_YS):
             yhat[c] += Wm[i] * Y[i, c]
 
-    e = W[0, 7, :3]
+    e = W[0, 7, :4]
     m = select_channels(p, aux, y, mask, age, yhat, idx, e)
 
     # ---- Pyy and Pxy of the channels present (eq. 40; weights W^c, see docs/estimation.md)
-    S = W[9, :3, :3]
+    S = W[9, :4, :4]
     S[:, :] = 0.0
-    PHt = W[10, :n, :3]
+    PHt = W[10, :n, :4]
     PHt[:, :] = 0.0
-    dy = W[0, 8, :3]
+    dy = W[0, 8, :4]
     for i in range(ns):
         w = Wc[i]
         for a in range(m):
@@ -134,8 +137,8 @@ def ukf_step(
             for j in range(n):
                 PHt[j, a] += w * (chi[i, j] - xp[j]) * dy[a]
     for a in range(m):
-        S[a, a] += R[idx[a]]
-    Hsel = W[11, :3, :]  # filled below for the adaptation only
+        S[a, a] += measurement_variance(p, R, idx[a])
+    Hsel = W[11, :4, :]  # filled below for the adaptation only
     Hsel[:, :] = 0.0
     m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep, y)
 

@@ -83,6 +83,11 @@ def controller_step(
     # last value, and a missing shaft count leaves the velocity to its filter.
     enc_ok = not math.isnan(enc)
     acc_ok = not math.isnan(acc)
+    if y.shape[0] > 3:
+        # the shaft encoder's l theta, the filters' standby for the linear encoder
+        y[3] = shaft_x
+        mask[3] = 0.0 if math.isnan(shaft_x) else 1.0
+        age[3] = 0.0
     if math.isnan(shaft_x):
         shaft_x = cs[CS_SHAFT_PREV]
     if enc_ok:

@@ -17,7 +17,13 @@ import numpy as np
 from numba import njit
 
 from shaketable.estimators.dispatch import EST_NONE
-from shaketable.estimators.layout import A_FD_FAILED, A_LAST_E, A_LAST_S, P_L_M_PER_RAD
+from shaketable.estimators.layout import (
+    A_FD_FAILED,
+    A_LAST_E,
+    A_LAST_S,
+    N_YS,
+    P_L_M_PER_RAD,
+)
 from shaketable.estimators.linalg import cholesky_lower
 from shaketable.experiment.controller_step import (
     CP_DT,
@@ -182,9 +188,9 @@ def advance(
     refk = np.zeros(3)
     fb = np.zeros(5)
     u = np.zeros(3)
-    y = np.zeros(3)
-    mask = np.zeros(3)
-    age = np.zeros(3)
+    y = np.zeros(N_YS)  # the filters' channels and the shaft encoder's standby
+    mask = np.zeros(N_YS)
+    age = np.zeros(N_YS)
     cmd = np.zeros(4)
     truth = np.zeros(7)
     nees_w = np.zeros((6, 4))

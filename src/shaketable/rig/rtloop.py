@@ -20,7 +20,7 @@ import numpy as np
 
 from shaketable.dashboard.tap import write_row
 from shaketable.estimators.dispatch import EST_NONE, family_marker
-from shaketable.estimators.layout import P_L_M_PER_RAD
+from shaketable.estimators.layout import N_YS, P_L_M_PER_RAD
 from shaketable.experiment.config import TwinConfig
 from shaketable.experiment.controller_step import (
     N_CS,
@@ -218,8 +218,9 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
     cp = controller_constants(CONTROL_DT_S, 1e-6, 1e-3, cfg.model.m_per_rad, 1e-3, 80.0)
     smp0 = np.zeros(N_SAMPLE)
     smp0[SMP_CAM_X] = np.nan
-    y, mask, age, u, fb, cmd, refk = (np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
-                                      np.zeros(5), np.zeros(N_COMMAND), np.zeros(3))
+    y, mask, age, u, fb, cmd, refk = (np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS),
+                                      np.zeros(3), np.zeros(5), np.zeros(N_COMMAND),
+                                      np.zeros(3))
     arrays = [a.copy() for a in est.arrays]
     controller_step(smp0, refk, cp, np.zeros(N_CS), ctrl.kind, ctrl.arrays[0],
                     ctrl.arrays[1].copy(), family_marker(est.kind), est.kind, *arrays, y, mask,
@@ -259,7 +260,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     smp = np.zeros(N_SAMPLE)
     truth = np.full(N_TRUTH, np.nan)
     refk = np.zeros(3)
-    y, mask, age, u = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+    y, mask, age, u = np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3)
     fb = np.zeros(5)
     cmd = np.zeros(N_COMMAND)
     value = np.zeros(1)
@@ -407,7 +408,7 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
     cam_err = []
     status = 0
     refk = np.zeros(3)
-    y, mask, age, u, fb, cmd = (np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3),
+    y, mask, age, u, fb, cmd = (np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3),
                                 np.zeros(5), np.zeros(N_COMMAND))
     cs = np.zeros(N_CS)
     ctrl_s, ex, eP, eQ, eR, eaux = scratch

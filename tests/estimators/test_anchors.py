@@ -255,8 +255,8 @@ def _consistency_signals(est, sc):
 
 
 def test_layout_has_room_for_the_anchors():
-    assert lo.A_VB_UU + 3 == lo.N_AUX
-    assert lo.P_VB_RHO < lo.N_P
+    assert lo.A_VB_UU + 3 <= lo.A_SB_CONSEC < lo.N_AUX
+    assert lo.P_VB_RHO < lo.P_SB_ON < lo.N_P
 
 
 @pytest.mark.parametrize("name", ["sage-husa", "vb-akf", "aekf-paper"])

@@ -145,6 +145,10 @@ def test_fault_free_run_is_the_same_with_detection_on_or_off(case):
     r = simulate(ref, off, controller="pid", estimator="aukf", seed=1)
     for name in ("x_m", "x_hat_m", "torque_cmd_n_m", "r_acc"):
         np.testing.assert_array_equal(r[name], clean[name])
+    # and the shaft encoder's standby is never used
+    r = simulate(ref, _no_standby(cfg), controller="pid", estimator="aukf", seed=1)
+    for name in ("x_m", "x_hat_m", "torque_cmd_n_m", "r_acc"):
+        np.testing.assert_array_equal(r[name], clean[name])
 
 
 def test_a_dropout_of_the_raw_encoder_holds_its_last_value(case):
@@ -153,3 +157,65 @@ def test_a_dropout_of_the_raw_encoder_holds_its_last_value(case):
                  faults=[parse_fault("dropout:linear_encoder@5+0.2")])
     assert r.meta["safety_stop"] is None and np.all(np.isfinite(r["torque_cmd_n_m"]))
     assert math.isnan(r["enc_x_m"][5100])
+
+
+def _no_standby(cfg):
+    return replace(cfg, fault_detection=replace(cfg.fault_detection, shaft_standby=False))
+
+
+def test_fsmc_rides_through_a_frozen_linear_encoder_on_the_shaft_encoder(case):
+    # Issue 16's case: the FSMC feeds back the load estimate, which on the camera and the
+    # accelerometer alone drifts the table away; the shaft encoder standing in keeps it.
+    cfg, ref, _ = case
+    kw = dict(controller="fsmc", estimator="aukf", seed=1)
+    clean = simulate(ref, cfg, **kw)
+    frozen = simulate(ref, cfg, faults=[parse_fault("freeze:linear_encoder@5")], **kw)
+    (f,) = fault_metrics(frozen)["faults"]
+    assert f["detected_at_s"] is not None and f["detected_at_s"] - 5.0 < 0.5, f
+    assert frozen.meta["safety_stop"] is None
+    base = tracking_metrics(clean)["rmse_displacement_mm"]
+    assert tracking_metrics(frozen)["rmse_displacement_mm"] < 3.0 * base
+    alone = simulate(ref, _no_standby(cfg), faults=[parse_fault("freeze:linear_encoder@5")],
+                     **kw)
+    assert tracking_metrics(alone)["rmse_displacement_mm"] > 3.0 * base
+
+
+def test_the_estimate_follows_the_shaft_encoder_through_a_linear_encoder_dropout(case):
+    cfg, ref, _ = case
+    spec = [parse_fault("dropout:linear_encoder@5+3")]
+    errs = []
+    for c in (cfg, _no_standby(cfg)):
+        r = simulate(ref, c, controller="pid", estimator="aukf", seed=1, faults=spec)
+        k = slice(5000, 8000)
+        errs.append(np.sqrt(np.mean((r["x_hat_m"][k] - r["x_m"][k]) ** 2)))
+    # within the screw's error budget with the standby, the camera's millimetre without it
+    assert errs[0] < 30e-6 < errs[1], errs
+
+
+def test_the_standby_only_stands_in_for_a_missing_or_isolated_linear_encoder():
+    from shaketable.estimators import layout as lo
+    from shaketable.estimators.factory import default_q, default_r, make_estimator
+    from shaketable.estimators.model import EstimatorModelParams
+
+    model = EstimatorModelParams()
+    u = (0.0, 0.0, 0.0)
+    est = make_estimator("aukf", model, default_q(), default_r(), shaft_m_per_count=2e-6)
+    assert est.p[lo.P_SB_ON] == 1.0
+    # linear encoder present: the shaft's 0.1 mm does not move the estimate
+    for _ in range(50):
+        est.step(u, (0.0, 0.0, 0.0, 1e-4), (1, 0, 1, 1), (0, 0, 0, 0))
+    assert abs(est.fb[0]) < 1e-6 and est.diagnostics()["standby_steps"] == 0
+    # linear encoder missing: the estimate goes to the shaft's reading
+    for _ in range(200):
+        est.step(u, (np.nan, 0.0, 0.0, 1e-4), (0, 0, 1, 1), (0, 0, 0, 0))
+    assert est.fb[0] == pytest.approx(1e-4, rel=0.05)
+    assert est.diagnostics()["standby_steps"] == 200
+    # three channels given: no standby
+    est3 = make_estimator("aukf", model, default_q(), default_r(), shaft_m_per_count=2e-6)
+    for _ in range(200):
+        est3.step(u, (np.nan, 0.0, 0.0), (0, 0, 1), (0, 0, 0))
+    assert abs(est3.fb[0]) < 1e-6
+    # the anchors that estimate R per channel run without it
+    for name in ("sage-husa", "vb-akf"):
+        a = make_estimator(name, model, default_q(), default_r(), shaft_m_per_count=2e-6)
+        assert a.p[lo.P_SB_ON] == 0.0

@@ -9,6 +9,7 @@ renders the frames and measures them by image processing instead.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -70,11 +71,16 @@ class ModelCamera:
         self.exposure_s = params.exposure_s
 
     def measure(self, positions_m: np.ndarray, rng: np.random.Generator) -> float:
-        if positions_m.size == 0 or not np.all(np.isfinite(positions_m)):
+        # Once per frame from Python: array methods instead of NumPy's module-level wrappers
+        # (the same values: a non-finite position makes the mean non-finite, ptp is max - min).
+        if positions_m.size == 0:
             return float("nan")
-        travel = float(np.ptp(positions_m))
+        mean = float(positions_m.mean())
+        if not math.isfinite(mean):
+            return float("nan")
+        travel = float(positions_m.max() - positions_m.min())
         sigma = float(np.hypot(self.params.noise_m, self.params.blur_noise_per_m * travel))
-        return float(np.mean(positions_m) + sigma * rng.standard_normal())
+        return mean + sigma * rng.standard_normal()
 
     def variance_m2(self) -> float:
         return self.params.noise_m**2

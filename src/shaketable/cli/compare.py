@@ -24,6 +24,9 @@ def compare(
     q0_factor: str | None = typer.Option(
         None, "--q0-factor", help="Filters' start Q = FACTOR x default_q(), or 'tuned' "
         "(default: the scenario's, the tuned [q_tuning] value; 0.1 is the paper's premise)."),
+    faults: bool = typer.Option(
+        False, "--faults", help="Add the fault study (the scenario's [fault_study]: each "
+        "fault x configuration on a record outside the comparison) to the report."),
     out: Path = typer.Option(Path("runs/compare"), "--out", help="Report folder."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
@@ -59,7 +62,7 @@ def compare(
     with folder:
         tmp = folder.begin()
         _carry_store(folder.path, tmp)
-        summary = _run(sc, records, seeds, duration, n_jobs, tmp, twin)
+        summary = _run(sc, records, seeds, duration, n_jobs, tmp, twin, faults)
         folder.commit()
     # The report was written in the temporary folder, now moved to ``out``.
     summary["report"] = str(folder.path / Path(summary["report"]).relative_to(tmp))
@@ -109,7 +112,7 @@ def _check_records(records: Path | None, sc) -> None:
 
 
 def _run(sc, records: Path | None, seeds: int | None, duration: float | None, n_jobs: int,
-         out: Path, twin: str = "realistic") -> dict:
+         out: Path, twin: str = "realistic", faults: bool = False) -> dict:
     from shaketable.experiment.comparison import run_comparison
 
     progress_cb = None
@@ -136,10 +139,11 @@ def _run(sc, records: Path | None, seeds: int | None, duration: float | None, n_
 
             summary = run_comparison(sc, records_dir=records, seeds=seeds,
                                      duration_s=duration, n_procs=n_jobs, out_dir=out,
-                                     progress=progress_cb, twin=twin)
+                                     progress=progress_cb, twin=twin, faults=faults)
     else:
         summary = run_comparison(sc, records_dir=records, seeds=seeds, duration_s=duration,
-                                 n_procs=n_jobs, out_dir=out, progress=None, twin=twin)
+                                 n_procs=n_jobs, out_dir=out, progress=None, twin=twin,
+                                 faults=faults)
     return summary
 
 
@@ -149,7 +153,7 @@ def _print(summary: dict, started: float, as_json: bool) -> None:
         from shaketable.experiment.output import json_safe
 
         keys = ("rows", "chattering", "cost_us", "report", "notes", "lab", "iterations",
-                "wall_time_s")
+                "fault_study", "wall_time_s")
         sys.stdout.write(json.dumps(json_safe({k: summary[k] for k in keys})) + "\n")
     else:
         sys.stdout.write(f"report: {summary['report']}\n")

@@ -120,7 +120,10 @@ def measure_costs(sc: Scenario, duration_s: float = 5.0) -> dict[str, float]:
 def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
                    duration_s: float | None, n_procs: int, out_dir: Path,
                    progress: Callable[[int, int, str], None] | None,
-                   scheduler: str | None = None, twin: str = "realistic") -> dict[str, Any]:
+                   scheduler: str | None = None, twin: str = "realistic",
+                   faults: bool = False) -> dict[str, Any]:
+    """The comparison's runs, costs and report in ``out_dir``; ``faults``: with the scenario's
+    fault study (experiment/fault_study.py) as a section of the report."""
     from shaketable.campaign.engine import execute
     from shaketable.campaign.store import ResultStore
     from shaketable.report.compare import build_report
@@ -167,10 +170,18 @@ def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
     if progress:
         progress(len(runs), len(runs), "costs")
     costs = measure_costs(sc)
+    study = None
+    if faults:
+        from shaketable.experiment.config import load_config
+        from shaketable.experiment.fault_study import run_fault_study
+
+        study = run_fault_study(sc.fault_study, load_config(), sc.q0_factor, twin,
+                                None if progress is None
+                                else (lambda done, total: progress(done, total, "fault study")))
     summary = build_report(sc, results, scales, costs, notes, paper_tables(),
                            out_dir, seeds=seeds, duration_s=duration_s,
                            records={s.key: m for s, m, _ in unique},
-                           iterations=iterated_drives(store, runs))
+                           iterations=iterated_drives(store, runs), fault_study=study)
     summary["runs"] = len(runs)
     summary["outcome"] = {"runs_total": outcome.runs_total, "runs_run": outcome.runs_run,
                           "runs_skipped": outcome.runs_skipped, "failures": outcome.failures,

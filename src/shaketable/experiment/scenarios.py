@@ -1,15 +1,17 @@
 """The comparison scenario (data/scenario.toml): records, configurations, seeds, filters' start,
-and how the drive of the iterated configurations is iterated ([iteration]).
+how the drive of the iterated configurations is iterated ([iteration]), and the fault study
+of ``compare --faults`` ([fault_study]).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from shaketable.errors import ConfigError
+from shaketable.experiment.fault_study import FaultStudySpec
 from shaketable.experiment.q_tuning import TUNED, resolve_q0_factor
 from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
 from shaketable.params import read_toml, require_positive
@@ -75,6 +77,7 @@ class Scenario:
     rate_hz: float = 1000.0
     chattering_controllers: tuple[str, ...] = ("smc",)
     iteration: IterationSpec = IterationSpec()
+    fault_study: FaultStudySpec = field(default_factory=FaultStudySpec)  # compare --faults
 
     def __post_init__(self) -> None:
         require_positive("scenario run.duration_s", self.duration_s)
@@ -130,7 +133,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         data = read_toml(path)
     # [q_tuning] documents tools/tune_q.py's result (the command, its records, the value)
     _expect_keys("scenario", data, {"run", "records", "configs", "chattering", "filters",
-                                    "iteration", "q_tuning"})
+                                    "iteration", "q_tuning", "fault_study"})
     run = _expect_keys("run", data.get("run", {}), {"duration_s", "seeds", "rate_hz"})
     recs = []
     for key, spec in data.get("records", {}).items():
@@ -148,6 +151,9 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     filt = _expect_keys("filters", data.get("filters", {}), {"r0_factor", "q0_factor"})
     iteration = _iteration(_expect_keys("iteration", data.get("iteration", {}),
                                         {"seed", "levels", "iterations", "identify_s"}))
+    fault_study = FaultStudySpec.from_table(_expect_keys(
+        "fault_study", data.get("fault_study", {}),
+        {"motion", "duration_s", "seed", "faults", "configs", "max_ratio"}))
     if not recs or not configs:
         raise ConfigError("scenario needs at least one [records.X] and one [configs.X]; add them")
     window = tuple(float(v) for v in chat.get("window_s", (10.0, 15.0)))
@@ -168,6 +174,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
                                     data),
         chattering_controllers=tuple(str(c) for c in chat.get("controllers", ("smc",))),
         iteration=iteration,
+        fault_study=fault_study,
     )
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from shaketable.experiment.q_tuning import q_label
 from shaketable.experiment.scenarios import chattering_config_name
 from shaketable.report.compare_rows import aggregate, chattering_summary
+from shaketable.report.fault_table import fault_section
 from shaketable.report.html_page import write_outputs
 from shaketable.report.verdicts import agreement, lab_statements
 
@@ -85,10 +86,11 @@ def iteration_table(iterations: list[dict[str, Any]], rows: list[dict[str, Any]]
 def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple[float, str]],
                  costs: dict[str, float], notes: list[str], paper: dict[str, Any],
                  out_dir: Path, *, seeds: int, duration_s: float,
-                 records: dict[str, str], iterations: list[dict[str, Any]] | None = None
-                 ) -> dict[str, Any]:
+                 records: dict[str, str], iterations: list[dict[str, Any]] | None = None,
+                 fault_study: dict[str, Any] | None = None) -> dict[str, Any]:
     """Write figures, report.md, report.html and results.json; return the summary.
-    ``iterations``: the summary of each iterated drive (campaign/iteration.py)."""
+    ``iterations``: the summary of each iterated drive (campaign/iteration.py);
+    ``fault_study``: experiment/fault_study.py's result, a section of its own."""
     from shaketable.report.plots import comparison_figure, spectra_figure
 
     rows = aggregate(results)
@@ -216,6 +218,7 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
         *statements,
         "",
         *lab_section,
+        *([] if fault_study is None else fault_section(fault_study)),
         "## Figures",
         "",
         *(f"![{cap}]({path})" for cap, path in figures),
@@ -225,10 +228,10 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
                     "scales": {k: {"factor": f, "binding_limit": b}
                                for k, (f, b) in scales.items()},
                     "notes": notes, "agreement": statements, "lab": lab,
-                    "iterations": iterations, "seeds": seeds,
+                    "iterations": iterations, "seeds": seeds, "fault_study": fault_study,
                     "duration_s": duration_s,
                     "runs": [{k: v for k, v in r.items() if k not in ("signals",)}
                              for r in results]}
     paths = write_outputs(out_dir, md, results_json)
     return {"rows": rows, "chattering": chat, "cost_us": costs, "report": str(paths["md"]),
-            "notes": notes, "lab": lab, "iterations": iterations}
+            "notes": notes, "lab": lab, "iterations": iterations, "fault_study": fault_study}

@@ -110,6 +110,8 @@ def _run(case, *specs, estimator="aukf"):
 @pytest.mark.parametrize("spec", [
     "freeze:linear_encoder@5+3",
     "bias:linear_encoder@5+3=1mm",
+    # followed by the filter (its most precise channel); caught by the encoder pair
+    "drift:linear_encoder@5+3=2mm",
     "spikes:linear_encoder@5+3=5",
     "noise:accelerometer@5+3=1g",
     "bias:camera@5+3=5mm",
@@ -219,3 +221,15 @@ def test_the_standby_only_stands_in_for_a_missing_or_isolated_linear_encoder():
     for name in ("sage-husa", "vb-akf"):
         a = make_estimator(name, model, default_q(), default_r(), shaft_m_per_count=2e-6)
         assert a.p[lo.P_SB_ON] == 0.0
+
+
+def test_a_shaft_encoder_fault_is_caught_by_the_encoder_pair_and_leaves_the_estimate(case):
+    # The filters do not fuse the shaft encoder while the linear one is healthy; the pair test
+    # withdraws it from standby duty while the two disagree, the camera siding with the linear.
+    _, _, clean = case
+    r = _run(case, "bias:shaft_encoder@5+3=1mm")
+    (f,) = fault_metrics(r)["faults"]
+    assert f["detected_at_s"] is not None and f["detected_at_s"] - 5.0 < 0.5, f
+    assert f["recovered_at_s"] is not None and f["recovered_at_s"] >= 8.0, f
+    assert fault_metrics(r)["false_alarms_total"] == 0
+    np.testing.assert_array_equal(r["x_hat_m"], clean["x_hat_m"])

@@ -19,7 +19,7 @@ from shaketable.estimators import layout as lo
 from shaketable.estimators.fault_detection import observe_channel
 from shaketable.estimators.linalg import cholesky_solve, repair_spd, symmetrize
 from shaketable.estimators.model import accel_m_s2
-from shaketable.estimators.standby import measurement_variance, standby_wanted
+from shaketable.estimators.standby import measurement_variance, pair_test, standby_wanted
 
 
 @njit(cache=True)
@@ -70,6 +70,7 @@ def select_channels(
     """
     dt = p[lo.P_DT_S]
     count = int(aux[lo.A_HIST_COUNT])
+    pair_test(p, aux, y, mask)  # may isolate the linear encoder before its sample is used
     m = 0
     for i in range(lo.N_Y):
         aux[lo.A_LAST_USED + i] = 0.0
@@ -147,6 +148,10 @@ def gate_channels(
             continue
         aux[lo.A_LAST_E + c] = e[a]
         aux[lo.A_LAST_S + c] = s
+        if c == lo.CH_CAMERA:
+            # the referee of the encoder pair (standby.py)
+            aux[lo.A_PAIR_ECAM] = e[a]
+            aux[lo.A_PAIR_ECAM_K] = aux[lo.A_STEP]
         if observe_channel(p, aux, c, e[a], s, y[c], y[c] - e[a]):
             continue
         if gate > 0.0 and e[a] * e[a] > gate * s and aux[lo.A_CONSEC_REJ + c] < release:

@@ -69,12 +69,17 @@ class FaultDetectionParams:
     # error as a stage position from the screw's catalogue class (docs/estimation.md).
     shaft_standby: bool = True
     shaft_position_sd_m: float = 10e-6
+    # The encoder pair (standby.py): ten times the budget above; the camera referees when it
+    # sides with one encoder by three times its 0.1 mm noise.
+    pair_threshold_m: float = 100e-6
+    pair_margin_m: float = 300e-6
+    pair_samples: int = 5
 
     def __post_init__(self) -> None:
         require_range("fault_detection.false_alarm_probability", self.false_alarm_probability,
                       1e-15, 0.5)
         for name in ("window_encoder", "window_camera", "window_accel", "stuck_samples_encoder",
-                     "stuck_samples_camera", "stuck_samples_accel"):
+                     "stuck_samples_camera", "stuck_samples_accel", "pair_samples"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= lo.FD_WMAX:
                 raise ConfigError(f"fault_detection.{name} = {v!r}: expected a whole number in "
@@ -82,7 +87,7 @@ class FaultDetectionParams:
         require_positive("fault_detection.min_nis_ratio", self.min_nis_ratio)
         for name in ("stuck_motion_encoder_m", "stuck_motion_camera_m",
                      "stuck_motion_accel_m_s2", "recover_s", "baseline_s",
-                     "shaft_position_sd_m"):
+                     "shaft_position_sd_m", "pair_threshold_m", "pair_margin_m"):
             require_positive(f"fault_detection.{name}", getattr(self, name))
 
     def thresholds(self) -> np.ndarray:
@@ -118,6 +123,9 @@ class FaultDetectionParams:
         if on:
             require_positive("shaft encoder resolution at the table (m)", shaft_m_per_count)
             p[lo.P_SB_R] = self.shaft_position_sd_m ** 2 + shaft_m_per_count ** 2 / 12.0
+        p[lo.P_PAIR_THR] = self.pair_threshold_m
+        p[lo.P_PAIR_MARGIN] = self.pair_margin_m
+        p[lo.P_PAIR_N] = self.pair_samples
 
 
 def reset_detector(aux: np.ndarray) -> None:
@@ -209,13 +217,19 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
             if aux[lo.A_FD_RATIO + j] > ratio and not stuck:
                 largest = False
     if bad and others < 0.5 and largest:
-        aux[lo.A_FD_FAILED + c] = 1.0
-        aux[lo.A_FD_NEW] = 1.0
-        aux[lo.A_FD_GOOD + c] = 0.0
-        aux[lo.A_FD_DETECTIONS + c] += 1.0
-        _reset_window(aux, c)
+        isolate_channel(aux, c)
         return True
     return False
+
+
+@njit(cache=True)
+def isolate_channel(aux: np.ndarray, c: int) -> None:
+    """Mark channel c failed (the filter inflates P after this step) and restart its window."""
+    aux[lo.A_FD_FAILED + c] = 1.0
+    aux[lo.A_FD_NEW] = 1.0
+    aux[lo.A_FD_GOOD + c] = 0.0
+    aux[lo.A_FD_DETECTIONS + c] += 1.0
+    _reset_window(aux, c)
 
 
 @njit(cache=True)

@@ -71,7 +71,10 @@ P_VB_RHO = 71  # VB-AKF: rho, forgetting of R's inverse-Wishart parameters
 # ---- p: the shaft encoder standing in for the linear encoder (estimators/standby.py)
 P_SB_ON = 72  # 1.0: the standby is fused while the linear encoder is isolated or missing
 P_SB_R = 73  # its variance as a measurement of the stage position, m^2
-N_P = 74
+P_PAIR_THR = 74  # |linear - shaft| beyond this, one of the two encoders has failed (m)
+P_PAIR_MARGIN = 75  # the camera decides which when it sides with one by this much (m)
+P_PAIR_N = 76  # samples in a row beyond the threshold before the camera is asked
+N_P = 77
 
 # ---- aux: counters and diagnostics -------------------------------------------------------------
 A_STEP = 0  # number of steps run
@@ -134,4 +137,8 @@ A_VB_UU = A_VB_U + 3  # 3 entries: U_{k-1|k-1}
 # ---- aux: the standby
 A_SB_CONSEC = A_VB_UU + 3  # consecutive gate rejections of the standby
 A_SB_STEPS = A_SB_CONSEC + 1  # steps at which the standby was fused
-N_AUX = A_SB_STEPS + 1
+A_SB_BAD = A_SB_STEPS + 1  # 1.0 while the encoder pair blames the shaft encoder
+A_PAIR_N = A_SB_BAD + 1  # samples in a row with |linear - shaft| beyond the threshold
+A_PAIR_ECAM = A_PAIR_N + 1  # the camera's last innovation against the estimate
+A_PAIR_ECAM_K = A_PAIR_ECAM + 1  # the step it was formed at
+N_AUX = A_PAIR_ECAM_K + 1

@@ -11,9 +11,18 @@ still watched meanwhile and taken back on the usual test; the standby is not ada
 innovations carry the screw's errors, not the linear encoder's noise) and has no detector of its
 own (one fault at a time, as the detector assumes).
 
-With the linear encoder present and healthy the standby is never used, so a fault-free run is
-the same with or without it. The anchors Sage-Husa and VB-AKF, which estimate R per channel,
-run without it.
+The pair of encoders is also a test of its own (:func:`pair_test`): while the linear encoder is
+in use, the two must agree within the screw's error budget. A linear encoder drifting slowly is
+followed by the filter (it is the most precise channel, so its own innovations stay small) and
+shows only against the other sensors; beyond ``pair_threshold_m`` one of the two encoders has
+failed, and the camera, the third position sensor, says which when it sides with one of them by
+``pair_margin_m``: the linear encoder is then isolated, or the shaft encoder is not used as the
+standby while the two disagree.
+
+While the linear encoder is in use the standby is never fused, and the pair test acts only
+beyond its threshold, so a run in which the linear encoder is never isolated is the same with or
+without them. The anchors
+Sage-Husa and VB-AKF, which estimate R per channel, run without the standby.
 """
 
 from __future__ import annotations
@@ -24,6 +33,10 @@ import numpy as np
 from numba import njit
 
 from shaketable.estimators import layout as lo
+from shaketable.estimators.fault_detection import isolate_channel
+
+# A camera innovation older than this (three frames) does not referee the encoders.
+PAIR_CAMERA_FRESH_S = 0.1
 
 
 @njit(cache=True)
@@ -33,8 +46,46 @@ def standby_wanted(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarr
         return False
     if not (mask[lo.CH_SHAFT] > 0.5 and math.isfinite(y[lo.CH_SHAFT])):
         return False
+    if aux[lo.A_SB_BAD] > 0.5:
+        return False
     encoder_present = mask[lo.CH_ENCODER] > 0.5 and math.isfinite(y[lo.CH_ENCODER])
     return (not encoder_present) or aux[lo.A_FD_FAILED + lo.CH_ENCODER] > 0.5
+
+
+@njit(cache=True)
+def pair_test(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -> None:
+    """The linear and the shaft encoder against each other, the camera as referee (module
+    docstring). Acts only while the linear encoder is in use and the two disagree."""
+    if p[lo.P_SB_ON] < 0.5 or p[lo.P_FD_ON] < 0.5 or y.shape[0] <= lo.CH_SHAFT:
+        return
+    lin, shaft = y[lo.CH_ENCODER], y[lo.CH_SHAFT]
+    if not (mask[lo.CH_ENCODER] > 0.5 and mask[lo.CH_SHAFT] > 0.5 and math.isfinite(lin)
+            and math.isfinite(shaft)):
+        return
+    if aux[lo.A_FD_FAILED + lo.CH_ENCODER] > 0.5:
+        aux[lo.A_PAIR_N] = 0.0  # out already: the shaft encoder stands in
+        return
+    d = shaft - lin
+    if abs(d) <= p[lo.P_PAIR_THR]:
+        aux[lo.A_PAIR_N] = 0.0
+        aux[lo.A_SB_BAD] = 0.0
+        return
+    aux[lo.A_PAIR_N] += 1.0
+    if aux[lo.A_PAIR_N] < p[lo.P_PAIR_N] or aux[lo.A_FD_FAILED + lo.CH_CAMERA] > 0.5:
+        return
+    if (aux[lo.A_STEP] - aux[lo.A_PAIR_ECAM_K]) * p[lo.P_DT_S] > PAIR_CAMERA_FRESH_S:
+        return
+    # The camera's innovation is against the estimate, which follows the linear encoder.
+    e_cam = aux[lo.A_PAIR_ECAM]
+    to_linear = abs(e_cam)
+    to_shaft = abs(e_cam - d)
+    margin = p[lo.P_PAIR_MARGIN]
+    if to_shaft + margin < to_linear:
+        if aux[lo.A_FD_FAILED + lo.CH_ACCEL] < 0.5:  # one fault at a time
+            isolate_channel(aux, lo.CH_ENCODER)
+            aux[lo.A_PAIR_N] = 0.0
+    elif to_linear + margin < to_shaft:
+        aux[lo.A_SB_BAD] = 1.0
 
 
 @njit(cache=True)

@@ -21,6 +21,7 @@ from shaketable.estimators.layout import (
     A_FD_FAILED,
     A_LAST_E,
     A_LAST_S,
+    A_SB_BAD,
     N_YS,
     P_L_M_PER_RAD,
 )
@@ -67,12 +68,14 @@ SIGNALS: tuple[str, ...] = (
     "r_enc", "r_cam", "r_acc", "q_id", "q_iq", "q_w", "q_theta", "q_tload",
     "covariance_repairs", "isolated_encoder", "isolated_camera", "isolated_accel",
     "nees", "nis_enc", "nis_cam", "nis_acc",
+    # the shaft encoder withdrawn from standby duty: the encoder pair blames it (standby.py)
+    "isolated_shaft",
 )
 S = {name: i for i, name in enumerate(SIGNALS)}
 N_SIGNALS = len(SIGNALS)
 (L_T, L_XREF, L_VREF, L_AREF, L_X, L_V, L_A, L_SU, L_SA, L_ID, L_IQ, L_IQREF, L_VD, L_VQ, L_TCMD,
  L_ENC, L_SHAFT, L_ACC, L_CAM, L_CAMAGE, L_XH, L_VH, L_AH, L_TLH, L_R0, L_R1, L_R2, L_Q0, L_Q1,
- L_Q2, L_Q3, L_Q4, L_REP, L_ISO0, L_ISO1, L_ISO2, L_NEES, L_NIS0, L_NIS1, L_NIS2
+ L_Q2, L_Q3, L_Q4, L_REP, L_ISO0, L_ISO1, L_ISO2, L_NEES, L_NIS0, L_NIS1, L_NIS2, L_ISO_SHAFT
  ) = range(N_SIGNALS)
 NEES_DOF = 4  # the states the twin knows: id, iq, table velocity l w, table position l theta
 
@@ -156,6 +159,7 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     log[L_REP, j] = cs[CS_REPAIRS]
     for i in range(3):
         log[L_ISO0 + i, j] = eaux[A_FD_FAILED + i] if est_kind != EST_NONE else 0.0
+    log[L_ISO_SHAFT, j] = eaux[A_SB_BAD] if est_kind != EST_NONE else 0.0
     # consistency: NEES against the truth, NIS e^2 / S of each channel that had a sample
     if est_kind != EST_NONE:
         log[L_NEES, j] = nees_known_states(truth, ex, eP, l_m, nees_w)

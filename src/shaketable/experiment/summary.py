@@ -96,7 +96,7 @@ def command_metrics(result: RunResult, window_s: tuple[float, float] = (10.0, 15
 # The estimators' isolation flag of each faultable channel (the shaft encoder feeds only the
 # raw-sensor velocity; the filters do not use it).
 ISOLATION_SIGNAL = {"linear_encoder": "isolated_encoder", "camera": "isolated_camera",
-                    "accelerometer": "isolated_accel"}
+                    "accelerometer": "isolated_accel", "shaft_encoder": "isolated_shaft"}
 
 
 def _onsets(flag: np.ndarray) -> np.ndarray:

@@ -119,7 +119,7 @@ def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> 
     return path
 
 
-_ISOLATION = ("isolated_encoder", "isolated_camera", "isolated_accel")
+_ISOLATION = ("isolated_encoder", "isolated_camera", "isolated_accel", "isolated_shaft")
 
 
 def _intervals(flag: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:

@@ -4,14 +4,13 @@ the NEES / NIS figures every filter run now carries (docs/estimation.md, "Anchor
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import pytest
 
 from shaketable.experiment.config import load_config
 from shaketable.experiment.reference import prepare_reference
 from shaketable.experiment.runner import simulate
-from shaketable.experiment.summary import estimation_metrics, fault_metrics
+from shaketable.experiment.summary import estimation_metrics
 
 
 @pytest.fixture(scope="module")
@@ -30,20 +29,14 @@ def test_paper_law_as_written_loses_the_table_where_the_stabilised_law_does_not(
     sensors' true R and the default Q (``shaketable run``'s start). The raw-gradient recursion
     of eqs. 60-63 drives R_accel and Q onto their ceilings within a fraction of a second, the
     estimate leaves the table and the limit switch stops the run; the stabilised law runs the
-    3 s. The law is judged without the shaft encoder's standby: with it, the detector isolates
-    the healthy linear encoder as the estimate leaves (a false alarm) and the shaft encoder,
-    which is not adapted, keeps the table."""
+    3 s."""
     cfg, prep = kobe3
-    plain = replace(cfg, fault_detection=replace(cfg.fault_detection, shaft_standby=False))
-    bad = simulate(prep.reference, plain, controller="fsmc", estimator=paper, seed=0)
-    good = simulate(prep.reference, plain, controller="fsmc", estimator=stabilised, seed=0)
+    bad = simulate(prep.reference, cfg, controller="fsmc", estimator=paper, seed=0)
+    good = simulate(prep.reference, cfg, controller="fsmc", estimator=stabilised, seed=0)
     assert "limit switch" in (bad.meta["safety_stop"] or ""), bad.meta["safety_stop"]
     assert bad.steps < 1000
     assert not good.meta["safety_stop"]
     assert good.steps == good.meta["steps_planned"]
-    kept = simulate(prep.reference, cfg, controller="fsmc", estimator=paper, seed=0)
-    # kept, if at all, only by isolating the healthy linear encoder
-    assert kept.meta["safety_stop"] or fault_metrics(kept)["false_alarms"]["encoder"] >= 1
 
 
 @pytest.mark.parametrize(("paper", "stabilised"), PAIRS)

@@ -216,7 +216,10 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
             others += aux[lo.A_FD_FAILED + j]
             if aux[lo.A_FD_RATIO + j] > ratio and not stuck:
                 largest = False
-    if bad and others < 0.5 and largest:
+    # The linear encoder agreeing with the shaft encoder is not isolated on its innovations
+    # (standby.pair_test): the estimate is what is wrong then. A frozen one still is.
+    vetoed = c == lo.CH_ENCODER and not stuck and aux[lo.A_PAIR_AGREE] > 0.5
+    if bad and others < 0.5 and largest and not vetoed:
         isolate_channel(aux, c)
         return True
     return False

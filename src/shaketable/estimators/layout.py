@@ -141,4 +141,5 @@ A_SB_BAD = A_SB_STEPS + 1  # 1.0 while the encoder pair blames the shaft encoder
 A_PAIR_N = A_SB_BAD + 1  # samples in a row with |linear - shaft| beyond the threshold
 A_PAIR_ECAM = A_PAIR_N + 1  # the camera's last innovation against the estimate
 A_PAIR_ECAM_K = A_PAIR_ECAM + 1  # the step it was formed at
-N_AUX = A_PAIR_ECAM_K + 1
+A_PAIR_AGREE = A_PAIR_ECAM_K + 1  # 1.0: the two encoders agree at this step
+N_AUX = A_PAIR_AGREE + 1

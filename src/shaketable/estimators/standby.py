@@ -17,7 +17,10 @@ followed by the filter (it is the most precise channel, so its own innovations s
 shows only against the other sensors; beyond ``pair_threshold_m`` one of the two encoders has
 failed, and the camera, the third position sensor, says which when it sides with one of them by
 ``pair_margin_m``: the linear encoder is then isolated, or the shaft encoder is not used as the
-standby while the two disagree.
+standby while the two disagree. Conversely, while the two agree the consistency test does not
+isolate the linear encoder (fault_detection.py): two independent position sensors agreeing
+overrule an estimate that disagrees with them, which is then what is wrong (a diverging filter
+otherwise isolates its best channel).
 
 While the linear encoder is in use the standby is never fused, and the pair test acts only
 beyond its threshold, so a run in which the linear encoder is never isolated is the same with or
@@ -56,6 +59,7 @@ def standby_wanted(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarr
 def pair_test(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -> None:
     """The linear and the shaft encoder against each other, the camera as referee (module
     docstring). Acts only while the linear encoder is in use and the two disagree."""
+    aux[lo.A_PAIR_AGREE] = 0.0
     if p[lo.P_SB_ON] < 0.5 or p[lo.P_FD_ON] < 0.5 or y.shape[0] <= lo.CH_SHAFT:
         return
     lin, shaft = y[lo.CH_ENCODER], y[lo.CH_SHAFT]
@@ -69,6 +73,7 @@ def pair_test(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -
     if abs(d) <= p[lo.P_PAIR_THR]:
         aux[lo.A_PAIR_N] = 0.0
         aux[lo.A_SB_BAD] = 0.0
+        aux[lo.A_PAIR_AGREE] = 1.0  # the consistency test may not isolate the linear encoder
         return
     aux[lo.A_PAIR_N] += 1.0
     if aux[lo.A_PAIR_N] < p[lo.P_PAIR_N] or aux[lo.A_FD_FAILED + lo.CH_CAMERA] > 0.5:

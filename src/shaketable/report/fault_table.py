@@ -23,11 +23,16 @@ def _times(row: dict[str, Any]) -> str:
     return f"x{row['ratio']:.1f}"
 
 
+def _mm(v: float) -> str:
+    # a diverged estimate reaches 1e56 mm: no fixed-point column for that
+    return f"{v:.3f}" if abs(v) < 1e4 else f"{v:.3g}"
+
+
 def fault_table(study: dict[str, Any]) -> str:
     """The Markdown table of docs/estimation.md ("Sensor faults")."""
     lines = [HEADER]
     for r in study["rows"]:
-        rmse = f"{r['rmse_displacement_mm']:.3f}"
+        rmse = _mm(r["rmse_displacement_mm"])
         if r["ratio"] is not None:
             rmse += f" (x{r['ratio']:.1f})"
         est = r["est_rmse_displacement_mm"]
@@ -36,7 +41,7 @@ def fault_table(study: dict[str, Any]) -> str:
         else:
             iso = "never" if r["isolated_after_s"] is None else f"{r['isolated_after_s']:.3f}"
         lines.append(f"| {r['fault']} | {r['config']} | {rmse} | "
-                     f"{'-' if est is None else f'{est:.3f}'} | {iso} | {_stop(r)} |")
+                     f"{'-' if est is None else _mm(est)} | {iso} | {_stop(r)} |")
     return "\n".join(lines)
 
 

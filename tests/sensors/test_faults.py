@@ -114,6 +114,8 @@ def _run(case, *specs, estimator="aukf"):
     "drift:linear_encoder@5+3=2mm",
     "spikes:linear_encoder@5+3=5",
     "noise:accelerometer@5+3=1g",
+    # clipped at a tenth of the record's 0.14 g: milder clipping shows only at the peaks
+    "saturate:accelerometer@5+3=0.01g",
     "bias:camera@5+3=5mm",
 ])
 def test_faults_are_detected_isolated_and_the_channel_taken_back(case, spec):

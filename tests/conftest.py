@@ -1,7 +1,11 @@
-"""Shared test fixtures: the paper-case records in ../shared/motions, read by path."""
+"""Shared test fixtures: the paper-case records in ../shared/motions, read by path, and the
+command line called in-process."""
 
 from __future__ import annotations
 
+import contextlib
+import io
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -23,3 +27,34 @@ def chalfant_at2() -> Path:
     if not CHALFANT_AT2.is_file():
         pytest.skip(f"shared record {CHALFANT_AT2} absent (a fresh clone has no ../shared)")
     return CHALFANT_AT2
+
+
+@dataclass
+class CliResult:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def _cli_in_process(*args: str) -> CliResult:
+    from shaketable.cli.main import main
+
+    out, err = io.StringIO(), io.StringIO()
+    code: int = 0
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            main(list(args))
+        except SystemExit as exc:
+            if isinstance(exc.code, str):  # as the interpreter does: message, exit 1
+                err.write(exc.code + "\n")
+            code = exc.code if isinstance(exc.code, int) else int(exc.code is not None)
+    return CliResult(code, out.getvalue(), err.getvalue())
+
+
+@pytest.fixture
+def cli_in_process():
+    """``shaketable ARGS`` called in this process, giving what a subprocess would: returncode,
+    stdout, stderr. For the one-line-error cases: a fresh interpreter costs 1-4 s of imports
+    each; every command file keeps one error case through the real entry point in a subprocess.
+    """
+    return _cli_in_process

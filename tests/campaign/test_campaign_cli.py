@@ -124,11 +124,20 @@ def test_store_writes_a_run_once_even_when_written_twice(tmp_path):
     (["--suite", "fema-farfield", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
      "--workers"),
 ])
-def test_bad_input_is_one_line(args, needle, tmp_path):
-    p = _cli(*args, "--out", str(tmp_path / "o"), timeout=120)
+def test_bad_input_is_one_line(args, needle, tmp_path, cli_in_process):
+    p = cli_in_process("campaign", *args, "--out", str(tmp_path / "o"))
     assert p.returncode == 2, p.stderr
     assert p.stderr.startswith("error: ") and len(p.stderr.splitlines()) == 1, p.stderr
     assert needle in p.stderr
+
+
+def test_bad_input_through_the_real_entry_point(tmp_path):
+    # The cases above run in-process; a fresh interpreter is where stray import-time output
+    # on stderr would show.
+    p = _cli("--suite", "fema-nearfield", "--out", str(tmp_path / "o"), timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.startswith("error: ") and len(p.stderr.splitlines()) == 1, p.stderr
+    assert "fema-nearfield" in p.stderr
 
 
 def test_plant_draws_and_twin_options_reach_a_simulate_that_takes_them(monkeypatch):

@@ -63,9 +63,18 @@ def test_identify_iterate_and_play_back(tmp_path: Path):
         (("iterate", "--carry", "double", "--duration", "5"), "--carry"),
     ],
 )
-def test_bad_input_gives_one_line_and_exit_2(args, needle):
-    p = _cli(*args)
+def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):
+    p = cli_in_process(*args)
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
     assert needle in lines[0] and "Traceback" not in p.stderr
+
+
+def test_bad_input_through_the_real_entry_point():
+    # The cases above run in-process; a fresh interpreter is where stray import-time output
+    # on stderr would show.
+    p = _cli("identify", "--band", "50,5")
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "--band" in lines[0]

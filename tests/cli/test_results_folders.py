@@ -29,7 +29,7 @@ def _cli(*args: str, cwd: Path | None = None, env: dict | None = None
                           env={**os.environ, **(env or {})})
 
 
-def _one_error_line(p: subprocess.CompletedProcess, code: int = 2) -> str:
+def _one_error_line(p, code: int = 2) -> str:
     assert p.returncode == code, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
@@ -41,49 +41,49 @@ def _one_error_line(p: subprocess.CompletedProcess, code: int = 2) -> str:
 # checked before the work
 
 
-def test_run_out_naming_a_file_or_a_path_below_a_file(tmp_path):
+def test_run_out_naming_a_file_or_a_path_below_a_file(tmp_path, cli_in_process):
     f = tmp_path / "notes.txt"
     f.write_text("mine\n")
-    line = _one_error_line(_cli("run", "--out", str(f)))
+    line = _one_error_line(cli_in_process("run", "--out", str(f)))
     assert str(f) in line and "is a file" in line and "--out" in line
-    line = _one_error_line(_cli("run", "--out", str(f / "sub")))
+    line = _one_error_line(cli_in_process("run", "--out", str(f / "sub")))
     assert str(f) in line and "cannot be made" in line
     assert f.read_text() == "mine\n"
 
 
 @pytest.mark.skipif(not Path("/sys").is_dir(), reason="needs Linux's /sys, never writable")
-def test_run_out_in_an_unwritable_place():
-    line = _one_error_line(_cli("run", "--out", "/sys/shaketable-results"))
+def test_run_out_in_an_unwritable_place(cli_in_process):
+    line = _one_error_line(cli_in_process("run", "--out", "/sys/shaketable-results"))
     assert "/sys/shaketable-results" in line and "cannot be written" in line
 
 
-def test_run_out_holding_foreign_files_is_not_replaced(tmp_path):
+def test_run_out_holding_foreign_files_is_not_replaced(tmp_path, cli_in_process):
     out = tmp_path / "thesis"
     out.mkdir()
     (out / "chapter1.tex").write_text("precious\n")
-    line = _one_error_line(_cli("run", "--out", str(out)))
+    line = _one_error_line(cli_in_process("run", "--out", str(out)))
     assert "chapter1.tex" in line and "not a shaketable result" in line
     assert (out / "chapter1.tex").read_text() == "precious\n"
 
 
-def test_compare_out_naming_a_file(tmp_path):
+def test_compare_out_naming_a_file(tmp_path, cli_in_process):
     f = tmp_path / "report"
     f.write_text("")
-    line = _one_error_line(_cli("compare", "--out", str(f), "--seeds", "1"))
+    line = _one_error_line(cli_in_process("compare", "--out", str(f), "--seeds", "1"))
     assert str(f) in line and "is a file" in line
 
 
-def test_vision_measure_out_naming_a_folder(tmp_path):
+def test_vision_measure_out_naming_a_folder(tmp_path, cli_in_process):
     video = tmp_path / "v.avi"
     video.write_bytes(b"not read: the --out check comes first")
-    line = _one_error_line(_cli("vision", "measure", str(video), "--mark-size-mm", "40", "30",
-                                "--out", str(tmp_path)))
+    line = _one_error_line(cli_in_process("vision", "measure", str(video), "--mark-size-mm",
+                                          "40", "30", "--out", str(tmp_path)))
     assert str(tmp_path) in line and "is a folder" in line and "--out" in line
 
 
 @pytest.mark.parametrize("seed", ["-1", str(2**70), str(2**63)])
-def test_seed_out_of_range(tmp_path, seed):
-    line = _one_error_line(_cli("run", "--seed", seed, "--out", str(tmp_path / "r")))
+def test_seed_out_of_range(tmp_path, seed, cli_in_process):
+    line = _one_error_line(cli_in_process("run", "--seed", seed, "--out", str(tmp_path / "r")))
     assert seed in line and "2**63 - 1" in line
     assert not (tmp_path / "r").exists()
 
@@ -101,16 +101,16 @@ def test_largest_seed_is_accepted(tmp_path):
 # compare --records
 
 
-def test_compare_records_folder_without_the_papers_files(tmp_path):
+def test_compare_records_folder_without_the_papers_files(tmp_path, cli_in_process):
     empty = tmp_path / "motions"
     empty.mkdir()
-    line = _one_error_line(_cli("compare", "--records", str(empty), "--out",
+    line = _one_error_line(cli_in_process("compare", "--records", str(empty), "--out",
                                 str(tmp_path / "c")))
     assert "RSN1106_KOBE_KJM000.AT2" in line and "RSN558_CHALFANT.A_A-ZAK270.AT2" in line
     assert str(empty) in line
     # One of the two present: only the other is named.
     (empty / "RSN1106_KOBE_KJM000.AT2").write_text("")
-    line = _one_error_line(_cli("compare", "--records", str(empty), "--out",
+    line = _one_error_line(cli_in_process("compare", "--records", str(empty), "--out",
                                 str(tmp_path / "c")))
     assert "RSN558_CHALFANT" in line and "KOBE" not in line
     assert not (tmp_path / "c").exists()

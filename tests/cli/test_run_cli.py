@@ -56,8 +56,8 @@ def test_run_json_and_results_folder(tmp_path):
         (("run", "--motion", "atlantis-1999"), "motions list"),
     ],
 )
-def test_bad_input_gives_one_line_and_exit_2(args, needle):
-    p = _cli(*args)
+def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):
+    p = cli_in_process(*args)
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
@@ -65,17 +65,28 @@ def test_bad_input_gives_one_line_and_exit_2(args, needle):
     assert "Traceback" not in p.stderr
 
 
-def test_unknown_configuration_key(tmp_path):
+def test_bad_input_through_the_real_entry_point(tmp_path):
+    # The error cases here run in-process; a fresh interpreter is where stray import-time
+    # output on stderr would show.
+    f = tmp_path / "empty.AT2"
+    f.write_text("")
+    for p in (_cli("run", "--controller", "lqr"), _cli("run", "--motion", str(f))):
+        assert p.returncode == 2
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
+
+
+def test_unknown_configuration_key(tmp_path, cli_in_process):
     cfg = tmp_path / "bad.toml"
     cfg.write_text("[motor]\nresistanse_ohm = 1.0\n")
-    p = _cli("run", "--config", str(cfg))
+    p = cli_in_process("run", "--config", str(cfg))
     assert p.returncode == 2
     assert "resistanse_ohm" in p.stderr and "[motor]" in p.stderr
     cfg.write_text("[nonsense]\nx = 1\n")
-    p = _cli("run", "--config", str(cfg))
+    p = cli_in_process("run", "--config", str(cfg))
     assert p.returncode == 2 and "nonsense" in p.stderr
     cfg.write_text("[motor]\nresistance_ohm = -1.0\n")
-    p = _cli("run", "--config", str(cfg))
+    p = cli_in_process("run", "--config", str(cfg))
     assert p.returncode == 2 and "resistance_ohm" in p.stderr
 
 
@@ -104,27 +115,27 @@ AT2_HEAD = ("PEER NGA STRONG MOTION DATABASE RECORD\nTest\nACCELERATION TIME SER
         ("nonuniform.txt", "0.0 0.1\n0.01 0.2\n0.03 0.1\n0.04 0.0\n", "uniform"),
     ],
 )
-def test_bad_record_files(tmp_path, name, text, needle):
+def test_bad_record_files(tmp_path, name, text, needle, cli_in_process):
     f = tmp_path / name
     f.write_text(text)
-    p = _cli("run", "--motion", str(f))
+    p = cli_in_process("run", "--motion", str(f))
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in p.stderr
     assert needle.lower() in lines[0].lower(), lines[0]
 
 
-def test_record_that_cannot_fit_the_table(tmp_path):
+def test_record_that_cannot_fit_the_table(tmp_path, cli_in_process):
     zero = tmp_path / "zero.txt"
     zero.write_text("0.0 0.0\n0.01 0.0\n0.02 0.0\n0.03 0.0\n")
-    p = _cli("run", "--motion", str(zero))
+    p = cli_in_process("run", "--motion", str(zero))
     assert p.returncode == 2 and "no scale factor fits" in p.stderr
     t = [i * 0.01 for i in range(2000)]
     quake = tmp_path / "quake.txt"
     quake.write_text("".join(f"{ti} {0.3 * (-1) ** int(ti * 4)}\n" for ti in t))
     weak = tmp_path / "weak.toml"
     weak.write_text("[drive]\ncurrent_limit_a = 0.01\n")
-    p = _cli("run", "--motion", str(quake), "--config", str(weak))
+    p = cli_in_process("run", "--motion", str(quake), "--config", str(weak))
     assert p.returncode == 2 and "current limit" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
 
@@ -165,31 +176,31 @@ def test_warmup_compiles_every_family():
         assert f"estimator family {family}: ready" in p.stderr
 
 
-def test_record_format_messages_fit_the_command(tmp_path):
+def test_record_format_messages_fit_the_command(tmp_path, cli_in_process):
     """run has no --format: its message says to rename; motions info adds its --format."""
     f = tmp_path / "rec.AT2"
     f.write_text("0.0 0.1\n0.01 0.2\n0.02 0.1\n")  # two-column text named .AT2
-    line = _one_line(_cli("run", "--motion", str(f)))
+    line = _one_line(cli_in_process("run", "--motion", str(f)))
     assert "--format" not in line and ".txt" in line
-    line = _one_line(_cli("motions", "info", str(f)))
+    line = _one_line(cli_in_process("motions", "info", str(f)))
     assert "give --format at2, two-column or csv" in line
     g = tmp_path / "rec.xyz"
     g.write_text("0.0 0.1\n0.01 0.2\n")
-    line = _one_line(_cli("run", "--motion", str(g)))
+    line = _one_line(cli_in_process("run", "--motion", str(g)))
     assert "--format" not in line and "rename the file" in line
 
 
-def test_configuration_messages_name_sections_not_classes(tmp_path):
+def test_configuration_messages_name_sections_not_classes(tmp_path, cli_in_process):
     cfg = tmp_path / "bad.toml"
     cfg.write_text("nonsense = 1\n")
-    line = _one_line(_cli("run", "--config", str(cfg)))
+    line = _one_line(cli_in_process("run", "--config", str(cfg)))
     assert "TwinConfig" not in line and "[nonsense]" in line and "valid sections" in line
     cfg.write_text("[motor]\nresistance_ohm = nan\n")
-    line = _one_line(_cli("run", "--config", str(cfg)))
+    line = _one_line(cli_in_process("run", "--config", str(cfg)))
     assert "np.float64" not in line and "resistance_ohm = nan" in line
 
 
-def _one_line(p: subprocess.CompletedProcess) -> str:
+def _one_line(p) -> str:
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in p.stderr

@@ -217,10 +217,10 @@ def test_report_says_when_tvc_with_iteration_beats_fsmc_aukf():
     ('[configs.X]\ncontroller = "tvc"\n[iteration]\nlevels = [1.0]\nrepeats = 2\n', "repeats"),
     ('[configs.X]\ncontroller = "tvc"\n[iteration]\nidentify_s = 2\n', "identify_s"),
 ])
-def test_bad_iteration_settings_are_one_line_errors(tmp_path, extra, needle):
+def test_bad_iteration_settings_are_one_line_errors(tmp_path, extra, needle, cli_in_process):
     scen = tmp_path / "s.toml"
     scen.write_text('[records.kobe]\npeer_file = "K.AT2"\nfallback = "kobe"\n' + extra)
-    p = _cli("compare", "--scenario", str(scen), "--out", str(tmp_path / "o"), timeout=60)
+    p = cli_in_process("compare", "--scenario", str(scen), "--out", str(tmp_path / "o"))
     assert p.returncode == 2, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1 and needle in p.stderr
     assert p.stderr.startswith("error:")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -283,17 +284,26 @@ def _start_paused(point: str, args: list[str], tmp_path: Path, sigint: bool = Fa
     return p
 
 
-def _previous_run(out: Path) -> dict:
+@pytest.fixture(scope="module")
+def previous_folder(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("previous") / "r"
     p = _cli("run", *RUN_FAST, "--seed", "7", "--out", str(out))
     assert p.returncode == 0, p.stderr
+    return out
+
+
+def _previous_run(out: Path, previous: Path) -> dict:
+    # A copy of one real run: each case needs only a complete previous folder to protect.
+    shutil.copytree(previous, out)
     return json.loads((out / "metrics.json").read_text())
 
 
 @pytest.mark.parametrize(("point", "sigint"), [("signals", False), ("metrics", True),
                                               ("plot", False), ("commit", False)])
-def test_signal_during_the_write_leaves_the_previous_folder(tmp_path, point, sigint):
+def test_signal_during_the_write_leaves_the_previous_folder(tmp_path, point, sigint,
+                                                           previous_folder):
     out = tmp_path / "r"
-    before = _previous_run(out)
+    before = _previous_run(out, previous_folder)
     p = _start_paused(point, ["--duration", "2", "--seed", "8", "--out", str(out)], tmp_path,
                       sigint)
     _, err = p.communicate(timeout=120)
@@ -317,9 +327,9 @@ def test_signal_during_the_first_write_leaves_nothing(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["markers"]
 
 
-def test_signal_just_after_the_move_keeps_the_complete_new_folder(tmp_path):
+def test_signal_just_after_the_move_keeps_the_complete_new_folder(tmp_path, previous_folder):
     out = tmp_path / "r"
-    _previous_run(out)
+    _previous_run(out, previous_folder)
     p = _start_paused("moved", ["--duration", "2", "--seed", "8", "--out", str(out)],
                       tmp_path)
     _, err = p.communicate(timeout=120)

@@ -91,11 +91,16 @@ def test_unknown_configuration_key(tmp_path, cli_in_process):
 
 
 def test_shared_records_run_bare_and_with_structure(kobe_at2, chalfant_at2, tmp_path):
-    for rec in (kobe_at2, chalfant_at2):
-        p = _cli("run", "--motion", str(rec), "--structure", "--duration", "8", "--json",
-                 "--no-plot", "--out", str(tmp_path / rec.stem))
-        assert p.returncode == 0, p.stderr
-        d = json.loads(p.stdout)
+    # The two runs side by side: they are independent.
+    procs = [subprocess.Popen([sys.executable, "-m", "shaketable.cli.main", "run", "--motion",
+                               str(rec), "--structure", "--duration", "8", "--json",
+                               "--no-plot", "--out", str(tmp_path / rec.stem)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for rec in (kobe_at2, chalfant_at2)]
+    for proc in procs:
+        stdout, stderr = proc.communicate(timeout=300)
+        assert proc.returncode == 0, stderr
+        d = json.loads(stdout)
         assert d["structure"] is True and d["safety_stop"] is None
         assert d["max_abs_displacement_mm"] < 90.0
 
@@ -140,7 +145,7 @@ def test_record_that_cannot_fit_the_table(tmp_path, cli_in_process):
     assert len(p.stderr.strip().splitlines()) == 1
 
 
-def test_video_of_a_run_measures_back_its_displacement(tmp_path):
+def test_video_of_a_run_measures_back_its_displacement(tmp_path, cli_in_process):
     """run -> vision render --run -> vision measure recovers the run's displacement."""
     import csv
 
@@ -150,10 +155,12 @@ def test_video_of_a_run_measures_back_its_displacement(tmp_path):
     assert _cli("run", "--duration", "4", "--start", "5", "--no-plot", "--json",
                 "--out", str(run)).returncode == 0
     video = tmp_path / "run.avi"
-    p = _cli("vision", "render", "--out", str(video), "--run", str(run))
+    # The vision steps in-process, as tests/vision runs them; the run is the real command.
+    p = cli_in_process("vision", "render", "--out", str(video), "--run", str(run))
     assert p.returncode == 0, p.stderr
     table = tmp_path / "run.csv"
-    p = _cli("vision", "measure", str(video), "--mark-size-mm", "40", "30", "--out", str(table))
+    p = cli_in_process("vision", "measure", str(video), "--mark-size-mm", "40", "30", "--out",
+                       str(table))
     assert p.returncode == 0, p.stderr
     with table.open() as fh:
         rows = [r for r in csv.DictReader(fh) if r["valid"] in ("1", "True", "true")]

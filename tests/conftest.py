@@ -55,6 +55,7 @@ def _cli_in_process(*args: str) -> CliResult:
 def cli_in_process():
     """``shaketable ARGS`` called in this process, giving what a subprocess would: returncode,
     stdout, stderr. For the one-line-error cases: a fresh interpreter costs 1-4 s of imports
-    each; every command file keeps one error case through the real entry point in a subprocess.
+    each. Each command keeps error cases through the real entry point in a subprocess, where
+    stray import-time output on stderr would show.
     """
     return _cli_in_process

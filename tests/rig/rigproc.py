@@ -1,5 +1,4 @@
-"""Start `shaketable rig virtual` as a subprocess on a free port; run `rig run` against it;
-start the batch `shaketable run` to compare with."""
+"""Start `shaketable rig virtual` as a subprocess on a free port; run `rig run` against it."""
 
 from __future__ import annotations
 
@@ -51,18 +50,8 @@ def rig_run(port: int, out: Path, *args: str, timeout_s: float = 300.0
     return p, data
 
 
-def batch_start(out: Path, *args: str) -> subprocess.Popen:
-    """Start `shaketable run` and return at once (it can run while a rig starts up)."""
-    return subprocess.Popen([*CLI, "run", "--json", "--no-plot", "--out", str(out), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def batch_result(p: subprocess.Popen, timeout_s: float = 300.0) -> dict:
-    try:
-        stdout, stderr = p.communicate(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        p.communicate()
-        raise
-    assert p.returncode == 0, stderr
-    return json.loads(stdout)
+def batch_run(out: Path, *args: str) -> dict:
+    p = subprocess.run([*CLI, "run", "--json", "--no-plot", "--out", str(out), *args],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return json.loads(p.stdout)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
-from rigproc import batch_result, batch_start, rig_run, virtual_rig
+from rigproc import batch_run, rig_run, virtual_rig
 
 FIGURES = ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2",
            "nrmse_displacement_pct", "est_rmse_displacement_mm", "est_rmse_velocity_mm_s",
@@ -25,17 +25,15 @@ def test_lockstep_reproduces_the_batch_run(tmp_path, twin, controller, estimator
         ["--structure"] if structure else [])
     opts = ["--duration", "2", "--controller", controller, "--estimator", estimator,
             "--seed", str(seed)] + (["--structure"] if structure else [])
-    # The batch run goes on while the rig starts and serves (lock step: no wall clock).
-    batch = batch_start(tmp_path / "batch", *opts, "--twin", twin, *faults)
+    want = batch_run(tmp_path / "batch", *opts, "--twin", twin, *faults)
+    if fault:
+        assert want["faults"][0]["detected_at_s"] is not None
     with virtual_rig("--lockstep", *common) as port:
         p, got = rig_run(port, tmp_path / "rig", *opts)
         assert p.returncode == 0, p.stderr
         # A second session on the same rig is the same run again (re-seeded at HELLO).
         p2, again = rig_run(port, tmp_path / "rig2", *opts)
         assert p2.returncode == 0, p2.stderr
-    want = batch_result(batch)
-    if fault:
-        assert want["faults"][0]["detected_at_s"] is not None
     assert got["safety_stop"] is None and not got["partial"]
     assert got["steps"] == want["steps"]
     assert got["timing"]["mode"].startswith("lockstep")
@@ -57,11 +55,10 @@ def test_lockstep_reproduces_the_batch_run(tmp_path, twin, controller, estimator
 
 def test_lost_datagrams_in_lock_step_are_resent_and_change_nothing(tmp_path):
     opts = ["--duration", "2", "--controller", "fsmc", "--estimator", "ekf", "--seed", "2"]
-    batch = batch_start(tmp_path / "batch", *opts, "--twin", "ideal")
+    want = batch_run(tmp_path / "batch", *opts, "--twin", "ideal")
     with virtual_rig("--lockstep", "--twin", "ideal", "--seed", "2", "--drop-pct", "2") as port:
         p, got = rig_run(port, tmp_path / "rig", *opts)
     assert p.returncode == 0, p.stderr
-    want = batch_result(batch)
     assert got["link"]["empty_cycles"] > 0  # exchanges were lost and repeated
     for name in FIGURES:
         if name in want:

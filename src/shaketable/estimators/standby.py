@@ -24,8 +24,8 @@ otherwise isolates its best channel).
 
 While the linear encoder is in use the standby is never fused, and the pair test acts only
 beyond its threshold, so a run in which the linear encoder is never isolated is the same with or
-without them. The anchors
-Sage-Husa and VB-AKF, which estimate R per channel, run without the standby.
+without them. The anchors Sage-Husa and VB-AKF, which estimate R per channel, run without the
+standby.
 """
 
 from __future__ import annotations

@@ -62,7 +62,7 @@ def select_channels(
     e: np.ndarray,
 ) -> int:
     """Channels present at this step and their innovations e_i (eq. 41); returns their count
-(at most N_Y + 1: the shaft encoder's standby comes last, standby.py).
+    (at most N_Y + 1: the shaft encoder's standby comes last, standby.py).
 
     For a sample of age > 0 the innovation is formed against the estimate of the quantity at
     t_k - age, linearly interpolated in the history of posterior estimates (lag 0 is the
@@ -133,33 +133,30 @@ def gate_channels(
         c = idx[a]
         s = S[a, a]
         if c == lo.CH_SHAFT:
-            # the standby, last of the candidates: not when the linear encoder was taken back
-            # at this step, not past the gate (its own count of rejections)
+            # the standby, last of the candidates (standby.py): not when the linear encoder
+            # was taken back at this step; no detector, a count of gate rejections of its own
             if aux[lo.A_LAST_USED + lo.CH_ENCODER] > 0.5:
                 continue
-            if gate > 0.0 and e[a] * e[a] > gate * s and aux[lo.A_SB_CONSEC] < release:
-                aux[lo.A_SB_CONSEC] += 1.0
-                aux[lo.A_GATE_REJECTS] += 1.0
+            rejects = lo.A_SB_CONSEC
+        else:
+            aux[lo.A_LAST_E + c] = e[a]
+            aux[lo.A_LAST_S + c] = s
+            if c == lo.CH_CAMERA:
+                # the referee of the encoder pair (standby.py)
+                aux[lo.A_PAIR_ECAM] = e[a]
+                aux[lo.A_PAIR_ECAM_K] = aux[lo.A_STEP]
+            if observe_channel(p, aux, c, e[a], s, y[c], y[c] - e[a]):
                 continue
-            aux[lo.A_SB_CONSEC] = 0.0
-            aux[lo.A_SB_STEPS] += 1.0
-            keep[k] = a
-            k += 1
-            continue
-        aux[lo.A_LAST_E + c] = e[a]
-        aux[lo.A_LAST_S + c] = s
-        if c == lo.CH_CAMERA:
-            # the referee of the encoder pair (standby.py)
-            aux[lo.A_PAIR_ECAM] = e[a]
-            aux[lo.A_PAIR_ECAM_K] = aux[lo.A_STEP]
-        if observe_channel(p, aux, c, e[a], s, y[c], y[c] - e[a]):
-            continue
-        if gate > 0.0 and e[a] * e[a] > gate * s and aux[lo.A_CONSEC_REJ + c] < release:
-            aux[lo.A_CONSEC_REJ + c] += 1.0
+            rejects = lo.A_CONSEC_REJ + c
+        if gate > 0.0 and e[a] * e[a] > gate * s and aux[rejects] < release:
+            aux[rejects] += 1.0
             aux[lo.A_GATE_REJECTS] += 1.0
             continue
-        aux[lo.A_CONSEC_REJ + c] = 0.0
-        aux[lo.A_LAST_USED + c] = 1.0
+        aux[rejects] = 0.0
+        if c == lo.CH_SHAFT:
+            aux[lo.A_SB_STEPS] += 1.0
+        else:
+            aux[lo.A_LAST_USED + c] = 1.0
         keep[k] = a
         k += 1
     if k == m:

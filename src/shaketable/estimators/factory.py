@@ -426,7 +426,6 @@ def make_estimator(
     p[lo.P_VB_RHO] = vbp.rho
     aux = np.zeros(lo.N_AUX)
     reset_detector(aux)
-    aux[lo.A_PAIR_ECAM_K] = -1e12  # no camera innovation yet
     # paper's law: lambda = 1, mu = 0 (r_k = r_{k-1} until the first step), r_{k-1} = r0
     aux[lo.A_PL_LAM_R : lo.A_PL_LAM_R + 3] = 1.0
     aux[lo.A_PL_R_PREV : lo.A_PL_R_PREV + 3] = r

@@ -129,9 +129,11 @@ class FaultDetectionParams:
 
 
 def reset_detector(aux: np.ndarray) -> None:
-    """A fresh detector: every channel healthy, its baseline at the nominal e^2 / S = 1."""
+    """A fresh detector: every channel healthy, its baseline at the nominal e^2 / S = 1, and
+    the encoder pair's referee without a camera innovation yet (standby.py)."""
     aux[lo.A_FD:lo.A_FD_WIN] = 0.0
     aux[lo.A_FD_LASTY:lo.A_FD_LASTY + 3] = np.nan
+    aux[lo.A_PAIR_ECAM_K] = -1e12
 
 
 @njit(cache=True)

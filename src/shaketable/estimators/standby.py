@@ -43,13 +43,16 @@ PAIR_CAMERA_FRESH_S = 0.1
 
 
 @njit(cache=True)
+def _has_shaft_sample(p: np.ndarray, y: np.ndarray, mask: np.ndarray) -> bool:
+    """The standby is on and the caller gave a shaft encoder sample at this step."""
+    return (p[lo.P_SB_ON] > 0.5 and y.shape[0] > lo.CH_SHAFT and mask[lo.CH_SHAFT] > 0.5
+            and math.isfinite(y[lo.CH_SHAFT]))
+
+
+@njit(cache=True)
 def standby_wanted(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -> bool:
     """True when the shaft encoder's sample should stand in for the linear encoder's."""
-    if p[lo.P_SB_ON] < 0.5 or y.shape[0] <= lo.CH_SHAFT:
-        return False
-    if not (mask[lo.CH_SHAFT] > 0.5 and math.isfinite(y[lo.CH_SHAFT])):
-        return False
-    if aux[lo.A_SB_BAD] > 0.5:
+    if not _has_shaft_sample(p, y, mask) or aux[lo.A_SB_BAD] > 0.5:
         return False
     encoder_present = mask[lo.CH_ENCODER] > 0.5 and math.isfinite(y[lo.CH_ENCODER])
     return (not encoder_present) or aux[lo.A_FD_FAILED + lo.CH_ENCODER] > 0.5
@@ -60,11 +63,10 @@ def pair_test(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -
     """The linear and the shaft encoder against each other, the camera as referee (module
     docstring). Acts only while the linear encoder is in use and the two disagree."""
     aux[lo.A_PAIR_AGREE] = 0.0
-    if p[lo.P_SB_ON] < 0.5 or p[lo.P_FD_ON] < 0.5 or y.shape[0] <= lo.CH_SHAFT:
+    if p[lo.P_FD_ON] < 0.5 or not _has_shaft_sample(p, y, mask):
         return
     lin, shaft = y[lo.CH_ENCODER], y[lo.CH_SHAFT]
-    if not (mask[lo.CH_ENCODER] > 0.5 and mask[lo.CH_SHAFT] > 0.5 and math.isfinite(lin)
-            and math.isfinite(shaft)):
+    if not (mask[lo.CH_ENCODER] > 0.5 and math.isfinite(lin)):
         return
     if aux[lo.A_FD_FAILED + lo.CH_ENCODER] > 0.5:
         aux[lo.A_PAIR_N] = 0.0  # out already: the shaft encoder stands in

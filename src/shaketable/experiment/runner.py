@@ -113,8 +113,8 @@ def true_measurement_variances(cfg: TwinConfig, camera: CameraChannel | None = N
 # A single run's filters start from Q = 1 x default_q(), not the comparison's tuned scale
 # ([q_tuning], 3.162). It was chosen when, from the tuned Q, a linear encoder isolated for a few
 # seconds was never taken back; the shaft encoder's standby (estimators/standby.py) cured that,
-# but from the tuned Q FSMC+AUKF still keeps only x3.9 of its tracking under a frozen encoder
-# (x1.0 from here; docs/estimation.md, "Sensor faults"), and the docs' single-run figures are
+# but from the tuned Q FSMC+AUKF's RMSE still grows 3.9-fold under a frozen encoder (x1.0
+# from here; docs/estimation.md, "Sensor faults"), and the docs' single-run figures are
 # this start's. `run --q0-factor tuned` asks for the comparison's start.
 RUN_Q0_FACTOR = 1.0
 

@@ -93,8 +93,8 @@ def command_metrics(result: RunResult, window_s: tuple[float, float] = (10.0, 15
     }
 
 
-# The estimators' isolation flag of each faultable channel (the shaft encoder feeds only the
-# raw-sensor velocity; the filters do not use it).
+# The estimators' isolation flag of each faultable channel (the shaft encoder's: withdrawn
+# from standby duty by the encoder pair, estimators/standby.py).
 ISOLATION_SIGNAL = {"linear_encoder": "isolated_encoder", "camera": "isolated_camera",
                     "accelerometer": "isolated_accel", "shaft_encoder": "isolated_shaft"}
 

@@ -20,12 +20,6 @@ def parse_floats(option: str, text: str, count: int | None = None) -> tuple[floa
     return values
 
 
-def choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ConfigError(f"{name} {value!r} is unknown; expected one of {', '.join(allowed)}")
-    return value
-
-
 def runner_options(twin: str | None, plant_seed: int | None = None) -> dict[str, Any]:
     """Extra simulate() keywords: ``twin`` only where the runner has it (lab.twin)."""
     from shaketable.lab.twin import twin_options

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 
+from shaketable import choices
 from shaketable.errors import ConfigError
 
 
@@ -28,7 +29,8 @@ def campaign(
     structure: str | None = typer.Option(None, "--structure", help="bare, structure or both."),
     config: Path | None = typer.Option(None, "--config", help="Twin TOML over the defaults."),
     twin: str | None = typer.Option(None, "--twin",
-                                    help="simulate()'s twin option, e.g. realistic or ideal."),
+                                    help="The twin (default: the file's, else realistic): "
+                                         + choices.described(choices.TWINS)),
     q0_factor: str | None = typer.Option(
         None, "--q0-factor", help="Filters' start Q = FACTOR x default_q(), or 'tuned' (the "
         "default: data/scenario.toml [q_tuning]; 0.1 is the paper's premise)."),
@@ -64,6 +66,7 @@ def campaign(
     if signals:
         settings["signals"] = True
     if twin is not None:
+        choices.require("--twin", twin, choices.TWINS)
         settings.setdefault("twin", {})["twin"] = twin
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers {workers}: expected at least 1 process")

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import typer
 
+from shaketable import choices
 from shaketable.errors import ConfigError
 
 
@@ -20,7 +21,7 @@ def compare(
                                           help="Seconds of each record (default 30)."),
     jobs: int | None = typer.Option(None, "--jobs", help="Processes (default: all cores)."),
     scenario: Path | None = typer.Option(None, "--scenario", help="Scenario TOML to use."),
-    twin: str = typer.Option("realistic", "--twin", help="realistic or ideal."),
+    twin: str = typer.Option("realistic", "--twin", help=choices.described(choices.TWINS)),
     q0_factor: str | None = typer.Option(
         None, "--q0-factor", help="Filters' start Q = FACTOR x default_q(), or 'tuned' "
         "(default: the scenario's, the tuned [q_tuning] value; 0.1 is the paper's premise)."),
@@ -48,10 +49,7 @@ def compare(
         raise ConfigError(f"--duration {duration}: expected a positive number of seconds")
     if jobs is not None and jobs < 1:
         raise ConfigError(f"--jobs {jobs}: expected at least 1 process")
-    from shaketable.experiment.runner import TWINS
-
-    if twin not in TWINS:
-        raise ConfigError(f"--twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
+    choices.require("--twin", twin, choices.TWINS)
     _check_records(records, sc)
     from shaketable.experiment.folders import ResultFolder
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import typer
 
+from shaketable import choices
 from shaketable.errors import ConfigError
 
 
@@ -41,15 +42,19 @@ def dashboard(
                                   "local unless the network is the lab's own)."),
     runs: Path | None = typer.Option(None, "--runs",
                                      help="Folder of run folders to browse and to write live "
-                                          "runs into (default runs/, created if missing)."),
+                                          "runs into (default runs/); created if missing."),
     live: str | None = typer.Option(None, "--live",
                                     help="Start a live run at once: virtual (real-time "
                                          "controller against a virtual rig) or sim (a "
                                          "simulation played at real-time pace)."),
     motion: str = typer.Option("kobe", "--motion", help="Record of the live run."),
     duration: float = typer.Option(20.0, "--duration", help="Seconds of it."),
-    controller: str = typer.Option("fsmc", "--controller", help="pid, smc, smc-sign or fsmc."),
-    estimator: str = typer.Option("aukf", "--estimator", help="none, ekf, ukf, aekf or aukf."),
+    controller: str = typer.Option("fsmc", "--controller",
+                                   help="The live run's controller: "
+                                        + choices.described(choices.CONTROLLERS)),
+    estimator: str = typer.Option("aukf", "--estimator",
+                                  help="The live run's estimator: "
+                                       + choices.described(choices.PAPER_ESTIMATORS)),
     config: Path | None = typer.Option(None, "--config",
                                        help="TOML for the live run (and its virtual rig)."),
     watchdog_ms: float = typer.Option(10.0, "--watchdog-ms",
@@ -62,14 +67,10 @@ def dashboard(
     and the runs view (metrics table, figures, overlays, reports)."""
     from shaketable.dashboard.live import LiveOptions
 
-    if runs is None:
-        runs_dir = Path("runs")
-        runs_dir.mkdir(exist_ok=True)
-    else:
-        runs_dir = runs
-        if not runs_dir.is_dir():
-            raise ConfigError(f"--runs {runs_dir}: no such folder; give a folder of run "
-                              f"folders (e.g. --runs runs) or create it: mkdir -p {runs_dir}")
+    runs_dir = Path("runs") if runs is None else runs
+    if runs_dir.exists() and not runs_dir.is_dir():
+        raise ConfigError(f"--runs {runs_dir}: a file, not a folder; give a folder of run "
+                          "folders (created if missing), e.g. --runs runs")
     if live is not None and live not in ("virtual", "sim"):
         raise ConfigError(f"--live {live!r}: expected virtual or sim")
     if config is not None and not config.is_file():
@@ -87,6 +88,13 @@ def dashboard(
 
     uplot_dir()  # fail now, with the fix, if the plotting library is missing
     sock = _bind(host, port)
+    # Created only now that the page will be served: a mistake above leaves nothing behind.
+    try:
+        runs_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        sock.close()
+        raise ConfigError(f"--runs {runs_dir}: cannot be created ({exc.strerror}); give a "
+                          "folder you can write to, e.g. --runs runs") from None
     import uvicorn
 
     from shaketable.dashboard.live import LiveManager

@@ -12,12 +12,14 @@ from pathlib import Path
 
 import typer
 
-from shaketable.cli._estimator_help import ESTIMATOR_HELP
+from shaketable import choices
 
 
 def identify(
-    controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign, fsmc, tvc."),
-    estimator: str = typer.Option("none", "--estimator", help=ESTIMATOR_HELP),
+    controller: str = typer.Option("pid", "--controller",
+                                   help=choices.described(choices.CONTROLLERS)),
+    estimator: str = typer.Option("none", "--estimator",
+                                  help=choices.described(choices.ESTIMATORS)),
     structure: bool = typer.Option(False, "--structure", help="Mount the 11.9 kg structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of the excitation and the sensor noise."),
     signal: str = typer.Option("white", "--signal", help="white, pink or chirp."),
@@ -27,8 +29,9 @@ def identify(
     coherence: float = typer.Option(0.8, "--coherence",
                                     help="Coherence threshold of the usable band."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
-    twin: str | None = typer.Option(None, "--twin",
-                                    help="Twin variant, passed to the runner when it has one."),
+    twin: str = typer.Option("realistic", "--twin",
+                             help="The twin the table's closed loop runs on: "
+                                  + choices.described(choices.TWINS)),
     plant_seed: int | None = typer.Option(None, "--plant-seed",
                                           help="Draw the realistic plant's uncertain parameters."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/identify-"
@@ -37,16 +40,16 @@ def identify(
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write frf.png."),
 ) -> None:
     """Identify the table's drive-to-achieved response (H1, Hann, 50 % overlap) with coherence."""
-    from shaketable.cli._lab_common import choice, parse_floats, runner_options
+    from shaketable.cli._lab_common import parse_floats, runner_options
     from shaketable.errors import ConfigError
     from shaketable.experiment.config import load_config
     from shaketable.experiment.output import json_safe
-    from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
     from shaketable.lab.identify import identify as run_identify
     from shaketable.lab.identify import save_identification
 
-    choice("controller", controller, CONTROLLERS)
-    choice("estimator", estimator, ESTIMATORS)
+    choices.require("--controller", controller, choices.CONTROLLERS)
+    choices.require("--estimator", estimator, choices.ESTIMATORS)
+    choices.require("--twin", twin, choices.TWINS)
     lo, hi = parse_floats("--band", band, 2)
     if not 0 < coherence < 1:
         raise ConfigError(f"--coherence {coherence:g}: expected a value in (0, 1); give 0.9")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import typer
 
-from shaketable.cli._estimator_help import ESTIMATOR_HELP
+from shaketable import choices
 
 
 def _slug(text: str) -> str:
@@ -18,8 +18,10 @@ def _slug(text: str) -> str:
 
 def iterate(
     motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
-    controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign, fsmc, tvc."),
-    estimator: str = typer.Option("none", "--estimator", help=ESTIMATOR_HELP),
+    controller: str = typer.Option("pid", "--controller",
+                                   help=choices.described(choices.CONTROLLERS)),
+    estimator: str = typer.Option("none", "--estimator",
+                                  help=choices.described(choices.ESTIMATORS)),
     structure: bool = typer.Option(False, "--structure", help="Mount the 11.9 kg structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of the first pass (pass k: seed + k)."),
     duration: float | None = typer.Option(None, "--duration", help="Crop the record to SECONDS."),
@@ -47,8 +49,9 @@ def iterate(
                               help="Stop a level when the spectrum target is met or the error "
                                    "stops improving (--no-stop: every iteration)."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
-    twin: str | None = typer.Option(None, "--twin",
-                                    help="Twin variant, passed to the runner when it has one."),
+    twin: str = typer.Option("realistic", "--twin",
+                             help="The twin the table's closed loop runs on: "
+                                  + choices.described(choices.TWINS)),
     plant_seed: int | None = typer.Option(None, "--plant-seed",
                                           help="Draw the realistic plant's uncertain parameters."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default "
@@ -57,17 +60,17 @@ def iterate(
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write convergence.png."),
 ) -> None:
     """Iterate the drive so the achieved acceleration matches the record; save every pass."""
-    from shaketable.cli._lab_common import choice, parse_floats, runner_options
+    from shaketable.cli._lab_common import parse_floats, runner_options
     from shaketable.experiment.config import load_config
     from shaketable.experiment.output import json_safe
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
     from shaketable.lab.drive_file import Triple
     from shaketable.lab.identify import identify, load_frf, save_identification
     from shaketable.lab.iterate import IterationSettings, iterate_drive
 
-    choice("controller", controller, CONTROLLERS)
-    choice("estimator", estimator, ESTIMATORS)
+    choices.require("--controller", controller, choices.CONTROLLERS)
+    choices.require("--estimator", estimator, choices.ESTIMATORS)
+    choices.require("--twin", twin, choices.TWINS)
     settings = IterationSettings(
         levels=parse_floats("--levels", levels), iterations=iterations, gain=gain, eps=eps,
         coherence_threshold=coherence,

@@ -16,17 +16,11 @@ from pathlib import Path
 
 import typer
 
-from shaketable.cli._estimator_help import ESTIMATOR_HELP
+from shaketable import choices
 from shaketable.errors import ConfigError
 
 app = typer.Typer(help="Run the controller in real time against a rig (virtual or real).",
                   no_args_is_help=True, add_completion=False, rich_markup_mode=None)
-
-
-def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ConfigError(f"{name} {value!r} is unknown; expected one of {', '.join(allowed)}")
-    return value
 
 
 @app.command("virtual")
@@ -35,13 +29,13 @@ def virtual(
     host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on."),
     lockstep: bool = typer.Option(False, "--lockstep",
                                   help="One rig step per command (exact tests), no clock."),
-    twin: str = typer.Option("realistic", "--twin", help="realistic or ideal."),
+    twin: str = typer.Option("realistic", "--twin", help=choices.described(choices.TWINS)),
     structure: bool = typer.Option(False, "--structure", help="Mount the test structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of the twin's noise (each session)."),
     plant_seed: int | None = typer.Option(None, "--plant-seed",
                                           help="Draw the realistic plant's parameters."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
-    camera: str = typer.Option("model", "--camera", help="model or rendered."),
+    camera: str = typer.Option("model", "--camera", help=choices.described(choices.CAMERAS)),
     watchdog_ms: float = typer.Option(10.0, "--watchdog-ms",
                                       help="Drive watchdog: torque off after this long "
                                            "without a valid command."),
@@ -62,12 +56,11 @@ def virtual(
     """Serve the twin behind the rig protocol until stopped (Ctrl-C), one session after
     another."""
     from shaketable.experiment.config import load_config
-    from shaketable.experiment.runner import CAMERAS, TWINS
     from shaketable.rig.twin_session import TwinOptions
     from shaketable.rig.virtual import Faults, VirtualRig, parse_freeze
 
-    _choice("twin", twin, TWINS)
-    _choice("camera", camera, CAMERAS)
+    choices.require("--twin", twin, choices.TWINS)
+    choices.require("--camera", camera, choices.CAMERAS)
     if plant_seed is not None and twin == "ideal":
         raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin has "
                           "none: drop --plant-seed or use --twin realistic")
@@ -110,8 +103,10 @@ def virtual(
 def run(
     rig: str = typer.Option(..., "--rig", help="udp://HOST:PORT of the rig."),
     motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
-    controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign or fsmc."),
-    estimator: str = typer.Option("none", "--estimator", help=ESTIMATOR_HELP),
+    controller: str = typer.Option("pid", "--controller",
+                                   help=choices.described(choices.CONTROLLERS)),
+    estimator: str = typer.Option("none", "--estimator",
+                                  help=choices.described(choices.ESTIMATORS)),
     structure: bool = typer.Option(False, "--structure",
                                    help="The test structure is mounted (scaling)."),
     seed: int = typer.Option(0, "--seed", help="Recorded with the run (the rig draws noise)."),
@@ -142,15 +137,14 @@ def run(
     from shaketable.experiment.config import load_config
     from shaketable.experiment.output import json_safe, write_run
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS
     from shaketable.params import to_mapping
     from shaketable.rig.client import parse_rig_url
     from shaketable.rig.rtloop import PretestError, run_on_rig
 
     host, port = parse_rig_url(rig)
-    _choice("controller", controller, CONTROLLERS)
-    _choice("estimator", estimator, ESTIMATORS)
-    _choice("camera", camera, CAMERAS)
+    choices.require("--controller", controller, choices.CONTROLLERS)
+    choices.require("--estimator", estimator, choices.ESTIMATORS)
+    choices.require("--camera", camera, choices.CAMERAS)
     if start < 0:
         raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
     cfg = load_config(config)

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
-from shaketable.cli._estimator_help import ESTIMATOR_HELP
+from shaketable import choices
 from shaketable.errors import ConfigError, RunInterruptedError
 
 if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
@@ -87,17 +87,12 @@ def repeat_command(motion: str, controller: str, estimator: str, structure: bool
     return shlex.join(args)
 
 
-def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ConfigError(f"{name} {value!r} is unknown; expected one of {', '.join(allowed)}")
-    return value
-
-
 def run(
     motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
-    controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign or fsmc."),
+    controller: str = typer.Option("pid", "--controller",
+                                   help=choices.described(choices.CONTROLLERS)),
     estimator: str = typer.Option("none", "--estimator",
-                                  help=ESTIMATOR_HELP),
+                                  help=choices.described(choices.ESTIMATORS)),
     structure: bool = typer.Option(False, "--structure",
                                    help="Mount the 11.9 kg flexible test structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same run)."),
@@ -107,9 +102,8 @@ def run(
                                        help="Amplitude factor (default: the largest that fits)."),
     time_scale: float = typer.Option(
         1.0, "--time-scale", help="Play the record this many times faster (similitude)."),
-    camera: str = typer.Option("model", "--camera", help="model or rendered."),
-    twin: str = typer.Option("realistic", "--twin",
-                             help="realistic (compliant, delayed, imperfect) or ideal (rigid)."),
+    camera: str = typer.Option("model", "--camera", help=choices.described(choices.CAMERAS)),
+    twin: str = typer.Option("realistic", "--twin", help=choices.described(choices.TWINS)),
     plant_seed: int | None = typer.Option(
         None, "--plant-seed", help="Draw the plant's uncertain parameters (default: nominal)."),
     fault: list[str] = typer.Option(
@@ -132,14 +126,13 @@ def run(
     from shaketable.experiment.folders import ResultFolder
     from shaketable.experiment.output import RUN_FILES
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, TWINS
     from shaketable.params import require_seed
     from shaketable.sensors.faults import parse_fault
 
-    _choice("controller", controller, CONTROLLERS)
-    _choice("estimator", estimator, ESTIMATORS)
-    _choice("camera", camera, CAMERAS)
-    _choice("twin", twin, TWINS)
+    choices.require("--controller", controller, choices.CONTROLLERS)
+    choices.require("--estimator", estimator, choices.ESTIMATORS)
+    choices.require("--camera", camera, choices.CAMERAS)
+    choices.require("--twin", twin, choices.TWINS)
     if plant_seed is not None:
         require_seed("--plant-seed", plant_seed)
         if twin == "ideal":

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from shaketable import choices
 from shaketable.controllers.dispatch import (
     CTRL_FSMC,
     CTRL_PID,
@@ -26,6 +27,7 @@ from shaketable.controllers.sliding_mode import SMCParams
 from shaketable.controllers.tvc import TVCParams
 from shaketable.errors import ConfigError
 
+# Keyed in the registry's order (shaketable.choices), which a test holds it to.
 CONTROLLERS: dict[str, tuple[int, type]] = {
     "pid": (CTRL_PID, PIDParams),
     "smc": (CTRL_SMC, SMCParams),
@@ -59,10 +61,7 @@ def make_controller(
     for :func:`shaketable.controllers.dispatch.control_step`.
     """
     key = name.strip().lower() if isinstance(name, str) else name
-    if key not in CONTROLLERS:
-        raise ConfigError(
-            f"controller {name!r}: expected one of {', '.join(CONTROLLERS)}; fix the name"
-        )
+    choices.require("controller", key, CONTROLLERS)
     kind, cls = CONTROLLERS[key]
     fields = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(overrides) - fields)

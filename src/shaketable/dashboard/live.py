@@ -37,12 +37,14 @@ from typing import Any
 
 import numpy as np
 
+from shaketable import choices
 from shaketable.dashboard.tap import COLUMNS, N_COLUMNS, C, TapReader, TapWriter, default_tap_path
 
 CLI = [sys.executable, "-m", "shaketable.cli.main"]
 SOURCES = ("virtual", "sim", "replay")
-CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc")
-ESTIMATORS = ("none", "ekf", "ukf", "aekf", "aukf")
+CONTROLLERS = tuple(choices.CONTROLLERS)
+# The paper's five: the live view draws their R and Q.
+ESTIMATORS = tuple(choices.PAPER_ESTIMATORS)
 
 
 @dataclass

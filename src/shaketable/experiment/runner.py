@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from shaketable import choices
 from shaketable.errors import ConfigError
 from shaketable.estimators.dispatch import family_marker
 from shaketable.experiment.config import TwinConfig
@@ -57,13 +58,13 @@ if TYPE_CHECKING:
     from shaketable.experiment.stream import SignalWriter
 
 CONTROL_DT_S = 1e-3
-CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc", "tvc")
-# The paper's five (the factorial of campaigns) and the anchors (docs/estimation.md, "Anchors").
-PAPER_ESTIMATORS = ("none", "ekf", "ukf", "aekf", "aukf")
-ANCHOR_ESTIMATORS = ("aekf-paper", "aukf-paper", "sage-husa", "vb-akf")
-ESTIMATORS = PAPER_ESTIMATORS + ANCHOR_ESTIMATORS
-CAMERAS = ("model", "rendered")
-TWINS = ("realistic", "ideal")
+# The names, from the one registry that also writes the help texts.
+CONTROLLERS = tuple(choices.CONTROLLERS)
+PAPER_ESTIMATORS = tuple(choices.PAPER_ESTIMATORS)
+ANCHOR_ESTIMATORS = tuple(choices.ANCHOR_ESTIMATORS)
+ESTIMATORS = tuple(choices.ESTIMATORS)
+CAMERAS = tuple(choices.CAMERAS)
+TWINS = tuple(choices.TWINS)
 
 
 class ReferenceLike(Protocol):
@@ -82,10 +83,7 @@ class LoopComponents:
 
 def build_controller(name: str, cfg: TwinConfig) -> LoopComponents:
     """Controller kind, parameter array and initial state for the loop."""
-    if name not in CONTROLLERS:
-        raise ConfigError(
-            f"controller {name!r} is unknown; expected one of {', '.join(CONTROLLERS)}"
-        )
+    choices.require("controller", name, CONTROLLERS)
     from shaketable.controllers.factory import make_controller
 
     params = getattr(cfg, "smc" if name == "smc-sign" else name)  # the [section] of the name
@@ -129,10 +127,7 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
     knows its sensors' data sheets, and the comparison's R x10 is the paper's test of
     adaptation, not a setting.
     """
-    if name not in ESTIMATORS:
-        raise ConfigError(
-            f"estimator {name!r} is unknown; expected one of {', '.join(ESTIMATORS)}"
-        )
+    choices.require("estimator", name, ESTIMATORS)
     if name == "none":
         from shaketable.estimators.dispatch import EST_NONE
 
@@ -147,8 +142,7 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
 
 
 def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
-    if kind not in CAMERAS:
-        raise ConfigError(f"camera {kind!r} is unknown; expected one of {', '.join(CAMERAS)}")
+    choices.require("camera", kind, CAMERAS)
     if kind == "model":
         return ModelCamera(cfg.camera)
     from shaketable.vision.channel import RenderedCamera
@@ -193,8 +187,7 @@ def simulate(
     signals.h5 as the run goes (the result's signals are then read from it); without one they
     are kept in memory.
     """
-    if twin not in TWINS:
-        raise ConfigError(f"twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
+    choices.require("twin", twin, TWINS)
     x_ref = np.ascontiguousarray(reference.x_m, dtype=np.float64)
     n = x_ref.size
     if n < 2:

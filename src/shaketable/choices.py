@@ -1,0 +1,71 @@
+"""The names a user picks from (controllers, estimators, twins, cameras), each with one line.
+
+Every help text, the README's synopsis and every "unknown name" error are made from these
+tables, so a name added here is listed wherever it is accepted. No imports beyond the error
+type: ``--help`` answers at once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+
+from shaketable.errors import ConfigError
+
+CONTROLLERS: Mapping[str, str] = {
+    "pid": "position PID with the nominal model's feedforward, the baseline",
+    "smc": "sliding mode with the boundary layer of eq. 20",
+    "smc-sign": "sliding mode with the sign function of eq. 19",
+    "fsmc": "the paper's fuzzy sliding-mode controller, Table 1",
+    "tvc": "three-variable control, the labs' classical controller",
+}
+
+# The paper's five (the factorial of campaigns) and the anchors to compare them with
+# (docs/estimation.md, "Anchors").
+PAPER_ESTIMATORS: Mapping[str, str] = {
+    "none": "no filter, the controller reads the raw sensors",
+    "ekf": "extended Kalman filter fusing encoder, camera and accelerometer",
+    "ukf": "unscented Kalman filter, same sensors",
+    "aekf": "adaptive EKF, R and Q learnt by the paper's steepest descent (stabilised)",
+    "aukf": "adaptive UKF, the same law",
+}
+ANCHOR_ESTIMATORS: Mapping[str, str] = {
+    "aekf-paper": "anchor: the paper's adaptive law as written, on the EKF",
+    "aukf-paper": "anchor: the paper's adaptive law as written, on the UKF",
+    "sage-husa": "anchor: Sage-Husa with a forgetting factor, on the EKF",
+    "vb-akf": "anchor: variational-Bayes adaptive filter (Huang et al. 2018), on the EKF",
+}
+ESTIMATORS: Mapping[str, str] = {**PAPER_ESTIMATORS, **ANCHOR_ESTIMATORS}
+
+TWINS: Mapping[str, str] = {
+    "realistic": "compliant drivetrain, lost motion, friction, delays, imperfect sensors",
+    "ideal": "the rigid table the algorithms' model describes exactly",
+}
+CAMERAS: Mapping[str, str] = {
+    "model": "the statistical camera model",
+    "rendered": "every frame rendered and measured by image processing (about 5x slower)",
+}
+
+
+def listed(names: Iterable[str]) -> str:
+    """'pid, smc, smc-sign, fsmc or tvc'."""
+    names = list(names)
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
+
+
+def described(table: Mapping[str, str], names: Iterable[str] | None = None) -> str:
+    """'pid: position PID ...; smc: ...; ...' for a help text; ``names`` picks a subset."""
+    return "; ".join(f"{n}: {table[n]}" for n in (table if names is None else names)) + "."
+
+
+def synopsis(names: Iterable[str]) -> str:
+    """'pid|smc|smc-sign|fsmc|tvc', as the README's synopsis writes a choice."""
+    return "|".join(names)
+
+
+def require(option: str, value: str, names: Iterable[str]) -> str:
+    """``value`` if it is one of ``names``, else a :class:`ConfigError` naming all of them."""
+    names = tuple(names)
+    if value not in names:
+        raise ConfigError(f"{option} {value!r} is unknown; expected one of "
+                          f"{', '.join(names)}; fix the name (see --help)")
+    return value

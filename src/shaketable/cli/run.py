@@ -379,11 +379,9 @@ def _print_human(s: dict) -> None:
             f"peak |x| {s['max_abs_displacement_mm']:.1f} mm, {s['steps']} steps in "
             f"{s['wall_time_s']:.2f} s")
     if s.get("nees_samples"):
-        # consistency (docs/estimation.md, "NEES and NIS"): means against their 95 % bands
-        nis = " / ".join(f"{m:.3g} [{lo:.3g}, {hi:.3g}]" for m, lo, hi in
-                         zip(s["nis_mean"], s["nis_mean_lo95"], s["nis_mean_hi95"], strict=True))
-        c.print(f"NEES {s['nees_mean']:.3g} (4 states; 95 % band [{s['nees_mean_lo95']:.3g}, "
-                f"{s['nees_mean_hi95']:.3g}]), NIS encoder / camera / accelerometer {nis}")
+        from shaketable.cli._consistency import consistency_line
+
+        c.print(consistency_line(s), highlight=False)
     if s["safety_stop"]:
         c.print(f"[bold red]safety stop:[/] {s['safety_stop']}")
     written = sorted(f.name for f in Path(s["out_dir"]).iterdir() if f.is_file())

@@ -88,12 +88,10 @@ def bench(
         sys.stderr.write(
             f"bench: {', '.join(gone)} not installed: the peers that need it are reported "
             "as null; install the bench extra with: pip install 'shaketable[bench]'\n")
-    log = None
-    if sys.stderr.isatty() and not as_json:
-        def log(msg: str) -> None:
-            sys.stderr.write(f"bench: {msg}\n")
-            sys.stderr.flush()
-    res = run_bench(quick=quick, log=log)
+    from shaketable.cli._progress import Progress
+
+    with Progress("bench", phase="starting") as bar:
+        res = run_bench(quick=quick, log=lambda msg: bar.update(phase=msg))
     if as_json:
         sys.stdout.write(json.dumps(res) + "\n")
     else:

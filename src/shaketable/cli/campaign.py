@@ -109,26 +109,12 @@ def campaign(
 
 
 def _execute_with_bar(execute, runs, store, scheduler, workers):
-    if not sys.stderr.isatty():
-        return execute(runs, store, scheduler=scheduler, workers=workers)
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
+    from shaketable.cli._progress import Progress
 
-    with Progress(TextColumn("[bold]campaign[/]"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
-                  TextColumn("left"), TimeRemainingColumn(), console=Console(stderr=True),
-                  transient=True) as bar:
-        task = bar.add_task("runs", total=None, failed=0)
+    with Progress("campaign", unit="runs", phase="starting the workers") as bar:
 
         def progress(done: int, failed: int, total: int) -> None:
-            bar.update(task, completed=done, total=total, failed=failed)
+            bar.update(done=done, total=total, phase=f"{failed} failed,")
 
         return execute(runs, store, scheduler=scheduler, workers=workers, progress=progress)
 

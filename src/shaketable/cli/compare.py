@@ -111,38 +111,17 @@ def _check_records(records: Path | None, sc) -> None:
 
 def _run(sc, records: Path | None, seeds: int | None, duration: float | None, n_jobs: int,
          out: Path, twin: str = "realistic", faults: bool = False) -> dict:
+    from shaketable.cli._progress import Progress
     from shaketable.experiment.comparison import run_comparison
 
-    progress_cb = None
-    bar_ctx = None
-    if sys.stderr.isatty():
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-        )
+    with Progress("compare", unit="runs", phase="starting the runs") as bar:
 
-        bar_ctx = Progress(TextColumn("[bold]comparison[/] {task.description}"), BarColumn(),
-                           MofNCompleteColumn(), TimeElapsedColumn(),
-                           console=Console(stderr=True), transient=True)
-    if bar_ctx is not None:
-        with bar_ctx as bar:
-            task = bar.add_task("runs", total=None)
+        def progress_cb(done: int, total: int, label: str) -> None:
+            bar.update(done=done, total=total, phase=label)
 
-            def progress_cb(done: int, total: int, label: str) -> None:
-                bar.update(task, completed=done, total=total, description=label)
-
-            summary = run_comparison(sc, records_dir=records, seeds=seeds,
-                                     duration_s=duration, n_procs=n_jobs, out_dir=out,
-                                     progress=progress_cb, twin=twin, faults=faults)
-    else:
-        summary = run_comparison(sc, records_dir=records, seeds=seeds, duration_s=duration,
-                                 n_procs=n_jobs, out_dir=out, progress=None, twin=twin,
-                                 faults=faults)
-    return summary
+        return run_comparison(sc, records_dir=records, seeds=seeds, duration_s=duration,
+                              n_procs=n_jobs, out_dir=out, progress=progress_cb, twin=twin,
+                              faults=faults)
 
 
 def _print(summary: dict, started: float, as_json: bool) -> None:

@@ -186,45 +186,31 @@ def run(
 
 
 class _Bar:
-    """The run's progress on a terminal (stderr): the simulation, then each file written."""
+    """The run's progress on stderr (cli/_progress.py): compiling the loop's kernels when they
+    are not in the cache yet, the simulation, then each file written."""
 
-    def __init__(self, enabled: bool, motion: str, n: int) -> None:
-        self.enabled = enabled
-        self.motion = motion
-        self.n = n
-        self._progress: Any = None
-        self._task: Any = None
+    def __init__(self, motion: str, n: int, compiling: bool) -> None:
+        from shaketable.cli._progress import Progress
+
+        phase = "compiling the loop's kernels (once, 20-60 s)" if compiling else "simulating"
+        self.progress = Progress(f"run {motion}", total=n, unit="steps", phase=phase)
 
     def __enter__(self) -> _Bar:
-        if self.enabled:
-            from rich.console import Console
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-            self._progress = Progress(
-                TextColumn("[bold]{task.fields[phase]}[/] {task.description}"), BarColumn(),
-                TextColumn("{task.percentage:>3.0f}%"), TimeRemainingColumn(),
-                console=Console(stderr=True), transient=True)
-            self._progress.__enter__()
-            self._task = self._progress.add_task(self.motion, total=self.n, phase="simulating")
+        self.progress.__enter__()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._progress is not None:
-            self._progress.__exit__(None, None, None)
-            self._progress = None
+        self.progress.__exit__(*exc)
 
     def loop(self, k: int, n: int) -> None:
         from shaketable.experiment.folders import test_pause
 
-        if self._progress is not None:
-            self._progress.update(self._task, completed=k)
+        self.progress.update(done=k, total=n, phase="simulating")
         test_pause("loop")
 
     def writing(self, what: str, done: int, total: int) -> None:
         """The write after the loop, step ``done`` of ``total``: not a bar standing at 100 %."""
-        if self._progress is not None:
-            self._progress.update(self._task, phase="writing", description=what,
-                                  completed=done, total=total)
+        self.progress.update(done=done, total=total, phase=f"writing {what}", unit="files")
 
 
 def _q0_used(estimator: str, twin_options: dict) -> float | None:
@@ -283,7 +269,8 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     from shaketable.estimators.dispatch import FAMILY_OF
 
     family = FAMILY_OF[estimator]
-    if not loop_is_compiled(family):
+    compiling = not loop_is_compiled(family)
+    if compiling:
         sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
                          "update, 20-60 s\n")
     n = prepared.reference.x_m.size
@@ -304,12 +291,11 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
         f"  {command}\n"
         f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
     )
-    show_progress = sys.stderr.isatty()
     summary: dict[str, Any] = {}
     # The signals go to the temporary folder as the run goes (experiment/stream.py); it is
     # moved into place whole once the rest is written, or removed if that fails.
     tmp = folder.begin()
-    with _Bar(show_progress, prepared.motion, n) as bar, \
+    with _Bar(prepared.motion, n, compiling) as bar, \
             SignalWriter(tmp / "signals.h5", SIGNALS) as writer:
         started = time.perf_counter()
         result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
@@ -322,7 +308,7 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
             retarget(result, played)
         if result.steps > 0:
             mark_compiled(family)
-        if said is not None and not show_progress:
+        if said is not None and not bar.progress.terminal:
             sys.stderr.write(f"writing the results into {folder.path}\n")
         total = 4 if plot and result.steps > 1 else 3
 

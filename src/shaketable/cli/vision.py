@@ -12,8 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from shaketable.errors import ConfigError, MotionError, VisionError
 
@@ -34,25 +32,12 @@ class Origin(StrEnum):
 
 @contextmanager
 def _progress(label: str) -> Iterator[Callable[[int, int], None]]:
-    """A rich progress bar on stderr when it is a terminal; a no-op otherwise."""
-    console = Console(stderr=True)
-    if not console.is_terminal:
-        yield lambda done, total: None
-        return
-    with Progress(
-        TextColumn(label),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total} frames"),
-        TimeRemainingColumn(),
-        console=console,
-        transient=True,
-    ) as bar:
-        task = bar.add_task(label, total=None)
+    """The frames done, on stderr (cli/_progress.py): a bar on a terminal, else a line every
+    few seconds."""
+    from shaketable.cli._progress import Progress
 
-        def update(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
-
-        yield update
+    with Progress(f"vision {label}", unit="frames") as bar:
+        yield lambda done, total: bar.update(done=done, total=total)
 
 
 @app.command("measure")

@@ -171,7 +171,7 @@ def info(
             "pad_s": pm["pad_s"],
             "time_scale": time_scale,
         },
-        "envelope": {**fit.limits, "current_checked": True},
+        "envelope": {**fit.limits, "current_checked": env.current_model is not None},
         "fit": fit.as_dict(),
     }
     if checked is not None:

@@ -8,9 +8,10 @@ from typing import Any
 
 import typer
 
-# (label, section of the result ('' = top level, seconds), key, peer key or None)
+# (label, section of the result ('' = top level, seconds), key, peer key or None). Labels fit
+# the table's first column, so the whole table fits 80 columns.
 _ROWS: tuple[tuple[str, str, str, str | None], ...] = (
-    ("plant step (drive + RK4, 1 ms)", "step_us", "plant", None),
+    ("plant step (drive + RK4)", "step_us", "plant", None),
     ("EKF step", "step_us", "ekf", "filterpy_ekf"),
     ("UKF step", "step_us", "ukf", "filterpy_ukf"),
     ("AEKF step", "step_us", "aekf", "filterpy_ekf"),
@@ -24,10 +25,13 @@ _ROWS: tuple[tuple[str, str, str, str | None], ...] = (
     ("control step FSMC+UKF", "step_us", "fsmc+ukf", None),
     ("control step FSMC+AEKF", "step_us", "fsmc+aekf", None),
     ("control step FSMC+AUKF", "step_us", "fsmc+aukf", "filterpy_ukf+skfuzzy"),
-    ("40 s run, warm (in process)", "", "run_40s_warm_s", None),
-    ("40 s run, cold (fresh process, warm cache)", "", "run_40s_cold_s", None),
-    ("40 s run, cold (fresh process, empty cache)", "", "run_40s_cold_nocache_s", None),
+    ("40 s run, warm", "", "run_40s_warm_s", None),
+    ("40 s run, cold, cached", "", "run_40s_cold_s", None),
+    ("40 s run, cold, no cache", "", "run_40s_cold_nocache_s", None),
 )
+_PEERS = {"filterpy_ekf": "FilterPy EKF", "filterpy_ukf": "FilterPy UKF",
+          "skfuzzy": "scikit-fuzzy", "filterpy_ukf+skfuzzy": "FilterPy UKF+skfuzzy"}
+WIDTH = 80  # the table and its notes fit a terminal of this width, and a log
 
 
 def _fmt(v: float | None, unit: str) -> str:
@@ -38,39 +42,56 @@ def _fmt(v: float | None, unit: str) -> str:
     return f"{v:,.0f} us" if v >= 100 else f"{v:.2f} us"
 
 
-def render(res: dict[str, Any]) -> None:
-    """The human table: our figure, the issue's target, the peer and the ratio."""
+def _target(tgt: tuple[float, str]) -> str:
+    return f"<= {tgt[0]:g} {tgt[1]}"
+
+
+def render(res: dict[str, Any], file: Any = None) -> None:
+    """The human tables, each within ``WIDTH`` columns: our figures against the issue's
+    targets with a verdict, then the steps that have a peer (FilterPy, scikit-fuzzy) with the
+    ratio; the machine and, when kernels were compiled, the compilation below them."""
     from rich.console import Console
     from rich.table import Table
 
     from shaketable.bench import TARGETS
 
-    t = Table(title="shaketable bench (medians; shared machine, expect noise)")
-    for col in ("measurement", "shaketable", "target", "", "peer", "peer / ours"):
-        t.add_column(col, justify="left" if col in ("measurement", "peer") else "right")
+    ours = Table(title="shaketable bench (medians; shared machine, expect noise)")
+    for col in ("measurement", "shaketable", "target", "verdict"):
+        ours.add_column(col, justify="right" if col in ("shaketable", "target") else "left",
+                        no_wrap=True)
+    peers = Table(title="against the peers (medians; ours in the table above)")
+    for col in ("step", "peer", "peer's time", "peer / ours"):
+        peers.add_column(col, justify="left" if col in ("step", "peer") else "right",
+                         no_wrap=True)
     for label, where, key, peer in _ROWS:
         value = res[where].get(key) if where else res.get(key)
-        unit = "us" if where else "s"
         tgt = TARGETS.get(key)
-        target, mark = "", ""
-        if tgt is not None and value is not None:
-            target = f"<= {_fmt(tgt[0], tgt[1])}"
-            mark = "[green]met[/]" if value <= tgt[0] else "[red]missed[/]"
+        target, verdict = "", ""
+        if tgt is not None:
+            target = _target(tgt)
+            verdict = ("n/a" if value is None else
+                       "[green]met[/]" if value <= tgt[0] else "[red]missed[/]")
+        ours.add_row(label, _fmt(value, "us" if where else "s"), target, verdict)
         pv = res["peers_us"].get(peer) if peer else None
-        ratio = f"{pv / value:,.0f}x" if pv is not None and value else ""
-        t.add_row(label, _fmt(value, unit), target, mark,
-                  f"{peer} {_fmt(pv, 'us')}" if peer else "", ratio)
-    con = Console()
-    con.print(t)
+        if peer:
+            ratio = f"{pv / value:,.0f}x" if pv is not None and value else "-"
+            peers.add_row(label, _PEERS[peer], _fmt(pv, "us"), ratio)
+    con = Console(file=file, width=WIDTH)
+    con.print(ours)
+    con.print("cold: a fresh process; cached / no cache: with Numba's cache warm / empty")
+    con.print(peers)
     m = res["machine"]
     con.print(f"{m['cpu']}, {m['cores']} cores, load {m['load_avg_1_5_15']}; Python "
               f"{m['python']}, numpy {m['numpy']}, numba {m['numba']}, scipy {m['scipy']}, "
               f"filterpy {m['filterpy']}, scikit-fuzzy {m['skfuzzy']}")
     c = res["compile_s"]
-    top = ", ".join(f"{k.rsplit('.', 1)[-1]} {v:.1f} s" for k, v in
-                    list(c["top_self"].items())[:5])
-    con.print(f"empty-cache compile: {c['total']:.1f} s over {c['kernels_compiled']} "
-              f"compilations; most self time: {top}")
+    top = ", ".join(f"{k.rsplit('.', 1)[-1]} {v:.1f} s"
+                    for k, v in list(c["top_self"].items())[:5])
+    if c["kernels_compiled"]:  # none when the empty-cache start was not measured (--quick)
+        con.print(f"empty-cache compile: {c['total']:.1f} s over {c['kernels_compiled']} "
+                  f"compilations" + (f"; most self time: {top}" if top else ""))
+    for note in res.get("notes", []):
+        con.print(f"note: {note}")
 
 
 def bench(

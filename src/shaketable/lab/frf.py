@@ -93,14 +93,48 @@ def usable_band(frf: FRF, threshold: float = 0.9, within_hz: tuple[float, float]
     return float(frf.f_hz[best[0]]), float(frf.f_hz[best[1]])
 
 
+# A resonance is a local feature: its prominence is measured against the lowest |H| within
+# half an octave on either side (a mode with damping below about 0.3 has fallen to its flanks
+# there), not against a base the noise has drifted to far away.
+PEAK_WINDOW_RATIO = 2.0**0.5
+
+
+def gain_error_db(coherence: np.ndarray, n_averages: int) -> np.ndarray:
+    """Standard deviation of |H1| in dB: 20/ln 10 x sqrt(1 - g^2) / (|g| sqrt(2 n_d)), the
+    normalised random error of the gain factor (Bendat and Piersol, Random Data, eq. 9.90)."""
+    g2 = np.clip(np.asarray(coherence, dtype=float), 1e-12, 1.0)
+    return 20.0 / np.log(10.0) * np.sqrt(1.0 - g2) / np.sqrt(g2 * 2.0 * max(n_averages, 1))
+
+
+def _local_prominence(y: np.ndarray, f: np.ndarray, p: int, ratio: float) -> tuple[float, int]:
+    """scipy's prominence of the peak at ``p``, its bases searched only within f/ratio..f*ratio
+    (and, as scipy does, not past a higher sample): (prominence, index of the higher base)."""
+    lo = int(np.searchsorted(f, f[p] / ratio))
+    hi = int(np.searchsorted(f, f[p] * ratio, "right")) - 1
+    bases = []
+    for step, stop in ((-1, lo), (1, hi)):
+        i, base = p, p
+        while i != stop and 0 <= i + step < y.size and y[i + step] <= y[p]:
+            i += step
+            if y[i] < y[base]:
+                base = i
+        bases.append(base)
+    base = max(bases, key=lambda i: y[i])
+    return float(y[p] - y[base]), base
+
+
 def resonances(frf: FRF, band_hz: tuple[float, float] | None, prominence_db: float = 2.0,
-               count: int = 3, min_coherence: float = 0.5) -> list[float]:
-    """The first ``count`` peaks of |H| (dB, prominence >= prominence_db) inside the band.
+               count: int = 3, min_coherence: float = 0.5, alpha: float = 0.05) -> list[float]:
+    """The first ``count`` peaks of |H| (dB) inside the band that stand out of the estimate's
+    random error.
 
     Searched where the coherence is at least ``min_coherence``, not only in the usable band: a
     specimen's resonance is exactly where the coherence dips (its response is least linear in
-    the drive), and it must still be found. The random error of |H| at coherence 0.5 and 27
-    averages is about 14 % (1.2 dB), below the 2 dB prominence.
+    the drive), and it must still be found. A peak counts when its local prominence
+    (:data:`PEAK_WINDOW_RATIO`) is at least ``prominence_db`` and at least z times the random
+    error of the difference between the peak and its base (:func:`gain_error_db` at both),
+    z the one-sided normal quantile of ``alpha`` / the number of frequencies searched: a
+    noise-only estimate then shows no peak in 1 - ``alpha`` of the cases (Bonferroni).
     """
     if band_hz is None:
         return []
@@ -109,5 +143,14 @@ def resonances(frf: FRF, band_hz: tuple[float, float] | None, prominence_db: flo
     idx = np.flatnonzero(sel)
     if idx.size < 3:
         return []
-    peaks, _ = signal.find_peaks(frf.magnitude_db[idx], prominence=prominence_db)
-    return [float(frf.f_hz[idx[p]]) for p in peaks[:count]]
+    from scipy.stats import norm
+
+    y, f = frf.magnitude_db[idx], frf.f_hz[idx]
+    err = gain_error_db(frf.coherence[idx], frf.n_averages)
+    z = float(norm.isf(alpha / idx.size))
+    found = []
+    for p in signal.find_peaks(y)[0]:
+        prom, base = _local_prominence(y, f, int(p), PEAK_WINDOW_RATIO)
+        if prom >= max(prominence_db, z * float(np.hypot(err[p], err[base]))):
+            found.append(float(f[p]))
+    return found[:count]

@@ -15,6 +15,8 @@ REQUIRED_KEYS = {
     "rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2",
     "nrmse_displacement_pct", "nrmse_velocity_pct", "nrmse_acceleration_pct",
     "max_abs_displacement_mm", "safety_stop", "steps", "wall_time_s", "out_dir",
+    "band_hz", "rmse_acceleration_band_m_s2", "nrmse_acceleration_band_pct", "pga_ratio_band",
+    "spectrum_within_tolerance_pct",
 }
 
 
@@ -32,6 +34,9 @@ def test_run_json_and_results_folder(tmp_path):
     assert data["motion"].startswith("kobe") and data["seed"] == 3
     assert data["safety_stop"] is None and data["steps"] > 6000
     assert data["binding_limit"] in {"stroke", "velocity", "acceleration", "current"}
+    assert data["band_hz"] == [0.1, 33.0]
+    # the drivetrain's rattle lies above the band: judged in it, the error is smaller
+    assert data["nrmse_acceleration_band_pct"] < data["nrmse_acceleration_pct"]
     for f in ("signals.h5", "metrics.json", "config.toml", "tracking.png"):
         assert (out / f).is_file(), f
     with h5py.File(out / "signals.h5") as h5:
@@ -54,6 +59,9 @@ def test_run_json_and_results_folder(tmp_path):
         (("run", "--duration", "0"), "--duration"),
         (("run", "--motion", "no/such/file.AT2"), "not found"),
         (("run", "--motion", "atlantis-1999"), "motions list"),
+        (("run", "--band", "33,0.1"), "--band 33,0.1"),
+        (("run", "--band", "0.1"), "--band '0.1'"),
+        (("run", "--band", "0.1,900"), "Nyquist"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):

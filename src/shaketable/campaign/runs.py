@@ -50,6 +50,8 @@ class RunSpec:
     # empty: the record is the reference; else the iterated drive's settings (seed, levels,
     # iterations), which are part of the key
     iteration: dict[str, Any] = field(default_factory=dict)
+    # the lab's band the run is judged in; None: the configuration's [evaluation] band_hz
+    band_hz: tuple[float, float] | None = None
 
     @property
     def key(self) -> str:
@@ -61,6 +63,8 @@ class RunSpec:
                  "config": self.config_digest, "twin": self.twin_options}
         if self.iteration:  # only then: the keys of the record's runs stay as they were
             ident["iteration"] = self.iteration
+        if self.band_hz is not None:  # only then, likewise
+            ident["band_hz"] = list(self.band_hz)
         return _digest(ident, 24)
 
     @property

@@ -203,7 +203,7 @@ def run(
         "structure": structure, "seed": seed, "camera": camera, "rig": rig,
         "rig_description": rr.rig, "time_scale": time_scale,
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
-        **_metrics(result),
+        **_metrics(result, cfg.evaluation.band_hz),
         "safety_stop": rr.safety_stop, "detector": rr.detector,
         "partial": result.meta["partial"], "steps": result.steps,
         "steps_planned": result.meta["steps_planned"], "timing": rr.timing,
@@ -235,7 +235,7 @@ def run(
         raise typer.Exit(rr.exit_code)
 
 
-def _metrics(result) -> dict:
+def _metrics(result, band_hz: tuple[float, float]) -> dict:
     from shaketable.experiment.result import RunResult
     from shaketable.experiment.summary import (
         command_metrics,
@@ -247,7 +247,7 @@ def _metrics(result) -> dict:
         return {}
     if result.meta.get("truth"):
         return {"tracking_source": "truth (virtual rig's debug extension)",
-                **tracking_metrics(result), **estimation_metrics(result),
+                **tracking_metrics(result, band_hz), **estimation_metrics(result),
                 **command_metrics(result)}
     # A real rig has no truth: the table's motion as measured (linear encoder, estimate).
     sig = dict(result.signals)
@@ -255,7 +255,7 @@ def _metrics(result) -> dict:
     sig["a_m_s2"], sig["iq_a"] = sig["acc_meas_m_s2"], sig["iq_ref_a"]
     measured = RunResult(sig, result.meta)
     return {"tracking_source": "measured (linear encoder, estimated velocity, accelerometer)",
-            **tracking_metrics(measured), **command_metrics(measured)}
+            **tracking_metrics(measured, band_hz), **command_metrics(measured)}
 
 
 def _timing_plot(rr, path: Path) -> None:

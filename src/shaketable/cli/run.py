@@ -7,6 +7,7 @@ import re
 import shlex
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -30,7 +31,8 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
                     scale: float | None = None, time_scale: float = 1.0,
                     camera: str = "model", config: Path | None = None, twin: str = "realistic",
                     plant_seed: int | None = None, faults: tuple[str, ...] = (),
-                    q0_factor: float | None = None) -> Path:
+                    q0_factor: float | None = None,
+                    band_hz: tuple[float, float] | None = None) -> Path:
     """runs/NAME, NAME telling every choice that changes the run, so different runs differ."""
     parts = [_slug(motion), controller, estimator]
     if structure:
@@ -54,6 +56,8 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
         parts.append(f"p{plant_seed}")
     if q0_factor is not None:
         parts.append(f"q{q0_factor:g}")
+    if band_hz is not None:
+        parts.append(f"band{band_hz[0]:g}-{band_hz[1]:g}hz")
     if faults:
         parts.append("fault-" + "-".join(_slug(f.replace(":", "-").replace("@", "-"))
                                          for f in faults))
@@ -85,6 +89,21 @@ def repeat_command(motion: str, controller: str, estimator: str, structure: bool
         args += ["--time-scale", f"{time_scale:g}"]
     args += ["--scale", repr(scale_factor), "--config", str(config_toml)]
     return shlex.join(args)
+
+
+def _band(text: str) -> tuple[float, float]:
+    """``--band LOW,HIGH`` as two frequencies, checked as the config's band is."""
+    from shaketable.metrics.band import check_band
+
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        lo, hi = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ConfigError(f"--band {text!r}: expected two frequencies in Hz, LOW,HIGH; give "
+                          "e.g. --band 0.1,33") from None
+    return check_band((lo, hi), 1e-3, "--band")
 
 
 def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
@@ -119,6 +138,9 @@ def run(
         None, "--q0-factor", help="The filter's start Q = FACTOR x default_q(), or 'tuned' "
         "for compare's scale (data/scenario.toml [q_tuning]); default 1."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
+    band: str | None = typer.Option(
+        None, "--band", help="The lab's band LOW,HIGH in Hz in which the acceleration is also "
+        "judged (default: the config's [evaluation] band_hz, 0.1,33)."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write tracking.png."),
@@ -133,6 +155,7 @@ def run(
     from shaketable.experiment.output import RUN_FILES
     from shaketable.experiment.reference import prepare_reference
     from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, TWINS
+    from shaketable.metrics.band import EvaluationParams
     from shaketable.params import require_seed
     from shaketable.sensors.faults import parse_fault
 
@@ -161,6 +184,10 @@ def run(
                           "give a factor like 2 to play the record twice as fast")
     require_seed("--seed", seed)
     cfg = load_config(config)
+    band_hz = None
+    if band is not None:
+        band_hz = _band(band)
+        cfg = replace(cfg, evaluation=EvaluationParams(band_hz))
     played = None
     if drive is not None:  # the drive is the reference; the metrics compare with its target
         if scale is not None or duration is not None or start or time_scale != 1.0:
@@ -176,7 +203,8 @@ def run(
         out = default_out_dir(motion, controller, estimator, structure, seed, start=start,
                               duration=duration, scale=scale, time_scale=time_scale,
                               camera=camera, config=config, twin=twin,
-                              plant_seed=plant_seed, faults=faults, q0_factor=q0_factor)
+                              plant_seed=plant_seed, faults=faults, q0_factor=q0_factor,
+                              band_hz=band_hz)
     folder = ResultFolder(out, "--out", known=RUN_FILES)
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
@@ -261,7 +289,8 @@ def run_summary(result: Any, prepared: PreparedReference, controller: str, estim
         "plant_seed": twin_options["plant_seed"], "time_scale": time_scale,
         "q0_factor": _q0_used(estimator, twin_options),
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
-        **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
+        **tracking_metrics(result, cfg.evaluation.band_hz), **estimation_metrics(result),
+        **command_metrics(result),
         **fault_metrics(result, cfg.fault_detection.recover_s),
         "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
         "steps": result.steps, "steps_planned": result.meta["steps_planned"],
@@ -380,8 +409,13 @@ def _print_human(s: dict) -> None:
         if has_est:
             row.append(f"{s['est_rmse_' + quantity]:.4g}")
         t.add_row(*row)
+    lo, hi = s["band_hz"]
+    t.add_row(f"  in {lo:g}-{hi:g} Hz (m/s²)", f"{s['rmse_acceleration_band_m_s2']:.4g}",
+              f"{s['nrmse_acceleration_band_pct']:.3g}", *(("",) if has_est else ()))
     c = Console()
     c.print(t)
+    c.print(f"in {lo:g}-{hi:g} Hz: PGA ratio {s['pga_ratio_band']:.3f}, "
+            f"{s['spectrum_within_tolerance_pct']:.0f} % of the PSa ordinates within -10/+30 %")
     c.print(f"scale factor {s['scale_factor']:.4g} (binding: {s['binding_limit']}), "
             f"peak |x| {s['max_abs_displacement_mm']:.1f} mm, {s['steps']} steps in "
             f"{s['wall_time_s']:.2f} s")

@@ -17,6 +17,7 @@ from shaketable.controllers.sliding_mode import SMCParams
 from shaketable.controllers.tvc import TVCParams
 from shaketable.estimators.fault_detection import FaultDetectionParams
 from shaketable.estimators.model import EstimatorModelParams
+from shaketable.metrics.band import EvaluationParams
 from shaketable.params import from_mapping, merge, read_toml, require_positive
 from shaketable.plants.drive import DriveEffectsParams, DriveParams
 from shaketable.plants.drivetrain import DrivetrainParams
@@ -73,6 +74,8 @@ class TwinConfig:
     fault_detection: FaultDetectionParams = field(default_factory=FaultDetectionParams)
     # The real-time loop's interlocks (`shaketable rig run`; the batch loop ignores them).
     safety: SafetyParams = field(default_factory=SafetyParams)
+    # How runs are judged besides the paper's raw figures: the lab's band.
+    evaluation: EvaluationParams = field(default_factory=EvaluationParams)
 
     @property
     def table(self) -> TableParams:

@@ -93,7 +93,7 @@ def run_fault_study(spec: FaultStudySpec, cfg: Any, q0_factor: float, twin: str 
         base_rmse = None
         for fault in (None, *spec.faults):
             r = simulate(prep.reference, cfg, faults=[parse_fault(fault)] if fault else [], **kw)
-            rmse = tracking_metrics(r)["rmse_displacement_mm"]
+            rmse = tracking_metrics(r, cfg.evaluation.band_hz)["rmse_displacement_mm"]
             if fault is None:
                 base_rmse = rmse
             isolated = None

@@ -14,13 +14,18 @@ from shaketable.errors import ConfigError
 from shaketable.experiment.fault_study import FaultStudySpec
 from shaketable.experiment.q_tuning import TUNED, resolve_q0_factor
 from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
+from shaketable.metrics.band import DEFAULT_BAND_HZ, check_band
 from shaketable.params import read_toml, require_positive
 
 # The metrics a comparison reports for every run (metrics.json keys).
 METRIC_KEYS = ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2",
                "nrmse_displacement_pct", "nrmse_velocity_pct", "nrmse_acceleration_pct",
                "peak_error_displacement_mm", "peak_error_acceleration_m_s2",
-               "spectrum_within_10pct_pct", "pga_ratio", "chattering_rms_10_15s",
+               "spectrum_within_10pct_pct", "pga_ratio",
+               # the acceleration in the lab's band (metrics/band.py)
+               "rmse_acceleration_band_m_s2", "nrmse_acceleration_band_pct", "pga_ratio_band",
+               "spectrum_within_tolerance_pct",
+               "chattering_rms_10_15s",
                "chattering_hf_rms_10_15s",
                "command_rms", "command_hf_power_pct")
 
@@ -78,6 +83,7 @@ class Scenario:
     chattering_controllers: tuple[str, ...] = ("smc",)
     iteration: IterationSpec = IterationSpec()
     fault_study: FaultStudySpec = field(default_factory=FaultStudySpec)  # compare --faults
+    band_hz: tuple[float, float] = DEFAULT_BAND_HZ  # the lab's band the runs are judged in
 
     def __post_init__(self) -> None:
         require_positive("scenario run.duration_s", self.duration_s)
@@ -134,7 +140,8 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     # [q_tuning] documents tools/tune_q.py's result (the command, its records, the value)
     _expect_keys("scenario", data, {"run", "records", "configs", "chattering", "filters",
                                     "iteration", "q_tuning", "fault_study"})
-    run = _expect_keys("run", data.get("run", {}), {"duration_s", "seeds", "rate_hz"})
+    run = _expect_keys("run", data.get("run", {}), {"duration_s", "seeds", "rate_hz",
+                                                    "band_hz"})
     recs = []
     for key, spec in data.get("records", {}).items():
         spec = _expect_keys(f"records.{key}", spec, {"peer_file", "fallback"})
@@ -175,6 +182,8 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         chattering_controllers=tuple(str(c) for c in chat.get("controllers", ("smc",))),
         iteration=iteration,
         fault_study=fault_study,
+        band_hz=check_band(run.get("band_hz", DEFAULT_BAND_HZ), 1.0 / float(
+            run.get("rate_hz", 1000.0)), "scenario run.band_hz"),
     )
 
 

@@ -8,11 +8,17 @@ import numpy as np
 
 from shaketable.experiment.loop import NEES_DOF
 from shaketable.experiment.result import RunResult
+from shaketable.metrics.band import DEFAULT_BAND_HZ, band_metrics
 from shaketable.metrics.consistency import run_consistency
 from shaketable.metrics.tracking import nrmse_pct, peak_error, rmse
 
+LOG_DT_S = 1e-3  # the loop's log is one column per 1 ms control step
 
-def tracking_metrics(result: RunResult) -> dict[str, Any]:
+
+def tracking_metrics(result: RunResult, band_hz: tuple[float, float] = DEFAULT_BAND_HZ
+                     ) -> dict[str, Any]:
+    """The paper's RMSE, NRMSE and peak errors on the raw signals, and the acceleration's in the
+    lab's band ``band_hz`` (metrics/band.py)."""
     # One pair of signals at a time: a streamed run reads each from its file (58 MB each for a
     # 2-hour run), so holding all six at once would be most of its memory.
     per: dict[str, tuple[float, float, float]] = {}
@@ -27,6 +33,8 @@ def tracking_metrics(result: RunResult) -> dict[str, Any]:
             per[quantity] = (rmse(x, xr) * scale, nrmse_pct(x, xr), peak_error(x, xr) * scale)
         if ach == "x_m" and x.size:
             empty, max_x = False, float(np.max(np.abs(x))) * 1e3
+        if ach == "a_m_s2":
+            band = band_metrics(x, xr, LOG_DT_S, band_hz)
         del x, xr
     max_i = float("nan") if empty else float(np.max(np.abs(result["iq_a"])))
     d, v, a = per["displacement"], per["velocity"], per["acceleration"]
@@ -40,6 +48,7 @@ def tracking_metrics(result: RunResult) -> dict[str, Any]:
         "peak_error_displacement_mm": d[2],
         "peak_error_velocity_mm_s": v[2],
         "peak_error_acceleration_m_s2": a[2],
+        **band,
         "max_abs_displacement_mm": max_x,
         "max_abs_current_a": max_i,
     }

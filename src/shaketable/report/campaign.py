@@ -24,18 +24,25 @@ from shaketable.metrics.statistics import (
     resampling,
 )
 
-# (column, label, lower is better)
+# (column, label, lower is better). The acceleration is judged in the lab's band first (the
+# headline: labs filter the drivetrain's rattle out before they judge a test, metrics/band.py),
+# then raw as the paper does.
 TABLE_METRICS = (
     ("rmse_displacement_mm", "RMSE d (mm)", True),
     ("rmse_velocity_mm_s", "RMSE v (mm/s)", True),
-    ("rmse_acceleration_m_s2", "RMSE a (m/s²)", True),
-    ("nrmse_acceleration_pct", "NRMSE a (%)", True),
-    ("spectrum_within_10pct_pct", "PSa in ±10 % (%)", False),
+    ("nrmse_acceleration_band_pct", "NRMSE a in band (%)", True),
+    ("spectrum_within_tolerance_pct", "PSa in -10/+30 % (%)", False),
+    ("rmse_acceleration_m_s2", "RMSE a raw (m/s²)", True),
+    ("nrmse_acceleration_pct", "NRMSE a raw (%)", True),
+    ("spectrum_within_10pct_pct", "PSa in ±10 % raw (%)", False),
 )
-PAIR_METRICS = ("rmse_displacement_mm", "rmse_acceleration_m_s2", "nrmse_acceleration_pct")
+# the factorial's single metric, and the first of the pairs' (the headline)
+MAIN_METRIC = "nrmse_acceleration_band_pct"
+PAIR_METRICS = (MAIN_METRIC, "rmse_displacement_mm", "rmse_acceleration_m_s2",
+                "nrmse_acceleration_pct")
 FIGURE_METRICS = [("nrmse_displacement_pct", "NRMSE displacement (%)"),
-                  ("nrmse_velocity_pct", "NRMSE velocity (%)"),
-                  ("nrmse_acceleration_pct", "NRMSE acceleration (%)")]
+                  ("nrmse_acceleration_band_pct", "NRMSE acceleration in band (%)"),
+                  ("nrmse_acceleration_pct", "NRMSE acceleration raw (%)")]
 
 
 def _g(v: float, digits: int = 3) -> str:
@@ -84,7 +91,7 @@ def pairs_to_compare(df, configs: list[str]) -> tuple[list[tuple[str, str]], tup
              for c in configs}
     one = [(a, b) for a, b in pairs
            if (parts[a][0] == parts[b][0]) != (parts[a][1] == parts[b][1])]
-    return one, ("nrmse_acceleration_pct",)
+    return one, (MAIN_METRIC,)
 
 
 def pair_table(df, configs: list[str], level: float) -> tuple[str, list[dict[str, Any]]]:
@@ -153,10 +160,11 @@ def write_campaign_report(df, configs: list[str], out_dir: Path, *, title: str,
                "### Rankings, best first (~: tied)", "",
                *(f"- {k}: {v}" for k, v in rankings.items()), "",
                "### Paired differences", "", pairs, ""]
-        grid = factorial_grid(case, "nrmse_acceleration_pct",
+        grid = factorial_grid(case, MAIN_METRIC,
                               [c for c in configs if c in set(case["config"])])
         if grid:
-            md += ["### Controller x estimator: mean NRMSE of acceleration (%)", "", grid, ""]
+            md += ["### Controller x estimator: mean NRMSE of acceleration in the lab's band "
+                   "(%)", "", grid, ""]
         fig = error_distributions(
             case, configs, FIGURE_METRICS,
             out_dir / f"errors-by-configuration-{'structure' if structure else 'bare'}.png",

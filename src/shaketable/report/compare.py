@@ -36,9 +36,10 @@ def tracking_table(rows: list[dict[str, Any]], structure: bool, paper: dict[str,
     # A run stopped by a limit switch is in the means (its errors up to the stop): the stops
     # column says how many of the seeds that is.
     lines = ["| record | configuration | safety stops | displacement RMSE (mm) | "
-             "velocity RMSE (mm/s) | acceleration RMSE (m/s²) | NRMSE a (%) | "
-             "PSa in ±10 % (%) | PGA ratio | paper (d, v, a) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "velocity RMSE (mm/s) | NRMSE a in band (%) | PSa in -10/+30 % (%) | "
+             "acceleration RMSE raw (m/s²) | NRMSE a raw (%) | "
+             "PSa in ±10 % raw (%) | PGA ratio raw | paper (d, v, a) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for record in dict.fromkeys(r["motion"] for r in rows):
         for cfg in configs:
             r = next((x for x in rows if x["motion"] == record and x["structure"] == structure
@@ -50,6 +51,8 @@ def tracking_table(rows: list[dict[str, Any]], structure: bool, paper: dict[str,
                 f"| {record} | {cfg} | {r['safety_stops']} of {r['seeds']}"
                 f" | {_fmt(r['rmse_displacement_mm'], r['rmse_displacement_mm_std'])}"
                 f" | {_fmt(r['rmse_velocity_mm_s'], r['rmse_velocity_mm_s_std'])}"
+                f" | {_fmt(r['nrmse_acceleration_band_pct'], r['nrmse_acceleration_band_pct_std'])}"
+                f" | {_fmt(r['spectrum_within_tolerance_pct'])}"
                 f" | {_fmt(r['rmse_acceleration_m_s2'], r['rmse_acceleration_m_s2_std'])}"
                 f" | {_fmt(r['nrmse_acceleration_pct'])}"
                 f" | {_fmt(r['spectrum_within_10pct_pct'])} | {_fmt(r['pga_ratio'])}"
@@ -176,7 +179,10 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
         f"seeds, {duration_s:g} s of each record, on the twin (docs/evaluation.md). All filters "
         f"start from R = {sc.r0_factor:g} x the truth and Q = {q_label(sc.q0_factor)}. Values are "
         "mean ± standard deviation over seeds; the paper's values (experimental, units not "
-        "stated, read as mm, mm/s, m/s²) stand beside them for reference.",
+        "stated, read as mm, mm/s, m/s²) stand beside them for reference. The acceleration is "
+        f"judged as labs judge it, both signals band-passed to {sc.band_hz[0]:g}-"
+        f"{sc.band_hz[1]:g} Hz (zero-phase Butterworth; the spectrum's ordinates in that band "
+        "within -10 %/+30 %), and raw at 1 kHz as the paper does (docs/evaluation.md).",
         "",
         *scale_lines,
         *(f"- note: {n}" for n in notes),

@@ -61,9 +61,12 @@ def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str,
 
     df = seed_frame(results or [])
     lines = []
-    quantities = (("rmse_displacement_mm", 0, "displacement"),
-                  ("rmse_velocity_mm_s", 1, "velocity"),
-                  ("rmse_acceleration_m_s2", 2, "acceleration"))
+    # The acceleration in the lab's band leads (the paper's Table 4/5 acceleration order is its
+    # reference too), then the raw figure the paper reports.
+    quantities = (("rmse_displacement_mm", 0, "displacement RMSE"),
+                  ("rmse_velocity_mm_s", 1, "velocity RMSE"),
+                  ("nrmse_acceleration_band_pct", 2, "acceleration NRMSE in the lab's band"),
+                  ("rmse_acceleration_m_s2", 2, "acceleration RMSE raw"))
     for record in dict.fromkeys(r["motion"] for r in rows):
         for structure in (False, True):
             case = f"{record}, {'with structure' if structure else 'bare'}"
@@ -76,22 +79,26 @@ def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str,
             for key, idx, label in quantities:
                 text = ranking_statement(sel, key, configs,
                                          _paper_order(paper, record, structure, idx))
-                lines.append(f"- {case}, {label} RMSE ranking (best first): {text}.")
+                lines.append(f"- {case}, {label} ranking (best first): {text}.")
             by = {r["config"]: r for r in rows if r["motion"] == record
                   and r["structure"] == structure}
-            if "PID" in by and "FSMC+AUKF" in by and by["PID"]["rmse_acceleration_m_s2"]:
-                p = by["PID"]["rmse_acceleration_m_s2"]
-                cmp = compare_pair(sel, "rmse_acceleration_m_s2", "FSMC+AUKF", "PID")
+            for key, what in (("nrmse_acceleration_band_pct",
+                               "acceleration NRMSE in the lab's band"),
+                              ("rmse_acceleration_m_s2", "acceleration RMSE raw")):
+                if "PID" not in by or "FSMC+AUKF" not in by or not by["PID"][key]:
+                    continue
+                p = by["PID"][key]
+                cmp = compare_pair(sel, key, "FSMC+AUKF", "PID")
                 iv = cmp.interval
                 change = 100 * iv.estimate / p
                 ci = (f"95 % CI {100 * iv.low / p:+.0f} to {100 * iv.high / p:+.0f} %"
                       if np.isfinite(iv.low) else "no interval with one seed")
                 word = {"a better": "a resolved difference", "b better": "a resolved difference",
                         "tied": "tied: the interval covers 0", "n/a": "not resolved"}
-                lines.append(f"- {case}: FSMC+AUKF acceleration RMSE is "
+                lines.append(f"- {case}: FSMC+AUKF {what} is "
                              f"{abs(change):.0f} % {'lower' if change < 0 else 'higher'} than "
                              f"PID's ({ci} of PID's, paired over seeds, {word[cmp.verdict]}; "
-                             "the paper: 45-60 % lower).")
+                             "the paper: 45-60 % lower acceleration RMSE).")
     if chat.get("reduction_pct") is not None:
         lines.append(f"- Chattering (Table 6): FSMC {chat['fsmc']:.3g} against "
                      f"{chat['smc_config']} {chat['smc']:.3g} {chat['unit']} RMS over 10-15 s, "
@@ -115,9 +122,10 @@ LAB_PAIRS = (("TVC + iterated drive", "FSMC+AUKF"),
              ("FSMC+AUKF + iterated drive", "FSMC+AUKF"),
              ("TVC + iterated drive", "TVC"),
              ("TVC", "PID"))
-_QUANTITIES = (("rmse_displacement_mm", "displacement", "mm"),
-               ("rmse_velocity_mm_s", "velocity", "mm/s"),
-               ("rmse_acceleration_m_s2", "acceleration", "m/s²"))
+_QUANTITIES = (("rmse_displacement_mm", "displacement RMSE", "mm"),
+               ("rmse_velocity_mm_s", "velocity RMSE", "mm/s"),
+               ("nrmse_acceleration_band_pct", "acceleration NRMSE in band", "%"),
+               ("rmse_acceleration_m_s2", "acceleration RMSE raw", "m/s²"))
 
 
 def lab_statements(rows: list[dict[str, Any]], results: list[dict[str, Any]]) -> list[str]:
@@ -162,9 +170,9 @@ def lab_statements(rows: list[dict[str, Any]], results: list[dict[str, Any]]) ->
                     continue
                 said = []
                 if wins:
-                    said.append(f"**{a} beats {b}** in {_and(wins)} RMSE")
+                    said.append(f"**{a} beats {b}** in {_and(wins)}")
                 if losses:
-                    said.append(f"{b} beats {a} in {_and(losses)} RMSE")
+                    said.append(f"{b} beats {a} in {_and(losses)}")
                 if ties:
                     said.append(f"not resolved in {_and(ties)} (the seeds cannot tell them "
                                 "apart)")

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
-from shaketable.cli._estimator_help import ESTIMATOR_HELP
+from shaketable import choices
 from shaketable.errors import ConfigError, RunInterruptedError
 
 if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
@@ -106,17 +106,12 @@ def _band(text: str) -> tuple[float, float]:
     return check_band((lo, hi), 1e-3, "--band")
 
 
-def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ConfigError(f"{name} {value!r} is unknown; expected one of {', '.join(allowed)}")
-    return value
-
-
 def run(
     motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
-    controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign or fsmc."),
+    controller: str = typer.Option("pid", "--controller",
+                                   help=choices.described(choices.CONTROLLERS)),
     estimator: str = typer.Option("none", "--estimator",
-                                  help=ESTIMATOR_HELP),
+                                  help=choices.described(choices.ESTIMATORS)),
     structure: bool = typer.Option(False, "--structure",
                                    help="Mount the 11.9 kg flexible test structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same run)."),
@@ -126,9 +121,8 @@ def run(
                                        help="Amplitude factor (default: the largest that fits)."),
     time_scale: float = typer.Option(
         1.0, "--time-scale", help="Play the record this many times faster (similitude)."),
-    camera: str = typer.Option("model", "--camera", help="model or rendered."),
-    twin: str = typer.Option("realistic", "--twin",
-                             help="realistic (compliant, delayed, imperfect) or ideal (rigid)."),
+    camera: str = typer.Option("model", "--camera", help=choices.described(choices.CAMERAS)),
+    twin: str = typer.Option("realistic", "--twin", help=choices.described(choices.TWINS)),
     plant_seed: int | None = typer.Option(
         None, "--plant-seed", help="Draw the plant's uncertain parameters (default: nominal)."),
     fault: list[str] = typer.Option(
@@ -154,15 +148,14 @@ def run(
     from shaketable.experiment.folders import ResultFolder
     from shaketable.experiment.output import RUN_FILES
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, TWINS
     from shaketable.metrics.band import EvaluationParams
     from shaketable.params import require_seed
     from shaketable.sensors.faults import parse_fault
 
-    _choice("controller", controller, CONTROLLERS)
-    _choice("estimator", estimator, ESTIMATORS)
-    _choice("camera", camera, CAMERAS)
-    _choice("twin", twin, TWINS)
+    choices.require("--controller", controller, choices.CONTROLLERS)
+    choices.require("--estimator", estimator, choices.ESTIMATORS)
+    choices.require("--camera", camera, choices.CAMERAS)
+    choices.require("--twin", twin, choices.TWINS)
     if plant_seed is not None:
         require_seed("--plant-seed", plant_seed)
         if twin == "ideal":
@@ -221,45 +214,31 @@ def run(
 
 
 class _Bar:
-    """The run's progress on a terminal (stderr): the simulation, then each file written."""
+    """The run's progress on stderr (cli/_progress.py): compiling the loop's kernels when they
+    are not in the cache yet, the simulation, then each file written."""
 
-    def __init__(self, enabled: bool, motion: str, n: int) -> None:
-        self.enabled = enabled
-        self.motion = motion
-        self.n = n
-        self._progress: Any = None
-        self._task: Any = None
+    def __init__(self, motion: str, n: int, compiling: bool) -> None:
+        from shaketable.cli._progress import Progress
+
+        phase = "compiling the loop's kernels (once, 20-60 s)" if compiling else "simulating"
+        self.progress = Progress(f"run {motion}", total=n, unit="steps", phase=phase)
 
     def __enter__(self) -> _Bar:
-        if self.enabled:
-            from rich.console import Console
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-            self._progress = Progress(
-                TextColumn("[bold]{task.fields[phase]}[/] {task.description}"), BarColumn(),
-                TextColumn("{task.percentage:>3.0f}%"), TimeRemainingColumn(),
-                console=Console(stderr=True), transient=True)
-            self._progress.__enter__()
-            self._task = self._progress.add_task(self.motion, total=self.n, phase="simulating")
+        self.progress.__enter__()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._progress is not None:
-            self._progress.__exit__(None, None, None)
-            self._progress = None
+        self.progress.__exit__(*exc)
 
     def loop(self, k: int, n: int) -> None:
         from shaketable.experiment.folders import test_pause
 
-        if self._progress is not None:
-            self._progress.update(self._task, completed=k)
+        self.progress.update(done=k, total=n, phase="simulating")
         test_pause("loop")
 
     def writing(self, what: str, done: int, total: int) -> None:
         """The write after the loop, step ``done`` of ``total``: not a bar standing at 100 %."""
-        if self._progress is not None:
-            self._progress.update(self._task, phase="writing", description=what,
-                                  completed=done, total=total)
+        self.progress.update(done=done, total=total, phase=f"writing {what}", unit="files")
 
 
 def _q0_used(estimator: str, twin_options: dict) -> float | None:
@@ -319,7 +298,8 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     from shaketable.estimators.dispatch import FAMILY_OF
 
     family = FAMILY_OF[estimator]
-    if not loop_is_compiled(family):
+    compiling = not loop_is_compiled(family)
+    if compiling:
         sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
                          "update, 20-60 s\n")
     n = prepared.reference.x_m.size
@@ -340,12 +320,11 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
         f"  {command}\n"
         f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
     )
-    show_progress = sys.stderr.isatty()
     summary: dict[str, Any] = {}
     # The signals go to the temporary folder as the run goes (experiment/stream.py); it is
     # moved into place whole once the rest is written, or removed if that fails.
     tmp = folder.begin()
-    with _Bar(show_progress, prepared.motion, n) as bar, \
+    with _Bar(prepared.motion, n, compiling) as bar, \
             SignalWriter(tmp / "signals.h5", SIGNALS) as writer:
         started = time.perf_counter()
         result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
@@ -358,7 +337,7 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
             retarget(result, played)
         if result.steps > 0:
             mark_compiled(family)
-        if said is not None and not show_progress:
+        if said is not None and not bar.progress.terminal:
             sys.stderr.write(f"writing the results into {folder.path}\n")
         total = 4 if plot and result.steps > 1 else 3
 
@@ -420,11 +399,9 @@ def _print_human(s: dict) -> None:
             f"peak |x| {s['max_abs_displacement_mm']:.1f} mm, {s['steps']} steps in "
             f"{s['wall_time_s']:.2f} s")
     if s.get("nees_samples"):
-        # consistency (docs/estimation.md, "NEES and NIS"): means against their 95 % bands
-        nis = " / ".join(f"{m:.3g} [{lo:.3g}, {hi:.3g}]" for m, lo, hi in
-                         zip(s["nis_mean"], s["nis_mean_lo95"], s["nis_mean_hi95"], strict=True))
-        c.print(f"NEES {s['nees_mean']:.3g} (4 states; 95 % band [{s['nees_mean_lo95']:.3g}, "
-                f"{s['nees_mean_hi95']:.3g}]), NIS encoder / camera / accelerometer {nis}")
+        from shaketable.cli._consistency import consistency_line
+
+        c.print(consistency_line(s), highlight=False)
     if s["safety_stop"]:
         c.print(f"[bold red]safety stop:[/] {s['safety_stop']}")
     written = sorted(f.name for f in Path(s["out_dir"]).iterdir() if f.is_file())

@@ -58,13 +58,25 @@ def virtual(
         "KIND:CHANNEL@START[+DURATION][=VALUE] (repeatable)."),
     realtime: bool = typer.Option(True, "--realtime/--no-realtime",
                                   help="Ask for SCHED_FIFO and a pinned CPU."),
+    max_steps: int | None = typer.Option(
+        None, "--max-steps", help="Refuse a HELLO planning more 1 ms steps than this "
+        "(default 30 min of steps; a HELLO is also refused beyond half the free memory)."),
+    session_timeout_s: float | None = typer.Option(
+        None, "--session-timeout-s",
+        help="End a session whose controller has sent nothing valid for this long (10 s)."),
 ) -> None:
     """Serve the twin behind the rig protocol until stopped (Ctrl-C), one session after
     another."""
     from shaketable.experiment.config import load_config
     from shaketable.experiment.runner import CAMERAS, TWINS
     from shaketable.rig.twin_session import TwinOptions
-    from shaketable.rig.virtual import Faults, VirtualRig, parse_freeze
+    from shaketable.rig.virtual import (
+        MAX_STEPS,
+        SESSION_TIMEOUT_S,
+        Faults,
+        VirtualRig,
+        parse_freeze,
+    )
 
     _choice("twin", twin, TWINS)
     _choice("camera", camera, CAMERAS)
@@ -85,7 +97,10 @@ def virtual(
     opts = TwinOptions(twin, structure, seed, plant_seed, camera,
                        tuple(parse_fault(f) for f in fault))
     rig = VirtualRig(cfg, opts, host=host, port=port, lockstep=lockstep,
-                     watchdog_s=watchdog_ms * 1e-3, faults=faults)
+                     watchdog_s=watchdog_ms * 1e-3, faults=faults,
+                     max_steps=MAX_STEPS if max_steps is None else max_steps,
+                     session_timeout_s=(SESSION_TIMEOUT_S if session_timeout_s is None
+                                        else session_timeout_s))
     if realtime and not lockstep:
         from shaketable.rig.realtime import setup_realtime
 

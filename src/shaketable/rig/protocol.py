@@ -52,7 +52,7 @@ WF_TRUTH = 2  # samples carry the truth extension (type SAMPLE+TRUTH)
 CF_ENABLE = 1
 CF_ESTOP = 2
 # REJECT codes.
-RJ_VERSION, RJ_BAD_HELLO, RJ_PERIOD, RJ_NO_SESSION = 1, 2, 3, 4
+RJ_VERSION, RJ_BAD_HELLO, RJ_PERIOD, RJ_NO_SESSION, RJ_BUSY = 1, 2, 3, 4, 5
 
 HELLO = struct.Struct("<HBBI III I")  # steps_planned, flags, period_ns, reserved
 # period_ns, watchdog_ns, flags, n_channels, reserved, stroke_m, description[32]
@@ -165,6 +165,8 @@ def unpack_hello(buf: bytes) -> Hello:
         raise ProtocolError("HELLO with session 0: expected a non-zero session number")
     if period == 0:
         raise ProtocolError("HELLO with period_ns 0: expected the control period in ns")
+    if flags & ~HF_WANT_TRUTH:
+        raise ProtocolError(f"HELLO flags 0x{flags:x}: expected only bit 0 (truth wanted)")
     return Hello(session, steps, flags, period)
 
 

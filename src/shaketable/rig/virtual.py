@@ -7,14 +7,19 @@ over the period, sense the next sample. The drive's own watchdog turns the torqu
 valid command has come for ``watchdog_s``. Faults can be injected: dropped, delayed or
 jittered datagrams, a frozen sensor, a rig that stops answering.
 
-A new HELLO starts a new session: the twin is re-initialised from the seed, so one rig serves
-one test after another.
+A session belongs to the address its HELLO came from. While it lasts, a datagram from any
+other address (a HELLO included) is dropped and counted, never ends or replaces it; the session
+ends with its controller's BYE, a new HELLO from that same address, or ``session_timeout_s``
+without a valid datagram from it (the drive watchdog has cut the torque long before). Then the
+twin is re-initialised from the seed, so one rig serves one test after another. Floods of bad
+datagrams cost a counter each, with rate-limited log lines and REJECTs (rig/ratelog.py).
 """
 
 from __future__ import annotations
 
 import heapq
 import math
+import os
 import signal
 import socket
 import sys
@@ -24,6 +29,7 @@ import numpy as np
 
 from shaketable.errors import ConfigError
 from shaketable.experiment.config import TwinConfig
+from shaketable.experiment.runner import CONTROL_DT_S
 from shaketable.rig import protocol as proto
 from shaketable.rig.datagram import (
     CMD_ENABLE,
@@ -46,13 +52,15 @@ from shaketable.rig.datagram import (
     ST_LIMIT_POS,
     ST_WATCHDOG,
 )
+from shaketable.rig.ratelog import RateLimitedLog, RateLimiter
 from shaketable.rig.realtime import now_ns, sleep_until
-from shaketable.rig.twin_session import TwinOptions, TwinSession
+from shaketable.rig.twin_session import DEFAULT_STEPS, EXTENSION_STEPS, TwinOptions, TwinSession
 from shaketable.sensors.accelerometer import A_LSB
 
 SENSORS = ("enc", "shaft", "acc", "cam")
 PERIOD_NS = 1_000_000
-IDLE_TIMEOUT_NS = 10_000_000_000  # an idle session with a silent controller is dropped
+SESSION_TIMEOUT_S = 10.0  # a session whose controller has been silent this long is dropped
+MAX_STEPS = 1_800_000  # the longest run a HELLO may plan by default: 30 min at 1 kHz
 COMMAND_WINDOW_NS = 700_000  # a command must arrive within this of its sample's send
 
 
@@ -103,18 +111,50 @@ class RigStats:
     late_commands: int = 0
     held_periods: int = 0
     watchdog_trips: int = 0
+    foreign: int = 0  # datagrams from another address than the session's, dropped
+    malformed: int = 0  # datagrams whose header is not this protocol's, dropped
     max_lateness_ns: int = 0
     lateness: list[int] = field(default_factory=list)
+
+
+def twin_bytes(cfg: TwinConfig, steps_planned: int) -> int:
+    """The memory a session of ``steps_planned`` steps takes at its peak (TwinSession draws
+    every noise number of the run up front: the accelerometer's sub-step draws, twice while
+    they are stacked with the extension's, plus a few per step; measured with tracemalloc at
+    179 bytes a step for 10 sub-steps, where this says 208)."""
+    n = (steps_planned if steps_planned > 0 else DEFAULT_STEPS) + EXTENSION_STEPS
+    return 8 * (2 * cfg.table.substeps(CONTROL_DT_S) + 6) * n
+
+
+def available_bytes() -> int:
+    """The memory the kernel says a new allocation can have without swapping."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
 
 
 class VirtualRig:
     def __init__(self, cfg: TwinConfig, opts: TwinOptions, *, host: str = "127.0.0.1",
                  port: int = 0, lockstep: bool = False, watchdog_s: float = 0.010,
-                 faults: Faults = Faults(), log=sys.stderr) -> None:
+                 faults: Faults = Faults(), log=sys.stderr, max_steps: int = MAX_STEPS,
+                 session_timeout_s: float = SESSION_TIMEOUT_S) -> None:
         if not 0.001 <= watchdog_s <= 10:
             raise ConfigError(f"--watchdog-ms {watchdog_s * 1e3:g}: expected 1 to 10000 ms")
+        if not 1 <= max_steps < proto.NONE_U32:
+            raise ConfigError(f"--max-steps {max_steps}: expected a number of 1 ms steps in "
+                              f"[1, {proto.NONE_U32 - 1}], e.g. --max-steps {MAX_STEPS}")
+        if not (math.isfinite(session_timeout_s) and watchdog_s < session_timeout_s <= 3600):
+            raise ConfigError(f"--session-timeout-s {session_timeout_s:g}: expected seconds "
+                              f"longer than the watchdog ({watchdog_s:g} s), at most 3600")
         self.cfg, self.opts, self.lockstep, self.faults = cfg, opts, lockstep, faults
         self.watchdog_ns = int(watchdog_s * 1e9)
+        self.max_steps = max_steps
+        self.session_timeout_ns = int(session_timeout_s * 1e9)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         try:
@@ -124,6 +164,8 @@ class VirtualRig:
                               "give a free port or --port 0") from None
         self.address = self.sock.getsockname()
         self.log = log
+        self.notes = RateLimitedLog(log)
+        self.reject_limit = RateLimiter()
         self.rng = np.random.default_rng([opts.seed, 0xD20])
         self.running = True
         self._reset_session()
@@ -248,22 +290,40 @@ class VirtualRig:
 
     # -- messages --------------------------------------------------------------------------
 
+    def _reject(self, addr: tuple[str, int], session: int, code: int, message: str) -> None:
+        if self.reject_limit.allow("reject"):
+            self.sock.sendto(proto.pack_reject(session, code, message), addr)
+
+    def _hello_refusal(self, h: proto.Hello) -> tuple[int, str] | None:
+        """(REJECT code, message) for a HELLO this rig will not serve, else None."""
+        if h.period_ns != PERIOD_NS:
+            return proto.RJ_PERIOD, f"period {h.period_ns} ns: this rig runs {PERIOD_NS} ns"
+        if h.steps_planned > self.max_steps:
+            return proto.RJ_BAD_HELLO, (f"steps_planned {h.steps_planned} > {self.max_steps}, "
+                                        "rig's --max-steps")
+        need, free = twin_bytes(self.cfg, h.steps_planned), available_bytes()
+        if need > free // 2:
+            return proto.RJ_BAD_HELLO, (f"steps_planned {h.steps_planned}: {need >> 20} MiB, "
+                                        f"{free >> 20} MiB free")
+        return None
+
     def _on_hello(self, data: bytes, addr: tuple[str, int]) -> None:
         try:
             h = proto.unpack_hello(data)
         except proto.ProtocolError as exc:
-            self.sock.sendto(proto.pack_reject(0, proto.RJ_BAD_HELLO, str(exc)), addr)
+            self._reject(addr, 0, proto.RJ_BAD_HELLO, str(exc))
             return
-        if h.period_ns != PERIOD_NS:
-            self.sock.sendto(proto.pack_reject(h.session, proto.RJ_PERIOD,
-                                           f"period {h.period_ns} ns: this rig runs "
-                                           f"{PERIOD_NS} ns"), addr)
+        refusal = self._hello_refusal(h)
+        if refusal is not None:
+            self.notes.write("hello", f"virtual rig: HELLO from {addr[0]}:{addr[1]} refused: "
+                                      f"{refusal[1]}")
+            self._reject(addr, h.session, *refusal)
             return
         if h.session == self.session and addr == self.peer and not self.armed:
             self.sock.sendto(self.welcome(), addr)  # our WELCOME was lost or slow: repeat it
             return
         if self.session:
-            self._end_session("a new HELLO replaced it")
+            self._end_session("its controller sent a new HELLO")
         self._reset_session()
         self.session, self.peer = h.session, addr
         self.truth = bool(h.flags & proto.HF_WANT_TRUTH)
@@ -338,23 +398,37 @@ class VirtualRig:
             f"virtual rig: session {self.session:08x} ended ({why}): {s.sent} samples sent, "
             f"{s.dropped_out} dropped out, {s.dropped_in} commands dropped in, "
             f"{s.late_commands} late/stale commands, {s.held_periods} periods held, "
-            f"{s.watchdog_trips} watchdog trips"
+            f"{s.watchdog_trips} watchdog trips, {s.foreign} datagrams from other "
+            f"addresses and {s.malformed} malformed ones dropped"
             + (f", tick lateness p99 {np.percentile(s.lateness, 99) / 1e3:.0f} us max "
                f"{s.max_lateness_ns / 1e3:.0f} us" if s.lateness else "") + "\n")
         self.log.flush()
 
     def _handle(self, data: bytes, addr: tuple[str, int]) -> None:
+        if self.session and addr != self.peer:
+            # The session is its controller's: nobody else may end, replace or steer it.
+            self.stats.foreign += 1
+            assert self.peer is not None
+            self.notes.write("foreign", f"virtual rig: datagram from {addr[0]}:{addr[1]} "
+                                        f"dropped: session {self.session:08x} belongs to "
+                                        f"{self.peer[0]}:{self.peer[1]}")
+            if data[:2] == b"ST" and len(data) >= 4 and data[3] == proto.T_HELLO:
+                self._reject(addr, 0, proto.RJ_BUSY, "busy: another controller's session "
+                                                     "is open")
+            return
         try:
             mtype, session = proto.message_type(data)
         except proto.ProtocolError as exc:
-            self.log.write(f"virtual rig: bad datagram from {addr[0]}:{addr[1]} dropped: {exc}\n")
+            self.stats.malformed += 1
+            self.notes.write("malformed", f"virtual rig: bad datagram from {addr[0]}:{addr[1]} "
+                                          f"dropped: {exc}")
             if data[:2] == b"ST" and len(data) >= 8:
-                self.sock.sendto(proto.pack_reject(0, proto.RJ_VERSION, str(exc)), addr)
+                self._reject(addr, 0, proto.RJ_VERSION, str(exc))
             return
         try:
             if mtype == proto.T_HELLO:
                 self._on_hello(data, addr)
-            elif session != self.session or addr != self.peer:
+            elif session != self.session:
                 return  # another session's leftover
             elif mtype == proto.T_COMMAND:
                 self._on_command(data)
@@ -370,7 +444,9 @@ class VirtualRig:
                 self._end_session("BYE")
                 self._reset_session()
         except proto.ProtocolError as exc:
-            self.log.write(f"virtual rig: bad {proto.TYPE_NAMES[mtype]} dropped: {exc}\n")
+            self.stats.malformed += 1
+            self.notes.write("malformed", f"virtual rig: bad {proto.TYPE_NAMES[mtype]} "
+                                          f"dropped: {exc}")
 
     def _drain(self, until_ns: int | None, stop_on_answer: bool = False) -> None:
         """Handle datagrams until ``until_ns`` (None: what is waiting now)."""
@@ -407,9 +483,19 @@ class VirtualRig:
     def stop(self) -> None:
         self.running = False
 
+    def _expire_silent_session(self) -> bool:
+        """End a session whose controller has sent nothing valid for the session timeout."""
+        if self.session and now_ns() - self.last_valid_ns > self.session_timeout_ns:
+            self._end_session(f"no valid datagram from its controller for "
+                              f"{self.session_timeout_ns / 1e9:g} s")
+            self._reset_session()
+            return True
+        return False
+
     def _serve_lockstep(self) -> None:
         self.sock.settimeout(0.2)
         while self.running:
+            self._expire_silent_session()
             try:
                 data, addr = self.sock.recvfrom(2048)
             except TimeoutError:
@@ -462,9 +548,7 @@ class VirtualRig:
                 self.stats.watchdog_trips += 1
                 self.log.write(f"virtual rig: drive watchdog: no valid command for "
                                f"{(now - self.last_valid_ns) / 1e6:.1f} ms, torque off\n")
-            if not self.armed and now - self.last_valid_ns > IDLE_TIMEOUT_NS:
-                self._end_session(f"no datagram for {IDLE_TIMEOUT_NS / 1e9:.0f} s")
-                self._reset_session()
+            if self._expire_silent_session():
                 continue
             # 3. The period under that command (or the held one), then the next sample.
             if self.fresh:

@@ -1,0 +1,190 @@
+"""The rig protocol binds a session to its peer: datagrams crafted against `rig virtual`
+(lock step, so every exchange is exact) from the session's controller and from strangers."""
+
+from __future__ import annotations
+
+import re
+import socket
+import subprocess
+import time
+from contextlib import contextmanager
+
+import pytest
+from rigproc import CLI
+
+from shaketable.rig import protocol as p
+from shaketable.rig.datagram import ST_ARMED
+
+
+@contextmanager
+def lockstep_rig(tmp_path, *args: str):
+    """(port, path of the rig's stderr) of `rig virtual --lockstep`; stopped afterwards."""
+    err = tmp_path / "rig.stderr"
+    with open(err, "w") as ef:
+        proc = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", "--lockstep", "--twin",
+                                 "ideal", *args], stdout=subprocess.PIPE, stderr=ef, text=True)
+    try:
+        line = proc.stdout.readline()
+        m = re.search(r"udp://[\d.]+:(\d+)", line)
+        assert m, f"virtual rig did not start: {line!r} {err.read_text()}"
+        yield int(m.group(1)), err
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    assert proc.returncode == 0, err.read_text()  # it was alive to the end
+
+
+def _sock(port: int) -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.settimeout(2.0)
+    s.connect(("127.0.0.1", port))
+    return s
+
+
+def _recv_type(s: socket.socket, want: int) -> bytes:
+    while True:
+        data = s.recv(2048)
+        if p.message_type(data)[0] == want:
+            return data
+
+
+class Controller:
+    """A session driven by hand: HELLO, idle sample, ARM, one command per sample."""
+
+    def __init__(self, port: int, session: int = 0x1234, steps: int = 3000) -> None:
+        self.s = _sock(port)
+        self.session = session
+        self.s.send(p.pack_hello(p.Hello(session, steps)))
+        w = p.unpack_welcome(_recv_type(self.s, p.T_WELCOME))
+        assert w.session == session and w.lockstep
+        self.sample = p.unpack_sample(_recv_type(self.s, p.T_SAMPLE))
+        self.seq = 0
+
+    def arm(self) -> p.Sample:
+        self.seq += 1
+        self.s.send(p.pack_arm(self.session, self.seq))
+        self.sample = p.unpack_sample(_recv_type(self.s, p.T_SAMPLE))
+        assert self.sample.run_step == 0 and self.sample.status & ST_ARMED
+        return self.sample
+
+    def step(self, torque: float = 0.0) -> p.Sample:
+        self.seq += 1
+        self.s.send(p.pack_command(p.Command(self.session, self.seq, self.sample.seq,
+                                             p.CF_ENABLE, torque)))
+        self.sample = p.unpack_sample(_recv_type(self.s, p.T_SAMPLE))
+        return self.sample
+
+
+def test_a_huge_steps_planned_is_rejected_and_the_rig_lives_on(tmp_path):
+    with lockstep_rig(tmp_path) as (port, err):
+        s = _sock(port)
+        s.send(p.pack_hello(p.Hello(7, 0xFFFFFFFF)))
+        code, msg = p.unpack_reject(_recv_type(s, p.T_REJECT))
+        assert code == p.RJ_BAD_HELLO and "steps_planned 4294967295" in msg
+        # The same controller, with a sane plan, is served.
+        c = Controller(port, steps=2000)
+        assert c.arm().session == c.session
+    assert "refused" in err.read_text()
+
+
+def test_the_configured_maximum_of_steps_is_enforced(tmp_path):
+    with lockstep_rig(tmp_path, "--max-steps", "5000") as (port, _):
+        s = _sock(port)
+        s.send(p.pack_hello(p.Hello(9, 5001)))
+        code, msg = p.unpack_reject(_recv_type(s, p.T_REJECT))
+        assert code == p.RJ_BAD_HELLO and "5000" in msg and "max-steps" in msg
+        Controller(port, steps=5000)
+
+
+def test_a_stranger_can_neither_end_nor_steer_an_armed_session(tmp_path):
+    with lockstep_rig(tmp_path) as (port, err):
+        owner = Controller(port)
+        owner.arm()
+        for _ in range(20):
+            owner.step(0.1)
+        k = owner.sample.run_step
+        stranger = _sock(port)
+        stranger.settimeout(0.3)
+        # A HELLO of its own, then the owner's session number (as a sniffer would know it).
+        stranger.send(p.pack_hello(p.Hello(0x666, 3000)))
+        stranger.send(p.pack_arm(owner.session, 99))
+        for i in range(50):
+            stranger.send(p.pack_command(p.Command(owner.session, 100 + i, owner.sample.seq,
+                                                   p.CF_ENABLE, 30.0)))
+        stranger.send(p.pack_disarm(owner.session, 200))
+        stranger.send(p.pack_bye(owner.session))
+        answers = []
+        with pytest.raises(TimeoutError):
+            while True:
+                answers.append(p.message_type(stranger.recv(2048))[0])
+        assert p.T_WELCOME not in answers and p.T_SAMPLE not in answers
+        assert set(answers) <= {p.T_REJECT}
+        # The owner's run goes on, step by step, under the owner's commands only.
+        for i in range(1, 21):
+            smp = owner.step(0.1)
+            assert smp.session == owner.session and smp.run_step == k + i
+            assert smp.status & ST_ARMED and smp.ack_seq == owner.seq
+        owner.s.send(p.pack_bye(owner.session))
+        time.sleep(0.3)
+    log = err.read_text()
+    assert "belongs to" in log and "new HELLO" not in log
+    assert re.search(r"(\d+) datagrams from other addresses", log).group(1) == "54"
+
+
+def test_a_busy_rig_tells_a_second_controller_so(tmp_path):
+    with lockstep_rig(tmp_path) as (port, _):
+        Controller(port)
+        s = _sock(port)
+        s.send(p.pack_hello(p.Hello(0x777, 3000)))
+        code, msg = p.unpack_reject(_recv_type(s, p.T_REJECT))
+        assert code == p.RJ_BUSY and "busy" in msg
+
+
+def test_a_silent_owners_session_expires_and_frees_the_rig(tmp_path):
+    with lockstep_rig(tmp_path, "--session-timeout-s", "0.5") as (port, err):
+        owner = Controller(port)
+        owner.arm()
+        owner.step(0.0)
+        newcomer = _sock(port)
+        newcomer.settimeout(0.25)
+        got = None
+        deadline = time.monotonic() + 5.0
+        while got is None and time.monotonic() < deadline:
+            newcomer.send(p.pack_hello(p.Hello(0x888, 3000)))
+            try:
+                data = newcomer.recv(2048)
+            except TimeoutError:
+                continue
+            if p.message_type(data)[0] == p.T_WELCOME:
+                got = p.unpack_welcome(data)
+        assert got is not None and got.session == 0x888
+    assert "no valid datagram from its controller for 0.5 s" in err.read_text()
+
+
+def test_a_flood_of_wrong_version_datagrams_costs_no_line_each(tmp_path):
+    bad = bytearray(p.pack_hello(p.Hello(5, 100)))
+    bad[2] = 2  # version 2
+    with lockstep_rig(tmp_path) as (port, err):
+        flooder = _sock(port)
+        flooder.settimeout(0.3)
+        for _ in range(3000):
+            flooder.send(bytes(bad))
+        owner = Controller(port)
+        owner.arm()
+        for _ in range(3000):  # the owner's own socket speaks a wrong version too
+            owner.s.send(bytes(bad))
+        for i in range(1, 11):
+            assert owner.step(0.0).run_step == i
+        rejects = 0
+        with pytest.raises(TimeoutError):
+            while True:
+                flooder.recv(2048)
+                rejects += 1
+        owner.s.send(p.pack_bye(owner.session))
+        time.sleep(0.3)
+    log = err.read_text()
+    # Rate-limited: a burst of 5 a second per kind, not a line or a REJECT per datagram.
+    assert len(re.findall("bad datagram", log)) <= 20, log[:3000]
+    assert 1 <= rejects <= 20
+    # Each was counted (the kernel may have dropped some of the flood before the rig saw it).
+    assert int(re.search(r"(\d+) malformed ones dropped", log).group(1)) > 20

@@ -8,6 +8,7 @@ extension, when the rig sends one), so a cycle builds no arrays.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import socket
 import time
@@ -109,6 +110,9 @@ class RigClient:
         self.tx_f8 = self.tx[24:32].view("<f8")
         self.tx_mv = memoryview(self.tx)
         self.cmd_seq = 0
+        # The largest torque a command may carry, N m; none until the loop sets its limit.
+        self.limit_n_m = 0.0
+        self.last_torque = 0.0
         self.stale = 0  # samples dropped as older than one already used
         self.scales = np.ones(6)
 
@@ -200,16 +204,22 @@ class RigClient:
     def has_truth(self) -> bool:
         return bool(self.kept[3] == proto.T_SAMPLE_TRUTH)
 
-    def send_command(self, sample_seq: int, torque: float, flags: int) -> int:
+    def send_command(self, sample_seq: int, torque: float, flags: int) -> float:
+        """Send a COMMAND; returns the torque it carried: ``torque`` within +-``limit_n_m``,
+        whatever computed it (a non-finite one is sent as 0 with the drive disabled)."""
+        if not math.isfinite(torque):
+            torque, flags = 0.0, flags & ~proto.CF_ENABLE
+        torque = min(max(torque, -self.limit_n_m), self.limit_n_m)
         self.cmd_seq += 1
         u4 = self.tx_u4
         u4[0] = self.cmd_seq
         u4[1] = sample_seq
         u4[2] = flags
         self.tx_f8[0] = torque
+        self.last_torque = torque
         with contextlib.suppress(ConnectionRefusedError, BlockingIOError):
             self.sock.send(self.tx_mv)
-        return self.cmd_seq
+        return torque
 
     def send_arm(self, arm: bool) -> None:
         self.cmd_seq += 1

@@ -253,6 +253,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     acc_code_max = 0.98 * min(ap[A_RANGE], ap[A_DAQMAX]) / w.scale("acc")
     th = sf.thresholds(sp, w.stroke_m, w.scale("enc"),
                       w.scale("shaft") * cfg.model.m_per_rad, acc_code_max)
+    client.limit_n_m = float(th[sf.TH_CMD])
     ctrl_p, ctrl_s = ctrl.arrays[0], ctrl.arrays[1].copy()
     est_p, ex, eP, eQ, eR, eaux = (a.copy() for a in est.arrays)
     fam = family_marker(est.kind)
@@ -319,7 +320,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
                sf.D_STALE_CAMERA: sp.stale_camera_s, sf.D_RIG_TIMEOUT: sp.rig_timeout_s,
                sf.D_MISSED_DEADLINES: sp.missed_deadlines_in_row}.get(detector)
         safety_stop = sf.describe(detector, res["trip_value"], t_trip - i0 * CONTROL_DT_S,
-                                 thr)
+                                 thr, res["trip_what"])
     # The run window: the record's own steps, as `shaketable run` logs them.
     full = {name: logarr[i, :steps].copy() for i, name in enumerate(SIGNALS)}
     full["phase"] = ph_log[:steps].astype(np.int64)
@@ -543,7 +544,8 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
     a_down = sp.ramp_down_accel_m_s2
     res: dict[str, Any] = dict(missed=0, samples_received=0, samples_missing=0, empty_cycles=0,
                                samples_stale=0, commands_not_applied=0, truth=False,
-                               detector=sf.D_NONE, trip_value=float("nan"), trip_t=0.0)
+                               detector=sf.D_NONE, trip_value=float("nan"), trip_t=0.0,
+                               trip_what="")
     # ARM, and the run's first sample.
     client.send_arm(True)
     client.stale = 0
@@ -605,13 +607,23 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
             cycle += 1
             step += 1
             if lockstep and sent_seq >= 0 and not off:
-                client.send_command(sent_seq, cmd[CMD_TORQUE], proto.CF_ENABLE)
+                client.send_command(sent_seq, client.last_torque, proto.CF_ENABLE)
             if missing_row >= timeout_cycles:
                 trip = sf.D_RIG_TIMEOUT
                 res["trip_value"] = missing_row * CONTROL_DT_S
                 res["trip_t"] = step * CONTROL_DT_S
                 break
             continue
+        # A run step ahead of any the rig can have reached by now (its clock, or in lock step
+        # the exchanges so far) is no sample of this run: nothing in it can be trusted.
+        horizon = step if lockstep else (client.kept_ns - t0) // PERIOD_NS
+        if key > horizon + timeout_cycles:
+            if trip == sf.D_NONE:
+                trip = sf.D_BAD_SAMPLE
+                res["trip_value"] = float(key - horizon)
+                res["trip_t"] = step * CONTROL_DT_S
+                res["trip_what"] = sf.BAD_FIELDS[sf.BAD_RUN_STEP]
+            break
         t_in = now_ns()
         skipped = 0
         client.decode_kept(smp, truth)
@@ -667,6 +679,8 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
                 trip = det
                 res["trip_value"] = float(value[0])
                 res["trip_t"] = col * CONTROL_DT_S
+                if det == sf.D_BAD_SAMPLE:
+                    res["trip_what"] = sf.BAD_FIELDS[sf.bad_sample(smp, th, value)]
             if det in sf.IMMEDIATE_OFF:
                 off = True
             elif not stopping:
@@ -682,7 +696,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
         if off:
             torque = 0.0
         sent_seq = int(u4[0])
-        client.send_command(sent_seq, torque, flags)
+        torque = client.send_command(sent_seq, torque, flags)
         sent_ns = now_ns()
         comp[cycle] = sent_ns - t_in
         # -- log --------------------------------------------------------------------------

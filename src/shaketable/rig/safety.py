@@ -5,8 +5,10 @@ holds the last command, K in a row stop), the detectors below (each with its thr
 [safety] section of the configuration), the rig's own communication watchdog, the hard-wired
 limit switches. Any trip starts a ramp-down: the reference decelerates from the estimated
 velocity to rest within ``ramp_down_accel_m_s2``, holds ``settle_s``, then the drive is
-disabled. Detectors that mean the feedback itself is gone (non-finite estimate, no samples)
-disable the drive at once: there is nothing to close a ramp-down loop on. No automatic restart.
+disabled. Detectors that mean the feedback itself is gone (non-finite estimate, no samples, a
+sample no sensor could have produced) disable the drive at once: there is nothing to close a
+ramp-down loop on. No automatic restart. Whatever the estimator believes, no command leaves the
+controller beyond ``max_command_n_m`` (rig/client.py clamps every command it sends).
 """
 
 from __future__ import annotations
@@ -20,10 +22,15 @@ from numba import njit
 from shaketable.params import require_positive
 from shaketable.rig.datagram import (
     SMP_ACC,
+    SMP_CAM_AGE,
     SMP_CAM_X,
     SMP_ENC,
+    SMP_IQ_CMD,
+    SMP_IQ_MEAS,
     SMP_SHAFT,
     SMP_STATUS,
+    SMP_VD,
+    SMP_VQ,
     ST_DRIVE_FAULT,
     ST_LIMIT_NEG,
     ST_LIMIT_POS,
@@ -32,15 +39,18 @@ from shaketable.rig.datagram import (
 
 (D_NONE, D_POSITION, D_VELOCITY, D_ACCELERATION, D_COMMAND, D_TRACKING, D_NAN, D_STALE_ENC,
  D_STALE_SHAFT, D_STALE_ACC, D_STALE_CAMERA, D_LIMIT_SWITCH, D_DRIVE, D_RIG_TIMEOUT,
- D_MISSED_DEADLINES, D_INTERRUPT) = range(16)
+ D_MISSED_DEADLINES, D_INTERRUPT, D_BAD_SAMPLE) = range(17)
 DETECTORS = ("none", "position", "velocity", "acceleration", "command", "tracking_error",
              "nan", "stale_encoder", "stale_shaft_encoder", "stale_accelerometer",
              "stale_camera", "limit_switch", "drive_fault", "rig_timeout", "missed_deadlines",
-             "interrupt")
+             "interrupt", "bad_sample")
 UNITS = ("", "m", "m/s", "m/s^2", "N m", "m", "", "s", "s", "s", "s", "", "", "s", "cycles",
-         "")
+         "", "")
 # Detectors after which no ramp-down can be closed (the feedback is gone): torque off at once.
-IMMEDIATE_OFF = (D_NAN, D_RIG_TIMEOUT, D_DRIVE, D_LIMIT_SWITCH)
+IMMEDIATE_OFF = (D_NAN, D_RIG_TIMEOUT, D_DRIVE, D_LIMIT_SWITCH, D_BAD_SAMPLE)
+# A linear encoder reading beyond this many strokes from the centre is no reading of the
+# table (its travel ends at the limit switches, one stroke out): the sample is corrupt.
+PLAUSIBLE_STROKES = 2.0
 
 
 @dataclass(frozen=True)
@@ -82,8 +92,8 @@ class SafetyParams:
 
 # Thresholds array (th) and the detectors' memory (st).
 (TH_POS, TH_VEL, TH_ACC, TH_CMD, TH_TRACK, TH_STALE_N, TH_STALE_MOTION, TH_CAM_N, TH_ENC_M,
- TH_SHAFT_M, TH_ACC_CODE_MAX) = range(11)
-N_TH = 11
+ TH_SHAFT_M, TH_ACC_CODE_MAX, TH_POS_PLAUSIBLE) = range(12)
+N_TH = 12
 (ST_PREV_ENC, ST_PREV_SHAFT, ST_PREV_ACC, ST_ENC_SAME, ST_SHAFT_SAME, ST_ACC_SAME,
  ST_SHAFT_MOVE, ST_ENC_MOVE, ST_CAM_AGE_N, ST_STARTED) = range(10)
 N_ST = 10
@@ -105,7 +115,34 @@ def thresholds(p: SafetyParams, stroke_m: float, enc_m: float, shaft_m: float,
     th[TH_ENC_M] = enc_m
     th[TH_SHAFT_M] = shaft_m
     th[TH_ACC_CODE_MAX] = acc_code_max
+    th[TH_POS_PLAUSIBLE] = PLAUSIBLE_STROKES * stroke_m
     return th
+
+
+# What ``bad_sample`` found wrong, by its code (0: nothing); the loop adds the run step's jump.
+BAD_FIELDS = ("", "iq_cmd", "vd", "vq", "iq_meas", "cam_age", "cam_x", "enc (position, m)",
+              "run_step (steps ahead of the loop)")
+BAD_RUN_STEP = 8
+
+
+@njit(cache=True)
+def bad_sample(smp: np.ndarray, th: np.ndarray, value: np.ndarray) -> int:
+    """The code (``BAD_FIELDS``) of what makes ``smp`` a sample no healthy rig sends, with
+    the offending value in ``value[0]``; 0 if none: a non-finite drive monitor or camera age,
+    an infinite camera position, a linear encoder beyond the plausible travel."""
+    fields = (SMP_IQ_CMD, SMP_VD, SMP_VQ, SMP_IQ_MEAS, SMP_CAM_AGE)
+    for j in range(5):
+        if not math.isfinite(smp[fields[j]]):
+            value[0] = smp[fields[j]]
+            return j + 1
+    if math.isinf(smp[SMP_CAM_X]):
+        value[0] = smp[SMP_CAM_X]
+        return 6
+    x_enc = smp[SMP_ENC] * th[TH_ENC_M]
+    if abs(x_enc) > th[TH_POS_PLAUSIBLE]:
+        value[0] = x_enc
+        return 7
+    return 0
 
 
 @njit(cache=True)
@@ -122,6 +159,8 @@ def check(smp: np.ndarray, steps: int, fb: np.ndarray, xref: float, torque: floa
     if status & (ST_DRIVE_FAULT | ST_WATCHDOG):
         value[0] = status
         return D_DRIVE
+    if bad_sample(smp, th, value) != 0:
+        return D_BAD_SAMPLE
     for i in range(3):
         if not math.isfinite(fb[i]):
             value[0] = fb[i]
@@ -198,13 +237,20 @@ def check(smp: np.ndarray, steps: int, fb: np.ndarray, xref: float, torque: floa
     return D_NONE
 
 
-def describe(detector: int, value: float, t_s: float, threshold: float | None) -> str:
-    """The ``safety_stop`` text: detector, value, threshold, when."""
+def describe(detector: int, value: float, t_s: float, threshold: float | None,
+             what: str = "") -> str:
+    """The ``safety_stop`` text: detector, value, threshold, when (``what``: the field a
+    bad sample had wrong)."""
     name = DETECTORS[detector]
     unit = UNITS[detector]
     if detector in (D_LIMIT_SWITCH, D_DRIVE):
         return (f"{name}: rig status 0x{int(value):02x} at t = {t_s:.3f} s; "
                 "torque off at once")
+    if detector == D_BAD_SAMPLE:
+        return (f"{name}: {what} = {value:.6g} at t = {t_s:.3f} s; torque off at once (the "
+                "rig's sample is no reading of the table)")
+    if detector == D_INTERRUPT:
+        return f"{name}: a stop was asked for (SIGINT or SIGTERM) at t = {t_s:.3f} s; ramped down"
     v = f"{value:.6g}{' ' + unit if unit else ''}"
     lim = f" (threshold {threshold:.6g}{' ' + unit if unit else ''})" if threshold else ""
     how = ("torque off at once (no feedback to ramp down with)" if detector in IMMEDIATE_OFF

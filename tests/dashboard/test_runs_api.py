@@ -8,7 +8,7 @@ from shaketable.dashboard.app import create_app
 
 @pytest.fixture
 def client(runs_dir):
-    with TestClient(create_app(runs_dir)) as c:
+    with TestClient(create_app(runs_dir), base_url="http://127.0.0.1") as c:
         yield c
 
 
@@ -53,8 +53,8 @@ def test_page_and_the_plotting_library_are_served(client):
 
 def test_live_start_rejects_bad_options(client):
     r = client.post("/api/live/start", json={"source": "warp"})
-    assert r.status_code == 400 and "source" in r.json()["error"]
+    assert r.status_code == 422 and "source" in r.json()["error"]
     r = client.post("/api/live/start", json={"bogus": 1})
-    assert r.status_code == 400 and "bogus" in r.json()["error"]
-    assert client.post("/api/live/abort").status_code == 409  # nothing to abort
+    assert r.status_code == 422 and "bogus" in r.json()["error"]
+    assert client.post("/api/live/abort", json={}).status_code == 409  # nothing to abort
 

@@ -67,6 +67,9 @@ def dashboard(
         runs_dir.mkdir(exist_ok=True)
     else:
         runs_dir = runs
+        if runs_dir.exists() and not runs_dir.is_dir():
+            raise ConfigError(f"--runs {runs_dir}: a file, not a folder; give a folder of run "
+                              "folders (e.g. --runs runs)")
         if not runs_dir.is_dir():
             raise ConfigError(f"--runs {runs_dir}: no such folder; give a folder of run "
                               f"folders (e.g. --runs runs) or create it: mkdir -p {runs_dir}")
@@ -89,13 +92,15 @@ def dashboard(
     sock = _bind(host, port)
     import uvicorn
 
+    from shaketable.dashboard.guard import LOOPBACK_NAMES
     from shaketable.dashboard.live import LiveManager
 
+    bound = sock.getsockname()
     manager = LiveManager(runs_dir.resolve())
-    app = create_app(runs_dir.resolve(), manager)
+    # Requests must name this host and the port actually bound (dashboard/guard.py).
+    app = create_app(runs_dir.resolve(), manager, port=bound[1], hosts=(*LOOPBACK_NAMES, host))
     if opts is not None:
         manager.start(opts)
-    bound = sock.getsockname()
     sys.stdout.write(f"dashboard on http://{bound[0]}:{bound[1]}/ (runs: {runs_dir}; "
                      "Ctrl-C to stop)\n")
     sys.stdout.flush()

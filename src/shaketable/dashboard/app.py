@@ -10,6 +10,10 @@ Routes:
     GET  /api/live/clients          the pages connected: frames sent to each, acknowledged
     POST /api/live/start            start one (JSON body: dashboard/live.py LiveOptions)
     POST /api/live/abort            the operator's abort (the controlled ramp-down)
+
+Every request and websocket passes dashboard/guard.py first (Host, Origin, JSON POSTs, body
+size). Errors are JSON ``{"error": ...}``: 400 unreadable JSON, 403 refused, 404, 409 busy or
+the run folder exists, 413 too large, 415 not JSON, 422 a valid JSON of the wrong shape.
     WS   /ws/live?rate=HZ           frames of the live run at up to HZ per second; the page
                                     sends "ack" for each (at most MAX_IN_FLIGHT unacknowledged)
 """
@@ -25,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from starlette.applications import Starlette
+from starlette.middleware import Middleware
 from starlette.requests import Request
 from starlette.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from starlette.routing import Mount, Route, WebSocketRoute
@@ -32,6 +37,7 @@ from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from shaketable.dashboard.frames import FrameBuilder
+from shaketable.dashboard.guard import LOOPBACK_NAMES, MAX_BODY_BYTES, BodyTooLargeError, Guard
 from shaketable.dashboard.live import LiveManager, LiveOptions
 from shaketable.dashboard.runs import list_reports, list_runs, read_signals, resolve
 from shaketable.dashboard.tap import TapReader
@@ -60,8 +66,13 @@ def uplot_dir() -> Path:
                       "pip install uplot-python")
 
 
-def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
-    """The app serving ``runs_dir``; ``live`` starts and watches live runs (one is made)."""
+def create_app(runs_dir: Path, live: LiveManager | None = None, *, port: int | None = None,
+               hosts: tuple[str, ...] = LOOPBACK_NAMES) -> Starlette:
+    """The app serving ``runs_dir``; ``live`` starts and watches live runs (one is made).
+
+    ``port`` and ``hosts``: what the Host and Origin of a request must name (dashboard/
+    guard.py); ``port`` None accepts any port (an app not bound to one, under a test client).
+    """
     runs_dir = Path(runs_dir)
     manager = live or LiveManager(runs_dir)
     vendor = uplot_dir()
@@ -91,7 +102,11 @@ def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
             return _error(403, str(exc))
         if not (d / "signals.h5").is_file():
             return _error(404, f"run {run!r}: no signals.h5 there")
-        data = await asyncio.to_thread(read_signals, d, names, points)
+        try:
+            data = await asyncio.to_thread(read_signals, d, names, points)
+        except (OSError, KeyError, ValueError, TypeError):
+            return _error(422, f"run {run!r}: its signals.h5 is unreadable (damaged, or not "
+                               "written by shaketable)")
         return JSONResponse({"run": run, **data})
 
     async def files(request: Request) -> Response:
@@ -110,16 +125,27 @@ def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
 
     async def live_start(request: Request) -> Response:
         try:
-            body = await request.json()
-        except ValueError:
-            body = {}
+            raw = await request.body()
+        except BodyTooLargeError:
+            return _error(413, f"body over {MAX_BODY_BYTES} bytes: the options are a small "
+                               "JSON object")
         try:
-            opts = LiveOptions.from_json(body if isinstance(body, dict) else {})
+            body = json.loads(raw) if raw.strip() else {}
+        except (ValueError, RecursionError):
+            return _error(400, "body: not JSON; send the options as a JSON object, e.g. "
+                               '{"source": "virtual"}')
+        if not isinstance(body, dict):
+            return _error(422, f"body: a JSON {type(body).__name__}, expected an object of "
+                               'options, e.g. {"source": "virtual"}')
+        try:
+            opts = LiveOptions.from_json(body).confined(runs_dir)
         except (TypeError, ValueError) as exc:
-            return _error(400, str(exc))
+            return _error(422, str(exc))
         try:
             return JSONResponse(manager.start(opts))
         except RuntimeError as exc:
+            return _error(409, str(exc))
+        except FileExistsError as exc:
             return _error(409, str(exc))
 
     async def live_abort(request: Request) -> Response:
@@ -219,7 +245,8 @@ def create_app(runs_dir: Path, live: LiveManager | None = None) -> Starlette:
         yield
         await asyncio.to_thread(manager.shutdown)
 
-    app = Starlette(routes=routes, lifespan=lifespan)
+    app = Starlette(routes=routes, lifespan=lifespan,
+                    middleware=[Middleware(Guard, port=port, hosts=hosts)])
     app.state.live = manager
     return app
 

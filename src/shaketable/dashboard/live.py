@@ -25,13 +25,15 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import re
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +69,8 @@ class LiveOptions:
         if unknown:
             raise ValueError(f"unknown option(s) {', '.join(unknown)}; expected some of "
                              f"{', '.join(sorted(known))}")
+        for key, value in d.items():
+            _check_type(key, value)
         o = cls(**d)
         if o.source not in SOURCES:
             raise ValueError(f"source {o.source!r}: expected one of {', '.join(SOURCES)}")
@@ -76,13 +80,87 @@ class LiveOptions:
         if o.estimator not in ESTIMATORS:
             raise ValueError(f"estimator {o.estimator!r}: expected one of "
                              f"{', '.join(ESTIMATORS)}")
-        if o.duration_s is not None and not o.duration_s > 0:
-            raise ValueError(f"duration_s {o.duration_s!r}: expected seconds > 0")
+        if o.duration_s is not None and not (math.isfinite(o.duration_s)
+                                             and 0 < o.duration_s <= MAX_DURATION_S):
+            raise ValueError(f"duration_s {o.duration_s!r}: expected seconds in "
+                             f"(0, {MAX_DURATION_S:g}]")
+        if not (math.isfinite(o.watchdog_ms) and 1 <= o.watchdog_ms <= 10_000):
+            raise ValueError(f"watchdog_ms {o.watchdog_ms!r}: expected 1 to 10000 ms (the "
+                             "virtual rig's drive watchdog)")
         if o.source == "replay" and not o.replay:
             raise ValueError("source 'replay' needs 'replay': the run folder to play")
         if o.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", o.name):
             raise ValueError(f"name {o.name!r}: expected letters, digits, '.', '_', '-'")
         return o
+
+    def confined(self, runs_dir: Path) -> LiveOptions:
+        """These options with ``motion`` and ``config`` checked for a request from the page:
+        a built-in record name, or a file under the runs folder or the package's data
+        (relative paths are taken from the runs folder); a path is given on as absolute.
+        Whether a refused path exists is not said."""
+        motion = self.motion if _builtin_motion(self.motion) else \
+            _confined_path("motion", self.motion, runs_dir)
+        config = None if self.config is None else \
+            _confined_path("config", self.config, runs_dir)
+        return replace(self, motion=motion, config=config)
+
+
+def _to_terminal(who: str, err: str) -> None:
+    lines = [ln for ln in err.splitlines() if ln.strip()][-5:]
+    for ln in lines:
+        sys.stderr.write(f"dashboard: {who}: {ln}\n")
+    sys.stderr.flush()
+
+
+MAX_DURATION_S = 3600.0
+MAX_TEXT = 1024
+# The JSON types of each option (bool is no number here, though Python says it is an int).
+_TYPES: dict[str, tuple[type, ...]] = {
+    "source": (str,), "motion": (str,), "duration_s": (int, float, type(None)),
+    "controller": (str,), "estimator": (str,), "config": (str, type(None)),
+    "watchdog_ms": (int, float), "realtime": (bool,), "replay": (str, type(None)),
+    "name": (str, type(None)),
+}
+
+
+def _check_type(key: str, value: Any) -> None:
+    want = _TYPES[key]
+    if (isinstance(value, bool) and bool not in want) or not isinstance(value, want):
+        names = " or ".join("null" if t is type(None) else
+                            {"str": "a string", "int": "a number", "float": "a number",
+                             "bool": "true or false"}[t.__name__] for t in want)
+        raise ValueError(f"{key}: a JSON {type(value).__name__}, expected "
+                         f"{' or '.join(dict.fromkeys(names.split(' or ')))}")
+    if isinstance(value, str) and (len(value) > MAX_TEXT or "\0" in value):
+        raise ValueError(f"{key}: expected a name or path of at most {MAX_TEXT} characters "
+                         "without NUL")
+
+
+def _builtin_motion(name: str) -> bool:
+    """A built-in record's name, and no file of that name where the run would look first."""
+    from shaketable.errors import ShaketableError
+    from shaketable.motions.library import entry
+
+    if Path(name).exists():
+        return False
+    try:
+        entry(name)
+    except ShaketableError:
+        return False
+    return True
+
+
+def _confined_path(key: str, text: str, runs_dir: Path) -> str:
+    data_dir = Path(__file__).resolve().parent.parent / "data"
+    roots = [Path(runs_dir).resolve(), data_dir]
+    p = Path(text)
+    p = (p if p.is_absolute() else roots[0] / p).resolve()
+    if not any(p == r or r in p.parents for r in roots):
+        what = "a built-in record name (shaketable motions list) or " if key == "motion" \
+            else ""
+        raise ValueError(f"{key} {text!r}: expected {what}a file under the runs folder "
+                         f"{roots[0]} or the package's data")
+    return str(p)
 
 
 @dataclass
@@ -112,6 +190,7 @@ class LiveManager:
         self._stop_replay = threading.Event()
         self._thread: threading.Thread | None = None
         self._reader: TapReader | None = None
+        self._rig_err: Any = None
 
     # -- queries ---------------------------------------------------------------------------
 
@@ -157,6 +236,9 @@ class LiveManager:
                 raise RuntimeError(f"a live run is already {self.st.state} ({self.st.run}); "
                                    "abort it or wait for it to end")
             name = opts.name or self._default_name(opts)
+            if opts.source != "replay" and (self.runs_dir / name).exists():
+                raise FileExistsError(f"run folder {name!r} exists in the runs folder: give "
+                                      "another name (it is not replaced)")
             self._remove_tap(self.st.tap)
             gen = self.st.generation + 1
             self.st = LiveState(state="starting", source=opts.source, run=name,
@@ -244,6 +326,9 @@ class LiveManager:
                     p.terminate()
                     with contextlib.suppress(subprocess.TimeoutExpired):
                         p.wait(10)
+            if self._rig_err is not None:
+                self._rig_err.close()
+                self._rig_err = None
 
     def _run_args(self, o: LiveOptions) -> list[str]:
         a = ["--motion", o.motion, "--controller", o.controller, "--estimator", o.estimator]
@@ -259,14 +344,18 @@ class LiveManager:
             rig_cmd += ["--config", o.config]
         if not o.realtime:
             rig_cmd.append("--no-realtime")
-        self._rig = subprocess.Popen(rig_cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                     text=True)
+        # Open while the rig runs (its error, if it fails to start); closed with it in _guard.
+        rig_err = self._rig_err = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115
+        self._rig = subprocess.Popen(rig_cmd, stdout=subprocess.PIPE, stderr=rig_err, text=True)
         port = None
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline and port is None:
             line = self._rig.stdout.readline() if self._rig.stdout else ""
             if not line and self._rig.poll() is not None:
-                raise RuntimeError(f"the virtual rig exited (code {self._rig.returncode})")
+                rig_err.seek(0)
+                _to_terminal("the virtual rig", rig_err.read())
+                raise RuntimeError(f"the virtual rig exited (code {self._rig.returncode}); "
+                                   "its error is in the dashboard's terminal")
             m = re.search(r"udp://[\d.]+:(\d+)", line)
             if m:
                 port = int(m.group(1))
@@ -299,12 +388,17 @@ class LiveManager:
         with contextlib.suppress(ValueError):
             if out.strip().startswith("{"):
                 summary = json.loads(out.strip().splitlines()[-1])
-        last = [ln for ln in err.splitlines() if ln.strip()]
-        msg = last[-1] if last else ""
         if summary is not None and summary.get("safety_stop"):
             msg = f"safety stop: {summary['safety_stop']}"
         elif code == 0:
             msg = "completed"
+        else:
+            # Its error line can quote the files it was given: it goes to the operator's
+            # terminal, never to a page.
+            _to_terminal("the live run", err)
+            msg = (f"the run ended with exit code {code}"
+                   f"{' before writing results' if summary is None else ''}; its error is in "
+                   "the dashboard's terminal")
         self._set(state="done" if summary is not None else "failed", exit_code=code,
                   summary=summary, message=msg)
 

@@ -100,6 +100,8 @@ def list_reports(root: Path) -> list[dict[str, Any]]:
 
 def resolve(root: Path, rel: str) -> Path:
     """``root / rel``, refusing anything outside ``root`` (a path from the page is input)."""
+    if "\0" in rel:
+        raise PermissionError(f"{rel!r}: a path with a NUL byte names no file")
     root = Path(root).resolve()
     p = (root / rel).resolve()
     if p != root and root not in p.parents:

@@ -39,7 +39,7 @@ def foreign_site(dashboard):
     page = ATTACK.format(dash=dashboard.url, ws=dashboard.url.replace("http", "ws")).encode()
 
     class Handler(http.server.BaseHTTPRequestHandler):
-        def do_GET(self):  # noqa: N802 (the standard library's name)
+        def do_GET(self):
             self.send_response(200)
             self.send_header("content-type", "text/html")
             self.send_header("content-length", str(len(page)))

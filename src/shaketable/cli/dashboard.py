@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import errno
 import socket
 import sys
 from pathlib import Path
@@ -19,6 +18,8 @@ from shaketable.errors import ConfigError
 def _bind(host: str, port: int) -> socket.socket:
     """The listening socket, made here so that a port in use is one clear line (uvicorn would
     log a traceback-like message and exit 1)."""
+    from shaketable.rig.address import bind_error
+
     if not 0 <= port < 65536:
         raise ConfigError(f"--port {port}: expected 0..65535; give a free port, or 0 for any")
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -27,9 +28,7 @@ def _bind(host: str, port: int) -> socket.socket:
         sock.bind((host, port))
     except OSError as exc:
         sock.close()
-        why = "is in use" if exc.errno == errno.EADDRINUSE else f"cannot be used ({exc.strerror})"
-        raise ConfigError(f"--port {port}: {host}:{port} {why}; give a free port (e.g. --port "
-                          f"{port + 1 if port else 8051}) or --port 0 for any free one") from None
+        raise bind_error(host, port, exc, default_port=8051) from None
     sock.listen(64)
     return sock
 

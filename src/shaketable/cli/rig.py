@@ -10,6 +10,7 @@ of the virtual rig.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -155,14 +156,15 @@ def run(
     out, disarm. Exit 3 on a safety stop (folder written, marked partial)."""
     from shaketable.cli.run import _slug
     from shaketable.experiment.config import load_config
-    from shaketable.experiment.output import json_safe, write_run
+    from shaketable.experiment.folders import ResultFolder
+    from shaketable.experiment.output import RUN_FILES, json_safe, write_run
     from shaketable.experiment.reference import prepare_reference
     from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS
     from shaketable.params import to_mapping
-    from shaketable.rig.client import parse_rig_url
+    from shaketable.rig.address import resolve_rig_url
     from shaketable.rig.rtloop import PretestError, run_on_rig
 
-    host, port = parse_rig_url(rig)
+    host, port = resolve_rig_url(rig)
     _choice("controller", controller, CONTROLLERS)
     _choice("estimator", estimator, ESTIMATORS)
     _choice("camera", camera, CAMERAS)
@@ -174,80 +176,93 @@ def run(
     out_dir = out or Path("runs") / (
         f"rig-{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}"
         f"-s{seed}")
-    lc = None
-    if live_camera is not None:
-        from shaketable.rig.live_camera import LiveCamera
+    # Checked by content and locked before the run, written into a temporary sibling and
+    # moved into place whole (experiment/folders.py), as `run` does: a file, a foreign folder
+    # or a busy one is refused before the table moves, and no rerun leaves old files behind.
+    folder = ResultFolder(out_dir, "--out", known=RUN_FILES | {"timing.png", "pretest.json"})
+    with folder:
+        out_dir = folder.path
+        tap_writer = None
+        if tap is not None:
+            from shaketable.dashboard.tap import TapWriter
 
-        # The tracker's thread must not hold the interpreter for long: switch often.
-        sys.setswitchinterval(2e-4)
-        src: int | str = int(live_camera) if live_camera.isdigit() else live_camera
-        lc = LiveCamera(src, mark_size_mm, exposure_s=cfg.camera.exposure_s,
-                        loop_file=True).start()
-    tap_writer = None
-    if tap is not None:
-        from shaketable.dashboard.tap import TapWriter
+            try:
+                # Created here, never over an existing file (a ring is 15 MB of rows).
+                os.close(os.open(tap, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+                tap_writer = TapWriter(tap)
+            except FileExistsError:
+                raise ConfigError(f"--tap {tap}: exists; give a new path for the ring (it is "
+                                  "never written over an existing file)") from None
+            except OSError as exc:
+                raise ConfigError(f"--tap {tap}: cannot create the ring there ({exc}); give a "
+                                  "writable path, e.g. under /dev/shm") from None
+        lc = None
+        if live_camera is not None:
+            from shaketable.rig.live_camera import LiveCamera
 
+            # The tracker's thread must not hold the interpreter for long: switch often.
+            sys.setswitchinterval(2e-4)
+            src: int | str = int(live_camera) if live_camera.isdigit() else live_camera
+            lc = LiveCamera(src, mark_size_mm, exposure_s=cfg.camera.exposure_s,
+                            loop_file=True).start()
+        started = time.perf_counter()
         try:
-            tap_writer = TapWriter(tap)
-        except OSError as exc:
-            raise ConfigError(f"--tap {tap}: cannot create the ring there ({exc}); give a "
-                              "writable path, e.g. under /dev/shm") from None
-    started = time.perf_counter()
-    try:
-        rr = run_on_rig(host, port, prepared.reference, cfg, controller=controller,
-                        estimator=estimator, camera=camera, realtime=realtime,
-                        live_camera=lc, tap=tap_writer)
-    except PretestError as exc:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "pretest.json").write_text(json.dumps(json_safe(exc.report), indent=2)
-                                              + "\n")
-        if exc.report.get("interrupted"):
-            sys.stderr.write("interrupted in the pretest: not armed\n")
-            raise typer.Exit(130) from None
-        sys.stderr.write(f"error: pretest failed, not armed: {exc}\n")
-        raise typer.Exit(3) from None
-    finally:
-        if lc is not None:
-            lc.stop()
-    wall = time.perf_counter() - started
-    result = rr.result
-    result.meta.update(motion=prepared.motion, scale_factor=prepared.scale_factor,
-                       binding_limit=prepared.binding_limit, structure=structure, seed=seed)
-    summary = {
-        "motion": prepared.motion, "controller": controller, "estimator": estimator,
-        "structure": structure, "seed": seed, "camera": camera, "rig": rig,
-        "rig_description": rr.rig, "time_scale": time_scale,
-        "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
-        **_metrics(result),
-        "safety_stop": rr.safety_stop, "detector": rr.detector,
-        "partial": result.meta["partial"], "steps": result.steps,
-        "steps_planned": result.meta["steps_planned"], "timing": rr.timing,
-        "link": rr.link, "pretest": rr.pretest, "realtime": rr.realtime,
-        "wall_time_s": wall, "out_dir": str(out_dir),
-    }
-    header = (
-        "The configuration of this rig run; repeat it with\n"
-        f"  shaketable rig run --rig {rig} --motion {motion} --controller {controller} "
-        f"--estimator {estimator}{' --structure' if structure else ''} --seed {seed}"
-        f"{f' --duration {duration:g}' if duration is not None else ''}"
-        f" --scale {prepared.scale_factor!r} --config config.toml"
-    )
-    from shaketable.experiment.result import RunResult
+            rr = run_on_rig(host, port, prepared.reference, cfg, controller=controller,
+                            estimator=estimator, camera=camera, realtime=realtime,
+                            live_camera=lc, tap=tap_writer)
+        except PretestError as exc:
+            report = json.dumps(json_safe(exc.report), indent=2) + "\n"
+            folder.write(lambda d: (d / "pretest.json").write_text(report))
+            if exc.report.get("interrupted"):
+                sys.stderr.write("interrupted in the pretest: not armed\n")
+                raise typer.Exit(130) from None
+            sys.stderr.write(f"error: pretest failed, not armed: {exc}\n")
+            raise typer.Exit(3) from None
+        finally:
+            if lc is not None:
+                lc.stop()
+        wall = time.perf_counter() - started
+        result = rr.result
+        result.meta.update(motion=prepared.motion, scale_factor=prepared.scale_factor,
+                           binding_limit=prepared.binding_limit, structure=structure, seed=seed)
+        summary = {
+            "motion": prepared.motion, "controller": controller, "estimator": estimator,
+            "structure": structure, "seed": seed, "camera": camera, "rig": rig,
+            "rig_description": rr.rig, "time_scale": time_scale,
+            "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
+            **_metrics(result),
+            "safety_stop": rr.safety_stop, "detector": rr.detector,
+            "partial": result.meta["partial"], "steps": result.steps,
+            "steps_planned": result.meta["steps_planned"], "timing": rr.timing,
+            "link": rr.link, "pretest": rr.pretest, "realtime": rr.realtime,
+            "wall_time_s": wall, "out_dir": str(out_dir),
+        }
+        header = (
+            "The configuration of this rig run; repeat it with\n"
+            f"  shaketable rig run --rig {rig} --motion {motion} --controller {controller} "
+            f"--estimator {estimator}{' --structure' if structure else ''} --seed {seed}"
+            f"{f' --duration {duration:g}' if duration is not None else ''}"
+            f" --scale {prepared.scale_factor!r} --config config.toml"
+        )
+        from shaketable.experiment.result import RunResult
 
-    # Every armed step (ramps and any ramp-down included) with its phase and the rig's status.
-    full = RunResult(rr.full_signals, dict(result.meta))
-    write_run(full if full.signals else result, out_dir, summary, to_mapping(cfg),
-              plot=plot, header=header)
-    if plot and rr.timing["cycles"] > 0:
-        _timing_plot(rr, out_dir / "timing.png")
-    if as_json:
-        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
-    else:
-        _print_human(summary)
-    if rr.exit_code:
-        if rr.safety_stop:
-            sys.stderr.write(f"safety stop: {rr.safety_stop}; partial results in {out_dir}\n")
-        raise typer.Exit(rr.exit_code)
+        # Every armed step (ramps and any ramp-down included) with its phase and the rig's status.
+        full = RunResult(rr.full_signals, dict(result.meta))
+        def write(d: Path) -> None:
+            write_run(full if full.signals else result, d, summary, to_mapping(cfg),
+                      plot=plot, header=header)
+            if plot and rr.timing["cycles"] > 0:
+                _timing_plot(rr, d / "timing.png")
+
+        folder.write(write)
+        if as_json:
+            sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
+        else:
+            _print_human(summary)
+        if rr.exit_code:
+            if rr.safety_stop:
+                sys.stderr.write(f"safety stop: {rr.safety_stop}; partial results in {out_dir}\n")
+            raise typer.Exit(rr.exit_code)
 
 
 def _metrics(result) -> dict:

@@ -12,12 +12,11 @@ import math
 import os
 import socket
 import time
-from urllib.parse import urlparse
 
 import numpy as np
 from numba import njit
 
-from shaketable.errors import ConfigError, ShaketableError
+from shaketable.errors import ShaketableError
 from shaketable.rig import protocol as proto
 from shaketable.rig.datagram import (
     SMP_ACC,
@@ -40,14 +39,6 @@ RECV_SIZE = 2048
 
 class RigError(ShaketableError):
     """The rig did not answer, refused the session, or spoke something else."""
-
-
-def parse_rig_url(url: str) -> tuple[str, int]:
-    u = urlparse(url)
-    if u.scheme != "udp" or not u.hostname or u.port is None:
-        raise ConfigError(f"--rig {url!r}: expected udp://HOST:PORT, e.g. "
-                          "--rig udp://127.0.0.1:5005")
-    return u.hostname, u.port
 
 
 # Field offsets inside a SAMPLE (docs/rig-protocol.md), as element indices of the views.

@@ -31,6 +31,7 @@ from shaketable.errors import ConfigError
 from shaketable.experiment.config import TwinConfig
 from shaketable.experiment.runner import CONTROL_DT_S
 from shaketable.rig import protocol as proto
+from shaketable.rig.address import bind_error
 from shaketable.rig.datagram import (
     CMD_ENABLE,
     CMD_ESTOP,
@@ -62,6 +63,7 @@ PERIOD_NS = 1_000_000
 SESSION_TIMEOUT_S = 10.0  # a session whose controller has been silent this long is dropped
 MAX_STEPS = 1_800_000  # the longest run a HELLO may plan by default: 30 min at 1 kHz
 COMMAND_WINDOW_NS = 700_000  # a command must arrive within this of its sample's send
+MAX_DELAY_MS = 10_000.0  # an injected delay beyond this is no link, only a silent rig
 
 
 @dataclass(frozen=True)
@@ -73,16 +75,18 @@ class Faults:
     stop_answering_after_s: float | None = None  # run time s after which the rig goes silent
 
     def __post_init__(self) -> None:
-        if not 0 <= self.drop_pct < 100:
+        if not 0 <= self.drop_pct < 100:  # (a NaN fails this too)
             raise ConfigError(f"--drop-pct {self.drop_pct:g}: expected a percentage in "
                               "[0, 100); give e.g. --drop-pct 5")
         for name in ("delay_ms", "jitter_ms"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"--{name.replace('_', '-')} {getattr(self, name):g}: "
-                                  "expected milliseconds >= 0")
-        if self.stop_answering_after_s is not None and self.stop_answering_after_s < 0:
-            raise ConfigError(f"--stop-answering-after {self.stop_answering_after_s:g}: "
-                              "expected seconds >= 0 of run time")
+            v, option = getattr(self, name), "--" + name.replace("_", "-")
+            if not 0 <= v <= MAX_DELAY_MS:
+                raise ConfigError(f"{option} {v:g}: expected milliseconds in "
+                                  f"[0, {MAX_DELAY_MS:g}]; give e.g. {option} 2")
+        t = self.stop_answering_after_s
+        if t is not None and not (math.isfinite(t) and t >= 0):
+            raise ConfigError(f"--stop-answering-after {t:g}: expected seconds >= 0 of run "
+                              "time; give e.g. --stop-answering-after 1.5")
 
 
 def parse_freeze(text: str) -> tuple[str, float]:
@@ -160,8 +164,8 @@ class VirtualRig:
         try:
             self.sock.bind((host, port))
         except OSError as exc:
-            raise ConfigError(f"--port {port}: cannot listen on {host}:{port} ({exc}); "
-                              "give a free port or --port 0") from None
+            self.sock.close()
+            raise bind_error(host, port, exc) from None
         self.address = self.sock.getsockname()
         self.log = log
         self.notes = RateLimitedLog(log)

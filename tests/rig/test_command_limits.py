@@ -95,3 +95,8 @@ def test_no_torque_at_all_before_the_loop_sets_the_limit(wire):
     client, rig = wire
     client.send_command(1, 5.0, p.CF_ENABLE)
     assert p.unpack_command(rig.recv(64)).torque_n_m == 0.0
+
+
+def test_an_interrupt_is_described_by_its_cause_not_a_nan_value():
+    text = sf.describe(sf.D_INTERRUPT, math.nan, 0.5, None)
+    assert "nan" not in text and "SIGINT or SIGTERM" in text and "ramped down" in text

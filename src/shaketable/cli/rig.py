@@ -211,12 +211,19 @@ def run(
                             estimator=estimator, camera=camera, realtime=realtime,
                             live_camera=lc, tap=tap_writer)
         except PretestError as exc:
-            report = json.dumps(json_safe(exc.report), indent=2) + "\n"
-            folder.write(lambda d: (d / "pretest.json").write_text(report))
+            # The report goes into a new folder only: a previous run's results are not
+            # replaced by a run that never armed (nor mixed with it).
+            kept = folder.path.exists()
+            if kept:
+                where = f"{out_dir} unchanged (it holds a previous run)"
+            else:
+                report = json.dumps(json_safe(exc.report), indent=2) + "\n"
+                folder.write(lambda d: (d / "pretest.json").write_text(report))
+                where = f"report in {out_dir / 'pretest.json'}"
             if exc.report.get("interrupted"):
-                sys.stderr.write("interrupted in the pretest: not armed\n")
+                sys.stderr.write(f"interrupted in the pretest: not armed; {where}\n")
                 raise typer.Exit(130) from None
-            sys.stderr.write(f"error: pretest failed, not armed: {exc}\n")
+            sys.stderr.write(f"error: pretest failed, not armed: {exc}; {where}\n")
             raise typer.Exit(3) from None
         finally:
             if lc is not None:
@@ -248,6 +255,7 @@ def run(
 
         # Every armed step (ramps and any ramp-down included) with its phase and the rig's status.
         full = RunResult(rr.full_signals, dict(result.meta))
+
         def write(d: Path) -> None:
             write_run(full if full.signals else result, d, summary, to_mapping(cfg),
                       plot=plot, header=header)

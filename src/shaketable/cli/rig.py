@@ -213,7 +213,7 @@ def run(
         except PretestError as exc:
             # The report goes into a new folder only: a previous run's results are not
             # replaced by a run that never armed (nor mixed with it).
-            kept = folder.path.exists()
+            kept = folder.path.is_dir() and any(folder.path.iterdir())
             if kept:
                 where = f"{out_dir} unchanged (it holds a previous run)"
             else:

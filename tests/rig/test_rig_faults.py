@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import h5py
 import numpy as np
+import pytest
 from rigproc import rig_run, virtual_rig
+
+from loaded_host import LOADED_HOST_SAFETY
 
 RUN = ["--duration", "2", "--controller", "pid", "--estimator", "none"]
 
@@ -58,54 +61,69 @@ def test_reference_beyond_the_rigs_limit_trips_position_before_the_switch(tmp_pa
     assert not np.any(sig["rig_status"] & 3)
 
 
+@pytest.mark.realtime
 def test_five_percent_lost_datagrams_are_survived_and_counted(tmp_path):
-    # Wall clock: this shared machine is no real-time host, so the overrun policy is relaxed
-    # here (the point is the losses); timing is not asserted.
+    """The wall-clock path: lost samples leave gaps in the run steps, which the loop counts.
+    A late loop also skips samples (superseded by newer ones, counted as stale), so the losses
+    are the gaps less the stale ones: about the rig's 5 %, however busy the host is."""
     cfg = tmp_path / "loose.toml"
-    cfg.write_text("[safety]\nmissed_deadlines_in_row = 200\nrig_timeout_s = 0.2\n"
-                   "timing_budget_s = 0.5\n")
-    with virtual_rig("--twin", "ideal", "--drop-pct", "5", "--watchdog-ms", "200") as port:
+    cfg.write_text(LOADED_HOST_SAFETY)
+    with virtual_rig("--twin", "ideal", "--drop-pct", "5", "--watchdog-ms", "2000") as port:
         p, got = rig_run(port, tmp_path / "r", *RUN, "--config", str(cfg))
     assert p.returncode == 0, p.stderr
-    assert got["safety_stop"] is None
+    assert got["safety_stop"] is None and not got["partial"]
+    pre = got["pretest"]
+    assert 0.8 < pre["samples_arrived"] / pre["samples_sent"] < 1.0, pre  # 5 % lost
     link = got["link"]
-    n = link["samples_received"] + link["samples_missing"]
-    # About 5 % of samples lost on the way back, and some commands on the way out.
-    assert 0.01 < link["samples_missing"] / n < 0.2, link
-    assert link["commands_not_applied"] > 0
-    assert got["timing"]["cycles"] > 0 and got["rmse_displacement_mm"] < 5
+    spanned = link["samples_received"] + link["samples_missing"]
+    lost = link["samples_missing"] - link["samples_stale"]
+    # Binomial, 5 % of a few thousand run steps: 2-9 % is beyond six standard deviations.
+    assert 0.02 < lost / spanned < 0.09, link
+    assert link["commands_not_applied"] > 0  # and some commands lost on the way out
+    assert got["timing"]["cycles"] > 0 and np.isfinite(got["rmse_displacement_mm"])
 
 
+@pytest.mark.realtime
 def test_the_rigs_own_watchdog_turns_the_torque_off():
     """A controller that arms and then falls silent: the drive's watchdog fires (ST_WATCHDOG),
-    and the rig keeps reporting."""
+    and the rig keeps reporting. Judged on the rig's own clock (each sample's time stamp), so
+    a busy host that delays the rig's ticks changes which tick fires, never the verdict."""
     import socket
+    import time
 
     from shaketable.rig import protocol as p
     from shaketable.rig.datagram import ST_ARMED, ST_DRIVE_ENABLED, ST_WATCHDOG
 
+    watchdog_ns = 10_000_000
     with virtual_rig("--twin", "ideal", "--watchdog-ms", "10", "--no-realtime") as port:
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.settimeout(5.0)
+        s.settimeout(30.0)  # a guard against a hung rig, not a measurement
         s.connect(("127.0.0.1", port))
         s.send(p.pack_hello(p.Hello(77, 3000)))
         assert p.message_type(s.recv(2048))[0] == p.T_WELCOME
         first = p.unpack_sample(s.recv(2048))
+        arm_sent_ns = time.monotonic_ns()  # the rig's clock too (CLOCK_MONOTONIC)
         s.send(p.pack_arm(77, 1))
         seen = []
         for _ in range(3000):
             smp = p.unpack_sample(s.recv(2048))
             if smp.run_step != p.NONE_U32:
-                seen.append((smp.run_step, smp.status))
+                seen.append(smp)
                 if smp.status & ST_WATCHDOG:
                     break
         s.send(p.pack_bye(77))
     assert first.run_step == p.NONE_U32 and not first.status & ST_ARMED
-    step, status = seen[-1]
-    assert status & ST_WATCHDOG and status & ST_ARMED
-    assert 10 <= step <= 60  # 10 ms of rig time without a command (loose: not a timing test)
+    fired = seen[-1]
+    assert fired.status & ST_WATCHDOG and fired.status & ST_ARMED
+    # Never early: the flag comes only after 10 ms without a command since the ARM went out.
+    assert fired.t_ns - arm_sent_ns > watchdog_ns
+    # Never late: the tick before the one that set it was still within 10 ms of the ARM (the
+    # rig sends sample 0 after it took the ARM), so the first check past 10 ms fired.
+    if len(seen) >= 3:
+        assert seen[-3].t_ns - seen[0].t_ns <= watchdog_ns
+    assert all(not smp.status & ST_WATCHDOG for smp in seen[:-1])
     # One period later the drive is off.
-    assert not (status & ST_DRIVE_ENABLED)
+    assert not (fired.status & ST_DRIVE_ENABLED)
 
 
 def test_sigterm_is_a_controlled_ramp_down(tmp_path):

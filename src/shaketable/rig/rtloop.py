@@ -414,14 +414,17 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
     ctrl_s, ex, eP, eQ, eR, eaux = scratch
     last = -1
     got_n = 0
+    first_seq = -1  # the rig's sequence number the link's count starts after
     t0 = now_ns()
     if not lockstep:
         # Phase the schedule on the rig's clock: cycle j wakes when sample j is due.
         for _ in range(40):
-            if _newest_blocking(client, -1) >= 0:
+            first_seq = _newest_blocking(client, -1)
+            if first_seq >= 0:
                 break
         t0 = client.kept_ns + PERIOD_NS
     client.set_blocking(LOCKSTEP_TIMEOUT_S if lockstep else None)
+    stale0 = client.stale
     for j in range(cycles):
         if stopper.flag:
             return {"verdict": "interrupted during the pretest", "interrupted": True}
@@ -466,9 +469,18 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
         client.send_command(key, 0.0, 0)  # drive off: the command only pets the watchdog
         comp[j] = now_ns() - t_in
     rep: dict[str, Any] = {"cycles": cycles, "samples": got_n}
-    if got_n < cycles // 2:
-        rep["verdict"] = (f"only {got_n} of {cycles} samples arrived in the pretest; check the "
-                          "link to the rig")
+    arrived, sent = got_n, cycles  # lock step: each exchange completed, or the rig is gone
+    if not lockstep:
+        # The link is judged by the rig's own sequence numbers: of the samples it sent after
+        # the one the schedule was phased on, up to the last one used, how many arrived (used,
+        # or superseded by a newer one while the loop was late). Cycles that found no sample
+        # because this host was busy are the timing check's business, not the link's.
+        sent = last - first_seq if got_n and first_seq >= 0 else 0
+        arrived = got_n + client.stale - stale0
+        rep.update(samples_sent=sent, samples_arrived=arrived)
+    if got_n == 0 or arrived < sent // 2:
+        rep["verdict"] = (f"only {arrived} of the {sent} samples the rig sent arrived in the "
+                          "pretest; check the link to the rig")
         return rep
     enc_ok = enc[np.isfinite(enc)]
     rep["encoder_m"] = float(enc_ok[-1])

@@ -1,10 +1,11 @@
 """Shared test fixtures: the paper-case records in ../shared/motions, read by path, and the
-command line called in-process."""
+command line called in-process; the kernels compiled once before parallel workers start."""
 
 from __future__ import annotations
 
 import contextlib
 import io
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,6 +14,34 @@ import pytest
 SHARED_MOTIONS = Path(__file__).resolve().parents[1].parent / "shared" / "motions"
 KOBE_AT2 = SHARED_MOTIONS / "RSN1106_KOBE_KJM000.AT2"
 CHALFANT_AT2 = SHARED_MOTIONS / "RSN558_CHALFANT.A_A-ZAK270.AT2"
+SHARED_RECORD_FIXTURES = frozenset({"kobe_at2", "chalfant_at2"})
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """In pytest-xdist's controller, before it starts the workers (its own hook runs last):
+    compile the kernels once (tests/prewarm.py says why). Not in a worker, nor without -n."""
+    config = session.config
+    if getattr(config.option, "dist", "no") == "no" or hasattr(config, "workerinput"):
+        return
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from prewarm import prewarm
+
+    say = config.pluginmanager.get_plugin("terminalreporter").write_line
+    say("compiling the kernels once before the workers start (tests/prewarm.py) ...")
+    try:
+        seconds = prewarm()
+    except Exception as exc:  # the tests that use the kernel will say what is wrong
+        say(f"prewarm failed ({type(exc).__name__}: {exc}); each worker compiles on its own")
+    else:
+        say(f"kernels ready ({seconds:.1f} s)")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """A test that reads a record of ../shared/motions is marked ``shared_records``."""
+    for item in items:
+        if SHARED_RECORD_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.shared_records)
 
 
 @pytest.fixture

@@ -53,6 +53,7 @@ def test_info_kobe_json() -> None:
     assert 0 < data["fit"]["peaks"]["current"] <= 10.0
 
 
+@pytest.mark.shared_records
 def test_info_shared_record_text() -> None:
     path = SHARED / "RSN558_CHALFANT.A_A-ZAK270.AT2"
     if not path.is_file():

@@ -30,6 +30,7 @@ def record(key: str) -> GroundMotion:
 
 
 ALL = ["kobe-jma", "chalfant", "kobe", "northridge-mul279", "chi-chi-tcu045-n"]
+CASES = [pytest.param(k, marks=pytest.mark.shared_records) if k in RECORDS else k for k in ALL]
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +51,7 @@ def _get(refs: dict, key: str) -> tuple[GroundMotion, Reference]:
     return refs[key]
 
 
-@pytest.mark.parametrize("key", ALL)
+@pytest.mark.parametrize("key", CASES)
 def test_starts_and_ends_at_rest(refs: dict, key: str) -> None:
     _, ref = _get(refs, key)
     assert ref.dt_s == pytest.approx(1e-3)
@@ -62,7 +63,7 @@ def test_starts_and_ends_at_rest(refs: dict, key: str) -> None:
         assert np.max(np.abs(arr[-50:])) < 1e-3 * peak
 
 
-@pytest.mark.parametrize("key", ALL)
+@pytest.mark.parametrize("key", CASES)
 def test_a_v_x_mutually_consistent(refs: dict, key: str) -> None:
     _, ref = _get(refs, key)
     dx = np.gradient(ref.x_m, ref.dt_s)
@@ -71,7 +72,7 @@ def test_a_v_x_mutually_consistent(refs: dict, key: str) -> None:
     assert np.max(np.abs(dv - ref.a_m_s2)) < 5e-3 * ref.pga_m_s2
 
 
-@pytest.mark.parametrize("key", ALL)
+@pytest.mark.parametrize("key", CASES)
 def test_pga_preserved(refs: dict, key: str) -> None:
     gm, ref = _get(refs, key)
     # Against the raw record: the 25 Hz low-pass lowers the PGA of records rich in high
@@ -89,6 +90,7 @@ def test_resampling_preserves_pga_pgv_pgd(refs: dict, key: str) -> None:
     assert ref.pgd_m == pytest.approx(same_rate.pgd_m, rel=0.01)
 
 
+@pytest.mark.shared_records
 def test_measured_peaks_of_shared_records(refs: dict) -> None:
     _, ref = _get(refs, "kobe-jma")
     assert ref.pga_m_s2 / G == pytest.approx(0.842, abs=0.01)

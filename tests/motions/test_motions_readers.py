@@ -22,6 +22,7 @@ def shared(path: Path) -> Path:
     return path
 
 
+@pytest.mark.shared_records
 @pytest.mark.parametrize(
     ("path", "npts", "dt", "pga_g"),
     [(KOBE_JMA, 7500, 0.020, 0.834), (CHALFANT, 7999, 0.005, 0.447)],
@@ -38,6 +39,7 @@ def test_shared_at2_records(path: Path, npts: int, dt: float, pga_g: float) -> N
     assert gm.metadata["format"] == "PEER AT2 (new header)"
 
 
+@pytest.mark.shared_records
 def test_shared_values_match_file_text() -> None:
     gm = read(shared(KOBE_JMA))
     # First and last values as printed in the file (line 5 and the last line).

@@ -7,7 +7,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from dashproc import CHROMIUM, CHROMIUM_ARGS, CLI, Dashboard, make_run
+from dashproc import CHROMIUM_ARGS, CLI, Dashboard, find_chromium, make_run
 
 
 @pytest.fixture
@@ -46,12 +46,12 @@ def dashboard(runs_dir: Path):
 
 @pytest.fixture(scope="module")
 def browser():
-    if not CHROMIUM.exists():
-        pytest.skip("Debian's chromium is not installed at /usr/bin/chromium "
-                    "(apt-get install chromium; .ci/run does it)")
+    chromium, why = find_chromium()
+    if chromium is None:
+        pytest.skip(why)
     sync_api = pytest.importorskip("playwright.sync_api",
                                    reason="playwright (pip) is needed for the browser tests")
     with sync_api.sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        b = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
         yield b
         b.close()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -16,19 +17,11 @@ import h5py
 import numpy as np
 
 CLI = [sys.executable, "-m", "shaketable.cli.main"]
-CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ENV = ("SHAKETABLE_CHROMIUM", "PLAYWRIGHT_CHROMIUM_EXECUTABLE_PATH")
+CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
                  "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync"]
-# A live run that a loaded CI machine does not stop by itself before the test aborts it: the
-# interlocks that a stock kernel's millisecond stalls trip (docs/real-time.md) relaxed, and the
-# pretest's timing budget (a loaded host refuses to arm otherwise); the others as shipped.
-RELAXED = """[safety]
-missed_deadlines_in_row = 100000
-rig_timeout_s = 0.2
-max_tracking_error_m = 0.1
-timing_budget_s = 0.05
-"""
 # A tiny valid PNG (1 x 1 pixel), so a figure is there to show.
 PNG = bytes.fromhex("89504e470d0a1a0a0000000d4948445200000001000000010806000000"
                     "1f15c4890000000d49444154789c6360000002000154a24f5d0000000049454e44ae426082")
@@ -56,6 +49,25 @@ def make_run(root: Path, name: str, rmse: float, *, partial: bool = False, n: in
             h5["phase"] = np.where(t < 0.5, 0, 1)
     (d / "tracking.png").write_bytes(PNG)
     return d
+
+
+def find_chromium() -> tuple[str | None, str]:
+    """The browser to drive, as Playwright users name one: the path in SHAKETABLE_CHROMIUM or
+    PLAYWRIGHT_CHROMIUM_EXECUTABLE_PATH, else the first Chromium on PATH. Returns (path or
+    None, why none)."""
+    for var in CHROMIUM_ENV:
+        value = os.environ.get(var)
+        if value:
+            if Path(value).is_file():
+                return value, ""
+            return None, f"{var}={value} is not a file; point it at a Chromium executable"
+    for name in CHROMIUM_NAMES:
+        found = shutil.which(name)
+        if found:
+            return found, ""
+    return None, (f"no Chromium on PATH ({', '.join(CHROMIUM_NAMES)}) and neither of "
+                  f"{' nor '.join(CHROMIUM_ENV)} set; apt-get install chromium (.ci/run does "
+                  "it), or set SHAKETABLE_CHROMIUM to a Chromium executable")
 
 
 class Dashboard:

@@ -8,7 +8,10 @@ import time
 import h5py
 import numpy as np
 import pytest
-from dashproc import RELAXED
+
+from loaded_host import LOADED_HOST_SAFETY
+
+pytestmark = pytest.mark.browser
 
 
 def _wait_frames(page, dashboard, n: int, timeout_s: float) -> None:
@@ -79,11 +82,12 @@ def test_live_plot_receives_a_replayed_run(page, dashboard):
     dashboard.wait_state(("done",), 30)
 
 
+@pytest.mark.realtime
 def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir, tmp_path):
     """A real-time run against a virtual rig, watched live; the abort asks first, then stops
     the run by the rig code's controlled ramp-down, and the run folder says so."""
     cfg = tmp_path / "relaxed.toml"
-    cfg.write_text(RELAXED)
+    cfg.write_text(LOADED_HOST_SAFETY)
     page.goto(dashboard.url + "/")
     page.wait_for_function("document.getElementById('conn').textContent === 'connected'")
     # The rig's watchdog at 2 s: with Chromium, the server, the rig and the loop on two shared

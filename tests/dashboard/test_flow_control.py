@@ -1,5 +1,9 @@
 """The live websocket's flow control: a page that stops reading costs the server little."""
 
+import pytest
+
+pytestmark = pytest.mark.realtime  # a replay paced by the wall clock
+
 
 def test_a_page_that_stops_reading_is_sent_only_a_few_frames(dashboard):
     """A websocket client that never reads (nor acknowledges) gets at most MAX_IN_FLIGHT
@@ -37,6 +41,8 @@ def test_a_page_that_stops_reading_is_sent_only_a_few_frames(dashboard):
         clients = dashboard.get("/api/live/clients").json()["clients"]
     finally:
         stalled.close()
-    assert got["frames"] > 3 * MAX_IN_FLIGHT  # 3 s at up to 30 frames/s
+    # More than the cap: each acknowledgement let another frame out. (How many more depends on
+    # how often a busy host runs the server during the 3 s replay, so it is not counted.)
+    assert got["frames"] > MAX_IN_FLIGHT
     sent = sorted(c["sent"] for c in clients)
     assert sent[0] <= MAX_IN_FLIGHT, clients

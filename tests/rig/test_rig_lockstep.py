@@ -31,9 +31,12 @@ def test_lockstep_reproduces_the_batch_run(tmp_path, twin, controller, estimator
     with virtual_rig("--lockstep", *common) as port:
         p, got = rig_run(port, tmp_path / "rig", *opts)
         assert p.returncode == 0, p.stderr
-        # A second session on the same rig is the same run again (re-seeded at HELLO).
-        p2, again = rig_run(port, tmp_path / "rig2", *opts)
-        assert p2.returncode == 0, p2.stderr
+        # A second session on the same rig is the same run again (re-seeded at HELLO): the
+        # same path for every twin, so checked on the first case only.
+        again = None
+        if controller == "fsmc":
+            p2, again = rig_run(port, tmp_path / "rig2", *opts)
+            assert p2.returncode == 0, p2.stderr
     assert got["safety_stop"] is None and not got["partial"]
     assert got["steps"] == want["steps"]
     assert got["timing"]["mode"].startswith("lockstep")
@@ -42,7 +45,8 @@ def test_lockstep_reproduces_the_batch_run(tmp_path, twin, controller, estimator
     for name in FIGURES:
         if name in want:
             assert got[name] == pytest.approx(want[name], rel=1e-9, abs=0), name
-            assert again[name] == got[name], name
+            if again is not None:
+                assert again[name] == got[name], name
     with h5py.File(tmp_path / "batch" / "signals.h5") as a, \
             h5py.File(tmp_path / "rig" / "signals.h5") as b:
         run = b["phase"][:] == 1

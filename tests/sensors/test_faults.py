@@ -123,6 +123,9 @@ def test_faults_are_detected_isolated_and_the_channel_taken_back(case, spec):
     (f,) = fault_metrics(r)["faults"]
     assert f["detected_at_s"] is not None and f["detected_at_s"] - 5.0 < 0.5, f
     assert f["recovered_at_s"] is not None and f["recovered_at_s"] > 8.0, f
+    # isolated while faulty: a clipped accelerometer may look consistent for a few samples
+    # (the table's acceleration inside the clip) and be let back in briefly, no more
+    assert f["isolated_share_of_fault_pct"] >= 95.0, f
     assert r.meta["safety_stop"] is None
     assert fault_metrics(r)["false_alarms_total"] == 0
 

@@ -124,7 +124,8 @@ def fault_metrics(result: RunResult, recover_s: float = 0.5) -> dict[str, Any]:
     for f in faults:
         name = ISOLATION_SIGNAL.get(f["channel"])
         entry = {"spec": f["spec"], "channel": f["channel"], "start_s": f["start_s"],
-                 "detected_at_s": None, "recovered_at_s": None}
+                 "detected_at_s": None, "recovered_at_s": None,
+                 "isolated_share_of_fault_pct": None, "taken_back_during_fault": 0}
         end = f["start_s"] + (f["duration_s"] if f["duration_s"] is not None else 1e12)
         if name is not None and name in sig:
             explained.setdefault(name, []).append((f["start_s"], end + recover_s + 0.1))
@@ -134,9 +135,23 @@ def fault_metrics(result: RunResult, recover_s: float = 0.5) -> dict[str, Any]:
             if hits.size:
                 kd = k0 + int(hits[0])
                 entry["detected_at_s"] = kd * dt
-                back = np.flatnonzero(~flag[kd:])
-                if back.size:
-                    entry["recovered_at_s"] = (kd + int(back[0])) * dt
+                # Taken back for good: the last take-back that is not undone before the
+                # fault ends. A channel let back in while still faulty (its samples looked
+                # consistent for a while) and isolated again is counted, not reported as the
+                # recovery.
+                k_end = max(kd, min(int(np.ceil(end / dt - 1e-9)), flag.size))
+                during = flag[kd:k_end]
+                backs = np.flatnonzero(during[:-1] & ~during[1:]) + 1
+                if during.size:
+                    entry["isolated_share_of_fault_pct"] = float(100.0 * during.mean())
+                if during.size and not during[-1]:  # in use again when the fault ended
+                    entry["taken_back_during_fault"] = int(backs.size - 1)
+                    entry["recovered_at_s"] = (kd + int(backs[-1])) * dt
+                else:
+                    entry["taken_back_during_fault"] = int(backs.size)
+                    back = np.flatnonzero(~flag[k_end:])
+                    if back.size:
+                        entry["recovered_at_s"] = (k_end + int(back[0])) * dt
         out_faults.append(entry)
     false_alarms = {}
     for name in ISOLATION_SIGNAL.values():

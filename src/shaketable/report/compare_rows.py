@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from shaketable.experiment.scenarios import METRIC_KEYS
+from shaketable.report.numbers import relative_pct
 
 
 def aggregate(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -60,9 +61,10 @@ def chattering_summary(rows: list[dict[str, Any]], record: str, smcs: list[str],
     s_, f_ = ref["chattering_rms_10_15s"], fz["chattering_rms_10_15s"]
     out.update(smc=s_, fsmc=f_, reduction_pct=100.0 * (1.0 - f_ / s_),
                smc_config=smcs[0], fsmc_config=fsmc)
-    if ref["chattering_hf_rms_10_15s"]:
-        out["hf_reduction_pct"] = 100.0 * (1.0 - fz["chattering_hf_rms_10_15s"]
-                                           / ref["chattering_hf_rms_10_15s"])
+    # The SMC's part above 25 Hz can be zero within the noise (a command that barely switches):
+    # no reduction relative to it, rather than a ratio of millions of per cent.
+    share = relative_pct(fz["chattering_hf_rms_10_15s"], ref["chattering_hf_rms_10_15s"], s_)
+    out["hf_reduction_pct"] = None if share is None else 100.0 - share
     return out
 
 

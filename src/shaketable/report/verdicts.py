@@ -6,9 +6,8 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 from shaketable.report.compare_rows import seed_frame
+from shaketable.report.numbers import fmt
 
 
 def _paper_order(paper: dict[str, Any], record: str, structure: bool, idx: int) -> dict[str, float]:
@@ -16,8 +15,8 @@ def _paper_order(paper: dict[str, Any], record: str, structure: bool, idx: int) 
     return {k: v[idx] for k, v in vals.items()}
 
 
-def ranking_statement(case_df, key: str, configs: list[str], paper_vals: dict[str, float]
-                      ) -> str:
+def ranking_verdict(case_df, key: str, configs: list[str], paper_vals: dict[str, float]
+                    ) -> dict[str, Any]:
     """Our ranking with ties (paired bootstrap over seeds) against the paper's, judged pair by
     pair: a pair agrees when our interval excludes 0 on the paper's side, differs when it
     excludes 0 on the other side, and is unresolved when it covers 0."""
@@ -39,73 +38,83 @@ def ranking_statement(case_df, key: str, configs: list[str], paper_vals: dict[st
                 agree.append(f"{a}/{b}")
             else:
                 differ.append(f"{a}/{b}")
-    if not both:
+    return {"ours": ours, "paper": theirs, "agree": agree, "differ": differ, "tied": tied}
+
+
+def ranking_statement(case_df, key: str, configs: list[str], paper_vals: dict[str, float]
+                      ) -> str:
+    """ranking_verdict in words."""
+    v = ranking_verdict(case_df, key, configs, paper_vals)
+    if not v["paper"]:
         verdict_text = "no paper values to compare"
-    elif differ:
-        verdict_text = (f"differs: {', '.join(differ)} in the opposite order with an interval "
-                        "excluding 0")
-    elif tied:
-        verdict_text = (f"agrees where resolved ({len(agree)} pairs); not resolved (interval "
-                        f"covers 0): {', '.join(tied)}")
+    elif v["differ"]:
+        verdict_text = (f"differs: {', '.join(v['differ'])} in the opposite order with an "
+                        "interval excluding 0")
+    elif v["tied"]:
+        verdict_text = (f"agrees where resolved ({len(v['agree'])} pairs); not resolved "
+                        f"(interval covers 0): {', '.join(v['tied'])}")
     else:
-        verdict_text = f"agrees (all {len(agree)} pairs resolved)"
-    return f"ours {ours}; paper {theirs or 'n/a'} - {verdict_text}"
+        verdict_text = f"agrees (all {len(v['agree'])} pairs resolved)"
+    return f"ours {v['ours']}; paper {v['paper'] or 'n/a'} - {verdict_text}"
+
+
+# The acceleration in the lab's band leads (the paper's Table 4/5 acceleration order is its
+# reference too), then the raw figure the paper reports: (metric, paper's column, label).
+RANKED = (("rmse_displacement_mm", 0, "displacement RMSE"),
+          ("rmse_velocity_mm_s", 1, "velocity RMSE"),
+          ("nrmse_acceleration_band_pct", 2, "acceleration NRMSE in the lab's band"),
+          ("rmse_acceleration_m_s2", 2, "acceleration RMSE raw"))
+
+
+def _case(record: str, structure: bool) -> str:
+    return f"{record}, {'with structure' if structure else 'bare'}"
+
+
+def ranking_rows(rows: list[dict[str, Any]], paper: dict[str, Any],
+                 results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per case and ranked quantity: ranking_verdict with the case and the quantity."""
+    df = seed_frame(results)
+    out: list[dict[str, Any]] = []
+    if not len(df):
+        return out
+    for record in dict.fromkeys(r["motion"] for r in rows):
+        for structure in (False, True):
+            sel = df[(df["record"] == record) & (df["structure"] == structure)]
+            configs = [c for c in dict.fromkeys(sel["config"]) if not c.startswith("SMC")]
+            for key, idx, label in RANKED if configs else ():
+                out.append({"case": _case(record, structure), "quantity": label,
+                            **ranking_verdict(sel, key, configs,
+                                              _paper_order(paper, record, structure, idx))})
+    return out
+
+
+def ranking_table(ranked: list[dict[str, Any]]) -> str:
+    """ranking_rows as a Markdown table."""
+    lines = ["| case | quantity | ours, best first (~: tied) | the paper's, best first | "
+             "pairs agreeing | pairs differing | pairs not resolved |",
+             "|---|---|---|---|---:|---:|---:|"]
+    lines += [f"| {r['case']} | {r['quantity']} | {r['ours']} | {r['paper'] or 'n/a'} | "
+              f"{len(r['agree'])} | {len(r['differ'])} | {len(r['tied'])} |" for r in ranked]
+    return "\n".join(lines)
 
 
 def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str, Any],
               costs: dict[str, float], results: list[dict[str, Any]] | None = None
               ) -> list[str]:
     """Plain statements of where the regenerated results agree with the paper and where not,
-    judged on 95 % paired bootstrap intervals over seeds ("~": tied, the interval covers 0)."""
-    from shaketable.metrics.statistics import compare_pair
-
-    df = seed_frame(results or [])
-    lines = []
-    # The acceleration in the lab's band leads (the paper's Table 4/5 acceleration order is its
-    # reference too), then the raw figure the paper reports.
-    quantities = (("rmse_displacement_mm", 0, "displacement RMSE"),
-                  ("rmse_velocity_mm_s", 1, "velocity RMSE"),
-                  ("nrmse_acceleration_band_pct", 2, "acceleration NRMSE in the lab's band"),
-                  ("rmse_acceleration_m_s2", 2, "acceleration RMSE raw"))
-    for record in dict.fromkeys(r["motion"] for r in rows):
-        for structure in (False, True):
-            case = f"{record}, {'with structure' if structure else 'bare'}"
-            sel = df[(df["record"] == record) & (df["structure"] == structure)] if len(df) \
-                else df
-            configs = [c for c in dict.fromkeys(sel["config"]) if not c.startswith("SMC")] \
-                if len(sel) else []
-            if not configs:
-                continue
-            for key, idx, label in quantities:
-                text = ranking_statement(sel, key, configs,
-                                         _paper_order(paper, record, structure, idx))
-                lines.append(f"- {case}, {label} ranking (best first): {text}.")
-            by = {r["config"]: r for r in rows if r["motion"] == record
-                  and r["structure"] == structure}
-            for key, what in (("nrmse_acceleration_band_pct",
-                               "acceleration NRMSE in the lab's band"),
-                              ("rmse_acceleration_m_s2", "acceleration RMSE raw")):
-                if "PID" not in by or "FSMC+AUKF" not in by or not by["PID"][key]:
-                    continue
-                p = by["PID"][key]
-                cmp = compare_pair(sel, key, "FSMC+AUKF", "PID")
-                iv = cmp.interval
-                change = 100 * iv.estimate / p
-                ci = (f"95 % CI {100 * iv.low / p:+.0f} to {100 * iv.high / p:+.0f} %"
-                      if np.isfinite(iv.low) else "no interval with one seed")
-                word = {"a better": "a resolved difference", "b better": "a resolved difference",
-                        "tied": "tied: the interval covers 0", "n/a": "not resolved"}
-                lines.append(f"- {case}: FSMC+AUKF {what} is "
-                             f"{abs(change):.0f} % {'lower' if change < 0 else 'higher'} than "
-                             f"PID's ({ci} of PID's, paired over seeds, {word[cmp.verdict]}; "
-                             "the paper: 45-60 % lower acceleration RMSE).")
+    judged on 95 % paired bootstrap intervals over seeds ("~": tied, the interval covers 0);
+    the proposed configuration against the baseline is the verdict matrix's (matrix.py)."""
+    lines = [f"- {r['case']}, {r['quantity']} ranking (best first): ours {r['ours']}; paper "
+             f"{r['paper'] or 'n/a'} - {len(r['agree'])} pairs agree, {len(r['differ'])} "
+             f"differ, {len(r['tied'])} not resolved." for r in ranking_rows(rows, paper,
+                                                                            results or [])]
     if chat.get("reduction_pct") is not None:
-        lines.append(f"- Chattering (Table 6): FSMC {chat['fsmc']:.3g} against "
-                     f"{chat['smc_config']} {chat['smc']:.3g} {chat['unit']} RMS over 10-15 s, "
+        lines.append(f"- Chattering (Table 6): FSMC {fmt(chat['fsmc'])} against "
+                     f"{chat['smc_config']} {fmt(chat['smc'])} {chat['unit']} RMS over 10-15 s, "
                      f"a {chat['reduction_pct']:.0f} % reduction (the paper: 67 %, in volts).")
         for row in chat["table"][1:-1]:
             if row["rms"]:
-                lines.append(f"- Against {row['config']} ({row['rms']:.3g} {chat['unit']}) the "
+                lines.append(f"- Against {row['config']} ({fmt(row['rms'])} {chat['unit']}) the "
                              f"FSMC's RMS command is {100 * (1 - chat['fsmc'] / row['rms']):.0f} "
                              "% lower.")
     if "PID" in costs:
@@ -128,19 +137,17 @@ _QUANTITIES = (("rmse_displacement_mm", "displacement RMSE", "mm"),
                ("rmse_acceleration_m_s2", "acceleration RMSE raw", "m/s²"))
 
 
-def lab_statements(rows: list[dict[str, Any]], results: list[dict[str, Any]]) -> list[str]:
-    """Per case, each pair of LAB_PAIRS present: who is better in each RMSE, in words, judged
-    on the paired interval over seeds; the first pair's verdict leads (the issue's question:
-    does the lab's own practice beat the paper's FSMC+AUKF?)."""
+def lab_pairs(rows: list[dict[str, Any]], results: list[dict[str, Any]]
+              ) -> list[dict[str, Any]]:
+    """Per case, each pair of LAB_PAIRS present: its means and paired verdict per quantity."""
     from shaketable.metrics.statistics import compare_pair
 
     df = seed_frame(results)
-    lines: list[str] = []
+    out: list[dict[str, Any]] = []
     if not len(df):
-        return lines
+        return out
     for record in dict.fromkeys(r["motion"] for r in rows):
         for structure in (False, True):
-            case = f"{record}, {'with structure' if structure else 'bare'}"
             sel = df[(df["record"] == record) & (df["structure"] == structure)]
             present = set(sel["config"])
             by = {r["config"]: r for r in rows if r["motion"] == record
@@ -148,40 +155,64 @@ def lab_statements(rows: list[dict[str, Any]], results: list[dict[str, Any]]) ->
             for a, b in LAB_PAIRS:
                 if a not in present or b not in present:
                     continue
-                wins, losses, ties, parts = [], [], [], []
-                lower, higher = [], []  # by the means alone, when there is no interval
-                for key, label, unit in _QUANTITIES:
-                    va, vb = by[a][key], by[b][key]
-                    if va is None or vb is None:
-                        continue
-                    verdict = compare_pair(sel, key, a, b).verdict
-                    if verdict == "a better":
-                        wins.append(label)
-                    elif verdict == "b better":
-                        losses.append(label)
-                    elif verdict == "tied":
-                        ties.append(label)
-                    else:
-                        (lower if va < vb else higher).append(label)
-                    word = {"a better": "resolved", "b better": "resolved",
-                            "tied": "interval covers 0", "n/a": "no interval"}[verdict]
-                    parts.append(f"{label} {va:.3g} against {vb:.3g} {unit} ({word})")
-                if not parts:
-                    continue
-                said = []
-                if wins:
-                    said.append(f"**{a} beats {b}** in {_and(wins)}")
-                if losses:
-                    said.append(f"{b} beats {a} in {_and(losses)}")
-                if ties:
-                    said.append(f"not resolved in {_and(ties)} (the seeds cannot tell them "
-                                "apart)")
-                if lower or higher:
-                    said.append(f"one seed, so no interval: {a} is lower in "
-                                f"{_and(lower) if lower else 'none'} and higher in "
-                                f"{_and(higher) if higher else 'none'}, by the means alone")
-                lines.append(f"- {case}: {'; '.join(said)}: {', '.join(parts)}.")
+                parts = [{"label": label, "unit": unit, "a": by[a][key], "b": by[b][key],
+                          "verdict": compare_pair(sel, key, a, b).verdict}
+                         for key, label, unit in _QUANTITIES
+                         if by[a][key] is not None and by[b][key] is not None]
+                if parts:
+                    out.append({"case": _case(record, structure), "a": a, "b": b,
+                                "parts": parts})
+    return out
+
+
+_VERDICT_WORD = {"a better": "resolved", "b better": "resolved", "tied": "interval covers 0",
+                 "n/a": "no interval"}
+
+
+def lab_statements(rows: list[dict[str, Any]], results: list[dict[str, Any]]) -> list[str]:
+    """lab_pairs in words: who is better in each RMSE, judged on the paired interval over
+    seeds; the first pair's verdict leads (does the lab's own practice beat the paper's
+    FSMC+AUKF?)."""
+    lines: list[str] = []
+    for pair in lab_pairs(rows, results):
+        a, b, parts = pair["a"], pair["b"], pair["parts"]
+        pick = {v: [p["label"] for p in parts if p["verdict"] == v]
+                for v in ("a better", "b better", "tied")}
+        lower = [p["label"] for p in parts if p["verdict"] == "n/a" and p["a"] < p["b"]]
+        higher = [p["label"] for p in parts if p["verdict"] == "n/a" and p["a"] >= p["b"]]
+        said = []
+        if pick["a better"]:
+            said.append(f"**{a} beats {b}** in {_and(pick['a better'])}")
+        if pick["b better"]:
+            said.append(f"{b} beats {a} in {_and(pick['b better'])}")
+        if pick["tied"]:
+            said.append(f"not resolved in {_and(pick['tied'])} (the seeds cannot tell them "
+                        "apart)")
+        if lower or higher:
+            said.append(f"one seed, so no interval: {a} is lower in "
+                        f"{_and(lower) if lower else 'none'} and higher in "
+                        f"{_and(higher) if higher else 'none'}, by the means alone")
+        figures = ", ".join(f"{p['label']} {fmt(p['a'])} against {fmt(p['b'])} {p['unit']} "
+                            f"({_VERDICT_WORD[p['verdict']]})" for p in parts)
+        lines.append(f"- {pair['case']}: {'; '.join(said)}: {figures}.")
     return lines
+
+
+def lab_table(pairs: list[dict[str, Any]]) -> str:
+    """lab_pairs as a Markdown table, a row per pair and quantity; bold: the better side where
+    the interval excludes 0."""
+    lines = ["| case | A | B | quantity | A | B | paired interval |",
+             "|---|---|---|---|---:|---:|---|"]
+    for pair in pairs:
+        for p in pair["parts"]:
+            va, vb = fmt(p["a"]), fmt(p["b"])
+            if p["verdict"] == "a better":
+                va = f"**{va}**"
+            elif p["verdict"] == "b better":
+                vb = f"**{vb}**"
+            lines.append(f"| {pair['case']} | {pair['a']} | {pair['b']} | {p['label']} "
+                         f"({p['unit']}) | {va} | {vb} | {_VERDICT_WORD[p['verdict']]} |")
+    return "\n".join(lines)
 
 
 def _and(items: list[str]) -> str:

@@ -1,5 +1,7 @@
-"""The campaign report: per-configuration tables with bootstrap intervals, paired differences,
-rankings with ties, the controller x estimator grid of a factorial, and the summary figure.
+"""The campaign report: the verdict matrix first (the suite's summary per specimen), the
+paired differences and means as figures, per-configuration tables with bootstrap intervals;
+rankings, paired differences, the controller x estimator grid of a factorial and the error
+distributions in a collapsible appendix.
 
 Intervals of a configuration's mean resample records (each record's runs together) when there
 are several records, else runs; differences are paired over record, structure, seed and plant
@@ -10,7 +12,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,10 @@ from shaketable.metrics.statistics import (
     ranking_text,
     resampling,
 )
+from shaketable.report import matrix
+from shaketable.report.html_page import APPENDIX_END, appendix_start, markdown_to_html
+from shaketable.report.numbers import fmt, fmt_interval, relative_pct
+from shaketable.report.pointing import LEGEND, best_of, point, resolved_against
 
 # (column, label, lower is better). The acceleration is judged in the lab's band first (the
 # headline: labs filter the drivetrain's rattle out before they judge a test, metrics/band.py),
@@ -45,14 +50,8 @@ FIGURE_METRICS = [("nrmse_displacement_pct", "NRMSE displacement (%)"),
                   ("nrmse_acceleration_pct", "NRMSE acceleration raw (%)")]
 
 
-def _g(v: float, digits: int = 3) -> str:
-    return "n/a" if v is None or not math.isfinite(v) else f"{v:.{digits}g}"
-
-
 def _ci(iv) -> str:
-    if not math.isfinite(iv.low):
-        return f"{_g(iv.estimate)} [n/a]"
-    return f"{_g(iv.estimate)} [{_g(iv.low)}, {_g(iv.high)}]"
+    return fmt_interval(iv.estimate, iv.low, iv.high)
 
 
 def _mean_interval(df, key: str, level: float):
@@ -60,23 +59,35 @@ def _mean_interval(df, key: str, level: float):
                           level=level)
 
 
-def config_table(df, configs: list[str], level: float) -> tuple[str, list[dict[str, Any]]]:
+def config_table(df, configs: list[str], level: float, baseline: str | None = None
+                 ) -> tuple[str, list[dict[str, Any]]]:
+    """Each configuration's means with intervals; the best mean of a column bold, the mark
+    where the paired interval against ``baseline`` excludes 0."""
     head = " | ".join(label for _, label, _ in TABLE_METRICS)
     lines = [f"| configuration | runs | safety stops | {head} |",
-             "|---|---|---|" + "---|" * len(TABLE_METRICS)]
-    rows = []
+             "|---|---:|---:|" + "---:|" * len(TABLE_METRICS)]
+    rows, cells_of = [], {}
     for c in configs:
         sel = df[df["config"] == c]
         if sel.empty:
             continue
         stops = int((sel["safety_stop"].fillna("") != "").sum())
-        cells, row = [], {"config": c, "runs": len(sel), "safety_stops": stops}
+        row = {"config": c, "runs": len(sel), "safety_stops": stops}
         for key, _, _ in TABLE_METRICS:
-            iv = _mean_interval(sel, key, level)
-            cells.append(_ci(iv))
-            row[key] = iv.as_dict()
+            row[key] = _mean_interval(sel, key, level)
         rows.append(row)
-        lines.append(f"| {c} | {len(sel)} | {stops} | " + " | ".join(cells) + " |")
+    for key, _, low in TABLE_METRICS:
+        best = best_of({r["config"]: r[key].estimate for r in rows}, "lower" if low else "higher")
+        resolved = resolved_against(df, key, configs, baseline, low)
+        for r in rows:
+            cells_of[(r["config"], key)] = point(_ci(r[key]), r["config"] in best,
+                                                 r["config"] in resolved)
+    for r in rows:
+        lines.append(f"| {r['config']} | {r['runs']} | {r['safety_stops']} | "
+                     + " | ".join(cells_of[(r["config"], k)] for k, _, _ in TABLE_METRICS)
+                     + " |")
+        for key, _, _ in TABLE_METRICS:
+            r[key] = r[key].as_dict()
     return "\n".join(lines), rows
 
 
@@ -108,8 +119,11 @@ def pair_table(df, configs: list[str], level: float) -> tuple[str, list[dict[str
             verdict = {"a better": f"{a} lower", "b better": f"{b} lower",
                        "tied": "tied (interval covers 0)", "n/a": "n/a (too few pairs)"}
             ref = float(df.loc[df["config"] == b, key].mean())
-            rel = (f"{100 * iv.estimate / ref:+.1f} [{100 * iv.low / ref:+.1f}, "
-                   f"{100 * iv.high / ref:+.1f}]" if ref and math.isfinite(iv.low) else "n/a")
+            # n/a where B's mean is zero within the noise of the metric
+            scale = float(df[key].abs().max())
+            pct = [relative_pct(v, ref, scale) for v in (iv.estimate, iv.low, iv.high)]
+            rel = ("n/a" if None in pct else
+                   f"{pct[0]:+.1f} [{pct[1]:+.1f}, {pct[2]:+.1f}]")
             lines.append(f"| {key} | {a} | {b} | {_ci(iv)} | {rel} | {iv.n} | "
                          f"{verdict[cmp.verdict]} |")
             rows.append({**cmp.as_dict(), "mean_b": ref})
@@ -131,48 +145,94 @@ def factorial_grid(df, key: str, configs: list[str]) -> str | None:
         cells = []
         for e in ests:
             v = df.loc[(df["controller"] == c) & (df["estimator"] == e), key]
-            cells.append(_g(float(v.mean())) if len(v) else "-")
+            cells.append(fmt(float(v.mean())) if len(v) else "-")
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
+def _pair_of(df, configs: list[str]) -> tuple[str, str] | None:
+    first = {c: df.loc[df["config"] == c].iloc[0] for c in configs}
+    return matrix.paper_pair([(c, r["controller"], r["estimator"]) for c, r in first.items()])
+
+
+def _verdict(cases, df, configs: list[str]) -> tuple[list[str], list[tuple[str, list]]]:
+    """The matrix's Markdown and rows: a row per specimen, the suite's runs together."""
+    pair = _pair_of(df, configs)
+    if pair is None:
+        return ["No verdict: the campaign has no PID or no FSMC+AUKF configuration."], []
+    base, prop = pair
+    est = df.loc[df["config"] == prop, "estimator"].iloc[0]
+    smc = next((c for c in configs if (df.loc[df["config"] == c, ["controller", "estimator"]]
+                                       .iloc[0].tolist() == ["smc", est])), None)
+    rows = []
+    for label, case in cases:
+        chat = matrix.chattering_cell(case, prop, smc) if smc else matrix.ABSENT
+        rows.append((f"suite, {label}", [*matrix.tracking_cells(case, prop, base), chat,
+                                         matrix.ABSENT]))
+    return matrix.matrix_markdown(rows, prop, base), rows
+
+
 def write_campaign_report(df, configs: list[str], out_dir: Path, *, title: str,
                           description: list[str], level: float = 0.95) -> dict[str, Any]:
-    """report.md, summary.json and errors-by-configuration.png in ``out_dir``."""
+    """report.md, report.html, summary.json and the figures in ``out_dir``."""
     from shaketable.report.campaign_figure import error_distributions
+    from shaketable.report.interval_figures import bars_figure, forest_figure
 
     configs = [c for c in configs if c in set(df["config"])]
-    md = [f"# {title}", "", *description, "",
-          f"Values are means over runs with {100 * level:.0f} % bootstrap intervals (BCa; "
-          f"records resampled as wholes when there are at least {MIN_RECORD_CLUSTERS}, else "
-          "runs within each record). Differences are paired over "
-          "record, structure, seed and plant draw; a pair is tied when its interval covers 0. "
-          "Intervals are per pair, not corrected for the number of pairs.", ""]
-    summary: dict[str, Any] = {"level": level, "cases": []}
-    for structure in sorted(set(df["structure"])):
-        case = df[df["structure"] == structure]
-        label = "with the test structure" if structure else "bare table"
-        table, rows = config_table(case, configs, level)
+    cases = [("with the test structure" if s else "bare table", df[df["structure"] == s])
+             for s in sorted(set(df["structure"]))]
+    verdict, matrix_rows = _verdict(cases, df, configs) if configs else (["No runs."], [])
+    pair = _pair_of(df, configs) if configs else None
+    baseline = pair[0] if pair else None
+    md = [f"# {title}", "",
+          f"{df['record'].nunique()} records x {len(configs)} configurations, {len(df)} runs. "
+          "Setup in the appendix.", "",
+          f"## Verdict: {pair[1]} against {pair[0]}" if pair else "## Verdict", "",
+          *verdict, "", *matrix.findings(matrix_rows), ""]
+    if pair:
+        p = forest_figure(cases, configs, baseline, matrix.TRACKING_CLAIMS,
+                          out_dir / "paired-differences.png")
+        md.append(f"![Paired differences against {baseline}, 95 % intervals (filled: excludes "
+                  f"0)]({p.name})")
+    if configs:
+        p = bars_figure(cases, configs, matrix.TRACKING_CLAIMS, out_dir / "means.png")
+        md += [f"![Means over runs, 95 % intervals]({p.name})", ""]
+    summary: dict[str, Any] = {"level": level, "cases": [],
+                               "verdict_matrix": matrix.summary(matrix_rows)}
+    appendix = ["## Setup", "", *description, "",
+                f"Values are means over runs with {100 * level:.0f} % bootstrap intervals (BCa; "
+                f"records resampled as wholes when there are at least {MIN_RECORD_CLUSTERS}, "
+                "else runs within each record). Differences are paired over "
+                "record, structure, seed and plant draw; a pair is tied when its interval "
+                "covers 0. Intervals are per pair, not corrected for the number of pairs.", ""]
+    for (label, case), structure in zip(cases, sorted(set(df["structure"])), strict=True):
+        table, rows = config_table(case, configs, level, baseline)
         pairs, pair_rows = pair_table(case, configs, level)
         rankings = {key: ranking_text(rank_with_ties(case, key, configs, lower_is_better=low))
                     for key, _, low in TABLE_METRICS}
-        md += [f"## Configurations, {label}", "", table, "",
-               "### Rankings, best first (~: tied)", "",
-               *(f"- {k}: {v}" for k, v in rankings.items()), "",
-               "### Paired differences", "", pairs, ""]
+        md += [f"## Configurations, {label}", "", table, ""]
+        if baseline:
+            md += [LEGEND.format(baseline=baseline), ""]
+        appendix += [f"## Rankings, {label}", "", "| metric | best first (~: tied) |",
+                     "|---|---|", *(f"| {dict((k, h) for k, h, _ in TABLE_METRICS)[k]} | {v} |"
+                                    for k, v in rankings.items()), "",
+                     f"## Paired differences, {label}", "", pairs, ""]
         grid = factorial_grid(case, MAIN_METRIC,
                               [c for c in configs if c in set(case["config"])])
         if grid:
-            md += ["### Controller x estimator: mean NRMSE of acceleration in the lab's band "
-                   "(%)", "", grid, ""]
+            appendix += [f"## Controller x estimator, {label}: mean NRMSE of acceleration in "
+                         "the lab's band (%)", "", grid, ""]
         fig = error_distributions(
             case, configs, FIGURE_METRICS,
             out_dir / f"errors-by-configuration-{'structure' if structure else 'bare'}.png",
             f"Tracking error per run, {label} ({case['record'].nunique()} records)")
-        md += [f"![Error distributions per configuration, {label}]({fig.name})", ""]
+        appendix += [f"![Error distributions per configuration, {label}]({fig.name})", ""]
         summary["cases"].append({"structure": bool(structure), "configs": rows,
                                  "pairs": pair_rows, "rankings": rankings})
-    (out_dir / "report.md").write_text("\n".join(md))
+    md += [appendix_start("Appendix: setup, rankings, paired differences, distributions"), "",
+           *appendix, APPENDIX_END, ""]
+    text = "\n".join(md)
+    (out_dir / "report.md").write_text(text)
+    (out_dir / "report.html").write_text(markdown_to_html(text, out_dir))
     (out_dir / "summary.json").write_text(json.dumps(json_safe(summary), indent=1) + "\n")
     return summary
-

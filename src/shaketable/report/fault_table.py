@@ -23,9 +23,13 @@ def _times(row: dict[str, Any]) -> str:
     return f"x{row['ratio']:.1f}"
 
 
+# An error beyond this is no tracking but a divergence (a diverged estimate reaches 1e56 mm): said
+# in words, not as a number of 57 digits.
+DIVERGED_MM = 1e4
+
+
 def _mm(v: float) -> str:
-    # a diverged estimate reaches 1e56 mm: no fixed-point column for that
-    return f"{v:.3f}" if abs(v) < 1e4 else f"{v:.3g}"
+    return f"{v:.3f}" if abs(v) < DIVERGED_MM else f"diverged (> {DIVERGED_MM / 1e3:g} m)"
 
 
 def fault_table(study: dict[str, Any]) -> str:

@@ -98,8 +98,10 @@ def markdown_to_html(md: str, base: Path) -> str:
              "ul{margin:.4em 0}li{margin:.1em 0}"
              "details{margin:1em 0}summary{font-weight:bold;cursor:pointer}"
              "img{max-width:100%}figcaption{font-size:90%;color:#444}")
-    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>shaketable comparison"
-            f"</title><style>{style}</style></head><body>" + "\n".join(out) + "</body></html>")
+    title = next((line[2:] for line in md.splitlines() if line.startswith("# ")), "report")
+    return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>"
+            f"{html.escape(title)}</title><style>{style}</style></head><body>"
+            + "\n".join(out) + "</body></html>")
 
 
 def write_outputs(out_dir: Path, md: str, results_json: dict[str, Any]) -> dict[str, Path]:

@@ -48,6 +48,17 @@ def fmt_sd(v: Any, sd: Any, sig: int = SIGNIFICANT) -> str:
     return f"{s} ± <{10.0 ** -decimals:.{decimals}f}"
 
 
+def fmt_interval(estimate: Any, low: Any, high: Any, sig: int = SIGNIFICANT) -> str:
+    """"estimate [low, high]", the bounds to the estimate's last decimal."""
+    s = fmt(estimate, sig)
+    if not (_finite(low) and _finite(high)):
+        return f"{s} [n/a]"
+    if s.startswith(("<", ">")) or s == "0":
+        return f"{s} [{fmt(low, sig)}, {fmt(high, sig)}]"
+    decimals = len(s.split(".")[1]) if "." in s else 0
+    return f"{s} [{low:.{decimals}f}, {high:.{decimals}f}]"
+
+
 def fmt_signed(v: Any, decimals: int = 0) -> str:
     """A difference with its sign, fixed-point ("n/a" when missing)."""
     return f"{v:+.{decimals}f}" if _finite(v) else "n/a"

@@ -253,8 +253,8 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
     # the records by name: a path of the machine that ran it means nothing to a reader
     scale_lines = [f"- {k}: {Path(records[k]).name} scaled by {fmt(f)} (binding limit: {b})"
                    for k, (f, b) in scales.items()]
-    statements = agreement(rows, paper, chat, costs, results)
     ranked = ranking_rows(rows, paper, results)
+    statements = agreement(rows, paper, chat, costs, results, ranked)
     iterations = iterations or []
     lab = lab_statements(rows, results)
     lab_configs = [c.name for c in sc.configs if c.name not in paper.get("table7", {})]

@@ -41,23 +41,6 @@ def ranking_verdict(case_df, key: str, configs: list[str], paper_vals: dict[str,
     return {"ours": ours, "paper": theirs, "agree": agree, "differ": differ, "tied": tied}
 
 
-def ranking_statement(case_df, key: str, configs: list[str], paper_vals: dict[str, float]
-                      ) -> str:
-    """ranking_verdict in words."""
-    v = ranking_verdict(case_df, key, configs, paper_vals)
-    if not v["paper"]:
-        verdict_text = "no paper values to compare"
-    elif v["differ"]:
-        verdict_text = (f"differs: {', '.join(v['differ'])} in the opposite order with an "
-                        "interval excluding 0")
-    elif v["tied"]:
-        verdict_text = (f"agrees where resolved ({len(v['agree'])} pairs); not resolved "
-                        f"(interval covers 0): {', '.join(v['tied'])}")
-    else:
-        verdict_text = f"agrees (all {len(v['agree'])} pairs resolved)"
-    return f"ours {v['ours']}; paper {v['paper'] or 'n/a'} - {verdict_text}"
-
-
 # The acceleration in the lab's band leads (the paper's Table 4/5 acceleration order is its
 # reference too), then the raw figure the paper reports: (metric, paper's column, label).
 RANKED = (("rmse_displacement_mm", 0, "displacement RMSE"),
@@ -99,15 +82,17 @@ def ranking_table(ranked: list[dict[str, Any]]) -> str:
 
 
 def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str, Any],
-              costs: dict[str, float], results: list[dict[str, Any]] | None = None
-              ) -> list[str]:
+              costs: dict[str, float], results: list[dict[str, Any]] | None = None,
+              ranked: list[dict[str, Any]] | None = None) -> list[str]:
     """Plain statements of where the regenerated results agree with the paper and where not,
     judged on 95 % paired bootstrap intervals over seeds ("~": tied, the interval covers 0);
-    the proposed configuration against the baseline is the verdict matrix's (matrix.py)."""
+    the proposed configuration against the baseline is the verdict matrix's (matrix.py).
+    ``ranked``: ranking_rows's result, when the caller has it already."""
+    if ranked is None:
+        ranked = ranking_rows(rows, paper, results or [])
     lines = [f"- {r['case']}, {r['quantity']} ranking (best first): ours {r['ours']}; paper "
              f"{r['paper'] or 'n/a'} - {len(r['agree'])} pairs agree, {len(r['differ'])} "
-             f"differ, {len(r['tied'])} not resolved." for r in ranking_rows(rows, paper,
-                                                                            results or [])]
+             f"differ, {len(r['tied'])} not resolved." for r in ranked]
     if chat.get("reduction_pct") is not None:
         lines.append(f"- Chattering (Table 6): FSMC {fmt(chat['fsmc'])} against "
                      f"{chat['smc_config']} {fmt(chat['smc'])} {chat['unit']} RMS over 10-15 s, "

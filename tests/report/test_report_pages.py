@@ -106,6 +106,7 @@ def test_no_cell_prints_an_exponent_or_a_ratio_to_zero(report):
     cells = _parse(report).cells
     assert cells
     for cell in cells:
+        assert not re.fullmatch(r":?-{3,}:?", cell.strip()), "a Markdown rule shown as a row"
         for exp in EXPONENT.findall(cell):
             assert abs(int(exp)) <= 3, cell
         # a change relative to a value near zero is what prints millions of per cent

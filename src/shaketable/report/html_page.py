@@ -55,7 +55,7 @@ def markdown_to_html(md: str, base: Path) -> str:
         if not table:
             return
         cells = [[c.strip() for c in row.strip("|").split("|")] for row in table
-                 if not re.match(r"^\|[-| ]+\|$", row)]
+                 if not re.match(r"^\|[-|: ]+\|$", row)]
         verdict = any(c.startswith(tuple(m for m, _ in CELL_CLASS)) for row in cells[1:]
                       for c in row)
         out.append('<table class="verdict">' if verdict else "<table>")

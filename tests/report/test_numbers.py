@@ -88,3 +88,14 @@ def test_chattering_reduction_of_a_part_below_the_noise_is_none():
     chat = chattering_summary([row("SMC+AUKF", 3.0, 0.3), row("FSMC+AUKF", 1.0, 0.03)],
                               "kobe", ["SMC+AUKF"], "FSMC+AUKF")
     assert chat["hf_reduction_pct"] == pytest.approx(90.0)
+
+
+def test_the_cost_claim_is_a_ratio_of_the_papers_order():
+    from shaketable.report.matrix import cost_cell
+
+    near = cost_cell({"PID": 0.10, "FSMC+AUKF": 0.21}, "FSMC+AUKF", "PID", 0.19 / 0.12)
+    assert near.state == "agree" and near.figure == "x2.1 (paper x1.6)"
+    # a filter costing hundreds of times the PID's step is no modest overhead
+    far = cost_cell({"PID": 0.01, "FSMC+AUKF": 4.58}, "FSMC+AUKF", "PID", 0.19 / 0.12)
+    assert far.state == "differ" and far.figure.startswith("x458 ")
+    assert cost_cell({"PID": 0.1}, "FSMC+AUKF", "PID", 1.6).state == "absent"

@@ -160,15 +160,18 @@ def _cases(records, df) -> list[tuple[str, Any, str, bool]]:
     return out
 
 
-def verdict_rows(cases, pair, chat_case, chat_pair, costs) -> list[tuple[str, list]]:
+def verdict_rows(cases, pair, chat_case, chat_pair, costs, paper: dict[str, Any]
+                 ) -> list[tuple[str, list]]:
     """The matrix's rows: a case each (chattering where it was measured), then the cost."""
     base, prop = pair
+    t7 = paper.get("table7", {})
     rows = []
     for label, runs, record, structure in cases:
         chat = (matrix.chattering_cell(runs, *chat_pair)
                 if chat_pair and (record, structure) == chat_case else matrix.ABSENT)
         rows.append((label, [*matrix.tracking_cells(runs, prop, base), chat, matrix.ABSENT]))
-    cost = matrix.cost_cell(costs, prop, base)
+    cost = matrix.cost_cell(costs, prop, base,
+                            t7[prop] / t7[base] if t7.get(prop) and t7.get(base) else None)
     if cost.state != "absent":
         blank = [matrix.ABSENT] * (len(matrix.HEADERS) - 1)
         rows.append(("every case (one control step)", [*blank, cost]))
@@ -207,7 +210,7 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
     if pair and cases:
         matrix_rows = verdict_rows(cases, pair, (sc.chattering_record, False),
                                    (fsmc_name, smc_names[0]) if smc_names and fsmc_name
-                                   else None, costs)
+                                   else None, costs, paper)
         verdict = matrix.matrix_markdown(matrix_rows, pair[1], pair[0])
         shown = [(label, runs) for label, runs, _, _ in cases]
         p = forest_figure(shown, configs, baseline, matrix.TRACKING_CLAIMS,
@@ -329,7 +332,9 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
         f"{sc.band_hz[1]:g} Hz (zero-phase Butterworth; the spectrum's ordinates in that band "
         "within -10 %/+30 %), and raw at 1 kHz as the paper does (docs/evaluation.md). The "
         "verdict matrix judges the paper's proposed configuration against its baseline on each "
-        "metric; the cost has one timing per configuration, so its cell judges the order only. "
+        "metric; the cost has one timing per configuration and no interval, so its cell agrees "
+        f"when the ratio to {baseline} is within a factor {matrix.COST_FACTOR:g} of the "
+        "paper's (timings differ between machines by about that much). "
         "A configuration on an iterated drive runs the same control step as on the record; its "
         "offline identification and iteration time is in the iteration table.",
         "",

@@ -124,13 +124,22 @@ def chattering_cell(runs, fsmc: str, smc: str) -> Cell:
     return cell if cell.state == "absent" else Cell(cell.state, cell.figure + " vs " + smc)
 
 
-def cost_cell(costs: dict[str, float], proposed: str, baseline: str) -> Cell:
-    """Table 7's claim, the proposed configuration dearer than the baseline (0.19 against
-    0.12): one timing each, no interval, so the cell judges the order and shows the ratio."""
+# Timings of one control step differ between machines and compilers by about this factor: a
+# cost ratio within it of the paper's is the same claim.
+COST_FACTOR = 2.0
+
+
+def cost_cell(costs: dict[str, float], proposed: str, baseline: str,
+              paper_ratio: float | None) -> Cell:
+    """Table 7's claim, the proposed configuration's cost a modest multiple of the baseline's
+    (0.19 against 0.12, x1.6): one timing each, no interval, so the cell agrees when our ratio
+    lies within COST_FACTOR of the paper's and differs otherwise."""
     p, b = costs.get(proposed), costs.get(baseline)
-    if not p or not b or is_near_zero(b, p):
+    if not p or not b or is_near_zero(b, p) or not paper_ratio:
         return ABSENT
-    return Cell("agree" if p > b else "differ", f"x{fmt(p / b, 2)} (paper x1.6)")
+    ratio = p / b
+    state = "agree" if 1 / COST_FACTOR <= ratio / paper_ratio <= COST_FACTOR else "differ"
+    return Cell(state, f"x{fmt(ratio, 2)} (paper x{fmt(paper_ratio, 2)})")
 
 
 def matrix_markdown(rows: list[tuple[str, list[Cell]]], proposed: str, baseline: str

@@ -99,3 +99,13 @@ def test_the_cost_claim_is_a_ratio_of_the_papers_order():
     far = cost_cell({"PID": 0.01, "FSMC+AUKF": 4.58}, "FSMC+AUKF", "PID", 0.19 / 0.12)
     assert far.state == "differ" and far.figure.startswith("x458 ")
     assert cost_cell({"PID": 0.1}, "FSMC+AUKF", "PID", 1.6).state == "absent"
+
+
+def test_a_run_stopped_by_a_limit_switch_does_not_make_the_baseline_zero():
+    # one run thousands of times worse (a safety stop) beside PID's 11 %: a ratio still exists
+    runs = _runs(8, 4.0)
+    key = TRACKING_CLAIMS[0].key
+    worst = runs.index[runs["config"] == "FSMC+AUKF"][0]
+    runs.loc[worst, key] = 15000.0
+    d = relative_difference(runs, TRACKING_CLAIMS[0], "FSMC+AUKF", "PID")
+    assert d.estimate is not None and d.estimate > 0

@@ -26,7 +26,7 @@ from shaketable.metrics.statistics import (
 )
 from shaketable.report import matrix
 from shaketable.report.html_page import APPENDIX_END, appendix_start, markdown_to_html
-from shaketable.report.numbers import fmt, fmt_interval, relative_pct
+from shaketable.report.numbers import fmt, fmt_interval, relative_pct, typical_scale
 from shaketable.report.pointing import LEGEND, best_of, point, resolved_against
 
 # (column, label, lower is better). The acceleration is judged in the lab's band first (the
@@ -120,7 +120,7 @@ def pair_table(df, configs: list[str], level: float) -> tuple[str, list[dict[str
                        "tied": "tied (interval covers 0)", "n/a": "n/a (too few pairs)"}
             ref = float(df.loc[df["config"] == b, key].mean())
             # n/a where B's mean is zero within the noise of the metric
-            scale = float(df[key].abs().max())
+            scale = typical_scale(df[key])
             pct = [relative_pct(v, ref, scale) for v in (iv.estimate, iv.low, iv.high)]
             rel = ("n/a" if None in pct else
                    f"{pct[0]:+.1f} [{pct[1]:+.1f}, {pct[2]:+.1f}]")

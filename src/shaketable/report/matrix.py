@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from shaketable.report.numbers import fmt, fmt_signed, is_near_zero, relative_pct
+from shaketable.report.numbers import fmt, fmt_signed, is_near_zero, relative_pct, typical_scale
 
 
 @dataclass(frozen=True)
@@ -98,7 +98,7 @@ def relative_difference(runs, claim: Claim, a: str, b: str) -> Difference | None
         vals = [v if math.isfinite(v) else None for v in (iv.estimate, iv.low, iv.high)]
     else:
         ref = float(runs.loc[runs["config"] == b, claim.key].mean())
-        scale = float(runs[claim.key].abs().max())
+        scale = typical_scale(runs[claim.key])
         vals = [relative_pct(v, ref, scale) for v in (iv.estimate, iv.low, iv.high)]
     return Difference(*vals, cmp.verdict, iv.n)
 

@@ -75,6 +75,16 @@ def relative_pct(value: Any, reference: Any, scale: Any = None) -> float | None:
     return 100.0 * value / reference
 
 
+def typical_scale(values) -> float:
+    """The magnitude a quantity has over its runs: the median of their absolute values (a run a
+    limit switch stopped, thousands of times worse, does not set it)."""
+    import numpy as np
+
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if v.size else math.nan
+
+
 def is_near_zero(value: Any, scale: Any) -> bool:
     """``value`` is zero within the noise of a quantity of magnitude ``scale``."""
     return _finite(value) and _finite(scale) and abs(value) < NEAR_ZERO * abs(scale)

@@ -10,6 +10,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+import matplotlib.ticker
 import numpy as np
 
 from shaketable.report.matrix import Claim, relative_difference
@@ -20,6 +21,10 @@ BETTER, WORSE, TIED = "#0072B2", "#D55E00", "#7f7f7f"
 # Grouped bars: one hue per configuration, in the definition's order.
 CYCLE = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00", "#F0E442",
          "#000000")
+# A panel whose differences reach beyond this many per cent (a run stopped by a limit switch
+# makes thousands) is drawn on a symmetric log axis, linear within SYMLOG_LINEAR of 0.
+SYMLOG_ABOVE = 1000.0
+SYMLOG_LINEAR = 100.0
 # Bars whose means span more than this ratio are drawn on a log axis (PID's displacement error
 # is thirty times the filters').
 LOG_SPAN = 30.0
@@ -46,6 +51,7 @@ def forest_figure(cases: list[tuple[str, object]], configs: list[str], baseline:
         for col, claim in enumerate(claims):
             ax = axes[row, col]
             ax.axvline(0.0, color="0.3", lw=0.8)
+            reach = 0.0
             for yi, name in zip(y, others, strict=True):
                 d = relative_difference(runs, claim, name, baseline)
                 if d is None or d.estimate is None:
@@ -55,9 +61,15 @@ def forest_figure(cases: list[tuple[str, object]], configs: list[str], baseline:
                 colour = {"a better": BETTER, "b better": WORSE}.get(d.verdict, TIED)
                 if d.low is not None and d.high is not None:
                     ax.plot([d.low, d.high], [yi, yi], color=colour, lw=1.6)
+                reach = max(reach, *(abs(v) for v in (d.estimate, d.low, d.high)
+                                     if v is not None))
                 filled = d.verdict in ("a better", "b better")
                 ax.plot(d.estimate, yi, "o", color=colour, ms=5,
                         mfc=colour if filled else "white")
+            if reach > SYMLOG_ABOVE:
+                ax.set_xscale("symlog", linthresh=SYMLOG_LINEAR)
+            else:
+                ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(5))
             ax.grid(axis="x", alpha=0.3)
             if row == 0:
                 ax.set_title(claim.header, fontsize=9)

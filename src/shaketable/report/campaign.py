@@ -174,7 +174,31 @@ def _verdict(cases, df, configs: list[str]) -> tuple[list[str], list[tuple[str, 
 
 def write_campaign_report(df, configs: list[str], out_dir: Path, *, title: str,
                           description: list[str], level: float = 0.95) -> dict[str, Any]:
-    """report.md, report.html, summary.json and the figures in ``out_dir``."""
+    """Write the campaign's report.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The store's runs (a row per run: config, controller, estimator, record, structure,
+        seed, plant_seed, safety_stop and the metrics).
+    configs : list of str
+        The definition's configurations, in its order.
+    out_dir : Path
+        The campaign folder.
+    title : str
+        The report's heading.
+    description : list of str
+        The setup in words (lines of the appendix).
+    level : float
+        The intervals' confidence level.
+
+    Returns
+    -------
+    dict
+        summary.json's content: the verdict matrix and per specimen the configurations'
+        intervals, the pairs and the rankings. report.md, report.html (self-contained) and the
+        figures are written to ``out_dir``.
+    """
     from shaketable.report.campaign_figure import error_distributions
     from shaketable.report.interval_figures import bars_figure, forest_figure
 

@@ -5,6 +5,7 @@ grouped bars."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -14,6 +15,9 @@ import matplotlib.ticker
 import numpy as np
 
 from shaketable.report.matrix import Claim, relative_difference
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 # Okabe and Ito's colour-blind-safe palette: better blue, worse vermilion, tied grey; the marker
 # says the same (filled: resolved, open: the interval covers 0).
@@ -38,10 +42,29 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def forest_figure(cases: list[tuple[str, object]], configs: list[str], baseline: str,
+def forest_figure(cases: list[tuple[str, pd.DataFrame]], configs: list[str], baseline: str,
                   claims: tuple[Claim, ...], path: Path) -> Path:
-    """One panel per case (row) and metric (column): each configuration's paired difference
-    against ``baseline``, % of the baseline's mean, with its 95 % interval."""
+    """The forest plot: each configuration's paired difference against the baseline.
+
+    Parameters
+    ----------
+    cases : list of (str, pandas.DataFrame)
+        Each case's label and its runs (a row per run, as matrix.relative_difference takes).
+    configs : list of str
+        The configurations, in the order to draw them (the baseline is left out).
+    baseline : str
+        The reference: differences are in % of its mean (a share's in percentage points).
+    claims : tuple of Claim
+        A panel column each.
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+        ``path``: a panel per case (row) and metric (column), the 95 % interval as a line,
+        filled where it excludes 0, blue where better and vermilion where worse.
+    """
     others = [c for c in configs if c != baseline]
     fig, axes = plt.subplots(len(cases), len(claims), squeeze=False, sharey=True,
                              figsize=(2.6 * len(claims) + 1.8, 0.32 * len(others) * len(cases)
@@ -82,10 +105,21 @@ def forest_figure(cases: list[tuple[str, object]], configs: list[str], baseline:
     return _save(fig, path)
 
 
-def bars_figure(cases: list[tuple[str, object]], configs: list[str],
+def bars_figure(cases: list[tuple[str, pd.DataFrame]], configs: list[str],
                 claims: tuple[Claim, ...], path: Path) -> Path:
-    """One panel per metric: the cases as groups, a bar per configuration (its mean over runs)
-    with its 95 % bootstrap interval as a whisker."""
+    """The means as grouped bars.
+
+    Parameters
+    ----------
+    cases, configs, claims, path
+        As forest_figure's.
+
+    Returns
+    -------
+    Path
+        ``path``: a panel per metric, the cases as groups, a bar per configuration (its mean
+        over runs) with its 95 % bootstrap interval (metrics/statistics.py) as a whisker.
+    """
     from shaketable.metrics.statistics import bootstrap_mean, resampling
 
     fig, axes = plt.subplots(1, len(claims), squeeze=False,

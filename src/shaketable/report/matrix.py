@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from shaketable.report.numbers import fmt, fmt_signed, is_near_zero, relative_pct, typical_scale
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,8 @@ LEGEND = ("✓ agrees: {proposed} better than {baseline}, the 95 % paired interv
 
 @dataclass(frozen=True)
 class Cell:
+    """A cell of the matrix: its verdict and the figure behind it."""
+
     state: str  # a key of MARK
     figure: str = ""
 
@@ -63,9 +68,21 @@ ABSENT = Cell("absent")
 
 
 def paper_pair(configs: list[tuple[str, str, str]]) -> tuple[str, str] | None:
-    """(baseline, proposed) among (name, controller, estimator) triples: the first PID and the
-    first FSMC with the AUKF, or None when the run set lacks either."""
-    base = next((n for n, c, _ in configs if c == "pid"), None)
+    """The paper's baseline and proposed configuration among the run set's.
+
+    Parameters
+    ----------
+    configs : list of (str, str, str)
+        (name, controller, estimator) of each configuration, in the definition's order.
+
+    Returns
+    -------
+    (str, str) or None
+        (baseline, proposed): the PID without a filter (else the first PID) and the first FSMC
+        with the AUKF; None when the run set lacks either.
+    """
+    base = next((n for n, c, e in configs if c == "pid" and e == "none"),
+                next((n for n, c, _ in configs if c == "pid"), None))
     prop = next((n for n, c, e in configs if c == "fsmc" and e == "aukf"), None)
     return (base, prop) if base and prop else None
 
@@ -82,10 +99,26 @@ class Difference:
     pairs: int
 
 
-def relative_difference(runs, claim: Claim, a: str, b: str) -> Difference | None:
-    """``a`` against ``b`` over the paired runs of ``runs`` (a frame with config, record,
-    structure, seed and the metric); None when either did not run it. The estimate is None when
-    b's mean is zero within the noise of the metric (a ratio to it means nothing)."""
+def relative_difference(runs: pd.DataFrame, claim: Claim, a: str, b: str
+                        ) -> Difference | None:
+    """``a`` against ``b`` on one metric, paired over runs.
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        A row per run: config, record, structure, seed (plant_seed where drawn) and the metric.
+    claim : Claim
+        The metric and whether lower is better.
+    a, b : str
+        The configurations; ``b`` is the reference of the percentage.
+
+    Returns
+    -------
+    Difference or None
+        None when either did not run the metric. Its estimate is None when b's mean is zero
+        within the noise of the metric (below NEAR_ZERO of its median magnitude over runs): a
+        ratio to it means nothing.
+    """
     from shaketable.metrics.statistics import compare_pair
 
     if claim.key not in runs.columns or not {a, b} <= set(runs["config"]):
@@ -103,8 +136,9 @@ def relative_difference(runs, claim: Claim, a: str, b: str) -> Difference | None
     return Difference(*vals, cmp.verdict, iv.n)
 
 
-def claim_cell(runs, claim: Claim, proposed: str, baseline: str) -> Cell:
-    """The paper's claim on one metric: ``proposed`` better than ``baseline``."""
+def claim_cell(runs: pd.DataFrame, claim: Claim, proposed: str, baseline: str) -> Cell:
+    """The paper's claim on one metric, ``proposed`` better than ``baseline``, as a cell:
+    agrees, differs or not resolved on relative_difference's interval, with its figure."""
     d = relative_difference(runs, claim, proposed, baseline)
     if d is None:
         return ABSENT
@@ -118,7 +152,7 @@ def claim_cell(runs, claim: Claim, proposed: str, baseline: str) -> Cell:
     return Cell(state, figure)
 
 
-def chattering_cell(runs, fsmc: str, smc: str) -> Cell:
+def chattering_cell(runs: pd.DataFrame, fsmc: str, smc: str) -> Cell:
     """Table 6's claim: the FSMC's RMS command below the SMC's, on the same runs' seeds."""
     cell = claim_cell(runs, CHATTERING, fsmc, smc)
     return cell if cell.state == "absent" else Cell(cell.state, cell.figure + " vs " + smc)
@@ -151,7 +185,8 @@ def matrix_markdown(rows: list[tuple[str, list[Cell]]], proposed: str, baseline:
     return [*lines, "", LEGEND.format(proposed=proposed, baseline=baseline)]
 
 
-def tracking_cells(runs, proposed: str, baseline: str) -> list[Cell]:
+def tracking_cells(runs: pd.DataFrame, proposed: str, baseline: str) -> list[Cell]:
+    """claim_cell for each of TRACKING_CLAIMS."""
     return [claim_cell(runs, c, proposed, baseline) for c in TRACKING_CLAIMS]
 
 

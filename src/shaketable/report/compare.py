@@ -122,8 +122,12 @@ def chattering_table(chat: dict[str, Any], paper_v: dict[str, Any]) -> str:
             d = relative_pct(_minus(r["rms"], ref["rms"]), ref["rms"])
             rel = "n/a" if d is None else f"{d:+.0f}"
             d_hf = relative_pct(_minus(r["hf_rms"], ref["hf_rms"]), ref["hf_rms"], ref["rms"])
-            rel_hf = (f"n/a: {name}'s part above 25 Hz is below the noise" if d_hf is None
-                      else f"{d_hf:+.0f}")
+            if d_hf is not None:
+                rel_hf = f"{d_hf:+.0f}"
+            elif r["hf_rms"] is None or ref["hf_rms"] is None or ref["rms"] is None:
+                rel_hf = "n/a"  # not measured: a run shorter than the window
+            else:
+                rel_hf = f"n/a: {name}'s part above 25 Hz is below the noise"
         rms = point(fmt_sd(r["rms"], r["rms_std"]), r["config"] in best, False)
         lines.append(f"| {r['config']} | {rms} | {fmt_sd(r['hf_rms'], r['hf_rms_std'])} | "
                      f"{fmt(r['hf_power_pct'])} | {rel} | {rel_hf} | "

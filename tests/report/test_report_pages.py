@@ -15,6 +15,9 @@ from pathlib import Path
 import pytest
 from report_synthetic import build_compare, campaign_frame
 
+# building the two reports (figures, bootstrap intervals) takes more than a few seconds
+pytestmark = pytest.mark.slow
+
 PROSE_WORDS = 300
 VIEWPORT = {"width": 1400, "height": 1000}
 
@@ -141,6 +144,7 @@ def test_matrix_cells_and_tables_point(compare_dir):
     assert "†" not in pid  # the baseline is not marked against itself
 
 
+@pytest.mark.browser
 def test_the_verdict_is_visible_without_scrolling(compare_dir, campaign_dir):
     chromium = shutil.which("chromium")
     if chromium is None:

@@ -22,6 +22,7 @@ from shaketable.report.numbers import fmt, fmt_sd, relative_pct
 from shaketable.report.pointing import LEGEND, best_of, point, resolved_against
 from shaketable.report.verdicts import (
     agreement,
+    case_label,
     lab_pairs,
     lab_statements,
     lab_table,
@@ -159,8 +160,7 @@ def _cases(records, df) -> list[tuple[str, Any, str, bool]]:
         for structure in (False, True):
             sel = df[(df["record"] == record) & (df["structure"] == structure)]
             if len(sel):
-                out.append((f"{record}, {'structure' if structure else 'bare'}", sel, record,
-                            structure))
+                out.append((case_label(record, structure), sel, record, structure))
     return out
 
 

@@ -49,7 +49,8 @@ RANKED = (("rmse_displacement_mm", 0, "displacement RMSE"),
           ("rmse_acceleration_m_s2", 2, "acceleration RMSE raw"))
 
 
-def _case(record: str, structure: bool) -> str:
+def case_label(record: str, structure: bool) -> str:
+    """A case as every table of the comparison names it."""
     return f"{record}, {'with structure' if structure else 'bare'}"
 
 
@@ -65,7 +66,7 @@ def ranking_rows(rows: list[dict[str, Any]], paper: dict[str, Any],
             sel = df[(df["record"] == record) & (df["structure"] == structure)]
             configs = [c for c in dict.fromkeys(sel["config"]) if not c.startswith("SMC")]
             for key, idx, label in RANKED if configs else ():
-                out.append({"case": _case(record, structure), "quantity": label,
+                out.append({"case": case_label(record, structure), "quantity": label,
                             **ranking_verdict(sel, key, configs,
                                               _paper_order(paper, record, structure, idx))})
     return out
@@ -145,7 +146,7 @@ def lab_pairs(rows: list[dict[str, Any]], results: list[dict[str, Any]]
                          for key, label, unit in _QUANTITIES
                          if by[a][key] is not None and by[b][key] is not None]
                 if parts:
-                    out.append({"case": _case(record, structure), "a": a, "b": b,
+                    out.append({"case": case_label(record, structure), "a": a, "b": b,
                                 "parts": parts})
     return out
 

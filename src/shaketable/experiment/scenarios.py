@@ -1,6 +1,6 @@
 """The comparison scenario (data/scenario.toml): records, configurations, seeds, filters' start,
-how the drive of the iterated configurations is iterated ([iteration]), and the fault study
-of ``compare --faults`` ([fault_study]).
+how the drive of the iterated configurations is iterated ([iteration]), the fault study
+of ``compare --faults`` ([fault_study]) and the controllers' tuning split ([tuning]).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from shaketable.errors import ConfigError
 from shaketable.experiment.fault_study import FaultStudySpec
 from shaketable.experiment.q_tuning import TUNED, resolve_q0_factor
 from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
+from shaketable.experiment.tuning_split import TUNING_KEYS, TuningSplit
 from shaketable.metrics.band import DEFAULT_BAND_HZ, check_band
 from shaketable.params import read_toml, require_positive
 
@@ -84,6 +85,7 @@ class Scenario:
     iteration: IterationSpec = IterationSpec()
     fault_study: FaultStudySpec = field(default_factory=FaultStudySpec)  # compare --faults
     band_hz: tuple[float, float] = DEFAULT_BAND_HZ  # the lab's band the runs are judged in
+    tuning: TuningSplit | None = None  # the controllers' tuning split ([tuning], `tune`)
 
     def __post_init__(self) -> None:
         require_positive("scenario run.duration_s", self.duration_s)
@@ -139,7 +141,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         data = read_toml(path)
     # [q_tuning] documents tools/tune_q.py's result (the command, its records, the value)
     _expect_keys("scenario", data, {"run", "records", "configs", "chattering", "filters",
-                                    "iteration", "q_tuning", "fault_study"})
+                                    "iteration", "q_tuning", "fault_study", "tuning"})
     run = _expect_keys("run", data.get("run", {}), {"duration_s", "seeds", "rate_hz",
                                                     "band_hz"})
     recs = []
@@ -161,6 +163,8 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     fault_study = FaultStudySpec.from_table(_expect_keys(
         "fault_study", data.get("fault_study", {}),
         {"motion", "duration_s", "seed", "faults", "configs", "max_ratio"}))
+    tuning = (TuningSplit.from_table(_expect_keys("tuning", data["tuning"], TUNING_KEYS))
+              if "tuning" in data else None)
     if not recs or not configs:
         raise ConfigError("scenario needs at least one [records.X] and one [configs.X]; add them")
     window = tuple(float(v) for v in chat.get("window_s", (10.0, 15.0)))
@@ -182,6 +186,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         chattering_controllers=tuple(str(c) for c in chat.get("controllers", ("smc",))),
         iteration=iteration,
         fault_study=fault_study,
+        tuning=tuning,
         band_hz=check_band(run.get("band_hz", DEFAULT_BAND_HZ), 1.0 / float(
             run.get("rate_hz", 1000.0)), "scenario run.band_hz"),
     )

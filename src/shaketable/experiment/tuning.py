@@ -1,0 +1,140 @@
+"""Tune a controller's free gains with SciPy's differential evolution, on a fixed budget.
+
+Every controller gets the same search: the same number of objective evaluations (``budget``),
+the same population size whatever its number of gains, the same seed. The first member of the
+initial population is the configuration's own gains (so the "before" figure is measured with the
+rest, and the result is never worse than the start on the training objective); the others are a
+Latin hypercube over the bounds (controllers/free_parameters.py) in the optimiser's coordinates
+(log10 where a gain spans decades). Differential evolution (``best1bin``, dithered mutation
+0.5-1, crossover 0.7, SciPy's defaults) then runs until the budget is spent; it evaluates a
+generation at a time, so a generation's candidates run in parallel.
+
+The objective is injected (``evaluate``: a batch of candidates to their :class:`Score`), so the
+same code path is tested on a cheap function whose optimum is known.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from shaketable.controllers.free_parameters import FreeParameter
+from shaketable.errors import ConfigError
+from shaketable.experiment.tuning_objective import Score
+
+DEFAULT_BUDGET = 40  # evaluations per controller: a 10-member initial population + 3 generations
+DEFAULT_POPULATION = 10
+MIN_POPULATION = 5  # differential evolution's best1bin draws 2 distinct partners besides the best
+
+Evaluate = Callable[[Sequence[dict[str, float]]], list[Score]]
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    index: int  # 0: the start (the configuration's own gains)
+    candidate: dict[str, float]
+    score: Score
+
+
+@dataclass
+class TuningOutcome:
+    """Every evaluation so far; ``partial`` when it stopped before the budget was spent."""
+
+    parameters: tuple[FreeParameter, ...]
+    budget: int
+    population: int
+    seed: int
+    evaluations: list[Evaluation] = field(default_factory=list)
+    partial: bool = True
+
+    @property
+    def start(self) -> Evaluation | None:
+        return self.evaluations[0] if self.evaluations else None
+
+    @property
+    def best(self) -> Evaluation | None:
+        if not self.evaluations:
+            return None
+        return min(self.evaluations, key=lambda e: (e.score.cost, e.index))
+
+
+class _BudgetSpent(Exception):
+    pass
+
+
+def check_search(budget: int, population: int) -> None:
+    """One-line errors for the search's size."""
+    if population < MIN_POPULATION:
+        raise ConfigError(f"--population {population}: expected at least {MIN_POPULATION} "
+                          "(differential evolution needs partners to mix); give e.g. 10")
+    if budget < population:
+        raise ConfigError(f"--budget {budget}: expected at least the population ({population}) "
+                          "so the initial population is evaluated in full; give a larger budget "
+                          "or a smaller --population")
+
+
+def optimise(parameters: Sequence[FreeParameter], start: dict[str, float], evaluate: Evaluate,
+             *, budget: int = DEFAULT_BUDGET, population: int = DEFAULT_POPULATION,
+             seed: int = 0, on_batch: Callable[[TuningOutcome], Any] | None = None
+             ) -> TuningOutcome:
+    """Search ``parameters`` from ``start`` (``"section.field" -> value``) for the least cost.
+
+    ``on_batch`` is called after each evaluated batch (to keep the best so far on disk). An
+    interrupt (KeyboardInterrupt) ends the search: the outcome holds what was evaluated, partial.
+    """
+    from scipy.optimize import differential_evolution
+    from scipy.stats import qmc
+
+    check_search(budget, population)
+    params = tuple(parameters)
+    outside = [p.key for p in params if not p.contains(float(start[p.key]))]
+    if outside:
+        p = next(q for q in params if q.key == outside[0])
+        raise ConfigError(f"{p.key} = {start[p.key]:g} lies outside the tuning bounds "
+                          f"[{p.low:g}, {p.high:g}]; start from a configuration inside them")
+    lows = np.array([p.unit_bounds[0] for p in params])
+    highs = np.array([p.unit_bounds[1] for p in params])
+    outcome = TuningOutcome(params, budget, population, seed)
+
+    def gains(u: np.ndarray) -> dict[str, float]:
+        return {p.key: p.from_unit(float(v)) for p, v in zip(params, u, strict=True)}
+
+    def batch(_func: object, xs: Any) -> list[float]:
+        xs = [np.asarray(x, dtype=float) for x in xs]
+        room = budget - len(outcome.evaluations)
+        take = xs[:room]
+        # the start is passed exactly (a round trip through log10 may move it by an ulp)
+        candidates = [dict(start) if not outcome.evaluations and i == 0 else gains(x)
+                      for i, x in enumerate(take)]
+        candidates = [{p.key: c[p.key] for p in params} for c in candidates]
+        scores = evaluate(candidates)
+        for c, s in zip(candidates, scores, strict=True):
+            outcome.evaluations.append(Evaluation(len(outcome.evaluations), c, s))
+        if on_batch is not None:
+            on_batch(outcome)
+        if len(outcome.evaluations) >= budget:
+            raise _BudgetSpent
+        return [s.cost for s in scores]
+
+    init = qmc.LatinHypercube(d=len(params), rng=np.random.default_rng(seed)).random(population)
+    init = lows + init * (highs - lows)
+    init[0] = [p.to_unit(float(start[p.key])) for p in params]
+    try:
+        differential_evolution(
+            _never_called, list(zip(lows, highs, strict=True)), init=init, workers=batch,
+            updating="deferred", polish=False, maxiter=10**6, tol=0.0, atol=0.0,
+            rng=np.random.default_rng(seed))
+        outcome.partial = False  # converged (every member alike) before the budget
+    except _BudgetSpent:
+        outcome.partial = False
+    except KeyboardInterrupt:
+        outcome.partial = True
+    return outcome
+
+
+def _never_called(x: np.ndarray) -> float:
+    # every evaluation goes through the batch map above
+    raise AssertionError("differential evolution evaluated outside its workers map")

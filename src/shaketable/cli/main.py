@@ -24,6 +24,7 @@ from shaketable.cli import iterate as iterate_cli
 from shaketable.cli import motions as motions_cli
 from shaketable.cli import rig as rig_cli
 from shaketable.cli import run as run_cli
+from shaketable.cli import tune as tune_cli
 from shaketable.cli import vision as vision_cli
 from shaketable.cli import warmup as warmup_cli
 from shaketable.errors import ShaketableError
@@ -46,6 +47,7 @@ app = typer.Typer(
 app.command("run")(run_cli.run)
 app.command("compare")(compare_cli.compare)
 app.command("campaign")(campaign_cli.campaign)
+app.command("tune")(tune_cli.tune)
 app.command("identify")(identify_cli.identify)
 app.command("iterate")(iterate_cli.iterate)
 app.command("warmup")(warmup_cli.warmup)

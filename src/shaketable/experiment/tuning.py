@@ -61,7 +61,7 @@ class TuningOutcome:
         return min(self.evaluations, key=lambda e: (e.score.cost, e.index))
 
 
-class _BudgetSpent(Exception):
+class _BudgetSpentError(Exception):
     pass
 
 
@@ -116,7 +116,7 @@ def optimise(parameters: Sequence[FreeParameter], start: dict[str, float], evalu
         if on_batch is not None:
             on_batch(outcome)
         if len(outcome.evaluations) >= budget:
-            raise _BudgetSpent
+            raise _BudgetSpentError
         return [s.cost for s in scores]
 
     init = qmc.LatinHypercube(d=len(params), rng=np.random.default_rng(seed)).random(population)
@@ -128,7 +128,7 @@ def optimise(parameters: Sequence[FreeParameter], start: dict[str, float], evalu
             updating="deferred", polish=False, maxiter=10**6, tol=0.0, atol=0.0,
             rng=np.random.default_rng(seed))
         outcome.partial = False  # converged (every member alike) before the budget
-    except _BudgetSpent:
+    except _BudgetSpentError:
         outcome.partial = False
     except KeyboardInterrupt:
         outcome.partial = True

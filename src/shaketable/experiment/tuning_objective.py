@@ -17,7 +17,6 @@ import dataclasses
 import math
 import multiprocessing
 import signal
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -147,16 +146,27 @@ class RunPool:
         return self
 
     def __exit__(self, exc_type: object, *rest: object) -> None:
-        if self._pool is not None:
-            if exc_type is None:
-                self._pool.close()
-            else:
-                self._pool.terminate()
+        if self._pool is not None and exc_type is None:
+            self._pool.close()
             self._pool.join()
             self._pool = None
+        self._stop()
 
     def __call__(self, candidates: Sequence[dict[str, float]]) -> list[Score]:
-        tasks = [(c, case) for c in candidates for case in self.cases]
+        try:
+            rows = self._rows([(c, case) for c in candidates for case in self.cases])
+        except KeyboardInterrupt:
+            # the runs queued behind the interrupted ones are not wanted any more
+            self._stop()
+            raise
+        n = len(self.cases)
+        out = []
+        for i in range(len(candidates)):
+            runs = tuple(rows[i * n:(i + 1) * n])
+            out.append(Score(sum(r["cost"] for r in runs) / n, runs))
+        return out
+
+    def _rows(self, tasks: list[tuple[dict[str, float], TuningCase]]) -> list[dict[str, Any]]:
         rows: list[dict[str, Any]] = []
         if self._pool is None:
             for task in tasks:
@@ -169,12 +179,13 @@ class RunPool:
                     job.wait(0.5)
                 rows.append(job.get())
                 self._tick(len(rows), len(tasks))
-        n = len(self.cases)
-        out = []
-        for i in range(len(candidates)):
-            runs = tuple(rows[i * n:(i + 1) * n])
-            out.append(Score(sum(r["cost"] for r in runs) / n, runs))
-        return out
+        return rows
+
+    def _stop(self) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
 
     def _tick(self, done: int, total: int) -> None:
         if self.progress is not None:
@@ -200,8 +211,3 @@ def prepare_references(cfg: TwinConfig, cases: Sequence[TuningCase], duration_s:
             out[key] = prepare_reference(case.record, cfg, structure=case.structure,
                                          duration_s=duration_s).reference
     return out
-
-
-def elapsed(start: float) -> str:
-    s = int(time.perf_counter() - start)
-    return f"{s // 60}:{s % 60:02d}"

@@ -1,0 +1,185 @@
+"""``shaketable tune``: tune one controller's free gains on the scenario's training split."""
+
+from __future__ import annotations
+
+import datetime as dt
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import typer
+
+from shaketable.errors import ConfigError
+from shaketable.experiment.tuning import DEFAULT_BUDGET, DEFAULT_POPULATION
+
+TUNABLE = ("pid", "smc", "fsmc", "tvc")
+_STRUCTURE_CHOICES = {"bare": (False,), "structure": (True,), "both": (False, True)}
+
+
+def _first(name: str, count: int | None, items: tuple, what: str) -> tuple:
+    """The first ``count`` of the split's ``items`` (all when None)."""
+    if count is None:
+        return items
+    if not 1 <= count <= len(items):
+        raise ConfigError(f"{name} {count}: expected 1-{len(items)} (the training split's "
+                          f"{what}); give a smaller number or omit it")
+    return items[:count]
+
+
+def tune(
+    controller: str = typer.Option(..., "--controller", help="pid, smc, fsmc or tvc."),
+    estimator: str = typer.Option("none", "--estimator",
+                                  help="Feedback: none (raw sensors) or a filter, e.g. aukf."),
+    twin: str = typer.Option("realistic", "--twin", help="realistic or ideal."),
+    budget: int = typer.Option(DEFAULT_BUDGET, "--budget",
+                               help="Objective evaluations, the same for every controller."),
+    population: int = typer.Option(DEFAULT_POPULATION, "--population",
+                                   help="Differential evolution's population (any controller)."),
+    seed: int = typer.Option(0, "--seed", help="The optimiser's seed."),
+    records: int | None = typer.Option(
+        None, "--records", help="Use the first N training components (default: all)."),
+    plant_draws: int | None = typer.Option(
+        None, "--plant-draws", help="Use the first N of the split's plant seeds (default: all)."),
+    structure: str | None = typer.Option(
+        None, "--structure", help="bare, structure or both (default: the split's cases)."),
+    duration: float | None = typer.Option(
+        None, "--duration", help="Seconds of each record (default: the split's duration_s)."),
+    scenario: Path | None = typer.Option(None, "--scenario",
+                                         help="Scenario TOML with [tuning] (default: packaged)."),
+    config: Path | None = typer.Option(None, "--config",
+                                       help="Twin TOML whose gains are the start."),
+    workers: int | None = typer.Option(None, "--workers",
+                                       help="Processes running the runs (default: all cores)."),
+    out: Path | None = typer.Option(None, "--out", help="Folder (default runs/tune-CONTROLLER)."),
+    record_in_scenario: bool = typer.Option(
+        False, "--record-in-scenario",
+        help="Also write [tuning.result.CONTROLLER] into the scenario file."),
+) -> None:
+    """Tune a controller's free gains on the training split (docs/control.md, "Tuning")."""
+    from shaketable.controllers.free_parameters import free_parameters
+    from shaketable.experiment.campaign import default_jobs
+    from shaketable.experiment.config import load_config
+    from shaketable.experiment.runner import ESTIMATORS, TWINS
+    from shaketable.experiment.scenarios import load_scenario
+    from shaketable.experiment.tuning import check_search, optimise
+    from shaketable.experiment.tuning_objective import (
+        RunContext,
+        RunPool,
+        prepare_references,
+        tuning_cases,
+    )
+    from shaketable.experiment.tuning_output import fragment_name, summary, write_result
+    from shaketable.experiment.tuning_output import record_in_scenario as record_scenario
+
+    argv = ["shaketable", "tune", *sys.argv[2:]] if sys.argv[1:2] == ["tune"] else None
+    if controller not in TUNABLE:
+        raise ConfigError(f"--controller {controller!r} is unknown; expected one of "
+                          f"{', '.join(TUNABLE)}")
+    if estimator not in ESTIMATORS:
+        raise ConfigError(f"--estimator {estimator!r} is unknown; expected one of "
+                          f"{', '.join(ESTIMATORS)}")
+    if twin not in TWINS:
+        raise ConfigError(f"--twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
+    check_search(budget, population)
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers {workers}: expected at least 1 process")
+    if duration is not None and not duration > 0:
+        raise ConfigError(f"--duration {duration}: expected a positive number of seconds")
+    if structure is not None and structure not in _STRUCTURE_CHOICES:
+        raise ConfigError(f"--structure {structure!r} is unknown; expected bare, structure "
+                          "or both")
+    for name, path in (("--scenario", scenario), ("--config", config)):
+        if path is not None and not path.is_file():
+            raise ConfigError(f"{name} {str(path)!r} not found; give the path of a TOML file")
+    scen = load_scenario(scenario)
+    split = scen.tuning
+    if split is None:
+        raise ConfigError(f"scenario {str(scenario or 'data/scenario.toml')!r} has no [tuning] "
+                          "table; add one (see the packaged data/scenario.toml)")
+    forbidden = {r.fallback for r in scen.records if r.fallback} | {r.key for r in scen.records}
+    names = _first("--records", records, split.train_records(_known(forbidden)), "components")
+    seeds = _first("--plant-draws", plant_draws, split.plant_seeds, "plant seeds")
+    structures = split.structures if structure is None else _STRUCTURE_CHOICES[structure]
+    duration_s = split.duration_s if duration is None else duration
+    cfg = load_config(config)
+    parameters = free_parameters(controller)
+    start = {p.key: float(getattr(getattr(cfg, p.section), p.name)) for p in parameters}
+    cases = tuning_cases(names, structures, seeds)
+    out_dir = out or Path("runs") / f"tune-{controller}"
+
+    meta = {
+        "controller": controller, "estimator": estimator, "twin": twin,
+        "split": {**split.as_dict(), "scenario": str(scenario or "packaged data/scenario.toml")},
+        "cases": {"records": list(names), "plant_seeds": list(seeds),
+                  "structures": ["structure" if s else "bare" for s in structures],
+                  "duration_s": duration_s, "runs_per_evaluation": len(cases)},
+        "command": shlex.join(argv) if argv else f"shaketable tune --controller {controller}",
+        "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+    }
+    say = sys.stderr.write
+    say(f"tune {controller}: {len(parameters)} gains, budget {budget} evaluations x "
+        f"{len(cases)} runs ({len(names)} records x {len(structures)} structure cases x "
+        f"{len(seeds)} plants, {duration_s:g} s each); preparing the references\n")
+    context = RunContext(cfg, prepare_references(cfg, cases, duration_s), controller,
+                         estimator, twin, split.seed, cfg.evaluation.band_hz)
+    started = time.perf_counter()
+    fragment = out_dir / fragment_name(controller)
+
+    def on_batch(outcome) -> None:
+        best = outcome.best
+        say(f"tune {controller}: {len(outcome.evaluations)}/{budget} evaluations, best "
+            f"{best.score.cost:.3f} (start {outcome.start.score.cost:.3f}), "
+            f"{_clock(started)} elapsed\n")
+        write_result(out_dir, summary(outcome, meta), outcome)
+
+    def on_run(done: int, total: int) -> None:
+        if done == total or done % max(1, len(cases)) == 0:
+            say(f"tune {controller}:   {done}/{total} runs of this generation\n")
+
+    n_workers = workers or default_jobs()
+    with RunPool(context, cases, workers=n_workers, progress=on_run) as pool:
+        try:
+            outcome = optimise(parameters, start, pool, budget=budget, population=population,
+                               seed=seed, on_batch=on_batch)
+        except KeyboardInterrupt:  # while the pool shut down
+            raise KeyboardInterrupt("interrupted before any evaluation finished") from None
+    record = summary(outcome, meta)
+    if outcome.best is None:
+        write_result(out_dir, record, outcome)
+        raise KeyboardInterrupt(f"interrupted before any evaluation finished; {out_dir}/"
+                                "tune.json says so")
+    write_result(out_dir, record, outcome)
+    if record_in_scenario and not outcome.partial:
+        from importlib import resources
+
+        with resources.as_file(resources.files("shaketable") / "data" / "scenario.toml") as p:
+            record_scenario(scenario or p, record)
+    sys.stdout.write(f"{controller}: objective {record['objective_start']:.3f} -> "
+                     f"{record['objective_tuned']:.3f} after {record['evaluations']} "
+                     f"evaluations; gains: {fragment}\n")
+    if outcome.partial:
+        sys.stderr.write(f"interrupted: the best gains so far are in {fragment}, marked "
+                         "partial" + (" (not recorded in the scenario)" if record_in_scenario
+                                      else "") + "\n")
+        raise typer.Exit(130)
+
+
+def _known(names: set[str]) -> set[str]:
+    """The names among ``names`` that are built-in records (a PEER file name is not)."""
+    from shaketable.errors import MotionError
+    from shaketable.motions.library import entry
+
+    out = set()
+    for n in names:
+        try:
+            entry(n)
+        except MotionError:
+            continue
+        out.add(n)
+    return out
+
+
+def _clock(start: float) -> str:
+    s = int(time.perf_counter() - start)
+    return f"{s // 60}:{s % 60:02d}"

@@ -71,7 +71,7 @@ def fragment_text(record: dict[str, Any]) -> str:
                      "evaluations; these are the best gains so far")
     for key in ("status", "objective", "objective_start", "objective_tuned", "stops_tuned",
                 "budget", "evaluations", "population", "optimiser", "optimiser_seed",
-                "estimator", "twin", "split", "command", "date"):
+                "estimator", "twin", "cases", "split", "command", "date"):
         lines.append(f"# {key} = {_value(record.get(key))}")
     lines.append("# start = " + _value(record["start"]))
     sections: dict[str, dict[str, float]] = {}

@@ -21,6 +21,7 @@ import pytest
     (["--controller", "pid", "--scenario", "nowhere.toml"], "--scenario 'nowhere.toml' not found"),
     (["--controller", "pid", "--records", "99"], "--records 99: expected 1-24"),
     (["--controller", "pid", "--plant-draws", "0"], "--plant-draws 0: expected 1-3"),
+    (["--controller", "fsmc", "--observer", "dob"], "observer 'dob' has no declared free"),
 ])
 def test_bad_options_are_one_line_errors(cli_in_process, args, expected):
     r = cli_in_process("tune", *args)

@@ -153,12 +153,14 @@ def test_a_split_that_trains_on_a_comparison_record_or_overlaps_is_refused():
         TuningSplit.from_table(table).train_records({"kobe"})
     with pytest.raises(ConfigError, match="record 1 is in both"):
         TuningSplit.from_table({**table, "test_records": [1, 2]})
-    with pytest.raises(ConfigError, match="tuning.structures"):
+    with pytest.raises(ConfigError, match=r"tuning\.structures"):
         TuningSplit.from_table({**table, "structures": ["heavy"]})
-    with pytest.raises(ConfigError, match="tuning.train_records = \\[0\\]"):
+    with pytest.raises(ConfigError, match=r"tuning\.train_records = \[0\]"):
         TuningSplit.from_table({**table, "train_records": [0]})
     with pytest.raises(ConfigError, match="has no plant_seeds"):
         TuningSplit.from_table({k: v for k, v in table.items() if k != "plant_seeds"})
+    with pytest.raises(ConfigError, match=r"\[tuning\.result\] = \{'lqr'"):
+        TuningSplit.from_table({**table, "result": {"lqr": {}}})
 
 
 def test_a_scenario_tuning_table_with_an_unknown_key_is_one_line_error(tmp_path):

@@ -32,6 +32,9 @@ def tune(
     estimator: str = typer.Option("none", "--estimator",
                                   help="Feedback: none (raw sensors) or a filter, e.g. aukf."),
     twin: str = typer.Option("realistic", "--twin", help="realistic or ideal."),
+    observer: str | None = typer.Option(
+        None, "--observer", help="Also tune this observer's declared parameters "
+        "(controllers/free_parameters.py, OBSERVER_PARAMETERS)."),
     budget: int = typer.Option(DEFAULT_BUDGET, "--budget",
                                help="Objective evaluations, the same for every controller."),
     population: int = typer.Option(DEFAULT_POPULATION, "--population",
@@ -98,18 +101,23 @@ def tune(
         raise ConfigError(f"scenario {str(scenario or 'data/scenario.toml')!r} has no [tuning] "
                           "table; add one (see the packaged data/scenario.toml)")
     forbidden = {r.fallback for r in scen.records if r.fallback} | {r.key for r in scen.records}
-    names = _first("--records", records, split.train_records(_known(forbidden)), "components")
+    names = _first("--records", records, split.train_records(forbidden), "components")
     seeds = _first("--plant-draws", plant_draws, split.plant_seeds, "plant seeds")
     structures = split.structures if structure is None else _STRUCTURE_CHOICES[structure]
     duration_s = split.duration_s if duration is None else duration
     cfg = load_config(config)
-    parameters = free_parameters(controller)
+    parameters = free_parameters(controller, observer)
+    missing = [p.key for p in parameters
+               if not hasattr(getattr(cfg, p.section, None), p.name)]
+    if missing:
+        raise ConfigError(f"free parameter {missing[0]} is not a setting of this "
+                          "configuration; declare it on an existing section")
     start = {p.key: float(getattr(getattr(cfg, p.section), p.name)) for p in parameters}
     cases = tuning_cases(names, structures, seeds)
     out_dir = out or Path("runs") / f"tune-{controller}"
 
     meta = {
-        "controller": controller, "estimator": estimator, "twin": twin,
+        "controller": controller, "estimator": estimator, "twin": twin, "observer": observer,
         "split": {**split.as_dict(), "scenario": str(scenario or "packaged data/scenario.toml")},
         "cases": {"records": list(names), "plant_seeds": list(seeds),
                   "structures": ["structure" if s else "bare" for s in structures],
@@ -139,11 +147,9 @@ def tune(
 
     n_workers = workers or default_jobs()
     with RunPool(context, cases, workers=n_workers, progress=on_run) as pool:
-        try:
-            outcome = optimise(parameters, start, pool, budget=budget, population=population,
-                               seed=seed, on_batch=on_batch)
-        except KeyboardInterrupt:  # while the pool shut down
-            raise KeyboardInterrupt("interrupted before any evaluation finished") from None
+        # an interrupt ends the search, which returns what it has, partial
+        outcome = optimise(parameters, start, pool, budget=budget, population=population,
+                           seed=seed, on_batch=on_batch)
     record = summary(outcome, meta)
     if outcome.best is None:
         write_result(out_dir, record, outcome)
@@ -163,21 +169,6 @@ def tune(
                          "partial" + (" (not recorded in the scenario)" if record_in_scenario
                                       else "") + "\n")
         raise typer.Exit(130)
-
-
-def _known(names: set[str]) -> set[str]:
-    """The names among ``names`` that are built-in records (a PEER file name is not)."""
-    from shaketable.errors import MotionError
-    from shaketable.motions.library import entry
-
-    out = set()
-    for n in names:
-        try:
-            entry(n)
-        except MotionError:
-            continue
-        out.add(n)
-    return out
 
 
 def _clock(start: float) -> str:

@@ -13,7 +13,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from shaketable.errors import ConfigError
+from shaketable.controllers.free_parameters import CONTROLLER_PARAMETERS
+from shaketable.errors import ConfigError, MotionError
+from shaketable.motions.library import catalog, entry
 
 FEMA_FARFIELD_IDS = tuple(range(1, 23))  # FEMA P695 Table A-4A, records 1-22
 STRUCTURE_CASES = {"bare": False, "structure": True}
@@ -68,6 +70,13 @@ class TuningSplit:
         except (KeyError, TypeError):
             raise ConfigError(f"scenario tuning.structures = {table['structures']!r}: expected "
                               "a list from bare, structure; fix the file") from None
+        result = table.get("result", {})
+        if not isinstance(result, dict) or any(
+                k not in CONTROLLER_PARAMETERS or not isinstance(v, dict)
+                for k, v in result.items()):
+            raise ConfigError(f"scenario [tuning.result] = {result!r}: expected one table per "
+                              f"controller from {', '.join(CONTROLLER_PARAMETERS)}, as "
+                              "`shaketable tune --record-in-scenario` writes them; fix the file")
         try:
             return cls(train_ids=_ints(table["train_records"]),
                        test_ids=_ints(table["test_records"]),
@@ -81,12 +90,16 @@ class TuningSplit:
     def train_records(self, forbidden: set[str] = frozenset()) -> tuple[str, ...]:
         """The training components' built-in names, in FEMA order (a then b).
 
-        ``forbidden``: names (the comparison records' fallbacks) never trained on.
+        ``forbidden``: names (the comparison records and their fallbacks) never trained on;
+        those that are no built-in record (a PEER file's name) cannot be in the suite.
         """
         names = _components(self.train_ids)
-        from shaketable.motions.library import entry
-
-        banned = {entry(n).name for n in forbidden}
+        banned = set()
+        for name in forbidden:
+            try:
+                banned.add(entry(name).name)
+            except MotionError:
+                continue
         clash = [n for n in names if n in banned]
         if clash:
             raise ConfigError(f"scenario tuning.train_records holds {clash[0]!r}, a record of "
@@ -118,7 +131,5 @@ def _ints(values: Any) -> tuple[int, ...]:
 
 
 def _components(ids: tuple[int, ...]) -> tuple[str, ...]:
-    from shaketable.motions.library import catalog
-
     wanted = set(ids)
     return tuple(e.name for e in catalog() if e.record_id in wanted)

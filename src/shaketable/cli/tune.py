@@ -63,9 +63,8 @@ def tune(
     from shaketable.controllers.free_parameters import free_parameters
     from shaketable.experiment.campaign import default_jobs
     from shaketable.experiment.config import load_config
-    from shaketable.experiment.runner import ESTIMATORS, TWINS
     from shaketable.experiment.scenarios import load_scenario
-    from shaketable.experiment.tuning import check_search, optimise
+    from shaketable.experiment.tuning import optimise
     from shaketable.experiment.tuning_objective import (
         RunContext,
         RunPool,
@@ -76,25 +75,8 @@ def tune(
     from shaketable.experiment.tuning_output import record_in_scenario as record_scenario
 
     argv = ["shaketable", "tune", *sys.argv[2:]] if sys.argv[1:2] == ["tune"] else None
-    if controller not in TUNABLE:
-        raise ConfigError(f"--controller {controller!r} is unknown; expected one of "
-                          f"{', '.join(TUNABLE)}")
-    if estimator not in ESTIMATORS:
-        raise ConfigError(f"--estimator {estimator!r} is unknown; expected one of "
-                          f"{', '.join(ESTIMATORS)}")
-    if twin not in TWINS:
-        raise ConfigError(f"--twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
-    check_search(budget, population)
-    if workers is not None and workers < 1:
-        raise ConfigError(f"--workers {workers}: expected at least 1 process")
-    if duration is not None and not duration > 0:
-        raise ConfigError(f"--duration {duration}: expected a positive number of seconds")
-    if structure is not None and structure not in _STRUCTURE_CHOICES:
-        raise ConfigError(f"--structure {structure!r} is unknown; expected bare, structure "
-                          "or both")
-    for name, path in (("--scenario", scenario), ("--config", config)):
-        if path is not None and not path.is_file():
-            raise ConfigError(f"{name} {str(path)!r} not found; give the path of a TOML file")
+    _check_options(controller, estimator, twin, budget, population, workers, duration,
+                   structure, scenario, config)
     scen = load_scenario(scenario)
     split = scen.tuning
     if split is None:
@@ -169,6 +151,34 @@ def tune(
                          "partial" + (" (not recorded in the scenario)" if record_in_scenario
                                       else "") + "\n")
         raise typer.Exit(130)
+
+
+def _check_options(controller: str, estimator: str, twin: str, budget: int, population: int,
+                   workers: int | None, duration: float | None, structure: str | None,
+                   scenario: Path | None, config: Path | None) -> None:
+    """One-line errors for the options that need nothing loaded."""
+    from shaketable.experiment.runner import ESTIMATORS, TWINS
+    from shaketable.experiment.tuning import check_search
+
+    if controller not in TUNABLE:
+        raise ConfigError(f"--controller {controller!r} is unknown; expected one of "
+                          f"{', '.join(TUNABLE)}")
+    if estimator not in ESTIMATORS:
+        raise ConfigError(f"--estimator {estimator!r} is unknown; expected one of "
+                          f"{', '.join(ESTIMATORS)}")
+    if twin not in TWINS:
+        raise ConfigError(f"--twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
+    check_search(budget, population)
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers {workers}: expected at least 1 process")
+    if duration is not None and not duration > 0:
+        raise ConfigError(f"--duration {duration}: expected a positive number of seconds")
+    if structure is not None and structure not in _STRUCTURE_CHOICES:
+        raise ConfigError(f"--structure {structure!r} is unknown; expected bare, structure "
+                          "or both")
+    for name, path in (("--scenario", scenario), ("--config", config)):
+        if path is not None and not path.is_file():
+            raise ConfigError(f"{name} {str(path)!r} not found; give the path of a TOML file")
 
 
 def _clock(start: float) -> str:

@@ -19,6 +19,7 @@ import pytest
     (["--controller", "pid", "--structure", "heavy"], "--structure 'heavy' is unknown"),
     (["--controller", "pid", "--duration", "-1"], "--duration -1.0: expected a positive"),
     (["--controller", "pid", "--scenario", "nowhere.toml"], "--scenario 'nowhere.toml' not found"),
+    (["--controller", "pid", "--evaluate", "none.toml"], "--evaluate 'none.toml' not found"),
     (["--controller", "pid", "--records", "99"], "--records 99: expected 1-24"),
     (["--controller", "pid", "--plant-draws", "0"], "--plant-draws 0: expected 1-3"),
     (["--controller", "fsmc", "--observer", "dob"], "observer 'dob' has no declared free"),
@@ -69,3 +70,11 @@ def test_a_tiny_tuning_writes_a_fragment_run_takes(cli_in_process, tmp_path):
     assert cfg.pid.bandwidth_hz == record["gains"]["pid.bandwidth_hz"]
     assert "status = \"complete\"" in (out / "tuned_pid.toml").read_text()
     assert "5/5 evaluations" in r.stderr
+    # measured again on the same cases, start and tuned gains give the same objectives
+    r = cli_in_process("tune", "--controller", "pid", "--records", "1", "--plant-draws", "1",
+                       "--structure", "bare", "--duration", "0.5", "--workers", "1", "--out",
+                       str(out), "--evaluate", str(out / "tuned_pid.toml"))
+    assert r.returncode == 0, r.stderr
+    again = json.loads((out / "evaluation.json").read_text())
+    assert again["start"]["objective"] == record["objective_start"]
+    assert again["tuned"]["objective"] == record["objective_tuned"]

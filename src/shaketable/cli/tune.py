@@ -58,6 +58,9 @@ def tune(
     record_in_scenario: bool = typer.Option(
         False, "--record-in-scenario",
         help="Also write [tuning.result.CONTROLLER] into the scenario file."),
+    evaluate: Path | None = typer.Option(
+        None, "--evaluate", help="No search: measure the start and this tuned fragment on the "
+        "cases (OUT/evaluation.json)."),
 ) -> None:
     """Tune a controller's free gains on the training split (docs/control.md, "Tuning")."""
     from shaketable.controllers.free_parameters import free_parameters
@@ -76,7 +79,7 @@ def tune(
 
     argv = ["shaketable", "tune", *sys.argv[2:]] if sys.argv[1:2] == ["tune"] else None
     _check_options(controller, estimator, twin, budget, population, workers, duration,
-                   structure, scenario, config)
+                   structure, scenario, config, evaluate)
     scen = load_scenario(scenario)
     split = scen.tuning
     if split is None:
@@ -128,6 +131,10 @@ def tune(
             say(f"tune {controller}:   {done}/{total} runs of this generation\n")
 
     n_workers = workers or default_jobs()
+    if evaluate is not None:
+        _evaluate(evaluate, parameters, start, RunPool(context, cases, workers=n_workers,
+                                                      progress=on_run), out_dir, meta)
+        return
     with RunPool(context, cases, workers=n_workers, progress=on_run) as pool:
         # an interrupt ends the search, which returns what it has, partial
         outcome = optimise(parameters, start, pool, budget=budget, population=population,
@@ -155,7 +162,8 @@ def tune(
 
 def _check_options(controller: str, estimator: str, twin: str, budget: int, population: int,
                    workers: int | None, duration: float | None, structure: str | None,
-                   scenario: Path | None, config: Path | None) -> None:
+                   scenario: Path | None, config: Path | None, evaluate: Path | None
+                   ) -> None:
     """One-line errors for the options that need nothing loaded."""
     from shaketable.experiment.runner import ESTIMATORS, TWINS
     from shaketable.experiment.tuning import check_search
@@ -176,9 +184,37 @@ def _check_options(controller: str, estimator: str, twin: str, budget: int, popu
     if structure is not None and structure not in _STRUCTURE_CHOICES:
         raise ConfigError(f"--structure {structure!r} is unknown; expected bare, structure "
                           "or both")
-    for name, path in (("--scenario", scenario), ("--config", config)):
+    for name, path in (("--scenario", scenario), ("--config", config),
+                       ("--evaluate", evaluate)):
         if path is not None and not path.is_file():
             raise ConfigError(f"{name} {str(path)!r} not found; give the path of a TOML file")
+
+
+def _evaluate(fragment: Path, parameters, start: dict[str, float], pool, out_dir: Path,
+              meta: dict) -> None:
+    """The objective of the start and of ``fragment``'s gains on the same cases."""
+    import json
+
+    from shaketable.experiment.output import json_safe
+    from shaketable.params import read_toml
+
+    data = read_toml(fragment)
+    try:
+        tuned = {p.key: float(data[p.section][p.name]) for p in parameters}
+    except (KeyError, TypeError, ValueError):
+        raise ConfigError(f"--evaluate {str(fragment)!r}: expected the sections and gains "
+                          f"{', '.join(p.key for p in parameters)}, as tune writes them") from None
+    with pool:
+        scores = pool([start, tuned])
+    rows = {name: {"candidate": c, "objective": s.cost, "stops": s.stops, "runs": list(s.runs)}
+            for name, c, s in zip(("start", "tuned"), (start, tuned), scores, strict=True)}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "evaluation.json").write_text(
+        json.dumps(json_safe({**meta, "fragment": str(fragment), **rows}), indent=1) + "\n")
+    sys.stdout.write(f"{meta['controller']}: objective start {scores[0].cost:.3f} "
+                     f"({scores[0].stops} stops), tuned {scores[1].cost:.3f} "
+                     f"({scores[1].stops} stops) over {meta['cases']['runs_per_evaluation']} "
+                     "runs\n")
 
 
 def _clock(start: float) -> str:

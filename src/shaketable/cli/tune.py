@@ -17,14 +17,18 @@ TUNABLE = ("pid", "smc", "fsmc", "tvc")
 _STRUCTURE_CHOICES = {"bare": (False,), "structure": (True,), "both": (False, True)}
 
 
-def _first(name: str, count: int | None, items: tuple, what: str) -> tuple:
-    """The first ``count`` of the split's ``items`` (all when None)."""
+def _subset(name: str, count: int | None, items: tuple, what: str, spread: bool) -> tuple:
+    """``count`` of the split's ``items`` (all when None): the first ones, or, ``spread``,
+    evenly spaced over the list (records: the first, then one every len / count, so a few
+    records still span the suite's events)."""
     if count is None:
         return items
     if not 1 <= count <= len(items):
         raise ConfigError(f"{name} {count}: expected 1-{len(items)} (the training split's "
                           f"{what}); give a smaller number or omit it")
-    return items[:count]
+    if not spread:
+        return items[:count]
+    return tuple(items[i * len(items) // count] for i in range(count))
 
 
 def tune(
@@ -41,7 +45,8 @@ def tune(
                                    help="Differential evolution's population (any controller)."),
     seed: int = typer.Option(0, "--seed", help="The optimiser's seed."),
     records: int | None = typer.Option(
-        None, "--records", help="Use the first N training components (default: all)."),
+        None, "--records", help="Use N training components spread over the split (default: "
+        "all)."),
     plant_draws: int | None = typer.Option(
         None, "--plant-draws", help="Use the first N of the split's plant seeds (default: all)."),
     structure: str | None = typer.Option(
@@ -86,8 +91,8 @@ def tune(
         raise ConfigError(f"scenario {str(scenario or 'data/scenario.toml')!r} has no [tuning] "
                           "table; add one (see the packaged data/scenario.toml)")
     forbidden = {r.fallback for r in scen.records if r.fallback} | {r.key for r in scen.records}
-    names = _first("--records", records, split.train_records(forbidden), "components")
-    seeds = _first("--plant-draws", plant_draws, split.plant_seeds, "plant seeds")
+    names = _subset("--records", records, split.train_records(forbidden), "components", True)
+    seeds = _subset("--plant-draws", plant_draws, split.plant_seeds, "plant seeds", False)
     structures = split.structures if structure is None else _STRUCTURE_CHOICES[structure]
     duration_s = split.duration_s if duration is None else duration
     cfg = load_config(config)

@@ -49,12 +49,18 @@ def test_an_error_through_the_real_entry_point_is_one_line():
 
 
 def test_a_tiny_tuning_writes_a_fragment_run_takes(cli_in_process, tmp_path):
+    import tomllib
+    from importlib import resources
+
     from shaketable.experiment.config import load_config
 
     out = tmp_path / "tune"
+    scen = tmp_path / "scenario.toml"
+    scen.write_text((resources.files("shaketable") / "data" / "scenario.toml").read_text())
     r = cli_in_process("tune", "--controller", "pid", "--records", "1", "--plant-draws", "1",
                        "--structure", "bare", "--duration", "0.5", "--budget", "5",
-                       "--population", "5", "--workers", "1", "--out", str(out))
+                       "--population", "5", "--workers", "1", "--out", str(out),
+                       "--scenario", str(scen), "--record-in-scenario")
     assert r.returncode == 0, r.stderr
     record = json.loads((out / "tune.json").read_text())
     assert record["status"] == "complete" and record["evaluations"] == 5
@@ -70,6 +76,8 @@ def test_a_tiny_tuning_writes_a_fragment_run_takes(cli_in_process, tmp_path):
     assert cfg.pid.bandwidth_hz == record["gains"]["pid.bandwidth_hz"]
     assert "status = \"complete\"" in (out / "tuned_pid.toml").read_text()
     assert "5/5 evaluations" in r.stderr
+    recorded = tomllib.loads(scen.read_text())["tuning"]["result"]["pid"]
+    assert recorded["gains"] == record["gains"] and recorded["status"] == "complete"
     # measured again on the same cases, start and tuned gains give the same objectives
     r = cli_in_process("tune", "--controller", "pid", "--records", "1", "--plant-draws", "1",
                        "--structure", "bare", "--duration", "0.5", "--workers", "1", "--out",

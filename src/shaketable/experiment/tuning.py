@@ -3,7 +3,7 @@
 Every controller gets the same search: the same number of objective evaluations (``budget``),
 the same population size whatever its number of gains, the same seed. The first member of the
 initial population is the configuration's own gains (so the "before" figure is measured with the
-rest, and the result is never worse than the start on the training objective); the others are a
+rest, and the result is never worse than the start on the cases it was tuned on); the others are a
 Latin hypercube over the bounds (controllers/free_parameters.py) in the optimiser's coordinates
 (log10 where a gain spans decades). Differential evolution (``best1bin``, dithered mutation
 0.5-1, crossover 0.7, SciPy's defaults) then runs until the budget is spent; it evaluates a

@@ -99,17 +99,20 @@ def optimise(parameters: Sequence[FreeParameter], start: dict[str, float], evalu
     highs = np.array([p.unit_bounds[1] for p in params])
     outcome = TuningOutcome(params, budget, population, seed)
 
+    start_u = [p.to_unit(float(start[p.key])) for p in params]
+
     def gains(u: np.ndarray) -> dict[str, float]:
-        return {p.key: p.from_unit(float(v)) for p, v in zip(params, u, strict=True)}
+        # a coordinate carried over from the start is the start's value exactly, not its
+        # round trip through SciPy's unit scaling and log10 (an ulp or two away)
+        return {p.key: float(start[p.key]) if abs(v - s0) <= 1e-12 * (hi - lo)
+                else p.from_unit(float(v))
+                for p, v, s0, lo, hi in zip(params, u, start_u, lows, highs, strict=True)}
 
     def batch(_func: object, xs: Any) -> list[float]:
         xs = [np.asarray(x, dtype=float) for x in xs]
         room = budget - len(outcome.evaluations)
         take = xs[:room]
-        # the start is passed exactly (a round trip through log10 may move it by an ulp)
-        candidates = [dict(start) if not outcome.evaluations and i == 0 else gains(x)
-                      for i, x in enumerate(take)]
-        candidates = [{p.key: c[p.key] for p in params} for c in candidates]
+        candidates = [gains(x) for x in take]
         scores = evaluate(candidates)
         for c, s in zip(candidates, scores, strict=True):
             outcome.evaluations.append(Evaluation(len(outcome.evaluations), c, s))
@@ -121,7 +124,7 @@ def optimise(parameters: Sequence[FreeParameter], start: dict[str, float], evalu
 
     init = qmc.LatinHypercube(d=len(params), rng=np.random.default_rng(seed)).random(population)
     init = lows + init * (highs - lows)
-    init[0] = [p.to_unit(float(start[p.key])) for p in params]
+    init[0] = start_u
     try:
         differential_evolution(
             _never_called, list(zip(lows, highs, strict=True)), init=init, workers=batch,

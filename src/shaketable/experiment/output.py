@@ -119,5 +119,7 @@ def write_beside_signals(result: RunResult, out_dir: Path, metrics: dict[str, An
         checkpoint()
         if status is not None:
             status("tracking.png")
-        tracking_figure(result, out_dir / "tracking.png")
+        band = config.get("evaluation", {}).get("band_hz")
+        tracking_figure(result, out_dir / "tracking.png",
+                        **({"band_hz": tuple(band)} if band is not None else {}))
     return out_dir

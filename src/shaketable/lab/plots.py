@@ -17,29 +17,45 @@ def _pyplot():
     return plt
 
 
-def frf_figure(ident: Any, path: Path) -> Path:
-    """Magnitude, phase and coherence of H_aa and H_xx, the usable band shaded."""
+def frf_figure(ident: Any, path: Path,
+               lab_band_hz: tuple[float, float] | None = None) -> Path:
+    """Magnitude, phase and coherence of H_aa and H_xx; the usable band shaded grey, the lab's
+    band (metrics/band.py) marked, each resonance and antiresonance labelled in the legend."""
+    from shaketable.metrics.band import DEFAULT_BAND_HZ
+    from shaketable.report.palette import lab_band_label, series_style
+
     plt = _pyplot()
+    band = DEFAULT_BAND_HZ if lab_band_hz is None else lab_band_hz
     fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     lo, hi = ident.excitation.band_hz
-    for frf, label in ((ident.frf_a, "acceleration (H_aa)"), (ident.frf_x, "displacement (H_xx)")):
+    for i, (frf, label) in enumerate(((ident.frf_a, "acceleration (H_aa)"),
+                                      (ident.frf_x, "displacement (H_xx)"))):
         sel = (frf.f_hz >= lo) & (frf.f_hz <= hi)  # outside the excitation H means nothing
-        ax[0].semilogx(frf.f_hz[sel], frf.magnitude_db[sel], label=label)
-        ax[1].semilogx(frf.f_hz[sel], frf.phase_deg[sel], label=label)
-        ax[2].semilogx(frf.f_hz[sel], frf.coherence[sel], label=label)
+        style = series_style(i)
+        ax[0].semilogx(frf.f_hz[sel], frf.magnitude_db[sel], label=label, **style)
+        ax[1].semilogx(frf.f_hz[sel], frf.phase_deg[sel], label=label, **style)
+        ax[2].semilogx(frf.f_hz[sel], frf.coherence[sel], label=label, **style)
     if ident.usable_band_hz:
         for a in ax:
-            a.axvspan(*ident.usable_band_hz, color="0.9", zorder=0)
+            a.axvspan(*ident.usable_band_hz, color="0.92", zorder=0,
+                      label="usable band" if a is ax[0] else None)
+    for a in ax:
+        for edge in band:
+            a.axvline(edge, color="#E69F00", ls="--", lw=1.0,
+                      label=lab_band_label(band) if a is ax[0] and edge == band[0] else None)
     for f in ident.resonances_hz:
-        ax[0].axvline(f, color="r", ls=":", lw=1)
+        ax[0].axvline(f, color="#D55E00", ls=":", lw=1.2, label=f"resonance {f:.2f} Hz")
     for f in ident.antiresonances_hz:
-        ax[0].axvline(f, color="b", ls=":", lw=1)
-    ax[2].axhline(ident.coherence_threshold, color="k", ls="--", lw=0.8)
+        ax[0].axvline(f, color="#56B4E9", ls="-.", lw=1.2, label=f"antiresonance {f:.2f} Hz")
+    ax[0].set_xlim(lo, hi)
+    ax[2].axhline(ident.coherence_threshold, color="k", ls="--", lw=0.8,
+                  label=f"coherence {ident.coherence_threshold:g}")
     ax[0].set_ylabel("|H| (dB)")
     ax[1].set_ylabel("phase (deg)")
     ax[2].set_ylabel("coherence")
     ax[2].set_xlabel("frequency (Hz)")
-    ax[0].legend(loc="best", fontsize=8)
+    ax[0].legend(loc="best", fontsize=7)
+    ax[2].legend(loc="lower left", fontsize=7)
     run = ident.run
     ax[0].set_title(f"drive to achieved: {run.get('controller')} + {run.get('estimator')}"
                     f"{', structure' if run.get('structure') else ''}; "

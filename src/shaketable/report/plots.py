@@ -11,6 +11,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from shaketable.experiment.result import RunResult
+from shaketable.metrics.band import DEFAULT_BAND_HZ
+from shaketable.report.palette import (
+    REFERENCE,
+    lab_band_label,
+    series_style,
+    shade_band,
+)
 
 _PANELS = (
     ("x_ref_m", "x_m", "displacement (mm)", 1e3),
@@ -59,11 +66,15 @@ def envelope(t: np.ndarray, y: np.ndarray, bins: int = ENVELOPE_BINS
     return t[idx], ye
 
 
-def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> Path:
-    """Reference against achieved displacement, velocity and acceleration, full and zoomed.
+def tracking_figure(result: RunResult, path: Path, title: str | None = None,
+                    band_hz: tuple[float, float] = DEFAULT_BAND_HZ) -> Path:
+    """Reference against achieved displacement, velocity and acceleration, full and zoomed;
+    the achieved acceleration also band-passed to the lab's band ``band_hz`` (metrics/band.py),
+    the signal the lab judges, since the raw one carries the drivetrain's rattle.
 
     Each signal is asked for once (a streamed run reads it from its file); a run longer than
-    ENVELOPE_ABOVE samples shows its envelope in the full-record panels.
+    ENVELOPE_ABOVE samples shows its envelope in the full-record panels. The reference is
+    drawn last, on top.
     """
     # A rig run's folder holds every armed step; a step whose sample never came has no time
     # (NaN), which would make the axis limits NaN: such steps are left out.
@@ -84,26 +95,37 @@ def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> 
     long_run = t.size > ENVELOPE_ABOVE
     fig, axes = plt.subplots(3, 2, figsize=(13, 8.5), sharex="col",
                              gridspec_kw={"width_ratios": [2.2, 1]})
+    achieved, judged = series_style(1), series_style(0)
     for row, (ref_name, ach_name, label, scale) in enumerate(_PANELS):
         ref, ach = pick(ref_name), pick(ach_name)
+        banded = _banded(ach, t, band_hz) if ach_name == "a_m_s2" else None
         for col in (0, 1):
             if col == 1:
                 tt, r, a = t[zoom], ref[zoom], ach[zoom]
+                b = None if banded is None else banded[zoom]
             elif long_run:
                 (tt, r), (_, a) = envelope(t, ref), envelope(t, ach)
+                b = None if banded is None else envelope(t, banded)[1]
             else:
-                tt, r, a = t, ref, ach
+                tt, r, a, b = t, ref, ach, banded
             ax = axes[row, col]
-            ax.plot(tt, r * scale, color="0.15", lw=1.0, label="reference")
-            ax.plot(tt, a * scale, color="tab:red", lw=0.8, alpha=0.85, label="achieved")
+            # thick under the thin reference, so both show where they agree; thin for the
+            # acceleration, whose rattle would otherwise cover the panel
+            ax.plot(tt, a * scale, color=achieved["color"], alpha=0.6, zorder=2,
+                    lw=0.7 if banded is not None else 2.2, label="achieved")
+            if b is not None:
+                ax.plot(tt, b * scale, lw=1.0, zorder=3, **judged,
+                        label=f"achieved in the {lab_band_label(band_hz)}")
+            ax.plot(tt, r * scale, **{**REFERENCE, "lw": 0.9})
             ax.grid(alpha=0.3)
             if col == 0:
                 ax.set_ylabel(label)
             _shade_faults(ax, result, t, isolated, first=(row == 0 and col == 0))
             if t.size:
                 ax.set_xlim(*((t[0], t[-1]) if col == 0 else (lo, hi)))
-        del ref, ach
+        del ref, ach, banded
     axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[2, 0].legend(loc="upper right", fontsize=8)
     axes[0, 1].set_title(f"zoom {lo:.1f}-{hi:.1f} s", fontsize=9)
     axes[-1, 0].set_xlabel("time (s)")
     axes[-1, 1].set_xlabel("time (s)")
@@ -117,6 +139,16 @@ def tracking_figure(result: RunResult, path: Path, title: str | None = None) -> 
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _banded(a: np.ndarray, t: np.ndarray, band_hz: tuple[float, float]) -> np.ndarray | None:
+    """``a`` band-passed to the lab's band as metrics/band.py judges it (None when too short
+    or when the record has gaps)."""
+    from shaketable.metrics.band import MIN_SAMPLES, bandpass
+
+    if a.size < MIN_SAMPLES or not np.all(np.isfinite(a)):
+        return None
+    return bandpass(a, float(np.median(np.diff(t))), band_hz)
 
 
 _ISOLATION = ("isolated_encoder", "isolated_camera", "isolated_accel", "isolated_shaft")
@@ -145,8 +177,6 @@ def _shade_faults(ax, result: RunResult, t: np.ndarray,
             n += 1
 
 
-_COLORS = {"PID": "tab:gray", "FSMC+EKF": "tab:green", "FSMC+UKF": "tab:purple",
-           "FSMC+AEKF": "tab:blue", "FSMC+AUKF": "tab:red", "SMC+AUKF": "tab:orange"}
 
 
 def comparison_figure(signals: dict[str, dict[str, np.ndarray]], path: Path, title: str,
@@ -162,11 +192,10 @@ def comparison_figure(signals: dict[str, dict[str, np.ndarray]], path: Path, tit
     for row, (ref_name, ach_name, label, scale) in enumerate(_PANELS):
         for col, sel in enumerate((slice(None), zoom)):
             ax = axes[row, col]
-            ax.plot(t[sel], np.asarray(first[ref_name])[sel] * scale, color="k", lw=1.2,
-                    label="reference")
-            for name in names:
+            for i, name in enumerate(names):
                 ax.plot(t[sel], np.asarray(signals[name][ach_name])[sel] * scale,
-                        color=_COLORS.get(name), lw=0.8, alpha=0.85, label=name)
+                        lw=0.9, alpha=0.85, zorder=2, label=name, **series_style(i))
+            ax.plot(t[sel], np.asarray(first[ref_name])[sel] * scale, **REFERENCE)
             ax.grid(alpha=0.3)
             if col == 0:
                 ax.set_ylabel(label)
@@ -182,21 +211,27 @@ def comparison_figure(signals: dict[str, dict[str, np.ndarray]], path: Path, tit
     return path
 
 
-def spectra_figure(spectra: dict[str, dict[str, list[float]]], path: Path, title: str) -> Path:
-    """5 %-damped PSa of the reference and of each configuration's achieved acceleration."""
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+def spectra_figure(spectra: dict[str, dict[str, list[float]]], path: Path, title: str,
+                   band_hz: tuple[float, float] = DEFAULT_BAND_HZ) -> Path:
+    """5 %-damped PSa of the reference and of each configuration's achieved acceleration; the
+    periods of the lab's band ``band_hz`` shaded."""
+    fig, ax = plt.subplots(figsize=(8.5, 5.2))
     first = next(iter(spectra.values()))
     periods = np.asarray(first["periods_s"])
     ref = np.asarray(first["psa_reference_m_s2"])
-    ax.fill_between(periods, 0.9 * ref, 1.1 * ref, color="0.85", label="reference ±10 %")
-    ax.plot(periods, ref, color="k", lw=1.4, label="reference")
-    for name, sp in spectra.items():
-        ax.plot(periods, sp["psa_achieved_m_s2"], color=_COLORS.get(name), lw=1.0, label=name)
+    ax.fill_between(periods, 0.9 * ref, 1.1 * ref, color="0.85", zorder=1,
+                    label="reference ±10 %")
+    for i, (name, sp) in enumerate(spectra.items()):
+        ax.plot(periods, sp["psa_achieved_m_s2"], lw=1.1, zorder=2, label=name,
+                **series_style(i))
+    ax.plot(periods, ref, **{**REFERENCE, "lw": 1.6})
     ax.set_xscale("log")
+    shade_band(ax, 1.0 / band_hz[1], 1.0 / band_hz[0],
+               f"periods of the {lab_band_label(band_hz)}")
     ax.set_xlabel("period (s)")
     ax.set_ylabel("PSa, 5 % damping (m/s²)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, ncol=2)
     ax.set_title(title)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,33 @@
+"""The figures' colours and line styles: the Okabe-Ito palette, safe for colour-blind readers
+(Okabe and Ito, "Color Universal Design", 2008; Wong, Nature Methods 8, 441, 2011), each series
+also told apart by its line style so that a grey-scale print still separates them; the
+reference in black on top of everything; the lab's band as a shade."""
+
+from __future__ import annotations
+
+from typing import Any
+
+# Okabe-Ito without black (the reference's) and yellow (unreadable on white).
+OKABE_ITO: tuple[str, ...] = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00",
+                              "#56B4E9")
+LINE_STYLES: tuple[Any, ...] = ("-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)))
+REFERENCE: dict[str, Any] = {"color": "black", "lw": 1.2, "zorder": 5, "label": "reference"}
+BAND_SHADE: dict[str, Any] = {"color": "#E69F00", "alpha": 0.08, "zorder": 0, "lw": 0}
+
+
+def series_style(i: int) -> dict[str, Any]:
+    """Colour and line style of the ``i``-th series: no two of the first 30 share both, and
+    consecutive ones differ in both."""
+    return {"color": OKABE_ITO[i % len(OKABE_ITO)],
+            "ls": LINE_STYLES[(i + i // len(OKABE_ITO)) % len(LINE_STYLES)]}
+
+
+def shade_band(ax: Any, lo: float, hi: float, label: str | None = None) -> None:
+    """Shade ``lo``..``hi`` on ``ax``'s x axis (behind the data) and keep the axis limits."""
+    limits = ax.get_xlim()
+    ax.axvspan(lo, hi, label=label, **BAND_SHADE)
+    ax.set_xlim(*limits)
+
+
+def lab_band_label(band_hz: tuple[float, float]) -> str:
+    return f"lab's band {band_hz[0]:g}-{band_hz[1]:g} Hz"

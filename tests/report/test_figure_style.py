@@ -29,11 +29,6 @@ def _style(line) -> tuple[str, str]:
     return to_hex(line.get_color()), str(line.get_linestyle())
 
 
-def _band_span(ax, lo: float, hi: float) -> bool:
-    spans = [p.get_x() for p in ax.patches] + [p.get_x() + p.get_width() for p in ax.patches]
-    return any(np.isclose(x, lo) for x in spans) and any(np.isclose(x, hi) for x in spans)
-
-
 def test_series_styles_are_distinct_and_okabe_ito():
     styles = [series_style(i) for i in range(30)]
     assert len({(s["color"], str(s["ls"])) for s in styles}) == 30
@@ -53,8 +48,12 @@ def test_spectra_of_nine_configurations(tmp_path, figures):
     series = [lines[f"C{i}"] for i in range(9)]
     assert len({_style(ln) for ln in series}) == 9  # no colour and style pair repeated
     assert lines["reference"].get_zorder() > max(ln.get_zorder() for ln in series)
-    assert _band_span(ax, 1 / DEFAULT_BAND_HZ[1], 1 / DEFAULT_BAND_HZ[0])
-    assert "lab's band 0.1-33 Hz" in " ".join(t.get_text() for t in ax.get_legend().texts)
+    # the periods 0.01-10 s: 1/33 s is an edge drawn, 10 s the axis's end
+    edges = [ln.get_xdata()[0] for ln in ax.get_lines()
+             if ln.get_label().startswith("periods of the lab's band 0.1-33 Hz")]
+    assert np.allclose(edges, [1 / DEFAULT_BAND_HZ[1]])
+    shaded = [(p.get_x(), p.get_x() + p.get_width()) for p in ax.patches]
+    assert any(np.isclose(b, 1 / DEFAULT_BAND_HZ[1]) for _, b in shaded)  # below 1/33 s
 
 
 def test_tracking_reference_on_top_and_the_lab_band_signal(tmp_path, figures):
@@ -89,3 +88,27 @@ def test_comparison_reference_on_top(tmp_path, figures):
         assert lines["reference"].get_zorder() > max(
             ln.get_zorder() for k, ln in lines.items() if k != "reference")
         assert len({_style(lines[n]) for n in signals}) == 3
+
+
+def test_frf_lines_are_labelled_and_the_lab_band_marked(tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    from shaketable.lab import plots as lab_plots
+    from shaketable.lab.frf import FRF
+
+    kept, close = [], plots.plt.close
+    monkeypatch.setattr(plots.plt, "close", kept.append)  # lab/plots.py's pyplot is the same
+    f = np.arange(1025) * 0.25
+    frf = FRF(f, np.ones(f.size, complex), np.full(f.size, 0.95), 27, (0.5, 100.0))
+    ident = SimpleNamespace(
+        excitation=SimpleNamespace(band_hz=(0.5, 100.0), name="white 0.5-100 Hz"),
+        frf_a=frf, frf_x=frf, usable_band_hz=(0.73, 99.85), resonances_hz=[14.4],
+        antiresonances_hz=[5.13], coherence_threshold=0.8, run={"controller": "pid"})
+    lab_plots.frf_figure(ident, tmp_path / "frf.png")
+    try:
+        labels = [t.get_text() for t in kept[0].axes[0].get_legend().texts]
+    finally:
+        for fig in kept:
+            close(fig)
+    assert "resonance 14.40 Hz" in labels and "antiresonance 5.13 Hz" in labels
+    assert "lab's band 0.1-33 Hz" in labels

@@ -22,7 +22,7 @@ def frf_figure(ident: Any, path: Path,
     """Magnitude, phase and coherence of H_aa and H_xx; the usable band shaded grey, the lab's
     band (metrics/band.py) marked, each resonance and antiresonance labelled in the legend."""
     from shaketable.metrics.band import DEFAULT_BAND_HZ
-    from shaketable.report.palette import lab_band_label, series_style
+    from shaketable.report.palette import lab_band_label, mark_band, series_style
 
     plt = _pyplot()
     band = DEFAULT_BAND_HZ if lab_band_hz is None else lab_band_hz
@@ -39,15 +39,13 @@ def frf_figure(ident: Any, path: Path,
         for a in ax:
             a.axvspan(*ident.usable_band_hz, color="0.92", zorder=0,
                       label="usable band" if a is ax[0] else None)
+    ax[0].set_xlim(lo, hi)
     for a in ax:
-        for edge in band:
-            a.axvline(edge, color="#E69F00", ls="--", lw=1.0,
-                      label=lab_band_label(band) if a is ax[0] and edge == band[0] else None)
+        mark_band(a, *band, lab_band_label(band))
     for f in ident.resonances_hz:
         ax[0].axvline(f, color="#D55E00", ls=":", lw=1.2, label=f"resonance {f:.2f} Hz")
     for f in ident.antiresonances_hz:
         ax[0].axvline(f, color="#56B4E9", ls="-.", lw=1.2, label=f"antiresonance {f:.2f} Hz")
-    ax[0].set_xlim(lo, hi)
     ax[2].axhline(ident.coherence_threshold, color="k", ls="--", lw=0.8,
                   label=f"coherence {ident.coherence_threshold:g}")
     ax[0].set_ylabel("|H| (dB)")

@@ -130,7 +130,7 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
             if spec:
                 case = "with structure" if structure else "bare"
                 p = spectra_figure(spec, figs_dir / f"spectra-{tag}.png",
-                                   f"5 % damped PSa, {record} {case}")
+                                   f"5 % damped PSa, {record} {case}", band_hz=sc.band_hz)
                 figures.append((f"Response spectra: {tag}", str(p.relative_to(out_dir))))
 
     paper_v = {"SMC": paper.get("table6", {}).get("smc_v", "-"),

@@ -12,7 +12,8 @@ OKABE_ITO: tuple[str, ...] = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F
                               "#56B4E9")
 LINE_STYLES: tuple[Any, ...] = ("-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)))
 REFERENCE: dict[str, Any] = {"color": "black", "lw": 1.2, "zorder": 5, "label": "reference"}
-BAND_SHADE: dict[str, Any] = {"color": "#E69F00", "alpha": 0.08, "zorder": 0, "lw": 0}
+BAND_EDGE: dict[str, Any] = {"color": "#E69F00", "ls": "--", "lw": 1.0, "zorder": 1}
+OUTSIDE_SHADE: dict[str, Any] = {"color": "0.5", "alpha": 0.12, "zorder": 0, "lw": 0}
 
 
 def series_style(i: int) -> dict[str, Any]:
@@ -22,11 +23,20 @@ def series_style(i: int) -> dict[str, Any]:
             "ls": LINE_STYLES[(i + i // len(OKABE_ITO)) % len(LINE_STYLES)]}
 
 
-def shade_band(ax: Any, lo: float, hi: float, label: str | None = None) -> None:
-    """Shade ``lo``..``hi`` on ``ax``'s x axis (behind the data) and keep the axis limits."""
-    limits = ax.get_xlim()
-    ax.axvspan(lo, hi, label=label, **BAND_SHADE)
-    ax.set_xlim(*limits)
+def mark_band(ax: Any, lo: float, hi: float, label: str) -> None:
+    """Mark the band ``lo``..``hi`` of ``ax``'s x axis: its edges dashed, outside it shaded
+    grey, the axis limits kept. When the axis lies wholly inside the band the legend says so
+    rather than show an edge that is not drawn."""
+    x0, x1 = ax.get_xlim()
+    edges = [e for e in (lo, hi) if x0 < e < x1]
+    for i, edge in enumerate(edges):
+        ax.axvline(edge, label=label if i == 0 else None, **BAND_EDGE)
+    for a, b in ((x0, min(lo, x1)), (max(hi, x0), x1)):
+        if a < b:
+            ax.axvspan(a, b, **OUTSIDE_SHADE)
+    if not edges and lo <= x0 and x1 <= hi:
+        ax.plot([], [], label=f"{label}: every one shown", **BAND_EDGE)
+    ax.set_xlim(x0, x1)
 
 
 def lab_band_label(band_hz: tuple[float, float]) -> str:

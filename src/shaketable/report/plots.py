@@ -15,8 +15,8 @@ from shaketable.metrics.band import DEFAULT_BAND_HZ
 from shaketable.report.palette import (
     REFERENCE,
     lab_band_label,
+    mark_band,
     series_style,
-    shade_band,
 )
 
 _PANELS = (
@@ -226,8 +226,8 @@ def spectra_figure(spectra: dict[str, dict[str, list[float]]], path: Path, title
                 **series_style(i))
     ax.plot(periods, ref, **{**REFERENCE, "lw": 1.6})
     ax.set_xscale("log")
-    shade_band(ax, 1.0 / band_hz[1], 1.0 / band_hz[0],
-               f"periods of the {lab_band_label(band_hz)}")
+    mark_band(ax, 1.0 / band_hz[1], 1.0 / band_hz[0],
+              f"periods of the {lab_band_label(band_hz)}")
     ax.set_xlabel("period (s)")
     ax.set_ylabel("PSa, 5 % damping (m/s²)")
     ax.grid(alpha=0.3, which="both")

@@ -259,14 +259,12 @@ def test_sigterm_after_appends_keeps_the_partial_folder(tmp_path):
 def test_the_bar_shows_the_writing_instead_of_standing_at_100_percent():
     from shaketable.cli.run import _Bar
 
-    with _Bar(True, "kobe", 1000) as bar:
+    with _Bar("kobe", 1000, compiling=True) as bar:
+        assert bar.progress.line().startswith("run kobe: compiling the loop's kernels")
         bar.loop(1000, 1000)
-        task = bar._progress.tasks[0]
-        assert task.fields["phase"] == "simulating" and task.percentage == 100
+        assert "simulating 1,000/1,000 steps (100 %)" in bar.progress.line()
         bar.writing("tracking.png", 2, 4)
-        task = bar._progress.tasks[0]
-        assert task.fields["phase"] == "writing" and task.description == "tracking.png"
-        assert task.percentage == 50
+        assert "writing tracking.png 2/4 files (50 %)" in bar.progress.line()
 
 
 def test_an_interrupt_during_an_append_arrives_after_it(tmp_path):

@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import errno
 import socket
 import sys
 from pathlib import Path
@@ -20,6 +19,8 @@ from shaketable.errors import ConfigError
 def _bind(host: str, port: int) -> socket.socket:
     """The listening socket, made here so that a port in use is one clear line (uvicorn would
     log a traceback-like message and exit 1)."""
+    from shaketable.rig.address import bind_error
+
     if not 0 <= port < 65536:
         raise ConfigError(f"--port {port}: expected 0..65535; give a free port, or 0 for any")
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -28,9 +29,7 @@ def _bind(host: str, port: int) -> socket.socket:
         sock.bind((host, port))
     except OSError as exc:
         sock.close()
-        why = "is in use" if exc.errno == errno.EADDRINUSE else f"cannot be used ({exc.strerror})"
-        raise ConfigError(f"--port {port}: {host}:{port} {why}; give a free port (e.g. --port "
-                          f"{port + 1 if port else 8051}) or --port 0 for any free one") from None
+        raise bind_error(host, port, exc, default_port=8051) from None
     sock.listen(64)
     return sock
 
@@ -97,13 +96,15 @@ def dashboard(
                           "folder you can write to, e.g. --runs runs") from None
     import uvicorn
 
+    from shaketable.dashboard.guard import LOOPBACK_NAMES
     from shaketable.dashboard.live import LiveManager
 
+    bound = sock.getsockname()
     manager = LiveManager(runs_dir.resolve())
-    app = create_app(runs_dir.resolve(), manager)
+    # Requests must name this host and the port actually bound (dashboard/guard.py).
+    app = create_app(runs_dir.resolve(), manager, port=bound[1], hosts=(*LOOPBACK_NAMES, host))
     if opts is not None:
         manager.start(opts)
-    bound = sock.getsockname()
     sys.stdout.write(f"dashboard on http://{bound[0]}:{bound[1]}/ (runs: {runs_dir}; "
                      "Ctrl-C to stop)\n")
     sys.stdout.flush()

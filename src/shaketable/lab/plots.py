@@ -19,8 +19,9 @@ def _pyplot():
 
 def frf_figure(ident: Any, path: Path,
                lab_band_hz: tuple[float, float] | None = None) -> Path:
-    """Magnitude, phase and coherence of H_aa and H_xx; the usable band shaded grey, the lab's
-    band (metrics/band.py) marked, each resonance and antiresonance labelled in the legend."""
+    """Magnitude, phase and coherence of H_aa and H_xx; the usable band shaded blue, the lab's
+    band (metrics/band.py) marked (outside it grey), each resonance and antiresonance labelled
+    in the legend."""
     from shaketable.metrics.band import DEFAULT_BAND_HZ
     from shaketable.report.palette import lab_band_label, mark_band, series_style
 
@@ -37,7 +38,7 @@ def frf_figure(ident: Any, path: Path,
         ax[2].semilogx(frf.f_hz[sel], frf.coherence[sel], label=label, **style)
     if ident.usable_band_hz:
         for a in ax:
-            a.axvspan(*ident.usable_band_hz, color="0.92", zorder=0,
+            a.axvspan(*ident.usable_band_hz, color="#56B4E9", alpha=0.12, lw=0, zorder=0,
                       label="usable band" if a is ax[0] else None)
     ax[0].set_xlim(lo, hi)
     for a in ax:

@@ -1,7 +1,7 @@
 """The figures' colours and line styles: the Okabe-Ito palette, safe for colour-blind readers
 (Okabe and Ito, "Color Universal Design", 2008; Wong, Nature Methods 8, 441, 2011), each series
 also told apart by its line style so that a grey-scale print still separates them; the
-reference in black on top of everything; the lab's band as a shade."""
+reference in black on top of everything; the lab's band marked by its edges."""
 
 from __future__ import annotations
 
@@ -40,4 +40,5 @@ def mark_band(ax: Any, lo: float, hi: float, label: str) -> None:
 
 
 def lab_band_label(band_hz: tuple[float, float]) -> str:
+    """"lab's band 0.1-33 Hz", the legend's name of the band the acceleration is judged in."""
     return f"lab's band {band_hz[0]:g}-{band_hz[1]:g} Hz"

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from shaketable.experiment.result import RunResult
-from shaketable.metrics.band import DEFAULT_BAND_HZ
+from shaketable.metrics.band import DEFAULT_BAND_HZ, MIN_SAMPLES, bandpass
 from shaketable.report.palette import (
     REFERENCE,
     lab_band_label,
@@ -144,8 +144,6 @@ def tracking_figure(result: RunResult, path: Path, title: str | None = None,
 def _banded(a: np.ndarray, t: np.ndarray, band_hz: tuple[float, float]) -> np.ndarray | None:
     """``a`` band-passed to the lab's band as metrics/band.py judges it (None when too short
     or when the record has gaps)."""
-    from shaketable.metrics.band import MIN_SAMPLES, bandpass
-
     if a.size < MIN_SAMPLES or not np.all(np.isfinite(a)):
         return None
     return bandpass(a, float(np.median(np.diff(t))), band_hz)
@@ -175,8 +173,6 @@ def _shade_faults(ax, result: RunResult, t: np.ndarray,
             ax.axvspan(a, b, color="tab:blue", alpha=0.12,
                        label="channel isolated" if first and n == 0 else None)
             n += 1
-
-
 
 
 def comparison_figure(signals: dict[str, dict[str, np.ndarray]], path: Path, title: str,
@@ -214,7 +210,7 @@ def comparison_figure(signals: dict[str, dict[str, np.ndarray]], path: Path, tit
 def spectra_figure(spectra: dict[str, dict[str, list[float]]], path: Path, title: str,
                    band_hz: tuple[float, float] = DEFAULT_BAND_HZ) -> Path:
     """5 %-damped PSa of the reference and of each configuration's achieved acceleration; the
-    periods of the lab's band ``band_hz`` shaded."""
+    periods of the lab's band ``band_hz`` marked."""
     fig, ax = plt.subplots(figsize=(8.5, 5.2))
     first = next(iter(spectra.values()))
     periods = np.asarray(first["periods_s"])

@@ -66,6 +66,7 @@ def require(option: str, value: str, names: Iterable[str]) -> str:
     """``value`` if it is one of ``names``, else a :class:`ConfigError` naming all of them."""
     names = tuple(names)
     if value not in names:
+        where = " (see --help)" if option.startswith("--") else ""
         raise ConfigError(f"{option} {value!r} is unknown; expected one of "
-                          f"{', '.join(names)}; fix the name (see --help)")
+                          f"{', '.join(names)}; fix the name{where}")
     return value

@@ -24,3 +24,23 @@ def test_a_rerun_replaces_the_folder_whole(tmp_path):
     assert "tracking.png" not in names, names  # the first run's file is gone with its folder
     assert json.loads((out / "metrics.json").read_text())["steps"] == got2["steps"]
     assert not [f for f in tmp_path.iterdir() if f.name.startswith(".r.")]  # no leftovers
+
+
+def test_a_failed_pretest_never_replaces_nor_mixes_with_a_previous_run(tmp_path):
+    strict = tmp_path / "strict.toml"
+    strict.write_text("[safety]\ncamera_agree_m = 1e-9\n")  # no camera agrees this well
+    new, old = tmp_path / "new", tmp_path / "old"
+    old.mkdir()
+    (old / "metrics.json").write_text('{"steps": 123}\n')
+    schemes = ("--duration", "0.5", "--controller", "pid", "--estimator", "none", "--config",
+               str(strict))
+    with virtual_rig("--lockstep", "--twin", "ideal") as port:
+        p_new, _ = rig_run(port, new, *schemes)
+        p_old, _ = rig_run(port, old, *schemes)
+    assert p_new.returncode == 3 and "pretest failed" in p_new.stderr, p_new.stderr
+    assert sorted(f.name for f in new.iterdir()) == ["pretest.json"]
+    assert "camera and linear encoder disagree" in json.loads(
+        (new / "pretest.json").read_text())["verdict"]
+    assert p_old.returncode == 3 and "unchanged" in p_old.stderr, p_old.stderr
+    assert sorted(f.name for f in old.iterdir()) == ["metrics.json"]
+    assert (old / "metrics.json").read_text() == '{"steps": 123}\n'

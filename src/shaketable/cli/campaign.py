@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 
+from shaketable import choices
 from shaketable.errors import ConfigError
 
 
@@ -28,7 +29,8 @@ def campaign(
     structure: str | None = typer.Option(None, "--structure", help="bare, structure or both."),
     config: Path | None = typer.Option(None, "--config", help="Twin TOML over the defaults."),
     twin: str | None = typer.Option(None, "--twin",
-                                    help="simulate()'s twin option, e.g. realistic or ideal."),
+                                    help="The twin (default: the file's, else realistic): "
+                                         + choices.described(choices.TWINS)),
     q0_factor: str | None = typer.Option(
         None, "--q0-factor", help="Filters' start Q = FACTOR x default_q(), or 'tuned' (the "
         "default: data/scenario.toml [q_tuning]; 0.1 is the paper's premise)."),
@@ -64,6 +66,7 @@ def campaign(
     if signals:
         settings["signals"] = True
     if twin is not None:
+        choices.require("--twin", twin, choices.TWINS)
         settings.setdefault("twin", {})["twin"] = twin
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers {workers}: expected at least 1 process")
@@ -106,26 +109,12 @@ def campaign(
 
 
 def _execute_with_bar(execute, runs, store, scheduler, workers):
-    if not sys.stderr.isatty():
-        return execute(runs, store, scheduler=scheduler, workers=workers)
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
+    from shaketable.cli._progress import Progress
 
-    with Progress(TextColumn("[bold]campaign[/]"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
-                  TextColumn("left"), TimeRemainingColumn(), console=Console(stderr=True),
-                  transient=True) as bar:
-        task = bar.add_task("runs", total=None, failed=0)
+    with Progress("campaign", unit="runs", phase="starting the workers") as bar:
 
         def progress(done: int, failed: int, total: int) -> None:
-            bar.update(task, completed=done, total=total, failed=failed)
+            bar.update(done=done, total=total, phase=f"{failed} failed,")
 
         return execute(runs, store, scheduler=scheduler, workers=workers, progress=progress)
 

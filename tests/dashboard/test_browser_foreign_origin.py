@@ -10,6 +10,8 @@ import time
 
 import pytest
 
+pytestmark = pytest.mark.browser
+
 ATTACK = """<!doctype html><html><body>
 <iframe name="sink" style="display:none"></iframe>
 <form id="f" method="POST" action="{dash}/api/live/start" enctype="text/plain" target="sink">

@@ -1,11 +1,17 @@
-"""`rig run --out` is replaced whole (lock step against `rig virtual`): a second run into the
-same folder leaves nothing of the first one behind."""
+"""`rig run --out` through the results-folder service (lock step against `rig virtual`):
+replaced whole, never mixed with a previous run, locked, never half-written."""
 
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import time
 
-from rigproc import rig_run, virtual_rig
+from rigproc import CLI, rig_run, virtual_rig
+
+from shaketable.experiment.folders import ResultFolder
 
 
 def test_a_rerun_replaces_the_folder_whole(tmp_path):
@@ -44,3 +50,37 @@ def test_a_failed_pretest_never_replaces_nor_mixes_with_a_previous_run(tmp_path)
     assert p_old.returncode == 3 and "unchanged" in p_old.stderr, p_old.stderr
     assert sorted(f.name for f in old.iterdir()) == ["metrics.json"]
     assert (old / "metrics.json").read_text() == '{"steps": 123}\n'
+
+
+def test_a_signal_while_the_results_are_written_leaves_no_half_folder(tmp_path):
+    """SIGTERM after the run, in the middle of signals.h5 (folders.test_pause stops there): one
+    line, exit 130, and no folder holding a part of the datasets."""
+    out, markers = tmp_path / "r", tmp_path / "markers"
+    markers.mkdir()
+    env = {**os.environ, "SHAKETABLE_TEST_PAUSE": "signals",
+           "SHAKETABLE_TEST_PAUSE_DIR": str(markers)}
+    with virtual_rig("--lockstep", "--twin", "ideal") as port:
+        run = subprocess.Popen([*CLI, "rig", "run", "--rig", f"udp://127.0.0.1:{port}",
+                                "--duration", "0.5", "--controller", "pid", "--estimator",
+                                "none", "--json", "--no-plot", "--out", str(out)], env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 300
+        while not (markers / "signals").exists() and run.poll() is None \
+                and time.monotonic() < deadline:
+            time.sleep(0.05)
+        run.send_signal(signal.SIGTERM)
+        _, err = run.communicate(timeout=120)
+    assert run.returncode == 130, err
+    assert "Traceback" not in err and "interrupted while writing" in err, err
+    assert not out.exists()  # nothing half-written under the name
+    assert not [f for f in tmp_path.iterdir() if f.name.startswith(".r.")]
+
+
+def test_a_second_run_into_a_folder_in_use_stops_before_the_run(tmp_path):
+    out = tmp_path / "r"
+    with ResultFolder(out):  # another run holds it
+        p = subprocess.run([*CLI, "rig", "run", "--rig", "udp://127.0.0.1:9", "--duration",
+                            "1", "--out", str(out)], capture_output=True, text=True,
+                           timeout=120)
+    assert p.returncode == 2 and "in use by another shaketable run" in p.stderr, p.stderr
+    assert "no rig answered" not in p.stderr

@@ -141,8 +141,10 @@ def run_dash(work: Path, cfg: Path, a: argparse.Namespace, mode: str) -> dict:
     page_stats: dict = {}
     pw = browser = stalled = None
     try:
+        # A copy under the runs folder: the dashboard takes a config from there only.
+        shutil.copy(cfg, runs / cfg.name)
         opts = {"source": "virtual", "motion": a.motion, "duration_s": a.duration,
-                "config": str(cfg), "watchdog_ms": 200, "name": "run"}
+                "config": str(runs / cfg.name), "watchdog_ms": 200, "name": "run"}
         if mode == "replay":
             # The page alone, with no real-time processes spinning on the CPUs: a finished
             # run played at real-time pace.

@@ -13,7 +13,6 @@ import argparse
 import re
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -37,7 +36,8 @@ def main() -> None:
     from playwright.sync_api import sync_playwright
 
     a.out.mkdir(parents=True, exist_ok=True)
-    cfg = Path(tempfile.mkdtemp()) / "relaxed.toml"
+    # Under the runs folder: the dashboard takes a config from there or the package's data only.
+    cfg = a.runs / "relaxed-screenshots.toml"
     cfg.write_text(RELAXED)
     dash = subprocess.Popen([*CLI, "dashboard", "--port", "0", "--runs", str(a.runs)],
                             stdout=subprocess.PIPE, text=True)
@@ -80,6 +80,7 @@ def main() -> None:
     finally:
         dash.terminate()
         dash.wait(30)
+        cfg.unlink(missing_ok=True)
     print(f"wrote {a.out}/dashboard-live.png, dashboard-live-aborted.png, dashboard-runs.png")
 
 

@@ -86,10 +86,10 @@ def test_live_plot_receives_a_replayed_run(page, dashboard):
 
 
 @pytest.mark.realtime
-def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir, tmp_path):
+def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir):
     """A real-time run against a virtual rig, watched live; the abort asks first, then stops
     the run by the rig code's controlled ramp-down, and the run folder says so."""
-    cfg = tmp_path / "relaxed.toml"
+    cfg = runs_dir / "relaxed.toml"  # a request may name files under the runs folder only
     cfg.write_text(LOADED_HOST_SAFETY)
     page.goto(dashboard.url + "/")
     page.wait_for_function("document.getElementById('conn').textContent === 'connected'")

@@ -1,27 +1,32 @@
-"""The rig protocol binds a session to its peer: datagrams crafted against `rig virtual`
-(lock step, so every exchange is exact) from the session's controller and from strangers."""
+"""The rig protocol binds a session to its peer: datagrams crafted against `rig virtual` from
+the session's controller and from strangers, in lock step (every exchange exact), and one flood
+against the wall-clock rig during a run."""
 
 from __future__ import annotations
 
 import re
 import socket
 import subprocess
+import threading
 import time
 from contextlib import contextmanager
 
 import pytest
-from rigproc import CLI
+from rigproc import CLI, rig_run
 
+from loaded_host import LOADED_HOST_SAFETY
 from shaketable.rig import protocol as p
 from shaketable.rig.datagram import ST_ARMED
 
 
 @contextmanager
-def lockstep_rig(tmp_path, *args: str):
-    """(port, path of the rig's stderr) of `rig virtual --lockstep`; stopped afterwards."""
+def lockstep_rig(tmp_path, *args: str, lockstep: bool = True):
+    """(port, path of the rig's stderr) of `rig virtual --lockstep` (or on the wall clock);
+    stopped afterwards."""
     err = tmp_path / "rig.stderr"
+    mode = ["--lockstep"] if lockstep else ["--no-realtime"]
     with open(err, "w") as ef:
-        proc = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", "--lockstep", "--twin",
+        proc = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", *mode, "--twin",
                                  "ideal", *args], stdout=subprocess.PIPE, stderr=ef, text=True)
     try:
         line = proc.stdout.readline()
@@ -188,3 +193,43 @@ def test_a_flood_of_wrong_version_datagrams_costs_no_line_each(tmp_path):
     assert 1 <= rejects <= 20
     # Each was counted (the kernel may have dropped some of the flood before the rig saw it).
     assert int(re.search(r"(\d+) malformed ones dropped", log).group(1)) > 20
+
+
+@pytest.mark.realtime
+def test_a_flood_during_a_wall_clock_run_neither_trips_it_nor_fills_the_log(tmp_path):
+    """The probe's flood, against the 1 kHz rig while `rig run` plays a record: thousands of
+    wrong-version datagrams and strangers' HELLOs a second. The run ends as it would without
+    them; the rig's log grows by a few lines a second, not one per datagram."""
+    cfg = tmp_path / "loose.toml"
+    cfg.write_text(LOADED_HOST_SAFETY)
+    bad = bytearray(p.pack_hello(p.Hello(5, 100)))
+    bad[2] = 2
+    hello = p.pack_hello(p.Hello(0x666, 3000))
+    stop = threading.Event()
+    sent = [0]
+
+    def flood(port: int) -> None:
+        s = _sock(port)
+        while not stop.is_set():
+            for _ in range(20):
+                s.send(bytes(bad))
+                s.send(hello)
+            sent[0] += 40
+            time.sleep(0.005)  # about 8000 datagrams a second
+        s.close()
+
+    with lockstep_rig(tmp_path, "--watchdog-ms", "2000", lockstep=False) as (port, err):
+        t = threading.Thread(target=flood, args=(port,), daemon=True)
+        t.start()
+        try:
+            proc, got = rig_run(port, tmp_path / "r", "--duration", "2", "--controller", "pid",
+                                "--estimator", "none", "--config", str(cfg))
+        finally:
+            stop.set()
+            t.join(10)
+    assert proc.returncode == 0 and got["safety_stop"] is None, proc.stderr
+    log = err.read_text()
+    assert sent[0] > 10_000
+    assert len(re.findall("dropped", log.split("ended (")[0])) <= 60, log[:3000]
+    dropped = re.search(r"(\d+) datagrams from other addresses and (\d+) malformed", log)
+    assert dropped and int(dropped.group(1)) + int(dropped.group(2)) > 1000, log[-2000:]

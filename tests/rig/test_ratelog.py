@@ -41,3 +41,13 @@ def test_the_line_after_a_flood_says_how_many_were_suppressed():
     lines = out.getvalue().splitlines()
     assert lines == ["bad datagram 0", "bad datagram 1",
                      "bad datagram again (998 more like it suppressed)"]
+
+
+def test_a_suppressed_line_is_never_formatted():
+    out = io.StringIO()
+    log = RateLimitedLog(out, burst=1, interval_s=1.0)
+    log.limiter.clock = Clock()
+    made = []
+    for i in range(100):
+        log.write("bad", lambda i=i: made.append(i) or f"line {i}")
+    assert made == [0] and out.getvalue() == "line 0\n"

@@ -9,6 +9,7 @@ line after a quiet spell says how many of its kind were suppressed meanwhile.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import TextIO
 
 
@@ -38,16 +39,20 @@ class RateLimiter:
 
 
 class RateLimitedLog:
-    """Writes ``text`` for an event of ``kind`` unless that kind is over its rate."""
+    """Writes ``text`` for an event of ``kind`` unless that kind is over its rate; ``text``
+    may be a function making it, called only when the line is written (a flood's datagrams
+    then cost no formatting)."""
 
     def __init__(self, log: TextIO, burst: int = 5, interval_s: float = 1.0) -> None:
         self.log = log
         self.limiter = RateLimiter(burst, interval_s)
         self._reported: dict[str, int] = {}
 
-    def write(self, kind: str, text: str) -> None:
+    def write(self, kind: str, text: str | Callable[[], str]) -> None:
         if not self.limiter.allow(kind):
             return
+        if callable(text):
+            text = text()
         total = self.limiter.suppressed.get(kind, 0)
         new = total - self._reported.get(kind, 0)
         self._reported[kind] = total

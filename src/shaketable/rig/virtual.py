@@ -413,9 +413,10 @@ class VirtualRig:
             # The session is its controller's: nobody else may end, replace or steer it.
             self.stats.foreign += 1
             assert self.peer is not None
-            self.notes.write("foreign", f"virtual rig: datagram from {addr[0]}:{addr[1]} "
-                                        f"dropped: session {self.session:08x} belongs to "
-                                        f"{self.peer[0]}:{self.peer[1]}")
+            peer = self.peer
+            self.notes.write("foreign", lambda: f"virtual rig: datagram from {addr[0]}:"
+                                                f"{addr[1]} dropped: session {self.session:08x} "
+                                                f"belongs to {peer[0]}:{peer[1]}")
             if data[:2] == b"ST" and len(data) >= 4 and data[3] == proto.T_HELLO:
                 self._reject(addr, 0, proto.RJ_BUSY, "busy: another controller's session "
                                                      "is open")
@@ -424,8 +425,9 @@ class VirtualRig:
             mtype, session = proto.message_type(data)
         except proto.ProtocolError as exc:
             self.stats.malformed += 1
-            self.notes.write("malformed", f"virtual rig: bad datagram from {addr[0]}:{addr[1]} "
-                                          f"dropped: {exc}")
+            why = exc
+            self.notes.write("malformed", lambda: f"virtual rig: bad datagram from "
+                                                  f"{addr[0]}:{addr[1]} dropped: {why}")
             if data[:2] == b"ST" and len(data) >= 8:
                 self._reject(addr, 0, proto.RJ_VERSION, str(exc))
             return

@@ -14,7 +14,9 @@ import pytest
 SHARED_MOTIONS = Path(__file__).resolve().parents[1].parent / "shared" / "motions"
 KOBE_AT2 = SHARED_MOTIONS / "RSN1106_KOBE_KJM000.AT2"
 CHALFANT_AT2 = SHARED_MOTIONS / "RSN558_CHALFANT.A_A-ZAK270.AT2"
-SHARED_RECORD_FIXTURES = frozenset({"kobe_at2", "chalfant_at2"})
+# A test that uses one of these fixtures gets the marker: no file has to remember it.
+FIXTURE_MARKERS = {"kobe_at2": "shared_records", "chalfant_at2": "shared_records",
+                   "browser": "browser"}
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -38,10 +40,11 @@ def pytest_sessionstart(session: pytest.Session) -> None:
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """A test that reads a record of ../shared/motions is marked ``shared_records``."""
+    """Markers that follow from the fixtures a test uses (FIXTURE_MARKERS)."""
     for item in items:
-        if SHARED_RECORD_FIXTURES & set(getattr(item, "fixturenames", ())):
-            item.add_marker(pytest.mark.shared_records)
+        for name in sorted({FIXTURE_MARKERS[f] for f in getattr(item, "fixturenames", ())
+                            if f in FIXTURE_MARKERS}):
+            item.add_marker(getattr(pytest.mark, name))
 
 
 @pytest.fixture

@@ -11,21 +11,22 @@ import pytest
 
 from loaded_host import LOADED_HOST_SAFETY
 
-pytestmark = pytest.mark.browser
 
-
-def _wait_frames(page, dashboard, n: int, timeout_s: float) -> None:
-    """Until the page has received ``n`` frames; fail at once, with the reason, if the live
-    run failed instead (a pretest refusal, a crash)."""
+def _wait_frames(page, dashboard, n: int, timeout_s: float, rows: int = 0) -> None:
+    """Until the page has received ``n`` frames (and ``rows`` rows); fail at once, with the
+    reason, if the live run failed instead (a pretest refusal, a crash). ``timeout_s`` guards
+    against a hung run; how soon the frames come depends on the host's load."""
+    want = f"window.dash.framesReceived >= {n} && window.dash.rowsReceived >= {rows}"
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        if page.evaluate("window.dash.framesReceived") >= n:
+        if page.evaluate(want):
             return
         st = dashboard.get("/api/live").json()
         assert st["state"] != "failed", st
         time.sleep(0.2)
-    raise AssertionError(f"{page.evaluate('window.dash.framesReceived')} frames, waited for "
-                         f"{n}: {dashboard.get('/api/live').json()}")
+    raise AssertionError(f"{page.evaluate('window.dash.framesReceived')} frames, "
+                         f"{page.evaluate('window.dash.rowsReceived')} rows, waited for {n} "
+                         f"and {rows}: {dashboard.get('/api/live').json()}")
 
 
 @pytest.fixture
@@ -86,21 +87,23 @@ def test_live_plot_receives_a_replayed_run(page, dashboard):
 
 
 @pytest.mark.realtime
-def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir, tmp_path):
+def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir):
     """A real-time run against a virtual rig, watched live; the abort asks first, then stops
     the run by the rig code's controlled ramp-down, and the run folder says so."""
-    cfg = tmp_path / "relaxed.toml"
+    cfg = runs_dir / "relaxed.toml"  # a live run's config is taken from under the runs folder
     cfg.write_text(LOADED_HOST_SAFETY)
     page.goto(dashboard.url + "/")
     page.wait_for_function("document.getElementById('conn').textContent === 'connected'")
     # The rig's watchdog at 2 s: with Chromium, the server, the rig and the loop on two shared
     # cores a process can stall for a few hundred ms (a full-suite run once tripped a 200 ms
     # watchdog at 0.85 s); this test is about the abort, the watchdog has its own (tests/rig).
-    r = dashboard.post("/api/live/start", {"source": "virtual", "duration_s": 30,
+    # 120 s of record: long enough that a page on a loaded host has its frames well before the
+    # end; the abort comes as soon as it has.
+    r = dashboard.post("/api/live/start", {"source": "virtual", "duration_s": 120,
                                            "config": str(cfg), "watchdog_ms": 2000,
                                            "name": "live-abort"})
     assert r.status_code == 200, r.text
-    _wait_frames(page, dashboard, 20, 120)
+    _wait_frames(page, dashboard, 5, 300, rows=1000)
     assert page.is_enabled("#abort")
     # Cancelled at the confirmation: nothing happens.
     page.once("dialog", lambda d: d.dismiss())
@@ -110,7 +113,7 @@ def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir, tm
     msgs: list[str] = []
     page.once("dialog", lambda d: (msgs.append(d.message), d.accept()))
     page.click("#abort")
-    st = dashboard.wait_state(("done", "failed"), 60)
+    st = dashboard.wait_state(("done", "failed"), 300)  # a guard: the ramp-down, the write
     assert "ramps down" in msgs[0]
     assert st["exit_code"] == 130, st
     page.wait_for_function("document.getElementById('live-state').textContent === 'done'")
@@ -124,5 +127,4 @@ def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir, tm
     assert torque[-1] == 0.0  # drive disabled at the end
     # The page saw the interrupt interlock trip.
     assert page.get_attribute("tr[data-interlock='interrupt']", "class") == "st-tripped"
-    assert page.evaluate("window.dash.rowsReceived") > 1000
     assert np.isfinite(metrics["steps"])

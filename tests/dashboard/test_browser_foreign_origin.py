@@ -63,7 +63,7 @@ def test_a_page_from_another_origin_can_neither_start_nor_watch(browser, dashboa
     pg = ctx.new_page()
     try:
         pg.goto(foreign_site)
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 60  # a guard: it ends as soon as the page is done
         res = {}
         while time.monotonic() < deadline:
             res = pg.evaluate("window.results")

@@ -34,6 +34,14 @@ def lockstep_rig(tmp_path, *args: str):
     assert proc.returncode == 0, err.read_text()  # it was alive to the end
 
 
+def _wait_for_line(err, text: str) -> None:
+    """Until the rig's log says ``text`` (it has handled every datagram sent before)."""
+    deadline = time.monotonic() + 60.0  # a guard against a hung rig, not a measurement
+    while text not in err.read_text():
+        assert time.monotonic() < deadline, f"the rig never logged {text!r}"
+        time.sleep(0.05)
+
+
 def _sock(port: int) -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.settimeout(2.0)
@@ -125,7 +133,7 @@ def test_a_stranger_can_neither_end_nor_steer_an_armed_session(tmp_path):
             assert smp.session == owner.session and smp.run_step == k + i
             assert smp.status & ST_ARMED and smp.ack_seq == owner.seq
         owner.s.send(p.pack_bye(owner.session))
-        time.sleep(0.3)
+        _wait_for_line(err, "ended (BYE)")
     log = err.read_text()
     assert "belongs to" in log and "new HELLO" not in log
     assert re.search(r"(\d+) datagrams from other addresses", log).group(1) == "54"
@@ -148,7 +156,7 @@ def test_a_silent_owners_session_expires_and_frees_the_rig(tmp_path):
         newcomer = _sock(port)
         newcomer.settimeout(0.25)
         got = None
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 60.0  # a guard, not a measurement
         while got is None and time.monotonic() < deadline:
             newcomer.send(p.pack_hello(p.Hello(0x888, 3000)))
             try:
@@ -181,7 +189,7 @@ def test_a_flood_of_wrong_version_datagrams_costs_no_line_each(tmp_path):
                 flooder.recv(2048)
                 rejects += 1
         owner.s.send(p.pack_bye(owner.session))
-        time.sleep(0.3)
+        _wait_for_line(err, "ended (BYE)")
     log = err.read_text()
     # Rate-limited: a burst of 5 a second per kind, not a line or a REJECT per datagram.
     assert len(re.findall("bad datagram", log)) <= 20, log[:3000]

@@ -8,6 +8,8 @@ import math
 import subprocess
 import sys
 
+import pytest
+
 STEP_KEYS = ("plant", "ekf", "ukf", "aekf", "aukf", "pid", "smc", "fsmc", "fuzzy",
              "pid+none", "fsmc+ekf", "fsmc+ukf", "fsmc+aekf", "fsmc+aukf")
 PEER_KEYS = ("filterpy_ukf", "filterpy_ekf", "skfuzzy", "filterpy_ukf+skfuzzy")
@@ -19,6 +21,7 @@ def _positive(v: object) -> bool:
     return isinstance(v, int | float) and math.isfinite(v) and v > 0
 
 
+@pytest.mark.slow
 def test_bench_quick_json() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "shaketable.cli.main", "bench", "--quick", "--json"],

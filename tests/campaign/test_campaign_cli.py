@@ -27,6 +27,7 @@ def _record(path, freq_hz: float = 1.5, seconds: float = 4.0) -> None:
     path.write_text("\n".join(f"{ti:.3f} {ai:.6e}" for ti, ai in zip(t, a, strict=True)))
 
 
+@pytest.mark.slow
 def test_campaign_stores_every_run_resumes_and_keeps_failures(tmp_path):
     recs = tmp_path / "records"
     recs.mkdir()
@@ -124,6 +125,7 @@ def test_store_writes_a_run_once_even_when_written_twice(tmp_path):
     (["--suite", "fema-farfield", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
      "--workers"),
 ])
+@pytest.mark.slow
 def test_bad_input_is_one_line(args, needle, tmp_path, cli_in_process):
     p = cli_in_process("campaign", *args, "--out", str(tmp_path / "o"))
     assert p.returncode == 2, p.stderr
@@ -131,6 +133,7 @@ def test_bad_input_is_one_line(args, needle, tmp_path, cli_in_process):
     assert needle in p.stderr
 
 
+@pytest.mark.slow
 def test_bad_input_through_the_real_entry_point(tmp_path):
     # The cases above run in-process; a fresh interpreter is where stray import-time output
     # on stderr would show.
@@ -140,6 +143,7 @@ def test_bad_input_through_the_real_entry_point(tmp_path):
     assert "fema-nearfield" in p.stderr
 
 
+@pytest.mark.slow
 def test_plant_draws_and_twin_options_reach_a_simulate_that_takes_them(monkeypatch):
     """Once simulate() gains plant_seed and twin, the campaign passes them (checked here with a
     stand-in of that signature wrapping today's simulate)."""

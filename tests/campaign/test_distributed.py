@@ -108,6 +108,7 @@ def _campaign(tmp_path: Path, address: str) -> subprocess.Popen:
         env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+@pytest.mark.slow
 def test_a_killed_worker_loses_no_run_and_a_rerun_does_nothing(tmp_path, cluster):
     address, workers = cluster
     results = tmp_path / "study" / "results"

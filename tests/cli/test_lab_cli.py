@@ -15,6 +15,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_identify_iterate_and_play_back(tmp_path: Path):
     # The ideal twin: its response is flat and coherent (the realistic one: docs/workflow.md).
     p = _cli("identify", "--twin", "ideal", "--duration", "20", "--band", "0.5,50", "--json",
@@ -71,6 +72,7 @@ def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):
     assert needle in lines[0] and "Traceback" not in p.stderr
 
 
+@pytest.mark.slow
 def test_bad_input_through_the_real_entry_point():
     # The cases above run in-process; a fresh interpreter is where stray import-time output
     # on stderr would show.

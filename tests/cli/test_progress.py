@@ -10,6 +10,8 @@ import sys
 import threading
 import time
 
+import pytest
+
 from shaketable.cli._progress import INTERVAL_ENV, Progress, interval_s
 
 
@@ -62,6 +64,7 @@ def _cli_logged(*args: str, cwd) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=600, env=env)
 
 
+@pytest.mark.slow
 def test_run_into_a_log_shows_progress_on_stderr_only(tmp_path):
     p = _cli_logged("run", "--duration", "8", "--json", "--out", str(tmp_path / "r"),
                     cwd=tmp_path)
@@ -73,6 +76,7 @@ def test_run_into_a_log_shows_progress_on_stderr_only(tmp_path):
                for line in progress)
 
 
+@pytest.mark.slow
 def test_vision_render_into_a_log_shows_the_frames(tmp_path):
     p = _cli_logged("vision", "render", "--motion", "sine", "--duration", "3", "--out",
                     str(tmp_path / "v.avi"), cwd=tmp_path)

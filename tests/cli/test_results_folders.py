@@ -159,6 +159,7 @@ def test_default_folder_names_tell_runs_apart():
     assert len(variants) == 7 and base not in variants
 
 
+@pytest.mark.slow
 def test_second_run_replaces_the_folder_whole(tmp_path):
     out = tmp_path / "r"
     first = _cli("run", "--duration", "2", "--out", str(out))
@@ -172,6 +173,7 @@ def test_second_run_replaces_the_folder_whole(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]  # no lock, no temporary left
 
 
+@pytest.mark.slow
 def test_folder_in_use_is_refused_at_once(tmp_path):
     out = tmp_path / "r"
     with ResultFolder(out):
@@ -230,6 +232,7 @@ def test_next_run_repairs_what_a_crash_left(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == [".r.b.tmp-1", "r"]
 
 
+@pytest.mark.slow
 def test_repeat_command_quotes_paths_and_repeats_the_run(tmp_path):
     records = tmp_path / "my records"
     records.mkdir()
@@ -300,6 +303,7 @@ def _previous_run(out: Path, previous: Path) -> dict:
 
 @pytest.mark.parametrize(("point", "sigint"), [("signals", False), ("metrics", True),
                                               ("plot", False), ("commit", False)])
+@pytest.mark.slow
 def test_signal_during_the_write_leaves_the_previous_folder(tmp_path, point, sigint,
                                                            previous_folder):
     out = tmp_path / "r"
@@ -318,6 +322,7 @@ def test_signal_during_the_write_leaves_the_previous_folder(tmp_path, point, sig
     assert sorted(p.name for p in tmp_path.iterdir()) == ["markers", "r"]
 
 
+@pytest.mark.slow
 def test_signal_during_the_first_write_leaves_nothing(tmp_path):
     out = tmp_path / "r"
     p = _start_paused("signals", ["--duration", "2", "--no-plot", "--out", str(out)], tmp_path)
@@ -327,6 +332,7 @@ def test_signal_during_the_first_write_leaves_nothing(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["markers"]
 
 
+@pytest.mark.slow
 def test_signal_just_after_the_move_keeps_the_complete_new_folder(tmp_path, previous_folder):
     out = tmp_path / "r"
     _previous_run(out, previous_folder)
@@ -341,6 +347,7 @@ def test_signal_just_after_the_move_keeps_the_complete_new_folder(tmp_path, prev
 
 
 @pytest.mark.parametrize("sigint", [False, True])
+@pytest.mark.slow
 def test_signal_in_the_loop_keeps_partial_results(tmp_path, sigint):
     """SIGTERM like SIGINT mid-run: the folder is written, says partial, the exit code is 130."""
     out = tmp_path / "r"

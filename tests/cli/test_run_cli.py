@@ -25,6 +25,7 @@ def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
+@pytest.mark.slow
 def test_run_json_and_results_folder(tmp_path):
     out = tmp_path / "r"
     p = _cli("run", "--duration", "6", "--seed", "3", "--json", "--out", str(out))
@@ -73,6 +74,7 @@ def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):
     assert "Traceback" not in p.stderr
 
 
+@pytest.mark.slow
 def test_bad_input_through_the_real_entry_point(tmp_path):
     # The error cases here run in-process; a fresh interpreter is where stray import-time
     # output on stderr would show.
@@ -98,6 +100,7 @@ def test_unknown_configuration_key(tmp_path, cli_in_process):
     assert p.returncode == 2 and "resistance_ohm" in p.stderr
 
 
+@pytest.mark.slow
 def test_shared_records_run_bare_and_with_structure(kobe_at2, chalfant_at2, tmp_path):
     # The two runs side by side: they are independent.
     procs = [subprocess.Popen([sys.executable, "-m", "shaketable.cli.main", "run", "--motion",
@@ -153,6 +156,7 @@ def test_record_that_cannot_fit_the_table(tmp_path, cli_in_process):
     assert len(p.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_video_of_a_run_measures_back_its_displacement(tmp_path, cli_in_process):
     """run -> vision render --run -> vision measure recovers the run's displacement."""
     import csv
@@ -184,6 +188,7 @@ def test_video_of_a_run_measures_back_its_displacement(tmp_path, cli_in_process)
     assert np.ptp(truth) > 5.0  # the run really moved
 
 
+@pytest.mark.slow
 def test_warmup_compiles_every_family():
     p = _cli("warmup")
     assert p.returncode == 0, p.stderr

@@ -28,6 +28,7 @@ def test_metrics_on_known_signals() -> None:
         command_rms(t, u[:-1])
 
 
+@pytest.mark.slow
 def test_fsmc_chatters_less_than_smc_on_kobe(kobe_at2) -> None:
     from shaketable.experiment import runner
     from shaketable.experiment.config import load_config

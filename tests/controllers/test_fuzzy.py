@@ -46,6 +46,7 @@ def test_rule_table_is_table_1() -> None:
 
 
 @pytest.mark.parametrize("resolution", [201, 1001, 13])
+@pytest.mark.slow
 def test_matches_skfuzzy_on_grid(resolution: int) -> None:
     # 51 x 51 grid beyond the universe (clipping) plus random interior points.
     g = np.linspace(-1.1, 1.1, 51)
@@ -75,6 +76,7 @@ def test_scalar_path_matches_skfuzzy() -> None:
         assert infer(p, q) == pytest.approx(sim.output["u"], rel=1e-6, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_each_rule_alone_gives_its_consequent() -> None:
     # At the input peaks (c_i, c_j) only rule (i, j) fires, with strength 1: the output is the
     # centroid of the whole consequent triangle. For nm, ze, pm that is its peak; for nb and pb

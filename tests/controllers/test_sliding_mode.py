@@ -64,6 +64,7 @@ def test_equivalent_control_and_sign_convention() -> None:
 
 
 @pytest.mark.parametrize("name", ["smc", "smc-sign", "fsmc"])
+@pytest.mark.slow
 def test_nominal_reaching_and_staying(name: str) -> None:
     # Exact nominal model (J = J_hat, beta = beta_hat, nothing else), exact feedback, the
     # table starts 3 mm and 40 mm/s off the reference: s(0) = -0.04 - 50 * 0.003 = -0.19 m/s.
@@ -130,6 +131,7 @@ def test_chattering_sign_vs_sat_vs_fsmc(capsys) -> None:
     assert out["smc-sign"][1] > 80.0 > 2 * max(out["smc"][1], out["fsmc"][1])
 
 
+@pytest.mark.slow
 def test_fsmc_needs_its_accel_filter_with_raw_acceleration() -> None:
     # Documented design constraint: with the filter off, the acceleration-error path's loop
     # gain (k FIS'(0) / FIS(1,1) / sdot_scale) l / J exceeds 1 at 1 kHz and the command

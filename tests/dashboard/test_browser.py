@@ -40,6 +40,7 @@ def page(browser, dashboard):
     assert not errors, f"JavaScript errors on the page: {errors}"
 
 
+@pytest.mark.slow
 def test_runs_table_sorts_opens_and_overlays(page, dashboard):
     page.goto(dashboard.url + "/#runs")
     page.wait_for_function("window.dash.runsLoaded >= 1")
@@ -72,6 +73,7 @@ def test_runs_table_sorts_opens_and_overlays(page, dashboard):
 
 
 @pytest.mark.realtime
+@pytest.mark.slow
 def test_live_plot_receives_a_replayed_run(page, dashboard):
     page.goto(dashboard.url + "/")
     page.wait_for_function("document.getElementById('conn').textContent === 'connected'")
@@ -87,6 +89,7 @@ def test_live_plot_receives_a_replayed_run(page, dashboard):
 
 
 @pytest.mark.realtime
+@pytest.mark.slow
 def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir):
     """A real-time run against a virtual rig, watched live; the abort asks first, then stops
     the run by the rig code's controlled ramp-down, and the run folder says so."""

@@ -3,6 +3,7 @@
 import socket
 import subprocess
 
+import pytest
 from dashproc import CLI
 
 
@@ -11,6 +12,7 @@ def _run(*args: str) -> subprocess.CompletedProcess:
                           timeout=60)
 
 
+@pytest.mark.slow
 def test_port_in_use(tmp_path):
     s = socket.socket()
     s.bind(("127.0.0.1", 0))
@@ -52,6 +54,7 @@ def test_a_mistake_leaves_no_runs_folder(tmp_path):
     assert p.returncode == 2 and not (tmp_path / "runs").exists()
 
 
+@pytest.mark.slow
 def test_bad_live_source(tmp_path):
     p = _run("--runs", str(tmp_path), "--live", "warp")
     assert p.returncode == 2 and p.stderr.startswith("error: --live 'warp'")

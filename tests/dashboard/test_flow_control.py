@@ -5,6 +5,7 @@ import pytest
 pytestmark = pytest.mark.realtime  # a replay paced by the wall clock
 
 
+@pytest.mark.slow
 def test_a_page_that_stops_reading_is_sent_only_a_few_frames(dashboard):
     """A websocket client that never reads (nor acknowledges) gets at most MAX_IN_FLIGHT
     frames; the server keeps nothing more for it (the websocket layer would buffer every frame

@@ -5,6 +5,7 @@ import sys
 import textwrap
 
 import numpy as np
+import pytest
 
 from shaketable.dashboard.frames import FrameBuilder
 from shaketable.dashboard.tap import N_COLUMNS, C, TapReader, TapWriter, write_row
@@ -71,6 +72,7 @@ WRITER = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_a_concurrent_writer_is_never_seen_torn_and_never_waits(tmp_path):
     """A writer process fills a small ring flat out while this process reads it: every row
     returned is whole (all its columns from one write), in order, and the writer finishes

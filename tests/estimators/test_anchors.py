@@ -71,6 +71,7 @@ def _scaled_close(run, xs, Ps, atol_x, atol_p, msg):
 # ---- adaptation off: the anchors are the plain filters ---------------------------------------
 
 
+@pytest.mark.slow
 def test_sage_husa_without_adaptation_is_the_ekf_bit_for_bit(linear_short):
     sc = linear_short
     q, r = default_q(), default_r()
@@ -82,6 +83,7 @@ def test_sage_husa_without_adaptation_is_the_ekf_bit_for_bit(linear_short):
 
 
 @pytest.mark.parametrize("iterations", [1, 10])
+@pytest.mark.slow
 def test_vb_with_exact_priors_is_the_kalman_filter(linear_short, iterations):
     """tau -> inf (P_{k|k-1} known), u0 -> inf and rho = 1 (R known): Huang's VB is the KF."""
     sc = linear_short
@@ -128,6 +130,7 @@ def _vb_reference(sc, q, r0, x0, P0, vb: VBParams):
     return np.array(xs), np.array(Rs)
 
 
+@pytest.mark.slow
 def test_vb_matches_a_transcription_of_huang_table_1(linear_short):
     """The paper's N = 10, tau = 3, rho = 1 - exp(-4), from R ten times too large."""
     sc = linear_short
@@ -169,6 +172,7 @@ def _rmse_um(run, sc, state):
     return L_M * math.sqrt(np.mean((run.X[2000:, state] - sc.X[2000:, state]) ** 2)) * 1e6
 
 
+@pytest.mark.slow
 def test_vb_akf_beats_a_kalman_filter_with_a_ten_times_wrong_r(linear_long):
     sc = linear_long
     kf_true = run_filter(make_estimator("ekf", LINEAR, Q_WELL, R_TRUE), sc)

@@ -23,6 +23,7 @@ PAIRS = [("aekf-paper", "aekf"), ("aukf-paper", "aukf")]
 
 
 @pytest.mark.parametrize(("paper", "stabilised"), PAIRS)
+@pytest.mark.slow
 def test_paper_law_as_written_loses_the_table_where_the_stabilised_law_does_not(
         kobe3, paper, stabilised):
     """Seeded and deterministic: FSMC on the realistic twin, Kobe, both filters started from the

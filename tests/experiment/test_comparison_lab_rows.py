@@ -85,6 +85,7 @@ def _compare(scenario_text: str, tmp_path: Path, scheduler: str, out: Path) -> d
                           scheduler=scheduler)
 
 
+@pytest.mark.slow
 def test_small_compare_has_the_lab_rows_from_iterated_drives(tmp_path, scheduler):
     out = tmp_path / "cmp"
     data = _compare(SCENARIO, tmp_path, scheduler, out)
@@ -117,6 +118,7 @@ def test_small_compare_has_the_lab_rows_from_iterated_drives(tmp_path, scheduler
     assert set(data["cost_us"]) == {"TVC"}
 
 
+@pytest.mark.slow
 def test_a_rerun_reuses_the_stored_drive_and_plays_it_identically(tmp_path, scheduler):
     # One iterated row, short: the second comparison finds the drive in the store and does
     # not iterate again (the file is untouched); its runs, redone, give the same numbers (the
@@ -226,6 +228,7 @@ def test_bad_iteration_settings_are_one_line_errors(tmp_path, extra, needle, cli
     assert p.stderr.startswith("error:")
 
 
+@pytest.mark.slow
 def test_tracking_table_counts_the_stopped_seeds():
     """A run stopped by a limit switch stays in the means; the table says how many there are."""
     from shaketable.report.compare import tracking_table

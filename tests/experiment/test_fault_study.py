@@ -11,6 +11,7 @@ from shaketable.experiment.scenarios import load_scenario
 from shaketable.report.fault_table import fault_section, survival
 
 
+@pytest.mark.slow
 def test_a_short_study_says_who_survives_a_frozen_linear_encoder():
     spec = FaultStudySpec(duration_s=7.0, faults=("freeze:linear_encoder@5",),
                           configs=("pid+none", "pid+aukf"))

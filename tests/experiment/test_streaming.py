@@ -57,6 +57,7 @@ def _streamed(tmp_path: Path, ref, cfg, **kw):
      "faults": [parse_fault("freeze:linear_encoder@1+0.5")]},
     {"controller": "smc", "estimator": "ukf", "camera": "rendered", "seed": 2},
 ], ids=["pid", "fsmc-aukf-fault", "smc-ukf-rendered"])
+@pytest.mark.slow
 def test_streamed_run_equals_the_in_memory_run(tmp_path, cfg, kw):
     ref = _sine(2.5)
     mem = simulate(ref, cfg, **kw)
@@ -154,6 +155,7 @@ def _cli_main(args: list[str]) -> None:
         assert exc.code in (0, None), exc.code
 
 
+@pytest.mark.slow
 def test_run_folder_equals_the_in_memory_write(tmp_path, monkeypatch):
     """`shaketable run` (streamed, many appends) against simulate + write_run of the same run."""
     from shaketable.cli.run import run_summary
@@ -198,6 +200,7 @@ def test_run_folder_equals_the_in_memory_write(tmp_path, monkeypatch):
 # a kill between appends: the temporary folder's signals.h5 opens, marked partial
 
 
+@pytest.mark.slow
 def test_sigkill_after_an_append_leaves_an_openable_partial_file(tmp_path):
     """The process stops after its first append (folders.test_pause) and is killed there."""
     markers = tmp_path / "markers"
@@ -228,6 +231,7 @@ def test_sigkill_after_an_append_leaves_an_openable_partial_file(tmp_path):
         assert np.all(np.isfinite(h5["x_m"][...]))
 
 
+@pytest.mark.slow
 def test_sigterm_after_appends_keeps_the_partial_folder(tmp_path):
     """SIGTERM mid-run after an append: the appended steps and the buffer's rest, all kept."""
     markers = tmp_path / "markers"
@@ -296,6 +300,7 @@ def test_an_interrupt_during_an_append_arrives_after_it(tmp_path):
             np.testing.assert_array_equal(h5[name][...], np.arange(10.0) + 10 * i)
 
 
+@pytest.mark.slow
 def test_a_long_exposure_straddling_appends(tmp_path, cfg):
     """A slow camera (2 frames/s, 0.4 s exposures): the buffer keeps each exposure whole."""
     import dataclasses

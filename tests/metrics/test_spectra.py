@@ -22,6 +22,7 @@ def _record(dt=1e-3, dur=8.0, seed=0):
     return t, a * np.sin(np.pi * t / dur) ** 2
 
 
+@pytest.mark.slow
 def test_psa_matches_a_direct_integration():
     t, a = _record()
     for period in (0.1, 0.5, 1.5):

@@ -89,6 +89,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     ],
     ids=["missing-file", "scale-too-big"],
 )
+@pytest.mark.slow
 def test_errors_are_one_line_exit_2(args: list[str], words: list[str]) -> None:
     proc = _cli(*args)
     assert proc.returncode == 2

@@ -7,11 +7,14 @@ import math
 import subprocess
 import sys
 
+import pytest
+
 CONFIGS = {"PID", "FSMC+EKF", "FSMC+UKF", "FSMC+AEKF", "FSMC+AUKF", "TVC"}
 # the lab's rows on an iterated drive: a row each, no control-step cost of their own
 ITERATED = {"TVC + iterated drive", "FSMC+AUKF + iterated drive"}
 
 
+@pytest.mark.slow
 def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
     out = tmp_path / "cmp"
     p = subprocess.run(
@@ -44,6 +47,7 @@ def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
     assert "nan" not in md.lower().replace("nan/", "")
 
 
+@pytest.mark.slow
 def test_comparison_without_records_says_so(tmp_path):
     # Without --records the built-in stand-ins are used, and said so (an empty --records
     # folder is an error instead: tests/cli/test_results_folders.py).
@@ -69,6 +73,7 @@ def test_comparison_without_records_says_so(tmp_path):
     assert {r["motion"] for r in data["rows"]} == {"kobe"}
 
 
+@pytest.mark.slow
 def test_bad_scenario_key(tmp_path):
     scen = tmp_path / "s.toml"
     scen.write_text("[run]\nsedes = 3\n")

@@ -1,11 +1,13 @@
 """tracking.png of a rig run whose folder holds steps without a sample (NaN time)."""
 
 import numpy as np
+import pytest
 
 from shaketable.experiment.result import RunResult
 from shaketable.report.plots import tracking_figure
 
 
+@pytest.mark.slow
 def test_steps_without_time_are_left_out_not_fatal(tmp_path):
     n = 2000
     t = np.arange(n) * 1e-3

@@ -15,6 +15,7 @@ from shaketable.vision.render import ImagerParams
 from shaketable.vision.video import render_video
 
 
+@pytest.mark.slow
 def test_live_camera_tracks_a_rendered_video(tmp_path):
     t = np.arange(0, 1.5, 1e-3)
     x = 0.02 * np.sin(2 * np.pi * 1.0 * t)

@@ -17,6 +17,7 @@ from rigproc import CLI
     (("rig", "virtual", "--twin", "bogus"), "twin 'bogus'"),
     (("rig", "virtual", "--port", "70000"), "--port 70000"),
 ])
+@pytest.mark.slow
 def test_bad_input_one_line_exit_2(args, needle):
     p = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2, p.stderr
@@ -25,6 +26,7 @@ def test_bad_input_one_line_exit_2(args, needle):
     assert "Traceback" not in p.stderr
 
 
+@pytest.mark.slow
 def test_no_rig_answering_is_a_clear_error():
     p = subprocess.run([*CLI, "rig", "run", "--rig", "udp://127.0.0.1:9", "--duration", "1"],
                        capture_output=True, text=True, timeout=120)

@@ -38,10 +38,12 @@ def _one_error(args, timeout_s=120):
     (("dashboard", "--host", "999.9.9.9", "--port", "0"), "--host 999.9.9.9"),
     (("dashboard", "--live", "virtual", "--watchdog-ms", "0", "--port", "0"), "watchdog_ms 0"),
 ])
+@pytest.mark.slow
 def test_bad_addresses_and_values_name_the_option(args, needle):
     assert needle in _one_error(args)
 
 
+@pytest.mark.slow
 def test_dashboard_runs_given_a_file_says_it_is_a_file(tmp_path):
     f = tmp_path / "runs.txt"
     f.write_text("x")
@@ -49,6 +51,7 @@ def test_dashboard_runs_given_a_file_says_it_is_a_file(tmp_path):
     assert "a file, not a folder" in line and "mkdir" not in line
 
 
+@pytest.mark.slow
 def test_rig_run_out_as_a_file_is_refused_before_the_run(tmp_path):
     f = tmp_path / "results"
     f.write_text("mine\n")
@@ -57,6 +60,7 @@ def test_rig_run_out_as_a_file_is_refused_before_the_run(tmp_path):
     assert f.read_text() == "mine\n"
 
 
+@pytest.mark.slow
 def test_rig_run_out_holding_the_users_files_is_refused_before_the_run(tmp_path):
     d = tmp_path / "results"
     d.mkdir()
@@ -66,6 +70,7 @@ def test_rig_run_out_holding_the_users_files_is_refused_before_the_run(tmp_path)
     assert (d / "notes.txt").read_text() == "my notes\n"
 
 
+@pytest.mark.slow
 def test_rig_run_tap_never_overwrites_a_file(tmp_path):
     f = tmp_path / "precious.dat"
     f.write_bytes(b"precious")

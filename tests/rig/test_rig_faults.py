@@ -20,6 +20,7 @@ def _partial_folder(out):
         return {k: h5[k][:] for k in ("x_m", "phase", "rig_status", "torque_cmd_n_m")}
 
 
+@pytest.mark.slow
 def test_silent_rig_trips_the_watchdog_within_10_ms(tmp_path):
     with virtual_rig("--lockstep", "--twin", "ideal", "--stop-answering-after", "1.0") as port:
         p, got = rig_run(port, tmp_path / "r", *RUN)
@@ -33,6 +34,7 @@ def test_silent_rig_trips_the_watchdog_within_10_ms(tmp_path):
     assert sig["x_m"].size < 1100
 
 
+@pytest.mark.slow
 def test_frozen_encoder_trips_the_stale_sensor_detector(tmp_path):
     with virtual_rig("--lockstep", "--twin", "ideal", "--freeze-sensor", "enc@0.8") as port:
         p, got = rig_run(port, tmp_path / "r", "--duration", "3", "--controller", "pid",
@@ -47,6 +49,7 @@ def test_frozen_encoder_trips_the_stale_sensor_detector(tmp_path):
     assert sig["torque_cmd_n_m"][-1] == 0.0
 
 
+@pytest.mark.slow
 def test_reference_beyond_the_rigs_limit_trips_position_before_the_switch(tmp_path):
     # The rig's limit switches sit at +-20 mm; the record is scaled for the controller's 90 mm.
     cfg = tmp_path / "small.toml"
@@ -62,6 +65,7 @@ def test_reference_beyond_the_rigs_limit_trips_position_before_the_switch(tmp_pa
 
 
 @pytest.mark.realtime
+@pytest.mark.slow
 def test_five_percent_lost_datagrams_are_survived_and_counted(tmp_path):
     """The wall-clock path: lost samples leave gaps in the run steps, which the loop counts.
     A late loop also skips samples (superseded by newer ones, counted as stale), so the losses
@@ -84,6 +88,7 @@ def test_five_percent_lost_datagrams_are_survived_and_counted(tmp_path):
 
 
 @pytest.mark.realtime
+@pytest.mark.slow
 def test_the_rigs_own_watchdog_turns_the_torque_off():
     """A controller that arms and then falls silent: the drive's watchdog fires (ST_WATCHDOG),
     and the rig keeps reporting. Judged on the rig's own clock (each sample's time stamp), so
@@ -126,6 +131,7 @@ def test_the_rigs_own_watchdog_turns_the_torque_off():
     assert not (fired.status & ST_DRIVE_ENABLED)
 
 
+@pytest.mark.slow
 def test_sigterm_is_a_controlled_ramp_down(tmp_path):
     """SIGTERM during the run: ramp down, disable, folder written and marked partial."""
     import json

@@ -18,6 +18,7 @@ FIGURES = ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2
     # A sensor fault acts where the rig delivers the reading: the same in both.
     ("realistic", "pid", "aukf", 2, False, "bias:linear_encoder@1+0.5=0.2mm"),
 ])
+@pytest.mark.slow
 def test_lockstep_reproduces_the_batch_run(tmp_path, twin, controller, estimator, seed,
                                            structure, fault):
     faults = ["--fault", fault] if fault else []
@@ -57,6 +58,7 @@ def test_lockstep_reproduces_the_batch_run(tmp_path, twin, controller, estimator
                                        equal_nan=True, err_msg=name)
 
 
+@pytest.mark.slow
 def test_lost_datagrams_in_lock_step_are_resent_and_change_nothing(tmp_path):
     opts = ["--duration", "2", "--controller", "fsmc", "--estimator", "ekf", "--seed", "2"]
     want = batch_run(tmp_path / "batch", *opts, "--twin", "ideal")

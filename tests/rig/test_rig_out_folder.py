@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from rigproc import rig_run, virtual_rig
+
+pytestmark = pytest.mark.slow  # a virtual rig and two runs
 
 
 def test_a_rerun_replaces_the_folder_whole(tmp_path):

@@ -15,6 +15,8 @@ from rigproc import CLI
 from shaketable.rig import protocol as p
 from shaketable.rig.datagram import ST_ARMED
 
+pytestmark = pytest.mark.slow  # a virtual rig per test
+
 
 @contextmanager
 def lockstep_rig(tmp_path, *args: str):

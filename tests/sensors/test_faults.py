@@ -118,6 +118,7 @@ def _run(case, *specs, estimator="aukf"):
     "saturate:accelerometer@5+3=0.01g",
     "bias:camera@5+3=5mm",
 ])
+@pytest.mark.slow
 def test_faults_are_detected_isolated_and_the_channel_taken_back(case, spec):
     r = _run(case, spec)
     (f,) = fault_metrics(r)["faults"]
@@ -127,6 +128,7 @@ def test_faults_are_detected_isolated_and_the_channel_taken_back(case, spec):
     assert fault_metrics(r)["false_alarms_total"] == 0
 
 
+@pytest.mark.slow
 def test_isolation_keeps_the_tracking_and_r_is_not_learned(case):
     _, _, clean = case
     r = _run(case, "noise:accelerometer@5+3=1g")
@@ -167,6 +169,7 @@ def _no_standby(cfg):
     return replace(cfg, fault_detection=replace(cfg.fault_detection, shaft_standby=False))
 
 
+@pytest.mark.slow
 def test_fsmc_rides_through_a_frozen_linear_encoder_on_the_shaft_encoder(case):
     # Issue 16's case: the FSMC feeds back the load estimate, which on the camera and the
     # accelerometer alone drifts the table away; the shaft encoder standing in keeps it.

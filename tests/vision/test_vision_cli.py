@@ -40,6 +40,7 @@ def rendered(tmp_path_factory) -> tuple[Path, Path]:
     return video, truth
 
 
+@pytest.mark.slow
 def test_render_writes_a_lossless_video(rendered):
     video, _ = rendered
     reader = VideoReader(video)
@@ -102,6 +103,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_cli_errors_exit_2_with_one_line(tmp_path):
     bogus = tmp_path / "not_a_video.avi"
     bogus.write_text("hello")

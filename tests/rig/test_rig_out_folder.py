@@ -9,9 +9,12 @@ import signal
 import subprocess
 import time
 
+import pytest
 from rigproc import CLI, rig_run, virtual_rig
 
 from shaketable.experiment.folders import ResultFolder
+
+pytestmark = pytest.mark.slow  # a virtual rig and two runs
 
 
 def test_a_rerun_replaces_the_folder_whole(tmp_path):

@@ -57,7 +57,6 @@ class FSMCParams:
     inertia_kg_m2: float = 9.0596e-4  # J_hat (Table 2)
     viscous_n_m_s: float = 3.035e-4  # beta_hat (Table 3 units)
     lead_m: float = 0.020
-    use_load_estimate: bool = True  # add fb[3] when fb[4] == 1.0
     resolution: int = DEFAULT_RESOLUTION  # output-universe samples (skfuzzy-compatible)
 
     def __post_init__(self) -> None:
@@ -80,8 +79,7 @@ class FSMCParams:
         return np.array(
             [self.switching_gain_n_m, self.s_scale_m_s, self.sdot_scale_m_s2,
              self.accel_filter_hz, self.alpha_per_s, self.inertia_kg_m2, self.viscous_n_m_s,
-             self.screw_m_per_rad, 1.0 if self.use_load_estimate else 0.0,
-             float(self.resolution), 1.0 / peak],
+             self.screw_m_per_rad, float(self.resolution), 1.0 / peak],
             dtype=np.float64,
         )
 
@@ -107,7 +105,7 @@ def fsmc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt:
             g = 1.0 - math.exp(-2.0 * math.pi * f_hz * dt)
             s[2] += g * (sd - s[2])
         sd = s[2]
-    u_sw = k * fis_eval(sv / s_scale, sd / sd_scale, int(p[9])) * p[10]
+    u_sw = k * fis_eval(sv / s_scale, sd / sd_scale, int(p[8])) * p[9]
     s[0] = sv
     s[1] = u_sw
-    return equivalent_control(p[5], p[6], p[7], alpha, p[8], ref, fb) + u_sw
+    return equivalent_control(p[5], p[6], p[7], alpha, ref, fb) + u_sw

@@ -22,8 +22,9 @@ table position x = l theta (l = lead / 2 pi) and the nominal model ``J_hat w' = 
     u_eq = beta_hat w + T_load_hat + J_hat (a_ref + alpha e_v) / l,     w = v / l
 
 which is eq. (15) with w_des' = (a_ref + alpha e_v) / l (the n = 2 surface adds alpha e_v to the
-desired acceleration). T_load_hat = fb[3] is used only when the estimator provides it
-(fb[4] == 1.0); otherwise it is 0 and the switching term has to absorb the load.
+desired acceleration). T_load_hat = fb[3] is used only when the loop provides it
+(fb[4] == 1.0: the run's load feedback, observers/load_feedback.py); otherwise it is 0 and the
+switching term has to absorb the load.
 
 Units of s and the meaning of phi. s is a table velocity in m/s, so Table 2's phi = 0.01 is a
 boundary layer of 10 mm/s (10 % of the table's 0.1 m/s). Inside the layer the law is a
@@ -64,7 +65,6 @@ class SMCParams:
     inertia_kg_m2: float = 9.0596e-4  # J_hat (Table 2)
     viscous_n_m_s: float = 3.035e-4  # beta_hat (Table 3 units, DESIGN.md section 3)
     lead_m: float = 0.020
-    use_load_estimate: bool = True  # add fb[3] when fb[4] == 1.0
 
     def __post_init__(self) -> None:
         require_nonnegative("smc.switching_gain_n_m", self.switching_gain_n_m)
@@ -81,8 +81,7 @@ class SMCParams:
     def to_array(self) -> np.ndarray:
         return np.array(
             [self.switching_gain_n_m, self.boundary_layer_m_s, self.alpha_per_s,
-             self.inertia_kg_m2, self.viscous_n_m_s, self.screw_m_per_rad,
-             1.0 if self.use_load_estimate else 0.0],
+             self.inertia_kg_m2, self.viscous_n_m_s, self.screw_m_per_rad],
             dtype=np.float64,
         )
 
@@ -94,12 +93,11 @@ class SMCParams:
 
 @njit(cache=True)
 def equivalent_control(
-    j_hat: float, b_hat: float, l: float, alpha: float, use_load: float,
-    ref: np.ndarray, fb: np.ndarray,
+    j_hat: float, b_hat: float, l: float, alpha: float, ref: np.ndarray, fb: np.ndarray,
 ) -> float:
     """Eq. (15) for the n = 2 surface, shaft torque (N m); see the module docstring."""
     w = fb[1] / l
-    t_load = fb[3] if (use_load > 0.5 and fb[4] == 1.0) else 0.0
+    t_load = fb[3] if fb[4] == 1.0 else 0.0
     return b_hat * w + t_load + j_hat * (ref[2] + alpha * (ref[1] - fb[1])) / l
 
 
@@ -122,7 +120,7 @@ def smc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: 
     u_sw = k * r
     s[0] = sv
     s[1] = u_sw
-    return equivalent_control(p[3], p[4], p[5], alpha, p[6], ref, fb) + u_sw
+    return equivalent_control(p[3], p[4], p[5], alpha, ref, fb) + u_sw
 
 
 @njit(cache=True)
@@ -135,4 +133,4 @@ def smc_sign_step(
     u_sw = k if sv > 0.0 else (-k if sv < 0.0 else 0.0)
     s[0] = sv
     s[1] = u_sw
-    return equivalent_control(p[3], p[4], p[5], alpha, p[6], ref, fb) + u_sw
+    return equivalent_control(p[3], p[4], p[5], alpha, ref, fb) + u_sw

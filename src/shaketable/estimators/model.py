@@ -39,6 +39,7 @@ __all__ = [
     "EstimatorModelParams",
     "accel_m_s2",
     "deriv",
+    "load_torque",
     "measure",
     "measure_jacobian",
     "rk4_step",
@@ -215,6 +216,13 @@ def deriv(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray) -> None:
     dx[2] = (te - p[lo.P_BETA_N_M_S] * w - x[4]) / p[lo.P_J_KG_M2]
     dx[3] = w
     dx[4] = 0.0
+
+
+@njit(cache=True)
+def load_torque(p: np.ndarray, te: float, w: float, dw_dt: float) -> float:
+    """T_load that makes :func:`deriv`'s mechanical row hold: J dw/dt = Te - beta w - T_load
+    (N m; the disturbance observer's law, observers/disturbance.py)."""
+    return te - p[lo.P_BETA_N_M_S] * w - p[lo.P_J_KG_M2] * dw_dt
 
 
 @njit(cache=True)

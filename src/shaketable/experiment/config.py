@@ -17,6 +17,8 @@ from shaketable.controllers.sliding_mode import SMCParams
 from shaketable.controllers.tvc import TVCParams
 from shaketable.estimators.fault_detection import FaultDetectionParams
 from shaketable.estimators.model import EstimatorModelParams
+from shaketable.observers.disturbance import DisturbanceObserverParams
+from shaketable.observers.load_feedback import LoadFeedbackParams
 from shaketable.params import from_mapping, merge, read_toml, require_positive
 from shaketable.plants.drive import DriveEffectsParams, DriveParams
 from shaketable.plants.drivetrain import DrivetrainParams
@@ -59,6 +61,10 @@ class TwinConfig:
     smc: SMCParams = field(default_factory=SMCParams)
     fsmc: FSMCParams = field(default_factory=FSMCParams)
     tvc: TVCParams = field(default_factory=TVCParams)
+    # The load torque SMC, SMC-sign and FSMC feed forward, and the observer that can give it.
+    load_feedback: LoadFeedbackParams = field(default_factory=LoadFeedbackParams)
+    disturbance_observer: DisturbanceObserverParams = field(
+        default_factory=DisturbanceObserverParams)
     # The realistic twin's truth beyond the rigid one (ignored by --twin ideal).
     drivetrain: DrivetrainParams = field(default_factory=DrivetrainParams)
     guide_friction: GuideFrictionParams = field(default_factory=GuideFrictionParams)

@@ -7,7 +7,9 @@
    and current reference, see docs/rig-protocol.md), update with the channels present.
    Without an estimator, feedback comes from the raw sensors: linear encoder, the shaft
    encoder's filtered backward difference and the accelerometer.
-3. Supervisory controller: torque command from the reference at t_k and the feedback.
+3. Load feedback (observers/load_feedback.py): the filter's T_load as it is, none, or the
+   disturbance observer's estimate from the measured current and the shaft encoder.
+4. Supervisory controller: torque command from the reference at t_k and the feedback.
 
 The same compiled function runs in the batch loop (loop.py), and, called from Python once per
 period, against a virtual or a real rig. It reads nothing of the plant but the sample.
@@ -22,6 +24,8 @@ from numba import njit
 
 from shaketable.controllers.dispatch import control_step
 from shaketable.estimators.dispatch import EST_NONE, estimate_family_step
+from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
+from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
 from shaketable.rig.datagram import (
     CMD_ENABLE,
     CMD_ESTOP,
@@ -33,24 +37,33 @@ from shaketable.rig.datagram import (
     SMP_CAM_X,
     SMP_ENC,
     SMP_IQ_CMD,
+    SMP_IQ_MEAS,
     SMP_SEQ,
     SMP_SHAFT,
     SMP_VD,
     SMP_VQ,
 )
 
-# The controller's constants (cp): the period, the handshake's scales, the nominal screw.
-CP_DT, CP_ENC_M, CP_SHAFT_RAD, CP_SCREW_M_PER_RAD, CP_ACC_M_S2, CP_VFILT_ALPHA = range(6)
-N_CP = 6
-# The controller's own memory besides controller and estimator (cs).
+# The controller's constants (cp): the period, the handshake's scales, the nominal screw, the
+# load feedback's source and the disturbance observer's parameters from CP_DOB on.
+(CP_DT, CP_ENC_M, CP_SHAFT_RAD, CP_SCREW_M_PER_RAD, CP_ACC_M_S2, CP_VFILT_ALPHA,
+ CP_LOAD_FEEDBACK) = range(7)
+CP_DOB = 7
+N_CP = CP_DOB + N_DOB_P
+# The controller's own memory besides controller and estimator (cs), the observer's from CS_DOB.
 CS_SHAFT_PREV, CS_VFILT, CS_REPAIRS, CS_STARTED, CS_LAST_ENC, CS_LAST_ACC = range(6)
-N_CS = 6
+CS_DOB = 6
+N_CS = CS_DOB + N_DOB_S
 
 
 def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_count: float,
                          screw_m_per_rad: float, acc_m_s2_per_code: float,
-                         velocity_filter_hz: float) -> np.ndarray:
-    """The ``cp`` array: control period, channel scales, nominal screw, raw-feedback filter."""
+                         velocity_filter_hz: float, load_feedback: int = LF_FILTER,
+                         observer_p: np.ndarray | None = None) -> np.ndarray:
+    """The ``cp`` array: control period, channel scales, nominal screw, raw-feedback filter,
+    the load feedback's code and, for the observer, its parameter array."""
+    if load_feedback == LF_DOB and observer_p is None:
+        raise ValueError("load feedback 'dob' needs the observer's parameter array")
     cp = np.zeros(N_CP)
     cp[CP_DT] = dt_s
     cp[CP_ENC_M] = enc_m_per_count
@@ -58,6 +71,9 @@ def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_coun
     cp[CP_SCREW_M_PER_RAD] = screw_m_per_rad
     cp[CP_ACC_M_S2] = acc_m_s2_per_code
     cp[CP_VFILT_ALPHA] = 1.0 - math.exp(-2.0 * math.pi * velocity_filter_hz * dt_s)
+    cp[CP_LOAD_FEEDBACK] = load_feedback
+    if observer_p is not None:
+        cp[CP_DOB:] = observer_p
     return cp
 
 
@@ -122,6 +138,12 @@ def controller_step(
         repairs = estimate_family_step(est_family, est_kind, est_p, ex, eP, eQ, eR, eaux,
                                        u, y, mask, age, fb)
         cs[CS_REPAIRS] += repairs
+    if cp[CP_LOAD_FEEDBACK] == LF_DOB:
+        fb[3] = dob_step(cp[CP_DOB:], cs[CS_DOB:], smp[SMP_IQ_MEAS],
+                         smp[SMP_SHAFT] * cp[CP_SHAFT_RAD])
+        fb[4] = 1.0
+    elif cp[CP_LOAD_FEEDBACK] == LF_NONE:
+        fb[4] = 0.0
     torque = control_step(ctrl_kind, ctrl_p, ctrl_s, refk, fb, dt)
     cmd[CMD_SEQ] = smp[SMP_SEQ]
     cmd[CMD_TORQUE] = torque

@@ -146,6 +146,20 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
     return LoopComponents(est.kind, (est.p, est.x, est.P, est.Q, est.R, est.aux)), est
 
 
+def load_feedback_constants(name: str, cfg: TwinConfig, dt_s: float
+                            ) -> tuple[int, np.ndarray | None]:
+    """(code, observer parameters or None) of the load feedback ``name`` for
+    :func:`~shaketable.experiment.controller_step.controller_constants`: the observer from the
+    nominal model and the drive's settings only."""
+    from shaketable.observers.load_feedback import LF_DOB, load_feedback_kind
+
+    kind = load_feedback_kind(name)
+    if kind != LF_DOB:
+        return kind, None
+    return kind, cfg.disturbance_observer.to_array(
+        cfg.model, dt_s, cfg.drive.current_limit_a, cfg.drive.current_bandwidth_hz)
+
+
 def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
     if kind not in CAMERAS:
         raise ConfigError(f"camera {kind!r} is unknown; expected one of {', '.join(CAMERAS)}")
@@ -181,6 +195,7 @@ def simulate(
     plant_seed: int | None = None,
     faults: list[FaultSpec] | tuple[FaultSpec, ...] = (),
     sink: SignalWriter | None = None,
+    load_feedback: str | None = None,
 ) -> RunResult:
     """Run the closed loop over ``reference`` (sampled at 1 kHz) and return its result.
 
@@ -191,7 +206,8 @@ def simulate(
     built from ``cfg``'s nominal model and their own sections only. ``faults`` are injected
     into the sensors' readings (sensors/faults.py). ``sink``: stream the signals to its
     signals.h5 as the run goes (the result's signals are then read from it); without one they
-    are kept in memory.
+    are kept in memory. ``load_feedback``: the source of the load torque SMC, SMC-sign and
+    FSMC feed forward (observers/load_feedback.py); None: ``cfg.load_feedback.source``.
     """
     if twin not in TWINS:
         raise ConfigError(f"twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
@@ -240,10 +256,13 @@ def simulate(
     sp = sensor_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
                           cfg.shaft_encoder.resolution_rad, stroke, twin_kind)
     # The controller side knows the rig only through the handshake's scales.
+    if load_feedback is None:
+        load_feedback = cfg.load_feedback.source
     cp = controller_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
                               cfg.shaft_encoder.resolution_rad, cfg.model.m_per_rad,
                               float(cfg.accelerometer.pack()[A_LSB]),
-                              cfg.feedback.velocity_filter_hz)
+                              cfg.feedback.velocity_filter_hz,
+                              *load_feedback_constants(load_feedback, cfg, CONTROL_DT_S))
     cs = np.zeros(N_CS)
     smp = np.zeros(N_SAMPLE)
     faults = list(faults)
@@ -314,7 +333,7 @@ def simulate(
     info.update(
         controller=controller, estimator=estimator, structure=structure, seed=seed,
         camera=camera if isinstance(camera, str) else type(camera).__name__,
-        twin=twin, plant_seed=plant_seed,
+        twin=twin, plant_seed=plant_seed, load_feedback=load_feedback,
         faults=[dataclasses.asdict(f) for f in faults],
         steps=int(k), steps_planned=int(n), safety_stop=safety_stop,
         interrupted=interrupted, partial=bool(interrupted or k < n),

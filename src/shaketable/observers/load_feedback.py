@@ -1,0 +1,48 @@
+"""Where the load torque that SMC, SMC-sign and FSMC feed forward comes from: one registry.
+
+The sliding-mode controllers' equivalent control (eq. 15) adds a load-torque estimate T_load_hat
+(``fb[3]``, used when ``fb[4] == 1.0``). The source of that estimate is a named choice:
+
+``none``
+    no load feedforward: the switching action absorbs the load.
+``filter``
+    the paper's scheme: the fusion filter's T_load state (a state of the rigid, voltage-driven
+    dq model, eq. 1). Without an estimator there is no such state, and nothing is fed forward.
+``dob``
+    the disturbance observer on the measured q current and the shaft encoder
+    (observers/disturbance.py), whatever the estimator.
+
+PID and TVC have no load-feedforward term: the choice does not change their command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from shaketable.errors import ConfigError
+
+LF_NONE, LF_FILTER, LF_DOB = 0, 1, 2
+LOAD_FEEDBACK: dict[str, int] = {"none": LF_NONE, "filter": LF_FILTER, "dob": LF_DOB}
+# The paper's scheme as written; not a verdict (docs/control.md, "Load feedback").
+DEFAULT_LOAD_FEEDBACK = "filter"
+LOAD_FEEDBACK_HELP = ("Load torque fed forward by SMC/SMC-sign/FSMC: none, filter (the "
+                      "paper's: the estimator's T_load) or dob (observer on the measured "
+                      "current).")
+
+
+def load_feedback_kind(name: str, where: str = "--load-feedback") -> int:
+    """The compiled loop's code for the choice ``name``; a bad name is a one-line error."""
+    if name not in LOAD_FEEDBACK:
+        raise ConfigError(f"{where} {name!r} is unknown; expected one of "
+                          f"{', '.join(LOAD_FEEDBACK)}; e.g. {where} dob")
+    return LOAD_FEEDBACK[name]
+
+
+@dataclass(frozen=True)
+class LoadFeedbackParams:
+    """The ``[load_feedback]`` section: the source of the fed-forward load torque."""
+
+    source: str = DEFAULT_LOAD_FEEDBACK
+
+    def __post_init__(self) -> None:
+        load_feedback_kind(self.source, "load_feedback.source")

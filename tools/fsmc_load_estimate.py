@@ -9,7 +9,6 @@ Prints the Markdown table of docs/model.md ("Why FSMC+AUKF loses the table").
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 from shaketable.experiment.config import load_config
 from shaketable.experiment.reference import prepare_reference
@@ -34,12 +33,11 @@ def main() -> None:
           + "---:|" * len(PLANTS))
     for estimator in ("none", "ekf", "aukf"):
         for use in ((True, False) if estimator != "none" else (True,)):
-            cfg = dataclasses.replace(
-                base, fsmc=dataclasses.replace(base.fsmc, use_load_estimate=use))
             cells = []
             for plant in PLANTS:
-                r = simulate(prep.reference, cfg, controller="fsmc", estimator=estimator,
-                             seed=args.seed, plant_seed=plant)
+                r = simulate(prep.reference, base, controller="fsmc", estimator=estimator,
+                             seed=args.seed, plant_seed=plant,
+                             load_feedback="filter" if use else "none")
                 m = tracking_metrics(r)
                 stop = " (stopped)" if r.meta["safety_stop"] else ""
                 cells.append(f"{m['rmse_displacement_mm']:.3f} / "

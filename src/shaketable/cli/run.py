@@ -14,6 +14,7 @@ import typer
 
 from shaketable.cli._estimator_help import ESTIMATOR_HELP
 from shaketable.errors import ConfigError, RunInterruptedError
+from shaketable.observers.load_feedback import LOAD_FEEDBACK, LOAD_FEEDBACK_HELP
 
 if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
     from shaketable.experiment.config import TwinConfig
@@ -30,9 +31,13 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
                     scale: float | None = None, time_scale: float = 1.0,
                     camera: str = "model", config: Path | None = None, twin: str = "realistic",
                     plant_seed: int | None = None, faults: tuple[str, ...] = (),
-                    q0_factor: float | None = None) -> Path:
+                    q0_factor: float | None = None, load_feedback: str = "filter") -> Path:
     """runs/NAME, NAME telling every choice that changes the run, so different runs differ."""
+    from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
+
     parts = [_slug(motion), controller, estimator]
+    if load_feedback != DEFAULT_LOAD_FEEDBACK:
+        parts.append(f"lf-{load_feedback}")
     if structure:
         parts.append("structure")
     parts.append(f"s{seed}")
@@ -64,13 +69,15 @@ def repeat_command(motion: str, controller: str, estimator: str, structure: bool
                    camera: str, start: float, duration: float | None, time_scale: float,
                    scale_factor: float, config_toml: Path, twin: str = "realistic",
                    plant_seed: int | None = None, faults: tuple[str, ...] = (),
-                   q0_factor: float | None = None) -> str:
+                   q0_factor: float | None = None, load_feedback: str | None = None) -> str:
     """The shell command that repeats a run, paths absolute and quoted for the shell."""
     if Path(motion).exists():
         motion = str(Path(motion).resolve())
     args = ["shaketable", "run", "--motion", motion, "--controller", controller,
             "--estimator", estimator, *(["--structure"] if structure else []),
             "--seed", str(seed), "--camera", camera, "--twin", twin]
+    if load_feedback is not None:
+        args += ["--load-feedback", load_feedback]
     if plant_seed is not None:
         args += ["--plant-seed", str(plant_seed)]
     for f in faults:
@@ -118,6 +125,9 @@ def run(
     q0_factor: str | None = typer.Option(
         None, "--q0-factor", help="The filter's start Q = FACTOR x default_q(), or 'tuned' "
         "for compare's scale (data/scenario.toml [q_tuning]); default 1."),
+    load_feedback: str | None = typer.Option(
+        None, "--load-feedback", help=LOAD_FEEDBACK_HELP + " Default: [load_feedback] source "
+        "of the configuration (filter)."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -140,6 +150,8 @@ def run(
     _choice("estimator", estimator, ESTIMATORS)
     _choice("camera", camera, CAMERAS)
     _choice("twin", twin, TWINS)
+    if load_feedback is not None:
+        _choice("--load-feedback", load_feedback, tuple(LOAD_FEEDBACK))
     if plant_seed is not None:
         require_seed("--plant-seed", plant_seed)
         if twin == "ideal":
@@ -161,6 +173,9 @@ def run(
                           "give a factor like 2 to play the record twice as fast")
     require_seed("--seed", seed)
     cfg = load_config(config)
+    if load_feedback is None:
+        load_feedback = cfg.load_feedback.source
+    twin_options["load_feedback"] = load_feedback
     played = None
     if drive is not None:  # the drive is the reference; the metrics compare with its target
         if scale is not None or duration is not None or start or time_scale != 1.0:
@@ -176,7 +191,8 @@ def run(
         out = default_out_dir(motion, controller, estimator, structure, seed, start=start,
                               duration=duration, scale=scale, time_scale=time_scale,
                               camera=camera, config=config, twin=twin,
-                              plant_seed=plant_seed, faults=faults, q0_factor=q0_factor)
+                              plant_seed=plant_seed, faults=faults, q0_factor=q0_factor,
+                              load_feedback=load_feedback)
     folder = ResultFolder(out, "--out", known=RUN_FILES)
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
@@ -258,7 +274,8 @@ def run_summary(result: Any, prepared: PreparedReference, controller: str, estim
     return {
         "motion": prepared.motion, "controller": controller, "estimator": estimator,
         "structure": structure, "seed": seed, "camera": camera, "twin": twin_options["twin"],
-        "plant_seed": twin_options["plant_seed"], "time_scale": time_scale,
+        "plant_seed": twin_options["plant_seed"],
+        "load_feedback": result.meta["load_feedback"], "time_scale": time_scale,
         "q0_factor": _q0_used(estimator, twin_options),
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
         **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
@@ -303,7 +320,8 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     command = repeat_command(motion, controller, estimator, structure, seed, camera, start,
                              duration, time_scale, prepared.scale_factor,
                              folder.path / "config.toml", twin_options["twin"],
-                             twin_options["plant_seed"], faults, q0)
+                             twin_options["plant_seed"], faults, q0,
+                             twin_options["load_feedback"])
     if played is not None:  # the drive file carries the record and its scale
         command = re.sub(r" --scale \S+", "", command.replace(" --motion ", " --drive ", 1))
     header = (

@@ -54,6 +54,7 @@ def test_run_json_and_results_folder(tmp_path):
         (("run", "--duration", "0"), "--duration"),
         (("run", "--motion", "no/such/file.AT2"), "not found"),
         (("run", "--motion", "atlantis-1999"), "motions list"),
+        (("run", "--load-feedback", "observer"), "--load-feedback 'observer'"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):

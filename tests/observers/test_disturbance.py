@@ -115,5 +115,5 @@ def test_load_feedback_names() -> None:
     assert [load_feedback_kind(n) for n in ("none", "filter", "dob")] == [0, 1, 2]
     with pytest.raises(ConfigError, match="'dobb' is unknown; expected one of none, filter, dob"):
         load_feedback_kind("dobb")
-    with pytest.raises(ConfigError, match="load_feedback.source"):
+    with pytest.raises(ConfigError, match=r"load_feedback\.source"):
         LoadFeedbackParams(source="observer")

@@ -26,14 +26,17 @@ _OWN_KEYWORDS = {"reference", "cfg", "controller", "estimator", "structure", "se
 
 @dataclass(frozen=True)
 class Configuration:
-    """One controller + estimator pair, named as in the reports ("FSMC+AUKF")."""
+    """One controller + estimator pair, named as in the reports ("FSMC+AUKF"), and optionally
+    the load feedback ("FSMC+AUKF+DOB"; None: the twin configuration's)."""
 
     controller: str
     estimator: str
+    load_feedback: str | None = None
 
     @property
     def name(self) -> str:
-        return f"{self.controller.upper()}+{self.estimator.upper()}"
+        base = f"{self.controller.upper()}+{self.estimator.upper()}"
+        return base if self.load_feedback is None else f"{base}+{self.load_feedback.upper()}"
 
 
 @dataclass(frozen=True)
@@ -66,8 +69,10 @@ class CampaignDefinition:
 
 
 def parse_configs(text: str | list[str], where: str = "--configs") -> tuple[Configuration, ...]:
-    """"pid+none,fsmc+aukf" (or a list of such) into configurations; "pid" means "pid+none"."""
+    """"pid+none,fsmc+aukf,fsmc+aukf+dob" (or a list of such) into configurations; "pid"
+    means "pid+none"; a third part names the load feedback (observers/load_feedback.py)."""
     from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
+    from shaketable.observers.load_feedback import LOAD_FEEDBACK
 
     items = text.split(",") if isinstance(text, str) else list(text)
     out: list[Configuration] = []
@@ -75,15 +80,17 @@ def parse_configs(text: str | list[str], where: str = "--configs") -> tuple[Conf
         item = str(raw).strip().lower()
         if not item:
             continue
-        ctrl, _, est = item.partition("+")
+        ctrl, _, rest = item.partition("+")
+        est, _, lf = rest.partition("+")
         est = est or "none"
-        if ctrl not in CONTROLLERS or est not in ESTIMATORS:
+        if ctrl not in CONTROLLERS or est not in ESTIMATORS or (lf and lf not in LOAD_FEEDBACK):
             raise ConfigError(
-                f"{where} entry {raw!r}: expected controller+estimator with a controller from "
-                f"{', '.join(CONTROLLERS)} and an estimator from {', '.join(ESTIMATORS)}, "
-                "e.g. fsmc+aukf"
+                f"{where} entry {raw!r}: expected controller+estimator[+load feedback] with a "
+                f"controller from {', '.join(CONTROLLERS)}, an estimator from "
+                f"{', '.join(ESTIMATORS)} and a load feedback from {', '.join(LOAD_FEEDBACK)}, "
+                "e.g. fsmc+aukf or fsmc+aukf+dob"
             )
-        conf = Configuration(ctrl, est)
+        conf = Configuration(ctrl, est, lf or None)
         if conf not in out:
             out.append(conf)
     if not out:
@@ -148,6 +155,10 @@ def check(defn: CampaignDefinition) -> CampaignDefinition:
         if "plant_seed" not in accepted:
             raise ConfigError(f"plant draws = {defn.plant_draws}: this twin has no plant "
                               "uncertainty yet (simulate() takes no plant_seed); omit the option")
+    if "load_feedback" in defn.twin_options:
+        from shaketable.observers.load_feedback import load_feedback_kind
+
+        load_feedback_kind(defn.twin_options["load_feedback"], "[twin] load_feedback")
     for key in defn.twin_options:
         if key in _OWN_KEYWORDS or key not in accepted:
             allowed = sorted(accepted - _OWN_KEYWORDS)

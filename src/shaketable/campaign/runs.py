@@ -124,6 +124,15 @@ def config_digest(config_path: str | None) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def conf_twin_options(twin_options: dict[str, Any], conf: Any) -> dict[str, Any]:
+    """The simulate() keywords of a configuration's runs: the campaign's, and the
+    configuration's load feedback when it names one (only then, so other keys stay)."""
+    out = dict(twin_options)
+    if getattr(conf, "load_feedback", None) is not None:
+        out["load_feedback"] = conf.load_feedback
+    return out
+
+
 def expand(defn: CampaignDefinition) -> list[RunSpec]:
     """Every run of the definition: record x structure x configuration x plant draw x seed."""
     digest = config_digest(defn.config_path)
@@ -142,6 +151,6 @@ def expand(defn: CampaignDefinition) -> list[RunSpec]:
                             scale=defn.scale, r0_factor=defn.r0_factor,
                             q0_factor=defn.q0_factor, config_digest=digest,
                             plant_seed=plant_seed, config_path=defn.config_path,
-                            twin_options=dict(defn.twin_options),
+                            twin_options=conf_twin_options(defn.twin_options, conf),
                             keep_signals=defn.signals))
     return runs

@@ -18,6 +18,11 @@ import typer
 
 from shaketable.cli._estimator_help import ESTIMATOR_HELP
 from shaketable.errors import ConfigError
+from shaketable.observers.load_feedback import (
+    DEFAULT_LOAD_FEEDBACK,
+    LOAD_FEEDBACK,
+    LOAD_FEEDBACK_HELP,
+)
 
 app = typer.Typer(help="Run the controller in real time against a rig (virtual or real).",
                   no_args_is_help=True, add_completion=False, rich_markup_mode=None)
@@ -121,6 +126,9 @@ def run(
     time_scale: float = typer.Option(1.0, "--time-scale", help="Play this many times faster."),
     camera: str = typer.Option("model", "--camera",
                                help="The camera model the estimator's noise is set from."),
+    load_feedback: str | None = typer.Option(
+        None, "--load-feedback", help=LOAD_FEEDBACK_HELP + " Default: [load_feedback] source "
+        "of the configuration (filter)."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -151,13 +159,25 @@ def run(
     _choice("controller", controller, CONTROLLERS)
     _choice("estimator", estimator, ESTIMATORS)
     _choice("camera", camera, CAMERAS)
+    if load_feedback is not None:
+        _choice("--load-feedback", load_feedback, tuple(LOAD_FEEDBACK))
     if start < 0:
         raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
     cfg = load_config(config)
+    if load_feedback is None:
+        load_feedback = cfg.load_feedback.source
+    else:
+        import dataclasses
+
+        from shaketable.observers.load_feedback import LoadFeedbackParams
+
+        cfg = dataclasses.replace(cfg, load_feedback=LoadFeedbackParams(load_feedback))
     prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                  scale=scale, time_scale=time_scale, start_s=start)
     out_dir = out or Path("runs") / (
-        f"rig-{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}"
+        f"rig-{_slug(motion)}-{controller}-{estimator}"
+        f"{'' if load_feedback == DEFAULT_LOAD_FEEDBACK else '-lf-' + load_feedback}"
+        f"{'-structure' if structure else ''}"
         f"-s{seed}")
     lc = None
     if live_camera is not None:
@@ -200,6 +220,7 @@ def run(
                        binding_limit=prepared.binding_limit, structure=structure, seed=seed)
     summary = {
         "motion": prepared.motion, "controller": controller, "estimator": estimator,
+        "load_feedback": load_feedback,
         "structure": structure, "seed": seed, "camera": camera, "rig": rig,
         "rig_description": rr.rig, "time_scale": time_scale,
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
@@ -213,7 +234,8 @@ def run(
     header = (
         "The configuration of this rig run; repeat it with\n"
         f"  shaketable rig run --rig {rig} --motion {motion} --controller {controller} "
-        f"--estimator {estimator}{' --structure' if structure else ''} --seed {seed}"
+        f"--estimator {estimator} --load-feedback {load_feedback}"
+        f"{' --structure' if structure else ''} --seed {seed}"
         f"{f' --duration {duration:g}' if duration is not None else ''}"
         f" --scale {prepared.scale_factor!r} --config config.toml"
     )

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from shaketable.dashboard.tap import COLUMNS, N_COLUMNS, C, TapReader, TapWriter, default_tap_path
+from shaketable.observers.load_feedback import LOAD_FEEDBACK
 
 CLI = [sys.executable, "-m", "shaketable.cli.main"]
 SOURCES = ("virtual", "sim", "replay")
@@ -54,6 +55,7 @@ class LiveOptions:
     duration_s: float | None = 20.0
     controller: str = "fsmc"
     estimator: str = "aukf"
+    load_feedback: str | None = None  # none, filter or dob; None: the configuration's
     config: str | None = None  # TOML passed to the run (e.g. relaxed interlocks for a demo)
     watchdog_ms: float = 10.0  # the virtual rig's drive watchdog
     realtime: bool = True
@@ -76,6 +78,9 @@ class LiveOptions:
         if o.estimator not in ESTIMATORS:
             raise ValueError(f"estimator {o.estimator!r}: expected one of "
                              f"{', '.join(ESTIMATORS)}")
+        if o.load_feedback is not None and o.load_feedback not in LOAD_FEEDBACK:
+            raise ValueError(f"load_feedback {o.load_feedback!r}: expected one of "
+                             f"{', '.join(LOAD_FEEDBACK)}")
         if o.duration_s is not None and not o.duration_s > 0:
             raise ValueError(f"duration_s {o.duration_s!r}: expected seconds > 0")
         if o.source == "replay" and not o.replay:
@@ -222,7 +227,8 @@ class LiveManager:
         if o.source == "replay":
             return f"replay-{Path(str(o.replay)).name}-{stamp}"
         kind = "rig" if o.source == "virtual" else "sim"
-        return f"live-{kind}-{Path(o.motion).stem}-{o.controller}-{o.estimator}-{stamp}"
+        lf = f"-lf-{o.load_feedback}" if o.load_feedback is not None else ""
+        return f"live-{kind}-{Path(o.motion).stem}-{o.controller}-{o.estimator}{lf}-{stamp}"
 
     def _note(self, text: str) -> None:
         with self._lock:
@@ -247,6 +253,8 @@ class LiveManager:
 
     def _run_args(self, o: LiveOptions) -> list[str]:
         a = ["--motion", o.motion, "--controller", o.controller, "--estimator", o.estimator]
+        if o.load_feedback is not None:
+            a += ["--load-feedback", o.load_feedback]
         if o.duration_s is not None:
             a += ["--duration", f"{o.duration_s:g}"]
         if o.config:

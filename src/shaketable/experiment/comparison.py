@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from shaketable.campaign.runs import RunSpec, config_digest, motion_identity
+from shaketable.campaign.runs import RunSpec, conf_twin_options, config_digest, motion_identity
 from shaketable.experiment.campaign import resolve_records
 from shaketable.experiment.scenarios import (
     METRIC_KEYS,
@@ -44,7 +44,8 @@ def build_runs(sc: Scenario, used: list, seeds: int, duration_s: float,
                                         cfg.controller, cfg.estimator, seed,
                                         keep_signals=(seed == 0),
                                         iteration=iteration if cfg.drive == "iterated" else {},
-                                        **common))
+                                        **{**common, "twin_options": conf_twin_options(
+                                            common["twin_options"], cfg)}))
         if spec.key == sc.chattering_record:
             # Table 6: the SMCs with the same estimator as the FSMC they are compared with.
             for ctrl in sc.chattering_controllers:

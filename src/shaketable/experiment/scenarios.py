@@ -48,6 +48,8 @@ class ConfigSpec:
     # "record": the scaled record is the reference; "iterated": the drive iterated offline for
     # the record on the same table setup (lab.drives, docs/workflow.md), judged against the record
     drive: str = "record"
+    # the load torque fed forward (observers/load_feedback.py); None: the twin configuration's
+    load_feedback: str | None = None
 
 
 @dataclass(frozen=True)
@@ -143,9 +145,16 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         recs.append(RecordSpec(key, str(spec["peer_file"]), spec.get("fallback")))
     configs = []
     for name, spec in data.get("configs", {}).items():
-        spec = _expect_keys(f"configs.{name}", spec, {"controller", "estimator", "drive"})
+        spec = _expect_keys(f"configs.{name}", spec,
+                            {"controller", "estimator", "drive", "load_feedback"})
+        lf = spec.get("load_feedback")
+        if lf is not None:
+            from shaketable.observers.load_feedback import load_feedback_kind
+
+            load_feedback_kind(lf, f"scenario [configs.{name}] load_feedback")
         configs.append(ConfigSpec(name, spec.get("controller", "pid"),
-                                  spec.get("estimator", "none"), str(spec.get("drive", "record"))))
+                                  spec.get("estimator", "none"), str(spec.get("drive", "record")),
+                                  lf))
     chat = _expect_keys("chattering", data.get("chattering", {}),
                         {"record", "estimator", "window_s", "controllers"})
     filt = _expect_keys("filters", data.get("filters", {}), {"r0_factor", "q0_factor"})

@@ -13,6 +13,7 @@ from typing import Any
 
 from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
+from shaketable.controllers.reversal import ReversalParams
 from shaketable.controllers.sliding_mode import SMCParams
 from shaketable.controllers.tvc import TVCParams
 from shaketable.estimators.fault_detection import FaultDetectionParams
@@ -65,6 +66,8 @@ class TwinConfig:
     load_feedback: LoadFeedbackParams = field(default_factory=LoadFeedbackParams)
     disturbance_observer: DisturbanceObserverParams = field(
         default_factory=DisturbanceObserverParams)
+    # Friction feed-forward and the lost-motion pulse at reversals, for every controller.
+    reversal: ReversalParams = field(default_factory=ReversalParams)
     # The realistic twin's truth beyond the rigid one (ignored by --twin ideal).
     drivetrain: DrivetrainParams = field(default_factory=DrivetrainParams)
     guide_friction: GuideFrictionParams = field(default_factory=GuideFrictionParams)

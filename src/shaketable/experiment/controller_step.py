@@ -9,7 +9,8 @@
    encoder's filtered backward difference and the accelerometer.
 3. Load feedback (observers/load_feedback.py): the filter's T_load as it is, none, or the
    disturbance observer's estimate from the measured current and the shaft encoder.
-4. Supervisory controller: torque command from the reference at t_k and the feedback.
+4. Supervisory controller: torque command from the reference at t_k and the feedback, plus the
+   reversal compensation (controllers/reversal.py) when configured.
 
 The same compiled function runs in the batch loop (loop.py), and, called from Python once per
 period, against a virtual or a real rig. It reads nothing of the plant but the sample.
@@ -23,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.controllers.dispatch import control_step
+from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
 from shaketable.estimators.dispatch import EST_NONE, estimate_family_step
 from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
 from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
@@ -45,23 +47,29 @@ from shaketable.rig.datagram import (
 )
 
 # The controller's constants (cp): the period, the handshake's scales, the nominal screw, the
-# load feedback's source and the disturbance observer's parameters from CP_DOB on.
+# load feedback's source, the disturbance observer's parameters from CP_DOB on and the reversal
+# compensation's from CP_REV on (CP_REV_ON: 1.0 when configured).
 (CP_DT, CP_ENC_M, CP_SHAFT_RAD, CP_SCREW_M_PER_RAD, CP_ACC_M_S2, CP_VFILT_ALPHA,
- CP_LOAD_FEEDBACK) = range(7)
-CP_DOB = 7
-N_CP = CP_DOB + N_DOB_P
-# The controller's own memory besides controller and estimator (cs), the observer's from CS_DOB.
+ CP_LOAD_FEEDBACK, CP_REV_ON) = range(8)
+CP_DOB = 8
+CP_REV = CP_DOB + N_DOB_P
+N_CP = CP_REV + N_REV_P
+# The controller's own memory besides controller and estimator (cs), the observer's from CS_DOB,
+# the reversal compensation's from CS_REV.
 CS_SHAFT_PREV, CS_VFILT, CS_REPAIRS, CS_STARTED, CS_LAST_ENC, CS_LAST_ACC = range(6)
 CS_DOB = 6
-N_CS = CS_DOB + N_DOB_S
+CS_REV = CS_DOB + N_DOB_S
+N_CS = CS_REV + N_REV_S
 
 
 def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_count: float,
                          screw_m_per_rad: float, acc_m_s2_per_code: float,
                          velocity_filter_hz: float, load_feedback: int = LF_FILTER,
-                         observer_p: np.ndarray | None = None) -> np.ndarray:
+                         observer_p: np.ndarray | None = None,
+                         reversal_p: np.ndarray | None = None) -> np.ndarray:
     """The ``cp`` array: control period, channel scales, nominal screw, raw-feedback filter,
-    the load feedback's code and, for the observer, its parameter array."""
+    the load feedback's code and, for the observer, its parameter array, and the reversal
+    compensation's parameters when it is on."""
     if load_feedback == LF_DOB and observer_p is None:
         raise ValueError("load feedback 'dob' needs the observer's parameter array")
     cp = np.zeros(N_CP)
@@ -73,7 +81,10 @@ def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_coun
     cp[CP_VFILT_ALPHA] = 1.0 - math.exp(-2.0 * math.pi * velocity_filter_hz * dt_s)
     cp[CP_LOAD_FEEDBACK] = load_feedback
     if observer_p is not None:
-        cp[CP_DOB:] = observer_p
+        cp[CP_DOB:CP_REV] = observer_p
+    if reversal_p is not None:
+        cp[CP_REV_ON] = 1.0
+        cp[CP_REV:] = reversal_p
     return cp
 
 
@@ -139,12 +150,14 @@ def controller_step(
                                        u, y, mask, age, fb)
         cs[CS_REPAIRS] += repairs
     if cp[CP_LOAD_FEEDBACK] == LF_DOB:
-        fb[3] = dob_step(cp[CP_DOB:], cs[CS_DOB:], smp[SMP_IQ_MEAS],
+        fb[3] = dob_step(cp[CP_DOB:CP_REV], cs[CS_DOB:CS_REV], smp[SMP_IQ_MEAS],
                          smp[SMP_SHAFT] * cp[CP_SHAFT_RAD])
         fb[4] = 1.0
     elif cp[CP_LOAD_FEEDBACK] == LF_NONE:
         fb[4] = 0.0
     torque = control_step(ctrl_kind, ctrl_p, ctrl_s, refk, fb, dt)
+    if cp[CP_REV_ON] > 0.5:
+        torque += reversal_step(cp[CP_REV:], cs[CS_REV:], refk[1])
     cmd[CMD_SEQ] = smp[SMP_SEQ]
     cmd[CMD_TORQUE] = torque
     cmd[CMD_ENABLE] = 1.0

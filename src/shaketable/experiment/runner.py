@@ -146,18 +146,20 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
     return LoopComponents(est.kind, (est.p, est.x, est.P, est.Q, est.R, est.aux)), est
 
 
-def load_feedback_constants(name: str, cfg: TwinConfig, dt_s: float
-                            ) -> tuple[int, np.ndarray | None]:
-    """(code, observer parameters or None) of the load feedback ``name`` for
-    :func:`~shaketable.experiment.controller_step.controller_constants`: the observer from the
-    nominal model and the drive's settings only."""
+def controller_options(load_feedback: str, cfg: TwinConfig, dt_s: float) -> dict[str, Any]:
+    """The keywords of :func:`~shaketable.experiment.controller_step.controller_constants`
+    beyond the channels: the load feedback ``load_feedback``'s code, the observer's parameters
+    (from the nominal model and the drive's settings only) and the reversal compensation's."""
     from shaketable.observers.load_feedback import LF_DOB, load_feedback_kind
 
-    kind = load_feedback_kind(name)
-    if kind != LF_DOB:
-        return kind, None
-    return kind, cfg.disturbance_observer.to_array(
-        cfg.model, dt_s, cfg.drive.current_limit_a, cfg.drive.current_bandwidth_hz)
+    kind = load_feedback_kind(load_feedback)
+    out: dict[str, Any] = {"load_feedback": kind}
+    if kind == LF_DOB:
+        out["observer_p"] = cfg.disturbance_observer.to_array(
+            cfg.model, dt_s, cfg.drive.current_limit_a, cfg.drive.current_bandwidth_hz)
+    if cfg.reversal.enabled:
+        out["reversal_p"] = cfg.reversal.to_array(dt_s)
+    return out
 
 
 def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
@@ -262,7 +264,7 @@ def simulate(
                               cfg.shaft_encoder.resolution_rad, cfg.model.m_per_rad,
                               float(cfg.accelerometer.pack()[A_LSB]),
                               cfg.feedback.velocity_filter_hz,
-                              *load_feedback_constants(load_feedback, cfg, CONTROL_DT_S))
+                              **controller_options(load_feedback, cfg, CONTROL_DT_S))
     cs = np.zeros(N_CS)
     smp = np.zeros(N_SAMPLE)
     faults = list(faults)

@@ -34,7 +34,7 @@ from shaketable.experiment.runner import (
     build_camera,
     build_controller,
     build_estimator,
-    load_feedback_constants,
+    controller_options,
     true_measurement_variances,
 )
 from shaketable.rig import protocol as proto
@@ -217,8 +217,7 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
     ctrl = build_controller(controller, cfg)
     est, _ = build_estimator(estimator, cfg, camera=build_camera(camera, cfg))
     cp = controller_constants(CONTROL_DT_S, 1e-6, 1e-3, cfg.model.m_per_rad, 1e-3, 80.0,
-                              *load_feedback_constants(cfg.load_feedback.source, cfg,
-                                                       CONTROL_DT_S))
+                              **controller_options(cfg.load_feedback.source, cfg, CONTROL_DT_S))
     smp0 = np.zeros(N_SAMPLE)
     smp0[SMP_CAM_X] = np.nan
     y, mask, age, u, fb, cmd, refk = (np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS),
@@ -251,8 +250,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     est, est_obj = build_estimator(estimator, cfg, camera=cam)
     cp = controller_constants(CONTROL_DT_S, w.scale("enc"), w.scale("shaft"), cfg.model.m_per_rad,
                               w.scale("acc"), cfg.feedback.velocity_filter_hz,
-                              *load_feedback_constants(cfg.load_feedback.source, cfg,
-                                                       CONTROL_DT_S))
+                              **controller_options(cfg.load_feedback.source, cfg, CONTROL_DT_S))
     # Codes at or beyond the sensor's range are saturation, not a stale sensor.
     ap = cfg.accelerometer.pack()
     acc_code_max = 0.98 * min(ap[A_RANGE], ap[A_DAQMAX]) / w.scale("acc")

@@ -39,7 +39,7 @@ def test_pulse_at_each_reversal_and_not_at_the_start():
 
 def test_off_by_default_and_bad_values():
     assert not ReversalParams().enabled
-    with pytest.raises(ConfigError, match="reversal.pulse_time_s"):
+    with pytest.raises(ConfigError, match=r"reversal\.pulse_time_s"):
         ReversalParams(pulse_time_s=0.0)
-    with pytest.raises(ConfigError, match="reversal.coulomb_n_m"):
+    with pytest.raises(ConfigError, match=r"reversal\.coulomb_n_m"):
         ReversalParams(coulomb_n_m=-1.0)

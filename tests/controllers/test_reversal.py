@@ -43,3 +43,28 @@ def test_off_by_default_and_bad_values():
         ReversalParams(pulse_time_s=0.0)
     with pytest.raises(ConfigError, match=r"reversal\.coulomb_n_m"):
         ReversalParams(coulomb_n_m=-1.0)
+
+
+@pytest.mark.parametrize("controller", ["pid", "tvc"])
+def test_friction_feedforward_in_the_loop_cuts_the_reversal_error(controller):
+    # On the ideal twin the friction is its [friction] Coulomb force at the table, 15 N, i.e.
+    # 15 N l / xi at the shaft: fed forward at that value the error at reversals shrinks.
+    import dataclasses
+    from types import SimpleNamespace
+
+    from shaketable.experiment.config import load_config
+    from shaketable.experiment.runner import simulate
+
+    cfg = load_config()
+    tb = cfg.table
+    t_c = cfg.friction.coulomb_n * tb.screw_m_per_rad / tb.screw.efficiency
+    t = np.arange(0.0, 4.0, DT)
+    x = 0.005 * np.sin(2 * np.pi * 0.5 * t) * np.clip(t / 0.5, 0.0, 1.0)
+    v = np.gradient(x, DT)
+    ref = SimpleNamespace(x_m=x, v_m_s=v, a_m_s2=np.gradient(v, DT))
+    with_ff = dataclasses.replace(cfg, reversal=ReversalParams(coulomb_n_m=t_c))
+    errs = []
+    for c in (cfg, with_ff):
+        r = simulate(ref, c, controller=controller, twin="ideal", seed=2)
+        errs.append(float(np.sqrt(np.mean((r["x_m"] - r["x_ref_m"])[1000:] ** 2))))
+    assert errs[1] < 0.7 * errs[0], errs

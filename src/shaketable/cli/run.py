@@ -14,7 +14,11 @@ import typer
 
 from shaketable.cli._estimator_help import ESTIMATOR_HELP
 from shaketable.errors import ConfigError, RunInterruptedError
-from shaketable.observers.load_feedback import LOAD_FEEDBACK, LOAD_FEEDBACK_HELP
+from shaketable.observers.load_feedback import (
+    DEFAULT_LOAD_FEEDBACK,
+    LOAD_FEEDBACK,
+    LOAD_FEEDBACK_HELP,
+)
 
 if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
     from shaketable.experiment.config import TwinConfig
@@ -31,10 +35,9 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
                     scale: float | None = None, time_scale: float = 1.0,
                     camera: str = "model", config: Path | None = None, twin: str = "realistic",
                     plant_seed: int | None = None, faults: tuple[str, ...] = (),
-                    q0_factor: float | None = None, load_feedback: str = "filter") -> Path:
+                    q0_factor: float | None = None,
+                    load_feedback: str = DEFAULT_LOAD_FEEDBACK) -> Path:
     """runs/NAME, NAME telling every choice that changes the run, so different runs differ."""
-    from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
-
     parts = [_slug(motion), controller, estimator]
     if load_feedback != DEFAULT_LOAD_FEEDBACK:
         parts.append(f"lf-{load_feedback}")
@@ -386,7 +389,8 @@ def _print_human(s: dict) -> None:
     from rich.table import Table
 
     has_est = "est_rmse_displacement_mm" in s
-    t = Table(title=f"{s['motion']}  ({s['controller']} + {s['estimator']}"
+    t = Table(title=f"{s['motion']}  ({s['controller']} + {s['estimator']}, load feedback "
+                    f"{s['load_feedback']}"
                     f"{', structure' if s['structure'] else ''}, seed {s['seed']})")
     for name in ("", "RMSE", "NRMSE %", *(("estimate RMSE",) if has_est else ())):
         t.add_column(name, justify="right" if name else "left")

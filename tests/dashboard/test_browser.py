@@ -8,7 +8,10 @@ import time
 import h5py
 import numpy as np
 import pytest
-from dashproc import RELAXED
+
+from loaded_host import LOADED_HOST_SAFETY
+
+pytestmark = pytest.mark.browser
 
 
 def _wait_frames(page, dashboard, n: int, timeout_s: float) -> None:
@@ -67,23 +70,27 @@ def test_runs_table_sorts_opens_and_overlays(page, dashboard):
     assert "campaign1" in page.inner_text("#reports")
 
 
+@pytest.mark.realtime
 def test_live_plot_receives_a_replayed_run(page, dashboard):
     page.goto(dashboard.url + "/")
     page.wait_for_function("document.getElementById('conn').textContent === 'connected'")
     r = dashboard.post("/api/live/start", {"source": "replay", "replay": "fsmc-b"})
     assert r.status_code == 200, r.text
-    _wait_frames(page, dashboard, 15, 30)
-    assert int(page.inner_text("#frames-received")) >= 15
+    # A few frames of the 3 s replay (paced by the wall clock: how many a busy host delivers
+    # varies, so few are asked for).
+    _wait_frames(page, dashboard, 5, 30)
+    assert int(page.inner_text("#frames-received")) >= 5
     assert page.evaluate("window.dash.framesDrawn") >= 1
     assert float(page.inner_text("#live-t")) > 0
     dashboard.wait_state(("done",), 30)
 
 
+@pytest.mark.realtime
 def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir, tmp_path):
     """A real-time run against a virtual rig, watched live; the abort asks first, then stops
     the run by the rig code's controlled ramp-down, and the run folder says so."""
     cfg = tmp_path / "relaxed.toml"
-    cfg.write_text(RELAXED)
+    cfg.write_text(LOADED_HOST_SAFETY)
     page.goto(dashboard.url + "/")
     page.wait_for_function("document.getElementById('conn').textContent === 'connected'")
     # The rig's watchdog at 2 s: with Chromium, the server, the rig and the loop on two shared

@@ -71,8 +71,8 @@ class CampaignDefinition:
 def parse_configs(text: str | list[str], where: str = "--configs") -> tuple[Configuration, ...]:
     """"pid+none,fsmc+aukf,fsmc+aukf+dob" (or a list of such) into configurations; "pid"
     means "pid+none"; a third part names the load feedback (observers/load_feedback.py)."""
+    from shaketable.choices import LOAD_FEEDBACK
     from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
-    from shaketable.observers.load_feedback import LOAD_FEEDBACK
 
     items = text.split(",") if isinstance(text, str) else list(text)
     out: list[Configuration] = []

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import typer
 
+from shaketable import choices
 from shaketable.errors import ConfigError
 
 
@@ -20,7 +21,7 @@ def compare(
                                           help="Seconds of each record (default 30)."),
     jobs: int | None = typer.Option(None, "--jobs", help="Processes (default: all cores)."),
     scenario: Path | None = typer.Option(None, "--scenario", help="Scenario TOML to use."),
-    twin: str = typer.Option("realistic", "--twin", help="realistic or ideal."),
+    twin: str = typer.Option("realistic", "--twin", help=choices.described(choices.TWINS)),
     q0_factor: str | None = typer.Option(
         None, "--q0-factor", help="Filters' start Q = FACTOR x default_q(), or 'tuned' "
         "(default: the scenario's, the tuned [q_tuning] value; 0.1 is the paper's premise)."),
@@ -48,10 +49,7 @@ def compare(
         raise ConfigError(f"--duration {duration}: expected a positive number of seconds")
     if jobs is not None and jobs < 1:
         raise ConfigError(f"--jobs {jobs}: expected at least 1 process")
-    from shaketable.experiment.runner import TWINS
-
-    if twin not in TWINS:
-        raise ConfigError(f"--twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
+    choices.require("--twin", twin, choices.TWINS)
     _check_records(records, sc)
     from shaketable.experiment.folders import ResultFolder
 
@@ -113,38 +111,17 @@ def _check_records(records: Path | None, sc) -> None:
 
 def _run(sc, records: Path | None, seeds: int | None, duration: float | None, n_jobs: int,
          out: Path, twin: str = "realistic", faults: bool = False) -> dict:
+    from shaketable.cli._progress import Progress
     from shaketable.experiment.comparison import run_comparison
 
-    progress_cb = None
-    bar_ctx = None
-    if sys.stderr.isatty():
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-        )
+    with Progress("compare", unit="runs", phase="starting the runs") as bar:
 
-        bar_ctx = Progress(TextColumn("[bold]comparison[/] {task.description}"), BarColumn(),
-                           MofNCompleteColumn(), TimeElapsedColumn(),
-                           console=Console(stderr=True), transient=True)
-    if bar_ctx is not None:
-        with bar_ctx as bar:
-            task = bar.add_task("runs", total=None)
+        def progress_cb(done: int, total: int, label: str) -> None:
+            bar.update(done=done, total=total, phase=label)
 
-            def progress_cb(done: int, total: int, label: str) -> None:
-                bar.update(task, completed=done, total=total, description=label)
-
-            summary = run_comparison(sc, records_dir=records, seeds=seeds,
-                                     duration_s=duration, n_procs=n_jobs, out_dir=out,
-                                     progress=progress_cb, twin=twin, faults=faults)
-    else:
-        summary = run_comparison(sc, records_dir=records, seeds=seeds, duration_s=duration,
-                                 n_procs=n_jobs, out_dir=out, progress=None, twin=twin,
-                                 faults=faults)
-    return summary
+        return run_comparison(sc, records_dir=records, seeds=seeds, duration_s=duration,
+                              n_procs=n_jobs, out_dir=out, progress=progress_cb, twin=twin,
+                              faults=faults)
 
 
 def _print(summary: dict, started: float, as_json: bool) -> None:

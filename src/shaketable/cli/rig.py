@@ -10,28 +10,19 @@ of the virtual rig.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
 import typer
 
-from shaketable.cli._estimator_help import ESTIMATOR_HELP
+from shaketable import choices
 from shaketable.errors import ConfigError
-from shaketable.observers.load_feedback import (
-    DEFAULT_LOAD_FEEDBACK,
-    LOAD_FEEDBACK,
-    LOAD_FEEDBACK_HELP,
-)
+from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
 
 app = typer.Typer(help="Run the controller in real time against a rig (virtual or real).",
                   no_args_is_help=True, add_completion=False, rich_markup_mode=None)
-
-
-def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ConfigError(f"{name} {value!r} is unknown; expected one of {', '.join(allowed)}")
-    return value
 
 
 @app.command("virtual")
@@ -40,13 +31,13 @@ def virtual(
     host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on."),
     lockstep: bool = typer.Option(False, "--lockstep",
                                   help="One rig step per command (exact tests), no clock."),
-    twin: str = typer.Option("realistic", "--twin", help="realistic or ideal."),
+    twin: str = typer.Option("realistic", "--twin", help=choices.described(choices.TWINS)),
     structure: bool = typer.Option(False, "--structure", help="Mount the test structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of the twin's noise (each session)."),
     plant_seed: int | None = typer.Option(None, "--plant-seed",
                                           help="Draw the realistic plant's parameters."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
-    camera: str = typer.Option("model", "--camera", help="model or rendered."),
+    camera: str = typer.Option("model", "--camera", help=choices.described(choices.CAMERAS)),
     watchdog_ms: float = typer.Option(10.0, "--watchdog-ms",
                                       help="Drive watchdog: torque off after this long "
                                            "without a valid command."),
@@ -63,16 +54,27 @@ def virtual(
         "KIND:CHANNEL@START[+DURATION][=VALUE] (repeatable)."),
     realtime: bool = typer.Option(True, "--realtime/--no-realtime",
                                   help="Ask for SCHED_FIFO and a pinned CPU."),
+    max_steps: int | None = typer.Option(
+        None, "--max-steps", help="Refuse a HELLO planning more 1 ms steps than this "
+        "(default 30 min of steps; a HELLO is also refused beyond half the free memory)."),
+    session_timeout_s: float | None = typer.Option(
+        None, "--session-timeout-s",
+        help="End a session whose controller has sent nothing valid for this long (10 s)."),
 ) -> None:
     """Serve the twin behind the rig protocol until stopped (Ctrl-C), one session after
     another."""
     from shaketable.experiment.config import load_config
-    from shaketable.experiment.runner import CAMERAS, TWINS
     from shaketable.rig.twin_session import TwinOptions
-    from shaketable.rig.virtual import Faults, VirtualRig, parse_freeze
+    from shaketable.rig.virtual import (
+        MAX_STEPS,
+        SESSION_TIMEOUT_S,
+        Faults,
+        VirtualRig,
+        parse_freeze,
+    )
 
-    _choice("twin", twin, TWINS)
-    _choice("camera", camera, CAMERAS)
+    choices.require("--twin", twin, choices.TWINS)
+    choices.require("--camera", camera, choices.CAMERAS)
     if plant_seed is not None and twin == "ideal":
         raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin has "
                           "none: drop --plant-seed or use --twin realistic")
@@ -90,7 +92,10 @@ def virtual(
     opts = TwinOptions(twin, structure, seed, plant_seed, camera,
                        tuple(parse_fault(f) for f in fault))
     rig = VirtualRig(cfg, opts, host=host, port=port, lockstep=lockstep,
-                     watchdog_s=watchdog_ms * 1e-3, faults=faults)
+                     watchdog_s=watchdog_ms * 1e-3, faults=faults,
+                     max_steps=MAX_STEPS if max_steps is None else max_steps,
+                     session_timeout_s=(SESSION_TIMEOUT_S if session_timeout_s is None
+                                        else session_timeout_s))
     if realtime and not lockstep:
         from shaketable.rig.realtime import setup_realtime
 
@@ -115,8 +120,10 @@ def virtual(
 def run(
     rig: str = typer.Option(..., "--rig", help="udp://HOST:PORT of the rig."),
     motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
-    controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign or fsmc."),
-    estimator: str = typer.Option("none", "--estimator", help=ESTIMATOR_HELP),
+    controller: str = typer.Option("pid", "--controller",
+                                   help=choices.described(choices.CONTROLLERS)),
+    estimator: str = typer.Option("none", "--estimator",
+                                  help=choices.described(choices.ESTIMATORS)),
     structure: bool = typer.Option(False, "--structure",
                                    help="The test structure is mounted (scaling)."),
     seed: int = typer.Option(0, "--seed", help="Recorded with the run (the rig draws noise)."),
@@ -127,8 +134,8 @@ def run(
     camera: str = typer.Option("model", "--camera",
                                help="The camera model the estimator's noise is set from."),
     load_feedback: str | None = typer.Option(
-        None, "--load-feedback", help=LOAD_FEEDBACK_HELP + " Default: [load_feedback] source "
-        "of the configuration (filter)."),
+        None, "--load-feedback", help=choices.described(choices.LOAD_FEEDBACK)
+        + " Default: the configuration's [load_feedback] source, filter."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -148,19 +155,19 @@ def run(
     out, disarm. Exit 3 on a safety stop (folder written, marked partial)."""
     from shaketable.cli.run import _slug
     from shaketable.experiment.config import load_config
-    from shaketable.experiment.output import json_safe, write_run
+    from shaketable.experiment.folders import ResultFolder
+    from shaketable.experiment.output import RUN_FILES, json_safe, write_run
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS
     from shaketable.params import to_mapping
-    from shaketable.rig.client import parse_rig_url
+    from shaketable.rig.address import resolve_rig_url
     from shaketable.rig.rtloop import PretestError, run_on_rig
 
-    host, port = parse_rig_url(rig)
-    _choice("controller", controller, CONTROLLERS)
-    _choice("estimator", estimator, ESTIMATORS)
-    _choice("camera", camera, CAMERAS)
+    host, port = resolve_rig_url(rig)
+    choices.require("--controller", controller, choices.CONTROLLERS)
+    choices.require("--estimator", estimator, choices.ESTIMATORS)
+    choices.require("--camera", camera, choices.CAMERAS)
     if load_feedback is not None:
-        _choice("--load-feedback", load_feedback, tuple(LOAD_FEEDBACK))
+        choices.require("--load-feedback", load_feedback, choices.LOAD_FEEDBACK)
     if start < 0:
         raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
     cfg = load_config(config)
@@ -179,85 +186,106 @@ def run(
         f"{'' if load_feedback == DEFAULT_LOAD_FEEDBACK else '-lf-' + load_feedback}"
         f"{'-structure' if structure else ''}"
         f"-s{seed}")
-    lc = None
-    if live_camera is not None:
-        from shaketable.rig.live_camera import LiveCamera
+    # Checked by content and locked before the run, written into a temporary sibling and
+    # moved into place whole (experiment/folders.py), as `run` does: a file, a foreign folder
+    # or a busy one is refused before the table moves, and no rerun leaves old files behind.
+    folder = ResultFolder(out_dir, "--out", known=RUN_FILES | {"timing.png", "pretest.json"})
+    with folder:
+        out_dir = folder.path
+        tap_writer = None
+        if tap is not None:
+            from shaketable.dashboard.tap import TapWriter
 
-        # The tracker's thread must not hold the interpreter for long: switch often.
-        sys.setswitchinterval(2e-4)
-        src: int | str = int(live_camera) if live_camera.isdigit() else live_camera
-        lc = LiveCamera(src, mark_size_mm, exposure_s=cfg.camera.exposure_s,
-                        loop_file=True).start()
-    tap_writer = None
-    if tap is not None:
-        from shaketable.dashboard.tap import TapWriter
+            try:
+                # Created here, never over an existing file (a ring is 15 MB of rows).
+                os.close(os.open(tap, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+                tap_writer = TapWriter(tap)
+            except FileExistsError:
+                raise ConfigError(f"--tap {tap}: exists; give a new path for the ring (it is "
+                                  "never written over an existing file)") from None
+            except OSError as exc:
+                raise ConfigError(f"--tap {tap}: cannot create the ring there ({exc}); give a "
+                                  "writable path, e.g. under /dev/shm") from None
+        lc = None
+        if live_camera is not None:
+            from shaketable.rig.live_camera import LiveCamera
 
+            # The tracker's thread must not hold the interpreter for long: switch often.
+            sys.setswitchinterval(2e-4)
+            src: int | str = int(live_camera) if live_camera.isdigit() else live_camera
+            lc = LiveCamera(src, mark_size_mm, exposure_s=cfg.camera.exposure_s,
+                            loop_file=True).start()
+        started = time.perf_counter()
         try:
-            tap_writer = TapWriter(tap)
-        except OSError as exc:
-            raise ConfigError(f"--tap {tap}: cannot create the ring there ({exc}); give a "
-                              "writable path, e.g. under /dev/shm") from None
-    started = time.perf_counter()
-    try:
-        rr = run_on_rig(host, port, prepared.reference, cfg, controller=controller,
-                        estimator=estimator, camera=camera, realtime=realtime,
-                        live_camera=lc, tap=tap_writer)
-    except PretestError as exc:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "pretest.json").write_text(json.dumps(json_safe(exc.report), indent=2)
-                                              + "\n")
-        if exc.report.get("interrupted"):
-            sys.stderr.write("interrupted in the pretest: not armed\n")
-            raise typer.Exit(130) from None
-        sys.stderr.write(f"error: pretest failed, not armed: {exc}\n")
-        raise typer.Exit(3) from None
-    finally:
-        if lc is not None:
-            lc.stop()
-    wall = time.perf_counter() - started
-    result = rr.result
-    result.meta.update(motion=prepared.motion, scale_factor=prepared.scale_factor,
-                       binding_limit=prepared.binding_limit, structure=structure, seed=seed)
-    summary = {
-        "motion": prepared.motion, "controller": controller, "estimator": estimator,
-        "load_feedback": load_feedback,
-        "structure": structure, "seed": seed, "camera": camera, "rig": rig,
-        "rig_description": rr.rig, "time_scale": time_scale,
-        "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
-        **_metrics(result),
-        "safety_stop": rr.safety_stop, "detector": rr.detector,
-        "partial": result.meta["partial"], "steps": result.steps,
-        "steps_planned": result.meta["steps_planned"], "timing": rr.timing,
-        "link": rr.link, "pretest": rr.pretest, "realtime": rr.realtime,
-        "wall_time_s": wall, "out_dir": str(out_dir),
-    }
-    header = (
-        "The configuration of this rig run; repeat it with\n"
-        f"  shaketable rig run --rig {rig} --motion {motion} --controller {controller} "
-        f"--estimator {estimator} --load-feedback {load_feedback}"
-        f"{' --structure' if structure else ''} --seed {seed}"
-        f"{f' --duration {duration:g}' if duration is not None else ''}"
-        f" --scale {prepared.scale_factor!r} --config config.toml"
-    )
-    from shaketable.experiment.result import RunResult
+            rr = run_on_rig(host, port, prepared.reference, cfg, controller=controller,
+                            estimator=estimator, camera=camera, realtime=realtime,
+                            live_camera=lc, tap=tap_writer)
+        except PretestError as exc:
+            # The report goes into a new folder only: a previous run's results are not
+            # replaced by a run that never armed (nor mixed with it).
+            kept = folder.path.is_dir() and any(folder.path.iterdir())
+            if kept:
+                where = f"{out_dir} unchanged (it holds a previous run)"
+            else:
+                report = json.dumps(json_safe(exc.report), indent=2) + "\n"
+                folder.write(lambda d: (d / "pretest.json").write_text(report))
+                where = f"report in {out_dir / 'pretest.json'}"
+            if exc.report.get("interrupted"):
+                sys.stderr.write(f"interrupted in the pretest: not armed; {where}\n")
+                raise typer.Exit(130) from None
+            sys.stderr.write(f"error: pretest failed, not armed: {exc}; {where}\n")
+            raise typer.Exit(3) from None
+        finally:
+            if lc is not None:
+                lc.stop()
+        wall = time.perf_counter() - started
+        result = rr.result
+        result.meta.update(motion=prepared.motion, scale_factor=prepared.scale_factor,
+                           binding_limit=prepared.binding_limit, structure=structure, seed=seed)
+        summary = {
+            "motion": prepared.motion, "controller": controller, "estimator": estimator,
+            "load_feedback": load_feedback, "structure": structure, "seed": seed,
+            "camera": camera, "rig": rig,
+            "rig_description": rr.rig, "time_scale": time_scale,
+            "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
+            **_metrics(result, cfg.evaluation.band_hz),
+            "safety_stop": rr.safety_stop, "detector": rr.detector,
+            "partial": result.meta["partial"], "steps": result.steps,
+            "steps_planned": result.meta["steps_planned"], "timing": rr.timing,
+            "link": rr.link, "pretest": rr.pretest, "realtime": rr.realtime,
+            "wall_time_s": wall, "out_dir": str(out_dir),
+        }
+        header = (
+            "The configuration of this rig run; repeat it with\n"
+            f"  shaketable rig run --rig {rig} --motion {motion} --controller {controller} "
+            f"--estimator {estimator} --load-feedback {load_feedback}"
+            f"{' --structure' if structure else ''} --seed {seed}"
+            f"{f' --duration {duration:g}' if duration is not None else ''}"
+            f" --scale {prepared.scale_factor!r} --config config.toml"
+        )
+        from shaketable.experiment.result import RunResult
 
-    # Every armed step (ramps and any ramp-down included) with its phase and the rig's status.
-    full = RunResult(rr.full_signals, dict(result.meta))
-    write_run(full if full.signals else result, out_dir, summary, to_mapping(cfg),
-              plot=plot, header=header)
-    if plot and rr.timing["cycles"] > 0:
-        _timing_plot(rr, out_dir / "timing.png")
-    if as_json:
-        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
-    else:
-        _print_human(summary)
-    if rr.exit_code:
-        if rr.safety_stop:
-            sys.stderr.write(f"safety stop: {rr.safety_stop}; partial results in {out_dir}\n")
-        raise typer.Exit(rr.exit_code)
+        # Every armed step (ramps and any ramp-down included) with its phase and the rig's status.
+        full = RunResult(rr.full_signals, dict(result.meta))
+
+        def write(d: Path) -> None:
+            write_run(full if full.signals else result, d, summary, to_mapping(cfg),
+                      plot=plot, header=header)
+            if plot and rr.timing["cycles"] > 0:
+                _timing_plot(rr, d / "timing.png")
+
+        folder.write(write)
+        if as_json:
+            sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
+        else:
+            _print_human(summary)
+        if rr.exit_code:
+            if rr.safety_stop:
+                sys.stderr.write(f"safety stop: {rr.safety_stop}; partial results in {out_dir}\n")
+            raise typer.Exit(rr.exit_code)
 
 
-def _metrics(result) -> dict:
+def _metrics(result, band_hz: tuple[float, float]) -> dict:
     from shaketable.experiment.result import RunResult
     from shaketable.experiment.summary import (
         command_metrics,
@@ -269,7 +297,7 @@ def _metrics(result) -> dict:
         return {}
     if result.meta.get("truth"):
         return {"tracking_source": "truth (virtual rig's debug extension)",
-                **tracking_metrics(result), **estimation_metrics(result),
+                **tracking_metrics(result, band_hz), **estimation_metrics(result),
                 **command_metrics(result)}
     # A real rig has no truth: the table's motion as measured (linear encoder, estimate).
     sig = dict(result.signals)
@@ -277,7 +305,7 @@ def _metrics(result) -> dict:
     sig["a_m_s2"], sig["iq_a"] = sig["acc_meas_m_s2"], sig["iq_ref_a"]
     measured = RunResult(sig, result.meta)
     return {"tracking_source": "measured (linear encoder, estimated velocity, accelerometer)",
-            **tracking_metrics(measured), **command_metrics(measured)}
+            **tracking_metrics(measured, band_hz), **command_metrics(measured)}
 
 
 def _timing_plot(rr, path: Path) -> None:

@@ -7,18 +7,15 @@ import re
 import shlex
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import typer
 
-from shaketable.cli._estimator_help import ESTIMATOR_HELP
+from shaketable import choices
 from shaketable.errors import ConfigError, RunInterruptedError
-from shaketable.observers.load_feedback import (
-    DEFAULT_LOAD_FEEDBACK,
-    LOAD_FEEDBACK,
-    LOAD_FEEDBACK_HELP,
-)
+from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
 
 if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
     from shaketable.experiment.config import TwinConfig
@@ -36,6 +33,7 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
                     camera: str = "model", config: Path | None = None, twin: str = "realistic",
                     plant_seed: int | None = None, faults: tuple[str, ...] = (),
                     q0_factor: float | None = None,
+                    band_hz: tuple[float, float] | None = None,
                     load_feedback: str = DEFAULT_LOAD_FEEDBACK) -> Path:
     """runs/NAME, NAME telling every choice that changes the run, so different runs differ."""
     parts = [_slug(motion), controller, estimator]
@@ -62,6 +60,8 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
         parts.append(f"p{plant_seed}")
     if q0_factor is not None:
         parts.append(f"q{q0_factor:g}")
+    if band_hz is not None:
+        parts.append(f"band{band_hz[0]:g}-{band_hz[1]:g}hz")
     if faults:
         parts.append("fault-" + "-".join(_slug(f.replace(":", "-").replace("@", "-"))
                                          for f in faults))
@@ -97,17 +97,27 @@ def repeat_command(motion: str, controller: str, estimator: str, structure: bool
     return shlex.join(args)
 
 
-def _choice(name: str, value: str, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ConfigError(f"{name} {value!r} is unknown; expected one of {', '.join(allowed)}")
-    return value
+def _band(text: str) -> tuple[float, float]:
+    """``--band LOW,HIGH`` as two frequencies, checked as the config's band is."""
+    from shaketable.metrics.band import check_band
+
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        lo, hi = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ConfigError(f"--band {text!r}: expected two frequencies in Hz, LOW,HIGH; give "
+                          "e.g. --band 0.1,33") from None
+    return check_band((lo, hi), 1e-3, "--band")
 
 
 def run(
     motion: str = typer.Option("kobe", "--motion", help="Built-in record name or a file path."),
-    controller: str = typer.Option("pid", "--controller", help="pid, smc, smc-sign or fsmc."),
+    controller: str = typer.Option("pid", "--controller",
+                                   help=choices.described(choices.CONTROLLERS)),
     estimator: str = typer.Option("none", "--estimator",
-                                  help=ESTIMATOR_HELP),
+                                  help=choices.described(choices.ESTIMATORS)),
     structure: bool = typer.Option(False, "--structure",
                                    help="Mount the 11.9 kg flexible test structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same run)."),
@@ -117,9 +127,8 @@ def run(
                                        help="Amplitude factor (default: the largest that fits)."),
     time_scale: float = typer.Option(
         1.0, "--time-scale", help="Play the record this many times faster (similitude)."),
-    camera: str = typer.Option("model", "--camera", help="model or rendered."),
-    twin: str = typer.Option("realistic", "--twin",
-                             help="realistic (compliant, delayed, imperfect) or ideal (rigid)."),
+    camera: str = typer.Option("model", "--camera", help=choices.described(choices.CAMERAS)),
+    twin: str = typer.Option("realistic", "--twin", help=choices.described(choices.TWINS)),
     plant_seed: int | None = typer.Option(
         None, "--plant-seed", help="Draw the plant's uncertain parameters (default: nominal)."),
     fault: list[str] = typer.Option(
@@ -129,9 +138,12 @@ def run(
         None, "--q0-factor", help="The filter's start Q = FACTOR x default_q(), or 'tuned' "
         "for compare's scale (data/scenario.toml [q_tuning]); default 1."),
     load_feedback: str | None = typer.Option(
-        None, "--load-feedback", help=LOAD_FEEDBACK_HELP + " Default: [load_feedback] source "
-        "of the configuration (filter)."),
+        None, "--load-feedback", help=choices.described(choices.LOAD_FEEDBACK)
+        + " Default: the configuration's [load_feedback] source, filter."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
+    band: str | None = typer.Option(
+        None, "--band", help="The lab's band LOW,HIGH in Hz in which the acceleration is also "
+        "judged (default: the config's [evaluation] band_hz, 0.1,33)."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write tracking.png."),
@@ -145,16 +157,16 @@ def run(
     from shaketable.experiment.folders import ResultFolder
     from shaketable.experiment.output import RUN_FILES
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import CAMERAS, CONTROLLERS, ESTIMATORS, TWINS
+    from shaketable.metrics.band import EvaluationParams
     from shaketable.params import require_seed
     from shaketable.sensors.faults import parse_fault
 
-    _choice("controller", controller, CONTROLLERS)
-    _choice("estimator", estimator, ESTIMATORS)
-    _choice("camera", camera, CAMERAS)
-    _choice("twin", twin, TWINS)
+    choices.require("--controller", controller, choices.CONTROLLERS)
+    choices.require("--estimator", estimator, choices.ESTIMATORS)
+    choices.require("--camera", camera, choices.CAMERAS)
+    choices.require("--twin", twin, choices.TWINS)
     if load_feedback is not None:
-        _choice("--load-feedback", load_feedback, tuple(LOAD_FEEDBACK))
+        choices.require("--load-feedback", load_feedback, choices.LOAD_FEEDBACK)
     if plant_seed is not None:
         require_seed("--plant-seed", plant_seed)
         if twin == "ideal":
@@ -179,6 +191,10 @@ def run(
     if load_feedback is None:
         load_feedback = cfg.load_feedback.source
     twin_options["load_feedback"] = load_feedback
+    band_hz = None
+    if band is not None:
+        band_hz = _band(band)
+        cfg = replace(cfg, evaluation=EvaluationParams(band_hz))
     played = None
     if drive is not None:  # the drive is the reference; the metrics compare with its target
         if scale is not None or duration is not None or start or time_scale != 1.0:
@@ -195,7 +211,7 @@ def run(
                               duration=duration, scale=scale, time_scale=time_scale,
                               camera=camera, config=config, twin=twin,
                               plant_seed=plant_seed, faults=faults, q0_factor=q0_factor,
-                              load_feedback=load_feedback)
+                              band_hz=band_hz, load_feedback=load_feedback)
     folder = ResultFolder(out, "--out", known=RUN_FILES)
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
@@ -212,45 +228,31 @@ def run(
 
 
 class _Bar:
-    """The run's progress on a terminal (stderr): the simulation, then each file written."""
+    """The run's progress on stderr (cli/_progress.py): compiling the loop's kernels when they
+    are not in the cache yet, the simulation, then each file written."""
 
-    def __init__(self, enabled: bool, motion: str, n: int) -> None:
-        self.enabled = enabled
-        self.motion = motion
-        self.n = n
-        self._progress: Any = None
-        self._task: Any = None
+    def __init__(self, motion: str, n: int, compiling: bool) -> None:
+        from shaketable.cli._progress import Progress
+
+        phase = "compiling the loop's kernels (once, 20-60 s)" if compiling else "simulating"
+        self.progress = Progress(f"run {motion}", total=n, unit="steps", phase=phase)
 
     def __enter__(self) -> _Bar:
-        if self.enabled:
-            from rich.console import Console
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-            self._progress = Progress(
-                TextColumn("[bold]{task.fields[phase]}[/] {task.description}"), BarColumn(),
-                TextColumn("{task.percentage:>3.0f}%"), TimeRemainingColumn(),
-                console=Console(stderr=True), transient=True)
-            self._progress.__enter__()
-            self._task = self._progress.add_task(self.motion, total=self.n, phase="simulating")
+        self.progress.__enter__()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._progress is not None:
-            self._progress.__exit__(None, None, None)
-            self._progress = None
+        self.progress.__exit__(*exc)
 
     def loop(self, k: int, n: int) -> None:
         from shaketable.experiment.folders import test_pause
 
-        if self._progress is not None:
-            self._progress.update(self._task, completed=k)
+        self.progress.update(done=k, total=n, phase="simulating")
         test_pause("loop")
 
     def writing(self, what: str, done: int, total: int) -> None:
         """The write after the loop, step ``done`` of ``total``: not a bar standing at 100 %."""
-        if self._progress is not None:
-            self._progress.update(self._task, phase="writing", description=what,
-                                  completed=done, total=total)
+        self.progress.update(done=done, total=total, phase=f"writing {what}", unit="files")
 
 
 def _q0_used(estimator: str, twin_options: dict) -> float | None:
@@ -281,7 +283,8 @@ def run_summary(result: Any, prepared: PreparedReference, controller: str, estim
         "load_feedback": result.meta["load_feedback"], "time_scale": time_scale,
         "q0_factor": _q0_used(estimator, twin_options),
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
-        **tracking_metrics(result), **estimation_metrics(result), **command_metrics(result),
+        **tracking_metrics(result, cfg.evaluation.band_hz), **estimation_metrics(result),
+        **command_metrics(result),
         **fault_metrics(result, cfg.fault_detection.recover_s),
         "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
         "steps": result.steps, "steps_planned": result.meta["steps_planned"],
@@ -310,7 +313,8 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     from shaketable.estimators.dispatch import FAMILY_OF
 
     family = FAMILY_OF[estimator]
-    if not loop_is_compiled(family):
+    compiling = not loop_is_compiled(family)
+    if compiling:
         sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
                          "update, 20-60 s\n")
     n = prepared.reference.x_m.size
@@ -332,12 +336,11 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
         f"  {command}\n"
         f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
     )
-    show_progress = sys.stderr.isatty()
     summary: dict[str, Any] = {}
     # The signals go to the temporary folder as the run goes (experiment/stream.py); it is
     # moved into place whole once the rest is written, or removed if that fails.
     tmp = folder.begin()
-    with _Bar(show_progress, prepared.motion, n) as bar, \
+    with _Bar(prepared.motion, n, compiling) as bar, \
             SignalWriter(tmp / "signals.h5", SIGNALS) as writer:
         started = time.perf_counter()
         result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
@@ -350,7 +353,7 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
             retarget(result, played)
         if result.steps > 0:
             mark_compiled(family)
-        if said is not None and not show_progress:
+        if said is not None and not bar.progress.terminal:
             sys.stderr.write(f"writing the results into {folder.path}\n")
         total = 4 if plot and result.steps > 1 else 3
 
@@ -402,17 +405,20 @@ def _print_human(s: dict) -> None:
         if has_est:
             row.append(f"{s['est_rmse_' + quantity]:.4g}")
         t.add_row(*row)
+    lo, hi = s["band_hz"]
+    t.add_row(f"  in {lo:g}-{hi:g} Hz (m/s²)", f"{s['rmse_acceleration_band_m_s2']:.4g}",
+              f"{s['nrmse_acceleration_band_pct']:.3g}", *(("",) if has_est else ()))
     c = Console()
     c.print(t)
+    c.print(f"in {lo:g}-{hi:g} Hz: PGA ratio {s['pga_ratio_band']:.3f}, "
+            f"{s['spectrum_within_tolerance_pct']:.0f} % of the PSa ordinates within -10/+30 %")
     c.print(f"scale factor {s['scale_factor']:.4g} (binding: {s['binding_limit']}), "
             f"peak |x| {s['max_abs_displacement_mm']:.1f} mm, {s['steps']} steps in "
             f"{s['wall_time_s']:.2f} s")
     if s.get("nees_samples"):
-        # consistency (docs/estimation.md, "NEES and NIS"): means against their 95 % bands
-        nis = " / ".join(f"{m:.3g} [{lo:.3g}, {hi:.3g}]" for m, lo, hi in
-                         zip(s["nis_mean"], s["nis_mean_lo95"], s["nis_mean_hi95"], strict=True))
-        c.print(f"NEES {s['nees_mean']:.3g} (4 states; 95 % band [{s['nees_mean_lo95']:.3g}, "
-                f"{s['nees_mean_hi95']:.3g}]), NIS encoder / camera / accelerometer {nis}")
+        from shaketable.cli._consistency import consistency_line
+
+        c.print(consistency_line(s), highlight=False)
     if s["safety_stop"]:
         c.print(f"[bold red]safety stop:[/] {s['safety_stop']}")
     written = sorted(f.name for f in Path(s["out_dir"]).iterdir() if f.is_file())

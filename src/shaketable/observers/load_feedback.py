@@ -19,23 +19,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from shaketable.errors import ConfigError
+from shaketable import choices
 
-LF_NONE, LF_FILTER, LF_DOB = 0, 1, 2
-LOAD_FEEDBACK: dict[str, int] = {"none": LF_NONE, "filter": LF_FILTER, "dob": LF_DOB}
+# The compiled loop's codes of the names in shaketable.choices.LOAD_FEEDBACK.
+LOAD_FEEDBACK: dict[str, int] = {name: code for code, name in enumerate(choices.LOAD_FEEDBACK)}
+LF_NONE, LF_FILTER, LF_DOB = (LOAD_FEEDBACK[n] for n in ("none", "filter", "dob"))
 # The paper's scheme as written; not a verdict (docs/control.md, "Load feedback").
 DEFAULT_LOAD_FEEDBACK = "filter"
-LOAD_FEEDBACK_HELP = ("Load torque fed forward by SMC/SMC-sign/FSMC: none, filter (the "
-                      "paper's: the estimator's T_load) or dob (observer on the measured "
-                      "current).")
 
 
 def load_feedback_kind(name: str, where: str = "--load-feedback") -> int:
     """The compiled loop's code for the choice ``name``; a bad name is a one-line error."""
-    if name not in LOAD_FEEDBACK:
-        raise ConfigError(f"{where} {name!r} is unknown; expected one of "
-                          f"{', '.join(LOAD_FEEDBACK)}; e.g. {where} dob")
-    return LOAD_FEEDBACK[name]
+    return LOAD_FEEDBACK[choices.require(where, name, LOAD_FEEDBACK)]
 
 
 @dataclass(frozen=True)

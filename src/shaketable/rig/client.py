@@ -8,15 +8,15 @@ extension, when the rig sends one), so a cycle builds no arrays.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import socket
 import time
-from urllib.parse import urlparse
 
 import numpy as np
 from numba import njit
 
-from shaketable.errors import ConfigError, ShaketableError
+from shaketable.errors import ShaketableError
 from shaketable.rig import protocol as proto
 from shaketable.rig.datagram import (
     SMP_ACC,
@@ -39,14 +39,6 @@ RECV_SIZE = 2048
 
 class RigError(ShaketableError):
     """The rig did not answer, refused the session, or spoke something else."""
-
-
-def parse_rig_url(url: str) -> tuple[str, int]:
-    u = urlparse(url)
-    if u.scheme != "udp" or not u.hostname or u.port is None:
-        raise ConfigError(f"--rig {url!r}: expected udp://HOST:PORT, e.g. "
-                          "--rig udp://127.0.0.1:5005")
-    return u.hostname, u.port
 
 
 # Field offsets inside a SAMPLE (docs/rig-protocol.md), as element indices of the views.
@@ -109,6 +101,9 @@ class RigClient:
         self.tx_f8 = self.tx[24:32].view("<f8")
         self.tx_mv = memoryview(self.tx)
         self.cmd_seq = 0
+        # The largest torque a command may carry, N m; none until the loop sets its limit.
+        self.limit_n_m = 0.0
+        self.last_torque = 0.0
         self.stale = 0  # samples dropped as older than one already used
         self.scales = np.ones(6)
 
@@ -200,16 +195,22 @@ class RigClient:
     def has_truth(self) -> bool:
         return bool(self.kept[3] == proto.T_SAMPLE_TRUTH)
 
-    def send_command(self, sample_seq: int, torque: float, flags: int) -> int:
+    def send_command(self, sample_seq: int, torque: float, flags: int) -> float:
+        """Send a COMMAND; returns the torque it carried: ``torque`` within +-``limit_n_m``,
+        whatever computed it (a non-finite one is sent as 0 with the drive disabled)."""
+        if not math.isfinite(torque):
+            torque, flags = 0.0, flags & ~proto.CF_ENABLE
+        torque = min(max(torque, -self.limit_n_m), self.limit_n_m)
         self.cmd_seq += 1
         u4 = self.tx_u4
         u4[0] = self.cmd_seq
         u4[1] = sample_seq
         u4[2] = flags
         self.tx_f8[0] = torque
+        self.last_torque = torque
         with contextlib.suppress(ConnectionRefusedError, BlockingIOError):
             self.sock.send(self.tx_mv)
-        return self.cmd_seq
+        return torque
 
     def send_arm(self, arm: bool) -> None:
         self.cmd_seq += 1

@@ -50,6 +50,14 @@ def test_every_estimator_option_lists_every_estimator(command, cli_in_process):
         assert f"{name}: " in estimator_help, (command, name)
 
 
+@pytest.mark.parametrize("command", [("run",), ("rig", "run")])
+def test_every_load_feedback_option_lists_every_choice(command, cli_in_process):
+    help_text = _squash(cli_in_process(*command, "--help").stdout)
+    lf_help = help_text.split("--load-feedback", 1)[1].split(" --", 1)[0]
+    for name, line in choices.LOAD_FEEDBACK.items():
+        assert f"{name}: {_squash(line)}" in lf_help, (command, name)
+
+
 @pytest.mark.parametrize("command", [("identify",), ("iterate",)])
 def test_lab_twin_option_lists_the_twins(command, cli_in_process):
     help_text = _squash(cli_in_process(*command, "--help").stdout)
@@ -64,7 +72,8 @@ def test_readme_synopsis_is_the_registry():
     synopsis = readme.split("shaketable run [--motion", 1)[1].split("```", 1)[0]
     for option, table in (("controller", choices.CONTROLLERS),
                           ("estimator", choices.ESTIMATORS),
-                          ("camera", choices.CAMERAS), ("twin", choices.TWINS)):
+                          ("camera", choices.CAMERAS), ("twin", choices.TWINS),
+                          ("load-feedback", choices.LOAD_FEEDBACK)):
         written = re.search(rf"\[--{option} ([a-z|-]+)\]", synopsis).group(1)
         assert written == choices.synopsis(table), option
     # the list of controllers under the synopsis names each one

@@ -8,8 +8,8 @@ without the 11.9 kg structure.
     python tools/load_feedback_study.py --error-bands RECORD [--plants 2]
 
 Prints the Markdown table of docs/control.md ("Load feedback: measured"): x RMSE (mm) and the
-acceleration NRMSE (%) in the lab's band (4th-order Butterworth 0.1-33 Hz applied forward and
-backward to both signals, NRMSE against the band-passed reference's peak), "stop" for a safety
+acceleration NRMSE (%) in the lab's band (``nrmse_acceleration_band_pct`` of metrics/band.py:
+0.1-33 Hz, both signals band-passed forward and backward), "stop" for a safety
 stop; then, for the observer's runs, how often its clamp bound and the drive's current limit
 were reached. DIR holds the PEER records (.AT2) to play, e.g. the comparison's RSN1106 and
 RSN558. ``--standstill`` measures the table at rest and moving slowly instead (3 s at rest, a
@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -35,16 +34,11 @@ import scipy.signal as sg
 from shaketable.experiment.config import load_config
 from shaketable.experiment.reference import prepare_reference
 from shaketable.experiment.runner import simulate
+from shaketable.experiment.summary import tracking_metrics
 
 BAND_HZ = (0.1, 33.0)
 RUNS = (("pid", "none", "filter"), ("fsmc", "aukf", "none"), ("fsmc", "aukf", "filter"),
         ("fsmc", "aukf", "dob"))
-
-
-def band_nrmse_pct(a: np.ndarray, a_ref: np.ndarray, fs_hz: float = 1000.0) -> float:
-    sos = sg.butter(4, BAND_HZ, "bandpass", fs=fs_hz, output="sos")
-    ab, rb = sg.sosfiltfilt(sos, a), sg.sosfiltfilt(sos, a_ref)
-    return float(np.sqrt(np.mean((ab - rb) ** 2)) / np.max(np.abs(rb)) * 100.0)
 
 
 def one(prep, cfg, controller: str, estimator: str, lf: str, structure: bool,
@@ -55,10 +49,8 @@ def one(prep, cfg, controller: str, estimator: str, lf: str, structure: bool,
             cfg.disturbance_observer, bandwidth_hz=float(f_bw)))
     r = simulate(prep.reference, cfg, controller=controller, estimator=estimator,
                  structure=structure, seed=seed, plant_seed=plant, load_feedback=lf)
-    x, xr = r["x_m"], r["x_ref_m"]
-    out = {"x_mm": float(np.sqrt(np.mean((x - xr) ** 2)) * 1e3),
-           "band_pct": band_nrmse_pct(r["a_m_s2"], r["a_ref_m_s2"]) if r.steps > 100
-           else math.nan,
+    m = tracking_metrics(r, BAND_HZ)
+    out = {"x_mm": m["rmse_displacement_mm"], "band_pct": m["nrmse_acceleration_band_pct"],
            "stop": bool(r.meta["safety_stop"])}
     if lf == "dob":
         bound = cfg.model.torque_constant_n_m_per_a * cfg.drive.current_limit_a

@@ -63,6 +63,7 @@ def test_run_json_and_results_folder(tmp_path):
         (("run", "--band", "33,0.1"), "--band 33,0.1"),
         (("run", "--band", "0.1"), "--band '0.1'"),
         (("run", "--band", "0.1,900"), "Nyquist"),
+        (("run", "--load-feedback", "observer"), "--load-feedback 'observer'"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):

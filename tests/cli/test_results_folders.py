@@ -160,7 +160,7 @@ def test_default_folder_names_tell_runs_apart():
     }
     assert len(variants) == 9 and base not in variants
     # the paper's scheme, the default, keeps the README's name
-    assert default_out_dir("kobe", "pid", "none", False, 0, load_feedback="filter") == base
+    assert default_out_dir("kobe", "pid", "none", False, 0, load_feedback="none") == base
 
 
 @pytest.mark.slow

@@ -21,8 +21,10 @@ def test_split_loop_reproduces_the_stored_run(controller, estimator, structure, 
     data = np.load(GOLDEN)
     key = f"{controller}_{estimator}_{int(structure)}_{seed}"
     x, v, a = data[f"{key}/ref"]
+    # the stored runs fed the filter's load estimate forward, as the paper's scheme does
     r = simulate(SimpleNamespace(x_m=x, v_m_s=v, a_m_s2=a), load_config(), twin="ideal",
-                 controller=controller, estimator=estimator, structure=structure, seed=seed)
+                 controller=controller, estimator=estimator, structure=structure, seed=seed,
+                 load_feedback="filter")
     for name in ("x_m", "v_m_s", "iq_a", "torque_cmd_n_m", "acc_meas_m_s2", "cam_x_m",
                  "x_hat_m", "v_hat_m_s", "r_acc"):
         want = data[f"{key}/{name}"]

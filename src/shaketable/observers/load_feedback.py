@@ -24,8 +24,9 @@ from shaketable import choices
 # The compiled loop's codes of the names in shaketable.choices.LOAD_FEEDBACK.
 LOAD_FEEDBACK: dict[str, int] = {name: code for code, name in enumerate(choices.LOAD_FEEDBACK)}
 LF_NONE, LF_FILTER, LF_DOB = (LOAD_FEEDBACK[n] for n in ("none", "filter", "dob"))
-# The paper's scheme as written; not a verdict (docs/control.md, "Load feedback").
-DEFAULT_LOAD_FEEDBACK = "filter"
+# Chosen by the tuning objective on the training split (docs/control.md, "Load feedback: the
+# default"): the paper's scheme, "filter", stays selectable and in the comparison.
+DEFAULT_LOAD_FEEDBACK = "none"
 
 
 def load_feedback_kind(name: str, where: str = "--load-feedback") -> int:

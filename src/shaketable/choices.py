@@ -45,6 +45,13 @@ CAMERAS: Mapping[str, str] = {
     "rendered": "every frame rendered and measured by image processing (about 5x slower)",
 }
 
+# The load torque SMC, SMC-sign and FSMC feed forward (observers/load_feedback.py).
+LOAD_FEEDBACK: Mapping[str, str] = {
+    "none": "no load torque fed forward, the switching action absorbs the load",
+    "filter": "the paper's scheme: the estimator's T_load state (none without an estimator)",
+    "dob": "a disturbance observer on the drive's measured q current and the shaft encoder",
+}
+
 
 def listed(names: Iterable[str]) -> str:
     """'pid, smc, smc-sign, fsmc or tvc'."""
@@ -66,6 +73,7 @@ def require(option: str, value: str, names: Iterable[str]) -> str:
     """``value`` if it is one of ``names``, else a :class:`ConfigError` naming all of them."""
     names = tuple(names)
     if value not in names:
+        where = " (see --help)" if option.startswith("--") else ""
         raise ConfigError(f"{option} {value!r} is unknown; expected one of "
-                          f"{', '.join(names)}; fix the name (see --help)")
+                          f"{', '.join(names)}; fix the name{where}")
     return value

@@ -58,6 +58,7 @@ class LiveOptions:
     duration_s: float | None = 20.0
     controller: str = "fsmc"
     estimator: str = "aukf"
+    load_feedback: str | None = None  # none, filter or dob; None: the configuration's
     config: str | None = None  # TOML passed to the run (e.g. relaxed interlocks for a demo)
     watchdog_ms: float = 10.0  # the virtual rig's drive watchdog
     realtime: bool = True
@@ -82,6 +83,9 @@ class LiveOptions:
         if o.estimator not in ESTIMATORS:
             raise ValueError(f"estimator {o.estimator!r}: expected one of "
                              f"{', '.join(ESTIMATORS)}")
+        if o.load_feedback is not None and o.load_feedback not in choices.LOAD_FEEDBACK:
+            raise ValueError(f"load_feedback {o.load_feedback!r}: expected one of "
+                             f"{', '.join(choices.LOAD_FEEDBACK)}")
         if o.duration_s is not None and not (math.isfinite(o.duration_s)
                                              and 0 < o.duration_s <= MAX_DURATION_S):
             raise ValueError(f"duration_s {o.duration_s!r}: expected seconds in "
@@ -119,7 +123,8 @@ MAX_TEXT = 1024
 # The JSON types of each option (bool is no number here, though Python says it is an int).
 _TYPES: dict[str, tuple[type, ...]] = {
     "source": (str,), "motion": (str,), "duration_s": (int, float, type(None)),
-    "controller": (str,), "estimator": (str,), "config": (str, type(None)),
+    "controller": (str,), "estimator": (str,), "load_feedback": (str, type(None)),
+    "config": (str, type(None)),
     "watchdog_ms": (int, float), "realtime": (bool,), "replay": (str, type(None)),
     "name": (str, type(None)),
 }
@@ -306,7 +311,8 @@ class LiveManager:
         if o.source == "replay":
             return f"replay-{Path(str(o.replay)).name}-{stamp}"
         kind = "rig" if o.source == "virtual" else "sim"
-        return f"live-{kind}-{Path(o.motion).stem}-{o.controller}-{o.estimator}-{stamp}"
+        lf = f"-lf-{o.load_feedback}" if o.load_feedback is not None else ""
+        return f"live-{kind}-{Path(o.motion).stem}-{o.controller}-{o.estimator}{lf}-{stamp}"
 
     def _note(self, text: str) -> None:
         with self._lock:
@@ -334,6 +340,8 @@ class LiveManager:
 
     def _run_args(self, o: LiveOptions) -> list[str]:
         a = ["--motion", o.motion, "--controller", o.controller, "--estimator", o.estimator]
+        if o.load_feedback is not None:
+            a += ["--load-feedback", o.load_feedback]
         if o.duration_s is not None:
             a += ["--duration", f"{o.duration_s:g}"]
         if o.config:

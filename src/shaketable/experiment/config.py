@@ -13,11 +13,14 @@ from typing import Any
 
 from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
+from shaketable.controllers.reversal import ReversalParams
 from shaketable.controllers.sliding_mode import SMCParams
 from shaketable.controllers.tvc import TVCParams
 from shaketable.estimators.fault_detection import FaultDetectionParams
 from shaketable.estimators.model import EstimatorModelParams
 from shaketable.metrics.band import EvaluationParams
+from shaketable.observers.disturbance import DisturbanceObserverParams
+from shaketable.observers.load_feedback import LoadFeedbackParams
 from shaketable.params import from_mapping, merge, read_toml, require_positive
 from shaketable.plants.drive import DriveEffectsParams, DriveParams
 from shaketable.plants.drivetrain import DrivetrainParams
@@ -60,6 +63,12 @@ class TwinConfig:
     smc: SMCParams = field(default_factory=SMCParams)
     fsmc: FSMCParams = field(default_factory=FSMCParams)
     tvc: TVCParams = field(default_factory=TVCParams)
+    # The load torque SMC, SMC-sign and FSMC feed forward, and the observer that can give it.
+    load_feedback: LoadFeedbackParams = field(default_factory=LoadFeedbackParams)
+    disturbance_observer: DisturbanceObserverParams = field(
+        default_factory=DisturbanceObserverParams)
+    # Friction feed-forward and the lost-motion pulse at reversals, for every controller.
+    reversal: ReversalParams = field(default_factory=ReversalParams)
     # The realistic twin's truth beyond the rigid one (ignored by --twin ideal).
     drivetrain: DrivetrainParams = field(default_factory=DrivetrainParams)
     guide_friction: GuideFrictionParams = field(default_factory=GuideFrictionParams)

@@ -16,6 +16,7 @@ from shaketable.vision.video import render_video
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_live_camera_tracks_a_rendered_video(tmp_path):
     t = np.arange(0, 1.5, 1e-3)
     x = 0.02 * np.sin(2 * np.pi * 1.0 * t)
@@ -48,6 +49,7 @@ def test_live_camera_tracks_a_rendered_video(tmp_path):
     assert np.all(ages >= 0.5 * cam.exposure_s)  # the exposure's middle, at the earliest
 
 
+@pytest.mark.realtime
 def test_latest_never_waits_for_the_tracker(tmp_path, monkeypatch):
     """The loop's call returns while the tracker is busy on a frame: it takes the lock only
     to copy the newest result, never for the measurement."""

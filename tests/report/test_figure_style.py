@@ -90,6 +90,21 @@ def test_comparison_reference_on_top(tmp_path, figures):
         assert len({_style(lines[n]) for n in signals}) == 3
 
 
+def test_comparison_draws_a_run_stopped_early_on_its_own_time(tmp_path, figures):
+    t = np.arange(3000) * 1e-3
+    full = {k: np.sin(t) for k in ("x_ref_m", "x_m", "v_ref_m_s", "v_m_s", "a_ref_m_s2",
+                                    "a_m_s2")}
+    cut = 1800  # a limit switch stopped this one at 1.8 s
+    signals = {"FSMC+AUKF, paper's load feedback": {"t_s": t[:cut],
+                                                     **{k: v[:cut] for k, v in full.items()}},
+               "FSMC+AUKF": {"t_s": t, **full}}
+    plots.comparison_figure(signals, tmp_path / "c.png", "t")
+    lines = {ln.get_label(): ln for ln in figures[0].axes[0].get_lines()}
+    stopped = lines["FSMC+AUKF, paper's load feedback (stopped at 1.8 s)"]
+    assert stopped.get_xdata().size == cut
+    assert lines["reference"].get_xdata().size == t.size  # the longest run's reference
+
+
 def test_frf_lines_are_labelled_and_the_lab_band_marked(tmp_path, monkeypatch):
     from types import SimpleNamespace
 

@@ -179,18 +179,25 @@ def comparison_figure(signals: dict[str, dict[str, np.ndarray]], path: Path, tit
                       zoom_s: tuple[float, float] | None = None) -> Path:
     """Reference against several configurations' achieved motion (the paper's Figures 3-6)."""
     names = list(signals)
-    first = signals[names[0]]
+    # The reference from the longest run: a run stopped by a limit switch ends early, and each
+    # configuration is drawn on its own time base.
+    first = max(signals.values(), key=lambda sig: np.size(sig["t_s"]))
     t = np.asarray(first["t_s"], dtype=float)
     lo, hi = zoom_s or _zoom_window(t, np.asarray(first["a_ref_m_s2"], dtype=float), 3.0)
-    zoom = (t >= lo) & (t <= hi)
     fig, axes = plt.subplots(3, 2, figsize=(13, 8.5), sharex="col",
                              gridspec_kw={"width_ratios": [2.2, 1]})
     for row, (ref_name, ach_name, label, scale) in enumerate(_PANELS):
-        for col, sel in enumerate((slice(None), zoom)):
+        for col, zoomed in enumerate((False, True)):
             ax = axes[row, col]
             for i, name in enumerate(names):
-                ax.plot(t[sel], np.asarray(signals[name][ach_name])[sel] * scale,
-                        lw=0.9, alpha=0.85, zorder=2, label=name, **series_style(i))
+                ts = np.asarray(signals[name]["t_s"], dtype=float)
+                sel = (ts >= lo) & (ts <= hi) if zoomed else slice(None)
+                stopped = ts.size < t.size and ts.size > 0
+                ax.plot(ts[sel], np.asarray(signals[name][ach_name])[sel] * scale,
+                        lw=0.9, alpha=0.85, zorder=2,
+                        label=f"{name} (stopped at {ts[-1]:.1f} s)" if stopped else name,
+                        **series_style(i))
+            sel = (t >= lo) & (t <= hi) if zoomed else slice(None)
             ax.plot(t[sel], np.asarray(first[ref_name])[sel] * scale, **REFERENCE)
             ax.grid(alpha=0.3)
             if col == 0:

@@ -155,11 +155,11 @@ def test_default_folder_names_tell_runs_apart():
         default_out_dir("kobe", "pid", "none", False, 0, start=5),
         default_out_dir("kobe", "pid", "none", False, 0, camera="rendered"),
         default_out_dir("kobe", "pid", "none", False, 0, config=Path("weak.toml")),
-        default_out_dir("kobe", "pid", "none", False, 0, load_feedback="none"),
+        default_out_dir("kobe", "pid", "none", False, 0, load_feedback="filter"),
         default_out_dir("kobe", "pid", "none", False, 0, load_feedback="dob"),
     }
     assert len(variants) == 9 and base not in variants
-    # the paper's scheme, the default, keeps the README's name
+    # the default load feedback keeps the README's name
     assert default_out_dir("kobe", "pid", "none", False, 0, load_feedback="none") == base
 
 

@@ -32,8 +32,11 @@ def test_paper_law_as_written_loses_the_table_where_the_stabilised_law_does_not(
     estimate leaves the table and the limit switch stops the run; the stabilised law runs the
     3 s."""
     cfg, prep = kobe3
-    bad = simulate(prep.reference, cfg, controller="fsmc", estimator=paper, seed=0)
-    good = simulate(prep.reference, cfg, controller="fsmc", estimator=stabilised, seed=0)
+    # the paper's scheme whole: the filter's load estimate fed forward as well
+    bad = simulate(prep.reference, cfg, controller="fsmc", estimator=paper, seed=0,
+                   load_feedback="filter")
+    good = simulate(prep.reference, cfg, controller="fsmc", estimator=stabilised, seed=0,
+                    load_feedback="filter")
     assert "limit switch" in (bad.meta["safety_stop"] or ""), bad.meta["safety_stop"]
     assert bad.steps < 1000
     assert not good.meta["safety_stop"]
@@ -51,9 +54,9 @@ def test_paper_law_pins_r_accel_at_its_ceiling_from_the_scenario_start(kobe3, pa
     cfg, prep = kobe3
     init = {"r0_factor": 10.0, "q0_factor": 0.1}
     bad = simulate(prep.reference, cfg, controller="fsmc", estimator=paper, seed=0,
-                   estimator_init=init)
+                   estimator_init=init, load_feedback="filter")
     good = simulate(prep.reference, cfg, controller="fsmc", estimator=stabilised, seed=0,
-                    estimator_init=init)
+                    estimator_init=init, load_feedback="filter")
     r_true = bad.meta["true_R"][2]
     ceiling = 1e4 * 10.0 * r_true
     at_ceiling = bad["r_acc"] >= 0.999 * ceiling

@@ -9,7 +9,8 @@ import sys
 
 import pytest
 
-CONFIGS = {"PID", "FSMC+EKF", "FSMC+UKF", "FSMC+AEKF", "FSMC+AUKF", "TVC"}
+CONFIGS = {"PID", "FSMC+EKF", "FSMC+UKF", "FSMC+AEKF", "FSMC+AUKF",
+           "FSMC+AUKF, paper's load feedback", "FSMC+AUKF+DOB", "TVC"}
 # the lab's rows on an iterated drive: a row each, no control-step cost of their own
 ITERATED = {"TVC + iterated drive", "FSMC+AUKF + iterated drive"}
 

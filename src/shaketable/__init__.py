@@ -6,7 +6,3 @@ Mode Controller". SI units inside; conversions only at the edges (records in g, 
 """
 
 __version__ = "0.1.0"
-
-from shaketable import _numba_cache
-
-_numba_cache.configure()

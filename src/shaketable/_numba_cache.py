@@ -1,39 +1,110 @@
-"""Keep Numba's on-disk cache consistent with the package's sources.
+"""Keep Numba's on-disk cache consistent with the sources compiled into it.
 
 Numba invalidates a cached kernel only when the file of the kernel itself changes, not when a
-kernel it calls (in another module) does, so an edited controller could silently run stale code
-inside the cached loop. The cache therefore goes in a folder named by a fingerprint of the contents
-of every source file of the package: any change gives a fresh cache, a mere touch or checkout
-does not. A user's own NUMBA_CACHE_DIR wins.
+kernel it calls (in another module), or a constant it reads from another module, does; an edited
+controller could silently run stale code inside the cached loop. The cache therefore goes in a
+folder named by a fingerprint of the contents of the files whose code can end up inside another
+file's kernel: every module a kernel module imports at its top level, and everything those import
+in turn (constants modules included, since Numba freezes the globals a kernel reads). A kernel
+module that no other kernel module imports (the vision renderer, the dashboard's tap) is covered
+by Numba's own per-file check, so editing it, or any module of the studies, the lab, the motions,
+the reports or the CLI, keeps the compiled loop. A mere touch or checkout changes nothing.
+
+Importing this module configures the cache, once: each package holding kernels imports it first
+in its ``__init__`` (Numba fixes a kernel's cache folder when the kernel is decorated), so the
+fingerprint is computed when the first kernel is needed, not at ``import shaketable``. A user's
+own NUMBA_CACHE_DIR wins.
 """
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import hashlib
 import os
+import re
 import sys
 from pathlib import Path
 
-# Folders whose code never runs inside (nor is baked into) a compiled kernel: editing them must
-# not throw the compiled loop away. Everything else counts, constants modules included, since
-# Numba freezes the globals a kernel reads.
-_NO_KERNELS = frozenset({"cli", "report"})
+_PACKAGE = Path(__file__).resolve().parent
+
+# A decorator that hands a function to Numba's compiler.
+_KERNEL_DECORATOR = re.compile(
+    rb"^\s*@(?:numba\.)?(?:extending\.)?"
+    rb"(?:njit|jit|overload|overload_method|register_jitable|intrinsic|vectorize|guvectorize)\b",
+    re.MULTILINE)
+
+_configured = False
+
+
+def _module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _top_level_imports(source: bytes, package: str, modules: dict[str, Path]) -> set[str]:
+    """The package's modules that ``source`` imports at module level (the ones whose names a
+    kernel can read; imports inside functions run in Python, never inside a kernel)."""
+    found: set[str] = set()
+    for node in ast.parse(source).body:
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module)
+            found.update(f"{node.module}.{a.name}" for a in node.names)
+        elif isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+    # importing a.b.c runs a and a.b first: their top levels count as well
+    with_parents = {".".join(m.split(".")[:i]) for m in found for i in range(1, m.count(".") + 2)}
+    return {m for m in with_parents if m in modules and m != package}
+
+
+def compiled_sources(root: Path = _PACKAGE) -> list[Path]:
+    """The files whose contents can be compiled into, or baked into, another file's kernel.
+
+    Parameters
+    ----------
+    root : Path
+        The package's folder (the installed one by default).
+
+    Returns
+    -------
+    list of Path
+        Sorted: the top-level import closure of the package's kernel modules.
+    """
+    package = root.name
+    modules = {_module_name(p, root): p for p in root.rglob("*.py")}
+    sources = {m: p.read_bytes() for m, p in modules.items()}
+    pending = [imp for m, src in sources.items() if _KERNEL_DECORATOR.search(src)
+               for imp in _top_level_imports(src, package, modules)]
+    closure: set[str] = set()
+    while pending:
+        m = pending.pop()
+        if m not in closure:
+            closure.add(m)
+            pending.extend(_top_level_imports(sources[m], package, modules))
+    return sorted(modules[m] for m in closure)
+
+
+def fingerprint(root: Path = _PACKAGE) -> str:
+    """A digest of the names and contents of :func:`compiled_sources`."""
+    h = hashlib.sha1()
+    for path in compiled_sources(root):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def configure() -> None:
+    """Point NUMBA_CACHE_DIR at the folder of the current sources' fingerprint (once)."""
+    global _configured
+    if _configured:
+        return
+    _configured = True
     if "NUMBA_CACHE_DIR" in os.environ:
         return
-    pkg = Path(__file__).resolve().parent
-    h = hashlib.sha1()
-    for path in sorted(pkg.rglob("*.py")):
-        rel = path.relative_to(pkg)
-        if rel.parts[0] in _NO_KERNELS:
-            continue
-        h.update(str(rel).encode())
-        h.update(path.read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    cache = base / "shaketable" / "numba" / h.hexdigest()[:16]
+    cache = base / "shaketable" / "numba" / fingerprint()
     try:
         cache.mkdir(parents=True, exist_ok=True)
     except OSError:  # read-only home: fall back to Numba's default placement
@@ -60,6 +131,7 @@ def _prune(root: Path, keep: Path, n_keep: int) -> None:
 
 
 def _family_stamp(family: str) -> Path | None:
+    configure()
     root = os.environ.get("NUMBA_CACHE_DIR")
     return Path(root) / f"shaketable-loop-{family}.compiled" if root else None
 
@@ -79,3 +151,6 @@ def mark_compiled(family: str) -> None:
     if stamp is not None:
         with contextlib.suppress(OSError):
             stamp.touch()
+
+
+configure()

@@ -29,6 +29,7 @@ from collections.abc import Callable
 from importlib import metadata
 from typing import Any
 
+from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)
 from shaketable.bench.cold import BenchError, cold_run, self_times
 
 __all__ = ["RATIOS", "TARGETS", "BenchError", "machine_info", "run_bench"]

@@ -4,3 +4,5 @@
 (:mod:`shaketable.dashboard.tap`) that the real-time loop fills from its own process; the web
 server never talks to the loop, so a slow or closed browser cannot delay a cycle.
 """
+
+from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)

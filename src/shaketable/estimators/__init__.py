@@ -6,6 +6,7 @@ entry point); :func:`factory.make_estimator` builds the arrays and a Python ``st
 See docs/estimation.md.
 """
 
+from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)
 from shaketable.estimators.dispatch import (
     EST_AEKF,
     EST_AUKF,

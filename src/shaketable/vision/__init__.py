@@ -9,3 +9,5 @@ video.py    video files: read, write (FFV1), render a displacement history, meas
 The submodules are imported on use (``from shaketable.vision.track import measure_subpixel``),
 so importing the package does not load OpenCV or compile Numba kernels.
 """
+
+from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)

@@ -104,6 +104,7 @@ def _white_noise_torque_run(cfg, seconds=8.0):
     from shaketable.rig.datagram import N_SAMPLE
     from shaketable.rig.twin import (
         TWIN_REALISTIC,
+        TwinArrays,
         initial_state,
         rig_step,
         seed_twin_noise,
@@ -126,11 +127,12 @@ def _white_noise_torque_run(cfg, seconds=8.0):
     torque = 0.4 * rng.standard_normal(n)
     z_acc, z_emi, z_walk = np.zeros((n, 10)), np.zeros(n + 1), np.zeros(n)
     work, dx, smp, cmd = np.zeros((5, xp.size)), np.zeros(xp.size), np.zeros(N_SAMPLE), np.zeros(4)
+    tw = TwinArrays(p, xp, rs, acc_p, sp, z_acc, z_emi, z_walk, work, dx)
     a = np.zeros(n)
     cmd[2] = 1.0
     for k in range(n):
         cmd[1] = torque[k] - 2.0 * xp[c.C_W] * 0.01 - 5.0 * xp[c.C_THETA] * 0.01  # stay centred
-        rig_step(k, cmd, p, xp, rs, acc_p, sp, z_acc, z_emi, z_walk, work, dx, smp)
+        rig_step(k, cmd, tw, smp)
         c.compliant_derivative(p, xp, rs[4], rs[5], dx)
         a[k] = dx[c.C_VS]
     return p, torque, a

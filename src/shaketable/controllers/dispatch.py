@@ -6,6 +6,8 @@ with the contract of docs/architecture.md.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -15,6 +17,14 @@ from shaketable.controllers.sliding_mode import smc_sign_step, smc_step
 from shaketable.controllers.tvc import tvc_step
 
 CTRL_PID, CTRL_SMC, CTRL_SMC_SIGN, CTRL_FSMC, CTRL_TVC = 0, 1, 2, 3, 4
+
+
+class ControllerArrays(NamedTuple):
+    """A controller as the compiled loop takes it: kind, parameters, mutable state."""
+
+    kind: int
+    p: np.ndarray
+    s: np.ndarray
 
 
 @njit(cache=True)

@@ -43,6 +43,28 @@ from numba import njit
 from shaketable.controllers.fuzzy import DEFAULT_RESOLUTION, fis_eval, validate_resolution
 from shaketable.controllers.sliding_mode import equivalent_control, sliding_variable
 from shaketable.params import require_nonnegative, require_positive
+from shaketable.slots import Layout, Slot
+
+FSMC_PARAMS = Layout("", [
+    Slot("K", 1, "N m", "switching gain k at full fuzzy output"),
+    Slot("S_SCALE", 1, "m/s", "normalisation of s (input 1)"),
+    Slot("SD_SCALE", 1, "m/s^2", "normalisation of s_dot (input 2)"),
+    Slot("F_HZ", 1, "Hz", "low-pass corner on s_dot; 0: off"),
+    Slot("ALPHA", 1, "1/s", "position weight in s = e_v + alpha e_x"),
+    Slot("J_HAT", 1, "kg m^2", "nominal inertia on the motor shaft"),
+    Slot("B_HAT", 1, "N m s", "nominal viscous damping"),
+    Slot("L", 1, "m/rad", "screw lead / (2 pi)"),
+    Slot("USE_LOAD", 1, "", "add the estimator's load torque when it provides one", "flag"),
+    Slot("RESOLUTION", 1, "", "points of the FIS's output universe", "count"),
+    Slot("INV_PEAK", 1, "", "1 / FIS(1, 1): k is the switching authority at saturation"),
+])
+FSMC_STATE = Layout("", [
+    Slot("S", 1, "m/s", "last sliding variable (diagnostic)"),
+    Slot("U_SW", 1, "N m", "last switching torque (diagnostic)"),
+    Slot("SD_FILT", 1, "m/s^2", "filtered s_dot"),
+    Slot("STARTED", 1, "", "the filter is initialised", "flag"),
+])
+FP, FS = FSMC_PARAMS.index("FsmcParams"), FSMC_STATE.index("FsmcState")
 
 
 @dataclass(frozen=True)
@@ -77,37 +99,40 @@ class FSMCParams:
 
     def to_array(self) -> np.ndarray:
         peak = float(fis_eval(1.0, 1.0, self.resolution))
-        return np.array(
-            [self.switching_gain_n_m, self.s_scale_m_s, self.sdot_scale_m_s2,
-             self.accel_filter_hz, self.alpha_per_s, self.inertia_kg_m2, self.viscous_n_m_s,
-             self.screw_m_per_rad, 1.0 if self.use_load_estimate else 0.0,
-             float(self.resolution), 1.0 / peak],
-            dtype=np.float64,
-        )
+        p = FSMC_PARAMS.zeros()
+        p[FP.K], p[FP.S_SCALE] = self.switching_gain_n_m, self.s_scale_m_s
+        p[FP.SD_SCALE], p[FP.F_HZ] = self.sdot_scale_m_s2, self.accel_filter_hz
+        p[FP.ALPHA] = self.alpha_per_s
+        p[FP.J_HAT], p[FP.B_HAT] = self.inertia_kg_m2, self.viscous_n_m_s
+        p[FP.L] = self.screw_m_per_rad
+        p[FP.USE_LOAD] = 1.0 if self.use_load_estimate else 0.0
+        p[FP.RESOLUTION] = float(self.resolution)
+        p[FP.INV_PEAK] = 1.0 / peak
+        return p
 
     @staticmethod
     def initial_state() -> np.ndarray:
-        """s[0] = last s (m/s), s[1] = last switching torque (N m), s[2] = filtered s_dot
-        (m/s^2), s[3] = 1.0 once the filter is initialised."""
-        return np.zeros(4, dtype=np.float64)
+        return FSMC_STATE.zeros()
 
 
 @njit(cache=True)
 def fsmc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float) -> float:
     """One step: T* = u_eq + k FIS(s / s_scale, s_dot / sdot_scale) / FIS(1, 1), shaft N m."""
-    k, s_scale, sd_scale, f_hz, alpha = p[0], p[1], p[2], p[3], p[4]
+    k, s_scale, sd_scale = p[FP.K], p[FP.S_SCALE], p[FP.SD_SCALE]
+    f_hz, alpha = p[FP.F_HZ], p[FP.ALPHA]
     sv = sliding_variable(alpha, ref, fb)
     sd = (ref[2] - fb[2]) + alpha * (ref[1] - fb[1])  # d/dt of eq. (12), n = 2
     if f_hz > 0.0:
-        if s[3] < 0.5:
-            s[2] = sd
-            s[3] = 1.0
+        if s[FS.STARTED] == 0.0:
+            s[FS.SD_FILT] = sd
+            s[FS.STARTED] = 1.0
         else:
             # Exact discretisation of the first-order low-pass over one period.
             g = 1.0 - math.exp(-2.0 * math.pi * f_hz * dt)
-            s[2] += g * (sd - s[2])
-        sd = s[2]
-    u_sw = k * fis_eval(sv / s_scale, sd / sd_scale, int(p[9])) * p[10]
-    s[0] = sv
-    s[1] = u_sw
-    return equivalent_control(p[5], p[6], p[7], alpha, p[8], ref, fb) + u_sw
+            s[FS.SD_FILT] += g * (sd - s[FS.SD_FILT])
+        sd = s[FS.SD_FILT]
+    u_sw = k * fis_eval(sv / s_scale, sd / sd_scale, int(p[FP.RESOLUTION])) * p[FP.INV_PEAK]
+    s[FS.S] = sv
+    s[FS.U_SW] = u_sw
+    return equivalent_control(p[FP.J_HAT], p[FP.B_HAT], p[FP.L], alpha, p[FP.USE_LOAD], ref,
+                              fb) + u_sw

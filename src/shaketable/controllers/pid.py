@@ -22,6 +22,20 @@ import numpy as np
 from numba import njit
 
 from shaketable.params import require_positive
+from shaketable.slots import Layout, Slot
+
+PID_PARAMS = Layout("", [
+    Slot("KP", 1, "N m/m", "proportional gain on the position error"),
+    Slot("KI", 1, "N m/(m s)", "integral gain"),
+    Slot("KD", 1, "N m s/m", "derivative gain, on the fed-back velocity"),
+    Slot("J_HAT", 1, "kg m^2", "nominal inertia on the motor shaft"),
+    Slot("B_HAT", 1, "N m s", "nominal viscous damping"),
+    Slot("L", 1, "m/rad", "screw lead / (2 pi)"),
+    Slot("FF", 1, "", "the nominal inverse model's feedforward is added", "flag"),
+    Slot("TORQUE_LIMIT", 1, "N m", "integrator clamp: Kt * drive current limit"),
+])
+PID_STATE = Layout("", [Slot("INTEG", 1, "m s", "position-error integral")])
+PP, PS = PID_PARAMS.index("PidParams"), PID_STATE.index("PidState")
 
 
 @dataclass(frozen=True)
@@ -55,34 +69,35 @@ class PIDParams:
         return kp, ki, kd
 
     def to_array(self) -> np.ndarray:
-        kp, ki, kd = self.gains()
-        return np.array(
-            [kp, ki, kd, self.inertia_kg_m2, self.viscous_n_m_s, self.screw_m_per_rad,
-             1.0 if self.feedforward else 0.0, self.torque_limit_n_m],
-            dtype=np.float64,
-        )
+        p = PID_PARAMS.zeros()
+        p[PP.KP], p[PP.KI], p[PP.KD] = self.gains()
+        p[PP.J_HAT], p[PP.B_HAT] = self.inertia_kg_m2, self.viscous_n_m_s
+        p[PP.L] = self.screw_m_per_rad
+        p[PP.FF] = 1.0 if self.feedforward else 0.0
+        p[PP.TORQUE_LIMIT] = self.torque_limit_n_m
+        return p
 
     @staticmethod
     def initial_state() -> np.ndarray:
-        return np.zeros(1, dtype=np.float64)
+        return PID_STATE.zeros()
 
 
 @njit(cache=True)
 def pid_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float) -> float:
-    """One 1 ms step: torque command on the motor shaft (N m). s[0] is the error integral."""
-    kp, ki, kd = p[0], p[1], p[2]
-    j_hat, b_hat, l = p[3], p[4], p[5]
+    """One 1 ms step: torque command on the motor shaft (N m)."""
+    kp, ki, kd = p[PP.KP], p[PP.KI], p[PP.KD]
+    j_hat, b_hat, l = p[PP.J_HAT], p[PP.B_HAT], p[PP.L]
     e_x = ref[0] - fb[0]
     e_v = ref[1] - fb[1]
     t_ff = 0.0
-    if p[6] > 0.5:
+    if p[PP.FF] != 0.0:
         t_ff = (b_hat * ref[1] + j_hat * ref[2]) / l
-    integ = s[0] + e_x * dt
+    integ = s[PS.INTEG] + e_x * dt
     # Anti-windup: the integral term alone never asks for more than the drive's torque.
-    lim = p[7] / ki if ki > 0.0 else 0.0
+    lim = p[PP.TORQUE_LIMIT] / ki if ki > 0.0 else 0.0
     if integ > lim:
         integ = lim
     elif integ < -lim:
         integ = -lim
-    s[0] = integ
+    s[PS.INTEG] = integ
     return t_ff + kp * e_x + ki * integ + kd * e_v

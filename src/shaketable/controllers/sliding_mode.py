@@ -52,6 +52,22 @@ import numpy as np
 from numba import njit
 
 from shaketable.params import require_nonnegative, require_positive
+from shaketable.slots import Layout, Slot
+
+SMC_PARAMS = Layout("", [
+    Slot("K", 1, "N m", "switching gain k"),
+    Slot("PHI", 1, "m/s", "boundary layer phi (unused by the sign law)"),
+    Slot("ALPHA", 1, "1/s", "position weight in s = e_v + alpha e_x"),
+    Slot("J_HAT", 1, "kg m^2", "nominal inertia on the motor shaft"),
+    Slot("B_HAT", 1, "N m s", "nominal viscous damping"),
+    Slot("L", 1, "m/rad", "screw lead / (2 pi)"),
+    Slot("USE_LOAD", 1, "", "add the estimator's load torque when it provides one", "flag"),
+])
+SMC_STATE = Layout("", [
+    Slot("S", 1, "m/s", "last sliding variable (diagnostic)"),
+    Slot("U_SW", 1, "N m", "last switching torque (diagnostic)"),
+])
+SP, SS = SMC_PARAMS.index("SmcParams"), SMC_STATE.index("SmcState")
 
 
 @dataclass(frozen=True)
@@ -79,17 +95,17 @@ class SMCParams:
         return self.lead_m / (2.0 * math.pi)
 
     def to_array(self) -> np.ndarray:
-        return np.array(
-            [self.switching_gain_n_m, self.boundary_layer_m_s, self.alpha_per_s,
-             self.inertia_kg_m2, self.viscous_n_m_s, self.screw_m_per_rad,
-             1.0 if self.use_load_estimate else 0.0],
-            dtype=np.float64,
-        )
+        p = SMC_PARAMS.zeros()
+        p[SP.K], p[SP.PHI] = self.switching_gain_n_m, self.boundary_layer_m_s
+        p[SP.ALPHA] = self.alpha_per_s
+        p[SP.J_HAT], p[SP.B_HAT] = self.inertia_kg_m2, self.viscous_n_m_s
+        p[SP.L] = self.screw_m_per_rad
+        p[SP.USE_LOAD] = 1.0 if self.use_load_estimate else 0.0
+        return p
 
     @staticmethod
     def initial_state() -> np.ndarray:
-        """s[0] = last sliding variable (m/s), s[1] = last switching torque (N m): diagnostics."""
-        return np.zeros(2, dtype=np.float64)
+        return SMC_STATE.zeros()
 
 
 @njit(cache=True)
@@ -99,7 +115,7 @@ def equivalent_control(
 ) -> float:
     """Eq. (15) for the n = 2 surface, shaft torque (N m); see the module docstring."""
     w = fb[1] / l
-    t_load = fb[3] if (use_load > 0.5 and fb[4] == 1.0) else 0.0
+    t_load = fb[3] if (use_load != 0.0 and fb[4] == 1.0) else 0.0
     return b_hat * w + t_load + j_hat * (ref[2] + alpha * (ref[1] - fb[1])) / l
 
 
@@ -112,7 +128,7 @@ def sliding_variable(alpha: float, ref: np.ndarray, fb: np.ndarray) -> float:
 @njit(cache=True)
 def smc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float) -> float:
     """Eq. (20): T* = u_eq + k sat(s / phi), shaft torque (N m)."""
-    k, phi, alpha = p[0], p[1], p[2]
+    k, phi, alpha = p[SP.K], p[SP.PHI], p[SP.ALPHA]
     sv = sliding_variable(alpha, ref, fb)
     r = sv / phi
     if r > 1.0:
@@ -120,19 +136,21 @@ def smc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: 
     elif r < -1.0:
         r = -1.0
     u_sw = k * r
-    s[0] = sv
-    s[1] = u_sw
-    return equivalent_control(p[3], p[4], p[5], alpha, p[6], ref, fb) + u_sw
+    s[SS.S] = sv
+    s[SS.U_SW] = u_sw
+    return equivalent_control(p[SP.J_HAT], p[SP.B_HAT], p[SP.L], alpha, p[SP.USE_LOAD], ref,
+                              fb) + u_sw
 
 
 @njit(cache=True)
 def smc_sign_step(
     p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float
 ) -> float:
-    """Eq. (19): T* = u_eq + k sgn(s), shaft torque (N m); phi (p[1]) is unused."""
-    k, alpha = p[0], p[2]
+    """Eq. (19): T* = u_eq + k sgn(s), shaft torque (N m); phi is unused."""
+    k, alpha = p[SP.K], p[SP.ALPHA]
     sv = sliding_variable(alpha, ref, fb)
     u_sw = k if sv > 0.0 else (-k if sv < 0.0 else 0.0)
-    s[0] = sv
-    s[1] = u_sw
-    return equivalent_control(p[3], p[4], p[5], alpha, p[6], ref, fb) + u_sw
+    s[SS.S] = sv
+    s[SS.U_SW] = u_sw
+    return equivalent_control(p[SP.J_HAT], p[SP.B_HAT], p[SP.L], alpha, p[SP.USE_LOAD], ref,
+                              fb) + u_sw

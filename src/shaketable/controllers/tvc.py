@@ -35,10 +35,26 @@ import numpy as np
 from numba import njit
 
 from shaketable.params import require_nonnegative, require_positive, require_range
+from shaketable.slots import Layout, Slot
 
-# parameter array layout
-(TV_KX, TV_KV, TV_KA, TV_KI, TV_MHAT, TV_CHAT, TV_L, TV_FF, TV_AF_ALPHA, TV_ILIM) = range(10)
-N_TVC_P = 10
+TVC_PARAMS = Layout("", [
+    Slot("KX", 1, "N/m", "position gain k_x"),
+    Slot("KV", 1, "N s/m", "velocity gain k_v"),
+    Slot("KA", 1, "kg", "acceleration gain k_a"),
+    Slot("KI", 1, "N/(m s)", "integral gain k_i; 0: classical TVC"),
+    Slot("MHAT", 1, "kg", "nominal inertia referred to the table, J_hat / l^2"),
+    Slot("CHAT", 1, "N s/m", "nominal damping referred to the table, beta_hat / l^2"),
+    Slot("L", 1, "m/rad", "screw lead / (2 pi)"),
+    Slot("FF", 1, "", "the nominal model's feedforward is added", "flag"),
+    Slot("AF_ALPHA", 1, "", "gain of the fed-back acceleration's first-order filter (1: none)"),
+    Slot("ILIM", 1, "m s", "integrator clamp (anti-windup)"),
+])
+TVC_STATE = Layout("", [
+    Slot("A_FILT", 1, "m/s^2", "filtered acceleration"),
+    Slot("INTEG", 1, "m s", "position-error integral"),
+])
+TP, TS = TVC_PARAMS.index("TvcParams"), TVC_STATE.index("TvcState")
+N_TVC_P = TVC_PARAMS.n
 
 
 @dataclass(frozen=True)
@@ -97,19 +113,18 @@ class TVCParams:
     def to_array(self, dt_s: float = 1e-3) -> np.ndarray:
         k_x, k_v, k_a, k_i = self.gains()
         l = self.screw_m_per_rad
-        p = np.zeros(N_TVC_P)
-        p[TV_KX], p[TV_KV], p[TV_KA], p[TV_KI] = k_x, k_v, k_a, k_i
-        p[TV_MHAT], p[TV_CHAT], p[TV_L] = self.nominal_mass_kg, self.viscous_n_m_s / l**2, l
-        p[TV_FF] = 1.0 if self.feedforward else 0.0
-        p[TV_AF_ALPHA] = self.accel_filter_alpha(dt_s)
+        p = TVC_PARAMS.zeros()
+        p[TP.KX], p[TP.KV], p[TP.KA], p[TP.KI] = k_x, k_v, k_a, k_i
+        p[TP.MHAT], p[TP.CHAT], p[TP.L] = self.nominal_mass_kg, self.viscous_n_m_s / l**2, l
+        p[TP.FF] = 1.0 if self.feedforward else 0.0
+        p[TP.AF_ALPHA] = self.accel_filter_alpha(dt_s)
         # The integral term alone never asks for more than the drive's torque (anti-windup).
-        p[TV_ILIM] = self.torque_limit_n_m / l / k_i if k_i > 0.0 else 0.0
+        p[TP.ILIM] = self.torque_limit_n_m / l / k_i if k_i > 0.0 else 0.0
         return p
 
     @staticmethod
     def initial_state() -> np.ndarray:
-        """[filtered acceleration m/s^2, position-error integral m s]."""
-        return np.zeros(2, dtype=np.float64)
+        return TVC_STATE.zeros()
 
 
 @njit(cache=True)
@@ -117,18 +132,18 @@ def tvc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: 
     """One 1 ms step of three-variable control: torque command on the motor shaft (N m)."""
     e_x = ref[0] - fb[0]
     e_v = ref[1] - fb[1]
-    s[0] += p[TV_AF_ALPHA] * (fb[2] - s[0])
-    e_a = ref[2] - s[0]
-    force = p[TV_KX] * e_x + p[TV_KV] * e_v + p[TV_KA] * e_a
-    if p[TV_FF] > 0.5:
-        force += p[TV_MHAT] * ref[2] + p[TV_CHAT] * ref[1]
-    if p[TV_KI] > 0.0:
-        integ = s[1] + e_x * dt
-        lim = p[TV_ILIM]
+    s[TS.A_FILT] += p[TP.AF_ALPHA] * (fb[2] - s[TS.A_FILT])
+    e_a = ref[2] - s[TS.A_FILT]
+    force = p[TP.KX] * e_x + p[TP.KV] * e_v + p[TP.KA] * e_a
+    if p[TP.FF] != 0.0:
+        force += p[TP.MHAT] * ref[2] + p[TP.CHAT] * ref[1]
+    if p[TP.KI] > 0.0:
+        integ = s[TS.INTEG] + e_x * dt
+        lim = p[TP.ILIM]
         if integ > lim:
             integ = lim
         elif integ < -lim:
             integ = -lim
-        s[1] = integ
-        force += p[TV_KI] * integ
-    return p[TV_L] * force
+        s[TS.INTEG] = integ
+        force += p[TP.KI] * integ
+    return p[TP.L] * force

@@ -13,6 +13,8 @@ of covariance repairs made in this step. EST_NONE returns 0 and touches nothing.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, types
 from numba.extending import overload
@@ -79,6 +81,24 @@ _KIND_FAMILY = {EST_NONE: "none", EST_EKF: "ekf", EST_AEKF: "ekf", EST_UKF: "ukf
 def family_marker(kind: int) -> np.ndarray:
     """The empty array whose dtype selects ``kind``'s family in :func:`estimate_family_step`."""
     return np.zeros(0, dtype=FAMILY_DTYPES[_KIND_FAMILY[kind]])
+
+
+class EstimatorArrays(NamedTuple):
+    """An estimator as the compiled loop takes it: one argument, its arrays by name."""
+
+    family: np.ndarray  # family_marker(kind)
+    kind: int
+    p: np.ndarray  # parameters (layout.PARAMS)
+    x: np.ndarray  # state [id A, iq A, w rad/s, theta rad, T_load N m]
+    P: np.ndarray  # its covariance (5, 5)
+    Q: np.ndarray  # process noise variances (5,)
+    R: np.ndarray  # measurement noise variances (3,)
+    aux: np.ndarray  # further state (layout.AUX)
+
+    @classmethod
+    def of(cls, kind: int, arrays: tuple[np.ndarray, ...]) -> EstimatorArrays:
+        """From ``kind`` and ``(p, x, P, Q, R, aux)``."""
+        return cls(family_marker(kind), kind, *arrays)
 
 
 def estimate_family_step(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):

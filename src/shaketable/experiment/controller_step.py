@@ -1,8 +1,8 @@
 """The controller step: one sample in, one command out (the controller side of the rig boundary).
 
-    controller_step(smp, refk, cp, cs, ctrl..., est..., y, mask, age, u, fb, cmd) -> repairs
+    controller_step(smp, refk, side, work) -> repairs
 
-1. Convert the sample's raw channels with the handshake's scales (``cp``).
+1. Convert the sample's raw channels with the handshake's scales (``side.cp``).
 2. Estimator: predict with the drive's monitors for the last period (average applied voltages
    and current reference, see docs/rig-protocol.md), update with the channels present.
    Without an estimator, feedback comes from the raw sensors: linear encoder, the shaft
@@ -16,12 +16,14 @@ period, against a virtual or a real rig. It reads nothing of the plant but the s
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from shaketable.controllers.dispatch import control_step
-from shaketable.estimators.dispatch import EST_NONE, estimate_family_step
+from shaketable.controllers.dispatch import ControllerArrays, control_step
+from shaketable.estimators.dispatch import EST_NONE, EstimatorArrays, estimate_family_step
+from shaketable.estimators.layout import N_YS
 from shaketable.rig.datagram import (
     CMD_ENABLE,
     CMD_ESTOP,
@@ -38,47 +40,82 @@ from shaketable.rig.datagram import (
     SMP_VD,
     SMP_VQ,
 )
+from shaketable.slots import Layout, Slot
 
-# The controller's constants (cp): the period, the handshake's scales, the nominal screw.
-CP_DT, CP_ENC_M, CP_SHAFT_RAD, CP_SCREW_M_PER_RAD, CP_ACC_M_S2, CP_VFILT_ALPHA = range(6)
-N_CP = 6
-# The controller's own memory besides controller and estimator (cs).
-CS_SHAFT_PREV, CS_VFILT, CS_REPAIRS, CS_STARTED, CS_LAST_ENC, CS_LAST_ACC = range(6)
-N_CS = 6
+CONSTANTS = Layout("", [  # cp: the period, the handshake's scales, the nominal screw
+    Slot("DT", 1, "s", "control period"),
+    Slot("ENC_M", 1, "m", "linear encoder: metres per count"),
+    Slot("SHAFT_RAD", 1, "rad", "shaft encoder: radians per count"),
+    Slot("SCREW_M_PER_RAD", 1, "m/rad", "nominal screw lead / (2 pi)"),
+    Slot("ACC_M_S2", 1, "m/s^2", "accelerometer: m/s^2 per DAQ code"),
+    Slot("VFILT_ALPHA", 1, "", "gain of the raw-feedback velocity filter"),
+])
+MEMORY = Layout("", [  # cs: the controller step's own memory besides controller and estimator
+    Slot("SHAFT_PREV", 1, "m", "the shaft encoder's last l theta"),
+    Slot("VFILT", 1, "m/s", "filtered backward-difference velocity (raw feedback)"),
+    Slot("REPAIRS", 1, "", "the estimator's covariance repairs so far", "count"),
+    Slot("STARTED", 1, "", "the first sample was seen", "flag"),
+    Slot("LAST_ENC", 1, "m", "the linear encoder's last valid reading"),
+    Slot("LAST_ACC", 1, "m/s^2", "the accelerometer's last valid reading"),
+])
+CP, CS = CONSTANTS.index("ControllerConstants"), MEMORY.index("ControllerMemory")
+N_CP, N_CS = CONSTANTS.n, MEMORY.n
+
+
+class ControllerSide(NamedTuple):
+    """Everything the controller step owns: its constants and memory, the supervisory
+    controller and the estimator."""
+
+    cp: np.ndarray
+    cs: np.ndarray
+    ctrl: ControllerArrays
+    est: EstimatorArrays
+
+
+class StepWork(NamedTuple):
+    """Work arrays of one step, left holding its measurements, feedback and command (the log
+    reads them)."""
+
+    y: np.ndarray  # [x_encoder m, x_camera m, a_accel m/s^2, shaft l theta m]
+    mask: np.ndarray  # 1.0 where y[i] is a new sample
+    age: np.ndarray  # s between the instant y[i] describes and t_k
+    u: np.ndarray  # [vd_avg V, vq_avg V, iq_ref A]
+    fb: np.ndarray  # [x m, v m/s, a m/s^2, T_load N m, has_load]
+    cmd: np.ndarray  # the command datagram
+    nees_w: np.ndarray  # (6, 4) scratch of the log's NEES
+
+
+def step_work() -> StepWork:
+    """Fresh work arrays for :func:`controller_step` and the log's ``log_step``."""
+    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(5),
+                    np.zeros(N_COMMAND), np.zeros((6, 4)))
 
 
 def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_count: float,
                          screw_m_per_rad: float, acc_m_s2_per_code: float,
                          velocity_filter_hz: float) -> np.ndarray:
     """The ``cp`` array: control period, channel scales, nominal screw, raw-feedback filter."""
-    cp = np.zeros(N_CP)
-    cp[CP_DT] = dt_s
-    cp[CP_ENC_M] = enc_m_per_count
-    cp[CP_SHAFT_RAD] = shaft_rad_per_count
-    cp[CP_SCREW_M_PER_RAD] = screw_m_per_rad
-    cp[CP_ACC_M_S2] = acc_m_s2_per_code
-    cp[CP_VFILT_ALPHA] = 1.0 - math.exp(-2.0 * math.pi * velocity_filter_hz * dt_s)
+    cp = CONSTANTS.zeros()
+    cp[CP.DT] = dt_s
+    cp[CP.ENC_M] = enc_m_per_count
+    cp[CP.SHAFT_RAD] = shaft_rad_per_count
+    cp[CP.SCREW_M_PER_RAD] = screw_m_per_rad
+    cp[CP.ACC_M_S2] = acc_m_s2_per_code
+    cp[CP.VFILT_ALPHA] = 1.0 - math.exp(-2.0 * math.pi * velocity_filter_hz * dt_s)
     return cp
 
 
 @njit(cache=True)
-def controller_step(
-    smp: np.ndarray, refk: np.ndarray, cp: np.ndarray, cs: np.ndarray,
-    ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
-    est_family: np.ndarray, est_kind: int, est_p: np.ndarray, ex: np.ndarray,
-    eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
-    y: np.ndarray, mask: np.ndarray, age: np.ndarray, u: np.ndarray, fb: np.ndarray,
-    cmd: np.ndarray,
-) -> int:
-    """Command ``cmd`` for sample ``smp`` and reference ``refk`` = [x, v, a] at its instant.
-
-    ``y``, ``mask``, ``age``, ``u`` and ``fb`` are work arrays left holding the step's
-    measurements and feedback (for the log). Returns the estimator's covariance repairs.
-    """
-    dt = cp[CP_DT]
-    enc = smp[SMP_ENC] * cp[CP_ENC_M]
-    shaft_x = cp[CP_SCREW_M_PER_RAD] * (smp[SMP_SHAFT] * cp[CP_SHAFT_RAD])
-    acc = smp[SMP_ACC] * cp[CP_ACC_M_S2]
+def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
+                    work: StepWork) -> int:
+    """Command ``work.cmd`` for sample ``smp`` and reference ``refk`` = [x, v, a] at its
+    instant. Returns the estimator's covariance repairs."""
+    cp, cs, est = side.cp, side.cs, side.est
+    y, mask, age, u, fb, cmd = work.y, work.mask, work.age, work.u, work.fb, work.cmd
+    dt = cp[CP.DT]
+    enc = smp[SMP_ENC] * cp[CP.ENC_M]
+    shaft_x = cp[CP.SCREW_M_PER_RAD] * (smp[SMP_SHAFT] * cp[CP.SHAFT_RAD])
+    acc = smp[SMP_ACC] * cp[CP.ACC_M_S2]
     # A channel missing from the sample (NaN: a dropout) is not fused; raw feedback holds its
     # last value, and a missing shaft count leaves the velocity to its filter.
     enc_ok = not math.isnan(enc)
@@ -89,17 +126,17 @@ def controller_step(
         mask[3] = 0.0 if math.isnan(shaft_x) else 1.0
         age[3] = 0.0
     if math.isnan(shaft_x):
-        shaft_x = cs[CS_SHAFT_PREV]
+        shaft_x = cs[CS.SHAFT_PREV]
     if enc_ok:
-        cs[CS_LAST_ENC] = enc
+        cs[CS.LAST_ENC] = enc
     if acc_ok:
-        cs[CS_LAST_ACC] = acc
-    if cs[CS_STARTED] < 0.5:
-        cs[CS_SHAFT_PREV] = shaft_x
-        cs[CS_STARTED] = 1.0
-    v_raw = (shaft_x - cs[CS_SHAFT_PREV]) / dt
-    cs[CS_SHAFT_PREV] = shaft_x
-    cs[CS_VFILT] += cp[CP_VFILT_ALPHA] * (v_raw - cs[CS_VFILT])
+        cs[CS.LAST_ACC] = acc
+    if cs[CS.STARTED] == 0.0:
+        cs[CS.SHAFT_PREV] = shaft_x
+        cs[CS.STARTED] = 1.0
+    v_raw = (shaft_x - cs[CS.SHAFT_PREV]) / dt
+    cs[CS.SHAFT_PREV] = shaft_x
+    cs[CS.VFILT] += cp[CP.VFILT_ALPHA] * (v_raw - cs[CS.VFILT])
     cam = smp[SMP_CAM_X]
     y[0] = enc
     y[1] = cam
@@ -112,17 +149,18 @@ def controller_step(
     u[1] = smp[SMP_VQ]
     u[2] = smp[SMP_IQ_CMD]
     repairs = 0
-    if est_kind == EST_NONE:
-        fb[0] = cs[CS_LAST_ENC]
-        fb[1] = cs[CS_VFILT]
-        fb[2] = cs[CS_LAST_ACC]
+    if est.kind == EST_NONE:
+        fb[0] = cs[CS.LAST_ENC]
+        fb[1] = cs[CS.VFILT]
+        fb[2] = cs[CS.LAST_ACC]
         fb[3] = 0.0
         fb[4] = 0.0
     else:
-        repairs = estimate_family_step(est_family, est_kind, est_p, ex, eP, eQ, eR, eaux,
-                                       u, y, mask, age, fb)
-        cs[CS_REPAIRS] += repairs
-    torque = control_step(ctrl_kind, ctrl_p, ctrl_s, refk, fb, dt)
+        repairs = estimate_family_step(est.family, est.kind, est.p, est.x, est.P, est.Q, est.R,
+                                       est.aux, u, y, mask, age, fb)
+        cs[CS.REPAIRS] += repairs
+    ctrl = side.ctrl
+    torque = control_step(ctrl.kind, ctrl.p, ctrl.s, refk, fb, dt)
     cmd[CMD_SEQ] = smp[SMP_SEQ]
     cmd[CMD_TORQUE] = torque
     cmd[CMD_ENABLE] = 1.0

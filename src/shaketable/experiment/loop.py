@@ -12,6 +12,7 @@ chunks.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -27,14 +28,16 @@ from shaketable.estimators.layout import (
 )
 from shaketable.estimators.linalg import cholesky_lower
 from shaketable.experiment.controller_step import (
-    CP_DT,
-    CS_REPAIRS,
-    CS_SHAFT_PREV,
+    CP,
+    CS,
+    ControllerSide,
+    StepWork,
     controller_step,
 )
 from shaketable.plants.table import X_IQ, X_W
 from shaketable.rig.datagram import (
     CMD_TORQUE,
+    N_COMMAND,
     SMP_CAM_AGE,
     SMP_CAM_X,
     SMP_STATUS,
@@ -44,6 +47,7 @@ from shaketable.rig.datagram import (
     ST_LIMIT_POS,
 )
 from shaketable.rig.twin import (
+    N_TRUTH,
     RS_IQREF,
     T_A,
     T_ID,
@@ -52,34 +56,75 @@ from shaketable.rig.twin import (
     T_SU,
     T_V,
     T_X,
+    TwinArrays,
     rig_step,
     twin_truth,
 )
-from shaketable.sensors.faults import apply_faults
+from shaketable.sensors.faults import FaultArrays, apply_faults
+from shaketable.slots import Layout, Slot
 
 # One column per control step k. vd_v and vq_v are the drive's average applied voltages over the
 # period ending at t_k (what the estimator takes at k); iq_ref_a and torque_cmd_n_m are set at k.
-SIGNALS: tuple[str, ...] = (
-    "t_s", "x_ref_m", "v_ref_m_s", "a_ref_m_s2",
-    "x_m", "v_m_s", "a_m_s2", "struct_u_m", "struct_a_abs_m_s2",
-    "id_a", "iq_a", "iq_ref_a", "vd_v", "vq_v", "torque_cmd_n_m",
-    "enc_x_m", "shaft_x_m", "acc_meas_m_s2", "cam_x_m", "cam_age_s",
-    "x_hat_m", "v_hat_m_s", "a_hat_m_s2", "tload_hat_n_m",
-    "r_enc", "r_cam", "r_acc", "q_id", "q_iq", "q_w", "q_theta", "q_tload",
-    "covariance_repairs", "isolated_encoder", "isolated_camera", "isolated_accel",
-    "nees", "nis_enc", "nis_cam", "nis_acc",
+LOG = Layout("", [
+    Slot("T_S", 1, "s", "time t_k"),
+    Slot("X_REF_M", 1, "m", "reference position"),
+    Slot("V_REF_M_S", 1, "m/s", "reference velocity"),
+    Slot("A_REF_M_S2", 1, "m/s^2", "reference acceleration"),
+    Slot("X_M", 1, "m", "true table position"),
+    Slot("V_M_S", 1, "m/s", "true table velocity"),
+    Slot("A_M_S2", 1, "m/s^2", "true table acceleration"),
+    Slot("STRUCT_U_M", 1, "m", "the structure's drift"),
+    Slot("STRUCT_A_ABS_M_S2", 1, "m/s^2", "the structure's absolute acceleration"),
+    Slot("ID_A", 1, "A", "true d-axis current"),
+    Slot("IQ_A", 1, "A", "true q-axis current"),
+    Slot("IQ_REF_A", 1, "A", "the drive's current reference of the period from t_k"),
+    Slot("VD_V", 1, "V", "average applied d voltage of the period ending at t_k"),
+    Slot("VQ_V", 1, "V", "average applied q voltage of the period ending at t_k"),
+    Slot("TORQUE_CMD_N_M", 1, "N m", "the torque command set at t_k"),
+    Slot("ENC_X_M", 1, "m", "linear encoder"),
+    Slot("SHAFT_X_M", 1, "m", "shaft encoder, as l theta"),
+    Slot("ACC_MEAS_M_S2", 1, "m/s^2", "accelerometer"),
+    Slot("CAM_X_M", 1, "m", "camera sample delivered at t_k (NaN: none)"),
+    Slot("CAM_AGE_S", 1, "s", "its age"),
+    Slot("X_HAT_M", 1, "m", "fed-back position"),
+    Slot("V_HAT_M_S", 1, "m/s", "fed-back velocity"),
+    Slot("A_HAT_M_S2", 1, "m/s^2", "fed-back acceleration"),
+    Slot("TLOAD_HAT_N_M", 1, "N m", "estimated load torque"),
+    Slot("R", 3, "", "the filter's measurement variances (m^2, m^2, (m/s^2)^2)",
+         parts=("r_enc", "r_cam", "r_acc")),
+    Slot("Q", 5, "", "the filter's process variances per step",
+         parts=("q_id", "q_iq", "q_w", "q_theta", "q_tload")),
+    Slot("COVARIANCE_REPAIRS", 1, "", "covariance repairs so far", "count"),
+    Slot("ISOLATED", 3, "", "the channel is isolated by the fault detector", "flag",
+         parts=("isolated_encoder", "isolated_camera", "isolated_accel")),
+    Slot("NEES", 1, "", "NEES of the four states the twin knows"),
+    Slot("NIS", 3, "", "NIS e^2 / S of each channel that had a sample",
+         parts=("nis_enc", "nis_cam", "nis_acc")),
     # the shaft encoder withdrawn from standby duty: the encoder pair blames it (standby.py)
-    "isolated_shaft",
-)
+    Slot("ISOLATED_SHAFT", 1, "", "the encoder pair blames the shaft encoder", "flag"),
+])
+LG = LOG.index("LogRows")
+SIGNALS: tuple[str, ...] = LOG.entry_names()
 S = {name: i for i, name in enumerate(SIGNALS)}
 N_SIGNALS = len(SIGNALS)
-(L_T, L_XREF, L_VREF, L_AREF, L_X, L_V, L_A, L_SU, L_SA, L_ID, L_IQ, L_IQREF, L_VD, L_VQ, L_TCMD,
- L_ENC, L_SHAFT, L_ACC, L_CAM, L_CAMAGE, L_XH, L_VH, L_AH, L_TLH, L_R0, L_R1, L_R2, L_Q0, L_Q1,
- L_Q2, L_Q3, L_Q4, L_REP, L_ISO0, L_ISO1, L_ISO2, L_NEES, L_NIS0, L_NIS1, L_NIS2, L_ISO_SHAFT
- ) = range(N_SIGNALS)
 NEES_DOF = 4  # the states the twin knows: id, iq, table velocity l w, table position l theta
 
 STATUS_OK, STATUS_LIMIT_SWITCH, STATUS_NONFINITE = 0, 1, 2
+
+
+class CameraDelivery(NamedTuple):
+    """A camera sample that rides in the sample of step ``step`` (-1: none in this chunk)."""
+
+    step: int
+    value_m: float
+    age_s: float
+
+
+class LogBuffer(NamedTuple):
+    """The log (N_SIGNALS rows) whose column 0 is step ``k0``."""
+
+    data: np.ndarray
+    k0: int
 
 
 @njit(cache=True)
@@ -121,109 +166,92 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
 
 @njit(cache=True)
 def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarray,
-             truth: np.ndarray, y: np.ndarray, mask: np.ndarray, cs: np.ndarray,
-             fb: np.ndarray, eR: np.ndarray, eQ: np.ndarray, eaux: np.ndarray, est_kind: int,
-             torque: float, ex: np.ndarray, eP: np.ndarray, l_m: float,
-             nees_w: np.ndarray) -> None:
+             truth: np.ndarray, side: ControllerSide, work: StepWork, torque: float) -> None:
     """Column j of the log: the step's inputs and outputs and the truth at its instant (the
     batch loop here; the real-time loop, rig/rtloop.py, with the virtual rig's truth). The
-    current reference of the period (L_IQREF) is known only after the rig step."""
-    log[L_T, j] = t
-    log[L_XREF, j] = refk[0]
-    log[L_VREF, j] = refk[1]
-    log[L_AREF, j] = refk[2]
-    log[L_X, j] = truth[T_X]
-    log[L_V, j] = truth[T_V]
-    log[L_A, j] = truth[T_A]
-    log[L_SU, j] = truth[T_SU]
-    log[L_SA, j] = truth[T_SA]
-    log[L_ID, j] = truth[T_ID]
-    log[L_IQ, j] = truth[T_IQ]
-    log[L_VD, j] = smp[SMP_VD]
-    log[L_VQ, j] = smp[SMP_VQ]
-    log[L_TCMD, j] = torque
-    log[L_ENC, j] = y[0]
-    log[L_SHAFT, j] = cs[CS_SHAFT_PREV]
-    log[L_ACC, j] = y[2]
-    log[L_CAM, j] = y[1]
-    log[L_CAMAGE, j] = smp[SMP_CAM_AGE] if mask[1] > 0.5 else np.nan
-    log[L_XH, j] = fb[0]
-    log[L_VH, j] = fb[1]
-    log[L_AH, j] = fb[2]
-    log[L_TLH, j] = fb[3]
-    log[L_R0, j] = eR[0]
-    log[L_R1, j] = eR[1]
-    log[L_R2, j] = eR[2]
-    for i in range(5):
-        log[L_Q0 + i, j] = eQ[i]
-    log[L_REP, j] = cs[CS_REPAIRS]
+    current reference of the period (row IQ_REF_A) is known only after the rig step."""
+    cs, est = side.cs, side.est
+    y, mask, fb = work.y, work.mask, work.fb
+    log[LG.T_S, j] = t
+    log[LG.X_REF_M, j] = refk[0]
+    log[LG.V_REF_M_S, j] = refk[1]
+    log[LG.A_REF_M_S2, j] = refk[2]
+    log[LG.X_M, j] = truth[T_X]
+    log[LG.V_M_S, j] = truth[T_V]
+    log[LG.A_M_S2, j] = truth[T_A]
+    log[LG.STRUCT_U_M, j] = truth[T_SU]
+    log[LG.STRUCT_A_ABS_M_S2, j] = truth[T_SA]
+    log[LG.ID_A, j] = truth[T_ID]
+    log[LG.IQ_A, j] = truth[T_IQ]
+    log[LG.VD_V, j] = smp[SMP_VD]
+    log[LG.VQ_V, j] = smp[SMP_VQ]
+    log[LG.TORQUE_CMD_N_M, j] = torque
+    log[LG.ENC_X_M, j] = y[0]
+    log[LG.SHAFT_X_M, j] = cs[CS.SHAFT_PREV]
+    log[LG.ACC_MEAS_M_S2, j] = y[2]
+    log[LG.CAM_X_M, j] = y[1]
+    log[LG.CAM_AGE_S, j] = smp[SMP_CAM_AGE] if mask[1] != 0.0 else np.nan
+    log[LG.X_HAT_M, j] = fb[0]
+    log[LG.V_HAT_M_S, j] = fb[1]
+    log[LG.A_HAT_M_S2, j] = fb[2]
+    log[LG.TLOAD_HAT_N_M, j] = fb[3]
     for i in range(3):
-        log[L_ISO0 + i, j] = eaux[A_FD_FAILED + i] if est_kind != EST_NONE else 0.0
-    log[L_ISO_SHAFT, j] = eaux[A_SB_BAD] if est_kind != EST_NONE else 0.0
+        log[LG.R + i, j] = est.R[i]
+    for i in range(5):
+        log[LG.Q + i, j] = est.Q[i]
+    log[LG.COVARIANCE_REPAIRS, j] = cs[CS.REPAIRS]
+    filtered = est.kind != EST_NONE
+    for i in range(3):
+        log[LG.ISOLATED + i, j] = est.aux[A_FD_FAILED + i] if filtered else 0.0
+    log[LG.ISOLATED_SHAFT, j] = est.aux[A_SB_BAD] if filtered else 0.0
     # consistency: NEES against the truth, NIS e^2 / S of each channel that had a sample
-    if est_kind != EST_NONE:
-        log[L_NEES, j] = nees_known_states(truth, ex, eP, l_m, nees_w)
+    if filtered:
+        log[LG.NEES, j] = nees_known_states(truth, est.x, est.P, est.p[P_L_M_PER_RAD],
+                                            work.nees_w)
         for i in range(3):
-            e = eaux[A_LAST_E + i]
-            s = eaux[A_LAST_S + i]
-            log[L_NIS0 + i, j] = e * e / s if math.isfinite(e) and s > 0.0 else np.nan
+            e = est.aux[A_LAST_E + i]
+            s = est.aux[A_LAST_S + i]
+            log[LG.NIS + i, j] = e * e / s if math.isfinite(e) and s > 0.0 else np.nan
 
 
 @njit(cache=True)
-def advance(
-    k0: int, k1: int, ref: np.ndarray,
-    plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray, acc_p: np.ndarray, sp: np.ndarray,
-    z_acc: np.ndarray, z_emi: np.ndarray, z_walk: np.ndarray,
-    cam_step: int, cam_value: float, cam_age_s: float,
-    cp: np.ndarray, cs: np.ndarray,
-    ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
-    est_family: np.ndarray, est_kind: int, est_p: np.ndarray, ex: np.ndarray,
-    eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
-    smp: np.ndarray, log: np.ndarray, log_k0: int,
-    fp: np.ndarray, fs: np.ndarray, fault_seed: int, spike_p: np.ndarray,
-) -> tuple[int, int]:
+def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerSide,
+            faults: FaultArrays, cam: CameraDelivery, smp: np.ndarray,
+            log: LogBuffer) -> tuple[int, int]:
     """Run steps k0..k1-1 from sample ``smp`` (the sample at k0, left holding the next one);
     returns (next step, status). Stops early on a limit switch or a non-finite value.
 
-    Step k is logged in column ``k - log_k0``: the log may be a buffer of the latest steps
+    Step k is logged in column ``k - log.k0``: the log may be a buffer of the latest steps
     (streamed to disk by the runner between calls) rather than the whole run."""
-    work = np.zeros((5, xp.shape[0]))
-    dx = np.zeros(xp.shape[0])
     refk = np.zeros(3)
-    fb = np.zeros(5)
-    u = np.zeros(3)
-    y = np.zeros(N_YS)  # the filters' channels and the shaft encoder's standby
-    mask = np.zeros(N_YS)
-    age = np.zeros(N_YS)
-    cmd = np.zeros(4)
-    truth = np.zeros(7)
-    nees_w = np.zeros((6, 4))
-    l_m = est_p[P_L_M_PER_RAD] if est_kind != EST_NONE else 0.0
+    work = StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(5),
+                    np.zeros(N_COMMAND), np.zeros((6, 4)))
+    truth = np.zeros(N_TRUTH)
+    data, log_k0 = log.data, log.k0
+    dt = side.cp[CP.DT]
     for k in range(k0, k1):
         # 1. A camera sample whose delivery time has come rides in the sample at t_k.
-        if k == cam_step:
-            smp[SMP_CAM_X] = cam_value
-            smp[SMP_CAM_AGE] = cam_age_s
+        if k == cam.step:
+            smp[SMP_CAM_X] = cam.value_m
+            smp[SMP_CAM_AGE] = cam.age_s
         # Injected sensor faults act on the finished sample, as a rig would deliver it.
-        apply_faults(k, smp, fp, fs, fault_seed, spike_p)
+        apply_faults(k, smp, faults.fp, faults.fs, faults.seed, faults.spike_p)
         # 2-3. Controller step: estimator and supervisory controller, sample in, command out.
         refk[0] = ref[0, k]
         refk[1] = ref[1, k]
         refk[2] = ref[2, k]
-        controller_step(smp, refk, cp, cs, ctrl_kind, ctrl_p, ctrl_s, est_family, est_kind,
-                        est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd)
-        torque = cmd[CMD_TORQUE]
+        controller_step(smp, refk, side, work)
+        torque = work.cmd[CMD_TORQUE]
         # Log the step's inputs and the state at t_k before the plant moves on.
-        twin_truth(plant_p, xp, rs, sp, dx, truth)
-        log_step(log, k - log_k0, k * cp[CP_DT], refk, smp, truth, y, mask, cs, fb, eR, eQ,
-                 eaux, est_kind, torque, ex, eP, l_m, nees_w)
+        twin_truth(tw, truth)
+        log_step(data, k - log_k0, k * dt, refk, smp, truth, side, work, torque)
         if not math.isfinite(torque):
-            log[L_IQREF, k - log_k0] = np.nan
+            data[LG.IQ_REF_A, k - log_k0] = np.nan
             return k + 1, STATUS_NONFINITE
         # 4. Rig step: drive and plant over [t_k, t_k+1], then the sample at t_k+1.
-        rig_step(k, cmd, plant_p, xp, rs, acc_p, sp, z_acc, z_emi, z_walk, work, dx, smp)
-        log[L_IQREF, k - log_k0] = rs[RS_IQREF]
-        if not (math.isfinite(xp[X_W]) and math.isfinite(xp[X_IQ])):
+        rig_step(k, work.cmd, tw, smp)
+        data[LG.IQ_REF_A, k - log_k0] = tw.rs[RS_IQREF]
+        if not (math.isfinite(tw.xp[X_W]) and math.isfinite(tw.xp[X_IQ])):
             return k + 1, STATUS_NONFINITE
         # 5. Limit switches (CNY70 at +-stroke) shut the table down.
         if int(smp[SMP_STATUS]) & (ST_LIMIT_POS | ST_LIMIT_NEG):

@@ -24,34 +24,28 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from shaketable.controllers.dispatch import ControllerArrays
 from shaketable.errors import ConfigError
-from shaketable.estimators.dispatch import family_marker
+from shaketable.estimators.dispatch import EstimatorArrays
 from shaketable.experiment.config import TwinConfig
-from shaketable.experiment.controller_step import N_CS, controller_constants
+from shaketable.experiment.controller_step import N_CS, ControllerSide, controller_constants
 from shaketable.experiment.loop import (
-    L_X,
+    LG,
     N_SIGNALS,
     SIGNALS,
     STATUS_LIMIT_SWITCH,
     STATUS_NONFINITE,
+    CameraDelivery,
+    LogBuffer,
     advance,
 )
 from shaketable.experiment.result import RunResult
-from shaketable.plants.compliant import pack_compliant
-from shaketable.plants.uncertainty import draw_plant
 from shaketable.rig.datagram import N_SAMPLE
-from shaketable.rig.twin import (
-    TWIN_IDEAL,
-    TWIN_REALISTIC,
-    initial_state,
-    seed_twin_noise,
-    sensor_constants,
-    twin_sense,
-)
+from shaketable.rig.twin import twin_sense
+from shaketable.rig.twin_build import TWINS, build_twin
 from shaketable.sensors.accelerometer import A_LSB
 from shaketable.sensors.camera import CameraChannel, ModelCamera
-from shaketable.sensors.camera_schedule import CameraSchedule
-from shaketable.sensors.faults import FaultSpec, fault_arrays
+from shaketable.sensors.faults import FaultSpec
 
 if TYPE_CHECKING:
     from shaketable.experiment.stream import SignalWriter
@@ -63,7 +57,6 @@ PAPER_ESTIMATORS = ("none", "ekf", "ukf", "aekf", "aukf")
 ANCHOR_ESTIMATORS = ("aekf-paper", "aukf-paper", "sage-husa", "vb-akf")
 ESTIMATORS = PAPER_ESTIMATORS + ANCHOR_ESTIMATORS
 CAMERAS = ("model", "rendered")
-TWINS = ("realistic", "ideal")
 
 
 class ReferenceLike(Protocol):
@@ -146,6 +139,19 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
     return LoopComponents(est.kind, (est.p, est.x, est.P, est.Q, est.R, est.aux)), est
 
 
+def controller_side(cfg: TwinConfig, ctrl: LoopComponents, est: LoopComponents,
+                    scales: tuple[float, float, float] | None = None) -> ControllerSide:
+    """The controller step's side of a run: its constants (the handshake's channel scales,
+    by default the configured sensors'), fresh memory, the controller and the estimator."""
+    if scales is None:
+        scales = (cfg.linear_encoder.resolution_m, cfg.shaft_encoder.resolution_rad,
+                  float(cfg.accelerometer.pack()[A_LSB]))
+    cp = controller_constants(CONTROL_DT_S, scales[0], scales[1], cfg.model.m_per_rad,
+                              scales[2], cfg.feedback.velocity_filter_hz)
+    return ControllerSide(cp, np.zeros(N_CS), ControllerArrays(ctrl.kind, *ctrl.arrays),
+                          EstimatorArrays.of(est.kind, est.arrays))
+
+
 def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
     if kind not in CAMERAS:
         raise ConfigError(f"camera {kind!r} is unknown; expected one of {', '.join(CAMERAS)}")
@@ -202,28 +208,12 @@ def simulate(
     ref = np.ascontiguousarray(
         np.vstack([x_ref, reference.v_m_s, reference.a_m_s2]), dtype=np.float64
     )
-    plant_cfg = cfg if plant_seed is None else draw_plant(cfg, plant_seed)
-    table = plant_cfg.table
-    twin_kind = TWIN_REALISTIC if twin == "realistic" else TWIN_IDEAL
-    if twin_kind == TWIN_REALISTIC:
-        plant_p = pack_compliant(plant_cfg, structure, CONTROL_DT_S)
-    else:
-        plant_p = table.pack(structure, CONTROL_DT_S)
-    nsub = table.substeps(CONTROL_DT_S)
     ctrl = build_controller(controller, cfg)
     cam = camera if not isinstance(camera, str) else build_camera(camera, cfg)
     est, est_obj = build_estimator(estimator, cfg, camera=cam, **(estimator_init or {}))
-
-    # All randomness from the seed, one independent stream per sensor.
-    acc_rng, cam_rng, walk_rng, twin_rng, frame_rng, fault_rng = (
-        np.random.default_rng(seed).spawn(6))
-    z_acc = acc_rng.standard_normal((n, nsub))
-    z_emi = acc_rng.standard_normal(n + 1)  # one per sample, the last one after the run
-    z_walk = walk_rng.standard_normal(n)
-
-    xp, rs = initial_state(plant_p, twin_kind)
-    if twin_kind == TWIN_REALISTIC:
-        seed_twin_noise(int(twin_rng.integers(2**31 - 1)))
+    faults = tuple(faults)
+    tw = build_twin(cfg, cam, n, CONTROL_DT_S, twin=twin, structure=structure, seed=seed,
+                    plant_seed=plant_seed, faults=faults)
     # The log: the whole run, or, streamed, a buffer of the latest steps (column 0 is step
     # log_k0) appended to the sink when full, keeping the last few for the camera's exposures.
     cap = n if sink is None else min(n, sink.buffer_steps)
@@ -235,26 +225,11 @@ def simulate(
         # A frame is measured from the positions over its whole exposure (a configured one
         # may be long), once the exposure has ended.
         keep = KEEP_STEPS + math.ceil(cam.exposure_s / CONTROL_DT_S)
-    acc_p = plant_cfg.accelerometer.pack()
     stroke = cfg.limits.stroke_m
-    sp = sensor_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
-                          cfg.shaft_encoder.resolution_rad, stroke, twin_kind)
-    # The controller side knows the rig only through the handshake's scales.
-    cp = controller_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
-                              cfg.shaft_encoder.resolution_rad, cfg.model.m_per_rad,
-                              float(cfg.accelerometer.pack()[A_LSB]),
-                              cfg.feedback.velocity_filter_hz)
-    cs = np.zeros(N_CS)
+    side = controller_side(cfg, ctrl, est)
     smp = np.zeros(N_SAMPLE)
-    faults = list(faults)
-    fa = fault_arrays(faults, cfg, fault_rng, CONTROL_DT_S)
-    twin_sense(0, plant_p, xp, rs, acc_p, sp, z_emi, smp)
-
-    # The realistic camera loses frames and delivers late by a one-sided jitter
-    # (sensors/camera_schedule.py, shared with the virtual rig).
-    schedule = CameraSchedule.for_run(
-        cam, n, CONTROL_DT_S, frame_rng, cam_rng, twin_kind == TWIN_REALISTIC,
-        cfg.camera.latency_jitter_s, cfg.camera.drop_probability)
+    twin_sense(0, tw.arrays, smp)
+    schedule = tw.schedule
 
     status = 0
     k = 0
@@ -270,20 +245,16 @@ def simulate(
             if k - log_k0 == cap:  # the buffer is full (streamed runs only)
                 log_k0 = _append(sink, log, log_k0, k, keep)
             # Frames whose exposure is fully recorded are measured now and queued.
-            schedule.measure_ready(k, log[L_X], log_k0)
+            schedule.measure_ready(k, log[LG.X_M], log_k0)
             cam_step, cam_value, cam_age = -1, math.nan, 0.0
             delivered = schedule.delivery(k)
             if delivered is not None:
                 cam_step = k
                 cam_value, cam_age = delivered
             stop = max(min(n, schedule.next_event(), log_k0 + cap), k + 1)
-            k, status = advance(
-                k, stop, ref, plant_p, xp, rs, acc_p, sp, z_acc, z_emi, z_walk,
-                cam_step, cam_value, cam_age, cp, cs,
-                ctrl.kind, ctrl.arrays[0], ctrl.arrays[1],
-                family_marker(est.kind), est.kind, *est.arrays, smp, log, log_k0,
-                fa.fp, fa.fs, fa.seed, fa.spike_p,
-            )
+            k, status = advance(k, stop, ref, tw.arrays, side, tw.faults,
+                                CameraDelivery(cam_step, cam_value, cam_age), smp,
+                                LogBuffer(log, log_k0))
             if progress is not None:
                 progress(k, n)
             if status != 0:
@@ -303,7 +274,7 @@ def simulate(
         signals = sink.signals()
     safety_stop = None
     if status == STATUS_LIMIT_SWITCH:
-        x_stop = float(log[L_X, k - 1 - log_k0])
+        x_stop = float(log[LG.X_M, k - 1 - log_k0])
         safety_stop = (
             f"limit switch: table beyond +-{stroke * 1e3:.0f} mm at x = {x_stop * 1e3:.1f} mm, "
             f"t = {k * CONTROL_DT_S:.3f} s; the table was shut down"

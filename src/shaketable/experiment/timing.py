@@ -1,9 +1,10 @@
 """The cost of one control step (estimator + supervisory controller), measured, not assumed.
 
-The kernels run in a compiled loop over inputs recorded from a real closed-loop run (so the
-branches taken are the real ones: camera samples every 33 ms, saturations, adaptation), in
-batches timed from Python; the median over batches divided by the batch length is the cost of
-one step. This is the paper's Table 7 quantity.
+The loop's own compiled controller step (experiment/controller_step.py: raw feedback or the
+estimator, then the supervisory controller) runs in a compiled loop over samples recorded from a
+real closed-loop run (so the branches taken are the real ones: camera samples every 33 ms,
+saturations, adaptation), in batches timed from Python; the median over batches divided by
+the batch length is the cost of one step. This is the paper's Table 7 quantity.
 """
 
 from __future__ import annotations
@@ -14,8 +15,26 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from shaketable.controllers.dispatch import control_step
-from shaketable.estimators.dispatch import EST_NONE, estimate_family_step, family_marker
+from shaketable.experiment.controller_step import (
+    CP,
+    ControllerSide,
+    StepWork,
+    controller_step,
+    step_work,
+)
+from shaketable.rig.datagram import (
+    CMD_TORQUE,
+    N_SAMPLE,
+    SMP_ACC,
+    SMP_CAM_AGE,
+    SMP_CAM_X,
+    SMP_ENC,
+    SMP_IQ_CMD,
+    SMP_SEQ,
+    SMP_SHAFT,
+    SMP_VD,
+    SMP_VQ,
+)
 
 
 @njit(cache=True)
@@ -31,57 +50,63 @@ def unpack_inputs(row: np.ndarray, ref: np.ndarray, u: np.ndarray, y: np.ndarray
 
 
 @njit(cache=True)
-def _steps(n: int, start: int, est_family: np.ndarray, est_kind: int, est_p: np.ndarray,
-           ex: np.ndarray, eP: np.ndarray, eQ: np.ndarray, eR: np.ndarray, eaux: np.ndarray,
-           ctrl_kind: int, cp: np.ndarray, cs: np.ndarray, inputs: np.ndarray,
-           dt: float) -> float:
-    """n control steps from recorded ``inputs`` rows (ref x3, u x3, y x3, mask x3, age x3)."""
+def _steps(n: int, start: int, side: ControllerSide, work: StepWork, inputs: np.ndarray,
+           smp: np.ndarray) -> float:
+    """n calls of the loop's own :func:`controller_step` on samples made from recorded
+    ``inputs`` rows (ref x3, u x3, y x3, mask x3, age x3, shaft l theta)."""
     ref = np.zeros(3)
     u = np.zeros(3)
     y = np.zeros(3)
     mask = np.zeros(3)
     age = np.zeros(3)
-    fb = np.zeros(5)
     acc = 0.0
     m = inputs.shape[0]
     for j in range(n):
-        unpack_inputs(inputs[(start + j) % m], ref, u, y, mask, age)
-        if est_kind == EST_NONE:
-            fb[0] = y[0]
-            fb[1] = ref[1]
-            fb[2] = y[2]
-        else:
-            estimate_family_step(est_family, est_kind, est_p, ex, eP, eQ, eR, eaux, u, y, mask,
-                                 age, fb)
-        acc += control_step(ctrl_kind, cp, cs, ref, fb, dt)
+        row = inputs[(start + j) % m]
+        unpack_inputs(row, ref, u, y, mask, age)
+        smp[SMP_SEQ] = start + j
+        smp[SMP_ENC] = y[0] if mask[0] != 0.0 else np.nan
+        smp[SMP_CAM_X] = y[1] if mask[1] != 0.0 else np.nan
+        smp[SMP_CAM_AGE] = age[1]
+        smp[SMP_ACC] = y[2] if mask[2] != 0.0 else np.nan
+        smp[SMP_SHAFT] = row[15]
+        smp[SMP_VD] = u[0]
+        smp[SMP_VQ] = u[1]
+        smp[SMP_IQ_CMD] = u[2]
+        controller_step(smp, ref, side, work)
+        acc += work.cmd[CMD_TORQUE]
     return acc
 
 
 def recorded_inputs(result: Any) -> np.ndarray:
-    """The per-step inputs of estimator and controller, from a run's signals."""
+    """The per-step inputs of the controller step, from a run's signals: ref x3, u x3, y x3,
+    mask x3, age x3 and the shaft encoder's l theta."""
     s = result.signals
     cam = s["cam_x_m"]
     has_cam = np.isfinite(cam)
     n = cam.size
-    rows = np.zeros((n, 15))
+    rows = np.zeros((n, 16))
     rows[:, 0], rows[:, 1], rows[:, 2] = s["x_ref_m"], s["v_ref_m_s"], s["a_ref_m_s2"]
     # vd_v, vq_v at k are the drive's average over the period ending at t_k; iq_ref is k-1's.
     rows[:, 3], rows[:, 4], rows[1:, 5] = s["vd_v"], s["vq_v"], s["iq_ref_a"][:-1]
     rows[:, 6], rows[:, 7], rows[:, 8] = s["enc_x_m"], cam, s["acc_meas_m_s2"]
     rows[:, 9], rows[:, 10], rows[:, 11] = 1.0, has_cam.astype(float), 1.0
     rows[:, 13] = np.where(has_cam, s["cam_age_s"], 0.0)
+    rows[:, 15] = s["shaft_x_m"]
     return rows
 
 
 def control_step_cost_us(controller: str, estimator: str, cfg: Any, inputs: np.ndarray,
                          batch: int = 2000, repeats: int = 15) -> float:
     """Median cost of one estimator + controller step, in microseconds (compiled, warm)."""
-    from shaketable.experiment.runner import CONTROL_DT_S, build_controller, build_estimator
+    from shaketable.experiment.runner import build_controller, build_estimator, controller_side
 
     ctrl = build_controller(controller, cfg)
     est, _ = build_estimator(estimator, cfg)
-    args = (family_marker(est.kind), est.kind, *est.arrays, ctrl.kind, ctrl.arrays[0],
-            ctrl.arrays[1], inputs, CONTROL_DT_S)
+    side = controller_side(cfg, ctrl, est, scales=(1.0, 1.0, 1.0))
+    # The recorded channels are in SI units already: unit scales, the shaft as l theta.
+    side.cp[CP.SCREW_M_PER_RAD] = 1.0
+    args = (side, step_work(), inputs, np.zeros(N_SAMPLE))
     _steps(batch, 0, *args)  # compile and warm up
     times = []
     for r in range(repeats):

@@ -19,21 +19,23 @@ from typing import Any
 import numpy as np
 
 from shaketable.dashboard.tap import write_row
-from shaketable.estimators.dispatch import EST_NONE, family_marker
-from shaketable.estimators.layout import N_YS, P_L_M_PER_RAD
 from shaketable.experiment.config import TwinConfig
 from shaketable.experiment.controller_step import (
+    CP,
     N_CS,
-    controller_constants,
+    ControllerSide,
     controller_step,
+    step_work,
 )
-from shaketable.experiment.loop import L_IQREF, N_SIGNALS, SIGNALS, log_step
+from shaketable.experiment.loop import LG, N_SIGNALS, SIGNALS, log_step
 from shaketable.experiment.result import RunResult
 from shaketable.experiment.runner import (
     CONTROL_DT_S,
+    LoopComponents,
     build_camera,
     build_controller,
     build_estimator,
+    controller_side,
     true_measurement_variances,
 )
 from shaketable.rig import protocol as proto
@@ -41,7 +43,6 @@ from shaketable.rig import safety as sf
 from shaketable.rig.client import U4_ACK, U4_HOLD, U4_RUN_STEP, RigClient, decode_sample
 from shaketable.rig.datagram import (
     CMD_TORQUE,
-    N_COMMAND,
     N_SAMPLE,
     SMP_ACC,
     SMP_CAM_AGE,
@@ -206,33 +207,27 @@ def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
         client.close()
 
 
-def _l_m(kind: int, est_p: np.ndarray) -> float:
-    """The filter's screw lead / 2 pi (for the NEES of the log; 0 without an estimator)."""
-    return float(est_p[P_L_M_PER_RAD]) if kind != EST_NONE else 0.0
-
-
 def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) -> None:
     """One call of each kernel of the loop on scratch state, so none compiles at a deadline."""
     ctrl = build_controller(controller, cfg)
     est, _ = build_estimator(estimator, cfg, camera=build_camera(camera, cfg))
-    cp = controller_constants(CONTROL_DT_S, 1e-6, 1e-3, cfg.model.m_per_rad, 1e-3, 80.0)
+    side = controller_side(cfg, _copy(ctrl), _copy(est), scales=(1e-6, 1e-3, 1e-3))
     smp0 = np.zeros(N_SAMPLE)
     smp0[SMP_CAM_X] = np.nan
-    y, mask, age, u, fb, cmd, refk = (np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS),
-                                      np.zeros(3), np.zeros(5), np.zeros(N_COMMAND),
-                                      np.zeros(3))
-    arrays = [a.copy() for a in est.arrays]
-    controller_step(smp0, refk, cp, np.zeros(N_CS), ctrl.kind, ctrl.arrays[0],
-                    ctrl.arrays[1].copy(), family_marker(est.kind), est.kind, *arrays, y, mask,
-                    age, u, fb, cmd)
+    work, refk = step_work(), np.zeros(3)
+    controller_step(smp0, refk, side, work)
+    fb = work.fb
     th = np.zeros(sf.N_TH)
     sf.check(smp0, 1, fb, 0.0, 0.0, th, np.zeros(sf.N_ST), np.zeros(1))
     truth = np.zeros(N_TRUTH)
     decode_sample(np.zeros(7, np.uint32), np.zeros(3, np.int32), np.zeros(6), np.zeros(7),
                   False, np.ones(6), smp0, truth)
-    log_step(np.zeros((N_SIGNALS, 1)), 0, 0.0, refk, smp0, truth, y, mask, np.zeros(N_CS), fb,
-             arrays[4], arrays[3], arrays[5], est.kind, 0.0, arrays[1], arrays[2],
-             _l_m(est.kind, arrays[0]), np.zeros((6, 4)))
+    log_step(np.zeros((N_SIGNALS, 1)), 0, 0.0, refk, smp0, truth, side, work, 0.0)
+
+
+def _copy(c: LoopComponents) -> LoopComponents:
+    """The same component with fresh copies of its mutable arrays (the first is parameters)."""
+    return LoopComponents(c.kind, (c.arrays[0], *(a.copy() for a in c.arrays[1:])))
 
 
 def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinConfig,
@@ -246,23 +241,18 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     ctrl = build_controller(controller, cfg)
     cam = build_camera(camera, cfg)
     est, est_obj = build_estimator(estimator, cfg, camera=cam)
-    cp = controller_constants(CONTROL_DT_S, w.scale("enc"), w.scale("shaft"), cfg.model.m_per_rad,
-                              w.scale("acc"), cfg.feedback.velocity_filter_hz)
+    side = controller_side(cfg, _copy(ctrl), _copy(est),
+                           scales=(w.scale("enc"), w.scale("shaft"), w.scale("acc")))
+    cp = side.cp
     # Codes at or beyond the sensor's range are saturation, not a stale sensor.
     ap = cfg.accelerometer.pack()
     acc_code_max = 0.98 * min(ap[A_RANGE], ap[A_DAQMAX]) / w.scale("acc")
     th = sf.thresholds(sp, w.stroke_m, w.scale("enc"),
                       w.scale("shaft") * cfg.model.m_per_rad, acc_code_max)
-    ctrl_p, ctrl_s = ctrl.arrays[0], ctrl.arrays[1].copy()
-    est_p, ex, eP, eQ, eR, eaux = (a.copy() for a in est.arrays)
-    fam = family_marker(est.kind)
-    cs = np.zeros(N_CS)
     smp = np.zeros(N_SAMPLE)
     truth = np.full(N_TRUTH, np.nan)
     refk = np.zeros(3)
-    y, mask, age, u = np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3)
-    fb = np.zeros(5)
-    cmd = np.zeros(N_COMMAND)
+    work = step_work()
     value = np.zeros(1)
     stst = np.zeros(sf.N_ST)
     scales = client.scales
@@ -280,9 +270,12 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
 
     stopper = _Stop()
     with stopper:
-        pre = _pretest(client, w, lockstep, smp, truth, cp, ctrl, fam, est, est_p,
-                       [a.copy() for a in (ctrl_s, ex, eP, eQ, eR, eaux)], sp, stopper,
-                       live_camera)
+        # the pretest runs the real controller step on scratch copies of the run's state
+        scratch = ControllerSide(cp, np.zeros(N_CS),
+                                 side.ctrl._replace(s=side.ctrl.s.copy()),
+                                 side.est._replace(**{f: getattr(side.est, f).copy()
+                                                      for f in ("x", "P", "Q", "R", "aux")}))
+        pre = _pretest(client, w, lockstep, smp, truth, scratch, sp, stopper, live_camera)
         if pre["verdict"] != "pass":
             thaw_gc()
             raise PretestError(pre["verdict"], pre)
@@ -298,8 +291,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
         lat = np.zeros(cap, dtype=np.int64)
         comp = np.zeros(cap, dtype=np.int64)
         rtt = np.full(cap, -1, dtype=np.int64)
-        res = _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ctrl_p,
-                    ctrl_s, fam, est, est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd,
+        res = _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work,
                     value, stst, th, sp, logarr, ph_log, st_log, lat, comp, rtt, stopper,
                     scales, u4, i4, f8, tr, live_camera, tap)
     release_realtime()
@@ -396,7 +388,7 @@ def _newest(client: RigClient, armed: bool, last_seq: int) -> int:
 
 
 def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarray,
-             truth: np.ndarray, cp, ctrl, fam, est, est_p, scratch, sp, stopper,
+             truth: np.ndarray, side: ControllerSide, sp, stopper,
              live_camera: Any = None) -> dict[str, Any]:
     """Idle cycles before arming: channels alive and sane, and the loop's own timing measured
     with the real controller step on scratch state."""
@@ -408,10 +400,8 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
     cam_err = []
     status = 0
     refk = np.zeros(3)
-    y, mask, age, u, fb, cmd = (np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3),
-                                np.zeros(5), np.zeros(N_COMMAND))
-    cs = np.zeros(N_CS)
-    ctrl_s, ex, eP, eQ, eR, eaux = scratch
+    work = step_work()
+    cp = side.cp
     last = -1
     got_n = 0
     t0 = now_ns()
@@ -456,11 +446,10 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
         last = key
         got_n += 1
         status |= int(smp[SMP_STATUS])
-        enc[j] = smp[SMP_ENC] * cp[1]
-        acc[j] = smp[SMP_ACC] * cp[4]
+        enc[j] = smp[SMP_ENC] * cp[CP.ENC_M]
+        acc[j] = smp[SMP_ACC] * cp[CP.ACC_M_S2]
         t_in = now_ns()
-        controller_step(smp, refk, cp, cs, ctrl.kind, ctrl.arrays[0], ctrl_s, fam, est.kind,
-                        est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd)
+        controller_step(smp, refk, side, work)
         if not math.isnan(smp[SMP_CAM_X]):
             cam_err.append(smp[SMP_CAM_X] - enc[j])
         client.send_command(key, 0.0, 0)  # drive off: the command only pets the watchdog
@@ -528,15 +517,12 @@ def _newest_blocking(client: RigClient, last: int, armed: bool = False) -> int:
     return -1
 
 
-def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ctrl_p, ctrl_s,
-          fam, est, est_p, ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd, value, stst, th,
+def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, value, stst, th,
           sp, logarr, ph_log, st_log, lat, comp, rtt, stopper, scales, u4, i4, f8,
           tr, live_camera: Any = None, tap: Any = None) -> dict[str, Any]:
     """Arm, play ``plan``, stop (normally or by a trip), disarm."""
     m = plan.shape[1]
-    kind, ekind = ctrl.kind, est.kind
-    l_m = _l_m(ekind, est_p)
-    nees_w = np.zeros((6, 4))
+    fb, cmd = work.fb, work.cmd
     k_in_row = sp.missed_deadlines_in_row
     timeout_cycles = max(1, round(sp.rig_timeout_s / CONTROL_DT_S))
     settle_cycles = max(1, round(sp.settle_s / CONTROL_DT_S))
@@ -655,8 +641,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
         else:
             break  # the plan is over (ramp out and dwell included)
         # -- controller step and interlocks ----------------------------------------------
-        controller_step(smp, refk, cp, cs, kind, ctrl_p, ctrl_s, fam, ekind, est_p, ex, eP,
-                        eQ, eR, eaux, y, mask, age, u, fb, cmd)
+        controller_step(smp, refk, side, work)
         torque = cmd[CMD_TORQUE]
         det = sf.check(smp, gap, fb, refk[0], torque, th, stst, value)
         if stopper.flag and trip == sf.D_NONE:
@@ -672,8 +657,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
             elif not stopping:
                 stopping, stop_x, stop_v, stop_t0 = True, float(fb[0]), float(fb[1]), col
                 sf.ramp_down_ref(stop_x, stop_v, a_down, 0.0, refk)
-                controller_step(smp, refk, cp, cs, kind, ctrl_p, ctrl_s, fam, ekind, est_p,
-                                ex, eP, eQ, eR, eaux, y, mask, age, u, fb, cmd)
+                controller_step(smp, refk, side, work)
                 torque = cmd[CMD_TORQUE]
                 ph = PH_RAMP_DOWN
         if stopping and rest_cycles >= settle_cycles:
@@ -686,10 +670,9 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, cp, cs, ctrl, ct
         sent_ns = now_ns()
         comp[cycle] = sent_ns - t_in
         # -- log --------------------------------------------------------------------------
-        log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, y, mask, cs, fb, eR, eQ,
-                 eaux, ekind, torque, ex, eP, l_m, nees_w)
+        log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, side, work, torque)
         if col > 0:
-            logarr[L_IQREF, col - 1] = smp[SMP_IQ_CMD]
+            logarr[LG.IQ_REF_A, col - 1] = smp[SMP_IQ_CMD]
         ph_log[col] = ph
         st_log[col] = int(smp[SMP_STATUS])
         # -- overrun policy -----------------------------------------------------------------

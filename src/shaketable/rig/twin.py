@@ -2,7 +2,10 @@
 
     twin_sense(k, ...)          the sample at t_k (sensors read the plant, drive monitors)
     twin_apply(k, cmd, ...)     drive and plant over [t_k, t_k+1] under command ``cmd``
-    rig_step(k, cmd, ...)       twin_apply then twin_sense(k + 1): one rig step
+    rig_step(k, cmd, tw, smp)   twin_apply then twin_sense(k + 1): one rig step
+
+``tw`` is a :class:`TwinArrays`: the plant's parameters and state, the rig's memory, the
+sensors' constants, the pre-drawn noise and the twin's scratch, one argument.
 
 The batch loop (experiment/loop.py) and the virtual rig (rig/virtual.py) call the same
 functions, so a simulated run and a virtual-rig run are the same twin. Noise comes from
@@ -13,6 +16,7 @@ sample, ``z_walk`` per period), so a run is the same whoever drives the twin.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -94,6 +98,21 @@ TWIN_IDEAL, TWIN_REALISTIC = 0, 1
 N_TRUTH = 7
 
 
+class TwinArrays(NamedTuple):
+    """The twin as the compiled loop takes it."""
+
+    plant_p: np.ndarray  # the plant's parameters (plants/table.py or plants/compliant.py)
+    xp: np.ndarray  # the plant's state
+    rs: np.ndarray  # the rig's memory (RS_*)
+    acc_p: np.ndarray  # the accelerometer's parameters
+    sp: np.ndarray  # the sensors' constants (SP_*)
+    z_acc: np.ndarray  # (n, sub-steps) standard normals of the accelerometer
+    z_emi: np.ndarray  # one standard normal per sample: the accelerometer's EMI
+    z_walk: np.ndarray  # one standard normal per period: the bias walk
+    work: np.ndarray  # (5, len(xp)) RK4 scratch
+    dx: np.ndarray  # len(xp) derivative scratch
+
+
 def sensor_constants(dt_s: float, enc_res_m: float, shaft_res_rad: float,
                      stroke_m: float, twin: int = TWIN_IDEAL) -> np.ndarray:
     sp = np.zeros(N_SP)
@@ -120,15 +139,14 @@ def initial_state(plant_p: np.ndarray, twin: int) -> tuple[np.ndarray, np.ndarra
 
 
 @njit(cache=True)
-def twin_sense(k: int, plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray,
-               acc_p: np.ndarray, sp: np.ndarray, z_emi: np.ndarray,
-               smp: np.ndarray) -> None:
+def twin_sense(k: int, tw: TwinArrays, smp: np.ndarray) -> None:
     """The sample at t_k: encoders and DAQ read the plant; the drive reports its monitors.
 
     The linear encoder reads the stage, the shaft encoder the motor: on the rigid twin both
     see l theta, on the realistic one the drivetrain's compliance, lost motion and lead error
     come between them.
     """
+    plant_p, xp, rs, acc_p, sp, z_emi = tw.plant_p, tw.xp, tw.rs, tw.acc_p, tw.sp, tw.z_emi
     if sp[SP_TWIN] == TWIN_REALISTIC:
         x = xp[C_XS]
         iq_meas = rs[RS_IQ_MEAS]
@@ -159,10 +177,10 @@ def twin_sense(k: int, plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray,
 
 
 @njit(cache=True)
-def twin_truth(plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray, sp: np.ndarray,
-               dx: np.ndarray, out: np.ndarray) -> None:
+def twin_truth(tw: TwinArrays, out: np.ndarray) -> None:
     """Ground truth at t_k: table x, v, a, the structure's drift and absolute acceleration,
     the dq currents (acceleration under the voltages of the period ending at t_k)."""
+    plant_p, xp, rs, sp, dx = tw.plant_p, tw.xp, tw.rs, tw.sp, tw.dx
     if sp[SP_TWIN] == TWIN_REALISTIC:
         compliant_derivative(plant_p, xp, rs[RS_VD], rs[RS_VQ], dx)
         out[T_X] = xp[C_XS]
@@ -198,9 +216,7 @@ def _accelerometer_substep(plant_p: np.ndarray, rs: np.ndarray, acc_p: np.ndarra
 
 
 @njit(cache=True)
-def twin_apply(k: int, cmd: np.ndarray, plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray,
-               acc_p: np.ndarray, sp: np.ndarray, z_acc: np.ndarray, z_walk: np.ndarray,
-               work: np.ndarray, dx: np.ndarray) -> None:
+def twin_apply(k: int, cmd: np.ndarray, tw: TwinArrays) -> None:
     """Drive and plant over [t_k, t_k+1]: the drive's current loop at each sub-step, RK4,
     and the accelerometer; the monitors then describe this period.
 
@@ -208,6 +224,8 @@ def twin_apply(k: int, cmd: np.ndarray, plant_p: np.ndarray, xp: np.ndarray, rs:
     (measured currents, PWM delay, nameplate decoupling), the plant the compliant one, and the
     winding's temperature moves R and lambda.
     """
+    plant_p, xp, rs, acc_p, sp = tw.plant_p, tw.xp, tw.rs, tw.acc_p, tw.sp
+    z_acc, z_walk, work, dx = tw.z_acc, tw.z_walk, tw.work, tw.dx
     realistic = sp[SP_TWIN] == TWIN_REALISTIC
     dt = sp[SP_DT]
     nsub = z_acc.shape[1]
@@ -263,10 +281,8 @@ def twin_apply(k: int, cmd: np.ndarray, plant_p: np.ndarray, xp: np.ndarray, rs:
 
 
 @njit(cache=True)
-def rig_step(k: int, cmd: np.ndarray, plant_p: np.ndarray, xp: np.ndarray, rs: np.ndarray,
-             acc_p: np.ndarray, sp: np.ndarray, z_acc: np.ndarray, z_emi: np.ndarray,
-             z_walk: np.ndarray, work: np.ndarray, dx: np.ndarray, smp: np.ndarray) -> None:
+def rig_step(k: int, cmd: np.ndarray, tw: TwinArrays, smp: np.ndarray) -> None:
     """One rig step: apply ``cmd`` over [t_k, t_k+1], then write the sample at t_k+1."""
-    twin_apply(k, cmd, plant_p, xp, rs, acc_p, sp, z_acc, z_walk, work, dx)
-    twin_sense(k + 1, plant_p, xp, rs, acc_p, sp, z_emi, smp)
+    twin_apply(k, cmd, tw)
+    twin_sense(k + 1, tw, smp)
 

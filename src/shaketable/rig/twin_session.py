@@ -19,8 +19,6 @@ import numpy as np
 
 from shaketable.experiment.config import TwinConfig
 from shaketable.experiment.runner import CONTROL_DT_S, build_camera
-from shaketable.plants.compliant import pack_compliant
-from shaketable.plants.uncertainty import draw_plant
 from shaketable.rig.datagram import (
     N_COMMAND,
     N_SAMPLE,
@@ -32,17 +30,12 @@ from shaketable.rig.datagram import (
 from shaketable.rig.twin import (
     N_TRUTH,
     T_X,
-    TWIN_IDEAL,
-    TWIN_REALISTIC,
-    initial_state,
-    seed_twin_noise,
-    sensor_constants,
     twin_apply,
     twin_sense,
     twin_truth,
 )
-from shaketable.sensors.camera_schedule import CameraSchedule
-from shaketable.sensors.faults import FaultSpec, apply_faults, fault_arrays
+from shaketable.rig.twin_build import build_twin
+from shaketable.sensors.faults import FaultSpec, apply_faults
 
 DEFAULT_STEPS = 600_000  # a session that does not say its length: 10 min of noise
 EXTENSION_STEPS = 120_000  # steps past the planned run (ramp-out, ramp-down): 2 min
@@ -65,55 +58,28 @@ class TwinSession:
         n = steps_planned if steps_planned > 0 else DEFAULT_STEPS
         self.n = n
         self.cfg = cfg
-        plant_cfg = cfg if opts.plant_seed is None else draw_plant(cfg, opts.plant_seed)
-        table = plant_cfg.table
-        self.kind = TWIN_REALISTIC if opts.twin == "realistic" else TWIN_IDEAL
-        if self.kind == TWIN_REALISTIC:
-            self.plant_p = pack_compliant(plant_cfg, opts.structure, CONTROL_DT_S)
-        else:
-            self.plant_p = table.pack(opts.structure, CONTROL_DT_S)
-        nsub = table.substeps(CONTROL_DT_S)
         self.cam = build_camera(opts.camera, cfg)
-        # The run's streams, drawn as runner.simulate draws them.
-        acc_rng, cam_rng, walk_rng, twin_rng, frame_rng, fault_rng = np.random.default_rng(
-            opts.seed).spawn(6)
-        z_acc = acc_rng.standard_normal((n, nsub))
-        z_emi = acc_rng.standard_normal(n + 1)
-        z_walk = walk_rng.standard_normal(n)
-        # Past the planned run, and before it (idle), streams of their own.
-        ext_rng, idle_rng, idle_cam_rng, cam_ext_rng = np.random.default_rng(
-            [opts.seed, 0x51D]).spawn(4)
-        self.z_acc = np.vstack([z_acc, ext_rng.standard_normal((EXTENSION_STEPS, nsub))])
-        self.z_emi = np.concatenate([z_emi, ext_rng.standard_normal(EXTENSION_STEPS)])
-        self.z_walk = np.concatenate([z_walk, ext_rng.standard_normal(EXTENSION_STEPS)])
+        built = build_twin(cfg, self.cam, n, CONTROL_DT_S, twin=opts.twin,
+                           structure=opts.structure, seed=opts.seed, plant_seed=opts.plant_seed,
+                           faults=tuple(opts.faults), extension_steps=EXTENSION_STEPS)
+        self.kind = built.kind
+        self.tw = built.arrays
+        self.plant_p, self.xp, self.rs, self.sp = (self.tw.plant_p, self.tw.xp, self.tw.rs,
+                                                   self.tw.sp)
         self.capacity = n + EXTENSION_STEPS
-        self.idle_rng = idle_rng
-        self.idle_cam_rng = idle_cam_rng
-        self.xp, self.rs = initial_state(self.plant_p, self.kind)
-        if self.kind == TWIN_REALISTIC:
-            seed_twin_noise(int(twin_rng.integers(2**31 - 1)))
-        self.acc_p = plant_cfg.accelerometer.pack()
-        self.sp = sensor_constants(CONTROL_DT_S, cfg.linear_encoder.resolution_m,
-                                   cfg.shaft_encoder.resolution_rad, cfg.limits.stroke_m,
-                                   self.kind)
-        self.schedule = CameraSchedule.for_run(
-            self.cam, n, CONTROL_DT_S, frame_rng, cam_rng, self.kind == TWIN_REALISTIC,
-            cfg.camera.latency_jitter_s, cfg.camera.drop_probability,
-            deliver_beyond=True, extra_rng=cam_ext_rng,
-            extra_jitter_mean_s=cfg.camera.latency_jitter_s if self.kind == TWIN_REALISTIC
-            else 0.0,
-            extra_drop_probability=cfg.camera.drop_probability if self.kind == TWIN_REALISTIC
-            else 0.0)
-        self.faults = fault_arrays(list(opts.faults), cfg, fault_rng, CONTROL_DT_S)
+        self.idle_rng = built.idle_rng
+        self.idle_cam_rng = built.idle_cam_rng
+        self.schedule = built.schedule
+        self.faults = built.faults
+        # the idle samples' EMI: one fresh draw per sample, never the run's stream
+        self._z1 = np.zeros(1)
+        self._idle_tw = self.tw._replace(z_emi=self._z1)
         self.true_x = np.full(self.capacity + 1, np.nan)
-        self.work = np.zeros((5, self.xp.shape[0]))
-        self.dx = np.zeros(self.xp.shape[0])
         self.truth = np.zeros(N_TRUTH)
         self.sample = np.zeros(N_SAMPLE)
         self.off = np.zeros(N_COMMAND)  # drive disabled
         self.k = -1  # run step of ``sample``; -1 while idle
         self.idle_k = 0
-        self._z1 = np.zeros(1)
         frame = 1.0 / self.cam.fps
         self._idle_cam_every = max(1, round(frame / CONTROL_DT_S))
         self._idle_cam_first = math.ceil((self.cam.exposure_s + self.cam.latency_s)
@@ -124,13 +90,12 @@ class TwinSession:
     def idle_sample(self) -> np.ndarray:
         """A sample of the resting table (drive off), with fresh sensor noise."""
         self._z1[0] = self.idle_rng.standard_normal()
-        twin_sense(0, self.plant_p, self.xp, self.rs, self.acc_p, self.sp, self._z1,
-                   self.sample)
+        twin_sense(0, self._idle_tw, self.sample)
         j = self.idle_k
         self.sample[SMP_SEQ] = j
         self.sample[SMP_T] = j * CONTROL_DT_S
         if j >= self._idle_cam_first and (j - self._idle_cam_first) % self._idle_cam_every == 0:
-            twin_truth(self.plant_p, self.xp, self.rs, self.sp, self.dx, self.truth)
+            twin_truth(self.tw, self.truth)
             n_exp = max(1, round(self.cam.exposure_s / CONTROL_DT_S) + 1)
             pos = np.full(n_exp, self.truth[T_X])
             self.sample[SMP_CAM_X] = self.cam.measure(pos, self.idle_cam_rng)
@@ -152,17 +117,15 @@ class TwinSession:
 
     def step(self, cmd: np.ndarray) -> np.ndarray:
         """Apply ``cmd`` over [t_k, t_k+1] and sense the sample at k + 1."""
-        twin_apply(self.k, cmd, self.plant_p, self.xp, self.rs, self.acc_p, self.sp,
-                   self.z_acc, self.z_walk, self.work, self.dx)
+        twin_apply(self.k, cmd, self.tw)
         self.k += 1
         self._sense()
         return self.sample
 
     def _sense(self) -> None:
         k = self.k
-        twin_sense(k, self.plant_p, self.xp, self.rs, self.acc_p, self.sp, self.z_emi,
-                   self.sample)
-        twin_truth(self.plant_p, self.xp, self.rs, self.sp, self.dx, self.truth)
+        twin_sense(k, self.tw, self.sample)
+        twin_truth(self.tw, self.truth)
         self.true_x[k] = self.truth[T_X]
         self.schedule.measure_ready(k, self.true_x)
         delivered = self.schedule.delivery(k)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -148,9 +149,9 @@ def fault_table(faults: list[FaultSpec], dt_s: float, scales_m: tuple[float, flo
     return fp
 
 
-@dataclass(frozen=True)
-class FaultArrays:
-    """What :func:`apply_faults` takes besides the step and the sample, for one run."""
+class FaultArrays(NamedTuple):
+    """What :func:`apply_faults` takes besides the step and the sample, for one run (a named
+    tuple: the compiled loop takes it as one argument)."""
 
     fp: np.ndarray
     fs: np.ndarray

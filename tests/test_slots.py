@@ -1,0 +1,115 @@
+"""The declared layouts: every entry owned by exactly one slot, the lengths the kernels and the
+factories use, flags and counts holding what they say, and the log's signals derived from the
+same declaration."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shaketable.controllers.fsmc import FSMC_PARAMS, FSMC_STATE, FSMCParams
+from shaketable.controllers.pid import PID_PARAMS, PID_STATE, PIDParams
+from shaketable.controllers.sliding_mode import SMC_PARAMS, SMC_STATE, SMCParams
+from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
+from shaketable.estimators import layout as lo
+from shaketable.experiment import controller_step as cstep
+from shaketable.experiment import loop
+from shaketable.slots import Layout, Slot
+
+LAYOUTS = {
+    "estimator p": lo.PARAMS, "estimator aux": lo.AUX,
+    "pid p": PID_PARAMS, "pid s": PID_STATE, "smc p": SMC_PARAMS, "smc s": SMC_STATE,
+    "fsmc p": FSMC_PARAMS, "fsmc s": FSMC_STATE, "tvc p": TVC_PARAMS, "tvc s": TVC_STATE,
+    "controller cp": cstep.CONSTANTS, "controller cs": cstep.MEMORY, "log": loop.LOG,
+}
+
+
+@pytest.mark.parametrize("name", LAYOUTS)
+def test_every_entry_has_exactly_one_slot(name: str) -> None:
+    layout = LAYOUTS[name]
+    owner = layout.owner()
+    assert owner.shape == (layout.end,)
+    assert (owner[layout.start:] >= 0).all()  # no gap
+    sizes = np.bincount(owner[layout.start:], minlength=len(layout.slots))
+    assert sizes.tolist() == [s.size for s in layout.slots]  # no overlap
+    assert len(layout.entry_names()) == layout.n == sum(s.size for s in layout.slots)
+    assert len(set(layout.entry_names())) == layout.n
+
+
+def test_the_constants_are_the_declared_offsets() -> None:
+    assert lo.N_P == lo.PARAMS.n and lo.N_AUX == lo.AUX.n
+    assert lo.P_WIN + lo.N_Y == lo.P_R_MIN  # multi-entry slots are contiguous
+    assert lo.A_FD_WIN - lo.A_FD == 40  # the detector's block, reset as one
+    for layout in (lo.PARAMS, lo.AUX):
+        for s in layout.slots:
+            assert getattr(lo, s.name) == layout.offset[s.name]
+
+
+def test_the_log_signals_come_from_the_declaration() -> None:
+    assert loop.SIGNALS == loop.LOG.entry_names()
+    assert loop.N_SIGNALS == loop.LOG.n
+    assert loop.SIGNALS[loop.LG.R:loop.LG.R + 3] == ("r_enc", "r_cam", "r_acc")
+    assert loop.S["iq_ref_a"] == loop.LG.IQ_REF_A
+    assert loop.SIGNALS[loop.LG.ISOLATED_SHAFT] == "isolated_shaft"
+
+
+@pytest.mark.parametrize(("params", "layout"), [
+    (PIDParams(), PID_PARAMS), (SMCParams(), SMC_PARAMS), (FSMCParams(), FSMC_PARAMS),
+    (TVCParams(), TVC_PARAMS), (PIDParams(feedforward=False), PID_PARAMS),
+])
+def test_controller_arrays_fill_their_layout(params, layout: Layout) -> None:
+    p = params.to_array()
+    assert p.shape == (layout.n,)
+    assert params.initial_state().shape[0] in (PID_STATE.n, SMC_STATE.n, FSMC_STATE.n,
+                                               TVC_STATE.n)
+    _check_kinds(layout, p)
+
+
+def _check_kinds(layout: Layout, a: np.ndarray) -> None:
+    for s in layout.slots:
+        v = a[layout.span(s.name)]
+        assert np.isfinite(v).all(), s.name
+        if s.kind == "flag":
+            assert set(v.tolist()) <= {0.0, 1.0}, s.name
+        elif s.kind in ("count", "index"):
+            assert (v == np.round(v)).all() and (v >= 0).all(), s.name
+
+
+@pytest.mark.parametrize("name", ["aukf", "aekf-paper", "sage-husa", "vb-akf"])
+def test_estimator_arrays_fill_their_layout(name: str) -> None:
+    from shaketable.estimators.factory import default_q, make_estimator_from_config
+    from shaketable.experiment.config import load_config
+
+    est = make_estimator_from_config(name, load_config(), r0=np.array([1e-12, 1e-8, 1e-3]),
+                                     q0=default_q())
+    assert est.p.shape == (lo.N_P,) and est.aux.shape == (lo.N_AUX,)
+    _check_kinds(lo.PARAMS, est.p)
+    assert est.p[lo.P_ADAPT_LAW] == (1.0 if name == "aekf-paper" else 0.0)
+
+
+def test_the_controller_constants_land_in_their_slots() -> None:
+    cp = cstep.controller_constants(1e-3, 5e-6, 2e-4, 0.003, 0.01, 80.0)
+    assert cp.shape == (cstep.N_CP,)
+    assert cp[cstep.CP.SHAFT_RAD] == 2e-4 and cp[cstep.CP.ACC_M_S2] == 0.01
+    assert 0.0 < cp[cstep.CP.VFILT_ALPHA] < 1.0
+
+
+@pytest.mark.parametrize(("slots", "message"), [
+    ([Slot("P_A"), Slot("P_A")], "declared twice"),
+    ([Slot("P_A", 0)], "size 0"),
+    ([Slot("Q_A")], "starting with 'P_'"),
+    ([Slot("P_a")], "upper-case"),
+    ([Slot("P_A", 1, kind="bool")], "kind 'bool'"),
+    ([Slot("P_A", 2, parts=("a",))], "1 parts for size 2"),
+])
+def test_a_bad_declaration_is_refused(slots, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Layout("P_", slots)
+
+
+def test_a_layout_can_continue_another() -> None:
+    first = Layout("", [Slot("A", 3), Slot("B")])
+    second = Layout("", [Slot("C", 2)], start=first.end)
+    assert second.offset["C"] == 4 and second.end == 6 and second.n == 2
+    assert (second.owner()[:4] == -1).all()
+    assert second.index("Second").C == 4

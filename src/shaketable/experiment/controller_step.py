@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from shaketable.controllers.dispatch import ControllerArrays, control_step
+from shaketable.controllers.dispatch import ControllerArrays, controller_command
 from shaketable.estimators.dispatch import EST_NONE, EstimatorArrays, estimate_family_step
 from shaketable.estimators.layout import N_YS
 from shaketable.rig.datagram import (
@@ -159,8 +159,7 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
         repairs = estimate_family_step(est.family, est.kind, est.p, est.x, est.P, est.Q, est.R,
                                        est.aux, u, y, mask, age, fb)
         cs[CS.REPAIRS] += repairs
-    ctrl = side.ctrl
-    torque = control_step(ctrl.kind, ctrl.p, ctrl.s, refk, fb, dt)
+    torque = controller_command(side.ctrl, refk, fb, dt)
     cmd[CMD_SEQ] = smp[SMP_SEQ]
     cmd[CMD_TORQUE] = torque
     cmd[CMD_ENABLE] = 1.0

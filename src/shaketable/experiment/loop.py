@@ -16,8 +16,10 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
+from numba.np.numpy_support import from_dtype
 
-from shaketable.estimators.dispatch import EST_NONE
+from shaketable.estimators.dispatch import FAMILY_DTYPES
 from shaketable.estimators.layout import (
     A_FD_FAILED,
     A_LAST_E,
@@ -60,7 +62,7 @@ from shaketable.rig.twin import (
     rig_step,
     twin_truth,
 )
-from shaketable.sensors.faults import FaultArrays, apply_faults
+from shaketable.sensors.faults import FaultArrays, inject_faults
 from shaketable.slots import Layout, Slot
 
 # One column per control step k. vd_v and vq_v are the drive's average applied voltages over the
@@ -200,18 +202,40 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     for i in range(5):
         log[LG.Q + i, j] = est.Q[i]
     log[LG.COVARIANCE_REPAIRS, j] = cs[CS.REPAIRS]
-    filtered = est.kind != EST_NONE
-    for i in range(3):
-        log[LG.ISOLATED + i, j] = est.aux[A_FD_FAILED + i] if filtered else 0.0
-    log[LG.ISOLATED_SHAFT, j] = est.aux[A_SB_BAD] if filtered else 0.0
-    # consistency: NEES against the truth, NIS e^2 / S of each channel that had a sample
-    if filtered:
-        log[LG.NEES, j] = nees_known_states(truth, est.x, est.P, est.p[P_L_M_PER_RAD],
-                                            work.nees_w)
+    log_estimator(log, j, truth, est, work.nees_w)
+
+
+def log_estimator(log, j, truth, est, nees_w):
+    """The rows of the log only a filter fills: isolations, NEES, NIS (0 and NaN without one).
+
+    Chosen at compile time by the estimator's family, so a run without a filter compiles no
+    consistency figures."""
+    raise NotImplementedError("log_estimator runs inside compiled code only")
+
+
+@overload(log_estimator, jit_options={"cache": True})
+def _log_estimator(log, j, truth, est, nees_w):
+    family = est.types[est.fields.index("family")]  # est is the EstimatorArrays' Numba type
+    if family.dtype == from_dtype(np.dtype(FAMILY_DTYPES["none"])):
+        def no_filter(log, j, truth, est, nees_w):
+            for i in range(3):
+                log[LG.ISOLATED + i, j] = 0.0
+            log[LG.ISOLATED_SHAFT, j] = 0.0
+
+        return no_filter
+
+    def a_filter(log, j, truth, est, nees_w):
+        for i in range(3):
+            log[LG.ISOLATED + i, j] = est.aux[A_FD_FAILED + i]
+        log[LG.ISOLATED_SHAFT, j] = est.aux[A_SB_BAD]
+        # consistency: NEES against the truth, NIS e^2 / S of each channel that had a sample
+        log[LG.NEES, j] = nees_known_states(truth, est.x, est.P, est.p[P_L_M_PER_RAD], nees_w)
         for i in range(3):
             e = est.aux[A_LAST_E + i]
             s = est.aux[A_LAST_S + i]
             log[LG.NIS + i, j] = e * e / s if math.isfinite(e) and s > 0.0 else np.nan
+
+    return a_filter
 
 
 @njit(cache=True)
@@ -235,7 +259,7 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
             smp[SMP_CAM_X] = cam.value_m
             smp[SMP_CAM_AGE] = cam.age_s
         # Injected sensor faults act on the finished sample, as a rig would deliver it.
-        apply_faults(k, smp, faults.fp, faults.fs, faults.seed, faults.spike_p)
+        inject_faults(k, smp, faults)
         # 2-3. Controller step: estimator and supervisory controller, sample in, command out.
         refk[0] = ref[0, k]
         refk[1] = ref[1, k]

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from shaketable.controllers.dispatch import ControllerArrays
+from shaketable.controllers.dispatch import controller_arrays
 from shaketable.errors import ConfigError
 from shaketable.estimators.dispatch import EstimatorArrays
 from shaketable.experiment.config import TwinConfig
@@ -148,7 +148,7 @@ def controller_side(cfg: TwinConfig, ctrl: LoopComponents, est: LoopComponents,
                   float(cfg.accelerometer.pack()[A_LSB]))
     cp = controller_constants(CONTROL_DT_S, scales[0], scales[1], cfg.model.m_per_rad,
                               scales[2], cfg.feedback.velocity_filter_hz)
-    return ControllerSide(cp, np.zeros(N_CS), ControllerArrays(ctrl.kind, *ctrl.arrays),
+    return ControllerSide(cp, np.zeros(N_CS), controller_arrays(ctrl.kind, *ctrl.arrays),
                           EstimatorArrays.of(est.kind, est.arrays))
 
 

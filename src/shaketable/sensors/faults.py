@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from shaketable.errors import ConfigError
 from shaketable.rig.datagram import SMP_ACC, SMP_CAM_X, SMP_ENC, SMP_SHAFT
@@ -159,6 +160,12 @@ class FaultArrays(NamedTuple):
     spike_p: np.ndarray
 
 
+class NoFaults(FaultArrays):
+    """The fault arrays of a run without injected faults: the loop compiles no fault code."""
+
+    __slots__ = ()
+
+
 def fault_arrays(faults: list[FaultSpec], cfg, rng: np.random.Generator,
                  dt_s: float) -> FaultArrays:
     """The fault table of a run in the sample's raw units (scales of the configuration's
@@ -173,7 +180,8 @@ def fault_arrays(faults: list[FaultSpec], cfg, rng: np.random.Generator,
         float(cfg.accelerometer.pack()[A_LSB])))
     spike_p = np.array([(f.value or 0.0) * (1.0 / cfg.camera.fps if f.channel == "camera"
                                             else dt_s) for f in faults] or [0.0])
-    return FaultArrays(fp, np.zeros((fp.shape[0], 2)), int(rng.integers(2**62)), spike_p)
+    cls = FaultArrays if faults else NoFaults
+    return cls(fp, np.zeros((fp.shape[0], 2)), int(rng.integers(2**62)), spike_p)
 
 
 @njit(cache=True)
@@ -229,3 +237,25 @@ def apply_faults(k: int, smp: np.ndarray, fp: np.ndarray, fs: np.ndarray, seed: 
         if ch != 3 and not math.isnan(v):
             v = math.floor(v + 0.5)  # counters and the DAQ deliver whole counts
         smp[slot] = v
+
+
+def inject_faults(k, smp, faults):
+    """:func:`apply_faults` of ``faults`` (a :class:`FaultArrays`), compiled only for a run that
+    has faults (a :class:`NoFaults` compiles to nothing)."""
+    raise NotImplementedError("inject_faults runs inside compiled code only")
+
+
+@overload(inject_faults, jit_options={"cache": True})
+def _inject_faults(k, smp, faults):
+    cls = getattr(faults, "instance_class", None)
+    if cls is NoFaults:
+        def nothing(k, smp, faults):
+            return None
+
+        return nothing
+    if cls is FaultArrays:
+        def inject(k, smp, faults):
+            apply_faults(k, smp, faults.fp, faults.fs, faults.seed, faults.spike_p)
+
+        return inject
+    return None

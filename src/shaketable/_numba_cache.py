@@ -130,24 +130,24 @@ def _prune(root: Path, keep: Path, n_keep: int) -> None:
         shutil.rmtree(d, ignore_errors=True)
 
 
-def _family_stamp(family: str) -> Path | None:
+def _variant_stamp(variant: str) -> Path | None:
     configure()
     root = os.environ.get("NUMBA_CACHE_DIR")
-    return Path(root) / f"shaketable-loop-{family}.compiled" if root else None
+    return Path(root) / f"shaketable-loop-{variant}.compiled" if root else None
 
 
-def loop_is_compiled(family: str) -> bool:
-    """Whether the closed loop of estimator ``family`` (none, ekf, ukf) is in the cache.
+def loop_is_compiled(variant: str) -> bool:
+    """Whether the closed loop ``variant`` (``runner.loop_variant``) is in the cache.
 
     Told by the stamp :func:`mark_compiled` leaves after a run; with Numba's default cache
     placement there is nothing cheap to look at, and the answer is True.
     """
-    stamp = _family_stamp(family)
+    stamp = _variant_stamp(variant)
     return stamp is None or stamp.exists()
 
 
-def mark_compiled(family: str) -> None:
-    stamp = _family_stamp(family)
+def mark_compiled(variant: str) -> None:
+    stamp = _variant_stamp(variant)
     if stamp is not None:
         with contextlib.suppress(OSError):
             stamp.touch()

@@ -287,12 +287,12 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
             "binding_limit": prepared.binding_limit}
 
     from shaketable._numba_cache import loop_is_compiled, mark_compiled
-    from shaketable.estimators.dispatch import FAMILY_OF
+    from shaketable.experiment.runner import loop_variant
 
-    family = FAMILY_OF[estimator]
-    if not loop_is_compiled(family):
-        sys.stderr.write("compiling the 1 kHz loop's kernels: once after an install or an "
-                         "update, 20-60 s\n")
+    variant = loop_variant(controller, estimator, bool(faults))
+    if not loop_is_compiled(variant):
+        sys.stderr.write(f"compiling the 1 kHz loop for {variant}: once after an install or "
+                         "an update (shaketable warmup compiles them all)\n")
     n = prepared.reference.x_m.size
     said = announcement(len(SIGNALS), n, folder.path)
     if said is not None:
@@ -328,7 +328,7 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
 
             retarget(result, played)
         if result.steps > 0:
-            mark_compiled(family)
+            mark_compiled(variant)
         if said is not None and not show_progress:
             sys.stderr.write(f"writing the results into {folder.path}\n")
         total = 4 if plot and result.steps > 1 else 3

@@ -19,7 +19,7 @@ from numba import njit
 from numba.extending import overload
 from numba.np.numpy_support import from_dtype
 
-from shaketable.estimators.dispatch import FAMILY_DTYPES
+from shaketable.estimators.dispatch import FAMILY_DTYPES, EstimatorArrays
 from shaketable.estimators.layout import (
     A_FD_FAILED,
     A_LAST_E,
@@ -168,11 +168,12 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
 
 @njit(cache=True)
 def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarray,
-             truth: np.ndarray, side: ControllerSide, work: StepWork, torque: float) -> None:
-    """Column j of the log: the step's inputs and outputs and the truth at its instant (the
-    batch loop here; the real-time loop, rig/rtloop.py, with the virtual rig's truth). The
-    current reference of the period (row IQ_REF_A) is known only after the rig step."""
-    cs, est = side.cs, side.est
+             truth: np.ndarray, cs: np.ndarray, est: EstimatorArrays, work: StepWork) -> None:
+    """Column j of the log: the step's inputs and outputs (the torque is the command sent,
+    ``work.cmd``) and the truth at its instant (the batch loop here; the real-time loop,
+    rig/rtloop.py, with the virtual rig's truth). The current reference of the period (row
+    IQ_REF_A) is known only after the rig step. It takes the controller step's memory and the
+    estimator, not the controller, so it compiles once per estimator family."""
     y, mask, fb = work.y, work.mask, work.fb
     log[LG.T_S, j] = t
     log[LG.X_REF_M, j] = refk[0]
@@ -187,7 +188,7 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     log[LG.IQ_A, j] = truth[T_IQ]
     log[LG.VD_V, j] = smp[SMP_VD]
     log[LG.VQ_V, j] = smp[SMP_VQ]
-    log[LG.TORQUE_CMD_N_M, j] = torque
+    log[LG.TORQUE_CMD_N_M, j] = work.cmd[CMD_TORQUE]
     log[LG.ENC_X_M, j] = y[0]
     log[LG.SHAFT_X_M, j] = cs[CS.SHAFT_PREV]
     log[LG.ACC_MEAS_M_S2, j] = y[2]
@@ -268,7 +269,7 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
         torque = work.cmd[CMD_TORQUE]
         # Log the step's inputs and the state at t_k before the plant moves on.
         twin_truth(tw, truth)
-        log_step(data, k - log_k0, k * dt, refk, smp, truth, side, work, torque)
+        log_step(data, k - log_k0, k * dt, refk, smp, truth, side.cs, side.est, work)
         if not math.isfinite(torque):
             data[LG.IQ_REF_A, k - log_k0] = np.nan
             return k + 1, STATUS_NONFINITE

@@ -152,6 +152,15 @@ def controller_side(cfg: TwinConfig, ctrl: LoopComponents, est: LoopComponents,
                           EstimatorArrays.of(est.kind, est.arrays))
 
 
+def loop_variant(controller: str, estimator: str, faulted: bool) -> str:
+    """The name of the compiled loop a run needs: its estimator family, its controller and
+    whether it injects faults select the loop's code at compile time (each variant compiles
+    once, then loads from the cache)."""
+    from shaketable.estimators.dispatch import FAMILY_OF
+
+    return f"{FAMILY_OF[estimator]}-{controller}" + ("-faults" if faulted else "")
+
+
 def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
     if kind not in CAMERAS:
         raise ConfigError(f"camera {kind!r} is unknown; expected one of {', '.join(CAMERAS)}")

@@ -222,7 +222,7 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
     truth = np.zeros(N_TRUTH)
     decode_sample(np.zeros(7, np.uint32), np.zeros(3, np.int32), np.zeros(6), np.zeros(7),
                   False, np.ones(6), smp0, truth)
-    log_step(np.zeros((N_SIGNALS, 1)), 0, 0.0, refk, smp0, truth, side, work, 0.0)
+    log_step(np.zeros((N_SIGNALS, 1)), 0, 0.0, refk, smp0, truth, side.cs, side.est, work)
 
 
 def _copy(c: LoopComponents) -> LoopComponents:
@@ -665,12 +665,13 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
         flags = 0 if off else proto.CF_ENABLE
         if off:
             torque = 0.0
+        cmd[CMD_TORQUE] = torque  # what went out, as the log records it
         sent_seq = int(u4[0])
         client.send_command(sent_seq, torque, flags)
         sent_ns = now_ns()
         comp[cycle] = sent_ns - t_in
         # -- log --------------------------------------------------------------------------
-        log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, side, work, torque)
+        log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, side.cs, side.est, work)
         if col > 0:
             logarr[LG.IQ_REF_A, col - 1] = smp[SMP_IQ_CMD]
         ph_log[col] = ph

@@ -37,7 +37,7 @@ def test_every_entry_has_exactly_one_slot(name: str) -> None:
 
 
 def test_the_constants_are_the_declared_offsets() -> None:
-    assert lo.N_P == lo.PARAMS.n and lo.N_AUX == lo.AUX.n
+    assert lo.PARAMS.n == lo.N_P and lo.AUX.n == lo.N_AUX
     assert lo.P_WIN + lo.N_Y == lo.P_R_MIN  # multi-entry slots are contiguous
     assert lo.A_FD_WIN - lo.A_FD == 40  # the detector's block, reset as one
     for layout in (lo.PARAMS, lo.AUX):
@@ -46,8 +46,8 @@ def test_the_constants_are_the_declared_offsets() -> None:
 
 
 def test_the_log_signals_come_from_the_declaration() -> None:
-    assert loop.SIGNALS == loop.LOG.entry_names()
-    assert loop.N_SIGNALS == loop.LOG.n
+    assert loop.LOG.entry_names() == loop.SIGNALS
+    assert loop.LOG.n == loop.N_SIGNALS
     assert loop.SIGNALS[loop.LG.R:loop.LG.R + 3] == ("r_enc", "r_cam", "r_acc")
     assert loop.S["iq_ref_a"] == loop.LG.IQ_REF_A
     assert loop.SIGNALS[loop.LG.ISOLATED_SHAFT] == "isolated_shaft"

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from shaketable import choices
 from shaketable.controllers.dispatch import controller_arrays
 from shaketable.errors import ConfigError
 from shaketable.estimators.dispatch import EstimatorArrays
@@ -42,7 +43,7 @@ from shaketable.experiment.loop import (
 from shaketable.experiment.result import RunResult
 from shaketable.rig.datagram import N_SAMPLE
 from shaketable.rig.twin import twin_sense
-from shaketable.rig.twin_build import TWINS, build_twin
+from shaketable.rig.twin_build import build_twin
 from shaketable.sensors.accelerometer import A_LSB
 from shaketable.sensors.camera import CameraChannel, ModelCamera
 from shaketable.sensors.faults import FaultSpec
@@ -51,12 +52,13 @@ if TYPE_CHECKING:
     from shaketable.experiment.stream import SignalWriter
 
 CONTROL_DT_S = 1e-3
-CONTROLLERS = ("pid", "smc", "smc-sign", "fsmc", "tvc")
-# The paper's five (the factorial of campaigns) and the anchors (docs/estimation.md, "Anchors").
-PAPER_ESTIMATORS = ("none", "ekf", "ukf", "aekf", "aukf")
-ANCHOR_ESTIMATORS = ("aekf-paper", "aukf-paper", "sage-husa", "vb-akf")
-ESTIMATORS = PAPER_ESTIMATORS + ANCHOR_ESTIMATORS
-CAMERAS = ("model", "rendered")
+# The names, from the one registry that also writes the help texts.
+CONTROLLERS = tuple(choices.CONTROLLERS)
+PAPER_ESTIMATORS = tuple(choices.PAPER_ESTIMATORS)
+ANCHOR_ESTIMATORS = tuple(choices.ANCHOR_ESTIMATORS)
+ESTIMATORS = tuple(choices.ESTIMATORS)
+CAMERAS = tuple(choices.CAMERAS)
+TWINS = tuple(choices.TWINS)
 
 
 class ReferenceLike(Protocol):
@@ -75,10 +77,7 @@ class LoopComponents:
 
 def build_controller(name: str, cfg: TwinConfig) -> LoopComponents:
     """Controller kind, parameter array and initial state for the loop."""
-    if name not in CONTROLLERS:
-        raise ConfigError(
-            f"controller {name!r} is unknown; expected one of {', '.join(CONTROLLERS)}"
-        )
+    choices.require("controller", name, CONTROLLERS)
     from shaketable.controllers.factory import make_controller
 
     params = getattr(cfg, "smc" if name == "smc-sign" else name)  # the [section] of the name
@@ -122,10 +121,7 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
     knows its sensors' data sheets, and the comparison's R x10 is the paper's test of
     adaptation, not a setting.
     """
-    if name not in ESTIMATORS:
-        raise ConfigError(
-            f"estimator {name!r} is unknown; expected one of {', '.join(ESTIMATORS)}"
-        )
+    choices.require("estimator", name, ESTIMATORS)
     if name == "none":
         from shaketable.estimators.dispatch import EST_NONE
 
@@ -162,8 +158,7 @@ def loop_variant(controller: str, estimator: str, faulted: bool) -> str:
 
 
 def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
-    if kind not in CAMERAS:
-        raise ConfigError(f"camera {kind!r} is unknown; expected one of {', '.join(CAMERAS)}")
+    choices.require("camera", kind, CAMERAS)
     if kind == "model":
         return ModelCamera(cfg.camera)
     from shaketable.vision.channel import RenderedCamera
@@ -208,8 +203,7 @@ def simulate(
     signals.h5 as the run goes (the result's signals are then read from it); without one they
     are kept in memory.
     """
-    if twin not in TWINS:
-        raise ConfigError(f"twin {twin!r} is unknown; expected one of {', '.join(TWINS)}")
+    choices.require("twin", twin, TWINS)
     x_ref = np.ascontiguousarray(reference.x_m, dtype=np.float64)
     n = x_ref.size
     if n < 2:

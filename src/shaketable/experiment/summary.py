@@ -8,11 +8,17 @@ import numpy as np
 
 from shaketable.experiment.loop import NEES_DOF
 from shaketable.experiment.result import RunResult
+from shaketable.metrics.band import DEFAULT_BAND_HZ, band_metrics
 from shaketable.metrics.consistency import run_consistency
 from shaketable.metrics.tracking import nrmse_pct, peak_error, rmse
 
+LOG_DT_S = 1e-3  # the loop's log is one column per 1 ms control step
 
-def tracking_metrics(result: RunResult) -> dict[str, Any]:
+
+def tracking_metrics(result: RunResult, band_hz: tuple[float, float] = DEFAULT_BAND_HZ
+                     ) -> dict[str, Any]:
+    """The paper's RMSE, NRMSE and peak errors on the raw signals, and the acceleration's in the
+    lab's band ``band_hz`` (metrics/band.py)."""
     # One pair of signals at a time: a streamed run reads each from its file (58 MB each for a
     # 2-hour run), so holding all six at once would be most of its memory.
     per: dict[str, tuple[float, float, float]] = {}
@@ -27,6 +33,8 @@ def tracking_metrics(result: RunResult) -> dict[str, Any]:
             per[quantity] = (rmse(x, xr) * scale, nrmse_pct(x, xr), peak_error(x, xr) * scale)
         if ach == "x_m" and x.size:
             empty, max_x = False, float(np.max(np.abs(x))) * 1e3
+        if ach == "a_m_s2":
+            band = band_metrics(x, xr, LOG_DT_S, band_hz)
         del x, xr
     max_i = float("nan") if empty else float(np.max(np.abs(result["iq_a"])))
     d, v, a = per["displacement"], per["velocity"], per["acceleration"]
@@ -40,6 +48,7 @@ def tracking_metrics(result: RunResult) -> dict[str, Any]:
         "peak_error_displacement_mm": d[2],
         "peak_error_velocity_mm_s": v[2],
         "peak_error_acceleration_m_s2": a[2],
+        **band,
         "max_abs_displacement_mm": max_x,
         "max_abs_current_a": max_i,
     }
@@ -115,7 +124,8 @@ def fault_metrics(result: RunResult, recover_s: float = 0.5) -> dict[str, Any]:
     for f in faults:
         name = ISOLATION_SIGNAL.get(f["channel"])
         entry = {"spec": f["spec"], "channel": f["channel"], "start_s": f["start_s"],
-                 "detected_at_s": None, "recovered_at_s": None}
+                 "detected_at_s": None, "recovered_at_s": None,
+                 "isolated_share_of_fault_pct": None, "taken_back_during_fault": 0}
         end = f["start_s"] + (f["duration_s"] if f["duration_s"] is not None else 1e12)
         if name is not None and name in sig:
             explained.setdefault(name, []).append((f["start_s"], end + recover_s + 0.1))
@@ -125,9 +135,23 @@ def fault_metrics(result: RunResult, recover_s: float = 0.5) -> dict[str, Any]:
             if hits.size:
                 kd = k0 + int(hits[0])
                 entry["detected_at_s"] = kd * dt
-                back = np.flatnonzero(~flag[kd:])
-                if back.size:
-                    entry["recovered_at_s"] = (kd + int(back[0])) * dt
+                # Taken back for good: the last take-back that is not undone before the
+                # fault ends. A channel let back in while still faulty (its samples looked
+                # consistent for a while) and isolated again is counted, not reported as the
+                # recovery.
+                k_end = max(kd, min(int(np.ceil(end / dt - 1e-9)), flag.size))
+                during = flag[kd:k_end]
+                backs = np.flatnonzero(during[:-1] & ~during[1:]) + 1
+                if during.size:
+                    entry["isolated_share_of_fault_pct"] = float(100.0 * during.mean())
+                if during.size and not during[-1]:  # in use again when the fault ended
+                    entry["taken_back_during_fault"] = int(backs.size - 1)
+                    entry["recovered_at_s"] = (kd + int(backs[-1])) * dt
+                else:
+                    entry["taken_back_during_fault"] = int(backs.size)
+                    back = np.flatnonzero(~flag[k_end:])
+                    if back.size:
+                        entry["recovered_at_s"] = (k_end + int(back[0])) * dt
         out_faults.append(entry)
     false_alarms = {}
     for name in ISOLATION_SIGNAL.values():

@@ -31,8 +31,6 @@ from shaketable.sensors.camera import CameraChannel
 from shaketable.sensors.camera_schedule import CameraSchedule
 from shaketable.sensors.faults import FaultArrays, FaultSpec, fault_arrays
 
-TWINS = ("realistic", "ideal")
-
 
 @dataclass
 class BuiltTwin:

@@ -7,9 +7,10 @@ kernels read (``p[P_R_OHM]``; Numba freezes module-level integers, so a constant
 nothing, and so does an attribute of a module-level named tuple of integers, ``p[PID.KP]``),
 the array's length, and the names of its entries (the log's signal list).
 
-Flat arrays with constant indices were measured against Numba records (``p.r_ohm``): the same run
-time and compile time within the noise of this machine (docs/benchmarks.md), and the flat arrays
-keep every kernel, the streaming log and the rig's datagrams as they are.
+Flat arrays with constant indices were measured against Numba records (``p.r_ohm``) on a toy
+kernel (benchmarks/layout_records_vs_index.py, docs/benchmarks.md): the records were no slower.
+Flat arrays were kept because they leave every kernel's arithmetic, and so every run, as it was,
+and the log, the rig's datagrams and the dashboard's ring are flat arrays anyway.
 """
 
 from __future__ import annotations

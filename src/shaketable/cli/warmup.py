@@ -1,13 +1,13 @@
 """``shaketable warmup``: compile every closed-loop kernel now, not in the middle of a test day.
 
-The loop is compiled once per variant (estimator family x controller; runner.loop_variant). The
-variants compile in parallel worker processes, one per core; they share the on-disk cache, so
-the kernels every variant calls (the twin, the filters) are compiled once and loaded after.
+The loop is compiled once per variant (estimator family x controller; runner.loop_variant), in
+this one process: the kernels every variant calls (the twin, the filters) are compiled once and
+loaded after. Not in parallel processes: two processes adding signatures of one kernel to
+Numba's cache at once can leave its index naming the other's code (numba issue 4807).
 """
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 
@@ -38,41 +38,22 @@ def _compile_variant(family: str, controller: str) -> tuple[str, float]:
 
 def warmup(
     quiet: bool = typer.Option(False, "--quiet", help="Print nothing but errors."),
-    jobs: int = typer.Option(0, "--jobs", min=0,
-                             help="Worker processes (0: one per core)."),
 ) -> None:
-    """Compile the loop of every estimator family with every controller, in parallel, so
-    that later runs start at once."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    from shaketable._numba_cache import configure
+    """Compile the loop of every estimator family with every controller, so that later runs
+    start at once."""
     from shaketable.estimators.dispatch import FAMILY_DTYPES
     from shaketable.experiment.runner import CONTROLLERS
 
-    configure()  # the workers inherit the cache folder
-    variants = [(f, c) for f in FAMILY_DTYPES for c in CONTROLLERS]
-    workers = jobs or os.cpu_count() or 1
     start = time.perf_counter()
-    left = {f: len(CONTROLLERS) for f in FAMILY_DTYPES}
-    done = 0
-    with ProcessPoolExecutor(max_workers=workers,
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(_compile_variant, f, c) for f, c in variants]
-        for fut in as_completed(futures):
-            family, _ = fut.result()
-            done += 1
-            left[family] -= 1
-            if quiet:
-                continue
-            elapsed = time.perf_counter() - start
-            bar = "#" * (20 * done // len(variants))
-            sys.stderr.write(f"\rwarmup [{bar:<20}] {done}/{len(variants)} loops, "
-                             f"{elapsed:.0f} s")
-            if left[family] == 0:
-                sys.stderr.write(f"\rloop with estimator family {family}: ready "
-                                 f"({len(CONTROLLERS)} controllers, {elapsed:.1f} s)"
-                                 + " " * 10 + "\n")
-    if not quiet:
-        sys.stderr.write(f"{len(variants)} loops compiled in {time.perf_counter() - start:.1f} s "
-                         f"({workers} processes)\n")
+    variants = [(f, c) for f in FAMILY_DTYPES for c in CONTROLLERS]
+    for done, (family, controller) in enumerate(variants, 1):
+        _compile_variant(family, controller)
+        if quiet:
+            continue
+        elapsed = time.perf_counter() - start
+        bar = "#" * (20 * done // len(variants))
+        sys.stderr.write(f"\rwarmup [{bar:<20}] {done}/{len(variants)} loops, {elapsed:.0f} s")
+        if controller == CONTROLLERS[-1]:
+            sys.stderr.write(f"\rloop with estimator family {family}: ready "
+                             f"({len(CONTROLLERS)} controllers, {elapsed:.1f} s)" + " " * 10
+                             + "\n")

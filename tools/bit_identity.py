@@ -5,13 +5,15 @@
     python tools/bit_identity.py compare a.npz b.npz
 
 The runs: 3 s of Kobe from 8 s, seed 2, on both twins, every estimator family and controller,
-one with injected faults. ``compare`` prints, per run, "bit-identical" or the signals that differ
-with their largest absolute difference.
+one with injected faults; two with the disturbance observer as the load feedback, two with the
+reversal compensation on (``[reversal]`` as in docs/control.md's study). ``compare`` prints,
+per run, "bit-identical" or the signals that differ with their largest absolute difference.
 """
 
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 
 import numpy as np
 
@@ -21,6 +23,9 @@ CASES = [("pid", "none", "ideal", ()), ("fsmc", "aukf", "ideal", ()),
          ("fsmc", "aukf", "realistic", ()),
          ("fsmc", "aekf", "realistic",
           ("freeze:linear_encoder@1", "spikes:accelerometer@0.5=20"))]
+# Options beyond the first eight: (controller, estimator, twin, load feedback, reversal on).
+OPTION_CASES = [("smc", "ekf", "realistic", "dob", False), ("fsmc", "aukf", "ideal", "dob", True),
+                ("pid", "none", "realistic", None, True)]
 
 
 def save(out: str) -> None:
@@ -36,6 +41,13 @@ def save(out: str) -> None:
         r = simulate(ref, cfg, controller=ctrl, estimator=est, twin=twin, seed=2,
                      faults=[parse_fault(f) for f in faults])
         key = f"{ctrl}_{est}_{twin}_{'+'.join(faults)}"
+        res.update({f"{key}/{name}": np.asarray(v) for name, v in r.signals.items()})
+    rev_cfg = replace(cfg, reversal=replace(cfg.reversal, coulomb_n_m=0.092, pulse_n_m=0.092,
+                                            pulse_time_s=0.005))
+    for ctrl, est, twin, load_feedback, reversal in OPTION_CASES:
+        r = simulate(ref, rev_cfg if reversal else cfg, controller=ctrl, estimator=est, twin=twin,
+                     seed=2, load_feedback=load_feedback)
+        key = f"{ctrl}_{est}_{twin}_lf-{load_feedback or 'config'}{'_reversal' if reversal else ''}"
         res.update({f"{key}/{name}": np.asarray(v) for name, v in r.signals.items()})
     np.savez(out, **res)
 

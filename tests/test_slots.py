@@ -9,17 +9,21 @@ import pytest
 
 from shaketable.controllers.fsmc import FSMC_PARAMS, FSMC_STATE, FSMCParams
 from shaketable.controllers.pid import PID_PARAMS, PID_STATE, PIDParams
+from shaketable.controllers.reversal import REVERSAL_PARAMS, REVERSAL_STATE, ReversalParams
 from shaketable.controllers.sliding_mode import SMC_PARAMS, SMC_STATE, SMCParams
 from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
 from shaketable.estimators import layout as lo
 from shaketable.experiment import controller_step as cstep
 from shaketable.experiment import loop
+from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
 from shaketable.slots import Layout, Slot
 
 LAYOUTS = {
     "estimator p": lo.PARAMS, "estimator aux": lo.AUX,
     "pid p": PID_PARAMS, "pid s": PID_STATE, "smc p": SMC_PARAMS, "smc s": SMC_STATE,
     "fsmc p": FSMC_PARAMS, "fsmc s": FSMC_STATE, "tvc p": TVC_PARAMS, "tvc s": TVC_STATE,
+    "dob p": DOB_PARAMS, "dob s": DOB_STATE, "reversal p": REVERSAL_PARAMS,
+    "reversal s": REVERSAL_STATE,
     "controller cp": cstep.CONSTANTS, "controller cs": cstep.MEMORY, "log": loop.LOG,
 }
 
@@ -71,7 +75,7 @@ def _check_kinds(layout: Layout, a: np.ndarray) -> None:
         assert np.isfinite(v).all(), s.name
         if s.kind == "flag":
             assert set(v.tolist()) <= {0.0, 1.0}, s.name
-        elif s.kind in ("count", "index"):
+        elif s.kind in ("count", "index", "code"):
             assert (v == np.round(v)).all() and (v >= 0).all(), s.name
 
 
@@ -92,6 +96,30 @@ def test_the_controller_constants_land_in_their_slots() -> None:
     assert cp.shape == (cstep.N_CP,)
     assert cp[cstep.CP.SHAFT_RAD] == 2e-4 and cp[cstep.CP.ACC_M_S2] == 0.01
     assert 0.0 < cp[cstep.CP.VFILT_ALPHA] < 1.0
+
+
+def test_the_observer_and_the_reversal_land_in_the_controller_constants() -> None:
+    from shaketable.experiment.config import load_config
+    from shaketable.observers.load_feedback import LF_DOB, LF_FILTER
+
+    cfg = load_config()
+    dob_p = cfg.disturbance_observer.to_array(cfg.model, 1e-3, cfg.drive.current_limit_a,
+                                              cfg.drive.current_bandwidth_hz)
+    rev = ReversalParams(coulomb_n_m=0.09, pulse_n_m=0.05)
+    rev_p = rev.to_array(1e-3)
+    assert dob_p.shape == (DOB_PARAMS.n,) and rev_p.shape == (REVERSAL_PARAMS.n,)
+    _check_kinds(DOB_PARAMS, dob_p)
+    _check_kinds(REVERSAL_PARAMS, rev_p)
+    cp = cstep.controller_constants(1e-3, 5e-6, 2e-4, 0.003, 0.01, 80.0, load_feedback=LF_DOB,
+                                    observer_p=dob_p, reversal_p=rev_p)
+    assert cp[cstep.CP.LOAD_FEEDBACK] == LF_DOB and cp[cstep.CP.REV_ON] == 1.0
+    assert (cp[cstep.CONSTANTS.span("DOB")] == dob_p).all()
+    assert (cp[cstep.CONSTANTS.span("REV")] == rev_p).all()
+    _check_kinds(cstep.CONSTANTS, cp)
+    plain = cstep.controller_constants(1e-3, 5e-6, 2e-4, 0.003, 0.01, 80.0)
+    assert plain[cstep.CP.LOAD_FEEDBACK] == LF_FILTER and plain[cstep.CP.REV_ON] == 0.0
+    with pytest.raises(ValueError, match="observer's parameter array"):
+        cstep.controller_constants(1e-3, 5e-6, 2e-4, 0.003, 0.01, 80.0, load_feedback=LF_DOB)
 
 
 @pytest.mark.parametrize(("slots", "message"), [

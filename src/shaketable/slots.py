@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-KINDS = ("real", "flag", "count", "index")
+KINDS = ("real", "flag", "count", "index", "code")
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class Slot:
         What the entries are.
     kind : str
         ``"real"``; ``"flag"`` (0.0 or 1.0); ``"count"`` (a whole number); ``"index"`` (a
-        position in another buffer).
+        position in another buffer); ``"code"`` (one of a module's named choices).
     parts : tuple of str, optional
         One name per entry where the entries are named (the log's signals).
     """

@@ -1,27 +1,34 @@
-"""The rig protocol binds a session to its peer: datagrams crafted against `rig virtual`
-(lock step, so every exchange is exact) from the session's controller and from strangers."""
+"""The rig protocol binds a session to its peer: datagrams crafted against `rig virtual` from
+the session's controller and from strangers, in lock step (every exchange exact), and one flood
+against the wall-clock rig during a run."""
 
 from __future__ import annotations
 
 import re
 import socket
 import subprocess
+import threading
 import time
 from contextlib import contextmanager
 
 import pytest
-from rigproc import CLI
+from rigproc import CLI, rig_run
 
+from loaded_host import LOADED_HOST_SAFETY
 from shaketable.rig import protocol as p
 from shaketable.rig.datagram import ST_ARMED
 
+pytestmark = pytest.mark.slow  # a virtual rig per test
+
 
 @contextmanager
-def lockstep_rig(tmp_path, *args: str):
-    """(port, path of the rig's stderr) of `rig virtual --lockstep`; stopped afterwards."""
+def lockstep_rig(tmp_path, *args: str, lockstep: bool = True):
+    """(port, path of the rig's stderr) of `rig virtual --lockstep` (or on the wall clock);
+    stopped afterwards."""
     err = tmp_path / "rig.stderr"
+    mode = ["--lockstep"] if lockstep else ["--no-realtime"]
     with open(err, "w") as ef:
-        proc = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", "--lockstep", "--twin",
+        proc = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", *mode, "--twin",
                                  "ideal", *args], stdout=subprocess.PIPE, stderr=ef, text=True)
     try:
         line = proc.stdout.readline()
@@ -32,6 +39,14 @@ def lockstep_rig(tmp_path, *args: str):
         proc.terminate()
         proc.wait(10)
     assert proc.returncode == 0, err.read_text()  # it was alive to the end
+
+
+def _wait_for_line(err, text: str) -> None:
+    """Until the rig's log says ``text`` (it has handled every datagram sent before)."""
+    deadline = time.monotonic() + 60.0  # a guard against a hung rig, not a measurement
+    while text not in err.read_text():
+        assert time.monotonic() < deadline, f"the rig never logged {text!r}"
+        time.sleep(0.05)
 
 
 def _sock(port: int) -> socket.socket:
@@ -125,7 +140,7 @@ def test_a_stranger_can_neither_end_nor_steer_an_armed_session(tmp_path):
             assert smp.session == owner.session and smp.run_step == k + i
             assert smp.status & ST_ARMED and smp.ack_seq == owner.seq
         owner.s.send(p.pack_bye(owner.session))
-        time.sleep(0.3)
+        _wait_for_line(err, "ended (BYE)")
     log = err.read_text()
     assert "belongs to" in log and "new HELLO" not in log
     assert re.search(r"(\d+) datagrams from other addresses", log).group(1) == "54"
@@ -148,7 +163,7 @@ def test_a_silent_owners_session_expires_and_frees_the_rig(tmp_path):
         newcomer = _sock(port)
         newcomer.settimeout(0.25)
         got = None
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 60.0  # a guard, not a measurement
         while got is None and time.monotonic() < deadline:
             newcomer.send(p.pack_hello(p.Hello(0x888, 3000)))
             try:
@@ -181,10 +196,63 @@ def test_a_flood_of_wrong_version_datagrams_costs_no_line_each(tmp_path):
                 flooder.recv(2048)
                 rejects += 1
         owner.s.send(p.pack_bye(owner.session))
-        time.sleep(0.3)
+        _wait_for_line(err, "ended (BYE)")
     log = err.read_text()
     # Rate-limited: a burst of 5 a second per kind, not a line or a REJECT per datagram.
     assert len(re.findall("bad datagram", log)) <= 20, log[:3000]
     assert 1 <= rejects <= 20
     # Each was counted (the kernel may have dropped some of the flood before the rig saw it).
     assert int(re.search(r"(\d+) malformed ones dropped", log).group(1)) > 20
+
+
+@pytest.mark.realtime
+def test_a_flood_during_a_wall_clock_run_costs_a_counter_not_the_session(tmp_path):
+    """The probe's flood, against the 1 kHz rig while `rig run` plays a record: thousands of
+    wrong-version datagrams and strangers' HELLOs a second. The session stays the controller's
+    to the end (its link never lost), and the rig's log grows by a few lines a second, not one
+    per datagram. (Whether the run then completes is the busy host's to decide: the rig's CPU
+    is shared with the flood, and a late rig holds commands; the interlocks that judge that
+    are not this test's subject.)"""
+    cfg = tmp_path / "loose.toml"
+    cfg.write_text(LOADED_HOST_SAFETY)
+    bad = bytearray(p.pack_hello(p.Hello(5, 100)))
+    bad[2] = 2
+    hello = p.pack_hello(p.Hello(0x666, 3000))
+    stop = threading.Event()
+    sent = [0]
+
+    def flood(port: int, err) -> None:
+        # From the moment the controller's session is open (a stranger's HELLO before it
+        # would open a session of its own: first come, first served).
+        while "session " not in err.read_text() and not stop.is_set():
+            time.sleep(0.01)
+        s = _sock(port)
+        while not stop.is_set():
+            for _ in range(20):
+                s.send(bytes(bad))
+                s.send(hello)
+            sent[0] += 40
+            time.sleep(0.005)  # about 8000 datagrams a second
+        s.close()
+
+    with lockstep_rig(tmp_path, "--watchdog-ms", "2000", lockstep=False) as (port, err):
+        t = threading.Thread(target=flood, args=(port, err), daemon=True)
+        t.start()
+        try:
+            proc, got = rig_run(port, tmp_path / "r", "--duration", "2", "--controller", "pid",
+                                "--estimator", "none", "--config", str(cfg))
+        finally:
+            stop.set()
+            t.join(10)
+    assert got is not None and proc.returncode in (0, 3), proc.stderr
+    assert got["detector"] not in ("rig_timeout", "drive_fault", "bad_sample"), got
+    log = err.read_text()
+    # Until its controller's BYE the session was the only one (after it the rig is free, and
+    # the stranger's next HELLO may open one: first come, first served).
+    owned, _, rest = log.partition("ended (")
+    assert rest.startswith("BYE)"), log[-3000:]
+    assert len(re.findall(r"virtual rig: session [0-9a-f]{8} from", owned)) == 1, owned[:3000]
+    assert sent[0] > 10_000
+    assert len(re.findall("dropped", owned)) <= 60, owned[:3000]
+    dropped = re.search(r"(\d+) datagrams from other addresses and (\d+) malformed", log)
+    assert dropped and int(dropped.group(1)) + int(dropped.group(2)) > 1000, log[-2000:]

@@ -19,6 +19,7 @@ import typer
 
 from shaketable import choices
 from shaketable.errors import ConfigError
+from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
 
 app = typer.Typer(help="Run the controller in real time against a rig (virtual or real).",
                   no_args_is_help=True, add_completion=False, rich_markup_mode=None)
@@ -132,6 +133,9 @@ def run(
     time_scale: float = typer.Option(1.0, "--time-scale", help="Play this many times faster."),
     camera: str = typer.Option("model", "--camera",
                                help="The camera model the estimator's noise is set from."),
+    load_feedback: str | None = typer.Option(
+        None, "--load-feedback", help=choices.described(choices.LOAD_FEEDBACK)
+        + " Default: the configuration's [load_feedback] source, filter."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/NAME)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -162,13 +166,25 @@ def run(
     choices.require("--controller", controller, choices.CONTROLLERS)
     choices.require("--estimator", estimator, choices.ESTIMATORS)
     choices.require("--camera", camera, choices.CAMERAS)
+    if load_feedback is not None:
+        choices.require("--load-feedback", load_feedback, choices.LOAD_FEEDBACK)
     if start < 0:
         raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
     cfg = load_config(config)
+    if load_feedback is None:
+        load_feedback = cfg.load_feedback.source
+    else:
+        import dataclasses
+
+        from shaketable.observers.load_feedback import LoadFeedbackParams
+
+        cfg = dataclasses.replace(cfg, load_feedback=LoadFeedbackParams(load_feedback))
     prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                  scale=scale, time_scale=time_scale, start_s=start)
     out_dir = out or Path("runs") / (
-        f"rig-{_slug(motion)}-{controller}-{estimator}{'-structure' if structure else ''}"
+        f"rig-{_slug(motion)}-{controller}-{estimator}"
+        f"{'' if load_feedback == DEFAULT_LOAD_FEEDBACK else '-lf-' + load_feedback}"
+        f"{'-structure' if structure else ''}"
         f"-s{seed}")
     # Checked by content and locked before the run, written into a temporary sibling and
     # moved into place whole (experiment/folders.py), as `run` does: a file, a foreign folder
@@ -228,7 +244,8 @@ def run(
                            binding_limit=prepared.binding_limit, structure=structure, seed=seed)
         summary = {
             "motion": prepared.motion, "controller": controller, "estimator": estimator,
-            "structure": structure, "seed": seed, "camera": camera, "rig": rig,
+            "load_feedback": load_feedback, "structure": structure, "seed": seed,
+            "camera": camera, "rig": rig,
             "rig_description": rr.rig, "time_scale": time_scale,
             "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
             **_metrics(result, cfg.evaluation.band_hz),
@@ -241,7 +258,8 @@ def run(
         header = (
             "The configuration of this rig run; repeat it with\n"
             f"  shaketable rig run --rig {rig} --motion {motion} --controller {controller} "
-            f"--estimator {estimator}{' --structure' if structure else ''} --seed {seed}"
+            f"--estimator {estimator} --load-feedback {load_feedback}"
+            f"{' --structure' if structure else ''} --seed {seed}"
             f"{f' --duration {duration:g}' if duration is not None else ''}"
             f" --scale {prepared.scale_factor!r} --config config.toml"
         )

@@ -15,6 +15,7 @@ import typer
 
 from shaketable import choices
 from shaketable.errors import ConfigError, RunInterruptedError
+from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
 
 if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
     from shaketable.experiment.config import TwinConfig
@@ -32,9 +33,12 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
                     camera: str = "model", config: Path | None = None, twin: str = "realistic",
                     plant_seed: int | None = None, faults: tuple[str, ...] = (),
                     q0_factor: float | None = None,
-                    band_hz: tuple[float, float] | None = None) -> Path:
+                    band_hz: tuple[float, float] | None = None,
+                    load_feedback: str = DEFAULT_LOAD_FEEDBACK) -> Path:
     """runs/NAME, NAME telling every choice that changes the run, so different runs differ."""
     parts = [_slug(motion), controller, estimator]
+    if load_feedback != DEFAULT_LOAD_FEEDBACK:
+        parts.append(f"lf-{load_feedback}")
     if structure:
         parts.append("structure")
     parts.append(f"s{seed}")
@@ -68,13 +72,15 @@ def repeat_command(motion: str, controller: str, estimator: str, structure: bool
                    camera: str, start: float, duration: float | None, time_scale: float,
                    scale_factor: float, config_toml: Path, twin: str = "realistic",
                    plant_seed: int | None = None, faults: tuple[str, ...] = (),
-                   q0_factor: float | None = None) -> str:
+                   q0_factor: float | None = None, load_feedback: str | None = None) -> str:
     """The shell command that repeats a run, paths absolute and quoted for the shell."""
     if Path(motion).exists():
         motion = str(Path(motion).resolve())
     args = ["shaketable", "run", "--motion", motion, "--controller", controller,
             "--estimator", estimator, *(["--structure"] if structure else []),
             "--seed", str(seed), "--camera", camera, "--twin", twin]
+    if load_feedback is not None:
+        args += ["--load-feedback", load_feedback]
     if plant_seed is not None:
         args += ["--plant-seed", str(plant_seed)]
     for f in faults:
@@ -131,6 +137,9 @@ def run(
     q0_factor: str | None = typer.Option(
         None, "--q0-factor", help="The filter's start Q = FACTOR x default_q(), or 'tuned' "
         "for compare's scale (data/scenario.toml [q_tuning]); default 1."),
+    load_feedback: str | None = typer.Option(
+        None, "--load-feedback", help=choices.described(choices.LOAD_FEEDBACK)
+        + " Default: the configuration's [load_feedback] source, filter."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     band: str | None = typer.Option(
         None, "--band", help="The lab's band LOW,HIGH in Hz in which the acceleration is also "
@@ -156,6 +165,8 @@ def run(
     choices.require("--estimator", estimator, choices.ESTIMATORS)
     choices.require("--camera", camera, choices.CAMERAS)
     choices.require("--twin", twin, choices.TWINS)
+    if load_feedback is not None:
+        choices.require("--load-feedback", load_feedback, choices.LOAD_FEEDBACK)
     if plant_seed is not None:
         require_seed("--plant-seed", plant_seed)
         if twin == "ideal":
@@ -177,6 +188,9 @@ def run(
                           "give a factor like 2 to play the record twice as fast")
     require_seed("--seed", seed)
     cfg = load_config(config)
+    if load_feedback is None:
+        load_feedback = cfg.load_feedback.source
+    twin_options["load_feedback"] = load_feedback
     band_hz = None
     if band is not None:
         band_hz = _band(band)
@@ -197,7 +211,7 @@ def run(
                               duration=duration, scale=scale, time_scale=time_scale,
                               camera=camera, config=config, twin=twin,
                               plant_seed=plant_seed, faults=faults, q0_factor=q0_factor,
-                              band_hz=band_hz)
+                              band_hz=band_hz, load_feedback=load_feedback)
     folder = ResultFolder(out, "--out", known=RUN_FILES)
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
@@ -265,7 +279,8 @@ def run_summary(result: Any, prepared: PreparedReference, controller: str, estim
     return {
         "motion": prepared.motion, "controller": controller, "estimator": estimator,
         "structure": structure, "seed": seed, "camera": camera, "twin": twin_options["twin"],
-        "plant_seed": twin_options["plant_seed"], "time_scale": time_scale,
+        "plant_seed": twin_options["plant_seed"],
+        "load_feedback": result.meta["load_feedback"], "time_scale": time_scale,
         "q0_factor": _q0_used(estimator, twin_options),
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
         **tracking_metrics(result, cfg.evaluation.band_hz), **estimation_metrics(result),
@@ -312,7 +327,8 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     command = repeat_command(motion, controller, estimator, structure, seed, camera, start,
                              duration, time_scale, prepared.scale_factor,
                              folder.path / "config.toml", twin_options["twin"],
-                             twin_options["plant_seed"], faults, q0)
+                             twin_options["plant_seed"], faults, q0,
+                             twin_options["load_feedback"])
     if played is not None:  # the drive file carries the record and its scale
         command = re.sub(r" --scale \S+", "", command.replace(" --motion ", " --drive ", 1))
     header = (
@@ -376,7 +392,8 @@ def _print_human(s: dict) -> None:
     from rich.table import Table
 
     has_est = "est_rmse_displacement_mm" in s
-    t = Table(title=f"{s['motion']}  ({s['controller']} + {s['estimator']}"
+    t = Table(title=f"{s['motion']}  ({s['controller']} + {s['estimator']}, load feedback "
+                    f"{s['load_feedback']}"
                     f"{', structure' if s['structure'] else ''}, seed {s['seed']})")
     for name in ("", "RMSE", "NRMSE %", *(("estimate RMSE",) if has_est else ())):
         t.add_column(name, justify="right" if name else "left")

@@ -54,7 +54,6 @@ FSMC_PARAMS = Layout("", [
     Slot("J_HAT", 1, "kg m^2", "nominal inertia on the motor shaft"),
     Slot("B_HAT", 1, "N m s", "nominal viscous damping"),
     Slot("L", 1, "m/rad", "screw lead / (2 pi)"),
-    Slot("USE_LOAD", 1, "", "add the estimator's load torque when it provides one", "flag"),
     Slot("RESOLUTION", 1, "", "points of the FIS's output universe", "count"),
     Slot("INV_PEAK", 1, "", "1 / FIS(1, 1): k is the switching authority at saturation"),
 ])
@@ -79,7 +78,6 @@ class FSMCParams:
     inertia_kg_m2: float = 9.0596e-4  # J_hat (Table 2)
     viscous_n_m_s: float = 3.035e-4  # beta_hat (Table 3 units)
     lead_m: float = 0.020
-    use_load_estimate: bool = True  # add fb[3] when fb[4] == 1.0
     resolution: int = DEFAULT_RESOLUTION  # output-universe samples (skfuzzy-compatible)
 
     def __post_init__(self) -> None:
@@ -105,7 +103,6 @@ class FSMCParams:
         p[FP.ALPHA] = self.alpha_per_s
         p[FP.J_HAT], p[FP.B_HAT] = self.inertia_kg_m2, self.viscous_n_m_s
         p[FP.L] = self.screw_m_per_rad
-        p[FP.USE_LOAD] = 1.0 if self.use_load_estimate else 0.0
         p[FP.RESOLUTION] = float(self.resolution)
         p[FP.INV_PEAK] = 1.0 / peak
         return p
@@ -134,5 +131,4 @@ def fsmc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt:
     u_sw = k * fis_eval(sv / s_scale, sd / sd_scale, int(p[FP.RESOLUTION])) * p[FP.INV_PEAK]
     s[FS.S] = sv
     s[FS.U_SW] = u_sw
-    return equivalent_control(p[FP.J_HAT], p[FP.B_HAT], p[FP.L], alpha, p[FP.USE_LOAD], ref,
-                              fb) + u_sw
+    return equivalent_control(p[FP.J_HAT], p[FP.B_HAT], p[FP.L], alpha, ref, fb) + u_sw

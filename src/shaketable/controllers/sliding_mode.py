@@ -22,8 +22,9 @@ table position x = l theta (l = lead / 2 pi) and the nominal model ``J_hat w' = 
     u_eq = beta_hat w + T_load_hat + J_hat (a_ref + alpha e_v) / l,     w = v / l
 
 which is eq. (15) with w_des' = (a_ref + alpha e_v) / l (the n = 2 surface adds alpha e_v to the
-desired acceleration). T_load_hat = fb[3] is used only when the estimator provides it
-(fb[4] == 1.0); otherwise it is 0 and the switching term has to absorb the load.
+desired acceleration). T_load_hat = fb[3] is used only when the loop provides it
+(fb[4] == 1.0: the run's load feedback, observers/load_feedback.py); otherwise it is 0 and the
+switching term has to absorb the load.
 
 Units of s and the meaning of phi. s is a table velocity in m/s, so Table 2's phi = 0.01 is a
 boundary layer of 10 mm/s (10 % of the table's 0.1 m/s). Inside the layer the law is a
@@ -61,7 +62,6 @@ SMC_PARAMS = Layout("", [
     Slot("J_HAT", 1, "kg m^2", "nominal inertia on the motor shaft"),
     Slot("B_HAT", 1, "N m s", "nominal viscous damping"),
     Slot("L", 1, "m/rad", "screw lead / (2 pi)"),
-    Slot("USE_LOAD", 1, "", "add the estimator's load torque when it provides one", "flag"),
 ])
 SMC_STATE = Layout("", [
     Slot("S", 1, "m/s", "last sliding variable (diagnostic)"),
@@ -80,7 +80,6 @@ class SMCParams:
     inertia_kg_m2: float = 9.0596e-4  # J_hat (Table 2)
     viscous_n_m_s: float = 3.035e-4  # beta_hat (Table 3 units, DESIGN.md section 3)
     lead_m: float = 0.020
-    use_load_estimate: bool = True  # add fb[3] when fb[4] == 1.0
 
     def __post_init__(self) -> None:
         require_nonnegative("smc.switching_gain_n_m", self.switching_gain_n_m)
@@ -100,7 +99,6 @@ class SMCParams:
         p[SP.ALPHA] = self.alpha_per_s
         p[SP.J_HAT], p[SP.B_HAT] = self.inertia_kg_m2, self.viscous_n_m_s
         p[SP.L] = self.screw_m_per_rad
-        p[SP.USE_LOAD] = 1.0 if self.use_load_estimate else 0.0
         return p
 
     @staticmethod
@@ -110,12 +108,11 @@ class SMCParams:
 
 @njit(cache=True)
 def equivalent_control(
-    j_hat: float, b_hat: float, l: float, alpha: float, use_load: float,
-    ref: np.ndarray, fb: np.ndarray,
+    j_hat: float, b_hat: float, l: float, alpha: float, ref: np.ndarray, fb: np.ndarray,
 ) -> float:
     """Eq. (15) for the n = 2 surface, shaft torque (N m); see the module docstring."""
     w = fb[1] / l
-    t_load = fb[3] if (use_load != 0.0 and fb[4] == 1.0) else 0.0
+    t_load = fb[3] if fb[4] == 1.0 else 0.0
     return b_hat * w + t_load + j_hat * (ref[2] + alpha * (ref[1] - fb[1])) / l
 
 
@@ -138,8 +135,7 @@ def smc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: 
     u_sw = k * r
     s[SS.S] = sv
     s[SS.U_SW] = u_sw
-    return equivalent_control(p[SP.J_HAT], p[SP.B_HAT], p[SP.L], alpha, p[SP.USE_LOAD], ref,
-                              fb) + u_sw
+    return equivalent_control(p[SP.J_HAT], p[SP.B_HAT], p[SP.L], alpha, ref, fb) + u_sw
 
 
 @njit(cache=True)
@@ -152,5 +148,4 @@ def smc_sign_step(
     u_sw = k if sv > 0.0 else (-k if sv < 0.0 else 0.0)
     s[SS.S] = sv
     s[SS.U_SW] = u_sw
-    return equivalent_control(p[SP.J_HAT], p[SP.B_HAT], p[SP.L], alpha, p[SP.USE_LOAD], ref,
-                              fb) + u_sw
+    return equivalent_control(p[SP.J_HAT], p[SP.B_HAT], p[SP.L], alpha, ref, fb) + u_sw

@@ -7,7 +7,10 @@
    and current reference, see docs/rig-protocol.md), update with the channels present.
    Without an estimator, feedback comes from the raw sensors: linear encoder, the shaft
    encoder's filtered backward difference and the accelerometer.
-3. Supervisory controller: torque command from the reference at t_k and the feedback.
+3. Load feedback (observers/load_feedback.py): the filter's T_load as it is, none, or the
+   disturbance observer's estimate from the measured current and the shaft encoder.
+4. Supervisory controller: torque command from the reference at t_k and the feedback, plus the
+   reversal compensation (controllers/reversal.py) when configured.
 
 The same compiled function runs in the batch loop (loop.py), and, called from Python once per
 period, against a virtual or a real rig. It reads nothing of the plant but the sample.
@@ -22,8 +25,11 @@ import numpy as np
 from numba import njit
 
 from shaketable.controllers.dispatch import ControllerArrays, controller_command
+from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
 from shaketable.estimators.dispatch import EST_NONE, EstimatorArrays, estimate_family_step
 from shaketable.estimators.layout import N_YS
+from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
+from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
 from shaketable.rig.datagram import (
     CMD_ENABLE,
     CMD_ESTOP,
@@ -35,6 +41,7 @@ from shaketable.rig.datagram import (
     SMP_CAM_X,
     SMP_ENC,
     SMP_IQ_CMD,
+    SMP_IQ_MEAS,
     SMP_SEQ,
     SMP_SHAFT,
     SMP_VD,
@@ -42,21 +49,32 @@ from shaketable.rig.datagram import (
 )
 from shaketable.slots import Layout, Slot
 
-CONSTANTS = Layout("", [  # cp: the period, the handshake's scales, the nominal screw
+# cp: the period, the handshake's scales, the nominal screw, the load feedback's source, the
+# disturbance observer's parameters and the reversal compensation's.
+CONSTANTS = Layout("", [
     Slot("DT", 1, "s", "control period"),
     Slot("ENC_M", 1, "m", "linear encoder: metres per count"),
     Slot("SHAFT_RAD", 1, "rad", "shaft encoder: radians per count"),
     Slot("SCREW_M_PER_RAD", 1, "m/rad", "nominal screw lead / (2 pi)"),
     Slot("ACC_M_S2", 1, "m/s^2", "accelerometer: m/s^2 per DAQ code"),
     Slot("VFILT_ALPHA", 1, "", "gain of the raw-feedback velocity filter"),
+    Slot("LOAD_FEEDBACK", 1, "", "the load feedback's source (observers/load_feedback.py)",
+         "code"),
+    Slot("REV_ON", 1, "", "the reversal compensation is configured", "flag"),
+    Slot("DOB", N_DOB_P, "", "the disturbance observer's parameters (observers/disturbance.py)"),
+    Slot("REV", N_REV_P, "", "the reversal compensation's parameters (controllers/reversal.py)"),
 ])
-MEMORY = Layout("", [  # cs: the controller step's own memory besides controller and estimator
+# cs: the controller step's own memory besides controller and estimator, the observer's and the
+# reversal compensation's.
+MEMORY = Layout("", [
     Slot("SHAFT_PREV", 1, "m", "the shaft encoder's last l theta"),
     Slot("VFILT", 1, "m/s", "filtered backward-difference velocity (raw feedback)"),
     Slot("REPAIRS", 1, "", "the estimator's covariance repairs so far", "count"),
     Slot("STARTED", 1, "", "the first sample was seen", "flag"),
     Slot("LAST_ENC", 1, "m", "the linear encoder's last valid reading"),
     Slot("LAST_ACC", 1, "m/s^2", "the accelerometer's last valid reading"),
+    Slot("DOB", N_DOB_S, "", "the disturbance observer's state"),
+    Slot("REV", N_REV_S, "", "the reversal compensation's state"),
 ])
 CP, CS = CONSTANTS.index("ControllerConstants"), MEMORY.index("ControllerMemory")
 N_CP, N_CS = CONSTANTS.n, MEMORY.n
@@ -93,8 +111,14 @@ def step_work() -> StepWork:
 
 def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_count: float,
                          screw_m_per_rad: float, acc_m_s2_per_code: float,
-                         velocity_filter_hz: float) -> np.ndarray:
-    """The ``cp`` array: control period, channel scales, nominal screw, raw-feedback filter."""
+                         velocity_filter_hz: float, load_feedback: int = LF_FILTER,
+                         observer_p: np.ndarray | None = None,
+                         reversal_p: np.ndarray | None = None) -> np.ndarray:
+    """The ``cp`` array: control period, channel scales, nominal screw, raw-feedback filter,
+    the load feedback's code and, for the observer, its parameter array, and the reversal
+    compensation's parameters when it is on."""
+    if load_feedback == LF_DOB and observer_p is None:
+        raise ValueError("load feedback 'dob' needs the observer's parameter array")
     cp = CONSTANTS.zeros()
     cp[CP.DT] = dt_s
     cp[CP.ENC_M] = enc_m_per_count
@@ -102,6 +126,12 @@ def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_coun
     cp[CP.SCREW_M_PER_RAD] = screw_m_per_rad
     cp[CP.ACC_M_S2] = acc_m_s2_per_code
     cp[CP.VFILT_ALPHA] = 1.0 - math.exp(-2.0 * math.pi * velocity_filter_hz * dt_s)
+    cp[CP.LOAD_FEEDBACK] = load_feedback
+    if observer_p is not None:
+        cp[CONSTANTS.span("DOB")] = observer_p
+    if reversal_p is not None:
+        cp[CP.REV_ON] = 1.0
+        cp[CONSTANTS.span("REV")] = reversal_p
     return cp
 
 
@@ -159,7 +189,16 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
         repairs = estimate_family_step(est.family, est.kind, est.p, est.x, est.P, est.Q, est.R,
                                        est.aux, u, y, mask, age, fb)
         cs[CS.REPAIRS] += repairs
+    if cp[CP.LOAD_FEEDBACK] == LF_DOB:
+        fb[3] = dob_step(cp[CP.DOB:CP.DOB + N_DOB_P], cs[CS.DOB:CS.DOB + N_DOB_S],
+                         smp[SMP_IQ_MEAS], smp[SMP_SHAFT] * cp[CP.SHAFT_RAD])
+        fb[4] = 1.0
+    elif cp[CP.LOAD_FEEDBACK] == LF_NONE:
+        fb[4] = 0.0
     torque = controller_command(side.ctrl, refk, fb, dt)
+    if cp[CP.REV_ON] != 0.0:
+        torque += reversal_step(cp[CP.REV:CP.REV + N_REV_P], cs[CS.REV:CS.REV + N_REV_S],
+                                refk[1])
     cmd[CMD_SEQ] = smp[SMP_SEQ]
     cmd[CMD_TORQUE] = torque
     cmd[CMD_ENABLE] = 1.0

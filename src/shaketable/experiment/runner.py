@@ -135,15 +135,38 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
     return LoopComponents(est.kind, (est.p, est.x, est.P, est.Q, est.R, est.aux)), est
 
 
+def controller_options(load_feedback: str, cfg: TwinConfig, dt_s: float) -> dict[str, Any]:
+    """The keywords of :func:`~shaketable.experiment.controller_step.controller_constants`
+    beyond the channels: the load feedback ``load_feedback``'s code, the observer's parameters
+    (from the nominal model and the drive's settings only) and the reversal compensation's."""
+    from shaketable.observers.load_feedback import LF_DOB, load_feedback_kind
+
+    kind = load_feedback_kind(load_feedback)
+    out: dict[str, Any] = {"load_feedback": kind}
+    if kind == LF_DOB:
+        out["observer_p"] = cfg.disturbance_observer.to_array(
+            cfg.model, dt_s, cfg.drive.current_limit_a, cfg.drive.current_bandwidth_hz)
+    if cfg.reversal.enabled:
+        out["reversal_p"] = cfg.reversal.to_array(dt_s)
+    return out
+
+
 def controller_side(cfg: TwinConfig, ctrl: LoopComponents, est: LoopComponents,
-                    scales: tuple[float, float, float] | None = None) -> ControllerSide:
+                    scales: tuple[float, float, float] | None = None,
+                    load_feedback: str | None = None) -> ControllerSide:
     """The controller step's side of a run: its constants (the handshake's channel scales,
-    by default the configured sensors'), fresh memory, the controller and the estimator."""
+    by default the configured sensors'; the load feedback ``load_feedback``, by default
+    ``cfg.load_feedback.source``, and the reversal compensation as configured), fresh memory,
+    the controller and the estimator. The controller side knows the rig only through the
+    handshake's scales."""
     if scales is None:
         scales = (cfg.linear_encoder.resolution_m, cfg.shaft_encoder.resolution_rad,
                   float(cfg.accelerometer.pack()[A_LSB]))
+    if load_feedback is None:
+        load_feedback = cfg.load_feedback.source
     cp = controller_constants(CONTROL_DT_S, scales[0], scales[1], cfg.model.m_per_rad,
-                              scales[2], cfg.feedback.velocity_filter_hz)
+                              scales[2], cfg.feedback.velocity_filter_hz,
+                              **controller_options(load_feedback, cfg, CONTROL_DT_S))
     return ControllerSide(cp, np.zeros(N_CS), controller_arrays(ctrl.kind, *ctrl.arrays),
                           EstimatorArrays.of(est.kind, est.arrays))
 
@@ -191,6 +214,7 @@ def simulate(
     plant_seed: int | None = None,
     faults: list[FaultSpec] | tuple[FaultSpec, ...] = (),
     sink: SignalWriter | None = None,
+    load_feedback: str | None = None,
 ) -> RunResult:
     """Run the closed loop over ``reference`` (sampled at 1 kHz) and return its result.
 
@@ -201,7 +225,8 @@ def simulate(
     built from ``cfg``'s nominal model and their own sections only. ``faults`` are injected
     into the sensors' readings (sensors/faults.py). ``sink``: stream the signals to its
     signals.h5 as the run goes (the result's signals are then read from it); without one they
-    are kept in memory.
+    are kept in memory. ``load_feedback``: the source of the load torque SMC, SMC-sign and
+    FSMC feed forward (observers/load_feedback.py); None: ``cfg.load_feedback.source``.
     """
     choices.require("twin", twin, TWINS)
     x_ref = np.ascontiguousarray(reference.x_m, dtype=np.float64)
@@ -229,7 +254,9 @@ def simulate(
         # may be long), once the exposure has ended.
         keep = KEEP_STEPS + math.ceil(cam.exposure_s / CONTROL_DT_S)
     stroke = cfg.limits.stroke_m
-    side = controller_side(cfg, ctrl, est)
+    if load_feedback is None:
+        load_feedback = cfg.load_feedback.source
+    side = controller_side(cfg, ctrl, est, load_feedback=load_feedback)
     smp = np.zeros(N_SAMPLE)
     twin_sense(0, tw.arrays, smp)
     schedule = tw.schedule
@@ -288,7 +315,7 @@ def simulate(
     info.update(
         controller=controller, estimator=estimator, structure=structure, seed=seed,
         camera=camera if isinstance(camera, str) else type(camera).__name__,
-        twin=twin, plant_seed=plant_seed,
+        twin=twin, plant_seed=plant_seed, load_feedback=load_feedback,
         faults=[dataclasses.asdict(f) for f in faults],
         steps=int(k), steps_planned=int(n), safety_stop=safety_stop,
         interrupted=interrupted, partial=bool(interrupted or k < n),

@@ -1,6 +1,6 @@
-"""A run compiles the code of its own choices only: its controller, no fault injection without
-faults, no consistency figures without a filter; and the compile-time selections compute what
-the run-time dispatch computes."""
+"""A run compiles the code of its own choices only: no fault injection without faults, no
+consistency figures without a filter; the controller is a run-time choice, every controller is
+in every loop."""
 
 from __future__ import annotations
 
@@ -10,44 +10,8 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
-from shaketable.controllers.dispatch import (
-    CTRL_FSMC,
-    CTRL_PID,
-    CTRL_SMC,
-    CTRL_SMC_SIGN,
-    CTRL_TVC,
-    control_step,
-    controller_arrays,
-)
-from shaketable.controllers.factory import make_controller
 from shaketable.sensors.faults import FaultArrays, NoFaults, fault_arrays, parse_fault
-
-NAMES = {CTRL_PID: "pid", CTRL_SMC: "smc", CTRL_SMC_SIGN: "smc-sign", CTRL_FSMC: "fsmc",
-         CTRL_TVC: "tvc"}
-
-
-@pytest.mark.parametrize("kind", list(NAMES))
-def test_the_compile_time_choice_is_the_run_time_dispatch(kind: int) -> None:
-    from numba import njit
-
-    from shaketable.controllers.dispatch import controller_command
-
-    @njit
-    def command(ctrl, ref, fb):
-        return controller_command(ctrl, ref, fb, 1e-3)
-
-    k, p, s0, _ = make_controller(NAMES[kind], None)
-    assert k == kind
-    rng = np.random.default_rng(kind)
-    s1, s2 = s0.copy(), s0.copy()
-    for _ in range(50):
-        ref = rng.normal(0.0, [0.01, 0.1, 1.0])
-        fb = np.append(rng.normal(0.0, [0.01, 0.1, 1.0, 0.1]), 1.0)
-        assert command(controller_arrays(kind, p, s1), ref, fb) == \
-            control_step(kind, p, s2, ref, fb, 1e-3)
-    np.testing.assert_array_equal(s1, s2)
 
 
 def test_a_run_without_faults_gets_no_fault_arrays_class() -> None:
@@ -80,10 +44,13 @@ print(json.dumps({name: len(f.signatures) for name, f in {
 """
 
 
-def test_a_pid_run_without_filter_or_faults_compiles_none_of_the_others(tmp_path) -> None:
+def test_a_run_without_filter_or_faults_compiles_neither(tmp_path) -> None:
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))  # empty: everything compiles here
     out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True,
                          text=True, check=True)
     compiled = json.loads(out.stdout.strip().splitlines()[-1])
     assert compiled.pop("advance") == 1
-    assert compiled == dict.fromkeys(compiled, 0)
+    # the controller is chosen at run time: every controller's kernel is in the loop
+    assert all(compiled.pop(name) == 1 for name in ("fsmc_step", "fis_eval", "smc_step",
+                                                    "tvc_step"))
+    assert compiled == {"apply_faults": 0, "nees_known_states": 0}

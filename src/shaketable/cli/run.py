@@ -312,7 +312,7 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     from shaketable._numba_cache import loop_is_compiled, mark_compiled
     from shaketable.experiment.runner import loop_variant
 
-    variant = loop_variant(controller, estimator, bool(faults))
+    variant = loop_variant(estimator, bool(faults))
     compiling = not loop_is_compiled(variant)
     if compiling:
         sys.stderr.write(f"compiling the 1 kHz loop for {variant}: once after an install or "

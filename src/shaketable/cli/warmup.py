@@ -1,9 +1,10 @@
 """``shaketable warmup``: compile every closed-loop kernel now, not in the middle of a test day.
 
-The loop is compiled once per variant (estimator family x controller; runner.loop_variant), in
-this one process: the kernels every variant calls (the twin, the filters) are compiled once and
-loaded after. Not in parallel processes: two processes adding signatures of one kernel to
-Numba's cache at once can leave its index naming the other's code (numba issue 4807).
+The loop is compiled once per variant (estimator family, runner.loop_variant; the controller is
+a run-time choice inside it), in this one process: the kernels every variant calls (the twin)
+are compiled once and loaded after. Not in parallel processes: two processes adding signatures
+of one kernel to Numba's cache at once can leave its index naming the other's code (numba issue
+4807).
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ import time
 import typer
 
 
-def _compile_variant(family: str, controller: str) -> tuple[str, float]:
-    """A one-second run of ``controller`` with ``family``'s plain filter: compiles its loop."""
+def _compile_variant(family: str) -> tuple[str, float]:
+    """A one-second FSMC run with ``family``'s plain filter: compiles its loop."""
     from types import SimpleNamespace
 
     import numpy as np
@@ -31,29 +32,25 @@ def _compile_variant(family: str, controller: str) -> tuple[str, float]:
     ref = SimpleNamespace(x_m=x, v_m_s=np.gradient(x, 1e-3),
                           a_m_s2=np.gradient(np.gradient(x, 1e-3), 1e-3))
     estimator = FAMILY_EXAMPLE[family]
-    simulate(ref, load_config(), controller=controller, estimator=estimator)
-    mark_compiled(loop_variant(controller, estimator, False))
+    simulate(ref, load_config(), controller="fsmc", estimator=estimator)
+    mark_compiled(loop_variant(estimator, False))
     return family, time.perf_counter() - start
 
 
 def warmup(
     quiet: bool = typer.Option(False, "--quiet", help="Print nothing but errors."),
 ) -> None:
-    """Compile the loop of every estimator family with every controller, so that later runs
-    start at once."""
+    """Compile the loop of every estimator family, so that later runs start at once."""
     from shaketable.estimators.dispatch import FAMILY_DTYPES
-    from shaketable.experiment.runner import CONTROLLERS
 
     start = time.perf_counter()
-    variants = [(f, c) for f in FAMILY_DTYPES for c in CONTROLLERS]
-    for done, (family, controller) in enumerate(variants, 1):
-        _compile_variant(family, controller)
+    families = list(FAMILY_DTYPES)
+    for done, family in enumerate(families, 1):
+        _compile_variant(family)
         if quiet:
             continue
         elapsed = time.perf_counter() - start
-        bar = "#" * (20 * done // len(variants))
-        sys.stderr.write(f"\rwarmup [{bar:<20}] {done}/{len(variants)} loops, {elapsed:.0f} s")
-        if controller == CONTROLLERS[-1]:
-            sys.stderr.write(f"\rloop with estimator family {family}: ready "
-                             f"({len(CONTROLLERS)} controllers, {elapsed:.1f} s)" + " " * 10
-                             + "\n")
+        bar = "#" * (20 * done // len(families))
+        sys.stderr.write(f"\rwarmup [{bar:<20}] {done}/{len(families)} loops, {elapsed:.0f} s")
+        sys.stderr.write(f"\rloop with estimator family {family}: ready ({elapsed:.1f} s)"
+                         + " " * 20 + "\n")

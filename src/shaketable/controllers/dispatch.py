@@ -1,10 +1,10 @@
 """One entry point for every supervisory controller.
 
-Two forms, the same kernels: :func:`control_step` dispatches on an integer kind at run time (tests,
-benchmarks, Python callers); :func:`controller_command`, which the compiled loop calls, is
-selected at compile time by the class of its :class:`ControllerArrays` argument (one class per
-controller, :func:`controller_arrays`), so a run's loop compiles its own controller only. Both
-follow the contract of docs/architecture.md.
+:func:`control_step` dispatches on an integer kind at run time; the compiled loop calls it with
+the fields of :class:`ControllerArrays`, following the contract of docs/architecture.md. The
+controller is a run-time choice: chosen at compile time (one loop per controller), warming
+every loop compiled ``advance`` and ``controller_step`` five times per estimator family
+(docs/benchmarks.md), for a few kernels less in a single run.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-from numba.extending import overload
 
 from shaketable.controllers.fsmc import fsmc_step
 from shaketable.controllers.pid import pid_step
@@ -29,38 +28,6 @@ class ControllerArrays(NamedTuple):
     kind: int
     p: np.ndarray
     s: np.ndarray
-
-
-# One class per controller, the same fields: the class is what selects the kernel at compile time.
-class PidArrays(ControllerArrays):
-    __slots__ = ()
-
-
-class SmcArrays(ControllerArrays):
-    __slots__ = ()
-
-
-class SmcSignArrays(ControllerArrays):
-    __slots__ = ()
-
-
-class FsmcArrays(ControllerArrays):
-    __slots__ = ()
-
-
-class TvcArrays(ControllerArrays):
-    __slots__ = ()
-
-
-_CLASS_OF = {CTRL_PID: PidArrays, CTRL_SMC: SmcArrays, CTRL_SMC_SIGN: SmcSignArrays,
-             CTRL_FSMC: FsmcArrays, CTRL_TVC: TvcArrays}
-_STEP_OF = {PidArrays: pid_step, SmcArrays: smc_step, SmcSignArrays: smc_sign_step,
-            FsmcArrays: fsmc_step, TvcArrays: tvc_step}
-
-
-def controller_arrays(kind: int, p: np.ndarray, s: np.ndarray) -> ControllerArrays:
-    """The arrays of controller ``kind`` in the class that selects its kernel."""
-    return _CLASS_OF[kind](kind, p, s)
 
 
 @njit(cache=True)
@@ -79,20 +46,3 @@ def control_step(
     if kind == CTRL_TVC:
         return tvc_step(p, s, ref, fb, dt)
     return np.nan
-
-
-def controller_command(ctrl, ref, fb, dt):
-    """:func:`control_step` of ``ctrl``, its kernel chosen at compile time by ``ctrl``'s class."""
-    raise NotImplementedError("controller_command runs inside compiled code only")
-
-
-@overload(controller_command, jit_options={"cache": True})
-def _controller_command(ctrl, ref, fb, dt):
-    step = _STEP_OF.get(getattr(ctrl, "instance_class", None))
-    if step is None:
-        return None
-
-    def impl(ctrl, ref, fb, dt):
-        return step(ctrl.p, ctrl.s, ref, fb, dt)
-
-    return impl

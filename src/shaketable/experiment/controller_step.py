@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from shaketable.controllers.dispatch import ControllerArrays, controller_command
+from shaketable.controllers.dispatch import ControllerArrays, control_step
 from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
 from shaketable.estimators.dispatch import EST_NONE, EstimatorArrays, estimate_family_step
 from shaketable.estimators.layout import N_YS
@@ -195,7 +195,8 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
         fb[4] = 1.0
     elif cp[CP.LOAD_FEEDBACK] == LF_NONE:
         fb[4] = 0.0
-    torque = controller_command(side.ctrl, refk, fb, dt)
+    ctrl = side.ctrl
+    torque = control_step(ctrl.kind, ctrl.p, ctrl.s, refk, fb, dt)
     if cp[CP.REV_ON] != 0.0:
         torque += reversal_step(cp[CP.REV:CP.REV + N_REV_P], cs[CS.REV:CS.REV + N_REV_S],
                                 refk[1])

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from shaketable import choices
-from shaketable.controllers.dispatch import controller_arrays
+from shaketable.controllers.dispatch import ControllerArrays
 from shaketable.errors import ConfigError
 from shaketable.estimators.dispatch import EstimatorArrays
 from shaketable.experiment.config import TwinConfig
@@ -167,17 +167,17 @@ def controller_side(cfg: TwinConfig, ctrl: LoopComponents, est: LoopComponents,
     cp = controller_constants(CONTROL_DT_S, scales[0], scales[1], cfg.model.m_per_rad,
                               scales[2], cfg.feedback.velocity_filter_hz,
                               **controller_options(load_feedback, cfg, CONTROL_DT_S))
-    return ControllerSide(cp, np.zeros(N_CS), controller_arrays(ctrl.kind, *ctrl.arrays),
+    return ControllerSide(cp, np.zeros(N_CS), ControllerArrays(ctrl.kind, *ctrl.arrays),
                           EstimatorArrays.of(est.kind, est.arrays))
 
 
-def loop_variant(controller: str, estimator: str, faulted: bool) -> str:
-    """The name of the compiled loop a run needs: its estimator family, its controller and
-    whether it injects faults select the loop's code at compile time (each variant compiles
-    once, then loads from the cache)."""
+def loop_variant(estimator: str, faulted: bool) -> str:
+    """The name of the compiled loop a run needs: its estimator family and whether it injects
+    faults select the loop's code at compile time (each variant compiles once, then loads from
+    the cache); the controller is a run-time choice inside every variant."""
     from shaketable.estimators.dispatch import FAMILY_OF
 
-    return f"{FAMILY_OF[estimator]}-{controller}" + ("-faults" if faulted else "")
+    return FAMILY_OF[estimator] + ("-faults" if faulted else "")
 
 
 def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:

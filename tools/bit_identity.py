@@ -5,9 +5,10 @@
     python tools/bit_identity.py compare a.npz b.npz
 
 The runs: 3 s of Kobe from 8 s, seed 2, on both twins, every estimator family and controller,
-one with injected faults; two with the disturbance observer as the load feedback, two with the
-reversal compensation on (``[reversal]`` as in docs/control.md's study). ``compare`` prints,
-per run, "bit-identical" or the signals that differ with their largest absolute difference.
+one with injected faults; two with the disturbance observer as the load feedback, one with the
+filter's load estimate, two with the reversal compensation on (``[reversal]`` as in
+docs/control.md's study). ``compare`` prints, per run, "bit-identical" or the signals that
+differ with their largest absolute difference.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ CASES = [("pid", "none", "ideal", ()), ("fsmc", "aukf", "ideal", ()),
           ("freeze:linear_encoder@1", "spikes:accelerometer@0.5=20"))]
 # Options beyond the first eight: (controller, estimator, twin, load feedback, reversal on).
 OPTION_CASES = [("smc", "ekf", "realistic", "dob", False), ("fsmc", "aukf", "ideal", "dob", True),
-                ("pid", "none", "realistic", None, True)]
+                ("pid", "none", "realistic", None, True),
+                ("fsmc", "aukf", "realistic", "filter", False)]
 
 
 def save(out: str) -> None:

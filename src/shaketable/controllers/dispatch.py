@@ -1,10 +1,15 @@
-"""One entry point for every supervisory controller, dispatched by an integer kind.
+"""One entry point for every supervisory controller.
 
-The runner's compiled loop calls :func:`control_step`; each branch calls one controller's kernel
-with the contract of docs/architecture.md.
+:func:`control_step` dispatches on an integer kind at run time; the compiled loop calls it with
+the fields of :class:`ControllerArrays`, following the contract of docs/architecture.md. The
+controller is a run-time choice: chosen at compile time (one loop per controller), warming
+every loop compiled ``advance`` and ``controller_step`` five times per estimator family
+(docs/benchmarks.md), for a few kernels less in a single run.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -15,6 +20,14 @@ from shaketable.controllers.sliding_mode import smc_sign_step, smc_step
 from shaketable.controllers.tvc import tvc_step
 
 CTRL_PID, CTRL_SMC, CTRL_SMC_SIGN, CTRL_FSMC, CTRL_TVC = 0, 1, 2, 3, 4
+
+
+class ControllerArrays(NamedTuple):
+    """A controller as the compiled loop takes it: kind, parameters, mutable state."""
+
+    kind: int
+    p: np.ndarray
+    s: np.ndarray
 
 
 @njit(cache=True)

@@ -25,11 +25,22 @@ import numpy as np
 from numba import njit
 
 from shaketable.params import require_nonnegative, require_positive
+from shaketable.slots import Layout, Slot
 
-RP_COULOMB, RP_VSCALE, RP_PULSE, RP_DECAY, RP_VREV, RP_DT = range(6)
-N_REV_P = 6
-RS_DIR, RS_SINCE = range(2)
-N_REV_S = 2
+REVERSAL_PARAMS = Layout("", [
+    Slot("COULOMB", 1, "N m", "T_c, the friction feed-forward's amplitude"),
+    Slot("VSCALE", 1, "m/s", "v_s of the smoothed sign"),
+    Slot("PULSE", 1, "N m", "T_p, the reversal pulse's amplitude"),
+    Slot("DECAY", 1, "s", "tau, the pulse's decay"),
+    Slot("VREV", 1, "m/s", "hysteresis of the reversal detection on v_ref"),
+    Slot("DT", 1, "s", "control period"),
+])
+REVERSAL_STATE = Layout("", [
+    Slot("DIR", 1, "", "the commanded direction, -1, 0 (none yet) or 1"),
+    Slot("SINCE", 1, "s", "time since the last reversal; inf before the first"),
+])
+RP, RS = REVERSAL_PARAMS.index("ReversalParamsIndex"), REVERSAL_STATE.index("ReversalState")
+N_REV_P, N_REV_S = REVERSAL_PARAMS.n, REVERSAL_STATE.n
 
 
 @dataclass(frozen=True)
@@ -54,25 +65,25 @@ class ReversalParams:
         return self.coulomb_n_m > 0.0 or self.pulse_n_m > 0.0
 
     def to_array(self, dt_s: float) -> np.ndarray:
-        p = np.zeros(N_REV_P)
-        p[RP_COULOMB], p[RP_VSCALE] = self.coulomb_n_m, self.velocity_scale_m_s
-        p[RP_PULSE], p[RP_DECAY] = self.pulse_n_m, self.pulse_time_s
-        p[RP_VREV], p[RP_DT] = self.reversal_velocity_m_s, dt_s
+        p = REVERSAL_PARAMS.zeros()
+        p[RP.COULOMB], p[RP.VSCALE] = self.coulomb_n_m, self.velocity_scale_m_s
+        p[RP.PULSE], p[RP.DECAY] = self.pulse_n_m, self.pulse_time_s
+        p[RP.VREV], p[RP.DT] = self.reversal_velocity_m_s, dt_s
         return p
 
 
 @njit(cache=True)
 def reversal_step(p: np.ndarray, s: np.ndarray, v_ref: float) -> float:
     """The compensation torque (N m, motor shaft) for the commanded velocity at t_k."""
-    dt = p[RP_DT]
-    direction = 1.0 if v_ref > p[RP_VREV] else (-1.0 if v_ref < -p[RP_VREV] else 0.0)
-    if direction != 0.0 and direction != s[RS_DIR]:
+    dt = p[RP.DT]
+    direction = 1.0 if v_ref > p[RP.VREV] else (-1.0 if v_ref < -p[RP.VREV] else 0.0)
+    if direction != 0.0 and direction != s[RS.DIR]:
         # the first direction taken is not a reversal: no lost motion to take up yet
-        s[RS_SINCE] = 0.0 if s[RS_DIR] != 0.0 else math.inf
-        s[RS_DIR] = direction
+        s[RS.SINCE] = 0.0 if s[RS.DIR] != 0.0 else math.inf
+        s[RS.DIR] = direction
     else:
-        s[RS_SINCE] += dt
-    out = p[RP_COULOMB] * math.tanh(v_ref / p[RP_VSCALE])
-    if p[RP_PULSE] > 0.0 and math.isfinite(s[RS_SINCE]):
-        out += s[RS_DIR] * p[RP_PULSE] * math.exp(-s[RS_SINCE] / p[RP_DECAY])
+        s[RS.SINCE] += dt
+    out = p[RP.COULOMB] * math.tanh(v_ref / p[RP.VSCALE])
+    if p[RP.PULSE] > 0.0 and math.isfinite(s[RS.SINCE]):
+        out += s[RS.DIR] * p[RP.PULSE] * math.exp(-s[RS.SINCE] / p[RP.DECAY])
     return out

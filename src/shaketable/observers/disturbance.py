@@ -46,15 +46,25 @@ from shaketable.estimators import layout as lo
 from shaketable.estimators.model import load_torque
 from shaketable.params import require_nonnegative, require_positive, require_range
 from shaketable.plants.pmsm import dq_torque
+from shaketable.slots import Layout, Slot
 
-# parameter array: the stage gain, the clamp, the period, then the filters' model array
-DP_GAIN, DP_BOUND, DP_DT = range(3)
-DP_MODEL = 3
-N_MODEL = lo.P_COUPLING + 1
-N_DOB_P = DP_MODEL + N_MODEL
-# state: the shaft angle at k-1 and k-2, the current at k-1, the two stages, samples seen
-DS_THETA1, DS_THETA2, DS_IQ1, DS_LP1, DS_LP2, DS_SEEN = range(6)
-N_DOB_S = 6
+N_MODEL = lo.P_COUPLING + 1  # the filters' model array up to its coupling entry
+DOB_PARAMS = Layout("", [
+    Slot("GAIN", 1, "", "each low-pass stage's gain per sample"),
+    Slot("BOUND", 1, "N m", "clamp on the estimate"),
+    Slot("DT", 1, "s", "sample period"),
+    Slot("MODEL", N_MODEL, "", "the filters' nominal model array (estimators/layout.py)"),
+])
+DOB_STATE = Layout("", [
+    Slot("THETA1", 1, "rad", "shaft angle at k-1"),
+    Slot("THETA2", 1, "rad", "shaft angle at k-2"),
+    Slot("IQ1", 1, "A", "measured q current at k-1"),
+    Slot("LP1", 1, "N m", "first low-pass stage"),
+    Slot("LP2", 1, "N m", "second low-pass stage: the estimate"),
+    Slot("SEEN", 1, "", "samples seen since the last gap, up to 2", "count"),
+])
+DP, DS = DOB_PARAMS.index("DobParams"), DOB_STATE.index("DobState")
+N_DOB_P, N_DOB_S = DOB_PARAMS.n, DOB_STATE.n
 
 # |Q(j w)| = 1 / sqrt(2) at w = w_p sqrt(sqrt(2) - 1): the -3 dB bandwidth per pole frequency
 BANDWIDTH_PER_POLE = math.sqrt(math.sqrt(2.0) - 1.0)
@@ -118,43 +128,43 @@ class DisturbanceObserverParams:
             raise ConfigError(
                 f"disturbance_observer.phase_margin_deg = {self.phase_margin_deg:g} leaves no "
                 "bandwidth; give a margin below 76 deg or set bandwidth_hz")
-        p = np.zeros(N_DOB_P)
+        p = DOB_PARAMS.zeros()
         w_pole = 2.0 * math.pi * f_bw / BANDWIDTH_PER_POLE
-        p[DP_GAIN] = 1.0 - math.exp(-w_pole * dt_s)
+        p[DP.GAIN] = 1.0 - math.exp(-w_pole * dt_s)
         bound = self.torque_bound_n_m
         if bound <= 0.0:
             bound = model.torque_constant_n_m_per_a * current_limit_a
-        p[DP_BOUND] = bound
-        p[DP_DT] = dt_s
-        p[DP_MODEL:] = model.to_array()[:N_MODEL]
+        p[DP.BOUND] = bound
+        p[DP.DT] = dt_s
+        p[DP.MODEL:] = model.to_array()[:N_MODEL]
         return p
 
 
 def initial_state() -> np.ndarray:
     """A fresh observer: no history, the estimate zero."""
-    return np.zeros(N_DOB_S)
+    return DOB_STATE.zeros()
 
 
 @njit(cache=True)
 def dob_step(p: np.ndarray, s: np.ndarray, iq_meas_a: float, theta_rad: float) -> float:
     """The load-torque estimate (N m, motor shaft) after the sample at t_k, clamped."""
     if math.isnan(iq_meas_a) or math.isnan(theta_rad):
-        s[DS_SEEN] = 0.0
+        s[DS.SEEN] = 0.0
     else:
-        if s[DS_SEEN] >= 2.0:
-            dt = p[DP_DT]
-            mp = p[DP_MODEL:]
-            w = (theta_rad - s[DS_THETA2]) / (2.0 * dt)
-            dw = (theta_rad - 2.0 * s[DS_THETA1] + s[DS_THETA2]) / (dt * dt)
+        if s[DS.SEEN] >= 2.0:
+            dt = p[DP.DT]
+            mp = p[DP.MODEL:]
+            w = (theta_rad - s[DS.THETA2]) / (2.0 * dt)
+            dw = (theta_rad - 2.0 * s[DS.THETA1] + s[DS.THETA2]) / (dt * dt)
             te = dq_torque(mp[lo.P_POLES], mp[lo.P_FLUX_WB], mp[lo.P_LD_H], mp[lo.P_LQ_H],
-                           0.0, s[DS_IQ1])
+                           0.0, s[DS.IQ1])
             raw = load_torque(mp, te, w, dw)
-            g = p[DP_GAIN]
-            s[DS_LP1] += g * (raw - s[DS_LP1])
-            s[DS_LP2] += g * (s[DS_LP1] - s[DS_LP2])
-        s[DS_THETA2] = s[DS_THETA1]
-        s[DS_THETA1] = theta_rad
-        s[DS_IQ1] = iq_meas_a
-        s[DS_SEEN] = min(s[DS_SEEN] + 1.0, 2.0)
-    bound = p[DP_BOUND]
-    return min(max(s[DS_LP2], -bound), bound)
+            g = p[DP.GAIN]
+            s[DS.LP1] += g * (raw - s[DS.LP1])
+            s[DS.LP2] += g * (s[DS.LP1] - s[DS.LP2])
+        s[DS.THETA2] = s[DS.THETA1]
+        s[DS.THETA1] = theta_rad
+        s[DS.IQ1] = iq_meas_a
+        s[DS.SEEN] = min(s[DS.SEEN] + 1.0, 2.0)
+    bound = p[DP.BOUND]
+    return min(max(s[DS.LP2], -bound), bound)

@@ -34,7 +34,7 @@ from shaketable.bench.cold import BenchError, cold_run, self_times
 
 __all__ = ["RATIOS", "TARGETS", "BenchError", "machine_info", "run_bench"]
 
-#: Targets of issue 7: key -> (limit, unit). Step figures in us, runs in s.
+#: The speed targets: key -> (limit, unit). Step figures in us, runs in s.
 TARGETS: dict[str, tuple[float, str]] = {
     "ukf": (10.0, "us"),
     "aukf": (10.0, "us"),

@@ -1,7 +1,7 @@
 """The iterated drive of a campaign's runs, as two Dask tasks ahead of the runs that play it.
 
 A lab identifies the table once per setup (controller, specimen) with a low-level random run,
-then iterates the drive for each record before the test (DESIGN.md section 11). The campaign
+then iterates the drive for each record before the test (docs/workflow.md). The campaign
 does the same: ``identify_task`` once per ``RunSpec.identify_key``, ``iterate_task`` once per
 ``RunSpec.drive_key`` (the record's reference and the identified response), and every seed's
 ``run_task`` then plays the drive. Both run on the seeds of ``spec.iteration`` (identification

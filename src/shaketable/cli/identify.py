@@ -1,6 +1,6 @@
 """``shaketable identify``: random excitation under the table's controller, H1 and coherence.
 
-There is no ``--rig URL`` yet: the rig interface is being written (DESIGN.md section 9); the
+There is no ``--rig URL`` yet: the rig interface is docs/rig-protocol.md; the
 option will come with it, and until then this command identifies the twin only.
 """
 

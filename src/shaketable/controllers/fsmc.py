@@ -1,6 +1,6 @@
 """Fuzzy sliding-mode controller (paper Section II-A, Table 1): the paper's supervisory law.
 
-Reading of Table 1 (DESIGN.md section 6). Table 1's output is signed (nb ... pb), so it cannot
+Reading of Table 1 (docs/control.md). Table 1's output is signed (nb ... pb), so it cannot
 be a boundary-layer thickness (which is positive). We read it as the normalised switching
 action itself::
 

@@ -78,7 +78,7 @@ class SMCParams:
     boundary_layer_m_s: float = 0.01  # phi (Table 2), read as table velocity
     alpha_per_s: float = 50.0  # position weight in s = e_v + alpha e_x (docs/control.md)
     inertia_kg_m2: float = 9.0596e-4  # J_hat (Table 2)
-    viscous_n_m_s: float = 3.035e-4  # beta_hat (Table 3 units, DESIGN.md section 3)
+    viscous_n_m_s: float = 3.035e-4  # beta_hat (Table 3 units; docs/control.md)
     lead_m: float = 0.020
 
     def __post_init__(self) -> None:

@@ -184,13 +184,13 @@ def adapt_paper(
     Hsel: np.ndarray,
     gq: np.ndarray,
 ) -> None:
-    """Eqs. 41-63 as printed, with DESIGN.md section 5's corrections only.
+    """Eqs. 41-63 as printed, with docs/estimation.md's corrections only.
 
     Corrections kept: eta_Q in eq. 48 (the paper prints eta_R), d mu in eq. 49, eqs. 62-63
     read as eqs. 60-61 with q and H dQ/dq_n H^T; the gradients reduce to
     dJ/dr_m = (S - C)_mm (eqs. 54-56) and dJ/dq_n = (H^T (S - C) H)_nn (eqs. 57-59); the UKF's
     H is the statistical linearisation. Per-channel windows as in the stabilised law
-    (channels are not sampled together, DESIGN.md section 5), so S - C is used on its
+    (channels are not sampled together, docs/estimation.md), so S - C is used on its
     diagonal. What the stabilised law changes and this one does not: no 1/S^2 weighting
     (raw gradients in each channel's units squared), lambda and mu persist from step to step
     (eqs. 60-63 are recursions in lambda, mu), no bound on the step; only the wide floor and

@@ -6,7 +6,7 @@ fault detection, same Joseph update), and differ only in how R (and Q, or the pr
 covariance) are adapted. Channels are fused only when their sample is fresh (mask set, value
 finite), and each channel's noise statistics advance on that channel's own samples: the
 30 frames/s camera on camera frames, encoder and accelerometer at 1 kHz. R is diagonal (the
-channels are not sampled together, DESIGN.md section 5), so every matrix estimate of the
+channels are not sampled together, docs/estimation.md), so every matrix estimate of the
 papers is used on its diagonal for R.
 
 **Sage-Husa** (Sage and Husa 1969; the forgetting-factor form of e.g. Yang and Gao 2006):

@@ -4,7 +4,7 @@ States ``x = [id A, iq A, w rad/s, theta rad, T_load N m]``, inputs
 ``u = [vd_avg V, vq_avg V, iq_ref A]`` (the drive's average applied dq voltages over the last
 control period; ``iq_ref`` is carried for users' models but this one does not need it).
 
-Continuous dynamics (DESIGN.md section 3, the paper's eq. 1 with its sign slips corrected)::
+Continuous dynamics (docs/estimation.md: the paper's eq. 1 with its sign slips corrected)::
 
     Ld did/dt = vd - R id + p w Lq iq
     Lq diq/dt = vq - R iq - p w (Ld id + lam)
@@ -201,7 +201,7 @@ def default_table() -> dict[str, Any]:
 
 @njit(cache=True)
 def deriv(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray) -> None:
-    """Continuous-time dx/dt of the model (DESIGN.md section 3, corrected eq. 1)."""
+    """Continuous-time dx/dt of the model (docs/estimation.md, corrected eq. 1)."""
     R = p[lo.P_R_OHM]
     Ld = p[lo.P_LD_H]
     Lq = p[lo.P_LQ_H]

@@ -16,7 +16,7 @@ from typing import Any
 
 from shaketable.errors import ConfigError
 
-# The documented list (issue 16): a camera dropout, a frozen linear encoder, an accelerometer
+# The documented list: a camera dropout, a frozen linear encoder, an accelerometer
 # bias step and saturation, encoder spikes; the paper's five configurations and PID on the AUKF
 # (a controller that does not feed back the load estimate).
 FAULTS = ("dropout:camera@5+10", "freeze:linear_encoder@5", "bias:accelerometer@5+10=0.1g",

@@ -25,7 +25,7 @@ whole drive by the ratio of levels (textbook TFI: exact for a linear table). On 
 residual after the first pass is mostly level-independent (Coulomb friction at reversals,
 encoder quantisation), so "add" starts each level closer (docs/workflow.md has the numbers);
 either way assumes the table behaves alike between levels -- the known weak point of TFI
-(DESIGN.md section 11). Each pass runs on
+(docs/workflow.md). Each pass runs on
 a new noise realisation (seed + pass number), as a real table would. A level stops when the
 spectrum criterion is met (share of periods within +-10 % >= spectrum_target_pct) or when
 neither the acceleration NRMSE (by min_improvement, relative) nor the spectrum share improve;

@@ -1,7 +1,7 @@
 """The compliant drivetrain of the realistic twin: screw, nut, bearings and housing in series,
 lost motion of the nut, lead error of the screw.
 
-Axial stiffness by the catalogue procedure (THK / NSK technical sections; DESIGN.md section 10):
+Axial stiffness by the catalogue procedure (THK / NSK technical sections; docs/model.md):
 
     1 / K = 1 / K_screw + 1 / K_nut + 1 / K_bearing + 1 / K_housing,   K_screw = A E / L
 
@@ -28,7 +28,7 @@ STEEL_DENSITY_KG_M3 = 7850.0
 
 @dataclass(frozen=True)
 class DrivetrainParams:
-    screw_root_diameter_m: float = 0.0175  # 20 mm nominal, 17.5 mm root (DESIGN.md 10)
+    screw_root_diameter_m: float = 0.0175  # 20 mm nominal, 17.5 mm root (docs/model.md)
     screw_modulus_pa: float = 206e9  # steel
     screw_span_m: float = 0.30  # fixed bearing to nut with the table at x = 0
     screw_length_m: float = 0.60  # whole shaft (its rotating inertia)

@@ -5,7 +5,7 @@
     Te        = 1.5 p (lam iq + (Ld - Lq) id iq)
 
 The paper's eq. (1) has sign slips (and Ld where Lq belongs in the back-EMF term); this is the
-standard amplitude-invariant form (DESIGN.md section 3). 1.5 p lam is the torque constant Kt.
+standard amplitude-invariant form (docs/estimation.md). 1.5 p lam is the torque constant Kt.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 The supervisory command computed from the sample at t_k is applied from t_k+1 (the
 computation takes part of the period and the DAQ writes at the next tick: a one-sample delay),
 plus any DAQ or communication latency in whole periods (a 1 ms transport delay is typical of
-PC-based motion control, DESIGN.md section 10).
+PC-based motion control, docs/model.md).
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ import os
 import time
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
-SPIN_NS = 200_000  # sleep until this long before a deadline, then spin (DESIGN.md section 9)
+SPIN_NS = 200_000  # sleep until this long before a deadline, then spin (docs/real-time.md)
 
 now_ns = time.monotonic_ns  # CLOCK_MONOTONIC on Linux
 

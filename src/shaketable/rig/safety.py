@@ -1,6 +1,6 @@
 """Interlocks of the real-time loop: limit detectors, the overrun policy, the safe stop.
 
-Layers, outermost last (DESIGN.md section 9): the loop's overrun policy (one missed deadline
+Layers, outermost last (docs/real-time.md): the loop's overrun policy (one missed deadline
 holds the last command, K in a row stop), the detectors below (each with its threshold in the
 [safety] section of the configuration), the rig's own communication watchdog, the hard-wired
 limit switches. Any trip starts a ramp-down: the reference decelerates from the estimated

@@ -42,6 +42,7 @@ from numba import njit
 
 from shaketable.controllers.fuzzy import DEFAULT_RESOLUTION, fis_eval, validate_resolution
 from shaketable.controllers.sliding_mode import equivalent_control, sliding_variable
+from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive
 from shaketable.slots import Layout, Slot
 
@@ -93,7 +94,7 @@ class FSMCParams:
 
     @property
     def screw_m_per_rad(self) -> float:
-        return self.lead_m / (2.0 * math.pi)
+        return travel_per_radian_m(self.lead_m)
 
     def to_array(self) -> np.ndarray:
         peak = float(fis_eval(1.0, 1.0, self.resolution))

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_positive
 from shaketable.slots import Layout, Slot
 
@@ -57,7 +58,7 @@ class PIDParams:
 
     @property
     def screw_m_per_rad(self) -> float:
-        return self.lead_m / (2.0 * math.pi)
+        return travel_per_radian_m(self.lead_m)
 
     def gains(self) -> tuple[float, float, float]:
         """(Kp N m/m, Ki N m/(m s), Kd N m s/m) from the triple pole at -2 pi f_bw."""

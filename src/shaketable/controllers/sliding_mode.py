@@ -46,12 +46,12 @@ guarantee degrades to the boundary-layer loop's linear disturbance rejection.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
+from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive
 from shaketable.slots import Layout, Slot
 
@@ -91,7 +91,7 @@ class SMCParams:
 
     @property
     def screw_m_per_rad(self) -> float:
-        return self.lead_m / (2.0 * math.pi)
+        return travel_per_radian_m(self.lead_m)
 
     def to_array(self) -> np.ndarray:
         p = SMC_PARAMS.zeros()

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive, require_range
 from shaketable.slots import Layout, Slot
 
@@ -85,7 +86,7 @@ class TVCParams:
 
     @property
     def screw_m_per_rad(self) -> float:
-        return self.lead_m / (2.0 * math.pi)
+        return travel_per_radian_m(self.lead_m)
 
     @property
     def nominal_mass_kg(self) -> float:

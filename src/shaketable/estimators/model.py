@@ -25,15 +25,25 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from importlib import resources
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
 from shaketable.errors import ConfigError
 from shaketable.estimators import layout as lo
+from shaketable.laws.pmsm import (
+    dq_current_jacobian,
+    dq_current_rates,
+    dq_torque,
+    dq_torque_gradient,
+    torque_constant_n_m_per_a,
+)
+from shaketable.laws.rk4 import declare, rk4, rk4_tangent
+from shaketable.laws.screw import reflected_inertia_kg_m2, travel_per_radian_m
 from shaketable.params import require_positive
-from shaketable.plants.pmsm import dq_current_rates, dq_torque
+from shaketable.plants.pmsm import MotorParams
+from shaketable.plants.table import ScrewParams, StageParams
 
 __all__ = [
     "EstimatorModelParams",
@@ -57,16 +67,16 @@ class EstimatorModelParams:
     is linear: only for validating the filters against a plain Kalman filter.
     """
 
-    resistance_ohm: float = 0.9585
-    ld_h: float = 0.00525
-    lq_h: float = 0.00525
-    pole_pairs: int = 8
-    flux_wb: float = 0.1827
-    rotor_inertia_kg_m2: float = 8.05512e-4
-    viscous_n_m_s: float = 3.035e-4
-    lead_m: float = 0.020
-    screw_efficiency: float = 0.9
-    moving_mass_kg: float = 26.75
+    resistance_ohm: float = MotorParams.resistance_ohm
+    ld_h: float = MotorParams.ld_h
+    lq_h: float = MotorParams.lq_h
+    pole_pairs: int = MotorParams.pole_pairs
+    flux_wb: float = MotorParams.flux_wb
+    rotor_inertia_kg_m2: float = MotorParams.rotor_inertia_kg_m2
+    viscous_n_m_s: float = MotorParams.viscous_n_m_s
+    lead_m: float = ScrewParams.lead_m
+    screw_efficiency: float = ScrewParams.efficiency
+    moving_mass_kg: float = StageParams().moving_mass_kg
     dt_s: float = 1e-3
     dq_cross_coupling: bool = True
 
@@ -109,19 +119,18 @@ class EstimatorModelParams:
     @property
     def m_per_rad(self) -> float:
         """Table travel per shaft radian, l = h / (2 pi)."""
-        return self.lead_m / (2.0 * math.pi)
+        return travel_per_radian_m(self.lead_m)
 
     @property
     def inertia_kg_m2(self) -> float:
         """Reflected inertia on the motor shaft, J = j + M l^2 / xi (eq. 11)."""
-        return self.rotor_inertia_kg_m2 + self.moving_mass_kg * self.m_per_rad**2 / (
-            self.screw_efficiency
-        )
+        return reflected_inertia_kg_m2(self.rotor_inertia_kg_m2, self.moving_mass_kg,
+                                       self.m_per_rad, self.screw_efficiency)
 
     @property
     def torque_constant_n_m_per_a(self) -> float:
         """Kt = 1.5 p lam (for Ld = Lq, or id = 0)."""
-        return 1.5 * self.pole_pairs * self.flux_wb
+        return torque_constant_n_m_per_a(self.pole_pairs, self.flux_wb)
 
     @classmethod
     def from_table_toml(
@@ -228,30 +237,42 @@ def load_torque(p: np.ndarray, te: float, w: float, dw_dt: float) -> float:
 @njit(cache=True)
 def deriv_jacobian(p: np.ndarray, x: np.ndarray, A: np.ndarray) -> None:
     """A = d(dx/dt)/dx of :func:`deriv` at x (5 x 5)."""
-    R = p[lo.P_R_OHM]
-    Ld = p[lo.P_LD_H]
-    Lq = p[lo.P_LQ_H]
     pp = p[lo.P_POLES]
     lam = p[lo.P_FLUX_WB]
+    Ld = p[lo.P_LD_H]
+    Lq = p[lo.P_LQ_H]
     J = p[lo.P_J_KG_M2]
-    c = p[lo.P_COUPLING]
-    i_d = x[0]
-    i_q = x[1]
-    w = x[2]
     for i in range(5):
         for j in range(5):
             A[i, j] = 0.0
-    A[0, 0] = -R / Ld
-    A[0, 1] = c * pp * w * Lq / Ld
-    A[0, 2] = c * pp * Lq * i_q / Ld
-    A[1, 0] = -c * pp * w * Ld / Lq
-    A[1, 1] = -R / Lq
-    A[1, 2] = -pp * (c * Ld * i_d + lam) / Lq
-    A[2, 0] = 1.5 * pp * (Ld - Lq) * i_q / J
-    A[2, 1] = 1.5 * pp * (lam + (Ld - Lq) * i_d) / J
+    A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2] = dq_current_jacobian(
+        Ld, Lq, p[lo.P_R_OHM], lam, pp, x[2], x[0], x[1], p[lo.P_COUPLING])
+    dte_did, dte_diq = dq_torque_gradient(pp, lam, Ld, Lq, x[0], x[1])
+    A[2, 0] = dte_did / J
+    A[2, 1] = dte_diq / J
     A[2, 2] = -p[lo.P_BETA_N_M_S] / J
     A[2, 4] = -1.0 / J
     A[3, 2] = 1.0
+
+
+class FilterModel(NamedTuple):
+    """The filters' model as an RK4 model (laws/rk4.py): ``p`` and the held input ``u``."""
+
+    p: np.ndarray
+    u: np.ndarray
+
+
+@njit(cache=True)
+def _filter_rates(model: FilterModel, x: np.ndarray, dx: np.ndarray) -> None:
+    deriv(model.p, x, model.u, dx)
+
+
+@njit(cache=True)
+def _filter_jacobian(model: FilterModel, x: np.ndarray, a: np.ndarray) -> None:
+    deriv_jacobian(model.p, x, a)
+
+
+declare(FilterModel, _filter_rates, _filter_jacobian)
 
 
 @njit(cache=True)
@@ -262,127 +283,20 @@ def rk4_step(p: np.ndarray, x: np.ndarray, u: np.ndarray, out: np.ndarray) -> No
 
 
 @njit(cache=True)
-def _rates(
-    R: float, iLd: float, iLq: float, Ld: float, Lq: float, pp: float, lam: float, c: float,
-    iJ: float, beta: float, i_d: float, i_q: float, w: float, tl: float, vd: float, vq: float,
-) -> tuple[float, float, float]:
-    """(did/dt, diq/dt, dw/dt) of :func:`deriv` in scalars (dtheta/dt = w, dT_load/dt = 0).
-
-    The UKF's hot path: plants/pmsm.py's equations written out with the reciprocals of L and
-    J, which the eleven sigma points reuse at every stage. Calling the shared functions would
-    change the rounding, and the closed loop amplifies a last-bit change of the estimate
-    into tens of um within a run (measured against tests/data/golden_loop_v1.npz)."""
-    did = (vd - R * i_d + c * pp * w * Lq * i_q) * iLd
-    diq = (vq - R * i_q - pp * w * (c * Ld * i_d + lam)) * iLq
-    dw = (1.5 * pp * (lam * i_q + (Ld - Lq) * i_d * i_q) - beta * w - tl) * iJ
-    return did, diq, dw
-
-
-@njit(cache=True)
 def rk4_step_w(
     p: np.ndarray, x: np.ndarray, u: np.ndarray, out: np.ndarray, work: np.ndarray
 ) -> None:
-    """:func:`rk4_step` without allocation: the four stages in scalars (registers), the
-    structure used (theta integrates w, T_load is constant over the step). ``work`` is
-    unused (kept for a uniform signature)."""
-    h = p[lo.P_DT_S]
-    R = p[lo.P_R_OHM]
-    Ld = p[lo.P_LD_H]
-    Lq = p[lo.P_LQ_H]
-    pp = p[lo.P_POLES]
-    lam = p[lo.P_FLUX_WB]
-    c = p[lo.P_COUPLING]
-    beta = p[lo.P_BETA_N_M_S]
-    iLd = 1.0 / Ld
-    iLq = 1.0 / Lq
-    iJ = 1.0 / p[lo.P_J_KG_M2]
-    vd = u[0]
-    vq = u[1]
-    i_d = x[0]
-    i_q = x[1]
-    w = x[2]
-    tl = x[4]
-    hh = 0.5 * h
-    a1, b1, c1 = _rates(R, iLd, iLq, Ld, Lq, pp, lam, c, iJ, beta, i_d, i_q, w, tl, vd, vq)
-    w2 = w + hh * c1
-    a2, b2, c2 = _rates(
-        R, iLd, iLq, Ld, Lq, pp, lam, c, iJ, beta, i_d + hh * a1, i_q + hh * b1, w2, tl, vd, vq
-    )
-    w3 = w + hh * c2
-    a3, b3, c3 = _rates(
-        R, iLd, iLq, Ld, Lq, pp, lam, c, iJ, beta, i_d + hh * a2, i_q + hh * b2, w3, tl, vd, vq
-    )
-    w4 = w + h * c3
-    a4, b4, c4 = _rates(
-        R, iLd, iLq, Ld, Lq, pp, lam, c, iJ, beta, i_d + h * a3, i_q + h * b3, w4, tl, vd, vq
-    )
-    h6 = h / 6.0
-    out[0] = i_d + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    out[1] = i_q + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-    out[2] = w + h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
-    out[3] = x[3] + h6 * (w + 2.0 * w2 + 2.0 * w3 + w4)
-    out[4] = tl
+    """:func:`rk4_step` without allocation: ``work`` is (5, 5) scratch."""
+    rk4(FilterModel(p, u), x, p[lo.P_DT_S], work, out)
 
 
 @njit(cache=True)
 def rk4_step_jacobian(
     p: np.ndarray, x: np.ndarray, u: np.ndarray, out: np.ndarray, F: np.ndarray
 ) -> None:
-    """RK4 step (as :func:`rk4_step`) and its exact Jacobian F = d out / d x (eq. 35).
-
-    The Jacobian is propagated through the four stages (chain rule on the stage states:
-    dk2/dx = A(x2) (I + h/2 dk1/dx), ...), so F is the derivative of the discrete map the
-    filter actually uses, not of a continuous-time approximation.
-    """
-    h = p[lo.P_DT_S]
-    work = np.empty((11, 5, 5))
-    k1 = work[0, 0]
-    k2 = work[0, 1]
-    k3 = work[0, 2]
-    k4 = work[0, 3]
-    xs = work[0, 4]
-    A = work[1]
-    D1 = work[2]
-    D2 = work[3]
-    D3 = work[4]
-    D4 = work[5]
-    # stage 1
-    deriv(p, x, u, k1)
-    deriv_jacobian(p, x, D1)
-    # stage 2: x2 = x + h/2 k1, dx2/dx = I + h/2 D1
-    for i in range(5):
-        xs[i] = x[i] + 0.5 * h * k1[i]
-    deriv(p, xs, u, k2)
-    deriv_jacobian(p, xs, A)
-    _stage_jac(A, D1, 0.5 * h, D2)
-    # stage 3
-    for i in range(5):
-        xs[i] = x[i] + 0.5 * h * k2[i]
-    deriv(p, xs, u, k3)
-    deriv_jacobian(p, xs, A)
-    _stage_jac(A, D2, 0.5 * h, D3)
-    # stage 4
-    for i in range(5):
-        xs[i] = x[i] + h * k3[i]
-    deriv(p, xs, u, k4)
-    deriv_jacobian(p, xs, A)
-    _stage_jac(A, D3, h, D4)
-    for i in range(5):
-        out[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        for j in range(5):
-            F[i, j] = h / 6.0 * (D1[i, j] + 2.0 * D2[i, j] + 2.0 * D3[i, j] + D4[i, j])
-        F[i, i] += 1.0
-
-
-@njit(cache=True)
-def _stage_jac(A: np.ndarray, Dprev: np.ndarray, c: float, out: np.ndarray) -> None:
-    """out = A (I + c Dprev)."""
-    for i in range(5):
-        for j in range(5):
-            s = A[i, j]
-            for t in range(5):
-                s += c * A[i, t] * Dprev[t, j]
-            out[i, j] = s
+    """RK4 step (as :func:`rk4_step`) and its exact Jacobian F = d out / d x (eq. 35), the
+    derivative of the discrete map the filter uses (laws/rk4.py's ``rk4_tangent``)."""
+    rk4_tangent(FilterModel(p, u), x, p[lo.P_DT_S], np.empty((6, 5, 5)), out, F)
 
 
 @njit(cache=True)
@@ -424,7 +338,8 @@ def measure_jacobian(p: np.ndarray, x: np.ndarray, H: np.ndarray) -> None:
     H[1, 3] = lm
     if H.shape[0] > lo.CH_SHAFT:
         H[lo.CH_SHAFT, 3] = lm
-    H[2, 0] = g * 1.5 * pp * (Ld - Lq) * x[1]
-    H[2, 1] = g * 1.5 * pp * (lam + (Ld - Lq) * x[0])
+    dte_did, dte_diq = dq_torque_gradient(pp, lam, Ld, Lq, x[0], x[1])
+    H[2, 0] = g * dte_did
+    H[2, 1] = g * dte_diq
     H[2, 2] = -g * p[lo.P_BETA_N_M_S]
     H[2, 4] = -g

@@ -9,11 +9,11 @@ friction alone does on top of the drivetrain.
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from typing import Any
 
 from shaketable.errors import ConfigError
+from shaketable.laws.screw import travel_per_radian_m
 from shaketable.plants.friction import GuideFrictionParams, ScrewFrictionParams
 
 
@@ -21,7 +21,7 @@ def _friction(cfg: Any) -> dict[str, Any]:
     # The ideal twin's law: 15 N Coulomb and 40 N s/m at the stage, smoothed at 1 mm/s, no
     # stiction, no Stribeck dip, no screw drag.
     f = cfg.friction
-    l = cfg.screw.lead_m / (2.0 * math.pi)
+    l = travel_per_radian_m(cfg.screw.lead_m)
     guide = GuideFrictionParams(coulomb=f.coulomb_n, static=f.coulomb_n, stribeck_velocity=1.0,
                                 viscous=f.viscous_n_s_m, regularisation_velocity=f.smoothing_m_s)
     screw = ScrewFrictionParams(coulomb=0.0, static=0.0, stribeck_velocity=1.0, viscous=0.0,

@@ -44,8 +44,8 @@ from numba import njit
 
 from shaketable.estimators import layout as lo
 from shaketable.estimators.model import load_torque
+from shaketable.laws.pmsm import dq_torque
 from shaketable.params import require_nonnegative, require_positive, require_range
-from shaketable.plants.pmsm import dq_torque
 from shaketable.slots import Layout, Slot
 
 N_MODEL = lo.P_COUPLING + 1  # the filters' model array up to its coupling entry

@@ -21,14 +21,16 @@ lambda; the drive (below) knows only the nameplate.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from shaketable.laws.pmsm import dq_current_rates, dq_torque
+from shaketable.laws.rk4 import declare, rk4
 from shaketable.plants.drive import pi_current_step
 from shaketable.plants.drivetrain import axial_stiffness, dead_band
 from shaketable.plants.friction import stribeck_force, stribeck_signed
-from shaketable.plants.pmsm import dq_current_rates, dq_torque
 from shaketable.plants.table import (
     N_PLANT_P,
     P_BETA,
@@ -122,29 +124,27 @@ def compliant_derivative(p: np.ndarray, x: np.ndarray, vd: float, vq: float,
         dx[C_UD] = 0.0
 
 
+class CompliantPlant(NamedTuple):
+    """The compliant plant as an RK4 model (laws/rk4.py): its parameters and held voltages."""
+
+    p: np.ndarray
+    vd: float
+    vq: float
+
+
+@njit(cache=True)
+def _compliant_rates(model: CompliantPlant, x: np.ndarray, dx: np.ndarray) -> None:
+    compliant_derivative(model.p, x, model.vd, model.vq, dx)
+
+
+declare(CompliantPlant, _compliant_rates)
+
+
 @njit(cache=True)
 def compliant_rk4(p: np.ndarray, x: np.ndarray, vd: float, vq: float, h: float,
                   work: np.ndarray) -> None:
-    """One classical RK4 step of the compliant plant (``work`` is (5, 8)).
-
-    The same steps as plants/table.py's ``rk4_step`` with the other right-hand side: a shared
-    integrator taking the derivative as an argument makes Numba refuse to cache the loop
-    ("dynamic globals"), which would recompile it in every process.
-    """
-    n = x.shape[0]
-    k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
-    compliant_derivative(p, x, vd, vq, k1)
-    for i in range(n):
-        tmp[i] = x[i] + 0.5 * h * k1[i]
-    compliant_derivative(p, tmp, vd, vq, k2)
-    for i in range(n):
-        tmp[i] = x[i] + 0.5 * h * k2[i]
-    compliant_derivative(p, tmp, vd, vq, k3)
-    for i in range(n):
-        tmp[i] = x[i] + h * k3[i]
-    compliant_derivative(p, tmp, vd, vq, k4)
-    for i in range(n):
-        x[i] += h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
+    """One classical RK4 step of the compliant plant in place (``work`` is (5, 8))."""
+    rk4(CompliantPlant(p, vd, vq), x, h, work, x)
 
 
 @njit(cache=True)

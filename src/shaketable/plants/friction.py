@@ -10,9 +10,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from numba import njit
 
+from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive
+
+FloatOrArray = float | np.ndarray
 
 
 @dataclass(frozen=True)
@@ -54,18 +58,34 @@ class StribeckParams:
         require_positive("friction.regularisation_velocity", self.regularisation_velocity)
 
 
+def friction_map(v: FloatOrArray, sgn: FloatOrArray, fc: float, fs: float, vs: float,
+                 visc: float) -> FloatOrArray:
+    """F(v) = [F_c + (F_s - F_c) exp(-(v / v_s)^2)] sgn + sigma_2 v, the friction law of the
+    twin (both its rigid and its realistic plant), with the regularised sign ``sgn`` =
+    tanh(v / v_eps) given (the screw's efficiency loss shares it). Without stiction (F_s = F_c)
+    it is Coulomb + viscous, and the Stribeck term is not evaluated. Plain NumPy, so that the
+    quasi-static inverse model applies it to whole records; compiled as :func:`stribeck_signed`.
+    """
+    level = fc
+    if fs != fc:
+        r = v / vs
+        level = fc + (fs - fc) * np.exp(-r * r)
+    return level * sgn + visc * v
+
+
+stribeck_signed = njit(cache=True)(friction_map)
+
+
 @njit(cache=True)
 def stribeck_force(v: float, fc: float, fs: float, vs: float, visc: float, veps: float) -> float:
-    """The Stribeck map of :class:`StribeckParams` at velocity v."""
+    """The friction law :func:`friction_map` at velocity v, its sign regularised at v_eps."""
     return stribeck_signed(v, math.tanh(v / veps), fc, fs, vs, visc)
 
 
 @njit(cache=True)
-def stribeck_signed(v: float, sgn: float, fc: float, fs: float, vs: float, visc: float) -> float:
-    """The Stribeck map at velocity v with its regularised sign ``sgn`` = tanh(v / v_eps)
-    already computed (the screw's efficiency loss shares it)."""
-    r = v / vs
-    return (fc + (fs - fc) * math.exp(-r * r)) * sgn + visc * v
+def coulomb_viscous_force(v: float, fc: float, visc: float, veps: float) -> float:
+    """The law without stiction (F_s = F_c): F_c tanh(v / v_eps) + sigma_2 v."""
+    return stribeck_signed(v, math.tanh(v / veps), fc, fc, 1.0, visc)
 
 
 @dataclass(frozen=True)
@@ -89,6 +109,6 @@ class ScrewFrictionParams(StribeckParams):
 
     coulomb: float = 0.075
     static: float = 0.13
-    stribeck_velocity: float = 0.002 / (0.020 / (2.0 * math.pi))
+    stribeck_velocity: float = 0.002 / travel_per_radian_m(0.020)
     viscous: float = 0.0
-    regularisation_velocity: float = 5e-5 / (0.020 / (2.0 * math.pi))
+    regularisation_velocity: float = 5e-5 / travel_per_radian_m(0.020)

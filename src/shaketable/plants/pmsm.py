@@ -1,19 +1,11 @@
-"""Permanent-magnet synchronous motor in the rotor dq frame (paper eq. 1, signs corrected).
-
-    Ld did/dt = vd - R id + p w Lq iq
-    Lq diq/dt = vq - R iq - p w (Ld id + lam)
-    Te        = 1.5 p (lam iq + (Ld - Lq) id iq)
-
-The paper's eq. (1) has sign slips (and Ld where Lq belongs in the back-EMF term); this is the
-standard amplitude-invariant form (docs/estimation.md). 1.5 p lam is the torque constant Kt.
-"""
+"""The permanent-magnet synchronous motor's parameters: its nameplate (Table 3) and what the
+real motor has beyond it. The dq equations and the torque are laws/pmsm.py's."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from numba import njit
-
+from shaketable.laws.pmsm import torque_constant_n_m_per_a
 from shaketable.params import require_positive
 
 
@@ -40,7 +32,7 @@ class MotorParams:
     @property
     def torque_constant_n_m_per_a(self) -> float:
         """Kt = 1.5 p lam (N m/A), valid for id = 0 or Ld = Lq."""
-        return 1.5 * self.pole_pairs * self.flux_wb
+        return torque_constant_n_m_per_a(self.pole_pairs, self.flux_wb)
 
 
 @dataclass(frozen=True)
@@ -86,23 +78,3 @@ class MotorEffectsParams:
     @property
     def thermal_capacity_j_per_k(self) -> float:
         return self.thermal_time_constant_s / self.thermal_resistance_k_per_w
-
-
-@njit(cache=True)
-def dq_current_rates(ld: float, lq: float, r: float, flux: float, pw: float, i_d: float,
-                     i_q: float, vd: float, vq: float,
-                     coupling: float = 1.0) -> tuple[float, float]:
-    """(did/dt, diq/dt) of the dq voltage equations above; pw = p w (electrical speed).
-
-    ``coupling`` = 0 drops the p w L i cross terms (the estimators' linear validation model;
-    the back-EMF p w lam stays); 1 is the machine."""
-    did = (vd - r * i_d + coupling * pw * lq * i_q) / ld
-    diq = (vq - r * i_q - pw * (coupling * ld * i_d + flux)) / lq
-    return did, diq
-
-
-@njit(cache=True)
-def dq_torque(pole_pairs: float, flux: float, ld: float, lq: float, i_d: float,
-              i_q: float) -> float:
-    """Te = 1.5 p (lam iq + (Ld - Lq) id iq)."""
-    return 1.5 * pole_pairs * (flux * i_q + (ld - lq) * i_d * i_q)

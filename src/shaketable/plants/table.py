@@ -12,16 +12,19 @@ Integration is classical RK4 over sub-steps of the drive's period with the volta
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from shaketable.laws.pmsm import dq_current_rates, dq_torque
+from shaketable.laws.rk4 import declare, rk4
+from shaketable.laws.screw import reflected_inertia_kg_m2, travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive, require_range
 from shaketable.plants.drive import DriveParams, pi_current_step
-from shaketable.plants.friction import FrictionParams
-from shaketable.plants.pmsm import MotorParams, dq_current_rates, dq_torque
+from shaketable.plants.friction import FrictionParams, coulomb_viscous_force, friction_map
+from shaketable.plants.pmsm import MotorParams
 from shaketable.plants.structure import StructureParams
 from shaketable.units import G
 
@@ -88,14 +91,14 @@ class TableParams:
     @property
     def screw_m_per_rad(self) -> float:
         """l = h / (2 pi): table travel per shaft radian."""
-        return self.screw.lead_m / (2.0 * math.pi)
+        return travel_per_radian_m(self.screw.lead_m)
 
     @property
     def reflected_inertia_kg_m2(self) -> float:
         """J = j + M l^2 / xi (eq. 11) with M the rigidly moving mass (eq. 8)."""
-        l = self.screw_m_per_rad
-        return (self.motor.rotor_inertia_kg_m2
-                + self.stage.moving_mass_kg * l * l / self.screw.efficiency)
+        return reflected_inertia_kg_m2(self.motor.rotor_inertia_kg_m2,
+                                       self.stage.moving_mass_kg, self.screw_m_per_rad,
+                                       self.screw.efficiency)
 
     @property
     def torque_limit_n_m(self) -> float:
@@ -115,7 +118,7 @@ class TableParams:
     def pack(self, structure: bool, control_dt_s: float = 1e-3) -> np.ndarray:
         """The packed parameter array the kernels use."""
         m, d, f, s = self.motor, self.drive, self.friction, self.structure
-        wc = 2.0 * math.pi * d.current_bandwidth_hz
+        wc = 2.0 * np.pi * d.current_bandwidth_hz
         p = np.zeros(N_PLANT_P)
         p[P_LD], p[P_LQ], p[P_R] = m.ld_h, m.lq_h, m.resistance_ohm
         p[P_POLES], p[P_FLUX] = m.pole_pairs, m.flux_wb
@@ -140,10 +143,11 @@ class TableParams:
         """
         l, xi = self.screw_m_per_rad, self.screw.efficiency
         mass = self.structure.mass_kg if structure else 0.0
-        j = self.reflected_inertia_kg_m2 + mass * l * l / xi
+        j = reflected_inertia_kg_m2(self.reflected_inertia_kg_m2, mass, l, xi)
         fr = self.friction
         w = vel_m_s / l
-        f_fric = fr.coulomb_n * np.tanh(vel_m_s / fr.smoothing_m_s) + fr.viscous_n_s_m * vel_m_s
+        f_fric = friction_map(vel_m_s, np.tanh(vel_m_s / fr.smoothing_m_s), fr.coulomb_n,
+                              fr.coulomb_n, 1.0, fr.viscous_n_s_m)
         torque = j * acc_m_s2 / l + self.motor.viscous_n_m_s * w + f_fric * l / xi
         return np.abs(torque) / self.motor.torque_constant_n_m_per_a
 
@@ -162,7 +166,7 @@ def derivative(p: np.ndarray, x: np.ndarray, vd: float, vq: float, dx: np.ndarra
                                           i_d, i_q, vd, vq)
     l = p[P_L]
     v = l * w
-    f_fric = p[P_FC] * math.tanh(v / p[P_VS]) + p[P_CV] * v
+    f_fric = coulomb_viscous_force(v, p[P_FC], p[P_CV], p[P_VS])
     f_struct = 0.0
     if p[P_STRUCT] > 0.5:
         f_struct = p[P_KS] * x[X_U] + p[P_CS] * x[X_UD]
@@ -179,24 +183,27 @@ def derivative(p: np.ndarray, x: np.ndarray, vd: float, vq: float, dx: np.ndarra
         dx[X_UD] = 0.0
 
 
+class RigidPlant(NamedTuple):
+    """The rigid plant as an RK4 model (laws/rk4.py): its parameters and the held voltages."""
+
+    p: np.ndarray
+    vd: float
+    vq: float
+
+
+@njit(cache=True)
+def _rigid_rates(model: RigidPlant, x: np.ndarray, dx: np.ndarray) -> None:
+    derivative(model.p, x, model.vd, model.vq, dx)
+
+
+declare(RigidPlant, _rigid_rates)
+
+
 @njit(cache=True)
 def rk4_step(p: np.ndarray, x: np.ndarray, vd: float, vq: float, h: float,
              work: np.ndarray) -> None:
     """Advance ``x`` in place by one classical RK4 step of length h. ``work`` is (5, 6)."""
-    n = x.shape[0]
-    k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
-    derivative(p, x, vd, vq, k1)
-    for i in range(n):
-        tmp[i] = x[i] + 0.5 * h * k1[i]
-    derivative(p, tmp, vd, vq, k2)
-    for i in range(n):
-        tmp[i] = x[i] + 0.5 * h * k2[i]
-    derivative(p, tmp, vd, vq, k3)
-    for i in range(n):
-        tmp[i] = x[i] + h * k3[i]
-    derivative(p, tmp, vd, vq, k4)
-    for i in range(n):
-        x[i] += h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
+    rk4(RigidPlant(p, vd, vq), x, h, work, x)
 
 
 @njit(cache=True)

@@ -200,19 +200,13 @@ class RobustParams:
 
 def default_r() -> np.ndarray:
     """The default sensors' noise variances [m^2, m^2, (m/s^2)^2], from their datasheet
-    parameters (data/table.toml's defaults) and their own variance formulas.
-
-    Encoder: quantisation resolution^2 / 12. Camera: its noise std squared. Accelerometer:
-    white noise through the first-order output filter (noise bandwidth pi/2 f_c) plus the
-    DAQ's LSB^2 / 12. The EMI term that grows with motor current is left out: it is the
-    adaptive filters' business.
-    """
+    parameters (data/table.toml's defaults): sensors/noise.py's formulas."""
     from shaketable.sensors.accelerometer import AccelerometerParams
     from shaketable.sensors.camera import CameraParams
     from shaketable.sensors.encoder import LinearEncoderParams
+    from shaketable.sensors.noise import measurement_variances
 
-    return np.array([LinearEncoderParams().variance_m2, CameraParams().noise_m ** 2,
-                     AccelerometerParams().noise_variance_m2_s4(0.0)])
+    return measurement_variances(LinearEncoderParams(), CameraParams(), AccelerometerParams())
 
 
 def default_q() -> np.ndarray:
@@ -450,11 +444,9 @@ def make_estimator_from_config(name: str, cfg: Any, r0: Any = None, q0: Any = No
     if not isinstance(model, EstimatorModelParams):
         raise ConfigError(f"cfg.model = {model!r}: expected the [model] section's parameters")
     if r0 is None:
-        r0 = np.array([
-            float(cfg.linear_encoder.variance_m2),
-            float(cfg.camera.noise_m) ** 2,
-            float(cfg.accelerometer.noise_variance_m2_s4(0.0)),
-        ])
+        from shaketable.sensors.noise import measurement_variances
+
+        r0 = measurement_variances(cfg.linear_encoder, cfg.camera, cfg.accelerometer)
     settings.setdefault("detection", getattr(cfg, "fault_detection", None))
     settings.setdefault("camera_fps", float(cfg.camera.fps))
     settings.setdefault("shaft_m_per_count",

@@ -47,6 +47,7 @@ from shaketable.rig.twin_build import build_twin
 from shaketable.sensors.accelerometer import A_LSB
 from shaketable.sensors.camera import CameraChannel, ModelCamera
 from shaketable.sensors.faults import FaultSpec
+from shaketable.sensors.noise import measurement_variances
 
 if TYPE_CHECKING:
     from shaketable.experiment.stream import SignalWriter
@@ -92,14 +93,10 @@ def true_measurement_variances(cfg: TwinConfig, camera: CameraChannel | None = N
     The camera's is its channel's own (a rendered camera measured by image processing is far
     more precise than the statistical model's default) when the channel states one.
     """
-    cam_var = cfg.camera.noise_m**2
+    cam_var = None
     if camera is not None and hasattr(camera, "variance_m2"):
         cam_var = float(camera.variance_m2())
-    return np.array([
-        cfg.linear_encoder.variance_m2,
-        cam_var,
-        cfg.accelerometer.noise_variance_m2_s4(0.0),
-    ])
+    return measurement_variances(cfg.linear_encoder, cfg.camera, cfg.accelerometer, cam_var)
 
 
 # A single run's filters start from Q = 1 x default_q(), not the comparison's tuned scale

@@ -1,7 +1,13 @@
-"""The loop split at the rig boundary reproduces the loop before the split (stored runs)."""
+"""The loop reproduces the stored golden runs (tests/data/golden_loop_v<N>.npz), to the bit on
+the machine they were recorded on and within rounding elsewhere.
+
+When a deliberate change moves the numbers, state how far every run moved
+(``python tools/bit_identity.py``), then regenerate with ``python tools/regen_golden.py``
+(docs/benchmarks.md, "The golden runs")."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -11,22 +17,37 @@ import pytest
 from shaketable.experiment.config import load_config
 from shaketable.experiment.runner import simulate
 
-GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden_loop_v1.npz"
-CASES = [("pid", "none", False, 0), ("fsmc", "aukf", True, 3), ("smc", "ekf", False, 1)]
+DATA = Path(__file__).resolve().parents[1] / "data"
+FILES = sorted(DATA.glob("golden_loop_v*.npz"))
+REGENERATE = ("if the change is deliberate, measure its effect with `python tools/bit_identity.py`"
+              " and regenerate with `python tools/regen_golden.py` (docs/benchmarks.md, "
+              "\"The golden runs\")")
 
 
-@pytest.mark.parametrize(("controller", "estimator", "structure", "seed"), CASES)
-def test_split_loop_reproduces_the_stored_run(controller, estimator, structure, seed):
-    """tools/record_golden_loop.py recorded these on the single-function loop (ideal twin)."""
-    data = np.load(GOLDEN)
-    key = f"{controller}_{estimator}_{int(structure)}_{seed}"
+def _cases() -> list[dict]:
+    if len(FILES) != 1:
+        return []
+    return json.loads(str(np.load(FILES[0])["meta/cases"]))
+
+
+def test_one_versioned_golden_file_with_its_provenance():
+    assert len(FILES) == 1, f"expected one golden_loop_v<N>.npz in {DATA}, found {FILES}"
+    data = np.load(FILES[0])
+    assert int(data["meta/version"]) == int(FILES[0].stem.rsplit("v", 1)[1])
+    assert len(str(data["meta/commit"]).split("-")[0]) == 40
+    assert _cases(), "the file records no runs"
+
+
+@pytest.mark.parametrize("case", _cases(), ids=lambda c: "_".join(str(v) for v in c.values()))
+def test_loop_reproduces_the_golden_run(case):
+    data = np.load(FILES[0])
+    key = f"{case['controller']}_{case['estimator']}_{int(case['structure'])}_{case['seed']}"
     x, v, a = data[f"{key}/ref"]
-    # the stored runs fed the filter's load estimate forward, as the paper's scheme does
-    r = simulate(SimpleNamespace(x_m=x, v_m_s=v, a_m_s2=a), load_config(), twin="ideal",
-                 controller=controller, estimator=estimator, structure=structure, seed=seed,
-                 load_feedback="filter")
-    for name in ("x_m", "v_m_s", "iq_a", "torque_cmd_n_m", "acc_meas_m_s2", "cam_x_m",
-                 "x_hat_m", "v_hat_m_s", "r_acc"):
+    r = simulate(SimpleNamespace(x_m=x, v_m_s=v, a_m_s2=a), load_config(),
+                 **json.loads(str(data["meta/common"])), **case)
+    for name in json.loads(str(data["meta/signals"])):
         want = data[f"{key}/{name}"]
-        np.testing.assert_allclose(r[name], want, rtol=1e-9, atol=1e-12 * np.nanmax(np.abs(want)),
-                                   equal_nan=True, err_msg=name)
+        np.testing.assert_allclose(
+            r[name], want, rtol=1e-9, atol=1e-12 * np.nanmax(np.abs(want)), equal_nan=True,
+            err_msg=f"{name} of {key} no longer matches {FILES[0].name} (recorded at "
+                    f"{data['meta/commit']}); {REGENERATE}")

@@ -208,7 +208,7 @@ def default_table() -> dict[str, Any]:
 # ---- kernels ------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def deriv(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray) -> None:
     """Continuous-time dx/dt of the model (docs/estimation.md, corrected eq. 1)."""
     R = p[lo.P_R_OHM]
@@ -234,7 +234,7 @@ def load_torque(p: np.ndarray, te: float, w: float, dw_dt: float) -> float:
     return te - p[lo.P_BETA_N_M_S] * w - p[lo.P_J_KG_M2] * dw_dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def deriv_jacobian(p: np.ndarray, x: np.ndarray, A: np.ndarray) -> None:
     """A = d(dx/dt)/dx of :func:`deriv` at x (5 x 5)."""
     pp = p[lo.P_POLES]
@@ -262,12 +262,12 @@ class FilterModel(NamedTuple):
     u: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _filter_rates(model: FilterModel, x: np.ndarray, dx: np.ndarray) -> None:
     deriv(model.p, x, model.u, dx)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _filter_jacobian(model: FilterModel, x: np.ndarray, a: np.ndarray) -> None:
     deriv_jacobian(model.p, x, a)
 

@@ -6,7 +6,7 @@
 
 The paper's eq. (1) has sign slips (and Ld where Lq belongs in the back-EMF term); this is the
 standard amplitude-invariant form (docs/estimation.md). The twin's motor (plants/) and the
-filters' model (estimators/model.py) both call these.
+filters' model (estimators/model.py) both call these, inlined (laws/rk4.py says why).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ def torque_constant_n_m_per_a(pole_pairs: float, flux_wb: float) -> float:
     return 1.5 * pole_pairs * flux_wb
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dq_current_rates(ld: float, lq: float, r: float, flux: float, pw: float, i_d: float,
                      i_q: float, vd: float, vq: float,
                      coupling: float = 1.0) -> tuple[float, float]:
@@ -35,7 +35,7 @@ def dq_current_rates(ld: float, lq: float, r: float, flux: float, pw: float, i_d
     return did, diq
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dq_current_jacobian(ld: float, lq: float, r: float, flux: float, pole_pairs: float,
                         w: float, i_d: float, i_q: float, coupling: float = 1.0
                         ) -> tuple[float, float, float, float, float, float]:
@@ -46,14 +46,14 @@ def dq_current_jacobian(ld: float, lq: float, r: float, flux: float, pole_pairs:
             -pole_pairs * (coupling * ld * i_d + flux) / lq)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dq_torque(pole_pairs: float, flux: float, ld: float, lq: float, i_d: float,
               i_q: float) -> float:
     """Te = 1.5 p (lam iq + (Ld - Lq) id iq)."""
     return 1.5 * pole_pairs * (flux * i_q + (ld - lq) * i_d * i_q)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dq_torque_gradient(pole_pairs: float, flux: float, ld: float, lq: float, i_d: float,
                        i_q: float) -> tuple[float, float]:
     """(dTe/did, dTe/diq) of :func:`dq_torque`."""

@@ -9,6 +9,10 @@ parameters and held inputs; the module that defines it declares its right-hand s
 :func:`declare`, and Numba picks that right-hand side at compile time from the tuple's type.
 A derivative passed as a function argument instead would make Numba refuse to cache every
 kernel that integrates ("dynamic globals"), and the loop would compile in every process.
+
+The integrator and the right-hand sides are inlined into their callers (``inline="always"``):
+a call between two compiled functions costs Numba far more than these few operations (the
+filters' model's derivative measured 170 ns a call, 6 ns inlined; docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -52,7 +56,7 @@ def declare(cls: type, f: Callable[..., None], jacobian: Callable[..., None] | N
         :func:`rk4_tangent`).
     """
 
-    @overload(rates, jit_options={"cache": True})
+    @overload(rates, inline="always", jit_options={"cache": True})
     def _rates(model, x, dx):
         if _is(model, cls):
             def impl(model, x, dx):
@@ -63,7 +67,7 @@ def declare(cls: type, f: Callable[..., None], jacobian: Callable[..., None] | N
     if jacobian is None:
         return
 
-    @overload(rates_jacobian, jit_options={"cache": True})
+    @overload(rates_jacobian, inline="always", jit_options={"cache": True})
     def _jacobian(model, x, a):
         if _is(model, cls):
             def impl(model, x, a):
@@ -72,14 +76,14 @@ def declare(cls: type, f: Callable[..., None], jacobian: Callable[..., None] | N
         return None
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _stage(x: np.ndarray, c: float, k: np.ndarray, out: np.ndarray) -> None:
     """out = x + c k (the state at which the next stage's slope is taken)."""
     for i in range(x.shape[0]):
         out[i] = x[i] + c * k[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rk4(model: Any, x: np.ndarray, h: float, work: np.ndarray, out: np.ndarray) -> None:
     """One RK4 step of length h from x into ``out`` (``out`` may be ``x``: in place).
 
@@ -108,7 +112,7 @@ def rk4(model: Any, x: np.ndarray, h: float, work: np.ndarray, out: np.ndarray) 
         out[i] = x[i] + h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _stage_tangent(a: np.ndarray, d_prev: np.ndarray, c: float, out: np.ndarray) -> None:
     """out = A (I + c D_prev): a stage slope's derivative by the chain rule."""
     n = a.shape[0]
@@ -120,7 +124,7 @@ def _stage_tangent(a: np.ndarray, d_prev: np.ndarray, c: float, out: np.ndarray)
             out[i, j] = s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rk4_tangent(model: Any, x: np.ndarray, h: float, work: np.ndarray, out: np.ndarray,
                 f_jac: np.ndarray) -> None:
     """:func:`rk4` and its exact Jacobian F = d out / d x (eq. 35).

@@ -132,7 +132,7 @@ class CompliantPlant(NamedTuple):
     vq: float
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _compliant_rates(model: CompliantPlant, x: np.ndarray, dx: np.ndarray) -> None:
     compliant_derivative(model.p, x, model.vd, model.vq, dx)
 

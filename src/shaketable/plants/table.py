@@ -191,7 +191,7 @@ class RigidPlant(NamedTuple):
     vq: float
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rigid_rates(model: RigidPlant, x: np.ndarray, dx: np.ndarray) -> None:
     derivative(model.p, x, model.vd, model.vq, dx)
 

@@ -16,6 +16,7 @@ from shaketable.estimators import layout as lo
 from shaketable.experiment import controller_step as cstep
 from shaketable.experiment import loop
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
+from shaketable.plants import compliant, table
 from shaketable.slots import Layout, Slot
 
 LAYOUTS = {
@@ -25,6 +26,8 @@ LAYOUTS = {
     "dob p": DOB_PARAMS, "dob s": DOB_STATE, "reversal p": REVERSAL_PARAMS,
     "reversal s": REVERSAL_STATE,
     "controller cp": cstep.CONSTANTS, "controller cs": cstep.MEMORY, "log": loop.LOG,
+    "plant p": table.PLANT_PARAMS, "plant x": table.PLANT_STATE,
+    "compliant p": compliant.COMPLIANT_PARAMS, "compliant x": compliant.COMPLIANT_STATE,
 }
 
 
@@ -141,3 +144,25 @@ def test_a_layout_can_continue_another() -> None:
     assert second.offset["C"] == 4 and second.end == 6 and second.n == 2
     assert (second.owner()[:4] == -1).all()
     assert second.index("Second").C == 4
+
+
+@pytest.mark.parametrize("structure", [False, True])
+def test_the_twins_parameter_arrays_fill_their_layouts(structure: bool) -> None:
+    from shaketable.experiment.config import load_config
+
+    cfg = load_config()
+    assert compliant.COMPLIANT_PARAMS.start == table.PLANT_PARAMS.end  # one array, continued
+    p = compliant.pack_compliant(cfg, structure)
+    assert p.shape == (compliant.N_COMPLIANT_P,)
+    _check_kinds(table.PLANT_PARAMS, p)
+    _check_kinds(compliant.COMPLIANT_PARAMS, p)
+    assert p[table.PP.STRUCT] == (1.0 if structure else 0.0)
+    assert p[table.PP.NSUB] == 10 and p[compliant.QP.PWM_DELAY] == 1.0
+    rigid = cfg.table.pack(structure)
+    assert rigid.shape == (table.N_PLANT_P,)
+    _check_kinds(table.PLANT_PARAMS, rigid)
+    # the rig step reads currents, speed and angle at the same indices on both twins
+    rigid_x, compliant_x = table.PLANT_STATE.slots[:4], compliant.COMPLIANT_STATE.slots[:4]
+    assert [(s.unit, s.doc) for s in rigid_x] == [(s.unit, s.doc) for s in compliant_x]
+    assert [table.PLANT_STATE.offset[s.name] for s in rigid_x] == \
+        [compliant.COMPLIANT_STATE.offset[s.name] for s in compliant_x] == [0, 1, 2, 3]

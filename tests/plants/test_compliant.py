@@ -15,7 +15,7 @@ from shaketable.experiment.effects import only
 from shaketable.experiment.runner import simulate
 from shaketable.plants import compliant as c
 from shaketable.plants.friction import stribeck_force
-from shaketable.plants.table import P_BETA, P_FLUX, P_J, P_LD, P_LQ, P_STRUCT
+from shaketable.plants.table import PP
 from shaketable.plants.uncertainty import TABLE2_J_RANGE_KG_M2, draw_plant
 
 
@@ -27,27 +27,27 @@ def cfg():
 def _mech_only(p: np.ndarray) -> np.ndarray:
     """No electrical coupling: zero flux and huge inductances keep the currents at zero."""
     q = p.copy()
-    q[P_FLUX] = 0.0
-    q[c.Q_FLUX20] = 0.0
-    q[P_LD] = q[P_LQ] = 1e9
+    q[PP.FLUX] = 0.0
+    q[c.QP.FLUX20] = 0.0
+    q[PP.LD] = q[PP.LQ] = 1e9
     return q
 
 
 def _losses_w(p: np.ndarray, x: np.ndarray) -> float:
     """Power dissipated by every loss of the compliant mechanics, written independently."""
-    w, vs = x[c.C_W], x[c.C_VS]
+    w, vs = x[c.CX.W], x[c.CX.VS]
     f_ax, leff, _, dz = c.axial_force(p, x)
-    loss = p[P_BETA] * w * w
-    loss += stribeck_force(w, p[c.Q_S_FC], p[c.Q_S_FS], p[c.Q_S_VS], p[c.Q_S_VISC],
-                           p[c.Q_S_VEPS]) * w
-    loss += stribeck_force(vs, p[c.Q_G_FC], p[c.Q_G_FS], p[c.Q_G_VS], p[c.Q_G_VISC],
-                           p[c.Q_G_VEPS]) * vs
-    loss += p[c.Q_ETA_LOSS] * abs(leff * f_ax) * np.tanh(w / p[c.Q_S_VEPS]) * w
+    loss = p[PP.BETA] * w * w
+    loss += stribeck_force(w, p[c.QP.S_FC], p[c.QP.S_FS], p[c.QP.S_VS], p[c.QP.S_VISC],
+                           p[c.QP.S_VEPS]) * w
+    loss += stribeck_force(vs, p[c.QP.G_FC], p[c.QP.G_FS], p[c.QP.G_VS], p[c.QP.G_VISC],
+                           p[c.QP.G_VEPS]) * vs
+    loss += p[c.QP.ETA_LOSS] * abs(leff * f_ax) * np.tanh(w / p[c.QP.S_VEPS]) * w
     if dz != 0.0:
         rel = leff * w - vs
-        loss += p[c.Q_CAX] * rel * rel
-    if p[P_STRUCT] > 0.5:
-        loss += p[c.P_CS] * x[c.C_UD] ** 2
+        loss += p[c.QP.CAX] * rel * rel
+    if p[PP.STRUCT] > 0.5:
+        loss += p[PP.CS] * x[c.CX.UD] ** 2
     return loss
 
 
@@ -56,18 +56,18 @@ def test_energy_balance_with_every_loss(cfg, structure):
     """dE/dt along the flow equals minus the dissipated power, at states in and out of the
     lost motion, with cogging, lead error, position-dependent stiffness and the specimen."""
     p = _mech_only(c.pack_compliant(cfg, structure))
-    p[c.Q_HALFGAP] = 3e-6
+    p[c.QP.HALFGAP] = 3e-6
     rng = np.random.default_rng(1)
     dx = np.zeros(c.N_COMPLIANT_X)
     for _ in range(50):
         x = np.zeros(c.N_COMPLIANT_X)
-        x[c.C_W] = rng.normal(0, 10.0)
-        x[c.C_THETA] = rng.uniform(-20, 20)
-        xn, _ = c.nut_position(p, x[c.C_THETA])
-        x[c.C_XS] = xn - rng.normal(0, 8e-6)
-        x[c.C_VS] = x[c.C_W] * p[c.P_L] + rng.normal(0, 0.01)
+        x[c.CX.W] = rng.normal(0, 10.0)
+        x[c.CX.THETA] = rng.uniform(-20, 20)
+        xn, _ = c.nut_position(p, x[c.CX.THETA])
+        x[c.CX.XS] = xn - rng.normal(0, 8e-6)
+        x[c.CX.VS] = x[c.CX.W] * p[PP.L] + rng.normal(0, 0.01)
         if structure:
-            x[c.C_U], x[c.C_UD] = rng.normal(0, 1e-3), rng.normal(0, 0.02)
+            x[c.CX.U], x[c.CX.UD] = rng.normal(0, 1e-3), rng.normal(0, 0.02)
         c.compliant_derivative(p, x, 0.0, 0.0, dx)
         eps = 1e-7
         de = (c.compliant_energy_j(p, x + eps * dx) - c.compliant_energy_j(p, x - eps * dx)) / (
@@ -79,12 +79,12 @@ def test_rk4_is_fourth_order_on_the_compliant_plant(cfg):
     p = _mech_only(c.pack_compliant(cfg, True))
     # The dead band's kink at contact and the efficiency loss's |F| kink at every zero crossing
     # of the axial force cost RK4 its order there; the smooth rest keeps it.
-    p[c.Q_HALFGAP] = 0.0
-    p[c.Q_ETA_LOSS] = 0.0
+    p[c.QP.HALFGAP] = 0.0
+    p[c.QP.ETA_LOSS] = 0.0
     x0 = np.zeros(c.N_COMPLIANT_X)
-    x0[c.C_W] = 20.0
-    x0[c.C_XS] = -5e-6
-    x0[c.C_VS] = 0.06
+    x0[c.CX.W] = 20.0
+    x0[c.CX.XS] = -5e-6
+    x0[c.CX.VS] = 0.06
 
     def run(h: float, t_end: float = 0.01) -> np.ndarray:
         x = x0.copy()
@@ -94,7 +94,7 @@ def test_rk4_is_fourth_order_on_the_compliant_plant(cfg):
         return x
 
     ref = run(1e-6)
-    errs = [np.abs(run(h) - ref)[c.C_XS] for h in (2e-4, 1e-4, 5e-5)]
+    errs = [np.abs(run(h) - ref)[c.CX.XS] for h in (2e-4, 1e-4, 5e-5)]
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(orders > 3.5), orders
 
@@ -117,7 +117,7 @@ def _white_noise_torque_run(cfg, seconds=8.0):
     # oscillating against a clamped stage (docs/model.md); here the stiffness alone is tested.
     # Likewise without the lost motion: um-level vibration rattling in a 4 um gap lowers the
     # apparent mode (the nut spends part of each cycle out of contact).
-    p[[c.Q_G_FC, c.Q_G_FS, c.Q_S_FC, c.Q_S_FS, c.Q_ETA_LOSS, c.Q_HALFGAP]] = 0.0
+    p[[c.QP.G_FC, c.QP.G_FS, c.QP.S_FC, c.QP.S_FS, c.QP.ETA_LOSS, c.QP.HALFGAP]] = 0.0
     n = int(seconds * 1000)
     xp, rs = initial_state(p, TWIN_REALISTIC)
     seed_twin_noise(3)
@@ -131,10 +131,10 @@ def _white_noise_torque_run(cfg, seconds=8.0):
     a = np.zeros(n)
     cmd[2] = 1.0
     for k in range(n):
-        cmd[1] = torque[k] - 2.0 * xp[c.C_W] * 0.01 - 5.0 * xp[c.C_THETA] * 0.01  # stay centred
+        cmd[1] = torque[k] - 2.0 * xp[c.CX.W] * 0.01 - 5.0 * xp[c.CX.THETA] * 0.01  # stay centred
         rig_step(k, cmd, tw, smp)
         c.compliant_derivative(p, xp, rs[4], rs[5], dx)
-        a[k] = dx[c.C_VS]
+        a[k] = dx[c.CX.VS]
     return p, torque, a
 
 
@@ -216,9 +216,9 @@ def test_friction_regularisation_keeps_rk4_stable(cfg):
     c2 = replace(cfg, guide_friction=replace(cfg.guide_friction, regularisation_velocity=1e-7))
     p = c.pack_compliant(c2, False)
     h = 1e-4
-    assert p[c.Q_G_FS] / p[c.Q_G_VEPS] / p[c.Q_MSTAGE] * h == pytest.approx(c.FRICTION_RATE_H)
+    assert p[c.QP.G_FS] / p[c.QP.G_VEPS] / p[c.QP.MSTAGE] * h == pytest.approx(c.FRICTION_RATE_H)
     p0 = c.pack_compliant(cfg, False)  # the defaults are left as configured
-    assert p0[c.Q_G_VEPS] == cfg.guide_friction.regularisation_velocity
+    assert p0[c.QP.G_VEPS] == cfg.guide_friction.regularisation_velocity
 
 
 def test_a_too_stiff_drivetrain_is_refused(cfg):
@@ -232,6 +232,6 @@ def test_a_too_stiff_drivetrain_is_refused(cfg):
 def test_inertia_in_the_plant_includes_the_screw(cfg):
     p = c.pack_compliant(cfg, False)
     d = cfg.drivetrain
-    assert p[P_J] == pytest.approx(cfg.motor.rotor_inertia_kg_m2 + d.screw_inertia_kg_m2
+    assert p[PP.J] == pytest.approx(cfg.motor.rotor_inertia_kg_m2 + d.screw_inertia_kg_m2
                                    + d.coupling_inertia_kg_m2)
     assert 200.0 < c.axial_mode_hz(p) < 400.0

@@ -12,11 +12,8 @@ from shaketable.plants.drive import DriveParams
 from shaketable.plants.friction import FrictionParams
 from shaketable.plants.pmsm import MotorParams
 from shaketable.plants.table import (
-    P_J,
-    X_IQ,
-    X_THETA,
-    X_U,
-    X_W,
+    PP,
+    PX,
     ScrewParams,
     TableParams,
     derivative,
@@ -103,8 +100,8 @@ def test_torque_constant_at_standstill():
     derivative(p, np.array([0.0, current, 0.0, 0.0, 0.0, 0.0]), 0.0, current * 0.9585, dx)
     kt = 1.5 * 8 * 0.1827
     assert table.motor.torque_constant_n_m_per_a == pytest.approx(kt)
-    assert dx[X_W] * p[P_J] == pytest.approx(kt * current, rel=1e-12)
-    assert dx[X_IQ] == pytest.approx(0.0, abs=1e-12)
+    assert dx[PX.W] * p[PP.J] == pytest.approx(kt * current, rel=1e-12)
+    assert dx[PX.IQ] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_back_emf_at_steady_speed():
@@ -112,7 +109,7 @@ def test_back_emf_at_steady_speed():
     dx = np.zeros(6)
     w = 30.0
     derivative(p, np.array([0.0, 0.0, w, 0.0, 0.0, 0.0]), 0.0, 8 * w * 0.1827, dx)
-    assert dx[X_IQ] == pytest.approx(0.0, abs=1e-9)  # vq = p w lam exactly balances the EMF
+    assert dx[PX.IQ] == pytest.approx(0.0, abs=1e-9)  # vq = p w lam exactly balances the EMF
 
 
 def test_drive_tracks_torque_and_limits_current():
@@ -124,7 +121,7 @@ def test_drive_tracks_torque_and_limits_current():
     for _ in range(20):
         iq_ref = drive_and_integrate(p, x, kt, integ, 1e-3, work, vavg)
     assert iq_ref == pytest.approx(1.0, rel=1e-12)
-    assert x[X_IQ] == pytest.approx(1.0, rel=0.01)
+    assert x[PX.IQ] == pytest.approx(1.0, rel=0.01)
     iq_ref = drive_and_integrate(p, x, 1e3, integ, 1e-3, work, vavg)
     assert iq_ref == pytest.approx(table.drive.current_limit_a)
     assert math.hypot(*vavg) <= table.drive.voltage_limit_v + 1e-9
@@ -140,8 +137,8 @@ def test_voltage_limit_caps_speed():
     for _ in range(400):
         drive_and_integrate(p, x, 5.0, integ, 1e-3, work, vavg)
     w_max = table.drive.voltage_limit_v / (8 * 0.1827)
-    assert x[X_W] <= w_max * 1.001
-    assert x[X_W] > 0.8 * w_max
+    assert x[PX.W] <= w_max * 1.001
+    assert x[PX.W] > 0.8 * w_max
 
 
 def test_structure_pushes_back_on_the_table():
@@ -151,6 +148,6 @@ def test_structure_pushes_back_on_the_table():
     d_rigid, d_flex = np.zeros(6), np.zeros(6)
     derivative(p_rigid, x, 0.0, 0.0, d_rigid)
     derivative(p_flex, x, 0.0, 0.0, d_flex)
-    assert d_rigid[X_W] == 0.0
-    assert d_flex[X_W] > 0.0  # the spring pulls the table toward the specimen
-    assert d_flex[X_U] == 0.0 and x[X_THETA] == 0.0
+    assert d_rigid[PX.W] == 0.0
+    assert d_flex[PX.W] > 0.0  # the spring pulls the table toward the specimen
+    assert d_flex[PX.U] == 0.0 and x[PX.THETA] == 0.0

@@ -36,7 +36,7 @@ from shaketable.experiment.controller_step import (
     StepWork,
     controller_step,
 )
-from shaketable.plants.table import X_IQ, X_W
+from shaketable.plants.table import PX
 from shaketable.rig.datagram import (
     CMD_TORQUE,
     N_COMMAND,
@@ -276,7 +276,7 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
         # 4. Rig step: drive and plant over [t_k, t_k+1], then the sample at t_k+1.
         rig_step(k, work.cmd, tw, smp)
         data[LG.IQ_REF_A, k - log_k0] = tw.rs[RS_IQREF]
-        if not (math.isfinite(tw.xp[X_W]) and math.isfinite(tw.xp[X_IQ])):
+        if not (math.isfinite(tw.xp[PX.W]) and math.isfinite(tw.xp[PX.IQ])):
             return k + 1, STATUS_NONFINITE
         # 5. Limit switches (CNY70 at +-stroke) shut the table down.
         if int(smp[SMP_STATUS]) & (ST_LIMIT_POS | ST_LIMIT_NEG):

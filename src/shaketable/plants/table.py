@@ -26,6 +26,7 @@ from shaketable.plants.drive import DriveParams, pi_current_step
 from shaketable.plants.friction import FrictionParams, coulomb_viscous_force, friction_map
 from shaketable.plants.pmsm import MotorParams
 from shaketable.plants.structure import StructureParams
+from shaketable.slots import Layout, Slot
 from shaketable.units import G
 
 
@@ -67,13 +68,44 @@ class LimitsParams:
         require_positive("limits.max_acceleration_m_s2", self.max_acceleration_m_s2)
 
 
-# Indices into the packed plant parameter array used by the kernels.
-(P_LD, P_LQ, P_R, P_POLES, P_FLUX, P_J, P_BETA, P_L, P_XI, P_FC, P_CV, P_VS, P_MS, P_KS, P_CS,
- P_STRUCT, P_VMAX, P_IMAX, P_KPD, P_KID, P_KPQ, P_KIQ, P_NSUB, P_KT) = range(24)
-N_PLANT_P = 24
-# Plant state layout.
-X_ID, X_IQ, X_W, X_THETA, X_U, X_UD = range(6)
-N_PLANT_X = 6
+PLANT_PARAMS = Layout("P_", [
+    Slot("P_LD", 1, "H", "d-axis inductance"),
+    Slot("P_LQ", 1, "H", "q-axis inductance"),
+    Slot("P_R", 1, "ohm", "winding resistance (the realistic twin's live, warm value)"),
+    Slot("P_POLES", 1, "", "pole pairs", "count"),
+    Slot("P_FLUX", 1, "Wb", "magnet flux linkage (the realistic twin's live value)"),
+    Slot("P_J", 1, "kg m^2", "inertia on the shaft: eq. 11's J (realistic: the motor side's)"),
+    Slot("P_BETA", 1, "N m s", "bearing viscous damping"),
+    Slot("P_L", 1, "m/rad", "screw lead / (2 pi)"),
+    Slot("P_XI", 1, "", "screw efficiency"),
+    Slot("P_FC", 1, "N", "Coulomb friction at the stage"),
+    Slot("P_CV", 1, "N s/m", "viscous friction at the stage"),
+    Slot("P_VS", 1, "m/s", "the Coulomb term's tanh smoothing velocity"),
+    Slot("P_MS", 1, "kg", "test structure's mass"),
+    Slot("P_KS", 1, "N/m", "test structure's stiffness"),
+    Slot("P_CS", 1, "N s/m", "test structure's damping"),
+    Slot("P_STRUCT", 1, "", "the test structure is mounted", "flag"),
+    Slot("P_VMAX", 1, "V", "the drive's voltage limit (bus / sqrt 3)"),
+    Slot("P_IMAX", 1, "A", "the drive's current limit"),
+    Slot("P_KPD", 1, "V/A", "d-axis PI proportional gain"),
+    Slot("P_KID", 1, "V/(A s)", "d-axis PI integral gain"),
+    Slot("P_KPQ", 1, "V/A", "q-axis PI proportional gain"),
+    Slot("P_KIQ", 1, "V/(A s)", "q-axis PI integral gain"),
+    Slot("P_NSUB", 1, "", "the drive's sub-steps per control period", "count"),
+    Slot("P_KT", 1, "N m/A", "nameplate torque constant the drive divides T* by"),
+])
+PP = PLANT_PARAMS.index("PlantParams")
+N_PLANT_P = PLANT_PARAMS.end
+PLANT_STATE = Layout("X_", [
+    Slot("X_ID", 1, "A", "d-axis current"),
+    Slot("X_IQ", 1, "A", "q-axis current"),
+    Slot("X_W", 1, "rad/s", "shaft speed"),
+    Slot("X_THETA", 1, "rad", "shaft angle"),
+    Slot("X_U", 1, "m", "test structure's drift relative to the table"),
+    Slot("X_UD", 1, "m/s", "its rate"),
+])
+PX = PLANT_STATE.index("PlantState")
+N_PLANT_X = PLANT_STATE.end
 
 
 @dataclass(frozen=True)
@@ -120,18 +152,18 @@ class TableParams:
         m, d, f, s = self.motor, self.drive, self.friction, self.structure
         wc = 2.0 * np.pi * d.current_bandwidth_hz
         p = np.zeros(N_PLANT_P)
-        p[P_LD], p[P_LQ], p[P_R] = m.ld_h, m.lq_h, m.resistance_ohm
-        p[P_POLES], p[P_FLUX] = m.pole_pairs, m.flux_wb
-        p[P_J], p[P_BETA] = self.reflected_inertia_kg_m2, m.viscous_n_m_s
-        p[P_L], p[P_XI] = self.screw_m_per_rad, self.screw.efficiency
-        p[P_FC], p[P_CV], p[P_VS] = f.coulomb_n, f.viscous_n_s_m, f.smoothing_m_s
-        p[P_MS], p[P_KS], p[P_CS] = s.mass_kg, s.stiffness_n_m, s.damping_n_s_m
-        p[P_STRUCT] = 1.0 if structure else 0.0
-        p[P_VMAX], p[P_IMAX] = d.voltage_limit_v, d.current_limit_a
-        p[P_KPD], p[P_KID] = m.ld_h * wc, m.resistance_ohm * wc
-        p[P_KPQ], p[P_KIQ] = m.lq_h * wc, m.resistance_ohm * wc
-        p[P_NSUB] = self.substeps(control_dt_s)
-        p[P_KT] = m.torque_constant_n_m_per_a
+        p[PP.LD], p[PP.LQ], p[PP.R] = m.ld_h, m.lq_h, m.resistance_ohm
+        p[PP.POLES], p[PP.FLUX] = m.pole_pairs, m.flux_wb
+        p[PP.J], p[PP.BETA] = self.reflected_inertia_kg_m2, m.viscous_n_m_s
+        p[PP.L], p[PP.XI] = self.screw_m_per_rad, self.screw.efficiency
+        p[PP.FC], p[PP.CV], p[PP.VS] = f.coulomb_n, f.viscous_n_s_m, f.smoothing_m_s
+        p[PP.MS], p[PP.KS], p[PP.CS] = s.mass_kg, s.stiffness_n_m, s.damping_n_s_m
+        p[PP.STRUCT] = 1.0 if structure else 0.0
+        p[PP.VMAX], p[PP.IMAX] = d.voltage_limit_v, d.current_limit_a
+        p[PP.KPD], p[PP.KID] = m.ld_h * wc, m.resistance_ohm * wc
+        p[PP.KPQ], p[PP.KIQ] = m.lq_h * wc, m.resistance_ohm * wc
+        p[PP.NSUB] = self.substeps(control_dt_s)
+        p[PP.KT] = m.torque_constant_n_m_per_a
         return p
 
     def required_current_a(self, acc_m_s2: np.ndarray, vel_m_s: np.ndarray,
@@ -155,32 +187,32 @@ class TableParams:
 @njit(cache=True)
 def electromagnetic_torque(p: np.ndarray, i_d: float, i_q: float) -> float:
     """Te = 1.5 p (lam iq + (Ld - Lq) id iq)   (eq. 1)."""
-    return dq_torque(p[P_POLES], p[P_FLUX], p[P_LD], p[P_LQ], i_d, i_q)
+    return dq_torque(p[PP.POLES], p[PP.FLUX], p[PP.LD], p[PP.LQ], i_d, i_q)
 
 
 @njit(cache=True)
 def derivative(p: np.ndarray, x: np.ndarray, vd: float, vq: float, dx: np.ndarray) -> None:
     """dx/dt of the plant state for held voltages (vd, vq)."""
-    i_d, i_q, w = x[X_ID], x[X_IQ], x[X_W]
-    dx[X_ID], dx[X_IQ] = dq_current_rates(p[P_LD], p[P_LQ], p[P_R], p[P_FLUX], p[P_POLES] * w,
-                                          i_d, i_q, vd, vq)
-    l = p[P_L]
+    i_d, i_q, w = x[PX.ID], x[PX.IQ], x[PX.W]
+    dx[PX.ID], dx[PX.IQ] = dq_current_rates(p[PP.LD], p[PP.LQ], p[PP.R], p[PP.FLUX],
+                                            p[PP.POLES] * w, i_d, i_q, vd, vq)
+    l = p[PP.L]
     v = l * w
-    f_fric = coulomb_viscous_force(v, p[P_FC], p[P_CV], p[P_VS])
+    f_fric = coulomb_viscous_force(v, p[PP.FC], p[PP.CV], p[PP.VS])
     f_struct = 0.0
-    if p[P_STRUCT] > 0.5:
-        f_struct = p[P_KS] * x[X_U] + p[P_CS] * x[X_UD]
-    t_load = (f_fric - f_struct) * l / p[P_XI]
+    if p[PP.STRUCT] != 0.0:
+        f_struct = p[PP.KS] * x[PX.U] + p[PP.CS] * x[PX.UD]
+    t_load = (f_fric - f_struct) * l / p[PP.XI]
     te = electromagnetic_torque(p, i_d, i_q)
-    dw = (te - p[P_BETA] * w - t_load) / p[P_J]
-    dx[X_W] = dw
-    dx[X_THETA] = w
-    if p[P_STRUCT] > 0.5:
-        dx[X_U] = x[X_UD]
-        dx[X_UD] = -f_struct / p[P_MS] - l * dw
+    dw = (te - p[PP.BETA] * w - t_load) / p[PP.J]
+    dx[PX.W] = dw
+    dx[PX.THETA] = w
+    if p[PP.STRUCT] != 0.0:
+        dx[PX.U] = x[PX.UD]
+        dx[PX.UD] = -f_struct / p[PP.MS] - l * dw
     else:
-        dx[X_U] = 0.0
-        dx[X_UD] = 0.0
+        dx[PX.U] = 0.0
+        dx[PX.UD] = 0.0
 
 
 class RigidPlant(NamedTuple):
@@ -209,8 +241,8 @@ def rk4_step(p: np.ndarray, x: np.ndarray, vd: float, vq: float, h: float,
 @njit(cache=True)
 def current_reference(p: np.ndarray, torque_cmd: float) -> float:
     """iq* = T*/Kt, limited to the drive's peak current (id* = 0)."""
-    iq_ref = torque_cmd / p[P_KT]
-    imax = p[P_IMAX]
+    iq_ref = torque_cmd / p[PP.KT]
+    imax = p[PP.IMAX]
     if iq_ref > imax:
         return imax
     if iq_ref < -imax:
@@ -222,9 +254,9 @@ def current_reference(p: np.ndarray, torque_cmd: float) -> float:
 def drive_substep(p: np.ndarray, x: np.ndarray, iq_ref: float, integ: np.ndarray, h: float,
                   work: np.ndarray) -> tuple[float, float]:
     """One sample of the drive's PI current loop, then RK4 over h with the voltage held."""
-    vd, vq = pi_current_step(iq_ref, x[X_ID], x[X_IQ], x[X_W], integ,
-                             p[P_KPD], p[P_KID], p[P_KPQ], p[P_KIQ],
-                             p[P_LD], p[P_LQ], p[P_POLES], p[P_FLUX], p[P_VMAX], h)
+    vd, vq = pi_current_step(iq_ref, x[PX.ID], x[PX.IQ], x[PX.W], integ,
+                             p[PP.KPD], p[PP.KID], p[PP.KPQ], p[PP.KIQ],
+                             p[PP.LD], p[PP.LQ], p[PP.POLES], p[PP.FLUX], p[PP.VMAX], h)
     rk4_step(p, x, vd, vq, h, work)
     return vd, vq
 
@@ -237,7 +269,7 @@ def drive_and_integrate(p: np.ndarray, x: np.ndarray, torque_cmd: float, integ: 
     ``vavg`` receives the average applied (vd, vq) over the period.
     """
     iq_ref = current_reference(p, torque_cmd)
-    nsub = int(p[P_NSUB])
+    nsub = int(p[PP.NSUB])
     h = dt / nsub
     vavg[0] = 0.0
     vavg[1] = 0.0
@@ -253,14 +285,14 @@ def table_acceleration(p: np.ndarray, x: np.ndarray, vd: float, vq: float,
                        dx: np.ndarray) -> float:
     """The table's acceleration l dw/dt at state x under voltages (vd, vq)."""
     derivative(p, x, vd, vq, dx)
-    return p[P_L] * dx[X_W]
+    return p[PP.L] * dx[PX.W]
 
 
 def mechanical_energy_j(p: np.ndarray, x: np.ndarray) -> float:
     """Kinetic + elastic energy of shaft, stage and structure (exact balance when xi = 1)."""
-    l = p[P_L]
-    e = 0.5 * p[P_J] * x[X_W] ** 2
-    if p[P_STRUCT] > 0.5:
-        v_abs = l * x[X_W] + x[X_UD]
-        e += 0.5 * p[P_MS] * v_abs**2 + 0.5 * p[P_KS] * x[X_U] ** 2
+    l = p[PP.L]
+    e = 0.5 * p[PP.J] * x[PX.W] ** 2
+    if p[PP.STRUCT] != 0.0:
+        v_abs = l * x[PX.W] + x[PX.UD]
+        e += 0.5 * p[PP.MS] * v_abs**2 + 0.5 * p[PP.KS] * x[PX.U] ** 2
     return float(e)

@@ -22,38 +22,16 @@ import numpy as np
 from numba import njit
 
 from shaketable.plants.compliant import (
-    C_ID,
-    C_IQ,
-    C_U,
-    C_UD,
-    C_VS,
-    C_XS,
+    CX,
     N_COMPLIANT_X,
-    Q_CMD_DELAY,
-    Q_SENS,
-    Q_TSTART,
+    QP,
     compliant_derivative,
     compliant_drive_substep,
     measured_currents,
     mount_substep,
     winding_temperature_step,
 )
-from shaketable.plants.table import (
-    N_PLANT_X,
-    P_IMAX,
-    P_KT,
-    P_L,
-    P_STRUCT,
-    X_ID,
-    X_IQ,
-    X_THETA,
-    X_U,
-    X_UD,
-    X_W,
-    current_reference,
-    derivative,
-    drive_substep,
-)
+from shaketable.plants.table import N_PLANT_X, PP, PX, current_reference, derivative, drive_substep
 from shaketable.rig.datagram import (
     CMD_ENABLE,
     CMD_ESTOP,
@@ -133,7 +111,7 @@ def initial_state(plant_p: np.ndarray, twin: int) -> tuple[np.ndarray, np.ndarra
     """(plant state, rig state) of a twin at rest at x = 0."""
     rs = np.zeros(N_RS)
     if twin == TWIN_REALISTIC:
-        rs[RS_TEMP] = plant_p[Q_TSTART]
+        rs[RS_TEMP] = plant_p[QP.TSTART]
         return np.zeros(N_COMPLIANT_X), rs
     return np.zeros(N_PLANT_X), rs
 
@@ -148,16 +126,16 @@ def twin_sense(k: int, tw: TwinArrays, smp: np.ndarray) -> None:
     """
     plant_p, xp, rs, acc_p, sp, z_emi = tw.plant_p, tw.xp, tw.rs, tw.acc_p, tw.sp, tw.z_emi
     if sp[SP_TWIN] == TWIN_REALISTIC:
-        x = xp[C_XS]
+        x = xp[CX.XS]
         iq_meas = rs[RS_IQ_MEAS]
     else:
-        x = plant_p[P_L] * xp[X_THETA]
-        iq_meas = xp[X_IQ]
+        x = plant_p[PP.L] * xp[PX.THETA]
+        iq_meas = xp[PX.IQ]
     smp[SMP_SEQ] = k
     smp[SMP_T] = k * sp[SP_DT]
     smp[SMP_ENC] = count(x, sp[SP_ENC_RES_M])
-    smp[SMP_SHAFT] = count(xp[X_THETA], sp[SP_SHAFT_RES_RAD])
-    smp[SMP_ACC] = daq_code(acc_p, rs[RS_ACC_Y], xp[X_IQ], z_emi[k])
+    smp[SMP_SHAFT] = count(xp[PX.THETA], sp[SP_SHAFT_RES_RAD])
+    smp[SMP_ACC] = daq_code(acc_p, rs[RS_ACC_Y], xp[PX.IQ], z_emi[k])
     smp[SMP_CAM_X] = np.nan
     smp[SMP_CAM_AGE] = 0.0
     smp[SMP_IQ_CMD] = rs[RS_IQREF]
@@ -183,24 +161,24 @@ def twin_truth(tw: TwinArrays, out: np.ndarray) -> None:
     plant_p, xp, rs, sp, dx = tw.plant_p, tw.xp, tw.rs, tw.sp, tw.dx
     if sp[SP_TWIN] == TWIN_REALISTIC:
         compliant_derivative(plant_p, xp, rs[RS_VD], rs[RS_VQ], dx)
-        out[T_X] = xp[C_XS]
-        out[T_V] = xp[C_VS]
-        out[T_A] = dx[C_VS]
-        out[T_SU] = xp[C_U]
-        out[T_SA] = dx[C_VS] + dx[C_UD] if plant_p[P_STRUCT] > 0.5 else dx[C_VS]
-        out[T_ID] = xp[C_ID]
-        out[T_IQ] = xp[C_IQ]
+        out[T_X] = xp[CX.XS]
+        out[T_V] = xp[CX.VS]
+        out[T_A] = dx[CX.VS]
+        out[T_SU] = xp[CX.U]
+        out[T_SA] = dx[CX.VS] + dx[CX.UD] if plant_p[PP.STRUCT] != 0.0 else dx[CX.VS]
+        out[T_ID] = xp[CX.ID]
+        out[T_IQ] = xp[CX.IQ]
         return
-    l = plant_p[P_L]
+    l = plant_p[PP.L]
     derivative(plant_p, xp, rs[RS_VD], rs[RS_VQ], dx)
-    a = l * dx[X_W]
-    out[T_X] = l * xp[X_THETA]
-    out[T_V] = l * xp[X_W]
+    a = l * dx[PX.W]
+    out[T_X] = l * xp[PX.THETA]
+    out[T_V] = l * xp[PX.W]
     out[T_A] = a
-    out[T_SU] = xp[X_U]
-    out[T_SA] = a + dx[X_UD] if plant_p[P_STRUCT] > 0.5 else a
-    out[T_ID] = xp[X_ID]
-    out[T_IQ] = xp[X_IQ]
+    out[T_SU] = xp[PX.U]
+    out[T_SA] = a + dx[PX.UD] if plant_p[PP.STRUCT] != 0.0 else a
+    out[T_ID] = xp[PX.ID]
+    out[T_IQ] = xp[PX.IQ]
 
 
 @njit(cache=True)
@@ -211,7 +189,7 @@ def _accelerometer_substep(plant_p: np.ndarray, rs: np.ndarray, acc_p: np.ndarra
     and with its scale error, then the element's clipping and output RC filter."""
     a_in = a_stage
     if realistic:
-        a_in = plant_p[Q_SENS] * mount_substep(plant_p, rs, RS_MOUNT, a_stage)
+        a_in = plant_p[QP.SENS] * mount_substep(plant_p, rs, RS_MOUNT, a_stage)
     rs[RS_ACC_Y] = rc_filter_substep(acc_p, rs[RS_ACC_Y], a_in, bias, z, h)
 
 
@@ -238,7 +216,7 @@ def twin_apply(k: int, cmd: np.ndarray, tw: TwinArrays) -> None:
         # The delay line: the torque computed d periods ago is the one the drive applies now.
         head = int(rs[RS_CMD_HEAD])
         rs[RS_CMDQ + head] = cmd[CMD_TORQUE]
-        torque = rs[RS_CMDQ + (head - int(plant_p[Q_CMD_DELAY])) % N_CMDQ]
+        torque = rs[RS_CMDQ + (head - int(plant_p[QP.CMD_DELAY])) % N_CMDQ]
         rs[RS_CMD_HEAD] = (head + 1) % N_CMDQ
     if not enabled:
         torque = 0.0
@@ -248,8 +226,8 @@ def twin_apply(k: int, cmd: np.ndarray, tw: TwinArrays) -> None:
     # The table's acceleration at the end of a sub-step is the next sub-step's first RK4
     # stage (work[0]; the voltages do not enter it), so the accelerometer is fed one sub-step
     # late from there and only the last sub-step needs a derivative of its own.
-    iw = C_VS if realistic else X_W
-    scale = 1.0 if realistic else plant_p[P_L]
+    iw = CX.VS if realistic else PX.W
+    scale = 1.0 if realistic else plant_p[PP.L]
     vsum_d = 0.0
     vsum_q = 0.0
     vd = 0.0
@@ -274,7 +252,7 @@ def twin_apply(k: int, cmd: np.ndarray, tw: TwinArrays) -> None:
     rs[RS_VQ] = vsum_q / nsub
     rs[RS_IQREF] = iq_ref
     rs[RS_ENABLED] = 1.0 if enabled else 0.0
-    rs[RS_LIMITED] = 1.0 if abs(torque / plant_p[P_KT]) > plant_p[P_IMAX] else 0.0
+    rs[RS_LIMITED] = 1.0 if abs(torque / plant_p[PP.KT]) > plant_p[PP.IMAX] else 0.0
     if realistic:
         rs[RS_IQ_MEAS] = measured_currents(plant_p, xp)[1]
         rs[RS_TEMP] = winding_temperature_step(plant_p, xp, rs[RS_TEMP], dt)

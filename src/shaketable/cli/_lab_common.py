@@ -1,10 +1,13 @@
-"""Options shared by ``identify`` and ``iterate``: parsing lists and the runner's extra keywords."""
+"""Options shared by ``identify`` and ``iterate``: lists, the runner's keywords, the player."""
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 from shaketable.errors import ConfigError
+
+DEFAULT_TWIN = "realistic"
 
 
 def parse_floats(option: str, text: str, count: int | None = None) -> tuple[float, ...]:
@@ -28,3 +31,32 @@ def runner_options(twin: str | None, plant_seed: int | None = None) -> dict[str,
         raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin has "
                           "none: drop --plant-seed or use --twin realistic")
     return twin_options(twin, plant_seed=plant_seed)
+
+
+def make_player(cfg: Any, *, rig: str | None, twin: str | None, plant_seed: int | None,
+                controller: str, estimator: str, structure: bool, seed: int, camera: str,
+                realtime: bool) -> tuple[Any, dict[str, Any]]:
+    """The player of the command's runs (lab.player) and the twin's simulate() keywords.
+
+    With ``--rig`` the table is the rig's: ``--twin`` and ``--plant-seed`` name a twin, and
+    are refused rather than ignored."""
+    from shaketable.lab.player import RigPlayer, TwinPlayer
+
+    if rig is None:
+        options = runner_options(twin or DEFAULT_TWIN, plant_seed)
+        return TwinPlayer(cfg, controller=controller, estimator=estimator, structure=structure,
+                          options=options), options
+    for option, value in (("--twin", twin), ("--plant-seed", plant_seed)):
+        if value is not None:
+            raise ConfigError(f"{option} {value}: with --rig the table is the rig's, not a "
+                              f"twin; drop {option} or drop --rig")
+    return RigPlayer(rig, cfg, controller=controller, estimator=estimator, structure=structure,
+                     seed=seed, camera=camera, realtime=realtime), {}
+
+
+def require_operator(rig: str | None, yes: bool) -> None:
+    """Each level on a rig waits for the operator's yes; without a terminal, --yes must say it."""
+    if rig is not None and not yes and not sys.stdin.isatty():
+        raise ConfigError("--rig without --yes: each level waits for the operator's "
+                          "confirmation at a terminal, and there is none; give --yes for "
+                          "scripted use")

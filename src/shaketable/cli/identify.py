@@ -1,7 +1,6 @@
 """``shaketable identify``: random excitation under the table's controller, H1 and coherence.
 
-There is no ``--rig URL`` yet: the rig interface is docs/rig-protocol.md; the
-option will come with it, and until then this command identifies the twin only.
+On the twin, or with ``--rig URL`` on a rig (one armed run as ``rig run`` plays it).
 """
 
 from __future__ import annotations
@@ -29,37 +28,69 @@ def identify(
     coherence: float = typer.Option(0.8, "--coherence",
                                     help="Coherence threshold of the usable band."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
-    twin: str = typer.Option("realistic", "--twin",
-                             help="The twin the table's closed loop runs on: "
-                                  + choices.described(choices.TWINS)),
+    twin: str | None = typer.Option(None, "--twin",
+                                    help="The twin the table's closed loop runs on (default "
+                                         "realistic; not with --rig): "
+                                         + choices.described(choices.TWINS)),
     plant_seed: int | None = typer.Option(None, "--plant-seed",
                                           help="Draw the realistic plant's uncertain parameters."),
+    rig: str | None = typer.Option(None, "--rig",
+                                   help="udp://HOST:PORT: identify this rig instead of the twin "
+                                        "(one armed run, as `rig run` plays it)."),
+    camera: str = typer.Option("model", "--camera",
+                               help="With --rig: the camera model the estimator's noise is set "
+                                    "from."),
+    realtime: bool = typer.Option(True, "--realtime/--no-realtime",
+                                  help="With --rig: ask for SCHED_FIFO, mlockall, a pinned CPU."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/identify-"
                                                         "CONTROLLER...)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write frf.png."),
 ) -> None:
-    """Identify the table's drive-to-achieved response (H1, Hann, 50 % overlap) with coherence."""
-    from shaketable.cli._lab_common import parse_floats, runner_options
+    """Identify the table's drive-to-achieved response (H1, Hann, 50 % overlap) with coherence.
+
+    With --rig a run that does not reach its end (failed pretest, safety stop, silent rig)
+    writes identify.json marked partial and exits 3."""
+    from shaketable.cli._lab_common import make_player, parse_floats
     from shaketable.errors import ConfigError
     from shaketable.experiment.config import load_config
     from shaketable.experiment.output import json_safe
     from shaketable.lab.identify import identify as run_identify
     from shaketable.lab.identify import save_identification
+    from shaketable.lab.player import PlaybackStoppedError
 
     choices.require("--controller", controller, choices.CONTROLLERS)
     choices.require("--estimator", estimator, choices.ESTIMATORS)
-    choices.require("--twin", twin, choices.TWINS)
+    if twin is not None:
+        choices.require("--twin", twin, choices.TWINS)
+    choices.require("--camera", camera, choices.CAMERAS)
     lo, hi = parse_floats("--band", band, 2)
     if not 0 < coherence < 1:
         raise ConfigError(f"--coherence {coherence:g}: expected a value in (0, 1); give 0.9")
-    options = runner_options(twin, plant_seed)
     cfg = load_config(config)
+    player, options = make_player(cfg, rig=rig, twin=twin, plant_seed=plant_seed,
+                                  controller=controller, estimator=estimator,
+                                  structure=structure, seed=seed, camera=camera,
+                                  realtime=realtime)
     out_dir = out or Path("runs") / (f"identify-{controller}-{estimator}"
                                      f"{'-structure' if structure else ''}-s{seed}")
-    ident = run_identify(cfg, controller=controller, estimator=estimator, structure=structure,
-                         seed=seed, signal=signal, band_hz=(lo, hi), rms_m_s2=rms,
-                         duration_s=duration, coherence_threshold=coherence, options=options)
+    try:
+        ident = run_identify(cfg, controller=controller, estimator=estimator,
+                             structure=structure, seed=seed, signal=signal, band_hz=(lo, hi),
+                             rms_m_s2=rms, duration_s=duration, coherence_threshold=coherence,
+                             options=options, player=player)
+    except PlaybackStoppedError as exc:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        report = {"partial": True, "stopped": str(exc), **player.where,
+                  "rig_runs": getattr(player, "runs", None), "stop_report": exc.report}
+        (out_dir / "identify.json").write_text(json.dumps(json_safe(report), indent=2) + "\n")
+        if as_json:
+            sys.stdout.write(json.dumps(json_safe(report)) + "\n")
+        sys.stderr.write(f"identification stopped: {exc}; report in "
+                         f"{out_dir / 'identify.json'}\n")
+        raise typer.Exit(exc.exit_code) from None
+    if rig is not None:
+        ident.run["rig_runs"] = player.runs
     save_identification(ident, out_dir, plot=plot)
     summary = {**ident.summary(), "out_dir": str(out_dir)}
     if as_json:

@@ -49,45 +49,83 @@ def iterate(
                               help="Stop a level when the spectrum target is met or the error "
                                    "stops improving (--no-stop: every iteration)."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
-    twin: str = typer.Option("realistic", "--twin",
-                             help="The twin the table's closed loop runs on: "
-                                  + choices.described(choices.TWINS)),
+    twin: str | None = typer.Option(None, "--twin",
+                                    help="The twin the table's closed loop runs on (default "
+                                         "realistic; not with --rig): "
+                                         + choices.described(choices.TWINS)),
     plant_seed: int | None = typer.Option(None, "--plant-seed",
                                           help="Draw the realistic plant's uncertain parameters."),
+    rig: str | None = typer.Option(None, "--rig",
+                                   help="udp://HOST:PORT: iterate on this rig instead of the "
+                                        "twin, each pass one armed run as `rig run` plays it."),
+    yes: bool = typer.Option(False, "--yes", help="With --rig: play every level without "
+                                                  "asking the operator first."),
+    camera: str = typer.Option("model", "--camera",
+                               help="With --rig: the camera model the estimator's noise is set "
+                                    "from."),
+    realtime: bool = typer.Option(True, "--realtime/--no-realtime",
+                                  help="With --rig: ask for SCHED_FIFO, mlockall, a pinned CPU."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default "
                                                         "runs/iterate-NAME...)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="Write convergence.png."),
 ) -> None:
-    """Iterate the drive so the achieved acceleration matches the record; save every pass."""
-    from shaketable.cli._lab_common import parse_floats, runner_options
+    """Iterate the drive so the achieved acceleration matches the record; save every pass.
+
+    With --rig each pass is one armed run on the rig (pretest, arming, interlocks, ramps as
+    `rig run`), the operator confirming each level (--yes: no questions); a run that stops
+    ends the iteration with the passes done kept, marked partial, exit 3."""
+    from shaketable.cli._lab_common import make_player, parse_floats, require_operator
     from shaketable.experiment.config import load_config
     from shaketable.experiment.output import json_safe
     from shaketable.experiment.reference import prepare_reference
     from shaketable.lab.drive_file import Triple
     from shaketable.lab.identify import identify, load_frf, save_identification
     from shaketable.lab.iterate import IterationSettings, iterate_drive
+    from shaketable.lab.player import PlaybackStoppedError
 
     choices.require("--controller", controller, choices.CONTROLLERS)
     choices.require("--estimator", estimator, choices.ESTIMATORS)
-    choices.require("--twin", twin, choices.TWINS)
+    if twin is not None:
+        choices.require("--twin", twin, choices.TWINS)
+    choices.require("--camera", camera, choices.CAMERAS)
     settings = IterationSettings(
         levels=parse_floats("--levels", levels), iterations=iterations, gain=gain, eps=eps,
         coherence_threshold=coherence,
         band_hz=parse_floats("--band", band, 2) if band else None,
         spectrum_target_pct=spectrum_target, stop_early=stop, carry=carry)
-    options = runner_options(twin, plant_seed)
+    require_operator(rig, yes)
     cfg = load_config(config)
+    player, options = make_player(cfg, rig=rig, twin=twin, plant_seed=plant_seed,
+                                  controller=controller, estimator=estimator,
+                                  structure=structure, seed=seed, camera=camera,
+                                  realtime=realtime)
     prep = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                              scale=scale, start_s=start)
     out_dir = out or Path("runs") / (f"iterate-{_slug(motion)}-{controller}-{estimator}"
                                      f"{'-structure' if structure else ''}-s{seed}")
     out_dir.mkdir(parents=True, exist_ok=True)
+
+    def stopped(reason: str, code: int, summary: dict) -> None:
+        (out_dir / "iterate.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
+        if as_json:
+            sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
+        done = ", ".join(f"{v:g}" for v in summary.get("levels_completed", [])) or "none"
+        sys.stderr.write(f"iteration stopped: {reason}; levels completed: {done}; partial "
+                         f"results in {out_dir}/\n")
+        raise typer.Exit(code)
+
     if frf is not None:
         response, frf_path = load_frf(frf), str(frf)
     else:
-        ident = identify(cfg, controller=controller, estimator=estimator, structure=structure,
-                         seed=seed, options=options)
+        try:
+            ident = identify(cfg, controller=controller, estimator=estimator,
+                             structure=structure, seed=seed, options=options, player=player)
+        except PlaybackStoppedError as exc:
+            stopped(f"identification: {exc}", exc.exit_code,
+                    {"partial": True, "stopped": f"identification: {exc}",
+                     "levels_completed": [], "iterations": [], **player.where,
+                     "rig_runs": getattr(player, "runs", None), "stop_report": exc.report})
         frf_path = save_identification(ident, out_dir / "identify", plot=plot)["frf_h5"]
         response = ident.frf_a
     ref = prep.reference
@@ -104,22 +142,35 @@ def iterate(
                              f"{entry['psa_within_10pct']:.1f} %, PGA ratio "
                              f"{entry['pga_ratio']:.3f}\n")
 
-    outcome = iterate_drive(target, response, cfg, settings,
-                            run_kw={"controller": controller, "estimator": estimator,
-                                    "structure": structure, "options": options},
-                            seed=seed, out_dir=out_dir, drive_attrs=attrs, on_pass=show)
+    def confirm(level: float) -> bool:
+        if rig is None or yes:
+            return True
+        return typer.confirm(f"play level {level:g} of {motion} on {rig} "
+                             f"({player.identity or 'rig'}) now?", err=True)
+
+    outcome = iterate_drive(target, response, cfg, settings, seed=seed, out_dir=out_dir,
+                            drive_attrs=attrs, on_pass=show, player=player,
+                            before_level=confirm)
     paths = {"out_dir": str(out_dir), "frf": frf_path}
-    if plot:
+    if plot and outcome.history:
         from shaketable.lab.plots import convergence_figure
 
         paths["convergence_png"] = str(convergence_figure(outcome.history, outcome.spectra,
                                                           out_dir / "convergence.png"))
-    best = outcome.history[outcome.best_pass]
+    best = outcome.history[outcome.best_pass] if outcome.history else {}
     summary = {"motion": prep.motion, "scale_factor": prep.scale_factor,
                "controller": controller, "estimator": estimator, "structure": structure,
+               **player.where,
                "band_hz": list(outcome.band_hz) if outcome.band_hz else None,
-               "levels": list(settings.levels), "iterations": outcome.history,
-               "baseline": outcome.baseline, "best_drive": best.get("drive"), **paths}
+               "levels": list(settings.levels), "levels_completed": outcome.levels_completed,
+               "partial": outcome.stopped is not None, "stopped": outcome.stopped,
+               "iterations": outcome.history, "baseline": outcome.baseline,
+               "best_drive": best.get("drive"), **paths}
+    if rig is not None:
+        summary["rig_runs"] = player.runs
+    if outcome.stopped is not None:
+        stopped(outcome.stopped, outcome.stop.exit_code if outcome.stop else 3,
+                {**summary, "stop_report": outcome.stop.report if outcome.stop else {}})
     (out_dir / "iterate.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
     if as_json:
         sys.stdout.write(json.dumps(json_safe(summary)) + "\n")

@@ -49,6 +49,10 @@ def virtual(
         [], "--freeze-sensor", help="NAME@SECONDS (enc, shaft, acc, cam): hold from then on."),
     stop_answering_after: float | None = typer.Option(
         None, "--stop-answering-after", help="Go silent after SECONDS of run time."),
+    stop_answering_session: int | None = typer.Option(
+        None, "--stop-answering-session",
+        help="With --stop-answering-after: only in the Nth session (1: the first; default: "
+             "every session), e.g. one pass of `iterate --rig`."),
     fault: list[str] = typer.Option(
         [], "--fault", help="A sensor fault as `run --fault` injects it: "
         "KIND:CHANNEL@START[+DURATION][=VALUE] (repeatable)."),
@@ -81,7 +85,8 @@ def virtual(
     if not 0 <= port < 65536:
         raise ConfigError(f"--port {port}: expected 0..65535; give a free port or 0")
     faults = Faults(drop_pct, delay_ms, jitter_ms,
-                    tuple(parse_freeze(f) for f in freeze_sensor), stop_answering_after)
+                    tuple(parse_freeze(f) for f in freeze_sensor), stop_answering_after,
+                    stop_answering_session)
     cfg = load_config(config)
     if camera == "rendered" and not lockstep:
         sys.stderr.write("virtual rig: note: --camera rendered renders and tracks each frame "
@@ -286,7 +291,6 @@ def run(
 
 
 def _metrics(result, band_hz: tuple[float, float]) -> dict:
-    from shaketable.experiment.result import RunResult
     from shaketable.experiment.summary import (
         command_metrics,
         estimation_metrics,
@@ -300,11 +304,10 @@ def _metrics(result, band_hz: tuple[float, float]) -> dict:
                 **tracking_metrics(result, band_hz), **estimation_metrics(result),
                 **command_metrics(result)}
     # A real rig has no truth: the table's motion as measured (linear encoder, estimate).
-    sig = dict(result.signals)
-    sig["x_m"], sig["v_m_s"] = sig["enc_x_m"], sig["v_hat_m_s"]
-    sig["a_m_s2"], sig["iq_a"] = sig["acc_meas_m_s2"], sig["iq_ref_a"]
-    measured = RunResult(sig, result.meta)
-    return {"tracking_source": "measured (linear encoder, estimated velocity, accelerometer)",
+    from shaketable.rig.measured import SOURCE, measured_view
+
+    measured = measured_view(result)
+    return {"tracking_source": SOURCE,
             **tracking_metrics(measured, band_hz), **command_metrics(measured)}
 
 

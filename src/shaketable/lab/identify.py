@@ -22,7 +22,7 @@ import numpy as np
 
 from shaketable.lab.excitation import Excitation, check_envelope, make_excitation
 from shaketable.lab.frf import FRF, h1_estimate, resonances, usable_band
-from shaketable.lab.twin import run_reference
+from shaketable.lab.player import TwinPlayer
 
 DEFAULT_BAND_HZ = (0.5, 100.0)  # well above the records' 25 Hz low-pass and the loop's dynamics
 DEFAULT_RMS_M_S2 = 1.0  # the realistic twin: coherence >= 0.88 across the band (0.5: 0.67)
@@ -93,14 +93,17 @@ def identify(cfg: Any, *, controller: str = "pid", estimator: str = "none",
              band_hz: tuple[float, float] = DEFAULT_BAND_HZ, rms_m_s2: float = DEFAULT_RMS_M_S2,
              duration_s: float = DEFAULT_DURATION_S,
              coherence_threshold: float = DEFAULT_COHERENCE, nperseg: int = 4096,
-             options: dict[str, Any] | None = None) -> Identification:
-    """Play the excitation, estimate H_aa, H_xx and their coherence, find band and peaks."""
+             options: dict[str, Any] | None = None, player: Any = None) -> Identification:
+    """Play the excitation, estimate H_aa, H_xx and their coherence, find band and peaks.
+
+    ``player``: where it is played (lab.player; default the twin with ``options``)."""
     exc = make_excitation(signal, band_hz=band_hz, rms_m_s2=rms_m_s2, duration_s=duration_s,
                           seed=seed)
     check_envelope(exc, cfg, structure)
-    result = run_reference(exc, cfg, controller=controller, estimator=estimator,
-                           structure=structure, seed=seed, options=options,
-                           meta={"motion": exc.name})
+    if player is None:
+        player = TwinPlayer(cfg, controller=controller, estimator=estimator,
+                            structure=structure, options=options)
+    result = player.play(exc, seed, meta={"motion": exc.name})
     if result.meta.get("safety_stop") or result.steps < exc.t_s.size:
         from shaketable.errors import LimitError
 
@@ -120,7 +123,8 @@ def identify(cfg: Any, *, controller: str = "pid", estimator: str = "none",
         coherence_threshold,
         run={"controller": controller, "estimator": estimator, "structure": structure,
              "seed": seed, **{k: v for k, v in (options or {}).items()
-                               if isinstance(v, str | int | float | bool)}},
+                               if isinstance(v, str | int | float | bool)},
+             **{k: v for k, v in player.where.items() if v is not None}},
         velocity_rms_m_s=sigma_v,
     )
     if band is not None and estimator == "none":

@@ -45,8 +45,8 @@ import numpy as np
 from shaketable.errors import ConfigError
 from shaketable.lab.drive_file import Triple, write_drive
 from shaketable.lab.frf import FRF
+from shaketable.lab.player import PlaybackStoppedError, TwinPlayer
 from shaketable.lab.spectral import triple_from_spectrum
-from shaketable.lab.twin import run_reference
 
 RAMP_S = 0.5
 
@@ -91,6 +91,9 @@ class IterationOutcome:
     best_pass: int = -1
     band_hz: tuple[float, float] | None = None
     baseline: dict[str, Any] | None = None
+    levels_completed: list[float] = field(default_factory=list)
+    stopped: str | None = None  # why the iteration ended before its last level, or None
+    stop: Any = None  # the PlaybackStoppedError that ended it, if a run did
 
 
 def band_weight(frf: FRF, f: np.ndarray, band_hz: tuple[float, float], threshold: float
@@ -137,11 +140,19 @@ def iterate_drive(target: Triple, frf: FRF, cfg: Any, settings: IterationSetting
                   run_kw: dict[str, Any] | None = None, seed: int = 0,
                   out_dir: Path | None = None, drive_attrs: dict[str, Any] | None = None,
                   on_pass: Callable[[dict[str, Any]], None] | None = None,
-                  baseline: bool = True) -> IterationOutcome:
-    """Iterate the drive for ``target`` on the twin; save drive/achieved files in ``out_dir``."""
+                  baseline: bool = True, player: Any = None,
+                  before_level: Callable[[float], bool] | None = None) -> IterationOutcome:
+    """Iterate the drive for ``target``; save drive/achieved files in ``out_dir``.
+
+    ``player`` plays each run (lab.player; default the twin with ``run_kw``). A run that
+    stops (:class:`~shaketable.lab.player.PlaybackStoppedError`), or ``before_level(level)``
+    answering False, ends the iteration: the outcome holds the passes completed and says why
+    in ``stopped``."""
     from shaketable.lab.frf import usable_band
 
     run_kw = dict(run_kw or {})
+    if player is None:
+        player = TwinPlayer(cfg, **run_kw)
     dt, n = target.dt_s, target.n
     n_fft = 2 * n
     f = np.fft.rfftfreq(n_fft, dt)
@@ -163,7 +174,7 @@ def iterate_drive(target: Triple, frf: FRF, cfg: Any, settings: IterationSetting
 
     def run(drive: Triple, tgt: Triple, level: float, it: int) -> np.ndarray:
         nonlocal pass_no
-        result = run_reference(drive, cfg, seed=seed + pass_no, **run_kw)
+        result = player.play(drive, seed + pass_no)
         if result.steps < n:
             raise ConfigError(f"level {level:g}, pass {it}: the run stopped "
                               f"({result.meta.get('safety_stop')}); lower --levels or check the"
@@ -173,7 +184,8 @@ def iterate_drive(target: Triple, frf: FRF, cfg: Any, settings: IterationSetting
         entry = {"level": level, "pass": it, "seed": seed + pass_no, **metrics}
         if out_dir is not None:
             path = write_drive(out_dir / f"drive_L{level:g}_{it}.h5", drive, tgt,
-                               level=level, iteration=it, **(drive_attrs or {}))
+                               level=level, iteration=it,
+                               **{**(drive_attrs or {}), **player.where})
             entry["drive"] = str(path)
             _write_achieved(out_dir / f"achieved_L{level:g}_{it}.h5", result)
         out.history.append(entry)
@@ -183,15 +195,31 @@ def iterate_drive(target: Triple, frf: FRF, cfg: Any, settings: IterationSetting
             on_pass(entry)
         return achieved
 
+    try:
+        _levels(out, target, frf, f, n_fft, band, G, f_min, settings, run, player, seed,
+                baseline, before_level)
+    except PlaybackStoppedError as stop:
+        out.stopped, out.stop = str(stop), stop
+    return out
+
+
+def _levels(out: IterationOutcome, target: Triple, frf: FRF, f: np.ndarray, n_fft: int,
+            band: tuple[float, float], G: np.ndarray, f_min: float,
+            settings: IterationSettings, run: Callable[..., np.ndarray], player: Any,
+            seed: int, baseline: bool, before_level: Callable[[float], bool] | None) -> None:
+    dt, n = target.dt_s, target.n
     if baseline:
         # The target played as it is: what the table does without iteration (for reference).
-        res = run_reference(target.scaled(settings.levels[-1]), cfg, seed=seed, **run_kw)
+        res = player.play(target.scaled(settings.levels[-1]), seed)
         if res.steps == n:
             out.baseline = pass_metrics(np.asarray(res["a_m_s2"]),
                                         settings.levels[-1] * target.a_m_s2, dt)[0]
     prev_level = None
     best: Triple | None = None
     for level in settings.levels:
+        if before_level is not None and not before_level(level):
+            out.stopped = f"level {level:g} not played: the operator declined it"
+            return
         tgt = target.scaled(level)
         spec_t = np.fft.rfft(tgt.a_m_s2, n_fft)
         if best is None:
@@ -214,6 +242,7 @@ def iterate_drive(target: Triple, frf: FRF, cfg: Any, settings: IterationSetting
             share = entry["psa_within_10pct"]
             if (-share, nr) < best_key:
                 best_key, best, out.best_pass = (-share, nr), drive, len(out.history) - 1
+                out.best_drive = best
             met = entry["psa_within_10pct"] >= settings.spectrum_target_pct
             # "stops improving": neither the NRMSE (by min_improvement) nor the spectrum share
             stalled = (it > 0 and nr > last[0] * (1.0 - settings.min_improvement)
@@ -225,8 +254,7 @@ def iterate_drive(target: Triple, frf: FRF, cfg: Any, settings: IterationSetting
             err = np.fft.rfft(tgt.a_m_s2 - achieved, n_fft)
             drive = drive + correction(settings.gain * G * err, n_fft, n, dt, f_min)
         prev_level = level
-    out.best_drive = best
-    return out
+        out.levels_completed.append(level)
 
 
 def _write_achieved(path: Path, result: Any) -> None:

@@ -110,9 +110,13 @@ class RigClient:
     # -- session ---------------------------------------------------------------------------
 
     def handshake(self, steps_planned: int, want_truth: bool, timeout_s: float = 6.0,
-                  tries: int = 6) -> proto.Welcome:
-        hello = proto.pack_hello(proto.Hello(self.session, steps_planned,
-                                             proto.HF_WANT_TRUTH if want_truth else 0))
+                  tries: int = 6, noise_offset: int | None = None) -> proto.Welcome:
+        """HELLO until WELCOME. ``noise_offset``: ask a virtual rig to draw this session's
+        noise from its seed plus this (a real rig has no seed and ignores it)."""
+        flags = (proto.HF_WANT_TRUTH if want_truth else 0) | (
+            0 if noise_offset is None else proto.HF_NOISE_OFFSET)
+        hello = proto.pack_hello(proto.Hello(self.session, steps_planned, flags,
+                                             noise_offset=noise_offset or 0))
         self.sock.settimeout(timeout_s / tries)
         for _ in range(tries):
             try:

@@ -46,6 +46,8 @@ NONE_U32 = 0xFFFFFFFF  # "no value" for a u32 field (idle run step, no command y
 
 # HELLO flags (controller -> rig) and WELCOME flags (rig -> controller).
 HF_WANT_TRUTH = 1  # a virtual rig may add the twin's truth to each sample (debug extension)
+HF_NOISE_OFFSET = 2  # a virtual rig draws this session's noise from its seed + noise_offset
+HF_ALL = HF_WANT_TRUTH | HF_NOISE_OFFSET
 WF_LOCKSTEP = 1  # the rig advances one step per command instead of by its clock
 WF_TRUTH = 2  # samples carry the truth extension (type SAMPLE+TRUTH)
 # COMMAND flags.
@@ -54,7 +56,7 @@ CF_ESTOP = 2
 # REJECT codes.
 RJ_VERSION, RJ_BAD_HELLO, RJ_PERIOD, RJ_NO_SESSION, RJ_BUSY = 1, 2, 3, 4, 5
 
-HELLO = struct.Struct("<HBBI III I")  # steps_planned, flags, period_ns, reserved
+HELLO = struct.Struct("<HBBI III I")  # steps_planned, flags, period_ns, noise_offset
 # period_ns, watchdog_ns, flags, n_channels, reserved, stroke_m, description[32]
 WELCOME_FIXED = struct.Struct("<HBBI IIIHH d 32s")
 CHANNEL = struct.Struct("<16sd")  # name, SI units per raw unit
@@ -148,26 +150,33 @@ class Hello:
     steps_planned: int = 0  # 0: unknown
     flags: int = 0
     period_ns: int = 1_000_000
+    noise_offset: int = 0  # with HF_NOISE_OFFSET: a virtual rig's seed offset (else 0)
 
 
 def pack_hello(h: Hello) -> bytes:
     if not 0 < h.session < 2**32:
         raise ProtocolError(f"session {h.session}: expected a number in [1, 2**32 - 1]")
+    if not 0 <= h.noise_offset < 2**32:
+        raise ProtocolError(f"noise_offset {h.noise_offset}: expected a number in "
+                            "[0, 2**32 - 1]")
     return HELLO.pack(MAGIC, VERSION, T_HELLO, h.session, h.steps_planned, h.flags,
-                      h.period_ns, 0)
+                      h.period_ns, h.noise_offset)
 
 
 def unpack_hello(buf: bytes) -> Hello:
     _, session = _header(buf, T_HELLO)
     _size(buf, T_HELLO, HELLO.size)
-    _, _, _, _, steps, flags, period, _ = HELLO.unpack(buf)
+    _, _, _, _, steps, flags, period, offset = HELLO.unpack(buf)
     if session == 0:
         raise ProtocolError("HELLO with session 0: expected a non-zero session number")
     if period == 0:
         raise ProtocolError("HELLO with period_ns 0: expected the control period in ns")
-    if flags & ~HF_WANT_TRUTH:
-        raise ProtocolError(f"HELLO flags 0x{flags:x}: expected only bit 0 (truth wanted)")
-    return Hello(session, steps, flags, period)
+    if flags & ~HF_ALL:
+        raise ProtocolError(f"HELLO flags 0x{flags:x}: expected only bit 0 (truth wanted) "
+                            "and bit 1 (noise offset given)")
+    if offset and not flags & HF_NOISE_OFFSET:
+        raise ProtocolError(f"HELLO noise_offset {offset} without flag bit 1: expected 0")
+    return Hello(session, steps, flags, period, offset)
 
 
 # ---- WELCOME ---------------------------------------------------------------------------

@@ -181,11 +181,13 @@ class _Stop:
 def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
                controller: str, estimator: str, camera: str = "model",
                realtime: bool = True, live_camera: Any = None, log=None,
-               tap: Any = None) -> RigRun:
+               tap: Any = None, noise_offset: int | None = None) -> RigRun:
     """Connect, pretest, arm, play ``reference`` (1 kHz), disarm; see the module doc.
 
     ``tap``: a :class:`shaketable.dashboard.tap.TapWriter` the loop copies each cycle's row
-    into (for the live dashboard), or None. The loop only writes it, never waits on it."""
+    into (for the live dashboard), or None. The loop only writes it, never waits on it.
+    ``noise_offset``: passed in the HELLO (a virtual rig's noise seed offset, so that one pass
+    of an iteration draws what the twin's pass with that seed draws)."""
     import sys
 
     log = log or sys.stderr
@@ -196,7 +198,7 @@ def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
         tap.warm()
     client = RigClient(url_host, url_port)
     try:
-        w = client.handshake(n, want_truth=True)
+        w = client.handshake(n, want_truth=True, noise_offset=noise_offset)
         return _run(client, w, reference, n, cfg, controller, estimator, camera, realtime, log,
                     live_camera, tap)
     finally:

@@ -17,6 +17,7 @@ datagrams cost a counter each, with rate-limited log lines and REJECTs (rig/rate
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
 import os
@@ -73,6 +74,7 @@ class Faults:
     jitter_ms: float = 0.0  # plus a uniform [0, jitter] extra delay
     freeze: tuple[tuple[str, float], ...] = ()  # (sensor, run time s): held from then on
     stop_answering_after_s: float | None = None  # run time s after which the rig goes silent
+    stop_answering_session: int | None = None  # ... in this session only (1: the first)
 
     def __post_init__(self) -> None:
         if not 0 <= self.drop_pct < 100:  # (a NaN fails this too)
@@ -87,6 +89,11 @@ class Faults:
         if t is not None and not (math.isfinite(t) and t >= 0):
             raise ConfigError(f"--stop-answering-after {t:g}: expected seconds >= 0 of run "
                               "time; give e.g. --stop-answering-after 1.5")
+        n = self.stop_answering_session
+        if n is not None and (t is None or n < 1):
+            raise ConfigError(f"--stop-answering-session {n}: expected a session number >= 1 "
+                              "with --stop-answering-after; give e.g. --stop-answering-after "
+                              "1.5 --stop-answering-session 3")
 
 
 def parse_freeze(text: str) -> tuple[str, float]:
@@ -172,6 +179,7 @@ class VirtualRig:
         self.reject_limit = RateLimiter()
         self.rng = np.random.default_rng([opts.seed, 0xD20])
         self.running = True
+        self.sessions = 0  # sessions opened so far (the fault options may pick one)
         self._reset_session()
 
     # -- session state ---------------------------------------------------------------------
@@ -260,8 +268,10 @@ class VirtualRig:
 
     def _send_sample(self) -> None:
         assert self.twin is not None
-        if self.armed and self.faults.stop_answering_after_s is not None and \
-                self.twin.k * 1e-3 >= self.faults.stop_answering_after_s:
+        f = self.faults
+        if self.armed and f.stop_answering_after_s is not None and \
+                f.stop_answering_session in (None, self.sessions) and \
+                self.twin.k * 1e-3 >= f.stop_answering_after_s:
             if not self.silent:
                 self.log.write(f"virtual rig: fault injection: silent from run time "
                                f"{self.twin.k * 1e-3:.3f} s\n")
@@ -331,7 +341,11 @@ class VirtualRig:
         self._reset_session()
         self.session, self.peer = h.session, addr
         self.truth = bool(h.flags & proto.HF_WANT_TRUTH)
-        self.twin = TwinSession(self.cfg, self.opts, h.steps_planned)
+        opts = self.opts
+        if h.flags & proto.HF_NOISE_OFFSET:
+            opts = dataclasses.replace(opts, seed=opts.seed + h.noise_offset)
+        self.sessions += 1
+        self.twin = TwinSession(self.cfg, opts, h.steps_planned)
         self.twin.idle_sample()
         self.answered = False
         self.sock.sendto(self.welcome(), addr)

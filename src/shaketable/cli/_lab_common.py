@@ -44,6 +44,8 @@ def make_player(cfg: Any, *, rig: str | None, twin: str | None, plant_seed: int 
 
     if rig is None:
         options = runner_options(twin or DEFAULT_TWIN, plant_seed)
+        if camera != "model":
+            options["camera"] = camera
         return TwinPlayer(cfg, controller=controller, estimator=estimator, structure=structure,
                           options=options), options
     for option, value in (("--twin", twin), ("--plant-seed", plant_seed)):

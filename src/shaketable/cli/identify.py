@@ -38,8 +38,7 @@ def identify(
                                    help="udp://HOST:PORT: identify this rig instead of the twin "
                                         "(one armed run, as `rig run` plays it)."),
     camera: str = typer.Option("model", "--camera",
-                               help="With --rig: the camera model the estimator's noise is set "
-                                    "from."),
+                               help=choices.described(choices.CAMERAS)),
     realtime: bool = typer.Option(True, "--realtime/--no-realtime",
                                   help="With --rig: ask for SCHED_FIFO, mlockall, a pinned CPU."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/identify-"

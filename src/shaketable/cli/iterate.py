@@ -61,8 +61,7 @@ def iterate(
     yes: bool = typer.Option(False, "--yes", help="With --rig: play every level without "
                                                   "asking the operator first."),
     camera: str = typer.Option("model", "--camera",
-                               help="With --rig: the camera model the estimator's noise is set "
-                                    "from."),
+                               help=choices.described(choices.CAMERAS)),
     realtime: bool = typer.Option(True, "--realtime/--no-realtime",
                                   help="With --rig: ask for SCHED_FIFO, mlockall, a pinned CPU."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default "
@@ -179,8 +178,32 @@ def iterate(
         b = outcome.baseline
         sys.stdout.write(f"target played as it is: NRMSE {b['nrmse_acceleration_pct']:.3g} %, "
                          f"PSa within 10 % {b['psa_within_10pct']:.1f} %\n")
+    command = play_command(best["drive"], controller=controller, estimator=estimator,
+                           structure=structure, config=config, rig=rig, camera=camera,
+                           where=player.where, seed=best["seed"])
     sys.stdout.write(f"best drive: {best.get('drive')} (NRMSE "
                      f"{best['nrmse_acceleration_pct']:.3g} %); play it with\n"
-                     f"  shaketable run --drive {best.get('drive')} --controller {controller} "
-                     f"--estimator {estimator}{' --structure' if structure else ''}\n"
+                     f"  {command}\n"
                      f"results: {out_dir}/\n")
+
+
+def play_command(drive: str, *, controller: str, estimator: str, structure: bool,
+                 config: Path | None, rig: str | None, camera: str, where: dict,
+                 seed: int) -> str:
+    """The command that plays ``drive`` where it was iterated, every option it needs given
+    (a twin's run with the pass's seed repeats the pass; a rig draws its own noise)."""
+    import shlex
+
+    args = (["shaketable", "rig", "run", "--rig", rig] if rig is not None
+            else ["shaketable", "run"])
+    args += ["--drive", str(Path(drive).resolve()), "--controller", controller,
+             "--estimator", estimator, *(["--structure"] if structure else [])]
+    if rig is None:
+        args += ["--twin", where["twin"], "--seed", str(seed)]
+        if where.get("plant_seed") is not None:
+            args += ["--plant-seed", str(where["plant_seed"])]
+    if camera != "model":
+        args += ["--camera", camera]
+    if config is not None:
+        args += ["--config", str(config.resolve())]
+    return shlex.join(args)

@@ -150,6 +150,9 @@ def run(
     drive: Path | None = typer.Option(
         None, "--drive", help="Play this drive file (shaketable iterate); metrics against its "
         "target. Replaces --motion, --scale and the crop."),
+    allow_drive_mismatch: bool = typer.Option(
+        False, "--allow-drive-mismatch", help="Play a --drive iterated on another twin or "
+        "rig, or with another controller, estimator or structure (refused otherwise)."),
 ) -> None:
     """Reproduce an earthquake on the simulated shaking table and show how well it tracked."""
     # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
@@ -200,9 +203,13 @@ def run(
         if scale is not None or duration is not None or start or time_scale != 1.0:
             raise ConfigError("--drive with --scale/--duration/--start/--time-scale: the drive "
                               "file fixes the record and its scale; leave those options out")
-        from shaketable.lab.drive_file import prepared_from_drive
+        from shaketable.lab.drive_file import check_drive_fits, prepared_from_drive
 
         prepared, played = prepared_from_drive(drive)
+        if not allow_drive_mismatch:
+            check_drive_fits(played, drive, controller=controller, estimator=estimator,
+                             structure=structure, where={"played_on": "twin", "twin": twin,
+                                                         "plant_seed": plant_seed})
         motion = str(drive)
     # The results folder is checked (and then locked) before the work, not found wanting
     # after it.

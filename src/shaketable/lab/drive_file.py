@@ -5,10 +5,16 @@ HDF5 (``format = "shaketable-drive"``, version 1), SI units, one sample per 1 ms
     time_s, x_m, v_m_s, a_m_s2                         the drive triple (played as the reference)
     target_x_m, target_v_m_s, target_a_m_s2            the target (the scaled record)
     attrs: target_name, target_scale, binding_limit, level, iteration, controller, estimator,
-           structure, seed, dt_s, and the options of the record (duration_s, start_s, ...)
+           structure, seed, dt_s, and the options of the record (duration_s, start_s, ...);
+           where it was iterated: played_on ("twin" or "rig"), with twin (and plant_seed) or
+           rig (the rig's description from its WELCOME) and rig_url
 
 ``shaketable run --drive FILE`` plays x, v, a and reports its metrics against the target: the
 result's ``x_ref_m``, ``v_ref_m_s``, ``a_ref_m_s2`` are the target, ``drive_*`` the drive.
+A drive corrects one table under one controller: ``run --drive`` and ``rig run --drive``
+refuse it on another twin, rig, controller, estimator or structure
+(:func:`check_drive_fits`), and a file that does not record where it was iterated (written
+before drive files did), unless ``--allow-drive-mismatch`` is given.
 """
 
 from __future__ import annotations
@@ -149,3 +155,59 @@ def prepared_from_drive(path: Path | str) -> tuple[PreparedDrive, Drive]:
     name = d.target_name or Path(path).stem
     return (PreparedDrive(d.drive, f"{name} (drive {Path(path).name})", d.target_scale,
                           str(d.attrs.get("binding_limit", "drive file"))), d)
+
+
+ALLOW_FLAG = "--allow-drive-mismatch"
+
+
+def place(where: dict[str, Any]) -> str:
+    """'the ideal twin', 'the realistic twin (plant seed 3)', "the rig 'virtual ideal s0'"."""
+    if where.get("played_on") == "rig":
+        return f"the rig {str(where.get('rig', '')).strip()!r}"
+    seed = where.get("plant_seed")
+    return f"the {where.get('twin')} twin" + ("" if seed is None else f" (plant seed {seed})")
+
+
+def _same_place(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    if a.get("played_on") != b.get("played_on"):
+        return False
+    if a.get("played_on") == "rig":
+        return str(a.get("rig", "")).strip() == str(b.get("rig", "")).strip()
+    return a.get("twin") == b.get("twin") and a.get("plant_seed") == b.get("plant_seed")
+
+
+def _place_fix(want: dict[str, Any], here: dict[str, Any]) -> str:
+    if want.get("played_on") == "rig" or here.get("played_on") == "rig":
+        return ("iterate it where it is played (`shaketable iterate --rig URL` for a rig, "
+                "`iterate --twin NAME` for a twin)")
+    fix = f"give --twin {want.get('twin')}"
+    if want.get("plant_seed") is not None:
+        fix += f" --plant-seed {want['plant_seed']}"
+    return fix
+
+
+def check_drive_fits(drive: Drive, path: Path | str, *, controller: str, estimator: str,
+                     structure: bool, where: dict[str, Any]) -> None:
+    """Refuse (ConfigError) a drive iterated elsewhere than ``where`` or with another
+    controller, estimator or structure; the message names both and the override flag."""
+    a = drive.attrs
+    tail = f", or {ALLOW_FLAG} to play it here anyway"
+    if "played_on" not in a:
+        raise ConfigError(f"--drive {path}: the file does not record the twin or rig it was "
+                          "iterated on (written by an older shaketable); iterate it again, or "
+                          f"give {ALLOW_FLAG} to play it unchecked")
+    drive_where = {"played_on": a.get("played_on"), "twin": a.get("twin"),
+                   "plant_seed": a.get("plant_seed"), "rig": a.get("rig")}
+    if not _same_place(drive_where, where):
+        raise ConfigError(f"--drive {path}: iterated on {place(drive_where)}, this run is on "
+                          f"{place(where)}; {_place_fix(drive_where, where)}{tail}")
+    for option, mine in (("--controller", controller), ("--estimator", estimator)):
+        theirs = a.get(option[2:])
+        if theirs is not None and theirs != mine:
+            raise ConfigError(f"--drive {path}: iterated with {option} {theirs}, this run has "
+                              f"{option} {mine}; give {option} {theirs}{tail}")
+    if "structure" in a and bool(a["structure"]) != bool(structure):
+        had = "with" if a["structure"] else "without"
+        fix = "give --structure" if a["structure"] else "leave --structure out"
+        raise ConfigError(f"--drive {path}: iterated {had} the structure, this run is "
+                          f"{'with' if structure else 'without'} it; {fix}{tail}")

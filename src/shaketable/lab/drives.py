@@ -16,6 +16,7 @@ from typing import Any
 from shaketable.lab.drive_file import Drive, Triple, retarget
 from shaketable.lab.frf import FRF
 from shaketable.lab.iterate import IterationOutcome, IterationSettings, iterate_drive
+from shaketable.lab.player import TwinPlayer
 from shaketable.lab.twin import run_reference
 
 
@@ -56,6 +57,7 @@ def iterated_drive(record: str, *, controller: str = "pid", estimator: str = "no
              "duration_s": duration_s, "start_s": start_s}
     run_kw = {"controller": controller, "estimator": estimator, "structure": structure,
               "options": options}
+    attrs.update(TwinPlayer(cfg, **run_kw).where, level=levels[-1])
     outcome = iterate_drive(target, frf, cfg, IterationSettings(levels=tuple(levels),
                                                                 iterations=iterations,
                                                                 **settings),

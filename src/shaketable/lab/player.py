@@ -19,7 +19,7 @@ import sys
 from typing import Any, TextIO
 
 from shaketable.errors import ShaketableError
-from shaketable.lab.twin import run_reference
+from shaketable.lab.twin import default_twin, run_reference
 
 
 class PlaybackStoppedError(ShaketableError):
@@ -43,7 +43,7 @@ class TwinPlayer:
     @property
     def where(self) -> dict[str, Any]:
         """What a drive file records of where it was iterated."""
-        return {"played_on": "twin", "twin": str(self.options.get("twin", "ideal")),
+        return {"played_on": "twin", "twin": str(self.options.get("twin") or default_twin()),
                 "plant_seed": self.options.get("plant_seed")}
 
     def play(self, reference: Any, seed: int, meta: dict[str, Any] | None = None) -> Any:

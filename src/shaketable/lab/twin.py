@@ -21,6 +21,14 @@ def simulate_keywords() -> set[str]:
     return set(inspect.signature(simulate).parameters)
 
 
+def default_twin() -> str:
+    """The twin ``simulate`` runs when no ``twin`` keyword is given."""
+    from shaketable.experiment.runner import simulate
+
+    param = inspect.signature(simulate).parameters.get("twin")
+    return "ideal" if param is None else str(param.default)
+
+
 def twin_options(twin: str | None = None, **extra: Any) -> dict[str, Any]:
     """The keywords to pass on: ``twin`` only if the runner knows it, others checked."""
     known = simulate_keywords()

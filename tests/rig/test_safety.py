@@ -60,7 +60,10 @@ def test_limits_nan_status_and_camera():
     assert _run([_sample()], [ok], th, xref=0.03)[0] == sf.D_TRACKING
     assert _run([_sample()], [np.array([np.nan, 0, 0, 0, 1])], th)[0] == sf.D_NAN
     assert _run([_sample(status=1)], [ok], th)[0] == sf.D_LIMIT_SWITCH
-    assert _run([_sample(status=16)], [ok], th)[0] == sf.D_DRIVE
+    assert _run([_sample(status=8)], [ok], th)[0] == sf.D_DRIVE
+    # ARMED | WATCHDOG: the rig's watchdog, named as such, not a drive fault
+    assert _run([_sample(status=0x50)], [ok], th)[0] == sf.D_WATCHDOG
+    assert _run([_sample(status=0x58)], [ok], th)[0] == sf.D_DRIVE
     no_cam = [_sample(acc=i % 5, cam=np.nan) for i in range(600)]
     d, i, _ = _run(no_cam, [ok] * 600, th)
     assert d == sf.D_STALE_CAMERA and i == 499

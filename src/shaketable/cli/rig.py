@@ -38,9 +38,13 @@ def virtual(
                                           help="Draw the realistic plant's parameters."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     camera: str = typer.Option("model", "--camera", help=choices.described(choices.CAMERAS)),
-    watchdog_ms: float = typer.Option(10.0, "--watchdog-ms",
-                                      help="Drive watchdog: torque off after this long "
-                                           "without a valid command."),
+    watchdog_ms: float | None = typer.Option(None, "--watchdog-ms",
+                                             help="Drive watchdog: torque off after this long "
+                                                  "without a valid command (default 10 ms; "
+                                                  "the desktop profile's with --desktop)."),
+    desktop: bool = typer.Option(False, "--desktop",
+                                 help="The desktop profile (data/desktop.toml): a longer "
+                                      "watchdog for a host without PREEMPT_RT; said on stderr."),
     drop_pct: float = typer.Option(0.0, "--drop-pct", help="Lose this % of datagrams."),
     delay_ms: float = typer.Option(0.0, "--delay-ms", help="Delay every sample this long."),
     jitter_ms: float = typer.Option(0.0, "--jitter-ms",
@@ -53,6 +57,9 @@ def virtual(
         None, "--stop-answering-session",
         help="With --stop-answering-after: only in the Nth session (1: the first; default: "
              "every session), e.g. one pass of `iterate --rig`."),
+    trip_watchdog_at: float | None = typer.Option(
+        None, "--trip-watchdog-at", help="Fire the drive watchdog at SECONDS of run time, as "
+        "if commands had stopped arriving (lock step included)."),
     fault: list[str] = typer.Option(
         [], "--fault", help="A sensor fault as `run --fault` injects it: "
         "KIND:CHANNEL@START[+DURATION][=VALUE] (repeatable)."),
@@ -84,9 +91,17 @@ def virtual(
                           "none: drop --plant-seed or use --twin realistic")
     if not 0 <= port < 65536:
         raise ConfigError(f"--port {port}: expected 0..65535; give a free port or 0")
+    if watchdog_ms is None:
+        from shaketable.rig.profile import SHIPPED_WATCHDOG_MS, load_profile
+
+        watchdog_ms = SHIPPED_WATCHDOG_MS
+        if desktop:
+            watchdog_ms = load_profile().watchdog_ms
+            sys.stderr.write(f"virtual rig: desktop profile (not a real table's watchdog): "
+                             f"drive watchdog {SHIPPED_WATCHDOG_MS:g} ms -> {watchdog_ms:g} ms\n")
     faults = Faults(drop_pct, delay_ms, jitter_ms,
                     tuple(parse_freeze(f) for f in freeze_sensor), stop_answering_after,
-                    stop_answering_session)
+                    stop_answering_session, trip_watchdog_at)
     cfg = load_config(config)
     if camera == "rendered" and not lockstep:
         sys.stderr.write("virtual rig: note: --camera rendered renders and tracks each frame "
@@ -152,9 +167,18 @@ def run(
         help="Camera on this host (device index, video file or URL) instead of the rig's."),
     mark_size_mm: tuple[float, float] = typer.Option(
         (40.0, 30.0), "--mark-size-mm", help="The tracked mark's width and height, mm."),
+    desktop: bool = typer.Option(
+        False, "--desktop", help="The desktop profile (data/desktop.toml): the interlocks a "
+        "host without PREEMPT_RT trips, widened; each relaxed setting is printed."),
     tap: Path | None = typer.Option(
         None, "--tap", help="Copy each cycle into a shared ring at PATH for "
         "`shaketable dashboard` (it passes this itself)."),
+    drive: Path | None = typer.Option(
+        None, "--drive", help="Play this drive file (`shaketable iterate --rig`); metrics "
+        "against its target. Replaces --motion, --scale and the crop."),
+    allow_drive_mismatch: bool = typer.Option(
+        False, "--allow-drive-mismatch", help="Play a --drive iterated on another rig or a "
+        "twin, or with another controller, estimator or structure (refused otherwise)."),
 ) -> None:
     """Play a ground motion on a rig in real time: handshake, pretest, arm, ramp in, run, ramp
     out, disarm. Exit 3 on a safety stop (folder written, marked partial)."""
@@ -175,7 +199,17 @@ def run(
         choices.require("--load-feedback", load_feedback, choices.LOAD_FEEDBACK)
     if start < 0:
         raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
-    cfg = load_config(config)
+    profile = None
+    if desktop:
+        from shaketable.rig.profile import describe, load_profile, relaxed
+
+        prof = load_profile()
+        cfg = load_config(config, overlay=prof.config)
+        changes = relaxed(load_config().safety, cfg.safety)
+        sys.stderr.write(describe(prof.name, changes) + "\n")
+        profile = {"name": prof.name, "relaxed": {k: list(v) for k, v in changes.items()}}
+    else:
+        cfg = load_config(config)
     if load_feedback is None:
         load_feedback = cfg.load_feedback.source
     else:
@@ -184,8 +218,32 @@ def run(
         from shaketable.observers.load_feedback import LoadFeedbackParams
 
         cfg = dataclasses.replace(cfg, load_feedback=LoadFeedbackParams(load_feedback))
-    prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
-                                 scale=scale, time_scale=time_scale, start_s=start)
+    played = None
+    on_welcome = None
+    if drive is not None:
+        from shaketable.lab.drive_file import check_drive_fits, prepared_from_drive
+
+        if scale is not None or duration is not None or start or time_scale != 1.0:
+            raise ConfigError("--drive with --scale/--duration/--start/--time-scale: the drive "
+                              "file fixes the record and its scale; leave those options out")
+        prepared, played = prepared_from_drive(drive)
+        motion = str(drive)
+        if not allow_drive_mismatch:
+            def fits(where: dict) -> None:
+                check_drive_fits(played, drive, controller=controller, estimator=estimator,
+                                 structure=structure, where=where)
+
+            # A drive iterated on a twin (or unrecorded) is refused before connecting; one
+            # iterated on a rig once this rig has said who it is (the WELCOME), before the
+            # pretest: a mismatch never arms the table.
+            if played.attrs.get("played_on") != "rig":
+                fits({"played_on": "rig", "rig": rig})
+
+            def on_welcome(w) -> None:
+                fits({"played_on": "rig", "rig": w.description})
+    else:
+        prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
+                                     scale=scale, time_scale=time_scale, start_s=start)
     out_dir = out or Path("runs") / (
         f"rig-{_slug(motion)}-{controller}-{estimator}"
         f"{'' if load_feedback == DEFAULT_LOAD_FEEDBACK else '-lf-' + load_feedback}"
@@ -224,7 +282,7 @@ def run(
         try:
             rr = run_on_rig(host, port, prepared.reference, cfg, controller=controller,
                             estimator=estimator, camera=camera, realtime=realtime,
-                            live_camera=lc, tap=tap_writer)
+                            live_camera=lc, tap=tap_writer, on_welcome=on_welcome)
         except PretestError as exc:
             # The report goes into a new folder only: a previous run's results are not
             # replaced by a run that never armed (nor mixed with it).
@@ -245,6 +303,10 @@ def run(
                 lc.stop()
         wall = time.perf_counter() - started
         result = rr.result
+        if played is not None:
+            from shaketable.lab.drive_file import retarget
+
+            retarget(result, played)
         result.meta.update(motion=prepared.motion, scale_factor=prepared.scale_factor,
                            binding_limit=prepared.binding_limit, structure=structure, seed=seed)
         summary = {
@@ -258,15 +320,17 @@ def run(
             "partial": result.meta["partial"], "steps": result.steps,
             "steps_planned": result.meta["steps_planned"], "timing": rr.timing,
             "link": rr.link, "pretest": rr.pretest, "realtime": rr.realtime,
+            "profile": profile,
             "wall_time_s": wall, "out_dir": str(out_dir),
         }
         header = (
             "The configuration of this rig run; repeat it with\n"
-            f"  shaketable rig run --rig {rig} --motion {motion} --controller {controller} "
+            f"  shaketable rig run --rig {rig} --{'drive' if played else 'motion'} {motion} "
+            f"--controller {controller} "
             f"--estimator {estimator} --load-feedback {load_feedback}"
             f"{' --structure' if structure else ''} --seed {seed}"
             f"{f' --duration {duration:g}' if duration is not None else ''}"
-            f" --scale {prepared.scale_factor!r} --config config.toml"
+            f"{'' if played else f' --scale {prepared.scale_factor!r}'} --config config.toml"
         )
         from shaketable.experiment.result import RunResult
 

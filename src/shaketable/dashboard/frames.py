@@ -41,15 +41,16 @@ INTERLOCKS = (
     ("missed_deadlines", "missed_deadlines_in_row", "cycles"),
     ("limit_switch", None, ""),
     ("drive_fault", None, ""),
+    ("rig_watchdog", None, ""),
     ("nan", None, ""),
     ("interrupt", None, ""),
 )
 
 
-def _status_bits() -> tuple[int, int]:
+def _status_bits() -> tuple[int, int, int]:
     from shaketable.rig.datagram import ST_DRIVE_FAULT, ST_LIMIT_NEG, ST_LIMIT_POS, ST_WATCHDOG
 
-    return ST_LIMIT_POS | ST_LIMIT_NEG, ST_DRIVE_FAULT | ST_WATCHDOG
+    return ST_LIMIT_POS | ST_LIMIT_NEG, ST_DRIVE_FAULT, ST_WATCHDOG
 
 
 def derived(rows: np.ndarray) -> dict[str, np.ndarray]:
@@ -159,7 +160,7 @@ class FrameBuilder:
         if not th:
             return [{"name": n, "state": "n/a", "value": None, "threshold": None, "unit": u,
                      "note": "no interlocks: a replayed run"} for n, _, u in INTERLOCKS]
-        limit_bits, drive_bits = _status_bits()
+        limit_bits, drive_bits, watchdog_bits = _status_bits()
         status = int(r[C["status"]]) if math.isfinite(r[C["status"]]) else 0
         enc = r[C["enc_x_m"]]
         xh = r[C["x_hat_m"]]
@@ -182,6 +183,7 @@ class FrameBuilder:
             if key is None:
                 on = {"limit_switch": bool(status & limit_bits),
                       "drive_fault": bool(status & drive_bits),
+                      "rig_watchdog": bool(status & watchdog_bits),
                       "nan": not all(math.isfinite(r[C[k]]) for k in
                                      ("x_hat_m", "v_hat_m_s", "a_hat_m_s2")),
                       "interrupt": tripped == "interrupt"}[name]

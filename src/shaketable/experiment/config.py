@@ -6,6 +6,7 @@ is an error naming it and the valid ones.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -98,9 +99,13 @@ def default_mapping() -> dict[str, Any]:
         return read_toml(p)
 
 
-def load_config(path: str | Path | None = None) -> TwinConfig:
-    """Defaults, overridden by the TOML file at ``path`` when given."""
+def load_config(path: str | Path | None = None,
+                overlay: Mapping[str, Any] | None = None) -> TwinConfig:
+    """Defaults, overridden by ``overlay`` (a profile's sections), then by the TOML file at
+    ``path`` when given."""
     data = default_mapping()
+    if overlay is not None:
+        data = merge(data, overlay)
     if path is not None:
         data = merge(data, read_toml(path))
     cfg = from_mapping(TwinConfig, data)

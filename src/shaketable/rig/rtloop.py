@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -181,13 +182,16 @@ class _Stop:
 def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
                controller: str, estimator: str, camera: str = "model",
                realtime: bool = True, live_camera: Any = None, log=None,
-               tap: Any = None, noise_offset: int | None = None) -> RigRun:
+               tap: Any = None, noise_offset: int | None = None,
+               on_welcome: Callable[[proto.Welcome], None] | None = None) -> RigRun:
     """Connect, pretest, arm, play ``reference`` (1 kHz), disarm; see the module doc.
 
     ``tap``: a :class:`shaketable.dashboard.tap.TapWriter` the loop copies each cycle's row
     into (for the live dashboard), or None. The loop only writes it, never waits on it.
     ``noise_offset``: passed in the HELLO (a virtual rig's noise seed offset, so that one pass
-    of an iteration draws what the twin's pass with that seed draws)."""
+    of an iteration draws what the twin's pass with that seed draws). ``on_welcome(w)`` is
+    called after the handshake, before the pretest: an exception there ends the session with
+    the table never armed (a drive iterated on another rig)."""
     import sys
 
     log = log or sys.stderr
@@ -199,6 +203,8 @@ def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
     client = RigClient(url_host, url_port)
     try:
         w = client.handshake(n, want_truth=True, noise_offset=noise_offset)
+        if on_welcome is not None:
+            on_welcome(w)
         return _run(client, w, reference, n, cfg, controller, estimator, camera, realtime, log,
                     live_camera, tap)
     finally:
@@ -312,7 +318,8 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
                sf.D_TRACKING: th[sf.TH_TRACK], sf.D_STALE_ENC: sp.stale_sensor_s,
                sf.D_STALE_SHAFT: sp.stale_sensor_s, sf.D_STALE_ACC: sp.stale_sensor_s,
                sf.D_STALE_CAMERA: sp.stale_camera_s, sf.D_RIG_TIMEOUT: sp.rig_timeout_s,
-               sf.D_MISSED_DEADLINES: sp.missed_deadlines_in_row}.get(detector)
+               sf.D_MISSED_DEADLINES: sp.missed_deadlines_in_row,
+               sf.D_WATCHDOG: w.watchdog_ns * 1e-9}.get(detector)
         safety_stop = sf.describe(detector, res["trip_value"], t_trip - i0 * CONTROL_DT_S,
                                  thr, res["trip_what"])
     # The run window: the record's own steps, as `shaketable run` logs them.

@@ -39,15 +39,16 @@ from shaketable.rig.datagram import (
 
 (D_NONE, D_POSITION, D_VELOCITY, D_ACCELERATION, D_COMMAND, D_TRACKING, D_NAN, D_STALE_ENC,
  D_STALE_SHAFT, D_STALE_ACC, D_STALE_CAMERA, D_LIMIT_SWITCH, D_DRIVE, D_RIG_TIMEOUT,
- D_MISSED_DEADLINES, D_INTERRUPT, D_BAD_SAMPLE) = range(17)
+ D_MISSED_DEADLINES, D_INTERRUPT, D_BAD_SAMPLE, D_WATCHDOG) = range(18)
 DETECTORS = ("none", "position", "velocity", "acceleration", "command", "tracking_error",
              "nan", "stale_encoder", "stale_shaft_encoder", "stale_accelerometer",
              "stale_camera", "limit_switch", "drive_fault", "rig_timeout", "missed_deadlines",
-             "interrupt", "bad_sample")
+             "interrupt", "bad_sample", "rig_watchdog")
 UNITS = ("", "m", "m/s", "m/s^2", "N m", "m", "", "s", "s", "s", "s", "", "", "s", "cycles",
-         "", "")
-# Detectors after which no ramp-down can be closed (the feedback is gone): torque off at once.
-IMMEDIATE_OFF = (D_NAN, D_RIG_TIMEOUT, D_DRIVE, D_LIMIT_SWITCH, D_BAD_SAMPLE)
+         "", "", "")
+# Detectors after which no ramp-down can be closed (the feedback is gone, or the rig has
+# already cut the torque): torque off at once.
+IMMEDIATE_OFF = (D_NAN, D_RIG_TIMEOUT, D_DRIVE, D_LIMIT_SWITCH, D_BAD_SAMPLE, D_WATCHDOG)
 # A linear encoder reading beyond this many strokes from the centre is no reading of the
 # table (its travel ends at the limit switches, one stroke out): the sample is corrupt.
 PLAUSIBLE_STROKES = 2.0
@@ -156,9 +157,12 @@ def check(smp: np.ndarray, steps: int, fb: np.ndarray, xref: float, torque: floa
     if status & (ST_LIMIT_POS | ST_LIMIT_NEG):
         value[0] = status
         return D_LIMIT_SWITCH
-    if status & (ST_DRIVE_FAULT | ST_WATCHDOG):
+    if status & ST_DRIVE_FAULT:
         value[0] = status
         return D_DRIVE
+    if status & ST_WATCHDOG:  # the rig's own: no valid command reached it in time
+        value[0] = status
+        return D_WATCHDOG
     if bad_sample(smp, th, value) != 0:
         return D_BAD_SAMPLE
     for i in range(3):
@@ -246,6 +250,10 @@ def describe(detector: int, value: float, t_s: float, threshold: float | None,
     if detector in (D_LIMIT_SWITCH, D_DRIVE):
         return (f"{name}: rig status 0x{int(value):02x} at t = {t_s:.3f} s; "
                 "torque off at once")
+    if detector == D_WATCHDOG:
+        within = f" within its {threshold * 1e3:g} ms" if threshold else ""
+        return (f"{name}: the rig's watchdog fired (rig status 0x{int(value):02x}: no valid "
+                f"command reached it{within}) at t = {t_s:.3f} s; torque off at once")
     if detector == D_BAD_SAMPLE:
         return (f"{name}: {what} = {value:.6g} at t = {t_s:.3f} s; torque off at once (the "
                 "rig's sample is no reading of the table)")

@@ -75,6 +75,7 @@ class Faults:
     freeze: tuple[tuple[str, float], ...] = ()  # (sensor, run time s): held from then on
     stop_answering_after_s: float | None = None  # run time s after which the rig goes silent
     stop_answering_session: int | None = None  # ... in this session only (1: the first)
+    watchdog_at_s: float | None = None  # run time s at which the watchdog fires regardless
 
     def __post_init__(self) -> None:
         if not 0 <= self.drop_pct < 100:  # (a NaN fails this too)
@@ -89,6 +90,10 @@ class Faults:
         if t is not None and not (math.isfinite(t) and t >= 0):
             raise ConfigError(f"--stop-answering-after {t:g}: expected seconds >= 0 of run "
                               "time; give e.g. --stop-answering-after 1.5")
+        w = self.watchdog_at_s
+        if w is not None and not (math.isfinite(w) and w >= 0):
+            raise ConfigError(f"--trip-watchdog-at {w:g}: expected seconds >= 0 of run time; "
+                              "give e.g. --trip-watchdog-at 1.5")
         n = self.stop_answering_session
         if n is not None and (t is None or n < 1):
             raise ConfigError(f"--stop-answering-session {n}: expected a session number >= 1 "
@@ -294,6 +299,12 @@ class VirtualRig:
             return
         if self.twin.full:
             self.latched |= ST_DRIVE_FAULT
+        w = self.faults.watchdog_at_s
+        if w is not None and self.twin.k * 1e-3 >= w and not self.latched & ST_WATCHDOG:
+            self.latched |= ST_WATCHDOG  # as if the commands had stopped arriving
+            self.stats.watchdog_trips += 1
+            self.log.write(f"virtual rig: fault injection: watchdog fired at run time "
+                           f"{self.twin.k * 1e-3:.3f} s, torque off\n")
         off = bool(self.latched & (ST_WATCHDOG | ST_DRIVE_FAULT | ST_LIMIT_POS | ST_LIMIT_NEG))
         self.twin.step(self.twin.off if off else self.cmd)
         st = int(self.twin.sample[SMP_STATUS])

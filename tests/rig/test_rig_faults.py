@@ -165,3 +165,18 @@ def test_sigterm_is_a_controlled_ramp_down(tmp_path):
     assert "ramped down" in got["safety_stop"]
     sig = _partial_folder(out)
     assert (sig["phase"] == 3).any() and sig["torque_cmd_n_m"][-1] == 0.0
+
+
+@pytest.mark.slow
+def test_the_rigs_watchdog_is_named_as_the_watchdog_not_a_drive_fault(tmp_path):
+    with virtual_rig("--lockstep", "--twin", "ideal", "--trip-watchdog-at", "0.5") as port:
+        p, got = rig_run(port, tmp_path / "r", *RUN)
+    assert p.returncode == 3, p.stderr
+    assert got["detector"] == "rig_watchdog", got["safety_stop"]
+    stop = got["safety_stop"]
+    assert stop.startswith("rig_watchdog: the rig's watchdog fired") and "10 ms" in stop, stop
+    assert "drive_fault" not in stop
+    t_trip = float(stop.split("t = ")[1].split(" s")[0])
+    assert 0.5 <= t_trip <= 0.502, stop
+    sig = _partial_folder(tmp_path / "r")
+    assert np.all(sig["rig_status"][-1:] & 16) and sig["torque_cmd_n_m"][-1] == 0.0

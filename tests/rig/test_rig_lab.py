@@ -63,7 +63,22 @@ def test_iterate_on_the_rig_gives_the_twins_iterations(tmp_path, twin_frf):
     with virtual_rig(*RIG) as port:
         p, got = _cli("iterate", "--rig", f"udp://127.0.0.1:{port}", "--yes", *ITERATE,
                       "--frf", frf, "--out", str(tmp_path / "rig"))
-    assert p.returncode == 0, p.stderr
+        assert p.returncode == 0, p.stderr
+        # the test: the best drive played on the rig it was iterated on
+        played, test = _cli("rig", "run", "--rig", f"udp://127.0.0.1:{port}", "--drive",
+                            got["best_drive"], "--json", "--no-plot", "--out",
+                            str(tmp_path / "test"))
+        assert played.returncode == 0, played.stderr
+        assert test["motion"].startswith("kobe") and not test["partial"]
+    # another rig (its WELCOME says another seed) is refused after the handshake, unarmed
+    with virtual_rig("--lockstep", "--twin", "ideal", "--seed", "4") as port:
+        other, _ = _cli("rig", "run", "--rig", f"udp://127.0.0.1:{port}", "--drive",
+                        got["best_drive"], "--json", "--no-plot", "--out",
+                        str(tmp_path / "other"))
+    assert other.returncode == 2, other.stderr
+    err = [ln for ln in other.stderr.splitlines() if ln.startswith("error:")]
+    assert len(err) == 1 and "'virtual ideal s3" in err[0] and "'virtual ideal s4" in err[0]
+    assert "--allow-drive-mismatch" in err[0] and "pretest" not in other.stderr
     assert not got["partial"] and got["levels_completed"] == [0.5, 1.0]
     assert len(got["iterations"]) == len(want["iterations"]) == 4
     # one armed run per pass, plus the target played as it is

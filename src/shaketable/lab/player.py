@@ -91,6 +91,8 @@ class RigPlayer:
             raise PlaybackStoppedError(f"run {run_no}: pretest failed, not armed: {exc}", code,
                                   {"pretest": exc.report}) from None
         except (RigError, ProtocolError) as exc:
+            if not self.runs:
+                raise  # no rig there at all: the user's address, as `rig run` says it
             raise PlaybackStoppedError(f"run {run_no}: {exc}", 3) from None
         self.identity = rr.rig
         record = {"run": run_no, "seed": seed, "rig": rr.rig, "timing": rr.timing,

@@ -221,11 +221,9 @@ def run(
     played = None
     on_welcome = None
     if drive is not None:
-        from shaketable.lab.drive_file import check_drive_fits, prepared_from_drive
+        from shaketable.lab.drive_file import check_drive_fits, check_no_crop, prepared_from_drive
 
-        if scale is not None or duration is not None or start or time_scale != 1.0:
-            raise ConfigError("--drive with --scale/--duration/--start/--time-scale: the drive "
-                              "file fixes the record and its scale; leave those options out")
+        check_no_crop(scale, duration, start, time_scale)
         prepared, played = prepared_from_drive(drive)
         motion = str(drive)
         if not allow_drive_mismatch:

@@ -200,11 +200,9 @@ def run(
         cfg = replace(cfg, evaluation=EvaluationParams(band_hz))
     played = None
     if drive is not None:  # the drive is the reference; the metrics compare with its target
-        if scale is not None or duration is not None or start or time_scale != 1.0:
-            raise ConfigError("--drive with --scale/--duration/--start/--time-scale: the drive "
-                              "file fixes the record and its scale; leave those options out")
-        from shaketable.lab.drive_file import check_drive_fits, prepared_from_drive
+        from shaketable.lab.drive_file import check_drive_fits, check_no_crop, prepared_from_drive
 
+        check_no_crop(scale, duration, start, time_scale)
         prepared, played = prepared_from_drive(drive)
         if not allow_drive_mismatch:
             check_drive_fits(played, drive, controller=controller, estimator=estimator,

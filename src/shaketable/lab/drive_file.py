@@ -211,3 +211,11 @@ def check_drive_fits(drive: Drive, path: Path | str, *, controller: str, estimat
         fix = "give --structure" if a["structure"] else "leave --structure out"
         raise ConfigError(f"--drive {path}: iterated {had} the structure, this run is "
                           f"{'with' if structure else 'without'} it; {fix}{tail}")
+
+
+def check_no_crop(scale: float | None, duration: float | None, start: float,
+                  time_scale: float) -> None:
+    """``--drive`` fixes the record and its scale: the options that choose them are refused."""
+    if scale is not None or duration is not None or start or time_scale != 1.0:
+        raise ConfigError("--drive with --scale/--duration/--start/--time-scale: the drive "
+                          "file fixes the record and its scale; leave those options out")

@@ -62,3 +62,19 @@ def require_operator(rig: str | None, yes: bool) -> None:
         raise ConfigError("--rig without --yes: each level waits for the operator's "
                           "confirmation at a terminal, and there is none; give --yes for "
                           "scripted use")
+
+
+def load_lab_config(config: Any, *, rig: str | None, desktop: bool
+                    ) -> tuple[Any, dict[str, Any] | None]:
+    """The configuration, with the desktop profile under ``--config`` when asked for (a rig's
+    interlocks only: refused without --rig); the profile's record or None."""
+    from shaketable.experiment.config import load_config
+
+    if not desktop:
+        return load_config(config), None
+    if rig is None:
+        raise ConfigError("--desktop without --rig: the profile widens a rig's interlocks and "
+                          "the twin has none; drop --desktop or give --rig URL")
+    from shaketable.rig.profile import load_config_with_profile
+
+    return load_config_with_profile(config, sys.stderr)

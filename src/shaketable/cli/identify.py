@@ -41,6 +41,9 @@ def identify(
                                help=choices.described(choices.CAMERAS)),
     realtime: bool = typer.Option(True, "--realtime/--no-realtime",
                                   help="With --rig: ask for SCHED_FIFO, mlockall, a pinned CPU."),
+    desktop: bool = typer.Option(False, "--desktop",
+                                 help="With --rig: the desktop profile of `rig run --desktop` "
+                                      "(docs/real-time.md); each relaxed setting is printed."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default runs/identify-"
                                                         "CONTROLLER...)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -50,9 +53,8 @@ def identify(
 
     With --rig a run that does not reach its end (failed pretest, safety stop, silent rig)
     writes identify.json marked partial and exits 3."""
-    from shaketable.cli._lab_common import make_player, parse_floats
+    from shaketable.cli._lab_common import load_lab_config, make_player, parse_floats
     from shaketable.errors import ConfigError
-    from shaketable.experiment.config import load_config
     from shaketable.experiment.output import json_safe
     from shaketable.lab.identify import identify as run_identify
     from shaketable.lab.identify import save_identification
@@ -66,7 +68,7 @@ def identify(
     lo, hi = parse_floats("--band", band, 2)
     if not 0 < coherence < 1:
         raise ConfigError(f"--coherence {coherence:g}: expected a value in (0, 1); give 0.9")
-    cfg = load_config(config)
+    cfg, profile = load_lab_config(config, rig=rig, desktop=desktop)
     player, options = make_player(cfg, rig=rig, twin=twin, plant_seed=plant_seed,
                                   controller=controller, estimator=estimator,
                                   structure=structure, seed=seed, camera=camera,
@@ -89,7 +91,7 @@ def identify(
                          f"{out_dir / 'identify.json'}\n")
         raise typer.Exit(exc.exit_code) from None
     if rig is not None:
-        ident.run["rig_runs"] = player.runs
+        ident.run.update(rig_runs=player.runs, profile=profile)
     save_identification(ident, out_dir, plot=plot)
     summary = {**ident.summary(), "out_dir": str(out_dir)}
     if as_json:

@@ -64,6 +64,9 @@ def iterate(
                                help=choices.described(choices.CAMERAS)),
     realtime: bool = typer.Option(True, "--realtime/--no-realtime",
                                   help="With --rig: ask for SCHED_FIFO, mlockall, a pinned CPU."),
+    desktop: bool = typer.Option(False, "--desktop",
+                                 help="With --rig: the desktop profile of `rig run --desktop` "
+                                      "(docs/real-time.md); each relaxed setting is printed."),
     out: Path | None = typer.Option(None, "--out", help="Results folder (default "
                                                         "runs/iterate-NAME...)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -74,8 +77,12 @@ def iterate(
     With --rig each pass is one armed run on the rig (pretest, arming, interlocks, ramps as
     `rig run`), the operator confirming each level (--yes: no questions); a run that stops
     ends the iteration with the passes done kept, marked partial, exit 3."""
-    from shaketable.cli._lab_common import make_player, parse_floats, require_operator
-    from shaketable.experiment.config import load_config
+    from shaketable.cli._lab_common import (
+        load_lab_config,
+        make_player,
+        parse_floats,
+        require_operator,
+    )
     from shaketable.experiment.output import json_safe
     from shaketable.experiment.reference import prepare_reference
     from shaketable.lab.drive_file import Triple
@@ -94,7 +101,7 @@ def iterate(
         band_hz=parse_floats("--band", band, 2) if band else None,
         spectrum_target_pct=spectrum_target, stop_early=stop, carry=carry)
     require_operator(rig, yes)
-    cfg = load_config(config)
+    cfg, profile = load_lab_config(config, rig=rig, desktop=desktop)
     player, options = make_player(cfg, rig=rig, twin=twin, plant_seed=plant_seed,
                                   controller=controller, estimator=estimator,
                                   structure=structure, seed=seed, camera=camera,
@@ -166,7 +173,7 @@ def iterate(
                "iterations": outcome.history, "baseline": outcome.baseline,
                "best_drive": best.get("drive"), **paths}
     if rig is not None:
-        summary["rig_runs"] = player.runs
+        summary.update(rig_runs=player.runs, profile=profile)
     if outcome.stopped is not None:
         stopped(outcome.stopped, outcome.stop.exit_code if outcome.stop else 3,
                 {**summary, "stop_report": outcome.stop.report if outcome.stop else {}})

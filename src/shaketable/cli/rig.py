@@ -201,13 +201,9 @@ def run(
         raise ConfigError(f"--start {start:g}: expected seconds >= 0; give a later start")
     profile = None
     if desktop:
-        from shaketable.rig.profile import describe, load_profile, relaxed
+        from shaketable.rig.profile import load_config_with_profile
 
-        prof = load_profile()
-        cfg = load_config(config, overlay=prof.config)
-        changes = relaxed(load_config().safety, cfg.safety)
-        sys.stderr.write(describe(prof.name, changes) + "\n")
-        profile = {"name": prof.name, "relaxed": {k: list(v) for k, v in changes.items()}}
+        cfg, profile = load_config_with_profile(config, sys.stderr)
     else:
         cfg = load_config(config)
     if load_feedback is None:

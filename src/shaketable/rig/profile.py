@@ -49,3 +49,15 @@ def describe(name: str, changes: dict[str, tuple[Any, Any]]) -> str:
     parts = ", ".join(f"{k} {a:g} -> {b:g}" for k, (a, b) in changes.items())
     return (f"{name} profile (not a real table's interlocks, docs/real-time.md): relaxed "
             f"{parts or 'nothing'}")
+
+
+def load_config_with_profile(config: Any, log: Any) -> tuple[Any, dict[str, Any]]:
+    """The configuration (``--config`` over the desktop profile over the shipped defaults)
+    and the profile's record for the results; what it relaxed is written to ``log`` first."""
+    from shaketable.experiment.config import load_config
+
+    prof = load_profile()
+    cfg = load_config(config, overlay=prof.config)
+    changes = relaxed(load_config().safety, cfg.safety)
+    log.write(describe(prof.name, changes) + "\n")
+    return cfg, {"name": prof.name, "relaxed": {k: list(v) for k, v in changes.items()}}

@@ -65,7 +65,7 @@ def test_rig_run_desktop_prints_what_it_relaxed_first(tmp_path):
 
 def test_identify_and_iterate_take_the_profile_on_a_rig_only(tmp_path):
     p = subprocess.run([*CLI, "identify", "--rig", "udp://127.0.0.1:9", "--desktop",
-                        "--duration", "5", "--out", str(tmp_path / "id")],
+                        "--duration", "10", "--out", str(tmp_path / "id")],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 2 and "no rig answered" in p.stderr, p.stderr
     assert p.stderr.splitlines()[0].startswith("desktop profile"), p.stderr

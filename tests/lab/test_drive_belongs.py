@@ -114,3 +114,16 @@ def test_iterates_hint_run_as_printed_reproduces_the_pass_and_mismatches_are_ref
     forced = _cli("run", "--drive", drive, "--allow-drive-mismatch", "--twin", "ideal",
                   "--controller", "tvc", "--json", "--no-plot", "--out", str(tmp_path / "r4"))
     assert forced.returncode == 0, forced.stderr
+
+
+def test_retarget_gives_each_row_of_a_gapped_rig_run_its_own_steps_target(tmp_path):
+    from shaketable.experiment.result import RunResult
+    from shaketable.lab.drive_file import retarget
+
+    d = _drive(tmp_path, **{k: v for k, v in TWIN_IDEAL.items() if v is not None})
+    steps = np.array([0, 1, 3, 4, 7])  # the samples of steps 2, 5 and 6 were lost
+    sig = {"t_s": steps * 1e-3, **{k: np.zeros(5) for k in ("x_ref_m", "v_ref_m_s",
+                                                               "a_ref_m_s2")}}
+    out = retarget(RunResult(sig, {"steps": 5}), d)
+    np.testing.assert_array_equal(out.signals["x_ref_m"], d.target.x_m[steps])
+    np.testing.assert_array_equal(out.signals["a_ref_m_s2"], d.target.a_m_s2[steps])

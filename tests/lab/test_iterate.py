@@ -31,15 +31,19 @@ class _Result(dict):
         self.meta = {}
 
 
-def test_iteration_reduces_the_error_on_a_linear_plant(monkeypatch, tmp_path):
+def test_iteration_reduces_the_error_on_a_linear_plant(tmp_path):
     b, a = [0.0, 0.7, 0.6], [1.0, -0.2]  # DC gain 1.6, a 1-2 sample lag, high-frequency droop
     calls = []
 
-    def fake_run(drive, cfg, seed=0, **kw):
-        calls.append(seed)
-        return _Result(lfilter(b, a, drive.a_m_s2), drive.n)
+    class LinearPlant:  # a player (lab.player): where it plays, and one run per play
+        @property
+        def where(self):
+            return {"played_on": "twin", "twin": "linear"}
 
-    monkeypatch.setattr(it, "run_reference", fake_run)
+        def play(self, drive, seed, meta=None):
+            calls.append(seed)
+            return _Result(lfilter(b, a, drive.a_m_s2), drive.n)
+
     # Identify the plant as identify would: white drive, H1.
     x = np.random.default_rng(1).standard_normal(40000)
     frf = h1_estimate(x, lfilter(b, a, x), DT, 1024)
@@ -48,7 +52,8 @@ def test_iteration_reduces_the_error_on_a_linear_plant(monkeypatch, tmp_path):
     settings = it.IterationSettings(levels=(0.5, 1.0), iterations=3, stop_early=False,
                                     carry="scale")  # exact for a linear table
     out = it.iterate_drive(target, frf, None, settings, out_dir=tmp_path, seed=10,
-                           drive_attrs={"target_name": "synthetic", "target_scale": 1.0})
+                           drive_attrs={"target_name": "synthetic", "target_scale": 1.0},
+                           player=LinearPlant())
     assert [h["level"] for h in out.history] == [0.5] * 4 + [1.0] * 4
     first, full = out.history[0], [h for h in out.history if h["level"] == 1.0]
     assert out.baseline["nrmse_acceleration_pct"] > 10  # the plant alone is far off
@@ -64,8 +69,63 @@ def test_iteration_reduces_the_error_on_a_linear_plant(monkeypatch, tmp_path):
     assert calls[1:] == list(range(10, 10 + len(out.history)))
     d = read_drive(full[-1]["drive"])
     assert d.target_name == "synthetic" and d.attrs["level"] == 1.0
+    assert d.attrs["played_on"] == "twin" and d.attrs["twin"] == "linear"
+    assert out.levels_completed == [0.5, 1.0] and out.stopped is None
     np.testing.assert_allclose(d.target.a_m_s2, target.a_m_s2)
     _assert_consistent(d.drive)
+
+
+class _StopsAt:
+    """A linear plant whose run number ``stop_at`` (1: the first) does not reach its end."""
+
+    where = property(lambda self: {"played_on": "rig", "rig": "test"})
+
+    def __init__(self, stop_at):
+        self.stop_at, self.runs = stop_at, 0
+
+    def play(self, drive, seed, meta=None):
+        from shaketable.lab.player import PlaybackStoppedError
+
+        self.runs += 1
+        if self.runs == self.stop_at:
+            raise PlaybackStoppedError("run stopped: rig_timeout", 3, {"run": self.runs})
+        return _Result(lfilter([0.0, 0.9], [1.0], drive.a_m_s2), drive.n)
+
+
+def _flat_frf():
+    x = np.random.default_rng(1).standard_normal(40000)
+    frf = h1_estimate(x, lfilter([0.0, 0.9], [1.0], x), DT, 1024)
+    return FRF(frf.f_hz, frf.h, frf.coherence, frf.n_averages, (0.5, 100.0))
+
+
+def test_a_stopped_run_ends_the_iteration_keeping_the_passes_done(tmp_path):
+    settings = it.IterationSettings(levels=(0.5, 1.0), iterations=1, stop_early=False)
+    # runs: 1 the target as it is, 2-3 level 0.5, 4 level 1.0's first pass (stops)
+    out = it.iterate_drive(_target(), _flat_frf(), None, settings, out_dir=tmp_path,
+                           player=_StopsAt(4))
+    assert out.stopped == "run stopped: rig_timeout" and out.stop.exit_code == 3
+    assert out.levels_completed == [0.5]
+    assert [(h["level"], h["pass"]) for h in out.history] == [(0.5, 0), (0.5, 1)]
+    assert out.best_drive is not None and 0 <= out.best_pass < 2
+    assert sorted(p.name for p in tmp_path.glob("drive_*.h5")) == ["drive_L0.5_0.h5",
+                                                                  "drive_L0.5_1.h5"]
+    assert read_drive(tmp_path / "drive_L0.5_0.h5").attrs["played_on"] == "rig"
+
+
+def test_a_level_the_operator_declines_is_not_played():
+    asked = []
+
+    def confirm(level):
+        asked.append(level)
+        return level < 1.0
+
+    plant = _StopsAt(0)
+    settings = it.IterationSettings(levels=(0.5, 1.0), iterations=1, stop_early=False)
+    out = it.iterate_drive(_target(), _flat_frf(), None, settings, player=plant,
+                           before_level=confirm)
+    assert asked == [0.5, 1.0] and out.levels_completed == [0.5]
+    assert "level 1 not played" in out.stopped and out.stop is None
+    assert plant.runs == 3  # the target as it is and level 0.5's two passes, nothing after
 
 
 def _assert_consistent(tr: Triple) -> None:

@@ -187,7 +187,9 @@ def iterate(
                          f"PSa within 10 % {b['psa_within_10pct']:.1f} %\n")
     command = play_command(best["drive"], controller=controller, estimator=estimator,
                            structure=structure, config=config, rig=rig, camera=camera,
-                           where=player.where, seed=best["seed"])
+                           where=player.where, seed=best["seed"],
+                           rig_flags=[*(["--desktop"] if desktop else []),
+                                      *([] if realtime else ["--no-realtime"])])
     sys.stdout.write(f"best drive: {best.get('drive')} (NRMSE "
                      f"{best['nrmse_acceleration_pct']:.3g} %); play it with\n"
                      f"  {command}\n"
@@ -196,9 +198,10 @@ def iterate(
 
 def play_command(drive: str, *, controller: str, estimator: str, structure: bool,
                  config: Path | None, rig: str | None, camera: str, where: dict,
-                 seed: int) -> str:
+                 seed: int, rig_flags: list[str] | None = None) -> str:
     """The command that plays ``drive`` where it was iterated, every option it needs given
-    (a twin's run with the pass's seed repeats the pass; a rig draws its own noise)."""
+    (a twin's run with the pass's seed repeats the pass; a rig draws its own noise, and
+    ``rig_flags`` are the rig run's own, e.g. --desktop)."""
     import shlex
 
     args = (["shaketable", "rig", "run", "--rig", rig] if rig is not None
@@ -209,6 +212,8 @@ def play_command(drive: str, *, controller: str, estimator: str, structure: bool
         args += ["--twin", where["twin"], "--seed", str(seed)]
         if where.get("plant_seed") is not None:
             args += ["--plant-seed", str(where["plant_seed"])]
+    else:
+        args += list(rig_flags or [])
     if camera != "model":
         args += ["--camera", camera]
     if config is not None:

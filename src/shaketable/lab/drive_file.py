@@ -129,13 +129,16 @@ def read_drive(path: Path | str) -> Drive:
 
 
 def retarget(result: Any, drive: Drive) -> Any:
-    """The run's reference signals become the target; the played drive is kept as drive_*."""
-    n = result.steps
+    """The run's reference signals become the target; the played drive is kept as drive_*.
+
+    Each row gets the target of its own step (from ``t_s``): a rig run's rows are the steps
+    whose sample arrived, and a lost one leaves a gap the target must not slide over."""
     sig = result.signals
+    step = np.rint(np.asarray(sig["t_s"], dtype=float) / drive.target.dt_s).astype(np.int64)
     for key in _TRIPLE:
         ref_key = {"x_m": "x_ref_m", "v_m_s": "v_ref_m_s", "a_m_s2": "a_ref_m_s2"}[key]
         sig[f"drive_{key}"] = sig[ref_key]
-        sig[ref_key] = np.asarray(getattr(drive.target, key)[:n], dtype=float).copy()
+        sig[ref_key] = np.asarray(getattr(drive.target, key), dtype=float)[step].copy()
     result.meta["drive_played"] = True
     return result
 

@@ -102,7 +102,48 @@ class RigPlayer:
         if rr.exit_code:
             raise PlaybackStoppedError(f"run {run_no}: safety stop: {rr.safety_stop}", rr.exit_code,
                                   record)
-        result = rr.result
+        result, record["samples_filled"] = run_window(rr, reference)
         result.meta.update(meta or {}, structure=self.structure, seed=seed)
         # The twin's truth only from a virtual rig that sends it; a table is measured.
         return result if result.meta.get("truth") else measured_view(result)
+
+
+# The signals the lab reads (identify, iterate, the achieved files), the truth's and the
+# measured ones: a step whose sample was lost is interpolated in these.
+FILLED = ("x_m", "v_m_s", "a_m_s2", "enc_x_m", "v_hat_m_s", "acc_meas_m_s2",
+          "torque_cmd_n_m", "iq_a", "iq_ref_a")
+
+
+def run_window(rr: Any, reference: Any) -> tuple[Any, int]:
+    """The record's steps of a completed rig run as a regular 1 kHz series, and the number of
+    steps whose sample never arrived (interpolated linearly in ``FILLED``).
+
+    A wall-clock run loses samples now and then (link losses, late wake-ups: ``link`` in its
+    record); the spectra of identify and iterate need every step. The reference rows are the
+    reference played, the time its steps'. In lock step nothing is lost and nothing changes."""
+    import numpy as np
+
+    from shaketable.experiment.loop import SIGNALS
+    from shaketable.experiment.result import RunResult
+
+    n = int(np.asarray(reference.x_m).size)
+    i0 = rr.record_start
+    full = rr.full_signals
+    sig = {name: np.full(n, np.nan) for name in SIGNALS}
+    for name in SIGNALS:
+        got = np.asarray(full[name][i0:i0 + n], dtype=float)
+        sig[name][:got.size] = got
+    missing = ~np.isfinite(sig["t_s"])
+    sig["t_s"] = np.arange(n) * reference.dt_s
+    for name, ref in (("x_ref_m", reference.x_m), ("v_ref_m_s", reference.v_m_s),
+                      ("a_ref_m_s2", reference.a_m_s2)):
+        sig[name] = np.asarray(ref, dtype=float).copy()
+    if missing.any():
+        idx = np.arange(n)
+        for name in FILLED:
+            v = sig[name]
+            good = ~missing & np.isfinite(v)
+            if good.any():
+                v[missing] = np.interp(idx[missing], idx[good], v[good])
+    meta = {**rr.result.meta, "steps": n, "samples_filled": int(missing.sum())}
+    return RunResult(sig, meta), int(missing.sum())

@@ -121,3 +121,16 @@ def test_bad_command_welcome_hello():
         p.unpack_welcome(raw[:20] + struct.pack("<H", 8) + raw[22:-24])
     with pytest.raises(p.ProtocolError, match="session 0"):
         p.unpack_hello(struct.pack("<HBBI IIII", p.MAGIC, 1, p.T_HELLO, 0, 0, 0, 10**6, 0))
+
+
+def test_hello_carries_a_noise_offset_only_with_its_flag():
+    h = p.Hello(SESSION, 6001, p.HF_WANT_TRUTH | p.HF_NOISE_OFFSET, 1_000_000, noise_offset=7)
+    raw = p.pack_hello(h)
+    assert p.unpack_hello(raw) == h and struct.unpack_from("<I", raw, 20) == (7,)
+    no_flag = raw[:12] + struct.pack("<I", p.HF_WANT_TRUTH) + raw[16:]
+    with pytest.raises(p.ProtocolError, match="noise_offset 7 without flag bit 1"):
+        p.unpack_hello(no_flag)
+    with pytest.raises(p.ProtocolError, match="flags 0x4"):
+        p.unpack_hello(raw[:12] + struct.pack("<I", 4) + raw[16:])
+    with pytest.raises(p.ProtocolError, match="noise_offset -1"):
+        p.pack_hello(p.Hello(SESSION, 1, p.HF_NOISE_OFFSET, noise_offset=-1))

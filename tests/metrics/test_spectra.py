@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.signal import lfilter
 
+from shaketable.metrics import spectra
 from shaketable.metrics.spectra import pga_ratio, pseudo_acceleration_spectrum, spectrum_match
 from shaketable.metrics.tracking import nrmse_pct, rmse
 
@@ -35,6 +37,23 @@ def test_psa_matches_a_direct_integration():
         direct = w * w * np.max(np.abs(sol.y[0]))
         ours = pseudo_acceleration_spectrum(a, 1e-3, np.array([period]))[0]
         assert ours == pytest.approx(direct, rel=2e-3)
+
+
+@pytest.mark.parametrize("dt_s", [1e-3, 5e-3, 0.02])
+@pytest.mark.parametrize("damping", [0.0, 0.02, 0.05, 0.2, 0.7])
+def test_closed_form_oscillator_equals_scipys_first_order_hold(dt_s, damping):
+    """The closed-form filter against SciPy's cont2discrete(method='foh') as the oracle."""
+    _, a = _record(dt=dt_s, dur=20.0)
+    for period in (0.01, 0.05, 0.3, 1.0, 4.0):
+        ours = lfilter(*spectra._sdof_filter(period, dt_s, damping), a)
+        oracle = lfilter(*spectra._sdof_filter_general(2 * math.pi / period, dt_s, damping), a)
+        assert np.max(np.abs(ours - oracle)) <= 1e-7 * np.max(np.abs(oracle))
+
+
+def test_overdamped_oscillator_takes_the_general_path():
+    _, a = _record()
+    psa = pseudo_acceleration_spectrum(a, 1e-3, np.array([0.5]), damping=1.5)[0]
+    assert np.isfinite(psa) and psa > 0
 
 
 def test_psa_tends_to_pga_at_short_periods():

@@ -12,7 +12,7 @@ import warnings
 from functools import lru_cache
 
 import numpy as np
-from scipy.signal import BadCoefficients, cont2discrete, lfilter, ss2tf
+from scipy.signal import lfilter
 
 DEFAULT_PERIODS_S = np.geomspace(0.05, 2.0, 60)
 
@@ -34,9 +34,41 @@ def pseudo_acceleration_spectrum(
 
 @lru_cache(maxsize=1024)
 def _sdof_filter(period: float, dt_s: float, damping: float) -> tuple[np.ndarray, np.ndarray]:
-    """The oscillator's discrete transfer function; cached, since a campaign asks for the same
-    periods thousands of times and the matrix exponential dominates a short run's metrics."""
+    """The oscillator's discrete transfer function from a(k) to u(k), exact for a first-order hold.
+
+    With the state x = (u, u'), x' = A x + B a, B = (0, -1), and the input linear over a step T:
+    x(k+1) = Phi x(k) + (P - Q) a(k) + Q a(k+1), where Phi = e^{AT}, P = A^-1 (Phi - I) B and
+    Q = (A^-2 (Phi - I) / T - A^-1) B; hence num and den below. Phi is written in closed form for
+    the under-damped oscillator (the same recurrence as Nigam and Jennings, 1969): a general
+    matrix exponential per period is what made a short run's spectra cost seconds.
+    """
     w = 2.0 * math.pi / period
+    T = dt_s
+    if not 0.0 <= damping < 1.0:
+        return _sdof_filter_general(w, T, damping)
+    wd = w * math.sqrt(1.0 - damping * damping)
+    e = math.exp(-damping * w * T)
+    c, s = math.cos(wd * T), math.sin(wd * T)
+    zw = damping * w
+    phi = np.array([[e * (c + zw / wd * s), e * s / wd],
+                    [-e * w * w / wd * s, e * (c - zw / wd * s)]])
+    a_inv = np.array([[-2.0 * zw, -1.0], [w * w, 0.0]]) / (w * w)
+    b = np.array([0.0, -1.0])
+    phi_minus_i = phi - np.eye(2)
+    p_vec = a_inv @ phi_minus_i @ b
+    q_vec = (a_inv @ a_inv @ phi_minus_i / T - a_inv) @ b
+    p_vec = p_vec - q_vec
+    num = np.array([q_vec[0],
+                    p_vec[0] - phi[1, 1] * q_vec[0] + phi[0, 1] * q_vec[1],
+                    phi[0, 1] * p_vec[1] - phi[1, 1] * p_vec[0]])
+    den = np.array([1.0, -(phi[0, 0] + phi[1, 1]), phi[0, 0] * phi[1, 1] - phi[0, 1] * phi[1, 0]])
+    return num, den
+
+
+def _sdof_filter_general(w: float, dt_s: float, damping: float) -> tuple[np.ndarray, np.ndarray]:
+    """The same filter through SciPy's first-order-hold discretisation (any damping)."""
+    from scipy.signal import BadCoefficients, cont2discrete, ss2tf
+
     A = np.array([[0.0, 1.0], [-w * w, -2.0 * damping * w]])
     B = np.array([[0.0], [-1.0]])
     C = np.array([[1.0, 0.0]])

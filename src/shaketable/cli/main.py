@@ -6,7 +6,9 @@ and exit code 2, never a traceback.
 
 from __future__ import annotations
 
+import importlib
 import sys
+from typing import Any
 
 import typer
 
@@ -15,18 +17,6 @@ try:  # typer >= 0.20 vendors its own copy of click; older ones use click itself
 except ImportError:  # pragma: no cover - depends on the installed typer
     from click import exceptions as _click_exceptions
 
-from shaketable.cli import bench as bench_cli
-from shaketable.cli import campaign as campaign_cli
-from shaketable.cli import compare as compare_cli
-from shaketable.cli import dashboard as dashboard_cli
-from shaketable.cli import identify as identify_cli
-from shaketable.cli import iterate as iterate_cli
-from shaketable.cli import motions as motions_cli
-from shaketable.cli import rig as rig_cli
-from shaketable.cli import run as run_cli
-from shaketable.cli import tune as tune_cli
-from shaketable.cli import vision as vision_cli
-from shaketable.cli import warmup as warmup_cli
 from shaketable.errors import ShaketableError
 
 
@@ -36,26 +26,63 @@ def _exc(name: str) -> tuple[type[BaseException], ...]:
     return (found,) if isinstance(found, type) else ()
 
 
-app = typer.Typer(
-    name="shaketable",
-    help="Digital twin, sensor fusion and fuzzy sliding-mode control of electric shaking tables.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-)
-app.command("run")(run_cli.run)
-app.command("compare")(compare_cli.compare)
-app.command("campaign")(campaign_cli.campaign)
-app.command("tune")(tune_cli.tune)
-app.command("identify")(identify_cli.identify)
-app.command("iterate")(iterate_cli.iterate)
-app.command("warmup")(warmup_cli.warmup)
-app.command("bench")(bench_cli.bench)
-app.command("dashboard")(dashboard_cli.dashboard)
-app.add_typer(motions_cli.app, name="motions")
-app.add_typer(vision_cli.app, name="vision")
-app.add_typer(rig_cli.app, name="rig")
+# Each command's module, imported only when that command runs (or for the overall help): a
+# command's own imports (Dask, Starlette, OpenCV, SciPy's optimisers) are not every command's
+# cost, and a mistyped option is reported before the heavy libraries load.
+COMMANDS = {
+    "run": "shaketable.cli.run:run",
+    "compare": "shaketable.cli.compare:compare",
+    "campaign": "shaketable.cli.campaign:campaign",
+    "tune": "shaketable.cli.tune:tune",
+    "identify": "shaketable.cli.identify:identify",
+    "iterate": "shaketable.cli.iterate:iterate",
+    "warmup": "shaketable.cli.warmup:warmup",
+    "bench": "shaketable.cli.bench:bench",
+    "dashboard": "shaketable.cli.dashboard:dashboard",
+}
+GROUPS = {
+    "motions": "shaketable.cli.motions:app",
+    "vision": "shaketable.cli.vision:app",
+    "rig": "shaketable.cli.rig:app",
+}
+
+
+def _load(target: str) -> Any:
+    module, attr = target.split(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def build_app(only: str | None = None) -> typer.Typer:
+    """The ``shaketable`` app with every command, or with the command ``only`` alone."""
+    app = typer.Typer(
+        name="shaketable",
+        help="Digital twin, sensor fusion and fuzzy sliding-mode control of electric shaking "
+             "tables.",
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+        rich_markup_mode=None,
+    )
+
+    @app.callback()
+    def _group() -> None:
+        """A group even when one command is mounted (Typer would make it the whole app)."""
+
+    for name, target in COMMANDS.items():
+        if only in (None, name):
+            app.command(name)(_load(target))
+    for name, target in GROUPS.items():
+        if only in (None, name):
+            app.add_typer(_load(target), name=name)
+    return app
+
+
+def __getattr__(name: str) -> Any:
+    """``app``: the whole command line, built when first asked for (scripts, tests)."""
+    if name == "app":
+        globals()["app"] = built = build_app()
+        return built
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def fail(message: str, code: int = 2) -> None:
@@ -84,8 +111,11 @@ def main(argv: list[str] | None = None) -> None:
 
 def _main(argv: list[str] | None) -> None:
     try:
+        args = sys.argv[1:] if argv is None else list(argv)
+        first = args[0] if args else None
+        app = build_app(first if first in COMMANDS or first in GROUPS else None)
         # Without standalone mode click returns an Exit's code instead of exiting with it.
-        code = app(args=argv, standalone_mode=False)
+        code = app(args=args, standalone_mode=False)
     except ShaketableError as exc:
         fail(str(exc), getattr(exc, "exit_code", 2))
     except KeyboardInterrupt as exc:

@@ -131,3 +131,16 @@ def test_a_twin_option_with_a_rig_is_refused(tmp_path):
                         "--out", str(tmp_path / "r")], capture_output=True, text=True,
                        timeout=120)
     assert p.returncode == 2 and "--twin ideal: with --rig" in p.stderr, p.stderr
+
+
+@pytest.mark.slow
+def test_identify_on_a_rig_that_falls_silent_is_partial_exit_3(tmp_path):
+    out = tmp_path / "rig"
+    with virtual_rig(*RIG, "--stop-answering-after", "2") as port:
+        p, got = _cli("identify", "--rig", f"udp://127.0.0.1:{port}", *IDENTIFY,
+                      "--out", str(out))
+    assert p.returncode == 3, p.stderr
+    assert "identification stopped" in p.stderr and "Traceback" not in p.stderr
+    on_disk = json.loads((out / "identify.json").read_text())
+    assert on_disk["partial"] is True and "rig_timeout" in on_disk["stopped"]
+    assert got == on_disk and not (out / "frf.h5").exists()

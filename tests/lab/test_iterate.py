@@ -163,3 +163,16 @@ def test_drive_file_round_trip_and_bad_files(tmp_path):
         read_drive(tmp_path / "bad.h5")
     with pytest.raises(ConfigError, match="not found"):
         read_drive(tmp_path / "missing.h5")
+
+
+def test_an_interrupt_between_runs_keeps_the_passes_done_exit_130():
+    class Interrupted(_StopsAt):
+        def play(self, drive, seed, meta=None):
+            if self.runs == 2:
+                raise KeyboardInterrupt  # what cli.main makes of SIGINT and SIGTERM
+            return super().play(drive, seed, meta)
+
+    settings = it.IterationSettings(levels=(0.5, 1.0), iterations=1, stop_early=False)
+    out = it.iterate_drive(_target(), _flat_frf(), None, settings, player=Interrupted(0))
+    assert "interrupted" in out.stopped and out.stop.exit_code == 130
+    assert len(out.history) == 1 and out.levels_completed == []

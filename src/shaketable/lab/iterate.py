@@ -175,6 +175,9 @@ def iterate_drive(target: Triple, frf: FRF, cfg: Any, settings: IterationSetting
     def run(drive: Triple, tgt: Triple, level: float, it: int) -> np.ndarray:
         nonlocal pass_no
         result = player.play(drive, seed + pass_no)
+        if result.meta.get("interrupted"):
+            raise PlaybackStoppedError(f"level {level:g}, pass {it}: interrupted (SIGINT or "
+                                       "SIGTERM)", 130)
         if result.steps < n:
             raise ConfigError(f"level {level:g}, pass {it}: the run stopped "
                               f"({result.meta.get('safety_stop')}); lower --levels or check the"
@@ -200,6 +203,9 @@ def iterate_drive(target: Triple, frf: FRF, cfg: Any, settings: IterationSetting
                 baseline, before_level)
     except PlaybackStoppedError as stop:
         out.stopped, out.stop = str(stop), stop
+    except KeyboardInterrupt:  # SIGINT, or SIGTERM (cli.main): between runs
+        out.stop = PlaybackStoppedError("interrupted (SIGINT or SIGTERM) between runs", 130)
+        out.stopped = str(out.stop)
     return out
 
 

@@ -27,7 +27,7 @@ RECORD_S = 99.92  # its duration (9,992 points at 0.01 s)
 CHILD = r"""
 import json, resource, sys, time
 t0 = time.perf_counter()
-import shaketable.experiment.runner as runner
+import shaketable.sim.runner as runner
 marks = {}
 simulate = runner.simulate
 def timed(*a, **k):

@@ -89,7 +89,7 @@ def shipped_interlocks(tmp: Path) -> dict:
 
 def rig_watchdog() -> dict:
     from shaketable.rig import protocol as p
-    from shaketable.rig.datagram import ST_WATCHDOG
+    from shaketable.sim.datagram import ST_WATCHDOG
 
     with virtual_rig("--twin", "ideal", "--watchdog-ms", "10", "--no-realtime") as port:
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -19,8 +19,8 @@ from shaketable.bench.cold import _install_compile_recorder, self_times
 
 def main(controller: str, estimator: str, twin: str) -> None:
     records = _install_compile_recorder()
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.runner import simulate
+    from shaketable.sim.config import load_config
+    from shaketable.sim.runner import simulate
 
     t = np.arange(0.0, 0.5, 1e-3)
     x = 1e-3 * np.sin(2 * np.pi * t) ** 2

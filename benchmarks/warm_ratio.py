@@ -23,9 +23,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
 import inspect, sys, time
-from shaketable.experiment.config import load_config
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
+from shaketable.sim.config import load_config
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import simulate
 cfg = load_config()
 ref = prepare_reference("kobe", cfg, duration_s=40.0).reference
 kw = dict(controller="fsmc", estimator="aukf")

@@ -21,11 +21,11 @@ def prewarm() -> float:
     rig's twins; return the seconds it took."""
     start = time.perf_counter()
     from shaketable.cli.warmup import warmup
-    from shaketable.dashboard.tap import TapWriter
     from shaketable.estimators.dispatch import FAMILY_EXAMPLE
-    from shaketable.experiment.config import load_config
     from shaketable.rig.rtloop import warm_kernels
-    from shaketable.rig.twin_session import TwinOptions, TwinSession
+    from shaketable.rig.tap import TapWriter
+    from shaketable.sim.config import load_config
+    from shaketable.sim.twin_session import TwinOptions, TwinSession
 
     warmup(quiet=True)
     cfg = load_config()

@@ -35,7 +35,7 @@ def test_estimation_doc_does_not_ask_to_delete_caches_by_hand():
 
 
 def test_readme_states_the_streamed_runs_append_size():
-    from shaketable.experiment.stream import BUFFER_STEPS, KEEP_STEPS
+    from shaketable.output.stream import BUFFER_STEPS, KEEP_STEPS
 
     readme, arch = _text("README.md"), _text("docs/architecture.md")
     assert f"every {BUFFER_STEPS:,} steps ({BUFFER_STEPS / 1000:.1f} s of" in readme

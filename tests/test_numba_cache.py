@@ -42,8 +42,8 @@ def test_edits_outside_the_compiled_code_keep_the_fingerprint(tree: Path) -> Non
     "estimators/layout.py",        # constants only, read by kernels of other files
     "controllers/pid.py",          # a kernel the loop calls
     "plants/pmsm.py",
-    "rig/datagram.py",
-    "experiment/controller_step.py",
+    "sim/datagram.py",
+    "sim/controller_step.py",
 ])
 def test_edits_to_compiled_code_change_the_fingerprint(tree: Path, module: str) -> None:
     before = _numba_cache.fingerprint(tree)
@@ -60,7 +60,7 @@ def test_a_touch_keeps_the_fingerprint(tree: Path) -> None:
 def test_every_kernel_module_reaches_the_loop_through_the_fingerprint() -> None:
     names = {str(p.relative_to(PACKAGE)) for p in _numba_cache.compiled_sources()}
     assert {"estimators/ekf.py", "estimators/ukf.py", "controllers/fsmc.py",
-            "plants/compliant.py", "rig/twin.py", "sensors/faults.py"} <= names
+            "plants/compliant.py", "sim/twin.py", "sim/faults.py"} <= names
     assert not {n for n in names if n.split("/")[0] in NOT_COMPILED}
 
 

@@ -13,10 +13,10 @@ from shaketable.controllers.reversal import REVERSAL_PARAMS, REVERSAL_STATE, Rev
 from shaketable.controllers.sliding_mode import SMC_PARAMS, SMC_STATE, SMCParams
 from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
 from shaketable.estimators import layout as lo
-from shaketable.experiment import controller_step as cstep
-from shaketable.experiment import loop
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
 from shaketable.plants import compliant, table
+from shaketable.sim import controller_step as cstep
+from shaketable.sim import loop
 from shaketable.slots import Layout, Slot
 
 LAYOUTS = {
@@ -85,7 +85,7 @@ def _check_kinds(layout: Layout, a: np.ndarray) -> None:
 @pytest.mark.parametrize("name", ["aukf", "aekf-paper", "sage-husa", "vb-akf"])
 def test_estimator_arrays_fill_their_layout(name: str) -> None:
     from shaketable.estimators.factory import default_q, make_estimator_from_config
-    from shaketable.experiment.config import load_config
+    from shaketable.sim.config import load_config
 
     est = make_estimator_from_config(name, load_config(), r0=np.array([1e-12, 1e-8, 1e-3]),
                                      q0=default_q())
@@ -102,8 +102,8 @@ def test_the_controller_constants_land_in_their_slots() -> None:
 
 
 def test_the_observer_and_the_reversal_land_in_the_controller_constants() -> None:
-    from shaketable.experiment.config import load_config
     from shaketable.observers.load_feedback import LF_DOB, LF_FILTER
+    from shaketable.sim.config import load_config
 
     cfg = load_config()
     dob_p = cfg.disturbance_observer.to_array(cfg.model, 1e-3, cfg.drive.current_limit_a,
@@ -148,7 +148,7 @@ def test_a_layout_can_continue_another() -> None:
 
 @pytest.mark.parametrize("structure", [False, True])
 def test_the_twins_parameter_arrays_fill_their_layouts(structure: bool) -> None:
-    from shaketable.experiment.config import load_config
+    from shaketable.sim.config import load_config
 
     cfg = load_config()
     assert compliant.COMPLIANT_PARAMS.start == table.PLANT_PARAMS.end  # one array, continued

@@ -20,10 +20,10 @@ import sys
 import numpy as np
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
-from shaketable.experiment.summary import estimation_metrics, tracking_metrics
+from shaketable.output.summary import estimation_metrics, tracking_metrics
+from shaketable.sim.config import load_config
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import simulate
 
 FILTERS = ("ekf", "ukf", "aekf", "aukf", "aekf-paper", "aukf-paper", "sage-husa", "vb-akf")
 

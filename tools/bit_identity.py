@@ -31,10 +31,10 @@ OPTION_CASES = [("smc", "ekf", "realistic", "dob", False), ("fsmc", "aukf", "ide
 
 
 def save(out: str) -> None:
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import simulate
-    from shaketable.sensors.faults import parse_fault
+    from shaketable.sim.config import load_config
+    from shaketable.sim.faults import parse_fault
+    from shaketable.sim.reference import prepare_reference
+    from shaketable.sim.runner import simulate
 
     cfg = load_config()
     ref = prepare_reference("kobe", cfg, structure=False, duration_s=3.0, start_s=8.0).reference

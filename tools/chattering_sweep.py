@@ -13,10 +13,10 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
-from shaketable.experiment.summary import command_metrics, tracking_metrics
+from shaketable.output.summary import command_metrics, tracking_metrics
+from shaketable.sim.config import load_config
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import simulate
 
 PHIS_M_S = (0.01, 0.005, 0.002, 0.001)
 

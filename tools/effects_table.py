@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import argparse
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.effects import GROUPS, only
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
-from shaketable.experiment.summary import tracking_metrics
+from shaketable.output.summary import tracking_metrics
+from shaketable.sim.config import load_config
+from shaketable.sim.effects import GROUPS, only
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import simulate
 
 CONFIGS = (("pid", "none"), ("fsmc", "aukf"))
 

@@ -13,10 +13,10 @@ import argparse
 
 import numpy as np
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.q_tuning import resolve_q0_factor
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import RUN_Q0_FACTOR, simulate
+from shaketable.sim.config import load_config
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import RUN_Q0_FACTOR, simulate
+from shaketable.studies.q_tuning import resolve_q0_factor
 
 RECORDS = ("kobe", "northridge-mul009")
 

@@ -15,12 +15,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.fault_study import run_fault_study
-from shaketable.experiment.q_tuning import resolve_q0_factor
-from shaketable.experiment.runner import RUN_Q0_FACTOR
-from shaketable.experiment.scenarios import load_scenario
 from shaketable.report.fault_table import fault_table, survival
+from shaketable.sim.config import load_config
+from shaketable.sim.runner import RUN_Q0_FACTOR
+from shaketable.studies.fault_study import run_fault_study
+from shaketable.studies.q_tuning import resolve_q0_factor
+from shaketable.studies.scenarios import load_scenario
 
 
 def main() -> None:

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import argparse
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
-from shaketable.experiment.summary import tracking_metrics
+from shaketable.output.summary import tracking_metrics
+from shaketable.sim.config import load_config
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import simulate
 
 PLANTS = (None, 1, 2, 3)
 

@@ -67,9 +67,9 @@ def main() -> None:
         print(f"| {h['pass']} | {cells} | {nrmse_pct(e, target):.1f} % | "
               f"{nrmse_pct(lowpass(e, 25.0), target):.1f} % |")
 
-    from shaketable.experiment.config import load_config
     from shaketable.lab.drive_file import read_drive
     from shaketable.lab.twin import run_reference
+    from shaketable.sim.config import load_config
 
     cfg = load_config()
     print("\nrepeating / non-repeating RMS per band (m/s^2), two plays of the same drive:")

@@ -31,10 +31,10 @@ from types import SimpleNamespace
 import numpy as np
 import scipy.signal as sg
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
-from shaketable.experiment.summary import tracking_metrics
+from shaketable.output.summary import tracking_metrics
+from shaketable.sim.config import load_config
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import simulate
 
 BAND_HZ = (0.1, 33.0)
 RUNS = (("pid", "none", "filter"), ("fsmc", "aukf", "none"), ("fsmc", "aukf", "filter"),

@@ -51,8 +51,8 @@ def stored_files(folder: Path = DATA) -> list[Path]:
 def replay(data: Mapping[str, np.ndarray], case: dict) -> dict[str, np.ndarray]:
     """Run ``case`` on the reference stored with it, with the file's settings; returns the
     recorded signals. tests/experiment/test_loop_split.py does the same and compares."""
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.runner import simulate
+    from shaketable.sim.config import load_config
+    from shaketable.sim.runner import simulate
 
     x, v, a = data[f"{case_key(case)}/ref"]
     common = json.loads(str(data["meta/common"]))
@@ -75,8 +75,8 @@ def _commit() -> str:
 
 def regenerate(folder: Path = DATA) -> Path:
     """Record every case from the current code into the next version's file."""
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.reference import prepare_reference
+    from shaketable.sim.config import load_config
+    from shaketable.sim.reference import prepare_reference
 
     old = stored_files(folder)
     version = int(old[-1].stem.rsplit("v", 1)[1]) + 1 if old else 1

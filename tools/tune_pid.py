@@ -16,10 +16,10 @@ import dataclasses
 
 import numpy as np
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
 from shaketable.metrics.tracking import nrmse_pct
+from shaketable.sim.config import load_config
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import simulate
 
 RECORDS = ("northridge-mul009", "imperial-valley-h-dlt262", "landers-yer270")
 BANDWIDTHS_HZ = (3.0, 5.0, 8.0, 12.0, 16.0, 24.0)

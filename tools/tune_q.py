@@ -39,11 +39,11 @@ from typing import Any
 import numpy as np
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import ESTIMATORS, simulate
-from shaketable.experiment.scenarios import load_scenario
-from shaketable.experiment.summary import estimation_metrics
+from shaketable.output.summary import estimation_metrics
+from shaketable.sim.config import load_config
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import ESTIMATORS, simulate
+from shaketable.studies.scenarios import load_scenario
 
 RECORDS = ("northridge-mul009", "loma-prieta-g03000", "hector-mine-hec000")
 FILTERS = ("ekf", "ukf", "aekf", "aukf", "sage-husa", "vb-akf")

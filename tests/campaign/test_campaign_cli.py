@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from shaketable.experiment.runner import CONTROLLERS, PAPER_ESTIMATORS
+from shaketable.sim.runner import CONTROLLERS, PAPER_ESTIMATORS
 
 
 def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -147,12 +147,12 @@ def test_bad_input_through_the_real_entry_point(tmp_path):
 def test_plant_draws_and_twin_options_reach_a_simulate_that_takes_them(monkeypatch):
     """Once simulate() gains plant_seed and twin, the campaign passes them (checked here with a
     stand-in of that signature wrapping today's simulate)."""
-    import shaketable.experiment.runner as runner
+    import shaketable.sim.runner as runner
     from shaketable.campaign.definition import build
     from shaketable.campaign.references import prepare
     from shaketable.campaign.runs import expand
     from shaketable.campaign.task import run_task
-    from shaketable.experiment.config import load_config
+    from shaketable.sim.config import load_config
 
     seen = []
     real = runner.simulate

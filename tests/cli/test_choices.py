@@ -21,7 +21,7 @@ def _squash(text: str) -> str:
 def test_the_code_accepts_exactly_the_registry():
     from shaketable.controllers.factory import CONTROLLERS as FACTORY
     from shaketable.estimators.dispatch import FAMILY_OF
-    from shaketable.experiment import runner
+    from shaketable.sim import runner
 
     assert tuple(FACTORY) == runner.CONTROLLERS == tuple(choices.CONTROLLERS)
     assert set(FAMILY_OF) == set(runner.ESTIMATORS) == set(choices.ESTIMATORS)

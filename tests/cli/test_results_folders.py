@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from shaketable.errors import ConfigError
-from shaketable.experiment import folders
-from shaketable.experiment.folders import ResultFolder
+from shaketable.output import folders
+from shaketable.output.folders import ResultFolder
 
 RUN_FAST = ("--duration", "2", "--no-plot")
 

@@ -52,7 +52,7 @@ def test_a_tiny_tuning_writes_a_fragment_run_takes(cli_in_process, tmp_path):
     import tomllib
     from importlib import resources
 
-    from shaketable.experiment.config import load_config
+    from shaketable.sim.config import load_config
 
     out = tmp_path / "tune"
     scen = tmp_path / "scenario.toml"

@@ -30,10 +30,10 @@ def test_metrics_on_known_signals() -> None:
 
 @pytest.mark.slow
 def test_fsmc_chatters_less_than_smc_on_kobe(kobe_at2) -> None:
-    from shaketable.experiment import runner
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.summary import command_metrics
+    from shaketable.output.summary import command_metrics
+    from shaketable.sim import runner
+    from shaketable.sim.config import load_config
+    from shaketable.sim.reference import prepare_reference
 
     cfg = load_config()
     ref = prepare_reference(str(kobe_at2), cfg, duration_s=16.0).reference

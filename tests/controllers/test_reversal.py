@@ -52,8 +52,8 @@ def test_friction_feedforward_in_the_loop_cuts_the_reversal_error(controller):
     import dataclasses
     from types import SimpleNamespace
 
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.runner import simulate
+    from shaketable.sim.config import load_config
+    from shaketable.sim.runner import simulate
 
     cfg = load_config()
     tb = cfg.table

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from shaketable.dashboard.frames import FrameBuilder
-from shaketable.dashboard.tap import N_COLUMNS, C, TapReader, TapWriter, write_row
-from shaketable.experiment.loop import N_SIGNALS, S
+from shaketable.rig.tap import N_COLUMNS, C, TapReader, TapWriter, write_row
+from shaketable.sim.loop import N_SIGNALS, S
 
 
 def _row(v: float) -> np.ndarray:
@@ -59,7 +59,7 @@ def test_write_row_copies_the_loop_column(tmp_path):
 
 WRITER = textwrap.dedent("""
     import sys, numpy as np
-    from shaketable.dashboard.tap import TapWriter, N_COLUMNS
+    from shaketable.rig.tap import TapWriter, N_COLUMNS
     w = TapWriter(sys.argv[1], capacity=64)
     print("ready", flush=True)
     sys.stdin.readline()

@@ -23,9 +23,9 @@ from shaketable.estimators import (
 )
 from shaketable.estimators import layout as lo
 from shaketable.estimators.fault_detection import FaultDetectionParams
-from shaketable.experiment.loop import NEES_DOF, nees_known_states
 from shaketable.metrics.consistency import chi2_mean_band, consistency_stats, run_consistency
-from shaketable.rig.twin import N_TRUTH, T_ID, T_IQ, T_V, T_X
+from shaketable.sim.loop import NEES_DOF, nees_known_states
+from shaketable.sim.twin import N_TRUTH, T_ID, T_IQ, T_V, T_X
 
 LINEAR = EstimatorModelParams(dq_cross_coupling=False)  # Ld = Lq and no p w L i: linear
 R_TRUE = default_r()

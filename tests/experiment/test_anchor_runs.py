@@ -7,10 +7,10 @@ import math
 
 import pytest
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
-from shaketable.experiment.summary import estimation_metrics
+from shaketable.output.summary import estimation_metrics
+from shaketable.sim.config import load_config
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import simulate
 
 
 @pytest.fixture(scope="module")

@@ -75,8 +75,8 @@ def scheduler():
 
 def _compare(scenario_text: str, tmp_path: Path, scheduler: str, out: Path) -> dict:
     """run_comparison as `compare --twin ideal` calls it, on the module's cluster."""
-    from shaketable.experiment.comparison import run_comparison
-    from shaketable.experiment.scenarios import load_scenario
+    from shaketable.campaign.comparison import run_comparison
+    from shaketable.studies.scenarios import load_scenario
 
     scen = tmp_path / "s.toml"
     scen.write_text(scenario_text)

@@ -11,11 +11,11 @@ import sys
 
 import numpy as np
 
-from shaketable.sensors.faults import FaultArrays, NoFaults, fault_arrays, parse_fault
+from shaketable.sim.faults import FaultArrays, NoFaults, fault_arrays, parse_fault
 
 
 def test_a_run_without_faults_gets_no_fault_arrays_class() -> None:
-    from shaketable.experiment.config import load_config
+    from shaketable.sim.config import load_config
 
     cfg = load_config()
     none = fault_arrays([], cfg, np.random.default_rng(0), 1e-3)
@@ -29,11 +29,11 @@ PROBE = """
 import json
 import numpy as np
 from types import SimpleNamespace
-from shaketable.experiment.config import load_config
-from shaketable.experiment.runner import simulate
+from shaketable.sim.config import load_config
+from shaketable.sim.runner import simulate
 from shaketable.controllers import fsmc, fuzzy, sliding_mode, tvc
-from shaketable.experiment import loop
-from shaketable.sensors import faults
+from shaketable.sim import loop
+from shaketable.sim import faults
 x = np.zeros(30)
 simulate(SimpleNamespace(x_m=x, v_m_s=x, a_m_s2=x), load_config(), controller="pid",
          estimator="none")

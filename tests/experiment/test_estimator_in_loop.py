@@ -12,8 +12,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.runner import build_estimator, simulate
+from shaketable.sim.config import load_config
+from shaketable.sim.runner import build_estimator, simulate
 
 
 @pytest.mark.parametrize("name", ["ekf", "aukf"])

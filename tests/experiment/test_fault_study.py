@@ -5,10 +5,10 @@ from __future__ import annotations
 import pytest
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
-from shaketable.experiment.fault_study import FaultStudySpec, run_fault_study
-from shaketable.experiment.scenarios import load_scenario
 from shaketable.report.fault_table import fault_section, survival
+from shaketable.sim.config import load_config
+from shaketable.studies.fault_study import FaultStudySpec, run_fault_study
+from shaketable.studies.scenarios import load_scenario
 
 
 @pytest.mark.slow

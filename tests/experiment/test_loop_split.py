@@ -14,8 +14,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.runner import simulate
+from shaketable.sim.config import load_config
+from shaketable.sim.runner import simulate
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 FILES = sorted(DATA.glob("golden_loop_v*.npz"))

@@ -7,8 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS, build_controller, build_estimator
+from shaketable.sim.config import load_config
+from shaketable.sim.runner import CONTROLLERS, ESTIMATORS, build_controller, build_estimator
 
 
 def _wrong_plant(cfg):

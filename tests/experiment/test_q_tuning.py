@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.q_tuning import resolve_q0_factor, tuned_q0_factor
+from shaketable.studies.q_tuning import resolve_q0_factor, tuned_q0_factor
 
 
 def test_comparison_and_campaign_start_from_the_tuned_q_and_a_single_run_from_one():
     from shaketable.campaign.definition import build
     from shaketable.estimators.factory import default_q
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.runner import build_estimator
-    from shaketable.experiment.scenarios import load_scenario
+    from shaketable.sim.config import load_config
+    from shaketable.sim.runner import build_estimator
+    from shaketable.studies.scenarios import load_scenario
 
     q = tuned_q0_factor()
     assert q == pytest.approx(3.162)
@@ -30,7 +30,7 @@ def test_comparison_and_campaign_start_from_the_tuned_q_and_a_single_run_from_on
 
 def test_the_papers_premise_stays_reachable(tmp_path):
     from shaketable.campaign.definition import build
-    from shaketable.experiment.scenarios import load_scenario
+    from shaketable.studies.scenarios import load_scenario
 
     packaged = (resources.files("shaketable") / "data" / "scenario.toml").read_text()
     copy = tmp_path / "paper.toml"

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
-from shaketable.experiment.runner import simulate
 from shaketable.metrics.tracking import rmse
+from shaketable.sim.config import load_config
+from shaketable.sim.runner import simulate
 
 
 def _sine(amplitude_m=0.01, f_hz=1.0, duration_s=2.0):

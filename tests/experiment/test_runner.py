@@ -7,9 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from shaketable.experiment.config import load_config
-from shaketable.experiment.runner import simulate
 from shaketable.metrics.tracking import rmse
+from shaketable.sim.config import load_config
+from shaketable.sim.runner import simulate
 
 
 def _sine(amplitude_m=0.01, f_hz=1.0, duration_s=3.0, ramp_s=0.5):
@@ -89,7 +89,7 @@ def test_interrupt_keeps_what_was_recorded(cfg, tmp_path):
 
     import h5py
 
-    from shaketable.experiment.output import write_run
+    from shaketable.output.files import write_run
 
     def interrupt(k, n):
         if k > 500:
@@ -106,8 +106,8 @@ def test_interrupt_keeps_what_was_recorded(cfg, tmp_path):
 
 
 def test_controller_sections_of_the_configuration(tmp_path):
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.runner import build_controller
+    from shaketable.sim.config import load_config
+    from shaketable.sim.runner import build_controller
 
     f = tmp_path / "c.toml"
     f.write_text("[model]\nlead_m = 0.01\n[smc]\nboundary_layer_m_s = 0.002\n")

@@ -16,12 +16,12 @@ import h5py
 import numpy as np
 import pytest
 
-from shaketable.experiment import stream
-from shaketable.experiment.config import load_config
-from shaketable.experiment.loop import SIGNALS
-from shaketable.experiment.runner import simulate
-from shaketable.experiment.stream import SignalWriter
-from shaketable.sensors.faults import parse_fault
+from shaketable.output import stream
+from shaketable.output.stream import SignalWriter
+from shaketable.sim.config import load_config
+from shaketable.sim.faults import parse_fault
+from shaketable.sim.loop import SIGNALS
+from shaketable.sim.runner import simulate
 
 # A buffer much shorter than the runs and not a multiple of the HDF5 chunk: many appends, each
 # starting inside a chunk, and camera exposures straddling them.
@@ -125,7 +125,7 @@ def test_announcement_only_for_large_files(tmp_path):
 
 
 def test_envelope_keeps_every_bins_extremes():
-    from shaketable.report.plots import envelope
+    from shaketable.figures.plots import envelope
 
     rng = np.random.default_rng(0)
     t = np.arange(100_003) * 1e-3
@@ -159,9 +159,9 @@ def _cli_main(args: list[str]) -> None:
 def test_run_folder_equals_the_in_memory_write(tmp_path, monkeypatch):
     """`shaketable run` (streamed, many appends) against simulate + write_run of the same run."""
     from shaketable.cli.run import run_summary
-    from shaketable.experiment.output import write_run
-    from shaketable.experiment.reference import prepare_reference
+    from shaketable.output.files import write_run
     from shaketable.params import to_mapping
+    from shaketable.sim.reference import prepare_reference
 
     monkeypatch.setattr(stream, "BUFFER_STEPS", SMALL_BUFFER)
     out = tmp_path / "streamed"

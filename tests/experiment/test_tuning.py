@@ -1,6 +1,6 @@
 """`shaketable tune`'s pieces: the split, the search on a budget, the result on disk.
 
-The optimiser is exercised through the code path the command uses (experiment/tuning.py's
+The optimiser is exercised through the code path the command uses (studies/tuning.py's
 ``optimise``) with a stand-in objective whose optimum is known; no test here runs a real
 tuning campaign.
 """
@@ -18,12 +18,12 @@ from shaketable.controllers.free_parameters import (
     free_parameters,
 )
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
-from shaketable.experiment.scenarios import load_scenario
-from shaketable.experiment.tuning import DEFAULT_BUDGET, DEFAULT_POPULATION, optimise
-from shaketable.experiment.tuning_objective import STOP_PENALTY, Score, run_cost
-from shaketable.experiment.tuning_output import record_in_scenario, summary, write_result
-from shaketable.experiment.tuning_split import FEMA_FARFIELD_IDS, TuningSplit
+from shaketable.sim.config import load_config
+from shaketable.studies.scenarios import load_scenario
+from shaketable.studies.tuning import DEFAULT_BUDGET, DEFAULT_POPULATION, optimise
+from shaketable.studies.tuning_objective import STOP_PENALTY, Score, run_cost
+from shaketable.studies.tuning_output import record_in_scenario, summary, write_result
+from shaketable.studies.tuning_split import FEMA_FARFIELD_IDS, TuningSplit
 
 TUNED = ("pid", "smc", "fsmc", "tvc")
 

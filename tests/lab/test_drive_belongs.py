@@ -117,8 +117,8 @@ def test_iterates_hint_run_as_printed_reproduces_the_pass_and_mismatches_are_ref
 
 
 def test_retarget_gives_each_row_of_a_gapped_rig_run_its_own_steps_target(tmp_path):
-    from shaketable.experiment.result import RunResult
     from shaketable.lab.drive_file import retarget
+    from shaketable.sim.result import RunResult
 
     d = _drive(tmp_path, **{k: v for k, v in TWIN_IDEAL.items() if v is not None})
     steps = np.array([0, 1, 3, 4, 7])  # the samples of steps 2, 5 and 6 were lost

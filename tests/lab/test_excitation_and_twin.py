@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
 from shaketable.lab.excitation import check_envelope, make_excitation
 from shaketable.lab.twin import simulate_keywords, twin_options
+from shaketable.sim.config import load_config
 
 
 @pytest.mark.parametrize("kind", ["white", "pink", "chirp"])

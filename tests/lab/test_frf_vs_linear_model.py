@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shaketable.experiment.config import load_config
 from shaketable.lab.frf import h1_estimate, usable_band
 from shaketable.lab.identify import identify
 from shaketable.lab.linear_model import closed_loop_response
 from shaketable.lab.twin import twin_options
+from shaketable.sim.config import load_config
 
 # Stated tolerance: where the coherence is >= 0.95 inside the usable band the measured H_aa is
 # within 10 % (complex relative error, so magnitude and phase together: 0.1 rad ~ 6 deg) of the

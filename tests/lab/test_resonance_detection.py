@@ -64,9 +64,9 @@ def test_a_real_peak_is_found(coherence):
 
 
 def test_the_structure_dip_on_the_twin_is_found_and_its_noise_is_not(tmp_path):
-    from shaketable.experiment.config import load_config
     from shaketable.lab.identify import identify
     from shaketable.lab.twin import twin_options
+    from shaketable.sim.config import load_config
 
     cfg = load_config(None)
     bare = identify(cfg, options=twin_options("realistic"))

@@ -12,9 +12,9 @@ import pytest
 import scipy.signal as sg
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
-from shaketable.experiment.runner import CONTROL_DT_S, simulate
 from shaketable.observers.disturbance import BANDWIDTH_PER_POLE
+from shaketable.sim.config import load_config
+from shaketable.sim.runner import CONTROL_DT_S, simulate
 
 
 def _sine(amplitude_m=0.02, f_hz=2.0, duration_s=3.0, ramp_s=0.5):

@@ -9,7 +9,7 @@ import pytest
 from shaketable.campaign.definition import CampaignDefinition, check, parse_configs
 from shaketable.campaign.runs import expand
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
+from shaketable.sim.config import load_config
 
 
 def test_campaign_configurations_name_the_load_feedback():
@@ -32,7 +32,7 @@ def test_campaign_twin_table_checks_the_load_feedback():
 
 
 def test_scenario_configurations_take_a_load_feedback(tmp_path):
-    from shaketable.experiment.scenarios import load_scenario
+    from shaketable.studies.scenarios import load_scenario
 
     base = (tmp_path / "s.toml")
     base.write_text('[records.k]\npeer_file = "x.AT2"\n[configs."FSMC+AUKF dob"]\n'

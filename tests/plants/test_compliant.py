@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
-from shaketable.experiment.effects import only
-from shaketable.experiment.runner import simulate
 from shaketable.plants import compliant as c
 from shaketable.plants.friction import stribeck_force
 from shaketable.plants.table import PP
 from shaketable.plants.uncertainty import TABLE2_J_RANGE_KG_M2, draw_plant
+from shaketable.sim.config import load_config
+from shaketable.sim.effects import only
+from shaketable.sim.runner import simulate
 
 
 @pytest.fixture(scope="module")
@@ -101,8 +101,8 @@ def test_rk4_is_fourth_order_on_the_compliant_plant(cfg):
 
 def _white_noise_torque_run(cfg, seconds=8.0):
     """Open loop: band-limited white-noise torque through the realistic rig step."""
-    from shaketable.rig.datagram import N_SAMPLE
-    from shaketable.rig.twin import (
+    from shaketable.sim.datagram import N_SAMPLE
+    from shaketable.sim.twin import (
         TWIN_REALISTIC,
         TwinArrays,
         initial_state,

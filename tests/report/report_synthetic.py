@@ -100,7 +100,7 @@ def build_compare(out_dir, seeds: int = 5) -> dict:
 
 
 def _paper() -> dict:
-    from shaketable.experiment.scenarios import paper_tables
+    from shaketable.studies.scenarios import paper_tables
 
     return paper_tables()
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from matplotlib.colors import to_hex
 
-from shaketable.experiment.result import RunResult
+from shaketable.figures import plots
+from shaketable.figures.palette import OKABE_ITO, series_style
 from shaketable.metrics.band import DEFAULT_BAND_HZ
-from shaketable.report import plots
-from shaketable.report.palette import OKABE_ITO, series_style
+from shaketable.sim.result import RunResult
 
 
 @pytest.fixture

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from shaketable.experiment.result import RunResult
-from shaketable.report.plots import tracking_figure
+from shaketable.figures.plots import tracking_figure
+from shaketable.sim.result import RunResult
 
 
 @pytest.mark.slow

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from shaketable.rig import protocol as p
-from shaketable.rig import safety as sf
 from shaketable.rig.client import RigClient
-from shaketable.rig.datagram import (
+from shaketable.sim import safety as sf
+from shaketable.sim.datagram import (
     N_SAMPLE,
     SMP_CAM_AGE,
     SMP_CAM_X,

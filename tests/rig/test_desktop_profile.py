@@ -11,9 +11,9 @@ import subprocess
 
 from rigproc import CLI
 
-from shaketable.experiment.config import load_config
 from shaketable.rig.profile import SHIPPED_WATCHDOG_MS, describe, load_profile, relaxed
-from shaketable.rig.safety import SafetyParams
+from shaketable.sim.config import load_config
+from shaketable.sim.safety import SafetyParams
 
 MOTION_INTERLOCKS = ("position_margin_m", "max_velocity_m_s", "max_acceleration_m_s2",
                      "max_command_n_m", "max_tracking_error_m", "stale_sensor_s")

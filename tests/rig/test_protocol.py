@@ -12,7 +12,7 @@ import pytest
 
 from shaketable.rig import protocol as p
 from shaketable.rig.client import decode_sample
-from shaketable.rig.datagram import N_SAMPLE, SMP_CAM_X, SMP_ENC, SMP_IQ_CMD, SMP_VQ
+from shaketable.sim.datagram import N_SAMPLE, SMP_CAM_X, SMP_ENC, SMP_IQ_CMD, SMP_VQ
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "rig-protocol.md"
 SESSION = 0x11223344

@@ -97,7 +97,7 @@ def test_the_rigs_own_watchdog_turns_the_torque_off():
     import time
 
     from shaketable.rig import protocol as p
-    from shaketable.rig.datagram import ST_ARMED, ST_DRIVE_ENABLED, ST_WATCHDOG
+    from shaketable.sim.datagram import ST_ARMED, ST_DRIVE_ENABLED, ST_WATCHDOG
 
     watchdog_ns = 10_000_000
     with virtual_rig("--twin", "ideal", "--watchdog-ms", "10", "--no-realtime") as port:

@@ -11,10 +11,10 @@ from contextlib import contextmanager
 import pytest
 from rigproc import rig_run
 
-from shaketable.experiment.config import load_config
 from shaketable.rig import protocol as proto
-from shaketable.rig.twin_session import TwinOptions, TwinSession
 from shaketable.rig.virtual import VirtualRig
+from shaketable.sim.config import load_config
+from shaketable.sim.twin_session import TwinOptions, TwinSession
 
 LIMIT_N_M = 30.0  # safety.max_command_n_m of the default configuration
 

@@ -12,7 +12,7 @@ import time
 import pytest
 from rigproc import CLI, rig_run, virtual_rig
 
-from shaketable.experiment.folders import ResultFolder
+from shaketable.output.folders import ResultFolder
 
 pytestmark = pytest.mark.slow  # a virtual rig and two runs
 

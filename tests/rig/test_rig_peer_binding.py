@@ -16,7 +16,7 @@ from rigproc import CLI, rig_run
 
 from loaded_host import LOADED_HOST_SAFETY
 from shaketable.rig import protocol as p
-from shaketable.rig.datagram import ST_ARMED
+from shaketable.sim.datagram import ST_ARMED
 
 pytestmark = pytest.mark.slow  # a virtual rig per test
 

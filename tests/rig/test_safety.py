@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
-from shaketable.rig import safety as sf
-from shaketable.rig.datagram import N_SAMPLE, SMP_ACC, SMP_CAM_X, SMP_ENC, SMP_SHAFT, SMP_STATUS
 from shaketable.rig.rtloop import PH_RAMP_IN, PH_RUN, build_plan
+from shaketable.sim import safety as sf
+from shaketable.sim.config import load_config
+from shaketable.sim.datagram import N_SAMPLE, SMP_ACC, SMP_CAM_X, SMP_ENC, SMP_SHAFT, SMP_STATUS
 
 ENC_M, SHAFT_M = 5e-6, 2e-6  # per count (the shaft's through the screw)
 

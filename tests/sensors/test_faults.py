@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import load_config
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
-from shaketable.experiment.summary import fault_metrics, tracking_metrics
-from shaketable.rig.datagram import N_SAMPLE, SMP_ACC, SMP_CAM_X, SMP_ENC
-from shaketable.sensors.faults import apply_faults, fault_table, parse_fault
+from shaketable.output.summary import fault_metrics, tracking_metrics
+from shaketable.sim.config import load_config
+from shaketable.sim.datagram import N_SAMPLE, SMP_ACC, SMP_CAM_X, SMP_ENC
+from shaketable.sim.faults import apply_faults, fault_table, parse_fault
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import simulate
 from shaketable.units import G
 
 SCALES = (5e-6, 1e-6, 3e-3)  # m per count (linear, shaft at the table), m/s^2 per DAQ code

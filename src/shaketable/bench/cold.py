@@ -32,9 +32,9 @@ PROFILE = "--profile" in sys.argv
 if PROFILE:
     from shaketable.bench.cold import _install_compile_recorder
     records = _install_compile_recorder()
-from shaketable.experiment.config import load_config
-from shaketable.experiment.reference import prepare_reference
-from shaketable.experiment.runner import simulate
+from shaketable.sim.config import load_config
+from shaketable.sim.reference import prepare_reference
+from shaketable.sim.runner import simulate
 t1 = time.perf_counter()
 cfg = load_config()
 prep = prepare_reference("kobe", cfg, duration_s=40.0)

@@ -18,8 +18,8 @@ from numba import njit
 from shaketable.controllers.dispatch import control_step
 from shaketable.controllers.fuzzy import fis_eval
 from shaketable.estimators.dispatch import estimate_step
-from shaketable.experiment.timing import unpack_inputs
 from shaketable.plants.table import drive_and_integrate
+from shaketable.sim.timing import unpack_inputs
 
 
 @njit(cache=True)

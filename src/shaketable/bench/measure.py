@@ -78,16 +78,16 @@ def measure(reps: Reps, log: Callable[[str], None] = lambda s: None) -> dict[str
     from shaketable.bench import kernels as kn
     from shaketable.bench import peers
     from shaketable.controllers.fuzzy import DEFAULT_RESOLUTION
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import (
+    from shaketable.plants.table import N_PLANT_X
+    from shaketable.sim.config import load_config
+    from shaketable.sim.reference import prepare_reference
+    from shaketable.sim.runner import (
         CONTROL_DT_S,
         build_controller,
         build_estimator,
         simulate,
     )
-    from shaketable.experiment.timing import control_step_cost_us, recorded_inputs
-    from shaketable.plants.table import N_PLANT_X
+    from shaketable.sim.timing import control_step_cost_us, recorded_inputs
 
     cfg = load_config()
     prep = prepare_reference(MOTION, cfg, duration_s=RUN_S)
@@ -163,7 +163,7 @@ def measure(reps: Reps, log: Callable[[str], None] = lambda s: None) -> dict[str
         lambda n, k: kn.fuzzy_loop(n, k, xs, DEFAULT_RESOLUTION), reps.batch, reps.reps)
 
     # Full control steps of the paper's configurations over the run's real inputs (camera
-    # every 33 ms, with its latency), experiment.timing's measurement.
+    # every 33 ms, with its latency), sim.timing's measurement.
     for key, (ctrl, est) in CONFIGURATIONS.items():
         log(f"control step {key}")
         step[key] = control_step_cost_us(ctrl, est, cfg, rows, batch=reps.batch,

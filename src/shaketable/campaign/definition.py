@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.q_tuning import TUNED, resolve_q0_factor, tuned_q0_factor
 from shaketable.params import read_toml
+from shaketable.studies.q_tuning import TUNED, resolve_q0_factor, tuned_q0_factor
 
 SUITES = ("fema-farfield",)
 STRUCTURES = {"bare": (False,), "structure": (True,), "both": (False, True)}
@@ -72,7 +72,7 @@ def parse_configs(text: str | list[str], where: str = "--configs") -> tuple[Conf
     """"pid+none,fsmc+aukf,fsmc+aukf+dob" (or a list of such) into configurations; "pid"
     means "pid+none"; a third part names the load feedback (observers/load_feedback.py)."""
     from shaketable.choices import LOAD_FEEDBACK
-    from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
+    from shaketable.sim.runner import CONTROLLERS, ESTIMATORS
 
     items = text.split(",") if isinstance(text, str) else list(text)
     out: list[Configuration] = []
@@ -101,7 +101,7 @@ def parse_configs(text: str | list[str], where: str = "--configs") -> tuple[Conf
 def factorial() -> tuple[Configuration, ...]:
     """Every controller with every one of the paper's estimators (the anchors are named in
     --configs when wanted: they are comparison points, not factors of the paper's design)."""
-    from shaketable.experiment.runner import CONTROLLERS, PAPER_ESTIMATORS
+    from shaketable.sim.runner import CONTROLLERS, PAPER_ESTIMATORS
 
     return tuple(Configuration(c, e) for c in CONTROLLERS for e in PAPER_ESTIMATORS)
 
@@ -130,7 +130,7 @@ def folder_records(folder: Path) -> tuple[str, ...]:
 
 def simulate_keywords() -> set[str]:
     """The keywords this version's simulate() accepts (the twin gains some over time)."""
-    from shaketable.experiment.runner import simulate
+    from shaketable.sim.runner import simulate
 
     return set(inspect.signature(simulate).parameters)
 

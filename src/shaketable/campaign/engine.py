@@ -113,7 +113,7 @@ def execute(runs: list[RunSpec], store: ResultStore, *, scheduler: str | None = 
         groups: dict[tuple, list[RunSpec]] = {}
         for r in todo:
             groups.setdefault(r.reference_key, []).append(r)
-        from shaketable.experiment.config import load_config
+        from shaketable.sim.config import load_config
 
         local: dict[str | None, Any] = {}  # twin configurations, loaded once each
         configs: dict[str | None, Any] = {}  # ... and their futures on the workers

@@ -28,7 +28,7 @@ class ShippedReference:
 def prepare(spec: RunSpec, cfg) -> ShippedReference:
     """Load, process and scale ``spec``'s record; the factor fits the table with the structure
     (the stricter case), so bare and structure runs of one record play the same motion."""
-    from shaketable.experiment.reference import prepare_reference
+    from shaketable.sim.reference import prepare_reference
 
     prep = prepare_reference(spec.motion, cfg, structure=True, duration_s=spec.duration_s,
                              scale=spec.scale)

@@ -121,8 +121,8 @@ def record_key(motion: str) -> str:
 
 def config_digest(config_path: str | None) -> str:
     """Hash of the complete twin configuration (defaults merged with the file)."""
-    from shaketable.experiment.config import load_config
     from shaketable.params import to_mapping
+    from shaketable.sim.config import load_config
 
     blob = json.dumps(to_mapping(load_config(config_path)), sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

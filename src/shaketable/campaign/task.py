@@ -1,6 +1,6 @@
 """One run on a worker: simulate, measure, return a flat row (configuration + metrics).
 
-The metrics are those of ``shaketable run --json`` (experiment/summary.py) plus the response
+The metrics are those of ``shaketable run --json`` (output/summary.py) plus the response
 spectrum match and the PGA ratio of the comparison. A run on an iterated drive plays the drive
 and is measured against the record, as ``shaketable run --drive`` is. An error inside the run
 is returned as a row with its message and traceback rather than raised, so one bad run never
@@ -59,13 +59,13 @@ def _where() -> str:
 
 def _run(spec: RunSpec, ref: ShippedReference, cfg, drive: DriveResult | None
          ) -> dict[str, Any]:
-    from shaketable.experiment.runner import simulate
-    from shaketable.experiment.summary import (
+    from shaketable.metrics.spectra import pga_ratio, spectrum_match
+    from shaketable.output.summary import (
         command_metrics,
         estimation_metrics,
         tracking_metrics,
     )
-    from shaketable.metrics.spectra import pga_ratio, spectrum_match
+    from shaketable.sim.runner import simulate
 
     extra = dict(spec.twin_options)
     if spec.plant_seed is not None:

@@ -68,7 +68,7 @@ def load_lab_config(config: Any, *, rig: str | None, desktop: bool
                     ) -> tuple[Any, dict[str, Any] | None]:
     """The configuration, with the desktop profile under ``--config`` when asked for (a rig's
     interlocks only: refused without --rig); the profile's record or None."""
-    from shaketable.experiment.config import load_config
+    from shaketable.sim.config import load_config
 
     if not desktop:
         return load_config(config), None

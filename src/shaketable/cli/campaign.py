@@ -48,7 +48,7 @@ def campaign(
     from shaketable.campaign.engine import execute
     from shaketable.campaign.runs import expand
     from shaketable.campaign.store import ResultStore
-    from shaketable.experiment.campaign import default_jobs
+    from shaketable.studies.records import default_jobs
 
     settings = cdef.load_definition(definition) if definition is not None else {}
     if definition is not None and not definition.is_file():
@@ -120,8 +120,8 @@ def _execute_with_bar(execute, runs, store, scheduler, workers):
 
 
 def _report(store, runs, defn, out: Path, outcome) -> Path:
-    from shaketable.experiment.q_tuning import q_label
     from shaketable.report.campaign import write_campaign_report
+    from shaketable.studies.q_tuning import q_label
 
     df = store.read({r.key for r in runs})
     configs = [c.name for c in defn.configurations]

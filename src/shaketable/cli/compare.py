@@ -32,15 +32,15 @@ def compare(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Run every record x structure x configuration x seed and write the report."""
-    from shaketable.experiment.campaign import default_jobs
-    from shaketable.experiment.scenarios import load_scenario
+    from shaketable.studies.records import default_jobs
+    from shaketable.studies.scenarios import load_scenario
 
     started = time.perf_counter()
     sc = load_scenario(scenario)
     if q0_factor is not None:
         import dataclasses
 
-        from shaketable.experiment.q_tuning import resolve_q0_factor
+        from shaketable.studies.q_tuning import resolve_q0_factor
 
         sc = dataclasses.replace(sc, q0_factor=resolve_q0_factor(q0_factor, "--q0-factor"))
     if seeds is not None and seeds < 1:
@@ -51,7 +51,7 @@ def compare(
         raise ConfigError(f"--jobs {jobs}: expected at least 1 process")
     choices.require("--twin", twin, choices.TWINS)
     _check_records(records, sc)
-    from shaketable.experiment.folders import ResultFolder
+    from shaketable.output.folders import ResultFolder
 
     folder = ResultFolder(out, "--out", known=REPORT_FILES)  # checked before the runs
     n_jobs = jobs or default_jobs()
@@ -111,8 +111,8 @@ def _check_records(records: Path | None, sc) -> None:
 
 def _run(sc, records: Path | None, seeds: int | None, duration: float | None, n_jobs: int,
          out: Path, twin: str = "realistic", faults: bool = False) -> dict:
+    from shaketable.campaign.comparison import run_comparison
     from shaketable.cli._progress import Progress
-    from shaketable.experiment.comparison import run_comparison
 
     with Progress("compare", unit="runs", phase="starting the runs") as bar:
 
@@ -127,7 +127,7 @@ def _run(sc, records: Path | None, seeds: int | None, duration: float | None, n_
 def _print(summary: dict, started: float, as_json: bool) -> None:
     summary["wall_time_s"] = time.perf_counter() - started
     if as_json:
-        from shaketable.experiment.output import json_safe
+        from shaketable.output.files import json_safe
 
         keys = ("rows", "chattering", "cost_us", "report", "notes", "lab", "iterations",
                 "fault_study", "wall_time_s")

@@ -55,10 +55,10 @@ def identify(
     writes identify.json marked partial and exits 3."""
     from shaketable.cli._lab_common import load_lab_config, make_player, parse_floats
     from shaketable.errors import ConfigError
-    from shaketable.experiment.output import json_safe
     from shaketable.lab.identify import identify as run_identify
     from shaketable.lab.identify import save_identification
     from shaketable.lab.player import PlaybackStoppedError
+    from shaketable.output.files import json_safe
 
     choices.require("--controller", controller, choices.CONTROLLERS)
     choices.require("--estimator", estimator, choices.ESTIMATORS)

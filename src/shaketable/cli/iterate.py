@@ -83,12 +83,12 @@ def iterate(
         parse_floats,
         require_operator,
     )
-    from shaketable.experiment.output import json_safe
-    from shaketable.experiment.reference import prepare_reference
     from shaketable.lab.drive_file import Triple
     from shaketable.lab.identify import identify, load_frf, save_identification
     from shaketable.lab.iterate import IterationSettings, iterate_drive
     from shaketable.lab.player import PlaybackStoppedError
+    from shaketable.output.files import json_safe
+    from shaketable.sim.reference import prepare_reference
 
     choices.require("--controller", controller, choices.CONTROLLERS)
     choices.require("--estimator", estimator, choices.ESTIMATORS)

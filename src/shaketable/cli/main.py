@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> None:
     """Console-script entry point."""
     import signal
 
-    from shaketable.experiment.folders import install_signal_handlers
+    from shaketable.output.folders import install_signal_handlers
 
     saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     install_signal_handlers()

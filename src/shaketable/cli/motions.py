@@ -140,8 +140,8 @@ def info(
     )
     if time_scale != 1.0:
         ref = scaling.compress_time(ref, time_scale)
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.reference import envelope_for
+    from shaketable.sim.config import load_config
+    from shaketable.sim.reference import envelope_for
 
     env = envelope_for(load_config(), structure=False)
     fit = scaling.fit_scale(ref, env)

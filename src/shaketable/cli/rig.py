@@ -74,8 +74,6 @@ def virtual(
 ) -> None:
     """Serve the twin behind the rig protocol until stopped (Ctrl-C), one session after
     another."""
-    from shaketable.experiment.config import load_config
-    from shaketable.rig.twin_session import TwinOptions
     from shaketable.rig.virtual import (
         MAX_STEPS,
         SESSION_TIMEOUT_S,
@@ -83,6 +81,8 @@ def virtual(
         VirtualRig,
         parse_freeze,
     )
+    from shaketable.sim.config import load_config
+    from shaketable.sim.twin_session import TwinOptions
 
     choices.require("--twin", twin, choices.TWINS)
     choices.require("--camera", camera, choices.CAMERAS)
@@ -107,7 +107,7 @@ def virtual(
         sys.stderr.write("virtual rig: note: --camera rendered renders and tracks each frame "
                          "inside the 1 kHz loop (milliseconds per frame); expect late ticks "
                          "without --lockstep\n")
-    from shaketable.sensors.faults import parse_fault
+    from shaketable.sim.faults import parse_fault
 
     opts = TwinOptions(twin, structure, seed, plant_seed, camera,
                        tuple(parse_fault(f) for f in fault))
@@ -123,7 +123,7 @@ def virtual(
         for k, v in info.items():
             sys.stderr.write(f"virtual rig: real time: {k}: {v}\n")
     # Warm the twin's kernels before the first session (a first session would wait for them).
-    from shaketable.rig.twin_session import TwinSession
+    from shaketable.sim.twin_session import TwinSession
 
     warm = TwinSession(cfg, opts, 10)
     warm.idle_sample()
@@ -183,13 +183,13 @@ def run(
     """Play a ground motion on a rig in real time: handshake, pretest, arm, ramp in, run, ramp
     out, disarm. Exit 3 on a safety stop (folder written, marked partial)."""
     from shaketable.cli.run import _slug
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.folders import ResultFolder
-    from shaketable.experiment.output import RUN_FILES, json_safe, write_run
-    from shaketable.experiment.reference import prepare_reference
+    from shaketable.output.files import RUN_FILES, json_safe, write_run
+    from shaketable.output.folders import ResultFolder
     from shaketable.params import to_mapping
     from shaketable.rig.address import resolve_rig_url
     from shaketable.rig.rtloop import PretestError, run_on_rig
+    from shaketable.sim.config import load_config
+    from shaketable.sim.reference import prepare_reference
 
     host, port = resolve_rig_url(rig)
     choices.require("--controller", controller, choices.CONTROLLERS)
@@ -244,14 +244,14 @@ def run(
         f"{'-structure' if structure else ''}"
         f"-s{seed}")
     # Checked by content and locked before the run, written into a temporary sibling and
-    # moved into place whole (experiment/folders.py), as `run` does: a file, a foreign folder
+    # moved into place whole (output/folders.py), as `run` does: a file, a foreign folder
     # or a busy one is refused before the table moves, and no rerun leaves old files behind.
     folder = ResultFolder(out_dir, "--out", known=RUN_FILES | {"timing.png", "pretest.json"})
     with folder:
         out_dir = folder.path
         tap_writer = None
         if tap is not None:
-            from shaketable.dashboard.tap import TapWriter
+            from shaketable.rig.tap import TapWriter
 
             try:
                 # Created here, never over an existing file (a ring is 15 MB of rows).
@@ -326,7 +326,7 @@ def run(
             f"{f' --duration {duration:g}' if duration is not None else ''}"
             f"{'' if played else f' --scale {prepared.scale_factor!r}'} --config config.toml"
         )
-        from shaketable.experiment.result import RunResult
+        from shaketable.sim.result import RunResult
 
         # Every armed step (ramps and any ramp-down included) with its phase and the rig's status.
         full = RunResult(rr.full_signals, dict(result.meta))
@@ -349,7 +349,7 @@ def run(
 
 
 def _metrics(result, band_hz: tuple[float, float]) -> dict:
-    from shaketable.experiment.summary import (
+    from shaketable.output.summary import (
         command_metrics,
         estimation_metrics,
         tracking_metrics,

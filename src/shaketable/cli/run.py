@@ -18,9 +18,9 @@ from shaketable.errors import ConfigError, RunInterruptedError
 from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
 
 if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
-    from shaketable.experiment.config import TwinConfig
-    from shaketable.experiment.folders import ResultFolder
-    from shaketable.experiment.reference import PreparedReference
+    from shaketable.output.folders import ResultFolder
+    from shaketable.sim.config import TwinConfig
+    from shaketable.sim.reference import PreparedReference
 
 
 def _slug(text: str) -> str:
@@ -156,13 +156,13 @@ def run(
 ) -> None:
     """Reproduce an earthquake on the simulated shaking table and show how well it tracked."""
     # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.folders import ResultFolder
-    from shaketable.experiment.output import RUN_FILES
-    from shaketable.experiment.reference import prepare_reference
     from shaketable.metrics.band import EvaluationParams
+    from shaketable.output.files import RUN_FILES
+    from shaketable.output.folders import ResultFolder
     from shaketable.params import require_seed
-    from shaketable.sensors.faults import parse_fault
+    from shaketable.sim.config import load_config
+    from shaketable.sim.faults import parse_fault
+    from shaketable.sim.reference import prepare_reference
 
     choices.require("--controller", controller, choices.CONTROLLERS)
     choices.require("--estimator", estimator, choices.ESTIMATORS)
@@ -177,7 +177,7 @@ def run(
                               "has none: drop --plant-seed or use --twin realistic")
     faults = tuple(fault)
     if q0_factor is not None:
-        from shaketable.experiment.q_tuning import resolve_q0_factor
+        from shaketable.studies.q_tuning import resolve_q0_factor
 
         q0_factor = resolve_q0_factor(q0_factor, "--q0-factor")
     twin_options = {"twin": twin, "plant_seed": plant_seed,
@@ -250,7 +250,7 @@ class _Bar:
         self.progress.__exit__(*exc)
 
     def loop(self, k: int, n: int) -> None:
-        from shaketable.experiment.folders import test_pause
+        from shaketable.output.folders import test_pause
 
         self.progress.update(done=k, total=n, phase="simulating")
         test_pause("loop")
@@ -264,7 +264,7 @@ def _q0_used(estimator: str, twin_options: dict) -> float | None:
     """The filter's Q scale this run starts from (None without a filter)."""
     if estimator == "none":
         return None
-    from shaketable.experiment.runner import RUN_Q0_FACTOR
+    from shaketable.sim.runner import RUN_Q0_FACTOR
 
     given = twin_options.get("estimator_init", {}).get("q0_factor")
     return RUN_Q0_FACTOR if given is None else float(given)
@@ -274,7 +274,7 @@ def run_summary(result: Any, prepared: PreparedReference, controller: str, estim
                 structure: bool, seed: int, camera: str, time_scale: float, cfg: TwinConfig,
                 twin_options: dict, wall: float, out_dir: Path) -> dict[str, Any]:
     """What metrics.json and ``--json`` hold for a run."""
-    from shaketable.experiment.summary import (
+    from shaketable.output.summary import (
         command_metrics,
         estimation_metrics,
         fault_metrics,
@@ -304,18 +304,18 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
               faults: tuple[str, ...], played: Any = None) -> None:
     """The run proper, its folder locked: simulate, streaming the signals into the temporary
     folder, then write the rest and move the folder in place whole; report."""
-    from shaketable.experiment.folders import checkpoint, test_pause
-    from shaketable.experiment.loop import SIGNALS
-    from shaketable.experiment.output import json_safe, write_beside_signals
-    from shaketable.experiment.runner import simulate
-    from shaketable.experiment.stream import SignalWriter, announcement
+    from shaketable.output.files import json_safe, write_beside_signals
+    from shaketable.output.folders import checkpoint, test_pause
+    from shaketable.output.stream import SignalWriter, announcement
     from shaketable.params import to_mapping
+    from shaketable.sim.loop import SIGNALS
+    from shaketable.sim.runner import simulate
 
     meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
             "binding_limit": prepared.binding_limit}
 
     from shaketable._numba_cache import loop_is_compiled, mark_compiled
-    from shaketable.experiment.runner import loop_variant
+    from shaketable.sim.runner import loop_variant
 
     variant = loop_variant(estimator, bool(faults))
     compiling = not loop_is_compiled(variant)
@@ -342,7 +342,7 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
         f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
     )
     summary: dict[str, Any] = {}
-    # The signals go to the temporary folder as the run goes (experiment/stream.py); it is
+    # The signals go to the temporary folder as the run goes (output/stream.py); it is
     # moved into place whole once the rest is written, or removed if that fails.
     tmp = folder.begin()
     with _Bar(prepared.motion, n, compiling) as bar, \

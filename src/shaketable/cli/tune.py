@@ -11,7 +11,7 @@ from pathlib import Path
 import typer
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.tuning import DEFAULT_BUDGET, DEFAULT_POPULATION
+from shaketable.studies.tuning import DEFAULT_BUDGET, DEFAULT_POPULATION
 
 TUNABLE = ("pid", "smc", "fsmc", "tvc")
 _STRUCTURE_CHOICES = {"bare": (False,), "structure": (True,), "both": (False, True)}
@@ -69,18 +69,18 @@ def tune(
 ) -> None:
     """Tune a controller's free gains on the training split (docs/control.md, "Tuning")."""
     from shaketable.controllers.free_parameters import free_parameters
-    from shaketable.experiment.campaign import default_jobs
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.scenarios import load_scenario
-    from shaketable.experiment.tuning import optimise
-    from shaketable.experiment.tuning_objective import (
+    from shaketable.sim.config import load_config
+    from shaketable.studies.records import default_jobs
+    from shaketable.studies.scenarios import load_scenario
+    from shaketable.studies.tuning import optimise
+    from shaketable.studies.tuning_objective import (
         RunContext,
         RunPool,
         prepare_references,
         tuning_cases,
     )
-    from shaketable.experiment.tuning_output import fragment_name, summary, write_result
-    from shaketable.experiment.tuning_output import record_in_scenario as record_scenario
+    from shaketable.studies.tuning_output import fragment_name, summary, write_result
+    from shaketable.studies.tuning_output import record_in_scenario as record_scenario
 
     argv = ["shaketable", "tune", *sys.argv[2:]] if sys.argv[1:2] == ["tune"] else None
     _check_options(controller, estimator, twin, budget, population, workers, duration,
@@ -170,8 +170,8 @@ def _check_options(controller: str, estimator: str, twin: str, budget: int, popu
                    scenario: Path | None, config: Path | None, evaluate: Path | None
                    ) -> None:
     """One-line errors for the options that need nothing loaded."""
-    from shaketable.experiment.runner import ESTIMATORS, TWINS
-    from shaketable.experiment.tuning import check_search
+    from shaketable.sim.runner import ESTIMATORS, TWINS
+    from shaketable.studies.tuning import check_search
 
     if controller not in TUNABLE:
         raise ConfigError(f"--controller {controller!r} is unknown; expected one of "
@@ -200,7 +200,7 @@ def _evaluate(fragment: Path, parameters, start: dict[str, float], pool, out_dir
     """The objective of the start and of ``fragment``'s gains on the same cases."""
     import json
 
-    from shaketable.experiment.output import json_safe
+    from shaketable.output.files import json_safe
     from shaketable.params import read_toml
 
     data = read_toml(fragment)

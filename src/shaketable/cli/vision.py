@@ -65,7 +65,7 @@ def measure(
     ),
 ) -> None:
     """Measure the mark's displacement in every frame of VIDEO (invalid frames: nan, valid=0)."""
-    from shaketable.experiment.folders import atomic_file, check_file_target
+    from shaketable.output.folders import atomic_file, check_file_target
     from shaketable.vision.video import measure_video, write_csv
 
     if calibration_frames < 1:
@@ -211,7 +211,7 @@ def render(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Render a video of the mark riding on the table, for trying `vision measure` on."""
-    from shaketable.experiment.folders import check_file_target
+    from shaketable.output.folders import check_file_target
     from shaketable.params import require_seed
     from shaketable.vision.render import ImagerParams, SceneParams
     from shaketable.vision.video import read_displacement_csv, render_video

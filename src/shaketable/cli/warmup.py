@@ -23,8 +23,8 @@ def _compile_variant(family: str) -> tuple[str, float]:
 
     from shaketable._numba_cache import mark_compiled
     from shaketable.estimators.dispatch import FAMILY_EXAMPLE
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.runner import loop_variant, simulate
+    from shaketable.sim.config import load_config
+    from shaketable.sim.runner import loop_variant, simulate
 
     start = time.perf_counter()
     t = np.arange(0.0, 1.0, 1e-3)

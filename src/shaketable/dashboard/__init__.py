@@ -1,7 +1,7 @@
 """The operator's dashboard: a local web page showing a run as it happens, and the runs folder.
 
 ``shaketable dashboard`` (cli/dashboard.py) serves it. The live view reads a shared-memory ring
-(:mod:`shaketable.dashboard.tap`) that the real-time loop fills from its own process; the web
+(:mod:`shaketable.rig.tap`) that the real-time loop fills from its own process; the web
 server never talks to the loop, so a slow or closed browser cannot delay a cycle.
 """
 

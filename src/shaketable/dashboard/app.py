@@ -40,7 +40,7 @@ from shaketable.dashboard.frames import FrameBuilder
 from shaketable.dashboard.guard import LOOPBACK_NAMES, MAX_BODY_BYTES, BodyTooLargeError, Guard
 from shaketable.dashboard.live import LiveManager, LiveOptions
 from shaketable.dashboard.runs import list_reports, list_runs, read_signals, resolve
-from shaketable.dashboard.tap import TapReader
+from shaketable.rig.tap import TapReader
 
 STATIC = Path(__file__).with_name("static")
 DEFAULT_RATE_HZ = 30.0

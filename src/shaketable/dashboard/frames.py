@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from shaketable.dashboard.decimate import minmax
-from shaketable.dashboard.tap import C, TapReader
+from shaketable.rig.tap import C, TapReader
 
 FACTOR = 10  # 1 kHz rows -> 100 bins/s, two points each: peaks kept, 200 points/s a series
 MAX_CATCH_UP_S = 2.0
@@ -48,7 +48,7 @@ INTERLOCKS = (
 
 
 def _status_bits() -> tuple[int, int, int]:
-    from shaketable.rig.datagram import ST_DRIVE_FAULT, ST_LIMIT_NEG, ST_LIMIT_POS, ST_WATCHDOG
+    from shaketable.sim.datagram import ST_DRIVE_FAULT, ST_LIMIT_NEG, ST_LIMIT_POS, ST_WATCHDOG
 
     return ST_LIMIT_POS | ST_LIMIT_NEG, ST_DRIVE_FAULT, ST_WATCHDOG
 

@@ -4,7 +4,7 @@ beside them, and signals read back from signals.h5 for overlays.
 A run is any folder (the runs folder itself or up to two levels below it, so a campaign's or a
 comparison's runs count too) holding a metrics.json; a report is one holding report.md or
 report.html. Folders whose name starts with a dot are the unfinished or old copies
-ResultFolder keeps while writing (experiment/folders.py) and are skipped.
+ResultFolder keeps while writing (output/folders.py) and are skipped.
 """
 
 from __future__ import annotations

@@ -438,7 +438,7 @@ def make_estimator_from_config(name: str, cfg: Any, r0: Any = None, q0: Any = No
     sensors' datasheet variances) and q0 (default :func:`default_q`) as given; ``settings`` go
     to :func:`make_estimator`.
 
-    ``cfg`` is a :class:`shaketable.experiment.config.TwinConfig` (duck-typed here).
+    ``cfg`` is a :class:`shaketable.sim.config.TwinConfig` (duck-typed here).
     """
     model = cfg.model
     if not isinstance(model, EstimatorModelParams):

@@ -39,9 +39,9 @@ def iterated_drive(record: str, *, controller: str = "pid", estimator: str = "no
     ``options`` are extra ``simulate()`` keywords (``twin``, ``plant_seed``, ``estimator_init``
     ...); ``settings`` further fields of IterationSettings (gain, eps, ...).
     """
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.reference import prepare_reference
     from shaketable.lab.identify import identify
+    from shaketable.sim.config import load_config
+    from shaketable.sim.reference import prepare_reference
 
     cfg = cfg if cfg is not None else load_config(config_path)
     if frf is None:

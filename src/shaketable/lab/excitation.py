@@ -111,9 +111,9 @@ def make_excitation(kind: str = "white", *, band_hz: tuple[float, float] = (0.5,
 
 def check_envelope(exc: Excitation, cfg, structure: bool) -> None:
     """Refuse an excitation the table cannot play (stroke, velocity, acceleration, current)."""
-    from shaketable.experiment.reference import envelope_for
     from shaketable.motions import scaling
     from shaketable.motions.processing import Reference
+    from shaketable.sim.reference import envelope_for
 
     ref = Reference(exc.t_s, exc.x_m, exc.v_m_s, exc.a_m_s2, exc.dt_s, exc.name)
     env = envelope_for(cfg, structure)

@@ -195,6 +195,6 @@ def load_frf(path: Path) -> FRF:
 
 
 def _json_safe(obj: Any) -> Any:
-    from shaketable.experiment.output import json_safe
+    from shaketable.output.files import json_safe
 
     return json_safe(obj)

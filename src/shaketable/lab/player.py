@@ -123,8 +123,8 @@ def run_window(rr: Any, reference: Any) -> tuple[Any, int]:
     reference played, the time its steps'. In lock step nothing is lost and nothing changes."""
     import numpy as np
 
-    from shaketable.experiment.loop import SIGNALS
-    from shaketable.experiment.result import RunResult
+    from shaketable.sim.loop import SIGNALS
+    from shaketable.sim.result import RunResult
 
     n = int(np.asarray(reference.x_m).size)
     i0 = rr.record_start

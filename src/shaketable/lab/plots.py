@@ -22,8 +22,8 @@ def frf_figure(ident: Any, path: Path,
     """Magnitude, phase and coherence of H_aa and H_xx; the usable band shaded blue, the lab's
     band (metrics/band.py) marked (outside it grey), each resonance and antiresonance labelled
     in the legend."""
+    from shaketable.figures.palette import lab_band_label, mark_band, series_style
     from shaketable.metrics.band import DEFAULT_BAND_HZ
-    from shaketable.report.palette import lab_band_label, mark_band, series_style
 
     plt = _pyplot()
     band = DEFAULT_BAND_HZ if lab_band_hz is None else lab_band_hz

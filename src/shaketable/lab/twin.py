@@ -16,14 +16,14 @@ from shaketable.errors import ConfigError
 
 def simulate_keywords() -> set[str]:
     """The keyword parameters the runner's ``simulate`` accepts."""
-    from shaketable.experiment.runner import simulate
+    from shaketable.sim.runner import simulate
 
     return set(inspect.signature(simulate).parameters)
 
 
 def default_twin() -> str:
     """The twin ``simulate`` runs when no ``twin`` keyword is given."""
-    from shaketable.experiment.runner import simulate
+    from shaketable.sim.runner import simulate
 
     param = inspect.signature(simulate).parameters.get("twin")
     return "ideal" if param is None else str(param.default)
@@ -56,7 +56,7 @@ def run_reference(reference: Any, cfg: Any, *, controller: str = "pid",
                   options: dict[str, Any] | None = None, meta: dict[str, Any] | None = None
                   ) -> Any:
     """One closed-loop run of ``reference`` (x_m, v_m_s, a_m_s2 at 1 kHz); a RunResult."""
-    from shaketable.experiment.runner import simulate
+    from shaketable.sim.runner import simulate
 
     return simulate(reference, cfg, controller=controller, estimator=estimator,
                     structure=structure, seed=seed, meta=meta, **(options or {}))

@@ -15,7 +15,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from shaketable.experiment.output import json_safe
 from shaketable.metrics.statistics import (
     MIN_RECORD_CLUSTERS,
     bootstrap_mean,
@@ -24,6 +23,7 @@ from shaketable.metrics.statistics import (
     ranking_text,
     resampling,
 )
+from shaketable.output.files import json_safe
 from shaketable.report import matrix
 from shaketable.report.html_page import APPENDIX_END, appendix_start, markdown_to_html
 from shaketable.report.numbers import fmt, fmt_interval, relative_pct, typical_scale

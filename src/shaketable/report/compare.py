@@ -12,8 +12,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from shaketable.experiment.q_tuning import q_label
-from shaketable.experiment.scenarios import chattering_config_name
 from shaketable.report import matrix
 from shaketable.report.compare_rows import aggregate, chattering_summary, seed_frame
 from shaketable.report.fault_table import fault_section
@@ -29,6 +27,8 @@ from shaketable.report.verdicts import (
     ranking_rows,
     ranking_table,
 )
+from shaketable.studies.q_tuning import q_label
+from shaketable.studies.scenarios import chattering_config_name
 
 # Tables 4 and 5: (metric, header, better, with its spread over seeds)
 TRACKING_COLUMNS = (
@@ -189,9 +189,9 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
                  fault_study: dict[str, Any] | None = None) -> dict[str, Any]:
     """Write figures, report.md, report.html and results.json; return the summary.
     ``iterations``: the summary of each iterated drive (campaign/iteration.py);
-    ``fault_study``: experiment/fault_study.py's result, a section of its own."""
+    ``fault_study``: studies/fault_study.py's result, a section of its own."""
+    from shaketable.figures.plots import comparison_figure, spectra_figure
     from shaketable.report.interval_figures import bars_figure, forest_figure
-    from shaketable.report.plots import comparison_figure, spectra_figure
 
     rows = aggregate(results)
     df = seed_frame(results)

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from shaketable.experiment.scenarios import METRIC_KEYS
 from shaketable.report.numbers import relative_pct
+from shaketable.studies.scenarios import METRIC_KEYS
 
 
 def aggregate(results: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -1,5 +1,5 @@
 """The fault study's table and its plain statements: which configurations survive which faults
-(experiment/fault_study.py)."""
+(studies/fault_study.py)."""
 
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from shaketable.experiment.output import json_safe
+from shaketable.output.files import json_safe
 
 # The appendix: collapsed in HTML, plain sections in Markdown (which passes the tags through).
 APPENDIX_END = "</details>"

@@ -18,7 +18,8 @@ from numba import njit
 
 from shaketable.errors import ShaketableError
 from shaketable.rig import protocol as proto
-from shaketable.rig.datagram import (
+from shaketable.rig.realtime import now_ns
+from shaketable.sim.datagram import (
     SMP_ACC,
     SMP_CAM_AGE,
     SMP_CAM_X,
@@ -32,7 +33,6 @@ from shaketable.rig.datagram import (
     SMP_VD,
     SMP_VQ,
 )
-from shaketable.rig.realtime import now_ns
 
 RECV_SIZE = 2048
 

@@ -8,7 +8,7 @@ iteration read these in place of ``x_m``, ``v_m_s``, ``a_m_s2`` and ``iq_a``.
 
 from __future__ import annotations
 
-from shaketable.experiment.result import RunResult
+from shaketable.sim.result import RunResult
 
 MEASURED_AS = {"x_m": "enc_x_m", "v_m_s": "v_hat_m_s", "a_m_s2": "acc_meas_m_s2",
                "iq_a": "iq_ref_a"}

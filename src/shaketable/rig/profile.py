@@ -54,7 +54,7 @@ def describe(name: str, changes: dict[str, tuple[Any, Any]]) -> str:
 def load_config_with_profile(config: Any, log: Any) -> tuple[Any, dict[str, Any]]:
     """The configuration (``--config`` over the desktop profile over the shipped defaults)
     and the profile's record for the results; what it relaxed is written to ``log`` first."""
-    from shaketable.experiment.config import load_config
+    from shaketable.sim.config import load_config
 
     prof = load_profile()
     cfg = load_config(config, overlay=prof.config)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shaketable.errors import ShaketableError
-from shaketable.rig.datagram import (
+from shaketable.sim.datagram import (
     N_SAMPLE,
     SMP_ACC,
     SMP_CAM_AGE,
@@ -298,7 +298,7 @@ def unpack_sample(buf: bytes) -> Sample:
 
 
 def sample_to_array(s: Sample, w: Welcome, smp: np.ndarray) -> None:
-    """The controller's flat sample (rig/datagram.py) from a decoded datagram: counts stay
+    """The controller's flat sample (sim/datagram.py) from a decoded datagram: counts stay
     counts (the controller step scales them), the analogue channels become SI units."""
     smp[SMP_SEQ] = s.seq
     smp[SMP_T] = s.t_ns * 1e-9

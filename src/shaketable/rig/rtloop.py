@@ -2,7 +2,7 @@
 
 Each cycle (1 ms, absolute deadlines on CLOCK_MONOTONIC, sleep then spin): take the newest
 sample (older ones are stale and dropped, lost ones counted), the compiled ``controller_step``
-(the same function the batch loop runs), the interlocks (rig/safety.py), the command back.
+(the same function the batch loop runs), the interlocks (sim/safety.py), the command back.
 Every array is allocated before the loop; every cycle's wake lateness, compute time and round
 trip go into a preallocated ring. In lock step (a virtual rig advancing one step per command)
 there is no clock: timing checks are skipped and said so, and the run is the batch run.
@@ -19,30 +19,29 @@ from typing import Any
 
 import numpy as np
 
-from shaketable.dashboard.tap import write_row
-from shaketable.experiment.config import TwinConfig
-from shaketable.experiment.controller_step import (
+from shaketable.rig import protocol as proto
+from shaketable.rig.client import U4_ACK, U4_HOLD, U4_RUN_STEP, RigClient, decode_sample
+from shaketable.rig.realtime import (
+    default_cpu,
+    freeze_gc,
+    now_ns,
+    release_realtime,
+    setup_realtime,
+    sleep_until,
+    thaw_gc,
+)
+from shaketable.rig.tap import write_row
+from shaketable.sensors.accelerometer import A_DAQMAX, A_RANGE
+from shaketable.sim import safety as sf
+from shaketable.sim.config import TwinConfig
+from shaketable.sim.controller_step import (
     CP,
     N_CS,
     ControllerSide,
     controller_step,
     step_work,
 )
-from shaketable.experiment.loop import LG, N_SIGNALS, SIGNALS, log_step
-from shaketable.experiment.result import RunResult
-from shaketable.experiment.runner import (
-    CONTROL_DT_S,
-    LoopComponents,
-    build_camera,
-    build_controller,
-    build_estimator,
-    controller_side,
-    true_measurement_variances,
-)
-from shaketable.rig import protocol as proto
-from shaketable.rig import safety as sf
-from shaketable.rig.client import U4_ACK, U4_HOLD, U4_RUN_STEP, RigClient, decode_sample
-from shaketable.rig.datagram import (
+from shaketable.sim.datagram import (
     CMD_TORQUE,
     N_SAMPLE,
     SMP_ACC,
@@ -54,17 +53,18 @@ from shaketable.rig.datagram import (
     ST_LIMIT_NEG,
     ST_LIMIT_POS,
 )
-from shaketable.rig.realtime import (
-    default_cpu,
-    freeze_gc,
-    now_ns,
-    release_realtime,
-    setup_realtime,
-    sleep_until,
-    thaw_gc,
+from shaketable.sim.loop import LG, N_SIGNALS, SIGNALS, log_step
+from shaketable.sim.result import RunResult
+from shaketable.sim.runner import (
+    CONTROL_DT_S,
+    LoopComponents,
+    build_camera,
+    build_controller,
+    build_estimator,
+    controller_side,
+    true_measurement_variances,
 )
-from shaketable.rig.twin import N_TRUTH
-from shaketable.sensors.accelerometer import A_DAQMAX, A_RANGE
+from shaketable.sim.twin import N_TRUTH
 
 PERIOD_NS = 1_000_000
 SAMPLE_WAIT_NS = 500_000  # after its wake-up a cycle waits this long for its sample
@@ -187,7 +187,7 @@ def run_on_rig(url_host: str, url_port: int, reference: Any, cfg: TwinConfig, *,
                on_welcome: Callable[[proto.Welcome], None] | None = None) -> RigRun:
     """Connect, pretest, arm, play ``reference`` (1 kHz), disarm; see the module doc.
 
-    ``tap``: a :class:`shaketable.dashboard.tap.TapWriter` the loop copies each cycle's row
+    ``tap``: a :class:`shaketable.rig.tap.TapWriter` the loop copies each cycle's row
     into (for the live dashboard), or None. The loop only writes it, never waits on it.
     ``noise_offset``: passed in the HELLO (a virtual rig's noise seed offset, so that one pass
     of an iteration draws what the twin's pass with that seed draws). ``on_welcome(w)`` is
@@ -727,7 +727,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
                 stopping, stop_x, stop_v, stop_t0 = True, float(fb[0]), float(fb[1]), col
         if tap is not None:
             # After the command went out: the copy (about a microsecond) delays nothing of
-            # this cycle's deadline, and no reader can make it wait (see dashboard/tap.py).
+            # this cycle's deadline, and no reader can make it wait (see rig/tap.py).
             # int(ph): the phase array's int8 would be another signature, compiled at the
             # first armed cycle (a 0.2 s stall) instead of in TapWriter.warm.
             write_row(tap.ring, tap.seq, step, int(ph), logarr, col, late, comp[cycle],

@@ -29,11 +29,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.config import TwinConfig
-from shaketable.experiment.runner import CONTROL_DT_S
 from shaketable.rig import protocol as proto
 from shaketable.rig.address import bind_error
-from shaketable.rig.datagram import (
+from shaketable.rig.ratelog import RateLimitedLog, RateLimiter
+from shaketable.rig.realtime import now_ns, sleep_until
+from shaketable.sensors.accelerometer import A_LSB
+from shaketable.sim.config import TwinConfig
+from shaketable.sim.datagram import (
     CMD_ENABLE,
     CMD_ESTOP,
     CMD_TORQUE,
@@ -54,10 +56,8 @@ from shaketable.rig.datagram import (
     ST_LIMIT_POS,
     ST_WATCHDOG,
 )
-from shaketable.rig.ratelog import RateLimitedLog, RateLimiter
-from shaketable.rig.realtime import now_ns, sleep_until
-from shaketable.rig.twin_session import DEFAULT_STEPS, EXTENSION_STEPS, TwinOptions, TwinSession
-from shaketable.sensors.accelerometer import A_LSB
+from shaketable.sim.runner import CONTROL_DT_S
+from shaketable.sim.twin_session import DEFAULT_STEPS, EXTENSION_STEPS, TwinOptions, TwinSession
 
 SENSORS = ("enc", "shaft", "acc", "cam")
 PERIOD_NS = 1_000_000

@@ -6,7 +6,7 @@ at its delivery step kd = ceil((t0 + exposure + latency + jitter) / dt), never b
 The realistic camera drops frames and adds a one-sided latency jitter the host cannot see (it
 stamps the frame assuming the nominal latency, so the age it reports misses the jitter).
 
-The batch runner (experiment/runner.py) and the virtual rig (rig/virtual.py) both use this
+The batch runner (sim/runner.py) and the virtual rig (rig/virtual.py) both use this
 class, so a frame is measured from the same positions with the same draws in either.
 """
 

@@ -17,9 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shaketable.experiment.config import TwinConfig
-from shaketable.experiment.runner import CONTROL_DT_S, build_camera
-from shaketable.rig.datagram import (
+from shaketable.sim.config import TwinConfig
+from shaketable.sim.datagram import (
     N_COMMAND,
     N_SAMPLE,
     SMP_CAM_AGE,
@@ -27,15 +26,16 @@ from shaketable.rig.datagram import (
     SMP_SEQ,
     SMP_T,
 )
-from shaketable.rig.twin import (
+from shaketable.sim.faults import FaultSpec, apply_faults
+from shaketable.sim.runner import CONTROL_DT_S, build_camera
+from shaketable.sim.twin import (
     N_TRUTH,
     T_X,
     twin_apply,
     twin_sense,
     twin_truth,
 )
-from shaketable.rig.twin_build import build_twin
-from shaketable.sensors.faults import FaultSpec, apply_faults
+from shaketable.sim.twin_build import build_twin
 
 DEFAULT_STEPS = 600_000  # a session that does not say its length: 10 min of noise
 EXTENSION_STEPS = 120_000  # steps past the planned run (ramp-out, ramp-down): 2 min
@@ -52,7 +52,7 @@ class TwinOptions:
 
 
 class TwinSession:
-    """The twin of one session: ``sample`` holds the current sample (rig/datagram.py layout)."""
+    """The twin of one session: ``sample`` holds the current sample (sim/datagram.py layout)."""
 
     def __init__(self, cfg: TwinConfig, opts: TwinOptions, steps_planned: int) -> None:
         n = steps_planned if steps_planned > 0 else DEFAULT_STEPS

@@ -7,7 +7,7 @@
 ``tw`` is a :class:`TwinArrays`: the plant's parameters and state, the rig's memory, the
 sensors' constants, the pre-drawn noise and the twin's scratch, one argument.
 
-The batch loop (experiment/loop.py) and the virtual rig (rig/virtual.py) call the same
+The batch loop (sim/loop.py) and the virtual rig (rig/virtual.py) call the same
 functions, so a simulated run and a virtual-rig run are the same twin. Noise comes from
 pre-drawn standard normals indexed by the step (``z_acc`` per drive sub-step, ``z_emi`` per
 sample, ``z_walk`` per period), so a run is the same whoever drives the twin.
@@ -32,7 +32,9 @@ from shaketable.plants.compliant import (
     winding_temperature_step,
 )
 from shaketable.plants.table import N_PLANT_X, PP, PX, current_reference, derivative, drive_substep
-from shaketable.rig.datagram import (
+from shaketable.sensors.accelerometer import A_BIAS0, A_WALK, daq_code, rc_filter_substep
+from shaketable.sensors.encoder import count
+from shaketable.sim.datagram import (
     CMD_ENABLE,
     CMD_ESTOP,
     CMD_TORQUE,
@@ -53,9 +55,7 @@ from shaketable.rig.datagram import (
     ST_LIMIT_NEG,
     ST_LIMIT_POS,
 )
-from shaketable.rig.latency import MAX_DELAY_STEPS
-from shaketable.sensors.accelerometer import A_BIAS0, A_WALK, daq_code, rc_filter_substep
-from shaketable.sensors.encoder import count
+from shaketable.sim.latency import MAX_DELAY_STEPS
 
 # The twin's memory besides the plant state (rs): the drive's integrators and monitors, the
 # accelerometer's filter output and bias walk.

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from shaketable.campaign.runs import RunSpec, conf_twin_options, config_digest, motion_identity
-from shaketable.experiment.campaign import resolve_records
-from shaketable.experiment.scenarios import (
+from shaketable.studies.records import resolve_records
+from shaketable.studies.scenarios import (
     METRIC_KEYS,
     Scenario,
     chattering_config_name,
@@ -105,10 +105,10 @@ def measure_costs(sc: Scenario, duration_s: float = 5.0) -> dict[str, float]:
     """Median microseconds per control step (estimator + controller) of each configuration;
     an iterated drive changes the reference, not the step, so those rows have no cost of their
     own (their offline iteration's wall time is in the report's iteration table)."""
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import simulate
-    from shaketable.experiment.timing import control_step_cost_us, recorded_inputs
+    from shaketable.sim.config import load_config
+    from shaketable.sim.reference import prepare_reference
+    from shaketable.sim.runner import simulate
+    from shaketable.sim.timing import control_step_cost_us, recorded_inputs
 
     cfg = load_config()
     prep = prepare_reference("kobe", cfg, duration_s=duration_s)
@@ -124,7 +124,7 @@ def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
                    scheduler: str | None = None, twin: str = "realistic",
                    faults: bool = False) -> dict[str, Any]:
     """The comparison's runs, costs and report in ``out_dir``; ``faults``: with the scenario's
-    fault study (experiment/fault_study.py) as a section of the report."""
+    fault study (studies/fault_study.py) as a section of the report."""
     from shaketable.campaign.engine import execute
     from shaketable.campaign.store import ResultStore
     from shaketable.report.compare import build_report
@@ -173,8 +173,8 @@ def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
     costs = measure_costs(sc)
     study = None
     if faults:
-        from shaketable.experiment.config import load_config
-        from shaketable.experiment.fault_study import run_fault_study
+        from shaketable.sim.config import load_config
+        from shaketable.studies.fault_study import run_fault_study
 
         study = run_fault_study(sc.fault_study, load_config(), sc.q0_factor, twin,
                                 None if progress is None

@@ -2,8 +2,8 @@
 
 :func:`advance` runs control steps ``k0 .. k1-1`` (docs/architecture.md gives the order within a
 step) and writes one column of the log per step. Each step is the controller step
-(experiment/controller_step.py: sample in, command out) followed by the rig step
-(rig/twin.py: command in, next sample out), exactly the split a virtual or a real rig uses.
+(sim/controller_step.py: sample in, command out) followed by the rig step
+(sim/twin.py: command in, next sample out), exactly the split a virtual or a real rig uses.
 The Python runner calls it in chunks between camera events, so the camera (a model or rendered
 frames) lives outside the compiled code and a progress bar or an interrupt can act between
 chunks.
@@ -29,15 +29,15 @@ from shaketable.estimators.layout import (
     P_L_M_PER_RAD,
 )
 from shaketable.estimators.linalg import cholesky_lower
-from shaketable.experiment.controller_step import (
+from shaketable.plants.table import PX
+from shaketable.sim.controller_step import (
     CP,
     CS,
     ControllerSide,
     StepWork,
     controller_step,
 )
-from shaketable.plants.table import PX
-from shaketable.rig.datagram import (
+from shaketable.sim.datagram import (
     CMD_TORQUE,
     N_COMMAND,
     SMP_CAM_AGE,
@@ -48,7 +48,8 @@ from shaketable.rig.datagram import (
     ST_LIMIT_NEG,
     ST_LIMIT_POS,
 )
-from shaketable.rig.twin import (
+from shaketable.sim.faults import FaultArrays, inject_faults
+from shaketable.sim.twin import (
     N_TRUTH,
     RS_IQREF,
     T_A,
@@ -62,7 +63,6 @@ from shaketable.rig.twin import (
     rig_step,
     twin_truth,
 )
-from shaketable.sensors.faults import FaultArrays, inject_faults
 from shaketable.slots import Layout, Slot
 
 # One column per control step k. vd_v and vq_v are the drive's average applied voltages over the

@@ -30,7 +30,7 @@ from shaketable.estimators.dispatch import EST_NONE, EstimatorArrays, estimate_f
 from shaketable.estimators.layout import N_YS
 from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
 from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
-from shaketable.rig.datagram import (
+from shaketable.sim.datagram import (
     CMD_ENABLE,
     CMD_ESTOP,
     CMD_SEQ,

@@ -7,7 +7,7 @@ at +-VALUE). Channels: ``linear_encoder``, ``shaft_encoder``, ``accelerometer``,
 values in the channel's units with a suffix (``um``, ``mm``, ``m`` for the encoders and the
 camera, at the table; ``g`` or ``m/s2`` for the accelerometer); spikes take a plain rate.
 
-:func:`apply_faults` acts on the sample datagram (rig/datagram.py) in the rig's raw units, after
+:func:`apply_faults` acts on the sample datagram (sim/datagram.py) in the rig's raw units, after
 the sensors and the camera have filled it and before the controller sees it; the batch loop
 and the virtual rig call it at that one point. Its randomness (noise, spike times and signs) is
 a counter-based hash of (seed, step, fault), so a fault does not shift any other random draw
@@ -26,7 +26,7 @@ from numba import njit
 from numba.extending import overload
 
 from shaketable.errors import ConfigError
-from shaketable.rig.datagram import SMP_ACC, SMP_CAM_X, SMP_ENC, SMP_SHAFT
+from shaketable.sim.datagram import SMP_ACC, SMP_CAM_X, SMP_ENC, SMP_SHAFT
 from shaketable.units import G
 
 KINDS = ("dropout", "freeze", "bias", "drift", "noise", "spikes", "saturate")

@@ -7,7 +7,7 @@ the true positions over each exposure, and its sample is injected at its deliver
 the exposure and the transport latency. Between chunks a progress callback runs and an interrupt
 (Ctrl-C) ends the run cleanly with what was recorded so far, marked partial.
 
-Given a ``sink`` (experiment/stream.py), the loop logs into a buffer of the latest steps that is
+Given a ``sink`` (output/stream.py), the loop logs into a buffer of the latest steps that is
 appended to the run's signals.h5 whenever it is full, so a long run's memory does not grow with
 its length; the result then reads its signals back from that file.
 """
@@ -28,9 +28,14 @@ from shaketable import choices
 from shaketable.controllers.dispatch import ControllerArrays
 from shaketable.errors import ConfigError
 from shaketable.estimators.dispatch import EstimatorArrays
-from shaketable.experiment.config import TwinConfig
-from shaketable.experiment.controller_step import N_CS, ControllerSide, controller_constants
-from shaketable.experiment.loop import (
+from shaketable.sensors.accelerometer import A_LSB
+from shaketable.sensors.camera import CameraChannel, ModelCamera
+from shaketable.sensors.noise import measurement_variances
+from shaketable.sim.config import TwinConfig
+from shaketable.sim.controller_step import N_CS, ControllerSide, controller_constants
+from shaketable.sim.datagram import N_SAMPLE
+from shaketable.sim.faults import FaultSpec
+from shaketable.sim.loop import (
     LG,
     N_SIGNALS,
     SIGNALS,
@@ -40,17 +45,12 @@ from shaketable.experiment.loop import (
     LogBuffer,
     advance,
 )
-from shaketable.experiment.result import RunResult
-from shaketable.rig.datagram import N_SAMPLE
-from shaketable.rig.twin import twin_sense
-from shaketable.rig.twin_build import build_twin
-from shaketable.sensors.accelerometer import A_LSB
-from shaketable.sensors.camera import CameraChannel, ModelCamera
-from shaketable.sensors.faults import FaultSpec
-from shaketable.sensors.noise import measurement_variances
+from shaketable.sim.result import RunResult
+from shaketable.sim.twin import twin_sense
+from shaketable.sim.twin_build import build_twin
 
 if TYPE_CHECKING:
-    from shaketable.experiment.stream import SignalWriter
+    from shaketable.output.stream import SignalWriter
 
 CONTROL_DT_S = 1e-3
 # The names, from the one registry that also writes the help texts.
@@ -133,7 +133,7 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
 
 
 def controller_options(load_feedback: str, cfg: TwinConfig, dt_s: float) -> dict[str, Any]:
-    """The keywords of :func:`~shaketable.experiment.controller_step.controller_constants`
+    """The keywords of :func:`~shaketable.sim.controller_step.controller_constants`
     beyond the channels: the load feedback ``load_feedback``'s code, the observer's parameters
     (from the nominal model and the drive's settings only) and the reversal compensation's."""
     from shaketable.observers.load_feedback import LF_DOB, load_feedback_kind
@@ -220,7 +220,7 @@ def simulate(
     describes exactly). ``plant_seed`` draws the realistic plant's uncertain parameters
     (plants/uncertainty.py); None is the nominal plant. The estimator and the controller are
     built from ``cfg``'s nominal model and their own sections only. ``faults`` are injected
-    into the sensors' readings (sensors/faults.py). ``sink``: stream the signals to its
+    into the sensors' readings (sim/faults.py). ``sink``: stream the signals to its
     signals.h5 as the run goes (the result's signals are then read from it); without one they
     are kept in memory. ``load_feedback``: the source of the load torque SMC, SMC-sign and
     FSMC feed forward (observers/load_feedback.py); None: ``cfg.load_feedback.source``.
@@ -245,7 +245,7 @@ def simulate(
     log = np.full((N_SIGNALS, cap), np.nan)
     log_k0 = 0
     if sink is not None:
-        from shaketable.experiment.stream import KEEP_STEPS
+        from shaketable.output.stream import KEEP_STEPS
 
         # A frame is measured from the positions over its whole exposure (a configured one
         # may be long), once the exposure has ended.

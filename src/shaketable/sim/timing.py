@@ -1,6 +1,6 @@
 """The cost of one control step (estimator + supervisory controller), measured, not assumed.
 
-The loop's own compiled controller step (experiment/controller_step.py: raw feedback or the
+The loop's own compiled controller step (sim/controller_step.py: raw feedback or the
 estimator, then the supervisory controller) runs in a compiled loop over samples recorded from a
 real closed-loop run (so the branches taken are the real ones: camera samples every 33 ms,
 saturations, adaptation), in batches timed from Python; the median over batches divided by
@@ -15,14 +15,14 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from shaketable.experiment.controller_step import (
+from shaketable.sim.controller_step import (
     CP,
     ControllerSide,
     StepWork,
     controller_step,
     step_work,
 )
-from shaketable.rig.datagram import (
+from shaketable.sim.datagram import (
     CMD_TORQUE,
     N_SAMPLE,
     SMP_ACC,
@@ -99,7 +99,7 @@ def recorded_inputs(result: Any) -> np.ndarray:
 def control_step_cost_us(controller: str, estimator: str, cfg: Any, inputs: np.ndarray,
                          batch: int = 2000, repeats: int = 15) -> float:
     """Median cost of one estimator + controller step, in microseconds (compiled, warm)."""
-    from shaketable.experiment.runner import build_controller, build_estimator, controller_side
+    from shaketable.sim.runner import build_controller, build_estimator, controller_side
 
     ctrl = build_controller(controller, cfg)
     est, _ = build_estimator(estimator, cfg)

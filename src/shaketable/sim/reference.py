@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from shaketable.experiment.config import TwinConfig
 from shaketable.params import require_positive
+from shaketable.sim.config import TwinConfig
 
 
 @dataclass(frozen=True)

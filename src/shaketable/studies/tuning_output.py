@@ -15,9 +15,9 @@ import re
 from pathlib import Path
 from typing import Any
 
-from shaketable.experiment.output import json_safe
-from shaketable.experiment.tuning import TuningOutcome
-from shaketable.experiment.tuning_objective import DISPLACEMENT_WEIGHT, STOP_PENALTY
+from shaketable.output.files import json_safe
+from shaketable.studies.tuning import TuningOutcome
+from shaketable.studies.tuning_objective import DISPLACEMENT_WEIGHT, STOP_PENALTY
 
 OBJECTIVE_TEXT = (f"mean over runs of nrmse_acceleration_band_pct + {DISPLACEMENT_WEIGHT:g} x "
                   f"nrmse_displacement_pct; a run ending in a safety stop costs {STOP_PENALTY:g}")

@@ -11,12 +11,12 @@ from pathlib import Path
 from typing import Any
 
 from shaketable.errors import ConfigError
-from shaketable.experiment.fault_study import FaultStudySpec
-from shaketable.experiment.q_tuning import TUNED, resolve_q0_factor
-from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
-from shaketable.experiment.tuning_split import TUNING_KEYS, TuningSplit
 from shaketable.metrics.band import DEFAULT_BAND_HZ, check_band
 from shaketable.params import read_toml, require_positive
+from shaketable.sim.runner import CONTROLLERS, ESTIMATORS
+from shaketable.studies.fault_study import FaultStudySpec
+from shaketable.studies.q_tuning import TUNED, resolve_q0_factor
+from shaketable.studies.tuning_split import TUNING_KEYS, TuningSplit
 
 # The metrics a comparison reports for every run (metrics.json keys).
 METRIC_KEYS = ("rmse_displacement_mm", "rmse_velocity_mm_s", "rmse_acceleration_m_s2",

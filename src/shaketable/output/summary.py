@@ -6,11 +6,11 @@ from typing import Any
 
 import numpy as np
 
-from shaketable.experiment.loop import NEES_DOF
-from shaketable.experiment.result import RunResult
 from shaketable.metrics.band import DEFAULT_BAND_HZ, band_metrics
 from shaketable.metrics.consistency import run_consistency
 from shaketable.metrics.tracking import nrmse_pct, peak_error, rmse
+from shaketable.sim.loop import NEES_DOF
+from shaketable.sim.result import RunResult
 
 LOG_DT_S = 1e-3  # the loop's log is one column per 1 ms control step
 

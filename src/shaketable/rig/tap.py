@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from shaketable.experiment.loop import N_SIGNALS, SIGNALS
+from shaketable.sim.loop import N_SIGNALS, SIGNALS
 
 HEADER = 8
 H_SEQ, H_CAP, H_NCOL, H_DONE = 0, 1, 2, 3
@@ -126,7 +126,7 @@ def write_row(ring: np.ndarray, seq: int, step: int, phase: int, log: np.ndarray
     r[e + 6] = samples_missing
     r[e + 7] = samples_stale
     r[e + 8] = status
-    r[e + 9] = stst[3]  # ST_ENC_SAME (rig/safety.py)
+    r[e + 9] = stst[3]  # ST_ENC_SAME (sim/safety.py)
     r[e + 10] = stst[4]  # ST_SHAFT_SAME
     r[e + 11] = stst[5]  # ST_ACC_SAME
     r[e + 12] = stst[8]  # ST_CAM_AGE_N

@@ -23,7 +23,7 @@ import numpy as np
 
 from shaketable.controllers.free_parameters import FreeParameter
 from shaketable.errors import ConfigError
-from shaketable.experiment.tuning_objective import Score
+from shaketable.studies.tuning_objective import Score
 
 DEFAULT_BUDGET = 40  # evaluations per controller: a 10-member initial population + 3 generations
 DEFAULT_POPULATION = 10

@@ -29,11 +29,11 @@ from shaketable.plants.friction import FrictionParams, GuideFrictionParams, Scre
 from shaketable.plants.pmsm import MotorEffectsParams, MotorParams
 from shaketable.plants.structure import StructureParams
 from shaketable.plants.table import LimitsParams, ScrewParams, StageParams, TableParams
-from shaketable.rig.latency import LatencyParams
-from shaketable.rig.safety import SafetyParams
 from shaketable.sensors.accelerometer import AccelerometerParams
 from shaketable.sensors.camera import CameraParams
 from shaketable.sensors.encoder import LinearEncoderParams, ShaftEncoderParams
+from shaketable.sim.latency import LatencyParams
+from shaketable.sim.safety import SafetyParams
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from shaketable.experiment.config import TwinConfig
+from shaketable.sim.config import TwinConfig
 
 # Equal weight per percent: a displacement NRMSE of 1 % costs as much as 1 % of band
 # acceleration NRMSE. The term keeps a controller from buying acceleration with drift.
@@ -89,8 +89,8 @@ class RunContext:
 def measure(context: RunContext, candidate: dict[str, float], case: TuningCase
             ) -> dict[str, Any]:
     """Run ``case`` with ``candidate``'s gains; the run's figures of the objective."""
-    from shaketable.experiment.runner import simulate
-    from shaketable.experiment.summary import tracking_metrics
+    from shaketable.output.summary import tracking_metrics
+    from shaketable.sim.runner import simulate
 
     result = simulate(context.references[(case.record, case.structure)],
                       apply_candidate(context.cfg, candidate), controller=context.controller,
@@ -202,7 +202,7 @@ def prepare_references(cfg: TwinConfig, cases: Sequence[TuningCase], duration_s:
                        ) -> dict[tuple[str, bool], Any]:
     """Each (record, structure) reference once, scaled as `run` scales it (the largest factor
     that fits the table with that structure)."""
-    from shaketable.experiment.reference import prepare_reference
+    from shaketable.sim.reference import prepare_reference
 
     out: dict[tuple[str, bool], Any] = {}
     for case in cases:

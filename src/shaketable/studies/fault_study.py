@@ -34,8 +34,8 @@ class FaultStudySpec:
     max_ratio: float = 3.0  # "keeps its tracking": RMSE within this factor of the fault-free
 
     def __post_init__(self) -> None:
-        from shaketable.experiment.runner import CONTROLLERS, ESTIMATORS
-        from shaketable.sensors.faults import parse_fault
+        from shaketable.sim.faults import parse_fault
+        from shaketable.sim.runner import CONTROLLERS, ESTIMATORS
 
         if not self.duration_s > 0:
             raise ConfigError(f"scenario fault_study.duration_s = {self.duration_s!r}: expected "
@@ -74,14 +74,14 @@ class FaultStudySpec:
 def run_fault_study(spec: FaultStudySpec, cfg: Any, q0_factor: float, twin: str = "realistic",
                     progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Every configuration without a fault and with each fault; one row per run."""
-    from shaketable.experiment.reference import prepare_reference
-    from shaketable.experiment.runner import simulate
-    from shaketable.experiment.summary import (
+    from shaketable.output.summary import (
         estimation_metrics,
         fault_metrics,
         tracking_metrics,
     )
-    from shaketable.sensors.faults import parse_fault
+    from shaketable.sim.faults import parse_fault
+    from shaketable.sim.reference import prepare_reference
+    from shaketable.sim.runner import simulate
 
     prep = prepare_reference(spec.motion, cfg, duration_s=spec.duration_s)
     rows: list[dict[str, Any]] = []

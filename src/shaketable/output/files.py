@@ -11,7 +11,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from shaketable.experiment.result import RunResult
+from shaketable.sim.result import RunResult
 
 UNITS = {
     "_m": "m", "_m_s": "m/s", "_m_s2": "m/s^2", "_a": "A", "_v": "V", "_n_m": "N m", "_s": "s",
@@ -78,10 +78,10 @@ def write_run(result: RunResult, out_dir: Path, metrics: dict[str, Any],
 
     ``config`` is the twin's full configuration (loadable again with ``--config``); ``header``
     goes at the top of config.toml as comments (the command that made the run). Between files
-    and datasets it passes :func:`~shaketable.experiment.folders.checkpoint`, where a deferred
+    and datasets it passes :func:`~shaketable.output.folders.checkpoint`, where a deferred
     Ctrl-C or SIGTERM stops the write (the caller writes into a temporary folder).
     """
-    from shaketable.experiment.folders import checkpoint, test_pause
+    from shaketable.output.folders import checkpoint, test_pause
 
     out_dir.mkdir(parents=True, exist_ok=True)
     with h5py.File(out_dir / "signals.h5", "w") as h5:
@@ -103,7 +103,7 @@ def write_beside_signals(result: RunResult, out_dir: Path, metrics: dict[str, An
                          status: Callable[[str], None] | None = None) -> Path:
     """metrics.json, config.toml and tracking.png beside a signals.h5 already written (by
     :func:`write_run`, or streamed during the run); ``status`` is told each file."""
-    from shaketable.experiment.folders import checkpoint, test_pause
+    from shaketable.output.folders import checkpoint, test_pause
 
     test_pause("metrics")
     checkpoint()
@@ -113,7 +113,7 @@ def write_beside_signals(result: RunResult, out_dir: Path, metrics: dict[str, An
     comments = "".join(f"# {line}\n" for line in header.splitlines())
     (out_dir / "config.toml").write_text(comments + to_toml(config))
     if plot and result.steps > 1:
-        from shaketable.report.plots import tracking_figure
+        from shaketable.figures.plots import tracking_figure
 
         test_pause("plot")
         checkpoint()

@@ -10,7 +10,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from shaketable.experiment.scenarios import RecordSpec
+from shaketable.studies.scenarios import RecordSpec
 
 
 def resolve_records(records: Iterable[RecordSpec], records_dir: Path | None

@@ -1,6 +1,6 @@
 """One builder of the twin of a run: plant arrays, noise streams, camera schedule, faults.
 
-``runner.simulate`` (the batch run) and ``rig/twin_session.py`` (the virtual rig, and through it
+``runner.simulate`` (the batch run) and ``sim/twin_session.py`` (the virtual rig, and through it
 the dashboard's live run) both build their twin here, so the same seed gives the same plant,
 the same noise and the same camera frames in both: a lock-step session is the batch run.
 
@@ -16,10 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shaketable.experiment.config import TwinConfig
 from shaketable.plants.compliant import pack_compliant
 from shaketable.plants.uncertainty import draw_plant
-from shaketable.rig.twin import (
+from shaketable.sensors.camera import CameraChannel
+from shaketable.sensors.camera_schedule import CameraSchedule
+from shaketable.sim.config import TwinConfig
+from shaketable.sim.faults import FaultArrays, FaultSpec, fault_arrays
+from shaketable.sim.twin import (
     TWIN_IDEAL,
     TWIN_REALISTIC,
     TwinArrays,
@@ -27,9 +30,6 @@ from shaketable.rig.twin import (
     seed_twin_noise,
     sensor_constants,
 )
-from shaketable.sensors.camera import CameraChannel
-from shaketable.sensors.camera_schedule import CameraSchedule
-from shaketable.sensors.faults import FaultArrays, FaultSpec, fault_arrays
 
 
 @dataclass

@@ -14,7 +14,7 @@ class RunResult:
     """Signals are 1-D arrays of equal length, one sample per 1 ms control step.
 
     ``signals`` is a dict, or for a run streamed to disk a mapping that reads each signal from
-    its signals.h5 when asked for (experiment/stream.py): ask for a signal once and keep it.
+    its signals.h5 when asked for (output/stream.py): ask for a signal once and keep it.
 
     ``meta`` holds the run's identity (motion, controller, estimator, structure, seed, scale) and
     its ending: ``safety_stop`` (None or the reason), ``partial`` (True when interrupted or

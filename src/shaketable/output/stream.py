@@ -1,6 +1,6 @@
 """signals.h5 written while the run goes, so that a long run's memory stays bounded.
 
-The runner (experiment/runner.py) logs the loop into a buffer of :data:`BUFFER_STEPS` steps
+The runner (sim/runner.py) logs the loop into a buffer of :data:`BUFFER_STEPS` steps
 instead of the whole run and, each time it is full, appends it to one resizable, chunked
 dataset per signal of the temporary result folder (:class:`SignalWriter`), flushing the file:
 a 2-hour run holds 21 MB of log rather than 2 x 2.3 GB. Metrics and the plot then read the few
@@ -103,14 +103,14 @@ def announcement(n_signals: int, n_steps: int, where: Path) -> str | None:
 class SignalWriter:
     """signals.h5 of one run, appended block by block; a context manager that closes it.
 
-    The datasets are those :func:`~shaketable.experiment.output.write_run` writes (same names,
+    The datasets are those :func:`~shaketable.output.files.write_run` writes (same names,
     values, units and file attributes), only chunked and resizable. The file says
     ``partial = true`` until :meth:`finish` writes the run's attributes.
     """
 
     def __init__(self, path: Path, names: Sequence[str],
                  buffer_steps: int | None = None) -> None:
-        from shaketable.experiment.output import _unit
+        from shaketable.output.files import _unit
 
         self.path = Path(path)
         self.names = tuple(names)
@@ -144,7 +144,7 @@ class SignalWriter:
 
     def append(self, block: np.ndarray) -> None:
         """Append ``block`` (one row per signal, one column per step) and flush the file."""
-        from shaketable.experiment.folders import test_pause
+        from shaketable.output.folders import test_pause
 
         m = block.shape[1]
         if m == 0:
@@ -170,7 +170,7 @@ class SignalWriter:
     def finish(self, meta: dict[str, Any]) -> None:
         """Write the signals set after the run (``retarget``) and the run's attributes, as
         write_run does; the file stays open for reading."""
-        from shaketable.experiment.output import _unit
+        from shaketable.output.files import _unit
 
         h5 = self._file
         with signals_held():

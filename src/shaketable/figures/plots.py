@@ -10,14 +10,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from shaketable.experiment.result import RunResult
-from shaketable.metrics.band import DEFAULT_BAND_HZ, MIN_SAMPLES, bandpass
-from shaketable.report.palette import (
+from shaketable.figures.palette import (
     REFERENCE,
     lab_band_label,
     mark_band,
     series_style,
 )
+from shaketable.metrics.band import DEFAULT_BAND_HZ, MIN_SAMPLES, bandpass
+from shaketable.sim.result import RunResult
 
 _PANELS = (
     ("x_ref_m", "x_m", "displacement (mm)", 1e3),

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.params import require_positive
-from shaketable.rig.datagram import (
+from shaketable.sim.datagram import (
     SMP_ACC,
     SMP_CAM_AGE,
     SMP_CAM_X,

@@ -1,0 +1,1 @@
+"""Figures: the style every figure shares and the figures of one run."""

@@ -27,12 +27,11 @@ from typing import Any
 import h5py
 import numpy as np
 
+from shaketable.sim.runner import KEEP_STEPS  # kept after each append; a buffer holds twice that
+
 # Steps per append: 65.5 s of run, 21 MB of log (40 float64 signals); large enough that the
 # appends cost nothing next to the loop, small enough that a kill loses little.
 BUFFER_STEPS = 1 << 16
-# The latest steps kept in the buffer after an append: the camera measures each frame from the
-# true positions over its exposure (8 ms), which may straddle an append.
-KEEP_STEPS = 256
 # HDF5 chunk of each dataset (128 KiB of float64). Byte shuffle + gzip 1, both standard HDF5
 # filters that every reader has: on a 30-min run 37 % less CPU than write_run's gzip 4 and a
 # file 7 % smaller (docs/benchmarks.md); the values are the same.

@@ -20,7 +20,7 @@ import math
 import time
 from collections.abc import Callable, MutableMapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -49,9 +49,6 @@ from shaketable.sim.result import RunResult
 from shaketable.sim.twin import twin_sense
 from shaketable.sim.twin_build import build_twin
 
-if TYPE_CHECKING:
-    from shaketable.output.stream import SignalWriter
-
 CONTROL_DT_S = 1e-3
 # The names, from the one registry that also writes the help texts.
 CONTROLLERS = tuple(choices.CONTROLLERS)
@@ -66,6 +63,26 @@ class ReferenceLike(Protocol):
     x_m: np.ndarray
     v_m_s: np.ndarray
     a_m_s2: np.ndarray
+
+
+# The latest steps kept in the buffer after an append: the camera measures each frame from the
+# true positions over its exposure (8 ms), which may straddle an append.
+KEEP_STEPS = 256
+
+
+class Sink(Protocol):
+    """Where a streamed run's log goes, block by block (output/stream.py's SignalWriter).
+
+    The runner fills a buffer of ``buffer_steps`` steps and appends the steps not yet written
+    (``length`` counts those written) whenever it is full, keeping the latest
+    :data:`KEEP_STEPS` for the camera.
+    """
+
+    buffer_steps: int
+    length: int
+
+    def append(self, block: np.ndarray) -> None:
+        """Append ``block`` (one row per signal of ``loop.SIGNALS``, one column per step)."""
 
 
 @dataclass(frozen=True)
@@ -186,7 +203,7 @@ def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
     return RenderedCamera.from_camera_params(cfg.camera)
 
 
-def _append(sink: SignalWriter, log: np.ndarray, log_k0: int, k: int, keep: int) -> int:
+def _append(sink: Sink, log: np.ndarray, log_k0: int, k: int, keep: int) -> int:
     """Append the log's steps not yet on disk (up to step k) to the sink and keep its latest
     ``keep`` steps at the buffer's start; returns the step of column 0 from now on."""
     sink.append(log[:, sink.length - log_k0:k - log_k0])
@@ -210,7 +227,7 @@ def simulate(
     twin: str = "realistic",
     plant_seed: int | None = None,
     faults: list[FaultSpec] | tuple[FaultSpec, ...] = (),
-    sink: SignalWriter | None = None,
+    sink: Sink | None = None,
     load_feedback: str | None = None,
 ) -> RunResult:
     """Run the closed loop over ``reference`` (sampled at 1 kHz) and return its result.
@@ -245,8 +262,6 @@ def simulate(
     log = np.full((N_SIGNALS, cap), np.nan)
     log_k0 = 0
     if sink is not None:
-        from shaketable.output.stream import KEEP_STEPS
-
         # A frame is measured from the positions over its whole exposure (a configured one
         # may be long), once the exposure has ended.
         keep = KEEP_STEPS + math.ceil(cam.exposure_s / CONTROL_DT_S)

@@ -1,6 +1,7 @@
 """The compiled cache's fingerprint covers the code that can end up inside a kernel, and only
-that: an edit to the studies, the lab, the motions, the renderer, the dashboard, the reports or the
-CLI keeps the compiled loop, an edit to a kernel's callee or to a constants module does not."""
+that: an edit to the studies, the lab, the motions, the renderer, the dashboard, the reports, the
+figures, the results folder's modules or the CLI keeps the compiled loop, an edit to a kernel's
+callee or to a constants module does not."""
 
 from __future__ import annotations
 
@@ -15,7 +16,8 @@ import pytest
 from shaketable import _numba_cache
 
 PACKAGE = Path(_numba_cache.__file__).resolve().parent
-NOT_COMPILED = ("campaign", "lab", "motions", "vision", "dashboard", "report", "cli")
+NOT_COMPILED = ("campaign", "studies", "lab", "motions", "vision", "dashboard", "report",
+                "figures", "output", "cli")
 
 
 @pytest.fixture

@@ -6,9 +6,10 @@ controller could silently run stale code inside the cached loop. The cache there
 folder named by a fingerprint of the contents of the files whose code can end up inside another
 file's kernel: every module a kernel module imports at its top level, and everything those import
 in turn (constants modules included, since Numba freezes the globals a kernel reads). A kernel
-module that no other kernel module imports (the vision renderer, the dashboard's tap) is covered
-by Numba's own per-file check, so editing it, or any module of the studies, the lab, the motions,
-the reports or the CLI, keeps the compiled loop. A mere touch or checkout changes nothing.
+module that no other kernel module imports (the vision renderer, the real-time loop's tap) is
+covered by Numba's own per-file check, so editing it, or any module of the studies, the lab, the
+motions, the figures, the results folder, the reports or the CLI, keeps the compiled loop. A
+mere touch or checkout changes nothing.
 
 Importing this module configures the cache, once: each package holding kernels imports it first
 in its ``__init__`` (Numba fixes a kernel's cache folder when the kernel is decorated), so the

@@ -10,9 +10,7 @@ of the virtual rig.
 from __future__ import annotations
 
 import json
-import os
 import sys
-import time
 from pathlib import Path
 
 import typer
@@ -183,11 +181,10 @@ def run(
     """Play a ground motion on a rig in real time: handshake, pretest, arm, ramp in, run, ramp
     out, disarm. Exit 3 on a safety stop (folder written, marked partial)."""
     from shaketable.cli.run import _slug
-    from shaketable.output.files import RUN_FILES, json_safe, write_run
-    from shaketable.output.folders import ResultFolder
-    from shaketable.params import to_mapping
+    from shaketable.output.files import json_safe
     from shaketable.rig.address import resolve_rig_url
-    from shaketable.rig.rtloop import PretestError, run_on_rig
+    from shaketable.service.folder import open_folder
+    from shaketable.service.on_rig import RIG_FILES, NotArmedError, RigRunSpec, run_on_rig
     from shaketable.sim.config import load_config
     from shaketable.sim.reference import prepare_reference
 
@@ -243,151 +240,29 @@ def run(
         f"{'' if load_feedback == DEFAULT_LOAD_FEEDBACK else '-lf-' + load_feedback}"
         f"{'-structure' if structure else ''}"
         f"-s{seed}")
-    # Checked by content and locked before the run, written into a temporary sibling and
-    # moved into place whole (output/folders.py), as `run` does: a file, a foreign folder
-    # or a busy one is refused before the table moves, and no rerun leaves old files behind.
-    folder = ResultFolder(out_dir, "--out", known=RUN_FILES | {"timing.png", "pretest.json"})
-    with folder:
-        out_dir = folder.path
-        tap_writer = None
-        if tap is not None:
-            from shaketable.rig.tap import TapWriter
-
-            try:
-                # Created here, never over an existing file (a ring is 15 MB of rows).
-                os.close(os.open(tap, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
-                tap_writer = TapWriter(tap)
-            except FileExistsError:
-                raise ConfigError(f"--tap {tap}: exists; give a new path for the ring (it is "
-                                  "never written over an existing file)") from None
-            except OSError as exc:
-                raise ConfigError(f"--tap {tap}: cannot create the ring there ({exc}); give a "
-                                  "writable path, e.g. under /dev/shm") from None
-        lc = None
-        if live_camera is not None:
-            from shaketable.rig.live_camera import LiveCamera
-
-            # The tracker's thread must not hold the interpreter for long: switch often.
-            sys.setswitchinterval(2e-4)
-            src: int | str = int(live_camera) if live_camera.isdigit() else live_camera
-            lc = LiveCamera(src, mark_size_mm, exposure_s=cfg.camera.exposure_s,
-                            loop_file=True).start()
-        started = time.perf_counter()
-        try:
-            rr = run_on_rig(host, port, prepared.reference, cfg, controller=controller,
-                            estimator=estimator, camera=camera, realtime=realtime,
-                            live_camera=lc, tap=tap_writer, on_welcome=on_welcome)
-        except PretestError as exc:
-            # The report goes into a new folder only: a previous run's results are not
-            # replaced by a run that never armed (nor mixed with it).
-            kept = folder.path.is_dir() and any(folder.path.iterdir())
-            if kept:
-                where = f"{out_dir} unchanged (it holds a previous run)"
-            else:
-                report = json.dumps(json_safe(exc.report), indent=2) + "\n"
-                folder.write(lambda d: (d / "pretest.json").write_text(report))
-                where = f"report in {out_dir / 'pretest.json'}"
-            if exc.report.get("interrupted"):
-                sys.stderr.write(f"interrupted in the pretest: not armed; {where}\n")
-                raise typer.Exit(130) from None
-            sys.stderr.write(f"error: pretest failed, not armed: {exc}; {where}\n")
-            raise typer.Exit(3) from None
-        finally:
-            if lc is not None:
-                lc.stop()
-        wall = time.perf_counter() - started
-        result = rr.result
-        if played is not None:
-            from shaketable.lab.drive_file import retarget
-
-            retarget(result, played)
-        result.meta.update(motion=prepared.motion, scale_factor=prepared.scale_factor,
-                           binding_limit=prepared.binding_limit, structure=structure, seed=seed)
-        summary = {
-            "motion": prepared.motion, "controller": controller, "estimator": estimator,
-            "load_feedback": load_feedback, "structure": structure, "seed": seed,
-            "camera": camera, "rig": rig,
-            "rig_description": rr.rig, "time_scale": time_scale,
-            "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
-            **_metrics(result, cfg.evaluation.band_hz),
-            "safety_stop": rr.safety_stop, "detector": rr.detector,
-            "partial": result.meta["partial"], "steps": result.steps,
-            "steps_planned": result.meta["steps_planned"], "timing": rr.timing,
-            "link": rr.link, "pretest": rr.pretest, "realtime": rr.realtime,
-            "profile": profile,
-            "wall_time_s": wall, "out_dir": str(out_dir),
-        }
-        header = (
-            "The configuration of this rig run; repeat it with\n"
-            f"  shaketable rig run --rig {rig} --{'drive' if played else 'motion'} {motion} "
-            f"--controller {controller} "
-            f"--estimator {estimator} --load-feedback {load_feedback}"
-            f"{' --structure' if structure else ''} --seed {seed}"
-            f"{f' --duration {duration:g}' if duration is not None else ''}"
-            f"{'' if played else f' --scale {prepared.scale_factor!r}'} --config config.toml"
-        )
-        from shaketable.sim.result import RunResult
-
-        # Every armed step (ramps and any ramp-down included) with its phase and the rig's status.
-        full = RunResult(rr.full_signals, dict(result.meta))
-
-        def write(d: Path) -> None:
-            write_run(full if full.signals else result, d, summary, to_mapping(cfg),
-                      plot=plot, header=header)
-            if plot and rr.timing["cycles"] > 0:
-                _timing_plot(rr, d / "timing.png")
-
-        folder.write(write)
-        if as_json:
-            sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
-        else:
-            _print_human(summary)
-        if rr.exit_code:
-            if rr.safety_stop:
-                sys.stderr.write(f"safety stop: {rr.safety_stop}; partial results in {out_dir}\n")
-            raise typer.Exit(rr.exit_code)
-
-
-def _metrics(result, band_hz: tuple[float, float]) -> dict:
-    from shaketable.output.summary import (
-        command_metrics,
-        estimation_metrics,
-        tracking_metrics,
-    )
-
-    if result.steps == 0:
-        return {}
-    if result.meta.get("truth"):
-        return {"tracking_source": "truth (virtual rig's debug extension)",
-                **tracking_metrics(result, band_hz), **estimation_metrics(result),
-                **command_metrics(result)}
-    # A real rig has no truth: the table's motion as measured (linear encoder, estimate).
-    from shaketable.rig.measured import SOURCE, measured_view
-
-    measured = measured_view(result)
-    return {"tracking_source": SOURCE,
-            **tracking_metrics(measured, band_hz), **command_metrics(measured)}
-
-
-def _timing_plot(rr, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    t = rr.timing
-    fig, ax = plt.subplots(1, 1, figsize=(7, 3.2))
-    ax.set_title(f"loop timing: {t['cycles']} cycles, {t['missed_deadlines']} missed deadlines"
-                 f" ({t['mode']})", fontsize=9)
-    if t["p50_lateness_us"] is not None:
-        ax.semilogy(rr.lateness_ns / 1e3 + 0.01, ".", ms=1, label="wake lateness (us)")
-    ax.semilogy(rr.compute_ns / 1e3 + 0.01, ".", ms=1, label="compute (us)")
-    ax.axhline(1000, color="r", lw=0.8, label="1 ms period")
-    ax.set_xlabel("cycle")
-    ax.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    folder = open_folder(out_dir, RIG_FILES)
+    spec = RigRunSpec(rig, host, port, motion, controller, estimator, camera, load_feedback,
+                      structure, seed, duration, time_scale, plot, realtime, live_camera,
+                      mark_size_mm, tap, played=played, on_welcome=on_welcome,
+                      profile=profile)
+    try:
+        outcome = run_on_rig(folder, prepared, cfg, spec)
+    except NotArmedError as exc:
+        if exc.interrupted:
+            sys.stderr.write(f"interrupted in the pretest: not armed; {exc.where}\n")
+            raise typer.Exit(130) from None
+        sys.stderr.write(f"error: pretest failed, not armed: {exc}; {exc.where}\n")
+        raise typer.Exit(3) from None
+    summary = outcome.summary
+    if as_json:
+        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
+    else:
+        _print_human(summary)
+    if outcome.exit_code:
+        if outcome.safety_stop:
+            sys.stderr.write(f"safety stop: {outcome.safety_stop}; partial results in "
+                             f"{summary['out_dir']}\n")
+        raise typer.Exit(outcome.exit_code)
 
 
 def _print_human(s: dict) -> None:

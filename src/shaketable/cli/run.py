@@ -4,23 +4,18 @@ from __future__ import annotations
 
 import json
 import re
-import shlex
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
 
 import typer
 
 from shaketable import choices
-from shaketable.errors import ConfigError, RunInterruptedError
+from shaketable.errors import ConfigError
 from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
 
-if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
-    from shaketable.output.folders import ResultFolder
-    from shaketable.sim.config import TwinConfig
-    from shaketable.sim.reference import PreparedReference
+# The run service's (light imports); named here too, where the tests and tools found them.
+from shaketable.service.simulated import repeat_command, run_summary  # noqa: F401
 
 
 def _slug(text: str) -> str:
@@ -66,35 +61,6 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
         parts.append("fault-" + "-".join(_slug(f.replace(":", "-").replace("@", "-"))
                                          for f in faults))
     return Path("runs") / "-".join(parts)
-
-
-def repeat_command(motion: str, controller: str, estimator: str, structure: bool, seed: int,
-                   camera: str, start: float, duration: float | None, time_scale: float,
-                   scale_factor: float, config_toml: Path, twin: str = "realistic",
-                   plant_seed: int | None = None, faults: tuple[str, ...] = (),
-                   q0_factor: float | None = None, load_feedback: str | None = None) -> str:
-    """The shell command that repeats a run, paths absolute and quoted for the shell."""
-    if Path(motion).exists():
-        motion = str(Path(motion).resolve())
-    args = ["shaketable", "run", "--motion", motion, "--controller", controller,
-            "--estimator", estimator, *(["--structure"] if structure else []),
-            "--seed", str(seed), "--camera", camera, "--twin", twin]
-    if load_feedback is not None:
-        args += ["--load-feedback", load_feedback]
-    if plant_seed is not None:
-        args += ["--plant-seed", str(plant_seed)]
-    for f in faults:
-        args += ["--fault", f]
-    if q0_factor is not None:
-        args += ["--q0-factor", f"{q0_factor!r}"]
-    if start:
-        args += ["--start", f"{start:g}"]
-    if duration is not None:
-        args += ["--duration", f"{duration:g}"]
-    if time_scale != 1.0:
-        args += ["--time-scale", f"{time_scale:g}"]
-    args += ["--scale", repr(scale_factor), "--config", str(config_toml)]
-    return shlex.join(args)
 
 
 def _band(text: str) -> tuple[float, float]:
@@ -157,9 +123,10 @@ def run(
     """Reproduce an earthquake on the simulated shaking table and show how well it tracked."""
     # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
     from shaketable.metrics.band import EvaluationParams
-    from shaketable.output.files import RUN_FILES
-    from shaketable.output.folders import ResultFolder
+    from shaketable.output.files import json_safe
     from shaketable.params import require_seed
+    from shaketable.service.folder import open_folder
+    from shaketable.service.simulated import SimulatedRunSpec, run_simulated
     from shaketable.sim.config import load_config
     from shaketable.sim.faults import parse_fault
     from shaketable.sim.reference import prepare_reference
@@ -217,19 +184,24 @@ def run(
                               camera=camera, config=config, twin=twin,
                               plant_seed=plant_seed, faults=faults, q0_factor=q0_factor,
                               band_hz=band_hz, load_feedback=load_feedback)
-    folder = ResultFolder(out, "--out", known=RUN_FILES)
+    folder = open_folder(out)
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                      scale=scale, time_scale=time_scale, start_s=start)
-    with folder:
-        try:
-            _run_into(folder, out, prepared, motion, controller, estimator, structure, seed,
-                      duration, start, time_scale, camera, cfg, as_json, plot, twin_options,
-                      faults, played)
-        except KeyboardInterrupt:
-            # Outside the loop (the loop's own interrupt gives a partial result).
-            raise RunInterruptedError(f"interrupted before the results were written; {folder.path} "
-                              "is unchanged") from None
+    spec = SimulatedRunSpec(motion, controller, estimator, structure, seed, camera, start, duration,
+                        time_scale, twin_options, faults, plot, played)
+    outcome = run_simulated(folder, out, prepared, cfg, spec, progress=_Bar)
+    summary = outcome.summary
+    if as_json:
+        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
+    else:
+        _print_human(summary)
+    if outcome.interrupted:
+        sys.stderr.write(f"interrupted: partial results kept in {out}\n")
+        raise typer.Exit(130)
+    if outcome.interrupted_late:
+        sys.stderr.write(f"interrupted after the results were complete: kept in {out}\n")
+        raise typer.Exit(130)
 
 
 class _Bar:
@@ -241,6 +213,11 @@ class _Bar:
 
         phase = "compiling the loop's kernels (once, 20-60 s)" if compiling else "simulating"
         self.progress = Progress(f"run {motion}", total=n, unit="steps", phase=phase)
+
+    @property
+    def terminal(self) -> bool:
+        """The bar is drawn on a terminal (else the run says where it writes)."""
+        return self.progress.terminal
 
     def __enter__(self) -> _Bar:
         self.progress.__enter__()
@@ -258,138 +235,6 @@ class _Bar:
     def writing(self, what: str, done: int, total: int) -> None:
         """The write after the loop, step ``done`` of ``total``: not a bar standing at 100 %."""
         self.progress.update(done=done, total=total, phase=f"writing {what}", unit="files")
-
-
-def _q0_used(estimator: str, twin_options: dict) -> float | None:
-    """The filter's Q scale this run starts from (None without a filter)."""
-    if estimator == "none":
-        return None
-    from shaketable.sim.runner import RUN_Q0_FACTOR
-
-    given = twin_options.get("estimator_init", {}).get("q0_factor")
-    return RUN_Q0_FACTOR if given is None else float(given)
-
-
-def run_summary(result: Any, prepared: PreparedReference, controller: str, estimator: str,
-                structure: bool, seed: int, camera: str, time_scale: float, cfg: TwinConfig,
-                twin_options: dict, wall: float, out_dir: Path) -> dict[str, Any]:
-    """What metrics.json and ``--json`` hold for a run."""
-    from shaketable.output.summary import (
-        command_metrics,
-        estimation_metrics,
-        fault_metrics,
-        tracking_metrics,
-    )
-
-    return {
-        "motion": prepared.motion, "controller": controller, "estimator": estimator,
-        "structure": structure, "seed": seed, "camera": camera, "twin": twin_options["twin"],
-        "plant_seed": twin_options["plant_seed"],
-        "load_feedback": result.meta["load_feedback"], "time_scale": time_scale,
-        "q0_factor": _q0_used(estimator, twin_options),
-        "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
-        **tracking_metrics(result, cfg.evaluation.band_hz), **estimation_metrics(result),
-        **command_metrics(result),
-        **fault_metrics(result, cfg.fault_detection.recover_s),
-        "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
-        "steps": result.steps, "steps_planned": result.meta["steps_planned"],
-        "wall_time_s": wall, "out_dir": str(out_dir),
-    }
-
-
-def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, motion: str,
-              controller: str, estimator: str, structure: bool, seed: int,
-              duration: float | None, start: float, time_scale: float, camera: str,
-              cfg: TwinConfig, as_json: bool, plot: bool, twin_options: dict,
-              faults: tuple[str, ...], played: Any = None) -> None:
-    """The run proper, its folder locked: simulate, streaming the signals into the temporary
-    folder, then write the rest and move the folder in place whole; report."""
-    from shaketable.output.files import json_safe, write_beside_signals
-    from shaketable.output.folders import checkpoint, test_pause
-    from shaketable.output.stream import SignalWriter, announcement
-    from shaketable.params import to_mapping
-    from shaketable.sim.loop import SIGNALS
-    from shaketable.sim.runner import simulate
-
-    meta = {"motion": prepared.motion, "scale_factor": prepared.scale_factor,
-            "binding_limit": prepared.binding_limit}
-
-    from shaketable._numba_cache import loop_is_compiled, mark_compiled
-    from shaketable.sim.runner import loop_variant
-
-    variant = loop_variant(estimator, bool(faults))
-    compiling = not loop_is_compiled(variant)
-    if compiling:
-        sys.stderr.write(f"compiling the 1 kHz loop for {variant}: once after an install or "
-                         "an update (shaketable warmup compiles them all)\n")
-    n = prepared.reference.x_m.size
-    said = announcement(len(SIGNALS), n, folder.path)
-    if said is not None:
-        sys.stderr.write(said + "\n")
-    q0 = _q0_used(estimator, twin_options)
-    # the Q is written out even when it was the default, so the command still repeats this run
-    # after [q_tuning] is retuned
-    command = repeat_command(motion, controller, estimator, structure, seed, camera, start,
-                             duration, time_scale, prepared.scale_factor,
-                             folder.path / "config.toml", twin_options["twin"],
-                             twin_options["plant_seed"], faults, q0,
-                             twin_options["load_feedback"])
-    if played is not None:  # the drive file carries the record and its scale
-        command = re.sub(r" --scale \S+", "", command.replace(" --motion ", " --drive ", 1))
-    header = (
-        "The full configuration of this run; repeat it with\n"
-        f"  {command}\n"
-        f"(scale factor {prepared.scale_factor:.6g}, binding limit {prepared.binding_limit})"
-    )
-    summary: dict[str, Any] = {}
-    # The signals go to the temporary folder as the run goes (output/stream.py); it is
-    # moved into place whole once the rest is written, or removed if that fails.
-    tmp = folder.begin()
-    with _Bar(prepared.motion, n, compiling) as bar, \
-            SignalWriter(tmp / "signals.h5", SIGNALS) as writer:
-        started = time.perf_counter()
-        result = simulate(prepared.reference, cfg, controller=controller, estimator=estimator,
-                          structure=structure, seed=seed, camera=camera, meta=meta,
-                          progress=bar.loop, sink=writer, **twin_options)
-        wall = time.perf_counter() - started
-        if played is not None:
-            from shaketable.lab.drive_file import retarget
-
-            retarget(result, played)
-        if result.steps > 0:
-            mark_compiled(variant)
-        if said is not None and not bar.progress.terminal:
-            sys.stderr.write(f"writing the results into {folder.path}\n")
-        total = 4 if plot and result.steps > 1 else 3
-
-        def write(tmp: Path) -> None:
-            bar.writing("signals.h5", 0, total)
-            test_pause("signals")
-            checkpoint()
-            writer.finish(result.meta)
-            bar.writing("metrics", 1, total)
-            summary.update(run_summary(result, prepared, controller, estimator, structure,
-                                       seed, camera, time_scale, cfg, twin_options, wall,
-                                       out_dir))
-            steps = iter(range(1, total))
-            write_beside_signals(result, tmp, summary, to_mapping(cfg), plot=plot,
-                                 header=header,
-                                 status=lambda what: bar.writing(what, next(steps), total))
-            writer.close()
-            bar.writing(f"moving into place: {folder.path}", total - 1, total)
-
-        folder.write(write, fresh=False)
-
-    if as_json:
-        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
-    else:
-        _print_human(summary)
-    if result.meta["interrupted"]:
-        sys.stderr.write(f"interrupted: partial results kept in {out_dir}\n")
-        raise typer.Exit(130)
-    if folder.interrupted_late:
-        sys.stderr.write(f"interrupted after the results were complete: kept in {out_dir}\n")
-        raise typer.Exit(130)
 
 
 def _print_human(s: dict) -> None:

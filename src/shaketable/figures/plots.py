@@ -241,3 +241,32 @@ def spectra_figure(spectra: dict[str, dict[str, list[float]]], path: Path, title
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def timing_figure(timing: dict, lateness_ns: np.ndarray, compute_ns: np.ndarray,
+                  path: Path) -> None:
+    """A real-time run's cycles: wake lateness and compute time against the 1 ms period.
+
+    Parameters
+    ----------
+    timing : dict
+        The run's timing summary (``cycles``, ``missed_deadlines``, ``mode``,
+        ``p50_lateness_us``: None when the loop did not sleep on the wall clock).
+    lateness_ns, compute_ns : ndarray
+        Each cycle's wake lateness and compute time, ns.
+    path : Path
+        The PNG to write.
+    """
+    t = timing
+    fig, ax = plt.subplots(1, 1, figsize=(7, 3.2))
+    ax.set_title(f"loop timing: {t['cycles']} cycles, {t['missed_deadlines']} missed deadlines"
+                 f" ({t['mode']})", fontsize=9)
+    if t["p50_lateness_us"] is not None:
+        ax.semilogy(lateness_ns / 1e3 + 0.01, ".", ms=1, label="wake lateness (us)")
+    ax.semilogy(compute_ns / 1e3 + 0.01, ".", ms=1, label="compute (us)")
+    ax.axhline(1000, color="r", lw=0.8, label="1 ms period")
+    ax.set_xlabel("cycle")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

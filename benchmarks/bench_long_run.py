@@ -1,4 +1,4 @@
-"""Peak memory and write time of a long ``shaketable run`` (issue 15 item 10, docs/benchmarks.md).
+"""Peak memory and write time of a long ``shaketable run`` (docs/benchmarks.md, "Long runs").
 
     python benchmarks/bench_long_run.py --minutes 30 [--src PATH/src] [--keep DIR]
 

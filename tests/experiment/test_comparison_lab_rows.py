@@ -1,4 +1,4 @@
-"""compare's lab rows (issue 12): TVC, TVC + iterated drive, FSMC+AUKF + iterated drive.
+"""compare's lab rows: TVC, TVC + iterated drive, FSMC+AUKF + iterated drive.
 
 The end-to-end tests run small comparisons (one record, one seed, a few seconds, the ideal twin)
 and check that the iterated rows really played an iterated drive: the stored drive differs from

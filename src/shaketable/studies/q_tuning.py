@@ -32,7 +32,7 @@ def _packaged_q_tuning() -> dict[str, Any]:
 
 
 def tuned_q0_factor(data: dict[str, Any] | None = None) -> float:
-    """The tuned scale of default_q() (3.162 as recorded on 2026-12-17)."""
+    """The tuned scale of default_q(): [q_tuning] q0_factor of data/scenario.toml (tune_q.py)."""
     table = q_tuning_table(data)
     try:
         value = float(table["q0_factor"])

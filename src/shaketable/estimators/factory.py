@@ -200,7 +200,13 @@ class RobustParams:
 
 def default_r() -> np.ndarray:
     """The default sensors' noise variances [m^2, m^2, (m/s^2)^2], from their datasheet
-    parameters (data/table.toml's defaults): sensors/noise.py's formulas."""
+    parameters (data/table.toml's defaults), by sensors/noise.py's variance formulas.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        [linear encoder m^2, camera m^2, accelerometer (m/s^2)^2].
+    """
     from shaketable.sensors.accelerometer import AccelerometerParams
     from shaketable.sensors.camera import CameraParams
     from shaketable.sensors.encoder import LinearEncoderParams
@@ -217,12 +223,28 @@ def default_q() -> np.ndarray:
     the load torque. Load torque (0.01 N m)^2 per ms: the random walk must follow a friction
     reversal (about 0.05 N m within a few ms) and the specimen's base shear (about 0.8 N m at
     5 Hz for the 11.9 kg structure at 2 g, i.e. up to 0.025 N m per ms).
+
+    Returns
+    -------
+    ndarray, shape (5,)
+        [A^2, A^2, (rad/s)^2, rad^2, (N m)^2] per 1 ms step.
     """
     return np.array([1e-2**2, 1e-2**2, 1e-3**2, 1e-7**2, 1e-2**2])
 
 
 def default_p0(model: EstimatorModelParams) -> np.ndarray:
-    """Initial covariance: currents 0.5 A, speed 0.1 rad/s, position 1 mm, load 0.1 N m."""
+    """Initial covariance: currents 0.5 A, speed 0.1 rad/s, position 1 mm, load 0.1 N m.
+
+    Parameters
+    ----------
+    model : EstimatorModelParams
+        The filters' model (its screw lead turns 1 mm at the table into the angle's std).
+
+    Returns
+    -------
+    ndarray, shape (5, 5)
+        Diagonal, the squares of those standard deviations.
+    """
     return np.diag([0.5**2, 0.5**2, 0.1**2, (1e-3 / model.m_per_rad) ** 2, 0.1**2])
 
 
@@ -359,6 +381,42 @@ def make_estimator(
     zeros (table at rest at theta = 0), P0 to :func:`default_p0`. ``shaft_m_per_count``, the
     shaft encoder's resolution at the table, turns on its standby for the linear encoder
     (estimators/standby.py; not for Sage-Husa and VB-AKF, which estimate R per channel).
+
+    Parameters
+    ----------
+    name : str
+        The estimator (:data:`ESTIMATOR_KINDS`).
+    model : EstimatorModelParams
+        The filters' model of the table (what the lab believes, not the plant's truth).
+    q0, r0 : array_like
+        The process noise variances (5,) and the measurement noise variances (3,) above.
+    x0, P0 : array_like, optional
+        The initial state (5,) and covariance (5, 5).
+    ukf : UKFParams, optional
+        The sigma points of the UKF family.
+    adaptive : AdaptiveParams, optional
+        The adaptation of R and Q ('aekf', 'aukf' and the paper's law).
+    robust : RobustParams, optional
+        The innovation gate and the covariance repair.
+    detection : FaultDetectionParams, optional
+        The channels' fault detection.
+    camera_fps : float
+        The camera's frame rate (the adaptation's window of the camera channel).
+    sage_husa, vb : SageHusaParams, VBParams, optional
+        The anchors' settings.
+    shaft_m_per_count : float, optional
+        As above.
+
+    Returns
+    -------
+    EstimatorKernel
+        Its kind and arrays, with a Python :meth:`~EstimatorKernel.step`.
+
+    Raises
+    ------
+    ConfigError
+        An unknown ``name``, a ``model`` of another type, or a ``P0`` of the wrong shape or
+        not positive definite.
     """
     if name not in ESTIMATOR_KINDS:
         raise ConfigError(
@@ -438,7 +496,22 @@ def make_estimator_from_config(name: str, cfg: Any, r0: Any = None, q0: Any = No
     sensors' datasheet variances) and q0 (default :func:`default_q`) as given; ``settings`` go
     to :func:`make_estimator`.
 
-    ``cfg`` is a :class:`shaketable.sim.config.TwinConfig` (duck-typed here).
+    Parameters
+    ----------
+    name : str
+        The estimator (:data:`ESTIMATOR_KINDS`).
+    cfg : TwinConfig
+        The configuration (duck-typed here): its [model], sensor, estimator and fault
+        detection sections.
+    r0, q0 : array_like, optional
+        The noise variances; default :func:`default_r` and :func:`default_q`.
+    **settings
+        Passed to :func:`make_estimator`.
+
+    Returns
+    -------
+    EstimatorKernel
+        As :func:`make_estimator`.
     """
     model = cfg.model
     if not isinstance(model, EstimatorModelParams):

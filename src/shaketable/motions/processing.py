@@ -60,6 +60,17 @@ class Reference:
     """A table reference on a uniform grid: time, displacement, velocity, acceleration (SI).
 
     The arrays are read-only float64 copies of equal length; ``t_s[k] = k * dt_s``.
+
+    Attributes
+    ----------
+    t_s, x_m, v_m_s, a_m_s2 : ndarray
+        Time (s), displacement (m), velocity (m/s) and acceleration (m/s^2).
+    dt_s : float
+        The sample interval.
+    name : str
+        The record's name.
+    metadata : dict
+        The record's metadata and the processing's settings (filters, scale factors).
     """
 
     t_s: np.ndarray
@@ -202,9 +213,31 @@ def process(
 ) -> Reference:
     """The table reference (t, x, v, a at ``rate_hz``) of record ``gm``; see the module doc.
 
-    ``duration_s`` crops the record from ``start_s`` (both in the record's time); the crop is
-    tapered, so the reference still starts and ends at rest. The reference begins with
-    ``pad_s`` of lead-in, so record time ``start_s`` is reference time ``pad_s``.
+    Parameters
+    ----------
+    gm : GroundMotion
+        The record.
+    rate_hz : float
+        The reference's sample rate (the control rate, 1 kHz).
+    highpass_hz, lowpass_hz : float
+        The band-pass corners applied to the acceleration.
+    order : int
+        The Butterworth filters' order (applied forward and backward).
+    taper_s : float
+        Length of the cosine tapers at both ends.
+    pad_s : float
+        Rest before and after the record (lead-in and run-out).
+    start_s : float
+        Start of the crop, in the record's time.
+    duration_s : float, optional
+        Crop the record to this many seconds from ``start_s``; the crop is tapered, so the
+        reference still starts and ends at rest.
+
+    Returns
+    -------
+    Reference
+        x, v and a consistent with each other, starting and ending at rest; record time
+        ``start_s`` is reference time ``pad_s``.
     """
     require_positive("rate_hz", rate_hz)
     require_positive("highpass_hz", highpass_hz)

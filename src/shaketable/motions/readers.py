@@ -86,8 +86,18 @@ FORMATS: dict[str, str] = {
 class GroundMotion:
     """One horizontal ground-acceleration record, uniformly sampled, in SI units.
 
-    ``accel_m_s2`` is a read-only float64 copy; ``source`` says where it came from (a path or
-    the built-in library); ``metadata`` holds what the file says (event, station, units ...).
+    Attributes
+    ----------
+    name : str
+        The record's name.
+    dt_s : float
+        The sample interval.
+    accel_m_s2 : ndarray
+        The acceleration, a read-only float64 copy.
+    source : str
+        Where it came from: a path or the built-in library.
+    metadata : dict
+        What the file says (event, station, units ...).
     """
 
     name: str
@@ -639,7 +649,25 @@ def read_csv(path: str | Path, units: str | None = None) -> GroundMotion:
 def read(path: str | Path, format: str | None = None, units: str | None = None) -> GroundMotion:
     """Read a record, choosing the reader by ``format`` or else by the file's extension.
 
-    ``format`` is one of ``at2``, ``two-column``, ``csv``; ``units`` one of :data:`UNITS`.
+    Parameters
+    ----------
+    path : str or Path
+        The record file.
+    format : str, optional
+        ``at2``, ``two-column`` or ``csv``; default: by the extension (.AT2, .csv, else
+        two-column text).
+    units : str, optional
+        One of :data:`UNITS`, when the file does not state them.
+
+    Returns
+    -------
+    GroundMotion
+        The acceleration in m/s^2.
+
+    Raises
+    ------
+    MotionError
+        The file is missing, unreadable or not a record of that format.
     """
     p = Path(path)
     if format is None:

@@ -52,11 +52,22 @@ _BISECT_RTOL = 1e-6
 
 @dataclass(frozen=True)
 class Envelope:
-    """What the table can do. ``stroke_margin`` is the fraction of the stroke a reference may
-    use (the rest is for the tracking error before the limit switches trip).
+    """What the table can do.
 
-    ``current_model(a_m_s2, v_m_s) -> current_a`` gives the drive current needed to follow the
-    acceleration and velocity series (friction included); None skips the current limit.
+    Attributes
+    ----------
+    stroke_m : float
+        The stroke between the limit switches (peak |x| allowed before the margin).
+    stroke_margin : float
+        The fraction of the stroke a reference may use (the rest is for the tracking error
+        before the limit switches trip).
+    max_velocity_m_s, max_acceleration_m_s2 : float
+        The peak velocity and acceleration.
+    max_current_a : float
+        The drive's current limit.
+    current_model : callable, optional
+        ``current_model(a_m_s2, v_m_s) -> current_a``: the drive current needed to follow the
+        acceleration and velocity series (friction included); None skips the current limit.
     """
 
     stroke_m: float = 0.090
@@ -92,7 +103,19 @@ class Envelope:
 
 @dataclass(frozen=True)
 class ScaleFit:
-    """The fitted amplitude factor, the limit that binds, and the peaks at that factor."""
+    """The fitted amplitude factor, the limit that binds, and the peaks at that factor.
+
+    Attributes
+    ----------
+    factor : float
+        The largest amplitude factor for which every limit holds.
+    binding_limit : str
+        The limit reached at that factor: stroke, velocity, acceleration or current.
+    peaks : dict of str to float
+        Peak |x|, |v|, |a| (and |I|) of the reference scaled by ``factor``.
+    limits : dict of str to float
+        Each limit (:meth:`Envelope.limits`).
+    """
 
     factor: float
     binding_limit: str
@@ -114,8 +137,19 @@ class ScaleFit:
 
 
 def default_envelope(current_model: CurrentModel | None = None) -> Envelope:
-    """The envelope of the default table: ``[limits]`` and ``[drive].current_limit_a`` of the
-    package's ``data/table.toml`` (read strictly: an unknown key in [limits] is an error)."""
+    """The envelope of the default table.
+
+    Parameters
+    ----------
+    current_model : callable, optional
+        ``current_model(a_m_s2, v_m_s) -> current_a``; None skips the current limit.
+
+    Returns
+    -------
+    Envelope
+        ``[limits]`` and ``[drive].current_limit_a`` of the package's ``data/table.toml``
+        (read strictly: an unknown key in [limits] is an error).
+    """
     res = importlib.resources.files("shaketable").joinpath("data/table.toml")
     with res.open("rb") as fh:
         table = tomllib.load(fh)
@@ -154,8 +188,23 @@ def peaks(ref: Reference, envelope: Envelope, factor: float = 1.0) -> dict[str, 
 def fit_scale(ref: Reference, envelope: Envelope) -> ScaleFit:
     """The largest amplitude factor for which every limit of ``envelope`` holds.
 
-    Raises :class:`LimitError` when no positive factor fits: a motionless reference, or a
-    current model whose current at vanishing amplitude (friction alone) exceeds the limit.
+    Parameters
+    ----------
+    ref : Reference
+        The reference at amplitude 1.
+    envelope : Envelope
+        The table's limits.
+
+    Returns
+    -------
+    ScaleFit
+        The factor, the binding limit and the peaks at that factor.
+
+    Raises
+    ------
+    LimitError
+        No positive factor fits: a motionless reference, or a current model whose current at
+        vanishing amplitude (friction alone) exceeds the limit.
     """
     limits = envelope.limits()
     unit = peaks(ref, envelope, 1.0)
@@ -215,8 +264,27 @@ def fit_scale(ref: Reference, envelope: Envelope) -> ScaleFit:
 
 
 def check(ref: Reference, envelope: Envelope, factor: float) -> dict[str, float]:
-    """Check ``factor * ref`` against every limit; return its peaks, else raise LimitError
-    naming the most exceeded limit, the peak, the limit and the fix."""
+    """Check ``factor * ref`` against every limit of ``envelope``.
+
+    Parameters
+    ----------
+    ref : Reference
+        The reference at amplitude 1.
+    envelope : Envelope
+        The table's limits.
+    factor : float
+        The amplitude factor to check.
+
+    Returns
+    -------
+    dict of str to float
+        The peaks of ``factor * ref``.
+
+    Raises
+    ------
+    LimitError
+        Naming the most exceeded limit, the peak, the limit and the fix.
+    """
     require_positive("scale factor", factor)
     limits = envelope.limits()
     pk = peaks(ref, envelope, factor)
@@ -238,8 +306,22 @@ def check(ref: Reference, envelope: Envelope, factor: float) -> dict[str, float]
 
 
 def apply(ref: Reference, factor: float, *, time_scale: float = 1.0) -> Reference:
-    """``ref`` with its amplitude multiplied by ``factor`` (after compressing time by
-    ``time_scale``, see :func:`compress_time`); the factors are recorded in the metadata."""
+    """``ref`` with its amplitude multiplied by ``factor``.
+
+    Parameters
+    ----------
+    ref : Reference
+        The reference.
+    factor : float
+        The amplitude factor.
+    time_scale : float
+        Compress time by this factor first (:func:`compress_time`).
+
+    Returns
+    -------
+    Reference
+        The scaled reference; the factors are recorded in its metadata.
+    """
     require_positive("scale factor", factor)
     base = compress_time(ref, time_scale) if time_scale != 1.0 else ref
     meta = dict(base.metadata)
@@ -256,8 +338,20 @@ def apply(ref: Reference, factor: float, *, time_scale: float = 1.0) -> Referenc
 
 
 def compress_time(ref: Reference, time_scale: float) -> Reference:
-    """``ref`` played ``time_scale`` times faster at unchanged displacement (similitude):
-    ``x'(t) = x(lambda t)``, ``v' = lambda v``, ``a' = lambda^2 a``, on the same time step."""
+    """``ref`` played ``time_scale`` times faster at unchanged displacement (similitude).
+
+    Parameters
+    ----------
+    ref : Reference
+        The reference.
+    time_scale : float
+        lambda: ``x'(t) = x(lambda t)``, ``v' = lambda v``, ``a' = lambda^2 a``.
+
+    Returns
+    -------
+    Reference
+        On the same time step, ``1 / lambda`` as long.
+    """
     require_positive("time_scale", time_scale)
     require_range("time_scale", time_scale, 0.01, 100.0)
     if time_scale == 1.0:

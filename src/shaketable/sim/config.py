@@ -48,6 +48,42 @@ class FeedbackParams:
 
 @dataclass(frozen=True)
 class TwinConfig:
+    """The twin's whole configuration: one frozen, validated parameter set per section of
+    data/table.toml (the plant, the drive, the sensors, the controllers, the estimators'
+    model, the load feedback, the fault detection, the safety interlocks, the evaluation).
+
+    Build it with :func:`load_config`; change a section with :func:`dataclasses.replace`.
+
+    Attributes
+    ----------
+    motor, screw, stage, friction, drive, structure, limits : dataclass
+        The rigid twin: the PMSM, the ball screw, the stage, its friction, the drive, the
+        test structure and the limits (:attr:`table` groups them).
+    linear_encoder, shaft_encoder, accelerometer, camera : dataclass
+        The sensors.
+    feedback : FeedbackParams
+        The controllers' velocity feedback without a filter.
+    pid, smc, fsmc, tvc : dataclass
+        The controllers' gains.
+    load_feedback, disturbance_observer : dataclass
+        The load torque SMC, SMC-sign and FSMC feed forward, and the observer that can give
+        it.
+    reversal : ReversalParams
+        Friction feed-forward and the lost-motion pulse at reversals, for every controller.
+    drivetrain, guide_friction, screw_friction, motor_effects, drive_effects, latency : dataclass
+        The realistic twin's truth beyond the rigid one (ignored by the ideal twin).
+    model : EstimatorModelParams
+        What the algorithms believe: the nominal model a lab takes from the datasheet and
+        the paper's Table 3; estimators and controllers are built from it, never from the
+        truth.
+    fault_detection : FaultDetectionParams
+        The filters' per-channel fault detection and isolation.
+    safety : SafetyParams
+        The real-time loop's interlocks (``shaketable rig run``; the batch loop ignores them).
+    evaluation : EvaluationParams
+        How runs are judged besides the paper's raw figures: the lab's band.
+    """
+
     motor: MotorParams = field(default_factory=MotorParams)
     screw: ScrewParams = field(default_factory=ScrewParams)
     stage: StageParams = field(default_factory=StageParams)
@@ -89,6 +125,7 @@ class TwinConfig:
 
     @property
     def table(self) -> TableParams:
+        """The rigid twin's sections, grouped as the plant takes them."""
         return TableParams(self.motor, self.screw, self.stage, self.friction, self.drive,
                            self.structure, self.limits)
 
@@ -101,8 +138,30 @@ def default_mapping() -> dict[str, Any]:
 
 def load_config(path: str | Path | None = None,
                 overlay: Mapping[str, Any] | None = None) -> TwinConfig:
-    """Defaults, overridden by ``overlay`` (a profile's sections), then by the TOML file at
-    ``path`` when given."""
+    """The twin's configuration: the defaults (data/table.toml), overridden by ``overlay`` (a
+    profile's sections), then by a TOML file.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A TOML file whose sections and keys override the defaults'; an unknown section or key
+        is an error, not ignored.
+    overlay : mapping, optional
+        Sections applied over the defaults before ``path`` (the desktop profile's), so that the
+        user's file wins.
+
+    Returns
+    -------
+    TwinConfig
+        Every component's parameters, validated. The controllers' screw lead (and the PID's
+        and TVC's integrator clamp) come from the nominal model unless ``path`` sets them in
+        the controller's own section.
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read, or a value is unknown or out of its range.
+    """
     data = default_mapping()
     if overlay is not None:
         data = merge(data, overlay)

@@ -11,6 +11,22 @@ from shaketable.sim.config import TwinConfig
 
 @dataclass(frozen=True)
 class PreparedReference:
+    """A processed, scaled reference and how it was scaled (:func:`prepare_reference`).
+
+    Attributes
+    ----------
+    reference : Reference
+        t, x, v, a at the control rate.
+    motion : str
+        The record's name.
+    scale_factor : float
+        The amplitude factor applied.
+    binding_limit : str
+        The envelope's limit that set the factor, or "user" for an explicit scale.
+    fit : ScaleFit
+        The envelope's fit: the peaks against each limit.
+    """
+
     reference: Any  # shaketable.motions.processing.Reference
     motion: str
     scale_factor: float
@@ -40,8 +56,42 @@ def prepare_reference(
 ) -> PreparedReference:
     """Load, process and scale ``motion``; an explicit ``scale`` is checked, never silently cut.
 
-    ``time_scale`` > 1 plays the record that many times faster (similitude for a reduced-scale
-    specimen: velocity x lambda, acceleration x lambda^2 at equal displacement) before fitting.
+    Parameters
+    ----------
+    motion : str
+        A built-in record's name (``shaketable motions list``) or a file's path (.AT2, .csv,
+        .txt).
+    cfg : TwinConfig
+        The configuration whose limits and drive give the envelope.
+    structure : bool
+        The test structure is mounted (its mass counts in the acceleration limit).
+    duration_s : float, optional
+        Crop the record to this many seconds.
+    scale : float, optional
+        Amplitude factor; None: the largest that fits the envelope.
+    rate_hz : float
+        The reference's sample rate.
+    time_scale : float
+        Above 1, play the record that many times faster before fitting (similitude for a
+        reduced-scale specimen: velocity x lambda, acceleration x lambda^2 at equal
+        displacement).
+    start_s : float
+        Start the crop this many seconds into the record.
+
+    Returns
+    -------
+    PreparedReference
+        The reference (x, v, a at ``rate_hz``), the record's name, the factor, the limit that
+        set it ("user" for an explicit ``scale``) and the envelope's fit.
+
+    Raises
+    ------
+    MotionError
+        The record cannot be found or read.
+    ConfigError
+        A duration or scale that is not positive.
+    LimitError
+        No scale fits the envelope, or an explicit ``scale`` takes the reference outside it.
     """
     from shaketable.motions import scaling
     from shaketable.motions.library import load

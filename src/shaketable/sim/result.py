@@ -11,14 +11,19 @@ import numpy as np
 
 @dataclass
 class RunResult:
-    """Signals are 1-D arrays of equal length, one sample per 1 ms control step.
+    """One run's signals and what the run was.
 
-    ``signals`` is a dict, or for a run streamed to disk a mapping that reads each signal from
-    its signals.h5 when asked for (output/stream.py): ask for a signal once and keep it.
-
-    ``meta`` holds the run's identity (motion, controller, estimator, structure, seed, scale) and
-    its ending: ``safety_stop`` (None or the reason), ``partial`` (True when interrupted or
-    stopped early), ``steps`` done and ``steps_planned``.
+    Attributes
+    ----------
+    signals : mapping of str to ndarray
+        1-D arrays of equal length, one sample per 1 ms control step, SI units, named as
+        ``sim.loop.SIGNALS``. A dict, or for a run streamed to disk a mapping that reads each
+        signal from its signals.h5 when asked for (output/stream.py): ask for a signal once
+        and keep it.
+    meta : dict
+        The run's identity (motion, controller, estimator, structure, seed, scale) and its
+        ending: ``safety_stop`` (None or the reason), ``partial`` (True when interrupted or
+        stopped early), ``steps`` done and ``steps_planned``.
     """
 
     signals: MutableMapping[str, np.ndarray]
@@ -32,10 +37,12 @@ class RunResult:
 
     @property
     def names(self) -> tuple[str, ...]:
+        """The signals' names."""
         return tuple(self.signals)
 
     @property
     def steps(self) -> int:
+        """The control steps the run made."""
         return int(self.meta.get("steps", len(self.signals.get("t_s", ()))))
 
     def to_pandas(self):  # pragma: no cover - thin convenience

@@ -232,15 +232,60 @@ def simulate(
 ) -> RunResult:
     """Run the closed loop over ``reference`` (sampled at 1 kHz) and return its result.
 
-    ``twin``: "realistic" (compliant drivetrain, friction with stiction, the real drive and
-    motor, delays, imperfect sensors) or "ideal" (the rigid twin the algorithms' model
-    describes exactly). ``plant_seed`` draws the realistic plant's uncertain parameters
-    (plants/uncertainty.py); None is the nominal plant. The estimator and the controller are
-    built from ``cfg``'s nominal model and their own sections only. ``faults`` are injected
-    into the sensors' readings (sim/faults.py). ``sink``: stream the signals to its
-    signals.h5 as the run goes (the result's signals are then read from it); without one they
-    are kept in memory. ``load_feedback``: the source of the load torque SMC, SMC-sign and
-    FSMC feed forward (observers/load_feedback.py); None: ``cfg.load_feedback.source``.
+    The estimator and the controller are built from ``cfg``'s nominal model and their own
+    sections only; every random draw comes from ``seed``: same seed, same run.
+
+    Parameters
+    ----------
+    reference : ReferenceLike
+        ``x_m``, ``v_m_s`` and ``a_m_s2`` at 1 kHz, at least 2 samples (a
+        :class:`~shaketable.motions.Reference`, or :func:`prepare_reference`'s ``.reference``).
+    cfg : TwinConfig
+        The twin's configuration (:func:`~shaketable.sim.config.load_config`).
+    controller : str
+        One of :data:`CONTROLLERS`: pid, smc, smc-sign, fsmc, tvc.
+    estimator : str
+        One of :data:`ESTIMATORS`; "none": the controller reads the raw sensors.
+    structure : bool
+        Mount the flexible test structure.
+    seed : int
+        Seed of the run's random draws (sensor noise, camera, faults).
+    camera : str or CameraChannel
+        "model" (the statistical camera), "rendered" (each frame rendered and measured by
+        image processing) or a channel of one's own.
+    estimator_init : dict, optional
+        Keyword arguments of the estimator's factory, e.g. ``{"q0_factor": 1.0}``.
+    progress : callable, optional
+        ``progress(k, n)``, called between chunks of the loop with the steps done.
+    meta : dict, optional
+        Merged into the result's ``meta``.
+    twin : str
+        "realistic" (compliant drivetrain, friction with stiction, the real drive and motor,
+        delays, imperfect sensors) or "ideal" (the rigid twin the algorithms' model describes
+        exactly).
+    plant_seed : int, optional
+        Draws the realistic plant's uncertain parameters (plants/uncertainty.py); None: the
+        nominal plant.
+    faults : sequence of FaultSpec
+        Faults injected into the sensors' readings (sim/faults.py).
+    sink : Sink, optional
+        Streams the signals to it as the run goes (output/stream.py's ``SignalWriter``); the
+        result's signals are then read back from it. Without one they are kept in memory.
+    load_feedback : str, optional
+        The source of the load torque SMC, SMC-sign and FSMC feed forward: "filter", "none"
+        or "dob" (observers/load_feedback.py); None: ``cfg.load_feedback.source``.
+
+    Returns
+    -------
+    RunResult
+        The log's signals (SI units, one sample per 1 ms step, ``loop.SIGNALS``) and ``meta``:
+        the run's identity and how it ended (``safety_stop``, ``partial``, ``interrupted``,
+        ``steps``, ``steps_planned``).
+
+    Raises
+    ------
+    ConfigError
+        A choice that is not one of the known ones, or a reference of fewer than 2 samples.
     """
     choices.require("twin", twin, TWINS)
     x_ref = np.ascontiguousarray(reference.x_m, dtype=np.float64)

@@ -14,7 +14,7 @@ from shaketable import choices
 from shaketable.errors import ConfigError
 from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
 
-# The run service's (light imports); named here too, where the tests and tools found them.
+# The run service's; importable from here as before (a light module: no kernel loads).
 from shaketable.service.simulated import repeat_command, run_summary  # noqa: F401
 
 
@@ -188,8 +188,8 @@ def run(
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                      scale=scale, time_scale=time_scale, start_s=start)
-    spec = SimulatedRunSpec(motion, controller, estimator, structure, seed, camera, start, duration,
-                        time_scale, twin_options, faults, plot, played)
+    spec = SimulatedRunSpec(motion, controller, estimator, structure, seed, camera, start,
+                            duration, time_scale, twin_options, faults, plot, played)
     outcome = run_simulated(folder, out, prepared, cfg, spec, progress=_Bar)
     summary = outcome.summary
     if as_json:

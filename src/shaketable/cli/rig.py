@@ -241,10 +241,12 @@ def run(
         f"{'-structure' if structure else ''}"
         f"-s{seed}")
     folder = open_folder(out_dir, RIG_FILES)
-    spec = RigRunSpec(rig, host, port, motion, controller, estimator, camera, load_feedback,
-                      structure, seed, duration, time_scale, plot, realtime, live_camera,
-                      mark_size_mm, tap, played=played, on_welcome=on_welcome,
-                      profile=profile)
+    spec = RigRunSpec(rig=rig, host=host, port=port, motion=motion, controller=controller,
+                      estimator=estimator, camera=camera, load_feedback=load_feedback,
+                      structure=structure, seed=seed, duration=duration,
+                      time_scale=time_scale, plot=plot, realtime=realtime,
+                      live_camera=live_camera, mark_size_mm=mark_size_mm, tap=tap,
+                      played=played, on_welcome=on_welcome, profile=profile)
     try:
         outcome = run_on_rig(folder, prepared, cfg, spec)
     except NotArmedError as exc:

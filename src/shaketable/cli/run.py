@@ -188,8 +188,10 @@ def run(
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                      scale=scale, time_scale=time_scale, start_s=start)
-    spec = SimulatedRunSpec(motion, controller, estimator, structure, seed, camera, start,
-                            duration, time_scale, twin_options, faults, plot, played)
+    spec = SimulatedRunSpec(motion=motion, controller=controller, estimator=estimator,
+                            structure=structure, seed=seed, camera=camera, start=start,
+                            duration=duration, time_scale=time_scale,
+                            twin_options=twin_options, faults=faults, plot=plot, played=played)
     outcome = run_simulated(folder, out, prepared, cfg, spec, progress=_Bar)
     summary = outcome.summary
     if as_json:

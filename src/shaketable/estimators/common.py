@@ -19,7 +19,12 @@ from shaketable.estimators import layout as lo
 from shaketable.estimators.fault_detection import observe_channel
 from shaketable.estimators.linalg import cholesky_solve, repair_spd, symmetrize
 from shaketable.estimators.model import accel_m_s2
-from shaketable.estimators.standby import measurement_variance, pair_test, standby_wanted
+from shaketable.estimators.standby import (
+    measurement_variance,
+    pair_test,
+    record_camera,
+    standby_wanted,
+)
 
 
 @njit(cache=True)
@@ -95,6 +100,8 @@ def select_channels(
             v0 = _history_value(aux, i, j, yhat[i])
             v1 = _history_value(aux, i, j + 1, yhat[i])
             ref = (1.0 - frac) * v0 + frac * v1
+        if i == lo.CH_CAMERA:
+            record_camera(p, aux, y[i], lag)  # the referee of the encoder pair (standby.py)
         idx[m] = i
         e[m] = y[i] - ref
         m += 1
@@ -141,10 +148,6 @@ def gate_channels(
         else:
             aux[lo.A_LAST_E + c] = e[a]
             aux[lo.A_LAST_S + c] = s
-            if c == lo.CH_CAMERA:
-                # the referee of the encoder pair (standby.py)
-                aux[lo.A_PAIR_ECAM] = e[a]
-                aux[lo.A_PAIR_ECAM_K] = aux[lo.A_STEP]
             if observe_channel(p, aux, c, e[a], s, y[c], y[c] - e[a]):
                 continue
             rejects = lo.A_CONSEC_REJ + c

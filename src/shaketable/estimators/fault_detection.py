@@ -177,9 +177,12 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
     aux[lo.A_FD_COUNT + c] = count
     aux[lo.A_FD_HEAD + c] = (head + 1) % w
     # The usual e^2: an exponential average corrected for its start (so the first samples, taken
-    # while the filter converges from P0, weigh no more than later ones); S before any sample.
+    # while the filter converges from P0, weigh no more than later ones), never below S. Without
+    # the floor, an encoder standing on a count that the filter predicts exactly gives e = 0
+    # sample after sample: the average, capped at a hundred times itself, would stay at 0, and
+    # the ratio test would never fire for the rest of the run.
     weight = aux[lo.A_FD_BASEW + c]
-    usual = aux[lo.A_FD_BASE + c] / weight if weight > 0.0 else S
+    usual = max(aux[lo.A_FD_BASE + c] / weight, S) if weight > 0.0 else S
     ratio = s2 / (count * usual) if usual > 0.0 else 0.0
     aux[lo.A_FD_RATIO + c] = ratio
     inconsistent = (count >= w and s > p[lo.P_FD_THR + c] and ratio > p[lo.P_FD_RATIO])

@@ -162,8 +162,14 @@ AUX = Layout("A_", [
     Slot("A_SB_BAD", 1, "", "the encoder pair blames the shaft encoder", "flag"),
     Slot("A_PAIR_N", 1, "", "samples in a row with |linear - shaft| beyond the threshold",
          "count"),
-    Slot("A_PAIR_ECAM", 1, "m", "the camera's last innovation against the estimate"),
-    Slot("A_PAIR_ECAM_K", 1, "", "the step it was formed at", "count"),
+    Slot("A_PAIR_CAM_LIN", 1, "m", "the camera's last position minus the linear encoder's "
+         "at the instant the frame describes"),
+    Slot("A_PAIR_CAM_SHAFT", 1, "m", "the same against the shaft encoder's l theta"),
+    Slot("A_PAIR_ECAM_K", 1, "", "the step the camera's sample arrived at", "count"),
+    Slot("A_PAIR_RING_HEAD", 1, "", "next write position of the encoder pair's ring", "index"),
+    Slot("A_PAIR_RING_COUNT", 1, "", "entries in the encoder pair's ring", "count"),
+    Slot("A_PAIR_RING", 2 * N_HIST, "m", "N_HIST rows of [linear, shaft l theta] readings, "
+         "one a step (NaN where absent)"),
     Slot("A_PAIR_AGREE", 1, "", "the two encoders agree at this step", "flag"),
 ])
 

@@ -17,10 +17,19 @@ followed by the filter (it is the most precise channel, so its own innovations s
 shows only against the other sensors; beyond ``pair_threshold_m`` one of the two encoders has
 failed, and the camera, the third position sensor, says which when it sides with one of them by
 ``pair_margin_m``: the linear encoder is then isolated, or the shaft encoder is not used as the
-standby while the two disagree. Conversely, while the two agree the consistency test does not
-isolate the linear encoder (fault_detection.py): two independent position sensors agreeing
-overrule an estimate that disagrees with them, which is then what is wrong (a diverging filter
-otherwise isolates its best channel).
+standby while the two disagree. The camera is compared with the two encoders' own readings at
+the instant its frame describes (a ring of the pair's readings over the camera's latency), not
+with the estimate: the innovation gate keeps the estimate off a linear encoder that has just
+jumped, so an estimate-based referee reads a biased linear encoder and a healthy camera as
+agreeing, and blames the healthy shaft encoder. Both encoders read the table, the shaft one
+through the screw, so the camera sees no more than the lost motion and the drivetrain's
+deflection (well inside the margin) between the shaft encoder and the table, and a frame taken
+before the disagreement began sides with neither.
+
+Conversely, while the two agree the consistency test does not isolate the linear encoder
+(fault_detection.py): two independent position sensors agreeing overrule an estimate that
+disagrees with them, which is then what is wrong (a diverging filter otherwise isolates its best
+channel).
 
 While the linear encoder is in use the standby is never fused, and the pair test acts only
 beyond its threshold, so a run in which the linear encoder is never isolated is the same with or
@@ -59,10 +68,53 @@ def standby_wanted(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarr
 
 
 @njit(cache=True)
+def _push_pair_reading(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -> None:
+    """Record this step's linear and shaft readings (NaN where absent) for the referee."""
+    if p[lo.P_SB_ON] < 0.5 or y.shape[0] <= lo.CH_SHAFT:
+        return
+    head = int(aux[lo.A_PAIR_RING_HEAD])
+    lin = y[lo.CH_ENCODER] if mask[lo.CH_ENCODER] > 0.5 else math.nan
+    shaft = y[lo.CH_SHAFT] if mask[lo.CH_SHAFT] > 0.5 else math.nan
+    aux[lo.A_PAIR_RING + 2 * head] = lin
+    aux[lo.A_PAIR_RING + 2 * head + 1] = shaft
+    aux[lo.A_PAIR_RING_HEAD] = float((head + 1) % lo.N_HIST)
+    if aux[lo.A_PAIR_RING_COUNT] < lo.N_HIST:
+        aux[lo.A_PAIR_RING_COUNT] += 1.0
+
+
+@njit(cache=True)
+def _pair_reading(aux: np.ndarray, col: int, lag: int) -> float:
+    """Encoder ``col`` (0 linear, 1 shaft) ``lag`` steps ago (0: this step's)."""
+    row = (int(aux[lo.A_PAIR_RING_HEAD]) - 1 - lag) % lo.N_HIST
+    return aux[lo.A_PAIR_RING + 2 * row + col]
+
+
+@njit(cache=True)
+def record_camera(p: np.ndarray, aux: np.ndarray, y_cam: float, lag: float) -> None:
+    """The camera's sample (describing ``lag`` steps ago) against each encoder's reading of
+    that instant, for the referee; nothing usable when a reading is missing or too old."""
+    aux[lo.A_PAIR_ECAM_K] = -1e12
+    if p[lo.P_SB_ON] < 0.5:
+        return
+    j = math.floor(lag)
+    if j + 1 >= aux[lo.A_PAIR_RING_COUNT]:
+        return
+    frac = lag - j
+    lin = (1.0 - frac) * _pair_reading(aux, 0, j) + frac * _pair_reading(aux, 0, j + 1)
+    shaft = (1.0 - frac) * _pair_reading(aux, 1, j) + frac * _pair_reading(aux, 1, j + 1)
+    if not (math.isfinite(lin) and math.isfinite(shaft) and math.isfinite(y_cam)):
+        return
+    aux[lo.A_PAIR_CAM_LIN] = y_cam - lin
+    aux[lo.A_PAIR_CAM_SHAFT] = y_cam - shaft
+    aux[lo.A_PAIR_ECAM_K] = aux[lo.A_STEP]
+
+
+@njit(cache=True)
 def pair_test(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -> None:
     """The linear and the shaft encoder against each other, the camera as referee (module
     docstring). Acts only while the linear encoder is in use and the two disagree."""
     aux[lo.A_PAIR_AGREE] = 0.0
+    _push_pair_reading(p, aux, y, mask)
     if p[lo.P_FD_ON] < 0.5 or not _has_shaft_sample(p, y, mask):
         return
     lin, shaft = y[lo.CH_ENCODER], y[lo.CH_SHAFT]
@@ -71,8 +123,7 @@ def pair_test(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -
     if aux[lo.A_FD_FAILED + lo.CH_ENCODER] > 0.5:
         aux[lo.A_PAIR_N] = 0.0  # out already: the shaft encoder stands in
         return
-    d = shaft - lin
-    if abs(d) <= p[lo.P_PAIR_THR]:
+    if abs(shaft - lin) <= p[lo.P_PAIR_THR]:
         aux[lo.A_PAIR_N] = 0.0
         aux[lo.A_SB_BAD] = 0.0
         aux[lo.A_PAIR_AGREE] = 1.0  # the consistency test may not isolate the linear encoder
@@ -82,10 +133,8 @@ def pair_test(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -
         return
     if (aux[lo.A_STEP] - aux[lo.A_PAIR_ECAM_K]) * p[lo.P_DT_S] > PAIR_CAMERA_FRESH_S:
         return
-    # The camera's innovation is against the estimate, which follows the linear encoder.
-    e_cam = aux[lo.A_PAIR_ECAM]
-    to_linear = abs(e_cam)
-    to_shaft = abs(e_cam - d)
+    to_linear = abs(aux[lo.A_PAIR_CAM_LIN])
+    to_shaft = abs(aux[lo.A_PAIR_CAM_SHAFT])
     margin = p[lo.P_PAIR_MARGIN]
     if to_shaft + margin < to_linear:
         if aux[lo.A_FD_FAILED + lo.CH_ACCEL] < 0.5:  # one fault at a time

@@ -5,6 +5,13 @@ print it as one line and exit with code 2 (a user mistake), without a traceback.
 """
 
 
+# The exit codes beyond a user mistake's 2, the same for every command: a safety stop (the
+# limit switch or any interlock; the results are kept, marked partial) and an interruption
+# (SIGINT or SIGTERM; what was kept is said).
+EXIT_SAFETY_STOP = 3
+EXIT_INTERRUPTED = 130
+
+
 class ShaketableError(Exception):
     """Base class of every error caused by the user's input or configuration."""
 
@@ -35,4 +42,4 @@ class VisionError(ShaketableError):
 class RunInterruptedError(ShaketableError):
     """Ctrl-C or SIGTERM stopped a command; the message says what was kept (exit code 130)."""
 
-    exit_code = 130
+    exit_code = EXIT_INTERRUPTED

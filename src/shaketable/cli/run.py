@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import typer
 
 from shaketable import choices
-from shaketable.errors import ConfigError, RunInterruptedError
+from shaketable.errors import EXIT_SAFETY_STOP, ConfigError, RunInterruptedError
 from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
 
 if TYPE_CHECKING:  # heavy modules, imported by the command itself once its input is checked
@@ -385,6 +385,9 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference, 
     if folder.interrupted_late:
         sys.stderr.write(f"interrupted after the results were complete: kept in {out_dir}\n")
         raise typer.Exit(130)
+    if result.meta["safety_stop"]:
+        # the exit code of a safety stop everywhere, as `rig run` gives it
+        raise typer.Exit(EXIT_SAFETY_STOP)
 
 
 def _print_human(s: dict) -> None:

@@ -81,7 +81,8 @@ class TwinConfig:
     model: EstimatorModelParams = field(default_factory=EstimatorModelParams)
     # The filters' per-channel fault detection and isolation.
     fault_detection: FaultDetectionParams = field(default_factory=FaultDetectionParams)
-    # The real-time loop's interlocks (`shaketable rig run`; the batch loop ignores them).
+    # The real-time loop's interlocks (`shaketable rig run`); the batch loop bounds its torque
+    # command by max_command_n_m as the rig client does, and ignores the rest.
     safety: SafetyParams = field(default_factory=SafetyParams)
     # How runs are judged besides the paper's raw figures: the lab's band.
     evaluation: EvaluationParams = field(default_factory=EvaluationParams)

@@ -34,6 +34,7 @@ from shaketable.experiment.controller_step import (
     CS,
     ControllerSide,
     StepWork,
+    bound_command,
     controller_step,
 )
 from shaketable.plants.table import X_IQ, X_W
@@ -266,6 +267,7 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
         refk[1] = ref[1, k]
         refk[2] = ref[2, k]
         controller_step(smp, refk, side, work)
+        bound_command(side.cp, work.cmd)
         torque = work.cmd[CMD_TORQUE]
         # Log the step's inputs and the state at t_k before the plant moves on.
         twin_truth(tw, truth)

@@ -138,11 +138,13 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
 def controller_options(load_feedback: str, cfg: TwinConfig, dt_s: float) -> dict[str, Any]:
     """The keywords of :func:`~shaketable.experiment.controller_step.controller_constants`
     beyond the channels: the load feedback ``load_feedback``'s code, the observer's parameters
-    (from the nominal model and the drive's settings only) and the reversal compensation's."""
+    (from the nominal model and the drive's settings only), the reversal compensation's, and
+    the bound on the torque command (``[safety] max_command_n_m``)."""
     from shaketable.observers.load_feedback import LF_DOB, load_feedback_kind
 
     kind = load_feedback_kind(load_feedback)
-    out: dict[str, Any] = {"load_feedback": kind}
+    out: dict[str, Any] = {"load_feedback": kind,
+                           "max_command_n_m": cfg.safety.max_command_n_m}
     if kind == LF_DOB:
         out["observer_p"] = cfg.disturbance_observer.to_array(
             cfg.model, dt_s, cfg.drive.current_limit_a, cfg.drive.current_bandwidth_hz)

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from shaketable.dashboard.tap import write_row
+from shaketable.errors import EXIT_INTERRUPTED, EXIT_SAFETY_STOP
 from shaketable.experiment.config import TwinConfig
 from shaketable.experiment.controller_step import (
     CP,
@@ -335,7 +336,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
         meta["estimator_object"] = est_obj
     link = {k: res[k] for k in ("samples_received", "samples_missing", "samples_stale",
                                 "empty_cycles", "commands_not_applied")}
-    code = 0 if detector == sf.D_NONE else (130 if interrupted else 3)
+    code = 0 if detector == sf.D_NONE else (EXIT_INTERRUPTED if interrupted else EXIT_SAFETY_STOP)
     return RigRun(RunResult(signals, meta), timing, pre, rt, link, safety_stop,
                   None if detector == sf.D_NONE else sf.DETECTORS[detector], code, full,
                   w.description, lat[:cycles].copy(), comp[:cycles].copy())

@@ -80,3 +80,21 @@ def test_bad_input_through_the_real_entry_point():
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "--band" in lines[0]
+
+
+def test_a_drive_beyond_the_envelope_is_refused_before_the_run(tmp_path, cli_in_process):
+    import numpy as np
+
+    from shaketable.lab.drive_file import Triple, write_drive
+
+    t = np.arange(2000) * 1e-3
+    w = 2 * np.pi
+    sine = Triple(0.01 * np.sin(w * t), 0.01 * w * np.cos(w * t), -0.01 * w * w * np.sin(w * t))
+    drive = write_drive(tmp_path / "d.h5", sine.scaled(1e6), sine, target_name="sine",
+                        target_scale=1.0)
+    out = tmp_path / "r"
+    p = cli_in_process("run", "--drive", str(drive), "--no-plot", "--out", str(out))
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --drive "), p.stderr
+    assert "velocity limit 0.1 m/s" in lines[0] and not out.exists()

@@ -226,3 +226,19 @@ def _one_line(p) -> str:
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in p.stderr
     return lines[0]
+
+
+def test_a_safety_stop_exits_3_with_the_command_within_its_bound(tmp_path, cli_in_process):
+    # A 0.2 m bias on the raw linear encoder: the PID drives the table into the limit switch,
+    # demanding far more torque than [safety] max_command_n_m (30 N m) on the way.
+    out = tmp_path / "r"
+    p = cli_in_process("run", "--estimator", "none", "--twin", "ideal", "--duration", "3",
+                       "--fault", "bias:linear_encoder@0.5=200mm", "--json", "--no-plot",
+                       "--out", str(out))
+    assert p.returncode == 3, p.stderr
+    data = json.loads(p.stdout)
+    assert data["safety_stop"].startswith("limit switch") and data["partial"] is True
+    assert json.loads((out / "metrics.json").read_text())["partial"] is True
+    with h5py.File(out / "signals.h5") as f:
+        torque = f["torque_cmd_n_m"][:]
+    assert abs(torque).max() == pytest.approx(30.0)  # bound, and reached

@@ -241,3 +241,22 @@ def test_a_shaft_encoder_fault_is_caught_by_the_encoder_pair_and_leaves_the_esti
     assert f["recovered_at_s"] is not None and f["recovered_at_s"] >= 8.0, f
     assert fault_metrics(r)["false_alarms_total"] == 0
     np.testing.assert_array_equal(r["x_hat_m"], clean["x_hat_m"])
+
+
+@pytest.mark.parametrize("estimator", ["ekf", "ukf", "aekf", "aukf"])
+@pytest.mark.slow
+def test_a_biased_linear_encoder_is_isolated_and_the_shaft_encoder_kept(case, estimator):
+    # The shaft encoder reads the screw, the linear encoder the table: a 10 mm step in the
+    # linear one is a disagreement the camera settles for the shaft encoder, which then stands
+    # in. The innovation gate holds the estimate off the jump for a few samples, so a referee
+    # comparing the camera with the estimate instead of the encoders blamed the shaft encoder.
+    r = _run(case, "bias:linear_encoder@5+3=10mm", estimator=estimator)
+    (f,) = fault_metrics(r)["faults"]
+    assert f["detected_at_s"] is not None and f["detected_at_s"] - 5.0 < 0.05, f
+    assert f["isolated_share_of_fault_pct"] == 100.0, f
+    assert fault_metrics(r)["false_alarms"]["shaft"] == 0
+    assert r.meta["safety_stop"] is None
+    assert not np.any(r["isolated_shaft"])
+    k = slice(5100, 8000)
+    err = np.sqrt(np.mean((r["x_hat_m"][k] - r["x_m"][k]) ** 2))
+    assert err < 50e-6, err  # on the shaft encoder, within a few times the screw's budget

@@ -156,7 +156,7 @@ def run(
     from shaketable.experiment.config import load_config
     from shaketable.experiment.folders import ResultFolder
     from shaketable.experiment.output import RUN_FILES
-    from shaketable.experiment.reference import prepare_reference
+    from shaketable.experiment.reference import check_drive, prepare_reference
     from shaketable.metrics.band import EvaluationParams
     from shaketable.params import require_seed
     from shaketable.sensors.faults import parse_fault
@@ -204,6 +204,7 @@ def run(
 
         prepared, played = prepared_from_drive(drive)
         motion = str(drive)
+        check_drive(prepared.reference, str(drive), cfg, structure)
     # The results folder is checked (and then locked) before the work, not found wanting
     # after it.
     if out is None:

@@ -63,3 +63,24 @@ def prepare_reference(
         scaling.check(ref, env, scale)
         factor, binding = scale, "user"
     return PreparedReference(scaling.apply(ref, factor), gm.name, float(factor), binding, fit)
+
+
+def check_drive(drive: Any, name: str, cfg: TwinConfig, structure: bool) -> None:
+    """A drive file (``shaketable iterate``) is played as it is, so it must keep every limit of
+    the table's envelope, as an explicit ``--scale`` must; else :class:`LimitError` naming the
+    drive and the most exceeded limit."""
+    import numpy as np
+
+    from shaketable.errors import LimitError
+    from shaketable.motions import scaling
+    from shaketable.motions.processing import Reference
+
+    n = drive.x_m.size
+    ref = Reference(np.arange(n) * drive.dt_s, drive.x_m, drive.v_m_s, drive.a_m_s2,
+                    drive.dt_s, name)
+    env = envelope_for(cfg, structure)
+    worst = scaling.worst_violation(scaling.peaks(ref, env), env)
+    if worst is not None:
+        raise LimitError(
+            f"--drive {name}: the drive reaches {worst}; regenerate it with shaketable iterate "
+            "at a smaller --scale, or play its record with --motion")

@@ -218,23 +218,33 @@ def check(ref: Reference, envelope: Envelope, factor: float) -> dict[str, float]
     """Check ``factor * ref`` against every limit; return its peaks, else raise LimitError
     naming the most exceeded limit, the peak, the limit and the fix."""
     require_positive("scale factor", factor)
-    limits = envelope.limits()
     pk = peaks(ref, envelope, factor)
-    over = {k: pk[k] / limits[k] for k in LIMITS if k in limits and pk[k] > limits[k]}
-    if over:
-        # Name the worst violation: it is the one a smaller scale must cure first.
-        key = max(over, key=lambda k: over[k])
+    worst = worst_violation(pk, envelope)
+    if worst is not None:
         try:
             hint = f"at most {fit_scale(ref, envelope).factor:.4g}"
         except LimitError:
             hint = "none fits"
-        what = "stroke (with margin)" if key == "stroke" else key
         raise LimitError(
-            f"scale {factor:g} takes {ref.name!r} to a peak {key} of {pk[key]:.4g} "
-            f"{LIMITS[key]}, above the table's {what} limit {limits[key]:.4g} {LIMITS[key]}; "
+            f"scale {factor:g} takes {ref.name!r} to {worst}; "
             f"use a smaller --scale ({hint}) or omit it to fit automatically"
         )
     return pk
+
+
+def worst_violation(pk: dict[str, float], envelope: Envelope) -> str | None:
+    """The most exceeded limit as "a peak velocity of 1.9 m/s, above the table's velocity
+    limit 0.1 m/s" (the one a smaller amplitude must cure first), or None when all hold. A
+    non-finite peak exceeds every limit."""
+    limits = envelope.limits()
+    over = {k: (pk[k] / limits[k] if math.isfinite(pk[k]) else math.inf)
+            for k in LIMITS if k in limits and not pk[k] <= limits[k]}
+    if not over:
+        return None
+    key = max(over, key=lambda k: over[k])
+    what = "stroke (with margin)" if key == "stroke" else key
+    return (f"a peak {key} of {pk[key]:.4g} {LIMITS[key]}, above the table's {what} limit "
+            f"{limits[key]:.4g} {LIMITS[key]}")
 
 
 def apply(ref: Reference, factor: float, *, time_scale: float = 1.0) -> Reference:

@@ -30,6 +30,12 @@ def _cli(*args: str, cwd: Path | None = None, env: dict | None = None
                           env={**os.environ, **(env or {})})
 
 
+def _names(folder: Path) -> list[str]:
+    """The files of a results folder besides the marker that says this tool wrote it."""
+    assert (folder / folders.MARKER).is_file()
+    return sorted(p.name for p in folder.iterdir() if p.name != folders.MARKER)
+
+
 def _one_error_line(p, code: int = 2) -> str:
     assert p.returncode == code, p.stderr
     lines = p.stderr.strip().splitlines()
@@ -63,7 +69,7 @@ def test_run_out_holding_foreign_files_is_not_replaced(tmp_path, cli_in_process)
     out.mkdir()
     (out / "chapter1.tex").write_text("precious\n")
     line = _one_error_line(cli_in_process("run", "--out", str(out)))
-    assert "chapter1.tex" in line and "not a shaketable result" in line
+    assert "chapter1.tex" in line and "not a folder shaketable wrote" in line
     assert (out / "chapter1.tex").read_text() == "precious\n"
 
 
@@ -171,8 +177,7 @@ def test_second_run_replaces_the_folder_whole(tmp_path):
     assert (out / "tracking.png").is_file()
     second = _cli("run", *RUN_FAST, "--seed", "1", "--out", str(out))
     assert second.returncode == 0, second.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["config.toml", "metrics.json",
-                                                     "signals.h5"]
+    assert _names(out) == ["config.toml", "metrics.json", "signals.h5"]
     assert json.loads((out / "metrics.json").read_text())["seed"] == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]  # no lock, no temporary left
 
@@ -204,7 +209,7 @@ def test_write_replaces_whole_with_and_without_the_atomic_exchange(tmp_path, mon
         f.write(lambda d: (d / "a.txt").write_text("1"))
     with ResultFolder(out) as f:
         f.write(lambda d: (d / "b.txt").write_text("2"))
-    assert [p.name for p in out.iterdir()] == ["b.txt"]
+    assert _names(out) == ["b.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
 
 
@@ -219,7 +224,7 @@ def test_a_failed_write_leaves_the_previous_folder(tmp_path):
 
     with ResultFolder(out) as f, pytest.raises(OSError, match="disk full"):
         f.write(broken)
-    assert [p.name for p in out.iterdir()] == ["a.txt"]
+    assert _names(out) == ["a.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
 
 
@@ -375,5 +380,65 @@ def test_a_symlinked_results_folder_is_followed(tmp_path):
     link.symlink_to(real)
     with ResultFolder(link) as f:
         f.write(lambda d: (d / "b.txt").write_text("2"))
-    assert link.is_symlink() and [p.name for p in real.iterdir()] == ["b.txt"]
+    assert link.is_symlink() and _names(real) == ["b.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
+
+
+# ---------------------------------------------------------------------------------------------
+# a folder is ours by its content, and it must be renamable
+
+
+def test_a_folder_of_the_users_own_run_files_is_not_replaced(tmp_path, cli_in_process):
+    # the names of a run's files, but not written by shaketable: no marker
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "config.toml").write_text("# my own settings\n")
+    (out / "metrics.json").write_text('{"mine": true}\n')
+    line = _one_error_line(cli_in_process("run", *RUN_FAST, "--out", str(out)))
+    assert "no .shaketable marker" in line and str(out) in line and "--out" in line
+    assert (out / "config.toml").read_text() == "# my own settings\n"
+    assert (out / "metrics.json").read_text() == '{"mine": true}\n'
+
+
+def test_the_marker_is_written_and_an_empty_folder_accepted(tmp_path):
+    out = tmp_path / "r"
+    out.mkdir()
+    with ResultFolder(out, known=frozenset({"a.txt"})) as f:
+        f.write(lambda d: (d / "a.txt").write_text("1"))
+    assert folders.is_results_folder(out) and _names(out) == ["a.txt"]
+    (out / folders.MARKER).write_text("something else\n")  # content, not the name, counts
+    with pytest.raises(ConfigError, match=r"no \.shaketable marker"):
+        ResultFolder(out, known=frozenset({"a.txt"}))
+
+
+def test_a_folder_that_cannot_be_renamed_is_refused_before_the_work(tmp_path, monkeypatch):
+    out = tmp_path / "r"
+    with ResultFolder(out) as f:
+        f.write(lambda d: (d / "a.txt").write_text("1"))
+    real_rename = os.rename
+
+    def busy(src, dst):  # what a mount point gives
+        if Path(src) == out:
+            raise OSError(16, "Device or resource busy")
+        real_rename(src, dst)
+
+    monkeypatch.setattr(folders.os, "rename", busy)
+    with pytest.raises(ConfigError, match=r"cannot be renamed \(Device or resource busy"), \
+            ResultFolder(out):
+        pytest.fail("entered")
+    monkeypatch.undo()
+    assert _names(out) == ["a.txt"] and sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def test_an_immutable_folder_is_refused_before_the_run(tmp_path, cli_in_process):
+    out = tmp_path / "r"
+    with ResultFolder(out) as f:
+        f.write(lambda d: (d / "metrics.json").write_text("{}"))
+    if subprocess.run(["chattr", "+i", str(out)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not available here (needs root and ext4/xfs/btrfs)")
+    try:
+        line = _one_error_line(cli_in_process("run", *RUN_FAST, "--out", str(out)))
+    finally:
+        subprocess.run(["chattr", "-i", str(out)], check=True)
+    assert "cannot be renamed" in line and str(out) in line
+    assert (out / "metrics.json").read_text() == "{}"

@@ -12,6 +12,7 @@ import time
 import pytest
 from rigproc import CLI, rig_run, virtual_rig
 
+from shaketable.experiment import folders
 from shaketable.experiment.folders import ResultFolder
 
 pytestmark = pytest.mark.slow  # a virtual rig and two runs
@@ -41,17 +42,18 @@ def test_a_failed_pretest_never_replaces_nor_mixes_with_a_previous_run(tmp_path)
     new, old = tmp_path / "new", tmp_path / "old"
     old.mkdir()
     (old / "metrics.json").write_text('{"steps": 123}\n')
+    (old / folders.MARKER).write_text(folders.MARKER_TEXT)  # a previous run's, by its marker
     schemes = ("--duration", "0.5", "--controller", "pid", "--estimator", "none", "--config",
                str(strict))
     with virtual_rig("--lockstep", "--twin", "ideal") as port:
         p_new, _ = rig_run(port, new, *schemes)
         p_old, _ = rig_run(port, old, *schemes)
     assert p_new.returncode == 3 and "pretest failed" in p_new.stderr, p_new.stderr
-    assert sorted(f.name for f in new.iterdir()) == ["pretest.json"]
+    assert sorted(f.name for f in new.iterdir()) == [folders.MARKER, "pretest.json"]
     assert "camera and linear encoder disagree" in json.loads(
         (new / "pretest.json").read_text())["verdict"]
     assert p_old.returncode == 3 and "unchanged" in p_old.stderr, p_old.stderr
-    assert sorted(f.name for f in old.iterdir()) == ["metrics.json"]
+    assert sorted(f.name for f in old.iterdir()) == [folders.MARKER, "metrics.json"]
     assert (old / "metrics.json").read_text() == '{"steps": 123}\n'
 
 

@@ -425,6 +425,7 @@ def _print_human(s: dict) -> None:
         c.print(consistency_line(s), highlight=False)
     if s["safety_stop"]:
         c.print(f"[bold red]safety stop:[/] {s['safety_stop']}")
-    written = sorted(f.name for f in Path(s["out_dir"]).iterdir() if f.is_file())
+    written = sorted(f.name for f in Path(s["out_dir"]).iterdir()
+                     if f.is_file() and not f.name.startswith("."))
     c.print(f"results: {s['out_dir']}/ ({', '.join(written)})"
             f"{'  [PARTIAL]' if s['partial'] else ''}")

@@ -33,8 +33,10 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from shaketable.errors import ConfigError, RunInterruptedError
+from shaketable.signals import install_signal_handlers
 
 __all__ = [
+    "MARKER",
     "FolderInUseError",
     "ResultFolder",
     "WriteInterruptedError",
@@ -43,6 +45,7 @@ __all__ = [
     "check_folder_target",
     "checkpoint",
     "install_signal_handlers",
+    "is_results_folder",
     "test_pause",
 ]
 
@@ -61,23 +64,6 @@ class WriteInterruptedError(RunInterruptedError):
 
 # ---------------------------------------------------------------------------------------------
 # signals
-
-
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
-def install_signal_handlers() -> None:
-    """Handle SIGTERM like SIGINT (what ``timeout``, schedulers and ``docker stop`` send).
-
-    Both raise KeyboardInterrupt, which the runner turns into a partial result. An ignored
-    SIGINT (a background job of a shell without job control) stays ignored.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        return
-    signal.signal(signal.SIGTERM, _raise_interrupt)
-    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 _pending: list[int] = []  # signals received while deferred, checked by checkpoint()
@@ -174,12 +160,30 @@ def _probe_file(path: Path, option: str) -> None:
         raise _unwritable(path, option, exc) from None
 
 
+# Every results folder this tool writes holds this file: a folder is replaced only when it
+# is empty or holds it (with nothing but the command's own files beside it). Names alone
+# would let a folder of the user's own config.toml and metrics.json be deleted.
+MARKER = ".shaketable"
+MARKER_TEXT = ("shaketable results folder: written whole by one shaketable command, replaced "
+               "whole by the next one given it\n")
+
+
+def is_results_folder(path: Path) -> bool:
+    """``path`` holds the marker this tool writes into each of its results folders."""
+    try:
+        with open(path / MARKER, "rb") as f:
+            return f.read(len(MARKER_TEXT) + 1).decode("utf-8", "replace") == MARKER_TEXT
+    except OSError:
+        return False
+
+
 def check_folder_target(path: Path, option: str = "--out",
                         known: frozenset[str] | None = None) -> Path:
     """Check, before the work, that ``path`` can become the results folder; return it absolute.
 
-    ``known``: the names a previous results folder of this command holds; an existing folder
-    with anything else in it is refused rather than replaced (it is not ours to delete).
+    ``known``: the names a previous results folder of this command holds. An existing folder
+    that is not empty is replaced only when this tool wrote it (it holds :data:`MARKER`) and
+    holds nothing but those names; anything else is refused (it is not ours to delete).
     """
     # Resolved: a symbolic link to a results folder is followed, never replaced by a folder.
     path = Path(os.path.realpath(path))
@@ -192,7 +196,14 @@ def check_folder_target(path: Path, option: str = "--out",
                           f"a folder of its own for the results; give e.g. {option} "
                           f"{path / 'results'}")
     if path.is_dir() and known is not None:
-        foreign = sorted(p.name for p in path.iterdir() if p.name not in known)
+        entries = sorted(p.name for p in path.iterdir())
+        if entries and not is_results_folder(path):
+            raise ConfigError(
+                f"{option} {str(path)!r} holds {entries[0]!r} but no {MARKER} marker: it is not "
+                f"a folder shaketable wrote, so it is not replaced; give a new or empty folder "
+                f"as {option}"
+            )
+        foreign = [name for name in entries if name not in known and name != MARKER]
         if foreign:
             raise ConfigError(
                 f"{option} {str(path)!r} holds {foreign[0]!r}, which is not a shaketable "
@@ -303,8 +314,30 @@ class ResultFolder:
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self._lock_fd = fd
-        self._recover()
+        try:
+            self._recover()
+            self._check_renamable()
+        except BaseException:
+            self.__exit__()
+            raise
         return self
+
+    def _check_renamable(self) -> None:
+        """An existing folder is replaced by renames: try one now, before the work, rather
+        than find at the end that the folder is immutable, another user's in a sticky folder
+        or a mount point (and lose the results)."""
+        if not self.path.exists():
+            return
+        with _deferred_signals():  # a crash between the two renames: _recover puts it back
+            try:
+                os.rename(self.path, self._aside)
+            except OSError as exc:
+                raise ConfigError(
+                    f"{self.option} {str(self.path)!r} cannot be renamed ({exc.strerror or exc}):"
+                    f" expected a folder shaketable can replace (not immutable, not another "
+                    f"user's in a sticky folder, not a mount point); give another {self.option}"
+                ) from None
+            os.rename(self._aside, self.path)
 
     def __exit__(self, *exc: object) -> None:
         shutil.rmtree(self.tmp, ignore_errors=True)
@@ -337,6 +370,7 @@ class ResultFolder:
 
     def _move(self) -> None:
         """Put the temporary folder in place; call with signals deferred."""
+        (self.tmp / MARKER).write_text(MARKER_TEXT)
         test_pause("commit")
         checkpoint()
         _replace_dir(self.tmp, self.path, self._aside)

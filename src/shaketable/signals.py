@@ -26,3 +26,20 @@ def install_signal_handlers() -> None:
     signal.signal(signal.SIGTERM, raise_interrupt)
     if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def startup_pause() -> None:
+    """A hook for the tests, like ``folders.test_pause`` but importing nothing: with
+    ``SHAKETABLE_TEST_PAUSE=startup`` the CLI stops before importing its sub-commands, creates
+    ``$SHAKETABLE_TEST_PAUSE_DIR/startup`` and waits (at most a minute) for a signal."""
+    import os
+    import time
+
+    if os.environ.get("SHAKETABLE_TEST_PAUSE") != "startup":
+        return
+    marker_dir = os.environ.get("SHAKETABLE_TEST_PAUSE_DIR", ".")
+    with open(os.path.join(marker_dir, "startup"), "w") as f:
+        f.write(str(os.getpid()))
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline:
+        time.sleep(0.01)  # the signal raises KeyboardInterrupt from here

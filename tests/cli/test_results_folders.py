@@ -442,3 +442,17 @@ def test_an_immutable_folder_is_refused_before_the_run(tmp_path, cli_in_process)
         subprocess.run(["chattr", "-i", str(out)], check=True)
     assert "cannot be renamed" in line and str(out) in line
     assert (out / "metrics.json").read_text() == "{}"
+
+
+@pytest.mark.parametrize("sigint", [False, True])
+@pytest.mark.slow
+def test_signal_while_the_command_starts_is_one_line_and_exit_130(tmp_path, sigint):
+    # before the sub-commands (NumPy, Numba, the kernels' cache) are imported: SIGTERM was a
+    # bare exit 143 there, SIGINT a KeyboardInterrupt traceback
+    out = tmp_path / "r"
+    p = _start_paused("startup", ["--duration", "2", "--no-plot", "--out", str(out)], tmp_path,
+                      sigint)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert err.strip().splitlines() == ["error: interrupted while starting, before any work"]
+    assert not out.exists()

@@ -104,7 +104,10 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def _main(argv: list[str] | None) -> None:
+    from shaketable.signals import startup_pause
+
     try:
+        startup_pause()
         app = build_app()
     except KeyboardInterrupt:
         # Nothing was done yet; leave at once: a module cut off in the middle of its import

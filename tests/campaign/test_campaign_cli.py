@@ -112,6 +112,43 @@ def test_store_writes_a_run_once_even_when_written_twice(tmp_path):
     assert store.done_keys() == {"k1", "k2"}
 
 
+def test_a_stored_result_that_does_not_hold_its_run_is_computed_again(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from shaketable.campaign.engine import pending_runs
+    from shaketable.campaign.store import ResultStore
+
+    store = ResultStore(tmp_path).create()
+    store.write_result({"run_key": "good", "m": 1.0})
+    (store.results_dir / "garbage.parquet").write_bytes(b"\x00not parquet at all")
+    (store.results_dir / "empty.parquet").write_bytes(b"")
+    pq.write_table(pa.Table.from_pylist([{"run_key": "good", "m": 2.0}]),
+                   store.results_dir / "other.parquet")  # another run's row
+    pq.write_table(pa.table({"run_key": pa.array([], pa.string())}),
+                   store.results_dir / "norows.parquet")
+    assert store.done_keys() == {"good"}
+    assert list(store.read()["run_key"]) == ["good"]  # the report reads, no ArrowInvalid
+
+    class Spec:
+        def __init__(self, key):
+            self.key = key
+
+    runs = [Spec(k) for k in ("good", "garbage", "empty", "other", "norows")]
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert [r.key for r in pending_runs(runs, store)] == ["garbage", "empty", "other",
+                                                              "norows"]
+    said = err.getvalue().splitlines()
+    assert len(said) == 4 and all("computed again" in line for line in said), said
+    assert any("empty.parquet: not a readable Parquet file" in line for line in said)
+    assert any("other.parquet: the row of run 'good'" in line for line in said)
+    assert sorted(p.name for p in store.results_dir.iterdir()) == ["good.parquet"]
+
+
 
 
 @pytest.mark.parametrize(("args", "needle"), [
@@ -124,6 +161,7 @@ def test_store_writes_a_run_once_even_when_written_twice(tmp_path):
     (["--suite", "fema-farfield", "--structure", "upside-down"], "upside-down"),
     (["--suite", "fema-farfield", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
      "--workers"),
+    (["--suite", "fema-farfield", "--twin", "bogus"], "bogus"),
 ])
 @pytest.mark.slow
 def test_bad_input_is_one_line(args, needle, tmp_path, cli_in_process):
@@ -131,6 +169,15 @@ def test_bad_input_is_one_line(args, needle, tmp_path, cli_in_process):
     assert p.returncode == 2, p.stderr
     assert p.stderr.startswith("error: ") and len(p.stderr.splitlines()) == 1, p.stderr
     assert needle in p.stderr
+
+
+def test_campaign_out_naming_a_file_is_refused_before_the_runs(tmp_path, cli_in_process):
+    f = tmp_path / "notes.txt"
+    f.write_text("mine\n")
+    p = cli_in_process("campaign", "--suite", "fema-farfield", "--out", str(f))
+    assert p.returncode == 2 and len(p.stderr.splitlines()) == 1, p.stderr
+    assert p.stderr.startswith("error: --out ") and "is a file" in p.stderr
+    assert f.read_text() == "mine\n"
 
 
 @pytest.mark.slow

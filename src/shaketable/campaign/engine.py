@@ -17,6 +17,7 @@ die ``ALLOWED_FAILURES + 1`` times (a run that kills its worker) ends as a recor
 from __future__ import annotations
 
 import logging
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -65,7 +66,10 @@ def open_client(scheduler: str | None, workers: int) -> tuple[Any, Any]:
 
 
 def pending_runs(runs: list[RunSpec], store: ResultStore) -> list[RunSpec]:
-    """The runs not yet in the store, each key once, in definition order."""
+    """The runs not yet in the store, each key once, in definition order; a stored result
+    that does not hold its run is removed, said on stderr, and its run is pending again."""
+    for line in store.discard_invalid():
+        sys.stderr.write(f"stored result discarded: {line}\n")
     done = store.done_keys()
     seen: set[str] = set()
     out = []

@@ -42,10 +42,26 @@ class ResultStore:
         return self
 
     def done_keys(self) -> set[str]:
-        """Keys of the runs already in the store (results only; failures are retried)."""
+        """Keys of the runs already in the store (results only; failures are retried). A
+        stored file counts only when it holds its run: see :meth:`discard_invalid`."""
+        return {p.stem for p in self._result_files() if stored_run_problem(p) is None}
+
+    def _result_files(self) -> list[Path]:
         if not self.results_dir.is_dir():
-            return set()
-        return {p.stem for p in self.results_dir.glob("*.parquet")}
+            return []
+        return sorted(self.results_dir.glob("*.parquet"))
+
+    def discard_invalid(self) -> list[str]:
+        """Remove stored results that do not hold their run (unreadable, empty, another
+        run's row: a disk full, a copy cut short, a hand edit), so they are computed again;
+        returns one line per file removed, naming it and what was wrong."""
+        said = []
+        for p in self._result_files():
+            problem = stored_run_problem(p)
+            if problem is not None:
+                p.unlink(missing_ok=True)
+                said.append(f"{p}: {problem}; the run is computed again")
+        return said
 
     def write_result(self, row: dict[str, Any], signals: dict[str, np.ndarray] | None = None
                      ) -> None:
@@ -86,7 +102,7 @@ class ResultStore:
         import pyarrow.dataset as ds
         import pyarrow.parquet as pq
 
-        files = sorted(self.results_dir.glob("*.parquet")) if self.results_dir.is_dir() else []
+        files = [f for f in self._result_files() if stored_run_problem(f) is None]
         if keys is not None:
             files = [f for f in files if f.stem in keys]
         if not files:
@@ -132,3 +148,22 @@ class ResultStore:
             return None
         with np.load(path) as data:
             return {k: data[k] for k in data.files}
+
+
+def stored_run_problem(path: Path) -> str | None:
+    """What is wrong with a stored result file, or None when it holds exactly its run: one
+    row whose ``run_key`` is the file's name."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError) as exc:
+        return f"not a readable Parquet file ({str(exc).splitlines()[0] if str(exc) else exc!r})"
+    if table.num_rows != 1:
+        return f"{table.num_rows} rows, expected the one row of its run"
+    if "run_key" not in table.column_names:
+        return "no run_key column"
+    if table.column("run_key")[0].as_py() != path.stem:
+        return f"the row of run {table.column('run_key')[0].as_py()!r}, not of {path.stem!r}"
+    return None

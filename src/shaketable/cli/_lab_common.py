@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from shaketable.errors import ConfigError
+
+# What a previous results folder of each command holds (experiment/folders.py): anything else
+# in an existing folder is the user's, and the folder is refused rather than replaced.
+IDENTIFY_FILES = frozenset({"frf.h5", "frf.csv", "frf.png", "identify.json", "tvc.toml"})
+ITERATE_FILES = frozenset({"identify", "drive_L*_*.h5", "achieved_L*_*.h5", "convergence.png",
+                           "iterate.json"})
 
 
 def parse_floats(option: str, text: str, count: int | None = None) -> tuple[float, ...]:
@@ -28,3 +35,15 @@ def runner_options(twin: str | None, plant_seed: int | None = None) -> dict[str,
         raise ConfigError("--plant-seed draws the realistic twin's plant; the ideal twin has "
                           "none: drop --plant-seed or use --twin realistic")
     return twin_options(twin, plant_seed=plant_seed)
+
+
+def relocated(obj: Any, tmp: Path, final: Path) -> Any:
+    """``obj`` with every path string under the temporary folder ``tmp`` moved to ``final``
+    (the results are written under a temporary name, then moved into place whole)."""
+    if isinstance(obj, dict):
+        return {k: relocated(v, tmp, final) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(relocated(v, tmp, final) for v in obj)
+    if isinstance(obj, str) and (obj == str(tmp) or obj.startswith(str(tmp) + "/")):
+        return str(final) + obj[len(str(tmp)):]
+    return obj

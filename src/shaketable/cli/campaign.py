@@ -49,6 +49,7 @@ def campaign(
     from shaketable.campaign.runs import expand
     from shaketable.campaign.store import ResultStore
     from shaketable.experiment.campaign import default_jobs
+    from shaketable.experiment.folders import check_folder_target
 
     settings = cdef.load_definition(definition) if definition is not None else {}
     if definition is not None and not definition.is_file():
@@ -75,6 +76,8 @@ def campaign(
                           "own workers run the campaign: omit --workers")
     defn = cdef.build(settings)
     runs = expand(defn)
+    # A campaign folder is resumed, not replaced: only its place is checked before the work.
+    out = check_folder_target(out, "--out")
     store = ResultStore(out).create()
     (out / "campaign.json").write_text(json.dumps(defn.as_dict(), indent=1) + "\n")
 

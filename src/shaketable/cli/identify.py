@@ -55,12 +55,15 @@ def identify(
         raise ConfigError(f"--coherence {coherence:g}: expected a value in (0, 1); give 0.9")
     options = runner_options(twin, plant_seed)
     cfg = load_config(config)
-    out_dir = out or Path("runs") / (f"identify-{controller}-{estimator}"
-                                     f"{'-structure' if structure else ''}-s{seed}")
-    ident = run_identify(cfg, controller=controller, estimator=estimator, structure=structure,
-                         seed=seed, signal=signal, band_hz=(lo, hi), rms_m_s2=rms,
-                         duration_s=duration, coherence_threshold=coherence, options=options)
-    save_identification(ident, out_dir, plot=plot)
+    folder = _results_folder(out or Path("runs") / (
+        f"identify-{controller}-{estimator}{'-structure' if structure else ''}-s{seed}"))
+    out_dir = folder.path
+    with folder:
+        ident = run_identify(cfg, controller=controller, estimator=estimator,
+                             structure=structure, seed=seed, signal=signal, band_hz=(lo, hi),
+                             rms_m_s2=rms, duration_s=duration, coherence_threshold=coherence,
+                             options=options)
+        folder.write(lambda d: save_identification(ident, d, plot=plot))
     summary = {**ident.summary(), "out_dir": str(out_dir)}
     if as_json:
         sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
@@ -77,4 +80,16 @@ def identify(
         f"resonances (Hz): {res}; antiresonances (Hz): {anti}\n"
         + (f"fitted inertia {ident.inertia_fit_kg_m2:.4g} kg m^2 (tvc.toml)\n"
            if ident.inertia_fit_kg_m2 else "")
-        + f"results: {out_dir}/ ({', '.join(sorted(p.name for p in out_dir.iterdir()))})\n")
+        + f"results: {out_dir}/ ({', '.join(_written(out_dir))})\n")
+
+
+def _written(out_dir: Path) -> list[str]:
+    return sorted(p.name for p in out_dir.iterdir() if not p.name.startswith("."))
+
+
+def _results_folder(out: Path):
+    """The results folder, checked before the work (experiment/folders.py)."""
+    from shaketable.cli._lab_common import IDENTIFY_FILES
+    from shaketable.experiment.folders import ResultFolder
+
+    return ResultFolder(out, "--out", known=IDENTIFY_FILES)

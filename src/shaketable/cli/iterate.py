@@ -64,9 +64,7 @@ def iterate(
     from shaketable.experiment.config import load_config
     from shaketable.experiment.output import json_safe
     from shaketable.experiment.reference import prepare_reference
-    from shaketable.lab.drive_file import Triple
-    from shaketable.lab.identify import identify, load_frf, save_identification
-    from shaketable.lab.iterate import IterationSettings, iterate_drive
+    from shaketable.lab.iterate import IterationSettings
 
     choices.require("--controller", controller, choices.CONTROLLERS)
     choices.require("--estimator", estimator, choices.ESTIMATORS)
@@ -80,15 +78,56 @@ def iterate(
     cfg = load_config(config)
     prep = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                              scale=scale, start_s=start)
-    out_dir = out or Path("runs") / (f"iterate-{_slug(motion)}-{controller}-{estimator}"
-                                     f"{'-structure' if structure else ''}-s{seed}")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    folder = _results_folder(out or Path("runs") / (
+        f"iterate-{_slug(motion)}-{controller}-{estimator}"
+        f"{'-structure' if structure else ''}-s{seed}"))
+    with folder:
+        summary = _iterate_into(folder, folder.begin(), frf, cfg, prep, settings, options,
+                                controller, estimator, structure, seed, duration, start, plot,
+                                as_json)
+    out_dir = folder.path
+    best_drive = summary["best_drive"]
+    best = summary["iterations"][summary["best_pass"]]
+    if as_json:
+        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
+        return
+    if summary["baseline"]:
+        b = summary["baseline"]
+        sys.stdout.write(f"target played as it is: NRMSE {b['nrmse_acceleration_pct']:.3g} %, "
+                         f"PSa within 10 % {b['psa_within_10pct']:.1f} %\n")
+    sys.stdout.write(f"best drive: {best_drive} (NRMSE "
+                     f"{best['nrmse_acceleration_pct']:.3g} %); play it with\n"
+                     f"  shaketable run --drive {best_drive} --controller {controller} "
+                     f"--estimator {estimator}{' --structure' if structure else ''}\n"
+                     f"results: {out_dir}/\n")
+
+
+def _results_folder(out: Path):
+    """The results folder, checked before the work (experiment/folders.py)."""
+    from shaketable.cli._lab_common import ITERATE_FILES
+    from shaketable.experiment.folders import ResultFolder
+
+    return ResultFolder(out, "--out", known=ITERATE_FILES)
+
+
+def _iterate_into(folder, out_dir: Path, frf, cfg, prep, settings, options, controller,
+                  estimator, structure, seed, duration, start, plot, as_json) -> dict:
+    """The iteration written into the temporary folder ``out_dir``, then moved into place
+    whole; the summary's paths name the final folder."""
+    from shaketable.cli._lab_common import relocated
+    from shaketable.experiment.output import json_safe
+    from shaketable.lab.drive_file import Triple
+    from shaketable.lab.identify import identify, load_frf, save_identification
+    from shaketable.lab.iterate import iterate_drive
+
+    final = folder.path
     if frf is not None:
         response, frf_path = load_frf(frf), str(frf)
     else:
         ident = identify(cfg, controller=controller, estimator=estimator, structure=structure,
                          seed=seed, options=options)
-        frf_path = save_identification(ident, out_dir / "identify", plot=plot)["frf_h5"]
+        frf_path = relocated(save_identification(ident, out_dir / "identify",
+                                                 plot=plot)["frf_h5"], out_dir, final)
         response = ident.frf_a
     ref = prep.reference
     target = Triple(ref.x_m, ref.v_m_s, ref.a_m_s2, ref.dt_s)
@@ -119,17 +158,9 @@ def iterate(
                "controller": controller, "estimator": estimator, "structure": structure,
                "band_hz": list(outcome.band_hz) if outcome.band_hz else None,
                "levels": list(settings.levels), "iterations": outcome.history,
-               "baseline": outcome.baseline, "best_drive": best.get("drive"), **paths}
-    (out_dir / "iterate.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
-    if as_json:
-        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
-        return
-    if outcome.baseline:
-        b = outcome.baseline
-        sys.stdout.write(f"target played as it is: NRMSE {b['nrmse_acceleration_pct']:.3g} %, "
-                         f"PSa within 10 % {b['psa_within_10pct']:.1f} %\n")
-    sys.stdout.write(f"best drive: {best.get('drive')} (NRMSE "
-                     f"{best['nrmse_acceleration_pct']:.3g} %); play it with\n"
-                     f"  shaketable run --drive {best.get('drive')} --controller {controller} "
-                     f"--estimator {estimator}{' --structure' if structure else ''}\n"
-                     f"results: {out_dir}/\n")
+               "baseline": outcome.baseline, "best_drive": best.get("drive"),
+               "best_pass": outcome.best_pass, **paths}
+    summary = relocated(json_safe(summary), out_dir, final)
+    (out_dir / "iterate.json").write_text(json.dumps(summary, indent=2) + "\n")
+    folder.write(lambda d: None, fresh=False)
+    return summary

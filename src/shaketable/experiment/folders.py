@@ -23,6 +23,7 @@ import contextlib
 import ctypes
 import errno
 import fcntl
+import fnmatch
 import os
 import re
 import shutil
@@ -181,7 +182,8 @@ def check_folder_target(path: Path, option: str = "--out",
                         known: frozenset[str] | None = None) -> Path:
     """Check, before the work, that ``path`` can become the results folder; return it absolute.
 
-    ``known``: the names a previous results folder of this command holds. An existing folder
+    ``known``: the names (or glob patterns, ``drive_*.h5``) a previous results folder of this
+    command holds. An existing folder
     that is not empty is replaced only when this tool wrote it (it holds :data:`MARKER`) and
     holds nothing but those names; anything else is refused (it is not ours to delete).
     """
@@ -203,7 +205,8 @@ def check_folder_target(path: Path, option: str = "--out",
                 f"a folder shaketable wrote, so it is not replaced; give a new or empty folder "
                 f"as {option}"
             )
-        foreign = [name for name in entries if name not in known and name != MARKER]
+        foreign = [name for name in entries
+                   if name != MARKER and not any(fnmatch.fnmatchcase(name, k) for k in known)]
         if foreign:
             raise ConfigError(
                 f"{option} {str(path)!r} holds {foreign[0]!r}, which is not a shaketable "

@@ -26,6 +26,14 @@ def test_identify_iterate_and_play_back(tmp_path: Path):
     assert lo < 1.5 and hi > 40 and isinstance(ident["resonances_hz"], list)
     for key in ("frf_h5", "frf_csv", "frf_png", "tvc_toml"):
         assert Path(ident[key]).is_file(), key
+    # a previous iteration's folder with more passes: replaced whole, never mixed
+    from shaketable.experiment import folders
+
+    previous = tmp_path / "it"
+    previous.mkdir()
+    (previous / folders.MARKER).write_text(folders.MARKER_TEXT)
+    for old in ("drive_L1_3.h5", "achieved_L1_3.h5", "iterate.json"):
+        (previous / old).write_text("a previous pass\n")
     p = _cli("iterate", "--motion", "northridge-los270", "--duration", "6", "--frf",
              ident["frf_h5"], "--twin", "ideal", "--iterations", "1", "--no-stop", "--json",
              "--out",
@@ -38,6 +46,10 @@ def test_identify_iterate_and_play_back(tmp_path: Path):
         assert set(e) >= {"nrmse_acceleration_pct", "rmse_acceleration_m_s2",
                           "psa_within_10pct", "pga_ratio", "drive"}
     assert its[1]["nrmse_acceleration_pct"] < its[0]["nrmse_acceleration_pct"]
+    assert not any((previous / old).exists() for old in ("drive_L1_3.h5", "achieved_L1_3.h5"))
+    assert json.loads((previous / "iterate.json").read_text())["iterations"] == its
+    assert Path(its[1]["drive"]).parent == previous and Path(its[1]["drive"]).is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["id", "it"]  # no temporary left
     # the saved drive plays back, measured against its target: the same error as the pass
     p = _cli("run", "--drive", its[1]["drive"], "--twin", "ideal", "--json", "--no-plot", "--seed",
              str(its[1]["seed"]), "--out", str(tmp_path / "run"))
@@ -98,3 +110,21 @@ def test_a_drive_beyond_the_envelope_is_refused_before_the_run(tmp_path, cli_in_
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: --drive "), p.stderr
     assert "velocity limit 0.1 m/s" in lines[0] and not out.exists()
+
+
+
+@pytest.mark.parametrize("command", ["identify", "iterate"])
+def test_lab_out_naming_a_file_or_a_foreign_folder_is_refused_before_the_work(
+        tmp_path, command, cli_in_process):
+    f = tmp_path / "notes.txt"
+    f.write_text("mine\n")
+    p = cli_in_process(command, "--duration", "5", "--out", str(f))
+    assert p.returncode == 2 and len(p.stderr.splitlines()) == 1, p.stderr
+    assert p.stderr.startswith("error: --out ") and "is a file" in p.stderr
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "frf.csv").write_text("my own measurement\n")
+    p = cli_in_process(command, "--duration", "5", "--out", str(mine))
+    assert p.returncode == 2 and len(p.stderr.splitlines()) == 1, p.stderr
+    assert "no .shaketable marker" in p.stderr
+    assert f.read_text() == "mine\n" and (mine / "frf.csv").read_text() == "my own measurement\n"

@@ -63,7 +63,7 @@ def identify(
                              structure=structure, seed=seed, signal=signal, band_hz=(lo, hi),
                              rms_m_s2=rms, duration_s=duration, coherence_threshold=coherence,
                              options=options)
-        folder.write(lambda d: save_identification(ident, d, plot=plot))
+        folder.write(lambda d: save_identification(ident, d, plot=plot, named_as=out_dir))
     summary = {**ident.summary(), "out_dir": str(out_dir)}
     if as_json:
         sys.stdout.write(json.dumps(json_safe(summary)) + "\n")

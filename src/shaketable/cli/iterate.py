@@ -126,8 +126,8 @@ def _iterate_into(folder, out_dir: Path, frf, cfg, prep, settings, options, cont
     else:
         ident = identify(cfg, controller=controller, estimator=estimator, structure=structure,
                          seed=seed, options=options)
-        frf_path = relocated(save_identification(ident, out_dir / "identify",
-                                                 plot=plot)["frf_h5"], out_dir, final)
+        frf_path = save_identification(ident, out_dir / "identify", plot=plot,
+                                       named_as=final / "identify")["frf_h5"]
         response = ident.frf_a
     ref = prep.reference
     target = Triple(ref.x_m, ref.v_m_s, ref.a_m_s2, ref.dt_s)

@@ -129,9 +129,12 @@ def identify(cfg: Any, *, controller: str = "pid", estimator: str = "none",
     return ident
 
 
-def save_identification(ident: Identification, out_dir: Path, plot: bool = True
-                        ) -> dict[str, str]:
-    """frf.h5 (complex H as re/im), frf.csv, frf.png, identify.json, tvc.toml (if J fitted)."""
+def save_identification(ident: Identification, out_dir: Path, plot: bool = True,
+                        named_as: Path | None = None) -> dict[str, str]:
+    """frf.h5 (complex H as re/im), frf.csv, frf.png, identify.json, tvc.toml (if J fitted).
+
+    ``named_as``: the folder the paths in the summary name, when ``out_dir`` is a temporary
+    one moved there afterwards (experiment/folders.py)."""
     import h5py
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -164,10 +167,12 @@ def save_identification(ident: Identification, out_dir: Path, plot: bool = True
 
         paths["frf_png"] = str(out_dir / "frf.png")
         frf_figure(ident, Path(paths["frf_png"]))
-    ident.paths = paths
     paths["identify_json"] = str(out_dir / "identify.json")
-    Path(paths["identify_json"]).write_text(json.dumps(_json_safe(ident.summary()), indent=2)
-                                            + "\n")
+    written = Path(paths["identify_json"])
+    if named_as is not None:
+        paths = {k: str(Path(named_as) / Path(v).name) for k, v in paths.items()}
+    ident.paths = paths
+    written.write_text(json.dumps(_json_safe(ident.summary()), indent=2) + "\n")
     return paths
 
 

@@ -164,6 +164,16 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(
             f"configuration file {str(p)!r} is not valid TOML ({exc}); fix the file"
         ) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"configuration file {str(p)!r} is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} "
+            f"at offset {exc.start}): expected a TOML file; check the path"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(
+            f"configuration file {str(p)!r} cannot be read ({exc.strerror or exc}); check the "
+            "path and its permissions"
+        ) from None
 
 
 def merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:

@@ -64,6 +64,11 @@ def test_run_json_and_results_folder(tmp_path):
         (("run", "--band", "0.1"), "--band '0.1'"),
         (("run", "--band", "0.1,900"), "Nyquist"),
         (("run", "--load-feedback", "observer"), "--load-feedback 'observer'"),
+        # a crop cut short by the record's end (Kobe is 40.96 s long)
+        (("run", "--start", "40.9", "--duration", "5"), "ends 0.050 s after the start"),
+        (("compare", "--duration", "nan"), "--duration nan"),
+        (("iterate", "--spectrum-target", "200"), "--spectrum-target 200"),
+        (("iterate", "--spectrum-target", "-1"), "--spectrum-target -1"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):
@@ -242,3 +247,17 @@ def test_a_safety_stop_exits_3_with_the_command_within_its_bound(tmp_path, cli_i
     with h5py.File(out / "signals.h5") as f:
         torque = f["torque_cmd_n_m"][:]
     assert abs(torque).max() == pytest.approx(30.0)  # bound, and reached
+
+
+
+@pytest.mark.parametrize("command", [("run", "--config"), ("compare", "--scenario"),
+                                     ("campaign", "--suite", "fema-farfield", "--config")])
+def test_binary_garbage_as_a_toml_is_one_line(tmp_path, command, cli_in_process):
+    garbage = tmp_path / "garbage.toml"
+    garbage.write_bytes(bytes(range(256)) * 4)  # not UTF-8 from its 129th byte
+    p = cli_in_process(*command, str(garbage), "--out", str(tmp_path / "o"))
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: configuration file "), p.stderr
+    assert "is not UTF-8 text (byte 0x80 at offset 128)" in lines[0]
+    assert not (tmp_path / "o").exists()

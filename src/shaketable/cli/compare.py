@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -45,8 +46,9 @@ def compare(
         sc = dataclasses.replace(sc, q0_factor=resolve_q0_factor(q0_factor, "--q0-factor"))
     if seeds is not None and seeds < 1:
         raise ConfigError(f"--seeds {seeds}: expected at least 1; give a positive count")
-    if duration is not None and duration <= 0:
-        raise ConfigError(f"--duration {duration}: expected a positive number of seconds")
+    if duration is not None and not 0 < duration < math.inf:
+        raise ConfigError(f"--duration {duration}: expected a positive, finite number of "
+                          "seconds; give e.g. --duration 20")
     if jobs is not None and jobs < 1:
         raise ConfigError(f"--jobs {jobs}: expected at least 1 process")
     choices.require("--twin", twin, choices.TWINS)

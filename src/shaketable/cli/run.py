@@ -217,6 +217,7 @@ def run(
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                      scale=scale, time_scale=time_scale, start_s=start)
+        _check_crop(prepared, start, duration)
     with folder:
         try:
             _run_into(folder, out, prepared, motion, controller, estimator, structure, seed,
@@ -226,6 +227,20 @@ def run(
             # Outside the loop (the loop's own interrupt gives a partial result).
             raise RunInterruptedError(f"interrupted before the results were written; {folder.path} "
                               "is unchanged") from None
+
+
+def _check_crop(prepared: Any, start: float, duration: float | None) -> None:
+    """The crop asked for lies inside the record: a crop cut short by the record's end would
+    be scaled to the envelope from what little is left (0.05 s of Kobe scaled 6.6e6)."""
+    meta = prepared.reference.metadata
+    if duration is None or meta.get("duration_s") is None:
+        return
+    kept, dt = meta["duration_s"], meta["record_dt_s"]
+    if kept < duration - 2 * dt:
+        raise ConfigError(
+            f"--start {start:g} --duration {duration:g}: the record {meta['record']!r} ends "
+            f"{kept:.3f} s after the start; give an earlier --start or a --duration of at "
+            f"most {kept:.3f}")
 
 
 class _Bar:

@@ -76,6 +76,9 @@ class IterationSettings:
             raise ConfigError(f"--gain {self.gain:g}: expected a value in (0, 1.5]; give 0.5-1")
         if not 0 < self.eps < 1:
             raise ConfigError(f"--eps {self.eps:g}: expected a value in (0, 1); give 0.01")
+        if not 0 < self.spectrum_target_pct <= 100:
+            raise ConfigError(f"--spectrum-target {self.spectrum_target_pct:g}: expected a share "
+                              "of periods in (0, 100] %; give e.g. 95")
         if self.carry not in ("scale", "add"):
             raise ConfigError(f"--carry {self.carry!r}: expected scale or add")
         if not 0 < self.coherence_threshold < 1:

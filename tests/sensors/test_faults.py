@@ -260,3 +260,16 @@ def test_a_biased_linear_encoder_is_isolated_and_the_shaft_encoder_kept(case, es
     k = slice(5100, 8000)
     err = np.sqrt(np.mean((r["x_hat_m"][k] - r["x_m"][k]) ** 2))
     assert err < 50e-6, err  # on the shaft encoder, within a few times the screw's budget
+
+
+@pytest.mark.slow
+def test_a_frozen_encoder_is_isolated_while_the_accelerometer_is_out(case):
+    # Two faults: spikes isolate the accelerometer, then the linear encoder freezes. The
+    # consistency test isolates one channel at a time; a frozen channel is still isolated.
+    r = _run(case, "spikes:accelerometer@4+4=20", "freeze:linear_encoder@5+3")
+    by_channel = {f["channel"]: f for f in fault_metrics(r)["faults"]}
+    assert by_channel["accelerometer"]["detected_at_s"] - 4.0 < 0.5, by_channel
+    assert by_channel["linear_encoder"]["detected_at_s"] - 5.0 < 0.1, by_channel
+    assert r.meta["safety_stop"] is None
+    k = slice(5100, 8000)
+    assert np.sqrt(np.mean((r["x_hat_m"][k] - r["x_m"][k]) ** 2)) < 50e-6

@@ -22,8 +22,9 @@ adaptive filter never learns a fault into R. The samples it gave before the alar
 the state (a frozen 5 um encoder makes the filter infer a large load torque within
 milliseconds), so at isolation the filter's covariance is inflated by its initial P0, and the
 remaining channels pull the state back. One channel at a time (the single-fault hypothesis):
-while one is isolated, the others are not, since a model thrown off by the first fault makes
-every channel look inconsistent and isolating them all would leave the filter blind. Its
+while one is isolated, the others are not isolated on their innovations, since a model thrown
+off by the first fault makes every channel look inconsistent and isolating them all would leave
+the filter blind; a frozen channel, told by its own repeated samples, still is. Its
 innovations are still watched against the
 prediction, and it is taken back once it has been consistent with the prediction (the
 chi-square test alone, against S, which has grown while the channel was out, relaxed tenfold
@@ -224,7 +225,10 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
     # The linear encoder agreeing with the shaft encoder is not isolated on its innovations
     # (standby.pair_test): the estimate is what is wrong then. A frozen one still is.
     vetoed = c == lo.CH_ENCODER and not stuck and aux[lo.A_PAIR_AGREE] > 0.5
-    if bad and others < 0.5 and largest and not vetoed:
+    # One channel at a time for the consistency test, which a model thrown off by the first
+    # fault fails everywhere; a frozen channel is told by its own repeated samples, so it is
+    # isolated beside another (spikes on the accelerometer, then a frozen encoder).
+    if bad and (others < 0.5 or stuck) and largest and not vetoed:
         isolate_channel(aux, c)
         return True
     return False

@@ -67,6 +67,8 @@ def test_run_json_and_results_folder(tmp_path):
         # a crop cut short by the record's end (Kobe is 40.96 s long)
         (("run", "--start", "40.9", "--duration", "5"), "ends 0.050 s after the start"),
         (("compare", "--duration", "nan"), "--duration nan"),
+        (("run", "--duration", "2", "--fault", "freeze:linear_encoder@30"),
+         "starts at 30 s, after the run's end"),
         (("iterate", "--spectrum-target", "200"), "--spectrum-target 200"),
         (("iterate", "--spectrum-target", "-1"), "--spectrum-target -1"),
     ],

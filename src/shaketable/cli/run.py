@@ -218,6 +218,7 @@ def run(
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                      scale=scale, time_scale=time_scale, start_s=start)
         _check_crop(prepared, start, duration)
+    _check_faults_in_run(twin_options["faults"], prepared.reference)
     with folder:
         try:
             _run_into(folder, out, prepared, motion, controller, estimator, structure, seed,
@@ -241,6 +242,16 @@ def _check_crop(prepared: Any, start: float, duration: float | None) -> None:
             f"--start {start:g} --duration {duration:g}: the record {meta['record']!r} ends "
             f"{kept:.3f} s after the start; give an earlier --start or a --duration of at "
             f"most {kept:.3f}")
+
+
+def _check_faults_in_run(faults: list, reference: Any) -> None:
+    """A fault that starts after the run's last step would be injected nowhere."""
+    end_s = (reference.x_m.size - 1) * reference.dt_s
+    for f in faults:
+        if f.start_s > end_s:
+            raise ConfigError(
+                f"--fault {f.spec}: starts at {f.start_s:g} s, after the run's end at "
+                f"{end_s:.3f} s (run time, lead-in included); give an earlier START")
 
 
 class _Bar:

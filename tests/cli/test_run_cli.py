@@ -263,3 +263,15 @@ def test_binary_garbage_as_a_toml_is_one_line(tmp_path, command, cli_in_process)
     assert len(lines) == 1 and lines[0].startswith("error: configuration file "), p.stderr
     assert "is not UTF-8 text (byte 0x80 at offset 128)" in lines[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_run_too_large_for_the_memory_is_refused_before_allocating(tmp_path, cli_in_process):
+    # a 1 GHz current loop: a million sub-steps a control step, about 2 TB of noise draws
+    cfg = tmp_path / "fast.toml"
+    cfg.write_text("[drive]\ncurrent_loop_hz = 1e9\n")
+    p = cli_in_process("run", "--config", str(cfg), "--duration", "5", "--out",
+                       str(tmp_path / "o"))
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "drive.current_loop_hz = 1e+09 needs about" in lines[0]
+    assert not (tmp_path / "o").exists()

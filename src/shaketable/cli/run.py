@@ -219,6 +219,7 @@ def run(
                                      scale=scale, time_scale=time_scale, start_s=start)
         _check_crop(prepared, start, duration)
     _check_faults_in_run(twin_options["faults"], prepared.reference)
+    _check_memory(cfg, prepared.reference.x_m.size)
     with folder:
         try:
             _run_into(folder, out, prepared, motion, controller, estimator, structure, seed,
@@ -242,6 +243,19 @@ def _check_crop(prepared: Any, start: float, duration: float | None) -> None:
             f"--start {start:g} --duration {duration:g}: the record {meta['record']!r} ends "
             f"{kept:.3f} s after the start; give an earlier --start or a --duration of at "
             f"most {kept:.3f}")
+
+
+def _check_memory(cfg: Any, steps: int) -> None:
+    """The twin draws every noise number of the run up front (as the virtual rig's session
+    does): refuse a run that cannot fit the machine's free memory before allocating it."""
+    from shaketable.rig.virtual import available_bytes, twin_bytes
+
+    need, free = twin_bytes(cfg, steps), available_bytes()
+    if need > free // 2:
+        raise ConfigError(
+            f"a run of {steps} steps at drive.current_loop_hz = {cfg.drive.current_loop_hz:g} "
+            f"needs about {need / 2**30:.3g} GiB, more than half the {free / 2**30:.3g} GiB "
+            "free: expected a shorter --duration or the drive's usual 10000 Hz current loop")
 
 
 def _check_faults_in_run(faults: list, reference: Any) -> None:

@@ -61,7 +61,8 @@ CONSTANTS = Layout("", [
     Slot("LOAD_FEEDBACK", 1, "", "the load feedback's source (observers/load_feedback.py)",
          "code"),
     Slot("REV_ON", 1, "", "the reversal compensation is configured", "flag"),
-    Slot("CMD_MAX", 1, "N m", "the largest torque command sent (safety.max_command_n_m)"),
+    Slot("CMD_MAX", 1, "N m", "the largest torque command sent (safety.max_command_n_m; 0: "
+         "unbounded)"),
     Slot("DOB", N_DOB_P, "", "the disturbance observer's parameters (observers/disturbance.py)"),
     Slot("REV", N_REV_P, "", "the reversal compensation's parameters (controllers/reversal.py)"),
 ])
@@ -115,10 +116,10 @@ def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_coun
                          velocity_filter_hz: float, load_feedback: int = LF_FILTER,
                          observer_p: np.ndarray | None = None,
                          reversal_p: np.ndarray | None = None,
-                         max_command_n_m: float = math.inf) -> np.ndarray:
+                         max_command_n_m: float = 0.0) -> np.ndarray:
     """The ``cp`` array: control period, channel scales, nominal screw, raw-feedback filter,
     the load feedback's code and, for the observer, its parameter array, the reversal
-    compensation's parameters when it is on, and the bound on the torque command."""
+    compensation's parameters when it is on, and the bound on the torque command (0: none)."""
     if load_feedback == LF_DOB and observer_p is None:
         raise ValueError("load feedback 'dob' needs the observer's parameter array")
     cp = CONSTANTS.zeros()
@@ -129,8 +130,9 @@ def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_coun
     cp[CP.ACC_M_S2] = acc_m_s2_per_code
     cp[CP.VFILT_ALPHA] = 1.0 - math.exp(-2.0 * math.pi * velocity_filter_hz * dt_s)
     cp[CP.LOAD_FEEDBACK] = load_feedback
-    if not max_command_n_m > 0.0:
-        raise ValueError(f"max_command_n_m = {max_command_n_m!r}: expected a value > 0")
+    if not 0.0 <= max_command_n_m < math.inf:
+        raise ValueError(f"max_command_n_m = {max_command_n_m!r}: expected a finite value "
+                         ">= 0 (0: unbounded)")
     cp[CP.CMD_MAX] = max_command_n_m
     if observer_p is not None:
         cp[CONSTANTS.span("DOB")] = observer_p
@@ -218,6 +220,8 @@ def bound_command(cp: np.ndarray, cmd: np.ndarray) -> None:
     command it sends (a NaN passes: the batch loop stops on it). The controller step itself
     leaves it unbounded so that the real-time loop's command interlock sees what it asked."""
     lim = cp[CP.CMD_MAX]
+    if lim <= 0.0:
+        return
     if cmd[CMD_TORQUE] > lim:
         cmd[CMD_TORQUE] = lim
     elif cmd[CMD_TORQUE] < -lim:

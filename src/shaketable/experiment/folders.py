@@ -183,9 +183,9 @@ def check_folder_target(path: Path, option: str = "--out",
     """Check, before the work, that ``path`` can become the results folder; return it absolute.
 
     ``known``: the names (or glob patterns, ``drive_*.h5``) a previous results folder of this
-    command holds. An existing folder
-    that is not empty is replaced only when this tool wrote it (it holds :data:`MARKER`) and
-    holds nothing but those names; anything else is refused (it is not ours to delete).
+    command holds. An existing folder that is not empty is replaced only when this tool wrote
+    it (it holds :data:`MARKER`) and holds nothing but those names; anything else is refused
+    (it is not ours to delete).
     """
     # Resolved: a symbolic link to a results folder is followed, never replaced by a folder.
     path = Path(os.path.realpath(path))

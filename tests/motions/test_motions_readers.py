@@ -446,3 +446,14 @@ def test_messages_show_plain_numbers(tmp_path: Path) -> None:
     with pytest.raises(MotionError) as exc:
         read(p)
     assert "np.float64" not in str(exc.value) and "time 0.03 is" in str(exc.value)
+
+
+def test_a_sample_beyond_any_ground_motion_is_refused(tmp_path):
+    from shaketable.errors import MotionError
+    from shaketable.motions.library import load
+
+    p = tmp_path / "huge.txt"
+    p.write_text("time acc\n0 0\n0.01 1e300\n0.02 -1e300\n0.03 0.5\n0.04 0\n")
+    with pytest.raises(MotionError, match=r"sample 1 is 1e\+300 g: expected a ground "
+                                          r"acceleration below 100 g"):
+        load(str(p))

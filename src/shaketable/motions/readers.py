@@ -82,6 +82,11 @@ FORMATS: dict[str, str] = {
 }
 
 
+# A bound on a record's samples, far above any recorded ground motion (the strongest is about
+# 4.4 g, Iwate-Miyagi 2008): a sample beyond it is a unit mistake or a corrupt value.
+MAX_GROUND_ACCEL_G = 100.0
+
+
 @dataclass(frozen=True, eq=False)
 class GroundMotion:
     """One horizontal ground-acceleration record, uniformly sampled, in SI units.
@@ -116,6 +121,13 @@ class GroundMotion:
             raise MotionError(
                 f"{where}: acceleration sample {int(bad[0])} is {_num(a[bad[0]])}: expected finite "
                 "values; repair or remove the bad samples"
+            )
+        peak = int(np.argmax(np.abs(a)))
+        if abs(a[peak]) > MAX_GROUND_ACCEL_G * G:
+            raise MotionError(
+                f"{where}: acceleration sample {peak} is {a[peak] / G:.4g} g: expected a ground "
+                f"acceleration below {MAX_GROUND_ACCEL_G:g} g (the strongest recorded is about "
+                "4 g); check the record's units or repair the sample"
             )
         a.flags.writeable = False
         object.__setattr__(self, "dt_s", float(self.dt_s))

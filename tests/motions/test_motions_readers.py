@@ -457,3 +457,12 @@ def test_a_sample_beyond_any_ground_motion_is_refused(tmp_path):
     with pytest.raises(MotionError, match=r"sample 1 is 1e\+300 g: expected a ground "
                                           r"acceleration below 100 g"):
         load(str(p))
+
+
+def test_a_record_sampled_too_coarsely_names_its_time_step(tmp_path, cli_in_process):
+    p = tmp_path / "coarse.txt"
+    p.write_text("time acc\n0 0\n100 0.1\n200 -0.1\n300 0.05\n400 0\n")
+    r = cli_in_process("run", "--motion", str(p), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2, r.stderr
+    (line,) = r.stderr.strip().splitlines()
+    assert "time step dt = 100 s" in line and "highpass_hz" not in line  # not an option of run

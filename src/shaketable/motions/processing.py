@@ -238,6 +238,13 @@ def process(
 
     # Corners: the low-pass must sit below both Nyquist frequencies, with room for the roll-off.
     lp = min(lowpass_hz, 0.8 * 0.5 * fs, 0.8 * 0.5 * rate_hz)
+    if highpass_hz >= lp and 0.8 * 0.5 * fs <= highpass_hz:
+        # The record's own sampling is the cause, not a setting the user chose.
+        raise MotionError(
+            f"{gm.name!r}: time step dt = {dt:g} s leaves a usable band (0.8 x Nyquist) up to "
+            f"{0.4 * fs:.4g} Hz, not above the processing's {highpass_hz:g} Hz high-pass: "
+            "expected a record sampled at 1 Hz or faster; check its time column (or its dt)"
+        )
     if highpass_hz >= lp:
         raise ConfigError(
             f"highpass_hz = {highpass_hz:g} is not below the effective low-pass corner "

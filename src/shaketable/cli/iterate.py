@@ -64,6 +64,7 @@ def iterate(
     from shaketable.experiment.config import load_config
     from shaketable.experiment.output import json_safe
     from shaketable.experiment.reference import prepare_reference
+    from shaketable.lab.identify import load_frf
     from shaketable.lab.iterate import IterationSettings
 
     choices.require("--controller", controller, choices.CONTROLLERS)
@@ -78,13 +79,14 @@ def iterate(
     cfg = load_config(config)
     prep = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                              scale=scale, start_s=start)
+    response = load_frf(frf) if frf is not None else None  # a bad --frf before the folder
     folder = _results_folder(out or Path("runs") / (
         f"iterate-{_slug(motion)}-{controller}-{estimator}"
         f"{'-structure' if structure else ''}-s{seed}"))
     with folder:
-        summary = _iterate_into(folder, folder.begin(), frf, cfg, prep, settings, options,
-                                controller, estimator, structure, seed, duration, start, plot,
-                                as_json)
+        summary = _iterate_into(folder, folder.begin(), frf, response, cfg, prep, settings,
+                                options, controller, estimator, structure, seed, duration,
+                                start, plot, as_json)
     out_dir = folder.path
     best_drive = summary["best_drive"]
     best = summary["iterations"][summary["best_pass"]]
@@ -110,19 +112,20 @@ def _results_folder(out: Path):
     return ResultFolder(out, "--out", known=ITERATE_FILES)
 
 
-def _iterate_into(folder, out_dir: Path, frf, cfg, prep, settings, options, controller,
-                  estimator, structure, seed, duration, start, plot, as_json) -> dict:
+def _iterate_into(folder, out_dir: Path, frf, response, cfg, prep, settings, options,
+                  controller, estimator, structure, seed, duration, start, plot,
+                  as_json) -> dict:
     """The iteration written into the temporary folder ``out_dir``, then moved into place
     whole; the summary's paths name the final folder."""
     from shaketable.cli._lab_common import relocated
     from shaketable.experiment.output import json_safe
     from shaketable.lab.drive_file import Triple
-    from shaketable.lab.identify import identify, load_frf, save_identification
+    from shaketable.lab.identify import identify, save_identification
     from shaketable.lab.iterate import iterate_drive
 
     final = folder.path
     if frf is not None:
-        response, frf_path = load_frf(frf), str(frf)
+        frf_path = str(frf)
     else:
         ident = identify(cfg, controller=controller, estimator=estimator, structure=structure,
                          seed=seed, options=options)

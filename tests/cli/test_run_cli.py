@@ -64,6 +64,13 @@ def test_run_json_and_results_folder(tmp_path):
         (("run", "--band", "0.1"), "--band '0.1'"),
         (("run", "--band", "0.1,900"), "Nyquist"),
         (("run", "--load-feedback", "observer"), "--load-feedback 'observer'"),
+        # a crop cut short by the record's end (Kobe is 40.96 s long)
+        (("run", "--start", "40.9", "--duration", "5"), "ends 0.050 s after the start"),
+        (("compare", "--duration", "nan"), "--duration nan"),
+        (("run", "--duration", "2", "--fault", "freeze:linear_encoder@30"),
+         "starts at 30 s, after the run's end"),
+        (("iterate", "--spectrum-target", "200"), "--spectrum-target 200"),
+        (("iterate", "--spectrum-target", "-1"), "--spectrum-target -1"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):
@@ -226,3 +233,45 @@ def _one_line(p) -> str:
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in p.stderr
     return lines[0]
+
+
+def test_a_safety_stop_exits_3_with_the_command_within_its_bound(tmp_path, cli_in_process):
+    # A 0.2 m bias on the raw linear encoder: the PID drives the table into the limit switch,
+    # demanding far more torque than [safety] max_command_n_m (30 N m) on the way.
+    out = tmp_path / "r"
+    p = cli_in_process("run", "--estimator", "none", "--twin", "ideal", "--duration", "3",
+                       "--fault", "bias:linear_encoder@0.5=200mm", "--json", "--no-plot",
+                       "--out", str(out))
+    assert p.returncode == 3, p.stderr
+    data = json.loads(p.stdout)
+    assert data["safety_stop"].startswith("limit switch") and data["partial"] is True
+    assert json.loads((out / "metrics.json").read_text())["partial"] is True
+    with h5py.File(out / "signals.h5") as f:
+        torque = f["torque_cmd_n_m"][:]
+    assert abs(torque).max() == pytest.approx(30.0)  # bound, and reached
+
+
+
+@pytest.mark.parametrize("command", [("run", "--config"), ("compare", "--scenario"),
+                                     ("campaign", "--suite", "fema-farfield", "--config")])
+def test_binary_garbage_as_a_toml_is_one_line(tmp_path, command, cli_in_process):
+    garbage = tmp_path / "garbage.toml"
+    garbage.write_bytes(bytes(range(256)) * 4)  # not UTF-8 from its 129th byte
+    p = cli_in_process(*command, str(garbage), "--out", str(tmp_path / "o"))
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: configuration file "), p.stderr
+    assert "is not UTF-8 text (byte 0x80 at offset 128)" in lines[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_run_too_large_for_the_memory_is_refused_before_allocating(tmp_path, cli_in_process):
+    # a 1 GHz current loop: a million sub-steps a control step, about 2 TB of noise draws
+    cfg = tmp_path / "fast.toml"
+    cfg.write_text("[drive]\ncurrent_loop_hz = 1e9\n")
+    p = cli_in_process("run", "--config", str(cfg), "--duration", "5", "--out",
+                       str(tmp_path / "o"))
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "drive.current_loop_hz = 1e+09 needs about" in lines[0]
+    assert not (tmp_path / "o").exists()

@@ -48,6 +48,7 @@ def campaign(
     from shaketable.campaign.engine import execute
     from shaketable.campaign.runs import expand
     from shaketable.campaign.store import ResultStore
+    from shaketable.output.folders import check_folder_target
     from shaketable.studies.records import default_jobs
 
     settings = cdef.load_definition(definition) if definition is not None else {}
@@ -75,6 +76,8 @@ def campaign(
                           "own workers run the campaign: omit --workers")
     defn = cdef.build(settings)
     runs = expand(defn)
+    # A campaign folder is resumed, not replaced: only its place is checked before the work.
+    out = check_folder_target(out, "--out")
     store = ResultStore(out).create()
     (out / "campaign.json").write_text(json.dumps(defn.as_dict(), indent=1) + "\n")
 

@@ -73,26 +73,28 @@ def identify(
                                   controller=controller, estimator=estimator,
                                   structure=structure, seed=seed, camera=camera,
                                   realtime=realtime)
-    out_dir = out or Path("runs") / (f"identify-{controller}-{estimator}"
-                                     f"{'-structure' if structure else ''}-s{seed}")
-    try:
-        ident = run_identify(cfg, controller=controller, estimator=estimator,
-                             structure=structure, seed=seed, signal=signal, band_hz=(lo, hi),
-                             rms_m_s2=rms, duration_s=duration, coherence_threshold=coherence,
-                             options=options, player=player)
-    except PlaybackStoppedError as exc:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        report = {"partial": True, "stopped": str(exc), **player.where,
-                  "rig_runs": getattr(player, "runs", None), "stop_report": exc.report}
-        (out_dir / "identify.json").write_text(json.dumps(json_safe(report), indent=2) + "\n")
-        if as_json:
-            sys.stdout.write(json.dumps(json_safe(report)) + "\n")
-        sys.stderr.write(f"identification stopped: {exc}; report in "
-                         f"{out_dir / 'identify.json'}\n")
-        raise typer.Exit(exc.exit_code) from None
-    if rig is not None:
-        ident.run.update(rig_runs=player.runs, profile=profile)
-    save_identification(ident, out_dir, plot=plot)
+    folder = _results_folder(out or Path("runs") / (
+        f"identify-{controller}-{estimator}{'-structure' if structure else ''}-s{seed}"))
+    out_dir = folder.path
+    with folder:
+        try:
+            ident = run_identify(cfg, controller=controller, estimator=estimator,
+                                 structure=structure, seed=seed, signal=signal,
+                                 band_hz=(lo, hi), rms_m_s2=rms, duration_s=duration,
+                                 coherence_threshold=coherence, options=options, player=player)
+        except PlaybackStoppedError as exc:
+            report = {"partial": True, "stopped": str(exc), **player.where,
+                      "rig_runs": getattr(player, "runs", None), "stop_report": exc.report}
+            text = json.dumps(json_safe(report), indent=2) + "\n"
+            folder.write(lambda d: (d / "identify.json").write_text(text))
+            if as_json:
+                sys.stdout.write(json.dumps(json_safe(report)) + "\n")
+            sys.stderr.write(f"identification stopped: {exc}; report in "
+                             f"{out_dir / 'identify.json'}\n")
+            raise typer.Exit(exc.exit_code) from None
+        if rig is not None:
+            ident.run.update(rig_runs=player.runs, profile=profile)
+        folder.write(lambda d: save_identification(ident, d, plot=plot, named_as=out_dir))
     summary = {**ident.summary(), "out_dir": str(out_dir)}
     if as_json:
         sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
@@ -109,4 +111,16 @@ def identify(
         f"resonances (Hz): {res}; antiresonances (Hz): {anti}\n"
         + (f"fitted inertia {ident.inertia_fit_kg_m2:.4g} kg m^2 (tvc.toml)\n"
            if ident.inertia_fit_kg_m2 else "")
-        + f"results: {out_dir}/ ({', '.join(sorted(p.name for p in out_dir.iterdir()))})\n")
+        + f"results: {out_dir}/ ({', '.join(_written(out_dir))})\n")
+
+
+def _written(out_dir: Path) -> list[str]:
+    return sorted(p.name for p in out_dir.iterdir() if not p.name.startswith("."))
+
+
+def _results_folder(out: Path):
+    """The results folder, checked before the work (experiment/folders.py)."""
+    from shaketable.cli._lab_common import IDENTIFY_FILES
+    from shaketable.experiment.folders import ResultFolder
+
+    return ResultFolder(out, "--out", known=IDENTIFY_FILES)

@@ -81,6 +81,7 @@ def iterate(
         load_lab_config,
         make_player,
         parse_floats,
+        relocated,
         require_operator,
     )
     from shaketable.lab.drive_file import Triple
@@ -108,92 +109,114 @@ def iterate(
                                   realtime=realtime)
     prep = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                              scale=scale, start_s=start)
-    out_dir = out or Path("runs") / (f"iterate-{_slug(motion)}-{controller}-{estimator}"
-                                     f"{'-structure' if structure else ''}-s{seed}")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    response = load_frf(frf) if frf is not None else None  # a bad --frf before the folder
+    folder = _results_folder(out or Path("runs") / (
+        f"iterate-{_slug(motion)}-{controller}-{estimator}"
+        f"{'-structure' if structure else ''}-s{seed}"))
+    final = folder.path
+    with folder:
+        # Written under a temporary name and moved into place whole, also when a run stops
+        # (the passes done, marked partial); the paths recorded name the final folder.
+        out_dir = folder.begin()
 
-    def stopped(reason: str, code: int, summary: dict) -> None:
-        (out_dir / "iterate.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
-        if as_json:
-            sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
-        done = ", ".join(f"{v:g}" for v in summary.get("levels_completed", [])) or "none"
-        sys.stderr.write(f"iteration stopped: {reason}; levels completed: {done}; partial "
-                         f"results in {out_dir}/\n")
-        raise typer.Exit(code)
+        def finish(summary: dict) -> dict:
+            summary = relocated(json_safe(summary), out_dir, final)
+            (out_dir / "iterate.json").write_text(json.dumps(summary, indent=2) + "\n")
+            folder.write(lambda d: None, fresh=False)
+            return summary
 
-    if frf is not None:
-        response, frf_path = load_frf(frf), str(frf)
-    else:
-        try:
-            ident = identify(cfg, controller=controller, estimator=estimator,
-                             structure=structure, seed=seed, options=options, player=player)
-        except PlaybackStoppedError as exc:
-            stopped(f"identification: {exc}", exc.exit_code,
-                    {"partial": True, "stopped": f"identification: {exc}",
-                     "levels_completed": [], "iterations": [], **player.where,
-                     "rig_runs": getattr(player, "runs", None), "stop_report": exc.report})
-        frf_path = save_identification(ident, out_dir / "identify", plot=plot)["frf_h5"]
-        response = ident.frf_a
-    ref = prep.reference
-    target = Triple(ref.x_m, ref.v_m_s, ref.a_m_s2, ref.dt_s)
-    attrs = {"target_name": prep.motion, "target_scale": prep.scale_factor,
-             "binding_limit": prep.binding_limit, "controller": controller,
-             "estimator": estimator, "structure": structure, "seed": seed,
-             "duration_s": duration, "start_s": start, "frf": frf_path}
+        def stopped(reason: str, code: int, summary: dict) -> None:
+            summary = finish(summary)
+            if as_json:
+                sys.stdout.write(json.dumps(summary) + "\n")
+            done = ", ".join(f"{v:g}" for v in summary.get("levels_completed", [])) or "none"
+            sys.stderr.write(f"iteration stopped: {reason}; levels completed: {done}; partial "
+                             f"results in {final}/\n")
+            raise typer.Exit(code)
 
-    def show(entry: dict) -> None:
-        if not as_json:
-            sys.stderr.write(f"level {entry['level']:g} pass {entry['pass']}: acceleration "
-                             f"NRMSE {entry['nrmse_acceleration_pct']:.3g} %, PSa within 10 % "
-                             f"{entry['psa_within_10pct']:.1f} %, PGA ratio "
-                             f"{entry['pga_ratio']:.3f}\n")
+        if frf is not None:
+            frf_path = str(frf)
+        else:
+            try:
+                ident = identify(cfg, controller=controller, estimator=estimator,
+                                 structure=structure, seed=seed, options=options, player=player)
+            except PlaybackStoppedError as exc:
+                stopped(f"identification: {exc}", exc.exit_code,
+                        {"partial": True, "stopped": f"identification: {exc}",
+                         "levels_completed": [], "iterations": [], **player.where,
+                         "rig_runs": getattr(player, "runs", None), "stop_report": exc.report})
+            frf_path = save_identification(ident, out_dir / "identify", plot=plot,
+                                           named_as=final / "identify")["frf_h5"]
+            response = ident.frf_a
+        ref = prep.reference
+        target = Triple(ref.x_m, ref.v_m_s, ref.a_m_s2, ref.dt_s)
+        attrs = {"target_name": prep.motion, "target_scale": prep.scale_factor,
+                 "binding_limit": prep.binding_limit, "controller": controller,
+                 "estimator": estimator, "structure": structure, "seed": seed,
+                 "duration_s": duration, "start_s": start, "frf": frf_path}
 
-    def confirm(level: float) -> bool:
-        if rig is None or yes:
-            return True
-        return typer.confirm(f"play level {level:g} of {motion} on {rig} "
-                             f"({player.identity or 'rig'}) now?", err=True)
+        def show(entry: dict) -> None:
+            if not as_json:
+                sys.stderr.write(f"level {entry['level']:g} pass {entry['pass']}: acceleration "
+                                 f"NRMSE {entry['nrmse_acceleration_pct']:.3g} %, PSa within "
+                                 f"10 % {entry['psa_within_10pct']:.1f} %, PGA ratio "
+                                 f"{entry['pga_ratio']:.3f}\n")
 
-    outcome = iterate_drive(target, response, cfg, settings, seed=seed, out_dir=out_dir,
-                            drive_attrs=attrs, on_pass=show, player=player,
-                            before_level=confirm)
-    paths = {"out_dir": str(out_dir), "frf": frf_path}
-    if plot and outcome.history:
-        from shaketable.lab.plots import convergence_figure
+        def confirm(level: float) -> bool:
+            if rig is None or yes:
+                return True
+            return typer.confirm(f"play level {level:g} of {motion} on {rig} "
+                                 f"({player.identity or 'rig'}) now?", err=True)
 
-        paths["convergence_png"] = str(convergence_figure(outcome.history, outcome.spectra,
-                                                          out_dir / "convergence.png"))
-    best = outcome.history[outcome.best_pass] if outcome.history else {}
-    summary = {"motion": prep.motion, "scale_factor": prep.scale_factor,
-               "controller": controller, "estimator": estimator, "structure": structure,
-               **player.where,
-               "band_hz": list(outcome.band_hz) if outcome.band_hz else None,
-               "levels": list(settings.levels), "levels_completed": outcome.levels_completed,
-               "partial": outcome.stopped is not None, "stopped": outcome.stopped,
-               "iterations": outcome.history, "baseline": outcome.baseline,
-               "best_drive": best.get("drive"), **paths}
-    if rig is not None:
-        summary.update(rig_runs=player.runs, profile=profile)
-    if outcome.stopped is not None:
-        stopped(outcome.stopped, outcome.stop.exit_code if outcome.stop else 3,
-                {**summary, "stop_report": outcome.stop.report if outcome.stop else {}})
-    (out_dir / "iterate.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
+        outcome = iterate_drive(target, response, cfg, settings, seed=seed, out_dir=out_dir,
+                                drive_attrs=attrs, on_pass=show, player=player,
+                                before_level=confirm)
+        paths = {"out_dir": str(out_dir), "frf": frf_path}
+        if plot and outcome.history:
+            from shaketable.lab.plots import convergence_figure
+
+            paths["convergence_png"] = str(convergence_figure(
+                outcome.history, outcome.spectra, out_dir / "convergence.png"))
+        best = outcome.history[outcome.best_pass] if outcome.history else {}
+        summary = {"motion": prep.motion, "scale_factor": prep.scale_factor,
+                   "controller": controller, "estimator": estimator, "structure": structure,
+                   **player.where,
+                   "band_hz": list(outcome.band_hz) if outcome.band_hz else None,
+                   "levels": list(settings.levels), "levels_completed": outcome.levels_completed,
+                   "partial": outcome.stopped is not None, "stopped": outcome.stopped,
+                   "iterations": outcome.history, "baseline": outcome.baseline,
+                   "best_drive": best.get("drive"), "best_pass": outcome.best_pass, **paths}
+        if rig is not None:
+            summary.update(rig_runs=player.runs, profile=profile)
+        if outcome.stopped is not None:
+            stopped(outcome.stopped, outcome.stop.exit_code if outcome.stop else 3,
+                    {**summary, "stop_report": outcome.stop.report if outcome.stop else {}})
+        summary = finish(summary)
+    best_drive = summary["best_drive"]
     if as_json:
-        sys.stdout.write(json.dumps(json_safe(summary)) + "\n")
+        sys.stdout.write(json.dumps(summary) + "\n")
         return
     if outcome.baseline:
         b = outcome.baseline
         sys.stdout.write(f"target played as it is: NRMSE {b['nrmse_acceleration_pct']:.3g} %, "
                          f"PSa within 10 % {b['psa_within_10pct']:.1f} %\n")
-    command = play_command(best["drive"], controller=controller, estimator=estimator,
+    command = play_command(best_drive, controller=controller, estimator=estimator,
                            structure=structure, config=config, rig=rig, camera=camera,
                            where=player.where, seed=best["seed"],
                            rig_flags=[*(["--desktop"] if desktop else []),
                                       *([] if realtime else ["--no-realtime"])])
-    sys.stdout.write(f"best drive: {best.get('drive')} (NRMSE "
+    sys.stdout.write(f"best drive: {best_drive} (NRMSE "
                      f"{best['nrmse_acceleration_pct']:.3g} %); play it with\n"
                      f"  {command}\n"
-                     f"results: {out_dir}/\n")
+                     f"results: {final}/\n")
+
+
+def _results_folder(out: Path):
+    """The results folder, checked before the work (output/folders.py)."""
+    from shaketable.cli._lab_common import ITERATE_FILES
+    from shaketable.output.folders import ResultFolder
+
+    return ResultFolder(out, "--out", known=ITERATE_FILES)
 
 
 def play_command(drive: str, *, controller: str, estimator: str, structure: bool,

@@ -6,23 +6,23 @@ and exit code 2, never a traceback.
 
 from __future__ import annotations
 
-import importlib
 import sys
 from typing import Any
 
-import typer
+from shaketable.errors import EXIT_INTERRUPTED
 
-try:  # typer >= 0.20 vendors its own copy of click; older ones use click itself.
-    from typer._click import exceptions as _click_exceptions
-except ImportError:  # pragma: no cover - depends on the installed typer
-    from click import exceptions as _click_exceptions
-
-from shaketable.errors import ShaketableError
+# The sub-commands (and with them typer, NumPy, Numba) are imported inside main(), once SIGINT
+# and SIGTERM are handled: a signal during those imports, the first second of every command, is
+# then an interruption like any other (one line, exit 130), not a traceback or a bare 143.
 
 
 def _exc(name: str) -> tuple[type[BaseException], ...]:
     """click's exception class ``name`` (as a tuple, empty when this click lacks it)."""
-    found = getattr(_click_exceptions, name, None)
+    try:  # typer >= 0.20 vendors its own copy of click; older ones use click itself.
+        from typer._click import exceptions as click_exceptions
+    except ImportError:  # pragma: no cover - depends on the installed typer
+        from click import exceptions as click_exceptions
+    found = getattr(click_exceptions, name, None)
     return (found,) if isinstance(found, type) else ()
 
 
@@ -45,15 +45,23 @@ GROUPS = {
     "vision": "shaketable.cli.vision:app",
     "rig": "shaketable.cli.rig:app",
 }
+_APPS: dict[str | None, Any] = {}
 
 
 def _load(target: str) -> Any:
+    import importlib
+
     module, attr = target.split(":")
     return getattr(importlib.import_module(module), attr)
 
 
-def build_app(only: str | None = None) -> typer.Typer:
-    """The ``shaketable`` app with every command, or with the command ``only`` alone."""
+def build_app(only: str | None = None) -> Any:
+    """The Typer app with every command mounted, or with the command ``only`` alone (built
+    once each)."""
+    if only in _APPS:
+        return _APPS[only]
+    import typer
+
     app = typer.Typer(
         name="shaketable",
         help="Digital twin, sensor fusion and fuzzy sliding-mode control of electric shaking "
@@ -74,14 +82,14 @@ def build_app(only: str | None = None) -> typer.Typer:
     for name, target in GROUPS.items():
         if only in (None, name):
             app.add_typer(_load(target), name=name)
+    _APPS[only] = app
     return app
 
 
 def __getattr__(name: str) -> Any:
     """``app``: the whole command line, built when first asked for (scripts, tests)."""
     if name == "app":
-        globals()["app"] = built = build_app()
-        return built
+        return build_app()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -96,7 +104,7 @@ def main(argv: list[str] | None = None) -> None:
     """Console-script entry point."""
     import signal
 
-    from shaketable.output.folders import install_signal_handlers
+    from shaketable.signals import install_signal_handlers
 
     saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     install_signal_handlers()
@@ -110,10 +118,27 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def _main(argv: list[str] | None) -> None:
+    from shaketable.signals import startup_pause
+
+    args = sys.argv[1:] if argv is None else list(argv)
+    first = args[0] if args else None
     try:
-        args = sys.argv[1:] if argv is None else list(argv)
-        first = args[0] if args else None
+        startup_pause()
         app = build_app(first if first in COMMANDS or first in GROUPS else None)
+    except KeyboardInterrupt:
+        # Nothing was done yet; leave at once: a module cut off in the middle of its import
+        # (NumPy's, SciPy's) can make the interpreter's own shutdown die by SIGINT instead.
+        import os
+
+        sys.stderr.write("error: interrupted while starting, before any work\n")
+        sys.stderr.flush()
+        sys.stdout.flush()
+        os._exit(EXIT_INTERRUPTED)
+    import typer
+
+    from shaketable.errors import ShaketableError
+
+    try:
         # Without standalone mode click returns an Exit's code instead of exiting with it.
         code = app(args=args, standalone_mode=False)
     except ShaketableError as exc:
@@ -121,7 +146,7 @@ def _main(argv: list[str] | None) -> None:
     except KeyboardInterrupt as exc:
         # Outside the loop (a run interrupted in its loop ends cleanly by itself, and one
         # interrupted while writing says what it kept).
-        fail(str(exc) or "interrupted before any result was written", 130)
+        fail(str(exc) or "interrupted before any result was written", EXIT_INTERRUPTED)
     except _exc("NoArgsIsHelpError") + _exc("NoArgsIsHelp") as exc:
         ctx = getattr(exc, "ctx", None)
         if ctx is not None:
@@ -132,7 +157,7 @@ def _main(argv: list[str] | None) -> None:
         cmd = ctx.command_path if ctx is not None else "shaketable"
         fail(f"{exc.format_message()} (see '{cmd} --help')")
     except (*_exc("Abort"), typer.Abort):
-        fail("interrupted", 130)
+        fail("interrupted", EXIT_INTERRUPTED)
     except (*_exc("Exit"), typer.Exit) as exc:
         raise SystemExit(getattr(exc, "exit_code", 0)) from None
     except _exc("ClickException") as exc:

@@ -7,11 +7,12 @@ import re
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import typer
 
 from shaketable import choices
-from shaketable.errors import ConfigError
+from shaketable.errors import EXIT_INTERRUPTED, EXIT_SAFETY_STOP, ConfigError
 from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
 
 # The run service's; importable from here as before (a light module: no kernel loads).
@@ -129,7 +130,7 @@ def run(
     from shaketable.service.simulated import SimulatedRunSpec, run_simulated
     from shaketable.sim.config import load_config
     from shaketable.sim.faults import parse_fault
-    from shaketable.sim.reference import prepare_reference
+    from shaketable.sim.reference import check_drive, prepare_reference
 
     choices.require("--controller", controller, choices.CONTROLLERS)
     choices.require("--estimator", estimator, choices.ESTIMATORS)
@@ -176,6 +177,7 @@ def run(
                              structure=structure, where={"played_on": "twin", "twin": twin,
                                                          "plant_seed": plant_seed})
         motion = str(drive)
+        check_drive(prepared.reference, str(drive), cfg, structure)
     # The results folder is checked (and then locked) before the work, not found wanting
     # after it.
     if out is None:
@@ -188,6 +190,9 @@ def run(
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                      scale=scale, time_scale=time_scale, start_s=start)
+        _check_crop(prepared, start, duration)
+    _check_faults_in_run(twin_options["faults"], prepared.reference)
+    _check_memory(cfg, prepared.reference.x_m.size)
     spec = SimulatedRunSpec(motion=motion, controller=controller, estimator=estimator,
                             structure=structure, seed=seed, camera=camera, start=start,
                             duration=duration, time_scale=time_scale,
@@ -200,10 +205,50 @@ def run(
         _print_human(summary)
     if outcome.interrupted:
         sys.stderr.write(f"interrupted: partial results kept in {out}\n")
-        raise typer.Exit(130)
+        raise typer.Exit(EXIT_INTERRUPTED)
     if outcome.interrupted_late:
         sys.stderr.write(f"interrupted after the results were complete: kept in {out}\n")
-        raise typer.Exit(130)
+        raise typer.Exit(EXIT_INTERRUPTED)
+    if summary["safety_stop"]:
+        # the exit code of a safety stop everywhere, as `rig run` gives it
+        raise typer.Exit(EXIT_SAFETY_STOP)
+
+
+def _check_crop(prepared: Any, start: float, duration: float | None) -> None:
+    """The crop asked for lies inside the record: a crop cut short by the record's end would
+    be scaled to the envelope from what little is left (0.05 s of Kobe scaled 6.6e6)."""
+    meta = prepared.reference.metadata
+    if duration is None or meta.get("duration_s") is None:
+        return
+    kept, dt = meta["duration_s"], meta["record_dt_s"]
+    if kept < duration - 2 * dt:
+        raise ConfigError(
+            f"--start {start:g} --duration {duration:g}: the record {meta['record']!r} ends "
+            f"{kept:.3f} s after the start; give an earlier --start or a --duration of at "
+            f"most {kept:.3f}")
+
+
+def _check_memory(cfg: Any, steps: int) -> None:
+    """The twin draws every noise number of the run up front (as the virtual rig's session
+    does): refuse a run that cannot fit the machine's free memory before allocating it."""
+    from shaketable.rig.virtual import available_bytes, twin_bytes
+
+    need, free = twin_bytes(cfg, steps), available_bytes()
+    if need > free // 2:
+        raise ConfigError(
+            f"a run of {steps} steps at drive.current_loop_hz = {cfg.drive.current_loop_hz:g} "
+            f"needs about {need / 2**30:.3g} GiB, more than half the {free / 2**30:.3g} GiB "
+            "free: expected a shorter --duration or the drive's usual 10000 Hz current loop")
+
+
+def _check_faults_in_run(faults: list, reference: Any) -> None:
+    """A fault that starts after the run's last step would be injected nowhere."""
+    end_s = (reference.x_m.size - 1) * reference.dt_s
+    for f in faults:
+        if f.start_s > end_s:
+            raise ConfigError(
+                f"--fault {f.spec}: starts at {f.start_s:g} s, after the run's end at "
+                f"{end_s:.3f} s (run time, lead-in included); give an earlier START")
 
 
 class _Bar:
@@ -273,6 +318,7 @@ def _print_human(s: dict) -> None:
         c.print(consistency_line(s), highlight=False)
     if s["safety_stop"]:
         c.print(f"[bold red]safety stop:[/] {s['safety_stop']}")
-    written = sorted(f.name for f in Path(s["out_dir"]).iterdir() if f.is_file())
+    written = sorted(f.name for f in Path(s["out_dir"]).iterdir()
+                     if f.is_file() and not f.name.startswith("."))
     c.print(f"results: {s['out_dir']}/ ({', '.join(written)})"
             f"{'  [PARTIAL]' if s['partial'] else ''}")

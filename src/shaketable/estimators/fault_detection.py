@@ -22,8 +22,9 @@ adaptive filter never learns a fault into R. The samples it gave before the alar
 the state (a frozen 5 um encoder makes the filter infer a large load torque within
 milliseconds), so at isolation the filter's covariance is inflated by its initial P0, and the
 remaining channels pull the state back. One channel at a time (the single-fault hypothesis):
-while one is isolated, the others are not, since a model thrown off by the first fault makes
-every channel look inconsistent and isolating them all would leave the filter blind. Its
+while one is isolated, the others are not isolated on their innovations, since a model thrown
+off by the first fault makes every channel look inconsistent and isolating them all would leave
+the filter blind; a frozen channel, told by its own repeated samples, still is. Its
 innovations are still watched against the
 prediction, and it is taken back once it has been consistent with the prediction (the
 chi-square test alone, against S, which has grown while the channel was out, relaxed tenfold
@@ -177,9 +178,12 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
     aux[lo.A_FD_COUNT + c] = count
     aux[lo.A_FD_HEAD + c] = (head + 1) % w
     # The usual e^2: an exponential average corrected for its start (so the first samples, taken
-    # while the filter converges from P0, weigh no more than later ones); S before any sample.
+    # while the filter converges from P0, weigh no more than later ones), never below S. Without
+    # the floor, an encoder standing on a count that the filter predicts exactly gives e = 0
+    # sample after sample: the average, capped at a hundred times itself, would stay at 0, and
+    # the ratio test would never fire for the rest of the run.
     weight = aux[lo.A_FD_BASEW + c]
-    usual = aux[lo.A_FD_BASE + c] / weight if weight > 0.0 else S
+    usual = max(aux[lo.A_FD_BASE + c] / weight, S) if weight > 0.0 else S
     ratio = s2 / (count * usual) if usual > 0.0 else 0.0
     aux[lo.A_FD_RATIO + c] = ratio
     inconsistent = (count >= w and s > p[lo.P_FD_THR + c] and ratio > p[lo.P_FD_RATIO])
@@ -221,7 +225,10 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
     # The linear encoder agreeing with the shaft encoder is not isolated on its innovations
     # (standby.pair_test): the estimate is what is wrong then. A frozen one still is.
     vetoed = c == lo.CH_ENCODER and not stuck and aux[lo.A_PAIR_AGREE] > 0.5
-    if bad and others < 0.5 and largest and not vetoed:
+    # One channel at a time for the consistency test, which a model thrown off by the first
+    # fault fails everywhere; a frozen channel is told by its own repeated samples, so it is
+    # isolated beside another (spikes on the accelerometer, then a frozen encoder).
+    if bad and (others < 0.5 or stuck) and largest and not vetoed:
         isolate_channel(aux, c)
         return True
     return False

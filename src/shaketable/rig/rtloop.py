@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from shaketable.errors import EXIT_INTERRUPTED, EXIT_SAFETY_STOP
 from shaketable.rig import protocol as proto
 from shaketable.rig.client import U4_ACK, U4_HOLD, U4_RUN_STEP, RigClient, decode_sample
 from shaketable.rig.realtime import (
@@ -345,7 +346,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
         meta["estimator_object"] = est_obj
     link = {k: res[k] for k in ("samples_received", "samples_missing", "samples_stale",
                                 "empty_cycles", "commands_not_applied")}
-    code = 0 if detector == sf.D_NONE else (130 if interrupted else 3)
+    code = 0 if detector == sf.D_NONE else (EXIT_INTERRUPTED if interrupted else EXIT_SAFETY_STOP)
     return RigRun(RunResult(signals, meta), timing, pre, rt, link, safety_stop,
                   None if detector == sf.D_NONE else sf.DETECTORS[detector], code, full,
                   w.description, i0, lat[:cycles].copy(), comp[:cycles].copy())

@@ -27,7 +27,7 @@ def test_identify_iterate_and_play_back(tmp_path: Path):
     for key in ("frf_h5", "frf_csv", "frf_png", "tvc_toml"):
         assert Path(ident[key]).is_file(), key
     # a previous iteration's folder with more passes: replaced whole, never mixed
-    from shaketable.experiment import folders
+    from shaketable.output import folders
 
     previous = tmp_path / "it"
     previous.mkdir()

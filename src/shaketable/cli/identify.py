@@ -119,8 +119,8 @@ def _written(out_dir: Path) -> list[str]:
 
 
 def _results_folder(out: Path):
-    """The results folder, checked before the work (experiment/folders.py)."""
+    """The results folder, checked before the work (output/folders.py)."""
     from shaketable.cli._lab_common import IDENTIFY_FILES
-    from shaketable.experiment.folders import ResultFolder
+    from shaketable.output.folders import ResultFolder
 
     return ResultFolder(out, "--out", known=IDENTIFY_FILES)

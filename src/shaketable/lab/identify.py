@@ -138,7 +138,7 @@ def save_identification(ident: Identification, out_dir: Path, plot: bool = True,
     """frf.h5 (complex H as re/im), frf.csv, frf.png, identify.json, tvc.toml (if J fitted).
 
     ``named_as``: the folder the paths in the summary name, when ``out_dir`` is a temporary
-    one moved there afterwards (experiment/folders.py)."""
+    one moved there afterwards (output/folders.py)."""
     import h5py
 
     out_dir.mkdir(parents=True, exist_ok=True)

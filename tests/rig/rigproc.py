@@ -14,10 +14,12 @@ CLI = [sys.executable, "-m", "shaketable.cli.main"]
 
 
 @contextmanager
-def virtual_rig(*args: str, timeout_s: float = 120.0):
-    """Yield the port of a virtual rig started with ``args``; stop it afterwards."""
+def virtual_rig(*args: str, timeout_s: float = 120.0, log: Path | None = None):
+    """Yield the port of a virtual rig started with ``args``; stop it afterwards. ``log``: a
+    file for the rig's log (its stderr), read after the rig stopped."""
+    err = open(log, "w") if log is not None else subprocess.PIPE  # noqa: SIM115
     p = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", *args],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=err, text=True)
     try:
         port = None
         deadline = time.monotonic() + timeout_s
@@ -25,7 +27,8 @@ def virtual_rig(*args: str, timeout_s: float = 120.0):
             line = p.stdout.readline()
             if not line:
                 if p.poll() is not None:
-                    raise RuntimeError(f"virtual rig exited: {p.stderr.read()}")
+                    why = p.stderr.read() if log is None else Path(log).read_text()
+                    raise RuntimeError(f"virtual rig exited: {why}")
                 continue
             m = re.search(r"udp://[\d.]+:(\d+)", line)
             if m:
@@ -39,6 +42,17 @@ def virtual_rig(*args: str, timeout_s: float = 120.0):
             p.wait(10)
         except subprocess.TimeoutExpired:
             p.kill()
+        if log is not None:
+            err.close()
+
+
+def rig_session_stats(log_text: str) -> dict[str, int]:
+    """The counters of the rig's first session-end line (rig/virtual.py ``_end_session``)."""
+    m = re.search(r"ended \((.*?)\): (\d+) samples sent, (\d+) dropped out, (\d+) commands "
+                  r"dropped in, (\d+) late/stale commands", log_text)
+    assert m, f"no session-end line in the rig's log: {log_text[-2000:]}"
+    return {"why": m.group(1), "sent": int(m.group(2)), "dropped_out": int(m.group(3)),
+            "dropped_in": int(m.group(4)), "late_commands": int(m.group(5))}
 
 
 def rig_run(port: int, out: Path, *args: str, timeout_s: float = 300.0

@@ -6,11 +6,13 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
-from rigproc import rig_run, virtual_rig
+from rigproc import batch_run, rig_run, rig_session_stats, virtual_rig
 
 from loaded_host import LOADED_HOST_SAFETY
 
 RUN = ["--duration", "2", "--controller", "pid", "--estimator", "none"]
+FIGURES = ("rmse_displacement_mm", "rmse_velocity_mm_s", "est_rmse_displacement_mm",
+           "command_rms", "max_abs_current_a")
 
 
 def _partial_folder(out):
@@ -64,27 +66,76 @@ def test_reference_beyond_the_rigs_limit_trips_position_before_the_switch(tmp_pa
     assert not np.any(sig["rig_status"] & 3)
 
 
-@pytest.mark.realtime
 @pytest.mark.slow
-def test_five_percent_lost_datagrams_are_survived_and_counted(tmp_path):
-    """The wall-clock path: lost samples leave gaps in the run steps, which the loop counts.
-    A late loop also skips samples (superseded by newer ones, counted as stale), so the losses
-    are the gaps less the stale ones: about the rig's 5 %, however busy the host is."""
-    cfg = tmp_path / "loose.toml"
-    cfg.write_text(LOADED_HOST_SAFETY)
-    with virtual_rig("--twin", "ideal", "--drop-pct", "5", "--watchdog-ms", "2000") as port:
-        p, got = rig_run(port, tmp_path / "r", *RUN, "--config", str(cfg))
+def test_lost_datagrams_are_survived_and_counted(tmp_path):
+    """In lock step (no clock, so a busy host changes nothing here): the rig loses 2 % of the
+    datagrams either way, by its own count; the loop counts each lost exchange (an empty cycle,
+    then the command again and the rig's sample again) and the run is the batch run to the
+    bit. (On the wall clock, below, the same losses are gaps in the run steps.)"""
+    opts = ["--duration", "2", "--controller", "fsmc", "--estimator", "ekf", "--seed", "2"]
+    want = batch_run(tmp_path / "batch", *opts, "--twin", "ideal")
+    cfg = tmp_path / "guard.toml"
+    # In lock step each empty cycle waits 50 ms for the sample: the shipped 8 cycles would be
+    # a 0.4 s stall of the rig's process on a busy host. 100 cycles (5 s) guard a hung rig.
+    cfg.write_text("[safety]\nrig_timeout_s = 0.1\n")
+    log = tmp_path / "rig.log"
+    with virtual_rig("--lockstep", "--twin", "ideal", "--seed", "2", "--drop-pct", "2",
+                     log=log) as port:
+        p, got = rig_run(port, tmp_path / "rig", *opts, "--config", str(cfg))
     assert p.returncode == 0, p.stderr
     assert got["safety_stop"] is None and not got["partial"]
-    pre = got["pretest"]
-    assert 0.8 < pre["samples_arrived"] / pre["samples_sent"] < 1.0, pre  # 5 % lost
+    for name in FIGURES:
+        if name in want:
+            assert got[name] == pytest.approx(want[name], rel=1e-9, abs=0), name
+    rig = rig_session_stats(log.read_text())
+    assert rig["why"] == "BYE"
+    # Real losses, by the rig's own count: binomial, 2 % of some 6000 datagrams each way,
+    # so 0.9-3.1 % is beyond six standard deviations.
+    assert 0.009 < rig["dropped_out"] / rig["sent"] < 0.031, rig
+    assert 0.009 < rig["dropped_in"] / rig["sent"] < 0.031, rig
     link = got["link"]
-    spanned = link["samples_received"] + link["samples_missing"]
-    lost = link["samples_missing"] - link["samples_stale"]
-    # Binomial, 5 % of a few thousand run steps: 2-9 % is beyond six standard deviations.
-    assert 0.02 < lost / spanned < 0.09, link
+    lost = link["empty_cycles"]
+    # Each empty cycle of the run was a lost exchange: a command the rig never got (dropped in)
+    # or one it got again (its sample was lost, or slow on a busy host: the rig counts the
+    # repeat as a stale command). Exactly, whatever the load:
+    assert lost <= rig["dropped_in"] + rig["late_commands"], (link, rig)
+    # And each loss in the run was counted: the rig's losses outside the run (the 150
+    # exchanges of the pretest, the ARM, the DISARM) are binomial too, about 6; 30 is beyond
+    # nine standard deviations.
+    assert lost >= rig["dropped_out"] + rig["dropped_in"] - 30, (link, rig)
+    assert link["samples_missing"] == 0  # lock step resends: no gap in the run steps
+    # A lost sample's repeat command is one the rig did not apply (it had the first): the
+    # answer's ack names the earlier command.
+    assert 0 < link["commands_not_applied"] <= rig["late_commands"], (link, rig)
+
+
+@pytest.mark.realtime
+@pytest.mark.slow
+def test_lost_samples_on_the_wall_clock_are_counted_from_the_gaps(tmp_path):
+    """At 1 kHz nothing is resent: a lost sample is a gap in the run steps, less the samples
+    a late loop skipped (received, superseded, counted stale). Never judged against the clock:
+    a host that stalls the rig or the loop for seconds may end the run with a safety stop (as
+    it should), and a loop stalled longer than its socket's buffer lasts loses samples the rig
+    never dropped (real losses too); so the counts are asserted, not their rate, which is
+    benchmarks/bench_rig_wallclock.py's to measure."""
+    cfg = tmp_path / "loose.toml"
+    cfg.write_text(LOADED_HOST_SAFETY)
+    log = tmp_path / "rig.log"
+    with virtual_rig("--twin", "ideal", "--drop-pct", "5", "--watchdog-ms", "2000",
+                     log=log) as port:
+        p, got = rig_run(port, tmp_path / "r", *RUN, "--config", str(cfg))
+    assert got is not None, p.stderr
+    assert p.returncode == 0 or (p.returncode == 3 and got["partial"]), p.stderr
+    rig = rig_session_stats(log.read_text())
+    # Binomial, 5 % of the session's few thousand samples: beyond six standard deviations.
+    assert 0.025 < rig["dropped_out"] / rig["sent"] < 0.075, rig
+    assert rig["dropped_in"] > 0
+    pre = got["pretest"]
+    assert pre["samples_arrived"] < pre["samples_sent"], pre  # counted by sequence numbers
+    link = got["link"]
+    # Lost in the run: missing from the run steps and not received late (stale).
+    assert link["samples_missing"] - link["samples_stale"] > 0, link
     assert link["commands_not_applied"] > 0  # and some commands lost on the way out
-    assert got["timing"]["cycles"] > 0 and np.isfinite(got["rmse_displacement_mm"])
 
 
 @pytest.mark.realtime

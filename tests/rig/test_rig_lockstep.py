@@ -56,16 +56,3 @@ def test_lockstep_reproduces_the_batch_run(tmp_path, twin, controller, estimator
                      "acc_meas_m_s2", "enc_x_m", "iq_ref_a"):
             np.testing.assert_allclose(b[name][:][run], a[name][:], rtol=1e-9, atol=0,
                                        equal_nan=True, err_msg=name)
-
-
-@pytest.mark.slow
-def test_lost_datagrams_in_lock_step_are_resent_and_change_nothing(tmp_path):
-    opts = ["--duration", "2", "--controller", "fsmc", "--estimator", "ekf", "--seed", "2"]
-    want = batch_run(tmp_path / "batch", *opts, "--twin", "ideal")
-    with virtual_rig("--lockstep", "--twin", "ideal", "--seed", "2", "--drop-pct", "2") as port:
-        p, got = rig_run(port, tmp_path / "rig", *opts)
-    assert p.returncode == 0, p.stderr
-    assert got["link"]["empty_cycles"] > 0  # exchanges were lost and repeated
-    for name in FIGURES:
-        if name in want:
-            assert got[name] == pytest.approx(want[name], rel=1e-9, abs=0), name

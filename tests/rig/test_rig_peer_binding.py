@@ -1,6 +1,6 @@
 """The rig protocol binds a session to its peer: datagrams crafted against `rig virtual` from
-the session's controller and from strangers, in lock step (every exchange exact), and one flood
-against the wall-clock rig during a run."""
+the session's controller and from strangers, and a flood during a run, in lock step (every
+exchange exact, whatever the host's load)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,6 @@ from contextlib import contextmanager
 import pytest
 from rigproc import CLI, rig_run
 
-from loaded_host import LOADED_HOST_SAFETY
 from shaketable.rig import protocol as p
 from shaketable.rig.datagram import ST_ARMED
 
@@ -22,13 +21,11 @@ pytestmark = pytest.mark.slow  # a virtual rig per test
 
 
 @contextmanager
-def lockstep_rig(tmp_path, *args: str, lockstep: bool = True):
-    """(port, path of the rig's stderr) of `rig virtual --lockstep` (or on the wall clock);
-    stopped afterwards."""
+def lockstep_rig(tmp_path, *args: str):
+    """(port, path of the rig's stderr) of `rig virtual --lockstep`; stopped afterwards."""
     err = tmp_path / "rig.stderr"
-    mode = ["--lockstep"] if lockstep else ["--no-realtime"]
     with open(err, "w") as ef:
-        proc = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", *mode, "--twin",
+        proc = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", "--lockstep", "--twin",
                                  "ideal", *args], stdout=subprocess.PIPE, stderr=ef, text=True)
     try:
         line = proc.stdout.readline()
@@ -51,7 +48,7 @@ def _wait_for_line(err, text: str) -> None:
 
 def _sock(port: int) -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.settimeout(2.0)
+    s.settimeout(30.0)  # a guard against a hung rig; where silence is expected, shorter
     s.connect(("127.0.0.1", port))
     return s
 
@@ -205,21 +202,21 @@ def test_a_flood_of_wrong_version_datagrams_costs_no_line_each(tmp_path):
     assert int(re.search(r"(\d+) malformed ones dropped", log).group(1)) > 20
 
 
-@pytest.mark.realtime
-def test_a_flood_during_a_wall_clock_run_costs_a_counter_not_the_session(tmp_path):
-    """The probe's flood, against the 1 kHz rig while `rig run` plays a record: thousands of
-    wrong-version datagrams and strangers' HELLOs a second. The session stays the controller's
-    to the end (its link never lost), and the rig's log grows by a few lines a second, not one
-    per datagram. (Whether the run then completes is the busy host's to decide: the rig's CPU
-    is shared with the flood, and a late rig holds commands; the interlocks that judge that
-    are not this test's subject.)"""
-    cfg = tmp_path / "loose.toml"
-    cfg.write_text(LOADED_HOST_SAFETY)
+def test_a_flood_during_a_run_costs_a_counter_not_the_session(tmp_path):
+    """The probe's flood while `rig run` plays a record: thousands of wrong-version datagrams
+    and strangers' HELLOs a second. The session stays the controller's to the end and the run
+    completes (in lock step, so that what is judged is the rig's handling of the flood, not
+    whether a busy host kept a 1 kHz clock), and the rig's log grows by a few lines a second
+    of flood, not one per datagram (its rate limit, judged on the flood's measured length)."""
+    # Each lock-step exchange the flood delays past 50 ms is resent: the shipped 8 cycles of
+    # rig timeout would be 0.4 s of a busy host. 100 cycles (5 s) guard a hung rig.
+    cfg = tmp_path / "guard.toml"
+    cfg.write_text("[safety]\nrig_timeout_s = 0.1\n")
     bad = bytearray(p.pack_hello(p.Hello(5, 100)))
     bad[2] = 2
     hello = p.pack_hello(p.Hello(0x666, 3000))
     stop = threading.Event()
-    sent = [0]
+    flood_s = [0.0]
 
     def flood(port: int, err) -> None:
         # From the moment the controller's session is open (a stranger's HELLO before it
@@ -227,15 +224,16 @@ def test_a_flood_during_a_wall_clock_run_costs_a_counter_not_the_session(tmp_pat
         while "session " not in err.read_text() and not stop.is_set():
             time.sleep(0.01)
         s = _sock(port)
+        t0 = time.monotonic()
         while not stop.is_set():
             for _ in range(20):
                 s.send(bytes(bad))
                 s.send(hello)
-            sent[0] += 40
             time.sleep(0.005)  # about 8000 datagrams a second
+        flood_s[0] = time.monotonic() - t0
         s.close()
 
-    with lockstep_rig(tmp_path, "--watchdog-ms", "2000", lockstep=False) as (port, err):
+    with lockstep_rig(tmp_path) as (port, err):
         t = threading.Thread(target=flood, args=(port, err), daemon=True)
         t.start()
         try:
@@ -243,16 +241,19 @@ def test_a_flood_during_a_wall_clock_run_costs_a_counter_not_the_session(tmp_pat
                                 "--estimator", "none", "--config", str(cfg))
         finally:
             stop.set()
-            t.join(10)
-    assert got is not None and proc.returncode in (0, 3), proc.stderr
-    assert got["detector"] not in ("rig_timeout", "drive_fault", "bad_sample"), got
+            t.join(30)
+        _wait_for_line(err, "ended (")
+    assert proc.returncode == 0, proc.stderr
+    assert got["safety_stop"] is None and not got["partial"]
     log = err.read_text()
     # Until its controller's BYE the session was the only one (after it the rig is free, and
     # the stranger's next HELLO may open one: first come, first served).
     owned, _, rest = log.partition("ended (")
     assert rest.startswith("BYE)"), log[-3000:]
     assert len(re.findall(r"virtual rig: session [0-9a-f]{8} from", owned)) == 1, owned[:3000]
-    assert sent[0] > 10_000
-    assert len(re.findall("dropped", owned)) <= 60, owned[:3000]
     dropped = re.search(r"(\d+) datagrams from other addresses and (\d+) malformed", log)
     assert dropped and int(dropped.group(1)) + int(dropped.group(2)) > 1000, log[-2000:]
+    # One kind of line (a stranger's datagram): a burst of 5, then one a second while the
+    # flood lasted (the rig saw it no longer than the flooder sent it, plus the queue's drain).
+    lines = len(re.findall("dropped", owned))
+    assert 1 <= lines <= 5 + flood_s[0] + 2, (lines, flood_s[0], owned[:3000])

@@ -1,19 +1,17 @@
 """`shaketable rig` and `shaketable dashboard` on bad addresses and values, and `rig run`'s
 output paths: one `error:` line naming the option, exit 2, before any work; nothing of the
-user's overwritten."""
+user's overwritten. In-process (tests/rig/test_rig_cli.py and tests/dashboard run the real
+entry point in a subprocess)."""
 
 from __future__ import annotations
 
-import subprocess
-
 import pytest
-from rigproc import CLI
 
 NO_RIG = "udp://127.0.0.1:9"  # nothing listens there: reaching the handshake is a failure
 
 
-def _one_error(args, timeout_s=120):
-    p = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout_s)
+def _one_error(run, args):
+    p = run(*args)
     lines = [ln for ln in p.stderr.splitlines() if ln.startswith("error:")]
     assert p.returncode == 2, p.stderr
     assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
@@ -38,43 +36,40 @@ def _one_error(args, timeout_s=120):
     (("dashboard", "--host", "999.9.9.9", "--port", "0"), "--host 999.9.9.9"),
     (("dashboard", "--live", "virtual", "--watchdog-ms", "0", "--port", "0"), "watchdog_ms 0"),
 ])
-@pytest.mark.slow
-def test_bad_addresses_and_values_name_the_option(args, needle):
-    assert needle in _one_error(args)
+def test_bad_addresses_and_values_name_the_option(args, needle, cli_in_process):
+    assert needle in _one_error(cli_in_process, args)
 
 
-@pytest.mark.slow
-def test_dashboard_runs_given_a_file_says_it_is_a_file(tmp_path):
+def test_dashboard_runs_given_a_file_says_it_is_a_file(tmp_path, cli_in_process):
     f = tmp_path / "runs.txt"
     f.write_text("x")
-    line = _one_error(("dashboard", "--runs", str(f), "--port", "0"))
+    line = _one_error(cli_in_process, ("dashboard", "--runs", str(f), "--port", "0"))
     assert "a file, not a folder" in line and "mkdir" not in line
 
 
-@pytest.mark.slow
-def test_rig_run_out_as_a_file_is_refused_before_the_run(tmp_path):
+def test_rig_run_out_as_a_file_is_refused_before_the_run(tmp_path, cli_in_process):
     f = tmp_path / "results"
     f.write_text("mine\n")
-    line = _one_error(("rig", "run", "--rig", NO_RIG, "--duration", "1", "--out", str(f)))
+    line = _one_error(cli_in_process, ("rig", "run", "--rig", NO_RIG, "--duration", "1",
+                                       "--out", str(f)))
     assert "--out" in line and "is a file" in line and "no rig answered" not in line
     assert f.read_text() == "mine\n"
 
 
-@pytest.mark.slow
-def test_rig_run_out_holding_the_users_files_is_refused_before_the_run(tmp_path):
+def test_rig_run_out_holding_the_users_files_is_refused_before_the_run(tmp_path, cli_in_process):
     d = tmp_path / "results"
     d.mkdir()
     (d / "notes.txt").write_text("my notes\n")
-    line = _one_error(("rig", "run", "--rig", NO_RIG, "--duration", "1", "--out", str(d)))
+    line = _one_error(cli_in_process, ("rig", "run", "--rig", NO_RIG, "--duration", "1",
+                                       "--out", str(d)))
     assert "notes.txt" in line and "no rig answered" not in line
     assert (d / "notes.txt").read_text() == "my notes\n"
 
 
-@pytest.mark.slow
-def test_rig_run_tap_never_overwrites_a_file(tmp_path):
+def test_rig_run_tap_never_overwrites_a_file(tmp_path, cli_in_process):
     f = tmp_path / "precious.dat"
     f.write_bytes(b"precious")
-    line = _one_error(("rig", "run", "--rig", NO_RIG, "--duration", "1", "--out",
-                       str(tmp_path / "r"), "--tap", str(f)))
+    line = _one_error(cli_in_process, ("rig", "run", "--rig", NO_RIG, "--duration", "1",
+                                       "--out", str(tmp_path / "r"), "--tap", str(f)))
     assert "--tap" in line and "exists" in line
     assert f.read_bytes() == b"precious"

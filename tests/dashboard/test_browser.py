@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 import pytest
 
-from loaded_host import LOADED_HOST_SAFETY
+from loaded_host import LOCKSTEP_SAFETY
 
 
 def _wait_frames(page, dashboard, n: int, timeout_s: float, rows: int = 0) -> None:
@@ -81,29 +81,27 @@ def test_live_plot_receives_a_replayed_run(page, dashboard):
     assert r.status_code == 200, r.text
     # A few frames of the 3 s replay (paced by the wall clock: how many a busy host delivers
     # varies, so few are asked for).
-    _wait_frames(page, dashboard, 5, 30)
+    _wait_frames(page, dashboard, 5, 120)  # a guard against a hung replay
     assert int(page.inner_text("#frames-received")) >= 5
     assert page.evaluate("window.dash.framesDrawn") >= 1
     assert float(page.inner_text("#live-t")) > 0
-    dashboard.wait_state(("done",), 30)
+    dashboard.wait_state(("done",), 120)
 
 
-@pytest.mark.realtime
 @pytest.mark.slow
 def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir):
-    """A real-time run against a virtual rig, watched live; the abort asks first, then stops
-    the run by the rig code's controlled ramp-down, and the run folder says so."""
-    cfg = runs_dir / "relaxed.toml"  # a live run's config is taken from under the runs folder
-    cfg.write_text(LOADED_HOST_SAFETY)
+    """A run against a virtual rig, watched live; the abort asks first, then stops the run by
+    the rig code's controlled ramp-down, and the run folder says so. The rig in lock step: the
+    same loop, interlocks and ramp-down, with no clock for a busy host to miss (Chromium, the
+    server, the rig and the loop share the cores with the other tests)."""
+    cfg = runs_dir / "guard.toml"  # a live run's config is taken from under the runs folder
+    cfg.write_text(LOCKSTEP_SAFETY)
     page.goto(dashboard.url + "/")
     page.wait_for_function("document.getElementById('conn').textContent === 'connected'")
-    # The rig's watchdog at 2 s: with Chromium, the server, the rig and the loop on two shared
-    # cores a process can stall for a few hundred ms (a full-suite run once tripped a 200 ms
-    # watchdog at 0.85 s); this test is about the abort, the watchdog has its own (tests/rig).
-    # 120 s of record: long enough that a page on a loaded host has its frames well before the
-    # end; the abort comes as soon as it has.
-    r = dashboard.post("/api/live/start", {"source": "virtual", "duration_s": 120,
-                                           "config": str(cfg), "watchdog_ms": 2000,
+    # 120 s of record: long enough that the page has its frames well before the end (lock
+    # step runs some ten times faster than real time here); the abort comes as soon as it has.
+    r = dashboard.post("/api/live/start", {"source": "virtual", "lockstep": True,
+                                           "duration_s": 120, "config": str(cfg),
                                            "name": "live-abort"})
     assert r.status_code == 200, r.text
     _wait_frames(page, dashboard, 5, 300, rows=1000)

@@ -10,6 +10,8 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from loaded_host import LOCKSTEP_SAFETY
+
 CLI = [sys.executable, "-m", "shaketable.cli.main"]
 
 
@@ -55,8 +57,19 @@ def rig_session_stats(log_text: str) -> dict[str, int]:
             "dropped_in": int(m.group(4)), "late_commands": int(m.group(5))}
 
 
+def lockstep_guard(folder: Path) -> Path:
+    """A configuration file in ``folder`` with the lock-step guard (tests/loaded_host.py)."""
+    path = folder / "lockstep-guard.toml"
+    path.write_text(LOCKSTEP_SAFETY)
+    return path
+
+
 def rig_run(port: int, out: Path, *args: str, timeout_s: float = 300.0
             ) -> tuple[subprocess.CompletedProcess, dict | None]:
+    """``rig run`` against the rig at ``port``; with ``LOCKSTEP_SAFETY`` unless ``args`` give
+    a ``--config`` of their own."""
+    if "--config" not in args:
+        args = (*args, "--config", str(lockstep_guard(out.parent)))
     p = subprocess.run([*CLI, "rig", "run", "--rig", f"udp://127.0.0.1:{port}", "--json",
                         "--no-plot", "--out", str(out), *args],
                        capture_output=True, text=True, timeout=timeout_s)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
-from rigproc import batch_run, rig_run, rig_session_stats, virtual_rig
+from rigproc import batch_run, lockstep_guard, rig_run, rig_session_stats, virtual_rig
 
 from loaded_host import LOADED_HOST_SAFETY
 
@@ -23,17 +23,17 @@ def _partial_folder(out):
 
 
 @pytest.mark.slow
-def test_silent_rig_trips_the_watchdog_within_10_ms(tmp_path):
+def test_silent_rig_trips_the_watchdog_after_its_timeout(tmp_path):
     with virtual_rig("--lockstep", "--twin", "ideal", "--stop-answering-after", "1.0") as port:
-        p, got = rig_run(port, tmp_path / "r", *RUN)
+        p, got = rig_run(port, tmp_path / "r", *RUN)  # rig_timeout_s: LOCKSTEP_SAFETY's 0.1
     assert p.returncode == 3, p.stderr
     assert got["detector"] == "rig_timeout" and got["partial"]
     assert "rig_timeout" in got["safety_stop"]
-    # The rig fell silent at run step 1000; the trip came within 10 ms of loop time.
+    # The rig fell silent at run step 1000; the trip came after 100 ms of loop time, no later.
     t_trip = float(got["safety_stop"].split("t = ")[1].split(" s")[0])
-    assert 1.0 <= t_trip <= 1.010, got["safety_stop"]
+    assert 1.0 + 0.1 - 1e-9 <= t_trip <= 1.0 + 0.1 + 0.001, got["safety_stop"]
     sig = _partial_folder(tmp_path / "r")
-    assert sig["x_m"].size < 1100
+    assert sig["x_m"].size < 1200
 
 
 @pytest.mark.slow
@@ -74,14 +74,10 @@ def test_lost_datagrams_are_survived_and_counted(tmp_path):
     bit. (On the wall clock, below, the same losses are gaps in the run steps.)"""
     opts = ["--duration", "2", "--controller", "fsmc", "--estimator", "ekf", "--seed", "2"]
     want = batch_run(tmp_path / "batch", *opts, "--twin", "ideal")
-    cfg = tmp_path / "guard.toml"
-    # In lock step each empty cycle waits 50 ms for the sample: the shipped 8 cycles would be
-    # a 0.4 s stall of the rig's process on a busy host. 100 cycles (5 s) guard a hung rig.
-    cfg.write_text("[safety]\nrig_timeout_s = 0.1\n")
     log = tmp_path / "rig.log"
     with virtual_rig("--lockstep", "--twin", "ideal", "--seed", "2", "--drop-pct", "2",
                      log=log) as port:
-        p, got = rig_run(port, tmp_path / "rig", *opts, "--config", str(cfg))
+        p, got = rig_run(port, tmp_path / "rig", *opts)
     assert p.returncode == 0, p.stderr
     assert got["safety_stop"] is None and not got["partial"]
     for name in FIGURES:
@@ -199,7 +195,8 @@ def test_sigterm_is_a_controlled_ramp_down(tmp_path):
         port = int(rig.stdout.readline().split("udp://")[1].split()[0].split(":")[1])
         out = tmp_path / "r"
         run = subprocess.Popen([*CLI, "rig", "run", "--rig", f"udp://127.0.0.1:{port}",
-                                "--duration", "20", "--json", "--no-plot", "--out", str(out)],
+                                "--duration", "20", "--json", "--no-plot", "--out", str(out),
+                                "--config", str(lockstep_guard(tmp_path))],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:  # poll the rig's log for the ARM

@@ -208,10 +208,6 @@ def test_a_flood_during_a_run_costs_a_counter_not_the_session(tmp_path):
     completes (in lock step, so that what is judged is the rig's handling of the flood, not
     whether a busy host kept a 1 kHz clock), and the rig's log grows by a few lines a second
     of flood, not one per datagram (its rate limit, judged on the flood's measured length)."""
-    # Each lock-step exchange the flood delays past 50 ms is resent: the shipped 8 cycles of
-    # rig timeout would be 0.4 s of a busy host. 100 cycles (5 s) guard a hung rig.
-    cfg = tmp_path / "guard.toml"
-    cfg.write_text("[safety]\nrig_timeout_s = 0.1\n")
     bad = bytearray(p.pack_hello(p.Hello(5, 100)))
     bad[2] = 2
     hello = p.pack_hello(p.Hello(0x666, 3000))
@@ -238,7 +234,7 @@ def test_a_flood_during_a_run_costs_a_counter_not_the_session(tmp_path):
         t.start()
         try:
             proc, got = rig_run(port, tmp_path / "r", "--duration", "2", "--controller", "pid",
-                                "--estimator", "none", "--config", str(cfg))
+                                "--estimator", "none")
         finally:
             stop.set()
             t.join(30)

@@ -5,12 +5,13 @@ page needs one place that knows whether a run is going, where its ring is and ho
 and the operator needs the runs view before and after a run. So the dashboard process is the
 long-lived one, and each live run is a child process of it:
 
-- ``virtual``: a virtual rig (``shaketable rig virtual``, the twin at 1 kHz on the wall clock)
-  and the real-time controller against it (``shaketable rig run --tap RING``), each in its own
-  process, as on a table. The controller's loop fills the ring (dashboard/tap.py); the web
-  server only reads it. The loop never shares an interpreter (or its GIL) with the web server:
-  a thread of this process would be held up by the server's Python code for up to the
-  interpreter's switch interval (5 ms) at every wake-up.
+- ``virtual``: a virtual rig (``shaketable rig virtual``, the twin at 1 kHz on the wall clock,
+  or in lock step with ``lockstep``) and the real-time controller against it (``shaketable
+  rig run --tap RING``), each in its own process, as on a table. The controller's loop fills
+  the ring (dashboard/tap.py); the web server only reads it. The loop never shares an
+  interpreter (or its GIL) with the web server: a thread of this process would be held up by
+  the server's Python code for up to the interpreter's switch interval (5 ms) at every
+  wake-up.
 - ``sim``: a batch simulation (``shaketable run``) first, then its signals.h5 played into a
   ring at real-time pace by a thread here (nothing moves, so a thread is good enough).
 - ``replay``: an existing run folder played the same way.
@@ -62,6 +63,7 @@ class LiveOptions:
     config: str | None = None  # TOML passed to the run (e.g. relaxed interlocks for a demo)
     watchdog_ms: float = 10.0  # the virtual rig's drive watchdog
     realtime: bool = True
+    lockstep: bool = False  # the virtual rig one step per command (no clock: any host keeps up)
     replay: str | None = None  # the run folder (relative to the runs folder) for "replay"
     name: str | None = None  # the run folder's name (default from the options)
 
@@ -125,7 +127,8 @@ _TYPES: dict[str, tuple[type, ...]] = {
     "source": (str,), "motion": (str,), "duration_s": (int, float, type(None)),
     "controller": (str,), "estimator": (str,), "load_feedback": (str, type(None)),
     "config": (str, type(None)),
-    "watchdog_ms": (int, float), "realtime": (bool,), "replay": (str, type(None)),
+    "watchdog_ms": (int, float), "realtime": (bool,), "lockstep": (bool,),
+    "replay": (str, type(None)),
     "name": (str, type(None)),
 }
 
@@ -354,6 +357,8 @@ class LiveManager:
             rig_cmd += ["--config", o.config]
         if not o.realtime:
             rig_cmd.append("--no-realtime")
+        if o.lockstep:
+            rig_cmd.append("--lockstep")
         # Open while the rig runs (its error, if it fails to start); closed with it in _guard.
         rig_err = self._rig_err = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115
         self._rig = subprocess.Popen(rig_cmd, stdout=subprocess.PIPE, stderr=rig_err, text=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -15,9 +16,11 @@ import pytest
 from shaketable.cli._progress import INTERVAL_ENV, Progress, interval_s
 
 
-def _wait_for(stream: io.StringIO, needle: str, timeout_s: float = 10.0) -> None:
+def _wait_for(stream: io.StringIO, needle: str, timeout_s: float = 120.0) -> None:
+    """Until ``needle`` is written (``timeout_s`` guards a hung thread, no measurement)."""
     until = time.monotonic() + timeout_s
-    while needle not in stream.getvalue() and time.monotonic() < until:
+    while needle not in stream.getvalue():
+        assert time.monotonic() < until, f"never written: {needle!r} in {stream.getvalue()!r}"
         time.sleep(0.01)
 
 
@@ -29,7 +32,8 @@ def test_plain_lines_while_busy_name_the_phase_and_the_count():
         p.update(done=50, phase="simulating")
         _wait_for(out, "simulating")
     lines = out.getvalue().splitlines()
-    assert lines[0].startswith("run kobe: compiling the kernels, 0:00 elapsed")
+    # (how much has elapsed by the first line is the host's business)
+    assert re.match(r"run kobe: compiling the kernels, \d+:\d\d elapsed", lines[0]), lines
     assert any(line.startswith("run kobe: simulating 50/200 steps (25 %), ") for line in lines)
 
 
@@ -45,8 +49,7 @@ def test_the_terminal_bar_says_it_is_compiling():
     out = io.StringIO()
     with Progress("run kobe", total=100, unit="steps", phase="compiling the loop's kernels",
                   stream=out, terminal=True):
-        time.sleep(0.3)  # rich redraws ten times a second
-    assert "compiling the loop's kernels" in out.getvalue()
+        _wait_for(out, "compiling the loop's kernels")  # rich redraws ten times a second
 
 
 def test_interval_from_the_environment(monkeypatch):

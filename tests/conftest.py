@@ -32,7 +32,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     say = config.pluginmanager.get_plugin("terminalreporter").write_line
     say("compiling the kernels once before the workers start (tests/prewarm.py) ...")
     try:
-        seconds = prewarm()
+        seconds = prewarm(say)
     except Exception as exc:  # the tests that use the kernel will say what is wrong
         say(f"prewarm failed ({type(exc).__name__}: {exc}); each worker compiles on its own")
     else:

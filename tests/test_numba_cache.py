@@ -82,3 +82,48 @@ def test_the_first_kernel_package_sets_the_cache_folder() -> None:
     folder = Path(_probe(code))
     assert folder.name == _numba_cache.fingerprint()
     assert folder.parent.name == "numba"
+
+
+KERNEL = """from numba import njit
+
+
+@njit(cache=True)
+def twice(x):
+    return 2 * x
+"""
+
+
+def _in_cache(cache: Path, code: str, where: Path) -> str:
+    """Run ``code`` (it imports the module ``kern`` from ``where``) with Numba caching in
+    ``cache``; returns its stdout."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": str(where)}
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr
+    return p.stdout
+
+
+@pytest.mark.slow
+def test_parallel_warmups_merged_give_one_cache_with_every_signature(tmp_path: Path) -> None:
+    """Two processes, each compiling a signature of one kernel into its own copy of the cache
+    (as `shaketable warmup` does), merged: a third loads both signatures and compiles none."""
+    from shaketable._numba_merge import merge_cache
+
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "kern.py").write_text(KERNEL)
+    shared, a, b = tmp_path / "shared", tmp_path / "a", tmp_path / "b"
+    shared.mkdir()
+    _in_cache(shared, "import kern; kern.twice(True)", src)  # a first signature, shared
+    shutil.copytree(shared, a)
+    shutil.copytree(shared, b)
+    _in_cache(a, "import kern; kern.twice(1)", src)
+    _in_cache(b, "import kern; kern.twice(1.5)", src)
+    assert merge_cache(a, shared) == 1 and merge_cache(b, shared) == 1
+    assert merge_cache(b, shared) == 0  # nothing new the second time
+    got = _in_cache(shared, "import kern; print(kern.twice(True), kern.twice(1), "
+                            "kern.twice(1.5)); s = kern.twice.stats; "
+                            "print(sum(s.cache_hits.values()), sum(s.cache_misses.values()))",
+                    src)
+    assert got.split() == ["2", "2", "3.0", "3", "0"]
+    assert len(list(shared.rglob("*.nbc"))) == 3

@@ -1,22 +1,53 @@
 """``shaketable warmup``: compile every closed-loop kernel now, not in the middle of a test day.
 
-The loop is compiled once per variant (estimator family, runner.loop_variant; the controller is
-a run-time choice inside it), in this one process: the kernels every variant calls (the twin)
-are compiled once and loaded after. Not in parallel processes: two processes adding signatures
-of one kernel to Numba's cache at once can leave its index naming the other's code (numba issue
-4807).
+The loop is compiled once per variant (estimator family, and whether faults are injected:
+runner.loop_variant; the controller is a run-time choice inside it). The first variant is
+compiled in this process, and with it every kernel the variants share (the twin, the sensors,
+the controllers); the others then in ``--jobs`` processes at once. Numba keeps one index file
+per kernel holding all its signatures, and the variants add signatures to the same kernels
+(``advance``, ``controller_step``, the filters' linear algebra): two processes writing one
+index at once can leave it naming the other's code (numba issue 4807). So each process
+compiles into a private copy of the cache, and this process merges the copies in when they
+have ended (``_numba_merge.merge_cache``), before anything else uses the cache.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import selectors
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import typer
 
+FAULT = "bias:linear_encoder@0.5+0.2=0.1mm"  # any fault: the injection's code is the same
 
-def _compile_variant(family: str) -> tuple[str, float]:
-    """A one-second FSMC run with ``family``'s plain filter: compiles its loop."""
+
+def variants() -> list[tuple[str, bool]]:
+    """(estimator family, faults injected) of every loop, in the order they are best compiled:
+    the plain loop first (it compiles every kernel the others share), then the longest to
+    compile (the anchors' family holds two filters; faults add little to a compiled loop)."""
+    from shaketable.estimators.dispatch import FAMILY_DTYPES
+
+    families = list(FAMILY_DTYPES)
+    first, others = families[0], families[:0:-1]
+    return [(first, False), *((f, False) for f in others), *((f, True) for f in families)]
+
+
+def _name(family: str, faulted: bool) -> str:
+    return f"estimator family {family}" + (" with faults" if faulted else "")
+
+
+def compile_variant(family: str, faulted: bool = False) -> float:
+    """A one-second FSMC run with ``family``'s plain filter (and a fault when ``faulted``):
+    compiles its loop; without faults, the rig path's controller side as well. Returns the
+    seconds it took."""
     from types import SimpleNamespace
 
     import numpy as np
@@ -25,6 +56,8 @@ def _compile_variant(family: str) -> tuple[str, float]:
     from shaketable.estimators.dispatch import FAMILY_EXAMPLE
     from shaketable.experiment.config import load_config
     from shaketable.experiment.runner import loop_variant, simulate
+    from shaketable.rig.rtloop import warm_kernels
+    from shaketable.sensors.faults import parse_fault
 
     start = time.perf_counter()
     t = np.arange(0.0, 1.0, 1e-3)
@@ -32,25 +65,138 @@ def _compile_variant(family: str) -> tuple[str, float]:
     ref = SimpleNamespace(x_m=x, v_m_s=np.gradient(x, 1e-3),
                           a_m_s2=np.gradient(np.gradient(x, 1e-3), 1e-3))
     estimator = FAMILY_EXAMPLE[family]
-    simulate(ref, load_config(), controller="fsmc", estimator=estimator)
-    mark_compiled(loop_variant(estimator, False))
-    return family, time.perf_counter() - start
+    cfg = load_config()
+    simulate(ref, cfg, controller="fsmc", estimator=estimator,
+             faults=[parse_fault(FAULT)] if faulted else ())
+    if not faulted:
+        warm_kernels(cfg, "fsmc", estimator, "model")
+    mark_compiled(loop_variant(estimator, faulted))
+    return time.perf_counter() - start
+
+
+def _child() -> None:
+    """A worker process: compile each ``FAMILY[:faults]`` of each line read from stdin, a
+    line on stdout after each, until stdin closes."""
+    for line in sys.stdin:
+        for spec in line.split():
+            family, _, faults = spec.partition(":")
+            seconds = compile_variant(family, bool(faults))
+            print(f"{spec} {seconds:.1f}", flush=True)
+
+
+_CHILD = "from shaketable.cli.warmup import _child; _child()"
+
+
+def _spec(family: str, faulted: bool) -> str:
+    return family + (":faults" if faulted else "")
+
+
+def warm(todo: list[tuple[str, bool]], jobs: int = 2,
+         done: Callable[[str, bool], None] = lambda family, faulted: None,
+         meanwhile: Callable[[], None] = lambda: None) -> None:
+    """Compile the loops ``todo``: the first here, the others not yet in the cache in ``jobs``
+    processes (each in a private copy of the cache, merged in after; each takes the next
+    family's loops when it is done with one's: a family's loops share its filter's kernels),
+    those in the cache here (they load), calling ``done`` after each; ``meanwhile`` runs here
+    while they work (it may compile kernels no loop uses)."""
+    from shaketable._numba_cache import loop_is_compiled
+    from shaketable._numba_merge import cache_dir, merge_cache
+    from shaketable.estimators.dispatch import FAMILY_EXAMPLE
+    from shaketable.experiment.runner import loop_variant
+
+    def here(variants: list[tuple[str, bool]]) -> None:
+        for family, faulted in variants:
+            compile_variant(family, faulted)
+            done(family, faulted)
+
+    if not todo:
+        meanwhile()
+        return
+    here(todo[:1])
+    pending = [v for v in todo[1:] if not loop_is_compiled(loop_variant(FAMILY_EXAMPLE[v[0]],
+                                                                         v[1]))]
+    cached = [v for v in todo[1:] if v not in pending]
+    families = list(dict.fromkeys(family for family, _ in pending))
+    units = [[v for v in pending if v[0] == family] for family in families]
+    root = cache_dir()
+    if jobs <= 1 or root is None or len(units) <= 1:
+        here(cached + pending)
+        meanwhile()
+        return
+    with tempfile.TemporaryDirectory(prefix="shaketable-warmup-") as tmp:
+        procs = []
+        for i in range(min(jobs, len(units))):
+            private = Path(tmp) / str(i)
+            shutil.copytree(root, private)
+            env = {**os.environ, "NUMBA_CACHE_DIR": str(private)}
+            with open(Path(tmp) / f"{i}.stderr", "w") as err:  # read if it fails
+                p = subprocess.Popen([sys.executable, "-c", _CHILD], env=env, text=True,
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=err)
+            procs.append((private, p))
+
+        outstanding: dict[int, int] = {}
+
+        def hand_out(p: subprocess.Popen) -> None:
+            assert p.stdin is not None
+            with contextlib.suppress(BrokenPipeError):  # it died: its exit code says so
+                if units:
+                    unit = units.pop(0)
+                    outstanding[p.pid] = len(unit)
+                    p.stdin.write(" ".join(_spec(*v) for v in unit) + "\n")
+                    p.stdin.flush()
+                else:
+                    p.stdin.close()
+
+        for _, p in procs:
+            hand_out(p)
+        here(cached)
+        meanwhile()
+        sel = selectors.DefaultSelector()
+        for _, p in procs:
+            sel.register(p.stdout, selectors.EVENT_READ, p)
+        running = len(procs)
+        while running:
+            for key, _ in sel.select():
+                line = key.fileobj.readline()
+                if not line:
+                    sel.unregister(key.fileobj)
+                    running -= 1
+                    continue
+                family, _, faults = line.split()[0].partition(":")
+                done(family, bool(faults))
+                outstanding[key.data.pid] -= 1
+                if not outstanding[key.data.pid]:
+                    hand_out(key.data)
+        for i, (_, p) in enumerate(procs):
+            if p.wait() != 0:
+                why = (Path(tmp) / f"{i}.stderr").read_text()[-2000:]
+                raise RuntimeError(f"a warmup process failed (exit {p.returncode}): {why}")
+        for private, _ in procs:
+            merge_cache(private, root)
 
 
 def warmup(
     quiet: bool = typer.Option(False, "--quiet", help="Print nothing but errors."),
+    jobs: int = typer.Option(2, "--jobs", min=1, help="Processes compiling at once."),
 ) -> None:
-    """Compile the loop of every estimator family, so that later runs start at once."""
-    from shaketable.estimators.dispatch import FAMILY_DTYPES
-
+    """Compile the loop of every estimator family, with and without injected faults, so that
+    later runs start at once."""
     start = time.perf_counter()
-    families = list(FAMILY_DTYPES)
-    for done, family in enumerate(families, 1):
-        _compile_variant(family)
+    todo = variants()
+    count = [0]
+
+    def done(family: str, faulted: bool) -> None:
+        count[0] += 1
         if quiet:
-            continue
+            return
         elapsed = time.perf_counter() - start
-        bar = "#" * (20 * done // len(families))
-        sys.stderr.write(f"\rwarmup [{bar:<20}] {done}/{len(families)} loops, {elapsed:.0f} s")
-        sys.stderr.write(f"\rloop with estimator family {family}: ready ({elapsed:.1f} s)"
+        bar = "#" * (20 * count[0] // len(todo))
+        sys.stderr.write(f"\rloop with {_name(family, faulted)}: ready ({elapsed:.1f} s)"
                          + " " * 20 + "\n")
+        sys.stderr.write(f"warmup [{bar:<20}] {count[0]}/{len(todo)} loops, {elapsed:.0f} s")
+        sys.stderr.flush()
+
+    warm(todo, jobs, done)
+    if not quiet:
+        sys.stderr.write("\n")

@@ -81,21 +81,31 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-@pytest.mark.parametrize(
-    ("args", "words"),
-    [
-        (["motions", "info", "/nonexistent"], ["'/nonexistent' not found"]),
-        (["motions", "info", "kobe", "--scale", "2"], ["velocity", "use a smaller --scale"]),
-    ],
-    ids=["missing-file", "scale-too-big"],
-)
-@pytest.mark.slow
-def test_errors_are_one_line_exit_2(args: list[str], words: list[str]) -> None:
-    proc = _cli(*args)
-    assert proc.returncode == 2
-    assert proc.stdout == ""
-    lines = proc.stderr.splitlines()
-    assert len(lines) == 1, proc.stderr
+ERRORS = [
+    (["motions", "info", "/nonexistent"], ["'/nonexistent' not found"]),
+    (["motions", "info", "kobe", "--scale", "2"], ["velocity", "use a smaller --scale"]),
+]
+
+
+def _one_error_line(code: int, stdout: str, stderr: str, words: list[str]) -> None:
+    assert code == 2
+    assert stdout == ""
+    lines = stderr.splitlines()
+    assert len(lines) == 1, stderr
     assert lines[0].startswith("error: ")
     for w in words:
         assert w in lines[0]
+
+
+@pytest.mark.parametrize(("args", "words"), ERRORS, ids=["missing-file", "scale-too-big"])
+def test_errors_are_one_line_exit_2(args: list[str], words: list[str], cli_in_process) -> None:
+    r = cli_in_process(*args)
+    _one_error_line(r.returncode, r.stdout, r.stderr, words)
+
+
+@pytest.mark.slow
+def test_an_error_through_the_real_entry_point() -> None:
+    """In a fresh interpreter, where stray import-time output would show."""
+    args, words = ERRORS[0]
+    proc = _cli(*args)
+    _one_error_line(proc.returncode, proc.stdout, proc.stderr, words)

@@ -98,8 +98,8 @@ def test_abort_button_ramps_a_virtual_rig_run_down(page, dashboard, runs_dir):
     cfg.write_text(LOCKSTEP_SAFETY)
     page.goto(dashboard.url + "/")
     page.wait_for_function("document.getElementById('conn').textContent === 'connected'")
-    # 120 s of record: long enough that the page has its frames well before the end (lock
-    # step runs some ten times faster than real time here); the abort comes as soon as it has.
+    # 120 s of record, 120 000 exchanges between two processes: the abort comes as soon as the
+    # page has its frames, long before the end.
     r = dashboard.post("/api/live/start", {"source": "virtual", "lockstep": True,
                                            "duration_s": 120, "config": str(cfg),
                                            "name": "live-abort"})

@@ -65,7 +65,7 @@ def cluster():
         env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         start_new_session=True)]
     try:
-        _poll(lambda: _port_open(port), 60, "the scheduler")
+        _poll(lambda: _port_open(port), 300, "the scheduler")  # guards, not measurements
         workers = [subprocess.Popen(
             [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
              "--no-nanny", "--no-dashboard", "--host", "127.0.0.1", "--name", f"w{i}"],
@@ -74,8 +74,8 @@ def cluster():
         procs += workers
         from distributed import Client
 
-        with Client(address, timeout="30s") as client:
-            client.wait_for_workers(2, timeout=60)
+        with Client(address, timeout="300s") as client:
+            client.wait_for_workers(2, timeout=300)
         yield address, workers
     finally:
         for p in reversed(procs):
@@ -88,10 +88,10 @@ def _busy_worker(address: str) -> int:
     """The index of a worker that holds runs right now (the one to kill)."""
     from distributed import Client
 
-    with Client(address, timeout="30s") as client:
+    with Client(address, timeout="300s") as client:
         names = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
         busy = _poll(lambda: [names[a] for a, keys in client.processing().items() if keys],
-                     30, "a worker holding runs", interval_s=0.01)
+                     300, "a worker holding runs", interval_s=0.01)
     return int(str(busy[0]).removeprefix("w"))
 
 

@@ -77,12 +77,12 @@ class Dashboard:
     def get(self, path: str):
         import httpx
 
-        return httpx.get(self.url + path, timeout=30)
+        return httpx.get(self.url + path, timeout=120)  # a guard
 
     def post(self, path: str, body: dict | None = None):
         import httpx
 
-        return httpx.post(self.url + path, json=body or {}, timeout=30)
+        return httpx.post(self.url + path, json=body or {}, timeout=120)  # a guard
 
     def wait_state(self, states: tuple[str, ...], timeout_s: float) -> dict:
         deadline = time.monotonic() + timeout_s

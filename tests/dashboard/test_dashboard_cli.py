@@ -1,4 +1,5 @@
-"""`shaketable dashboard` input errors: one line, exit 2, no traceback."""
+"""`shaketable dashboard` input errors: one line, exit 2, no traceback (in-process; the real
+entry point in a subprocess for the port in use and the served page)."""
 
 import socket
 import subprocess
@@ -9,7 +10,7 @@ from dashproc import CLI
 
 def _run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([*CLI, "dashboard", *args], capture_output=True, text=True,
-                          timeout=60)
+                          timeout=300)  # a guard against a hung command, not a measurement
 
 
 @pytest.mark.slow
@@ -27,34 +28,34 @@ def test_port_in_use(tmp_path):
     assert "--port 0" in p.stderr and len(p.stderr.strip().splitlines()) == 1
 
 
-def test_runs_folder_missing_is_created_as_the_help_says(tmp_path):
+@pytest.mark.slow
+def test_runs_folder_missing_is_created_as_the_help_says(tmp_path, cli_in_process):
     runs = tmp_path / "new" / "runs"
-    assert "created if missing" in " ".join(_run("--help").stdout.split())
+    assert "created if missing" in " ".join(cli_in_process("dashboard", "--help").stdout.split())
     proc = subprocess.Popen([*CLI, "dashboard", "--port", "0", "--runs", str(runs)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline()  # written once the page is served
     finally:
         proc.terminate()
-        proc.wait(timeout=30)
+        proc.wait(timeout=120)
     assert line.startswith("dashboard on http://127.0.0.1:"), proc.stderr.read()
     assert runs.is_dir() and not any(runs.iterdir())
 
 
-def test_runs_folder_that_is_a_file(tmp_path):
+def test_runs_folder_that_is_a_file(tmp_path, cli_in_process):
     f = tmp_path / "runs"
     f.write_text("")
-    p = _run("--runs", str(f))
+    p = cli_in_process("dashboard", "--runs", str(f))
     assert p.returncode == 2 and p.stderr.startswith(f"error: --runs {f}: a file, not a folder")
     assert "Traceback" not in p.stderr
 
 
-def test_a_mistake_leaves_no_runs_folder(tmp_path):
-    p = _run("--runs", str(tmp_path / "runs"), "--live", "warp")
+def test_a_mistake_leaves_no_runs_folder(tmp_path, cli_in_process):
+    p = cli_in_process("dashboard", "--runs", str(tmp_path / "runs"), "--live", "warp")
     assert p.returncode == 2 and not (tmp_path / "runs").exists()
 
 
-@pytest.mark.slow
-def test_bad_live_source(tmp_path):
-    p = _run("--runs", str(tmp_path), "--live", "warp")
+def test_bad_live_source(tmp_path, cli_in_process):
+    p = cli_in_process("dashboard", "--runs", str(tmp_path), "--live", "warp")
     assert p.returncode == 2 and p.stderr.startswith("error: --live 'warp'")

@@ -221,7 +221,7 @@ def test_sigkill_after_an_append_leaves_an_openable_partial_file(tmp_path):
             pytest.fail("never appended")
         time.sleep(0.02)
     p.send_signal(signal.SIGKILL)
-    p.communicate(timeout=60)
+    p.communicate(timeout=300)  # a guard against a hung process
     assert not out.exists()  # never moved into place: no folder claims to be a result
     (tmp,) = tmp_path.glob(".r.tmp-*")
     with h5py.File(tmp / "signals.h5") as h5:

@@ -18,9 +18,22 @@ import time
 from pathlib import Path
 
 
+def _estimator_tests_loop() -> None:
+    """tests/estimators/est_sim.py's scenario and filter loop (one signature for every
+    filter: the kind is a run-time choice), which many estimator tests would otherwise
+    compile in several workers at once."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "estimators"))
+    from est_sim import make_scenario, run_filter
+
+    from shaketable.estimators import EstimatorModelParams, default_q, default_r, make_estimator
+
+    model, q, r = EstimatorModelParams(), default_q(), default_r()
+    run_filter(make_estimator("ekf", model, q, r), make_scenario(model, q, r, 10, seed=0))
+
+
 def _twins_and_tap() -> None:
-    """The virtual rig's twins (both, with and without the structure) and the dashboard's
-    tap: kernels no loop variant compiles."""
+    """The virtual rig's twins (both, with and without the structure), the dashboard's tap
+    and the estimator tests' loop: kernels no loop variant compiles."""
     from shaketable.dashboard.tap import TapWriter
     from shaketable.experiment.config import load_config
     from shaketable.rig.twin_session import TwinOptions, TwinSession
@@ -34,6 +47,7 @@ def _twins_and_tap() -> None:
             session.step(session.off)
     with tempfile.TemporaryDirectory() as tmp:
         TapWriter(Path(tmp) / "tap", 16).warm()
+    _estimator_tests_loop()
 
 
 def prewarm(progress=lambda text: None) -> float:

@@ -71,12 +71,14 @@ def _probe(code: str) -> str:
     return out.stdout.strip()
 
 
+@pytest.mark.slow
 def test_import_shaketable_computes_nothing() -> None:
     code = ("import os, sys, shaketable, shaketable.motions.readers; "
             "print('NUMBA_CACHE_DIR' in os.environ, 'shaketable._numba_cache' in sys.modules)")
     assert _probe(code) == "False False"
 
 
+@pytest.mark.slow
 def test_the_first_kernel_package_sets_the_cache_folder() -> None:
     code = "import os, shaketable.plants.pmsm; print(os.environ['NUMBA_CACHE_DIR'])"
     folder = Path(_probe(code))

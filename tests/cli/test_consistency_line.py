@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 
+import pytest
 from scipy.stats import chi2
 
 from shaketable.cli._consistency import consistency_line, verdict
@@ -36,6 +37,7 @@ def test_line_puts_a_verdict_beside_every_band():
         "NIS accelerometer 0.2 (95 % band [0.98, 1.02]): inconsistent, pessimistic"]
 
 
+@pytest.mark.slow
 def test_a_filter_run_prints_the_verdicts(tmp_path, cli_in_process):
     p = cli_in_process("run", "--estimator", "ekf", "--duration", "4", "--no-plot",
                        "--out", str(tmp_path / "r"))

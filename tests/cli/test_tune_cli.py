@@ -41,6 +41,7 @@ def test_a_scenario_without_a_tuning_table_is_refused(cli_in_process, tmp_path):
     assert r.returncode == 2 and "has no [tuning] table" in r.stderr
 
 
+@pytest.mark.slow
 def test_an_error_through_the_real_entry_point_is_one_line():
     r = subprocess.run([sys.executable, "-m", "shaketable.cli.main", "tune", "--controller",
                         "pid", "--budget", "0"], capture_output=True, text=True, timeout=120)
@@ -48,6 +49,7 @@ def test_an_error_through_the_real_entry_point_is_one_line():
     assert r.stderr.startswith("error: --budget 0") and r.stderr.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_a_tiny_tuning_writes_a_fragment_run_takes(cli_in_process, tmp_path):
     import tomllib
     from importlib import resources

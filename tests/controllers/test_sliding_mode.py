@@ -98,6 +98,7 @@ def _robust_cases():
 
 
 @pytest.mark.parametrize(("jf", "bf"), list(_robust_cases()))
+@pytest.mark.slow
 def test_fsmc_robust_to_table_2_ranges(jf: float, bf: float) -> None:
     # J and beta at the corners of Table 2's relative ranges, plus what the controller's model
     # does not have: Coulomb (15 N) and viscous (40 N s/m) friction, the 11.9 kg 5 Hz SDOF

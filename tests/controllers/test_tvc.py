@@ -34,6 +34,7 @@ def test_law_and_gains():
 
 
 @pytest.mark.parametrize("j_true", [0.64 * J_HAT, J_TRUE, 1.57 * J_HAT])
+@pytest.mark.slow
 def test_tracks_a_quake_over_table_2s_inertia_range(j_true):
     ref = quake_reference(5.0)
     pp = plant_params(j=j_true, coulomb_n=15.0, viscous_n_s_m=40.0, current_lag_s=3e-4)

@@ -59,6 +59,7 @@ def foreign_site(dashboard):
     srv.server_close()
 
 
+@pytest.mark.slow
 def test_a_page_from_another_origin_can_neither_start_nor_watch(browser, dashboard,
                                                                 foreign_site):
     ctx = browser.new_context()

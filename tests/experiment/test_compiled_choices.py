@@ -10,6 +10,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from shaketable.sensors.faults import FaultArrays, NoFaults, fault_arrays, parse_fault
 
@@ -44,6 +45,7 @@ print(json.dumps({name: len(f.signatures) for name, f in {
 """
 
 
+@pytest.mark.slow
 def test_a_run_without_filter_or_faults_compiles_neither(tmp_path) -> None:
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))  # empty: everything compiles here
     out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True,

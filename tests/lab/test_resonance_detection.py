@@ -63,6 +63,7 @@ def test_a_real_peak_is_found(coherence):
     assert hits >= 8
 
 
+@pytest.mark.slow
 def test_the_structure_dip_on_the_twin_is_found_and_its_noise_is_not(tmp_path):
     from shaketable.experiment.config import load_config
     from shaketable.lab.identify import identify

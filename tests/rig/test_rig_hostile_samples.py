@@ -63,6 +63,7 @@ def serving(rig: VirtualRig):
     (12, "<I", 0xFFFFFFF0, "run_step"),  # a run step jumping to the end of the counter
     (72, "<d", math.nan, "vd"),
 ])
+@pytest.mark.slow
 def test_a_corrupt_sample_is_a_bad_sample_stop_with_the_torque_cut(tmp_path, offset, fmt,
                                                                    value, field):
     rig = TamperingRig(at=500, offset=offset, fmt=fmt, value=value)

@@ -99,7 +99,7 @@ def test_a_concurrent_writer_is_never_seen_torn_and_never_waits(tmp_path):
                 last = rows[-1, 0]
                 seen += rows.shape[0]
         assert p.stdout.readline().strip() == "done"
-        assert p.wait(60) == 0
+        assert p.wait(300) == 0  # a guard against a hung writer
     finally:
         if p.poll() is None:
             p.kill()

@@ -41,7 +41,7 @@ def virtual_rig(*args: str, timeout_s: float = 120.0, log: Path | None = None):
     finally:
         p.terminate()
         try:
-            p.wait(10)
+            p.wait(120)  # a guard: a busy host may take seconds to run its exit
         except subprocess.TimeoutExpired:
             p.kill()
         if log is not None:

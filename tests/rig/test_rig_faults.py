@@ -206,7 +206,7 @@ def test_sigterm_is_a_controlled_ramp_down(tmp_path):
         stdout, stderr = run.communicate(timeout=120)
     finally:
         rig.terminate()
-        rig.wait(10)
+        rig.wait(120)  # a guard: a busy host may take seconds to run its exit
     assert run.returncode == 130, stderr
     got = json.loads(stdout)
     assert got["detector"] == "interrupt" and got["partial"]

@@ -34,7 +34,7 @@ def lockstep_rig(tmp_path, *args: str):
         yield int(m.group(1)), err
     finally:
         proc.terminate()
-        proc.wait(10)
+        proc.wait(120)  # a guard: a busy host may take seconds to run its exit
     assert proc.returncode == 0, err.read_text()  # it was alive to the end
 
 

@@ -31,7 +31,7 @@ def _estimator_tests_loop() -> None:
     run_filter(make_estimator("ekf", model, q, r), make_scenario(model, q, r, 10, seed=0))
 
 
-def _twins_and_tap() -> None:
+def _other_kernels() -> None:
     """The virtual rig's twins (both, with and without the structure), the dashboard's tap
     and the estimator tests' loop: kernels no loop variant compiles."""
     from shaketable.dashboard.tap import TapWriter
@@ -52,7 +52,8 @@ def _twins_and_tap() -> None:
 
 def prewarm(progress=lambda text: None) -> float:
     """Compile (or load) every loop variant with the rig path's kernels, the virtual rig's
-    twins and the tap; ``progress`` gets a line after each loop. Returns the seconds taken."""
+    twins, the tap and the estimator tests' loop; ``progress`` gets a line after each loop.
+    Returns the seconds taken."""
     from shaketable.cli.warmup import variants, warm
 
     start = time.perf_counter()
@@ -64,7 +65,7 @@ def prewarm(progress=lambda text: None) -> float:
         progress(f"  {count[0]}/{len(todo)} loops ready ({family}"
                  f"{' with faults' if faulted else ''}, {time.perf_counter() - start:.0f} s)")
 
-    warm(todo, jobs=2, done=done, meanwhile=_twins_and_tap)
+    warm(todo, jobs=2, done=done, meanwhile=_other_kernels)
     return time.perf_counter() - start
 
 

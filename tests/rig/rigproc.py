@@ -10,14 +10,18 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from loaded_host import LOCKSTEP_SAFETY
+
 CLI = [sys.executable, "-m", "shaketable.cli.main"]
 
 
 @contextmanager
-def virtual_rig(*args: str, timeout_s: float = 120.0):
-    """Yield the port of a virtual rig started with ``args``; stop it afterwards."""
+def virtual_rig(*args: str, timeout_s: float = 120.0, log: Path | None = None):
+    """Yield the port of a virtual rig started with ``args``; stop it afterwards. ``log``: a
+    file for the rig's log (its stderr), read after the rig stopped."""
+    err = open(log, "w") if log is not None else subprocess.PIPE  # noqa: SIM115
     p = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", *args],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=err, text=True)
     try:
         port = None
         deadline = time.monotonic() + timeout_s
@@ -25,7 +29,8 @@ def virtual_rig(*args: str, timeout_s: float = 120.0):
             line = p.stdout.readline()
             if not line:
                 if p.poll() is not None:
-                    raise RuntimeError(f"virtual rig exited: {p.stderr.read()}")
+                    why = p.stderr.read() if log is None else Path(log).read_text()
+                    raise RuntimeError(f"virtual rig exited: {why}")
                 continue
             m = re.search(r"udp://[\d.]+:(\d+)", line)
             if m:
@@ -36,13 +41,35 @@ def virtual_rig(*args: str, timeout_s: float = 120.0):
     finally:
         p.terminate()
         try:
-            p.wait(10)
+            p.wait(120)  # a guard: a busy host may take seconds to run its exit
         except subprocess.TimeoutExpired:
             p.kill()
+        if log is not None:
+            err.close()
+
+
+def rig_session_stats(log_text: str) -> dict[str, int]:
+    """The counters of the rig's first session-end line (rig/virtual.py ``_end_session``)."""
+    m = re.search(r"ended \((.*?)\): (\d+) samples sent, (\d+) dropped out, (\d+) commands "
+                  r"dropped in, (\d+) late/stale commands", log_text)
+    assert m, f"no session-end line in the rig's log: {log_text[-2000:]}"
+    return {"why": m.group(1), "sent": int(m.group(2)), "dropped_out": int(m.group(3)),
+            "dropped_in": int(m.group(4)), "late_commands": int(m.group(5))}
+
+
+def lockstep_guard(folder: Path) -> Path:
+    """A configuration file in ``folder`` with the lock-step guard (tests/loaded_host.py)."""
+    path = folder / "lockstep-guard.toml"
+    path.write_text(LOCKSTEP_SAFETY)
+    return path
 
 
 def rig_run(port: int, out: Path, *args: str, timeout_s: float = 300.0
             ) -> tuple[subprocess.CompletedProcess, dict | None]:
+    """``rig run`` against the rig at ``port``; with ``LOCKSTEP_SAFETY`` unless ``args`` give
+    a ``--config`` of their own."""
+    if "--config" not in args:
+        args = (*args, "--config", str(lockstep_guard(out.parent)))
     p = subprocess.run([*CLI, "rig", "run", "--rig", f"udp://127.0.0.1:{port}", "--json",
                         "--no-plot", "--out", str(out), *args],
                        capture_output=True, text=True, timeout=timeout_s)

@@ -34,9 +34,9 @@ def _estimator_tests_loop() -> None:
 def _other_kernels() -> None:
     """The virtual rig's twins (both, with and without the structure), the dashboard's tap
     and the estimator tests' loop: kernels no loop variant compiles."""
-    from shaketable.dashboard.tap import TapWriter
-    from shaketable.experiment.config import load_config
-    from shaketable.rig.twin_session import TwinOptions, TwinSession
+    from shaketable.rig.tap import TapWriter
+    from shaketable.sim.config import load_config
+    from shaketable.sim.twin_session import TwinOptions, TwinSession
 
     cfg = load_config()
     for twin in ("ideal", "realistic"):

@@ -54,10 +54,10 @@ def compile_variant(family: str, faulted: bool = False) -> float:
 
     from shaketable._numba_cache import mark_compiled
     from shaketable.estimators.dispatch import FAMILY_EXAMPLE
-    from shaketable.experiment.config import load_config
-    from shaketable.experiment.runner import loop_variant, simulate
     from shaketable.rig.rtloop import warm_kernels
-    from shaketable.sensors.faults import parse_fault
+    from shaketable.sim.config import load_config
+    from shaketable.sim.faults import parse_fault
+    from shaketable.sim.runner import loop_variant, simulate
 
     start = time.perf_counter()
     t = np.arange(0.0, 1.0, 1e-3)
@@ -102,7 +102,7 @@ def warm(todo: list[tuple[str, bool]], jobs: int = 2,
     from shaketable._numba_cache import loop_is_compiled
     from shaketable._numba_merge import cache_dir, merge_cache
     from shaketable.estimators.dispatch import FAMILY_EXAMPLE
-    from shaketable.experiment.runner import loop_variant
+    from shaketable.sim.runner import loop_variant
 
     def here(variants: list[tuple[str, bool]]) -> None:
         for family, faulted in variants:

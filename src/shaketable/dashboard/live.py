@@ -8,7 +8,7 @@ long-lived one, and each live run is a child process of it:
 - ``virtual``: a virtual rig (``shaketable rig virtual``, the twin at 1 kHz on the wall clock,
   or in lock step with ``lockstep``) and the real-time controller against it (``shaketable
   rig run --tap RING``), each in its own process, as on a table. The controller's loop fills
-  the ring (dashboard/tap.py); the web server only reads it. The loop never shares an
+  the ring (rig/tap.py); the web server only reads it. The loop never shares an
   interpreter (or its GIL) with the web server: a thread of this process would be held up by
   the server's Python code for up to the interpreter's switch interval (5 ms) at every
   wake-up.
@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from shaketable import choices
-from shaketable.dashboard.tap import COLUMNS, N_COLUMNS, C, TapReader, TapWriter, default_tap_path
+from shaketable.rig.tap import COLUMNS, N_COLUMNS, C, TapReader, TapWriter, default_tap_path
 
 CLI = [sys.executable, "-m", "shaketable.cli.main"]
 SOURCES = ("virtual", "sim", "replay")

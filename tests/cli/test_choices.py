@@ -64,7 +64,8 @@ def test_lab_twin_option_lists_the_twins(command, cli_in_process):
     twin_help = help_text.split("--twin", 1)[1].split(" --", 1)[0]
     assert "passed to the runner" not in twin_help
     assert all(f"{name}: " in twin_help for name in choices.TWINS)
-    assert "[default: realistic]" in twin_help
+    # no Typer default (None: the rig's table, with --rig): the help says which twin it is
+    assert "(default realistic;" in twin_help
 
 
 def test_readme_synopsis_is_the_registry():

@@ -105,12 +105,13 @@ def test_a_drive_beyond_the_envelope_is_refused_before_the_run(tmp_path, cli_in_
     drive = write_drive(tmp_path / "d.h5", sine.scaled(1e6), sine, target_name="sine",
                         target_scale=1.0)
     out = tmp_path / "r"
-    p = cli_in_process("run", "--drive", str(drive), "--no-plot", "--out", str(out))
+    # a file without its provenance, let through: the envelope is checked whatever the override
+    p = cli_in_process("run", "--drive", str(drive), "--allow-drive-mismatch", "--no-plot",
+                       "--out", str(out))
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: --drive "), p.stderr
     assert "velocity limit 0.1 m/s" in lines[0] and not out.exists()
-
 
 
 @pytest.mark.parametrize("command", ["identify", "iterate"])

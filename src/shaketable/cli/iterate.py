@@ -51,7 +51,7 @@ def iterate(
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     twin: str | None = typer.Option(None, "--twin",
                                     help="The twin the table's closed loop runs on (default "
-                                         "realistic; not with --rig): "
+                                         "realistic; a rig run has none): "
                                          + choices.described(choices.TWINS)),
     plant_seed: int | None = typer.Option(None, "--plant-seed",
                                           help="Draw the realistic plant's uncertain parameters."),

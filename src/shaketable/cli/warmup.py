@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import contextlib
 import os
-import selectors
+import queue
 import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -152,22 +153,29 @@ def warm(todo: list[tuple[str, bool]], jobs: int = 2,
             hand_out(p)
         here(cached)
         meanwhile()
-        sel = selectors.DefaultSelector()
+        # One reader thread per process: a line a process writes is never left in a buffered
+        # reader that a selector would not wake for again (each unit gives several lines).
+        lines: queue.Queue = queue.Queue()
+
+        def read(p: subprocess.Popen) -> None:
+            assert p.stdout is not None
+            for line in p.stdout:
+                lines.put((p, line))
+            lines.put((p, None))
+
         for _, p in procs:
-            sel.register(p.stdout, selectors.EVENT_READ, p)
+            threading.Thread(target=read, args=(p,), daemon=True).start()
         running = len(procs)
         while running:
-            for key, _ in sel.select():
-                line = key.fileobj.readline()
-                if not line:
-                    sel.unregister(key.fileobj)
-                    running -= 1
-                    continue
-                family, _, faults = line.split()[0].partition(":")
-                done(family, bool(faults))
-                outstanding[key.data.pid] -= 1
-                if not outstanding[key.data.pid]:
-                    hand_out(key.data)
+            p, line = lines.get()
+            if line is None:
+                running -= 1
+                continue
+            family, _, faults = line.split()[0].partition(":")
+            done(family, bool(faults))
+            outstanding[p.pid] -= 1
+            if not outstanding[p.pid]:
+                hand_out(p)
         for i, (_, p) in enumerate(procs):
             if p.wait() != 0:
                 why = (Path(tmp) / f"{i}.stderr").read_text()[-2000:]

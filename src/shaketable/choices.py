@@ -45,6 +45,12 @@ CAMERAS: Mapping[str, str] = {
     "rendered": "every frame rendered and measured by image processing (about 5x slower)",
 }
 
+# What drives the filters' model ([model] input, docs/estimation.md "Current as input").
+FILTER_INPUTS: Mapping[str, str] = {
+    "voltage": "the drive's average applied dq voltages (id, iq are filter states)",
+    "current": "the drive's measured q current, for drives that report no voltages",
+}
+
 # The load torque SMC, SMC-sign and FSMC feed forward (observers/load_feedback.py).
 LOAD_FEEDBACK: Mapping[str, str] = {
     "none": "no load torque fed forward, the switching action absorbs the load",

@@ -34,11 +34,14 @@ def default_out_dir(motion: str, controller: str, estimator: str, structure: boo
                     plant_seed: int | None = None, faults: tuple[str, ...] = (),
                     q0_factor: float | None = None,
                     band_hz: tuple[float, float] | None = None,
-                    load_feedback: str = DEFAULT_LOAD_FEEDBACK) -> Path:
+                    load_feedback: str = DEFAULT_LOAD_FEEDBACK,
+                    filter_input: str | None = None) -> Path:
     """runs/NAME, NAME telling every choice that changes the run, so different runs differ."""
     parts = [_slug(motion), controller, estimator]
     if load_feedback != DEFAULT_LOAD_FEEDBACK:
         parts.append(f"lf-{load_feedback}")
+    if filter_input is not None:
+        parts.append(f"in-{filter_input}")
     if structure:
         parts.append("structure")
     parts.append(f"s{seed}")
@@ -140,6 +143,9 @@ def run(
     load_feedback: str | None = typer.Option(
         None, "--load-feedback", help=choices.described(choices.LOAD_FEEDBACK)
         + " Default: the configuration's [load_feedback] source, filter."),
+    filter_input: str | None = typer.Option(
+        None, "--filter-input", help=choices.described(choices.FILTER_INPUTS)
+        + " Default: the configuration's [model] input, voltage."),
     config: Path | None = typer.Option(None, "--config", help="TOML overriding the defaults."),
     band: str | None = typer.Option(
         None, "--band", help="The lab's band LOW,HIGH in Hz in which the acceleration is also "
@@ -170,6 +176,8 @@ def run(
     choices.require("--twin", twin, choices.TWINS)
     if load_feedback is not None:
         choices.require("--load-feedback", load_feedback, choices.LOAD_FEEDBACK)
+    if filter_input is not None:
+        choices.require("--filter-input", filter_input, choices.FILTER_INPUTS)
     if plant_seed is not None:
         require_seed("--plant-seed", plant_seed)
         if twin == "ideal":
@@ -191,6 +199,8 @@ def run(
                           "give a factor like 2 to play the record twice as fast")
     require_seed("--seed", seed)
     cfg = load_config(config)
+    if filter_input is not None:
+        cfg = replace(cfg, model=replace(cfg.model, input=filter_input))
     if load_feedback is None:
         load_feedback = cfg.load_feedback.source
     twin_options["load_feedback"] = load_feedback
@@ -216,7 +226,8 @@ def run(
                               duration=duration, scale=scale, time_scale=time_scale,
                               camera=camera, config=config, twin=twin,
                               plant_seed=plant_seed, faults=faults, q0_factor=q0_factor,
-                              band_hz=band_hz, load_feedback=load_feedback)
+                              band_hz=band_hz, load_feedback=load_feedback,
+                              filter_input=filter_input)
     folder = ResultFolder(out, "--out", known=RUN_FILES)
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
@@ -285,7 +296,8 @@ def run_summary(result: Any, prepared: PreparedReference, controller: str, estim
         "motion": prepared.motion, "controller": controller, "estimator": estimator,
         "structure": structure, "seed": seed, "camera": camera, "twin": twin_options["twin"],
         "plant_seed": twin_options["plant_seed"],
-        "load_feedback": result.meta["load_feedback"], "time_scale": time_scale,
+        "load_feedback": result.meta["load_feedback"], "filter_input": cfg.model.input,
+        "time_scale": time_scale,
         "q0_factor": _q0_used(estimator, twin_options),
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
         **tracking_metrics(result, cfg.evaluation.band_hz), **estimation_metrics(result),

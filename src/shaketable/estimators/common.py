@@ -23,12 +23,13 @@ from shaketable.estimators.standby import measurement_variance, pair_test, stand
 
 
 @njit(cache=True)
-def resolve_input(aux: np.ndarray, u: np.ndarray, uu: np.ndarray) -> None:
-    """uu = u if finite, else the last finite input (zeros before the first)."""
-    ok = True
-    for i in range(lo.N_U):
-        if not math.isfinite(u[i]):
-            ok = False
+def resolve_input(p: np.ndarray, aux: np.ndarray, u: np.ndarray, uu: np.ndarray) -> None:
+    """uu = u if the inputs the model takes are finite (the voltages, or the measured current
+    with ``P_INPUT_CURRENT``), else the last such input (zeros before the first)."""
+    if p[lo.P_INPUT_CURRENT] > 0.5:
+        ok = math.isfinite(u[2])
+    else:
+        ok = math.isfinite(u[0]) and math.isfinite(u[1])
     if ok:
         for i in range(lo.N_U):
             uu[i] = u[i]

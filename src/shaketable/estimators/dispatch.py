@@ -5,7 +5,7 @@
 x = [id A, iq A, w rad/s, theta rad, T_load N m], P (5, 5), Q (5,) and R (3,) the diagonal
 process (per step) and measurement noise variances, adapted in place by AEKF / AUKF; aux the
 further state (history, windows, counters; layout in :mod:`shaketable.estimators.layout`).
-u = [vd_avg V, vq_avg V, iq_ref A]; y = [x_encoder m, x_camera m, a_accel m/s^2]; mask 1.0
+u = [vd_avg V, vq_avg V, iq_meas A]; y = [x_encoder m, x_camera m, a_accel m/s^2]; mask 1.0
 where y[i] is a new sample; age the seconds between the instant y[i] describes and t_k.
 fb (out) = [x m, v m/s, a m/s^2, T_load N m, 1.0] from the updated estimate. Returns the number
 of covariance repairs made in this step. EST_NONE returns 0 and touches nothing.

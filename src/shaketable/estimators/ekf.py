@@ -17,7 +17,7 @@ from shaketable.estimators.common import (
 )
 from shaketable.estimators.fault_detection import inflate_on_isolation
 from shaketable.estimators.linalg import repair_spd, sandwich
-from shaketable.estimators.model import measure, measure_jacobian, rk4_step_jacobian
+from shaketable.estimators.model import hold_currents, measure, measure_jacobian, rk4_step_jacobian
 from shaketable.estimators.standby import measurement_variance
 
 
@@ -82,7 +82,8 @@ def ekf_predict_select(
         for j in range(n):
             P_old[i, j] = P[i, j]
     uu = W[0, 1, :3]
-    resolve_input(aux, u, uu)
+    resolve_input(p, aux, u, uu)
+    hold_currents(p, x, P, uu)
     xp = W[0, 2]
     F = W[2]
     rk4_step_jacobian(p, x, uu, xp, F)  # eq. 28 by RK4, eq. 35

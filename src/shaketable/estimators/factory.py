@@ -333,6 +333,10 @@ def _vector(name: str, v: Any, n: int, positive: bool) -> np.ndarray:
     return a
 
 
+# The filters validated on the current-input model (docs/estimation.md, "Current as input").
+CURRENT_INPUT_ESTIMATORS = ("ekf", "ukf")
+
+
 def make_estimator(
     name: str,
     model: EstimatorModelParams,
@@ -369,7 +373,18 @@ def make_estimator(
     ukf = ukf or UKFParams()
     adaptive = adaptive or AdaptiveParams()
     robust = robust or RobustParams()
+    if model.input == "current" and name not in CURRENT_INPUT_ESTIMATORS:
+        raise ConfigError(
+            f"estimator {name!r} with [model] input = \"current\": the adaptive filters "
+            "diverge on the current-input model (their R and Q adaptation drives R_acc down "
+            "until the encoder is gated out); use "
+            f"{' or '.join(CURRENT_INPUT_ESTIMATORS)}, or input = \"voltage\""
+        )
     q = _vector("q0", q0, lo.N_X, True)
+    if model.input == "current":
+        # id, iq are inputs held at the measured current (model.hold_currents), whose own
+        # variance stands in for their process noise: nothing of it to add or to adapt.
+        q[:2] = 0.0
     r = _vector("r0", r0, lo.N_Y, True)
     x = np.zeros(lo.N_X) if x0 is None else _vector("x0", x0, lo.N_X, False)
     if P0 is None:

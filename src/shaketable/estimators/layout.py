@@ -14,7 +14,7 @@ from shaketable.slots import Layout, Slot
 
 N_X = 5  # states [id A, iq A, w rad/s, theta rad, T_load N m]
 N_Y = 3  # channels [x_encoder m, x_camera m, a_accel m/s^2]
-N_U = 3  # inputs [vd_avg V, vq_avg V, iq_ref A]
+N_U = 3  # inputs [vd_avg V, vq_avg V, iq_meas A]
 N_SIGMA = 2 * N_X + 1  # sigma points of the UKF (eq. 38)
 
 CH_ENCODER, CH_CAMERA, CH_ACCEL = 0, 1, 2
@@ -41,6 +41,10 @@ PARAMS = Layout("P_", [
     Slot("P_DT_S", 1, "s", "control / estimator period"),
     Slot("P_COUPLING", 1, "", "dq cross-coupling p w L i on (the real model) or off (linear "
          "tests)", "flag"),
+    Slot("P_INPUT_CURRENT", 1, "", "the model's input is the measured q current (id, iq held "
+         "at the drive's id* = 0 and iq_meas), not the applied dq voltages", "flag"),
+    Slot("P_CURRENT_VAR_A2", 1, "A^2", "variance of the measured current as the held id, iq "
+         "(current input only)"),
     # the UKF (eq. 37)
     Slot("P_UKF_ALPHA", 1, "", "sigma-point spread alpha"),
     Slot("P_UKF_BETA", 1, "", "prior-distribution weight beta"),

@@ -1,8 +1,12 @@
 """The estimators' model of the table: nominal PMSM in dq, rigid screw and stage, RK4 at 1 ms.
 
 States ``x = [id A, iq A, w rad/s, theta rad, T_load N m]``, inputs
-``u = [vd_avg V, vq_avg V, iq_ref A]`` (the drive's average applied dq voltages over the last
-control period; ``iq_ref`` is carried for users' models but this one does not need it).
+``u = [vd_avg V, vq_avg V, iq_meas A]`` (the drive's average applied dq voltages over the last
+control period and its measured q current). The voltage model (``[model] input = "voltage"``)
+takes the voltages; the current model (``"current"``, for drives that report no voltages)
+holds id = 0 and iq = iq_meas over the step, so only its mechanical rows move::
+
+    J dw/dt = Kt iq_meas - beta w - T_load,   dtheta/dt = w,   T_load a random walk
 
 Continuous dynamics (docs/estimation.md: the paper's eq. 1 with its sign slips corrected)::
 
@@ -41,14 +45,17 @@ from shaketable.laws.pmsm import (
 )
 from shaketable.laws.rk4 import declare, rk4, rk4_tangent
 from shaketable.laws.screw import reflected_inertia_kg_m2, travel_per_radian_m
+from shaketable.laws.shaft import load_torque_n_m, net_torque_n_m
 from shaketable.params import require_positive
 from shaketable.plants.pmsm import MotorParams
 from shaketable.plants.table import ScrewParams, StageParams
 
 __all__ = [
+    "MODEL_INPUTS",
     "EstimatorModelParams",
     "accel_m_s2",
     "deriv",
+    "hold_currents",
     "load_torque",
     "measure",
     "measure_jacobian",
@@ -57,12 +64,19 @@ __all__ = [
 ]
 
 
+# What drives the filters' model: the applied dq voltages, or the measured q current.
+MODEL_INPUTS = ("voltage", "current")
+
+
 @dataclasses.dataclass(frozen=True)
 class EstimatorModelParams:
     """Nominal parameters of the estimators' model (Table 3, SI units).
 
     ``rotor_inertia_kg_m2`` is Table 3's j read as 8.05512e-4 kg m^2 (docs/model.md); the
     reflected inertia :attr:`inertia_kg_m2` adds the moving mass through the screw (eq. 11).
+    ``input`` is what drives the model: ``"voltage"``, the drive's average applied dq voltages
+    (id, iq are states), or ``"current"``, the drive's measured q current (id, iq held at 0 and
+    iq_meas with variance ``current_sd_a`` squared; docs/estimation.md, "Current as input").
     ``dq_cross_coupling=False`` drops the ``p w L i`` terms so that, with ``Ld = Lq``, the model
     is linear: only for validating the filters against a plain Kalman filter.
     """
@@ -79,8 +93,16 @@ class EstimatorModelParams:
     moving_mass_kg: float = StageParams().moving_mass_kg
     dt_s: float = 1e-3
     dq_cross_coupling: bool = True
+    input: str = "voltage"
+    current_sd_a: float = 0.010
 
     def __post_init__(self) -> None:
+        if self.input not in MODEL_INPUTS:
+            raise ConfigError(
+                f"[model] input = {self.input!r}: expected one of {', '.join(MODEL_INPUTS)}; "
+                "fix the value (\"current\" for a drive that reports no voltages)"
+            )
+        require_positive("current_sd_a", self.current_sd_a)
         for name in (
             "resistance_ohm",
             "ld_h",
@@ -194,6 +216,8 @@ class EstimatorModelParams:
         p[lo.P_L_M_PER_RAD] = self.m_per_rad
         p[lo.P_DT_S] = self.dt_s
         p[lo.P_COUPLING] = 1.0 if self.dq_cross_coupling else 0.0
+        p[lo.P_INPUT_CURRENT] = 1.0 if self.input == "current" else 0.0
+        p[lo.P_CURRENT_VAR_A2] = self.current_sd_a**2
         return p
 
 
@@ -210,28 +234,51 @@ def default_table() -> dict[str, Any]:
 
 @njit(cache=True, inline="always")
 def deriv(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray) -> None:
-    """Continuous-time dx/dt of the model (docs/estimation.md, corrected eq. 1)."""
-    R = p[lo.P_R_OHM]
+    """Continuous-time dx/dt of the model (docs/estimation.md, corrected eq. 1).
+
+    With the current as input (``P_INPUT_CURRENT``) id and iq are held over the step at the
+    values :func:`hold_currents` set, so Te = Kt iq_meas drives the mechanical row."""
+    i_d = x[0]
+    i_q = x[1]
+    w = x[2]
     Ld = p[lo.P_LD_H]
     Lq = p[lo.P_LQ_H]
     pp = p[lo.P_POLES]
     lam = p[lo.P_FLUX_WB]
-    c = p[lo.P_COUPLING]
-    i_d = x[0]
-    i_q = x[1]
-    w = x[2]
-    dx[0], dx[1] = dq_current_rates(Ld, Lq, R, lam, pp * w, i_d, i_q, u[0], u[1], c)
+    if p[lo.P_INPUT_CURRENT] > 0.5:
+        dx[0] = 0.0
+        dx[1] = 0.0
+    else:
+        dx[0], dx[1] = dq_current_rates(Ld, Lq, p[lo.P_R_OHM], lam, pp * w, i_d, i_q, u[0],
+                                        u[1], p[lo.P_COUPLING])
     te = dq_torque(pp, lam, Ld, Lq, i_d, i_q)
-    dx[2] = (te - p[lo.P_BETA_N_M_S] * w - x[4]) / p[lo.P_J_KG_M2]
+    dx[2] = net_torque_n_m(te, p[lo.P_BETA_N_M_S], w, x[4]) / p[lo.P_J_KG_M2]
     dx[3] = w
     dx[4] = 0.0
+
+
+@njit(cache=True)
+def hold_currents(p: np.ndarray, x: np.ndarray, P: np.ndarray, u: np.ndarray) -> None:
+    """With the current as input: id = 0 (the drive's id*), iq = the measured q current
+    ``u[2]``, each uncorrelated with the rest and as uncertain as the current sensing, so the
+    filter's prediction carries the current's noise into w. No-op for the voltage model."""
+    if p[lo.P_INPUT_CURRENT] < 0.5:
+        return
+    x[0] = 0.0
+    x[1] = u[2]
+    var = p[lo.P_CURRENT_VAR_A2]
+    for i in range(2):
+        for j in range(lo.N_X):
+            P[i, j] = 0.0
+            P[j, i] = 0.0
+        P[i, i] = var
 
 
 @njit(cache=True)
 def load_torque(p: np.ndarray, te: float, w: float, dw_dt: float) -> float:
     """T_load that makes :func:`deriv`'s mechanical row hold: J dw/dt = Te - beta w - T_load
     (N m; the disturbance observer's law, observers/disturbance.py)."""
-    return te - p[lo.P_BETA_N_M_S] * w - p[lo.P_J_KG_M2] * dw_dt
+    return load_torque_n_m(te, p[lo.P_BETA_N_M_S], w, dw_dt, p[lo.P_J_KG_M2])
 
 
 @njit(cache=True, inline="always")
@@ -245,8 +292,9 @@ def deriv_jacobian(p: np.ndarray, x: np.ndarray, A: np.ndarray) -> None:
     for i in range(5):
         for j in range(5):
             A[i, j] = 0.0
-    A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2] = dq_current_jacobian(
-        Ld, Lq, p[lo.P_R_OHM], lam, pp, x[2], x[0], x[1], p[lo.P_COUPLING])
+    if p[lo.P_INPUT_CURRENT] < 0.5:
+        A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2] = dq_current_jacobian(
+            Ld, Lq, p[lo.P_R_OHM], lam, pp, x[2], x[0], x[1], p[lo.P_COUPLING])
     dte_did, dte_diq = dq_torque_gradient(pp, lam, Ld, Lq, x[0], x[1])
     A[2, 0] = dte_did / J
     A[2, 1] = dte_diq / J
@@ -307,7 +355,8 @@ def accel_m_s2(p: np.ndarray, x: np.ndarray) -> float:
     pp = p[lo.P_POLES]
     lam = p[lo.P_FLUX_WB]
     te = dq_torque(pp, lam, Ld, Lq, x[0], x[1])
-    return p[lo.P_L_M_PER_RAD] * (te - p[lo.P_BETA_N_M_S] * x[2] - x[4]) / p[lo.P_J_KG_M2]
+    return (p[lo.P_L_M_PER_RAD] * net_torque_n_m(te, p[lo.P_BETA_N_M_S], x[2], x[4])
+            / p[lo.P_J_KG_M2])
 
 
 @njit(cache=True)

@@ -17,7 +17,7 @@ from shaketable.estimators.common import (
 )
 from shaketable.estimators.fault_detection import inflate_on_isolation
 from shaketable.estimators.linalg import cholesky_solve, repair_spd
-from shaketable.estimators.model import accel_m_s2, rk4_step_w
+from shaketable.estimators.model import accel_m_s2, hold_currents, rk4_step_w
 from shaketable.estimators.sigma_points import merwe_weights, sigma_points
 from shaketable.estimators.standby import measurement_variance
 
@@ -56,7 +56,8 @@ def ukf_step(
         for j in range(n):
             P_old[i, j] = P[i, j]
     uu = W[0, 1, :3]
-    resolve_input(aux, u, uu)
+    resolve_input(p, aux, u, uu)
+    hold_currents(p, x, P, uu)
     Wm = W[2, :, 0]
     Wc = W[2, :, 1]
     spread = merwe_weights(p, Wm, Wc)

@@ -4,7 +4,7 @@
 
 1. Convert the sample's raw channels with the handshake's scales (``side.cp``).
 2. Estimator: predict with the drive's monitors for the last period (average applied voltages
-   and current reference, see docs/rig-protocol.md), update with the channels present.
+   and measured current, see docs/rig-protocol.md), update with the channels present.
    Without an estimator, feedback comes from the raw sensors: linear encoder, the shaft
    encoder's filtered backward difference and the accelerometer.
 3. Load feedback (observers/load_feedback.py): the filter's T_load as it is, none, or the
@@ -40,7 +40,6 @@ from shaketable.rig.datagram import (
     SMP_CAM_AGE,
     SMP_CAM_X,
     SMP_ENC,
-    SMP_IQ_CMD,
     SMP_IQ_MEAS,
     SMP_SEQ,
     SMP_SHAFT,
@@ -97,7 +96,7 @@ class StepWork(NamedTuple):
     y: np.ndarray  # [x_encoder m, x_camera m, a_accel m/s^2, shaft l theta m]
     mask: np.ndarray  # 1.0 where y[i] is a new sample
     age: np.ndarray  # s between the instant y[i] describes and t_k
-    u: np.ndarray  # [vd_avg V, vq_avg V, iq_ref A]
+    u: np.ndarray  # [vd_avg V, vq_avg V, iq_meas A]
     fb: np.ndarray  # [x m, v m/s, a m/s^2, T_load N m, has_load]
     cmd: np.ndarray  # the command datagram
     nees_w: np.ndarray  # (6, 4) scratch of the log's NEES
@@ -177,7 +176,7 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     age[1] = smp[SMP_CAM_AGE]
     u[0] = smp[SMP_VD]
     u[1] = smp[SMP_VQ]
-    u[2] = smp[SMP_IQ_CMD]
+    u[2] = smp[SMP_IQ_MEAS]
     repairs = 0
     if est.kind == EST_NONE:
         fb[0] = cs[CS.LAST_ENC]

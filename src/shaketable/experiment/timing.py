@@ -30,6 +30,7 @@ from shaketable.rig.datagram import (
     SMP_CAM_X,
     SMP_ENC,
     SMP_IQ_CMD,
+    SMP_IQ_MEAS,
     SMP_SEQ,
     SMP_SHAFT,
     SMP_VD,
@@ -73,6 +74,7 @@ def _steps(n: int, start: int, side: ControllerSide, work: StepWork, inputs: np.
         smp[SMP_VD] = u[0]
         smp[SMP_VQ] = u[1]
         smp[SMP_IQ_CMD] = u[2]
+        smp[SMP_IQ_MEAS] = u[2]  # the reference stands in for the measured current
         controller_step(smp, ref, side, work)
         acc += work.cmd[CMD_TORQUE]
     return acc

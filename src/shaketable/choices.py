@@ -51,6 +51,21 @@ FILTER_INPUTS: Mapping[str, str] = {
     "current": "the drive's measured q current, for drives that report no voltages",
 }
 
+# The filters validated on the current-input model (docs/estimation.md, "Current as input").
+CURRENT_INPUT_ESTIMATORS = ("ekf", "ukf")
+
+
+def require_filter_input(estimator: str, model_input: str) -> None:
+    """Refuse an estimator that cannot take the configured model input."""
+    if model_input == "current" and estimator not in ("none", *CURRENT_INPUT_ESTIMATORS):
+        raise ConfigError(
+            f"estimator {estimator!r} with [model] input = \"current\": the adaptive filters "
+            "diverge on the current-input model (their R and Q adaptation drives the "
+            "accelerometer's R down until the encoder is gated out); use "
+            f"{listed(CURRENT_INPUT_ESTIMATORS)}, or input = \"voltage\""
+        )
+
+
 # The load torque SMC, SMC-sign and FSMC feed forward (observers/load_feedback.py).
 LOAD_FEEDBACK: Mapping[str, str] = {
     "none": "no load torque fed forward, the switching action absorbs the load",

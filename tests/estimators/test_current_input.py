@@ -83,3 +83,15 @@ def test_adaptive_filters_refuse_the_current_input(name):
 def test_unknown_input_is_refused():
     with pytest.raises(ConfigError, match="input"):
         EstimatorModelParams(input="torque")
+
+
+@pytest.mark.parametrize("args, named", [
+    (("--estimator", "aukf", "--filter-input", "current"), "aukf"),
+    (("--estimator", "ekf", "--filter-input", "torque"), "torque"),
+])
+def test_run_refuses_a_filter_input_it_cannot_use(cli_in_process, tmp_path, args, named):
+    r = cli_in_process("run", *args, "--duration", "1", "--out", str(tmp_path / "r"))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and named in lines[0]
+    assert not (tmp_path / "r").exists()

@@ -201,6 +201,7 @@ def run(
     cfg = load_config(config)
     if filter_input is not None:
         cfg = replace(cfg, model=replace(cfg.model, input=filter_input))
+    choices.require_filter_input(estimator, cfg.model.input)
     if load_feedback is None:
         load_feedback = cfg.load_feedback.source
     twin_options["load_feedback"] = load_feedback

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from shaketable.choices import require_filter_input
 from shaketable.errors import ConfigError
 from shaketable.estimators import layout as lo
 from shaketable.estimators.dispatch import (
@@ -333,10 +334,6 @@ def _vector(name: str, v: Any, n: int, positive: bool) -> np.ndarray:
     return a
 
 
-# The filters validated on the current-input model (docs/estimation.md, "Current as input").
-CURRENT_INPUT_ESTIMATORS = ("ekf", "ukf")
-
-
 def make_estimator(
     name: str,
     model: EstimatorModelParams,
@@ -373,13 +370,7 @@ def make_estimator(
     ukf = ukf or UKFParams()
     adaptive = adaptive or AdaptiveParams()
     robust = robust or RobustParams()
-    if model.input == "current" and name not in CURRENT_INPUT_ESTIMATORS:
-        raise ConfigError(
-            f"estimator {name!r} with [model] input = \"current\": the adaptive filters "
-            "diverge on the current-input model (their R and Q adaptation drives R_acc down "
-            "until the encoder is gated out); use "
-            f"{' or '.join(CURRENT_INPUT_ESTIMATORS)}, or input = \"voltage\""
-        )
+    require_filter_input(name, model.input)
     q = _vector("q0", q0, lo.N_X, True)
     if model.input == "current":
         # id, iq are inputs held at the measured current (model.hold_currents), whose own

@@ -31,6 +31,9 @@ def virtual(
     host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on."),
     lockstep: bool = typer.Option(False, "--lockstep",
                                   help="One rig step per command (exact tests), no clock."),
+    no_voltages: bool = typer.Option(
+        False, "--no-voltages", help="Simulate a drive without a voltage monitor: vd, vq are "
+        "NaN in every sample and the handshake says so (the filters then take the current)."),
     twin: str = typer.Option("realistic", "--twin", help=choices.described(choices.TWINS)),
     structure: bool = typer.Option(False, "--structure", help="Mount the test structure."),
     seed: int = typer.Option(0, "--seed", help="Seed of the twin's noise (each session)."),
@@ -112,7 +115,7 @@ def virtual(
     opts = TwinOptions(twin, structure, seed, plant_seed, camera,
                        tuple(parse_fault(f) for f in fault))
     rig = VirtualRig(cfg, opts, host=host, port=port, lockstep=lockstep,
-                     watchdog_s=watchdog_ms * 1e-3, faults=faults,
+                     no_voltages=no_voltages, watchdog_s=watchdog_ms * 1e-3, faults=faults,
                      max_steps=MAX_STEPS if max_steps is None else max_steps,
                      session_timeout_s=(SESSION_TIMEOUT_S if session_timeout_s is None
                                         else session_timeout_s))

@@ -50,6 +50,7 @@ HF_NOISE_OFFSET = 2  # a virtual rig draws this session's noise from its seed + 
 HF_ALL = HF_WANT_TRUTH | HF_NOISE_OFFSET
 WF_LOCKSTEP = 1  # the rig advances one step per command instead of by its clock
 WF_TRUTH = 2  # samples carry the truth extension (type SAMPLE+TRUTH)
+WF_NO_VOLTAGES = 4  # the drive reports no applied voltages: vd, vq are NaN in every sample
 # COMMAND flags.
 CF_ENABLE = 1
 CF_ESTOP = 2
@@ -198,6 +199,10 @@ class Welcome:
     @property
     def truth(self) -> bool:
         return bool(self.flags & WF_TRUTH)
+
+    @property
+    def no_voltages(self) -> bool:
+        return bool(self.flags & WF_NO_VOLTAGES)
 
     def scale(self, name: str) -> float:
         return self.scales[CH_INDEX[name]]

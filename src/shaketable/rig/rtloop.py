@@ -14,11 +14,12 @@ import math
 import signal
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
+from shaketable import choices
 from shaketable.dashboard.tap import write_row
 from shaketable.experiment.config import TwinConfig
 from shaketable.experiment.controller_step import (
@@ -239,6 +240,19 @@ def _copy(c: LoopComponents) -> LoopComponents:
     return LoopComponents(c.kind, (c.arrays[0], *(a.copy() for a in c.arrays[1:])))
 
 
+def _filter_input_for(w: proto.Welcome, cfg: TwinConfig, estimator: str, log) -> TwinConfig:
+    """The configuration with the filters' model the rig's drive can feed, said on ``log``."""
+    if w.no_voltages:
+        cfg = replace(cfg, model=replace(cfg.model, input="current"))
+        why = "the rig reports no drive voltages (WELCOME flag bit 2)"
+    else:
+        why = "the configuration's [model] input"
+    if estimator != "none":
+        choices.require_filter_input(estimator, cfg.model.input)
+        log.write(f"filter model: {cfg.model.input} input ({why})\n")
+    return cfg
+
+
 def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinConfig,
          controller: str, estimator: str, camera: str, realtime: bool, log,
          live_camera: Any = None, tap: Any = None) -> RigRun:
@@ -247,6 +261,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
         raise proto.ProtocolError(f"rig period {w.period_ns} ns: this controller runs "
                                   f"{PERIOD_NS} ns")
     sp = cfg.safety
+    cfg = _filter_input_for(w, cfg, estimator, log)
     ctrl = build_controller(controller, cfg)
     cam = build_camera(camera, cfg)
     est, est_obj = build_estimator(estimator, cfg, camera=cam)
@@ -257,7 +272,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     ap = cfg.accelerometer.pack()
     acc_code_max = 0.98 * min(ap[A_RANGE], ap[A_DAQMAX]) / w.scale("acc")
     th = sf.thresholds(sp, w.stroke_m, w.scale("enc"),
-                      w.scale("shaft") * cfg.model.m_per_rad, acc_code_max)
+                      w.scale("shaft") * cfg.model.m_per_rad, acc_code_max, w.no_voltages)
     client.limit_n_m = float(th[sf.TH_CMD])
     smp = np.zeros(N_SAMPLE)
     truth = np.full(N_TRUTH, np.nan)

@@ -93,17 +93,18 @@ class SafetyParams:
 
 # Thresholds array (th) and the detectors' memory (st).
 (TH_POS, TH_VEL, TH_ACC, TH_CMD, TH_TRACK, TH_STALE_N, TH_STALE_MOTION, TH_CAM_N, TH_ENC_M,
- TH_SHAFT_M, TH_ACC_CODE_MAX, TH_POS_PLAUSIBLE) = range(12)
-N_TH = 12
+ TH_SHAFT_M, TH_ACC_CODE_MAX, TH_POS_PLAUSIBLE, TH_NO_VOLTAGES) = range(13)
+N_TH = 13
 (ST_PREV_ENC, ST_PREV_SHAFT, ST_PREV_ACC, ST_ENC_SAME, ST_SHAFT_SAME, ST_ACC_SAME,
  ST_SHAFT_MOVE, ST_ENC_MOVE, ST_CAM_AGE_N, ST_STARTED) = range(10)
 N_ST = 10
 
 
 def thresholds(p: SafetyParams, stroke_m: float, enc_m: float, shaft_m: float,
-               acc_code_max: float) -> np.ndarray:
+               acc_code_max: float, no_voltages: bool = False) -> np.ndarray:
     """The ``th`` array: ``stroke_m`` from the rig's handshake, the encoders' metres per count
-    (the shaft's through the nominal screw) and the accelerometer's saturation code."""
+    (the shaft's through the nominal screw) and the accelerometer's saturation code;
+    ``no_voltages``: the rig said in its handshake that vd, vq are NaN (no voltage monitor)."""
     th = np.zeros(N_TH)
     th[TH_POS] = stroke_m - p.position_margin_m
     th[TH_VEL] = p.max_velocity_m_s
@@ -117,6 +118,7 @@ def thresholds(p: SafetyParams, stroke_m: float, enc_m: float, shaft_m: float,
     th[TH_SHAFT_M] = shaft_m
     th[TH_ACC_CODE_MAX] = acc_code_max
     th[TH_POS_PLAUSIBLE] = PLAUSIBLE_STROKES * stroke_m
+    th[TH_NO_VOLTAGES] = 1.0 if no_voltages else 0.0
     return th
 
 
@@ -130,9 +132,13 @@ BAD_RUN_STEP = 8
 def bad_sample(smp: np.ndarray, th: np.ndarray, value: np.ndarray) -> int:
     """The code (``BAD_FIELDS``) of what makes ``smp`` a sample no healthy rig sends, with
     the offending value in ``value[0]``; 0 if none: a non-finite drive monitor or camera age,
-    an infinite camera position, a linear encoder beyond the plausible travel."""
+    an infinite camera position, a linear encoder beyond the plausible travel. A NaN voltage
+    from a rig that said it has no voltage monitor is expected (an infinite one is not)."""
     fields = (SMP_IQ_CMD, SMP_VD, SMP_VQ, SMP_IQ_MEAS, SMP_CAM_AGE)
     for j in range(5):
+        if (th[TH_NO_VOLTAGES] != 0.0 and (j == 1 or j == 2)
+                and math.isnan(smp[fields[j]])):
+            continue
         if not math.isfinite(smp[fields[j]]):
             value[0] = smp[fields[j]]
             return j + 1

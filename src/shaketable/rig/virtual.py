@@ -156,7 +156,8 @@ def available_bytes() -> int:
 
 class VirtualRig:
     def __init__(self, cfg: TwinConfig, opts: TwinOptions, *, host: str = "127.0.0.1",
-                 port: int = 0, lockstep: bool = False, watchdog_s: float = 0.010,
+                 port: int = 0, lockstep: bool = False, no_voltages: bool = False,
+                 watchdog_s: float = 0.010,
                  faults: Faults = Faults(), log=sys.stderr, max_steps: int = MAX_STEPS,
                  session_timeout_s: float = SESSION_TIMEOUT_S) -> None:
         if not 0.001 <= watchdog_s <= 10:
@@ -168,6 +169,7 @@ class VirtualRig:
             raise ConfigError(f"--session-timeout-s {session_timeout_s:g}: expected seconds "
                               f"longer than the watchdog ({watchdog_s:g} s), at most 3600")
         self.cfg, self.opts, self.lockstep, self.faults = cfg, opts, lockstep, faults
+        self.no_voltages = no_voltages
         self.watchdog_ns = int(watchdog_s * 1e9)
         self.max_steps = max_steps
         self.session_timeout_ns = int(session_timeout_s * 1e9)
@@ -215,7 +217,8 @@ class VirtualRig:
 
     def welcome(self) -> bytes:
         cfg = self.cfg
-        flags = (proto.WF_LOCKSTEP if self.lockstep else 0) | (proto.WF_TRUTH if self.truth else 0)
+        flags = ((proto.WF_LOCKSTEP if self.lockstep else 0) | (proto.WF_TRUTH if self.truth else 0)
+                 | (proto.WF_NO_VOLTAGES if self.no_voltages else 0))
         scales = (cfg.linear_encoder.resolution_m, cfg.shaft_encoder.resolution_rad,
                   float(cfg.accelerometer.pack()[A_LSB]), 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
         return proto.pack_welcome(proto.Welcome(self.session, PERIOD_NS, self.watchdog_ns, flags,
@@ -267,8 +270,10 @@ class VirtualRig:
         smp = proto.Sample(self.session, self.seq, self.twin.k if self.armed else proto.NONE_U32,
                        now_ns(), status, self.cmd_seq, hold, int(s[SMP_ENC]),
                        int(s[SMP_SHAFT]), int(s[SMP_ACC]), float(s[SMP_CAM_X]),
-                       float(s[SMP_CAM_AGE]), float(s[SMP_IQ_CMD]), float(s[SMP_VD]),
-                       float(s[SMP_VQ]), float(s[SMP_IQ_MEAS]), truth)
+                       float(s[SMP_CAM_AGE]), float(s[SMP_IQ_CMD]),
+                       math.nan if self.no_voltages else float(s[SMP_VD]),
+                       math.nan if self.no_voltages else float(s[SMP_VQ]),
+                       float(s[SMP_IQ_MEAS]), truth)
         return proto.pack_sample(smp)
 
     def _send_sample(self) -> None:

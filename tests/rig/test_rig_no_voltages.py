@@ -25,6 +25,8 @@ def test_lockstep_without_voltages_reproduces_the_current_input_batch_run(tmp_pa
     assert p2.returncode == 2 and last.startswith("error: estimator 'aukf'"), p2.stderr
     assert "current" in last
     assert got["safety_stop"] is None and not got["partial"]
+    assert got["filter_input"] == "current"
+    assert 'input = "current"' in (tmp_path / "rig" / "config.toml").read_text()
     for name in ("rmse_displacement_mm", "est_rmse_velocity_mm_s", "command_rms"):
         assert got[name] == pytest.approx(want[name], rel=1e-9, abs=0), name
     with h5py.File(tmp_path / "batch" / "signals.h5") as a, \

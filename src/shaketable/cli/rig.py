@@ -308,8 +308,8 @@ def run(
                            binding_limit=prepared.binding_limit, structure=structure, seed=seed)
         summary = {
             "motion": prepared.motion, "controller": controller, "estimator": estimator,
-            "load_feedback": load_feedback, "structure": structure, "seed": seed,
-            "camera": camera, "rig": rig,
+            "load_feedback": load_feedback, "filter_input": rr.filter_input,
+            "structure": structure, "seed": seed, "camera": camera, "rig": rig,
             "rig_description": rr.rig, "time_scale": time_scale,
             "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
             **_metrics(result, cfg.evaluation.band_hz),
@@ -334,8 +334,14 @@ def run(
         # Every armed step (ramps and any ramp-down included) with its phase and the rig's status.
         full = RunResult(rr.full_signals, dict(result.meta))
 
+        # the configuration as run: the filters' model input may have come from the handshake
+        import dataclasses
+
+        ran = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model,
+                                                                 input=rr.filter_input))
+
         def write(d: Path) -> None:
-            write_run(full if full.signals else result, d, summary, to_mapping(cfg),
+            write_run(full if full.signals else result, d, summary, to_mapping(ran),
                       plot=plot, header=header)
             if plot and rr.timing["cycles"] > 0:
                 _timing_plot(rr, d / "timing.png")

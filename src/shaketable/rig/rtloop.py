@@ -100,6 +100,7 @@ class RigRun:
     record_start: int = 0  # the column of full_signals where the record's first step is
     lateness_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     compute_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    filter_input: str = "voltage"  # the filters' model input the run used (from the handshake)
 
 
 def _pct(a: np.ndarray, q: float) -> float:
@@ -363,7 +364,8 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     code = 0 if detector == sf.D_NONE else (130 if interrupted else 3)
     return RigRun(RunResult(signals, meta), timing, pre, rt, link, safety_stop,
                   None if detector == sf.D_NONE else sf.DETECTORS[detector], code, full,
-                  w.description, i0, lat[:cycles].copy(), comp[:cycles].copy())
+                  w.description, i0, lat[:cycles].copy(), comp[:cycles].copy(),
+                  cfg.model.input)
 
 
 def _tap_meta(th: np.ndarray, sp: Any, w: proto.Welcome, i0: int, n: int, controller: str,

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from shaketable.choices import require_filter_input
 from shaketable.errors import ConfigError
 from shaketable.estimators import layout as lo
 from shaketable.estimators.dispatch import (
@@ -427,7 +428,12 @@ def make_estimator(
     ukf = ukf or UKFParams()
     adaptive = adaptive or AdaptiveParams()
     robust = robust or RobustParams()
+    require_filter_input(name, model.input)
     q = _vector("q0", q0, lo.N_X, True)
+    if model.input == "current":
+        # id, iq are inputs held at the measured current (model.hold_currents), whose own
+        # variance stands in for their process noise: nothing of it to add or to adapt.
+        q[:2] = 0.0
     r = _vector("r0", r0, lo.N_Y, True)
     x = np.zeros(lo.N_X) if x0 is None else _vector("x0", x0, lo.N_X, False)
     if P0 is None:

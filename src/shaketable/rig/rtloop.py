@@ -14,11 +14,12 @@ import math
 import signal
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
+from shaketable import choices
 from shaketable.errors import EXIT_INTERRUPTED, EXIT_SAFETY_STOP
 from shaketable.rig import protocol as proto
 from shaketable.rig.client import U4_ACK, U4_HOLD, U4_RUN_STEP, RigClient, decode_sample
@@ -100,6 +101,7 @@ class RigRun:
     record_start: int = 0  # the column of full_signals where the record's first step is
     lateness_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     compute_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    filter_input: str = "voltage"  # the filters' model input the run used (from the handshake)
 
 
 def _pct(a: np.ndarray, q: float) -> float:
@@ -240,6 +242,19 @@ def _copy(c: LoopComponents) -> LoopComponents:
     return LoopComponents(c.kind, (c.arrays[0], *(a.copy() for a in c.arrays[1:])))
 
 
+def _filter_input_for(w: proto.Welcome, cfg: TwinConfig, estimator: str, log) -> TwinConfig:
+    """The configuration with the filters' model the rig's drive can feed, said on ``log``."""
+    if w.no_voltages:
+        cfg = replace(cfg, model=replace(cfg.model, input="current"))
+        why = "the rig reports no drive voltages (WELCOME flag bit 2)"
+    else:
+        why = "the configuration's [model] input"
+    if estimator != "none":
+        choices.require_filter_input(estimator, cfg.model.input)
+        log.write(f"filter model: {cfg.model.input} input ({why})\n")
+    return cfg
+
+
 def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinConfig,
          controller: str, estimator: str, camera: str, realtime: bool, log,
          live_camera: Any = None, tap: Any = None) -> RigRun:
@@ -248,6 +263,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
         raise proto.ProtocolError(f"rig period {w.period_ns} ns: this controller runs "
                                   f"{PERIOD_NS} ns")
     sp = cfg.safety
+    cfg = _filter_input_for(w, cfg, estimator, log)
     ctrl = build_controller(controller, cfg)
     cam = build_camera(camera, cfg)
     est, est_obj = build_estimator(estimator, cfg, camera=cam)
@@ -258,7 +274,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     ap = cfg.accelerometer.pack()
     acc_code_max = 0.98 * min(ap[A_RANGE], ap[A_DAQMAX]) / w.scale("acc")
     th = sf.thresholds(sp, w.stroke_m, w.scale("enc"),
-                      w.scale("shaft") * cfg.model.m_per_rad, acc_code_max)
+                      w.scale("shaft") * cfg.model.m_per_rad, acc_code_max, w.no_voltages)
     client.limit_n_m = float(th[sf.TH_CMD])
     smp = np.zeros(N_SAMPLE)
     truth = np.full(N_TRUTH, np.nan)
@@ -349,7 +365,8 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     code = 0 if detector == sf.D_NONE else (EXIT_INTERRUPTED if interrupted else EXIT_SAFETY_STOP)
     return RigRun(RunResult(signals, meta), timing, pre, rt, link, safety_stop,
                   None if detector == sf.D_NONE else sf.DETECTORS[detector], code, full,
-                  w.description, i0, lat[:cycles].copy(), comp[:cycles].copy())
+                  w.description, i0, lat[:cycles].copy(), comp[:cycles].copy(),
+                  cfg.model.input)
 
 
 def _tap_meta(th: np.ndarray, sp: Any, w: proto.Welcome, i0: int, n: int, controller: str,

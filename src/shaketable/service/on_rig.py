@@ -8,6 +8,7 @@ folder or a busy one is refused before the table moves, and no rerun leaves old 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import time
@@ -224,6 +225,7 @@ def run_on_rig(folder: ResultFolder, prepared: PreparedReference, cfg: TwinConfi
         summary = {
             "motion": prepared.motion, "controller": spec.controller,
             "estimator": spec.estimator, "load_feedback": spec.load_feedback,
+            "filter_input": rr.filter_input,
             "structure": spec.structure, "seed": spec.seed, "camera": spec.camera,
             "rig": spec.rig, "rig_description": rr.rig, "time_scale": spec.time_scale,
             "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
@@ -250,8 +252,12 @@ def run_on_rig(folder: ResultFolder, prepared: PreparedReference, cfg: TwinConfi
         # Every armed step (ramps and any ramp-down included) with its phase and the rig's status.
         full = RunResult(rr.full_signals, dict(result.meta))
 
+        # the configuration as run: the filters' model input may have come from the handshake
+        ran = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model,
+                                                                 input=rr.filter_input))
+
         def write(d: Path) -> None:
-            write_run(full if full.signals else result, d, summary, to_mapping(cfg),
+            write_run(full if full.signals else result, d, summary, to_mapping(ran),
                       plot=spec.plot, header=header)
             if spec.plot and rr.timing["cycles"] > 0:
                 from shaketable.figures.plots import timing_figure

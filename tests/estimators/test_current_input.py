@@ -13,8 +13,8 @@ from shaketable.errors import ConfigError
 from shaketable.estimators.dispatch import estimate_step
 from shaketable.estimators.factory import make_estimator_from_config
 from shaketable.estimators.model import EstimatorModelParams
-from shaketable.experiment.config import load_config
-from shaketable.experiment.runner import simulate
+from shaketable.sim.config import load_config
+from shaketable.sim.runner import simulate
 
 
 def _sines(duration_s=3.0, ramp_s=0.5):

@@ -39,9 +39,9 @@ def test_lockstep_without_voltages_reproduces_the_current_input_batch_run(tmp_pa
 
 
 def test_bad_sample_takes_nan_voltages_only_from_a_rig_that_said_so():
-    from shaketable.rig import safety as sf
-    from shaketable.rig.datagram import N_SAMPLE, SMP_VD, SMP_VQ
-    from shaketable.rig.safety import SafetyParams
+    from shaketable.sim import safety as sf
+    from shaketable.sim.datagram import N_SAMPLE, SMP_VD, SMP_VQ
+    from shaketable.sim.safety import SafetyParams
 
     smp = np.zeros(N_SAMPLE)
     smp[SMP_VD] = smp[SMP_VQ] = np.nan

@@ -79,12 +79,32 @@ class Controller:
         assert self.sample.run_step == 0 and self.sample.status & ST_ARMED
         return self.sample
 
-    def step(self, torque: float = 0.0) -> p.Sample:
+    def step(self, torque: float = 0.0, resend_after_s: float | None = None) -> p.Sample:
+        """One command and its sample. With ``resend_after_s``, the command is sent again
+        after that long without the next sample, as a lock-step controller does: a command
+        queued behind a flood can be dropped by the kernel before the rig reads it."""
         self.seq += 1
-        self.s.send(p.pack_command(p.Command(self.session, self.seq, self.sample.seq,
-                                             p.CF_ENABLE, torque)))
-        self.sample = p.unpack_sample(_recv_type(self.s, p.T_SAMPLE))
-        return self.sample
+        cmd = p.pack_command(p.Command(self.session, self.seq, self.sample.seq, p.CF_ENABLE,
+                                       torque))
+        self.s.send(cmd)
+        if resend_after_s is None:
+            self.sample = p.unpack_sample(_recv_type(self.s, p.T_SAMPLE))
+            return self.sample
+        before = self.sample.run_step
+        self.s.settimeout(resend_after_s)
+        try:
+            for _ in range(100):
+                try:
+                    sample = p.unpack_sample(_recv_type(self.s, p.T_SAMPLE))
+                except TimeoutError:
+                    self.s.send(cmd)
+                    continue
+                if sample.run_step > before:  # not a repeat of the previous step's sample
+                    self.sample = sample
+                    return sample
+            raise TimeoutError(f"no sample after step {before} in 100 tries")
+        finally:
+            self.s.settimeout(30.0)
 
 
 def test_a_huge_steps_planned_is_rejected_and_the_rig_lives_on(tmp_path):
@@ -186,7 +206,7 @@ def test_a_flood_of_wrong_version_datagrams_costs_no_line_each(tmp_path):
         for _ in range(3000):  # the owner's own socket speaks a wrong version too
             owner.s.send(bytes(bad))
         for i in range(1, 11):
-            assert owner.step(0.0).run_step == i
+            assert owner.step(0.0, resend_after_s=0.5).run_step == i
         rejects = 0
         with pytest.raises(TimeoutError):
             while True:

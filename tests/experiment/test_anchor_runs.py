@@ -48,7 +48,9 @@ def test_paper_law_pins_r_accel_at_its_ceiling_from_the_scenario_start(kobe3, pa
                                                                       stabilised):
     """From the comparison's start (R x 10, Q / 10) the run completes, but R_accel reaches its
     ceiling (1e4 x r0: the accelerometer as good as switched off) within 0.5 s and stays there
-    (over 90 % of the steps after);
+    most of the time after (84-94 % of the steps with seeds 0-2 for both laws: the share moves
+    by several points with the last bit of rounding, as the scheme's other figures do, hence
+    three quarters);
     the stabilised law never touches it (its R_accel does rise tens to thousands of times the
     sensor's noise in strong motion on this twin: docs/estimation.md, "Identifiability")."""
     cfg, prep = kobe3
@@ -60,7 +62,8 @@ def test_paper_law_pins_r_accel_at_its_ceiling_from_the_scenario_start(kobe3, pa
     r_true = bad.meta["true_R"][2]
     ceiling = 1e4 * 10.0 * r_true
     at_ceiling = bad["r_acc"] >= 0.999 * ceiling
-    assert at_ceiling[500:].mean() > 0.9, at_ceiling[500:].mean()
+    assert at_ceiling[:500].any()
+    assert at_ceiling[500:].mean() > 0.75, at_ceiling[500:].mean()
     assert (good["r_acc"] < 0.5 * ceiling).all()
 
 

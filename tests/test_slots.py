@@ -15,9 +15,10 @@ from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
 from shaketable.estimators import layout as lo
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
 from shaketable.plants import compliant, table
+from shaketable.sensors.accelerometer import ACCEL_PARAMS, AP
 from shaketable.sim import controller_step as cstep
-from shaketable.sim import loop
-from shaketable.slots import Layout, Slot
+from shaketable.sim import faults, loop, twin
+from shaketable.slots import Layout, Slot, codes
 
 LAYOUTS = {
     "estimator p": lo.PARAMS, "estimator aux": lo.AUX,
@@ -28,6 +29,9 @@ LAYOUTS = {
     "controller cp": cstep.CONSTANTS, "controller cs": cstep.MEMORY, "log": loop.LOG,
     "plant p": table.PLANT_PARAMS, "plant x": table.PLANT_STATE,
     "compliant p": compliant.COMPLIANT_PARAMS, "compliant x": compliant.COMPLIANT_STATE,
+    "rig rs": twin.RIG_STATE, "rig sp": twin.SENSOR_CONSTANTS, "rig truth": twin.TRUTH,
+    "accelerometer p": ACCEL_PARAMS, "fault row": faults.FAULT_ROW,
+    "fault memory": faults.FAULT_MEMORY,
 }
 
 
@@ -166,3 +170,61 @@ def test_the_twins_parameter_arrays_fill_their_layouts(structure: bool) -> None:
     assert [(s.unit, s.doc) for s in rigid_x] == [(s.unit, s.doc) for s in compliant_x]
     assert [table.PLANT_STATE.offset[s.name] for s in rigid_x] == \
         [compliant.COMPLIANT_STATE.offset[s.name] for s in compliant_x] == [0, 1, 2, 3]
+
+
+def test_codes_number_the_choices_in_their_order() -> None:
+    fk = codes("FaultKind", faults.KINDS)
+    assert [getattr(fk, k.upper()) for k in faults.KINDS] == list(range(len(faults.KINDS)))
+    fc = codes("FaultChannel", faults.CHANNELS)
+    assert fc == faults.FC and fc.CAMERA == 3 and fc.LINEAR_ENCODER == 0
+    assert (twin.TWIN_IDEAL, twin.TWIN_REALISTIC) == (0, 1)
+
+
+@pytest.mark.parametrize("kind", ["ideal", "realistic"])
+def test_the_twins_arrays_fill_their_layouts(kind: str) -> None:
+    from shaketable.sim.config import load_config
+    from shaketable.sim.datagram import CMD_ENABLE, CMD_TORQUE, N_COMMAND, N_SAMPLE
+    from shaketable.sim.runner import build_camera
+    from shaketable.sim.twin_build import build_twin
+
+    cfg = load_config()
+    specs = (faults.parse_fault("freeze:linear_encoder@0.001"),
+             faults.parse_fault("spikes:accelerometer@0+0.002=20"))
+    n = twin.N_CMDQ + 1  # the realistic twin's command passes its delay line
+    built = build_twin(cfg, build_camera("model", cfg), n, 1e-3, twin=kind, seed=1,
+                       faults=specs)
+    tw = built.arrays
+    assert tw.rs.shape == (twin.N_RS,) and tw.sp.shape == (twin.N_SP,)
+    assert tw.acc_p.shape == (ACCEL_PARAMS.n,)
+    _check_kinds(twin.RIG_STATE, tw.rs)
+    _check_kinds(twin.SENSOR_CONSTANTS, tw.sp)
+    _check_kinds(ACCEL_PARAMS, tw.acc_p)
+    assert tw.sp[twin.SP.TWIN] == built.kind == (
+        twin.TWIN_REALISTIC if kind == "realistic" else twin.TWIN_IDEAL)
+    assert tw.sp[twin.SP.DT] == 1e-3
+    assert tw.acc_p[AP.LSB] == cfg.accelerometer.lsb_m_s2
+    # the fault table: one row per fault, its codes those of the named kind and channel
+    fp, fs = built.faults.fp, built.faults.fs
+    assert fp.shape == (2, faults.N_FP) and fs.shape == (2, faults.FAULT_MEMORY.n)
+    for row, spec in zip(fp, specs, strict=True):
+        _check_kinds(faults.FAULT_ROW, row)
+        assert row[faults.FP.KIND] == getattr(faults.FK, spec.kind.upper())
+        assert row[faults.FP.CH] == getattr(faults.FC, spec.channel.upper())
+    assert fp[0, faults.FP.K0] == 1 and fp[1, faults.FP.K1] == 2
+    # an enabled command sets the drive's flags to 1.0, not to any other value
+    cmd = np.zeros(N_COMMAND)
+    cmd[CMD_ENABLE], cmd[CMD_TORQUE] = 1.0, 100.0  # far beyond the drive's current limit
+    smp = np.zeros(N_SAMPLE)
+    for k in range(n - 1):
+        twin.rig_step(k, cmd, tw, smp)
+        _check_kinds(twin.RIG_STATE, tw.rs)
+    assert tw.rs[twin.RS.ENABLED] == 1.0 and tw.rs[twin.RS.LIMITED] == 1.0
+    truth = twin.TRUTH.zeros()
+    twin.twin_truth(tw, truth)
+    assert np.isfinite(truth).all() and truth[twin.TR.A] != 0.0
+
+
+def test_a_run_without_faults_has_one_empty_row() -> None:
+    fp = faults.fault_table([], 1e-3, (1e-6, 1e-6, 1e-3))
+    assert fp.shape == (1, faults.N_FP) and fp[0, faults.FP.KIND] == -1.0
+

@@ -143,3 +143,20 @@ class Layout:
                 raise ValueError(f"slot {s.name!r} overlaps another slot")
             out[span] = i
         return out
+
+
+def codes(typename: str, names: Iterable[str]) -> Any:
+    """A named tuple numbering a module's named choices 0, 1, ... in their order (``FK.FREEZE``).
+
+    The entries of a ``"code"`` slot hold these numbers; bound to a module-level name, Numba
+    freezes the tuple into the kernels that compare with it, as it does a layout's index.
+
+    Parameters
+    ----------
+    typename : str
+        The named tuple's type name.
+    names : iterable of str
+        The choices, each a valid identifier once upper-cased (``"freeze"`` -> ``FREEZE``).
+    """
+    names = tuple(names)
+    return namedtuple(typename, [n.upper() for n in names])(*range(len(names)))

@@ -25,7 +25,7 @@ from shaketable.estimators import layout as lo
 from shaketable.estimators.fault_detection import FaultDetectionParams
 from shaketable.metrics.consistency import chi2_mean_band, consistency_stats, run_consistency
 from shaketable.sim.loop import NEES_DOF, nees_known_states
-from shaketable.sim.twin import N_TRUTH, T_ID, T_IQ, T_V, T_X
+from shaketable.sim.twin import N_TRUTH, TR
 
 LINEAR = EstimatorModelParams(dq_cross_coupling=False)  # Ld = Lq and no p w L i: linear
 R_TRUE = default_r()
@@ -213,9 +213,9 @@ def test_nees_of_the_log_is_the_full_formula():
     P = A @ A.T + 0.1 * np.eye(5)
     x = rng.standard_normal(5)
     truth = np.zeros(N_TRUTH)
-    truth[[T_ID, T_IQ, T_V, T_X]] = rng.standard_normal(4)
+    truth[[TR.ID, TR.IQ, TR.V, TR.X]] = rng.standard_normal(4)
     T = np.diag([1.0, 1.0, L_M, L_M])
-    e = T @ x[:4] - truth[[T_ID, T_IQ, T_V, T_X]]
+    e = T @ x[:4] - truth[[TR.ID, TR.IQ, TR.V, TR.X]]
     want = e @ np.linalg.solve(T @ P[:4, :4] @ T, e)
     w = np.zeros((6, 4))
     assert nees_known_states(truth, x, P, L_M, w) == pytest.approx(want, rel=1e-9)
@@ -251,8 +251,8 @@ def _consistency_signals(est, sc):
     nees = np.empty(len(sc.U))
     w = np.zeros((6, 4))
     for k in range(len(sc.U)):
-        truth[T_ID], truth[T_IQ] = sc.X[k, 0], sc.X[k, 1]
-        truth[T_V], truth[T_X] = L_M * sc.X[k, 2], L_M * sc.X[k, 3]
+        truth[TR.ID], truth[TR.IQ] = sc.X[k, 0], sc.X[k, 1]
+        truth[TR.V], truth[TR.X] = L_M * sc.X[k, 2], L_M * sc.X[k, 3]
         nees[k] = nees_known_states(truth, run.X[k], run.P[k], L_M, w)
     nis = np.where(run.USED > 0.5, run.E**2 / run.S, np.nan)
     return {"nees": nees, "nis_enc": nis[:, 0], "nis_cam": nis[:, 1], "nis_acc": nis[:, 2]}

@@ -111,11 +111,11 @@ def adapt(
     computed with the R and Q in force before this call; Hsel their sensitivity rows (m x 5);
     gq a scratch vector (5,).
     """
-    if p[lo.P_ADAPT_LAW] > 0.5:
+    if p[lo.P_ADAPT_LAW] != 0.0:
         adapt_paper(p, aux, Q, R, m, idx, e, S, Hsel, gq)
         return
-    adapt_r = p[lo.P_ADAPT_R] > 0.5
-    adapt_q = p[lo.P_ADAPT_Q] > 0.5
+    adapt_r = p[lo.P_ADAPT_R] != 0.0
+    adapt_q = p[lo.P_ADAPT_Q] != 0.0
     max_log = p[lo.P_MAX_LOG_STEP]
     for n in range(lo.N_X):
         gq[n] = 0.0
@@ -209,7 +209,7 @@ def adapt_paper(
         if not full:
             continue
         g = S[a, a] - aux[lo.A_C_HAT + c]  # dJ/dr_m, eqs. 54-56
-        if p[lo.P_ADAPT_R] > 0.5:
+        if p[lo.P_ADAPT_R] != 0.0:
             lam = aux[lo.A_PL_LAM_R + c]
             mu = aux[lo.A_PL_MU_R + c]
             r_prev = aux[lo.A_PL_R_PREV + c]
@@ -225,7 +225,7 @@ def adapt_paper(
             gq[n] += Hsel[a, n] * Hsel[a, n] * g  # (H^T (S - C) H)_nn, eqs. 57-59
         any_q = True
         aux[lo.A_ADAPT_STEPS] += 1.0
-    if any_q and p[lo.P_ADAPT_Q] > 0.5:
+    if any_q and p[lo.P_ADAPT_Q] != 0.0:
         for n in range(lo.N_X):
             lam = aux[lo.A_PL_LAM_Q + n]
             mu = aux[lo.A_PL_MU_Q + n]

@@ -104,7 +104,7 @@ def sage_husa_step(
     repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, True, W[10:15])
     repairs += repair_spd(P, W[15], n, p[lo.P_JITTER_REL])
     b = p[lo.P_SH_B]
-    if m > 0 and p[lo.P_SH_ADAPT_R] > 0.5:
+    if m > 0 and p[lo.P_SH_ADAPT_R] != 0.0:
         for a in range(m):
             c = idx[a]
             k = aux[lo.A_SH_K + c] + 1.0  # the prior R0 is sample 0
@@ -122,7 +122,7 @@ def sage_husa_step(
                 r_new = p[lo.P_R_MAX + c]
             R[c] = r_new
             aux[lo.A_ADAPT_STEPS] += 1.0
-    if m > 0 and p[lo.P_SH_ADAPT_Q] > 0.5:
+    if m > 0 and p[lo.P_SH_ADAPT_Q] != 0.0:
         k = aux[lo.A_SH_KQ] + 1.0
         aux[lo.A_SH_KQ] = k
         d = (1.0 - b) / (1.0 - b ** (k + 1.0))

@@ -31,7 +31,7 @@ from shaketable.estimators.standby import (
 def resolve_input(p: np.ndarray, aux: np.ndarray, u: np.ndarray, uu: np.ndarray) -> None:
     """uu = u if the inputs the model takes are finite (the voltages, or the measured current
     with ``P_INPUT_CURRENT``), else the last such input (zeros before the first)."""
-    if p[lo.P_INPUT_CURRENT] > 0.5:
+    if p[lo.P_INPUT_CURRENT] != 0.0:
         ok = math.isfinite(u[2])
     else:
         ok = math.isfinite(u[0]) and math.isfinite(u[1])
@@ -42,7 +42,7 @@ def resolve_input(p: np.ndarray, aux: np.ndarray, u: np.ndarray, uu: np.ndarray)
         aux[lo.A_HAVE_U] = 1.0
     else:
         for i in range(lo.N_U):
-            uu[i] = aux[lo.A_LAST_U + i] if aux[lo.A_HAVE_U] > 0.5 else 0.0
+            uu[i] = aux[lo.A_LAST_U + i] if aux[lo.A_HAVE_U] != 0.0 else 0.0
 
 
 @njit(cache=True)
@@ -81,7 +81,7 @@ def select_channels(
     for i in range(lo.N_Y):
         aux[lo.A_LAST_USED + i] = 0.0
         aux[lo.A_LAST_E + i] = math.nan
-        if not mask[i] > 0.5:
+        if mask[i] == 0.0:
             continue
         if not math.isfinite(y[i]):
             aux[lo.A_NAN_SKIPS] += 1.0
@@ -143,7 +143,7 @@ def gate_channels(
         if c == lo.CH_SHAFT:
             # the standby, last of the candidates (standby.py): not when the linear encoder
             # was taken back at this step; no detector, a count of gate rejections of its own
-            if aux[lo.A_LAST_USED + lo.CH_ENCODER] > 0.5:
+            if aux[lo.A_LAST_USED + lo.CH_ENCODER] != 0.0:
                 continue
             rejects = lo.A_SB_CONSEC
         else:

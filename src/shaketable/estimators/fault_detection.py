@@ -150,7 +150,7 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
                     yref: float) -> bool:
     """Update channel c's tests with a sample (its innovation e and predicted variance S, its
     value, the prediction it was compared with); True while the channel is isolated."""
-    if p[lo.P_FD_ON] < 0.5:
+    if p[lo.P_FD_ON] == 0.0:
         return False
     nis = e * e / S
     e2 = e * e
@@ -196,12 +196,12 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
     stuck = (aux[lo.A_FD_SAME + c] >= p[lo.P_FD_STUCK_N + c]
              and abs(yref - aux[lo.A_FD_REF0 + c]) > p[lo.P_FD_STUCK_MOVE + c])
     bad = inconsistent or stuck
-    if aux[lo.A_FD_FAILED + c] < 0.5 and not bad:
+    if aux[lo.A_FD_FAILED + c] == 0.0 and not bad:
         # The healthy channel's usual e^2; one sample counts at most a hundredfold.
         a = p[lo.P_FD_BASE_ALPHA + c]
         aux[lo.A_FD_BASE + c] = (1.0 - a) * aux[lo.A_FD_BASE + c] + a * min(e2, 100.0 * usual)
         aux[lo.A_FD_BASEW + c] = (1.0 - a) * weight + a
-    if aux[lo.A_FD_FAILED + c] > 0.5:
+    if aux[lo.A_FD_FAILED + c] != 0.0:
         # Taken back when consistent with the filter's prediction as it now stands: without
         # this channel its covariance has grown, and S says how far off the channel may be.
         # The estimate without this channel is biased by what remains (the camera's delay),
@@ -224,11 +224,11 @@ def observe_channel(p: np.ndarray, aux: np.ndarray, c: int, e: float, S: float, 
                 largest = False
     # The linear encoder agreeing with the shaft encoder is not isolated on its innovations
     # (standby.pair_test): the estimate is what is wrong then. A frozen one still is.
-    vetoed = c == lo.CH_ENCODER and not stuck and aux[lo.A_PAIR_AGREE] > 0.5
+    vetoed = c == lo.CH_ENCODER and not stuck and aux[lo.A_PAIR_AGREE] != 0.0
     # One channel at a time for the consistency test, which a model thrown off by the first
     # fault fails everywhere; a frozen channel is told by its own repeated samples, so it is
     # isolated beside another (spikes on the accelerometer, then a frozen encoder).
-    if bad and (others < 0.5 or stuck) and largest and not vetoed:
+    if bad and (others == 0.0 or stuck) and largest and not vetoed:
         isolate_channel(aux, c)
         return True
     return False
@@ -247,7 +247,7 @@ def isolate_channel(aux: np.ndarray, c: int) -> None:
 @njit(cache=True)
 def inflate_on_isolation(p: np.ndarray, aux: np.ndarray, P: np.ndarray) -> None:
     """After a step that isolated a channel: P += diag(P0), so the others pull the state back."""
-    if aux[lo.A_FD_NEW] < 0.5:
+    if aux[lo.A_FD_NEW] == 0.0:
         return
     aux[lo.A_FD_NEW] = 0.0
     for i in range(lo.N_X):

@@ -245,7 +245,7 @@ def deriv(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray) -> None:
     Lq = p[lo.P_LQ_H]
     pp = p[lo.P_POLES]
     lam = p[lo.P_FLUX_WB]
-    if p[lo.P_INPUT_CURRENT] > 0.5:
+    if p[lo.P_INPUT_CURRENT] != 0.0:
         dx[0] = 0.0
         dx[1] = 0.0
     else:
@@ -262,7 +262,7 @@ def hold_currents(p: np.ndarray, x: np.ndarray, P: np.ndarray, u: np.ndarray) ->
     """With the current as input: id = 0 (the drive's id*), iq = the measured q current
     ``u[2]``, each uncorrelated with the rest and as uncertain as the current sensing, so the
     filter's prediction carries the current's noise into w. No-op for the voltage model."""
-    if p[lo.P_INPUT_CURRENT] < 0.5:
+    if p[lo.P_INPUT_CURRENT] == 0.0:
         return
     x[0] = 0.0
     x[1] = u[2]
@@ -292,7 +292,7 @@ def deriv_jacobian(p: np.ndarray, x: np.ndarray, A: np.ndarray) -> None:
     for i in range(5):
         for j in range(5):
             A[i, j] = 0.0
-    if p[lo.P_INPUT_CURRENT] < 0.5:
+    if p[lo.P_INPUT_CURRENT] == 0.0:
         A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2] = dq_current_jacobian(
             Ld, Lq, p[lo.P_R_OHM], lam, pp, x[2], x[0], x[1], p[lo.P_COUPLING])
     dte_did, dte_diq = dq_torque_gradient(pp, lam, Ld, Lq, x[0], x[1])

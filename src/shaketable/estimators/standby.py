@@ -54,27 +54,27 @@ PAIR_CAMERA_FRESH_S = 0.1
 @njit(cache=True)
 def _has_shaft_sample(p: np.ndarray, y: np.ndarray, mask: np.ndarray) -> bool:
     """The standby is on and the caller gave a shaft encoder sample at this step."""
-    return (p[lo.P_SB_ON] > 0.5 and y.shape[0] > lo.CH_SHAFT and mask[lo.CH_SHAFT] > 0.5
+    return (p[lo.P_SB_ON] != 0.0 and y.shape[0] > lo.CH_SHAFT and mask[lo.CH_SHAFT] != 0.0
             and math.isfinite(y[lo.CH_SHAFT]))
 
 
 @njit(cache=True)
 def standby_wanted(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -> bool:
     """True when the shaft encoder's sample should stand in for the linear encoder's."""
-    if not _has_shaft_sample(p, y, mask) or aux[lo.A_SB_BAD] > 0.5:
+    if not _has_shaft_sample(p, y, mask) or aux[lo.A_SB_BAD] != 0.0:
         return False
-    encoder_present = mask[lo.CH_ENCODER] > 0.5 and math.isfinite(y[lo.CH_ENCODER])
-    return (not encoder_present) or aux[lo.A_FD_FAILED + lo.CH_ENCODER] > 0.5
+    encoder_present = mask[lo.CH_ENCODER] != 0.0 and math.isfinite(y[lo.CH_ENCODER])
+    return (not encoder_present) or aux[lo.A_FD_FAILED + lo.CH_ENCODER] != 0.0
 
 
 @njit(cache=True)
 def _push_pair_reading(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -> None:
     """Record this step's linear and shaft readings (NaN where absent) for the referee."""
-    if p[lo.P_SB_ON] < 0.5 or y.shape[0] <= lo.CH_SHAFT:
+    if p[lo.P_SB_ON] == 0.0 or y.shape[0] <= lo.CH_SHAFT:
         return
     head = int(aux[lo.A_PAIR_RING_HEAD])
-    lin = y[lo.CH_ENCODER] if mask[lo.CH_ENCODER] > 0.5 else math.nan
-    shaft = y[lo.CH_SHAFT] if mask[lo.CH_SHAFT] > 0.5 else math.nan
+    lin = y[lo.CH_ENCODER] if mask[lo.CH_ENCODER] != 0.0 else math.nan
+    shaft = y[lo.CH_SHAFT] if mask[lo.CH_SHAFT] != 0.0 else math.nan
     aux[lo.A_PAIR_RING + 2 * head] = lin
     aux[lo.A_PAIR_RING + 2 * head + 1] = shaft
     aux[lo.A_PAIR_RING_HEAD] = float((head + 1) % lo.N_HIST)
@@ -94,7 +94,7 @@ def record_camera(p: np.ndarray, aux: np.ndarray, y_cam: float, lag: float) -> N
     """The camera's sample (describing ``lag`` steps ago) against each encoder's reading of
     that instant, for the referee; nothing usable when a reading is missing or too old."""
     aux[lo.A_PAIR_ECAM_K] = -1e12
-    if p[lo.P_SB_ON] < 0.5:
+    if p[lo.P_SB_ON] == 0.0:
         return
     j = math.floor(lag)
     if j + 1 >= aux[lo.A_PAIR_RING_COUNT]:
@@ -115,12 +115,12 @@ def pair_test(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -
     docstring). Acts only while the linear encoder is in use and the two disagree."""
     aux[lo.A_PAIR_AGREE] = 0.0
     _push_pair_reading(p, aux, y, mask)
-    if p[lo.P_FD_ON] < 0.5 or not _has_shaft_sample(p, y, mask):
+    if p[lo.P_FD_ON] == 0.0 or not _has_shaft_sample(p, y, mask):
         return
     lin, shaft = y[lo.CH_ENCODER], y[lo.CH_SHAFT]
-    if not (mask[lo.CH_ENCODER] > 0.5 and math.isfinite(lin)):
+    if not (mask[lo.CH_ENCODER] != 0.0 and math.isfinite(lin)):
         return
-    if aux[lo.A_FD_FAILED + lo.CH_ENCODER] > 0.5:
+    if aux[lo.A_FD_FAILED + lo.CH_ENCODER] != 0.0:
         aux[lo.A_PAIR_N] = 0.0  # out already: the shaft encoder stands in
         return
     if abs(shaft - lin) <= p[lo.P_PAIR_THR]:
@@ -129,7 +129,7 @@ def pair_test(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -
         aux[lo.A_PAIR_AGREE] = 1.0  # the consistency test may not isolate the linear encoder
         return
     aux[lo.A_PAIR_N] += 1.0
-    if aux[lo.A_PAIR_N] < p[lo.P_PAIR_N] or aux[lo.A_FD_FAILED + lo.CH_CAMERA] > 0.5:
+    if aux[lo.A_PAIR_N] < p[lo.P_PAIR_N] or aux[lo.A_FD_FAILED + lo.CH_CAMERA] != 0.0:
         return
     if (aux[lo.A_STEP] - aux[lo.A_PAIR_ECAM_K]) * p[lo.P_DT_S] > PAIR_CAMERA_FRESH_S:
         return
@@ -137,7 +137,7 @@ def pair_test(p: np.ndarray, aux: np.ndarray, y: np.ndarray, mask: np.ndarray) -
     to_shaft = abs(aux[lo.A_PAIR_CAM_SHAFT])
     margin = p[lo.P_PAIR_MARGIN]
     if to_shaft + margin < to_linear:
-        if aux[lo.A_FD_FAILED + lo.CH_ACCEL] < 0.5:  # one fault at a time
+        if aux[lo.A_FD_FAILED + lo.CH_ACCEL] == 0.0:  # one fault at a time
             isolate_channel(aux, lo.CH_ENCODER)
             aux[lo.A_PAIR_N] = 0.0
     elif to_linear + margin < to_shaft:

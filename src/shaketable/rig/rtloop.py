@@ -33,7 +33,7 @@ from shaketable.rig.realtime import (
     thaw_gc,
 )
 from shaketable.rig.tap import write_row
-from shaketable.sensors.accelerometer import A_DAQMAX, A_RANGE
+from shaketable.sensors.accelerometer import AP
 from shaketable.sim import safety as sf
 from shaketable.sim.config import TwinConfig
 from shaketable.sim.controller_step import (
@@ -272,7 +272,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     cp = side.cp
     # Codes at or beyond the sensor's range are saturation, not a stale sensor.
     ap = cfg.accelerometer.pack()
-    acc_code_max = 0.98 * min(ap[A_RANGE], ap[A_DAQMAX]) / w.scale("acc")
+    acc_code_max = 0.98 * min(ap[AP.RANGE], ap[AP.DAQMAX]) / w.scale("acc")
     th = sf.thresholds(sp, w.stroke_m, w.scale("enc"),
                       w.scale("shaft") * cfg.model.m_per_rad, acc_code_max, w.no_voltages)
     client.limit_n_m = float(th[sf.TH_CMD])

@@ -33,7 +33,7 @@ from shaketable.rig import protocol as proto
 from shaketable.rig.address import bind_error
 from shaketable.rig.ratelog import RateLimitedLog, RateLimiter
 from shaketable.rig.realtime import now_ns, sleep_until
-from shaketable.sensors.accelerometer import A_LSB
+from shaketable.sensors.accelerometer import AP
 from shaketable.sim.config import TwinConfig
 from shaketable.sim.datagram import (
     CMD_ENABLE,
@@ -220,7 +220,7 @@ class VirtualRig:
         flags = ((proto.WF_LOCKSTEP if self.lockstep else 0) | (proto.WF_TRUTH if self.truth else 0)
                  | (proto.WF_NO_VOLTAGES if self.no_voltages else 0))
         scales = (cfg.linear_encoder.resolution_m, cfg.shaft_encoder.resolution_rad,
-                  float(cfg.accelerometer.pack()[A_LSB]), 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+                  float(cfg.accelerometer.pack()[AP.LSB]), 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
         return proto.pack_welcome(proto.Welcome(self.session, PERIOD_NS, self.watchdog_ns, flags,
                                         cfg.limits.stroke_m, self.describe(), scales))
 

@@ -18,7 +18,20 @@ import numpy as np
 from numba import njit
 
 from shaketable.params import require_nonnegative, require_positive, require_range
+from shaketable.slots import Layout, Slot
 from shaketable.units import G
+
+ACCEL_PARAMS = Layout("A_", [
+    Slot("A_RANGE", 1, "m/s^2", "the sensing element's range: it clips beyond"),
+    Slot("A_ND", 1, "m/s^2/sqrt(Hz)", "noise density"),
+    Slot("A_BW", 1, "Hz", "the output RC filter's bandwidth"),
+    Slot("A_BIAS0", 1, "m/s^2", "initial bias"),
+    Slot("A_WALK", 1, "m/s^2/sqrt(s)", "bias random walk"),
+    Slot("A_EMI", 1, "m/s^2/A", "PWM noise on the cable per ampere of motor current"),
+    Slot("A_LSB", 1, "m/s^2", "one DAQ code"),
+    Slot("A_DAQMAX", 1, "m/s^2", "the DAQ's range"),
+])
+AP = ACCEL_PARAMS.index("AccelParams")
 
 
 @dataclass(frozen=True)
@@ -64,15 +77,17 @@ class AccelerometerParams:
         return white + emi + self.lsb_m_s2**2 / 12.0
 
     def pack(self) -> np.ndarray:
-        return np.array(
-            [self.range_g * G, self.noise_density_g_rt_hz * G, self.bandwidth_hz,
-             self.bias_g * G, self.bias_walk_g_rt_s * G, self.emi_g_per_a * G,
-             self.lsb_m_s2, self.daq_range_v / self.sensitivity_v_per_g * G],
-            dtype=np.float64,
-        )
-
-
-A_RANGE, A_ND, A_BW, A_BIAS0, A_WALK, A_EMI, A_LSB, A_DAQMAX = range(8)
+        """The kernels' parameter array (:data:`ACCEL_PARAMS`), SI units."""
+        ap = ACCEL_PARAMS.zeros()
+        ap[AP.RANGE] = self.range_g * G
+        ap[AP.ND] = self.noise_density_g_rt_hz * G
+        ap[AP.BW] = self.bandwidth_hz
+        ap[AP.BIAS0] = self.bias_g * G
+        ap[AP.WALK] = self.bias_walk_g_rt_s * G
+        ap[AP.EMI] = self.emi_g_per_a * G
+        ap[AP.LSB] = self.lsb_m_s2
+        ap[AP.DAQMAX] = self.daq_range_v / self.sensitivity_v_per_g * G
+        return ap
 
 
 @njit(cache=True)
@@ -80,14 +95,14 @@ def rc_filter_substep(ap: np.ndarray, y: float, a_true: float, bias: float, z: f
                       h: float) -> float:
     """One exact sub-step of the output RC filter; the element clips before the filter."""
     a_in = a_true + bias
-    lim = ap[A_RANGE]
+    lim = ap[AP.RANGE]
     if a_in > lim:
         a_in = lim
     elif a_in < -lim:
         a_in = -lim
     # White noise of density ND sampled at 1/h has standard deviation ND sqrt(1 / (2 h)).
-    a_in += ap[A_ND] * math.sqrt(0.5 / h) * z
-    alpha = 1.0 - math.exp(-2.0 * math.pi * ap[A_BW] * h)
+    a_in += ap[AP.ND] * math.sqrt(0.5 / h) * z
+    alpha = 1.0 - math.exp(-2.0 * math.pi * ap[AP.BW] * h)
     return y + alpha * (a_in - y)
 
 
@@ -95,18 +110,18 @@ def rc_filter_substep(ap: np.ndarray, y: float, a_true: float, bias: float, z: f
 def daq_code(ap: np.ndarray, y_filtered: float, current_a: float, z_emi: float) -> float:
     """The DAQ's integer code for the filtered output, with current-proportional EMI.
 
-    One code is ``ap[A_LSB]`` m/s^2 (the rig's handshake states the scale).
+    One code is ``ap[AP.LSB]`` m/s^2 (the rig's handshake states the scale).
     """
-    v = y_filtered + ap[A_EMI] * abs(current_a) * z_emi
-    vmax = ap[A_DAQMAX]
+    v = y_filtered + ap[AP.EMI] * abs(current_a) * z_emi
+    vmax = ap[AP.DAQMAX]
     if v > vmax:
         v = vmax
     elif v < -vmax:
         v = -vmax
-    return math.floor(v / ap[A_LSB] + 0.5)
+    return math.floor(v / ap[AP.LSB] + 0.5)
 
 
 @njit(cache=True)
 def daq_sample(ap: np.ndarray, y_filtered: float, current_a: float, z_emi: float) -> float:
     """The DAQ's reading in m/s^2 (:func:`daq_code` times the LSB)."""
-    return daq_code(ap, y_filtered, current_a, z_emi) * ap[A_LSB]
+    return daq_code(ap, y_filtered, current_a, z_emi) * ap[AP.LSB]

@@ -27,12 +27,13 @@ from numba.extending import overload
 
 from shaketable.errors import ConfigError
 from shaketable.sim.datagram import SMP_ACC, SMP_CAM_X, SMP_ENC, SMP_SHAFT
+from shaketable.slots import Layout, Slot, codes
 from shaketable.units import G
 
 KINDS = ("dropout", "freeze", "bias", "drift", "noise", "spikes", "saturate")
 CHANNELS = ("linear_encoder", "shaft_encoder", "accelerometer", "camera")
-F_DROPOUT, F_FREEZE, F_BIAS, F_DRIFT, F_NOISE, F_SPIKES, F_SATURATE = range(7)
-CH_SLOT = (SMP_ENC, SMP_SHAFT, SMP_ACC, SMP_CAM_X)
+FK = codes("FaultKind", KINDS)
+FC = codes("FaultChannel", CHANNELS)
 NEEDS_VALUE = ("bias", "drift", "noise", "spikes", "saturate")
 LENGTH_UNITS = {"um": 1e-6, "mm": 1e-3, "m": 1.0}
 ACCEL_UNITS = {"g": G, "m/s2": 1.0, "m/s^2": 1.0}
@@ -43,9 +44,25 @@ SPIKE_SIZE = {"linear_encoder": 1e-3, "shaft_encoder": 1e-3, "accelerometer": G,
 FORM = ("KIND:CHANNEL@START[+DURATION][=VALUE], e.g. freeze:linear_encoder@8 or "
         "bias:accelerometer@5=0.05g")
 _SPEC = re.compile(r"^([a-z_]+):([a-z_]+)@([^+=]+)(?:\+([^=]+))?(?:=(.+))?$")
-# Columns of the compiled fault table.
-FP_KIND, FP_CH, FP_K0, FP_K1, FP_VALUE, FP_SPIKE = range(6)
-N_FP = 6
+# Columns of the compiled fault table, one row per fault.
+FAULT_ROW = Layout("FP_", [
+    Slot("FP_KIND", 1, "", "the fault's kind (FK), -1 in the empty row of a run without faults",
+         "code"),
+    Slot("FP_CH", 1, "", "the channel it acts on (FC)", "code"),
+    Slot("FP_K0", 1, "steps", "first step it acts at", "count"),
+    Slot("FP_K1", 1, "steps", "first step it no longer acts at", "count"),
+    Slot("FP_VALUE", 1, "raw", "its value in the sample's raw units (drift: per step; spikes: "
+         "per second)"),
+    Slot("FP_SPIKE", 1, "raw", "one outlier's size in raw units"),
+])
+FP = FAULT_ROW.index("FaultRow")
+N_FP = FAULT_ROW.n
+# Each fault's memory (fs): a freeze's held value.
+FAULT_MEMORY = Layout("FS_", [
+    Slot("FS_VALUE", 1, "raw", "the value a freeze repeats"),
+    Slot("FS_HELD", 1, "", "that value has been taken", "flag"),
+])
+FS = FAULT_MEMORY.index("FaultMemory")
 
 
 @dataclass(frozen=True)
@@ -135,18 +152,18 @@ def fault_table(faults: list[FaultSpec], dt_s: float, scales_m: tuple[float, flo
     through the nominal lead) and the accelerometer (m/s^2); the camera is already in m.
     """
     fp = np.zeros((max(len(faults), 1), N_FP))
-    fp[:, FP_KIND] = -1.0
+    fp[:, FP.KIND] = -1.0
     per_raw = (*scales_m, 1.0)
     for i, f in enumerate(faults):
         ch = CHANNELS.index(f.channel)
-        fp[i, FP_KIND] = KINDS.index(f.kind)
-        fp[i, FP_CH] = ch
-        fp[i, FP_K0] = math.ceil(f.start_s / dt_s - 1e-9)
-        fp[i, FP_K1] = 2**62 if f.duration_s is None else math.ceil(f.end_s / dt_s - 1e-9)
+        fp[i, FP.KIND] = KINDS.index(f.kind)
+        fp[i, FP.CH] = ch
+        fp[i, FP.K0] = math.ceil(f.start_s / dt_s - 1e-9)
+        fp[i, FP.K1] = 2**62 if f.duration_s is None else math.ceil(f.end_s / dt_s - 1e-9)
         if f.value is not None:
             v = f.value if f.kind == "spikes" else f.value / per_raw[ch]
-            fp[i, FP_VALUE] = v * dt_s if f.kind == "drift" else v
-        fp[i, FP_SPIKE] = SPIKE_SIZE[f.channel] / per_raw[ch]
+            fp[i, FP.VALUE] = v * dt_s if f.kind == "drift" else v
+        fp[i, FP.SPIKE] = SPIKE_SIZE[f.channel] / per_raw[ch]
     return fp
 
 
@@ -172,16 +189,16 @@ def fault_arrays(faults: list[FaultSpec], cfg, rng: np.random.Generator,
     sensors and nominal lead), its freeze memory, its seed (one draw of ``rng``) and each
     fault's spike probability per sample. The batch runner and the virtual rig both build it
     here, from the same stream, so a fault acts the same in both."""
-    from shaketable.sensors.accelerometer import A_LSB
+    from shaketable.sensors.accelerometer import AP
 
     fp = fault_table(faults, dt_s, (
         cfg.linear_encoder.resolution_m,
         cfg.model.m_per_rad * cfg.shaft_encoder.resolution_rad,
-        float(cfg.accelerometer.pack()[A_LSB])))
+        float(cfg.accelerometer.pack()[AP.LSB])))
     spike_p = np.array([(f.value or 0.0) * (1.0 / cfg.camera.fps if f.channel == "camera"
                                             else dt_s) for f in faults] or [0.0])
     cls = FaultArrays if faults else NoFaults
-    return cls(fp, np.zeros((fp.shape[0], 2)), int(rng.integers(2**62)), spike_p)
+    return cls(fp, np.zeros((fp.shape[0], FAULT_MEMORY.n)), int(rng.integers(2**62)), spike_p)
 
 
 @njit(cache=True)
@@ -200,41 +217,43 @@ def apply_faults(k: int, smp: np.ndarray, fp: np.ndarray, fs: np.ndarray, seed: 
                  spike_p: np.ndarray) -> None:
     """Apply every active fault of table ``fp`` to the sample at step k (raw units).
 
-    ``fs`` (n, 2) holds each freeze's value; ``spike_p`` the per-sample spike probability of
-    each fault (rate / the channel's sample rate). Encoder counts and DAQ codes stay whole.
+    ``fs`` (one :data:`FAULT_MEMORY` row per fault) holds each freeze's value; ``spike_p`` the
+    per-sample spike probability of each fault (rate / the channel's sample rate). Encoder
+    counts and DAQ codes stay whole.
     """
     for i in range(fp.shape[0]):
-        kind = int(fp[i, FP_KIND])
-        if kind < 0 or k < fp[i, FP_K0] or k >= fp[i, FP_K1]:
+        kind = int(fp[i, FP.KIND])
+        if kind < 0 or k < fp[i, FP.K0] or k >= fp[i, FP.K1]:
             continue
-        ch = int(fp[i, FP_CH])
-        slot = SMP_ENC if ch == 0 else SMP_SHAFT if ch == 1 else SMP_ACC if ch == 2 else SMP_CAM_X
+        ch = int(fp[i, FP.CH])
+        slot = (SMP_ENC if ch == FC.LINEAR_ENCODER else SMP_SHAFT if ch == FC.SHAFT_ENCODER
+                else SMP_ACC if ch == FC.ACCELEROMETER else SMP_CAM_X)
         v = smp[slot]
-        if math.isnan(v) and kind != F_DROPOUT:
+        if math.isnan(v) and kind != FK.DROPOUT:
             continue  # no camera frame at this step
-        if kind == F_DROPOUT:
+        if kind == FK.DROPOUT:
             v = np.nan
-        elif kind == F_FREEZE:
-            if fs[i, 1] < 0.5:
-                fs[i, 0] = v
-                fs[i, 1] = 1.0
-            v = fs[i, 0]
-        elif kind == F_BIAS:
-            v += fp[i, FP_VALUE]
-        elif kind == F_DRIFT:
-            v += fp[i, FP_VALUE] * (k - fp[i, FP_K0])
-        elif kind == F_NOISE:
+        elif kind == FK.FREEZE:
+            if fs[i, FS.HELD] == 0.0:
+                fs[i, FS.VALUE] = v
+                fs[i, FS.HELD] = 1.0
+            v = fs[i, FS.VALUE]
+        elif kind == FK.BIAS:
+            v += fp[i, FP.VALUE]
+        elif kind == FK.DRIFT:
+            v += fp[i, FP.VALUE] * (k - fp[i, FP.K0])
+        elif kind == FK.NOISE:
             u1 = _uniform(seed, k, i, 0)
             u2 = _uniform(seed, k, i, 1)
-            v += fp[i, FP_VALUE] * math.sqrt(-2.0 * math.log(u1)) * math.cos(2 * math.pi * u2)
-        elif kind == F_SPIKES:
+            v += fp[i, FP.VALUE] * math.sqrt(-2.0 * math.log(u1)) * math.cos(2 * math.pi * u2)
+        elif kind == FK.SPIKES:
             if _uniform(seed, k, i, 0) < spike_p[i]:
                 sign = 1.0 if _uniform(seed, k, i, 1) < 0.5 else -1.0
-                v += sign * fp[i, FP_SPIKE]
-        elif kind == F_SATURATE:
-            lim = fp[i, FP_VALUE]
+                v += sign * fp[i, FP.SPIKE]
+        elif kind == FK.SATURATE:
+            lim = fp[i, FP.VALUE]
             v = min(max(v, -lim), lim)
-        if ch != 3 and not math.isnan(v):
+        if ch != FC.CAMERA and not math.isnan(v):
             v = math.floor(v + 0.5)  # counters and the DAQ deliver whole counts
         smp[slot] = v
 

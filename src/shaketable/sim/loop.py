@@ -52,14 +52,8 @@ from shaketable.sim.datagram import (
 from shaketable.sim.faults import FaultArrays, inject_faults
 from shaketable.sim.twin import (
     N_TRUTH,
-    RS_IQREF,
-    T_A,
-    T_ID,
-    T_IQ,
-    T_SA,
-    T_SU,
-    T_V,
-    T_X,
+    RS,
+    TR,
     TwinArrays,
     rig_step,
     twin_truth,
@@ -141,10 +135,10 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
     definite (never seen; then no figure is better than a wrong one). ``w`` is (6, 4) scratch
     (the loop allocates nothing per step)."""
     e = w[0]
-    e[0] = ex[0] - truth[T_ID]
-    e[1] = ex[1] - truth[T_IQ]
-    e[2] = l_m * ex[2] - truth[T_V]
-    e[3] = l_m * ex[3] - truth[T_X]
+    e[0] = ex[0] - truth[TR.ID]
+    e[1] = ex[1] - truth[TR.IQ]
+    e[2] = l_m * ex[2] - truth[TR.V]
+    e[3] = l_m * ex[3] - truth[TR.X]
     sc = w[1]
     sc[0] = 1.0
     sc[1] = 1.0
@@ -180,13 +174,13 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     log[LG.X_REF_M, j] = refk[0]
     log[LG.V_REF_M_S, j] = refk[1]
     log[LG.A_REF_M_S2, j] = refk[2]
-    log[LG.X_M, j] = truth[T_X]
-    log[LG.V_M_S, j] = truth[T_V]
-    log[LG.A_M_S2, j] = truth[T_A]
-    log[LG.STRUCT_U_M, j] = truth[T_SU]
-    log[LG.STRUCT_A_ABS_M_S2, j] = truth[T_SA]
-    log[LG.ID_A, j] = truth[T_ID]
-    log[LG.IQ_A, j] = truth[T_IQ]
+    log[LG.X_M, j] = truth[TR.X]
+    log[LG.V_M_S, j] = truth[TR.V]
+    log[LG.A_M_S2, j] = truth[TR.A]
+    log[LG.STRUCT_U_M, j] = truth[TR.SU]
+    log[LG.STRUCT_A_ABS_M_S2, j] = truth[TR.SA]
+    log[LG.ID_A, j] = truth[TR.ID]
+    log[LG.IQ_A, j] = truth[TR.IQ]
     log[LG.VD_V, j] = smp[SMP_VD]
     log[LG.VQ_V, j] = smp[SMP_VQ]
     log[LG.TORQUE_CMD_N_M, j] = work.cmd[CMD_TORQUE]
@@ -277,7 +271,7 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
             return k + 1, STATUS_NONFINITE
         # 4. Rig step: drive and plant over [t_k, t_k+1], then the sample at t_k+1.
         rig_step(k, work.cmd, tw, smp)
-        data[LG.IQ_REF_A, k - log_k0] = tw.rs[RS_IQREF]
+        data[LG.IQ_REF_A, k - log_k0] = tw.rs[RS.IQREF]
         if not (math.isfinite(tw.xp[PX.W]) and math.isfinite(tw.xp[PX.IQ])):
             return k + 1, STATUS_NONFINITE
         # 5. Limit switches (CNY70 at +-stroke) shut the table down.

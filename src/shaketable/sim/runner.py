@@ -28,7 +28,7 @@ from shaketable import choices
 from shaketable.controllers.dispatch import ControllerArrays
 from shaketable.errors import ConfigError
 from shaketable.estimators.dispatch import EstimatorArrays
-from shaketable.sensors.accelerometer import A_LSB
+from shaketable.sensors.accelerometer import AP
 from shaketable.sensors.camera import CameraChannel, ModelCamera
 from shaketable.sensors.noise import measurement_variances
 from shaketable.sim.config import TwinConfig
@@ -177,7 +177,7 @@ def controller_side(cfg: TwinConfig, ctrl: LoopComponents, est: LoopComponents,
     handshake's scales."""
     if scales is None:
         scales = (cfg.linear_encoder.resolution_m, cfg.shaft_encoder.resolution_rad,
-                  float(cfg.accelerometer.pack()[A_LSB]))
+                  float(cfg.accelerometer.pack()[AP.LSB]))
     if load_feedback is None:
         load_feedback = cfg.load_feedback.source
     cp = controller_constants(CONTROL_DT_S, scales[0], scales[1], cfg.model.m_per_rad,

@@ -32,7 +32,7 @@ from shaketable.plants.compliant import (
     winding_temperature_step,
 )
 from shaketable.plants.table import N_PLANT_X, PP, PX, current_reference, derivative, drive_substep
-from shaketable.sensors.accelerometer import A_BIAS0, A_WALK, daq_code, rc_filter_substep
+from shaketable.sensors.accelerometer import AP, daq_code, rc_filter_substep
 from shaketable.sensors.encoder import count
 from shaketable.sim.datagram import (
     CMD_ENABLE,
@@ -56,24 +56,54 @@ from shaketable.sim.datagram import (
     ST_LIMIT_POS,
 )
 from shaketable.sim.latency import MAX_DELAY_STEPS
+from shaketable.slots import Layout, Slot, codes
 
 # The twin's memory besides the plant state (rs): the drive's integrators and monitors, the
-# accelerometer's filter output and bias walk.
-(RS_INT_D, RS_INT_Q, RS_ACC_Y, RS_BIAS, RS_VD, RS_VQ, RS_IQREF, RS_ENABLED,
- RS_LIMITED) = range(9)
-# The realistic twin's further memory: winding temperature, the accelerometer mount's motion,
-# the PWM's pending voltage, the drive's current monitor, the command delay line.
-(RS_TEMP, RS_MOUNT, _RS_MOUNT1, RS_VPEND, _RS_VPEND_Q, RS_IQ_MEAS, RS_CMD_HEAD) = range(9, 16)
-RS_CMDQ = 16
-N_CMDQ = MAX_DELAY_STEPS + 1
-N_RS = RS_CMDQ + N_CMDQ
+# accelerometer's filter output and bias walk; then the realistic twin's further memory.
+RIG_STATE = Layout("RS_", [
+    Slot("RS_INT", 2, "V", "the PI current loop's d and q integrators",
+         parts=("rs_int_d", "rs_int_q")),
+    Slot("RS_ACC_Y", 1, "m/s^2", "the accelerometer's RC filter output"),
+    Slot("RS_BIAS", 1, "m/s^2", "the accelerometer's bias walk"),
+    Slot("RS_VD", 1, "V", "average applied d voltage over the last period"),
+    Slot("RS_VQ", 1, "V", "average applied q voltage over the last period"),
+    Slot("RS_IQREF", 1, "A", "the drive's q current reference of the last period"),
+    Slot("RS_ENABLED", 1, "", "the drive was enabled over the last period", "flag"),
+    Slot("RS_LIMITED", 1, "", "the command exceeded the drive's current limit", "flag"),
+    # the realistic twin only
+    Slot("RS_TEMP", 1, "degC", "winding temperature"),
+    Slot("RS_MOUNT", 2, "m, m/s", "the accelerometer mount's relative motion and its rate"),
+    Slot("RS_VPEND", 2, "V", "the PWM's pending d and q voltages"),
+    Slot("RS_IQ_MEAS", 1, "A", "the drive's measured q current"),
+    Slot("RS_CMD_HEAD", 1, "", "next write position in the command delay line", "index"),
+    Slot("RS_CMDQ", MAX_DELAY_STEPS + 1, "N m", "the command delay line (a ring)"),
+])
+RS = RIG_STATE.index("RigState")
+N_CMDQ = RIG_STATE.slot("RS_CMDQ").size
+N_RS = RIG_STATE.n
 # The twin's sensor constants (sp).
-SP_DT, SP_ENC_RES_M, SP_SHAFT_RES_RAD, SP_STROKE_M, SP_TWIN = range(5)
-N_SP = 5
-TWIN_IDEAL, TWIN_REALISTIC = 0, 1
+SENSOR_CONSTANTS = Layout("SP_", [
+    Slot("SP_DT", 1, "s", "control period"),
+    Slot("SP_ENC_RES_M", 1, "m", "linear encoder's resolution"),
+    Slot("SP_SHAFT_RES_RAD", 1, "rad", "shaft encoder's resolution"),
+    Slot("SP_STROKE_M", 1, "m", "half stroke: the limit switches' position"),
+    Slot("SP_TWIN", 1, "", "TWIN_IDEAL or TWIN_REALISTIC", "code"),
+])
+SP = SENSOR_CONSTANTS.index("SensorConstants")
+N_SP = SENSOR_CONSTANTS.n
+TWIN_IDEAL, TWIN_REALISTIC = codes("Twin", ("ideal", "realistic"))
 # Ground truth of the twin at t_k (for the log, never for the controller).
-(T_X, T_V, T_A, T_SU, T_SA, T_ID, T_IQ) = range(7)
-N_TRUTH = 7
+TRUTH = Layout("T_", [
+    Slot("T_X", 1, "m", "table position"),
+    Slot("T_V", 1, "m/s", "table velocity"),
+    Slot("T_A", 1, "m/s^2", "table acceleration"),
+    Slot("T_SU", 1, "m", "the structure's drift"),
+    Slot("T_SA", 1, "m/s^2", "the structure's absolute acceleration"),
+    Slot("T_ID", 1, "A", "d current"),
+    Slot("T_IQ", 1, "A", "q current"),
+])
+TR = TRUTH.index("Truth")
+N_TRUTH = TRUTH.n
 
 
 class TwinArrays(NamedTuple):
@@ -81,9 +111,9 @@ class TwinArrays(NamedTuple):
 
     plant_p: np.ndarray  # the plant's parameters (plants/table.py or plants/compliant.py)
     xp: np.ndarray  # the plant's state
-    rs: np.ndarray  # the rig's memory (RS_*)
+    rs: np.ndarray  # the rig's memory (RIG_STATE, read as RS.*)
     acc_p: np.ndarray  # the accelerometer's parameters
-    sp: np.ndarray  # the sensors' constants (SP_*)
+    sp: np.ndarray  # the sensors' constants (SENSOR_CONSTANTS, SP.*)
     z_acc: np.ndarray  # (n, sub-steps) standard normals of the accelerometer
     z_emi: np.ndarray  # one standard normal per sample: the accelerometer's EMI
     z_walk: np.ndarray  # one standard normal per period: the bias walk
@@ -93,10 +123,10 @@ class TwinArrays(NamedTuple):
 
 def sensor_constants(dt_s: float, enc_res_m: float, shaft_res_rad: float,
                      stroke_m: float, twin: int = TWIN_IDEAL) -> np.ndarray:
-    sp = np.zeros(N_SP)
-    sp[SP_DT], sp[SP_ENC_RES_M], sp[SP_SHAFT_RES_RAD], sp[SP_STROKE_M] = (
+    sp = SENSOR_CONSTANTS.zeros()
+    sp[SP.DT], sp[SP.ENC_RES_M], sp[SP.SHAFT_RES_RAD], sp[SP.STROKE_M] = (
         dt_s, enc_res_m, shaft_res_rad, stroke_m)
-    sp[SP_TWIN] = twin
+    sp[SP.TWIN] = twin
     return sp
 
 
@@ -109,9 +139,9 @@ def seed_twin_noise(seed: int) -> None:
 
 def initial_state(plant_p: np.ndarray, twin: int) -> tuple[np.ndarray, np.ndarray]:
     """(plant state, rig state) of a twin at rest at x = 0."""
-    rs = np.zeros(N_RS)
+    rs = RIG_STATE.zeros()
     if twin == TWIN_REALISTIC:
-        rs[RS_TEMP] = plant_p[QP.TSTART]
+        rs[RS.TEMP] = plant_p[QP.TSTART]
         return np.zeros(N_COMPLIANT_X), rs
     return np.zeros(N_PLANT_X), rs
 
@@ -125,31 +155,31 @@ def twin_sense(k: int, tw: TwinArrays, smp: np.ndarray) -> None:
     come between them.
     """
     plant_p, xp, rs, acc_p, sp, z_emi = tw.plant_p, tw.xp, tw.rs, tw.acc_p, tw.sp, tw.z_emi
-    if sp[SP_TWIN] == TWIN_REALISTIC:
+    if sp[SP.TWIN] == TWIN_REALISTIC:
         x = xp[CX.XS]
-        iq_meas = rs[RS_IQ_MEAS]
+        iq_meas = rs[RS.IQ_MEAS]
     else:
         x = plant_p[PP.L] * xp[PX.THETA]
         iq_meas = xp[PX.IQ]
     smp[SMP_SEQ] = k
-    smp[SMP_T] = k * sp[SP_DT]
-    smp[SMP_ENC] = count(x, sp[SP_ENC_RES_M])
-    smp[SMP_SHAFT] = count(xp[PX.THETA], sp[SP_SHAFT_RES_RAD])
-    smp[SMP_ACC] = daq_code(acc_p, rs[RS_ACC_Y], xp[PX.IQ], z_emi[k])
+    smp[SMP_T] = k * sp[SP.DT]
+    smp[SMP_ENC] = count(x, sp[SP.ENC_RES_M])
+    smp[SMP_SHAFT] = count(xp[PX.THETA], sp[SP.SHAFT_RES_RAD])
+    smp[SMP_ACC] = daq_code(acc_p, rs[RS.ACC_Y], xp[PX.IQ], z_emi[k])
     smp[SMP_CAM_X] = np.nan
     smp[SMP_CAM_AGE] = 0.0
-    smp[SMP_IQ_CMD] = rs[RS_IQREF]
-    smp[SMP_VD] = rs[RS_VD]
-    smp[SMP_VQ] = rs[RS_VQ]
+    smp[SMP_IQ_CMD] = rs[RS.IQREF]
+    smp[SMP_VD] = rs[RS.VD]
+    smp[SMP_VQ] = rs[RS.VQ]
     smp[SMP_IQ_MEAS] = iq_meas
     status = 0
-    if x > sp[SP_STROKE_M]:
+    if x > sp[SP.STROKE_M]:
         status |= ST_LIMIT_POS
-    elif x < -sp[SP_STROKE_M]:
+    elif x < -sp[SP.STROKE_M]:
         status |= ST_LIMIT_NEG
-    if rs[RS_ENABLED] > 0.5:
+    if rs[RS.ENABLED] != 0.0:
         status |= ST_DRIVE_ENABLED
-    if rs[RS_LIMITED] > 0.5:
+    if rs[RS.LIMITED] != 0.0:
         status |= ST_CURRENT_LIMIT
     smp[SMP_STATUS] = status
 
@@ -159,26 +189,26 @@ def twin_truth(tw: TwinArrays, out: np.ndarray) -> None:
     """Ground truth at t_k: table x, v, a, the structure's drift and absolute acceleration,
     the dq currents (acceleration under the voltages of the period ending at t_k)."""
     plant_p, xp, rs, sp, dx = tw.plant_p, tw.xp, tw.rs, tw.sp, tw.dx
-    if sp[SP_TWIN] == TWIN_REALISTIC:
-        compliant_derivative(plant_p, xp, rs[RS_VD], rs[RS_VQ], dx)
-        out[T_X] = xp[CX.XS]
-        out[T_V] = xp[CX.VS]
-        out[T_A] = dx[CX.VS]
-        out[T_SU] = xp[CX.U]
-        out[T_SA] = dx[CX.VS] + dx[CX.UD] if plant_p[PP.STRUCT] != 0.0 else dx[CX.VS]
-        out[T_ID] = xp[CX.ID]
-        out[T_IQ] = xp[CX.IQ]
+    if sp[SP.TWIN] == TWIN_REALISTIC:
+        compliant_derivative(plant_p, xp, rs[RS.VD], rs[RS.VQ], dx)
+        out[TR.X] = xp[CX.XS]
+        out[TR.V] = xp[CX.VS]
+        out[TR.A] = dx[CX.VS]
+        out[TR.SU] = xp[CX.U]
+        out[TR.SA] = dx[CX.VS] + dx[CX.UD] if plant_p[PP.STRUCT] != 0.0 else dx[CX.VS]
+        out[TR.ID] = xp[CX.ID]
+        out[TR.IQ] = xp[CX.IQ]
         return
     l = plant_p[PP.L]
-    derivative(plant_p, xp, rs[RS_VD], rs[RS_VQ], dx)
+    derivative(plant_p, xp, rs[RS.VD], rs[RS.VQ], dx)
     a = l * dx[PX.W]
-    out[T_X] = l * xp[PX.THETA]
-    out[T_V] = l * xp[PX.W]
-    out[T_A] = a
-    out[T_SU] = xp[PX.U]
-    out[T_SA] = a + dx[PX.UD] if plant_p[PP.STRUCT] != 0.0 else a
-    out[T_ID] = xp[PX.ID]
-    out[T_IQ] = xp[PX.IQ]
+    out[TR.X] = l * xp[PX.THETA]
+    out[TR.V] = l * xp[PX.W]
+    out[TR.A] = a
+    out[TR.SU] = xp[PX.U]
+    out[TR.SA] = a + dx[PX.UD] if plant_p[PP.STRUCT] != 0.0 else a
+    out[TR.ID] = xp[PX.ID]
+    out[TR.IQ] = xp[PX.IQ]
 
 
 @njit(cache=True)
@@ -189,8 +219,8 @@ def _accelerometer_substep(plant_p: np.ndarray, rs: np.ndarray, acc_p: np.ndarra
     and with its scale error, then the element's clipping and output RC filter."""
     a_in = a_stage
     if realistic:
-        a_in = plant_p[QP.SENS] * mount_substep(plant_p, rs, RS_MOUNT, a_stage)
-    rs[RS_ACC_Y] = rc_filter_substep(acc_p, rs[RS_ACC_Y], a_in, bias, z, h)
+        a_in = plant_p[QP.SENS] * mount_substep(plant_p, rs, RS.MOUNT, a_stage)
+    rs[RS.ACC_Y] = rc_filter_substep(acc_p, rs[RS.ACC_Y], a_in, bias, z, h)
 
 
 @njit(cache=True)
@@ -204,25 +234,25 @@ def twin_apply(k: int, cmd: np.ndarray, tw: TwinArrays) -> None:
     """
     plant_p, xp, rs, acc_p, sp = tw.plant_p, tw.xp, tw.rs, tw.acc_p, tw.sp
     z_acc, z_walk, work, dx = tw.z_acc, tw.z_walk, tw.work, tw.dx
-    realistic = sp[SP_TWIN] == TWIN_REALISTIC
-    dt = sp[SP_DT]
+    realistic = sp[SP.TWIN] == TWIN_REALISTIC
+    dt = sp[SP.DT]
     nsub = z_acc.shape[1]
     h = dt / nsub
-    rs[RS_BIAS] += acc_p[A_WALK] * math.sqrt(dt) * z_walk[k]
-    bias = acc_p[A_BIAS0] + rs[RS_BIAS]
+    rs[RS.BIAS] += acc_p[AP.WALK] * math.sqrt(dt) * z_walk[k]
+    bias = acc_p[AP.BIAS0] + rs[RS.BIAS]
     enabled = cmd[CMD_ENABLE] > 0.5 and cmd[CMD_ESTOP] < 0.5
     torque = cmd[CMD_TORQUE]
     if realistic:
         # The delay line: the torque computed d periods ago is the one the drive applies now.
-        head = int(rs[RS_CMD_HEAD])
-        rs[RS_CMDQ + head] = cmd[CMD_TORQUE]
-        torque = rs[RS_CMDQ + (head - int(plant_p[QP.CMD_DELAY])) % N_CMDQ]
-        rs[RS_CMD_HEAD] = (head + 1) % N_CMDQ
+        head = int(rs[RS.CMD_HEAD])
+        rs[RS.CMDQ + head] = cmd[CMD_TORQUE]
+        torque = rs[RS.CMDQ + (head - int(plant_p[QP.CMD_DELAY])) % N_CMDQ]
+        rs[RS.CMD_HEAD] = (head + 1) % N_CMDQ
     if not enabled:
         torque = 0.0
     iq_ref = current_reference(plant_p, torque)
-    integ = rs[RS_INT_D:RS_INT_Q + 1]
-    vpend = rs[RS_VPEND:RS_VPEND + 2]
+    integ = rs[RS.INT:RS.INT + 2]
+    vpend = rs[RS.VPEND:RS.VPEND + 2]
     # The table's acceleration at the end of a sub-step is the next sub-step's first RK4
     # stage (work[0]; the voltages do not enter it), so the accelerometer is fed one sub-step
     # late from there and only the last sub-step needs a derivative of its own.
@@ -248,14 +278,14 @@ def twin_apply(k: int, cmd: np.ndarray, tw: TwinArrays) -> None:
         derivative(plant_p, xp, vd, vq, dx)
     _accelerometer_substep(plant_p, rs, acc_p, realistic, scale * dx[iw], bias,
                            z_acc[k, nsub - 1], h)
-    rs[RS_VD] = vsum_d / nsub
-    rs[RS_VQ] = vsum_q / nsub
-    rs[RS_IQREF] = iq_ref
-    rs[RS_ENABLED] = 1.0 if enabled else 0.0
-    rs[RS_LIMITED] = 1.0 if abs(torque / plant_p[PP.KT]) > plant_p[PP.IMAX] else 0.0
+    rs[RS.VD] = vsum_d / nsub
+    rs[RS.VQ] = vsum_q / nsub
+    rs[RS.IQREF] = iq_ref
+    rs[RS.ENABLED] = 1.0 if enabled else 0.0
+    rs[RS.LIMITED] = 1.0 if abs(torque / plant_p[PP.KT]) > plant_p[PP.IMAX] else 0.0
     if realistic:
-        rs[RS_IQ_MEAS] = measured_currents(plant_p, xp)[1]
-        rs[RS_TEMP] = winding_temperature_step(plant_p, xp, rs[RS_TEMP], dt)
+        rs[RS.IQ_MEAS] = measured_currents(plant_p, xp)[1]
+        rs[RS.TEMP] = winding_temperature_step(plant_p, xp, rs[RS.TEMP], dt)
 
 
 @njit(cache=True)

@@ -30,7 +30,7 @@ from shaketable.sim.faults import FaultSpec, apply_faults
 from shaketable.sim.runner import CONTROL_DT_S, build_camera
 from shaketable.sim.twin import (
     N_TRUTH,
-    T_X,
+    TR,
     twin_apply,
     twin_sense,
     twin_truth,
@@ -97,7 +97,7 @@ class TwinSession:
         if j >= self._idle_cam_first and (j - self._idle_cam_first) % self._idle_cam_every == 0:
             twin_truth(self.tw, self.truth)
             n_exp = max(1, round(self.cam.exposure_s / CONTROL_DT_S) + 1)
-            pos = np.full(n_exp, self.truth[T_X])
+            pos = np.full(n_exp, self.truth[TR.X])
             self.sample[SMP_CAM_X] = self.cam.measure(pos, self.idle_cam_rng)
             self.sample[SMP_CAM_AGE] = self.cam.latency_s + 0.5 * self.cam.exposure_s
         self.idle_k += 1
@@ -126,7 +126,7 @@ class TwinSession:
         k = self.k
         twin_sense(k, self.tw, self.sample)
         twin_truth(self.tw, self.truth)
-        self.true_x[k] = self.truth[T_X]
+        self.true_x[k] = self.truth[TR.X]
         self.schedule.measure_ready(k, self.true_x)
         delivered = self.schedule.delivery(k)
         if delivered is not None:

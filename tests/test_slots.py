@@ -15,13 +15,14 @@ from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
 from shaketable.estimators import layout as lo
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
 from shaketable.plants import compliant, table
+from shaketable.rig import tap
 from shaketable.sensors.accelerometer import ACCEL_PARAMS, AP
 from shaketable.sim import controller_step as cstep
-from shaketable.sim import faults, loop, twin
+from shaketable.sim import faults, loop, safety, timing, twin
 from shaketable.slots import Layout, Slot, codes
 
 LAYOUTS = {
-    "estimator p": lo.PARAMS, "estimator aux": lo.AUX,
+    "estimator p": lo.PARAMS, "estimator aux": lo.AUX, "timing row": timing.INPUT_ROW,
     "pid p": PID_PARAMS, "pid s": PID_STATE, "smc p": SMC_PARAMS, "smc s": SMC_STATE,
     "fsmc p": FSMC_PARAMS, "fsmc s": FSMC_STATE, "tvc p": TVC_PARAMS, "tvc s": TVC_STATE,
     "dob p": DOB_PARAMS, "dob s": DOB_STATE, "reversal p": REVERSAL_PARAMS,
@@ -31,7 +32,8 @@ LAYOUTS = {
     "compliant p": compliant.COMPLIANT_PARAMS, "compliant x": compliant.COMPLIANT_STATE,
     "rig rs": twin.RIG_STATE, "rig sp": twin.SENSOR_CONSTANTS, "rig truth": twin.TRUTH,
     "accelerometer p": ACCEL_PARAMS, "fault row": faults.FAULT_ROW,
-    "fault memory": faults.FAULT_MEMORY,
+    "fault memory": faults.FAULT_MEMORY, "safety th": safety.THRESHOLDS,
+    "safety st": safety.SAFETY_MEMORY, "tap header": tap.TAP_HEADER, "tap row": tap.TAP_ROW,
 }
 
 
@@ -228,3 +230,48 @@ def test_a_run_without_faults_has_one_empty_row() -> None:
     fp = faults.fault_table([], 1e-3, (1e-6, 1e-6, 1e-3))
     assert fp.shape == (1, faults.N_FP) and fp[0, faults.FP.KIND] == -1.0
 
+
+def test_the_interlocks_thresholds_fill_their_layout() -> None:
+    th = safety.thresholds(safety.SafetyParams(), 0.09, 5e-6, 1e-6, 5000.0)
+    assert th.shape == (safety.N_TH,)
+    _check_kinds(safety.THRESHOLDS, th)
+    assert th[safety.TH.POS] == 0.09 - safety.SafetyParams().position_margin_m
+    assert th[safety.TH.STALE_N] == 50 and th[safety.TH.CAM_N] == 500
+    assert [safety.DETECTORS[d] for d in safety.IMMEDIATE_OFF] == [
+        "nan", "rig_timeout", "drive_fault", "limit_switch", "bad_sample", "rig_watchdog"]
+
+
+def test_the_recorded_inputs_fill_their_row_layout() -> None:
+    from types import SimpleNamespace
+
+    n = 5
+    cam = np.array([np.nan, 0.01, np.nan, np.nan, 0.02])
+    sig = {"x_ref_m": np.arange(n) * 1.0, "v_ref_m_s": np.full(n, 2.0),
+           "a_ref_m_s2": np.full(n, 3.0), "vd_v": np.full(n, 4.0), "vq_v": np.full(n, 5.0),
+           "iq_ref_a": np.arange(n) + 10.0, "enc_x_m": np.full(n, 6.0), "cam_x_m": cam,
+           "acc_meas_m_s2": np.full(n, 7.0), "cam_age_s": np.full(n, 0.06),
+           "shaft_x_m": np.full(n, 8.0)}
+    rows = timing.recorded_inputs(SimpleNamespace(signals=sig))
+    assert rows.shape == (n, timing.INPUT_ROW.n)
+    for row in rows:
+        v = row.copy()
+        v[timing.INPUT_ROW.span("IN_Y")] = np.nan_to_num(v[timing.INPUT_ROW.span("IN_Y")])
+        _check_kinds(timing.INPUT_ROW, v)
+    ref, u, y, mask, age = (np.zeros(3) for _ in range(5))
+    timing.unpack_inputs(rows[1], ref, u, y, mask, age)
+    assert ref.tolist() == [1.0, 2.0, 3.0] and u.tolist() == [4.0, 5.0, 10.0]  # iq_ref of k-1
+    assert y.tolist() == [6.0, 0.01, 7.0] and mask.tolist() == [1.0, 1.0, 1.0]
+    assert age.tolist() == [0.0, 0.06, 0.0] and rows[1, timing.IN.SHAFT] == 8.0
+    timing.unpack_inputs(rows[2], ref, u, y, mask, age)
+    assert mask.tolist() == [1.0, 0.0, 1.0] and age[1] == 0.0
+
+
+def test_the_tap_row_is_the_log_column_between_the_cycle_and_the_extras() -> None:
+    assert tap.COLUMNS[:3] == ("seq", "step", "phase")
+    assert tap.COLUMNS[tap.C_LOG0:tap.C_EXTRA0] == loop.SIGNALS
+    assert tap.C["cam_none"] == tap.TC.CAM_NONE and tap.EXTRAS[-1] == "stopping"
+    assert tap.HEADER == 8 and len(tap.COLUMNS) == tap.N_COLUMNS
+    # the detectors' counters the tap shows, at the indices it reads them from (the tap may
+    # not import rig/safety.py: rig/ imports the tap)
+    assert (safety.SM.ENC_SAME, safety.SM.SHAFT_SAME, safety.SM.ACC_SAME,
+            safety.SM.CAM_AGE_N, safety.N_ST) == (3, 4, 5, 8, 10)

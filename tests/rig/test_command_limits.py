@@ -44,10 +44,10 @@ def test_a_sample_no_rig_sends_is_a_bad_sample_stop(index, bad, field):
     smp[SMP_CAM_X] = 0.0
     smp[index] = bad
     d, value, what = _check(smp)
-    assert d == sf.D_BAD_SAMPLE and what == field
+    assert d == sf.DET.BAD_SAMPLE and what == field
     assert value == bad or (math.isnan(value) and math.isnan(bad)) or \
         value == pytest.approx(bad * ENC_M)
-    assert sf.D_BAD_SAMPLE in sf.IMMEDIATE_OFF
+    assert sf.DET.BAD_SAMPLE in sf.IMMEDIATE_OFF
     text = sf.describe(d, value, 1.5, None, what)
     assert text.startswith(f"bad_sample: {field} = ") and "torque off at once" in text
 
@@ -56,9 +56,9 @@ def test_an_encoder_inside_the_plausible_travel_is_a_position_trip_not_a_bad_sam
     smp = np.zeros(N_SAMPLE)
     smp[SMP_CAM_X] = math.nan  # no camera sample: allowed
     smp[SMP_ENC] = round(1.5 * STROKE_M / ENC_M)
-    assert _check(smp)[0] == sf.D_POSITION
+    assert _check(smp)[0] == sf.DET.POSITION
     smp[SMP_ENC] = round(2.01 * STROKE_M / ENC_M)
-    assert _check(smp)[0] == sf.D_BAD_SAMPLE
+    assert _check(smp)[0] == sf.DET.BAD_SAMPLE
 
 
 @pytest.fixture
@@ -98,5 +98,5 @@ def test_no_torque_at_all_before_the_loop_sets_the_limit(wire):
 
 
 def test_an_interrupt_is_described_by_its_cause_not_a_nan_value():
-    text = sf.describe(sf.D_INTERRUPT, math.nan, 0.5, None)
+    text = sf.describe(sf.DET.INTERRUPT, math.nan, 0.5, None)
     assert "nan" not in text and "SIGINT or SIGTERM" in text and "ramped down" in text

@@ -26,9 +26,9 @@ def _run(samples, fbs, th, xref=0.0, torque=0.0):
     value = np.zeros(1)
     for i, (smp, fb) in enumerate(zip(samples, fbs, strict=True)):
         d = sf.check(smp, 1, fb, xref, torque, th, st, value)
-        if d != sf.D_NONE:
+        if d != sf.DET.NONE:
             return d, i, value[0]
-    return sf.D_NONE, len(samples), math.nan
+    return sf.DET.NONE, len(samples), math.nan
 
 
 def _sample(enc=0, shaft=0, acc=0, cam=0.0, status=0):
@@ -44,29 +44,29 @@ def test_frozen_encoder_trips_only_while_the_shaft_moves():
     # The stage moves 0.1 mm/ms per the shaft encoder; the linear encoder is stuck.
     moving = [_sample(enc=100, shaft=50 * i, acc=i % 7) for i in range(200)]
     d, i, v = _run(moving, [fb] * 200, th)
-    assert d == sf.D_STALE_ENC and 49 <= i <= 51 and v == pytest.approx(0.05, abs=2e-3)
+    assert d == sf.DET.STALE_ENCODER and 49 <= i <= 51 and v == pytest.approx(0.05, abs=2e-3)
     # At rest both stand still: no trip.
     still = [_sample(enc=100, shaft=0, acc=i % 7) for i in range(200)]
-    assert _run(still, [fb] * 200, th)[0] == sf.D_NONE
+    assert _run(still, [fb] * 200, th)[0] == sf.DET.NONE
 
 
 def test_limits_nan_status_and_camera():
     th = _th()
     ok = np.array([0.0, 0.0, 0.0, 0.0, 1.0])
-    assert _run([_sample(enc=int(0.086 / ENC_M))], [ok], th)[0] == sf.D_POSITION
-    assert _run([_sample()], [np.array([0.0, 0.3, 0, 0, 1])], th)[0] == sf.D_VELOCITY
-    assert _run([_sample()], [np.array([0.0, 0.0, 50, 0, 1])], th)[0] == sf.D_ACCELERATION
-    assert _run([_sample()], [ok], th, torque=31.0)[0] == sf.D_COMMAND
-    assert _run([_sample()], [ok], th, xref=0.03)[0] == sf.D_TRACKING
-    assert _run([_sample()], [np.array([np.nan, 0, 0, 0, 1])], th)[0] == sf.D_NAN
-    assert _run([_sample(status=1)], [ok], th)[0] == sf.D_LIMIT_SWITCH
-    assert _run([_sample(status=8)], [ok], th)[0] == sf.D_DRIVE
+    assert _run([_sample(enc=int(0.086 / ENC_M))], [ok], th)[0] == sf.DET.POSITION
+    assert _run([_sample()], [np.array([0.0, 0.3, 0, 0, 1])], th)[0] == sf.DET.VELOCITY
+    assert _run([_sample()], [np.array([0.0, 0.0, 50, 0, 1])], th)[0] == sf.DET.ACCELERATION
+    assert _run([_sample()], [ok], th, torque=31.0)[0] == sf.DET.COMMAND
+    assert _run([_sample()], [ok], th, xref=0.03)[0] == sf.DET.TRACKING_ERROR
+    assert _run([_sample()], [np.array([np.nan, 0, 0, 0, 1])], th)[0] == sf.DET.NAN
+    assert _run([_sample(status=1)], [ok], th)[0] == sf.DET.LIMIT_SWITCH
+    assert _run([_sample(status=8)], [ok], th)[0] == sf.DET.DRIVE_FAULT
     # ARMED | WATCHDOG: the rig's watchdog, named as such, not a drive fault
-    assert _run([_sample(status=0x50)], [ok], th)[0] == sf.D_WATCHDOG
-    assert _run([_sample(status=0x58)], [ok], th)[0] == sf.D_DRIVE
+    assert _run([_sample(status=0x50)], [ok], th)[0] == sf.DET.RIG_WATCHDOG
+    assert _run([_sample(status=0x58)], [ok], th)[0] == sf.DET.DRIVE_FAULT
     no_cam = [_sample(acc=i % 5, cam=np.nan) for i in range(600)]
     d, i, _ = _run(no_cam, [ok] * 600, th)
-    assert d == sf.D_STALE_CAMERA and i == 499
+    assert d == sf.DET.STALE_CAMERA and i == 499
 
 
 def test_ramp_down_stays_within_the_deceleration():

@@ -36,7 +36,7 @@ def plant_loop(n: int, start: int, p: np.ndarray, x: np.ndarray, integ: np.ndarr
 @njit(cache=True)
 def estimator_loop(n: int, start: int, kind: int, p: np.ndarray, x: np.ndarray, P: np.ndarray,
                    Q: np.ndarray, R: np.ndarray, aux: np.ndarray, rows: np.ndarray) -> float:
-    """n estimator steps; rows as timing.recorded_inputs (ref x3, u x3, y x3, mask x3, age x3)."""
+    """n estimator steps; rows as timing.recorded_inputs (``timing.INPUT_ROW``)."""
     ref = np.zeros(3)
     u = np.zeros(3)
     y = np.zeros(3)

@@ -275,7 +275,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     acc_code_max = 0.98 * min(ap[AP.RANGE], ap[AP.DAQMAX]) / w.scale("acc")
     th = sf.thresholds(sp, w.stroke_m, w.scale("enc"),
                       w.scale("shaft") * cfg.model.m_per_rad, acc_code_max, w.no_voltages)
-    client.limit_n_m = float(th[sf.TH_CMD])
+    client.limit_n_m = float(th[sf.TH.CMD])
     smp = np.zeros(N_SAMPLE)
     truth = np.full(N_TRUTH, np.nan)
     refk = np.zeros(3)
@@ -329,15 +329,16 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
                             lockstep)
     detector = res["detector"]
     safety_stop = None
-    if detector != sf.D_NONE:
+    if detector != sf.DET.NONE:
         t_trip = res["trip_t"]
-        thr = {sf.D_POSITION: th[sf.TH_POS], sf.D_VELOCITY: th[sf.TH_VEL],
-               sf.D_ACCELERATION: th[sf.TH_ACC], sf.D_COMMAND: th[sf.TH_CMD],
-               sf.D_TRACKING: th[sf.TH_TRACK], sf.D_STALE_ENC: sp.stale_sensor_s,
-               sf.D_STALE_SHAFT: sp.stale_sensor_s, sf.D_STALE_ACC: sp.stale_sensor_s,
-               sf.D_STALE_CAMERA: sp.stale_camera_s, sf.D_RIG_TIMEOUT: sp.rig_timeout_s,
-               sf.D_MISSED_DEADLINES: sp.missed_deadlines_in_row,
-               sf.D_WATCHDOG: w.watchdog_ns * 1e-9}.get(detector)
+        thr = {sf.DET.POSITION: th[sf.TH.POS], sf.DET.VELOCITY: th[sf.TH.VEL],
+               sf.DET.ACCELERATION: th[sf.TH.ACC], sf.DET.COMMAND: th[sf.TH.CMD],
+               sf.DET.TRACKING_ERROR: th[sf.TH.TRACK], sf.DET.STALE_ENCODER: sp.stale_sensor_s,
+               sf.DET.STALE_SHAFT_ENCODER: sp.stale_sensor_s,
+               sf.DET.STALE_ACCELEROMETER: sp.stale_sensor_s,
+               sf.DET.STALE_CAMERA: sp.stale_camera_s, sf.DET.RIG_TIMEOUT: sp.rig_timeout_s,
+               sf.DET.MISSED_DEADLINES: sp.missed_deadlines_in_row,
+               sf.DET.RIG_WATCHDOG: w.watchdog_ns * 1e-9}.get(detector)
         safety_stop = sf.describe(detector, res["trip_value"], t_trip - i0 * CONTROL_DT_S,
                                  thr, res["trip_what"])
     # The run window: the record's own steps, as `shaketable run` logs them.
@@ -351,20 +352,20 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
         signals["t_s"] = signals["t_s"] - i0 * CONTROL_DT_S
     full["t_s"] = full["t_s"] - i0 * CONTROL_DT_S
     run_steps = int(sel.sum())
-    interrupted = detector == sf.D_INTERRUPT
+    interrupted = detector == sf.DET.INTERRUPT
     meta = dict(controller=controller, estimator=estimator, camera=camera,
                 steps=run_steps, steps_planned=n, safety_stop=safety_stop,
                 interrupted=interrupted,
-                partial=bool(detector != sf.D_NONE or res["steps"] < i0 + n),
+                partial=bool(detector != sf.DET.NONE or res["steps"] < i0 + n),
                 true_R=true_measurement_variances(cfg, cam).tolist(),
                 truth=bool(res["truth"]), rig=w.description)
     if est_obj is not None:
         meta["estimator_object"] = est_obj
     link = {k: res[k] for k in ("samples_received", "samples_missing", "samples_stale",
                                 "empty_cycles", "commands_not_applied")}
-    code = 0 if detector == sf.D_NONE else (EXIT_INTERRUPTED if interrupted else EXIT_SAFETY_STOP)
+    code = 0 if detector == sf.DET.NONE else (EXIT_INTERRUPTED if interrupted else EXIT_SAFETY_STOP)
     return RigRun(RunResult(signals, meta), timing, pre, rt, link, safety_stop,
-                  None if detector == sf.D_NONE else sf.DETECTORS[detector], code, full,
+                  None if detector == sf.DET.NONE else sf.DETECTORS[detector], code, full,
                   w.description, i0, lat[:cycles].copy(), comp[:cycles].copy(),
                   cfg.model.input)
 
@@ -377,11 +378,11 @@ def _tap_meta(th: np.ndarray, sp: Any, w: proto.Welcome, i0: int, n: int, contro
         "estimator": estimator, "record_start_step": i0, "steps_planned": n,
         "lockstep": lockstep, "period_s": CONTROL_DT_S,
         "thresholds": {
-            "position_m": float(th[sf.TH_POS]), "velocity_m_s": float(th[sf.TH_VEL]),
-            "acceleration_m_s2": float(th[sf.TH_ACC]), "command_n_m": float(th[sf.TH_CMD]),
-            "tracking_error_m": float(th[sf.TH_TRACK]),
-            "stale_sensor_cycles": float(th[sf.TH_STALE_N]),
-            "stale_camera_cycles": float(th[sf.TH_CAM_N]),
+            "position_m": float(th[sf.TH.POS]), "velocity_m_s": float(th[sf.TH.VEL]),
+            "acceleration_m_s2": float(th[sf.TH.ACC]), "command_n_m": float(th[sf.TH.CMD]),
+            "tracking_error_m": float(th[sf.TH.TRACK]),
+            "stale_sensor_cycles": float(th[sf.TH.STALE_N]),
+            "stale_camera_cycles": float(th[sf.TH.CAM_N]),
             "rig_timeout_cycles": max(1, round(sp.rig_timeout_s / CONTROL_DT_S)),
             "missed_deadlines_in_row": int(sp.missed_deadlines_in_row),
             "deadline_us": DEADLINE_NS / 1e3,
@@ -570,7 +571,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
     a_down = sp.ramp_down_accel_m_s2
     res: dict[str, Any] = dict(missed=0, samples_received=0, samples_missing=0, empty_cycles=0,
                                samples_stale=0, commands_not_applied=0, truth=False,
-                               detector=sf.D_NONE, trip_value=float("nan"), trip_t=0.0,
+                               detector=sf.DET.NONE, trip_value=float("nan"), trip_t=0.0,
                                trip_what="")
     # ARM, and the run's first sample.
     client.send_arm(True)
@@ -582,7 +583,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             break
         client.send_arm(True)
     if first < 0:
-        res.update(cycles=0, steps=0, detector=sf.D_RIG_TIMEOUT, trip_value=1.0)
+        res.update(cycles=0, steps=0, detector=sf.DET.RIG_TIMEOUT, trip_value=1.0)
         return res
     client.set_blocking(LOCKSTEP_TIMEOUT_S if lockstep else None)
     # The schedule's phase: cycle k wakes when the rig's sample k is due.
@@ -595,7 +596,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
     step = first  # the loop's own time in periods since ARM (what the detectors' timing uses)
     sent_ns = 0
     sent_seq = -1
-    trip = sf.D_NONE
+    trip = sf.DET.NONE
     stopping = False
     stop_x = stop_v = 0.0
     stop_t0 = 0
@@ -635,7 +636,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             if lockstep and sent_seq >= 0 and not off:
                 client.send_command(sent_seq, client.last_torque, proto.CF_ENABLE)
             if missing_row >= timeout_cycles:
-                trip = sf.D_RIG_TIMEOUT
+                trip = sf.DET.RIG_TIMEOUT
                 res["trip_value"] = missing_row * CONTROL_DT_S
                 res["trip_t"] = step * CONTROL_DT_S
                 break
@@ -644,8 +645,8 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
         # the exchanges so far) is no sample of this run: nothing in it can be trusted.
         horizon = step if lockstep else (client.kept_ns - t0) // PERIOD_NS
         if key > horizon + timeout_cycles:
-            if trip == sf.D_NONE:
-                trip = sf.D_BAD_SAMPLE
+            if trip == sf.DET.NONE:
+                trip = sf.DET.BAD_SAMPLE
                 res["trip_value"] = float(key - horizon)
                 res["trip_t"] = step * CONTROL_DT_S
                 res["trip_what"] = sf.BAD_FIELDS[sf.BAD_RUN_STEP]
@@ -696,15 +697,15 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
         controller_step(smp, refk, side, work)
         torque = cmd[CMD_TORQUE]
         det = sf.check(smp, gap, fb, refk[0], torque, th, stst, value)
-        if stopper.flag and trip == sf.D_NONE:
-            det = sf.D_INTERRUPT
+        if stopper.flag and trip == sf.DET.NONE:
+            det = sf.DET.INTERRUPT
             value[0] = float("nan")
-        if det != sf.D_NONE and (not stopping or det in sf.IMMEDIATE_OFF):
-            if trip == sf.D_NONE:
+        if det != sf.DET.NONE and (not stopping or det in sf.IMMEDIATE_OFF):
+            if trip == sf.DET.NONE:
                 trip = det
                 res["trip_value"] = float(value[0])
                 res["trip_t"] = col * CONTROL_DT_S
-                if det == sf.D_BAD_SAMPLE:
+                if det == sf.DET.BAD_SAMPLE:
                     res["trip_what"] = sf.BAD_FIELDS[sf.bad_sample(smp, th, value)]
             if det in sf.IMMEDIATE_OFF:
                 off = True
@@ -738,8 +739,8 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
                 missed_row += 1
             elif not skipped:
                 missed_row = 0
-            if missed_row >= k_in_row and trip == sf.D_NONE:
-                trip = sf.D_MISSED_DEADLINES
+            if missed_row >= k_in_row and trip == sf.DET.NONE:
+                trip = sf.DET.MISSED_DEADLINES
                 res["trip_value"] = float(missed_row)
                 res["trip_t"] = col * CONTROL_DT_S
                 stopping, stop_x, stop_v, stop_t0 = True, float(fb[0]), float(fb[1]), col

@@ -28,20 +28,47 @@ import numpy as np
 from numba import njit
 
 from shaketable.sim.loop import N_SIGNALS, SIGNALS
+from shaketable.slots import Layout, Slot
 
-HEADER = 8
-H_SEQ, H_CAP, H_NCOL, H_DONE = 0, 1, 2, 3
-# Per-cycle extras after the loop's own log column (rig/rtloop.py fills them).
-EXTRAS: tuple[str, ...] = (
-    "lateness_us", "compute_us", "round_trip_us", "missed", "missed_row", "empty_row",
-    "samples_missing", "samples_stale", "status", "enc_same", "shaft_same", "acc_same",
-    "cam_none", "trip", "stopping",
-)
-COLUMNS: tuple[str, ...] = ("seq", "step", "phase", *SIGNALS, *EXTRAS)
+TAP_HEADER = Layout("H_", [
+    Slot("H_SEQ", 1, "", "rows written so far: the sequence counter", "count"),
+    Slot("H_CAP", 1, "", "the ring's capacity in rows", "count"),
+    Slot("H_NCOL", 1, "", "columns per row", "count"),
+    Slot("H_DONE", 1, "", "the writer has finished", "flag"),
+    Slot("H_SPARE", 4, "", "unused, zero"),
+])
+H = TAP_HEADER.index("TapHeader")
+HEADER = TAP_HEADER.n
+# One row: the cycle, the loop's own log column, then per-cycle extras (rig/rtloop.py fills
+# them).
+TAP_ROW = Layout("", [
+    Slot("SEQ", 1, "", "the row's cycle number (a reader's freshness stamp)", "count"),
+    Slot("STEP", 1, "", "the run step", "count"),
+    Slot("PHASE", 1, "", "the loop's phase (rig/rtloop.py PH_*)", "code"),
+    Slot("LOG", N_SIGNALS, "", "the loop's log column", parts=SIGNALS),
+    Slot("LATENESS_US", 1, "us", "the cycle's wake lateness"),
+    Slot("COMPUTE_US", 1, "us", "the cycle's compute time"),
+    Slot("ROUND_TRIP_US", 1, "us", "command round trip (NaN: none measured)"),
+    Slot("MISSED", 1, "", "deadlines missed so far", "count"),
+    Slot("MISSED_ROW", 1, "", "deadlines missed in a row", "count"),
+    Slot("EMPTY_ROW", 1, "", "cycles without a sample in a row", "count"),
+    Slot("SAMPLES_MISSING", 1, "", "samples lost so far", "count"),
+    Slot("SAMPLES_STALE", 1, "", "stale samples so far", "count"),
+    Slot("STATUS", 1, "", "the rig's status bits (sim/datagram.py ST_*)", "code"),
+    Slot("ENC_SAME", 1, "cycles", "the linear encoder unchanged for this long", "count"),
+    Slot("SHAFT_SAME", 1, "cycles", "the shaft encoder unchanged for this long", "count"),
+    Slot("ACC_SAME", 1, "cycles", "the accelerometer code unchanged for this long", "count"),
+    Slot("CAM_NONE", 1, "cycles", "cycles without a camera sample", "count"),
+    Slot("TRIP", 1, "", "the detector that tripped (sim/safety.py DET)", "code"),
+    Slot("STOPPING", 1, "", "the loop is ramping down", "flag"),
+])
+TC = TAP_ROW.index("TapColumns")
+COLUMNS: tuple[str, ...] = TAP_ROW.entry_names()
+EXTRAS: tuple[str, ...] = COLUMNS[TC.LATENESS_US:]
 C = {name: i for i, name in enumerate(COLUMNS)}
-N_COLUMNS = len(COLUMNS)
-C_LOG0 = 3  # the loop's log column starts here
-C_EXTRA0 = C_LOG0 + N_SIGNALS
+N_COLUMNS = TAP_ROW.n
+C_LOG0 = TC.LOG  # the loop's log column starts here
+C_EXTRA0 = TC.LATENESS_US
 DEFAULT_CAPACITY = 1 << 15  # 32.8 s at 1 kHz: more than any page keeps on screen
 
 
@@ -64,15 +91,15 @@ class TapWriter:
         # three times slower (4.5 against 1.5 us a call, measured here).
         self.hdr = np.asarray(self.buf[:HEADER])
         self.ring = np.asarray(self.buf[HEADER:]).reshape(capacity, N_COLUMNS)
-        self.ring[:, 0] = -1.0
-        self.hdr[H_CAP] = capacity
-        self.hdr[H_NCOL] = N_COLUMNS
-        self.hdr[H_SEQ] = 0.0
+        self.ring[:, TC.SEQ] = -1.0
+        self.hdr[H.CAP] = capacity
+        self.hdr[H.NCOL] = N_COLUMNS
+        self.hdr[H.SEQ] = 0.0
         self.seq = 0
 
     def write_meta(self, meta: dict[str, Any]) -> None:
         """What the page needs once (thresholds, names); written before the run arms."""
-        meta = {**meta, "columns": list(COLUMNS), "capacity": int(self.hdr[H_CAP])}
+        meta = {**meta, "columns": list(COLUMNS), "capacity": int(self.hdr[H.CAP])}
         tmp = self.path.with_name(self.path.name + ".json.tmp")
         tmp.write_text(json.dumps(meta))
         tmp.replace(self.path.with_name(self.path.name + ".json"))
@@ -81,14 +108,14 @@ class TapWriter:
         """Compile (or load) :func:`write_row` now, not at the loop's first deadline."""
         write_row(self.ring, 0, 0, 0, np.zeros((N_SIGNALS, 1)), 0, 0, 0, -1, 0, 0, 0, 0, 0, 0,
                   np.zeros(10), 0, False)
-        self.ring[0, 0] = -1.0
+        self.ring[0, TC.SEQ] = -1.0
 
     def publish(self) -> None:
         """Make the row just written visible: the counter moves after the row is complete.
         (A separate store from Python, after the compiled copy has returned, so no compiler
         can move it before the row's stores.)"""
         self.seq += 1
-        self.hdr[H_SEQ] = self.seq
+        self.hdr[H.SEQ] = self.seq
 
     def write_block_row(self, row: np.ndarray, lateness_us: float) -> None:
         """A replay's row (from a finished run's signals); ``lateness_us`` is the replay's own
@@ -96,11 +123,11 @@ class TapWriter:
         r = self.ring[self.seq % self.ring.shape[0]]
         r[1:] = row[1:]
         r[C_EXTRA0] = lateness_us
-        r[0] = self.seq
+        r[TC.SEQ] = self.seq
         self.publish()
 
     def finish(self) -> None:
-        self.hdr[H_DONE] = 1.0
+        self.hdr[H.DONE] = 1.0
         self.buf.flush()
 
 
@@ -112,27 +139,26 @@ def write_row(ring: np.ndarray, seq: int, step: int, phase: int, log: np.ndarray
     """Copy cycle ``seq``'s row into the ring (compiled: about a microsecond, no allocation)."""
     cap = ring.shape[0]
     r = ring[seq % cap]
-    r[1] = step
-    r[2] = phase
+    r[TC.STEP] = step
+    r[TC.PHASE] = phase
     for i in range(log.shape[0]):
-        r[3 + i] = log[i, col]
-    e = 3 + log.shape[0]
-    r[e] = lateness_ns * 1e-3
-    r[e + 1] = compute_ns * 1e-3
-    r[e + 2] = rtt_ns * 1e-3 if rtt_ns >= 0 else np.nan
-    r[e + 3] = missed
-    r[e + 4] = missed_row
-    r[e + 5] = empty_row
-    r[e + 6] = samples_missing
-    r[e + 7] = samples_stale
-    r[e + 8] = status
-    r[e + 9] = stst[3]  # ST_ENC_SAME (sim/safety.py)
-    r[e + 10] = stst[4]  # ST_SHAFT_SAME
-    r[e + 11] = stst[5]  # ST_ACC_SAME
-    r[e + 12] = stst[8]  # ST_CAM_AGE_N
-    r[e + 13] = trip
-    r[e + 14] = 1.0 if stopping else 0.0
-    r[0] = seq  # the stamp a reader checks (with the counter re-read after its copy)
+        r[TC.LOG + i] = log[i, col]
+    r[TC.LATENESS_US] = lateness_ns * 1e-3
+    r[TC.COMPUTE_US] = compute_ns * 1e-3
+    r[TC.ROUND_TRIP_US] = rtt_ns * 1e-3 if rtt_ns >= 0 else np.nan
+    r[TC.MISSED] = missed
+    r[TC.MISSED_ROW] = missed_row
+    r[TC.EMPTY_ROW] = empty_row
+    r[TC.SAMPLES_MISSING] = samples_missing
+    r[TC.SAMPLES_STALE] = samples_stale
+    r[TC.STATUS] = status
+    r[TC.ENC_SAME] = stst[3]  # sim/safety.py SM.ENC_SAME
+    r[TC.SHAFT_SAME] = stst[4]  # SM.SHAFT_SAME
+    r[TC.ACC_SAME] = stst[5]  # SM.ACC_SAME
+    r[TC.CAM_NONE] = stst[8]  # SM.CAM_AGE_N
+    r[TC.TRIP] = trip
+    r[TC.STOPPING] = 1.0 if stopping else 0.0
+    r[TC.SEQ] = seq  # the stamp a reader checks (with the counter re-read after its copy)
 
 
 class TapReader:
@@ -143,7 +169,7 @@ class TapReader:
         self.path = Path(path)
         buf = np.memmap(self.path, dtype=np.float64, mode="r")
         self.hdr = buf[:HEADER]
-        cap, ncol = int(self.hdr[H_CAP]), int(self.hdr[H_NCOL])
+        cap, ncol = int(self.hdr[H.CAP]), int(self.hdr[H.NCOL])
         if ncol != N_COLUMNS:
             raise ValueError(f"tap {path}: {ncol} columns, this version reads {N_COLUMNS}")
         self.ring = buf[HEADER:HEADER + cap * ncol].reshape(cap, ncol)
@@ -158,11 +184,11 @@ class TapReader:
 
     @property
     def written(self) -> int:
-        return int(self.hdr[H_SEQ])
+        return int(self.hdr[H.SEQ])
 
     @property
     def done(self) -> bool:
-        return bool(self.hdr[H_DONE] > 0.5)
+        return bool(self.hdr[H.DONE] != 0.0)
 
     def read_new(self, max_rows: int | None = None) -> np.ndarray:
         end = self.written
@@ -177,7 +203,7 @@ class TapReader:
         rows = self.ring[idx].copy()
         # Seqlock check: rows the writer reached again while we copied are not ours.
         after = self.written
-        ok = (rows[:, 0] == np.arange(start, end)) & (np.arange(start, end) > after
+        ok = (rows[:, TC.SEQ] == np.arange(start, end)) & (np.arange(start, end) > after
                                                      - self.capacity)
         self.dropped += int((~ok).sum())
         self.next = end
@@ -189,5 +215,5 @@ class TapReader:
         if end == 0:
             return None
         row = self.ring[(end - 1) % self.capacity].copy()
-        return row if row[0] == end - 1 else None
+        return row if row[TC.SEQ] == end - 1 else None
 

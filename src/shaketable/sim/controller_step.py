@@ -27,7 +27,7 @@ from numba import njit
 from shaketable.controllers.dispatch import ControllerArrays, control_step
 from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
 from shaketable.estimators.dispatch import EST_NONE, EstimatorArrays, estimate_family_step
-from shaketable.estimators.layout import N_YS
+from shaketable.estimators.layout import CH_ACCEL, CH_CAMERA, CH_ENCODER, CH_SHAFT, N_YS
 from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
 from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
 from shaketable.sim.datagram import (
@@ -156,11 +156,11 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     # last value, and a missing shaft count leaves the velocity to its filter.
     enc_ok = not math.isnan(enc)
     acc_ok = not math.isnan(acc)
-    if y.shape[0] > 3:
+    if y.shape[0] > CH_SHAFT:
         # the shaft encoder's l theta, the filters' standby for the linear encoder
-        y[3] = shaft_x
-        mask[3] = 0.0 if math.isnan(shaft_x) else 1.0
-        age[3] = 0.0
+        y[CH_SHAFT] = shaft_x
+        mask[CH_SHAFT] = 0.0 if math.isnan(shaft_x) else 1.0
+        age[CH_SHAFT] = 0.0
     if math.isnan(shaft_x):
         shaft_x = cs[CS.SHAFT_PREV]
     if enc_ok:
@@ -174,13 +174,13 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     cs[CS.SHAFT_PREV] = shaft_x
     cs[CS.VFILT] += cp[CP.VFILT_ALPHA] * (v_raw - cs[CS.VFILT])
     cam = smp[SMP_CAM_X]
-    y[0] = enc
-    y[1] = cam
-    y[2] = acc
-    mask[0] = 1.0 if enc_ok else 0.0
-    mask[1] = 0.0 if math.isnan(cam) else 1.0
-    mask[2] = 1.0 if acc_ok else 0.0
-    age[1] = smp[SMP_CAM_AGE]
+    y[CH_ENCODER] = enc
+    y[CH_CAMERA] = cam
+    y[CH_ACCEL] = acc
+    mask[CH_ENCODER] = 1.0 if enc_ok else 0.0
+    mask[CH_CAMERA] = 0.0 if math.isnan(cam) else 1.0
+    mask[CH_ACCEL] = 1.0 if acc_ok else 0.0
+    age[CH_CAMERA] = smp[SMP_CAM_AGE]
     u[0] = smp[SMP_VD]
     u[1] = smp[SMP_VQ]
     u[2] = smp[SMP_IQ_MEAS]

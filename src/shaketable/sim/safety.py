@@ -36,19 +36,19 @@ from shaketable.sim.datagram import (
     ST_LIMIT_POS,
     ST_WATCHDOG,
 )
+from shaketable.slots import Layout, Slot, codes
 
-(D_NONE, D_POSITION, D_VELOCITY, D_ACCELERATION, D_COMMAND, D_TRACKING, D_NAN, D_STALE_ENC,
- D_STALE_SHAFT, D_STALE_ACC, D_STALE_CAMERA, D_LIMIT_SWITCH, D_DRIVE, D_RIG_TIMEOUT,
- D_MISSED_DEADLINES, D_INTERRUPT, D_BAD_SAMPLE, D_WATCHDOG) = range(18)
 DETECTORS = ("none", "position", "velocity", "acceleration", "command", "tracking_error",
              "nan", "stale_encoder", "stale_shaft_encoder", "stale_accelerometer",
              "stale_camera", "limit_switch", "drive_fault", "rig_timeout", "missed_deadlines",
              "interrupt", "bad_sample", "rig_watchdog")
+DET = codes("Detector", DETECTORS)
 UNITS = ("", "m", "m/s", "m/s^2", "N m", "m", "", "s", "s", "s", "s", "", "", "s", "cycles",
          "", "", "")
 # Detectors after which no ramp-down can be closed (the feedback is gone, or the rig has
 # already cut the torque): torque off at once.
-IMMEDIATE_OFF = (D_NAN, D_RIG_TIMEOUT, D_DRIVE, D_LIMIT_SWITCH, D_BAD_SAMPLE, D_WATCHDOG)
+IMMEDIATE_OFF = (DET.NAN, DET.RIG_TIMEOUT, DET.DRIVE_FAULT, DET.LIMIT_SWITCH, DET.BAD_SAMPLE,
+                 DET.RIG_WATCHDOG)
 # A linear encoder reading beyond this many strokes from the centre is no reading of the
 # table (its travel ends at the limit switches, one stroke out): the sample is corrupt.
 PLAUSIBLE_STROKES = 2.0
@@ -92,12 +92,37 @@ class SafetyParams:
 
 
 # Thresholds array (th) and the detectors' memory (st).
-(TH_POS, TH_VEL, TH_ACC, TH_CMD, TH_TRACK, TH_STALE_N, TH_STALE_MOTION, TH_CAM_N, TH_ENC_M,
- TH_SHAFT_M, TH_ACC_CODE_MAX, TH_POS_PLAUSIBLE, TH_NO_VOLTAGES) = range(13)
-N_TH = 13
-(ST_PREV_ENC, ST_PREV_SHAFT, ST_PREV_ACC, ST_ENC_SAME, ST_SHAFT_SAME, ST_ACC_SAME,
- ST_SHAFT_MOVE, ST_ENC_MOVE, ST_CAM_AGE_N, ST_STARTED) = range(10)
-N_ST = 10
+THRESHOLDS = Layout("TH_", [
+    Slot("TH_POS", 1, "m", "position interlock: this far inside the limit switches"),
+    Slot("TH_VEL", 1, "m/s", "velocity interlock"),
+    Slot("TH_ACC", 1, "m/s^2", "acceleration interlock"),
+    Slot("TH_CMD", 1, "N m", "torque command interlock"),
+    Slot("TH_TRACK", 1, "m", "tracking error interlock"),
+    Slot("TH_STALE_N", 1, "cycles", "an unchanged sensor for this long is stale", "count"),
+    Slot("TH_STALE_MOTION", 1, "m", "... while the other encoder moved by more than this"),
+    Slot("TH_CAM_N", 1, "cycles", "no camera sample for this long is stale", "count"),
+    Slot("TH_ENC_M", 1, "m", "the linear encoder's metres per count"),
+    Slot("TH_SHAFT_M", 1, "m", "the shaft encoder's metres per count at the table"),
+    Slot("TH_ACC_CODE_MAX", 1, "", "the accelerometer's code short of saturation"),
+    Slot("TH_POS_PLAUSIBLE", 1, "m", "a linear encoder beyond this is no reading of the table"),
+    Slot("TH_NO_VOLTAGES", 1, "", "the rig gives no vd, vq (NaN: no voltage monitor)", "flag"),
+])
+TH = THRESHOLDS.index("Thresholds")
+N_TH = THRESHOLDS.n
+SAFETY_MEMORY = Layout("SM_", [
+    Slot("SM_PREV_ENC", 1, "counts", "the previous sample's linear encoder"),
+    Slot("SM_PREV_SHAFT", 1, "counts", "the previous sample's shaft encoder"),
+    Slot("SM_PREV_ACC", 1, "codes", "the previous sample's accelerometer code"),
+    Slot("SM_ENC_SAME", 1, "cycles", "the linear encoder unchanged for this long", "count"),
+    Slot("SM_SHAFT_SAME", 1, "cycles", "the shaft encoder unchanged for this long", "count"),
+    Slot("SM_ACC_SAME", 1, "cycles", "the accelerometer code unchanged for this long", "count"),
+    Slot("SM_SHAFT_MOVE", 1, "m", "the shaft encoder's travel meanwhile"),
+    Slot("SM_ENC_MOVE", 1, "m", "the linear encoder's travel meanwhile"),
+    Slot("SM_CAM_AGE_N", 1, "cycles", "cycles without a camera sample", "count"),
+    Slot("SM_STARTED", 1, "", "a sample has been seen", "flag"),
+])
+SM = SAFETY_MEMORY.index("SafetyMemory")
+N_ST = SAFETY_MEMORY.n
 
 
 def thresholds(p: SafetyParams, stroke_m: float, enc_m: float, shaft_m: float,
@@ -105,20 +130,20 @@ def thresholds(p: SafetyParams, stroke_m: float, enc_m: float, shaft_m: float,
     """The ``th`` array: ``stroke_m`` from the rig's handshake, the encoders' metres per count
     (the shaft's through the nominal screw) and the accelerometer's saturation code;
     ``no_voltages``: the rig said in its handshake that vd, vq are NaN (no voltage monitor)."""
-    th = np.zeros(N_TH)
-    th[TH_POS] = stroke_m - p.position_margin_m
-    th[TH_VEL] = p.max_velocity_m_s
-    th[TH_ACC] = p.max_acceleration_m_s2
-    th[TH_CMD] = p.max_command_n_m
-    th[TH_TRACK] = p.max_tracking_error_m
-    th[TH_STALE_N] = round(p.stale_sensor_s / 1e-3)
-    th[TH_STALE_MOTION] = p.stale_motion_m
-    th[TH_CAM_N] = round(p.stale_camera_s / 1e-3)
-    th[TH_ENC_M] = enc_m
-    th[TH_SHAFT_M] = shaft_m
-    th[TH_ACC_CODE_MAX] = acc_code_max
-    th[TH_POS_PLAUSIBLE] = PLAUSIBLE_STROKES * stroke_m
-    th[TH_NO_VOLTAGES] = 1.0 if no_voltages else 0.0
+    th = THRESHOLDS.zeros()
+    th[TH.POS] = stroke_m - p.position_margin_m
+    th[TH.VEL] = p.max_velocity_m_s
+    th[TH.ACC] = p.max_acceleration_m_s2
+    th[TH.CMD] = p.max_command_n_m
+    th[TH.TRACK] = p.max_tracking_error_m
+    th[TH.STALE_N] = round(p.stale_sensor_s / 1e-3)
+    th[TH.STALE_MOTION] = p.stale_motion_m
+    th[TH.CAM_N] = round(p.stale_camera_s / 1e-3)
+    th[TH.ENC_M] = enc_m
+    th[TH.SHAFT_M] = shaft_m
+    th[TH.ACC_CODE_MAX] = acc_code_max
+    th[TH.POS_PLAUSIBLE] = PLAUSIBLE_STROKES * stroke_m
+    th[TH.NO_VOLTAGES] = 1.0 if no_voltages else 0.0
     return th
 
 
@@ -136,7 +161,7 @@ def bad_sample(smp: np.ndarray, th: np.ndarray, value: np.ndarray) -> int:
     from a rig that said it has no voltage monitor is expected (an infinite one is not)."""
     fields = (SMP_IQ_CMD, SMP_VD, SMP_VQ, SMP_IQ_MEAS, SMP_CAM_AGE)
     for j in range(5):
-        if (th[TH_NO_VOLTAGES] != 0.0 and (j == 1 or j == 2)
+        if (th[TH.NO_VOLTAGES] != 0.0 and (j == 1 or j == 2)
                 and math.isnan(smp[fields[j]])):
             continue
         if not math.isfinite(smp[fields[j]]):
@@ -145,8 +170,8 @@ def bad_sample(smp: np.ndarray, th: np.ndarray, value: np.ndarray) -> int:
     if math.isinf(smp[SMP_CAM_X]):
         value[0] = smp[SMP_CAM_X]
         return 6
-    x_enc = smp[SMP_ENC] * th[TH_ENC_M]
-    if abs(x_enc) > th[TH_POS_PLAUSIBLE]:
+    x_enc = smp[SMP_ENC] * th[TH.ENC_M]
+    if abs(x_enc) > th[TH.POS_PLAUSIBLE]:
         value[0] = x_enc
         return 7
     return 0
@@ -155,96 +180,96 @@ def bad_sample(smp: np.ndarray, th: np.ndarray, value: np.ndarray) -> int:
 @njit(cache=True)
 def check(smp: np.ndarray, steps: int, fb: np.ndarray, xref: float, torque: float,
           th: np.ndarray, st: np.ndarray, value: np.ndarray) -> int:
-    """The first detector tripped by this cycle (D_NONE if none), its value in ``value[0]``.
+    """The first detector tripped by this cycle (DET.NONE if none), its value in ``value[0]``.
 
     ``steps``: run steps since the previous checked sample (1, more after a lost sample).
     """
     status = int(smp[SMP_STATUS])
     if status & (ST_LIMIT_POS | ST_LIMIT_NEG):
         value[0] = status
-        return D_LIMIT_SWITCH
+        return DET.LIMIT_SWITCH
     if status & ST_DRIVE_FAULT:
         value[0] = status
-        return D_DRIVE
+        return DET.DRIVE_FAULT
     if status & ST_WATCHDOG:  # the rig's own: no valid command reached it in time
         value[0] = status
-        return D_WATCHDOG
+        return DET.RIG_WATCHDOG
     if bad_sample(smp, th, value) != 0:
-        return D_BAD_SAMPLE
+        return DET.BAD_SAMPLE
     for i in range(3):
         if not math.isfinite(fb[i]):
             value[0] = fb[i]
-            return D_NAN
+            return DET.NAN
     if not math.isfinite(torque):
         value[0] = torque
-        return D_NAN
+        return DET.NAN
     enc = smp[SMP_ENC]
     shaft = smp[SMP_SHAFT]
     acc = smp[SMP_ACC]
-    x_enc = enc * th[TH_ENC_M]
-    if abs(x_enc) > th[TH_POS]:
+    x_enc = enc * th[TH.ENC_M]
+    if abs(x_enc) > th[TH.POS]:
         value[0] = x_enc
-        return D_POSITION
-    if abs(fb[0]) > th[TH_POS]:
+        return DET.POSITION
+    if abs(fb[0]) > th[TH.POS]:
         value[0] = fb[0]
-        return D_POSITION
-    if abs(fb[1]) > th[TH_VEL]:
+        return DET.POSITION
+    if abs(fb[1]) > th[TH.VEL]:
         value[0] = fb[1]
-        return D_VELOCITY
-    if abs(fb[2]) > th[TH_ACC]:
+        return DET.VELOCITY
+    if abs(fb[2]) > th[TH.ACC]:
         value[0] = fb[2]
-        return D_ACCELERATION
-    if abs(torque) > th[TH_CMD]:
+        return DET.ACCELERATION
+    if abs(torque) > th[TH.CMD]:
         value[0] = torque
-        return D_COMMAND
-    if abs(fb[0] - xref) > th[TH_TRACK]:
+        return DET.COMMAND
+    if abs(fb[0] - xref) > th[TH.TRACK]:
         value[0] = fb[0] - xref
-        return D_TRACKING
+        return DET.TRACKING_ERROR
     # Stale sensors: an encoder that does not change while the other one travels; an
     # accelerometer code that repeats (its noise moves it every sample) short of saturation.
-    if st[ST_STARTED] < 0.5:
-        st[ST_PREV_ENC] = enc
-        st[ST_PREV_SHAFT] = shaft
-        st[ST_PREV_ACC] = acc
-        st[ST_STARTED] = 1.0
-    d_enc = abs(enc - st[ST_PREV_ENC]) * th[TH_ENC_M]
-    d_shaft = abs(shaft - st[ST_PREV_SHAFT]) * th[TH_SHAFT_M]
+    if st[SM.STARTED] == 0.0:
+        st[SM.PREV_ENC] = enc
+        st[SM.PREV_SHAFT] = shaft
+        st[SM.PREV_ACC] = acc
+        st[SM.STARTED] = 1.0
+    d_enc = abs(enc - st[SM.PREV_ENC]) * th[TH.ENC_M]
+    d_shaft = abs(shaft - st[SM.PREV_SHAFT]) * th[TH.SHAFT_M]
     if d_enc == 0.0:
-        st[ST_ENC_SAME] += steps
-        st[ST_SHAFT_MOVE] += d_shaft
+        st[SM.ENC_SAME] += steps
+        st[SM.SHAFT_MOVE] += d_shaft
     else:
-        st[ST_ENC_SAME] = 0.0
-        st[ST_SHAFT_MOVE] = 0.0
+        st[SM.ENC_SAME] = 0.0
+        st[SM.SHAFT_MOVE] = 0.0
     if d_shaft == 0.0:
-        st[ST_SHAFT_SAME] += steps
-        st[ST_ENC_MOVE] += d_enc
+        st[SM.SHAFT_SAME] += steps
+        st[SM.ENC_MOVE] += d_enc
     else:
-        st[ST_SHAFT_SAME] = 0.0
-        st[ST_ENC_MOVE] = 0.0
-    if acc == st[ST_PREV_ACC] and abs(acc) < th[TH_ACC_CODE_MAX]:
-        st[ST_ACC_SAME] += steps
+        st[SM.SHAFT_SAME] = 0.0
+        st[SM.ENC_MOVE] = 0.0
+    if acc == st[SM.PREV_ACC] and abs(acc) < th[TH.ACC_CODE_MAX]:
+        st[SM.ACC_SAME] += steps
     else:
-        st[ST_ACC_SAME] = 0.0
-    st[ST_PREV_ENC] = enc
-    st[ST_PREV_SHAFT] = shaft
-    st[ST_PREV_ACC] = acc
-    if st[ST_ENC_SAME] >= th[TH_STALE_N] and st[ST_SHAFT_MOVE] > th[TH_STALE_MOTION]:
-        value[0] = st[ST_ENC_SAME] * 1e-3
-        return D_STALE_ENC
-    if st[ST_SHAFT_SAME] >= th[TH_STALE_N] and st[ST_ENC_MOVE] > th[TH_STALE_MOTION]:
-        value[0] = st[ST_SHAFT_SAME] * 1e-3
-        return D_STALE_SHAFT
-    if st[ST_ACC_SAME] >= th[TH_STALE_N]:
-        value[0] = st[ST_ACC_SAME] * 1e-3
-        return D_STALE_ACC
+        st[SM.ACC_SAME] = 0.0
+    st[SM.PREV_ENC] = enc
+    st[SM.PREV_SHAFT] = shaft
+    st[SM.PREV_ACC] = acc
+    if st[SM.ENC_SAME] >= th[TH.STALE_N] and st[SM.SHAFT_MOVE] > th[TH.STALE_MOTION]:
+        value[0] = st[SM.ENC_SAME] * 1e-3
+        return DET.STALE_ENCODER
+    if st[SM.SHAFT_SAME] >= th[TH.STALE_N] and st[SM.ENC_MOVE] > th[TH.STALE_MOTION]:
+        value[0] = st[SM.SHAFT_SAME] * 1e-3
+        return DET.STALE_SHAFT_ENCODER
+    if st[SM.ACC_SAME] >= th[TH.STALE_N]:
+        value[0] = st[SM.ACC_SAME] * 1e-3
+        return DET.STALE_ACCELEROMETER
     if math.isnan(smp[SMP_CAM_X]):
-        st[ST_CAM_AGE_N] += steps
+        st[SM.CAM_AGE_N] += steps
     else:
-        st[ST_CAM_AGE_N] = 0.0
-    if st[ST_CAM_AGE_N] >= th[TH_CAM_N]:
-        value[0] = st[ST_CAM_AGE_N] * 1e-3
-        return D_STALE_CAMERA
-    return D_NONE
+        st[SM.CAM_AGE_N] = 0.0
+    if st[SM.CAM_AGE_N] >= th[TH.CAM_N]:
+        value[0] = st[SM.CAM_AGE_N] * 1e-3
+        return DET.STALE_CAMERA
+    return DET.NONE
 
 
 def describe(detector: int, value: float, t_s: float, threshold: float | None,
@@ -253,17 +278,17 @@ def describe(detector: int, value: float, t_s: float, threshold: float | None,
     bad sample had wrong)."""
     name = DETECTORS[detector]
     unit = UNITS[detector]
-    if detector in (D_LIMIT_SWITCH, D_DRIVE):
+    if detector in (DET.LIMIT_SWITCH, DET.DRIVE_FAULT):
         return (f"{name}: rig status 0x{int(value):02x} at t = {t_s:.3f} s; "
                 "torque off at once")
-    if detector == D_WATCHDOG:
+    if detector == DET.RIG_WATCHDOG:
         within = f" within its {threshold * 1e3:g} ms" if threshold else ""
         return (f"{name}: the rig's watchdog fired (rig status 0x{int(value):02x}: no valid "
                 f"command reached it{within}) at t = {t_s:.3f} s; torque off at once")
-    if detector == D_BAD_SAMPLE:
+    if detector == DET.BAD_SAMPLE:
         return (f"{name}: {what} = {value:.6g} at t = {t_s:.3f} s; torque off at once (the "
                 "rig's sample is no reading of the table)")
-    if detector == D_INTERRUPT:
+    if detector == DET.INTERRUPT:
         return f"{name}: a stop was asked for (SIGINT or SIGTERM) at t = {t_s:.3f} s; ramped down"
     v = f"{value:.6g}{' ' + unit if unit else ''}"
     lim = f" (threshold {threshold:.6g}{' ' + unit if unit else ''})" if threshold else ""

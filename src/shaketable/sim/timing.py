@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from shaketable.estimators.layout import CH_ACCEL, CH_CAMERA, CH_ENCODER
 from shaketable.sim.controller_step import (
     CP,
     ControllerSide,
@@ -36,6 +37,18 @@ from shaketable.sim.datagram import (
     SMP_VD,
     SMP_VQ,
 )
+from shaketable.slots import Layout, Slot
+
+# One row of :func:`recorded_inputs`: what the controller step took at one step of a run.
+INPUT_ROW = Layout("IN_", [
+    Slot("IN_REF", 3, "m, m/s, m/s^2", "the reference x, v, a"),
+    Slot("IN_U", 3, "V, V, A", "the drive's monitors vd_avg, vq_avg, iq_ref"),
+    Slot("IN_Y", 3, "m, m, m/s^2", "the channels: linear encoder, camera, accelerometer"),
+    Slot("IN_MASK", 3, "", "each channel has a sample at this step", "flag"),
+    Slot("IN_AGE", 3, "s", "each channel's age"),
+    Slot("IN_SHAFT", 1, "m", "the shaft encoder's l theta"),
+])
+IN = INPUT_ROW.index("InputRow")
 
 
 @njit(cache=True)
@@ -43,18 +56,18 @@ def unpack_inputs(row: np.ndarray, ref: np.ndarray, u: np.ndarray, y: np.ndarray
                   mask: np.ndarray, age: np.ndarray) -> None:
     """Split one :func:`recorded_inputs` row into (ref, u, y, mask, age), three values each."""
     for i in range(3):
-        ref[i] = row[i]
-        u[i] = row[3 + i]
-        y[i] = row[6 + i]
-        mask[i] = row[9 + i]
-        age[i] = row[12 + i]
+        ref[i] = row[IN.REF + i]
+        u[i] = row[IN.U + i]
+        y[i] = row[IN.Y + i]
+        mask[i] = row[IN.MASK + i]
+        age[i] = row[IN.AGE + i]
 
 
 @njit(cache=True)
 def _steps(n: int, start: int, side: ControllerSide, work: StepWork, inputs: np.ndarray,
            smp: np.ndarray) -> float:
     """n calls of the loop's own :func:`controller_step` on samples made from recorded
-    ``inputs`` rows (ref x3, u x3, y x3, mask x3, age x3, shaft l theta)."""
+    ``inputs`` rows (:data:`INPUT_ROW`)."""
     ref = np.zeros(3)
     u = np.zeros(3)
     y = np.zeros(3)
@@ -66,11 +79,11 @@ def _steps(n: int, start: int, side: ControllerSide, work: StepWork, inputs: np.
         row = inputs[(start + j) % m]
         unpack_inputs(row, ref, u, y, mask, age)
         smp[SMP_SEQ] = start + j
-        smp[SMP_ENC] = y[0] if mask[0] != 0.0 else np.nan
-        smp[SMP_CAM_X] = y[1] if mask[1] != 0.0 else np.nan
-        smp[SMP_CAM_AGE] = age[1]
-        smp[SMP_ACC] = y[2] if mask[2] != 0.0 else np.nan
-        smp[SMP_SHAFT] = row[15]
+        smp[SMP_ENC] = y[CH_ENCODER] if mask[CH_ENCODER] != 0.0 else np.nan
+        smp[SMP_CAM_X] = y[CH_CAMERA] if mask[CH_CAMERA] != 0.0 else np.nan
+        smp[SMP_CAM_AGE] = age[CH_CAMERA]
+        smp[SMP_ACC] = y[CH_ACCEL] if mask[CH_ACCEL] != 0.0 else np.nan
+        smp[SMP_SHAFT] = row[IN.SHAFT]
         smp[SMP_VD] = u[0]
         smp[SMP_VQ] = u[1]
         smp[SMP_IQ_CMD] = u[2]
@@ -81,20 +94,22 @@ def _steps(n: int, start: int, side: ControllerSide, work: StepWork, inputs: np.
 
 
 def recorded_inputs(result: Any) -> np.ndarray:
-    """The per-step inputs of the controller step, from a run's signals: ref x3, u x3, y x3,
-    mask x3, age x3 and the shaft encoder's l theta."""
+    """The per-step inputs of the controller step, from a run's signals: one
+    :data:`INPUT_ROW` per step."""
     s = result.signals
     cam = s["cam_x_m"]
     has_cam = np.isfinite(cam)
     n = cam.size
-    rows = np.zeros((n, 16))
-    rows[:, 0], rows[:, 1], rows[:, 2] = s["x_ref_m"], s["v_ref_m_s"], s["a_ref_m_s2"]
+    rows = np.zeros((n, INPUT_ROW.n))
+    ref, u, y, mask, age = (rows[:, INPUT_ROW.span(name)]
+                            for name in ("IN_REF", "IN_U", "IN_Y", "IN_MASK", "IN_AGE"))
+    ref[:, 0], ref[:, 1], ref[:, 2] = s["x_ref_m"], s["v_ref_m_s"], s["a_ref_m_s2"]
     # vd_v, vq_v at k are the drive's average over the period ending at t_k; iq_ref is k-1's.
-    rows[:, 3], rows[:, 4], rows[1:, 5] = s["vd_v"], s["vq_v"], s["iq_ref_a"][:-1]
-    rows[:, 6], rows[:, 7], rows[:, 8] = s["enc_x_m"], cam, s["acc_meas_m_s2"]
-    rows[:, 9], rows[:, 10], rows[:, 11] = 1.0, has_cam.astype(float), 1.0
-    rows[:, 13] = np.where(has_cam, s["cam_age_s"], 0.0)
-    rows[:, 15] = s["shaft_x_m"]
+    u[:, 0], u[:, 1], u[1:, 2] = s["vd_v"], s["vq_v"], s["iq_ref_a"][:-1]
+    y[:, CH_ENCODER], y[:, CH_CAMERA], y[:, CH_ACCEL] = s["enc_x_m"], cam, s["acc_meas_m_s2"]
+    mask[:, CH_ENCODER], mask[:, CH_CAMERA], mask[:, CH_ACCEL] = 1.0, has_cam.astype(float), 1.0
+    age[:, CH_CAMERA] = np.where(has_cam, s["cam_age_s"], 0.0)
+    rows[:, IN.SHAFT] = s["shaft_x_m"]
     return rows
 
 

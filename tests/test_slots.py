@@ -13,6 +13,7 @@ from shaketable.controllers.reversal import REVERSAL_PARAMS, REVERSAL_STATE, Rev
 from shaketable.controllers.sliding_mode import SMC_PARAMS, SMC_STATE, SMCParams
 from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
 from shaketable.estimators import layout as lo
+from shaketable.feedback import FEEDBACK
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
 from shaketable.plants import compliant, table
 from shaketable.rig import tap
@@ -34,6 +35,7 @@ LAYOUTS = {
     "accelerometer p": ACCEL_PARAMS, "fault row": faults.FAULT_ROW,
     "fault memory": faults.FAULT_MEMORY, "safety th": safety.THRESHOLDS,
     "safety st": safety.SAFETY_MEMORY, "tap header": tap.TAP_HEADER, "tap row": tap.TAP_ROW,
+    "feedback": FEEDBACK,
 }
 
 
@@ -275,3 +277,24 @@ def test_the_tap_row_is_the_log_column_between_the_cycle_and_the_extras() -> Non
     # not import rig/safety.py: rig/ imports the tap)
     assert (safety.SM.ENC_SAME, safety.SM.SHAFT_SAME, safety.SM.ACC_SAME,
             safety.SM.CAM_AGE_N, safety.N_ST) == (3, 4, 5, 8, 10)
+
+
+
+@pytest.mark.parametrize("estimator", ["none", "ekf"])
+def test_the_controller_steps_feedback_fills_its_layout(estimator: str) -> None:
+    from shaketable.feedback import FB
+    from shaketable.sim.config import load_config
+    from shaketable.sim.datagram import N_SAMPLE, SMP_CAM_X
+    from shaketable.sim.runner import build_controller, build_estimator, controller_side
+
+    cfg = load_config()
+    smp = np.zeros(N_SAMPLE)
+    smp[SMP_CAM_X] = np.nan
+    est, _ = build_estimator(estimator, cfg)
+    side = controller_side(cfg, build_controller("smc", cfg), est)
+    work = cstep.step_work()
+    assert work.fb.shape == (FEEDBACK.n,)
+    work.fb[:] = 0.5  # not a flag: the step must overwrite every entry
+    cstep.controller_step(smp, np.zeros(3), side, work)
+    _check_kinds(FEEDBACK, work.fb)
+    assert work.fb[FB.X] == 0.0  # the table at rest at x = 0, the encoder reading 0

@@ -18,6 +18,7 @@ from numba import njit
 from shaketable.controllers.dispatch import control_step
 from shaketable.controllers.fuzzy import fis_eval
 from shaketable.estimators.dispatch import estimate_step
+from shaketable.feedback import FB, N_FB
 from shaketable.plants.table import drive_and_integrate
 from shaketable.sim.timing import unpack_inputs
 
@@ -42,13 +43,13 @@ def estimator_loop(n: int, start: int, kind: int, p: np.ndarray, x: np.ndarray, 
     y = np.zeros(3)
     mask = np.zeros(3)
     age = np.zeros(3)
-    fb = np.zeros(5)
+    fb = np.zeros(N_FB)
     acc = 0.0
     m = rows.shape[0]
     for j in range(n):
         unpack_inputs(rows[(start + j) % m], ref, u, y, mask, age)
         estimate_step(kind, p, x, P, Q, R, aux, u, y, mask, age, fb)
-        acc += fb[1]
+        acc += fb[FB.V]
     return acc
 
 
@@ -57,7 +58,7 @@ def controller_loop(n: int, start: int, kind: int, p: np.ndarray, s: np.ndarray,
                     rows: np.ndarray, dt: float) -> float:
     """n supervisory-controller steps; rows = (ref x3, fb x5) recorded from a run."""
     ref = np.zeros(3)
-    fb = np.zeros(5)
+    fb = np.zeros(N_FB)
     acc = 0.0
     m = rows.shape[0]
     for j in range(n):

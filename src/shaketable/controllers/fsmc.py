@@ -26,7 +26,7 @@ away from the surface and soft when it is returning, which is what removes the s
 overshoot-and-reverse cycle of a fixed layer. Division by ``FIS(1, 1)`` (= 0.8333, the centroid
 of the pb end triangle) makes k the switching authority at saturation, as in the SMC.
 
-s_dot uses the fed-back acceleration fb[2] (accelerometer or estimator), which is noisy; a
+s_dot uses the fed-back acceleration fb[FB.A] (accelerometer or estimator), which is noisy; a
 first-order low-pass of time constant ``1 / (2 pi accel_filter_hz)`` on s_dot (0 = off) keeps
 the accelerometer's noise and EMI out of the command. The FIS is evaluated by the compiled
 kernel :func:`shaketable.controllers.fuzzy.fis_eval` at every step.
@@ -42,6 +42,7 @@ from numba import njit
 
 from shaketable.controllers.fuzzy import DEFAULT_RESOLUTION, fis_eval, validate_resolution
 from shaketable.controllers.sliding_mode import equivalent_control, sliding_variable
+from shaketable.feedback import FB
 from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive
 from shaketable.slots import Layout, Slot
@@ -119,7 +120,7 @@ def fsmc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt:
     k, s_scale, sd_scale = p[FP.K], p[FP.S_SCALE], p[FP.SD_SCALE]
     f_hz, alpha = p[FP.F_HZ], p[FP.ALPHA]
     sv = sliding_variable(alpha, ref, fb)
-    sd = (ref[2] - fb[2]) + alpha * (ref[1] - fb[1])  # d/dt of eq. (12), n = 2
+    sd = (ref[2] - fb[FB.A]) + alpha * (ref[1] - fb[FB.V])  # d/dt of eq. (12), n = 2
     if f_hz > 0.0:
         if s[FS.STARTED] == 0.0:
             s[FS.SD_FILT] = sd

@@ -22,9 +22,9 @@ table position x = l theta (l = lead / 2 pi) and the nominal model ``J_hat w' = 
     u_eq = beta_hat w + T_load_hat + J_hat (a_ref + alpha e_v) / l,     w = v / l
 
 which is eq. (15) with w_des' = (a_ref + alpha e_v) / l (the n = 2 surface adds alpha e_v to the
-desired acceleration). T_load_hat = fb[3] is used only when the loop provides it
-(fb[4] == 1.0: the run's load feedback, observers/load_feedback.py); otherwise it is 0 and the
-switching term has to absorb the load.
+desired acceleration). T_load_hat = fb[FB.T_LOAD] is used only when the loop provides it
+(fb[FB.HAS_LOAD] set: the run's load feedback, observers/load_feedback.py); otherwise it is 0
+and the switching term has to absorb the load.
 
 Units of s and the meaning of phi. s is a table velocity in m/s, so Table 2's phi = 0.01 is a
 boundary layer of 10 mm/s (10 % of the table's 0.1 m/s). Inside the layer the law is a
@@ -51,6 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from shaketable.feedback import FB
 from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive
 from shaketable.slots import Layout, Slot
@@ -111,15 +112,15 @@ def equivalent_control(
     j_hat: float, b_hat: float, l: float, alpha: float, ref: np.ndarray, fb: np.ndarray,
 ) -> float:
     """Eq. (15) for the n = 2 surface, shaft torque (N m); see the module docstring."""
-    w = fb[1] / l
-    t_load = fb[3] if fb[4] == 1.0 else 0.0
-    return b_hat * w + t_load + j_hat * (ref[2] + alpha * (ref[1] - fb[1])) / l
+    w = fb[FB.V] / l
+    t_load = fb[FB.T_LOAD] if fb[FB.HAS_LOAD] != 0.0 else 0.0
+    return b_hat * w + t_load + j_hat * (ref[2] + alpha * (ref[1] - fb[FB.V])) / l
 
 
 @njit(cache=True)
 def sliding_variable(alpha: float, ref: np.ndarray, fb: np.ndarray) -> float:
     """Eq. (12), n = 2: s = e_v + alpha e_x (m/s), errors reference minus measurement."""
-    return (ref[1] - fb[1]) + alpha * (ref[0] - fb[0])
+    return (ref[1] - fb[FB.V]) + alpha * (ref[0] - fb[FB.X])
 
 
 @njit(cache=True)

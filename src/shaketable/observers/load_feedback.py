@@ -1,7 +1,8 @@
 """Where the load torque that SMC, SMC-sign and FSMC feed forward comes from: one registry.
 
 The sliding-mode controllers' equivalent control (eq. 15) adds a load-torque estimate T_load_hat
-(``fb[3]``, used when ``fb[4] == 1.0``). The source of that estimate is a named choice:
+(``fb[FB.T_LOAD]``, used when ``fb[FB.HAS_LOAD]`` is set: shaketable/feedback.py). The source of
+that estimate is a named choice:
 
 ``none``
     no load feedforward: the switching action absorbs the load.

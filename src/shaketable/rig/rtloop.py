@@ -21,6 +21,7 @@ import numpy as np
 
 from shaketable import choices
 from shaketable.errors import EXIT_INTERRUPTED, EXIT_SAFETY_STOP
+from shaketable.feedback import FB
 from shaketable.rig import protocol as proto
 from shaketable.rig.client import U4_ACK, U4_HOLD, U4_RUN_STEP, RigClient, decode_sample
 from shaketable.rig.realtime import (
@@ -710,7 +711,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             if det in sf.IMMEDIATE_OFF:
                 off = True
             elif not stopping:
-                stopping, stop_x, stop_v, stop_t0 = True, float(fb[0]), float(fb[1]), col
+                stopping, stop_x, stop_v, stop_t0 = True, float(fb[FB.X]), float(fb[FB.V]), col
                 sf.ramp_down_ref(stop_x, stop_v, a_down, 0.0, refk)
                 controller_step(smp, refk, side, work)
                 torque = cmd[CMD_TORQUE]
@@ -743,7 +744,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
                 trip = sf.DET.MISSED_DEADLINES
                 res["trip_value"] = float(missed_row)
                 res["trip_t"] = col * CONTROL_DT_S
-                stopping, stop_x, stop_v, stop_t0 = True, float(fb[0]), float(fb[1]), col
+                stopping, stop_x, stop_v, stop_t0 = True, float(fb[FB.X]), float(fb[FB.V]), col
         if tap is not None:
             # After the command went out: the copy (about a microsecond) delays nothing of
             # this cycle's deadline, and no reader can make it wait (see rig/tap.py).

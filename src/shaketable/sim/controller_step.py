@@ -28,6 +28,7 @@ from shaketable.controllers.dispatch import ControllerArrays, control_step
 from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
 from shaketable.estimators.dispatch import EST_NONE, EstimatorArrays, estimate_family_step
 from shaketable.estimators.layout import CH_ACCEL, CH_CAMERA, CH_ENCODER, CH_SHAFT, N_YS
+from shaketable.feedback import FB, N_FB
 from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
 from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
 from shaketable.sim.datagram import (
@@ -106,7 +107,7 @@ class StepWork(NamedTuple):
 
 def step_work() -> StepWork:
     """Fresh work arrays for :func:`controller_step` and the log's ``log_step``."""
-    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(5),
+    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(N_FB),
                     np.zeros(N_COMMAND), np.zeros((6, 4)))
 
 
@@ -186,21 +187,21 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     u[2] = smp[SMP_IQ_MEAS]
     repairs = 0
     if est.kind == EST_NONE:
-        fb[0] = cs[CS.LAST_ENC]
-        fb[1] = cs[CS.VFILT]
-        fb[2] = cs[CS.LAST_ACC]
-        fb[3] = 0.0
-        fb[4] = 0.0
+        fb[FB.X] = cs[CS.LAST_ENC]
+        fb[FB.V] = cs[CS.VFILT]
+        fb[FB.A] = cs[CS.LAST_ACC]
+        fb[FB.T_LOAD] = 0.0
+        fb[FB.HAS_LOAD] = 0.0
     else:
         repairs = estimate_family_step(est.family, est.kind, est.p, est.x, est.P, est.Q, est.R,
                                        est.aux, u, y, mask, age, fb)
         cs[CS.REPAIRS] += repairs
     if cp[CP.LOAD_FEEDBACK] == LF_DOB:
-        fb[3] = dob_step(cp[CP.DOB:CP.DOB + N_DOB_P], cs[CS.DOB:CS.DOB + N_DOB_S],
+        fb[FB.T_LOAD] = dob_step(cp[CP.DOB:CP.DOB + N_DOB_P], cs[CS.DOB:CS.DOB + N_DOB_S],
                          smp[SMP_IQ_MEAS], smp[SMP_SHAFT] * cp[CP.SHAFT_RAD])
-        fb[4] = 1.0
+        fb[FB.HAS_LOAD] = 1.0
     elif cp[CP.LOAD_FEEDBACK] == LF_NONE:
-        fb[4] = 0.0
+        fb[FB.HAS_LOAD] = 0.0
     ctrl = side.ctrl
     torque = control_step(ctrl.kind, ctrl.p, ctrl.s, refk, fb, dt)
     if cp[CP.REV_ON] != 0.0:

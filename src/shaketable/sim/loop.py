@@ -29,6 +29,7 @@ from shaketable.estimators.layout import (
     P_L_M_PER_RAD,
 )
 from shaketable.estimators.linalg import cholesky_lower
+from shaketable.feedback import FB, N_FB
 from shaketable.plants.table import PX
 from shaketable.sim.controller_step import (
     CP,
@@ -189,10 +190,10 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     log[LG.ACC_MEAS_M_S2, j] = y[2]
     log[LG.CAM_X_M, j] = y[1]
     log[LG.CAM_AGE_S, j] = smp[SMP_CAM_AGE] if mask[1] != 0.0 else np.nan
-    log[LG.X_HAT_M, j] = fb[0]
-    log[LG.V_HAT_M_S, j] = fb[1]
-    log[LG.A_HAT_M_S2, j] = fb[2]
-    log[LG.TLOAD_HAT_N_M, j] = fb[3]
+    log[LG.X_HAT_M, j] = fb[FB.X]
+    log[LG.V_HAT_M_S, j] = fb[FB.V]
+    log[LG.A_HAT_M_S2, j] = fb[FB.A]
+    log[LG.TLOAD_HAT_N_M, j] = fb[FB.T_LOAD]
     for i in range(3):
         log[LG.R + i, j] = est.R[i]
     for i in range(5):
@@ -244,7 +245,7 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
     Step k is logged in column ``k - log.k0``: the log may be a buffer of the latest steps
     (streamed to disk by the runner between calls) rather than the whole run."""
     refk = np.zeros(3)
-    work = StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(5),
+    work = StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(N_FB),
                     np.zeros(N_COMMAND), np.zeros((6, 4)))
     truth = np.zeros(N_TRUTH)
     data, log_k0 = log.data, log.k0

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from shaketable.feedback import FB
 from shaketable.params import require_positive
 from shaketable.sim.datagram import (
     SMP_ACC,
@@ -210,20 +211,20 @@ def check(smp: np.ndarray, steps: int, fb: np.ndarray, xref: float, torque: floa
     if abs(x_enc) > th[TH.POS]:
         value[0] = x_enc
         return DET.POSITION
-    if abs(fb[0]) > th[TH.POS]:
-        value[0] = fb[0]
+    if abs(fb[FB.X]) > th[TH.POS]:
+        value[0] = fb[FB.X]
         return DET.POSITION
-    if abs(fb[1]) > th[TH.VEL]:
-        value[0] = fb[1]
+    if abs(fb[FB.V]) > th[TH.VEL]:
+        value[0] = fb[FB.V]
         return DET.VELOCITY
-    if abs(fb[2]) > th[TH.ACC]:
-        value[0] = fb[2]
+    if abs(fb[FB.A]) > th[TH.ACC]:
+        value[0] = fb[FB.A]
         return DET.ACCELERATION
     if abs(torque) > th[TH.CMD]:
         value[0] = torque
         return DET.COMMAND
-    if abs(fb[0] - xref) > th[TH.TRACK]:
-        value[0] = fb[0] - xref
+    if abs(fb[FB.X] - xref) > th[TH.TRACK]:
+        value[0] = fb[FB.X] - xref
         return DET.TRACKING_ERROR
     # Stale sensors: an encoder that does not change while the other one travels; an
     # accelerometer code that repeats (its noise moves it every sample) short of saturation.

@@ -184,6 +184,21 @@ def test_codes_number_the_choices_in_their_order() -> None:
     assert (twin.TWIN_IDEAL, twin.TWIN_REALISTIC) == (0, 1)
 
 
+def test_the_kinds_are_the_registrys_choices_in_order() -> None:
+    from shaketable import choices
+    from shaketable.controllers.dispatch import CTRL
+    from shaketable.controllers.factory import CONTROLLERS
+    from shaketable.estimators.dispatch import EST
+    from shaketable.estimators.factory import ESTIMATOR_KINDS
+
+    assert [CONTROLLERS[n][0] for n in choices.CONTROLLERS] == list(CTRL) == [0, 1, 2, 3, 4]
+    assert CTRL.SMC_SIGN == CONTROLLERS["smc-sign"][0] == 2
+    assert [ESTIMATOR_KINDS[n] for n in choices.ESTIMATORS] == list(EST) == list(range(9))
+    assert (EST.NONE, EST.AUKF, EST.AEKF_PAPER, EST.VB_AKF) == (0, 4, 5, 8)
+    assert tuple(loop.STATUS) == (loop.STATUS.OK, loop.STATUS.LIMIT_SWITCH,
+                                  loop.STATUS.NONFINITE) == (0, 1, 2)
+
+
 @pytest.mark.parametrize("kind", ["ideal", "realistic"])
 def test_the_twins_arrays_fill_their_layouts(kind: str) -> None:
     from shaketable.sim.config import load_config

@@ -17,7 +17,7 @@ from ctrl_testplant import (
     sine_reference,
 )
 
-from shaketable.controllers.dispatch import CTRL_FSMC, CTRL_SMC, CTRL_SMC_SIGN, control_step
+from shaketable.controllers.dispatch import CTRL, control_step
 from shaketable.controllers.factory import make_controller
 from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
@@ -48,16 +48,16 @@ def test_equivalent_control_and_sign_convention() -> None:
     e_x, e_v = 0.001, 0.01
     assert e_v + 50.0 * e_x > 0.01  # s = 0.06 m/s > phi: saturated
     u_eq = BETA_HAT * 0.04 / l + 0.2 + J_HAT * (3.0 + 50.0 * e_v) / l
-    assert control_step(CTRL_SMC, p.to_array(), p.initial_state(), ref, fb, 1e-3) == \
+    assert control_step(CTRL.SMC, p.to_array(), p.initial_state(), ref, fb, 1e-3) == \
         pytest.approx(u_eq + 0.88, rel=1e-12)
     fb_no_load = fb.copy()
     fb_no_load[4] = 0.0  # the estimator gives no load torque: fb[3] must be ignored
-    assert control_step(CTRL_SMC_SIGN, p.to_array(), p.initial_state(), ref, fb_no_load,
+    assert control_step(CTRL.SMC_SIGN, p.to_array(), p.initial_state(), ref, fb_no_load,
                         1e-3) == pytest.approx(u_eq - 0.2 + 0.88, rel=1e-12)
     # Inside the layer: linear in s; table ahead of the reference -> negative action.
     fb2 = np.array([0.002, 0.0545, 3.0, 0.0, 0.0])
     s_state = p.initial_state()
-    u = control_step(CTRL_SMC, p.to_array(), s_state, ref, fb2, 1e-3)
+    u = control_step(CTRL.SMC, p.to_array(), s_state, ref, fb2, 1e-3)
     assert s_state[0] == pytest.approx(-0.0045)
     u_eq2 = BETA_HAT * 0.0545 / l + J_HAT * (3.0 + 50.0 * -0.0045) / l
     assert u == pytest.approx(u_eq2 + 0.88 * -0.45, rel=1e-12)
@@ -149,7 +149,7 @@ def test_fsmc_needs_its_accel_filter_with_raw_acceleration() -> None:
 
 def test_factory_and_validation() -> None:
     kind, p, s0, params = make_controller("FSMC", alpha_per_s=40.0)
-    assert kind == CTRL_FSMC and params.alpha_per_s == 40.0 and p[4] == 40.0
+    assert kind == CTRL.FSMC and params.alpha_per_s == 40.0 and p[4] == 40.0
     assert s0.shape == (4,) and not s0.any()
     # From the lab's nominal model only: the plant's values have no way in.
     tv = EstimatorModelParams(lead_m=0.01, pole_pairs=8, flux_wb=0.1827)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from ctrl_testplant import J_HAT, J_TRUE, L_M_PER_RAD, plant_params, quake_reference, simulate
 
-from shaketable.controllers.dispatch import CTRL_TVC, control_step
+from shaketable.controllers.dispatch import CTRL, control_step
 from shaketable.controllers.factory import make_controller
 from shaketable.controllers.tvc import TVCParams
 from shaketable.errors import ConfigError
@@ -29,7 +29,7 @@ def test_law_and_gains():
     assert kv == pytest.approx(2 * 1.5 * m_hat * w - 3.035e-4 / L_M_PER_RAD**2)
     ref, fb = np.array([0.01, 0.05, 2.0]), np.array([0.009, 0.045, 1.5, 0.3, 1.0])
     force = m_hat * 2.0 + 3.035e-4 / L_M_PER_RAD**2 * 0.05 + kx * 0.001 + kv * 0.005 + ka * 0.5
-    assert control_step(CTRL_TVC, p.to_array(), p.initial_state(), ref, fb, 1e-3) == \
+    assert control_step(CTRL.TVC, p.to_array(), p.initial_state(), ref, fb, 1e-3) == \
         pytest.approx(L_M_PER_RAD * force, rel=1e-12)  # fb[3] (a load estimate) is not used
 
 
@@ -70,5 +70,5 @@ def test_validation_and_factory():
         make_controller("tvc", gain=1.0)
     model = EstimatorModelParams(lead_m=0.01)
     kind, _, s0, params = make_controller("tvc", model, current_limit_a=5.0)
-    assert kind == CTRL_TVC and params.lead_m == 0.01 and s0.shape == (2,)
+    assert kind == CTRL.TVC and params.lead_m == 0.01 and s0.shape == (2,)
     assert params.torque_limit_n_m == pytest.approx(model.torque_constant_n_m_per_a * 5.0)

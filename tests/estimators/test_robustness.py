@@ -1,11 +1,11 @@
-"""Multi-rate, delay, dropouts, glitches, NaN, covariance repair, the EST_NONE contract."""
+"""Multi-rate, delay, dropouts, glitches, NaN, covariance repair, the EST.NONE contract."""
 
 import numpy as np
 import pytest
 from est_sim import make_scenario, run_filter
 
 from shaketable.estimators import (
-    EST_NONE,
+    EST,
     EstimatorModelParams,
     RobustParams,
     default_q,
@@ -136,7 +136,7 @@ def test_est_none_leaves_everything_alone():
     est = make_estimator("none", MODEL, Q, R)
     before = [a.copy() for a in est.arrays()]
     fb = np.full(5, 7.0)
-    n = estimate_step(EST_NONE, *est.arrays(), np.ones(3), np.ones(3), np.ones(3),
+    n = estimate_step(EST.NONE, *est.arrays(), np.ones(3), np.ones(3), np.ones(3),
                       np.zeros(3), fb)
     assert n == 0
     assert np.all(fb == 7.0)

@@ -14,12 +14,15 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from shaketable import choices
 from shaketable.controllers.fsmc import fsmc_step
 from shaketable.controllers.pid import pid_step
 from shaketable.controllers.sliding_mode import smc_sign_step, smc_step
 from shaketable.controllers.tvc import tvc_step
+from shaketable.slots import codes
 
-CTRL_PID, CTRL_SMC, CTRL_SMC_SIGN, CTRL_FSMC, CTRL_TVC = 0, 1, 2, 3, 4
+# The kinds, numbered in the registry's order: CTRL.PID, CTRL.SMC, CTRL.SMC_SIGN, ...
+CTRL = codes("Controller", (name.replace("-", "_") for name in choices.CONTROLLERS))
 
 
 class ControllerArrays(NamedTuple):
@@ -35,14 +38,14 @@ def control_step(
     kind: int, p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float
 ) -> float:
     """Torque command T* (N m) of controller ``kind`` for reference ``ref`` and feedback ``fb``."""
-    if kind == CTRL_PID:
+    if kind == CTRL.PID:
         return pid_step(p, s, ref, fb, dt)
-    if kind == CTRL_SMC:
+    if kind == CTRL.SMC:
         return smc_step(p, s, ref, fb, dt)
-    if kind == CTRL_SMC_SIGN:
+    if kind == CTRL.SMC_SIGN:
         return smc_sign_step(p, s, ref, fb, dt)
-    if kind == CTRL_FSMC:
+    if kind == CTRL.FSMC:
         return fsmc_step(p, s, ref, fb, dt)
-    if kind == CTRL_TVC:
+    if kind == CTRL.TVC:
         return tvc_step(p, s, ref, fb, dt)
     return np.nan

@@ -14,13 +14,7 @@ from typing import Any
 import numpy as np
 
 from shaketable import choices
-from shaketable.controllers.dispatch import (
-    CTRL_FSMC,
-    CTRL_PID,
-    CTRL_SMC,
-    CTRL_SMC_SIGN,
-    CTRL_TVC,
-)
+from shaketable.controllers.dispatch import CTRL
 from shaketable.controllers.fsmc import FSMCParams
 from shaketable.controllers.pid import PIDParams
 from shaketable.controllers.sliding_mode import SMCParams
@@ -29,11 +23,11 @@ from shaketable.errors import ConfigError
 
 # Keyed in the registry's order (shaketable.choices), which a test holds it to.
 CONTROLLERS: dict[str, tuple[int, type]] = {
-    "pid": (CTRL_PID, PIDParams),
-    "smc": (CTRL_SMC, SMCParams),
-    "smc-sign": (CTRL_SMC_SIGN, SMCParams),
-    "fsmc": (CTRL_FSMC, FSMCParams),
-    "tvc": (CTRL_TVC, TVCParams),
+    "pid": (CTRL.PID, PIDParams),
+    "smc": (CTRL.SMC, SMCParams),
+    "smc-sign": (CTRL.SMC_SIGN, SMCParams),
+    "fsmc": (CTRL.FSMC, FSMCParams),
+    "tvc": (CTRL.TVC, TVCParams),
 }
 
 

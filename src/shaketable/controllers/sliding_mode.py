@@ -12,8 +12,8 @@ plus a position term that keeps the table from drifting::
 The paper writes the tracking error the other way round (x~ = x - x_des) and subtracts the
 switching action (eqs. 19-20: ``u = u_eq - k sgn(S)``); with S = -s both are the same law::
 
-    T* = u_eq + k sgn(s)          (eq. 19, CTRL_SMC_SIGN)
-    T* = u_eq + k sat(s / phi)    (eq. 20, CTRL_SMC)
+    T* = u_eq + k sgn(s)          (eq. 19, CTRL.SMC_SIGN)
+    T* = u_eq + k sat(s / phi)    (eq. 20, CTRL.SMC)
 
 Equivalent control (eq. 15), in shaft coordinates (the output is the shaft torque, N m). With
 table position x = l theta (l = lead / 2 pi) and the nominal model ``J_hat w' = T - beta_hat w

@@ -7,14 +7,7 @@ See docs/estimation.md.
 """
 
 from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)
-from shaketable.estimators.dispatch import (
-    EST_AEKF,
-    EST_AUKF,
-    EST_EKF,
-    EST_NONE,
-    EST_UKF,
-    estimate_step,
-)
+from shaketable.estimators.dispatch import EST, estimate_step
 from shaketable.estimators.factory import (
     ESTIMATOR_KINDS,
     AdaptiveParams,
@@ -32,12 +25,8 @@ from shaketable.estimators.factory import (
 from shaketable.estimators.model import EstimatorModelParams
 
 __all__ = [
+    "EST",
     "ESTIMATOR_KINDS",
-    "EST_AEKF",
-    "EST_AUKF",
-    "EST_EKF",
-    "EST_NONE",
-    "EST_UKF",
     "AdaptiveParams",
     "EstimatorKernel",
     "EstimatorModelParams",

@@ -8,7 +8,7 @@ further state (history, windows, counters; layout in :mod:`shaketable.estimators
 u = [vd_avg V, vq_avg V, iq_meas A]; y = [x_encoder m, x_camera m, a_accel m/s^2]; mask 1.0
 where y[i] is a new sample; age the seconds between the instant y[i] describes and t_k.
 fb (out) = [x m, v m/s, a m/s^2, T_load N m, 1.0] from the updated estimate. Returns the number
-of covariance repairs made in this step. EST_NONE returns 0 and touches nothing.
+of covariance repairs made in this step. EST.NONE returns 0 and touches nothing.
 """
 
 from __future__ import annotations
@@ -19,15 +19,18 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from shaketable import choices
 from shaketable.estimators.anchors import sage_husa_step, vb_akf_step
 from shaketable.estimators.common import write_feedback
 from shaketable.estimators.ekf import ekf_step
 from shaketable.estimators.ukf import ukf_step
+from shaketable.slots import codes
 
-EST_NONE, EST_EKF, EST_UKF, EST_AEKF, EST_AUKF = 0, 1, 2, 3, 4
-# The anchors (docs/estimation.md): the paper's adaptive law as written (same kernels as
-# AEKF / AUKF, the law chosen by p[P_ADAPT_LAW]), Sage-Husa and VB-AKF (anchors.py).
-EST_AEKF_PAPER, EST_AUKF_PAPER, EST_SAGE_HUSA, EST_VB_AKF = 5, 6, 7, 8
+# The kinds, numbered in the registry's order: the paper's five (EST.NONE, EST.EKF, EST.UKF,
+# EST.AEKF, EST.AUKF), then the anchors (docs/estimation.md): the paper's adaptive law as written
+# (EST.AEKF_PAPER, EST.AUKF_PAPER: the AEKF / AUKF kernels, the law chosen by p[P_ADAPT_LAW]),
+# EST.SAGE_HUSA and EST.VB_AKF (anchors.py).
+EST = codes("Estimator", (name.replace("-", "_") for name in choices.ESTIMATORS))
 
 
 @njit(cache=True)
@@ -45,18 +48,18 @@ def estimate_step(
     age: np.ndarray,
     fb: np.ndarray,
 ) -> int:
-    if kind == EST_NONE:
+    if kind == EST.NONE:
         return 0
     # The adaptive flag is a runtime value, not a literal: Numba would compile each filter once
     # per literal (twice the compile time for no speed).
-    adaptive = kind in (EST_AEKF, EST_AUKF, EST_AEKF_PAPER, EST_AUKF_PAPER)
-    if kind in (EST_EKF, EST_AEKF, EST_AEKF_PAPER):
+    adaptive = kind in (EST.AEKF, EST.AUKF, EST.AEKF_PAPER, EST.AUKF_PAPER)
+    if kind in (EST.EKF, EST.AEKF, EST.AEKF_PAPER):
         n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, adaptive)
-    elif kind in (EST_UKF, EST_AUKF, EST_AUKF_PAPER):
+    elif kind in (EST.UKF, EST.AUKF, EST.AUKF_PAPER):
         n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, adaptive)
-    elif kind == EST_SAGE_HUSA:
+    elif kind == EST.SAGE_HUSA:
         n = sage_husa_step(p, x, P, Q, R, aux, u, y, mask, age)
-    elif kind == EST_VB_AKF:
+    elif kind == EST.VB_AKF:
         n = vb_akf_step(p, x, P, Q, R, aux, u, y, mask, age)
     else:
         raise ValueError("estimate_step: unknown estimator kind (expected 0..8)")
@@ -73,9 +76,9 @@ FAMILY_OF = {"none": "none", "ekf": "ekf", "aekf": "ekf", "ukf": "ukf", "aukf": 
              "vb-akf": "anchor"}
 # One estimator of each family: running it compiles the family's loop (cli/warmup.py).
 FAMILY_EXAMPLE = {"none": "none", "ekf": "ekf", "ukf": "ukf", "anchor": "sage-husa"}
-_KIND_FAMILY = {EST_NONE: "none", EST_EKF: "ekf", EST_AEKF: "ekf", EST_UKF: "ukf",
-                EST_AUKF: "ukf", EST_AEKF_PAPER: "ekf", EST_AUKF_PAPER: "ukf",
-                EST_SAGE_HUSA: "anchor", EST_VB_AKF: "anchor"}
+_KIND_FAMILY = {EST.NONE: "none", EST.EKF: "ekf", EST.AEKF: "ekf", EST.UKF: "ukf",
+                EST.AUKF: "ukf", EST.AEKF_PAPER: "ekf", EST.AUKF_PAPER: "ukf",
+                EST.SAGE_HUSA: "anchor", EST.VB_AKF: "anchor"}
 
 
 def family_marker(kind: int) -> np.ndarray:
@@ -112,18 +115,18 @@ def _estimate_family_step(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb)
     if dtype == types.int16:
         def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
             n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age,
-                         kind in (EST_AEKF, EST_AEKF_PAPER))
+                         kind in (EST.AEKF, EST.AEKF_PAPER))
             write_feedback(p, x, fb)
             return n
     elif dtype == types.int32:
         def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
             n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age,
-                         kind in (EST_AUKF, EST_AUKF_PAPER))
+                         kind in (EST.AUKF, EST.AUKF_PAPER))
             write_feedback(p, x, fb)
             return n
     elif dtype == types.int64:
         def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
-            if kind == EST_SAGE_HUSA:
+            if kind == EST.SAGE_HUSA:
                 n = sage_husa_step(p, x, P, Q, R, aux, u, y, mask, age)
             else:
                 n = vb_akf_step(p, x, P, Q, R, aux, u, y, mask, age)

@@ -17,18 +17,7 @@ import numpy as np
 from shaketable.choices import require_filter_input
 from shaketable.errors import ConfigError
 from shaketable.estimators import layout as lo
-from shaketable.estimators.dispatch import (
-    EST_AEKF,
-    EST_AEKF_PAPER,
-    EST_AUKF,
-    EST_AUKF_PAPER,
-    EST_EKF,
-    EST_NONE,
-    EST_SAGE_HUSA,
-    EST_UKF,
-    EST_VB_AKF,
-    estimate_step,
-)
+from shaketable.estimators.dispatch import EST, estimate_step
 from shaketable.estimators.fault_detection import FaultDetectionParams, reset_detector
 from shaketable.estimators.model import EstimatorModelParams
 from shaketable.params import require_nonnegative, require_positive
@@ -49,16 +38,16 @@ __all__ = [
 ]
 
 ESTIMATOR_KINDS = {
-    "none": EST_NONE,
-    "ekf": EST_EKF,
-    "ukf": EST_UKF,
-    "aekf": EST_AEKF,
-    "aukf": EST_AUKF,
+    "none": EST.NONE,
+    "ekf": EST.EKF,
+    "ukf": EST.UKF,
+    "aekf": EST.AEKF,
+    "aukf": EST.AUKF,
     # the anchors (docs/estimation.md, "Anchors")
-    "aekf-paper": EST_AEKF_PAPER,
-    "aukf-paper": EST_AUKF_PAPER,
-    "sage-husa": EST_SAGE_HUSA,
-    "vb-akf": EST_VB_AKF,
+    "aekf-paper": EST.AEKF_PAPER,
+    "aukf-paper": EST.AUKF_PAPER,
+    "sage-husa": EST.SAGE_HUSA,
+    "vb-akf": EST.VB_AKF,
 }
 PAPER_LAW = ("aekf-paper", "aukf-paper")
 

@@ -26,7 +26,7 @@ from numba import njit
 
 from shaketable.controllers.dispatch import ControllerArrays, control_step
 from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
-from shaketable.estimators.dispatch import EST_NONE, EstimatorArrays, estimate_family_step
+from shaketable.estimators.dispatch import EST, EstimatorArrays, estimate_family_step
 from shaketable.estimators.layout import CH_ACCEL, CH_CAMERA, CH_ENCODER, CH_SHAFT, N_YS
 from shaketable.feedback import FB, N_FB
 from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
@@ -186,7 +186,7 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     u[1] = smp[SMP_VQ]
     u[2] = smp[SMP_IQ_MEAS]
     repairs = 0
-    if est.kind == EST_NONE:
+    if est.kind == EST.NONE:
         fb[FB.X] = cs[CS.LAST_ENC]
         fb[FB.V] = cs[CS.VFILT]
         fb[FB.A] = cs[CS.LAST_ACC]

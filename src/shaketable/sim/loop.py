@@ -59,7 +59,7 @@ from shaketable.sim.twin import (
     rig_step,
     twin_truth,
 )
-from shaketable.slots import Layout, Slot
+from shaketable.slots import Layout, Slot, codes
 
 # One column per control step k. vd_v and vq_v are the drive's average applied voltages over the
 # period ending at t_k (what the estimator takes at k); iq_ref_a and torque_cmd_n_m are set at k.
@@ -107,7 +107,8 @@ S = {name: i for i, name in enumerate(SIGNALS)}
 N_SIGNALS = len(SIGNALS)
 NEES_DOF = 4  # the states the twin knows: id, iq, table velocity l w, table position l theta
 
-STATUS_OK, STATUS_LIMIT_SWITCH, STATUS_NONFINITE = 0, 1, 2
+# How a chunk of the loop ended: STATUS.OK, STATUS.LIMIT_SWITCH, STATUS.NONFINITE.
+STATUS = codes("LoopStatus", ("ok", "limit_switch", "nonfinite"))
 
 
 class CameraDelivery(NamedTuple):
@@ -269,13 +270,13 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
         log_step(data, k - log_k0, k * dt, refk, smp, truth, side.cs, side.est, work)
         if not math.isfinite(torque):
             data[LG.IQ_REF_A, k - log_k0] = np.nan
-            return k + 1, STATUS_NONFINITE
+            return k + 1, STATUS.NONFINITE
         # 4. Rig step: drive and plant over [t_k, t_k+1], then the sample at t_k+1.
         rig_step(k, work.cmd, tw, smp)
         data[LG.IQ_REF_A, k - log_k0] = tw.rs[RS.IQREF]
         if not (math.isfinite(tw.xp[PX.W]) and math.isfinite(tw.xp[PX.IQ])):
-            return k + 1, STATUS_NONFINITE
+            return k + 1, STATUS.NONFINITE
         # 5. Limit switches (CNY70 at +-stroke) shut the table down.
         if int(smp[SMP_STATUS]) & (ST_LIMIT_POS | ST_LIMIT_NEG):
-            return k + 1, STATUS_LIMIT_SWITCH
-    return k1, STATUS_OK
+            return k + 1, STATUS.LIMIT_SWITCH
+    return k1, STATUS.OK

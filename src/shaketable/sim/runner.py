@@ -39,8 +39,7 @@ from shaketable.sim.loop import (
     LG,
     N_SIGNALS,
     SIGNALS,
-    STATUS_LIMIT_SWITCH,
-    STATUS_NONFINITE,
+    STATUS,
     CameraDelivery,
     LogBuffer,
     advance,
@@ -137,11 +136,11 @@ def build_estimator(name: str, cfg: TwinConfig, r0_factor: float = 1.0,
     """
     choices.require("estimator", name, ESTIMATORS)
     if name == "none":
-        from shaketable.estimators.dispatch import EST_NONE
+        from shaketable.estimators.dispatch import EST
 
         arrays = (np.zeros(1), np.zeros(5), np.zeros((5, 5)), np.zeros(5), np.zeros(3),
                   np.zeros(1))
-        return LoopComponents(EST_NONE, arrays), None
+        return LoopComponents(EST.NONE, arrays), None
     from shaketable.estimators.factory import default_q, make_estimator_from_config
 
     r0 = r0_factor * true_measurement_variances(cfg, camera)
@@ -362,13 +361,13 @@ def simulate(
         sink.append(log[:, sink.length - log_k0:k - log_k0])
         signals = sink.signals()
     safety_stop = None
-    if status == STATUS_LIMIT_SWITCH:
+    if status == STATUS.LIMIT_SWITCH:
         x_stop = float(log[LG.X_M, k - 1 - log_k0])
         safety_stop = (
             f"limit switch: table beyond +-{stroke * 1e3:.0f} mm at x = {x_stop * 1e3:.1f} mm, "
             f"t = {k * CONTROL_DT_S:.3f} s; the table was shut down"
         )
-    elif status == STATUS_NONFINITE:
+    elif status == STATUS.NONFINITE:
         safety_stop = f"non-finite command or state at t = {(k - 1) * CONTROL_DT_S:.3f} s"
     info = dict(meta or {})
     info.update(

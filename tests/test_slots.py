@@ -288,10 +288,6 @@ def test_the_tap_row_is_the_log_column_between_the_cycle_and_the_extras() -> Non
     assert tap.COLUMNS[tap.C_LOG0:tap.C_EXTRA0] == loop.SIGNALS
     assert tap.C["cam_none"] == tap.TC.CAM_NONE and tap.EXTRAS[-1] == "stopping"
     assert tap.HEADER == 8 and len(tap.COLUMNS) == tap.N_COLUMNS
-    # the detectors' counters the tap shows, at the indices it reads them from (the tap may
-    # not import rig/safety.py: rig/ imports the tap)
-    assert (safety.SM.ENC_SAME, safety.SM.SHAFT_SAME, safety.SM.ACC_SAME,
-            safety.SM.CAM_AGE_N, safety.N_ST) == (3, 4, 5, 8, 10)
 
 
 

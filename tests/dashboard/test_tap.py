@@ -10,6 +10,7 @@ import pytest
 from shaketable.dashboard.frames import FrameBuilder
 from shaketable.rig.tap import N_COLUMNS, C, TapReader, TapWriter, write_row
 from shaketable.sim.loop import N_SIGNALS, S
+from shaketable.sim.safety import SAFETY_MEMORY, SM
 
 
 def _row(v: float) -> np.ndarray:
@@ -46,8 +47,9 @@ def test_write_row_copies_the_loop_column(tmp_path):
     w.warm()
     log = np.zeros((N_SIGNALS, 5))
     log[S["x_ref_m"], 3] = 0.0123
-    st = np.zeros(10)
-    st[8] = 42.0  # ST_CAM_AGE_N
+    st = SAFETY_MEMORY.zeros()
+    st[SM.CAM_AGE_N] = 42.0
+    st[SM.ENC_SAME] = 5.0
     write_row(w.ring, w.seq, 3, 1, log, 3, 1500, 40_000, -1, 7, 2, 0, 1, 2, 0x44, st, 0, False)
     w.publish()
     row = TapReader(w.path).read_new()[0]
@@ -55,6 +57,7 @@ def test_write_row_copies_the_loop_column(tmp_path):
     assert row[C["lateness_us"]] == 1.5 and row[C["compute_us"]] == 40.0
     assert np.isnan(row[C["round_trip_us"]])
     assert row[C["missed"]] == 7 and row[C["cam_none"]] == 42.0 and row[C["status"]] == 0x44
+    assert row[C["enc_same"]] == 5.0 and row[C["shaft_same"]] == 0.0
 
 
 WRITER = textwrap.dedent("""

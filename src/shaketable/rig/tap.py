@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.sim.loop import N_SIGNALS, SIGNALS
+from shaketable.sim.safety import SM
 from shaketable.slots import Layout, Slot
 
 TAP_HEADER = Layout("H_", [
@@ -152,10 +153,10 @@ def write_row(ring: np.ndarray, seq: int, step: int, phase: int, log: np.ndarray
     r[TC.SAMPLES_MISSING] = samples_missing
     r[TC.SAMPLES_STALE] = samples_stale
     r[TC.STATUS] = status
-    r[TC.ENC_SAME] = stst[3]  # sim/safety.py SM.ENC_SAME
-    r[TC.SHAFT_SAME] = stst[4]  # SM.SHAFT_SAME
-    r[TC.ACC_SAME] = stst[5]  # SM.ACC_SAME
-    r[TC.CAM_NONE] = stst[8]  # SM.CAM_AGE_N
+    r[TC.ENC_SAME] = stst[SM.ENC_SAME]
+    r[TC.SHAFT_SAME] = stst[SM.SHAFT_SAME]
+    r[TC.ACC_SAME] = stst[SM.ACC_SAME]
+    r[TC.CAM_NONE] = stst[SM.CAM_AGE_N]
     r[TC.TRIP] = trip
     r[TC.STOPPING] = 1.0 if stopping else 0.0
     r[TC.SEQ] = seq  # the stamp a reader checks (with the counter re-read after its copy)

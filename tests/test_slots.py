@@ -13,7 +13,7 @@ from shaketable.controllers.reversal import REVERSAL_PARAMS, REVERSAL_STATE, Rev
 from shaketable.controllers.sliding_mode import SMC_PARAMS, SMC_STATE, SMCParams
 from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
 from shaketable.estimators import layout as lo
-from shaketable.feedback import FEEDBACK
+from shaketable.feedback import FEEDBACK, REFERENCE, RF
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
 from shaketable.plants import compliant, table
 from shaketable.rig import tap
@@ -35,7 +35,7 @@ LAYOUTS = {
     "accelerometer p": ACCEL_PARAMS, "fault row": faults.FAULT_ROW,
     "fault memory": faults.FAULT_MEMORY, "safety th": safety.THRESHOLDS,
     "safety st": safety.SAFETY_MEMORY, "tap header": tap.TAP_HEADER, "tap row": tap.TAP_ROW,
-    "feedback": FEEDBACK,
+    "feedback": FEEDBACK, "reference": REFERENCE,
 }
 
 
@@ -309,3 +309,18 @@ def test_the_controller_steps_feedback_fills_its_layout(estimator: str) -> None:
     cstep.controller_step(smp, np.zeros(3), side, work)
     _check_kinds(FEEDBACK, work.fb)
     assert work.fb[FB.X] == 0.0  # the table at rest at x = 0, the encoder reading 0
+
+
+def test_the_reference_layout_is_the_logs_and_the_ramps() -> None:
+    log_rows = [loop.LOG.slot(n) for n in ("X_REF_M", "V_REF_M_S", "A_REF_M_S2")]
+    assert [s.unit for s in REFERENCE.slots] == [s.unit for s in log_rows]
+    assert timing.INPUT_ROW.slot("IN_REF").size == REFERENCE.n
+    out = REFERENCE.zeros()
+    # 50 ms into a stop from 0.2 m/s at 2 m/s^2: v = 0.1, a = -2, x = x0 + v0 t - a t^2 / 2
+    assert not safety.ramp_down_ref(0.01, 0.2, 2.0, 0.05, out)
+    assert out[RF.V] == pytest.approx(0.1) and out[RF.A] == -2.0
+    assert out[RF.X] == pytest.approx(0.01 + 0.2 * 0.05 - 0.5 * 2.0 * 0.05**2)
+    move = safety.cosine_move(0.0, 0.02, 0.1, 1.0, 1e-3)
+    assert move.shape[0] == REFERENCE.n
+    mid_v = 0.5 * (move[RF.V][1:] + move[RF.V][:-1])
+    assert np.allclose(np.diff(move[RF.X]) / 1e-3, mid_v, rtol=0, atol=1e-5)

@@ -18,7 +18,7 @@ from numba import njit
 from shaketable.controllers.dispatch import control_step
 from shaketable.controllers.fuzzy import fis_eval
 from shaketable.estimators.dispatch import estimate_step
-from shaketable.feedback import FB, N_FB
+from shaketable.feedback import FB, N_FB, N_REF
 from shaketable.plants.table import drive_and_integrate
 from shaketable.sim.timing import unpack_inputs
 
@@ -38,7 +38,7 @@ def plant_loop(n: int, start: int, p: np.ndarray, x: np.ndarray, integ: np.ndarr
 def estimator_loop(n: int, start: int, kind: int, p: np.ndarray, x: np.ndarray, P: np.ndarray,
                    Q: np.ndarray, R: np.ndarray, aux: np.ndarray, rows: np.ndarray) -> float:
     """n estimator steps; rows as timing.recorded_inputs (``timing.INPUT_ROW``)."""
-    ref = np.zeros(3)
+    ref = np.zeros(N_REF)
     u = np.zeros(3)
     y = np.zeros(3)
     mask = np.zeros(3)
@@ -56,17 +56,17 @@ def estimator_loop(n: int, start: int, kind: int, p: np.ndarray, x: np.ndarray, 
 @njit(cache=True)
 def controller_loop(n: int, start: int, kind: int, p: np.ndarray, s: np.ndarray,
                     rows: np.ndarray, dt: float) -> float:
-    """n supervisory-controller steps; rows = (ref x3, fb x5) recorded from a run."""
-    ref = np.zeros(3)
+    """n supervisory-controller steps; rows = (REFERENCE, FEEDBACK) recorded from a run."""
+    ref = np.zeros(N_REF)
     fb = np.zeros(N_FB)
     acc = 0.0
     m = rows.shape[0]
     for j in range(n):
         row = rows[(start + j) % m]
-        for i in range(3):
+        for i in range(N_REF):
             ref[i] = row[i]
-        for i in range(5):
-            fb[i] = row[3 + i]
+        for i in range(N_FB):
+            fb[i] = row[N_REF + i]
         acc += control_step(kind, p, s, ref, fb, dt)
     return acc
 

@@ -42,7 +42,7 @@ from numba import njit
 
 from shaketable.controllers.fuzzy import DEFAULT_RESOLUTION, fis_eval, validate_resolution
 from shaketable.controllers.sliding_mode import equivalent_control, sliding_variable
-from shaketable.feedback import FB
+from shaketable.feedback import FB, RF
 from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive
 from shaketable.slots import Layout, Slot
@@ -120,7 +120,7 @@ def fsmc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt:
     k, s_scale, sd_scale = p[FP.K], p[FP.S_SCALE], p[FP.SD_SCALE]
     f_hz, alpha = p[FP.F_HZ], p[FP.ALPHA]
     sv = sliding_variable(alpha, ref, fb)
-    sd = (ref[2] - fb[FB.A]) + alpha * (ref[1] - fb[FB.V])  # d/dt of eq. (12), n = 2
+    sd = (ref[RF.A] - fb[FB.A]) + alpha * (ref[RF.V] - fb[FB.V])  # d/dt of eq. (12), n = 2
     if f_hz > 0.0:
         if s[FS.STARTED] == 0.0:
             s[FS.SD_FILT] = sd

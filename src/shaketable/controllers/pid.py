@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from shaketable.feedback import FB
+from shaketable.feedback import FB, RF
 from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_positive
 from shaketable.slots import Layout, Slot
@@ -89,11 +89,11 @@ def pid_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: 
     """One 1 ms step: torque command on the motor shaft (N m)."""
     kp, ki, kd = p[PP.KP], p[PP.KI], p[PP.KD]
     j_hat, b_hat, l = p[PP.J_HAT], p[PP.B_HAT], p[PP.L]
-    e_x = ref[0] - fb[FB.X]
-    e_v = ref[1] - fb[FB.V]
+    e_x = ref[RF.X] - fb[FB.X]
+    e_v = ref[RF.V] - fb[FB.V]
     t_ff = 0.0
     if p[PP.FF] != 0.0:
-        t_ff = (b_hat * ref[1] + j_hat * ref[2]) / l
+        t_ff = (b_hat * ref[RF.V] + j_hat * ref[RF.A]) / l
     integ = s[PS.INTEG] + e_x * dt
     # Anti-windup: the integral term alone never asks for more than the drive's torque.
     lim = p[PP.TORQUE_LIMIT] / ki if ki > 0.0 else 0.0

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from shaketable.feedback import FB
+from shaketable.feedback import FB, RF
 from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive
 from shaketable.slots import Layout, Slot
@@ -114,13 +114,13 @@ def equivalent_control(
     """Eq. (15) for the n = 2 surface, shaft torque (N m); see the module docstring."""
     w = fb[FB.V] / l
     t_load = fb[FB.T_LOAD] if fb[FB.HAS_LOAD] != 0.0 else 0.0
-    return b_hat * w + t_load + j_hat * (ref[2] + alpha * (ref[1] - fb[FB.V])) / l
+    return b_hat * w + t_load + j_hat * (ref[RF.A] + alpha * (ref[RF.V] - fb[FB.V])) / l
 
 
 @njit(cache=True)
 def sliding_variable(alpha: float, ref: np.ndarray, fb: np.ndarray) -> float:
     """Eq. (12), n = 2: s = e_v + alpha e_x (m/s), errors reference minus measurement."""
-    return (ref[1] - fb[FB.V]) + alpha * (ref[0] - fb[FB.X])
+    return (ref[RF.V] - fb[FB.V]) + alpha * (ref[RF.X] - fb[FB.X])
 
 
 @njit(cache=True)

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from shaketable.feedback import FB
+from shaketable.feedback import FB, RF
 from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive, require_range
 from shaketable.slots import Layout, Slot
@@ -132,13 +132,13 @@ class TVCParams:
 @njit(cache=True)
 def tvc_step(p: np.ndarray, s: np.ndarray, ref: np.ndarray, fb: np.ndarray, dt: float) -> float:
     """One 1 ms step of three-variable control: torque command on the motor shaft (N m)."""
-    e_x = ref[0] - fb[FB.X]
-    e_v = ref[1] - fb[FB.V]
+    e_x = ref[RF.X] - fb[FB.X]
+    e_v = ref[RF.V] - fb[FB.V]
     s[TS.A_FILT] += p[TP.AF_ALPHA] * (fb[FB.A] - s[TS.A_FILT])
-    e_a = ref[2] - s[TS.A_FILT]
+    e_a = ref[RF.A] - s[TS.A_FILT]
     force = p[TP.KX] * e_x + p[TP.KV] * e_v + p[TP.KA] * e_a
     if p[TP.FF] != 0.0:
-        force += p[TP.MHAT] * ref[2] + p[TP.CHAT] * ref[1]
+        force += p[TP.MHAT] * ref[RF.A] + p[TP.CHAT] * ref[RF.V]
     if p[TP.KI] > 0.0:
         integ = s[TS.INTEG] + e_x * dt
         lim = p[TP.ILIM]

@@ -21,7 +21,7 @@ import numpy as np
 
 from shaketable import choices
 from shaketable.errors import EXIT_INTERRUPTED, EXIT_SAFETY_STOP
-from shaketable.feedback import FB
+from shaketable.feedback import FB, N_REF, RF
 from shaketable.rig import protocol as proto
 from shaketable.rig.client import U4_ACK, U4_HOLD, U4_RUN_STEP, RigClient, decode_sample
 from shaketable.rig.realtime import (
@@ -137,26 +137,26 @@ def build_plan(reference: Any, x_start: float, cfg: TwinConfig) -> tuple[np.ndar
     Returns (3 x m reference, phase per step, index of the record's first step)."""
     sp = cfg.safety
     ref = np.vstack([reference.x_m, reference.v_m_s, reference.a_m_s2]).astype(np.float64)
-    x0 = float(ref[0, 0])
+    x0 = float(ref[RF.X, 0])
     ramp_in = (sf.cosine_move(x_start, x0, sp.ramp_velocity_m_s, sp.ramp_accel_m_s2,
                              CONTROL_DT_S) if abs(x_start - x0) > sp.ramp_tolerance_m
-               else np.zeros((3, 0)))
-    x_end, v_end = float(ref[0, -1]), float(ref[1, -1])
-    stop = np.zeros((3, 0))
+               else np.zeros((N_REF, 0)))
+    x_end, v_end = float(ref[RF.X, -1]), float(ref[RF.V, -1])
+    stop = np.zeros((N_REF, 0))
     if v_end != 0.0:
         t_stop = abs(v_end) / sp.ramp_accel_m_s2
         m = math.ceil(t_stop / CONTROL_DT_S)
-        out = np.zeros((3, m))
-        col = np.zeros(3)
+        out = np.zeros((N_REF, m))
+        col = np.zeros(N_REF)
         for i in range(m):
             sf.ramp_down_ref(x_end, v_end, sp.ramp_accel_m_s2, (i + 1) * CONTROL_DT_S, col)
             out[:, i] = col
         stop = out
-        x_end = float(out[0, -1])
+        x_end = float(out[RF.X, -1])
     home = (sf.cosine_move(x_end, 0.0, sp.ramp_velocity_m_s, sp.ramp_accel_m_s2, CONTROL_DT_S)
-            if abs(x_end) > sp.ramp_tolerance_m else np.zeros((3, 0)))
-    dwell = np.zeros((3, max(1, round(sp.settle_s / CONTROL_DT_S))))
-    dwell[0, :] = 0.0 if home.shape[1] or abs(x_end) > sp.ramp_tolerance_m else x_end
+            if abs(x_end) > sp.ramp_tolerance_m else np.zeros((N_REF, 0)))
+    dwell = np.zeros((N_REF, max(1, round(sp.settle_s / CONTROL_DT_S))))
+    dwell[RF.X, :] = 0.0 if home.shape[1] or abs(x_end) > sp.ramp_tolerance_m else x_end
     plan = np.ascontiguousarray(np.hstack([ramp_in, ref, stop, home, dwell]))
     phase = np.full(plan.shape[1], PH_RAMP_OUT, dtype=np.int8)
     phase[:ramp_in.shape[1]] = PH_RAMP_IN
@@ -227,7 +227,7 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
     side = controller_side(cfg, _copy(ctrl), _copy(est), scales=(1e-6, 1e-3, 1e-3))
     smp0 = np.zeros(N_SAMPLE)
     smp0[SMP_CAM_X] = np.nan
-    work, refk = step_work(), np.zeros(3)
+    work, refk = step_work(), np.zeros(N_REF)
     controller_step(smp0, refk, side, work)
     fb = work.fb
     th = np.zeros(sf.N_TH)
@@ -279,7 +279,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     client.limit_n_m = float(th[sf.TH.CMD])
     smp = np.zeros(N_SAMPLE)
     truth = np.full(N_TRUTH, np.nan)
-    refk = np.zeros(3)
+    refk = np.zeros(N_REF)
     work = step_work()
     value = np.zeros(1)
     stst = np.zeros(sf.N_ST)
@@ -430,7 +430,7 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
     acc = np.full(cycles, np.nan)
     cam_err = []
     status = 0
-    refk = np.zeros(3)
+    refk = np.zeros(N_REF)
     work = step_work()
     cp = side.cp
     last = -1
@@ -688,16 +688,16 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             rest_cycles = rest_cycles + 1 if at_rest else 0
             ph = PH_RAMP_DOWN
         elif col < m:
-            refk[0] = plan[0, col]
-            refk[1] = plan[1, col]
-            refk[2] = plan[2, col]
+            refk[RF.X] = plan[RF.X, col]
+            refk[RF.V] = plan[RF.V, col]
+            refk[RF.A] = plan[RF.A, col]
             ph = phase[col]
         else:
             break  # the plan is over (ramp out and dwell included)
         # -- controller step and interlocks ----------------------------------------------
         controller_step(smp, refk, side, work)
         torque = cmd[CMD_TORQUE]
-        det = sf.check(smp, gap, fb, refk[0], torque, th, stst, value)
+        det = sf.check(smp, gap, fb, refk[RF.X], torque, th, stst, value)
         if stopper.flag and trip == sf.DET.NONE:
             det = sf.DET.INTERRUPT
             value[0] = float("nan")

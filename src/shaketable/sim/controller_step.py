@@ -28,7 +28,7 @@ from shaketable.controllers.dispatch import ControllerArrays, control_step
 from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
 from shaketable.estimators.dispatch import EST, EstimatorArrays, estimate_family_step
 from shaketable.estimators.layout import CH_ACCEL, CH_CAMERA, CH_ENCODER, CH_SHAFT, N_YS
-from shaketable.feedback import FB, N_FB
+from shaketable.feedback import FB, N_FB, RF
 from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
 from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
 from shaketable.sim.datagram import (
@@ -206,7 +206,7 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     torque = control_step(ctrl.kind, ctrl.p, ctrl.s, refk, fb, dt)
     if cp[CP.REV_ON] != 0.0:
         torque += reversal_step(cp[CP.REV:CP.REV + N_REV_P], cs[CS.REV:CS.REV + N_REV_S],
-                                refk[1])
+                                refk[RF.V])
     cmd[CMD_SEQ] = smp[SMP_SEQ]
     cmd[CMD_TORQUE] = torque
     cmd[CMD_ENABLE] = 1.0

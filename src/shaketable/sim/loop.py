@@ -29,7 +29,7 @@ from shaketable.estimators.layout import (
     P_L_M_PER_RAD,
 )
 from shaketable.estimators.linalg import cholesky_lower
-from shaketable.feedback import FB, N_FB
+from shaketable.feedback import FB, N_FB, N_REF, RF
 from shaketable.plants.table import PX
 from shaketable.sim.controller_step import (
     CP,
@@ -173,9 +173,9 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     estimator, not the controller, so it compiles once per estimator family."""
     y, mask, fb = work.y, work.mask, work.fb
     log[LG.T_S, j] = t
-    log[LG.X_REF_M, j] = refk[0]
-    log[LG.V_REF_M_S, j] = refk[1]
-    log[LG.A_REF_M_S2, j] = refk[2]
+    log[LG.X_REF_M, j] = refk[RF.X]
+    log[LG.V_REF_M_S, j] = refk[RF.V]
+    log[LG.A_REF_M_S2, j] = refk[RF.A]
     log[LG.X_M, j] = truth[TR.X]
     log[LG.V_M_S, j] = truth[TR.V]
     log[LG.A_M_S2, j] = truth[TR.A]
@@ -245,7 +245,7 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
 
     Step k is logged in column ``k - log.k0``: the log may be a buffer of the latest steps
     (streamed to disk by the runner between calls) rather than the whole run."""
-    refk = np.zeros(3)
+    refk = np.zeros(N_REF)
     work = StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(N_FB),
                     np.zeros(N_COMMAND), np.zeros((6, 4)))
     truth = np.zeros(N_TRUTH)
@@ -259,9 +259,9 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
         # Injected sensor faults act on the finished sample, as a rig would deliver it.
         inject_faults(k, smp, faults)
         # 2-3. Controller step: estimator and supervisory controller, sample in, command out.
-        refk[0] = ref[0, k]
-        refk[1] = ref[1, k]
-        refk[2] = ref[2, k]
+        refk[RF.X] = ref[RF.X, k]
+        refk[RF.V] = ref[RF.V, k]
+        refk[RF.A] = ref[RF.A, k]
         controller_step(smp, refk, side, work)
         bound_command(side.cp, work.cmd)
         torque = work.cmd[CMD_TORQUE]

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from shaketable.feedback import FB
+from shaketable.feedback import FB, N_REF, RF
 from shaketable.params import require_positive
 from shaketable.sim.datagram import (
     SMP_ACC,
@@ -302,27 +302,27 @@ def ramp_down_ref(x0: float, v0: float, a_max: float, t: float, out: np.ndarray)
     """Reference t seconds into a stop from (x0, v0) at deceleration a_max: [x, v, a] in
     ``out``; True once at rest."""
     if v0 == 0.0:
-        out[0], out[1], out[2] = x0, 0.0, 0.0
+        out[RF.X], out[RF.V], out[RF.A] = x0, 0.0, 0.0
         return True
     s = 1.0 if v0 > 0 else -1.0
     t_stop = abs(v0) / a_max
     if t >= t_stop:
-        out[0] = x0 + 0.5 * v0 * t_stop
-        out[1] = 0.0
-        out[2] = 0.0
+        out[RF.X] = x0 + 0.5 * v0 * t_stop
+        out[RF.V] = 0.0
+        out[RF.A] = 0.0
         return True
-    out[0] = x0 + v0 * t - 0.5 * s * a_max * t * t
-    out[1] = v0 - s * a_max * t
-    out[2] = -s * a_max
+    out[RF.X] = x0 + v0 * t - 0.5 * s * a_max * t * t
+    out[RF.V] = v0 - s * a_max * t
+    out[RF.A] = -s * a_max
     return False
 
 
 def cosine_move(x0: float, x1: float, v_max: float, a_max: float, dt: float) -> np.ndarray:
-    """A smooth move from rest at x0 to rest at x1 (half-cosine), as a 3 x m [x, v, a] array
-    within v_max and a_max; empty when x0 == x1."""
+    """A smooth move from rest at x0 to rest at x1 (half-cosine), as reference rows
+    (:data:`~shaketable.feedback.REFERENCE` by m) within v_max and a_max; empty when x0 == x1."""
     d = x1 - x0
     if d == 0.0:
-        return np.zeros((3, 0))
+        return np.zeros((N_REF, 0))
     duration = max(math.pi * abs(d) / (2 * v_max), math.pi * math.sqrt(abs(d) / (2 * a_max)),
                    0.2)
     m = math.ceil(duration / dt)

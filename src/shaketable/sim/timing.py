@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.estimators.layout import CH_ACCEL, CH_CAMERA, CH_ENCODER
+from shaketable.feedback import N_REF, RF
 from shaketable.sim.controller_step import (
     CP,
     ControllerSide,
@@ -41,7 +42,7 @@ from shaketable.slots import Layout, Slot
 
 # One row of :func:`recorded_inputs`: what the controller step took at one step of a run.
 INPUT_ROW = Layout("IN_", [
-    Slot("IN_REF", 3, "m, m/s, m/s^2", "the reference x, v, a"),
+    Slot("IN_REF", N_REF, "m, m/s, m/s^2", "the reference x, v, a (REFERENCE)"),
     Slot("IN_U", 3, "V, V, A", "the drive's monitors vd_avg, vq_avg, iq_ref"),
     Slot("IN_Y", 3, "m, m, m/s^2", "the channels: linear encoder, camera, accelerometer"),
     Slot("IN_MASK", 3, "", "each channel has a sample at this step", "flag"),
@@ -68,7 +69,7 @@ def _steps(n: int, start: int, side: ControllerSide, work: StepWork, inputs: np.
            smp: np.ndarray) -> float:
     """n calls of the loop's own :func:`controller_step` on samples made from recorded
     ``inputs`` rows (:data:`INPUT_ROW`)."""
-    ref = np.zeros(3)
+    ref = np.zeros(N_REF)
     u = np.zeros(3)
     y = np.zeros(3)
     mask = np.zeros(3)
@@ -103,7 +104,7 @@ def recorded_inputs(result: Any) -> np.ndarray:
     rows = np.zeros((n, INPUT_ROW.n))
     ref, u, y, mask, age = (rows[:, INPUT_ROW.span(name)]
                             for name in ("IN_REF", "IN_U", "IN_Y", "IN_MASK", "IN_AGE"))
-    ref[:, 0], ref[:, 1], ref[:, 2] = s["x_ref_m"], s["v_ref_m_s"], s["a_ref_m_s2"]
+    ref[:, RF.X], ref[:, RF.V], ref[:, RF.A] = s["x_ref_m"], s["v_ref_m_s"], s["a_ref_m_s2"]
     # vd_v, vq_v at k are the drive's average over the period ending at t_k; iq_ref is k-1's.
     u[:, 0], u[:, 1], u[1:, 2] = s["vd_v"], s["vq_v"], s["iq_ref_a"][:-1]
     y[:, CH_ENCODER], y[:, CH_CAMERA], y[:, CH_ACCEL] = s["enc_x_m"], cam, s["acc_meas_m_s2"]

@@ -13,7 +13,7 @@ from shaketable.controllers.reversal import REVERSAL_PARAMS, REVERSAL_STATE, Rev
 from shaketable.controllers.sliding_mode import SMC_PARAMS, SMC_STATE, SMCParams
 from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
 from shaketable.estimators import layout as lo
-from shaketable.feedback import FEEDBACK, REFERENCE, RF
+from shaketable.feedback import FB, FEEDBACK, REFERENCE, RF
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
 from shaketable.plants import compliant, table
 from shaketable.rig import tap
@@ -35,7 +35,8 @@ LAYOUTS = {
     "accelerometer p": ACCEL_PARAMS, "fault row": faults.FAULT_ROW,
     "fault memory": faults.FAULT_MEMORY, "safety th": safety.THRESHOLDS,
     "safety st": safety.SAFETY_MEMORY, "tap header": tap.TAP_HEADER, "tap row": tap.TAP_ROW,
-    "feedback": FEEDBACK, "reference": REFERENCE,
+    "feedback": FEEDBACK, "reference": REFERENCE, "estimator x": lo.STATE,
+    "estimator u": lo.INPUT, "estimator channels": lo.CHANNELS,
 }
 
 
@@ -293,7 +294,6 @@ def test_the_tap_row_is_the_log_column_between_the_cycle_and_the_extras() -> Non
 
 @pytest.mark.parametrize("estimator", ["none", "ekf"])
 def test_the_controller_steps_feedback_fills_its_layout(estimator: str) -> None:
-    from shaketable.feedback import FB
     from shaketable.sim.config import load_config
     from shaketable.sim.datagram import N_SAMPLE, SMP_CAM_X
     from shaketable.sim.runner import build_controller, build_estimator, controller_side
@@ -324,3 +324,42 @@ def test_the_reference_layout_is_the_logs_and_the_ramps() -> None:
     assert move.shape[0] == REFERENCE.n
     mid_v = 0.5 * (move[RF.V][1:] + move[RF.V][:-1])
     assert np.allclose(np.diff(move[RF.X]) / 1e-3, mid_v, rtol=0, atol=1e-5)
+
+
+def test_the_estimators_kernels_read_state_input_and_channels_by_name() -> None:
+    from shaketable.estimators.common import write_feedback
+    from shaketable.estimators.model import (
+        EstimatorModelParams,
+        deriv,
+        deriv_jacobian,
+        measure,
+        measure_jacobian,
+    )
+
+    assert lo.STATE.n == lo.N_X == 5 and lo.INPUT.n == lo.N_U == 3
+    assert (lo.N_Y, lo.N_YS, lo.CH_SHAFT) == (3, 4, 3)
+    model = EstimatorModelParams.default()
+    p = model.to_array()
+    x = lo.STATE.zeros()
+    x[lo.X_ID], x[lo.X_IQ], x[lo.X_W], x[lo.X_THETA], x[lo.X_T_LOAD] = 0.1, 2.0, 30.0, 4.0, 0.5
+    u = lo.INPUT.zeros()
+    u[lo.U_VD], u[lo.U_VQ] = 1.0, 20.0
+    dx = np.zeros(lo.N_X)
+    deriv(p, x, u, dx)
+    assert dx[lo.X_THETA] == x[lo.X_W] and dx[lo.X_T_LOAD] == 0.0  # theta' = w, a random walk
+    A = np.zeros((lo.N_X, lo.N_X))
+    deriv_jacobian(p, x, A)
+    assert A[lo.X_THETA, lo.X_W] == 1.0 and A[lo.X_W, lo.X_T_LOAD] < 0.0  # load slows the shaft
+    y = lo.CHANNELS.zeros()
+    measure(p, x, y)
+    lm = p[lo.P_L_M_PER_RAD]
+    assert y[lo.CH_ENCODER] == y[lo.CH_CAMERA] == y[lo.CH_SHAFT] == lm * x[lo.X_THETA]
+    H = np.zeros((lo.N_YS, lo.N_X))
+    measure_jacobian(p, x, H)
+    assert H[lo.CH_ENCODER, lo.X_THETA] == H[lo.CH_SHAFT, lo.X_THETA] == lm
+    assert H[lo.CH_ACCEL, lo.X_T_LOAD] < 0.0 and H[lo.CH_ACCEL, lo.X_THETA] == 0.0
+    fb = FEEDBACK.zeros()
+    write_feedback(p, x, fb)
+    assert fb[FB.X] == lm * x[lo.X_THETA] and fb[FB.V] == lm * x[lo.X_W]
+    assert fb[FB.T_LOAD] == x[lo.X_T_LOAD] and fb[FB.HAS_LOAD] == 1.0
+    assert fb[FB.A] == pytest.approx(lm * dx[lo.X_W], rel=1e-12)

@@ -25,6 +25,7 @@ from shaketable.estimators.standby import (
     record_camera,
     standby_wanted,
 )
+from shaketable.feedback import FB
 
 
 @njit(cache=True)
@@ -32,9 +33,9 @@ def resolve_input(p: np.ndarray, aux: np.ndarray, u: np.ndarray, uu: np.ndarray)
     """uu = u if the inputs the model takes are finite (the voltages, or the measured current
     with ``P_INPUT_CURRENT``), else the last such input (zeros before the first)."""
     if p[lo.P_INPUT_CURRENT] != 0.0:
-        ok = math.isfinite(u[2])
+        ok = math.isfinite(u[lo.U_IQ_MEAS])
     else:
-        ok = math.isfinite(u[0]) and math.isfinite(u[1])
+        ok = math.isfinite(u[lo.U_VD]) and math.isfinite(u[lo.U_VQ])
     if ok:
         for i in range(lo.N_U):
             uu[i] = u[i]
@@ -266,7 +267,7 @@ def apply_update(
 @njit(cache=True)
 def push_history(p: np.ndarray, aux: np.ndarray, x: np.ndarray) -> None:
     head = int(aux[lo.A_HIST_HEAD])
-    aux[lo.A_HIST + 2 * head] = p[lo.P_L_M_PER_RAD] * x[3]
+    aux[lo.A_HIST + 2 * head] = p[lo.P_L_M_PER_RAD] * x[lo.X_THETA]
     aux[lo.A_HIST + 2 * head + 1] = accel_m_s2(p, x)
     aux[lo.A_HIST_HEAD] = float((head + 1) % lo.N_HIST)
     if aux[lo.A_HIST_COUNT] < lo.N_HIST:
@@ -275,13 +276,13 @@ def push_history(p: np.ndarray, aux: np.ndarray, x: np.ndarray) -> None:
 
 @njit(cache=True)
 def write_feedback(p: np.ndarray, x: np.ndarray, fb: np.ndarray) -> None:
-    """fb = [x m, v m/s, a m/s^2, T_load N m, 1.0] from the estimate."""
+    """The feedback (:data:`~shaketable.feedback.FEEDBACK`) from the estimate."""
     lm = p[lo.P_L_M_PER_RAD]
-    fb[0] = lm * x[3]
-    fb[1] = lm * x[2]
-    fb[2] = accel_m_s2(p, x)
-    fb[3] = x[4]
-    fb[4] = 1.0
+    fb[FB.X] = lm * x[lo.X_THETA]
+    fb[FB.V] = lm * x[lo.X_W]
+    fb[FB.A] = accel_m_s2(p, x)
+    fb[FB.T_LOAD] = x[lo.X_T_LOAD]
+    fb[FB.HAS_LOAD] = 1.0
 
 
 @njit(cache=True)

@@ -1,9 +1,13 @@
 """Layout of the flat float64 arrays the estimator kernels share with the runner, declared once.
 
-``p`` (parameters, read-only in the kernel) and ``aux`` (further mutable filter state) are
-flat arrays so that ``estimate_step`` compiles once and runs inside the runner's Numba loop.
-Each is a :class:`~shaketable.slots.Layout` of named slots; the index constants the kernels read
-(``P_R_OHM``, ``A_FD_FAILED``, ...) and the lengths ``N_P`` and ``N_AUX`` are derived from it.
+The state ``x`` (``STATE``: ``X_ID`` ... ``X_T_LOAD``, also the order of P's rows), the input
+``u`` (``INPUT``: ``U_VD``, ``U_VQ``, ``U_IQ_MEAS``) and the channels of ``y``, ``mask`` and
+``age`` (``CHANNELS``: ``CH_ENCODER`` ... ``CH_SHAFT``); ``p`` (parameters, read-only in the
+kernel) and ``aux`` (further mutable filter state) are flat arrays so that ``estimate_step``
+compiles once and runs inside the runner's Numba loop. Each is a
+:class:`~shaketable.slots.Layout` of named slots; the index constants the kernels read
+(``X_W``, ``P_R_OHM``, ``A_FD_FAILED``, ...) and the lengths ``N_X``, ``N_P`` and ``N_AUX`` are
+derived from it.
 The factory (:mod:`shaketable.estimators.factory`) fills the arrays; nothing else should need
 these indices except diagnostics and tests.
 """
@@ -12,17 +16,35 @@ from __future__ import annotations
 
 from shaketable.slots import Layout, Slot
 
-N_X = 5  # states [id A, iq A, w rad/s, theta rad, T_load N m]
-N_Y = 3  # channels [x_encoder m, x_camera m, a_accel m/s^2]
-N_U = 3  # inputs [vd_avg V, vq_avg V, iq_meas A]
+# The state x (eq. 22), its covariance P's rows and columns in the same order.
+STATE = Layout("X_", [
+    Slot("X_ID", 1, "A", "d current"),
+    Slot("X_IQ", 1, "A", "q current"),
+    Slot("X_W", 1, "rad/s", "motor shaft speed"),
+    Slot("X_THETA", 1, "rad", "motor shaft angle"),
+    Slot("X_T_LOAD", 1, "N m", "load torque on the motor shaft"),
+])
+# The input u held over a step: the drive's monitors of the last control period.
+INPUT = Layout("U_", [
+    Slot("U_VD", 1, "V", "average applied d voltage"),
+    Slot("U_VQ", 1, "V", "average applied q voltage"),
+    Slot("U_IQ_MEAS", 1, "A", "the drive's measured q current"),
+])
+# The channels: y, mask and age, and the rows of H and R. The shaft encoder's l theta is a
+# standby for the linear encoder, fused in its place only while that one is isolated or missing
+# (estimators/standby.py). Not a detected channel: y, mask and age carry N_YS entries where the
+# caller provides it, N_Y otherwise (no standby then).
+CHANNELS = Layout("CH_", [
+    Slot("CH_ENCODER", 1, "m", "the linear encoder's table position"),
+    Slot("CH_CAMERA", 1, "m", "the camera's table position (delayed)"),
+    Slot("CH_ACCEL", 1, "m/s^2", "the accelerometer's table acceleration"),
+    Slot("CH_SHAFT", 1, "m", "the shaft encoder's l theta (the standby)"),
+])
+N_X = STATE.n
+N_U = INPUT.n
+N_YS = CHANNELS.n
+N_Y = CHANNELS.offset["CH_SHAFT"]  # the detected channels
 N_SIGMA = 2 * N_X + 1  # sigma points of the UKF (eq. 38)
-
-CH_ENCODER, CH_CAMERA, CH_ACCEL = 0, 1, 2
-# The shaft encoder's l theta: a standby for the linear encoder, fused in its place only while
-# that one is isolated or missing (estimators/standby.py). Not a detected channel: y, mask and
-# age carry N_YS entries where the caller provides it, N_Y otherwise (no standby then).
-CH_SHAFT = 3
-N_YS = 4
 
 N_HIST = 256  # 256 ms of history at 1 kHz: covers the camera latency (~60 ms) with margin
 W_MAX = 1024  # largest adaptation window per channel
@@ -177,8 +199,9 @@ AUX = Layout("A_", [
     Slot("A_PAIR_AGREE", 1, "", "the two encoders agree at this step", "flag"),
 ])
 
-globals().update(PARAMS.constants())
-globals().update(AUX.constants())
+for _layout in (STATE, INPUT, CHANNELS, PARAMS, AUX):
+    globals().update(_layout.constants())
+del _layout
 N_P = PARAMS.n
 N_AUX = AUX.n
 A_FD = AUX.offset["A_FD_FAILED"]  # the fault detector's block, reset as one

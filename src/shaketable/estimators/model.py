@@ -238,36 +238,38 @@ def deriv(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray) -> None:
 
     With the current as input (``P_INPUT_CURRENT``) id and iq are held over the step at the
     values :func:`hold_currents` set, so Te = Kt iq_meas drives the mechanical row."""
-    i_d = x[0]
-    i_q = x[1]
-    w = x[2]
+    i_d = x[lo.X_ID]
+    i_q = x[lo.X_IQ]
+    w = x[lo.X_W]
     Ld = p[lo.P_LD_H]
     Lq = p[lo.P_LQ_H]
     pp = p[lo.P_POLES]
     lam = p[lo.P_FLUX_WB]
     if p[lo.P_INPUT_CURRENT] != 0.0:
-        dx[0] = 0.0
-        dx[1] = 0.0
+        dx[lo.X_ID] = 0.0
+        dx[lo.X_IQ] = 0.0
     else:
-        dx[0], dx[1] = dq_current_rates(Ld, Lq, p[lo.P_R_OHM], lam, pp * w, i_d, i_q, u[0],
-                                        u[1], p[lo.P_COUPLING])
+        dx[lo.X_ID], dx[lo.X_IQ] = dq_current_rates(Ld, Lq, p[lo.P_R_OHM], lam, pp * w, i_d,
+                                                    i_q, u[lo.U_VD], u[lo.U_VQ],
+                                                    p[lo.P_COUPLING])
     te = dq_torque(pp, lam, Ld, Lq, i_d, i_q)
-    dx[2] = net_torque_n_m(te, p[lo.P_BETA_N_M_S], w, x[4]) / p[lo.P_J_KG_M2]
-    dx[3] = w
-    dx[4] = 0.0
+    dx[lo.X_W] = net_torque_n_m(te, p[lo.P_BETA_N_M_S], w, x[lo.X_T_LOAD]) / p[lo.P_J_KG_M2]
+    dx[lo.X_THETA] = w
+    dx[lo.X_T_LOAD] = 0.0
 
 
 @njit(cache=True)
 def hold_currents(p: np.ndarray, x: np.ndarray, P: np.ndarray, u: np.ndarray) -> None:
     """With the current as input: id = 0 (the drive's id*), iq = the measured q current
-    ``u[2]``, each uncorrelated with the rest and as uncertain as the current sensing, so the
-    filter's prediction carries the current's noise into w. No-op for the voltage model."""
+    ``u[U_IQ_MEAS]``, each uncorrelated with the rest and as uncertain as the current
+    sensing, so the filter's prediction carries the current's noise into w. No-op for the
+    voltage model."""
     if p[lo.P_INPUT_CURRENT] == 0.0:
         return
-    x[0] = 0.0
-    x[1] = u[2]
+    x[lo.X_ID] = 0.0
+    x[lo.X_IQ] = u[lo.U_IQ_MEAS]
     var = p[lo.P_CURRENT_VAR_A2]
-    for i in range(2):
+    for i in (lo.X_ID, lo.X_IQ):
         for j in range(lo.N_X):
             P[i, j] = 0.0
             P[j, i] = 0.0
@@ -289,18 +291,20 @@ def deriv_jacobian(p: np.ndarray, x: np.ndarray, A: np.ndarray) -> None:
     Ld = p[lo.P_LD_H]
     Lq = p[lo.P_LQ_H]
     J = p[lo.P_J_KG_M2]
-    for i in range(5):
-        for j in range(5):
+    for i in range(lo.N_X):
+        for j in range(lo.N_X):
             A[i, j] = 0.0
+    i_d, i_q, w = lo.X_ID, lo.X_IQ, lo.X_W
     if p[lo.P_INPUT_CURRENT] == 0.0:
-        A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2] = dq_current_jacobian(
-            Ld, Lq, p[lo.P_R_OHM], lam, pp, x[2], x[0], x[1], p[lo.P_COUPLING])
-    dte_did, dte_diq = dq_torque_gradient(pp, lam, Ld, Lq, x[0], x[1])
-    A[2, 0] = dte_did / J
-    A[2, 1] = dte_diq / J
-    A[2, 2] = -p[lo.P_BETA_N_M_S] / J
-    A[2, 4] = -1.0 / J
-    A[3, 2] = 1.0
+        A[i_d, i_d], A[i_d, i_q], A[i_d, w], A[i_q, i_d], A[i_q, i_q], A[i_q, w] = \
+            dq_current_jacobian(Ld, Lq, p[lo.P_R_OHM], lam, pp, x[w], x[i_d], x[i_q],
+                                p[lo.P_COUPLING])
+    dte_did, dte_diq = dq_torque_gradient(pp, lam, Ld, Lq, x[i_d], x[i_q])
+    A[w, i_d] = dte_did / J
+    A[w, i_q] = dte_diq / J
+    A[w, w] = -p[lo.P_BETA_N_M_S] / J
+    A[w, lo.X_T_LOAD] = -1.0 / J
+    A[lo.X_THETA, w] = 1.0
 
 
 class FilterModel(NamedTuple):
@@ -354,8 +358,9 @@ def accel_m_s2(p: np.ndarray, x: np.ndarray) -> float:
     Lq = p[lo.P_LQ_H]
     pp = p[lo.P_POLES]
     lam = p[lo.P_FLUX_WB]
-    te = dq_torque(pp, lam, Ld, Lq, x[0], x[1])
-    return (p[lo.P_L_M_PER_RAD] * net_torque_n_m(te, p[lo.P_BETA_N_M_S], x[2], x[4])
+    te = dq_torque(pp, lam, Ld, Lq, x[lo.X_ID], x[lo.X_IQ])
+    return (p[lo.P_L_M_PER_RAD]
+            * net_torque_n_m(te, p[lo.P_BETA_N_M_S], x[lo.X_W], x[lo.X_T_LOAD])
             / p[lo.P_J_KG_M2])
 
 
@@ -364,11 +369,11 @@ def measure(p: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
     """h(x) of eq. 21: [l theta, l theta, l dw/dt] (the camera's delay is handled outside),
     and l theta of the shaft encoder's standby where y has its entry (standby.py)."""
     lm = p[lo.P_L_M_PER_RAD]
-    y[0] = lm * x[3]
-    y[1] = lm * x[3]
-    y[2] = accel_m_s2(p, x)
+    y[lo.CH_ENCODER] = lm * x[lo.X_THETA]
+    y[lo.CH_CAMERA] = lm * x[lo.X_THETA]
+    y[lo.CH_ACCEL] = accel_m_s2(p, x)
     if y.shape[0] > lo.CH_SHAFT:
-        y[lo.CH_SHAFT] = y[0]
+        y[lo.CH_SHAFT] = y[lo.CH_ENCODER]
 
 
 @njit(cache=True)
@@ -381,14 +386,14 @@ def measure_jacobian(p: np.ndarray, x: np.ndarray, H: np.ndarray) -> None:
     lm = p[lo.P_L_M_PER_RAD]
     g = lm / p[lo.P_J_KG_M2]
     for i in range(H.shape[0]):
-        for j in range(5):
+        for j in range(lo.N_X):
             H[i, j] = 0.0
-    H[0, 3] = lm
-    H[1, 3] = lm
+    H[lo.CH_ENCODER, lo.X_THETA] = lm
+    H[lo.CH_CAMERA, lo.X_THETA] = lm
     if H.shape[0] > lo.CH_SHAFT:
-        H[lo.CH_SHAFT, 3] = lm
-    dte_did, dte_diq = dq_torque_gradient(pp, lam, Ld, Lq, x[0], x[1])
-    H[2, 0] = g * dte_did
-    H[2, 1] = g * dte_diq
-    H[2, 2] = -g * p[lo.P_BETA_N_M_S]
-    H[2, 4] = -g
+        H[lo.CH_SHAFT, lo.X_THETA] = lm
+    dte_did, dte_diq = dq_torque_gradient(pp, lam, Ld, Lq, x[lo.X_ID], x[lo.X_IQ])
+    H[lo.CH_ACCEL, lo.X_ID] = g * dte_did
+    H[lo.CH_ACCEL, lo.X_IQ] = g * dte_diq
+    H[lo.CH_ACCEL, lo.X_W] = -g * p[lo.P_BETA_N_M_S]
+    H[lo.CH_ACCEL, lo.X_T_LOAD] = -g

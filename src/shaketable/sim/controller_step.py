@@ -27,7 +27,17 @@ from numba import njit
 from shaketable.controllers.dispatch import ControllerArrays, control_step
 from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
 from shaketable.estimators.dispatch import EST, EstimatorArrays, estimate_family_step
-from shaketable.estimators.layout import CH_ACCEL, CH_CAMERA, CH_ENCODER, CH_SHAFT, N_YS
+from shaketable.estimators.layout import (
+    CH_ACCEL,
+    CH_CAMERA,
+    CH_ENCODER,
+    CH_SHAFT,
+    N_U,
+    N_YS,
+    U_IQ_MEAS,
+    U_VD,
+    U_VQ,
+)
 from shaketable.feedback import FB, N_FB, RF
 from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
 from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
@@ -96,18 +106,18 @@ class StepWork(NamedTuple):
     """Work arrays of one step, left holding its measurements, feedback and command (the log
     reads them)."""
 
-    y: np.ndarray  # [x_encoder m, x_camera m, a_accel m/s^2, shaft l theta m]
+    y: np.ndarray  # the channels (estimators/layout.py CHANNELS), standby included
     mask: np.ndarray  # 1.0 where y[i] is a new sample
     age: np.ndarray  # s between the instant y[i] describes and t_k
-    u: np.ndarray  # [vd_avg V, vq_avg V, iq_meas A]
-    fb: np.ndarray  # [x m, v m/s, a m/s^2, T_load N m, has_load]
+    u: np.ndarray  # the estimators' input (estimators/layout.py INPUT)
+    fb: np.ndarray  # the feedback (feedback.py FEEDBACK)
     cmd: np.ndarray  # the command datagram
     nees_w: np.ndarray  # (6, 4) scratch of the log's NEES
 
 
 def step_work() -> StepWork:
     """Fresh work arrays for :func:`controller_step` and the log's ``log_step``."""
-    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(N_FB),
+    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_U), np.zeros(N_FB),
                     np.zeros(N_COMMAND), np.zeros((6, 4)))
 
 
@@ -182,9 +192,9 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     mask[CH_CAMERA] = 0.0 if math.isnan(cam) else 1.0
     mask[CH_ACCEL] = 1.0 if acc_ok else 0.0
     age[CH_CAMERA] = smp[SMP_CAM_AGE]
-    u[0] = smp[SMP_VD]
-    u[1] = smp[SMP_VQ]
-    u[2] = smp[SMP_IQ_MEAS]
+    u[U_VD] = smp[SMP_VD]
+    u[U_VQ] = smp[SMP_VQ]
+    u[U_IQ_MEAS] = smp[SMP_IQ_MEAS]
     repairs = 0
     if est.kind == EST.NONE:
         fb[FB.X] = cs[CS.LAST_ENC]

@@ -25,8 +25,13 @@ from shaketable.estimators.layout import (
     A_LAST_E,
     A_LAST_S,
     A_SB_BAD,
+    N_U,
     N_YS,
     P_L_M_PER_RAD,
+    X_ID,
+    X_IQ,
+    X_THETA,
+    X_W,
 )
 from shaketable.estimators.linalg import cholesky_lower
 from shaketable.feedback import FB, N_FB, N_REF, RF
@@ -105,7 +110,9 @@ LG = LOG.index("LogRows")
 SIGNALS: tuple[str, ...] = LOG.entry_names()
 S = {name: i for i, name in enumerate(SIGNALS)}
 N_SIGNALS = len(SIGNALS)
-NEES_DOF = 4  # the states the twin knows: id, iq, table velocity l w, table position l theta
+# The states the twin knows (as id, iq, table velocity l w, table position l theta).
+KNOWN_STATES = (X_ID, X_IQ, X_W, X_THETA)
+NEES_DOF = len(KNOWN_STATES)
 
 # How a chunk of the loop ended: STATUS.OK, STATUS.LIMIT_SWITCH, STATUS.NONFINITE.
 STATUS = codes("LoopStatus", ("ok", "limit_switch", "nonfinite"))
@@ -137,10 +144,10 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
     definite (never seen; then no figure is better than a wrong one). ``w`` is (6, 4) scratch
     (the loop allocates nothing per step)."""
     e = w[0]
-    e[0] = ex[0] - truth[TR.ID]
-    e[1] = ex[1] - truth[TR.IQ]
-    e[2] = l_m * ex[2] - truth[TR.V]
-    e[3] = l_m * ex[3] - truth[TR.X]
+    e[0] = ex[X_ID] - truth[TR.ID]
+    e[1] = ex[X_IQ] - truth[TR.IQ]
+    e[2] = l_m * ex[X_W] - truth[TR.V]
+    e[3] = l_m * ex[X_THETA] - truth[TR.X]
     sc = w[1]
     sc[0] = 1.0
     sc[1] = 1.0
@@ -149,7 +156,7 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
     L = w[2:6]
     for i in range(4):
         for j in range(i + 1):
-            L[i, j] = sc[i] * sc[j] * eP[i, j]
+            L[i, j] = sc[i] * sc[j] * eP[KNOWN_STATES[i], KNOWN_STATES[j]]
     # Factored in place (cholesky_lower reads each lower entry before it writes it there).
     if not cholesky_lower(L, L, 4):
         return np.nan
@@ -246,7 +253,7 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
     Step k is logged in column ``k - log.k0``: the log may be a buffer of the latest steps
     (streamed to disk by the runner between calls) rather than the whole run."""
     refk = np.zeros(N_REF)
-    work = StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(N_FB),
+    work = StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_U), np.zeros(N_FB),
                     np.zeros(N_COMMAND), np.zeros((6, 4)))
     truth = np.zeros(N_TRUTH)
     data, log_k0 = log.data, log.k0

@@ -16,7 +16,7 @@ from shaketable.estimators import layout as lo
 from shaketable.feedback import FB, FEEDBACK, REFERENCE, RF
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
 from shaketable.plants import compliant, table
-from shaketable.rig import tap
+from shaketable.rig import client, tap
 from shaketable.sensors.accelerometer import ACCEL_PARAMS, AP
 from shaketable.sim import controller_step as cstep
 from shaketable.sim import faults, loop, safety, timing, twin
@@ -37,6 +37,8 @@ LAYOUTS = {
     "safety st": safety.SAFETY_MEMORY, "tap header": tap.TAP_HEADER, "tap row": tap.TAP_ROW,
     "feedback": FEEDBACK, "reference": REFERENCE, "estimator x": lo.STATE,
     "estimator u": lo.INPUT, "estimator channels": lo.CHANNELS,
+    "sample u4": client.SAMPLE_U4, "sample i4": client.SAMPLE_I4, "sample f8": client.SAMPLE_F8,
+    "command u4": client.COMMAND_U4, "command f8": client.COMMAND_F8,
 }
 
 
@@ -196,6 +198,10 @@ def test_the_kinds_are_the_registrys_choices_in_order() -> None:
     assert CTRL.SMC_SIGN == CONTROLLERS["smc-sign"][0] == 2
     assert [ESTIMATOR_KINDS[n] for n in choices.ESTIMATORS] == list(EST) == list(range(9))
     assert (EST.NONE, EST.AUKF, EST.AEKF_PAPER, EST.VB_AKF) == (0, 4, 5, 8)
+    from shaketable.rig.rtloop import PH, PHASES
+
+    assert [PHASES[c] for c in PH] == list(PHASES)  # the tap's phase codes name these
+    assert (PH.RAMP_IN, PH.RUN, PH.RAMP_OUT, PH.RAMP_DOWN) == (0, 1, 2, 3)
     assert tuple(loop.STATUS) == (loop.STATUS.OK, loop.STATUS.LIMIT_SWITCH,
                                   loop.STATUS.NONFINITE) == (0, 1, 2)
 
@@ -363,3 +369,28 @@ def test_the_estimators_kernels_read_state_input_and_channels_by_name() -> None:
     assert fb[FB.X] == lm * x[lo.X_THETA] and fb[FB.V] == lm * x[lo.X_W]
     assert fb[FB.T_LOAD] == x[lo.X_T_LOAD] and fb[FB.HAS_LOAD] == 1.0
     assert fb[FB.A] == pytest.approx(lm * dx[lo.X_W], rel=1e-12)
+
+
+def test_the_clients_views_are_the_protocols_fields() -> None:
+    from shaketable.rig import protocol as proto
+
+    def offsets(dtype, names):
+        return [dtype.fields[n][1] for n in names]
+
+    sample = proto.SAMPLE_DTYPE
+    u4 = ("seq", "run_step", "t_ns", "status", "ack_seq", "hold_ns")
+    at = [client.U4_BYTES.start + 4 * client.SAMPLE_U4.offset[s.name]
+          for s in client.SAMPLE_U4.slots if s.name != "U4_T_HI"]
+    assert at == offsets(sample, u4)
+    assert [client.I4_BYTES.start + 4 * i for i in client.I4] == \
+        offsets(sample, ("enc", "shaft", "acc"))
+    assert [client.F8_BYTES.start + 8 * i for i in client.F8] == \
+        offsets(sample, client.F8_CHANNELS)
+    assert client.F8_BYTES.stop == proto.SAMPLE.size
+    assert client.TRUTH_BYTES.stop == proto.SAMPLE.size + proto.TRUTH.size
+    assert set(client.F8_CHANNELS) <= {name for name, _ in proto.CHANNELS}
+    command = proto.COMMAND_DTYPE
+    assert [client.CU4_BYTES.start + 4 * i for i in client.CU4] == \
+        offsets(command, ("seq", "sample_seq", "flags", "reserved"))
+    assert client.CF8_BYTES.start == command.fields["torque"][1]
+    assert client.CF8_BYTES.stop == proto.COMMAND.size

@@ -12,7 +12,7 @@ import socket
 import pytest
 
 from shaketable.rig import protocol as p
-from shaketable.rig.client import U4_RUN_STEP, RigClient
+from shaketable.rig.client import U4, RigClient
 from shaketable.rig.rtloop import _newest
 
 
@@ -37,7 +37,7 @@ def test_the_newest_run_step_is_kept_and_the_others_counted_stale(link):
     for seq, step in enumerate([5, 3, 7, 6, 8]):
         rig.send(_sample(client, 100 + seq, step))
     assert _newest(client, True, last) == 8
-    assert int(client.k_u4[U4_RUN_STEP]) == 8  # kept for the loop to decode
+    assert int(client.k_u4[U4.RUN_STEP]) == 8  # kept for the loop to decode
     # 3 is older than the one used; 5 and 7 were superseded in this drain; 6 came after 7.
     assert client.stale == 4
     assert _newest(client, True, 8) == -1  # nothing new

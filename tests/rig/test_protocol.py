@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from shaketable.rig import protocol as p
-from shaketable.rig.client import decode_sample
+from shaketable.rig.client import F8_BYTES, I4_BYTES, TRUTH_BYTES, U4_BYTES, decode_sample
 from shaketable.sim.datagram import N_SAMPLE, SMP_CAM_X, SMP_ENC, SMP_IQ_CMD, SMP_VQ
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "rig-protocol.md"
@@ -79,8 +79,9 @@ def test_numpy_layout_matches_struct_and_fast_decoder():
     smp = np.zeros(N_SAMPLE)
     truth = np.zeros(7)
     scales = np.array([1.0, 1.0, 2.0, 1.0, 1.0, 1.0])  # iq_cmd sent as a monitor voltage
-    decode_sample(buf[8:36].view("<u4"), buf[36:48].view("<i4"), buf[48:96].view("<f8"),
-                  buf[96:152].view("<f8"), True, scales, smp, truth)
+    decode_sample(buf[U4_BYTES].view("<u4"), buf[I4_BYTES].view("<i4"),
+                  buf[F8_BYTES].view("<f8"), buf[TRUTH_BYTES].view("<f8"), True, scales, smp,
+                  truth)
     assert smp[SMP_ENC] == 2000 and smp[SMP_CAM_X] == 0.0099 and smp[SMP_VQ] == 12.0
     assert smp[SMP_IQ_CMD] == 2.5 and np.all(truth == 1.0)
     cmd = np.frombuffer(p.pack_command(p.Command(SESSION, 1, 2, 1, -3.5)),

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from shaketable.errors import ConfigError
-from shaketable.rig.rtloop import PH_RAMP_IN, PH_RUN, build_plan
+from shaketable.rig.rtloop import PH, build_plan
 from shaketable.sim import safety as sf
 from shaketable.sim.config import load_config
 from shaketable.sim.datagram import N_SAMPLE, SMP_ACC, SMP_CAM_X, SMP_ENC, SMP_SHAFT, SMP_STATUS
@@ -87,8 +87,8 @@ def test_plan_ramps_in_from_the_measured_position():
     n = 1000
     ref = SimpleNamespace(x_m=np.zeros(n), v_m_s=np.zeros(n), a_m_s2=np.zeros(n))
     plan, phase, i0 = build_plan(ref, 0.004, cfg)  # re-armed 4 mm off centre
-    assert i0 > 0 and plan[0, 0] == pytest.approx(0.004) and np.all(phase[:i0] == PH_RAMP_IN)
-    assert np.all(phase[i0:i0 + n] == PH_RUN) and plan[0, i0 - 1] == pytest.approx(0, abs=1e-6)
+    assert i0 > 0 and plan[0, 0] == pytest.approx(0.004) and np.all(phase[:i0] == PH.RAMP_IN)
+    assert np.all(phase[i0:i0 + n] == PH.RUN) and plan[0, i0 - 1] == pytest.approx(0, abs=1e-6)
     assert np.max(np.abs(plan[1])) <= cfg.safety.ramp_velocity_m_s + 1e-12
     assert np.max(np.abs(plan[2])) <= cfg.safety.ramp_accel_m_s2 + 1e-12
     plan0, _, i00 = build_plan(ref, 0.0, cfg)  # already there: no ramp, the record as it is

@@ -33,6 +33,8 @@ from shaketable.sim.datagram import (
     SMP_VD,
     SMP_VQ,
 )
+from shaketable.sim.twin import TRUTH
+from shaketable.slots import Layout, Slot
 
 RECV_SIZE = 2048
 
@@ -41,29 +43,77 @@ class RigError(ShaketableError):
     """The rig did not answer, refused the session, or spoke something else."""
 
 
-# Field offsets inside a SAMPLE (docs/rig-protocol.md), as element indices of the views.
-U4_SEQ, U4_RUN_STEP, U4_T_LO, U4_T_HI, U4_STATUS, U4_ACK, U4_HOLD = range(7)
-F8_CAM_X, F8_CAM_AGE, F8_IQ_CMD, F8_VD, F8_VQ, F8_IQ_MEAS = range(6)
-# Scales the decoder applies (the counts stay counts: the controller step scales them).
-SC_CAM_X, SC_CAM_AGE, SC_IQ_CMD, SC_VD, SC_VQ, SC_IQ_MEAS = range(6)
+# A SAMPLE's fields (docs/rig-protocol.md) as the typed views over the datagram see them: the
+# unsigned words (t_ns as its two halves), the counts, the analogue values.
+SAMPLE_U4 = Layout("U4_", [
+    Slot("U4_SEQ", 1, "", "the rig's sample counter", "count"),
+    Slot("U4_RUN_STEP", 1, "steps", "control step since ARM (0xFFFFFFFF while idle)", "count"),
+    Slot("U4_T_LO", 1, "ns", "the rig's clock, low word"),
+    Slot("U4_T_HI", 1, "2^32 ns", "the rig's clock, high word"),
+    Slot("U4_STATUS", 1, "", "status bits (sim/datagram.py ST_*)", "code"),
+    Slot("U4_ACK", 1, "", "seq of the COMMAND applied over the period (0xFFFFFFFF: none)",
+         "count"),
+    Slot("U4_HOLD", 1, "ns", "rig time from that command's arrival to this sample"),
+])
+SAMPLE_I4 = Layout("I4_", [
+    Slot("I4_ENC", 1, "counts", "linear encoder", "count"),
+    Slot("I4_SHAFT", 1, "counts", "shaft encoder", "count"),
+    Slot("I4_ACC", 1, "codes", "accelerometer DAQ code", "count"),
+])
+# Each in the raw unit of its WELCOME channel (same name, lower case): the decoder applies the
+# channel's scale (the counts stay counts: the controller step scales them).
+SAMPLE_F8 = Layout("F8_", [
+    Slot("F8_CAM_X", 1, "raw", "newest camera measurement since the previous sample (NaN: none)"),
+    Slot("F8_CAM_AGE", 1, "raw", "its age at this sample"),
+    Slot("F8_IQ_CMD", 1, "raw", "current reference over the last period"),
+    Slot("F8_VD", 1, "raw", "average applied d voltage over the last period"),
+    Slot("F8_VQ", 1, "raw", "average applied q voltage over the last period"),
+    Slot("F8_IQ_MEAS", 1, "raw", "measured q current at the sample"),
+])
+U4, I4, F8 = (SAMPLE_U4.index("SampleU4"), SAMPLE_I4.index("SampleI4"),
+              SAMPLE_F8.index("SampleF8"))
+F8_CHANNELS = tuple(s.name.removeprefix("F8_").lower() for s in SAMPLE_F8.slots)
+# A COMMAND's fields after the header.
+COMMAND_U4 = Layout("CU4_", [
+    Slot("CU4_SEQ", 1, "", "the command's sequence number", "count"),
+    Slot("CU4_SAMPLE_SEQ", 1, "", "seq of the sample it answers", "count"),
+    Slot("CU4_FLAGS", 1, "", "command flags (rig/protocol.py CF_*)", "code"),
+    Slot("CU4_RESERVED", 1, "", "zero"),
+])
+COMMAND_F8 = Layout("CF8_", [Slot("CF8_TORQUE", 1, "N m", "torque command")])
+CU4, CF8 = COMMAND_U4.index("CommandU4"), COMMAND_F8.index("CommandF8")
+
+
+def _views(start: int, *parts: tuple[Layout, int]) -> tuple[slice, ...]:
+    """Byte ranges of consecutive typed views from ``start``: (layout, bytes per entry) each."""
+    out = []
+    for layout, width in parts:
+        out.append(slice(start, start + width * layout.n))
+        start = out[-1].stop
+    return tuple(out)
+
+
+U4_BYTES, I4_BYTES, F8_BYTES, TRUTH_BYTES = _views(
+    proto.HEADER.size, (SAMPLE_U4, 4), (SAMPLE_I4, 4), (SAMPLE_F8, 8), (TRUTH, 8))
+CU4_BYTES, CF8_BYTES = _views(proto.HEADER.size, (COMMAND_U4, 4), (COMMAND_F8, 8))
 
 
 @njit(cache=True)
 def decode_sample(u4: np.ndarray, i4: np.ndarray, f8: np.ndarray, tr: np.ndarray,
                   has_truth: bool, scales: np.ndarray, smp: np.ndarray,
                   truth: np.ndarray) -> None:
-    smp[SMP_SEQ] = u4[U4_SEQ]
-    smp[SMP_T] = (u4[U4_T_LO] + 4294967296.0 * u4[U4_T_HI]) * 1e-9
-    smp[SMP_STATUS] = u4[U4_STATUS]
-    smp[SMP_ENC] = i4[0]
-    smp[SMP_SHAFT] = i4[1]
-    smp[SMP_ACC] = i4[2]
-    smp[SMP_CAM_X] = f8[F8_CAM_X] * scales[SC_CAM_X]
-    smp[SMP_CAM_AGE] = f8[F8_CAM_AGE] * scales[SC_CAM_AGE]
-    smp[SMP_IQ_CMD] = f8[F8_IQ_CMD] * scales[SC_IQ_CMD]
-    smp[SMP_VD] = f8[F8_VD] * scales[SC_VD]
-    smp[SMP_VQ] = f8[F8_VQ] * scales[SC_VQ]
-    smp[SMP_IQ_MEAS] = f8[F8_IQ_MEAS] * scales[SC_IQ_MEAS]
+    smp[SMP_SEQ] = u4[U4.SEQ]
+    smp[SMP_T] = (u4[U4.T_LO] + 4294967296.0 * u4[U4.T_HI]) * 1e-9
+    smp[SMP_STATUS] = u4[U4.STATUS]
+    smp[SMP_ENC] = i4[I4.ENC]
+    smp[SMP_SHAFT] = i4[I4.SHAFT]
+    smp[SMP_ACC] = i4[I4.ACC]
+    smp[SMP_CAM_X] = f8[F8.CAM_X] * scales[F8.CAM_X]
+    smp[SMP_CAM_AGE] = f8[F8.CAM_AGE] * scales[F8.CAM_AGE]
+    smp[SMP_IQ_CMD] = f8[F8.IQ_CMD] * scales[F8.IQ_CMD]
+    smp[SMP_VD] = f8[F8.VD] * scales[F8.VD]
+    smp[SMP_VQ] = f8[F8.VQ] * scales[F8.VQ]
+    smp[SMP_IQ_MEAS] = f8[F8.IQ_MEAS] * scales[F8.IQ_MEAS]
     if has_truth:
         for i in range(truth.shape[0]):
             truth[i] = tr[i]
@@ -84,28 +134,28 @@ class RigClient:
         # Receive buffer and its typed views (aligned: a numpy buffer).
         self.rx = np.zeros(RECV_SIZE, dtype=np.uint8)
         self.rx_session = self.rx[4:8].view("<u4")
-        self.rx_u4 = self.rx[8:36].view("<u4")
-        self.rx_i4 = self.rx[36:48].view("<i4")
-        self.rx_f8 = self.rx[48:96].view("<f8")
-        self.rx_tr = self.rx[96:152].view("<f8")
+        self.rx_u4 = self.rx[U4_BYTES].view("<u4")
+        self.rx_i4 = self.rx[I4_BYTES].view("<i4")
+        self.rx_f8 = self.rx[F8_BYTES].view("<f8")
+        self.rx_tr = self.rx[TRUTH_BYTES].view("<f8")
         # The sample kept for the loop (the newest; the receive buffer moves on) and its views.
         self.kept = np.zeros(proto.SAMPLE.size + proto.TRUTH.size, dtype=np.uint8)
-        self.k_u4 = self.kept[8:36].view("<u4")
-        self.k_i4 = self.kept[36:48].view("<i4")
-        self.k_f8 = self.kept[48:96].view("<f8")
-        self.k_tr = self.kept[96:152].view("<f8")
+        self.k_u4 = self.kept[U4_BYTES].view("<u4")
+        self.k_i4 = self.kept[I4_BYTES].view("<i4")
+        self.k_f8 = self.kept[F8_BYTES].view("<f8")
+        self.k_tr = self.kept[TRUTH_BYTES].view("<f8")
         self.kept_ns = 0
         # Command buffer and views.
         self.tx = np.zeros(proto.COMMAND.size, dtype=np.uint8)
-        self.tx_u4 = self.tx[8:24].view("<u4")
-        self.tx_f8 = self.tx[24:32].view("<f8")
+        self.tx_u4 = self.tx[CU4_BYTES].view("<u4")
+        self.tx_f8 = self.tx[CF8_BYTES].view("<f8")
         self.tx_mv = memoryview(self.tx)
         self.cmd_seq = 0
         # The largest torque a command may carry, N m; none until the loop sets its limit.
         self.limit_n_m = 0.0
         self.last_torque = 0.0
         self.stale = 0  # samples dropped as older than one already used
-        self.scales = np.ones(6)
+        self.scales = np.ones(SAMPLE_F8.n)  # each F8 field's channel scale
 
     # -- session ---------------------------------------------------------------------------
 
@@ -141,8 +191,7 @@ class RigClient:
                 if mtype == proto.T_WELCOME and session == self.session:
                     self.welcome = proto.unpack_welcome(data)
                     w = self.welcome
-                    self.scales[:] = [w.scale(n) for n in ("cam_x", "cam_age", "iq_cmd",
-                                                           "vd", "vq", "iq_meas")]
+                    self.scales[:] = [w.scale(n) for n in F8_CHANNELS]
                     proto.HEADER.pack_into(self.tx, 0, proto.MAGIC, proto.VERSION,
                                            proto.T_COMMAND, self.session)
                     return w
@@ -207,10 +256,10 @@ class RigClient:
         torque = min(max(torque, -self.limit_n_m), self.limit_n_m)
         self.cmd_seq += 1
         u4 = self.tx_u4
-        u4[0] = self.cmd_seq
-        u4[1] = sample_seq
-        u4[2] = flags
-        self.tx_f8[0] = torque
+        u4[CU4.SEQ] = self.cmd_seq
+        u4[CU4.SAMPLE_SEQ] = sample_seq
+        u4[CU4.FLAGS] = flags
+        self.tx_f8[CF8.TORQUE] = torque
         self.last_torque = torque
         with contextlib.suppress(ConnectionRefusedError, BlockingIOError):
             self.sock.send(self.tx_mv)

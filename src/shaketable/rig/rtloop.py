@@ -23,7 +23,7 @@ from shaketable import choices
 from shaketable.errors import EXIT_INTERRUPTED, EXIT_SAFETY_STOP
 from shaketable.feedback import FB, N_REF, RF
 from shaketable.rig import protocol as proto
-from shaketable.rig.client import U4_ACK, U4_HOLD, U4_RUN_STEP, RigClient, decode_sample
+from shaketable.rig.client import U4, RigClient, decode_sample
 from shaketable.rig.realtime import (
     default_cpu,
     freeze_gc,
@@ -68,14 +68,16 @@ from shaketable.sim.runner import (
     true_measurement_variances,
 )
 from shaketable.sim.twin import N_TRUTH
+from shaketable.slots import codes
 
 PERIOD_NS = 1_000_000
 SAMPLE_WAIT_NS = 500_000  # after its wake-up a cycle waits this long for its sample
 DEADLINE_NS = 600_000  # its command must be sent by then (the rig's window is 700 us)
 LOCKSTEP_TIMEOUT_S = 0.05  # lock step: a sample not back in this long is lost (resend)
 LOCKSTEP_PRETEST = 150  # lock step: idle exchanges before arming (camera frames arrive)
-PH_RAMP_IN, PH_RUN, PH_RAMP_OUT, PH_RAMP_DOWN = 0, 1, 2, 3
+# The plan's phases, numbered in this order (the tap's PHASE column, the run's phase signal).
 PHASES = ("ramp_in", "run", "ramp_out", "ramp_down")
+PH = codes("Phase", PHASES)
 RAMP_DOWN_MAX_S = 3.0
 
 
@@ -158,9 +160,9 @@ def build_plan(reference: Any, x_start: float, cfg: TwinConfig) -> tuple[np.ndar
     dwell = np.zeros((N_REF, max(1, round(sp.settle_s / CONTROL_DT_S))))
     dwell[RF.X, :] = 0.0 if home.shape[1] or abs(x_end) > sp.ramp_tolerance_m else x_end
     plan = np.ascontiguousarray(np.hstack([ramp_in, ref, stop, home, dwell]))
-    phase = np.full(plan.shape[1], PH_RAMP_OUT, dtype=np.int8)
-    phase[:ramp_in.shape[1]] = PH_RAMP_IN
-    phase[ramp_in.shape[1]:ramp_in.shape[1] + ref.shape[1]] = PH_RUN
+    phase = np.full(plan.shape[1], PH.RAMP_OUT, dtype=np.int8)
+    phase[:ramp_in.shape[1]] = PH.RAMP_IN
+    phase[ramp_in.shape[1]:ramp_in.shape[1] + ref.shape[1]] = PH.RUN
     return plan, phase, ramp_in.shape[1]
 
 
@@ -347,7 +349,7 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     full["phase"] = ph_log[:steps].astype(np.int64)
     full["rig_status"] = st_log[:steps].astype(np.int64)
     received = np.isfinite(full["t_s"])
-    sel = (full["phase"] == PH_RUN) & received
+    sel = (full["phase"] == PH.RUN) & received
     signals = {name: v[sel] for name, v in full.items() if name in SIGNALS}
     if signals["t_s"].size:
         signals["t_s"] = signals["t_s"] - i0 * CONTROL_DT_S
@@ -404,8 +406,8 @@ def _newest(client: RigClient, armed: bool, last_seq: int) -> int:
             return best
         if got == 0:
             continue
-        run_step = int(client.rx_u4[U4_RUN_STEP])
-        key = run_step if armed else int(client.rx_u4[0])
+        run_step = int(client.rx_u4[U4.RUN_STEP])
+        key = run_step if armed else int(client.rx_u4[U4.SEQ])
         if armed and run_step == proto.NONE_U32:
             continue
         if key > last_seq and key > best:
@@ -550,10 +552,10 @@ def _newest_blocking(client: RigClient, last: int, armed: bool = False) -> int:
             return -1
         if got == 0:
             continue
-        run_step = int(client.rx_u4[U4_RUN_STEP])
+        run_step = int(client.rx_u4[U4.RUN_STEP])
         if armed and run_step == proto.NONE_U32:
             continue
-        key = run_step if armed else int(client.rx_u4[0])
+        key = run_step if armed else int(client.rx_u4[U4.SEQ])
         if key > last:
             client.keep()
             return key
@@ -660,8 +662,8 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
         if client.has_truth():
             res["truth"] = True
         # Round trip of the previous command: its answer's arrival minus the rig's hold.
-        if sent_seq >= 0 and int(u4[U4_ACK]) == client.cmd_seq:
-            rtt[cycle] = client.kept_ns - sent_ns - int(u4[U4_HOLD])
+        if sent_seq >= 0 and int(u4[U4.ACK]) == client.cmd_seq:
+            rtt[cycle] = client.kept_ns - sent_ns - int(u4[U4.HOLD])
         elif sent_seq >= 0:
             res["commands_not_applied"] += 1
         gap = key - last if last >= 0 else 1
@@ -686,7 +688,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             at_rest = sf.ramp_down_ref(stop_x, stop_v, a_down, (col - stop_t0) * CONTROL_DT_S,
                                       refk)
             rest_cycles = rest_cycles + 1 if at_rest else 0
-            ph = PH_RAMP_DOWN
+            ph = PH.RAMP_DOWN
         elif col < m:
             refk[RF.X] = plan[RF.X, col]
             refk[RF.V] = plan[RF.V, col]
@@ -715,7 +717,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
                 sf.ramp_down_ref(stop_x, stop_v, a_down, 0.0, refk)
                 controller_step(smp, refk, side, work)
                 torque = cmd[CMD_TORQUE]
-                ph = PH_RAMP_DOWN
+                ph = PH.RAMP_DOWN
         if stopping and rest_cycles >= settle_cycles:
             off = True
         flags = 0 if off else proto.CF_ENABLE

@@ -45,7 +45,7 @@ HEADER = TAP_HEADER.n
 TAP_ROW = Layout("", [
     Slot("SEQ", 1, "", "the row's cycle number (a reader's freshness stamp)", "count"),
     Slot("STEP", 1, "", "the run step", "count"),
-    Slot("PHASE", 1, "", "the loop's phase (rig/rtloop.py PH_*)", "code"),
+    Slot("PHASE", 1, "", "the loop's phase (rig/rtloop.py PH)", "code"),
     Slot("LOG", N_SIGNALS, "", "the loop's log column", parts=SIGNALS),
     Slot("LATENESS_US", 1, "us", "the cycle's wake lateness"),
     Slot("COMPUTE_US", 1, "us", "the cycle's compute time"),

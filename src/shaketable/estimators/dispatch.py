@@ -104,35 +104,36 @@ class EstimatorArrays(NamedTuple):
         return cls(family_marker(kind), kind, *arrays)
 
 
-def estimate_family_step(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
-    """:func:`estimate_step` restricted at compile time to the family ``marker`` names."""
+def estimate_family_step(est, u, y, mask, age, fb):
+    """:func:`estimate_step` of ``est`` (:class:`EstimatorArrays`), restricted at compile time
+    to the family its marker names."""
     raise NotImplementedError("estimate_family_step runs inside compiled code only")
 
 
 @overload(estimate_family_step, jit_options={"cache": True})
-def _estimate_family_step(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
-    dtype = marker.dtype
+def _estimate_family_step(est, u, y, mask, age, fb):
+    dtype = est.types[est.fields.index("family")].dtype
     if dtype == types.int16:
-        def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
-            n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age,
-                         kind in (EST.AEKF, EST.AEKF_PAPER))
-            write_feedback(p, x, fb)
+        def impl(est, u, y, mask, age, fb):
+            n = ekf_step(est.p, est.x, est.P, est.Q, est.R, est.aux, u, y, mask, age,
+                         est.kind in (EST.AEKF, EST.AEKF_PAPER))
+            write_feedback(est.p, est.x, fb)
             return n
     elif dtype == types.int32:
-        def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
-            n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age,
-                         kind in (EST.AUKF, EST.AUKF_PAPER))
-            write_feedback(p, x, fb)
+        def impl(est, u, y, mask, age, fb):
+            n = ukf_step(est.p, est.x, est.P, est.Q, est.R, est.aux, u, y, mask, age,
+                         est.kind in (EST.AUKF, EST.AUKF_PAPER))
+            write_feedback(est.p, est.x, fb)
             return n
     elif dtype == types.int64:
-        def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
-            if kind == EST.SAGE_HUSA:
-                n = sage_husa_step(p, x, P, Q, R, aux, u, y, mask, age)
+        def impl(est, u, y, mask, age, fb):
+            if est.kind == EST.SAGE_HUSA:
+                n = sage_husa_step(est.p, est.x, est.P, est.Q, est.R, est.aux, u, y, mask, age)
             else:
-                n = vb_akf_step(p, x, P, Q, R, aux, u, y, mask, age)
-            write_feedback(p, x, fb)
+                n = vb_akf_step(est.p, est.x, est.P, est.Q, est.R, est.aux, u, y, mask, age)
+            write_feedback(est.p, est.x, fb)
             return n
     else:
-        def impl(marker, kind, p, x, P, Q, R, aux, u, y, mask, age, fb):
+        def impl(est, u, y, mask, age, fb):
             return 0
     return impl

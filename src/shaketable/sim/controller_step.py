@@ -203,8 +203,7 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
         fb[FB.T_LOAD] = 0.0
         fb[FB.HAS_LOAD] = 0.0
     else:
-        repairs = estimate_family_step(est.family, est.kind, est.p, est.x, est.P, est.Q, est.R,
-                                       est.aux, u, y, mask, age, fb)
+        repairs = estimate_family_step(est, u, y, mask, age, fb)
         cs[CS.REPAIRS] += repairs
     if cp[CP.LOAD_FEEDBACK] == LF_DOB:
         fb[FB.T_LOAD] = dob_step(cp[CP.DOB:CP.DOB + N_DOB_P], cs[CS.DOB:CS.DOB + N_DOB_S],

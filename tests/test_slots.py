@@ -13,10 +13,10 @@ from shaketable.controllers.reversal import REVERSAL_PARAMS, REVERSAL_STATE, Rev
 from shaketable.controllers.sliding_mode import SMC_PARAMS, SMC_STATE, SMCParams
 from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
 from shaketable.estimators import layout as lo
-from shaketable.feedback import FEEDBACK
+from shaketable.feedback import FB, FEEDBACK, REFERENCE, RF
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
 from shaketable.plants import compliant, table
-from shaketable.rig import tap
+from shaketable.rig import client, tap
 from shaketable.sensors.accelerometer import ACCEL_PARAMS, AP
 from shaketable.sim import controller_step as cstep
 from shaketable.sim import faults, loop, safety, timing, twin
@@ -35,7 +35,10 @@ LAYOUTS = {
     "accelerometer p": ACCEL_PARAMS, "fault row": faults.FAULT_ROW,
     "fault memory": faults.FAULT_MEMORY, "safety th": safety.THRESHOLDS,
     "safety st": safety.SAFETY_MEMORY, "tap header": tap.TAP_HEADER, "tap row": tap.TAP_ROW,
-    "feedback": FEEDBACK,
+    "feedback": FEEDBACK, "reference": REFERENCE, "estimator x": lo.STATE,
+    "estimator u": lo.INPUT, "estimator channels": lo.CHANNELS,
+    "sample u4": client.SAMPLE_U4, "sample i4": client.SAMPLE_I4, "sample f8": client.SAMPLE_F8,
+    "command u4": client.COMMAND_U4, "command f8": client.COMMAND_F8,
 }
 
 
@@ -184,6 +187,25 @@ def test_codes_number_the_choices_in_their_order() -> None:
     assert (twin.TWIN_IDEAL, twin.TWIN_REALISTIC) == (0, 1)
 
 
+def test_the_kinds_are_the_registrys_choices_in_order() -> None:
+    from shaketable import choices
+    from shaketable.controllers.dispatch import CTRL
+    from shaketable.controllers.factory import CONTROLLERS
+    from shaketable.estimators.dispatch import EST
+    from shaketable.estimators.factory import ESTIMATOR_KINDS
+
+    assert [CONTROLLERS[n][0] for n in choices.CONTROLLERS] == list(CTRL) == [0, 1, 2, 3, 4]
+    assert CTRL.SMC_SIGN == CONTROLLERS["smc-sign"][0] == 2
+    assert [ESTIMATOR_KINDS[n] for n in choices.ESTIMATORS] == list(EST) == list(range(9))
+    assert (EST.NONE, EST.AUKF, EST.AEKF_PAPER, EST.VB_AKF) == (0, 4, 5, 8)
+    from shaketable.rig.rtloop import PH, PHASES
+
+    assert [PHASES[c] for c in PH] == list(PHASES)  # the tap's phase codes name these
+    assert (PH.RAMP_IN, PH.RUN, PH.RAMP_OUT, PH.RAMP_DOWN) == (0, 1, 2, 3)
+    assert tuple(loop.STATUS) == (loop.STATUS.OK, loop.STATUS.LIMIT_SWITCH,
+                                  loop.STATUS.NONFINITE) == (0, 1, 2)
+
+
 @pytest.mark.parametrize("kind", ["ideal", "realistic"])
 def test_the_twins_arrays_fill_their_layouts(kind: str) -> None:
     from shaketable.sim.config import load_config
@@ -273,16 +295,11 @@ def test_the_tap_row_is_the_log_column_between_the_cycle_and_the_extras() -> Non
     assert tap.COLUMNS[tap.C_LOG0:tap.C_EXTRA0] == loop.SIGNALS
     assert tap.C["cam_none"] == tap.TC.CAM_NONE and tap.EXTRAS[-1] == "stopping"
     assert tap.HEADER == 8 and len(tap.COLUMNS) == tap.N_COLUMNS
-    # the detectors' counters the tap shows, at the indices it reads them from (the tap may
-    # not import rig/safety.py: rig/ imports the tap)
-    assert (safety.SM.ENC_SAME, safety.SM.SHAFT_SAME, safety.SM.ACC_SAME,
-            safety.SM.CAM_AGE_N, safety.N_ST) == (3, 4, 5, 8, 10)
 
 
 
 @pytest.mark.parametrize("estimator", ["none", "ekf"])
 def test_the_controller_steps_feedback_fills_its_layout(estimator: str) -> None:
-    from shaketable.feedback import FB
     from shaketable.sim.config import load_config
     from shaketable.sim.datagram import N_SAMPLE, SMP_CAM_X
     from shaketable.sim.runner import build_controller, build_estimator, controller_side
@@ -298,3 +315,82 @@ def test_the_controller_steps_feedback_fills_its_layout(estimator: str) -> None:
     cstep.controller_step(smp, np.zeros(3), side, work)
     _check_kinds(FEEDBACK, work.fb)
     assert work.fb[FB.X] == 0.0  # the table at rest at x = 0, the encoder reading 0
+
+
+def test_the_reference_layout_is_the_logs_and_the_ramps() -> None:
+    log_rows = [loop.LOG.slot(n) for n in ("X_REF_M", "V_REF_M_S", "A_REF_M_S2")]
+    assert [s.unit for s in REFERENCE.slots] == [s.unit for s in log_rows]
+    assert timing.INPUT_ROW.slot("IN_REF").size == REFERENCE.n
+    out = REFERENCE.zeros()
+    # 50 ms into a stop from 0.2 m/s at 2 m/s^2: v = 0.1, a = -2, x = x0 + v0 t - a t^2 / 2
+    assert not safety.ramp_down_ref(0.01, 0.2, 2.0, 0.05, out)
+    assert out[RF.V] == pytest.approx(0.1) and out[RF.A] == -2.0
+    assert out[RF.X] == pytest.approx(0.01 + 0.2 * 0.05 - 0.5 * 2.0 * 0.05**2)
+    move = safety.cosine_move(0.0, 0.02, 0.1, 1.0, 1e-3)
+    assert move.shape[0] == REFERENCE.n
+    mid_v = 0.5 * (move[RF.V][1:] + move[RF.V][:-1])
+    assert np.allclose(np.diff(move[RF.X]) / 1e-3, mid_v, rtol=0, atol=1e-5)
+
+
+def test_the_estimators_kernels_read_state_input_and_channels_by_name() -> None:
+    from shaketable.estimators.common import write_feedback
+    from shaketable.estimators.model import (
+        EstimatorModelParams,
+        deriv,
+        deriv_jacobian,
+        measure,
+        measure_jacobian,
+    )
+
+    assert lo.STATE.n == lo.N_X == 5 and lo.INPUT.n == lo.N_U == 3
+    assert (lo.N_Y, lo.N_YS, lo.CH_SHAFT) == (3, 4, 3)
+    model = EstimatorModelParams.default()
+    p = model.to_array()
+    x = lo.STATE.zeros()
+    x[lo.X_ID], x[lo.X_IQ], x[lo.X_W], x[lo.X_THETA], x[lo.X_T_LOAD] = 0.1, 2.0, 30.0, 4.0, 0.5
+    u = lo.INPUT.zeros()
+    u[lo.U_VD], u[lo.U_VQ] = 1.0, 20.0
+    dx = np.zeros(lo.N_X)
+    deriv(p, x, u, dx)
+    assert dx[lo.X_THETA] == x[lo.X_W] and dx[lo.X_T_LOAD] == 0.0  # theta' = w, a random walk
+    A = np.zeros((lo.N_X, lo.N_X))
+    deriv_jacobian(p, x, A)
+    assert A[lo.X_THETA, lo.X_W] == 1.0 and A[lo.X_W, lo.X_T_LOAD] < 0.0  # load slows the shaft
+    y = lo.CHANNELS.zeros()
+    measure(p, x, y)
+    lm = p[lo.P_L_M_PER_RAD]
+    assert y[lo.CH_ENCODER] == y[lo.CH_CAMERA] == y[lo.CH_SHAFT] == lm * x[lo.X_THETA]
+    H = np.zeros((lo.N_YS, lo.N_X))
+    measure_jacobian(p, x, H)
+    assert H[lo.CH_ENCODER, lo.X_THETA] == H[lo.CH_SHAFT, lo.X_THETA] == lm
+    assert H[lo.CH_ACCEL, lo.X_T_LOAD] < 0.0 and H[lo.CH_ACCEL, lo.X_THETA] == 0.0
+    fb = FEEDBACK.zeros()
+    write_feedback(p, x, fb)
+    assert fb[FB.X] == lm * x[lo.X_THETA] and fb[FB.V] == lm * x[lo.X_W]
+    assert fb[FB.T_LOAD] == x[lo.X_T_LOAD] and fb[FB.HAS_LOAD] == 1.0
+    assert fb[FB.A] == pytest.approx(lm * dx[lo.X_W], rel=1e-12)
+
+
+def test_the_clients_views_are_the_protocols_fields() -> None:
+    from shaketable.rig import protocol as proto
+
+    def offsets(dtype, names):
+        return [dtype.fields[n][1] for n in names]
+
+    sample = proto.SAMPLE_DTYPE
+    u4 = ("seq", "run_step", "t_ns", "status", "ack_seq", "hold_ns")
+    at = [client.U4_BYTES.start + 4 * client.SAMPLE_U4.offset[s.name]
+          for s in client.SAMPLE_U4.slots if s.name != "U4_T_HI"]
+    assert at == offsets(sample, u4)
+    assert [client.I4_BYTES.start + 4 * i for i in client.I4] == \
+        offsets(sample, ("enc", "shaft", "acc"))
+    assert [client.F8_BYTES.start + 8 * i for i in client.F8] == \
+        offsets(sample, client.F8_CHANNELS)
+    assert client.F8_BYTES.stop == proto.SAMPLE.size
+    assert client.TRUTH_BYTES.stop == proto.SAMPLE.size + proto.TRUTH.size
+    assert set(client.F8_CHANNELS) <= {name for name, _ in proto.CHANNELS}
+    command = proto.COMMAND_DTYPE
+    assert [client.CU4_BYTES.start + 4 * i for i in client.CU4] == \
+        offsets(command, ("seq", "sample_seq", "flags", "reserved"))
+    assert client.CF8_BYTES.start == command.fields["torque"][1]
+    assert client.CF8_BYTES.stop == proto.COMMAND.size

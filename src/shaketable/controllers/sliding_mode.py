@@ -12,8 +12,8 @@ plus a position term that keeps the table from drifting::
 The paper writes the tracking error the other way round (x~ = x - x_des) and subtracts the
 switching action (eqs. 19-20: ``u = u_eq - k sgn(S)``); with S = -s both are the same law::
 
-    T* = u_eq + k sgn(s)          (eq. 19, CTRL_SMC_SIGN)
-    T* = u_eq + k sat(s / phi)    (eq. 20, CTRL_SMC)
+    T* = u_eq + k sgn(s)          (eq. 19, CTRL.SMC_SIGN)
+    T* = u_eq + k sat(s / phi)    (eq. 20, CTRL.SMC)
 
 Equivalent control (eq. 15), in shaft coordinates (the output is the shaft torque, N m). With
 table position x = l theta (l = lead / 2 pi) and the nominal model ``J_hat w' = T - beta_hat w
@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from shaketable.feedback import FB
+from shaketable.feedback import FB, RF
 from shaketable.laws.screw import travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive
 from shaketable.slots import Layout, Slot
@@ -114,13 +114,13 @@ def equivalent_control(
     """Eq. (15) for the n = 2 surface, shaft torque (N m); see the module docstring."""
     w = fb[FB.V] / l
     t_load = fb[FB.T_LOAD] if fb[FB.HAS_LOAD] != 0.0 else 0.0
-    return b_hat * w + t_load + j_hat * (ref[2] + alpha * (ref[1] - fb[FB.V])) / l
+    return b_hat * w + t_load + j_hat * (ref[RF.A] + alpha * (ref[RF.V] - fb[FB.V])) / l
 
 
 @njit(cache=True)
 def sliding_variable(alpha: float, ref: np.ndarray, fb: np.ndarray) -> float:
     """Eq. (12), n = 2: s = e_v + alpha e_x (m/s), errors reference minus measurement."""
-    return (ref[1] - fb[FB.V]) + alpha * (ref[0] - fb[FB.X])
+    return (ref[RF.V] - fb[FB.V]) + alpha * (ref[RF.X] - fb[FB.X])
 
 
 @njit(cache=True)

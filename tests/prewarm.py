@@ -31,9 +31,25 @@ def _estimator_tests_loop() -> None:
     run_filter(make_estimator("ekf", model, q, r), make_scenario(model, q, r, 10, seed=0))
 
 
+def _controller_tests_plant() -> None:
+    """tests/controllers/ctrl_testplant.py's closed loop (one signature), which the
+    sliding-mode and TVC tests would otherwise compile in two workers at once."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "controllers"))
+    import numpy as np
+    from ctrl_testplant import plant_params, simulate, sine_reference
+
+    from shaketable.controllers.factory import make_controller
+
+    kind, p, s0, _ = make_controller("fsmc")
+    ref = sine_reference(0.01)
+    simulate(kind, p, s0, ref, plant_params(), False, np.zeros(ref.shape[0]), 100.0, 0.0,
+             0.0, False)
+
+
 def _other_kernels() -> None:
     """The virtual rig's twins (both, with and without the structure), the dashboard's tap
-    and the estimator tests' loop: kernels no loop variant compiles."""
+    and the test-local kernels (the estimator tests' loop, the controller tests' plant):
+    kernels no loop variant compiles."""
     from shaketable.rig.tap import TapWriter
     from shaketable.sim.config import load_config
     from shaketable.sim.twin_session import TwinOptions, TwinSession
@@ -48,11 +64,12 @@ def _other_kernels() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         TapWriter(Path(tmp) / "tap", 16).warm()
     _estimator_tests_loop()
+    _controller_tests_plant()
 
 
 def prewarm(progress=lambda text: None) -> float:
     """Compile (or load) every loop variant with the rig path's kernels, the virtual rig's
-    twins, the tap and the estimator tests' loop; ``progress`` gets a line after each loop.
+    twins, the tap and the test-local kernels; ``progress`` gets a line after each loop.
     Returns the seconds taken."""
     from shaketable.cli.warmup import variants, warm
 

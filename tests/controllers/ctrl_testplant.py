@@ -61,13 +61,27 @@ def _deriv(pp: np.ndarray, y: np.ndarray, t_cmd: float, out: np.ndarray) -> None
     out[4] = (t_cmd - y[4]) / pp[P_TAU] if pp[P_TAU] > 0.0 else 0.0
 
 
-@njit(cache=True)
 def simulate(kind: int, p: np.ndarray, s: np.ndarray, ref: np.ndarray, pp: np.ndarray,
              noisy: bool, noise: np.ndarray, vel_filter_hz: float, accel_noise: float,
              emi_per_a: float, use_load: bool, x0_offset_m: float = 0.0,
              v0_offset_m_s: float = 0.0):
     """Closed loop at 1 ms. ref is (N, 3). Returns x, v, a (true), u (commanded), and s[0]
-    (the sliding variable the SMC / FSMC kernels keep) after each step."""
+    (the sliding variable the SMC / FSMC kernels keep) after each step.
+
+    Every argument is cast to one type (``s``, the controller's state updated in place, is
+    the factory's float64 array), so the kernel has one signature: tests/prewarm.py compiles
+    it before the workers start, and no two workers write its cache at once."""
+    f64 = np.float64
+    return _closed_loop(int(kind), np.asarray(p, f64), s,
+                        np.ascontiguousarray(ref, f64), np.asarray(pp, f64), bool(noisy),
+                        np.asarray(noise, f64), float(vel_filter_hz), float(accel_noise),
+                        float(emi_per_a), bool(use_load), float(x0_offset_m),
+                        float(v0_offset_m_s))
+
+
+@njit(cache=True)
+def _closed_loop(kind, p, s, ref, pp, noisy, noise, vel_filter_hz, accel_noise, emi_per_a,
+                 use_load, x0_offset_m, v0_offset_m_s):
     n = ref.shape[0]
     dt = 1e-3
     sub = 10

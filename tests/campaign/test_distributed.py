@@ -1,5 +1,9 @@
 """The campaign on a real Dask cluster on loopback: a worker killed mid-way loses no run, none is
-stored twice, and a rerun does no work."""
+stored twice, and a rerun does no work.
+
+"Mid-way" is made certain, not raced for: the workers hold every run after the first until the
+test lets them go (tests/campaign/gated_worker.py), so the kill comes with exactly one run
+stored and the others in the workers' hands, on a fast machine as on a busy one."""
 
 from __future__ import annotations
 
@@ -20,9 +24,10 @@ pq = pytest.importorskip("pyarrow.parquet")
 import shaketable  # noqa: E402
 
 SRC = str(Path(shaketable.__file__).resolve().parents[1])
+GATED_WORKER = Path(__file__).with_name("gated_worker.py")
 RECORDS = ["kobe", "northridge-mul009"]
 CONFIGS = ["PID+NONE", "FSMC+EKF"]
-SEEDS = 8
+SEEDS = 3
 N_RUNS = len(RECORDS) * len(CONFIGS) * SEEDS
 
 
@@ -32,8 +37,8 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _env() -> dict[str, str]:
-    env = dict(os.environ)
+def _env(**extra: str) -> dict[str, str]:
+    env = dict(os.environ, **extra)
     env["PYTHONPATH"] = os.pathsep.join([SRC, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     return env
 
@@ -54,9 +59,12 @@ def _port_open(port: int) -> bool:
 
 
 @pytest.fixture
-def cluster():
+def cluster(tmp_path):
     """A `dask scheduler` and two single-threaded `dask worker` processes without nannies (so
-    killing a worker kills it, rather than having its nanny restart it)."""
+    killing a worker kills it, rather than having its nanny restart it), holding their runs
+    until the file ``open`` appears in the gate folder (tests/campaign/gated_worker.py)."""
+    gate = tmp_path / "gate"
+    gate.mkdir()
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     procs = [subprocess.Popen(
@@ -68,15 +76,16 @@ def cluster():
         _poll(lambda: _port_open(port), 300, "the scheduler")  # guards, not measurements
         workers = [subprocess.Popen(
             [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
-             "--no-nanny", "--no-dashboard", "--host", "127.0.0.1", "--name", f"w{i}"],
-            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            start_new_session=True) for i in range(2)]
+             "--no-nanny", "--no-dashboard", "--host", "127.0.0.1", "--name", f"w{i}",
+             "--preload", str(GATED_WORKER)],
+            env=_env(SHAKETABLE_TEST_GATE=str(gate)), stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL, start_new_session=True) for i in range(2)]
         procs += workers
         from distributed import Client
 
         with Client(address, timeout="300s") as client:
             client.wait_for_workers(2, timeout=300)
-        yield address, workers
+        yield address, workers, gate
     finally:
         for p in reversed(procs):
             if p.poll() is None:
@@ -109,19 +118,22 @@ def _campaign(tmp_path: Path, address: str) -> subprocess.Popen:
 
 
 @pytest.mark.slow
-def test_a_killed_worker_loses_no_run_and_a_rerun_does_nothing(tmp_path, cluster):
-    address, workers = cluster
+def test_a_killed_worker_loses_no_run_and_a_rerun_does_nothing(tmp_path, cluster,
+                                                               cli_in_process):
+    address, workers, gate = cluster
     results = tmp_path / "study" / "results"
     proc = _campaign(tmp_path, address)
-    # As soon as the first run is stored, kill a worker that holds runs (others are queued).
+    # The first run is stored, the workers hold the others: kill one that holds runs.
     _poll(lambda: (results.is_dir() and any(results.glob("*.parquet")))
-          or proc.poll() is not None, 120, "the first stored run", interval_s=0.02)
-    stored_at_kill = len(list(results.glob("*.parquet")))
+          or proc.poll() is not None, 300, "the first stored run", interval_s=0.02)
     victim = _busy_worker(address)
+    stored_at_kill = len(list(results.glob("*.parquet")))
     os.killpg(workers[victim].pid, signal.SIGKILL)
-    out, err = proc.communicate(timeout=180)
+    workers[victim].wait(timeout=30)
+    (gate / "open").touch()
+    out, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
-    assert 0 < stored_at_kill < N_RUNS, "the worker must die mid-way for the test to mean much"
+    assert stored_at_kill == 1, "the workers were to hold every run after the first"
     summary = json.loads(out)
     assert summary["runs_total"] == N_RUNS and summary["failures"] == 0
     assert summary["runs_run"] == N_RUNS and summary["runs_skipped"] == 0
@@ -132,9 +144,10 @@ def test_a_killed_worker_loses_no_run_and_a_rerun_does_nothing(tmp_path, cluster
     assert cases == {(r, c, s) for r in RECORDS for c in CONFIGS for s in range(SEEDS)}
     assert table["rmse_displacement_mm"].gt(0).all()
 
-    again = _campaign(tmp_path, address)
-    out, err = again.communicate(timeout=120)
-    assert again.returncode == 0, err
-    summary = json.loads(out)
+    again = cli_in_process("campaign", str(tmp_path / "study.toml"), "--out",
+                           str(tmp_path / "study"), "--scheduler", address, "--json",
+                           "--no-report")
+    assert again.returncode == 0, again.stderr
+    summary = json.loads(again.stdout)
     assert summary["runs_run"] == 0 and summary["runs_skipped"] == N_RUNS
     assert len(list(results.glob("*.parquet"))) == N_RUNS

@@ -3,13 +3,12 @@ command line called in-process; the kernels compiled once before parallel worker
 
 from __future__ import annotations
 
-import contextlib
-import io
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+import cli_call
 
 SHARED_MOTIONS = Path(__file__).resolve().parents[1].parent / "shared" / "motions"
 KOBE_AT2 = SHARED_MOTIONS / "RSN1106_KOBE_KJM000.AT2"
@@ -61,28 +60,6 @@ def chalfant_at2() -> Path:
     return CHALFANT_AT2
 
 
-@dataclass
-class CliResult:
-    returncode: int
-    stdout: str
-    stderr: str
-
-
-def _cli_in_process(*args: str) -> CliResult:
-    from shaketable.cli.main import main
-
-    out, err = io.StringIO(), io.StringIO()
-    code: int = 0
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            main(list(args))
-        except SystemExit as exc:
-            if isinstance(exc.code, str):  # as the interpreter does: message, exit 1
-                err.write(exc.code + "\n")
-            code = exc.code if isinstance(exc.code, int) else int(exc.code is not None)
-    return CliResult(code, out.getvalue(), err.getvalue())
-
-
 @pytest.fixture
 def cli_in_process():
     """``shaketable ARGS`` called in this process, giving what a subprocess would: returncode,
@@ -90,4 +67,4 @@ def cli_in_process():
     each. Each command keeps error cases through the real entry point in a subprocess, where
     stray import-time output on stderr would show.
     """
-    return _cli_in_process
+    return cli_call.cli_in_process

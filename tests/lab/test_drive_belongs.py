@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import shlex
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -14,7 +12,6 @@ import pytest
 from shaketable.errors import ConfigError
 from shaketable.lab.drive_file import Triple, check_drive_fits, read_drive, write_drive
 
-CLI = [sys.executable, "-m", "shaketable.cli.main"]
 TWIN_IDEAL = {"played_on": "twin", "twin": "ideal", "plant_seed": None}
 
 
@@ -68,11 +65,7 @@ def test_a_drive_played_where_it_was_iterated_passes(tmp_path):
                                                "rig": "virtual ideal s0 lockstep"})
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=900)
-
-
-def _one_error(p: subprocess.CompletedProcess) -> str:
+def _one_error(p) -> str:
     assert p.returncode == 2, p.stderr
     lines = [ln for ln in p.stderr.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
@@ -80,7 +73,11 @@ def _one_error(p: subprocess.CompletedProcess) -> str:
 
 
 @pytest.mark.slow
-def test_iterates_hint_run_as_printed_reproduces_the_pass_and_mismatches_are_refused(tmp_path):
+def test_iterates_hint_run_as_printed_reproduces_the_pass_and_mismatches_are_refused(
+        tmp_path, cli_in_process):
+    # In this process (tests/cli_call.py): the kernels load once for the seven commands; the
+    # entry point's own error path is test_run_cli.py's.
+    _cli = cli_in_process
     p = _cli("identify", "--twin", "ideal", "--duration", "10", "--no-plot", "--json",
              "--out", str(tmp_path / "id"))
     assert p.returncode == 0, p.stderr

@@ -1,4 +1,9 @@
-"""Start `shaketable rig virtual` as a subprocess on a free port; run `rig run` against it."""
+"""Start `shaketable rig virtual` as a subprocess on a free port; run `rig run` against it.
+
+`rig run` and the batch `run` are called in the test's process (tests/cli_call.py: the
+kernels load once, not once per command); the rig is a process of its own, as a real one is.
+The real entry point's cases (its errors, SIGTERM, its exit) start `rig run` in a subprocess
+themselves (test_rig_cli.py, test_rig_faults.py)."""
 
 from __future__ import annotations
 
@@ -10,6 +15,7 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from cli_call import CliResult, cli_in_process
 from loaded_host import LOCKSTEP_SAFETY
 
 CLI = [sys.executable, "-m", "shaketable.cli.main"]
@@ -64,21 +70,19 @@ def lockstep_guard(folder: Path) -> Path:
     return path
 
 
-def rig_run(port: int, out: Path, *args: str, timeout_s: float = 300.0
-            ) -> tuple[subprocess.CompletedProcess, dict | None]:
-    """``rig run`` against the rig at ``port``; with ``LOCKSTEP_SAFETY`` unless ``args`` give
-    a ``--config`` of their own."""
+def rig_run(port: int, out: Path, *args: str) -> tuple[CliResult, dict | None]:
+    """``rig run`` against the rig at ``port``, in this process; with ``LOCKSTEP_SAFETY``
+    unless ``args`` give a ``--config`` of their own."""
     if "--config" not in args:
         args = (*args, "--config", str(lockstep_guard(out.parent)))
-    p = subprocess.run([*CLI, "rig", "run", "--rig", f"udp://127.0.0.1:{port}", "--json",
-                        "--no-plot", "--out", str(out), *args],
-                       capture_output=True, text=True, timeout=timeout_s)
+    p = cli_in_process("rig", "run", "--rig", f"udp://127.0.0.1:{port}", "--json",
+                       "--no-plot", "--out", str(out), *args)
     data = json.loads(p.stdout) if p.stdout.strip().startswith("{") else None
     return p, data
 
 
 def batch_run(out: Path, *args: str) -> dict:
-    p = subprocess.run([*CLI, "run", "--json", "--no-plot", "--out", str(out), *args],
-                       capture_output=True, text=True, timeout=300)
+    """``run`` (the batch simulation), in this process."""
+    p = cli_in_process("run", "--json", "--no-plot", "--out", str(out), *args)
     assert p.returncode == 0, p.stderr
     return json.loads(p.stdout)

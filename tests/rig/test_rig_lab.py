@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 from rigproc import CLI, virtual_rig
 
+from cli_call import CliResult, cli_in_process
+
 RIG = ("--lockstep", "--twin", "ideal", "--seed", "3")
 IDENTIFY = ("--duration", "10", "--seed", "3", "--no-plot", "--json")
 ITERATE = ("--motion", "kobe", "--duration", "3", "--levels", "0.5,1.0", "--iterations", "1",
@@ -24,8 +26,10 @@ PASS_FIGURES = ("nrmse_acceleration_pct", "rmse_acceleration_m_s2", "psa_within_
                 "pga_ratio")
 
 
-def _cli(*args: str, timeout_s: float = 600.0) -> tuple[subprocess.CompletedProcess, dict]:
-    p = subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout_s)
+def _cli(*args: str) -> tuple[CliResult, dict]:
+    """The command in this process (the kernels load once for the module's commands); the
+    entry point's own cases are the last two tests'."""
+    p = cli_in_process(*args)
     return p, (json.loads(p.stdout) if p.stdout.strip().startswith("{") else {})
 
 

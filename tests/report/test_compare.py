@@ -51,15 +51,16 @@ def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
 @pytest.mark.slow
 def test_comparison_without_records_says_so(tmp_path):
     # Without --records the built-in stand-ins are used, and said so (an empty --records
-    # folder is an error instead: tests/cli/test_results_folders.py).
+    # folder is an error instead: tests/cli/test_results_folders.py). What is judged is the
+    # records' resolution: the least comparison that has one, without a filter.
     scen = tmp_path / "s.toml"
     scen.write_text(
-        '[run]\nduration_s = 6.0\nseeds = 1\n'
+        '[run]\nduration_s = 3.0\nseeds = 1\n'
         '[records.kobe]\npeer_file = "RSN1106_KOBE_KJM000.AT2"\nfallback = "kobe"\n'
         '[records.chalfant]\npeer_file = "RSN558_CHALFANT.A_A-ZAK270.AT2"\n'
         '[configs.PID]\ncontroller = "pid"\nestimator = "none"\n'
-        '[configs."FSMC+AUKF"]\ncontroller = "fsmc"\nestimator = "aukf"\n'
-        '[chattering]\nrecord = "kobe"\nestimator = "aukf"\nwindow_s = [2.0, 5.0]\n'
+        '[chattering]\nrecord = "kobe"\nestimator = "none"\nwindow_s = [1.0, 2.0]\n'
+        'controllers = ["smc"]\n'
         '[filters]\nr0_factor = 10.0\nq0_factor = 0.1\n')
     p = subprocess.run(
         [sys.executable, "-m", "shaketable.cli.main", "compare",

@@ -16,6 +16,7 @@ import h5py
 import numpy as np
 import pytest
 
+import cli_call
 from shaketable.errors import ConfigError
 from shaketable.output import folders
 from shaketable.output.folders import ResultFolder
@@ -23,11 +24,10 @@ from shaketable.output.folders import ResultFolder
 RUN_FAST = ("--duration", "2", "--no-plot")
 
 
-def _cli(*args: str, cwd: Path | None = None, env: dict | None = None
-         ) -> subprocess.CompletedProcess:
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    """The real entry point, in a process of its own (the lock names the holder's pid)."""
     return subprocess.run([sys.executable, "-m", "shaketable.cli.main", *args],
-                          capture_output=True, text=True, cwd=cwd, timeout=300,
-                          env={**os.environ, **(env or {})})
+                          capture_output=True, text=True, timeout=300)
 
 
 def _names(folder: Path) -> list[str]:
@@ -170,12 +170,12 @@ def test_default_folder_names_tell_runs_apart():
 
 
 @pytest.mark.slow
-def test_second_run_replaces_the_folder_whole(tmp_path):
+def test_second_run_replaces_the_folder_whole(tmp_path, cli_in_process):
     out = tmp_path / "r"
-    first = _cli("run", "--duration", "2", "--out", str(out))
+    first = cli_in_process("run", "--duration", "2", "--out", str(out))
     assert first.returncode == 0, first.stderr
     assert (out / "tracking.png").is_file()
-    second = _cli("run", *RUN_FAST, "--seed", "1", "--out", str(out))
+    second = cli_in_process("run", *RUN_FAST, "--seed", "1", "--out", str(out))
     assert second.returncode == 0, second.stderr
     assert _names(out) == ["config.toml", "metrics.json", "signals.h5"]
     assert json.loads((out / "metrics.json").read_text())["seed"] == 1
@@ -242,15 +242,17 @@ def test_next_run_repairs_what_a_crash_left(tmp_path):
 
 
 @pytest.mark.slow
-def test_repeat_command_quotes_paths_and_repeats_the_run(tmp_path):
+def test_repeat_command_quotes_paths_and_repeats_the_run(tmp_path, monkeypatch,
+                                                         cli_in_process):
     records = tmp_path / "my records"
     records.mkdir()
     t = np.arange(0, 6, 0.01)
     a_g = 0.05 * np.sin(2 * np.pi * 1.0 * t) * np.clip(t, 0, 1) * np.clip(6 - t, 0, 1)
     (records / "sine quake.txt").write_text("".join(f"{ti:.2f} {ai:.6f}\n"
                                                     for ti, ai in zip(t, a_g, strict=True)))
-    first = _cli("run", "--motion", "my records/sine quake.txt", "--no-plot", "--json",
-                 "--out", "out dir", cwd=tmp_path)
+    monkeypatch.chdir(tmp_path)
+    first = cli_in_process("run", "--motion", "my records/sine quake.txt", "--no-plot",
+                           "--json", "--out", "out dir")
     assert first.returncode == 0, first.stderr
     toml = (tmp_path / "out dir" / "config.toml").read_text().splitlines()
     command = shlex.split(toml[1].lstrip("# "))
@@ -260,7 +262,8 @@ def test_repeat_command_quotes_paths_and_repeats_the_run(tmp_path):
     # Run it from elsewhere, into another folder: the same result.
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    again = _cli(*command[1:], "--no-plot", "--json", "--out", "again", cwd=elsewhere)
+    monkeypatch.chdir(elsewhere)
+    again = cli_in_process(*command[1:], "--no-plot", "--json", "--out", "again")
     assert again.returncode == 0, again.stderr
     assert (json.loads(again.stdout)["rmse_velocity_mm_s"]
             == json.loads(first.stdout)["rmse_velocity_mm_s"])
@@ -299,7 +302,7 @@ def _start_paused(point: str, args: list[str], tmp_path: Path, sigint: bool = Fa
 @pytest.fixture(scope="module")
 def previous_folder(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("previous") / "r"
-    p = _cli("run", *RUN_FAST, "--seed", "7", "--out", str(out))
+    p = cli_call.cli_in_process("run", *RUN_FAST, "--seed", "7", "--out", str(out))
     assert p.returncode == 0, p.stderr
     return out
 

@@ -16,8 +16,10 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.slow
-def test_identify_iterate_and_play_back(tmp_path: Path):
+def test_identify_iterate_and_play_back(tmp_path: Path, cli_in_process):
     # The ideal twin: its response is flat and coherent (the realistic one: docs/workflow.md).
+    # In this process, the kernels loaded once (the entry point's case is below).
+    _cli = cli_in_process
     p = _cli("identify", "--twin", "ideal", "--duration", "20", "--band", "0.5,50", "--json",
              "--out", str(tmp_path / "id"))
     assert p.returncode == 0, p.stderr

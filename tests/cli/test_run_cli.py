@@ -26,7 +26,7 @@ def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.slow
-def test_run_json_and_results_folder(tmp_path):
+def test_run_json_and_results_folder(tmp_path, cli_in_process):
     out = tmp_path / "r"
     p = _cli("run", "--duration", "6", "--seed", "3", "--json", "--out", str(out))
     assert p.returncode == 0, p.stderr
@@ -43,9 +43,10 @@ def test_run_json_and_results_folder(tmp_path):
     with h5py.File(out / "signals.h5") as h5:
         assert h5["x_m"].shape == (data["steps"],)
         assert h5["x_m"].attrs["unit"] == "m"
-    # the configuration written back reproduces the run
-    again = _cli("run", "--duration", "6", "--seed", "3", "--json", "--no-plot",
-                 "--config", str(out / "config.toml"), "--out", str(tmp_path / "r2"))
+    # the configuration written back reproduces the run (in this process: the entry point
+    # was the first run's)
+    again = cli_in_process("run", "--duration", "6", "--seed", "3", "--json", "--no-plot",
+                           "--config", str(out / "config.toml"), "--out", str(tmp_path / "r2"))
     assert again.returncode == 0, again.stderr
     assert json.loads(again.stdout)["rmse_velocity_mm_s"] == data["rmse_velocity_mm_s"]
 
@@ -172,10 +173,10 @@ def test_video_of_a_run_measures_back_its_displacement(tmp_path, cli_in_process)
     import numpy as np
 
     run = tmp_path / "run"
-    assert _cli("run", "--duration", "4", "--start", "5", "--no-plot", "--json",
-                "--out", str(run)).returncode == 0
+    assert cli_in_process("run", "--duration", "4", "--start", "5", "--no-plot", "--json",
+                          "--out", str(run)).returncode == 0
     video = tmp_path / "run.avi"
-    # The vision steps in-process, as tests/vision runs them; the run is the real command.
+    # Every step in-process, as tests/vision runs them (the entry point is the other tests').
     p = cli_in_process("vision", "render", "--out", str(video), "--run", str(run))
     assert p.returncode == 0, p.stderr
     table = tmp_path / "run.csv"

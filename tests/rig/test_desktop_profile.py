@@ -7,9 +7,6 @@ loaded machines."""
 from __future__ import annotations
 
 import dataclasses
-import subprocess
-
-from rigproc import CLI
 
 from shaketable.rig.profile import SHIPPED_WATCHDOG_MS, describe, load_profile, relaxed
 from shaketable.sim.config import load_config
@@ -51,11 +48,10 @@ def test_the_users_config_wins_over_the_profile(tmp_path):
     assert "safety.timing_budget_s 0.001 -> 0.002" in line and "\n" not in line
 
 
-def test_rig_run_desktop_prints_what_it_relaxed_first(tmp_path):
+def test_rig_run_desktop_prints_what_it_relaxed_first(tmp_path, cli_in_process):
     # Nothing listens at port 9: the run ends at the handshake, after the profile's line.
-    p = subprocess.run([*CLI, "rig", "run", "--rig", "udp://127.0.0.1:9", "--desktop",
-                        "--duration", "1", "--out", str(tmp_path / "r")],
-                       capture_output=True, text=True, timeout=300)
+    p = cli_in_process("rig", "run", "--rig", "udp://127.0.0.1:9", "--desktop",
+                       "--duration", "1", "--out", str(tmp_path / "r"))
     assert p.returncode == 2 and "no rig answered" in p.stderr, p.stderr
     first = p.stderr.splitlines()[0]
     assert first.startswith("desktop profile (not a real table's interlocks"), p.stderr
@@ -63,12 +59,11 @@ def test_rig_run_desktop_prints_what_it_relaxed_first(tmp_path):
     assert f"safety.timing_budget_s 0.001 -> {budget:g}" in first
 
 
-def test_identify_and_iterate_take_the_profile_on_a_rig_only(tmp_path):
-    p = subprocess.run([*CLI, "identify", "--rig", "udp://127.0.0.1:9", "--desktop",
-                        "--duration", "10", "--out", str(tmp_path / "id")],
-                       capture_output=True, text=True, timeout=300)
+def test_identify_and_iterate_take_the_profile_on_a_rig_only(tmp_path, cli_in_process):
+    p = cli_in_process("identify", "--rig", "udp://127.0.0.1:9", "--desktop",
+                       "--duration", "10", "--out", str(tmp_path / "id"))
     assert p.returncode == 2 and "no rig answered" in p.stderr, p.stderr
     assert p.stderr.splitlines()[0].startswith("desktop profile"), p.stderr
-    p = subprocess.run([*CLI, "iterate", "--desktop", "--duration", "1", "--out",
-                        str(tmp_path / "it")], capture_output=True, text=True, timeout=300)
+    p = cli_in_process("iterate", "--desktop", "--duration", "1", "--out",
+                       str(tmp_path / "it"))
     assert p.returncode == 2 and "--desktop without --rig" in p.stderr, p.stderr

@@ -243,14 +243,13 @@ def _check_crop(prepared: Any, start: float, duration: float | None) -> None:
 def _check_memory(cfg: Any, steps: int) -> None:
     """The twin draws every noise number of the run up front (as the virtual rig's session
     does): refuse a run that cannot fit the machine's free memory before allocating it."""
-    from shaketable.rig.virtual import available_bytes, twin_bytes
+    from shaketable.memory import require_memory
+    from shaketable.rig.virtual import twin_bytes
 
-    need, free = twin_bytes(cfg, steps), available_bytes()
-    if need > free // 2:
-        raise ConfigError(
-            f"a run of {steps} steps at drive.current_loop_hz = {cfg.drive.current_loop_hz:g} "
-            f"needs about {need / 2**30:.3g} GiB, more than half the {free / 2**30:.3g} GiB "
-            "free: expected a shorter --duration or the drive's usual 10000 Hz current loop")
+    require_memory(twin_bytes(cfg, steps),
+                   f"a run of {steps} steps at drive.current_loop_hz = "
+                   f"{cfg.drive.current_loop_hz:g}",
+                   "expected a shorter --duration or the drive's usual 10000 Hz current loop")
 
 
 def _check_faults_in_run(faults: list, reference: Any) -> None:

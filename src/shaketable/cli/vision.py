@@ -65,13 +65,14 @@ def measure(
     ),
 ) -> None:
     """Measure the mark's displacement in every frame of VIDEO (invalid frames: nan, valid=0)."""
-    from shaketable.output.folders import atomic_file, check_file_target
-    from shaketable.vision.video import measure_video, write_csv
+    from shaketable.output.folders import atomic_file
+    from shaketable.service.folder import check_file
+    from shaketable.vision.video import MEASURED_HEADER, measure_video, write_csv
 
     if calibration_frames < 1:
         raise VisionError(f"--calibration-frames {calibration_frames}: expected >= 1")
-    if out is not None:
-        out = check_file_target(out, "--out", "measured.csv")  # before measuring every frame
+    if out is not None:  # before measuring every frame
+        out = check_file(out, "--out", "measured.csv", header=MEASURED_HEADER)
     with _progress("measuring") as update:
         vm = measure_video(
             video,
@@ -121,6 +122,7 @@ def _motion_history(
     motion: str, duration: float | None, amplitude_mm: float, frequency_hz: float
 ) -> tuple[np.ndarray, np.ndarray, str]:
     """(t_s, x_m, description) at 1 kHz for a synthetic motion name, a CSV, or a record."""
+    from shaketable.memory import require_memory
     from shaketable.vision.video import read_displacement_csv
 
     if motion in SYNTHETIC:
@@ -129,6 +131,9 @@ def _motion_history(
             raise VisionError(f"--duration {d!r}: expected a positive number of seconds")
         if not (math.isfinite(frequency_hz) and frequency_hz > 0):
             raise VisionError(f"--frequency-hz {frequency_hz!r}: expected a positive frequency")
+        # t, x and the sine's two temporaries at 1 kHz: 1e7 s would be 75 GiB each
+        require_memory(4 * 8 * (d * 1e3 + 1), f"--duration {d:g} of {motion} at 1 kHz",
+                       "expected a duration a video can film (e.g. --duration 60)", VisionError)
         t = np.arange(0.0, d + 1e-9, 1e-3)
         a = amplitude_mm * 1e-3
         if motion == "sine":
@@ -211,23 +216,23 @@ def render(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Render a video of the mark riding on the table, for trying `vision measure` on."""
-    from shaketable.output.folders import check_file_target
+    from shaketable.output.folders import atomic_file
     from shaketable.params import require_seed
+    from shaketable.service.folder import check_file
     from shaketable.vision.render import ImagerParams, SceneParams
-    from shaketable.vision.video import read_displacement_csv, render_video
+    from shaketable.vision.video import CODECS, TRUTH_HEADER, read_displacement_csv, render_video
 
     require_seed("--seed", seed)
-    check_file_target(out, "--out", "table.avi")  # before rendering every frame
+    if out.suffix.lower() not in CODECS:
+        raise VisionError(f"--out {str(out)!r}: unsupported extension {out.suffix!r}: expected "
+                          f"one of {', '.join(CODECS)}; give e.g. --out {out.with_suffix('.avi')}")
+    # before rendering every frame; a video is never written over (it may be a recording)
+    out = check_file(out, "--out", "table.avi")
     if truth is not None:
-        check_file_target(truth, "--truth", "truth.csv")
-    if run_dir is not None:
-        t, x = _run_displacement(run_dir)
-        what = f"run {run_dir}"
-    elif displacement is not None:
-        t, x = read_displacement_csv(displacement)
-        what = str(displacement)
-    else:
-        t, x, what = _motion_history(motion, duration, amplitude_mm, frequency_hz)
+        truth = check_file(truth, "--truth", "truth.csv", header=TRUTH_HEADER)
+        if truth == out:
+            raise VisionError(f"--truth {str(truth)!r} is also --out: expected two files; give "
+                              "another --truth, e.g. --truth truth.csv")
     try:
         camera = ImagerParams(
             width_px=width,
@@ -244,14 +249,24 @@ def render(
         scene = SceneParams(mark_width_mm=mark_size_mm[0], mark_height_mm=mark_size_mm[1])
     except ConfigError as exc:
         raise VisionError(f"render parameters: {exc}") from None
+    if run_dir is not None:
+        t, x = _run_displacement(run_dir)
+        what = f"run {run_dir}"
+    elif displacement is not None:
+        t, x = read_displacement_csv(displacement)
+        what = str(displacement)
+    else:
+        t, x, what = _motion_history(motion, duration, amplitude_mm, frequency_hz)
     rng = np.random.default_rng(seed)
-    with _progress("rendering") as update:
-        rv = render_video(out, t, x, camera, rng, scene=scene, progress=update)
+    # under a temporary name, moved into place whole; a signal stops the render at once
+    with _progress("rendering") as update, atomic_file(out, defer=False) as tmp:
+        rv = render_video(tmp, t, x, camera, rng, scene=scene, progress=update)
     if truth is not None:
-        lines = ["time_s,x_mm"] + [
+        lines = [TRUTH_HEADER] + [
             f"{tt:.6f},{xx * 1e3:.6f}" for tt, xx in zip(rv.t_s, rv.x_true_m, strict=True)
         ]
-        truth.write_text("\n".join(lines) + "\n")
+        with atomic_file(truth) as tmp:
+            tmp.write_text("\n".join(lines) + "\n")
     if json_out:
         summary = {
             "out": str(out),

@@ -38,6 +38,7 @@ from scipy.integrate import cumulative_trapezoid
 from scipy.interpolate import CubicSpline
 
 from shaketable.errors import ConfigError, MotionError
+from shaketable.memory import require_memory
 from shaketable.motions.readers import GroundMotion
 from shaketable.params import require_nonnegative, require_positive
 from shaketable.units import G
@@ -199,6 +200,19 @@ def _resample(a: np.ndarray, dt_s: float, rate_hz: float) -> np.ndarray:
     return CubicSpline(t_in, a)(t_out)
 
 
+def _require_memory(gm: GroundMotion, n_padded: int, rate_hz: float) -> None:
+    """Refuse a record whose processing cannot fit the machine before allocating it (a time
+    step of 1e-9 s pads to 6e10 samples). The peak, measured with tracemalloc on Kobe at two
+    time steps: about 6 arrays of the padded record (the band-pass) or 24-29 of it resampled
+    (the integration and the end correction), whichever is larger."""
+    n_resampled = n_padded * gm.dt_s * rate_hz
+    require_memory(8 * max(6 * n_padded, 30 * n_resampled),
+                   f"{gm.name!r} ({gm.accel_m_s2.size} samples at dt = {gm.dt_s:g} s, padded "
+                   f"for the filter to {n_padded} samples)",
+                   "expected a record of usual length and time step (e.g. dt = 0.005 s); "
+                   "check its time column (or its dt)", MotionError)
+
+
 def process(
     gm: GroundMotion,
     rate_hz: float = DEFAULTS["rate_hz"],
@@ -291,6 +305,7 @@ def process(
     a = a * _cosine_taper(a.size, n_taper)
     # 4. pad for the acausal filter (Boore 2005: T_pad = 1.5 n / f_c).
     n_pad = math.ceil(1.5 * order / highpass_hz * fs)
+    _require_memory(gm, a.size + 2 * n_pad, rate_hz)
     a = np.concatenate([np.zeros(n_pad), a, np.zeros(n_pad)])
     # 5. zero-phase band-pass; the zero pads make padtype unnecessary.
     sos = signal.butter(order, [highpass_hz, lp], btype="bandpass", fs=fs, output="sos")

@@ -47,6 +47,7 @@ __all__ = [
     "checkpoint",
     "install_signal_handlers",
     "is_results_folder",
+    "starts_with",
     "test_pause",
 ]
 
@@ -217,18 +218,49 @@ def check_folder_target(path: Path, option: str = "--out",
     return path
 
 
-def check_file_target(path: Path, option: str = "--out", example: str = "out.csv") -> Path:
+def check_file_target(path: Path, option: str = "--out", example: str = "out.csv",
+                      ours: Callable[[Path], bool] | None = None) -> Path:
     """Check, before the work, that ``path`` can be written as a file; return it absolute.
 
-    ``example``: a file name to suggest inside a folder given by mistake.
+    ``example``: a file name to suggest inside a folder given by mistake. ``ours``: given, an
+    existing file is replaced only when ``ours(path)`` says this command wrote it (by its
+    content); any other existing file is refused. The file is replaced by a rename, so an
+    existing one is renamed aside and back now, before the work (an immutable file, or another
+    user's in a sticky folder, is refused here rather than after it).
     """
     path = Path(os.path.abspath(path))
     if path.is_dir():
         raise ConfigError(f"{option} {str(path)!r} is a folder: expected a file name; give e.g. "
                           f"{option} {path / example}")
     _check_parent(path, option, "the file")
+    if ours is not None and os.path.lexists(path) and not ours(path):
+        raise ConfigError(
+            f"{option} {str(path)!r} exists and is not a file this command wrote: expected a "
+            f"new file name (it is not replaced); give another {option} or remove it")
     _probe_file(path, option)
+    if os.path.lexists(path):
+        aside = path.with_name(f".{path.name}.old-{os.getpid()}")
+        with _deferred_signals():
+            try:
+                os.rename(path, aside)
+            except OSError as exc:
+                raise ConfigError(
+                    f"{option} {str(path)!r} cannot be replaced ({exc.strerror or exc}): "
+                    f"expected a file shaketable can rename (not immutable, not another "
+                    f"user's in a sticky folder); give another {option}") from None
+            os.rename(aside, path)
     return path
+
+
+def starts_with(header: str) -> Callable[[Path], bool]:
+    """A test of :func:`check_file_target`'s ``ours``: the file's first line is ``header``."""
+    def ours(path: Path) -> bool:
+        try:
+            with open(path, "rb") as f:
+                return f.readline(len(header) + 2).rstrip(b"\r\n") == header.encode()
+        except OSError:
+            return False
+    return ours
 
 
 # ---------------------------------------------------------------------------------------------
@@ -419,15 +451,24 @@ class ResultFolder:
 
 
 @contextlib.contextmanager
-def atomic_file(path: Path) -> Iterator[Path]:
-    """Yield a temporary sibling of ``path`` to write; it replaces ``path`` only when complete."""
+def atomic_file(path: Path, defer: bool = True) -> Iterator[Path]:
+    """Yield a temporary sibling of ``path`` to write; it replaces ``path`` only when complete.
+
+    ``defer``: signals wait for the end of the write (a quick one); False for a long write
+    (a video), which a signal interrupts at once, leaving ``path`` as it was.
+    """
     # The suffix is kept: writers choose the format by it.
     tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
     try:
-        with _deferred_signals():
+        if defer:
+            with _deferred_signals():
+                yield tmp
+                checkpoint()
+                os.replace(tmp, path)
+        else:
             yield tmp
-            checkpoint()
-            os.replace(tmp, path)
+            with _deferred_signals():
+                os.replace(tmp, path)
     finally:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)

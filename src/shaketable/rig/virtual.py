@@ -20,7 +20,6 @@ from __future__ import annotations
 import dataclasses
 import heapq
 import math
-import os
 import signal
 import socket
 import sys
@@ -29,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shaketable.errors import ConfigError
+from shaketable.memory import allowed_bytes
 from shaketable.rig import protocol as proto
 from shaketable.rig.address import bind_error
 from shaketable.rig.ratelog import RateLimitedLog, RateLimiter
@@ -140,18 +140,6 @@ def twin_bytes(cfg: TwinConfig, steps_planned: int) -> int:
     179 bytes a step for 10 sub-steps, where this says 208)."""
     n = (steps_planned if steps_planned > 0 else DEFAULT_STEPS) + EXTENSION_STEPS
     return 8 * (2 * cfg.table.substeps(CONTROL_DT_S) + 6) * n
-
-
-def available_bytes() -> int:
-    """The memory the kernel says a new allocation can have without swapping."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
 
 
 class VirtualRig:
@@ -331,10 +319,10 @@ class VirtualRig:
         if h.steps_planned > self.max_steps:
             return proto.RJ_BAD_HELLO, (f"steps_planned {h.steps_planned} > {self.max_steps}, "
                                         "rig's --max-steps")
-        need, free = twin_bytes(self.cfg, h.steps_planned), available_bytes()
-        if need > free // 2:
+        need, allowed = twin_bytes(self.cfg, h.steps_planned), allowed_bytes()
+        if need > allowed:
             return proto.RJ_BAD_HELLO, (f"steps_planned {h.steps_planned}: {need >> 20} MiB, "
-                                        f"{free >> 20} MiB free")
+                                        f"more than half the {(2 * allowed) >> 20} MiB free")
         return None
 
     def _on_hello(self, data: bytes, addr: tuple[str, int]) -> None:

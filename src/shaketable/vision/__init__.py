@@ -10,4 +10,11 @@ The submodules are imported on use (``from shaketable.vision.track import measur
 so importing the package does not load OpenCV or compile Numba kernels.
 """
 
+import os
+
 from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)
+
+# FFmpeg inside OpenCV prints its own complaints ("moov atom not found") on stderr before the
+# command's error line, which says what failed; silenced before OpenCV loads (a value the user
+# set is kept, for debugging a codec).
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")

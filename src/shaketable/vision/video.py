@@ -200,10 +200,14 @@ def measure_video(
         raise VisionError(f"origin {origin!r}: expected 'first' or 'image'")
     if mm_per_px is not None and not (math.isfinite(mm_per_px) and mm_per_px > 0):
         raise VisionError(f"mm/px {mm_per_px!r}: expected a positive number; fix --mm-per-px")
+    if fps is not None and not (math.isfinite(fps) and fps > 0):
+        raise VisionError(f"--fps {fps!r}: expected a frame rate > 0 (frames per second); give "
+                          "the camera's, e.g. --fps 30, or omit --fps to use the file's")
     reader = VideoReader(path)
     rate = float(fps) if fps is not None else reader.fps
     if not (math.isfinite(rate) and rate > 0):
-        raise VisionError(f"video {str(path)!r} has no frame rate; give --fps")
+        raise VisionError(f"video {str(path)!r} has no frame rate: expected one in the file; "
+                          "give the camera's with --fps, e.g. --fps 30")
     it = iter(reader)
     head: list[np.ndarray] = []
     for frame in it:
@@ -260,9 +264,13 @@ def measure_video(
     return VideoMeasurement(t, x_mm, y_mm, valid, reasons, rate, cal, method, origin, o, c)
 
 
+MEASURED_HEADER = "time_s,x_mm,y_mm,valid"  # the first line of every measured CSV
+TRUTH_HEADER = "time_s,x_mm"  # the first line of a rendered video's true positions
+
+
 def write_csv(path: str | Path | None, vm: VideoMeasurement, stream=None) -> None:
     """CSV ``time_s,x_mm,y_mm,valid`` (x, y = nan when invalid) to ``path`` or ``stream``."""
-    lines = ["time_s,x_mm,y_mm,valid"]
+    lines = [MEASURED_HEADER]
     for t, x, y, v in zip(vm.t_s, vm.x_mm, vm.y_mm, vm.valid, strict=True):
         if v:
             lines.append(f"{t:.6f},{x:.6f},{y:.6f},1")

@@ -190,3 +190,19 @@ def test_reference_validates() -> None:
     ref = Reference(t, z, z, z, 0.001)
     with pytest.raises(ValueError):
         ref.x_m[0] = 1.0
+
+
+def test_a_record_too_finely_sampled_to_process_is_refused_before_allocating(tmp_path,
+                                                                            cli_in_process):
+    # 2000 samples at dt = 1e-9 s: the filter's pad alone would be 1.2e11 samples (894 GiB);
+    # refused by the one memory check, naming the time step, before any array is made.
+    gm = GroundMotion("fine", 1e-9, 0.1 * G * np.sin(np.arange(2000) * 1e-3))
+    with pytest.raises(MotionError, match=r"dt = 1e-09 s.*GiB, more than half the"):
+        process(gm)
+    csv = tmp_path / "fine.csv"
+    csv.write_text("time_s,accel_g\n" + "".join(f"{k * 1e-9:.12g},{0.1 * np.sin(k * 1e-3):.6g}\n"
+                                                for k in range(2000)))
+    p = cli_in_process("run", "--motion", str(csv), "--out", str(tmp_path / "r"))
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.count("\n") == 1 and p.stderr.startswith("error: ") and "dt = 1e-09" in p.stderr
+    assert not (tmp_path / "r").exists()

@@ -180,6 +180,41 @@ def test_campaign_out_naming_a_file_is_refused_before_the_runs(tmp_path, cli_in_
     assert f.read_text() == "mine\n"
 
 
+def test_campaign_out_holding_foreign_files_is_refused_before_the_cluster(
+        tmp_path, cli_in_process, monkeypatch):
+    from shaketable.campaign import engine
+
+    def no_cluster(*args, **kwargs):
+        raise AssertionError("the cluster started before --out was checked")
+
+    monkeypatch.setattr(engine, "execute", no_cluster)
+    out = tmp_path / "thesis"
+    out.mkdir()
+    (out / "chapter1.tex").write_text("precious\n")
+    for definition, words in ((None, "no campaign.json"), ("not json", "is not JSON"),
+                              ('{"records": [], "configs": []}', "not part of a campaign")):
+        if definition is not None:
+            (out / "campaign.json").write_text(definition)
+        p = cli_in_process("campaign", "--suite", "fema-farfield", "--out", str(out))
+        assert p.returncode == 2 and len(p.stderr.splitlines()) == 1, p.stderr
+        assert p.stderr.startswith("error: --out ") and words in p.stderr, p.stderr
+        assert "chapter1.tex" in p.stderr
+    assert sorted(x.name for x in out.iterdir()) == ["campaign.json", "chapter1.tex"]
+    assert (out / "chapter1.tex").read_text() == "precious\n"
+
+
+def test_a_campaign_store_is_accepted_for_resuming(tmp_path):
+    from shaketable.campaign.store import ResultStore, check_store_target
+
+    out = tmp_path / "c"
+    store = ResultStore(out).create()
+    store.write_definition('{"records": ["a.AT2"], "configs": ["pid+none"]}\n')
+    for name in ("report.md", "report.html", "summary.json", "means.png"):
+        (out / name).write_text("")
+    assert check_store_target(out) == out
+    assert check_store_target(tmp_path / "new") == tmp_path / "new"
+
+
 @pytest.mark.slow
 def test_bad_input_through_the_real_entry_point(tmp_path):
     # The cases above run in-process; a fresh interpreter is where stray import-time output

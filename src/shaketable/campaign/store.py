@@ -14,6 +14,7 @@ every run is in the store exactly once. The files are read together as one datas
 
 from __future__ import annotations
 
+import fnmatch
 import json
 import os
 from pathlib import Path
@@ -21,11 +22,55 @@ from typing import Any
 
 import numpy as np
 
+from shaketable.errors import ConfigError
+from shaketable.output.folders import check_folder_target
+
+DEFINITION = "campaign.json"
+# What a campaign folder holds: the store's folders, the definition, the report's files.
+STORE_NAMES = (DEFINITION, "results", "failures", "signals", "drives", "report.md",
+               "report.html", "summary.json", "*.png", f".{DEFINITION}.tmp*")
+
 
 def _atomic_write(path: Path, write) -> None:
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     write(tmp)
     os.replace(tmp, path)
+
+
+def check_store_target(out: Path, option: str = "--out") -> Path:
+    """Check, before the work, that ``out`` is a new or empty folder or a campaign store (to be
+    resumed, not replaced); return it absolute. A store is known by its content: a
+    ``campaign.json`` holding a definition, and nothing but a store's names beside it."""
+    out = check_folder_target(out, option)
+    if not out.is_dir():
+        return out
+    entries = sorted(p.name for p in out.iterdir())
+    if not entries:
+        return out
+    foreign = [n for n in entries if not any(fnmatch.fnmatchcase(n, k) for k in STORE_NAMES)]
+    problem = (f"no {DEFINITION}" if DEFINITION not in entries
+               else _definition_problem(out / DEFINITION))
+    if problem is not None:
+        raise ConfigError(
+            f"{option} {str(out)!r} holds {(foreign or entries)[0]!r} and {problem}: it is not "
+            f"a campaign store, so it is not written into; give a new or empty folder, or a "
+            f"campaign's folder to resume, as {option}")
+    if foreign:
+        raise ConfigError(
+            f"{option} {str(out)!r} holds {foreign[0]!r}, which is not part of a campaign "
+            f"store: expected a store holding only its own files (it is written into); move "
+            f"{foreign[0]!r} out or give another {option}")
+    return out
+
+
+def _definition_problem(path: Path) -> str | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        return f"a {DEFINITION} that is not JSON ({exc})"
+    if not isinstance(data, dict) or not {"records", "configs"} <= data.keys():
+        return f"a {DEFINITION} without a campaign's records and configs"
+    return None
 
 
 class ResultStore:
@@ -40,6 +85,10 @@ class ResultStore:
         for d in (self.results_dir, self.failures_dir):
             d.mkdir(parents=True, exist_ok=True)
         return self
+
+    def write_definition(self, text: str) -> None:
+        """The campaign's definition (campaign.json), written whole."""
+        _atomic_write(self.root / DEFINITION, lambda tmp: tmp.write_text(text))
 
     def done_keys(self) -> set[str]:
         """Keys of the runs already in the store (results only; failures are retried). A

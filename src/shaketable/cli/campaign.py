@@ -47,8 +47,7 @@ def campaign(
     from shaketable.campaign import definition as cdef
     from shaketable.campaign.engine import execute
     from shaketable.campaign.runs import expand
-    from shaketable.campaign.store import ResultStore
-    from shaketable.output.folders import check_folder_target
+    from shaketable.campaign.store import ResultStore, check_store_target
     from shaketable.studies.records import default_jobs
 
     settings = cdef.load_definition(definition) if definition is not None else {}
@@ -76,10 +75,10 @@ def campaign(
                           "own workers run the campaign: omit --workers")
     defn = cdef.build(settings)
     runs = expand(defn)
-    # A campaign folder is resumed, not replaced: only its place is checked before the work.
-    out = check_folder_target(out, "--out")
+    # A campaign folder is resumed, not replaced: a new one, or a store, before the work.
+    out = check_store_target(out, "--out")
     store = ResultStore(out).create()
-    (out / "campaign.json").write_text(json.dumps(defn.as_dict(), indent=1) + "\n")
+    store.write_definition(json.dumps(defn.as_dict(), indent=1) + "\n")
 
     outcome = _execute_with_bar(execute, runs, store, scheduler, workers or default_jobs())
     report_path = None

@@ -1,6 +1,7 @@
 """`shaketable dashboard` input errors: one line, exit 2, no traceback (in-process; the real
 entry point in a subprocess for the port in use and the served page)."""
 
+import json
 import socket
 import subprocess
 
@@ -59,3 +60,31 @@ def test_a_mistake_leaves_no_runs_folder(tmp_path, cli_in_process):
 def test_bad_live_source(tmp_path, cli_in_process):
     p = cli_in_process("dashboard", "--runs", str(tmp_path), "--live", "warp")
     assert p.returncode == 2 and p.stderr.startswith("error: --live 'warp'")
+
+
+@pytest.mark.parametrize("ms", ["0", "-5", "nan", "1e9"])
+def test_live_watchdog_out_of_range_is_refused_before_serving(tmp_path, cli_in_process, ms):
+    p = cli_in_process("dashboard", "--runs", str(tmp_path / "runs"), "--live", "virtual",
+                       "--watchdog-ms", ms, "--port", "0")
+    assert p.returncode == 2 and p.stderr.count("\n") == 1, p.stderr
+    assert p.stderr.startswith("error: --live: watchdog_ms ") and "1 to 10000 ms" in p.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_the_virtual_rigs_own_error_reaches_the_terminal(tmp_path, capsys):
+    # The rig refuses the configuration; the page learns that it failed and where to look, the
+    # operator's terminal gets the rig's own line (which may quote a file: never the page).
+    from shaketable.dashboard.live import LiveManager, LiveOptions
+
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    (runs / "bad.toml").write_text("[drive]\nbogus_key = 1\n")
+    m = LiveManager(runs)
+    m.start(LiveOptions.from_json({"source": "virtual", "config": "bad.toml",
+                                   "realtime": False}).confined(runs))
+    assert m.wait(120)
+    st = m.status()
+    assert st["state"] == "failed" and "terminal" in st["message"], st
+    assert "bogus_key" not in json.dumps(st)
+    err = capsys.readouterr().err
+    assert "dashboard: the virtual rig: error: unknown configuration key 'bogus_key'" in err

@@ -137,6 +137,8 @@ AT2_HEAD = ("PEER NGA STRONG MOTION DATABASE RECORD\nTest\nACCELERATION TIME SER
         ("dt.AT2", AT2_HEAD.format(n=4, dt="-.01") + "  .1  .2  .3  .4\n", "dt"),
         ("bad.txt", "0.0 0.1\n0.01 abc\n", "abc"),
         ("nonuniform.txt", "0.0 0.1\n0.01 0.2\n0.03 0.1\n0.04 0.0\n", "uniform"),
+        ("two.txt", "0.0 0.1\n0.01 0.2\n", "'two' holds only 2 samples"),
+        ("bom.txt", "\ufeff0.0 0.1\n0.01 0.2\n", "'bom' holds only 2 samples"),
     ],
 )
 def test_bad_record_files(tmp_path, name, text, needle, cli_in_process):
@@ -253,16 +255,24 @@ def test_a_safety_stop_exits_3_with_the_command_within_its_bound(tmp_path, cli_i
 
 
 @pytest.mark.parametrize("command", [("run", "--config"), ("compare", "--scenario"),
-                                     ("campaign", "--suite", "fema-farfield", "--config")])
+                                     ("campaign", "--suite", "fema-farfield", "--config"),
+                                     ("rig", "run", "--rig", "udp://127.0.0.1:9", "--config"),
+                                     ("identify", "--config"), ("iterate", "--config"),
+                                     ("rig", "virtual", "--config"),
+                                     ("dashboard", "--live", "virtual", "--port", "0",
+                                      "--config")])
 def test_binary_garbage_as_a_toml_is_one_line(tmp_path, command, cli_in_process):
     garbage = tmp_path / "garbage.toml"
     garbage.write_bytes(bytes(range(256)) * 4)  # not UTF-8 from its 129th byte
-    p = cli_in_process(*command, str(garbage), "--out", str(tmp_path / "o"))
+    out = tmp_path / "o"
+    where = {"rig virtual": [], "dashboard": ["--runs", str(out)]}.get(
+        " ".join(command[:2]) if command[0] == "rig" else command[0], ["--out", str(out)])
+    p = cli_in_process(*command, str(garbage), *where)
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: configuration file "), p.stderr
     assert "is not UTF-8 text (byte 0x80 at offset 128)" in lines[0]
-    assert not (tmp_path / "o").exists()
+    assert not out.exists()
 
 
 def test_a_run_too_large_for_the_memory_is_refused_before_allocating(tmp_path, cli_in_process):

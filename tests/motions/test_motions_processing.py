@@ -169,7 +169,7 @@ def test_all_zero_record_processes_to_zero() -> None:
         ({"order": 0}, ConfigError, "order"),
         ({"duration_s": 0.0}, ConfigError, "duration_s"),
         ({"start_s": 1e3}, MotionError, "past the end"),
-        ({"duration_s": 0.01}, MotionError, "choose a longer duration"),
+        ({"duration_s": 0.01}, MotionError, "give a longer duration"),
     ],
 )
 def test_bad_options(kwargs: dict, exc: type, words: str) -> None:

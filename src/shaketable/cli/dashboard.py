@@ -74,6 +74,10 @@ def dashboard(
         raise ConfigError(f"--live {live!r}: expected virtual or sim")
     if config is not None and not config.is_file():
         raise ConfigError(f"--config {config}: no such file; give a TOML file")
+    if config is not None:
+        from shaketable.sim.config import load_config
+
+        load_config(config)  # the live run's and its rig's: a mistake now, not in their logs
     opts = None
     if live is not None:
         try:

@@ -278,9 +278,11 @@ def process(
     i1 = a.size if duration_s is None else min(a.size, i0 + round(duration_s / dt) + 1)
     a = a[i0:i1].copy()
     if a.size < 4:
+        kept = "holds" if duration_s is None else f"cropped to {duration_s:g} s keeps"
         raise MotionError(
-            f"duration_s = {duration_s:g} s keeps only {a.size} samples of {gm.name!r} "
-            f"(dt = {dt:g} s); choose a longer duration"
+            f"{gm.name!r} {kept} only {a.size} samples (dt = {dt:g} s): expected at least 4 "
+            f"to filter and integrate; give a longer "
+            f"{'record' if duration_s is None else 'duration'}"
         )
 
     # Corners: the low-pass must sit below both Nyquist frequencies, with room for the roll-off.

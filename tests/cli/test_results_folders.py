@@ -456,3 +456,17 @@ def test_signal_while_the_command_starts_is_one_line_and_exit_130(tmp_path, sigi
     assert p.returncode == 130, err
     assert err.strip().splitlines() == ["error: interrupted while starting, before any work"]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("sigint", [False, True])
+@pytest.mark.slow
+def test_signal_while_the_run_prepares_is_one_line_and_exit_130(tmp_path, sigint):
+    # after start-up, before the loop (the record's processing, the kernels' compilation):
+    # typer turned the interrupt into a bare exit code 130 without a word
+    out = tmp_path / "r"
+    p = _start_paused("prepare", ["--duration", "2", "--no-plot", "--out", str(out)], tmp_path,
+                      sigint)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert err.strip().splitlines() == ["error: interrupted before any result was written"]
+    assert not out.exists()

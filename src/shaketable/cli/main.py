@@ -78,12 +78,37 @@ def build_app(only: str | None = None) -> Any:
 
     for name, target in COMMANDS.items():
         if only in (None, name):
-            app.command(name)(_load(target))
+            app.command(name)(_interruptible(_load(target)))
     for name, target in GROUPS.items():
         if only in (None, name):
-            app.add_typer(_load(target), name=name)
+            group = _load(target)
+            for info in group.registered_commands:
+                info.callback = _interruptible(info.callback)
+            app.add_typer(group, name=name)
     _APPS[only] = app
     return app
+
+
+def _interruptible(command: Any) -> Any:
+    """``command`` with a signal it did not handle itself (one while it prepares, before any
+    work) raised as an interruption the entry point prints: typer would turn it into a bare
+    exit code 130 without a word."""
+    import functools
+
+    if getattr(command, "_interruptible", False):
+        return command
+
+    @functools.wraps(command)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        from shaketable.errors import RunInterruptedError
+
+        try:
+            return command(*args, **kwargs)
+        except KeyboardInterrupt:
+            raise RunInterruptedError("interrupted before any result was written") from None
+
+    wrapper._interruptible = True  # type: ignore[attr-defined]
+    return wrapper
 
 
 def __getattr__(name: str) -> Any:

@@ -131,6 +131,7 @@ def run(
     # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
     from shaketable.metrics.band import EvaluationParams
     from shaketable.output.files import json_safe
+    from shaketable.output.folders import test_pause
     from shaketable.params import require_seed
     from shaketable.service.folder import open_folder
     from shaketable.service.simulated import SimulatedRunSpec, run_simulated
@@ -199,6 +200,7 @@ def run(
                               band_hz=band_hz, load_feedback=load_feedback,
                               filter_input=filter_input)
     folder = open_folder(out)
+    test_pause("prepare")
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                      scale=scale, time_scale=time_scale, start_s=start)

@@ -88,3 +88,27 @@ def test_a_tiny_tuning_writes_a_fragment_run_takes(cli_in_process, tmp_path):
     again = json.loads((out / "evaluation.json").read_text())
     assert again["start"]["objective"] == record["objective_start"]
     assert again["tuned"]["objective"] == record["objective_tuned"]
+    # the evaluation joins the tuning it measured in the folder, which stays this tool's
+    assert sorted(p.name for p in out.iterdir()) == [".shaketable", "evaluation.json",
+                                                     "tune.json", "tuned_pid.toml"]
+
+
+def test_tune_out_naming_a_file_or_a_foreign_folder_is_refused_before_the_work(
+        cli_in_process, tmp_path, monkeypatch):
+    from shaketable.studies import tuning_objective
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the references were prepared before --out was checked")
+
+    monkeypatch.setattr(tuning_objective, "prepare_references", no_work)
+    thesis = tmp_path / "thesis"
+    thesis.mkdir()
+    (thesis / "notes.txt").write_text("precious\n")
+    f = tmp_path / "afile"
+    f.write_text("mine\n")
+    for out, words in ((thesis, "notes.txt"), (f, "is a file")):
+        r = cli_in_process("tune", "--controller", "pid", "--out", str(out))
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+        assert r.stderr.startswith("error: --out ") and words in r.stderr
+    assert sorted(p.name for p in thesis.iterdir()) == ["notes.txt"]
+    assert f.read_text() == "mine\n"

@@ -104,8 +104,9 @@ def _interruptible(command: Any) -> Any:
 
         try:
             return command(*args, **kwargs)
-        except KeyboardInterrupt:
-            raise RunInterruptedError("interrupted before any result was written") from None
+        except KeyboardInterrupt as exc:
+            raise RunInterruptedError(str(exc) or "interrupted before any result was written"
+                                      ) from None
 
     wrapper._interruptible = True  # type: ignore[attr-defined]
     return wrapper

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime as dt
 import shlex
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -11,10 +12,13 @@ from pathlib import Path
 import typer
 
 from shaketable.errors import ConfigError
+from shaketable.output.folders import ResultFolder
 from shaketable.studies.tuning import DEFAULT_BUDGET, DEFAULT_POPULATION
 
 TUNABLE = ("pid", "smc", "fsmc", "tvc")
 _STRUCTURE_CHOICES = {"bare": (False,), "structure": (True,), "both": (False, True)}
+# What a tuning's folder holds (replaced whole by the next tuning given it).
+TUNE_FILES = frozenset({"tune.json", "tuned_*.toml", "evaluation.json"})
 
 
 def _subset(name: str, count: int | None, items: tuple, what: str, spread: bool) -> tuple:
@@ -105,64 +109,71 @@ def tune(
     start = {p.key: float(getattr(getattr(cfg, p.section), p.name)) for p in parameters}
     cases = tuning_cases(names, structures, seeds)
     out_dir = out or Path("runs") / f"tune-{controller}"
+    # checked by content before the work, locked; each batch's result moved in whole
+    with ResultFolder(out_dir, "--out", known=TUNE_FILES) as folder:
+        out_dir = folder.path
 
-    meta = {
-        "controller": controller, "estimator": estimator, "twin": twin, "observer": observer,
-        "split": {**split.as_dict(), "scenario": str(scenario or "packaged data/scenario.toml")},
-        "cases": {"records": list(names), "plant_seeds": list(seeds),
-                  "structures": ["structure" if s else "bare" for s in structures],
-                  "duration_s": duration_s, "runs_per_evaluation": len(cases)},
-        "command": shlex.join(argv) if argv else f"shaketable tune --controller {controller}",
-        "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-    }
-    say = sys.stderr.write
-    say(f"tune {controller}: {len(parameters)} gains, budget {budget} evaluations x "
-        f"{len(cases)} runs ({len(names)} records x {len(structures)} structure cases x "
-        f"{len(seeds)} plants, {duration_s:g} s each); preparing the references\n")
-    context = RunContext(cfg, prepare_references(cfg, cases, duration_s), controller,
-                         estimator, twin, split.seed, cfg.evaluation.band_hz)
-    started = time.perf_counter()
-    fragment = out_dir / fragment_name(controller)
+        meta = {
+            "controller": controller, "estimator": estimator, "twin": twin,
+            "observer": observer,
+            "split": {**split.as_dict(),
+                      "scenario": str(scenario or "packaged data/scenario.toml")},
+            "cases": {"records": list(names), "plant_seeds": list(seeds),
+                      "structures": ["structure" if s else "bare" for s in structures],
+                      "duration_s": duration_s, "runs_per_evaluation": len(cases)},
+            "command": (shlex.join(argv) if argv
+                        else f"shaketable tune --controller {controller}"),
+            "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        }
+        say = sys.stderr.write
+        say(f"tune {controller}: {len(parameters)} gains, budget {budget} evaluations x "
+            f"{len(cases)} runs ({len(names)} records x {len(structures)} structure cases x "
+            f"{len(seeds)} plants, {duration_s:g} s each); preparing the references\n")
+        context = RunContext(cfg, prepare_references(cfg, cases, duration_s), controller,
+                             estimator, twin, split.seed, cfg.evaluation.band_hz)
+        started = time.perf_counter()
+        fragment = out_dir / fragment_name(controller)
 
-    def on_batch(outcome) -> None:
-        best = outcome.best
-        say(f"tune {controller}: {len(outcome.evaluations)}/{budget} evaluations, best "
-            f"{best.score.cost:.3f} (start {outcome.start.score.cost:.3f}), "
-            f"{_clock(started)} elapsed\n")
-        write_result(out_dir, summary(outcome, meta), outcome)
+        def on_batch(outcome) -> None:
+            best = outcome.best
+            say(f"tune {controller}: {len(outcome.evaluations)}/{budget} evaluations, best "
+                f"{best.score.cost:.3f} (start {outcome.start.score.cost:.3f}), "
+                f"{_clock(started)} elapsed\n")
+            record = summary(outcome, meta)
+            folder.write(lambda d: write_result(d, record, outcome))
 
-    def on_run(done: int, total: int) -> None:
-        if done == total or done % max(1, len(cases)) == 0:
-            say(f"tune {controller}:   {done}/{total} runs of this generation\n")
+        def on_run(done: int, total: int) -> None:
+            if done == total or done % max(1, len(cases)) == 0:
+                say(f"tune {controller}:   {done}/{total} runs of this generation\n")
 
-    n_workers = workers or default_jobs()
-    if evaluate is not None:
-        _evaluate(evaluate, parameters, start, RunPool(context, cases, workers=n_workers,
-                                                      progress=on_run), out_dir, meta)
-        return
-    with RunPool(context, cases, workers=n_workers, progress=on_run) as pool:
-        # an interrupt ends the search, which returns what it has, partial
-        outcome = optimise(parameters, start, pool, budget=budget, population=population,
-                           seed=seed, on_batch=on_batch)
-    record = summary(outcome, meta)
-    if outcome.best is None:
-        write_result(out_dir, record, outcome)
-        raise KeyboardInterrupt(f"interrupted before any evaluation finished; {out_dir}/"
-                                "tune.json says so")
-    write_result(out_dir, record, outcome)
-    if record_in_scenario and not outcome.partial:
-        from importlib import resources
+        n_workers = workers or default_jobs()
+        if evaluate is not None:
+            _evaluate(evaluate, parameters, start, RunPool(context, cases, workers=n_workers,
+                                                          progress=on_run), folder, meta)
+            return
+        with RunPool(context, cases, workers=n_workers, progress=on_run) as pool:
+            # an interrupt ends the search, which returns what it has, partial
+            outcome = optimise(parameters, start, pool, budget=budget, population=population,
+                               seed=seed, on_batch=on_batch)
+        record = summary(outcome, meta)
+        folder.write(lambda d: write_result(d, record, outcome))
+        if outcome.best is None:
+            raise KeyboardInterrupt(f"interrupted before any evaluation finished; {out_dir}/"
+                                    "tune.json says so")
+        if record_in_scenario and not outcome.partial:
+            from importlib import resources
 
-        with resources.as_file(resources.files("shaketable") / "data" / "scenario.toml") as p:
-            record_scenario(scenario or p, record)
-    sys.stdout.write(f"{controller}: objective {record['objective_start']:.3f} -> "
-                     f"{record['objective_tuned']:.3f} after {record['evaluations']} "
-                     f"evaluations; gains: {fragment}\n")
-    if outcome.partial:
-        sys.stderr.write(f"interrupted: the best gains so far are in {fragment}, marked "
-                         "partial" + (" (not recorded in the scenario)" if record_in_scenario
-                                      else "") + "\n")
-        raise typer.Exit(130)
+            packaged = resources.files("shaketable") / "data" / "scenario.toml"
+            with resources.as_file(packaged) as p:
+                record_scenario(scenario or p, record)
+        sys.stdout.write(f"{controller}: objective {record['objective_start']:.3f} -> "
+                         f"{record['objective_tuned']:.3f} after {record['evaluations']} "
+                         f"evaluations; gains: {fragment}\n")
+        if outcome.partial:
+            not_recorded = " (not recorded in the scenario)" if record_in_scenario else ""
+            sys.stderr.write(f"interrupted: the best gains so far are in {fragment}, marked "
+                             f"partial{not_recorded}\n")
+            raise typer.Exit(130)
 
 
 def _check_options(controller: str, estimator: str, twin: str, budget: int, population: int,
@@ -195,12 +206,13 @@ def _check_options(controller: str, estimator: str, twin: str, budget: int, popu
             raise ConfigError(f"{name} {str(path)!r} not found; give the path of a TOML file")
 
 
-def _evaluate(fragment: Path, parameters, start: dict[str, float], pool, out_dir: Path,
-              meta: dict) -> None:
+def _evaluate(fragment: Path, parameters, start: dict[str, float], pool,
+              folder: ResultFolder, meta: dict) -> None:
     """The objective of the start and of ``fragment``'s gains on the same cases."""
     import json
 
     from shaketable.output.files import json_safe
+    from shaketable.output.folders import MARKER
     from shaketable.params import read_toml
 
     data = read_toml(fragment)
@@ -213,9 +225,17 @@ def _evaluate(fragment: Path, parameters, start: dict[str, float], pool, out_dir
         scores = pool([start, tuned])
     rows = {name: {"candidate": c, "objective": s.cost, "stops": s.stops, "runs": list(s.runs)}
             for name, c, s in zip(("start", "tuned"), (start, tuned), scores, strict=True)}
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "evaluation.json").write_text(
-        json.dumps(json_safe({**meta, "fragment": str(fragment), **rows}), indent=1) + "\n")
+    text = json.dumps(json_safe({**meta, "fragment": str(fragment), **rows}), indent=1) + "\n"
+
+    def write(tmp: Path) -> None:
+        # beside the tuning it measures (the folder is replaced whole: its files are kept)
+        if folder.path.is_dir():
+            for p in folder.path.iterdir():
+                if p.is_file() and p.name != MARKER:
+                    shutil.copy2(p, tmp / p.name)
+        (tmp / "evaluation.json").write_text(text)
+
+    folder.write(write)
     sys.stdout.write(f"{meta['controller']}: objective start {scores[0].cost:.3f} "
                      f"({scores[0].stops} stops), tuned {scores[1].cost:.3f} "
                      f"({scores[1].stops} stops) over {meta['cases']['runs_per_evaluation']} "

@@ -120,3 +120,23 @@ def test_a_broken_video_gives_the_error_line_alone(tmp_path):
     p = subprocess.run([sys.executable, "-m", "shaketable.cli.main", "vision", "measure",
                         str(junk), *MARK], capture_output=True, text=True, timeout=300, env=env)
     _one_error_line(p, "junk.mp4", "cannot be opened")
+
+
+def test_render_crop_beyond_the_record_is_refused(tmp_path, cli_in_process):
+    # Kobe is 40.96 s long: a longer crop was the whole record without a word
+    out = tmp_path / "kobe.avi"
+    _one_error_line(cli_in_process("vision", "render", "--out", str(out), "--motion", "kobe",
+                                   "--duration", "1e7"), "--duration 1e+07", "40.9")
+    assert not out.exists()
+
+
+def test_a_frame_rate_ffmpeg_refuses_is_one_line_naming_the_file(tmp_path):
+    # OpenCV's own "[ERROR:0@...] Failed to initialize VideoWriter" lines came first, and the
+    # message named the temporary file
+    out = tmp_path / "slow.avi"
+    p = subprocess.run([sys.executable, "-m", "shaketable.cli.main", "vision", "render",
+                        "--out", str(out), "--fps", "1e-9", "--duration", "1"],
+                       capture_output=True, text=True, timeout=300,
+                       env={k: v for k, v in os.environ.items() if not k.startswith("OPENCV")})
+    _one_error_line(p, f"'{out}'", "1e-09 fps", "--fps")
+    assert os.listdir(tmp_path) == []

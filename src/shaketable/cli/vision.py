@@ -155,6 +155,10 @@ def _motion_history(
         gm = library.load(motion)
     except MotionError as exc:
         raise VisionError(f"--motion {motion!r}: {exc}; or use sine, chirp, still") from None
+    if duration is not None and duration > gm.duration_s + gm.dt_s:
+        raise VisionError(f"--duration {duration:g}: the record {gm.name!r} is "
+                          f"{gm.duration_s:.3f} s long; give a --duration of at most "
+                          f"{gm.duration_s:.3f} or omit it for the whole record")
     ref = processing.process(gm, 1000.0, duration_s=duration)
     fit = scaling.fit_scale(ref, scaling.default_envelope())
     ref = scaling.apply(ref, fit.factor)
@@ -260,7 +264,7 @@ def render(
     rng = np.random.default_rng(seed)
     # under a temporary name, moved into place whole; a signal stops the render at once
     with _progress("rendering") as update, atomic_file(out, defer=False) as tmp:
-        rv = render_video(tmp, t, x, camera, rng, scene=scene, progress=update)
+        rv = render_video(tmp, t, x, camera, rng, scene=scene, progress=update, shown_as=out)
     if truth is not None:
         lines = [TRUTH_HEADER] + [
             f"{tt:.6f},{xx * 1e3:.6f}" for tt, xx in zip(rv.t_s, rv.x_true_m, strict=True)

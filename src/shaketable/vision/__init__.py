@@ -14,7 +14,8 @@ import os
 
 from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)
 
-# FFmpeg inside OpenCV prints its own complaints ("moov atom not found") on stderr before the
-# command's error line, which says what failed; silenced before OpenCV loads (a value the user
-# set is kept, for debugging a codec).
+# OpenCV and FFmpeg inside it print their own complaints ("moov atom not found", "Failed to
+# initialize VideoWriter") on stderr before the command's error line, which says what failed;
+# silenced before OpenCV loads (a value the user set is kept, for debugging a codec).
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+os.environ.setdefault("OPENCV_LOG_LEVEL", "SILENT")

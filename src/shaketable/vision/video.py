@@ -63,8 +63,10 @@ class VideoReader:
         self._cap.release()
 
 
-def open_writer(path: str | Path, fps: float, size: tuple[int, int]) -> cv2.VideoWriter:
-    """A grayscale VideoWriter for ``path`` (codec by extension, see :data:`CODECS`)."""
+def open_writer(path: str | Path, fps: float, size: tuple[int, int],
+                shown_as: str | Path | None = None) -> cv2.VideoWriter:
+    """A grayscale VideoWriter for ``path`` (codec by extension, see :data:`CODECS`);
+    ``shown_as``: the name the messages give (the final name of a temporary file)."""
     p = Path(path)
     ext = p.suffix.lower()
     if ext not in CODECS:
@@ -77,7 +79,8 @@ def open_writer(path: str | Path, fps: float, size: tuple[int, int]) -> cv2.Vide
     writer = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*CODECS[ext]), fps, size, False)
     if not writer.isOpened():
         raise VisionError(
-            f"OpenCV cannot write {str(p)!r} with codec {CODECS[ext]}; try another extension"
+            f"OpenCV cannot write {str(shown_as or p)!r} with codec {CODECS[ext]} at {fps:g} "
+            "fps: expected a codec and frame rate FFmpeg takes; try another extension or --fps"
         )
     return writer
 
@@ -102,6 +105,7 @@ def render_video(
     scene: SceneParams | None = None,
     occluder_at: Callable[[float], Occluder | None] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    shown_as: str | Path | None = None,
 ) -> RenderedVideo:
     """Render the displacement history (t_s, x_m) — e.g. a closed-loop run's recorded table
     position at 1 kHz — as the camera would film it, and write it to ``path``.
@@ -109,6 +113,7 @@ def render_video(
     Frame k's exposure is centred at t_s[0] + exposure/2 + k/fps; the table's position over
     the exposure is interpolated from the history at 1 kHz (piecewise linear), which sets the
     motion blur. ``occluder_at(t)`` may return an occluder for a frame (a hand, a cable).
+    ``shown_as``: the name the messages give ``path`` (a temporary file's final name).
     """
     t = np.asarray(t_s, dtype=np.float64).ravel()
     x = np.asarray(x_m, dtype=np.float64).ravel()
@@ -126,7 +131,7 @@ def render_video(
             f"displacement history of {t[-1] - t[0]:.3g} s is shorter than one exposure; "
             "give a longer history"
         )
-    writer = open_writer(path, camera.fps, (camera.width_px, camera.height_px))
+    writer = open_writer(path, camera.fps, (camera.width_px, camera.height_px), shown_as)
     truth = np.empty(times.size)
     try:
         for k, tc in enumerate(times):

@@ -118,6 +118,14 @@ def measure_costs(sc: Scenario, duration_s: float = 5.0) -> dict[str, float]:
     return costs
 
 
+class ComparisonInterrupted(Exception):  # noqa: N818 (an outcome, not an error)
+    """A signal ended the comparison's runs: those finished are in the store, no report."""
+
+    def __init__(self, runs_run: int, runs_skipped: int, runs_total: int) -> None:
+        super().__init__(f"{runs_run} runs finished, {runs_skipped} reused, of {runs_total}")
+        self.runs_run, self.runs_skipped, self.runs_total = runs_run, runs_skipped, runs_total
+
+
 def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
                    duration_s: float | None, n_procs: int, out_dir: Path,
                    progress: Callable[[int, int, str], None] | None,
@@ -151,11 +159,7 @@ def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
                                                                               "runs"))
     outcome = execute(runs, store, scheduler=scheduler, workers=n_procs, progress=bar)
     if outcome.interrupted:
-        import sys
-
-        sys.stderr.write(f"interrupted: {outcome.runs_run} finished runs are kept in "
-                         f"{store.results_dir}; rerun the same command to continue\n")
-        raise SystemExit(130)
+        raise ComparisonInterrupted(outcome.runs_run, outcome.runs_skipped, outcome.runs_total)
     if outcome.runs_skipped:
         # (the store is copied from the previous report in --out, so not named by its path)
         notes.append(f"{outcome.runs_skipped} of {outcome.runs_total} runs were already in "
@@ -170,7 +174,12 @@ def run_comparison(sc: Scenario, *, records_dir: Path | None, seeds: int | None,
         scales.setdefault(res["job"]["record"], (res["job"]["scale"], res["binding_limit"]))
     if progress:
         progress(len(runs), len(runs), "costs")
-    costs = measure_costs(sc)
+    from shaketable.output.folders import signals_held
+
+    with signals_held() as received:  # Numba's compiler breaks when a signal cuts it short
+        costs = measure_costs(sc)
+    if received:
+        raise ComparisonInterrupted(outcome.runs_run, outcome.runs_skipped, outcome.runs_total)
     study = None
     if faults:
         from shaketable.sim.config import load_config

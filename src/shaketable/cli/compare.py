@@ -59,10 +59,25 @@ def compare(
     n_jobs = jobs or default_jobs()
     if records is None:
         sys.stderr.write(_NO_RECORDS.format(", ".join(s.peer_file for s in sc.records)))
+    from shaketable.campaign.comparison import ComparisonInterrupted
+
     with folder:
         tmp = folder.begin()
         _carry_store(folder.path, tmp)
-        summary = _run(sc, records, seeds, duration, n_jobs, tmp, twin, faults)
+        try:
+            summary = _run(sc, records, seeds, duration, n_jobs, tmp, twin, faults)
+        except ComparisonInterrupted as stop:
+            # The finished runs are the partial result: the folder holds the store without a
+            # report, marked partial; the same command continues from it.
+            (tmp / PARTIAL).write_text(json.dumps({
+                "partial": True, "runs_finished": stop.runs_run + stop.runs_skipped,
+                "runs_total": stop.runs_total}) + "\n")
+            folder.commit()
+            sys.stderr.write(f"interrupted: {stop.runs_run + stop.runs_skipped} of "
+                             f"{stop.runs_total} runs are kept in {folder.path / 'results'}, "
+                             f"no report yet ({PARTIAL}); rerun the same command to "
+                             "continue\n")
+            raise typer.Exit(130) from None
         folder.commit()
     # The report was written in the temporary folder, now moved to ``out``.
     summary["report"] = str(folder.path / Path(summary["report"]).relative_to(tmp))
@@ -73,8 +88,9 @@ def compare(
 
 
 # What a report folder holds: a previous folder with anything else in it is not replaced.
+PARTIAL = "partial.json"  # an interrupted comparison's folder: its store, no report
 REPORT_FILES = frozenset({"report.md", "report.html", "results.json", "figures", "results",
-                          "failures", "signals", "drives"})
+                          "failures", "signals", "drives", PARTIAL})
 # The campaign store's folders a rerun starts from (campaign/store.py): runs and iterated
 # drives already done are reused by key, failures are retried.
 STORE_DIRS = ("results", "signals", "drives")

@@ -47,6 +47,7 @@ __all__ = [
     "checkpoint",
     "install_signal_handlers",
     "is_results_folder",
+    "signals_held",
     "starts_with",
     "test_pause",
 ]
@@ -96,6 +97,16 @@ def _deferred_signals() -> Iterator[None]:
         _pending.clear()  # reported by then (interrupted_late) or raised at a checkpoint
         for s, old in saved.items():
             signal.signal(s, old)
+
+
+@contextlib.contextmanager
+def signals_held() -> Iterator[list[int]]:
+    """SIGINT/SIGTERM held until the block ends, for library code a signal would break half-way
+    (Numba's compiler); yields the list the signals received are put in when it ends."""
+    received: list[int] = []
+    with _deferred_signals():
+        yield received
+        received.extend(_pending)
 
 
 def checkpoint() -> None:

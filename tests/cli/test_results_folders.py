@@ -470,3 +470,25 @@ def test_signal_while_the_run_prepares_is_one_line_and_exit_130(tmp_path, sigint
     assert p.returncode == 130, err
     assert err.strip().splitlines() == ["error: interrupted before any result was written"]
     assert not out.exists()
+
+
+def test_an_interrupted_compare_keeps_its_finished_runs_marked_partial(tmp_path, monkeypatch,
+                                                                       cli_in_process):
+    # The runs stand in for the cluster's: the first finishes, then the signal comes. The
+    # message said they were kept in the temporary folder, which was then deleted.
+    from shaketable.campaign import engine
+
+    def execute(runs, store, **kwargs):
+        store.create()
+        store.write_result({"run_key": runs[0].key, "rmse": 1.0})
+        return engine.Outcome(runs_total=len(runs), runs_run=1, interrupted=True)
+
+    monkeypatch.setattr(engine, "execute", execute)
+    out = tmp_path / "c"
+    p = cli_in_process("compare", "--seeds", "1", "--duration", "2", "--out", str(out))
+    assert p.returncode == 130, p.stderr
+    assert "interrupted: 1 of " in p.stderr and str(out / "results") in p.stderr
+    assert json.loads((out / "partial.json").read_text())["partial"] is True
+    assert len(list((out / "results").glob("*.parquet"))) == 1
+    assert not (out / "report.md").exists()
+    assert [x for x in os.listdir(tmp_path) if x.startswith(".")] == []  # no temporary left

@@ -74,6 +74,8 @@ def test_identify_iterate_and_play_back(tmp_path: Path):
         (("run", "--drive", "no/such.h5"), "--drive"),
         (("run", "--drive", "x.h5", "--scale", "0.1"), "--drive with --scale"),
         (("iterate", "--carry", "double", "--duration", "5"), "--carry"),
+        # 1e9 s of excitation: a 3.6 TiB array, refused by the memory check before it is made
+        (("identify", "--duration", "1e9"), "--duration 1e+09 of excitation"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):

@@ -18,6 +18,7 @@ import numpy as np
 
 from shaketable.errors import ConfigError
 from shaketable.lab.spectral import triple_from_spectrum
+from shaketable.memory import require_memory
 from shaketable.params import require_positive
 
 SIGNALS = ("white", "pink", "chirp")
@@ -78,6 +79,9 @@ def make_excitation(kind: str = "white", *, band_hz: tuple[float, float] = (0.5,
         raise ConfigError(f"--duration {duration_s:g}: expected at least {4.0 / lo + 2 * ramp_s:g}"
                           f" s for a band starting at {lo:g} Hz (four periods plus the ramps);"
                           " give a longer duration or a higher low edge")
+    # the peak, measured with tracemalloc for each kind at 60 s: about 30 arrays of the steps
+    require_memory(8 * 30 * (duration_s / dt_s), f"--duration {duration_s:g} of excitation "
+                   f"at {1 / dt_s:g} Hz", "expected minutes of excitation (the default is 60 s)")
     n_core = round(duration_s / dt_s)
     n_q = round(quiet_s / dt_s)
     n = n_core + 2 * n_q

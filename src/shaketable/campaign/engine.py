@@ -19,7 +19,6 @@ from __future__ import annotations
 import logging
 import signal
 import sys
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -60,22 +59,20 @@ def open_client(scheduler: str | None, workers: int) -> tuple[Any, Any]:
                 f"--scheduler {scheduler!r}: no Dask scheduler answered ({exc}); start one with "
                 "'dask scheduler' and give its tcp://HOST:PORT, or omit --scheduler"
             ) from None
-    # Ctrl-C goes to the terminal's whole process group: the workers start with SIGINT blocked
-    # (a mask survives fork and exec), so this process alone handles it, stopping the runs and
-    # keeping what finished, instead of every worker printing a KeyboardInterrupt traceback. A
-    # Ctrl-C during the start waits, pending, until the mask is lifted here.
-    masked = threading.current_thread() is threading.main_thread()
-    if masked:
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, worker_dashboard_address=None,
-                                   silence_logs=logging.ERROR)
-    finally:
-        if masked:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-    return Client(cluster), cluster
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, worker_dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    client = Client(cluster)
+    # Ctrl-C goes to the terminal's whole process group: the workers ignore it and leave it to
+    # this process, which stops the runs and keeps what finished, instead of each printing a
+    # KeyboardInterrupt traceback.
+    client.run(_ignore_sigint)
+    return client, cluster
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def pending_runs(runs: list[RunSpec], store: ResultStore) -> list[RunSpec]:

@@ -138,3 +138,21 @@ def test_a_killed_worker_loses_no_run_and_a_rerun_does_nothing(tmp_path, cluster
     summary = json.loads(out)
     assert summary["runs_run"] == 0 and summary["runs_skipped"] == N_RUNS
     assert len(list(results.glob("*.parquet"))) == N_RUNS
+
+
+def _sigint_handler() -> str:
+    return repr(signal.getsignal(signal.SIGINT))
+
+
+def test_local_workers_leave_a_terminals_ctrl_c_to_the_command():
+    # A terminal's Ctrl-C goes to the whole process group: each worker printed a
+    # KeyboardInterrupt traceback before the command's own line.
+    from shaketable.campaign.engine import open_client
+
+    client, cluster = open_client(None, 2)
+    try:
+        handlers = client.run(_sigint_handler)
+    finally:
+        client.close()
+        cluster.close()
+    assert len(handlers) == 2 and set(handlers.values()) == {repr(signal.SIG_IGN)}, handlers

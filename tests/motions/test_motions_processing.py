@@ -206,3 +206,10 @@ def test_a_record_too_finely_sampled_to_process_is_refused_before_allocating(tmp
     assert p.returncode == 2, p.stderr
     assert p.stderr.count("\n") == 1 and p.stderr.startswith("error: ") and "dt = 1e-09" in p.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_a_record_without_motion_in_the_band_is_refused_not_scaled_by_1e13():
+    # a constant 0.5 g: the detrend and the band-pass leave rounding noise only
+    gm = GroundMotion("offset", 0.01, np.full(2000, 0.5 * G))
+    with pytest.raises(MotionError, match=r"'offset': the band-pass .* keeps .* an offset"):
+        process(gm)

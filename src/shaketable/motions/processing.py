@@ -355,6 +355,15 @@ def process(
         ddw = (dds_in * s_out - 2.0 * ds_in * ds_out + s_in * dds_out) / ramp_T**2
         x_c, v_c, a_c = w * x_c, dw * x_c + w * v_c, ddw * x_c + 2.0 * dw * v_c + w * a_c
 
+    # A record whose motion lies outside the band (a constant offset, a drift) keeps only
+    # rounding noise, which scaling to the envelope would blow up by 1e13.
+    kept_peak = float(np.max(np.abs(a_c)))
+    if gm.pga_m_s2 > 0 and kept_peak < 1e-6 * gm.pga_m_s2:
+        raise MotionError(
+            f"{gm.name!r}: the band-pass {highpass_hz:g}-{lp:.4g} Hz keeps {kept_peak:.3g} m/s^2 "
+            f"of its peak {gm.pga_m_s2:.3g} m/s^2: expected a record with motion in that band "
+            "(this one is an offset or a drift); check the record")
+
     meta: dict[str, Any] = {
         "record": gm.name,
         "record_source": gm.source,

@@ -21,8 +21,9 @@ import numpy as np
 
 from shaketable import choices
 from shaketable.errors import EXIT_INTERRUPTED, EXIT_SAFETY_STOP
+from shaketable.feedback import FB, N_REF, RF
 from shaketable.rig import protocol as proto
-from shaketable.rig.client import U4_ACK, U4_HOLD, U4_RUN_STEP, RigClient, decode_sample
+from shaketable.rig.client import U4, RigClient, decode_sample
 from shaketable.rig.realtime import (
     default_cpu,
     freeze_gc,
@@ -33,7 +34,7 @@ from shaketable.rig.realtime import (
     thaw_gc,
 )
 from shaketable.rig.tap import write_row
-from shaketable.sensors.accelerometer import A_DAQMAX, A_RANGE
+from shaketable.sensors.accelerometer import AP
 from shaketable.sim import safety as sf
 from shaketable.sim.config import TwinConfig
 from shaketable.sim.controller_step import (
@@ -67,14 +68,16 @@ from shaketable.sim.runner import (
     true_measurement_variances,
 )
 from shaketable.sim.twin import N_TRUTH
+from shaketable.slots import codes
 
 PERIOD_NS = 1_000_000
 SAMPLE_WAIT_NS = 500_000  # after its wake-up a cycle waits this long for its sample
 DEADLINE_NS = 600_000  # its command must be sent by then (the rig's window is 700 us)
 LOCKSTEP_TIMEOUT_S = 0.05  # lock step: a sample not back in this long is lost (resend)
 LOCKSTEP_PRETEST = 150  # lock step: idle exchanges before arming (camera frames arrive)
-PH_RAMP_IN, PH_RUN, PH_RAMP_OUT, PH_RAMP_DOWN = 0, 1, 2, 3
+# The plan's phases, numbered in this order (the tap's PHASE column, the run's phase signal).
 PHASES = ("ramp_in", "run", "ramp_out", "ramp_down")
+PH = codes("Phase", PHASES)
 RAMP_DOWN_MAX_S = 3.0
 
 
@@ -136,30 +139,30 @@ def build_plan(reference: Any, x_start: float, cfg: TwinConfig) -> tuple[np.ndar
     Returns (3 x m reference, phase per step, index of the record's first step)."""
     sp = cfg.safety
     ref = np.vstack([reference.x_m, reference.v_m_s, reference.a_m_s2]).astype(np.float64)
-    x0 = float(ref[0, 0])
+    x0 = float(ref[RF.X, 0])
     ramp_in = (sf.cosine_move(x_start, x0, sp.ramp_velocity_m_s, sp.ramp_accel_m_s2,
                              CONTROL_DT_S) if abs(x_start - x0) > sp.ramp_tolerance_m
-               else np.zeros((3, 0)))
-    x_end, v_end = float(ref[0, -1]), float(ref[1, -1])
-    stop = np.zeros((3, 0))
+               else np.zeros((N_REF, 0)))
+    x_end, v_end = float(ref[RF.X, -1]), float(ref[RF.V, -1])
+    stop = np.zeros((N_REF, 0))
     if v_end != 0.0:
         t_stop = abs(v_end) / sp.ramp_accel_m_s2
         m = math.ceil(t_stop / CONTROL_DT_S)
-        out = np.zeros((3, m))
-        col = np.zeros(3)
+        out = np.zeros((N_REF, m))
+        col = np.zeros(N_REF)
         for i in range(m):
             sf.ramp_down_ref(x_end, v_end, sp.ramp_accel_m_s2, (i + 1) * CONTROL_DT_S, col)
             out[:, i] = col
         stop = out
-        x_end = float(out[0, -1])
+        x_end = float(out[RF.X, -1])
     home = (sf.cosine_move(x_end, 0.0, sp.ramp_velocity_m_s, sp.ramp_accel_m_s2, CONTROL_DT_S)
-            if abs(x_end) > sp.ramp_tolerance_m else np.zeros((3, 0)))
-    dwell = np.zeros((3, max(1, round(sp.settle_s / CONTROL_DT_S))))
-    dwell[0, :] = 0.0 if home.shape[1] or abs(x_end) > sp.ramp_tolerance_m else x_end
+            if abs(x_end) > sp.ramp_tolerance_m else np.zeros((N_REF, 0)))
+    dwell = np.zeros((N_REF, max(1, round(sp.settle_s / CONTROL_DT_S))))
+    dwell[RF.X, :] = 0.0 if home.shape[1] or abs(x_end) > sp.ramp_tolerance_m else x_end
     plan = np.ascontiguousarray(np.hstack([ramp_in, ref, stop, home, dwell]))
-    phase = np.full(plan.shape[1], PH_RAMP_OUT, dtype=np.int8)
-    phase[:ramp_in.shape[1]] = PH_RAMP_IN
-    phase[ramp_in.shape[1]:ramp_in.shape[1] + ref.shape[1]] = PH_RUN
+    phase = np.full(plan.shape[1], PH.RAMP_OUT, dtype=np.int8)
+    phase[:ramp_in.shape[1]] = PH.RAMP_IN
+    phase[ramp_in.shape[1]:ramp_in.shape[1] + ref.shape[1]] = PH.RUN
     return plan, phase, ramp_in.shape[1]
 
 
@@ -226,7 +229,7 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
     side = controller_side(cfg, _copy(ctrl), _copy(est), scales=(1e-6, 1e-3, 1e-3))
     smp0 = np.zeros(N_SAMPLE)
     smp0[SMP_CAM_X] = np.nan
-    work, refk = step_work(), np.zeros(3)
+    work, refk = step_work(), np.zeros(N_REF)
     controller_step(smp0, refk, side, work)
     fb = work.fb
     th = np.zeros(sf.N_TH)
@@ -272,13 +275,13 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     cp = side.cp
     # Codes at or beyond the sensor's range are saturation, not a stale sensor.
     ap = cfg.accelerometer.pack()
-    acc_code_max = 0.98 * min(ap[A_RANGE], ap[A_DAQMAX]) / w.scale("acc")
+    acc_code_max = 0.98 * min(ap[AP.RANGE], ap[AP.DAQMAX]) / w.scale("acc")
     th = sf.thresholds(sp, w.stroke_m, w.scale("enc"),
                       w.scale("shaft") * cfg.model.m_per_rad, acc_code_max, w.no_voltages)
-    client.limit_n_m = float(th[sf.TH_CMD])
+    client.limit_n_m = float(th[sf.TH.CMD])
     smp = np.zeros(N_SAMPLE)
     truth = np.full(N_TRUTH, np.nan)
-    refk = np.zeros(3)
+    refk = np.zeros(N_REF)
     work = step_work()
     value = np.zeros(1)
     stst = np.zeros(sf.N_ST)
@@ -329,15 +332,16 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
                             lockstep)
     detector = res["detector"]
     safety_stop = None
-    if detector != sf.D_NONE:
+    if detector != sf.DET.NONE:
         t_trip = res["trip_t"]
-        thr = {sf.D_POSITION: th[sf.TH_POS], sf.D_VELOCITY: th[sf.TH_VEL],
-               sf.D_ACCELERATION: th[sf.TH_ACC], sf.D_COMMAND: th[sf.TH_CMD],
-               sf.D_TRACKING: th[sf.TH_TRACK], sf.D_STALE_ENC: sp.stale_sensor_s,
-               sf.D_STALE_SHAFT: sp.stale_sensor_s, sf.D_STALE_ACC: sp.stale_sensor_s,
-               sf.D_STALE_CAMERA: sp.stale_camera_s, sf.D_RIG_TIMEOUT: sp.rig_timeout_s,
-               sf.D_MISSED_DEADLINES: sp.missed_deadlines_in_row,
-               sf.D_WATCHDOG: w.watchdog_ns * 1e-9}.get(detector)
+        thr = {sf.DET.POSITION: th[sf.TH.POS], sf.DET.VELOCITY: th[sf.TH.VEL],
+               sf.DET.ACCELERATION: th[sf.TH.ACC], sf.DET.COMMAND: th[sf.TH.CMD],
+               sf.DET.TRACKING_ERROR: th[sf.TH.TRACK], sf.DET.STALE_ENCODER: sp.stale_sensor_s,
+               sf.DET.STALE_SHAFT_ENCODER: sp.stale_sensor_s,
+               sf.DET.STALE_ACCELEROMETER: sp.stale_sensor_s,
+               sf.DET.STALE_CAMERA: sp.stale_camera_s, sf.DET.RIG_TIMEOUT: sp.rig_timeout_s,
+               sf.DET.MISSED_DEADLINES: sp.missed_deadlines_in_row,
+               sf.DET.RIG_WATCHDOG: w.watchdog_ns * 1e-9}.get(detector)
         safety_stop = sf.describe(detector, res["trip_value"], t_trip - i0 * CONTROL_DT_S,
                                  thr, res["trip_what"])
     # The run window: the record's own steps, as `shaketable run` logs them.
@@ -345,26 +349,26 @@ def _run(client: RigClient, w: proto.Welcome, reference: Any, n: int, cfg: TwinC
     full["phase"] = ph_log[:steps].astype(np.int64)
     full["rig_status"] = st_log[:steps].astype(np.int64)
     received = np.isfinite(full["t_s"])
-    sel = (full["phase"] == PH_RUN) & received
+    sel = (full["phase"] == PH.RUN) & received
     signals = {name: v[sel] for name, v in full.items() if name in SIGNALS}
     if signals["t_s"].size:
         signals["t_s"] = signals["t_s"] - i0 * CONTROL_DT_S
     full["t_s"] = full["t_s"] - i0 * CONTROL_DT_S
     run_steps = int(sel.sum())
-    interrupted = detector == sf.D_INTERRUPT
+    interrupted = detector == sf.DET.INTERRUPT
     meta = dict(controller=controller, estimator=estimator, camera=camera,
                 steps=run_steps, steps_planned=n, safety_stop=safety_stop,
                 interrupted=interrupted,
-                partial=bool(detector != sf.D_NONE or res["steps"] < i0 + n),
+                partial=bool(detector != sf.DET.NONE or res["steps"] < i0 + n),
                 true_R=true_measurement_variances(cfg, cam).tolist(),
                 truth=bool(res["truth"]), rig=w.description)
     if est_obj is not None:
         meta["estimator_object"] = est_obj
     link = {k: res[k] for k in ("samples_received", "samples_missing", "samples_stale",
                                 "empty_cycles", "commands_not_applied")}
-    code = 0 if detector == sf.D_NONE else (EXIT_INTERRUPTED if interrupted else EXIT_SAFETY_STOP)
+    code = 0 if detector == sf.DET.NONE else (EXIT_INTERRUPTED if interrupted else EXIT_SAFETY_STOP)
     return RigRun(RunResult(signals, meta), timing, pre, rt, link, safety_stop,
-                  None if detector == sf.D_NONE else sf.DETECTORS[detector], code, full,
+                  None if detector == sf.DET.NONE else sf.DETECTORS[detector], code, full,
                   w.description, i0, lat[:cycles].copy(), comp[:cycles].copy(),
                   cfg.model.input)
 
@@ -377,11 +381,11 @@ def _tap_meta(th: np.ndarray, sp: Any, w: proto.Welcome, i0: int, n: int, contro
         "estimator": estimator, "record_start_step": i0, "steps_planned": n,
         "lockstep": lockstep, "period_s": CONTROL_DT_S,
         "thresholds": {
-            "position_m": float(th[sf.TH_POS]), "velocity_m_s": float(th[sf.TH_VEL]),
-            "acceleration_m_s2": float(th[sf.TH_ACC]), "command_n_m": float(th[sf.TH_CMD]),
-            "tracking_error_m": float(th[sf.TH_TRACK]),
-            "stale_sensor_cycles": float(th[sf.TH_STALE_N]),
-            "stale_camera_cycles": float(th[sf.TH_CAM_N]),
+            "position_m": float(th[sf.TH.POS]), "velocity_m_s": float(th[sf.TH.VEL]),
+            "acceleration_m_s2": float(th[sf.TH.ACC]), "command_n_m": float(th[sf.TH.CMD]),
+            "tracking_error_m": float(th[sf.TH.TRACK]),
+            "stale_sensor_cycles": float(th[sf.TH.STALE_N]),
+            "stale_camera_cycles": float(th[sf.TH.CAM_N]),
             "rig_timeout_cycles": max(1, round(sp.rig_timeout_s / CONTROL_DT_S)),
             "missed_deadlines_in_row": int(sp.missed_deadlines_in_row),
             "deadline_us": DEADLINE_NS / 1e3,
@@ -402,8 +406,8 @@ def _newest(client: RigClient, armed: bool, last_seq: int) -> int:
             return best
         if got == 0:
             continue
-        run_step = int(client.rx_u4[U4_RUN_STEP])
-        key = run_step if armed else int(client.rx_u4[0])
+        run_step = int(client.rx_u4[U4.RUN_STEP])
+        key = run_step if armed else int(client.rx_u4[U4.SEQ])
         if armed and run_step == proto.NONE_U32:
             continue
         if key > last_seq and key > best:
@@ -428,7 +432,7 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
     acc = np.full(cycles, np.nan)
     cam_err = []
     status = 0
-    refk = np.zeros(3)
+    refk = np.zeros(N_REF)
     work = step_work()
     cp = side.cp
     last = -1
@@ -548,10 +552,10 @@ def _newest_blocking(client: RigClient, last: int, armed: bool = False) -> int:
             return -1
         if got == 0:
             continue
-        run_step = int(client.rx_u4[U4_RUN_STEP])
+        run_step = int(client.rx_u4[U4.RUN_STEP])
         if armed and run_step == proto.NONE_U32:
             continue
-        key = run_step if armed else int(client.rx_u4[0])
+        key = run_step if armed else int(client.rx_u4[U4.SEQ])
         if key > last:
             client.keep()
             return key
@@ -570,7 +574,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
     a_down = sp.ramp_down_accel_m_s2
     res: dict[str, Any] = dict(missed=0, samples_received=0, samples_missing=0, empty_cycles=0,
                                samples_stale=0, commands_not_applied=0, truth=False,
-                               detector=sf.D_NONE, trip_value=float("nan"), trip_t=0.0,
+                               detector=sf.DET.NONE, trip_value=float("nan"), trip_t=0.0,
                                trip_what="")
     # ARM, and the run's first sample.
     client.send_arm(True)
@@ -582,7 +586,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             break
         client.send_arm(True)
     if first < 0:
-        res.update(cycles=0, steps=0, detector=sf.D_RIG_TIMEOUT, trip_value=1.0)
+        res.update(cycles=0, steps=0, detector=sf.DET.RIG_TIMEOUT, trip_value=1.0)
         return res
     client.set_blocking(LOCKSTEP_TIMEOUT_S if lockstep else None)
     # The schedule's phase: cycle k wakes when the rig's sample k is due.
@@ -595,7 +599,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
     step = first  # the loop's own time in periods since ARM (what the detectors' timing uses)
     sent_ns = 0
     sent_seq = -1
-    trip = sf.D_NONE
+    trip = sf.DET.NONE
     stopping = False
     stop_x = stop_v = 0.0
     stop_t0 = 0
@@ -635,7 +639,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             if lockstep and sent_seq >= 0 and not off:
                 client.send_command(sent_seq, client.last_torque, proto.CF_ENABLE)
             if missing_row >= timeout_cycles:
-                trip = sf.D_RIG_TIMEOUT
+                trip = sf.DET.RIG_TIMEOUT
                 res["trip_value"] = missing_row * CONTROL_DT_S
                 res["trip_t"] = step * CONTROL_DT_S
                 break
@@ -644,8 +648,8 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
         # the exchanges so far) is no sample of this run: nothing in it can be trusted.
         horizon = step if lockstep else (client.kept_ns - t0) // PERIOD_NS
         if key > horizon + timeout_cycles:
-            if trip == sf.D_NONE:
-                trip = sf.D_BAD_SAMPLE
+            if trip == sf.DET.NONE:
+                trip = sf.DET.BAD_SAMPLE
                 res["trip_value"] = float(key - horizon)
                 res["trip_t"] = step * CONTROL_DT_S
                 res["trip_what"] = sf.BAD_FIELDS[sf.BAD_RUN_STEP]
@@ -658,8 +662,8 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
         if client.has_truth():
             res["truth"] = True
         # Round trip of the previous command: its answer's arrival minus the rig's hold.
-        if sent_seq >= 0 and int(u4[U4_ACK]) == client.cmd_seq:
-            rtt[cycle] = client.kept_ns - sent_ns - int(u4[U4_HOLD])
+        if sent_seq >= 0 and int(u4[U4.ACK]) == client.cmd_seq:
+            rtt[cycle] = client.kept_ns - sent_ns - int(u4[U4.HOLD])
         elif sent_seq >= 0:
             res["commands_not_applied"] += 1
         gap = key - last if last >= 0 else 1
@@ -684,36 +688,36 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             at_rest = sf.ramp_down_ref(stop_x, stop_v, a_down, (col - stop_t0) * CONTROL_DT_S,
                                       refk)
             rest_cycles = rest_cycles + 1 if at_rest else 0
-            ph = PH_RAMP_DOWN
+            ph = PH.RAMP_DOWN
         elif col < m:
-            refk[0] = plan[0, col]
-            refk[1] = plan[1, col]
-            refk[2] = plan[2, col]
+            refk[RF.X] = plan[RF.X, col]
+            refk[RF.V] = plan[RF.V, col]
+            refk[RF.A] = plan[RF.A, col]
             ph = phase[col]
         else:
             break  # the plan is over (ramp out and dwell included)
         # -- controller step and interlocks ----------------------------------------------
         controller_step(smp, refk, side, work)
         torque = cmd[CMD_TORQUE]
-        det = sf.check(smp, gap, fb, refk[0], torque, th, stst, value)
-        if stopper.flag and trip == sf.D_NONE:
-            det = sf.D_INTERRUPT
+        det = sf.check(smp, gap, fb, refk[RF.X], torque, th, stst, value)
+        if stopper.flag and trip == sf.DET.NONE:
+            det = sf.DET.INTERRUPT
             value[0] = float("nan")
-        if det != sf.D_NONE and (not stopping or det in sf.IMMEDIATE_OFF):
-            if trip == sf.D_NONE:
+        if det != sf.DET.NONE and (not stopping or det in sf.IMMEDIATE_OFF):
+            if trip == sf.DET.NONE:
                 trip = det
                 res["trip_value"] = float(value[0])
                 res["trip_t"] = col * CONTROL_DT_S
-                if det == sf.D_BAD_SAMPLE:
+                if det == sf.DET.BAD_SAMPLE:
                     res["trip_what"] = sf.BAD_FIELDS[sf.bad_sample(smp, th, value)]
             if det in sf.IMMEDIATE_OFF:
                 off = True
             elif not stopping:
-                stopping, stop_x, stop_v, stop_t0 = True, float(fb[0]), float(fb[1]), col
+                stopping, stop_x, stop_v, stop_t0 = True, float(fb[FB.X]), float(fb[FB.V]), col
                 sf.ramp_down_ref(stop_x, stop_v, a_down, 0.0, refk)
                 controller_step(smp, refk, side, work)
                 torque = cmd[CMD_TORQUE]
-                ph = PH_RAMP_DOWN
+                ph = PH.RAMP_DOWN
         if stopping and rest_cycles >= settle_cycles:
             off = True
         flags = 0 if off else proto.CF_ENABLE
@@ -738,11 +742,11 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
                 missed_row += 1
             elif not skipped:
                 missed_row = 0
-            if missed_row >= k_in_row and trip == sf.D_NONE:
-                trip = sf.D_MISSED_DEADLINES
+            if missed_row >= k_in_row and trip == sf.DET.NONE:
+                trip = sf.DET.MISSED_DEADLINES
                 res["trip_value"] = float(missed_row)
                 res["trip_t"] = col * CONTROL_DT_S
-                stopping, stop_x, stop_v, stop_t0 = True, float(fb[0]), float(fb[1]), col
+                stopping, stop_x, stop_v, stop_t0 = True, float(fb[FB.X]), float(fb[FB.V]), col
         if tap is not None:
             # After the command went out: the copy (about a microsecond) delays nothing of
             # this cycle's deadline, and no reader can make it wait (see rig/tap.py).

@@ -26,8 +26,19 @@ from numba import njit
 
 from shaketable.controllers.dispatch import ControllerArrays, control_step
 from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
-from shaketable.estimators.dispatch import EST_NONE, EstimatorArrays, estimate_family_step
-from shaketable.estimators.layout import N_YS
+from shaketable.estimators.dispatch import EST, EstimatorArrays, estimate_family_step
+from shaketable.estimators.layout import (
+    CH_ACCEL,
+    CH_CAMERA,
+    CH_ENCODER,
+    CH_SHAFT,
+    N_U,
+    N_YS,
+    U_IQ_MEAS,
+    U_VD,
+    U_VQ,
+)
+from shaketable.feedback import FB, N_FB, RF
 from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
 from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
 from shaketable.sim.datagram import (
@@ -95,18 +106,18 @@ class StepWork(NamedTuple):
     """Work arrays of one step, left holding its measurements, feedback and command (the log
     reads them)."""
 
-    y: np.ndarray  # [x_encoder m, x_camera m, a_accel m/s^2, shaft l theta m]
+    y: np.ndarray  # the channels (estimators/layout.py CHANNELS), standby included
     mask: np.ndarray  # 1.0 where y[i] is a new sample
     age: np.ndarray  # s between the instant y[i] describes and t_k
-    u: np.ndarray  # [vd_avg V, vq_avg V, iq_meas A]
-    fb: np.ndarray  # [x m, v m/s, a m/s^2, T_load N m, has_load]
+    u: np.ndarray  # the estimators' input (estimators/layout.py INPUT)
+    fb: np.ndarray  # the feedback (feedback.py FEEDBACK)
     cmd: np.ndarray  # the command datagram
     nees_w: np.ndarray  # (6, 4) scratch of the log's NEES
 
 
 def step_work() -> StepWork:
     """Fresh work arrays for :func:`controller_step` and the log's ``log_step``."""
-    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(5),
+    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_U), np.zeros(N_FB),
                     np.zeros(N_COMMAND), np.zeros((6, 4)))
 
 
@@ -156,11 +167,11 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     # last value, and a missing shaft count leaves the velocity to its filter.
     enc_ok = not math.isnan(enc)
     acc_ok = not math.isnan(acc)
-    if y.shape[0] > 3:
+    if y.shape[0] > CH_SHAFT:
         # the shaft encoder's l theta, the filters' standby for the linear encoder
-        y[3] = shaft_x
-        mask[3] = 0.0 if math.isnan(shaft_x) else 1.0
-        age[3] = 0.0
+        y[CH_SHAFT] = shaft_x
+        mask[CH_SHAFT] = 0.0 if math.isnan(shaft_x) else 1.0
+        age[CH_SHAFT] = 0.0
     if math.isnan(shaft_x):
         shaft_x = cs[CS.SHAFT_PREV]
     if enc_ok:
@@ -174,38 +185,37 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     cs[CS.SHAFT_PREV] = shaft_x
     cs[CS.VFILT] += cp[CP.VFILT_ALPHA] * (v_raw - cs[CS.VFILT])
     cam = smp[SMP_CAM_X]
-    y[0] = enc
-    y[1] = cam
-    y[2] = acc
-    mask[0] = 1.0 if enc_ok else 0.0
-    mask[1] = 0.0 if math.isnan(cam) else 1.0
-    mask[2] = 1.0 if acc_ok else 0.0
-    age[1] = smp[SMP_CAM_AGE]
-    u[0] = smp[SMP_VD]
-    u[1] = smp[SMP_VQ]
-    u[2] = smp[SMP_IQ_MEAS]
+    y[CH_ENCODER] = enc
+    y[CH_CAMERA] = cam
+    y[CH_ACCEL] = acc
+    mask[CH_ENCODER] = 1.0 if enc_ok else 0.0
+    mask[CH_CAMERA] = 0.0 if math.isnan(cam) else 1.0
+    mask[CH_ACCEL] = 1.0 if acc_ok else 0.0
+    age[CH_CAMERA] = smp[SMP_CAM_AGE]
+    u[U_VD] = smp[SMP_VD]
+    u[U_VQ] = smp[SMP_VQ]
+    u[U_IQ_MEAS] = smp[SMP_IQ_MEAS]
     repairs = 0
-    if est.kind == EST_NONE:
-        fb[0] = cs[CS.LAST_ENC]
-        fb[1] = cs[CS.VFILT]
-        fb[2] = cs[CS.LAST_ACC]
-        fb[3] = 0.0
-        fb[4] = 0.0
+    if est.kind == EST.NONE:
+        fb[FB.X] = cs[CS.LAST_ENC]
+        fb[FB.V] = cs[CS.VFILT]
+        fb[FB.A] = cs[CS.LAST_ACC]
+        fb[FB.T_LOAD] = 0.0
+        fb[FB.HAS_LOAD] = 0.0
     else:
-        repairs = estimate_family_step(est.family, est.kind, est.p, est.x, est.P, est.Q, est.R,
-                                       est.aux, u, y, mask, age, fb)
+        repairs = estimate_family_step(est, u, y, mask, age, fb)
         cs[CS.REPAIRS] += repairs
     if cp[CP.LOAD_FEEDBACK] == LF_DOB:
-        fb[3] = dob_step(cp[CP.DOB:CP.DOB + N_DOB_P], cs[CS.DOB:CS.DOB + N_DOB_S],
+        fb[FB.T_LOAD] = dob_step(cp[CP.DOB:CP.DOB + N_DOB_P], cs[CS.DOB:CS.DOB + N_DOB_S],
                          smp[SMP_IQ_MEAS], smp[SMP_SHAFT] * cp[CP.SHAFT_RAD])
-        fb[4] = 1.0
+        fb[FB.HAS_LOAD] = 1.0
     elif cp[CP.LOAD_FEEDBACK] == LF_NONE:
-        fb[4] = 0.0
+        fb[FB.HAS_LOAD] = 0.0
     ctrl = side.ctrl
     torque = control_step(ctrl.kind, ctrl.p, ctrl.s, refk, fb, dt)
     if cp[CP.REV_ON] != 0.0:
         torque += reversal_step(cp[CP.REV:CP.REV + N_REV_P], cs[CS.REV:CS.REV + N_REV_S],
-                                refk[1])
+                                refk[RF.V])
     cmd[CMD_SEQ] = smp[SMP_SEQ]
     cmd[CMD_TORQUE] = torque
     cmd[CMD_ENABLE] = 1.0

@@ -25,10 +25,16 @@ from shaketable.estimators.layout import (
     A_LAST_E,
     A_LAST_S,
     A_SB_BAD,
+    N_U,
     N_YS,
     P_L_M_PER_RAD,
+    X_ID,
+    X_IQ,
+    X_THETA,
+    X_W,
 )
 from shaketable.estimators.linalg import cholesky_lower
+from shaketable.feedback import FB, N_FB, N_REF, RF
 from shaketable.plants.table import PX
 from shaketable.sim.controller_step import (
     CP,
@@ -52,19 +58,13 @@ from shaketable.sim.datagram import (
 from shaketable.sim.faults import FaultArrays, inject_faults
 from shaketable.sim.twin import (
     N_TRUTH,
-    RS_IQREF,
-    T_A,
-    T_ID,
-    T_IQ,
-    T_SA,
-    T_SU,
-    T_V,
-    T_X,
+    RS,
+    TR,
     TwinArrays,
     rig_step,
     twin_truth,
 )
-from shaketable.slots import Layout, Slot
+from shaketable.slots import Layout, Slot, codes
 
 # One column per control step k. vd_v and vq_v are the drive's average applied voltages over the
 # period ending at t_k (what the estimator takes at k); iq_ref_a and torque_cmd_n_m are set at k.
@@ -110,9 +110,12 @@ LG = LOG.index("LogRows")
 SIGNALS: tuple[str, ...] = LOG.entry_names()
 S = {name: i for i, name in enumerate(SIGNALS)}
 N_SIGNALS = len(SIGNALS)
-NEES_DOF = 4  # the states the twin knows: id, iq, table velocity l w, table position l theta
+# The states the twin knows (as id, iq, table velocity l w, table position l theta).
+KNOWN_STATES = (X_ID, X_IQ, X_W, X_THETA)
+NEES_DOF = len(KNOWN_STATES)
 
-STATUS_OK, STATUS_LIMIT_SWITCH, STATUS_NONFINITE = 0, 1, 2
+# How a chunk of the loop ended: STATUS.OK, STATUS.LIMIT_SWITCH, STATUS.NONFINITE.
+STATUS = codes("LoopStatus", ("ok", "limit_switch", "nonfinite"))
 
 
 class CameraDelivery(NamedTuple):
@@ -141,10 +144,10 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
     definite (never seen; then no figure is better than a wrong one). ``w`` is (6, 4) scratch
     (the loop allocates nothing per step)."""
     e = w[0]
-    e[0] = ex[0] - truth[T_ID]
-    e[1] = ex[1] - truth[T_IQ]
-    e[2] = l_m * ex[2] - truth[T_V]
-    e[3] = l_m * ex[3] - truth[T_X]
+    e[0] = ex[X_ID] - truth[TR.ID]
+    e[1] = ex[X_IQ] - truth[TR.IQ]
+    e[2] = l_m * ex[X_W] - truth[TR.V]
+    e[3] = l_m * ex[X_THETA] - truth[TR.X]
     sc = w[1]
     sc[0] = 1.0
     sc[1] = 1.0
@@ -153,7 +156,7 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
     L = w[2:6]
     for i in range(4):
         for j in range(i + 1):
-            L[i, j] = sc[i] * sc[j] * eP[i, j]
+            L[i, j] = sc[i] * sc[j] * eP[KNOWN_STATES[i], KNOWN_STATES[j]]
     # Factored in place (cholesky_lower reads each lower entry before it writes it there).
     if not cholesky_lower(L, L, 4):
         return np.nan
@@ -177,16 +180,16 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     estimator, not the controller, so it compiles once per estimator family."""
     y, mask, fb = work.y, work.mask, work.fb
     log[LG.T_S, j] = t
-    log[LG.X_REF_M, j] = refk[0]
-    log[LG.V_REF_M_S, j] = refk[1]
-    log[LG.A_REF_M_S2, j] = refk[2]
-    log[LG.X_M, j] = truth[T_X]
-    log[LG.V_M_S, j] = truth[T_V]
-    log[LG.A_M_S2, j] = truth[T_A]
-    log[LG.STRUCT_U_M, j] = truth[T_SU]
-    log[LG.STRUCT_A_ABS_M_S2, j] = truth[T_SA]
-    log[LG.ID_A, j] = truth[T_ID]
-    log[LG.IQ_A, j] = truth[T_IQ]
+    log[LG.X_REF_M, j] = refk[RF.X]
+    log[LG.V_REF_M_S, j] = refk[RF.V]
+    log[LG.A_REF_M_S2, j] = refk[RF.A]
+    log[LG.X_M, j] = truth[TR.X]
+    log[LG.V_M_S, j] = truth[TR.V]
+    log[LG.A_M_S2, j] = truth[TR.A]
+    log[LG.STRUCT_U_M, j] = truth[TR.SU]
+    log[LG.STRUCT_A_ABS_M_S2, j] = truth[TR.SA]
+    log[LG.ID_A, j] = truth[TR.ID]
+    log[LG.IQ_A, j] = truth[TR.IQ]
     log[LG.VD_V, j] = smp[SMP_VD]
     log[LG.VQ_V, j] = smp[SMP_VQ]
     log[LG.TORQUE_CMD_N_M, j] = work.cmd[CMD_TORQUE]
@@ -195,10 +198,10 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     log[LG.ACC_MEAS_M_S2, j] = y[2]
     log[LG.CAM_X_M, j] = y[1]
     log[LG.CAM_AGE_S, j] = smp[SMP_CAM_AGE] if mask[1] != 0.0 else np.nan
-    log[LG.X_HAT_M, j] = fb[0]
-    log[LG.V_HAT_M_S, j] = fb[1]
-    log[LG.A_HAT_M_S2, j] = fb[2]
-    log[LG.TLOAD_HAT_N_M, j] = fb[3]
+    log[LG.X_HAT_M, j] = fb[FB.X]
+    log[LG.V_HAT_M_S, j] = fb[FB.V]
+    log[LG.A_HAT_M_S2, j] = fb[FB.A]
+    log[LG.TLOAD_HAT_N_M, j] = fb[FB.T_LOAD]
     for i in range(3):
         log[LG.R + i, j] = est.R[i]
     for i in range(5):
@@ -249,8 +252,8 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
 
     Step k is logged in column ``k - log.k0``: the log may be a buffer of the latest steps
     (streamed to disk by the runner between calls) rather than the whole run."""
-    refk = np.zeros(3)
-    work = StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(5),
+    refk = np.zeros(N_REF)
+    work = StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_U), np.zeros(N_FB),
                     np.zeros(N_COMMAND), np.zeros((6, 4)))
     truth = np.zeros(N_TRUTH)
     data, log_k0 = log.data, log.k0
@@ -263,9 +266,9 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
         # Injected sensor faults act on the finished sample, as a rig would deliver it.
         inject_faults(k, smp, faults)
         # 2-3. Controller step: estimator and supervisory controller, sample in, command out.
-        refk[0] = ref[0, k]
-        refk[1] = ref[1, k]
-        refk[2] = ref[2, k]
+        refk[RF.X] = ref[RF.X, k]
+        refk[RF.V] = ref[RF.V, k]
+        refk[RF.A] = ref[RF.A, k]
         controller_step(smp, refk, side, work)
         bound_command(side.cp, work.cmd)
         torque = work.cmd[CMD_TORQUE]
@@ -274,13 +277,13 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
         log_step(data, k - log_k0, k * dt, refk, smp, truth, side.cs, side.est, work)
         if not math.isfinite(torque):
             data[LG.IQ_REF_A, k - log_k0] = np.nan
-            return k + 1, STATUS_NONFINITE
+            return k + 1, STATUS.NONFINITE
         # 4. Rig step: drive and plant over [t_k, t_k+1], then the sample at t_k+1.
         rig_step(k, work.cmd, tw, smp)
-        data[LG.IQ_REF_A, k - log_k0] = tw.rs[RS_IQREF]
+        data[LG.IQ_REF_A, k - log_k0] = tw.rs[RS.IQREF]
         if not (math.isfinite(tw.xp[PX.W]) and math.isfinite(tw.xp[PX.IQ])):
-            return k + 1, STATUS_NONFINITE
+            return k + 1, STATUS.NONFINITE
         # 5. Limit switches (CNY70 at +-stroke) shut the table down.
         if int(smp[SMP_STATUS]) & (ST_LIMIT_POS | ST_LIMIT_NEG):
-            return k + 1, STATUS_LIMIT_SWITCH
-    return k1, STATUS_OK
+            return k + 1, STATUS.LIMIT_SWITCH
+    return k1, STATUS.OK

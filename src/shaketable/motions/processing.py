@@ -277,6 +277,7 @@ def process(
         )
     i1 = a.size if duration_s is None else min(a.size, i0 + round(duration_s / dt) + 1)
     a = a[i0:i1].copy()
+    crop_peak = float(np.max(np.abs(a)))
     if a.size < 4:
         kept = "holds" if duration_s is None else f"cropped to {duration_s:g} s keeps"
         raise MotionError(
@@ -358,10 +359,10 @@ def process(
     # A record whose motion lies outside the band (a constant offset, a drift) keeps only
     # rounding noise, which scaling to the envelope would blow up by 1e13.
     kept_peak = float(np.max(np.abs(a_c)))
-    if gm.pga_m_s2 > 0 and kept_peak < 1e-6 * gm.pga_m_s2:
+    if crop_peak > 0 and kept_peak < 1e-6 * crop_peak:
         raise MotionError(
             f"{gm.name!r}: the band-pass {highpass_hz:g}-{lp:.4g} Hz keeps {kept_peak:.3g} m/s^2 "
-            f"of its peak {gm.pga_m_s2:.3g} m/s^2: expected a record with motion in that band "
+            f"of its peak {crop_peak:.3g} m/s^2: expected a record with motion in that band "
             "(this one is an offset or a drift); check the record")
 
     meta: dict[str, Any] = {

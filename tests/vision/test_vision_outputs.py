@@ -107,7 +107,7 @@ def test_a_file_that_cannot_be_renamed_is_refused_before_the_work(tmp_path, monk
         return real_rename(a, b)
 
     monkeypatch.setattr(folders.os, "rename", rename)
-    with pytest.raises(ConfigError, match=r"cannot be replaced.*Operation not permitted"):
+    with pytest.raises(ConfigError, match=r"cannot be renamed.*Operation not permitted"):
         check_file(out, "--out", "m.csv", header="time_s,x_mm,y_mm,valid")
     assert out.read_text() == "time_s,x_mm,y_mm,valid\n"
 

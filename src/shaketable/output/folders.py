@@ -250,17 +250,22 @@ def check_file_target(path: Path, option: str = "--out", example: str = "out.csv
             f"new file name (it is not replaced); give another {option} or remove it")
     _probe_file(path, option)
     if os.path.lexists(path):
-        aside = path.with_name(f".{path.name}.old-{os.getpid()}")
-        with _deferred_signals():
-            try:
-                os.rename(path, aside)
-            except OSError as exc:
-                raise ConfigError(
-                    f"{option} {str(path)!r} cannot be replaced ({exc.strerror or exc}): "
-                    f"expected a file shaketable can rename (not immutable, not another "
-                    f"user's in a sticky folder); give another {option}") from None
-            os.rename(aside, path)
+        _check_renamable(path, path.with_name(f".{path.name}.old-{os.getpid()}"), option,
+                         "a file shaketable can replace (not immutable, not another user's in "
+                         "a sticky folder)")
     return path
+
+
+def _check_renamable(path: Path, aside: Path, option: str, expected: str) -> None:
+    """An existing ``path`` is replaced by renames: try one now (to ``aside`` and back), before
+    the work, rather than find at the end that it cannot be (and lose the results)."""
+    with _deferred_signals():  # a signal waits for both renames
+        try:
+            os.rename(path, aside)
+        except OSError as exc:
+            raise ConfigError(f"{option} {str(path)!r} cannot be renamed ({exc.strerror or exc}):"
+                              f" expected {expected}; give another {option}") from None
+        os.rename(aside, path)
 
 
 def starts_with(header: str) -> Callable[[Path], bool]:
@@ -369,21 +374,10 @@ class ResultFolder:
         return self
 
     def _check_renamable(self) -> None:
-        """An existing folder is replaced by renames: try one now, before the work, rather
-        than find at the end that the folder is immutable, another user's in a sticky folder
-        or a mount point (and lose the results)."""
-        if not self.path.exists():
-            return
-        with _deferred_signals():  # a crash between the two renames: _recover puts it back
-            try:
-                os.rename(self.path, self._aside)
-            except OSError as exc:
-                raise ConfigError(
-                    f"{self.option} {str(self.path)!r} cannot be renamed ({exc.strerror or exc}):"
-                    f" expected a folder shaketable can replace (not immutable, not another "
-                    f"user's in a sticky folder, not a mount point); give another {self.option}"
-                ) from None
-            os.rename(self._aside, self.path)
+        if self.path.exists():  # a crash between the two renames: _recover puts it back
+            _check_renamable(self.path, self._aside, self.option,
+                             "a folder shaketable can replace (not immutable, not another "
+                             "user's in a sticky folder, not a mount point)")
 
     def __exit__(self, *exc: object) -> None:
         shutil.rmtree(self.tmp, ignore_errors=True)

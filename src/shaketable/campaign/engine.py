@@ -17,6 +17,7 @@ die ``ALLOWED_FAILURES + 1`` times (a run that kills its worker) ends as a recor
 from __future__ import annotations
 
 import logging
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -62,7 +63,16 @@ def open_client(scheduler: str | None, workers: int) -> tuple[Any, Any]:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=None, worker_dashboard_address=None,
                                silence_logs=logging.ERROR)
-    return Client(cluster), cluster
+    client = Client(cluster)
+    # Ctrl-C goes to the terminal's whole process group: the workers ignore it and leave it to
+    # this process, which stops the runs and keeps what finished, instead of each printing a
+    # KeyboardInterrupt traceback.
+    client.run(_ignore_sigint)
+    return client, cluster
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def pending_runs(runs: list[RunSpec], store: ResultStore) -> list[RunSpec]:

@@ -131,6 +131,7 @@ def run(
     # Heavy imports (Numba, the kernels) here, so --help and mistakes answer at once.
     from shaketable.metrics.band import EvaluationParams
     from shaketable.output.files import json_safe
+    from shaketable.output.folders import test_pause
     from shaketable.params import require_seed
     from shaketable.service.folder import open_folder
     from shaketable.service.simulated import SimulatedRunSpec, run_simulated
@@ -199,6 +200,7 @@ def run(
                               band_hz=band_hz, load_feedback=load_feedback,
                               filter_input=filter_input)
     folder = open_folder(out)
+    test_pause("prepare")
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                      scale=scale, time_scale=time_scale, start_s=start)
@@ -243,14 +245,13 @@ def _check_crop(prepared: Any, start: float, duration: float | None) -> None:
 def _check_memory(cfg: Any, steps: int) -> None:
     """The twin draws every noise number of the run up front (as the virtual rig's session
     does): refuse a run that cannot fit the machine's free memory before allocating it."""
-    from shaketable.rig.virtual import available_bytes, twin_bytes
+    from shaketable.memory import require_memory
+    from shaketable.rig.virtual import twin_bytes
 
-    need, free = twin_bytes(cfg, steps), available_bytes()
-    if need > free // 2:
-        raise ConfigError(
-            f"a run of {steps} steps at drive.current_loop_hz = {cfg.drive.current_loop_hz:g} "
-            f"needs about {need / 2**30:.3g} GiB, more than half the {free / 2**30:.3g} GiB "
-            "free: expected a shorter --duration or the drive's usual 10000 Hz current loop")
+    require_memory(twin_bytes(cfg, steps),
+                   f"a run of {steps} steps at drive.current_loop_hz = "
+                   f"{cfg.drive.current_loop_hz:g}",
+                   "expected a shorter --duration or the drive's usual 10000 Hz current loop")
 
 
 def _check_faults_in_run(faults: list, reference: Any) -> None:

@@ -38,6 +38,7 @@ from scipy.integrate import cumulative_trapezoid
 from scipy.interpolate import CubicSpline
 
 from shaketable.errors import ConfigError, MotionError
+from shaketable.memory import require_memory
 from shaketable.motions.readers import GroundMotion
 from shaketable.params import require_nonnegative, require_positive
 from shaketable.units import G
@@ -199,6 +200,19 @@ def _resample(a: np.ndarray, dt_s: float, rate_hz: float) -> np.ndarray:
     return CubicSpline(t_in, a)(t_out)
 
 
+def _require_memory(gm: GroundMotion, n_padded: int, rate_hz: float) -> None:
+    """Refuse a record whose processing cannot fit the machine before allocating it (a time
+    step of 1e-9 s pads to 6e10 samples). The peak, measured with tracemalloc on Kobe at two
+    time steps: about 6 arrays of the padded record (the band-pass) or 24-29 of it resampled
+    (the integration and the end correction), whichever is larger."""
+    n_resampled = n_padded * gm.dt_s * rate_hz
+    require_memory(8 * max(6 * n_padded, 30 * n_resampled),
+                   f"{gm.name!r} ({gm.accel_m_s2.size} samples at dt = {gm.dt_s:g} s, padded "
+                   f"for the filter to {n_padded} samples)",
+                   "expected a record of usual length and time step (e.g. dt = 0.005 s); "
+                   "check its time column (or its dt)", MotionError)
+
+
 def process(
     gm: GroundMotion,
     rate_hz: float = DEFAULTS["rate_hz"],
@@ -263,10 +277,13 @@ def process(
         )
     i1 = a.size if duration_s is None else min(a.size, i0 + round(duration_s / dt) + 1)
     a = a[i0:i1].copy()
+    crop_peak = float(np.max(np.abs(a)))
     if a.size < 4:
+        kept = "holds" if duration_s is None else f"cropped to {duration_s:g} s keeps"
         raise MotionError(
-            f"duration_s = {duration_s:g} s keeps only {a.size} samples of {gm.name!r} "
-            f"(dt = {dt:g} s); choose a longer duration"
+            f"{gm.name!r} {kept} only {a.size} samples (dt = {dt:g} s): expected at least 4 "
+            f"to filter and integrate; give a longer "
+            f"{'record' if duration_s is None else 'duration'}"
         )
 
     # Corners: the low-pass must sit below both Nyquist frequencies, with room for the roll-off.
@@ -291,6 +308,7 @@ def process(
     a = a * _cosine_taper(a.size, n_taper)
     # 4. pad for the acausal filter (Boore 2005: T_pad = 1.5 n / f_c).
     n_pad = math.ceil(1.5 * order / highpass_hz * fs)
+    _require_memory(gm, a.size + 2 * n_pad, rate_hz)
     a = np.concatenate([np.zeros(n_pad), a, np.zeros(n_pad)])
     # 5. zero-phase band-pass; the zero pads make padtype unnecessary.
     sos = signal.butter(order, [highpass_hz, lp], btype="bandpass", fs=fs, output="sos")
@@ -337,6 +355,15 @@ def process(
         dw = (ds_in * s_out - s_in * ds_out) / ramp_T
         ddw = (dds_in * s_out - 2.0 * ds_in * ds_out + s_in * dds_out) / ramp_T**2
         x_c, v_c, a_c = w * x_c, dw * x_c + w * v_c, ddw * x_c + 2.0 * dw * v_c + w * a_c
+
+    # A record whose motion lies outside the band (a constant offset, a drift) keeps only
+    # rounding noise, which scaling to the envelope would blow up by 1e13.
+    kept_peak = float(np.max(np.abs(a_c)))
+    if crop_peak > 0 and kept_peak < 1e-6 * crop_peak:
+        raise MotionError(
+            f"{gm.name!r}: the band-pass {highpass_hz:g}-{lp:.4g} Hz keeps {kept_peak:.3g} m/s^2 "
+            f"of its peak {crop_peak:.3g} m/s^2: expected a record with motion in that band "
+            "(this one is an offset or a drift); check the record")
 
     meta: dict[str, Any] = {
         "record": gm.name,

@@ -58,6 +58,9 @@ def test_run_json_and_results_folder(tmp_path, cli_in_process):
         (("run", "--controller", "lqr"), "controller 'lqr'"),
         (("run", "--scale", "50", "--duration", "5"), "--scale"),
         (("run", "--scale", "-1"), "--scale"),
+        # far beyond the envelope: the scale is named, no overflow warning before the line
+        (("run", "--scale", "1e308"), "scale 1e+308 takes"),
+        (("motions", "info", "kobe", "--scale", "1e308"), "scale 1e+308 takes"),
         (("run", "--duration", "0"), "--duration"),
         (("run", "--motion", "no/such/file.AT2"), "not found"),
         (("run", "--motion", "atlantis-1999"), "motions list"),
@@ -72,6 +75,7 @@ def test_run_json_and_results_folder(tmp_path, cli_in_process):
          "starts at 30 s, after the run's end"),
         (("iterate", "--spectrum-target", "200"), "--spectrum-target 200"),
         (("iterate", "--spectrum-target", "-1"), "--spectrum-target -1"),
+        (("iterate", "--levels", "1e-300"), "--levels 1e-300"),  # the noise floor, not a test
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):

@@ -195,6 +195,20 @@ def test_check_message_names_limit_value_and_fix() -> None:
         check(ref, env, -1.0)
 
 
+def test_a_scale_far_beyond_the_kinematic_limits_blames_the_scale_not_the_current_model(
+        recwarn) -> None:
+    # 1e308 overflows the current model's inertia term; the velocity limit is the one to name
+    model = rigid_current_model(
+        mass_kg=500.0, amps_per_newton=0.01, coulomb_n=30.0, viscous_n_s_m=50.0
+    )
+    env = Envelope(max_current_a=10.0, current_model=model)
+    with pytest.raises(LimitError) as exc:
+        check(sine_reference(0.01, 2.0), env, 1e308)
+    msg = str(exc.value)
+    assert "scale 1e+308" in msg and "above the table's" in msg and "model" not in msg
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
 def test_apply_scales_all_three_and_records_it() -> None:
     ref = sine_reference(0.01, 1.0)
     half = apply(apply(ref, 0.5), 0.5)

@@ -43,6 +43,21 @@ def test_render_of_a_history_beyond_the_memory_is_refused_before_allocating(
     assert not out.exists()
 
 
+@pytest.mark.parametrize("args, words", [
+    (("--amplitude-mm", "1e308"), ("beyond any frame", "--amplitude-mm")),
+    (("--amplitude-mm", "1e9"), ("beyond the 640 px frame", "--amplitude-mm")),
+    (("--mark-size-mm", "1e9", "30"), ("1e+09 mm mark", "--mark-size-mm")),
+    (("--mark-size-mm", "40", "1e9"), ("px tall", "--mark-size-mm")),
+    (("--amplitude-mm", "90"), ("beyond the 640 px frame", "--mm-per-px")),
+])
+def test_render_of_a_mark_leaving_the_frame_is_refused_before_the_work(
+        tmp_path, cli_in_process, args, words):
+    out = tmp_path / "v.avi"
+    _one_error_line(cli_in_process("vision", "render", "--out", str(out), "--duration", "0.3",
+                                   *args), *words)
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
 def test_render_never_writes_over_an_existing_video(tmp_path, video, cli_in_process):
     out = tmp_path / "recording.avi"
     out.write_bytes(b"the user's own recording")

@@ -160,7 +160,7 @@ def iterate(
                 sys.stderr.write(f"level {entry['level']:g} pass {entry['pass']}: acceleration "
                                  f"NRMSE {entry['nrmse_acceleration_pct']:.3g} %, PSa within "
                                  f"10 % {entry['psa_within_10pct']:.1f} %, PGA ratio "
-                                 f"{entry['pga_ratio']:.3f}\n")
+                                 f"{entry['pga_ratio']:.4g}\n")
 
         def confirm(level: float) -> bool:
             if rig is None or yes:

@@ -223,7 +223,7 @@ def render(
     from shaketable.output.folders import atomic_file
     from shaketable.params import require_seed
     from shaketable.service.folder import check_file
-    from shaketable.vision.render import ImagerParams, SceneParams
+    from shaketable.vision.render import ImagerParams, SceneParams, mark_out_of_frame
     from shaketable.vision.video import CODECS, TRUTH_HEADER, read_displacement_csv, render_video
 
     require_seed("--seed", seed)
@@ -261,6 +261,11 @@ def render(
         what = str(displacement)
     else:
         t, x, what = _motion_history(motion, duration, amplitude_mm, frequency_hz)
+    beyond = mark_out_of_frame(camera, scene, x)
+    if beyond is not None:
+        raise VisionError(f"{what}: {beyond}; expected the mark inside the frame throughout: "
+                          "give a smaller --amplitude-mm or --mark-size-mm, a larger "
+                          "--mm-per-px, or a wider --width")
     rng = np.random.default_rng(seed)
     # under a temporary name, moved into place whole; a signal stops the render at once
     with _progress("rendering") as update, atomic_file(out, defer=False) as tmp:

@@ -51,6 +51,9 @@ from shaketable.lab.spectral import triple_from_spectrum
 RAMP_S = 0.5
 
 
+MIN_LEVEL = 0.01  # the smallest level, as a factor of the target
+
+
 @dataclass(frozen=True)
 class IterationSettings:
     levels: tuple[float, ...] = (1.0,)
@@ -66,10 +69,12 @@ class IterationSettings:
     #                     target) "add"ed unscaled to the new target, or the drive "scale"d
 
     def __post_init__(self) -> None:
-        if not self.levels or any(not 0 < lv <= 1.0 for lv in self.levels) or list(
+        # Below 1 % of the target a level is the table's noise floor, not a test of it: its
+        # NRMSE and PGA ratio would judge the sensors' noise.
+        if not self.levels or any(not MIN_LEVEL <= lv <= 1.0 for lv in self.levels) or list(
                 self.levels) != sorted(self.levels):
             raise ConfigError(f"--levels {','.join(f'{v:g}' for v in self.levels)}: expected "
-                              "rising factors in (0, 1]; give e.g. 0.25,0.5,1.0")
+                              f"rising factors in [{MIN_LEVEL:g}, 1]; give e.g. 0.25,0.5,1.0")
         if not 0 <= self.iterations <= 50:
             raise ConfigError(f"--iterations {self.iterations}: expected 0-50; give e.g. 3")
         if not 0 < self.gain <= 1.5:

@@ -286,8 +286,14 @@ def check(ref: Reference, envelope: Envelope, factor: float) -> dict[str, float]
         Naming the most exceeded limit, the peak, the limit and the fix.
     """
     require_positive("scale factor", factor)
-    pk = peaks(ref, envelope, factor)
-    worst = worst_violation(pk, envelope)
+    # The kinematic limits first: a factor far beyond them would overflow the current model
+    # and blame it, where the user's --scale is the cause.
+    kinematics = replace(envelope, current_model=None)
+    pk = peaks(ref, kinematics, factor)
+    worst = worst_violation(pk, kinematics)
+    if worst is None:
+        pk = peaks(ref, envelope, factor)
+        worst = worst_violation(pk, envelope)
     if worst is not None:
         try:
             hint = f"at most {fit_scale(ref, envelope).factor:.4g}"

@@ -156,6 +156,31 @@ def mark_centre_px(camera: ImagerParams, scene: SceneParams, x_m: float) -> tupl
     )
 
 
+def mark_out_of_frame(camera: ImagerParams, scene: SceneParams, x_m: np.ndarray) -> str | None:
+    """Where the mark leaves the image over the history ``x_m`` (a description), or None when
+    it stays whole inside the frame at every instant: a mark cut by the frame's edge, or
+    beyond it, films no displacement the measurement could recover."""
+    w_px, h_px = mark_size_px(camera, scene)
+    with np.errstate(over="ignore", invalid="ignore"):
+        lo, hi = float(np.min(x_m)), float(np.max(x_m))
+        left = mark_centre_px(camera, scene, lo)[0] - 0.5 * w_px
+        right = mark_centre_px(camera, scene, hi)[0] + 0.5 * w_px
+        yc = mark_centre_px(camera, scene, 0.0)[1]
+    top, bottom = yc - 0.5 * h_px, yc + 0.5 * h_px
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "the displacement is not finite"
+    if not (np.isfinite(left) and np.isfinite(right)):
+        return f"a displacement of {max(abs(lo), abs(hi)):.4g} m takes the mark beyond any frame"
+    if left < 0.0 or right > camera.width_px:
+        return (f"the {scene.mark_width_mm:g} mm mark spans columns {left:.4g} to {right:.4g} px "
+                f"over the motion ({lo / MM:.4g} to {hi / MM:.4g} mm), beyond the "
+                f"{camera.width_px} px frame")
+    if top < 0.0 or bottom > camera.height_px:
+        return (f"the {scene.mark_height_mm:g} mm mark is {h_px:.4g} px tall, beyond the "
+                f"{camera.height_px} px frame")
+    return None
+
+
 # --- coverage profiles ----------------------------------------------------------------------
 
 

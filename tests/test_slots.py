@@ -19,7 +19,7 @@ from shaketable.plants import compliant, table
 from shaketable.rig import client, tap
 from shaketable.sensors.accelerometer import ACCEL_PARAMS, AP
 from shaketable.sim import controller_step as cstep
-from shaketable.sim import faults, loop, safety, timing, twin
+from shaketable.sim import datagram, faults, loop, safety, timing, twin
 from shaketable.slots import Layout, Slot, codes
 
 LAYOUTS = {
@@ -39,6 +39,7 @@ LAYOUTS = {
     "estimator u": lo.INPUT, "estimator channels": lo.CHANNELS,
     "sample u4": client.SAMPLE_U4, "sample i4": client.SAMPLE_I4, "sample f8": client.SAMPLE_F8,
     "command u4": client.COMMAND_U4, "command f8": client.COMMAND_F8,
+    "sample": datagram.SAMPLE, "command": datagram.COMMAND,
 }
 
 

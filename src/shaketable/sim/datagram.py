@@ -4,36 +4,45 @@ A *sample* goes from the rig to the controller once per control period; a *comma
 The compiled controller step reads a sample and writes a command; the rig step (the twin in
 process, the virtual rig over UDP, or a real table) reads a command and writes the next sample.
 Channels travel in the rig's raw units (counts, DAQ codes); their scales come with the
-handshake, so the controller never needs a rig's internals.
-
-Sample at t_k:
-    seq               sequence number k
-    t_s               rig time of the sample
-    enc_counts        linear encoder (stage), whole counts
-    shaft_counts      shaft encoder (motor), whole counts of the x4-decoded signal
-    acc_code          accelerometer through the DAQ, integer code
-    cam_x_m           newest camera measurement delivered at this sample (NaN: none)
-    cam_age_s         the camera's own stamp of how old that measurement is
-    iq_cmd_a          the drive's current reference over the period ending at t_k (monitor)
-    vd_v, vq_v        the drive's average applied dq voltages over that period (voltage monitor)
-    iq_meas_a         the drive's measured q current at t_k (current monitor)
-    status            bits: ST_* below
-
-Command for the period after t_k:
-    seq               the sample's seq it answers
-    torque_n_m        torque command T* (the drive divides by its nameplate Kt)
-    enable            1.0: drive enabled; 0.0: torque off
-    estop             1.0: emergency stop (torque off, brake)
+handshake, so the controller never needs a rig's internals. Both are declared layouts
+(``SAMPLE``, ``COMMAND``); their index constants (``SMP_ENC``, ``CMD_TORQUE``, ...) are bound
+as module constants.
 """
 
 from __future__ import annotations
 
-(SMP_SEQ, SMP_T, SMP_ENC, SMP_SHAFT, SMP_ACC, SMP_CAM_X, SMP_CAM_AGE, SMP_IQ_CMD, SMP_VD,
- SMP_VQ, SMP_IQ_MEAS, SMP_STATUS) = range(12)
-N_SAMPLE = 12
+from shaketable.slots import Layout, Slot
 
-CMD_SEQ, CMD_TORQUE, CMD_ENABLE, CMD_ESTOP = range(4)
-N_COMMAND = 4
+# The sample at t_k.
+SAMPLE = Layout("SMP_", [
+    Slot("SMP_SEQ", 1, "", "sequence number k", "count"),
+    Slot("SMP_T", 1, "s", "rig time of the sample"),
+    Slot("SMP_ENC", 1, "counts", "linear encoder (stage), whole counts", "count"),
+    Slot("SMP_SHAFT", 1, "counts", "shaft encoder (motor), whole counts of the x4-decoded "
+         "signal", "count"),
+    Slot("SMP_ACC", 1, "codes", "accelerometer through the DAQ, integer code", "count"),
+    Slot("SMP_CAM_X", 1, "m", "newest camera measurement delivered at this sample (NaN: none)"),
+    Slot("SMP_CAM_AGE", 1, "s", "the camera's own stamp of how old that measurement is"),
+    Slot("SMP_IQ_CMD", 1, "A", "the drive's current reference over the period ending at t_k "
+         "(monitor)"),
+    Slot("SMP_VD", 1, "V", "the drive's average applied d voltage over that period (voltage "
+         "monitor; NaN from a rig without one)"),
+    Slot("SMP_VQ", 1, "V", "the same, q"),
+    Slot("SMP_IQ_MEAS", 1, "A", "the drive's measured q current at t_k (current monitor)"),
+    Slot("SMP_STATUS", 1, "", "status bits: ST_* below", "code"),
+])
+# The command for the period after t_k.
+COMMAND = Layout("CMD_", [
+    Slot("CMD_SEQ", 1, "", "the sample's seq it answers", "count"),
+    Slot("CMD_TORQUE", 1, "N m", "torque command T* (the drive divides by its nameplate Kt)"),
+    Slot("CMD_ENABLE", 1, "", "drive enabled (0.0: torque off)", "flag"),
+    Slot("CMD_ESTOP", 1, "", "emergency stop (torque off, brake)", "flag"),
+])
+for _layout in (SAMPLE, COMMAND):
+    globals().update(_layout.constants())
+del _layout
+N_SAMPLE = SAMPLE.n
+N_COMMAND = COMMAND.n
 
 # Status bits of a sample.
 ST_LIMIT_POS = 1  # positive-end limit switch
@@ -43,7 +52,3 @@ ST_DRIVE_FAULT = 8  # the drive reports a fault (over-current, bus, its own watc
 ST_WATCHDOG = 16  # the rig's communication watchdog has fired (torque off)
 ST_CURRENT_LIMIT = 32  # the drive limited the current reference this period
 ST_ARMED = 64  # the rig accepted ARM: the run is on and commands with ENABLE apply torque
-
-# Scales the rig states at the handshake: SI units per raw unit, in this order.
-(SC_ENC_M, SC_SHAFT_RAD, SC_ACC_M_S2) = range(3)
-N_SCALES = 3

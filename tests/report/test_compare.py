@@ -17,10 +17,12 @@ ITERATED = {"TVC + iterated drive", "FSMC+AUKF + iterated drive"}
 
 @pytest.mark.slow
 def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
+    # 13 s of each record: with the 2 s lead-in it ends at 15 s, the end of Table 6's window
+    # (a shorter record would end inside it and leave the chattering column empty).
     out = tmp_path / "cmp"
     p = subprocess.run(
         [sys.executable, "-m", "shaketable.cli.main", "compare", "--records",
-         str(kobe_at2.parent), "--seeds", "1", "--duration", "12", "--jobs", "2",
+         str(kobe_at2.parent), "--seeds", "1", "--duration", "13", "--jobs", "2",
          "--out", str(out), "--json"],
         capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stderr

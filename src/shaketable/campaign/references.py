@@ -23,6 +23,7 @@ class ShippedReference:
     motion: str  # the record's own name
     scale_factor: float
     binding_limit: str
+    record_end_s: float  # run time at which the record ends and the run-out at rest begins
 
 
 def prepare(spec: RunSpec, cfg) -> ShippedReference:
@@ -37,4 +38,5 @@ def prepare(spec: RunSpec, cfg) -> ShippedReference:
         x_m=np.ascontiguousarray(ref.x_m, dtype=np.float64),
         v_m_s=np.ascontiguousarray(ref.v_m_s, dtype=np.float64),
         a_m_s2=np.ascontiguousarray(ref.a_m_s2, dtype=np.float64),
-        motion=prep.motion, scale_factor=prep.scale_factor, binding_limit=prep.binding_limit)
+        motion=prep.motion, scale_factor=prep.scale_factor, binding_limit=prep.binding_limit,
+        record_end_s=ref.record_end_s)

@@ -90,7 +90,7 @@ def _run(spec: RunSpec, ref: ShippedReference, cfg, drive: DriveResult | None
         "binding_limit": ref.binding_limit,
         **tracking_metrics(result, spec.band_hz or cfg.evaluation.band_hz),
         **estimation_metrics(result),
-        **command_metrics(result),
+        **command_metrics(result, record_end_s=ref.record_end_s),
         "spectrum_within_10pct_pct": spec_m["share_within_band_pct"],
         "pga_ratio": pga_ratio(result["a_m_s2"], result["a_ref_m_s2"]),
         "periods_s": spec_m["periods_s"], "psa_reference_m_s2": spec_m["psa_reference_m_s2"],

@@ -134,6 +134,16 @@ class Reference:
         return (self.n - 1) * self.dt_s
 
     @property
+    def record_end_s(self) -> float:
+        """The time at which the record ends and the run-out at rest begins; the reference's
+        end when it was not made by :func:`process`."""
+        m = self.metadata
+        if "record_start_in_reference_s" not in m or "duration_s" not in m:
+            return self.duration_s
+        end = (m["record_start_in_reference_s"] + m["duration_s"]) / m.get("time_scale", 1.0)
+        return float(min(end, self.duration_s))
+
+    @property
     def pga_m_s2(self) -> float:
         return float(np.max(np.abs(self.a_m_s2)))
 

@@ -79,14 +79,38 @@ def estimation_metrics(result: RunResult) -> dict[str, Any]:
 
 
 def command_metrics(result: RunResult, window_s: tuple[float, float] = (10.0, 15.0),
-                    hf_cutoff_hz: float | None = None) -> dict[str, Any]:
-    """The supervisory command's size and chattering (the paper's Table 6 window)."""
+                    hf_cutoff_hz: float | None = None, record_end_s: float | None = None
+                    ) -> dict[str, Any]:
+    """The supervisory command's size and chattering (the paper's Table 6 window).
+
+    Parameters
+    ----------
+    result : RunResult
+        The run.
+    window_s : tuple of float
+        The chattering window, in run time.
+    hf_cutoff_hz : float, optional
+        The high-frequency band's lower edge; None: the metric's default.
+    record_end_s : float, optional
+        The run time at which the record ends (the reference's run-out at rest follows it);
+        None: the run's end.
+
+    Returns
+    -------
+    dict
+        The command's RMS, the window's RMS and high-frequency RMS (NaN when the window does
+        not lie inside the record and the run) and the high-frequency share of its power.
+    """
     from shaketable.metrics import chattering
 
     t, u = result["t_s"], result["torque_cmd_n_m"]
     kwargs = {} if hf_cutoff_hz is None else {"cutoff_hz": hf_cutoff_hz}
-    if t.size < 2 or t[-1] < window_s[1]:
-        # A run shorter than the window (or stopped early) has no Table 6 figure.
+    end_s = t[-1] if t.size else 0.0
+    if record_end_s is not None:
+        end_s = min(end_s, record_end_s)
+    if t.size < 2 or end_s < window_s[1]:
+        # A run shorter than the window (or stopped early) has no Table 6 figure; nor has one
+        # whose record ends inside the window: its run-out at rest would dilute the RMS.
         return {"command_unit": "N m",
                 "command_rms": chattering.command_rms(t, u) if t.size > 1 else float("nan"),
                 "chattering_rms_10_15s": float("nan"),

@@ -45,14 +45,17 @@ def test_rule_table_is_table_1() -> None:
         assert [TERMS[c] for c in RULES[i]] == row.split()
 
 
-@pytest.mark.parametrize("resolution", [201, 1001, 13])
+# The input grid reaches beyond the universe (clipping) and puts points in every rule cell;
+# the finest output universe, whose cost grows with it, gets a coarser grid (0.1 apart: still
+# on every peak, five points a cell each way), as the 201 case covers the inputs densely.
+@pytest.mark.parametrize(("resolution", "n_grid", "n_random"),
+                         [(201, 51, 400), (1001, 23, 100), (13, 51, 400)])
 @pytest.mark.slow
-def test_matches_skfuzzy_on_grid(resolution: int) -> None:
-    # 51 x 51 grid beyond the universe (clipping) plus random interior points.
-    g = np.linspace(-1.1, 1.1, 51)
+def test_matches_skfuzzy_on_grid(resolution: int, n_grid: int, n_random: int) -> None:
+    g = np.linspace(-1.1, 1.1, n_grid)
     a, b = np.meshgrid(g, g, indexing="ij")
     rng = np.random.default_rng(3)
-    extra = rng.uniform(-1.0, 1.0, (2, 400))
+    extra = rng.uniform(-1.0, 1.0, (2, n_random))
     xv = np.concatenate([a.ravel(), extra[0]])
     xa = np.concatenate([b.ravel(), extra[1]])
     sim = _skfuzzy_sim(resolution)
@@ -63,7 +66,8 @@ def test_matches_skfuzzy_on_grid(resolution: int) -> None:
     ours = np.array([fis_eval(p, q, resolution) for p, q in zip(xv, xa, strict=True)])
     np.testing.assert_allclose(ours, ref, rtol=1e-6, atol=1e-12)
     # The outputs are not trivially equal: they span the range and vary.
-    assert ours.min() < -0.8 and ours.max() > 0.8 and np.unique(ours.round(6)).size > 500
+    assert ours.min() < -0.8 and ours.max() > 0.8
+    assert np.unique(ours.round(6)).size > xv.size // 6
 
 
 def test_scalar_path_matches_skfuzzy() -> None:

@@ -26,7 +26,9 @@ def _record(dt=1e-3, dur=8.0, seed=0):
 
 @pytest.mark.slow
 def test_psa_matches_a_direct_integration():
-    t, a = _record()
+    # 4 s: the integrator's cost grows with the length, the agreement does not (measured
+    # within 2e-6; a damping 4 % off or a period 0.5 % off misses 2e-3).
+    t, a = _record(dur=4.0)
     for period in (0.1, 0.5, 1.5):
         w, z = 2 * math.pi / period, 0.05
 

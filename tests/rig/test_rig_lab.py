@@ -22,10 +22,6 @@ RIG = ("--lockstep", "--twin", "ideal", "--seed", "3")
 IDENTIFY = ("--duration", "10", "--seed", "3", "--no-plot", "--json")
 ITERATE = ("--motion", "kobe", "--duration", "3", "--levels", "0.5,1.0", "--iterations", "1",
            "--no-stop", "--seed", "3", "--no-plot", "--json")
-# The equality of every pass needs one level: what a level hands the next (the best drive,
-# scaled) is the host's arithmetic on the figures compared here; the rig's second level and
-# its interruption are the silent rig's case below.
-ITERATE_ONE_LEVEL = tuple("1.0" if a == "0.5,1.0" else a for a in ITERATE)
 PASS_FIGURES = ("nrmse_acceleration_pct", "rmse_acceleration_m_s2", "psa_within_10pct",
                 "pga_ratio")
 
@@ -65,11 +61,11 @@ def test_identify_on_the_rig_is_the_twins_identification(tmp_path, twin_frf):
 @pytest.mark.slow
 def test_iterate_on_the_rig_gives_the_twins_iterations(tmp_path, twin_frf):
     frf = str(twin_frf[0])
-    p, want = _cli("iterate", "--twin", "ideal", *ITERATE_ONE_LEVEL, "--frf", frf,
+    p, want = _cli("iterate", "--twin", "ideal", *ITERATE, "--frf", frf,
                    "--out", str(tmp_path / "twin"))
     assert p.returncode == 0, p.stderr
     with virtual_rig(*RIG) as port:
-        p, got = _cli("iterate", "--rig", f"udp://127.0.0.1:{port}", "--yes", *ITERATE_ONE_LEVEL,
+        p, got = _cli("iterate", "--rig", f"udp://127.0.0.1:{port}", "--yes", *ITERATE,
                       "--frf", frf, "--out", str(tmp_path / "rig"))
         assert p.returncode == 0, p.stderr
         # the test: the best drive played on the rig it was iterated on
@@ -87,10 +83,10 @@ def test_iterate_on_the_rig_gives_the_twins_iterations(tmp_path, twin_frf):
     err = [ln for ln in other.stderr.splitlines() if ln.startswith("error:")]
     assert len(err) == 1 and "'virtual ideal s3" in err[0] and "'virtual ideal s4" in err[0]
     assert "--allow-drive-mismatch" in err[0] and "pretest" not in other.stderr
-    assert not got["partial"] and got["levels_completed"] == [1.0]
-    assert len(got["iterations"]) == len(want["iterations"]) == 2
+    assert not got["partial"] and got["levels_completed"] == [0.5, 1.0]
+    assert len(got["iterations"]) == len(want["iterations"]) == 4
     # one armed run per pass, plus the target played as it is
-    assert [r["seed"] for r in got["rig_runs"]] == [3, 3, 4]
+    assert [r["seed"] for r in got["rig_runs"]] == [3, 3, 4, 5, 6]
     for a, b in zip(want["iterations"], got["iterations"], strict=True):
         assert (b["level"], b["pass"], b["seed"]) == (a["level"], a["pass"], a["seed"])
         for name in PASS_FIGURES:

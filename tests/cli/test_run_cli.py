@@ -76,6 +76,7 @@ def test_run_json_and_results_folder(tmp_path, cli_in_process):
         (("iterate", "--spectrum-target", "200"), "--spectrum-target 200"),
         (("iterate", "--spectrum-target", "-1"), "--spectrum-target -1"),
         (("iterate", "--levels", "1e-300"), "--levels 1e-300"),  # the noise floor, not a test
+        (("iterate", "--duration", "1e6"), "--duration 1e+06: the record"),
     ],
 )
 def test_bad_input_gives_one_line_and_exit_2(args, needle, cli_in_process):

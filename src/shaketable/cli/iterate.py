@@ -89,7 +89,7 @@ def iterate(
     from shaketable.lab.iterate import IterationSettings, iterate_drive
     from shaketable.lab.player import PlaybackStoppedError
     from shaketable.output.files import json_safe
-    from shaketable.sim.reference import prepare_reference
+    from shaketable.sim.reference import check_crop, prepare_reference
 
     choices.require("--controller", controller, choices.CONTROLLERS)
     choices.require("--estimator", estimator, choices.ESTIMATORS)
@@ -109,6 +109,7 @@ def iterate(
                                   realtime=realtime)
     prep = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                              scale=scale, start_s=start)
+    check_crop(prep, start, duration)
     response = load_frf(frf) if frf is not None else None  # a bad --frf before the folder
     folder = _results_folder(out or Path("runs") / (
         f"iterate-{_slug(motion)}-{controller}-{estimator}"

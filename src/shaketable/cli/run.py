@@ -137,7 +137,7 @@ def run(
     from shaketable.service.simulated import SimulatedRunSpec, run_simulated
     from shaketable.sim.config import load_config
     from shaketable.sim.faults import parse_fault
-    from shaketable.sim.reference import check_drive, prepare_reference
+    from shaketable.sim.reference import check_crop, check_drive, prepare_reference
 
     choices.require("--controller", controller, choices.CONTROLLERS)
     choices.require("--estimator", estimator, choices.ESTIMATORS)
@@ -204,7 +204,7 @@ def run(
     if played is None:
         prepared = prepare_reference(motion, cfg, structure=structure, duration_s=duration,
                                      scale=scale, time_scale=time_scale, start_s=start)
-        _check_crop(prepared, start, duration)
+        check_crop(prepared, start, duration)
     _check_faults_in_run(twin_options["faults"], prepared.reference)
     _check_memory(cfg, prepared.reference.x_m.size)
     spec = SimulatedRunSpec(motion=motion, controller=controller, estimator=estimator,
@@ -226,20 +226,6 @@ def run(
     if summary["safety_stop"]:
         # the exit code of a safety stop everywhere, as `rig run` gives it
         raise typer.Exit(EXIT_SAFETY_STOP)
-
-
-def _check_crop(prepared: Any, start: float, duration: float | None) -> None:
-    """The crop asked for lies inside the record: a crop cut short by the record's end would
-    be scaled to the envelope from what little is left (0.05 s of Kobe scaled 6.6e6)."""
-    meta = prepared.reference.metadata
-    if duration is None or meta.get("duration_s") is None:
-        return
-    kept, dt = meta["duration_s"], meta["record_dt_s"]
-    if kept < duration - 2 * dt:
-        raise ConfigError(
-            f"--start {start:g} --duration {duration:g}: the record {meta['record']!r} ends "
-            f"{kept:.3f} s after the start; give an earlier --start or a --duration of at "
-            f"most {kept:.3f}")
 
 
 def _check_memory(cfg: Any, steps: int) -> None:

@@ -134,3 +134,20 @@ def check_drive(drive: Any, name: str, cfg: TwinConfig, structure: bool) -> None
         raise LimitError(
             f"--drive {name}: the drive reaches {worst}; regenerate it with shaketable iterate "
             "at a smaller --scale, or play its record with --motion")
+
+
+def check_crop(prepared: PreparedReference, start: float, duration: float | None) -> None:
+    """The crop asked for (``--start``, ``--duration``) lies inside the record, else
+    :class:`ConfigError`: a crop cut short by the record's end would be scaled to the envelope
+    from what little is left (0.05 s of Kobe scaled 6.6e6)."""
+    from shaketable.errors import ConfigError
+
+    meta = prepared.reference.metadata
+    if duration is None or meta.get("duration_s") is None:
+        return
+    kept, dt = meta["duration_s"], meta["record_dt_s"]
+    if kept < duration - 2 * dt:
+        raise ConfigError(
+            f"--start {start:g} --duration {duration:g}: the record {meta['record']!r} ends "
+            f"{kept:.3f} s after the start; give an earlier --start or a --duration of at "
+            f"most {kept:.3f}")

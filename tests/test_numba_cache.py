@@ -5,6 +5,8 @@ callee or to a constants module does not."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -131,3 +133,33 @@ def test_parallel_warmups_merged_give_one_cache_with_every_signature(tmp_path: P
                     src)
     assert got.split() == ["2", "2", "3.0", "3", "0"]
     assert len(list(shared.rglob("*.nbc"))) == 3
+
+
+def test_the_kept_scans_give_the_same_fingerprint_and_follow_edits(tree: Path,
+                                                                   tmp_path: Path) -> None:
+    memo = tmp_path / "scans.json"
+    plain = _numba_cache.fingerprint(tree)
+    assert _numba_cache.fingerprint(tree, memo) == plain  # scanned, kept
+    assert memo.exists()
+    assert _numba_cache.fingerprint(tree, memo) == plain  # read back
+    # an edit that adds an import of an uncompiled module pulls it into the closure
+    _edit(tree / "controllers" / "pid.py")
+    (tree / "controllers" / "pid.py").write_text(
+        (tree / "controllers" / "pid.py").read_text() + "import shaketable.report.numbers\n")
+    edited = _numba_cache.fingerprint(tree, memo)
+    assert edited == _numba_cache.fingerprint(tree) != plain
+    names = {str(p.relative_to(tree)) for p in _numba_cache.compiled_sources(tree)}
+    assert "report/numbers.py" in names
+
+
+def test_a_damaged_scan_file_is_scanned_again(tree: Path, tmp_path: Path) -> None:
+    memo = tmp_path / "scans.json"
+    memo.write_text("{not json")
+    assert _numba_cache.fingerprint(tree, memo) == _numba_cache.fingerprint(tree)
+    memo.write_text("[1, 2]")
+    assert _numba_cache.fingerprint(tree, memo) == _numba_cache.fingerprint(tree)
+    # entries of the wrong shape under real files' digests
+    digests = [hashlib.sha1((tree / f).read_bytes()).hexdigest()
+               for f in ("controllers/pid.py", "sim/loop.py")]
+    memo.write_text(json.dumps({digests[0]: 5, digests[1]: [True, [3]]}))
+    assert _numba_cache.fingerprint(tree, memo) == _numba_cache.fingerprint(tree)

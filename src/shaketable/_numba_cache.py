@@ -13,8 +13,10 @@ mere touch or checkout changes nothing.
 
 Importing this module configures the cache, once: each package holding kernels imports it first
 in its ``__init__`` (Numba fixes a kernel's cache folder when the kernel is decorated), so the
-fingerprint is computed when the first kernel is needed, not at ``import shaketable``. A user's
-own NUMBA_CACHE_DIR wins.
+fingerprint is computed when the first kernel is needed, not at ``import shaketable``. Parsing
+every file for its imports is most of that cost (0.5 s, every process), so each file's scan is
+kept beside the caches, keyed by the digest of its contents: a process whose sources are unchanged
+reads and hashes them and parses none. A user's own NUMBA_CACHE_DIR wins.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import ast
 import contextlib
 import hashlib
+import json
 import os
 import re
 import sys
@@ -45,9 +48,9 @@ def _module_name(path: Path, root: Path) -> str:
     return ".".join(parts)
 
 
-def _top_level_imports(source: bytes, package: str, modules: dict[str, Path]) -> set[str]:
-    """The package's modules that ``source`` imports at module level (the ones whose names a
-    kernel can read; imports inside functions run in Python, never inside a kernel)."""
+def _top_level_imports(source: bytes) -> list[str]:
+    """The modules ``source`` imports at module level (the ones whose names a kernel can read;
+    imports inside functions run in Python, never inside a kernel), with their parents."""
     found: set[str] = set()
     for node in ast.parse(source).body:
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
@@ -56,8 +59,69 @@ def _top_level_imports(source: bytes, package: str, modules: dict[str, Path]) ->
         elif isinstance(node, ast.Import):
             found.update(a.name for a in node.names)
     # importing a.b.c runs a and a.b first: their top levels count as well
-    with_parents = {".".join(m.split(".")[:i]) for m in found for i in range(1, m.count(".") + 2)}
-    return {m for m in with_parents if m in modules and m != package}
+    return sorted({".".join(m.split(".")[:i]) for m in found for i in range(1, m.count(".") + 2)})
+
+
+def _scan(source: bytes, digest: str, memo: dict[str, list]) -> tuple[bool, list[str]]:
+    """(defines a kernel, top-level imports) of ``source``, from ``memo`` when it has
+    ``digest``; a new scan is added to it."""
+    if digest not in memo:
+        memo[digest] = [bool(_KERNEL_DECORATOR.search(source)), _top_level_imports(source)]
+    has_kernel, imports = memo[digest]
+    return has_kernel, imports
+
+
+def _memo_path() -> Path:
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return base / "shaketable" / "numba" / "scans.json"
+
+
+def _load_memo(path: Path | None) -> dict[str, list]:
+    if path is None:
+        return {}
+    try:
+        memo = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(memo, dict):
+        return {}
+    return {k: v for k, v in memo.items()
+            if isinstance(v, list) and len(v) == 2 and isinstance(v[0], bool)
+            and isinstance(v[1], list) and all(isinstance(m, str) for m in v[1])}
+
+
+def _save_memo(path: Path, memo: dict[str, list]) -> None:
+    with contextlib.suppress(OSError):  # a read-only cache: scan again next time
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(memo))
+        os.replace(tmp, path)
+
+
+def _sources(root: Path, memo_path: Path | None) -> list[tuple[Path, bytes]]:
+    """(path, contents) of the files of :func:`compiled_sources`."""
+    package = root.name
+    modules = {_module_name(p, root): p for p in root.rglob("*.py")}
+    sources = {m: p.read_bytes() for m, p in modules.items()}
+    digests = {m: hashlib.sha1(src).hexdigest() for m, src in sources.items()}
+    memo = _load_memo(memo_path)
+    known = set(memo)
+    scans = {m: _scan(sources[m], digests[m], memo) for m in modules}
+    if memo_path is not None and set(memo) != known:
+        # only the current files' scans: the memo does not grow with every edit
+        _save_memo(memo_path, {digests[m]: memo[digests[m]] for m in modules})
+
+    def imports(m: str) -> list[str]:
+        return [i for i in scans[m][1] if i in modules and i != package]
+
+    pending = [i for m in modules if scans[m][0] for i in imports(m)]
+    closure: set[str] = set()
+    while pending:
+        m = pending.pop()
+        if m not in closure:
+            closure.add(m)
+            pending.extend(imports(m))
+    return sorted((modules[m], sources[m]) for m in closure)
 
 
 def compiled_sources(root: Path = _PACKAGE) -> list[Path]:
@@ -73,26 +137,16 @@ def compiled_sources(root: Path = _PACKAGE) -> list[Path]:
     list of Path
         Sorted: the top-level import closure of the package's kernel modules.
     """
-    package = root.name
-    modules = {_module_name(p, root): p for p in root.rglob("*.py")}
-    sources = {m: p.read_bytes() for m, p in modules.items()}
-    pending = [imp for m, src in sources.items() if _KERNEL_DECORATOR.search(src)
-               for imp in _top_level_imports(src, package, modules)]
-    closure: set[str] = set()
-    while pending:
-        m = pending.pop()
-        if m not in closure:
-            closure.add(m)
-            pending.extend(_top_level_imports(sources[m], package, modules))
-    return sorted(modules[m] for m in closure)
+    return [path for path, _ in _sources(root, None)]
 
 
-def fingerprint(root: Path = _PACKAGE) -> str:
-    """A digest of the names and contents of :func:`compiled_sources`."""
+def fingerprint(root: Path = _PACKAGE, memo_path: Path | None = None) -> str:
+    """A digest of the names and contents of :func:`compiled_sources`; ``memo_path`` keeps
+    the files' scans between processes (none: every file is parsed)."""
     h = hashlib.sha1()
-    for path in compiled_sources(root):
+    for path, source in _sources(root, memo_path):
         h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
+        h.update(source)
     return h.hexdigest()[:16]
 
 
@@ -104,8 +158,8 @@ def configure() -> None:
     _configured = True
     if "NUMBA_CACHE_DIR" in os.environ:
         return
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    cache = base / "shaketable" / "numba" / fingerprint()
+    memo = _memo_path()
+    cache = memo.parent / fingerprint(memo_path=memo)
     try:
         cache.mkdir(parents=True, exist_ok=True)
     except OSError:  # read-only home: fall back to Numba's default placement

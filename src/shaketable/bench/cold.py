@@ -39,7 +39,8 @@ t1 = time.perf_counter()
 cfg = load_config()
 prep = prepare_reference("kobe", cfg, duration_s=40.0)
 t2 = time.perf_counter()
-res = simulate(prep.reference, cfg, controller="fsmc", estimator="aukf")
+# as `shaketable run` does with an empty cache: the twin's kernels compiled alongside
+res = simulate(prep.reference, cfg, controller="fsmc", estimator="aukf", compile_alongside=True)
 t3 = time.perf_counter()
 out = {"import_s": t1 - t0, "reference_s": t2 - t1, "compile_and_run_s": t3 - t2,
        "run_s": res.meta["wall_time_s"], "steps": res.meta["steps"]}

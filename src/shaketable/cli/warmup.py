@@ -53,12 +53,11 @@ def compile_variant(family: str, faulted: bool = False) -> float:
 
     import numpy as np
 
-    from shaketable._numba_cache import mark_compiled
     from shaketable.estimators.dispatch import FAMILY_EXAMPLE
     from shaketable.rig.rtloop import warm_kernels
     from shaketable.sim.config import load_config
     from shaketable.sim.faults import parse_fault
-    from shaketable.sim.runner import loop_variant, simulate
+    from shaketable.sim.runner import simulate
 
     start = time.perf_counter()
     t = np.arange(0.0, 1.0, 1e-3)
@@ -68,10 +67,9 @@ def compile_variant(family: str, faulted: bool = False) -> float:
     estimator = FAMILY_EXAMPLE[family]
     cfg = load_config()
     simulate(ref, cfg, controller="fsmc", estimator=estimator,
-             faults=[parse_fault(FAULT)] if faulted else ())
+             faults=[parse_fault(FAULT)] if faulted else (), compile_alongside=True)
     if not faulted:
         warm_kernels(cfg, "fsmc", estimator, "model")
-    mark_compiled(loop_variant(estimator, faulted))
     return time.perf_counter() - start
 
 

@@ -214,7 +214,7 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference,
               note: Callable[[str], None]) -> RunOutcome:
     """The run proper, its folder locked: simulate, streaming the signals into the temporary
     folder, then write the rest and move the folder in place whole."""
-    from shaketable._numba_cache import loop_is_compiled, mark_compiled
+    from shaketable._numba_cache import loop_is_compiled
     from shaketable.output.files import write_beside_signals
     from shaketable.output.folders import checkpoint, test_pause
     from shaketable.output.stream import SignalWriter, announcement
@@ -258,14 +258,12 @@ def _run_into(folder: ResultFolder, out_dir: Path, prepared: PreparedReference,
         result = simulate(prepared.reference, cfg, controller=spec.controller,
                           estimator=spec.estimator, structure=spec.structure, seed=spec.seed,
                           camera=spec.camera, meta=meta, progress=bar.loop, sink=writer,
-                          **twin_options)
+                          compile_alongside=compiling, **twin_options)
         wall = time.perf_counter() - started
         if spec.played is not None:
             from shaketable.lab.drive_file import retarget
 
             retarget(result, spec.played)
-        if result.steps > 0:
-            mark_compiled(variant)
         if said is not None and not bar.terminal:
             note(f"writing the results into {folder.path}")
         total = 4 if spec.plot and result.steps > 1 else 3

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-from numba.extending import overload
+from numba.extending import overload, register_jitable
 from numba.np.numpy_support import from_dtype
 
 from shaketable.estimators.dispatch import FAMILY_DTYPES, EstimatorArrays
@@ -240,6 +240,29 @@ def _log_estimator(log, j, truth, est, nees_w):
     return a_filter
 
 
+@register_jitable
+def new_step_work() -> StepWork:
+    """The controller step's scratch, as :func:`advance` makes it once per call."""
+    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(5),
+                    np.zeros(N_COMMAND), np.zeros((6, 4)))
+
+
+def compile_split(tw: TwinArrays, side: ControllerSide, smp: np.ndarray) -> bool:
+    """Compile the loop's two halves at once before its first call (sim/compile_ahead.py): the
+    twin's kernels in a child process, the controller step here; :func:`advance` then
+    compiles only itself and loads both. Returns False where it did nothing."""
+    from numba import typeof
+
+    from shaketable.sim.compile_ahead import compile_in_parallel, loop_signatures
+
+    work = new_step_work()
+    refk = np.zeros(3)
+    twin_side = loop_signatures({"k": 0, "cmd": work.cmd, "tw": tw, "smp": smp,
+                                 "truth": np.zeros(N_TRUTH)})
+    sig = tuple(typeof(a) for a in (smp, refk, side, work))
+    return compile_in_parallel(twin_side, lambda: controller_step.compile(sig))
+
+
 @njit(cache=True)
 def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerSide,
             faults: FaultArrays, cam: CameraDelivery, smp: np.ndarray,
@@ -250,8 +273,7 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
     Step k is logged in column ``k - log.k0``: the log may be a buffer of the latest steps
     (streamed to disk by the runner between calls) rather than the whole run."""
     refk = np.zeros(3)
-    work = StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(3), np.zeros(5),
-                    np.zeros(N_COMMAND), np.zeros((6, 4)))
+    work = new_step_work()
     truth = np.zeros(N_TRUTH)
     data, log_k0 = log.data, log.k0
     dt = side.cp[CP.DT]

@@ -25,6 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from shaketable import choices
+from shaketable._numba_cache import loop_is_compiled, mark_compiled
 from shaketable.controllers.dispatch import ControllerArrays
 from shaketable.errors import ConfigError
 from shaketable.estimators.dispatch import EstimatorArrays
@@ -44,6 +45,7 @@ from shaketable.sim.loop import (
     CameraDelivery,
     LogBuffer,
     advance,
+    compile_split,
 )
 from shaketable.sim.result import RunResult
 from shaketable.sim.twin import twin_sense
@@ -231,6 +233,7 @@ def simulate(
     faults: list[FaultSpec] | tuple[FaultSpec, ...] = (),
     sink: Sink | None = None,
     load_feedback: str | None = None,
+    compile_alongside: bool = False,
 ) -> RunResult:
     """Run the closed loop over ``reference`` (sampled at 1 kHz) and return its result.
 
@@ -276,6 +279,11 @@ def simulate(
     load_feedback : str, optional
         The source of the load torque SMC, SMC-sign and FSMC feed forward: "filter", "none"
         or "dob" (observers/load_feedback.py); None: ``cfg.load_feedback.source``.
+    compile_alongside : bool
+        When the loop is not in Numba's cache yet (``_numba_cache.loop_is_compiled``), compile
+        the twin's kernels in a second process while this one compiles the controller side
+        (:func:`~shaketable.sim.loop.compile_split`: a first run's compile on two cores), and
+        mark the loop compiled after the run. The run is the same.
 
     Returns
     -------
@@ -319,6 +327,11 @@ def simulate(
     smp = np.zeros(N_SAMPLE)
     twin_sense(0, tw.arrays, smp)
     schedule = tw.schedule
+    variant = loop_variant(estimator, bool(faults))
+    if compile_alongside and not loop_is_compiled(variant):
+        compile_split(tw.arrays, side, smp)
+    else:
+        compile_alongside = False
 
     status = 0
     k = 0
@@ -354,6 +367,8 @@ def simulate(
         if gc_was_enabled:
             gc.enable()
     wall = time.perf_counter() - start
+    if compile_alongside and k > 0:
+        mark_compiled(variant)  # the loop ran: it is in the cache
 
     signals: MutableMapping[str, np.ndarray]
     if sink is None:

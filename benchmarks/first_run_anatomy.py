@@ -7,7 +7,9 @@
 
 The run is `shaketable run` itself, in a child process timed from outside (interpreter start
 to exit); the child times its phases by wrapping the functions the command calls, and records
-Numba's compile events (self seconds per kernel: less the nested compiles). ``--empty`` gives
+Numba's compile events (self seconds per kernel: less the nested compiles) and its CPU time,
+its own (``cpu_s``: on a quiet machine, the critical path) and its helper processes'
+(``helper_cpu_s``: the twin compiled alongside, on the other core). ``--empty`` gives
 the child a fresh XDG_CACHE_HOME: an empty Numba cache and no cached record set, a first run
 after an install. The results folder goes to a temporary folder. Prints one JSON object.
 """
@@ -60,7 +62,11 @@ else:
 st = self_times(records)
 top = sorted(st.items(), key=lambda kv: -kv[1]["self_s"])[:15]
 sys.stderr.flush()
+import resource
+me, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
 print(json.dumps({"exit": code, "child_s": time.perf_counter() - t0,
+                  "cpu_s": me.ru_utime + me.ru_stime,
+                  "helper_cpu_s": kids.ru_utime + kids.ru_stime,
                   "recorder_import_s": t1 - t0, "phases_s": phases,
                   "compile_self_s": sum(v["self_s"] for v in st.values()),
                   "kernels": len(st), "compilations": sum(v["compiles"] for v in st.values()),

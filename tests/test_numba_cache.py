@@ -163,3 +163,14 @@ def test_a_damaged_scan_file_is_scanned_again(tree: Path, tmp_path: Path) -> Non
                for f in ("controllers/pid.py", "sim/loop.py")]
     memo.write_text(json.dumps({digests[0]: 5, digests[1]: [True, [3]]}))
     assert _numba_cache.fingerprint(tree, memo) == _numba_cache.fingerprint(tree)
+
+
+def test_pruning_keeps_the_newest_caches_and_what_is_not_a_cache(tmp_path: Path) -> None:
+    names = [f"{i:016x}" for i in range(6)]
+    for i, name in enumerate(names):
+        (tmp_path / name).mkdir()
+        os.utime(tmp_path / name, (1000 + i, 1000 + i))
+    (tmp_path / "compile-x1y2").mkdir()  # a first compile's private copy, in use
+    _numba_cache._prune(tmp_path, keep=tmp_path / names[0], n_keep=4)
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == sorted([names[0], *names[3:], "compile-x1y2"])

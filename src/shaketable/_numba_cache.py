@@ -38,6 +38,8 @@ _KERNEL_DECORATOR = re.compile(
     rb"(?:njit|jit|overload|overload_method|register_jitable|intrinsic|vectorize|guvectorize)\b",
     re.MULTILINE)
 
+_FINGERPRINT = re.compile(r"[0-9a-f]{16}")
+
 _configured = False
 
 
@@ -173,11 +175,13 @@ def configure() -> None:
 
 
 def _prune(root: Path, keep: Path, n_keep: int) -> None:
-    """Drop all but the ``n_keep`` most recently used caches (old sources' kernels)."""
+    """Drop all but the ``n_keep`` most recently used caches (old sources' kernels); other
+    folders (a first compile's private copy, sim/compile_ahead.py) are not caches."""
     import shutil
 
     try:
-        dirs = sorted((d for d in root.iterdir() if d.is_dir() and d != keep),
+        dirs = sorted((d for d in root.iterdir()
+                       if d.is_dir() and d != keep and _FINGERPRINT.fullmatch(d.name)),
                       key=lambda d: d.stat().st_mtime, reverse=True)
     except OSError:
         return

@@ -3,8 +3,8 @@
 Numba compiles in one thread, and a loop's kernels are half the twin (the rig step, its
 truth: drive, plant, sensors) and half the controller side (controller step, estimator). The
 two halves share no kernel (see :data:`TWIN_SIDE`), so while this process compiles the
-controller side a child process compiles the twin's, into a private copy of the cache
-(hard links: Numba replaces the files it writes, never writes into them). When both are done
+controller side a child process compiles the twin's, into a private copy of the cache beside
+it (hard links: Numba replaces the files it writes, never writes into them). When both are done
 the copy is merged into the cache (``_numba_merge.merge_cache``: two processes adding
 signatures to one kernel's index at once can lose one's, numba issue 4807) and the loop,
 compiled here, loads the twin's kernels from it. The compiled code is the same as a
@@ -42,6 +42,13 @@ def _child() -> None:
         getattr(importlib.import_module(module), name).compile(sig)
 
 
+def _link_or_copy(src: str, dst: str) -> None:
+    try:
+        os.link(src, dst)
+    except OSError:  # a file system without hard links
+        shutil.copy2(src, dst)
+
+
 def twin_compiled(root: Path) -> bool:
     """Whether the twin's kernels are in the cache ``root``: after a compile here, or after any
     loop's (every loop holds the same twin)."""
@@ -70,9 +77,10 @@ def compile_in_parallel(twin_side: Sequence[tuple[str, str, tuple]],
     root = cache_dir()
     if root is None or (os.cpu_count() or 1) < 2 or twin_compiled(root):
         return False
-    with tempfile.TemporaryDirectory(prefix="shaketable-compile-") as tmp:
+    # beside the cache: hard links need the same file system
+    with tempfile.TemporaryDirectory(prefix="compile-", dir=root.parent) as tmp:
         private = Path(tmp) / "cache"
-        shutil.copytree(root, private, copy_function=os.link)
+        shutil.copytree(root, private, copy_function=_link_or_copy)
         err_path = Path(tmp) / "stderr"
         with open(err_path, "wb") as err:
             child = subprocess.Popen([sys.executable, "-c", _CHILD],

@@ -13,14 +13,17 @@ from shaketable.controllers.reversal import REVERSAL_PARAMS, REVERSAL_STATE, Rev
 from shaketable.controllers.sliding_mode import SMC_PARAMS, SMC_STATE, SMCParams
 from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
 from shaketable.estimators import layout as lo
+from shaketable.feedback import FEEDBACK
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
 from shaketable.plants import compliant, table
+from shaketable.rig import tap
+from shaketable.sensors.accelerometer import ACCEL_PARAMS, AP
 from shaketable.sim import controller_step as cstep
-from shaketable.sim import loop
-from shaketable.slots import Layout, Slot
+from shaketable.sim import faults, loop, safety, timing, twin
+from shaketable.slots import Layout, Slot, codes
 
 LAYOUTS = {
-    "estimator p": lo.PARAMS, "estimator aux": lo.AUX,
+    "estimator p": lo.PARAMS, "estimator aux": lo.AUX, "timing row": timing.INPUT_ROW,
     "pid p": PID_PARAMS, "pid s": PID_STATE, "smc p": SMC_PARAMS, "smc s": SMC_STATE,
     "fsmc p": FSMC_PARAMS, "fsmc s": FSMC_STATE, "tvc p": TVC_PARAMS, "tvc s": TVC_STATE,
     "dob p": DOB_PARAMS, "dob s": DOB_STATE, "reversal p": REVERSAL_PARAMS,
@@ -28,6 +31,11 @@ LAYOUTS = {
     "controller cp": cstep.CONSTANTS, "controller cs": cstep.MEMORY, "log": loop.LOG,
     "plant p": table.PLANT_PARAMS, "plant x": table.PLANT_STATE,
     "compliant p": compliant.COMPLIANT_PARAMS, "compliant x": compliant.COMPLIANT_STATE,
+    "rig rs": twin.RIG_STATE, "rig sp": twin.SENSOR_CONSTANTS, "rig truth": twin.TRUTH,
+    "accelerometer p": ACCEL_PARAMS, "fault row": faults.FAULT_ROW,
+    "fault memory": faults.FAULT_MEMORY, "safety th": safety.THRESHOLDS,
+    "safety st": safety.SAFETY_MEMORY, "tap header": tap.TAP_HEADER, "tap row": tap.TAP_ROW,
+    "feedback": FEEDBACK,
 }
 
 
@@ -166,3 +174,127 @@ def test_the_twins_parameter_arrays_fill_their_layouts(structure: bool) -> None:
     assert [(s.unit, s.doc) for s in rigid_x] == [(s.unit, s.doc) for s in compliant_x]
     assert [table.PLANT_STATE.offset[s.name] for s in rigid_x] == \
         [compliant.COMPLIANT_STATE.offset[s.name] for s in compliant_x] == [0, 1, 2, 3]
+
+
+def test_codes_number_the_choices_in_their_order() -> None:
+    fk = codes("FaultKind", faults.KINDS)
+    assert [getattr(fk, k.upper()) for k in faults.KINDS] == list(range(len(faults.KINDS)))
+    fc = codes("FaultChannel", faults.CHANNELS)
+    assert fc == faults.FC and fc.CAMERA == 3 and fc.LINEAR_ENCODER == 0
+    assert (twin.TWIN_IDEAL, twin.TWIN_REALISTIC) == (0, 1)
+
+
+@pytest.mark.parametrize("kind", ["ideal", "realistic"])
+def test_the_twins_arrays_fill_their_layouts(kind: str) -> None:
+    from shaketable.sim.config import load_config
+    from shaketable.sim.datagram import CMD_ENABLE, CMD_TORQUE, N_COMMAND, N_SAMPLE
+    from shaketable.sim.runner import build_camera
+    from shaketable.sim.twin_build import build_twin
+
+    cfg = load_config()
+    specs = (faults.parse_fault("freeze:linear_encoder@0.001"),
+             faults.parse_fault("spikes:accelerometer@0+0.002=20"))
+    n = twin.N_CMDQ + 1  # the realistic twin's command passes its delay line
+    built = build_twin(cfg, build_camera("model", cfg), n, 1e-3, twin=kind, seed=1,
+                       faults=specs)
+    tw = built.arrays
+    assert tw.rs.shape == (twin.N_RS,) and tw.sp.shape == (twin.N_SP,)
+    assert tw.acc_p.shape == (ACCEL_PARAMS.n,)
+    _check_kinds(twin.RIG_STATE, tw.rs)
+    _check_kinds(twin.SENSOR_CONSTANTS, tw.sp)
+    _check_kinds(ACCEL_PARAMS, tw.acc_p)
+    assert tw.sp[twin.SP.TWIN] == built.kind == (
+        twin.TWIN_REALISTIC if kind == "realistic" else twin.TWIN_IDEAL)
+    assert tw.sp[twin.SP.DT] == 1e-3
+    assert tw.acc_p[AP.LSB] == cfg.accelerometer.lsb_m_s2
+    # the fault table: one row per fault, its codes those of the named kind and channel
+    fp, fs = built.faults.fp, built.faults.fs
+    assert fp.shape == (2, faults.N_FP) and fs.shape == (2, faults.FAULT_MEMORY.n)
+    for row, spec in zip(fp, specs, strict=True):
+        _check_kinds(faults.FAULT_ROW, row)
+        assert row[faults.FP.KIND] == getattr(faults.FK, spec.kind.upper())
+        assert row[faults.FP.CH] == getattr(faults.FC, spec.channel.upper())
+    assert fp[0, faults.FP.K0] == 1 and fp[1, faults.FP.K1] == 2
+    # an enabled command sets the drive's flags to 1.0, not to any other value
+    cmd = np.zeros(N_COMMAND)
+    cmd[CMD_ENABLE], cmd[CMD_TORQUE] = 1.0, 100.0  # far beyond the drive's current limit
+    smp = np.zeros(N_SAMPLE)
+    for k in range(n - 1):
+        twin.rig_step(k, cmd, tw, smp)
+        _check_kinds(twin.RIG_STATE, tw.rs)
+    assert tw.rs[twin.RS.ENABLED] == 1.0 and tw.rs[twin.RS.LIMITED] == 1.0
+    truth = twin.TRUTH.zeros()
+    twin.twin_truth(tw, truth)
+    assert np.isfinite(truth).all() and truth[twin.TR.A] != 0.0
+
+
+def test_a_run_without_faults_has_one_empty_row() -> None:
+    fp = faults.fault_table([], 1e-3, (1e-6, 1e-6, 1e-3))
+    assert fp.shape == (1, faults.N_FP) and fp[0, faults.FP.KIND] == -1.0
+
+
+def test_the_interlocks_thresholds_fill_their_layout() -> None:
+    th = safety.thresholds(safety.SafetyParams(), 0.09, 5e-6, 1e-6, 5000.0)
+    assert th.shape == (safety.N_TH,)
+    _check_kinds(safety.THRESHOLDS, th)
+    assert th[safety.TH.POS] == 0.09 - safety.SafetyParams().position_margin_m
+    assert th[safety.TH.STALE_N] == 50 and th[safety.TH.CAM_N] == 500
+    assert [safety.DETECTORS[d] for d in safety.IMMEDIATE_OFF] == [
+        "nan", "rig_timeout", "drive_fault", "limit_switch", "bad_sample", "rig_watchdog"]
+
+
+def test_the_recorded_inputs_fill_their_row_layout() -> None:
+    from types import SimpleNamespace
+
+    n = 5
+    cam = np.array([np.nan, 0.01, np.nan, np.nan, 0.02])
+    sig = {"x_ref_m": np.arange(n) * 1.0, "v_ref_m_s": np.full(n, 2.0),
+           "a_ref_m_s2": np.full(n, 3.0), "vd_v": np.full(n, 4.0), "vq_v": np.full(n, 5.0),
+           "iq_ref_a": np.arange(n) + 10.0, "enc_x_m": np.full(n, 6.0), "cam_x_m": cam,
+           "acc_meas_m_s2": np.full(n, 7.0), "cam_age_s": np.full(n, 0.06),
+           "shaft_x_m": np.full(n, 8.0)}
+    rows = timing.recorded_inputs(SimpleNamespace(signals=sig))
+    assert rows.shape == (n, timing.INPUT_ROW.n)
+    for row in rows:
+        v = row.copy()
+        v[timing.INPUT_ROW.span("IN_Y")] = np.nan_to_num(v[timing.INPUT_ROW.span("IN_Y")])
+        _check_kinds(timing.INPUT_ROW, v)
+    ref, u, y, mask, age = (np.zeros(3) for _ in range(5))
+    timing.unpack_inputs(rows[1], ref, u, y, mask, age)
+    assert ref.tolist() == [1.0, 2.0, 3.0] and u.tolist() == [4.0, 5.0, 10.0]  # iq_ref of k-1
+    assert y.tolist() == [6.0, 0.01, 7.0] and mask.tolist() == [1.0, 1.0, 1.0]
+    assert age.tolist() == [0.0, 0.06, 0.0] and rows[1, timing.IN.SHAFT] == 8.0
+    timing.unpack_inputs(rows[2], ref, u, y, mask, age)
+    assert mask.tolist() == [1.0, 0.0, 1.0] and age[1] == 0.0
+
+
+def test_the_tap_row_is_the_log_column_between_the_cycle_and_the_extras() -> None:
+    assert tap.COLUMNS[:3] == ("seq", "step", "phase")
+    assert tap.COLUMNS[tap.C_LOG0:tap.C_EXTRA0] == loop.SIGNALS
+    assert tap.C["cam_none"] == tap.TC.CAM_NONE and tap.EXTRAS[-1] == "stopping"
+    assert tap.HEADER == 8 and len(tap.COLUMNS) == tap.N_COLUMNS
+    # the detectors' counters the tap shows, at the indices it reads them from (the tap may
+    # not import rig/safety.py: rig/ imports the tap)
+    assert (safety.SM.ENC_SAME, safety.SM.SHAFT_SAME, safety.SM.ACC_SAME,
+            safety.SM.CAM_AGE_N, safety.N_ST) == (3, 4, 5, 8, 10)
+
+
+
+@pytest.mark.parametrize("estimator", ["none", "ekf"])
+def test_the_controller_steps_feedback_fills_its_layout(estimator: str) -> None:
+    from shaketable.feedback import FB
+    from shaketable.sim.config import load_config
+    from shaketable.sim.datagram import N_SAMPLE, SMP_CAM_X
+    from shaketable.sim.runner import build_controller, build_estimator, controller_side
+
+    cfg = load_config()
+    smp = np.zeros(N_SAMPLE)
+    smp[SMP_CAM_X] = np.nan
+    est, _ = build_estimator(estimator, cfg)
+    side = controller_side(cfg, build_controller("smc", cfg), est)
+    work = cstep.step_work()
+    assert work.fb.shape == (FEEDBACK.n,)
+    work.fb[:] = 0.5  # not a flag: the step must overwrite every entry
+    cstep.controller_step(smp, np.zeros(3), side, work)
+    _check_kinds(FEEDBACK, work.fb)
+    assert work.fb[FB.X] == 0.0  # the table at rest at x = 0, the encoder reading 0

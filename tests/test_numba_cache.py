@@ -174,3 +174,15 @@ def test_pruning_keeps_the_newest_caches_and_what_is_not_a_cache(tmp_path: Path)
     _numba_cache._prune(tmp_path, keep=tmp_path / names[0], n_keep=4)
     left = sorted(p.name for p in tmp_path.iterdir())
     assert left == sorted([names[0], *names[3:], "compile-x1y2"])
+
+
+def test_a_loop_stamp_belongs_to_one_package_folder(tmp_path: Path, monkeypatch) -> None:
+    # Numba keys its cache by each source file's path: the same sources in another folder
+    # compile anew, so their run must not be told the loop is compiled.
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert not _numba_cache.loop_is_compiled("ukf")
+    _numba_cache.mark_compiled("ukf")
+    assert _numba_cache.loop_is_compiled("ukf")
+    assert not _numba_cache.loop_is_compiled("ekf")
+    monkeypatch.setattr(_numba_cache, "_PACKAGE", tmp_path / "elsewhere" / "shaketable")
+    assert not _numba_cache.loop_is_compiled("ukf")

@@ -189,10 +189,19 @@ def _prune(root: Path, keep: Path, n_keep: int) -> None:
         shutil.rmtree(d, ignore_errors=True)
 
 
+def stamp_name(variant: str) -> str:
+    """The file name of ``variant``'s stamp (``*``: every variant's). Numba keys a kernel's
+    cache entry by its source file's path as well as by the signature, so a copy of the same
+    sources elsewhere (a second checkout) shares the fingerprint's folder but compiles anew:
+    the stamp names the package's folder too."""
+    where = hashlib.sha1(str(_PACKAGE).encode()).hexdigest()[:8]
+    return f"shaketable-loop-{where}-{variant}.compiled"
+
+
 def _variant_stamp(variant: str) -> Path | None:
     configure()
     root = os.environ.get("NUMBA_CACHE_DIR")
-    return Path(root) / f"shaketable-loop-{variant}.compiled" if root else None
+    return Path(root) / stamp_name(variant) if root else None
 
 
 def loop_is_compiled(variant: str) -> bool:

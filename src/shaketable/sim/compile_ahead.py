@@ -52,7 +52,9 @@ def _link_or_copy(src: str, dst: str) -> None:
 def twin_compiled(root: Path) -> bool:
     """Whether the twin's kernels are in the cache ``root``: after a compile here, or after any
     loop's (every loop holds the same twin)."""
-    return any(root.glob("shaketable-loop-*.compiled"))
+    from shaketable._numba_cache import stamp_name
+
+    return any(root.glob(stamp_name("*")))
 
 
 def loop_signatures(args: dict[str, Any]) -> list[tuple[str, str, tuple]]:

@@ -1,14 +1,14 @@
 """A loop's first compile on two cores: the twin's kernels in a second process meanwhile.
 
 Numba compiles in one thread, and a loop's kernels are half the twin (the rig step, its
-truth: drive, plant, sensors) and half the controller side (controller step, estimator). The
-two halves share no kernel (see :data:`TWIN_SIDE`), so while this process compiles the
-controller side a child process compiles the twin's, into a private copy of the cache beside
-it (hard links: Numba replaces the files it writes, never writes into them). When both are done
-the copy is merged into the cache (``_numba_merge.merge_cache``: two processes adding
-signatures to one kernel's index at once can lose one's, numba issue 4807) and the loop,
-compiled here, loads the twin's kernels from it. The compiled code is the same as a
-single-process compile's: the same kernels for the same signatures.
+truth: drive, plant, sensors: :data:`TWIN_SIDE`) and half the controller side (controller
+step, controllers, estimator). While this process compiles the controller side a child process
+compiles the twin's, into a private copy of the cache beside it (hard links: Numba replaces the
+files it writes, never writes into them). When both are done the copy is merged into the cache
+(``_numba_merge.merge_cache``: two processes adding signatures to one kernel's index at once
+can lose one's, numba issue 4807; a kernel both halves call is compiled twice and kept once)
+and the loop, compiled here, loads the twin's kernels from it. The compiled code is the same as
+a single-process compile's: the same kernels for the same signatures.
 """
 
 from __future__ import annotations

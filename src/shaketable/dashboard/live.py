@@ -449,10 +449,12 @@ class LiveManager:
         block[:, C["phase"]] = data.get("phase", np.ones(n))
         with self._lock:
             tap = Path(str(self.st.tap))
+        from shaketable.rig.rtloop import PHASES  # the loop's phases, named as a rig run's
+
         w = TapWriter(tap)
         w.write_meta({"source": "replay", "run": str(run_dir.name), "period_s": 1e-3,
                       "record_start_step": 0, "thresholds": None,
-                      "detectors": [], "phases": ["ramp_in", "run", "ramp_out", "ramp_down"]})
+                      "detectors": [], "phases": list(PHASES)})
         self._set(state="running", run=str(run_dir.relative_to(self.runs_dir)
                                             if self.runs_dir in run_dir.parents else name))
         t0 = time.monotonic_ns()

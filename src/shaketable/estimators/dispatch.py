@@ -76,9 +76,9 @@ FAMILY_OF = {"none": "none", "ekf": "ekf", "aekf": "ekf", "ukf": "ukf", "aukf": 
              "vb-akf": "anchor"}
 # One estimator of each family: running it compiles the family's loop (cli/warmup.py).
 FAMILY_EXAMPLE = {"none": "none", "ekf": "ekf", "ukf": "ukf", "anchor": "sage-husa"}
-_KIND_FAMILY = {EST.NONE: "none", EST.EKF: "ekf", EST.AEKF: "ekf", EST.UKF: "ukf",
-                EST.AUKF: "ukf", EST.AEKF_PAPER: "ekf", EST.AUKF_PAPER: "ukf",
-                EST.SAGE_HUSA: "anchor", EST.VB_AKF: "anchor"}
+# Each estimator name's kind: EST numbers choices.ESTIMATORS in their order.
+KIND_OF = {name: getattr(EST, name.replace("-", "_").upper()) for name in choices.ESTIMATORS}
+_KIND_FAMILY = {KIND_OF[name]: family for name, family in FAMILY_OF.items()}
 
 
 def family_marker(kind: int) -> np.ndarray:

@@ -17,7 +17,7 @@ import numpy as np
 from shaketable.choices import require_filter_input
 from shaketable.errors import ConfigError
 from shaketable.estimators import layout as lo
-from shaketable.estimators.dispatch import EST, estimate_step
+from shaketable.estimators.dispatch import KIND_OF, estimate_step
 from shaketable.estimators.fault_detection import FaultDetectionParams, reset_detector
 from shaketable.estimators.model import EstimatorModelParams
 from shaketable.params import require_nonnegative, require_positive
@@ -37,18 +37,7 @@ __all__ = [
     "make_estimator_from_config",
 ]
 
-ESTIMATOR_KINDS = {
-    "none": EST.NONE,
-    "ekf": EST.EKF,
-    "ukf": EST.UKF,
-    "aekf": EST.AEKF,
-    "aukf": EST.AUKF,
-    # the anchors (docs/estimation.md, "Anchors")
-    "aekf-paper": EST.AEKF_PAPER,
-    "aukf-paper": EST.AUKF_PAPER,
-    "sage-husa": EST.SAGE_HUSA,
-    "vb-akf": EST.VB_AKF,
-}
+ESTIMATOR_KINDS = KIND_OF  # the kind of each estimator name
 PAPER_LAW = ("aekf-paper", "aukf-paper")
 
 

@@ -271,7 +271,16 @@ def test_the_bar_shows_the_writing_instead_of_standing_at_100_percent():
         assert "writing tracking.png 2/4 files (50 %)" in bar.progress.line()
 
 
-def test_an_interrupt_during_an_append_arrives_after_it(tmp_path):
+@pytest.fixture
+def sigint_raises():
+    """SIGINT raising KeyboardInterrupt, as in a terminal, whoever launched the tests (a shell's
+    background job inherits it ignored)."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_an_interrupt_during_an_append_arrives_after_it(tmp_path, sigint_raises):
     """Ctrl-C while the datasets grow: the append completes, then the interrupt is raised."""
 
     class Interrupting:
@@ -286,7 +295,6 @@ def test_an_interrupt_during_an_append_arrives_after_it(tmp_path):
         def __setitem__(self, key, value) -> None:
             self.ds[key] = value
 
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     w = SignalWriter(tmp_path / "signals.h5", ("a", "b", "c"), buffer_steps=512)
     with w:
         w._datasets = [Interrupting(ds) if i == 0 else ds for i, ds in enumerate(w._datasets)]

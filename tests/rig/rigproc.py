@@ -70,13 +70,19 @@ def lockstep_guard(folder: Path) -> Path:
     return path
 
 
-def rig_run(port: int, out: Path, *args: str) -> tuple[CliResult, dict | None]:
-    """``rig run`` against the rig at ``port``, in this process; with ``LOCKSTEP_SAFETY``
-    unless ``args`` give a ``--config`` of their own."""
+def rig_run(port: int, out: Path, *args: str, own_process: bool = False
+            ) -> tuple[CliResult, dict | None]:
+    """``rig run`` against the rig at ``port``, in this process (``own_process``: in a fresh
+    one, as on a test day); with ``LOCKSTEP_SAFETY`` unless ``args`` give a ``--config``."""
     if "--config" not in args:
         args = (*args, "--config", str(lockstep_guard(out.parent)))
-    p = cli_in_process("rig", "run", "--rig", f"udp://127.0.0.1:{port}", "--json",
-                       "--no-plot", "--out", str(out), *args)
+    argv = ("rig", "run", "--rig", f"udp://127.0.0.1:{port}", "--json", "--no-plot",
+            "--out", str(out), *args)
+    if own_process:
+        q = subprocess.run([*CLI, *argv], capture_output=True, text=True, timeout=300)
+        p = CliResult(q.returncode, q.stdout, q.stderr)
+    else:
+        p = cli_in_process(*argv)
     data = json.loads(p.stdout) if p.stdout.strip().startswith("{") else None
     return p, data
 

@@ -119,7 +119,9 @@ def test_lost_samples_on_the_wall_clock_are_counted_from_the_gaps(tmp_path):
     log = tmp_path / "rig.log"
     with virtual_rig("--twin", "ideal", "--drop-pct", "5", "--watchdog-ms", "2000",
                      log=log) as port:
-        p, got = rig_run(port, tmp_path / "r", *RUN, "--config", str(cfg))
+        # On the wall clock the controller is a process of its own, as on a test day, not a
+        # test worker whose earlier in-process runs left it pinned and its memory locked.
+        p, got = rig_run(port, tmp_path / "r", *RUN, "--config", str(cfg), own_process=True)
     assert got is not None, p.stderr
     assert p.returncode == 0 or (p.returncode == 3 and got["partial"]), p.stderr
     rig = rig_session_stats(log.read_text())

@@ -25,7 +25,7 @@ from typing import Any
 
 from shaketable.campaign.definition import CampaignDefinition
 
-KEY_VERSION = 1  # bump when the meaning of a field changes, so old results are not reused
+KEY_VERSION = 2  # bump when the meaning of a field or a figure changes: old results are not reused
 
 
 @dataclass(frozen=True)

@@ -47,3 +47,37 @@ def test_a_faster_played_record_ends_sooner() -> None:
     ref = process(load("kobe"), 1000.0, duration_s=12.0)
     fast = scaling.compress_time(ref, 2.0)
     assert abs(ref.record_end_s - 14.0) < 1e-9 and abs(fast.record_end_s - 7.0) < 1e-9
+
+
+def _spec(**kw):
+    from shaketable.campaign.runs import RunSpec
+
+    return RunSpec(record="kobe", motion="kobe", motion_id="builtin:kobe", structure=False,
+                   config="SMC", controller="smc", estimator="none", seed=0, duration_s=2.5,
+                   scale=None, r0_factor=1.0, q0_factor=1.0, config_digest="", **kw)
+
+
+def test_a_scenarios_chattering_window_is_the_one_measured() -> None:
+    """The scenario's [chattering] window_s reaches the campaign's runs: a 2.5 s run has a
+    figure over 1-2 s and none over Table 6's 10-15 s; the default window keeps the keys."""
+    from shaketable.campaign.references import prepare
+    from shaketable.campaign.task import run_task
+    from shaketable.sim.config import load_config
+
+    assert _spec().key == _spec(chattering_window_s=(10.0, 15.0)).key
+    assert _spec().key != _spec(chattering_window_s=(1.0, 2.0)).key
+    cfg = load_config()
+    rows = {}
+    for window in (None, (1.0, 2.0)):
+        spec = _spec(chattering_window_s=window)
+        rows[window] = run_task(spec, prepare(spec, cfg), cfg)["row"]
+    assert math.isnan(rows[None]["chattering_rms_10_15s"])
+    assert rows[(1.0, 2.0)]["chattering_rms_10_15s"] > 0.0
+    assert rows[(1.0, 2.0)]["chattering_hf_rms_10_15s"] >= 0.0
+    assert rows[None]["command_rms"] == rows[(1.0, 2.0)]["command_rms"]
+
+
+def test_the_report_names_the_window_it_measured() -> None:
+    from shaketable.report.numbers import window_text
+
+    assert window_text((10.0, 15.0)) == "10-15 s" and window_text([1.0, 2.5]) == "1-2.5 s"

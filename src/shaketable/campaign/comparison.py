@@ -29,7 +29,8 @@ def build_runs(sc: Scenario, used: list, seeds: int, duration_s: float,
     digest = config_digest(None)
     common = {"duration_s": duration_s, "scale": None, "r0_factor": sc.r0_factor,
               "q0_factor": sc.q0_factor, "config_digest": digest,
-              "twin_options": {"twin": twin}, "band_hz": sc.band_hz}
+              "twin_options": {"twin": twin}, "band_hz": sc.band_hz,
+              "chattering_window_s": sc.chattering_window_s}
     it = sc.iteration
     iteration = {"seed": it.seed, "levels": list(it.levels), "iterations": it.iterations}
     if it.identify_s is not None:  # only then: the default's keys stay as they are

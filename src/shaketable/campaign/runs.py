@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from shaketable.campaign.definition import CampaignDefinition
+from shaketable.metrics import TABLE6_WINDOW_S
 
 KEY_VERSION = 2  # bump when the meaning of a field or a figure changes: old results are not reused
 
@@ -52,6 +53,8 @@ class RunSpec:
     iteration: dict[str, Any] = field(default_factory=dict)
     # the lab's band the run is judged in; None: the configuration's [evaluation] band_hz
     band_hz: tuple[float, float] | None = None
+    # the chattering metrics' window of run time; None: Table 6's
+    chattering_window_s: tuple[float, float] | None = None
 
     @property
     def key(self) -> str:
@@ -65,6 +68,8 @@ class RunSpec:
             ident["iteration"] = self.iteration
         if self.band_hz is not None:  # only then, likewise
             ident["band_hz"] = list(self.band_hz)
+        if self.chattering_window_s not in (None, TABLE6_WINDOW_S):  # likewise
+            ident["chattering_window_s"] = list(self.chattering_window_s)
         return _digest(ident, 24)
 
     @property

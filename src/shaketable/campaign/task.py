@@ -22,6 +22,7 @@ import numpy as np
 from shaketable.campaign.iteration import DriveResult
 from shaketable.campaign.references import ShippedReference
 from shaketable.campaign.runs import RunSpec
+from shaketable.metrics import TABLE6_WINDOW_S
 
 FIGURE_SIGNALS = ("t_s", "x_ref_m", "x_m", "v_ref_m_s", "v_m_s", "a_ref_m_s2", "a_m_s2")
 CONTROL_DT_S = 1e-3
@@ -90,7 +91,8 @@ def _run(spec: RunSpec, ref: ShippedReference, cfg, drive: DriveResult | None
         "binding_limit": ref.binding_limit,
         **tracking_metrics(result, spec.band_hz or cfg.evaluation.band_hz),
         **estimation_metrics(result),
-        **command_metrics(result, record_end_s=ref.record_end_s),
+        **command_metrics(result, spec.chattering_window_s or TABLE6_WINDOW_S,
+                          record_end_s=ref.record_end_s),
         "spectrum_within_10pct_pct": spec_m["share_within_band_pct"],
         "pga_ratio": pga_ratio(result["a_m_s2"], result["a_ref_m_s2"]),
         "periods_s": spec_m["periods_s"], "psa_reference_m_s2": spec_m["psa_reference_m_s2"],

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from shaketable.metrics import TABLE6_WINDOW_S
 from shaketable.metrics.band import DEFAULT_BAND_HZ, band_metrics
 from shaketable.metrics.consistency import run_consistency
 from shaketable.metrics.tracking import nrmse_pct, peak_error, rmse
@@ -78,7 +79,7 @@ def estimation_metrics(result: RunResult) -> dict[str, Any]:
     return out
 
 
-def command_metrics(result: RunResult, window_s: tuple[float, float] = (10.0, 15.0),
+def command_metrics(result: RunResult, window_s: tuple[float, float] = TABLE6_WINDOW_S,
                     hf_cutoff_hz: float | None = None, record_end_s: float | None = None
                     ) -> dict[str, Any]:
     """The supervisory command's size and chattering (the paper's Table 6 window).

@@ -16,7 +16,7 @@ from shaketable.report import matrix
 from shaketable.report.compare_rows import aggregate, chattering_summary, seed_frame
 from shaketable.report.fault_table import fault_section
 from shaketable.report.html_page import APPENDIX_END, appendix_start, write_outputs
-from shaketable.report.numbers import fmt, fmt_sd, relative_pct
+from shaketable.report.numbers import fmt, fmt_sd, relative_pct, window_text
 from shaketable.report.pointing import LEGEND, best_of, point, resolved_against
 from shaketable.report.verdicts import (
     agreement,
@@ -206,6 +206,7 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
                       and c.estimator == sc.chattering_estimator
                       and getattr(c, "drive", "record") == "record"), "")
     chat = chattering_summary(rows, sc.chattering_record, smc_names, fsmc_name)
+    chat["window_s"] = list(sc.chattering_window_s)
     figs_dir = out_dir / "figures"
     cases = _cases(records, df) if len(df) else []
     verdict: list[str] = []
@@ -315,7 +316,8 @@ def build_report(sc: Any, results: list[dict[str, Any]], scales: dict[str, tuple
         "",
         tracking_table(rows, True, paper, configs, df if len(df) else None, baseline),
         "",
-        "## Table 6: chattering of the supervisory command, 10-15 s",
+        "## Table 6: chattering of the supervisory command, "
+        f"{window_text(sc.chattering_window_s)}",
         "",
         chattering_table(chat, paper_v),
         "",

@@ -88,3 +88,9 @@ def typical_scale(values) -> float:
 def is_near_zero(value: Any, scale: Any) -> bool:
     """``value`` is zero within the noise of a quantity of magnitude ``scale``."""
     return _finite(value) and _finite(scale) and abs(value) < NEAR_ZERO * abs(scale)
+
+
+def window_text(window_s: Any) -> str:
+    """A window of run time as the report writes it: ``(10.0, 15.0)`` -> "10-15 s"."""
+    lo, hi = (float(v) for v in window_s)
+    return f"{lo:g}-{hi:g} s"

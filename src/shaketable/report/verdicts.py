@@ -6,8 +6,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from shaketable.metrics import TABLE6_WINDOW_S
 from shaketable.report.compare_rows import seed_frame
-from shaketable.report.numbers import fmt
+from shaketable.report.numbers import fmt, window_text
 
 
 def _paper_order(paper: dict[str, Any], record: str, structure: bool, idx: int) -> dict[str, float]:
@@ -96,7 +97,8 @@ def agreement(rows: list[dict[str, Any]], paper: dict[str, Any], chat: dict[str,
              f"differ, {len(r['tied'])} not resolved." for r in ranked]
     if chat.get("reduction_pct") is not None:
         lines.append(f"- Chattering (Table 6): FSMC {fmt(chat['fsmc'])} against "
-                     f"{chat['smc_config']} {fmt(chat['smc'])} {chat['unit']} RMS over 10-15 s, "
+                     f"{chat['smc_config']} {fmt(chat['smc'])} {chat['unit']} RMS over "
+                     f"{window_text(chat.get('window_s', TABLE6_WINDOW_S))}, "
                      f"a {chat['reduction_pct']:.0f} % reduction (the paper: 67 %, in volts).")
         for row in chat["table"][1:-1]:
             if row["rms"]:

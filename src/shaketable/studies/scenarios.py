@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from shaketable.errors import ConfigError
+from shaketable.metrics import TABLE6_WINDOW_S
 from shaketable.metrics.band import DEFAULT_BAND_HZ, check_band
 from shaketable.params import read_toml, require_positive
 from shaketable.sim.runner import CONTROLLERS, ESTIMATORS
@@ -176,7 +177,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
               if "tuning" in data else None)
     if not recs or not configs:
         raise ConfigError("scenario needs at least one [records.X] and one [configs.X]; add them")
-    window = tuple(float(v) for v in chat.get("window_s", (10.0, 15.0)))
+    window = tuple(float(v) for v in chat.get("window_s", TABLE6_WINDOW_S))
     if len(window) != 2:
         raise ConfigError(f"scenario chattering.window_s = {list(window)}: expected two numbers")
     return Scenario(

@@ -81,3 +81,16 @@ def test_the_report_names_the_window_it_measured() -> None:
     from shaketable.report.numbers import window_text
 
     assert window_text((10.0, 15.0)) == "10-15 s" and window_text([1.0, 2.5]) == "1-2.5 s"
+
+
+def test_a_rig_runs_table_6_window_lies_inside_its_record(monkeypatch) -> None:
+    import shaketable.output.summary as summary
+    from shaketable.service.on_rig import rig_metrics
+
+    monkeypatch.setattr(summary, "tracking_metrics", lambda result, band_hz: {})
+    run = _run(16.0)
+    n = run["t_s"].size
+    measured = {k: np.zeros(n) for k in ("enc_x_m", "v_hat_m_s", "acc_meas_m_s2", "iq_ref_a")}
+    run = RunResult(signals={**run.signals, **measured}, meta={})
+    assert math.isfinite(rig_metrics(run, (0.1, 33.0))["chattering_rms_10_15s"])
+    assert math.isnan(rig_metrics(run, (0.1, 33.0), record_end_s=14.0)["chattering_rms_10_15s"])

@@ -126,9 +126,11 @@ def _tap_writer(tap: Path) -> Any:
                           "writable path, e.g. under /dev/shm") from None
 
 
-def rig_metrics(result: RunResult, band_hz: tuple[float, float]) -> dict[str, Any]:
+def rig_metrics(result: RunResult, band_hz: tuple[float, float],
+                record_end_s: float | None = None) -> dict[str, Any]:
     """The tracking metrics of a rig run: against the truth when the rig sends it (a virtual
-    rig's debug extension), else against the table's motion as measured."""
+    rig's debug extension), else against the table's motion as measured. ``record_end_s``:
+    where the record ends in run time (Table 6's window must lie before it)."""
     from shaketable.output.summary import command_metrics, estimation_metrics, tracking_metrics
 
     if result.steps == 0:
@@ -136,13 +138,14 @@ def rig_metrics(result: RunResult, band_hz: tuple[float, float]) -> dict[str, An
     if result.meta.get("truth"):
         return {"tracking_source": "truth (virtual rig's debug extension)",
                 **tracking_metrics(result, band_hz), **estimation_metrics(result),
-                **command_metrics(result)}
+                **command_metrics(result, record_end_s=record_end_s)}
     # A real rig has no truth: the table's motion as measured (linear encoder, estimate).
     from shaketable.rig.measured import SOURCE, measured_view
 
     measured = measured_view(result)
     return {"tracking_source": SOURCE,
-            **tracking_metrics(measured, band_hz), **command_metrics(measured)}
+            **tracking_metrics(measured, band_hz),
+            **command_metrics(measured, record_end_s=record_end_s)}
 
 
 def run_on_rig(folder: ResultFolder, prepared: PreparedReference, cfg: TwinConfig,
@@ -229,7 +232,7 @@ def run_on_rig(folder: ResultFolder, prepared: PreparedReference, cfg: TwinConfi
             "structure": spec.structure, "seed": spec.seed, "camera": spec.camera,
             "rig": spec.rig, "rig_description": rr.rig, "time_scale": spec.time_scale,
             "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
-            **rig_metrics(result, cfg.evaluation.band_hz),
+            **rig_metrics(result, cfg.evaluation.band_hz, prepared.record_end_s),
             "safety_stop": rr.safety_stop, "detector": rr.detector,
             "partial": result.meta["partial"], "steps": result.steps,
             "steps_planned": result.meta["steps_planned"], "timing": rr.timing,

@@ -152,9 +152,7 @@ def run_summary(result: Any, prepared: PreparedReference, controller: str, estim
         "q0_factor": _q0_used(estimator, twin_options),
         "scale_factor": prepared.scale_factor, "binding_limit": prepared.binding_limit,
         **tracking_metrics(result, cfg.evaluation.band_hz), **estimation_metrics(result),
-        # a drive file's reference does not say where its record ends: the run's end then
-        **command_metrics(result,
-                          record_end_s=getattr(prepared.reference, "record_end_s", None)),
+        **command_metrics(result, record_end_s=prepared.record_end_s),
         **fault_metrics(result, cfg.fault_detection.recover_s),
         "safety_stop": result.meta["safety_stop"], "partial": result.meta["partial"],
         "steps": result.steps, "steps_planned": result.meta["steps_planned"],

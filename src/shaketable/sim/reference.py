@@ -33,6 +33,12 @@ class PreparedReference:
     binding_limit: str  # the limit that set the factor, or "user" for an explicit --scale
     fit: Any  # the ScaleFit of the envelope (peaks and limits)
 
+    @property
+    def record_end_s(self) -> float | None:
+        """The run time at which the record ends (its run-out at rest follows); None where
+        the reference does not say (a drive file's): the run's end then."""
+        return getattr(self.reference, "record_end_s", None)
+
 
 def envelope_for(cfg: TwinConfig, structure: bool):
     """The table's envelope: stroke with margin, velocity, acceleration, the drive's current."""

@@ -83,9 +83,18 @@ def _stage(x: np.ndarray, c: float, k: np.ndarray, out: np.ndarray) -> None:
         out[i] = x[i] + c * k[i]
 
 
+# The stages' offsets, in units of h: each stage's slope is taken at x + c h k_prev
+STAGE_OFFSETS = (0.0, 0.5, 0.5, 1.0)
+
+
 @njit(cache=True, inline="always")
 def rk4(model: Any, x: np.ndarray, h: float, work: np.ndarray, out: np.ndarray) -> None:
     """One RK4 step of length h from x into ``out`` (``out`` may be ``x``: in place).
+
+    The four stages run in one loop so that the model's right-hand side, inlined, appears in
+    the compiled code once rather than four times: Numba types each inlined copy anew, and the
+    copies were most of an integrating kernel's compile. The arithmetic is the same (the first
+    stage takes its slope at a copy of x; c h is 0.5 h or h, as written out).
 
     Parameters
     ----------
@@ -100,14 +109,15 @@ def rk4(model: Any, x: np.ndarray, h: float, work: np.ndarray, out: np.ndarray) 
     out : ndarray, shape (n,)
         Receives the state at the end of the step.
     """
-    k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
-    rates(model, x, k1)
-    _stage(x, 0.5 * h, k1, xs)
-    rates(model, xs, k2)
-    _stage(x, 0.5 * h, k2, xs)
-    rates(model, xs, k3)
-    _stage(x, h, k3, xs)
-    rates(model, xs, k4)
+    xs = work[4]
+    for s in range(4):
+        if s == 0:
+            for i in range(x.shape[0]):
+                xs[i] = x[i]
+        else:
+            _stage(x, STAGE_OFFSETS[s] * h, work[s - 1], xs)
+        rates(model, xs, work[s])
+    k1, k2, k3, k4 = work[0], work[1], work[2], work[3]
     for i in range(x.shape[0]):
         out[i] = x[i] + h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
 
@@ -134,22 +144,22 @@ def rk4_tangent(model: Any, x: np.ndarray, h: float, work: np.ndarray, out: np.n
     approximation. ``work`` is (6, n, n) with n >= 5 rows of scratch in ``work[0]``.
     """
     n = x.shape[0]
-    k1, k2, k3, k4, xs = work[0, 0], work[0, 1], work[0, 2], work[0, 3], work[0, 4]
-    a, d1, d2, d3, d4 = work[1], work[2], work[3], work[4], work[5]
-    rates(model, x, k1)
-    rates_jacobian(model, x, d1)
-    _stage(x, 0.5 * h, k1, xs)
-    rates(model, xs, k2)
-    rates_jacobian(model, xs, a)
-    _stage_tangent(a, d1, 0.5 * h, d2)
-    _stage(x, 0.5 * h, k2, xs)
-    rates(model, xs, k3)
-    rates_jacobian(model, xs, a)
-    _stage_tangent(a, d2, 0.5 * h, d3)
-    _stage(x, h, k3, xs)
-    rates(model, xs, k4)
-    rates_jacobian(model, xs, a)
-    _stage_tangent(a, d3, h, d4)
+    xs, a = work[0, 4], work[1]
+    # one loop over the stages, as in rk4: the right-hand side and its Jacobian inlined once
+    for s in range(4):
+        if s == 0:
+            for i in range(n):
+                xs[i] = x[i]
+        else:
+            _stage(x, STAGE_OFFSETS[s] * h, work[0, s - 1], xs)
+        rates(model, xs, work[0, s])
+        if s == 0:
+            rates_jacobian(model, xs, work[2])
+        else:
+            rates_jacobian(model, xs, a)
+            _stage_tangent(a, work[1 + s], STAGE_OFFSETS[s] * h, work[2 + s])
+    k1, k2, k3, k4 = work[0, 0], work[0, 1], work[0, 2], work[0, 3]
+    d1, d2, d3, d4 = work[2], work[3], work[4], work[5]
     for i in range(n):
         out[i] = x[i] + h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
         for j in range(n):

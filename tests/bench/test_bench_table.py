@@ -56,3 +56,13 @@ def test_the_compile_line_names_kernels_or_is_left_out():
     line = next(line for line in _render(res).splitlines() if "empty-cache" in line)
     assert line == "empty-cache compile: 19.3 s over 94 compilations; most self time: " \
                    "ukf_step 4.2 s"
+
+
+def test_a_first_use_that_fails_is_a_bench_error_naming_its_last_line(tmp_path):
+    import pytest
+
+    from shaketable.bench.cold import BenchError, first_use
+
+    with pytest.raises(BenchError, match=r"`shaketable run --controller lqr` failed \(exit 2\):"
+                                         r".*controller 'lqr'"):
+        first_use(["run", "--controller", "lqr"])

@@ -30,7 +30,7 @@ from importlib import metadata
 from typing import Any
 
 from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)
-from shaketable.bench.cold import BenchError, cold_run, self_times
+from shaketable.bench.cold import BenchError, cold_run, first_use, self_times
 
 __all__ = ["RATIOS", "TARGETS", "BenchError", "machine_info", "run_bench"]
 
@@ -41,8 +41,12 @@ TARGETS: dict[str, tuple[float, str]] = {
     "fuzzy": (2.0, "us"),
     "fsmc+aukf": (15.0, "us"),
     "run_40s_warm_s": (1.0, "s"),
-    "run_40s_cold_s": (10.0, "s"),
+    # after the loop is compiled (`shaketable warmup`), a 40 s run in a fresh process
+    "run_40s_cold_s": (2.0, "s"),
     "run_40s_cold_nocache_s": (10.0, "s"),
+    # as after an install: the README's `shaketable run`, and `shaketable warmup`
+    "quickstart_first_s": (10.0, "s"),
+    "warmup_first_s": (30.0, "s"),
 }
 
 #: ratio name -> (peer key in peers_us, our key in step_us).
@@ -138,6 +142,12 @@ def run_bench(quick: bool = False, log: Callable[[str], None] | None = None) -> 
         warm_cache = cold_run(cache)
         say("per-step medians, peers and warm run (in a child using the same cache)")
         res = _measure_child(cache, quick, verbose=log is not None)
+        first: dict[str, float | None] = {"quickstart_first_s": None, "warmup_first_s": None}
+        if not quick:
+            say("the quickstart's `shaketable run` as after an install (empty caches)")
+            first["quickstart_first_s"] = first_use(["run"])
+            say("`shaketable warmup` as after an install (empty caches)")
+            first["warmup_first_s"] = first_use(["warmup"])
     finally:
         if own_cache:
             shutil.rmtree(cache, ignore_errors=True)
@@ -152,6 +162,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] | None = None) -> 
         "run_40s_cold_s": warm_cache["wall_s"],
         "run_40s_cold_nocache_s": nocache["wall_s"] if nocache is not None else None,
         "run_40s_warm_s": res["run_40s_warm_s"],
+        **first,
         "run_steps": res["run_steps"],
         "cold_phases_s": {"nocache": nocache, "cache": warm_cache},
         "compile_s": {
@@ -163,7 +174,9 @@ def run_bench(quick: bool = False, log: Callable[[str], None] | None = None) -> 
         "quick": quick,
         "notes": list(res.get("notes", [])) + (
             [] if nocache is not None else
-            ["quick: the empty-cache start was not measured (run without --quick)"]),
+            ["quick: the empty-cache start was not measured (run without --quick)"]) + (
+            [] if not quick else
+            ["quick: the first quickstart and warmup were not measured (run without --quick)"]),
         "machine": machine_info(),
     }
     if res.get("run_safety_stop"):

@@ -13,6 +13,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from typing import Any
 
@@ -107,3 +108,26 @@ def self_times(records: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
         e["self_s"] += own
         e["compiles"] += 1
     return out
+
+
+def first_use(args: list[str], timeout_s: float = 900.0) -> float:
+    """Wall seconds of ``shaketable ARGS`` as after an install: a fresh process with a fresh
+    ``XDG_CACHE_HOME`` (no compiled kernel, no cached record or reference, no font cache) and
+    no NUMBA_CACHE_DIR of the caller's, run in an empty folder that receives its outputs."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    with tempfile.TemporaryDirectory(prefix="shaketable-bench-first-") as tmp:
+        env["XDG_CACHE_HOME"] = os.path.join(tmp, "cache")
+        cmd = [sys.executable, "-m", "shaketable.cli.main", *args]
+        t0 = time.perf_counter()
+        try:
+            proc = subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, text=True,
+                                  timeout=timeout_s, check=False)
+        except subprocess.TimeoutExpired:
+            raise BenchError(f"`shaketable {' '.join(args)}` exceeded {timeout_s:.0f} s; is "
+                             "the machine overloaded? rerun later") from None
+        wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
+        raise BenchError(f"`shaketable {' '.join(args)}` failed (exit {proc.returncode}): "
+                         f"{last}")
+    return wall

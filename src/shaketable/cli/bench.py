@@ -28,6 +28,8 @@ _ROWS: tuple[tuple[str, str, str, str | None], ...] = (
     ("40 s run, warm", "", "run_40s_warm_s", None),
     ("40 s run, cold, cached", "", "run_40s_cold_s", None),
     ("40 s run, cold, no cache", "", "run_40s_cold_nocache_s", None),
+    ("quickstart run, first use", "", "quickstart_first_s", None),
+    ("warmup, first use", "", "warmup_first_s", None),
 )
 _PEERS = {"filterpy_ekf": "FilterPy EKF", "filterpy_ukf": "FilterPy UKF",
           "skfuzzy": "scikit-fuzzy", "filterpy_ukf+skfuzzy": "FilterPy UKF+skfuzzy"}

@@ -23,7 +23,9 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     """In pytest-xdist's controller, before it starts the workers (its own hook runs last):
     compile the kernels once (tests/prewarm.py says why). Not in a worker, nor without -n."""
     config = session.config
-    if getattr(config.option, "dist", "no") == "no" or hasattr(config, "workerinput"):
+    distributed = (getattr(config.option, "dist", "no") != "no"
+                   and bool(getattr(config.option, "tx", None)))  # as xdist itself decides
+    if not distributed or hasattr(config, "workerinput"):
         return
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from prewarm import prewarm

@@ -1,6 +1,12 @@
 """A first run's compile on two cores: the twin's kernels come from the child process through
 the merged cache (loaded, not compiled, here), and the run is the one a single-process
-compile gives, to the bit."""
+compile gives, to the bit. And a run compiles the code of its own choices only: no fault
+injection without faults, no consistency figures without a filter; the controller is a
+run-time choice, every controller is in every loop.
+
+The three runs, each a fresh interpreter on a cache of its own (two of them empty: each
+compiles the whole loop), are made once for the module's tests; the xdist group keeps the
+tests on one worker, where the module's fixture is made once."""
 
 from __future__ import annotations
 
@@ -19,7 +25,8 @@ import numpy as np
 from shaketable.sim.config import load_config
 from shaketable.sim.reference import prepare_reference
 from shaketable.sim.runner import simulate
-from shaketable.sim import controller_step, twin
+from shaketable.sim import controller_step, twin, loop, faults
+from shaketable.controllers import fsmc, fuzzy, sliding_mode, tvc
 from shaketable._numba_cache import loop_is_compiled
 alongside = sys.argv[1] == "alongside"
 cfg = load_config()
@@ -31,7 +38,12 @@ print(json.dumps({
     "before": before, "after": loop_is_compiled("none"),
     "compiled_here": {name: sum(f.stats.cache_misses.values()) for name, f in {
         "rig_step": twin.rig_step, "twin_truth": twin.twin_truth,
-        "controller_step": controller_step.controller_step}.items()}}))
+        "controller_step": controller_step.controller_step}.items()},
+    "signatures": {name: len(f.signatures) for name, f in {
+        "fsmc_step": fsmc.fsmc_step, "fis_eval": fuzzy.fis_eval,
+        "smc_step": sliding_mode.smc_step, "tvc_step": tvc.tvc_step,
+        "apply_faults": faults.apply_faults, "nees_known_states": loop.nees_known_states,
+        "advance": loop.advance}.items()}}))
 """
 
 
@@ -44,19 +56,41 @@ def _run(cache: Path, mode: str, out: Path) -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
+@pytest.fixture(scope="module")
+def first_runs(tmp_path_factory) -> tuple[dict, dict, dict, list]:
+    """(alongside, again, plain): the probe's report of a first run compiled alongside in an
+    empty cache, of a second run on that cache, of a plain first run in another empty cache;
+    and the three runs' signals."""
+    tmp = tmp_path_factory.mktemp("first-compile")
+    first = _run(tmp / "a", "alongside", tmp / "alongside.npz")
+    again = _run(tmp / "a", "alongside", tmp / "again.npz")
+    plain = _run(tmp / "b", "plain", tmp / "plain.npz")
+    runs = [np.load(tmp / f"{name}.npz") for name in ("alongside", "again", "plain")]
+    return first, again, plain, runs
+
+
 @pytest.mark.slow
-def test_the_twin_compiled_alongside_is_loaded_and_the_run_is_the_same(tmp_path: Path) -> None:
-    first = _run(tmp_path / "a", "alongside", tmp_path / "alongside.npz")
+@pytest.mark.xdist_group("first-compile")
+def test_the_twin_compiled_alongside_is_loaded_and_the_run_is_the_same(first_runs) -> None:
+    first, again, plain, runs = first_runs
     assert first["before"] is False and first["after"] is True
     # the twin's kernels came from the child's cache; the controller side compiled here
     assert first["compiled_here"] == {"rig_step": 0, "twin_truth": 0, "controller_step": 1}
-    again = _run(tmp_path / "a", "alongside", tmp_path / "again.npz")
     assert again["compiled_here"] == {"rig_step": 0, "twin_truth": 0, "controller_step": 0}
-    plain = _run(tmp_path / "b", "plain", tmp_path / "plain.npz")
     assert plain["after"] is False  # a plain simulate leaves the stamps to its caller
     assert plain["compiled_here"] == {"rig_step": 1, "twin_truth": 1, "controller_step": 1}
-    runs = [np.load(tmp_path / f"{name}.npz") for name in ("alongside", "again", "plain")]
     assert set(runs[0].files) == set(runs[2].files)
     for name in runs[0].files:
         for other in runs[1:]:
             assert np.array_equal(runs[0][name], other[name], equal_nan=True), name
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("first-compile")
+def test_a_run_without_filter_or_faults_compiles_neither(first_runs) -> None:
+    compiled = dict(first_runs[2]["signatures"])  # the plain run: everything compiled there
+    assert compiled.pop("advance") == 1
+    # the controller is chosen at run time: every controller's kernel is in the loop
+    assert all(compiled.pop(name) == 1 for name in ("fsmc_step", "fis_eval", "smc_step",
+                                                    "tvc_step"))
+    assert compiled == {"apply_faults": 0, "nees_known_states": 0}

@@ -46,10 +46,26 @@ def _controller_tests_plant() -> None:
              0.0, False)
 
 
+def _step_cost_kernel() -> None:
+    """sim/timing.py's timed controller step, one signature per estimator family of the
+    comparisons' and the bench's configurations (no anchor among them): ``compare``'s step
+    costs (tests/report, tests/experiment) and ``bench`` would otherwise compile it in
+    several processes at once. The inputs' values do not matter to the compile: zeros."""
+    import numpy as np
+
+    from shaketable.sim.config import load_config
+    from shaketable.sim.timing import INPUT_ROW, control_step_cost_us
+
+    cfg = load_config()
+    inputs = np.zeros((2, INPUT_ROW.n))
+    for estimator in ("none", "ekf", "ukf"):  # one of each family
+        control_step_cost_us("fsmc", estimator, cfg, inputs, batch=1, repeats=1)
+
+
 def _other_kernels() -> None:
-    """The virtual rig's twins (both, with and without the structure), the dashboard's tap
-    and the test-local kernels (the estimator tests' loop, the controller tests' plant):
-    kernels no loop variant compiles."""
+    """The virtual rig's twins (both, with and without the structure), the dashboard's tap,
+    the comparisons' step-cost loop and the test-local kernels (the estimator tests' loop,
+    the controller tests' plant): kernels no loop variant compiles."""
     from shaketable.rig.tap import TapWriter
     from shaketable.sim.config import load_config
     from shaketable.sim.twin_session import TwinOptions, TwinSession
@@ -63,6 +79,7 @@ def _other_kernels() -> None:
             session.step(session.off)
     with tempfile.TemporaryDirectory() as tmp:
         TapWriter(Path(tmp) / "tap", 16).warm()
+    _step_cost_kernel()
     _estimator_tests_loop()
     _controller_tests_plant()
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 
@@ -22,11 +20,10 @@ def _positive(v: object) -> bool:
 
 
 @pytest.mark.slow
-def test_bench_quick_json() -> None:
-    proc = subprocess.run(
-        [sys.executable, "-m", "shaketable.cli.main", "bench", "--quick", "--json"],
-        capture_output=True, text=True, timeout=600, check=False,
-    )
+def test_bench_quick_json(cli_in_process) -> None:
+    # In this process: the bench's own children (the cold run, the measurements) are
+    # fresh interpreters anyway; a third one for the command line would only add imports.
+    proc = cli_in_process("bench", "--quick", "--json")
     assert proc.returncode == 0, proc.stderr
     lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
     assert len(lines) == 1, proc.stdout  # exactly one JSON object

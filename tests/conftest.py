@@ -1,5 +1,6 @@
 """Shared test fixtures: the paper-case records in ../shared/motions, read by path, and the
-command line called in-process; the kernels compiled once before parallel workers start."""
+command line called in-process; the kernels compiled once before parallel workers start; a
+module's tests that share a module-scoped fixture kept on one worker."""
 
 from __future__ import annotations
 
@@ -40,12 +41,23 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         say(f"kernels ready ({seconds:.1f} s)")
 
 
+def _uses_a_module_fixture(item: pytest.Item) -> bool:
+    info = getattr(item, "_fixtureinfo", None)
+    return info is not None and any(d.scope == "module" for defs in
+                                    info.name2fixturedefs.values() for d in defs)
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Markers that follow from the fixtures a test uses (FIXTURE_MARKERS)."""
+    """Markers that follow from the fixtures a test uses (FIXTURE_MARKERS); and the tests of a
+    module that share a module-scoped fixture in one xdist group (``--dist loadgroup`` in
+    pyproject.toml): split over two workers, each would build the fixture (a comparison, a
+    set of runs, a cluster) again."""
     for item in items:
         for name in sorted({FIXTURE_MARKERS[f] for f in getattr(item, "fixturenames", ())
                             if f in FIXTURE_MARKERS}):
             item.add_marker(getattr(pytest.mark, name))
+        if _uses_a_module_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
 
 @pytest.fixture

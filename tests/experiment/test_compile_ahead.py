@@ -5,8 +5,8 @@ injection without faults, no consistency figures without a filter; the controlle
 run-time choice, every controller is in every loop.
 
 The three runs, each a fresh interpreter on a cache of its own (two of them empty: each
-compiles the whole loop), are made once for the module's tests; the xdist group keeps the
-tests on one worker, where the module's fixture is made once."""
+compiles the whole loop), are made once for the module's tests (tests/conftest.py keeps them
+on one worker)."""
 
 from __future__ import annotations
 
@@ -70,7 +70,6 @@ def first_runs(tmp_path_factory) -> tuple[dict, dict, dict, list]:
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("first-compile")
 def test_the_twin_compiled_alongside_is_loaded_and_the_run_is_the_same(first_runs) -> None:
     first, again, plain, runs = first_runs
     assert first["before"] is False and first["after"] is True
@@ -86,7 +85,6 @@ def test_the_twin_compiled_alongside_is_loaded_and_the_run_is_the_same(first_run
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("first-compile")
 def test_a_run_without_filter_or_faults_compiles_neither(first_runs) -> None:
     compiled = dict(first_runs[2]["signatures"])  # the plain run: everything compiled there
     assert compiled.pop("advance") == 1

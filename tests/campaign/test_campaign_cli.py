@@ -28,7 +28,7 @@ def _record(path, freq_hz: float = 1.5, seconds: float = 4.0) -> None:
 
 
 @pytest.mark.slow
-def test_campaign_stores_every_run_resumes_and_keeps_failures(tmp_path):
+def test_campaign_stores_every_run_resumes_and_keeps_failures(tmp_path, cli_in_process):
     recs = tmp_path / "records"
     recs.mkdir()
     _record(recs / "slow.txt", 1.0)
@@ -37,7 +37,7 @@ def test_campaign_stores_every_run_resumes_and_keeps_failures(tmp_path):
     out = tmp_path / "camp"
     args = ["--records", str(recs), "--configs", "pid+none,fsmc+ekf", "--seeds", "3",
             "--workers", "1", "--out", str(out), "--json"]
-    p = _cli(*args)
+    p = cli_in_process("campaign", *args)
     assert p.returncode == 1, p.stderr  # failures make the exit code non-zero
     s = json.loads(p.stdout)
     assert set(s) >= {"runs_total", "runs_run", "runs_skipped", "failures", "store"}
@@ -66,7 +66,7 @@ def test_campaign_stores_every_run_resumes_and_keeps_failures(tmp_path):
     assert (out / "errors-by-configuration-bare.png").stat().st_size > 1000
 
     (recs / "broken.txt").unlink()  # the rerun retries nothing that is done
-    p = _cli(*args)
+    p = cli_in_process("campaign", *args)
     assert p.returncode == 0, p.stderr
     s = json.loads(p.stdout)
     assert s["runs_total"] == 12 and s["runs_run"] == 0 and s["runs_skipped"] == 12

@@ -51,7 +51,7 @@ def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
 
 
 @pytest.mark.slow
-def test_comparison_without_records_says_so(tmp_path):
+def test_comparison_without_records_says_so(tmp_path, cli_in_process):
     # Without --records the built-in stand-ins are used, and said so (an empty --records
     # folder is an error instead: tests/cli/test_results_folders.py). What is judged is the
     # records' resolution: the least comparison that has one, without a filter.
@@ -64,10 +64,8 @@ def test_comparison_without_records_says_so(tmp_path):
         '[chattering]\nrecord = "kobe"\nestimator = "none"\nwindow_s = [1.0, 2.0]\n'
         'controllers = ["smc"]\n'
         '[filters]\nr0_factor = 10.0\nq0_factor = 0.1\n')
-    p = subprocess.run(
-        [sys.executable, "-m", "shaketable.cli.main", "compare",
-         "--scenario", str(scen), "--jobs", "1", "--out", str(tmp_path / "o"), "--json"],
-        capture_output=True, text=True, timeout=600)
+    p = cli_in_process("compare", "--scenario", str(scen), "--jobs", "1",
+                       "--out", str(tmp_path / "o"), "--json")
     assert p.returncode == 0, p.stderr
     assert p.stderr.startswith("warning: no --records folder given")
     data = json.loads(p.stdout)

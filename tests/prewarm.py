@@ -62,10 +62,21 @@ def _step_cost_kernel() -> None:
         control_step_cost_us("fsmc", estimator, cfg, inputs, batch=1, repeats=1)
 
 
+def _rendered_camera_kernel() -> None:
+    """vision/render.py's frame compositor (one signature, noise or none, an occluder or
+    none): the vision tests, the rendered camera's runs and the live camera compile it in
+    several workers at once otherwise."""
+    import numpy as np
+
+    from shaketable.vision.render import ImagerParams, SceneParams, render_frame
+
+    render_frame(ImagerParams(), SceneParams(), 0.0, np.random.default_rng(0))
+
+
 def _other_kernels() -> None:
     """The virtual rig's twins (both, with and without the structure), the dashboard's tap,
-    the comparisons' step-cost loop and the test-local kernels (the estimator tests' loop,
-    the controller tests' plant): kernels no loop variant compiles."""
+    the comparisons' step-cost loop, the rendered camera and the test-local kernels (the
+    estimator tests' loop, the controller tests' plant): kernels no loop variant compiles."""
     from shaketable.rig.tap import TapWriter
     from shaketable.sim.config import load_config
     from shaketable.sim.twin_session import TwinOptions, TwinSession
@@ -80,6 +91,7 @@ def _other_kernels() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         TapWriter(Path(tmp) / "tap", 16).warm()
     _step_cost_kernel()
+    _rendered_camera_kernel()
     _estimator_tests_loop()
     _controller_tests_plant()
 

@@ -17,13 +17,19 @@ ITERATED = {"TVC + iterated drive", "FSMC+AUKF + iterated drive"}
 
 @pytest.mark.slow
 def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
-    # 13 s of each record: with the 2 s lead-in it ends at 15 s, the end of Table 6's window
-    # (a shorter record would end inside it and leave the chattering column empty).
+    # The packaged scenario on 5 s of each record, its chattering window moved inside them
+    # (with the 2 s lead-in the records end at 7 s; Table 6's 10-15 s would be empty).
+    from importlib.resources import files
+
+    text = files("shaketable.data").joinpath("scenario.toml").read_text()
+    assert "window_s = [10.0, 15.0]" in text
+    scenario = tmp_path / "scenario.toml"
+    scenario.write_text(text.replace("window_s = [10.0, 15.0]", "window_s = [3.0, 6.5]"))
     out = tmp_path / "cmp"
     p = subprocess.run(
         [sys.executable, "-m", "shaketable.cli.main", "compare", "--records",
-         str(kobe_at2.parent), "--seeds", "1", "--duration", "13", "--jobs", "2",
-         "--out", str(out), "--json"],
+         str(kobe_at2.parent), "--scenario", str(scenario), "--seeds", "1", "--duration", "5",
+         "--jobs", "2", "--out", str(out), "--json"],
         capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stderr
     data = json.loads(p.stdout)
@@ -47,6 +53,7 @@ def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
     md = (out / "report.md").read_text()
     for heading in ("Table 4", "Table 5", "Table 6", "Table 7", "agree", "lab's practice"):
         assert heading in md
+    assert "## Table 6: chattering of the supervisory command, 3-6.5 s" in md
     assert "nan" not in md.lower().replace("nan/", "")
 
 

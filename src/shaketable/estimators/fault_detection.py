@@ -93,10 +93,10 @@ class FaultDetectionParams:
 
     def thresholds(self) -> np.ndarray:
         """Each channel's chi-square (1 - p_fa) quantile of its window's sum of e^2 / S."""
-        from scipy.stats import chi2
+        from shaketable.metrics.chi_square import chi2_isf
 
         wins = (self.window_encoder, self.window_camera, self.window_accel)
-        return np.array([chi2.isf(self.false_alarm_probability, w) for w in wins])
+        return np.array([chi2_isf(self.false_alarm_probability, w) for w in wins])
 
     def fill(self, p: np.ndarray, rates_hz: tuple[float, float, float],
              p0_diag: np.ndarray | None = None,

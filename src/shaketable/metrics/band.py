@@ -9,7 +9,8 @@ records' content after processing (docs/evaluation.md, "The lab's band").
 
 Both signals are band-passed by the same Butterworth filter, ``scipy.signal.butter(4, band,
 "bandpass")`` (fourth order at each edge), applied forward and backward (``sosfiltfilt``), so the
-filter shifts neither signal in time and cannot flatter or penalise a lag.
+filter shifts neither signal in time and cannot flatter or penalise a lag; both are computed on
+NumPy as SciPy computes them (metrics/butterworth.py, metrics/zero_phase.py).
 """
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ from typing import Any
 import numpy as np
 
 from shaketable.errors import ConfigError
+from shaketable.metrics.butterworth import butter_sos
 from shaketable.metrics.spectra import pseudo_acceleration_spectrum
 from shaketable.metrics.tracking import rmse
+from shaketable.metrics.zero_phase import sosfiltfilt
 
 DEFAULT_BAND_HZ: tuple[float, float] = (0.1, 33.0)
 BUTTERWORTH_ORDER = 4
@@ -73,9 +76,7 @@ class EvaluationParams:
 
 
 def _sos(band_hz: tuple[float, float], dt_s: float) -> np.ndarray:
-    from scipy.signal import butter
-
-    return butter(BUTTERWORTH_ORDER, band_hz, btype="bandpass", fs=1.0 / dt_s, output="sos")
+    return butter_sos(BUTTERWORTH_ORDER, band_hz, "bandpass", 1.0 / dt_s)
 
 
 def bandpass(signal: np.ndarray, dt_s: float, band_hz: tuple[float, float] = DEFAULT_BAND_HZ
@@ -96,8 +97,6 @@ def bandpass(signal: np.ndarray, dt_s: float, band_hz: tuple[float, float] = DEF
     ndarray
         The filtered signal, same length.
     """
-    from scipy.signal import sosfiltfilt
-
     x = np.asarray(signal, dtype=float)
     sos = _sos(check_band(band_hz, dt_s), dt_s)
     if x.size < MIN_SAMPLES or not np.all(np.isfinite(x)):

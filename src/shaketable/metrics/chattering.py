@@ -12,9 +12,11 @@ of the 1 kHz loop, where sign() switching puts its power.
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from shaketable.errors import ShaketableError
+from shaketable.metrics.butterworth import butter_sos
+from shaketable.metrics.welch import welch_psd
+from shaketable.metrics.zero_phase import sosfiltfilt
 
 DEFAULT_CUTOFF_HZ = 25.0
 
@@ -66,7 +68,7 @@ def hf_power_pct(t: np.ndarray, u: np.ndarray, cutoff_hz: float = DEFAULT_CUTOFF
         )
     x = u - np.mean(u)
     nper = int(min(x.size, max(16, round(fs))))
-    f, pxx = signal.welch(x, fs=fs, window="hann", nperseg=nper, detrend=False)
+    f, pxx = welch_psd(x, fs, nper)
     total = float(np.sum(pxx))
     if total <= 0.0:
         return 0.0
@@ -88,8 +90,8 @@ def window_hf_rms(t: np.ndarray, u: np.ndarray, t0: float = 10.0, t1: float = 15
             f"cutoff_hz = {cutoff_hz!r}: expected a value in (0, {0.5 * fs:g}) Hz (Nyquist); "
             "fix the cut-off"
         )
-    sos = signal.butter(4, cutoff_hz, btype="highpass", fs=fs, output="sos")
-    hf = signal.sosfiltfilt(sos, u - np.mean(u)) if u.size > 30 else u - np.mean(u)
+    sos = butter_sos(4, cutoff_hz, "highpass", fs)
+    hf = sosfiltfilt(sos, u - np.mean(u)) if u.size > 30 else u - np.mean(u)
     sel = (t >= t0) & (t < t1)
     if not np.any(sel):
         raise ShaketableError(

@@ -19,7 +19,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.stats import chi2
+
+from shaketable.metrics.chi_square import chi2_ppf
 
 
 def chi2_mean_band(dof: int, samples: int, level: float = 0.95) -> tuple[float, float]:
@@ -27,8 +28,8 @@ def chi2_mean_band(dof: int, samples: int, level: float = 0.95) -> tuple[float, 
     if samples < 1:
         return float("nan"), float("nan")
     a = (1.0 - level) / 2.0
-    lo, hi = chi2.ppf([a, 1.0 - a], dof * samples) / samples
-    return float(lo), float(hi)
+    k = dof * samples
+    return chi2_ppf(a, k) / samples, chi2_ppf(1.0 - a, k) / samples
 
 
 def consistency_stats(values: np.ndarray, dof: int, stride: int = 1, skip: int = 0,
@@ -41,7 +42,7 @@ def consistency_stats(values: np.ndarray, dof: int, stride: int = 1, skip: int =
     n = int(thin.size)
     lo, hi = chi2_mean_band(dof, n, level)
     a = (1.0 - level) / 2.0
-    plo, phi = chi2.ppf([a, 1.0 - a], dof)
+    plo, phi = chi2_ppf(a, dof), chi2_ppf(1.0 - a, dof)
     inside = float(np.mean((v >= plo) & (v <= phi)) * 100.0) if v.size else float("nan")
     return {"mean": float(np.mean(thin)) if n else float("nan"), "samples": n,
             "mean_lo95": lo, "mean_hi95": hi, "inside_band_pct": inside}

@@ -12,7 +12,8 @@ import warnings
 from functools import lru_cache
 
 import numpy as np
-from scipy.signal import lfilter
+
+from shaketable.metrics.recursions import second_order_peaks
 
 DEFAULT_PERIODS_S = np.geomspace(0.05, 2.0, 60)
 
@@ -22,14 +23,13 @@ def pseudo_acceleration_spectrum(
     damping: float = 0.05,
 ) -> np.ndarray:
     """PSa(T) in m/s^2 for each period in ``periods_s``."""
-    a = np.asarray(acc_m_s2, dtype=float)
-    out = np.empty(len(periods_s))
-    for i, period in enumerate(periods_s):
-        w = 2.0 * math.pi / period
-        num, den = _sdof_filter(float(period), float(dt_s), float(damping))
-        u = lfilter(num, den, a)
-        out[i] = w * w * np.max(np.abs(u))
-    return out
+    a = np.ascontiguousarray(acc_m_s2, dtype=float)
+    filters = [_sdof_filter(float(period), float(dt_s), float(damping)) for period in periods_s]
+    # lfilter's normalisation by den[0] (1 here: exact), then all oscillators in one pass
+    num = np.array([b / d[0] for b, d in filters]).reshape(len(filters), 3)
+    den = np.array([d / d[0] for _, d in filters]).reshape(len(filters), 3)
+    w = 2.0 * math.pi / np.asarray(periods_s, dtype=float)
+    return w * w * second_order_peaks(num, den, a)
 
 
 @lru_cache(maxsize=1024)

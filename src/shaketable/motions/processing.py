@@ -33,9 +33,6 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
-from scipy import signal
-from scipy.integrate import cumulative_trapezoid
-from scipy.interpolate import CubicSpline
 
 from shaketable.errors import ConfigError, MotionError
 from shaketable.memory import require_memory
@@ -197,6 +194,9 @@ def _smoothstep(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _resample(a: np.ndarray, dt_s: float, rate_hz: float) -> np.ndarray:
     """``a`` sampled at ``dt_s`` onto the grid k / rate_hz starting at the same instant."""
+    from scipy import signal
+    from scipy.interpolate import CubicSpline
+
     ratio = Fraction(dt_s * rate_hz).limit_denominator(1000)
     if ratio == 1:
         return a.copy()
@@ -263,6 +263,11 @@ def process(
         x, v and a consistent with each other, starting and ending at rest; record time
         ``start_s`` is reference time ``pad_s``.
     """
+    # SciPy's signal, integrate and interpolate packages cost a second to import: only a record that is
+    # processed (not read back from the record cache) pays for them
+    from scipy import signal
+    from scipy.integrate import cumulative_trapezoid
+
     require_positive("rate_hz", rate_hz)
     require_positive("highpass_hz", highpass_hz)
     require_positive("lowpass_hz", lowpass_hz)

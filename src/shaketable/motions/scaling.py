@@ -21,7 +21,6 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from shaketable.errors import ConfigError, LimitError
 from shaketable.motions.processing import Reference
@@ -372,6 +371,8 @@ def compress_time(ref: Reference, time_scale: float) -> Reference:
     require_range("time_scale", time_scale, 0.01, 100.0)
     if time_scale == 1.0:
         return ref
+    from scipy.interpolate import CubicSpline  # a second's import, for compressed runs only
+
     n_out = math.floor(ref.duration_s / time_scale / ref.dt_s + 1e-9) + 1
     t_out = np.arange(n_out) * ref.dt_s
     tau = np.minimum(t_out * time_scale, ref.t_s[-1])

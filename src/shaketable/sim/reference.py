@@ -95,14 +95,14 @@ def prepare_reference(
     """
     from shaketable.motions import scaling
     from shaketable.motions.library import load
-    from shaketable.motions.processing import process
+    from shaketable.motions.reference_cache import processed
 
     if duration_s is not None:
         require_positive("--duration", duration_s)
     if scale is not None:
         require_positive("--scale", scale)
     gm = load(motion)
-    ref = process(gm, rate_hz, start_s=start_s, duration_s=duration_s)
+    ref = processed(gm, rate_hz, start_s=start_s, duration_s=duration_s)
     if time_scale != 1.0:
         ref = scaling.compress_time(ref, time_scale)
     env = envelope_for(cfg, structure)

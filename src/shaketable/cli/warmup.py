@@ -73,6 +73,14 @@ def compile_variant(family: str, faulted: bool = False) -> float:
     return time.perf_counter() - start
 
 
+def warm_metrics() -> None:
+    """Compile the recursions of a run's metrics (band-pass, response spectra), which no loop
+    holds, so that the first run after warmup compiles nothing."""
+    from shaketable.metrics.recursions import warm
+
+    warm()
+
+
 def _child() -> None:
     """A worker process: compile each ``FAMILY[:faults]`` of each line read from stdin, a
     line on stdout after each, until stdin closes."""
@@ -203,6 +211,6 @@ def warmup(
         sys.stderr.write(f"warmup [{bar:<20}] {count[0]}/{len(todo)} loops, {elapsed:.0f} s")
         sys.stderr.flush()
 
-    warm(todo, jobs, done)
+    warm(todo, jobs, done, meanwhile=warm_metrics)
     if not quiet:
         sys.stderr.write("\n")

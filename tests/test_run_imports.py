@@ -1,0 +1,46 @@
+"""A run imports none of SciPy's heavy packages it does not use: ``scipy.signal`` and
+``scipy.stats`` cost more to import (1-2 s on two busy cores) than a warm 40 s run's loop.
+
+Its metrics (band-pass, spectra, chattering, consistency bands) and the fault detector's
+thresholds are computed here as a run computes them, in a fresh interpreter; a processed
+reference read from its cache needs none of SciPy either (tests/motions/test_reference_cache.py
+checks that the cache is read)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+HEAVY = ("scipy.signal", "scipy.stats", "scipy.interpolate", "scipy.integrate", "scipy.special")
+
+PROBE = f"""
+import sys
+import numpy as np
+import shaketable.cli.run, shaketable.service.simulated, shaketable.sim.runner
+import shaketable.sim.reference, shaketable.output.summary, shaketable.estimators.factory
+import shaketable.motions.reference_cache
+from shaketable.estimators.fault_detection import FaultDetectionParams
+from shaketable.metrics import chattering
+from shaketable.metrics.band import band_metrics
+from shaketable.metrics.consistency import consistency_stats
+
+t = np.arange(20_000) * 1e-3
+a = np.sin(2 * np.pi * 2.0 * t) * np.sin(np.pi * t / t[-1]) ** 2
+band_metrics(1.01 * a, a, 1e-3)
+chattering.hf_power_pct(t, a)
+chattering.window_hf_rms(t, a)
+consistency_stats(np.random.default_rng(0).chisquare(1, 1000), 1)
+FaultDetectionParams().thresholds()
+print(" ".join(m for m in {HEAVY!r} if m in sys.modules) or "none")
+"""
+
+
+@pytest.mark.slow
+def test_a_runs_modules_and_metrics_leave_scipys_heavy_packages_out() -> None:
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "none"

@@ -263,8 +263,8 @@ def process(
         x, v and a consistent with each other, starting and ending at rest; record time
         ``start_s`` is reference time ``pad_s``.
     """
-    # SciPy's signal, integrate and interpolate packages cost a second to import: only a record that is
-    # processed (not read back from the record cache) pays for them
+    # SciPy's signal, integrate and interpolate packages cost a second to import: only a
+    # record that is processed (not read back from the reference cache) pays for them
     from scipy import signal
     from scipy.integrate import cumulative_trapezoid
 

@@ -3,8 +3,9 @@
 The analog prototype's poles on the unit circle, the low-pass to low-, high- or band-pass
 transformation, the bilinear transform with pre-warped edges, and SciPy's pairing of poles and
 zeros into sections ("nearest": the poles closest to the unit circle last, each with its nearest
-zeros). Each step repeats SciPy's operations in SciPy's order, so the sections equal
-``butter(order, edges, btype, fs=fs, output="sos")`` to the last bit (the SciPy version the
+zeros). Each step repeats the operations of SciPy's ``iirfilter``, ``buttap``, ``lp2bp_zpk``,
+``lp2hp_zpk``, ``bilinear_zpk`` and ``zpk2sos`` (BSD-3-Clause) in their order, so the sections
+equal ``butter(order, edges, btype, fs=fs, output="sos")`` to the last bit (the SciPy version the
 tests run against is the oracle: tests/metrics/test_recursions.py), without importing
 ``scipy.signal``.
 """

@@ -12,6 +12,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+# sets the cache folder before the kernels below (the one module of metrics/ that holds any,
+# so the package's other users, the reports and studies, do not configure Numba's cache)
+from shaketable import _numba_cache  # noqa: F401
+
 
 @njit(cache=True)
 def sos_filter(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarray:

@@ -7,8 +7,10 @@ P(a, x/2) and Q(a, x/2). Each is computed in the region where it converges fast 
 nothing (the series of P below x = a + 1, the continued fraction of Q above; Numerical Recipes,
 3rd ed., sections 6.2 and 6.2.1), and a quantile is found by Halley's iteration on the smaller
 tail, so that a tail probability far from 1/2 keeps its relative precision. SciPy
-(``chi2.ppf``, ``chi2.isf``) is the oracle: the two agree to about 1e-14 relative
-(tests/metrics/test_chi_square.py).
+(``chi2.ppf``, ``chi2.isf``) is the oracle: the two agree to 2e-14 relative up to 1e5 degrees
+of freedom (tests/metrics/test_chi_square.py). Beyond a million, in the far tails (p = 1e-6),
+SciPy 1.17's incomplete gamma drifts (0.3 % in P at a = 3.6e6 against a 30-digit sum of the
+same series) and the two part; the consistency bands use the central 95 %, where they agree.
 """
 
 from __future__ import annotations

@@ -3,8 +3,8 @@ removal (``detrend=False``), with a periodic Hann window and a one-sided density
 
 The signal is cut into segments of ``nperseg`` samples overlapping by half, each is windowed
 and transformed, and the squared magnitudes are averaged; the one-sided density doubles every
-bin but DC and Nyquist. SciPy (1.12 on) computes the same through ``ShortTimeFFT``, whose
-sums run in another order: the two agree to a few parts in 1e15, not to the bit
+bin but DC and Nyquist. SciPy 1.17 computes the same through ``ShortTimeFFT``, whose sums run
+in another order: the two agree to a few parts in 1e15, not to the bit
 (tests/metrics/test_recursions.py).
 """
 

@@ -31,6 +31,7 @@ from shaketable.estimators import (
     estimate_step,
     make_estimator,
 )
+from shaketable.estimators.bundles import FilterArrays, Measurement
 from shaketable.estimators.model import measure, measure_jacobian, rk4_step, rk4_step_jacobian
 
 
@@ -38,14 +39,14 @@ from shaketable.estimators.model import measure, measure_jacobian, rk4_step, rk4
 def _loop(kind, p, x, P, Q, R, aux, n):
     u = np.array([0.5, 30.0, 1.0])
     y = np.zeros(3)
-    mask = np.ones(3)
-    age = np.zeros(3)
+    meas = Measurement(y, np.ones(3), np.zeros(3))
+    f = FilterArrays(p, x, P, Q, R, aux)
     fb = np.zeros(5)
     for k in range(n):
         y[0] = 1e-6 * (k % 7)
         y[1] = 1e-5 * (k % 3)
         y[2] = 0.01 * ((k % 5) - 2)
-        estimate_step(kind, p, x, P, Q, R, aux, u, y, mask, age, fb)
+        estimate_step(kind, f, u, meas, fb)
     return fb[0]
 
 

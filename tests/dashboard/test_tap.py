@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from shaketable.dashboard.frames import FrameBuilder
-from shaketable.rig.tap import N_COLUMNS, C, TapReader, TapWriter, write_row
+from shaketable.rig.tap import N_COLUMNS, C, Cycle, TapReader, TapWriter, write_row
 from shaketable.sim.loop import N_SIGNALS, S
 from shaketable.sim.safety import SAFETY_MEMORY, SM
 
@@ -50,7 +50,8 @@ def test_write_row_copies_the_loop_column(tmp_path):
     st = SAFETY_MEMORY.zeros()
     st[SM.CAM_AGE_N] = 42.0
     st[SM.ENC_SAME] = 5.0
-    write_row(w.ring, w.seq, 3, 1, log, 3, 1500, 40_000, -1, 7, 2, 0, 1, 2, 0x44, st, 0, False)
+    cyc = Cycle.of(3, 1, 1500, 40_000, -1, 7, 2, 0, 1, 2, 0x44, 0, False)
+    write_row(w.ring, w.seq, log, 3, cyc, st)
     w.publish()
     row = TapReader(w.path).read_new()[0]
     assert row[C["x_ref_m"]] == 0.0123

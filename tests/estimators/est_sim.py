@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.estimators import layout as lo
+from shaketable.estimators.bundles import FilterArrays, Measurement
 from shaketable.estimators.dispatch import estimate_step
 from shaketable.estimators.model import EstimatorModelParams, accel_m_s2, rk4_step
 
@@ -131,8 +132,9 @@ def _run(kind, p, x, P, Q, R, aux, U, Y, MASK, AGE):
     FB = np.empty((n, 5))
     fb = np.zeros(5)
     repairs = 0
+    f = FilterArrays(p, x, P, Q, R, aux)
     for k in range(n):
-        repairs += estimate_step(kind, p, x, P, Q, R, aux, U[k], Y[k], MASK[k], AGE[k], fb)
+        repairs += estimate_step(kind, f, U[k], Measurement(Y[k], MASK[k], AGE[k]), fb)
         XH[k] = x
         PH[k] = P
         QH[k] = Q

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from shaketable.errors import ConfigError
+from shaketable.estimators.bundles import FilterArrays, Measurement
 from shaketable.estimators.dispatch import estimate_step
 from shaketable.estimators.factory import make_estimator_from_config
 from shaketable.estimators.model import EstimatorModelParams
@@ -52,8 +53,8 @@ def _replay(cfg, s, name, model_input, current=None):
     err, err_load = np.zeros(enc.size), np.zeros(enc.size)
     for k in range(1, enc.size):
         y = np.array([enc[k], np.nan, acc[k]])
-        estimate_step(est.kind, est.p, x, P, Q, R, aux, np.array([vd[k], vq[k], iq[k]]), y,
-                      mask, age, fb)
+        estimate_step(est.kind, FilterArrays(est.p, x, P, Q, R, aux),
+                      np.array([vd[k], vq[k], iq[k]]), Measurement(y, mask, age), fb)
         err[k] = fb[1] - v_true[k]
         err_load[k] = fb[3] - load[k]
     return float(np.sqrt(np.mean(err[500:] ** 2))), float(np.sqrt(np.mean(err_load[500:] ** 2)))

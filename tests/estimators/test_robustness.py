@@ -13,6 +13,7 @@ from shaketable.estimators import (
     estimate_step,
     make_estimator,
 )
+from shaketable.estimators.bundles import Measurement
 from shaketable.estimators.fault_detection import FaultDetectionParams
 
 MODEL = EstimatorModelParams()
@@ -126,8 +127,8 @@ def test_broken_covariance_is_repaired_and_counted(name):
     est = make_estimator(name, MODEL, Q, R)
     est.P[:] = np.diag([0.1, 0.1, 0.01, 1.0, -0.01])  # not positive definite
     est.P[0, 1] = est.P[1, 0] = 0.5
-    n = estimate_step(est.kind, *est.arrays(), np.zeros(3), np.zeros(3),
-                      np.array([1.0, 0, 1]), np.zeros(3), est.fb)
+    n = estimate_step(est.kind, est.arrays(), np.zeros(3),
+                      Measurement(np.zeros(3), np.array([1.0, 0, 1]), np.zeros(3)), est.fb)
     assert n >= 1 and est.repairs == n
     assert np.linalg.eigvalsh(est.P).min() > 0 and np.all(np.isfinite(est.x))
 
@@ -136,8 +137,8 @@ def test_est_none_leaves_everything_alone():
     est = make_estimator("none", MODEL, Q, R)
     before = [a.copy() for a in est.arrays()]
     fb = np.full(5, 7.0)
-    n = estimate_step(EST.NONE, *est.arrays(), np.ones(3), np.ones(3), np.ones(3),
-                      np.zeros(3), fb)
+    n = estimate_step(EST.NONE, est.arrays(), np.ones(3),
+                      Measurement(np.ones(3), np.ones(3), np.zeros(3)), fb)
     assert n == 0
     assert np.all(fb == 7.0)
     for a, b in zip(before, est.arrays(), strict=True):

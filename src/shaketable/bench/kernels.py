@@ -12,21 +12,34 @@ and re-optimises the whole estimator library on a cold cache (seconds each).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
 from shaketable.controllers.dispatch import control_step
 from shaketable.controllers.fuzzy import fis_eval
+from shaketable.estimators.bundles import FilterArrays, Measurement
 from shaketable.estimators.dispatch import estimate_step
 from shaketable.feedback import FB, N_FB, N_REF
 from shaketable.plants.table import drive_and_integrate
 from shaketable.sim.timing import unpack_inputs
 
 
+class DrivenPlant(NamedTuple):
+    """The rigid plant behind its drive, as :func:`drive_and_integrate` takes it."""
+
+    p: np.ndarray  # the plant's parameters (plants/table.py)
+    x: np.ndarray  # its state
+    integ: np.ndarray  # the PI current loop's integrators
+    work: np.ndarray  # RK4 scratch (5, len(x))
+    vavg: np.ndarray  # out: the period's average (vd, vq)
+
+
 @njit(cache=True)
-def plant_loop(n: int, start: int, p: np.ndarray, x: np.ndarray, integ: np.ndarray,
-               work: np.ndarray, vavg: np.ndarray, torque: np.ndarray, dt: float) -> float:
+def plant_loop(n: int, start: int, plant: DrivenPlant, torque: np.ndarray, dt: float) -> float:
     """n control periods of drive + RK4 sub-steps under recorded torque commands."""
+    p, x, integ, work, vavg = plant
     acc = 0.0
     m = torque.shape[0]
     for j in range(n):
@@ -35,20 +48,17 @@ def plant_loop(n: int, start: int, p: np.ndarray, x: np.ndarray, integ: np.ndarr
 
 
 @njit(cache=True)
-def estimator_loop(n: int, start: int, kind: int, p: np.ndarray, x: np.ndarray, P: np.ndarray,
-                   Q: np.ndarray, R: np.ndarray, aux: np.ndarray, rows: np.ndarray) -> float:
+def estimator_loop(n: int, start: int, kind: int, f: FilterArrays, rows: np.ndarray) -> float:
     """n estimator steps; rows as timing.recorded_inputs (``timing.INPUT_ROW``)."""
     ref = np.zeros(N_REF)
     u = np.zeros(3)
-    y = np.zeros(3)
-    mask = np.zeros(3)
-    age = np.zeros(3)
+    meas = Measurement(np.zeros(3), np.zeros(3), np.zeros(3))
     fb = np.zeros(N_FB)
     acc = 0.0
     m = rows.shape[0]
     for j in range(n):
-        unpack_inputs(rows[(start + j) % m], ref, u, y, mask, age)
-        estimate_step(kind, p, x, P, Q, R, aux, u, y, mask, age, fb)
+        unpack_inputs(rows[(start + j) % m], ref, u, meas.y, meas.mask, meas.age)
+        estimate_step(kind, f, u, meas, fb)
         acc += fb[FB.V]
     return acc
 

@@ -78,6 +78,7 @@ def measure(reps: Reps, log: Callable[[str], None] = lambda s: None) -> dict[str
     from shaketable.bench import kernels as kn
     from shaketable.bench import peers
     from shaketable.controllers.fuzzy import DEFAULT_RESOLUTION
+    from shaketable.estimators.bundles import FilterArrays
     from shaketable.plants.table import N_PLANT_X
     from shaketable.sim.config import load_config
     from shaketable.sim.reference import prepare_reference
@@ -112,14 +113,11 @@ def measure(reps: Reps, log: Callable[[str], None] = lambda s: None) -> dict[str
 
     # Plant: one control period of drive + RK4 sub-steps under the run's torque commands.
     log("plant step")
-    plant_p = cfg.table.pack(False, CONTROL_DT_S)
-    xp = np.zeros(N_PLANT_X)
-    integ = np.zeros(2)
-    work = np.zeros((5, N_PLANT_X))
-    vavg = np.zeros(2)
+    plant = kn.DrivenPlant(cfg.table.pack(False, CONTROL_DT_S), np.zeros(N_PLANT_X),
+                           np.zeros(2), np.zeros((5, N_PLANT_X)), np.zeros(2))
     torque = np.ascontiguousarray(s["torque_cmd_n_m"])
     step["plant"] = median_step_us(
-        lambda n, k: kn.plant_loop(n, k, plant_p, xp, integ, work, vavg, torque, CONTROL_DT_S),
+        lambda n, k: kn.plant_loop(n, k, plant, torque, CONTROL_DT_S),
         reps.batch, reps.reps)
 
     # Estimators: the run's inputs, with all three channels present at every step (the
@@ -134,9 +132,9 @@ def measure(reps: Reps, log: Callable[[str], None] = lambda s: None) -> dict[str
         log(f"estimator step {name}")
         comp, obj = build_estimator(name, cfg)
         ests[name] = obj
-        a = comp.arrays
+        a = FilterArrays(*comp.arrays)
         step[name] = median_step_us(
-            lambda n, k, kind=comp.kind, a=a: kn.estimator_loop(n, k, kind, *a, rows_all),
+            lambda n, k, kind=comp.kind, a=a: kn.estimator_loop(n, k, kind, a, rows_all),
             reps.batch, reps.reps)
 
     # Controllers: the run's reference and estimator feedback.

@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.estimators import layout as lo
+from shaketable.estimators.bundles import Innovation
 
 
 @njit(cache=True)
@@ -99,20 +100,18 @@ def adapt(
     Q: np.ndarray,
     R: np.ndarray,
     m: int,
-    idx: np.ndarray,
-    e: np.ndarray,
-    S: np.ndarray,
-    Hsel: np.ndarray,
+    inn: Innovation,
     gq: np.ndarray,
 ) -> None:
     """Adapt R (eq. 45) and Q (eq. 44) in place from the channels used at this step.
 
-    S is the predicted innovation covariance of the used channels (m x m, R included),
-    computed with the R and Q in force before this call; Hsel their sensitivity rows (m x 5);
-    gq a scratch vector (5,).
+    ``inn.S`` is the predicted innovation covariance of the m used channels (R included),
+    computed with the R and Q in force before this call; ``inn.Hsel`` their sensitivity rows
+    (m x 5); gq a scratch vector (5,).
     """
+    idx, e, S, Hsel = inn.idx, inn.e, inn.S, inn.Hsel
     if p[lo.P_ADAPT_LAW] != 0.0:
-        adapt_paper(p, aux, Q, R, m, idx, e, S, Hsel, gq)
+        adapt_paper(p, aux, Q, R, m, inn, gq)
         return
     adapt_r = p[lo.P_ADAPT_R] != 0.0
     adapt_q = p[lo.P_ADAPT_Q] != 0.0
@@ -178,10 +177,7 @@ def adapt_paper(
     Q: np.ndarray,
     R: np.ndarray,
     m: int,
-    idx: np.ndarray,
-    e: np.ndarray,
-    S: np.ndarray,
-    Hsel: np.ndarray,
+    inn: Innovation,
     gq: np.ndarray,
 ) -> None:
     """Eqs. 41-63 as printed, with docs/estimation.md's corrections only.
@@ -196,6 +192,7 @@ def adapt_paper(
     (eqs. 60-63 are recursions in lambda, mu), no bound on the step; only the wide floor and
     ceiling (:func:`_clip`).
     """
+    idx, e, S, Hsel = inn.idx, inn.e, inn.S, inn.Hsel
     eta_r = p[lo.P_ETA_R]
     eta_q = p[lo.P_ETA_Q]
     for n in range(lo.N_X):

@@ -50,11 +50,12 @@ import numpy as np
 from numba import njit
 
 from shaketable.estimators import layout as lo
+from shaketable.estimators.bundles import FilterArrays, Gaussian, Measurement
 from shaketable.estimators.common import (
     apply_update,
     finish_step,
 )
-from shaketable.estimators.ekf import ekf_predict_select, innovation_cov
+from shaketable.estimators.ekf import ekf_innovation, ekf_predict_select, innovation_cov
 from shaketable.estimators.fault_detection import inflate_on_isolation
 from shaketable.estimators.linalg import repair_spd
 
@@ -80,28 +81,22 @@ def _residual(e: np.ndarray, Hsel: np.ndarray, x: np.ndarray, xp: np.ndarray, a:
 
 
 @njit(cache=True)
-def sage_husa_step(
-    p: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-    aux: np.ndarray, u: np.ndarray, y: np.ndarray, mask: np.ndarray, age: np.ndarray,
-) -> int:
+def sage_husa_step(f: FilterArrays, u: np.ndarray, meas: Measurement) -> int:
     """One predict + update of the Sage-Husa adaptive EKF in place (x, P, R, Q)."""
+    p, x, P, Q, R, aux = f
     n = lo.N_X
     W = np.empty((17, 5, 5))
     ib = np.empty(8, dtype=np.int64)  # up to N_YS candidates (standby.py)
-    idx = ib[0:4]
-    keep = ib[4:8]
-    m, repairs = ekf_predict_select(p, x, P, Q, R, aux, u, y, mask, age, W, idx, keep)
+    inn = ekf_innovation(W, ib[0:4])
+    m, repairs = ekf_predict_select(f, u, meas, W, inn, ib[4:8])
+    idx, e, S, Hsel = inn.idx, inn.e, inn.S, inn.Hsel
     xp = W[0, 2]
     Pp = W[3]
-    e = W[0, 4, :3]
-    Hsel = W[7, :3, :]
-    PHt = W[8, :, :3]
-    S = W[9, :3, :3]
     # S is factorised (and possibly repaired) in apply_update: keep H Pp H^T now
     hph = W[16, 0, :3]
     for a in range(m):
         hph[a] = S[a, a] - R[idx[a]]
-    repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, True, W[10:15])
+    repairs += apply_update(p, Gaussian(xp, Pp), Gaussian(x, P), R, m, inn, True, W[10:15])
     repairs += repair_spd(P, W[15], n, p[lo.P_JITTER_REL])
     b = p[lo.P_SH_B]
     if m > 0 and p[lo.P_SH_ADAPT_R] != 0.0:
@@ -139,29 +134,24 @@ def sage_husa_step(
 
 
 @njit(cache=True)
-def vb_akf_step(
-    p: np.ndarray, x: np.ndarray, P: np.ndarray, Q: np.ndarray, R: np.ndarray,
-    aux: np.ndarray, u: np.ndarray, y: np.ndarray, mask: np.ndarray, age: np.ndarray,
-) -> int:
+def vb_akf_step(f: FilterArrays, u: np.ndarray, meas: Measurement) -> int:
     """One step of Huang et al.'s VB-AKF on the EKF linearisation, in place (x, P, R).
 
     R (3,) holds each channel's current E[R^-1]^-1 (used for the gate and the log); the
     inverse-Wishart parameters live in aux (A_VB_U, A_VB_UU).
     """
+    p, x, P, Q, R, aux = f
     n = lo.N_X
     W = np.empty((18, 5, 5))
     ib = np.empty(8, dtype=np.int64)  # up to N_YS candidates (standby.py)
-    idx = ib[0:4]
-    keep = ib[4:8]
-    m, repairs = ekf_predict_select(p, x, P, Q, R, aux, u, y, mask, age, W, idx, keep)
+    inn = ekf_innovation(W, ib[0:4])
+    m, repairs = ekf_predict_select(f, u, meas, W, inn, ib[4:8])
+    idx, e, Hsel = inn.idx, inn.e, inn.Hsel
     xp = W[0, 2]
     Pp = W[3]  # the nominal P~_{k|k-1} = F P F^T + Q~
-    e = W[0, 4, :3]
-    Hsel = W[7, :3, :]
-    PHt = W[8, :, :3]
-    S = W[9, :3, :3]
+    post = Gaussian(x, P)
     if m == 0:
-        repairs += apply_update(p, xp, Pp, x, P, R, 0, idx, e, S, PHt, Hsel, True, W[10:15])
+        repairs += apply_update(p, Gaussian(xp, Pp), post, R, 0, inn, True, W[10:15])
     else:
         tau = p[lo.P_VB_TAU]
         rho = p[lo.P_VB_RHO]
@@ -196,9 +186,8 @@ def vb_akf_step(
                 B[a] = eps * eps + _hph(Hsel, P, a)
                 Rt[idx[a]] = (B[a] + U_pred[a]) / (u_pred[a] + 1.0 - 2.0)
             # q(x_k): the Kalman update with P~^(i+1), R~^(i+1) (the Joseph form)
-            innovation_cov(p, Pt, Rt, m, idx, Hsel, PHt, S)
-            repairs += apply_update(p, xp, Pt, x, P, Rt, m, idx, e, S, PHt, Hsel, True,
-                                    W[10:15])
+            innovation_cov(p, Pt, Rt, m, inn)
+            repairs += apply_update(p, Gaussian(xp, Pt), post, Rt, m, inn, True, W[10:15])
         for a in range(m):
             c = idx[a]
             aux[lo.A_VB_U + c] = u_pred[a] + 1.0

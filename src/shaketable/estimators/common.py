@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.estimators import layout as lo
+from shaketable.estimators.bundles import Gaussian, Innovation, Measurement
 from shaketable.estimators.fault_detection import observe_channel
 from shaketable.estimators.linalg import cholesky_solve, repair_spd, symmetrize
 from shaketable.estimators.model import accel_m_s2
@@ -61,9 +62,7 @@ def _history_value(aux: np.ndarray, ch: int, lag: int, now: float) -> float:
 def select_channels(
     p: np.ndarray,
     aux: np.ndarray,
-    y: np.ndarray,
-    mask: np.ndarray,
-    age: np.ndarray,
+    meas: Measurement,
     yhat: np.ndarray,
     idx: np.ndarray,
     e: np.ndarray,
@@ -75,6 +74,7 @@ def select_channels(
     t_k - age, linearly interpolated in the history of posterior estimates (lag 0 is the
     current prediction yhat). A sample older than the history is skipped and counted.
     """
+    y, mask, age = meas.y, meas.mask, meas.age
     dt = p[lo.P_DT_S]
     count = int(aux[lo.A_HIST_COUNT])
     pair_test(p, aux, y, mask)  # may isolate the linear encoder before its sample is used
@@ -120,11 +120,7 @@ def gate_channels(
     p: np.ndarray,
     aux: np.ndarray,
     m: int,
-    idx: np.ndarray,
-    e: np.ndarray,
-    S: np.ndarray,
-    PHt: np.ndarray,
-    Hsel: np.ndarray,
+    inn: Innovation,
     keep: np.ndarray,
     y: np.ndarray,
 ) -> int:
@@ -135,6 +131,7 @@ def gate_channels(
     whose R or P became too small cannot lock itself out of a sensor for good. Records the
     innovation and S_ii of every candidate channel in aux (for NIS diagnostics).
     """
+    idx, e, S, PHt, Hsel = inn.idx, inn.e, inn.S, inn.PHt, inn.Hsel
     gate = p[lo.P_GATE]
     release = p[lo.P_GATE_RELEASE]
     k = 0
@@ -182,27 +179,23 @@ def gate_channels(
 @njit(cache=True)
 def apply_update(
     p: np.ndarray,
-    xp: np.ndarray,
-    Pp: np.ndarray,
-    x: np.ndarray,
-    P: np.ndarray,
+    prior: Gaussian,
+    post: Gaussian,
     R: np.ndarray,
     m: int,
-    idx: np.ndarray,
-    e: np.ndarray,
-    S: np.ndarray,
-    PHt: np.ndarray,
-    Hsel: np.ndarray,
+    inn: Innovation,
     joseph: bool,
     work: np.ndarray,
 ) -> int:
-    """x = xp + K e (eq. 33), K = PHt S^-1 (eq. 31 without its stray F; UKF: Pxy Pyy^-1).
+    """post.x = xp + K e (eq. 33), K = PHt S^-1 (eq. 31 without its stray F; UKF: Pxy Pyy^-1).
 
     ``joseph``: EKF, P = (I - K H) Pp (I - K H)^T + K R K^T (eq. 34 in Joseph form, which
     stays symmetric positive semi-definite under rounding); else the UKF form
     P = Pp - K S K^T (eq. 40). work: scratch (>= 5, >= 5, >= 5). Returns the number of
     covariance repairs.
     """
+    xp, Pp, x, P = prior.x, prior.P, post.x, post.P
+    idx, e, S, PHt, Hsel = inn.idx, inn.e, inn.S, inn.PHt, inn.Hsel
     n = lo.N_X
     repairs = 0
     if m == 0:

@@ -1,12 +1,15 @@
 """The estimator kernel the runner calls once per control step (docs/architecture.md).
 
-    estimate_step(kind, p, x, P, Q, R, aux, u, y, mask, age, fb) -> int
+    estimate_step(kind, f, u, meas, fb) -> int
 
-x = [id A, iq A, w rad/s, theta rad, T_load N m], P (5, 5), Q (5,) and R (3,) the diagonal
-process (per step) and measurement noise variances, adapted in place by AEKF / AUKF; aux the
-further state (history, windows, counters; layout in :mod:`shaketable.estimators.layout`).
-u = [vd_avg V, vq_avg V, iq_meas A]; y = [x_encoder m, x_camera m, a_accel m/s^2]; mask 1.0
-where y[i] is a new sample; age the seconds between the instant y[i] describes and t_k.
+f the filter's arrays (:class:`~shaketable.estimators.bundles.FilterArrays`): p its
+parameters, x = [id A, iq A, w rad/s, theta rad, T_load N m], P (5, 5), Q (5,) and R (3,) the
+diagonal process (per step) and measurement noise variances, adapted in place by AEKF / AUKF;
+aux the further state (history, windows, counters; layout in
+:mod:`shaketable.estimators.layout`). u = [vd_avg V, vq_avg V, iq_meas A]; meas the channels
+(:class:`~shaketable.estimators.bundles.Measurement`): y = [x_encoder m, x_camera m,
+a_accel m/s^2], mask 1.0 where y[i] is a new sample, age the seconds between the instant y[i]
+describes and t_k.
 fb (out) = [x m, v m/s, a m/s^2, T_load N m, 1.0] from the updated estimate. Returns the number
 of covariance repairs made in this step. EST.NONE returns 0 and touches nothing.
 """
@@ -17,10 +20,11 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit, types
-from numba.extending import overload
+from numba.extending import overload, register_jitable
 
 from shaketable import choices
 from shaketable.estimators.anchors import sage_husa_step, vb_akf_step
+from shaketable.estimators.bundles import FilterArrays, Measurement
 from shaketable.estimators.common import write_feedback
 from shaketable.estimators.ekf import ekf_step
 from shaketable.estimators.ukf import ukf_step
@@ -34,36 +38,24 @@ EST = codes("Estimator", (name.replace("-", "_") for name in choices.ESTIMATORS)
 
 
 @njit(cache=True)
-def estimate_step(
-    kind: int,
-    p: np.ndarray,
-    x: np.ndarray,
-    P: np.ndarray,
-    Q: np.ndarray,
-    R: np.ndarray,
-    aux: np.ndarray,
-    u: np.ndarray,
-    y: np.ndarray,
-    mask: np.ndarray,
-    age: np.ndarray,
-    fb: np.ndarray,
-) -> int:
+def estimate_step(kind: int, f: FilterArrays, u: np.ndarray, meas: Measurement,
+                  fb: np.ndarray) -> int:
     if kind == EST.NONE:
         return 0
     # The adaptive flag is a runtime value, not a literal: Numba would compile each filter once
     # per literal (twice the compile time for no speed).
     adaptive = kind in (EST.AEKF, EST.AUKF, EST.AEKF_PAPER, EST.AUKF_PAPER)
     if kind in (EST.EKF, EST.AEKF, EST.AEKF_PAPER):
-        n = ekf_step(p, x, P, Q, R, aux, u, y, mask, age, adaptive)
+        n = ekf_step(f, u, meas, adaptive)
     elif kind in (EST.UKF, EST.AUKF, EST.AUKF_PAPER):
-        n = ukf_step(p, x, P, Q, R, aux, u, y, mask, age, adaptive)
+        n = ukf_step(f, u, meas, adaptive)
     elif kind == EST.SAGE_HUSA:
-        n = sage_husa_step(p, x, P, Q, R, aux, u, y, mask, age)
+        n = sage_husa_step(f, u, meas)
     elif kind == EST.VB_AKF:
-        n = vb_akf_step(p, x, P, Q, R, aux, u, y, mask, age)
+        n = vb_akf_step(f, u, meas)
     else:
         raise ValueError("estimate_step: unknown estimator kind (expected 0..8)")
-    write_feedback(p, x, fb)
+    write_feedback(f.p, f.x, fb)
     return n
 
 
@@ -104,36 +96,40 @@ class EstimatorArrays(NamedTuple):
         return cls(family_marker(kind), kind, *arrays)
 
 
-def estimate_family_step(est, u, y, mask, age, fb):
-    """:func:`estimate_step` of ``est`` (:class:`EstimatorArrays`), restricted at compile time
-    to the family its marker names."""
+def estimate_family_step(est, u, meas, fb):
+    """:func:`estimate_step` of ``est`` (:class:`EstimatorArrays`) on ``meas``
+    (:class:`~shaketable.estimators.bundles.Measurement`), restricted at compile time to the
+    family its marker names."""
     raise NotImplementedError("estimate_family_step runs inside compiled code only")
 
 
+@register_jitable
+def _filter_of(est: EstimatorArrays) -> FilterArrays:
+    return FilterArrays(est.p, est.x, est.P, est.Q, est.R, est.aux)
+
+
 @overload(estimate_family_step, jit_options={"cache": True})
-def _estimate_family_step(est, u, y, mask, age, fb):
+def _estimate_family_step(est, u, meas, fb):
     dtype = est.types[est.fields.index("family")].dtype
     if dtype == types.int16:
-        def impl(est, u, y, mask, age, fb):
-            n = ekf_step(est.p, est.x, est.P, est.Q, est.R, est.aux, u, y, mask, age,
-                         est.kind in (EST.AEKF, EST.AEKF_PAPER))
+        def impl(est, u, meas, fb):
+            n = ekf_step(_filter_of(est), u, meas, est.kind in (EST.AEKF, EST.AEKF_PAPER))
             write_feedback(est.p, est.x, fb)
             return n
     elif dtype == types.int32:
-        def impl(est, u, y, mask, age, fb):
-            n = ukf_step(est.p, est.x, est.P, est.Q, est.R, est.aux, u, y, mask, age,
-                         est.kind in (EST.AUKF, EST.AUKF_PAPER))
+        def impl(est, u, meas, fb):
+            n = ukf_step(_filter_of(est), u, meas, est.kind in (EST.AUKF, EST.AUKF_PAPER))
             write_feedback(est.p, est.x, fb)
             return n
     elif dtype == types.int64:
-        def impl(est, u, y, mask, age, fb):
+        def impl(est, u, meas, fb):
             if est.kind == EST.SAGE_HUSA:
-                n = sage_husa_step(est.p, est.x, est.P, est.Q, est.R, est.aux, u, y, mask, age)
+                n = sage_husa_step(_filter_of(est), u, meas)
             else:
-                n = vb_akf_step(est.p, est.x, est.P, est.Q, est.R, est.aux, u, y, mask, age)
+                n = vb_akf_step(_filter_of(est), u, meas)
             write_feedback(est.p, est.x, fb)
             return n
     else:
-        def impl(est, u, y, mask, age, fb):
+        def impl(est, u, meas, fb):
             return 0
     return impl

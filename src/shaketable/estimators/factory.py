@@ -17,6 +17,7 @@ import numpy as np
 from shaketable.choices import require_filter_input
 from shaketable.errors import ConfigError
 from shaketable.estimators import layout as lo
+from shaketable.estimators.bundles import FilterArrays, Measurement
 from shaketable.estimators.dispatch import KIND_OF, estimate_step
 from shaketable.estimators.fault_detection import FaultDetectionParams, reset_detector
 from shaketable.estimators.model import EstimatorModelParams
@@ -261,9 +262,9 @@ class EstimatorKernel:
         self._mask = np.zeros(lo.N_YS)
         self._age = np.zeros(lo.N_YS)
 
-    def arrays(self) -> tuple[np.ndarray, ...]:
-        """(p, x, P, Q, R, aux) in the order estimate_step takes them."""
-        return self.p, self.x, self.P, self.Q, self.R, self.aux
+    def arrays(self) -> FilterArrays:
+        """Its arrays as :func:`estimate_step` takes them."""
+        return FilterArrays(self.p, self.x, self.P, self.Q, self.R, self.aux)
 
     def step(self, u: Any, y: Any, mask: Any, age: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
         """One control step: predict with u, update with the channels in mask. Returns a copy
@@ -279,10 +280,8 @@ class EstimatorKernel:
                                   f"{lo.N_Y} (or {lo.N_YS} with the shaft encoder)")
             dst[:] = 0.0
             dst[:a.shape[0]] = a
-        estimate_step(
-            self.kind, self.p, self.x, self.P, self.Q, self.R, self.aux,
-            self._u, self._y, self._mask, self._age, self.fb,
-        )
+        estimate_step(self.kind, self.arrays(), self._u,
+                      Measurement(self._y, self._mask, self._age), self.fb)
         return self.fb.copy()
 
     @property

@@ -37,6 +37,7 @@ from numba import njit
 from shaketable.errors import ConfigError
 from shaketable.estimators import layout as lo
 from shaketable.laws.pmsm import (
+    DqMotor,
     dq_current_jacobian,
     dq_current_rates,
     dq_torque,
@@ -233,6 +234,12 @@ def default_table() -> dict[str, Any]:
 
 
 @njit(cache=True, inline="always")
+def model_motor(p: np.ndarray) -> DqMotor:
+    """The filters' motor, as their parameters hold it."""
+    return DqMotor(p[lo.P_LD_H], p[lo.P_LQ_H], p[lo.P_R_OHM], p[lo.P_FLUX_WB], p[lo.P_POLES])
+
+
+@njit(cache=True, inline="always")
 def deriv(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray) -> None:
     """Continuous-time dx/dt of the model (docs/estimation.md, corrected eq. 1).
 
@@ -249,9 +256,8 @@ def deriv(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray) -> None:
         dx[lo.X_ID] = 0.0
         dx[lo.X_IQ] = 0.0
     else:
-        dx[lo.X_ID], dx[lo.X_IQ] = dq_current_rates(Ld, Lq, p[lo.P_R_OHM], lam, pp * w, i_d,
-                                                    i_q, u[lo.U_VD], u[lo.U_VQ],
-                                                    p[lo.P_COUPLING])
+        dx[lo.X_ID], dx[lo.X_IQ] = dq_current_rates(model_motor(p), w, i_d, i_q, u[lo.U_VD],
+                                                    u[lo.U_VQ], p[lo.P_COUPLING])
     te = dq_torque(pp, lam, Ld, Lq, i_d, i_q)
     dx[lo.X_W] = net_torque_n_m(te, p[lo.P_BETA_N_M_S], w, x[lo.X_T_LOAD]) / p[lo.P_J_KG_M2]
     dx[lo.X_THETA] = w
@@ -297,8 +303,7 @@ def deriv_jacobian(p: np.ndarray, x: np.ndarray, A: np.ndarray) -> None:
     i_d, i_q, w = lo.X_ID, lo.X_IQ, lo.X_W
     if p[lo.P_INPUT_CURRENT] == 0.0:
         A[i_d, i_d], A[i_d, i_q], A[i_d, w], A[i_q, i_d], A[i_q, i_q], A[i_q, w] = \
-            dq_current_jacobian(Ld, Lq, p[lo.P_R_OHM], lam, pp, x[w], x[i_d], x[i_q],
-                                p[lo.P_COUPLING])
+            dq_current_jacobian(model_motor(p), x[w], x[i_d], x[i_q], p[lo.P_COUPLING])
     dte_did, dte_diq = dq_torque_gradient(pp, lam, Ld, Lq, x[i_d], x[i_q])
     A[w, i_d] = dte_did / J
     A[w, i_q] = dte_diq / J

@@ -8,6 +8,7 @@ from numba import njit
 
 from shaketable.estimators import layout as lo
 from shaketable.estimators.adaptive import adapt
+from shaketable.estimators.bundles import FilterArrays, Gaussian, Innovation, Measurement
 from shaketable.estimators.common import (
     apply_update,
     finish_step,
@@ -23,24 +24,13 @@ from shaketable.estimators.standby import measurement_variance
 
 
 @njit(cache=True)
-def ukf_step(
-    p: np.ndarray,
-    x: np.ndarray,
-    P: np.ndarray,
-    Q: np.ndarray,
-    R: np.ndarray,
-    aux: np.ndarray,
-    u: np.ndarray,
-    y: np.ndarray,
-    mask: np.ndarray,
-    age: np.ndarray,
-    adaptive: bool,
-) -> int:
-    """One predict + update of the (A)UKF in place on x, P (and Q, R when adaptive).
+def ukf_step(f: FilterArrays, u: np.ndarray, meas: Measurement, adaptive: bool) -> int:
+    """One predict + update of the (A)UKF in place on f.x, f.P (and f.Q, f.R when adaptive).
 
     Returns the number of covariance repairs made (failed Cholesky factorisations of P, the
     predicted P or the innovation covariance, each repaired by symmetrising and jitter).
     """
+    p, x, P, Q, R, aux = f
     n = lo.N_X
     ns = lo.N_SIGMA
     repairs = 0
@@ -120,7 +110,7 @@ def ukf_step(
             yhat[c] += Wm[i] * Y[i, c]
 
     e = W[0, 7, :4]
-    m = select_channels(p, aux, y, mask, age, yhat, idx, e)
+    m = select_channels(p, aux, meas, yhat, idx, e)
 
     # ---- Pyy and Pxy of the channels present (eq. 40; weights W^c, see docs/estimation.md)
     S = W[9, :4, :4]
@@ -141,10 +131,12 @@ def ukf_step(
         S[a, a] += measurement_variance(p, R, idx[a])
     Hsel = W[11, :4, :]  # filled below for the adaptation only
     Hsel[:, :] = 0.0
-    m = gate_channels(p, aux, m, idx, e, S, PHt, Hsel, keep, y)
+    inn = Innovation(idx, e, S, PHt, Hsel)
+    m = gate_channels(p, aux, m, inn, keep, meas.y)
 
     # ---- update: K = Pxy Pyy^-1, x = xp + K e, P = Pp - K Pyy K^T (eq. 40)
-    repairs += apply_update(p, xp, Pp, x, P, R, m, idx, e, S, PHt, Hsel, False, W[12:17, :n, :n])
+    repairs += apply_update(p, Gaussian(xp, Pp), Gaussian(x, P), R, m, inn, False,
+                            W[12:17, :n, :n])
     Lc = W[3, :n, :]
     repairs += repair_spd(P, Lc, n, jitter)  # P - K Pyy K^T can lose definiteness by rounding
 
@@ -155,7 +147,7 @@ def ukf_step(
         for a in range(m):
             for j in range(n):
                 Hsel[a, j] = Ht[j, a]
-        adapt(p, aux, Q, R, m, idx, e, S, Hsel, W[0, 9])
+        adapt(p, aux, Q, R, m, inn, W[0, 9])
 
     inflate_on_isolation(p, aux, P)
     repairs += finish_step(p, aux, x, P, x_old, P_old, Q)

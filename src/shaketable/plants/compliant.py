@@ -28,10 +28,10 @@ from numba import njit
 
 from shaketable.laws.pmsm import dq_current_rates, dq_torque
 from shaketable.laws.rk4 import declare, rk4
-from shaketable.plants.drive import pi_current_step
+from shaketable.plants.drive import CurrentLoop, pi_current_step
 from shaketable.plants.drivetrain import axial_stiffness, dead_band
 from shaketable.plants.friction import stribeck_force, stribeck_signed
-from shaketable.plants.table import N_PLANT_P, PP
+from shaketable.plants.table import N_PLANT_P, PP, plant_motor
 from shaketable.slots import Layout, Slot
 
 # The state: the first four as the rigid twin's.
@@ -134,8 +134,7 @@ def compliant_derivative(p: np.ndarray, x: np.ndarray, vd: float, vq: float,
                          dx: np.ndarray) -> None:
     """dx/dt of the compliant plant for held voltages (vd, vq)."""
     i_d, i_q, w, th = x[CX.ID], x[CX.IQ], x[CX.W], x[CX.THETA]
-    dx[CX.ID], dx[CX.IQ] = dq_current_rates(p[PP.LD], p[PP.LQ], p[PP.R], p[PP.FLUX],
-                                            p[PP.POLES] * w, i_d, i_q, vd, vq)
+    dx[CX.ID], dx[CX.IQ] = dq_current_rates(plant_motor(p), w, i_d, i_q, vd, vq)
     te = dq_torque(p[PP.POLES], p[PP.FLUX], p[PP.LD], p[PP.LQ], i_d, i_q)
     te *= 1.0 + p[QP.RIP] * math.sin(p[QP.RIP_N] * p[PP.POLES] * th)
     t_cog = p[QP.COG_AMP] * math.sin(p[QP.COG_N] * th)
@@ -223,10 +222,9 @@ def compliant_drive_substep(p: np.ndarray, x: np.ndarray, iq_ref: float, integ: 
     voltage it computes now is applied during the next sample (``v_pending`` carries it).
     """
     id_m, iq_m = measured_currents(p, x)
-    vd, vq = pi_current_step(iq_ref, id_m, iq_m, x[CX.W], integ,
-                             p[PP.KPD], p[PP.KID], p[PP.KPQ], p[PP.KIQ],
-                             p[QP.LD_NAME], p[QP.LQ_NAME], p[PP.POLES], p[QP.FLUX_NAME],
-                             p[PP.VMAX], h)
+    cl = CurrentLoop(p[PP.KPD], p[PP.KID], p[PP.KPQ], p[PP.KIQ], p[QP.LD_NAME], p[QP.LQ_NAME],
+                     p[PP.POLES], p[QP.FLUX_NAME], p[PP.VMAX])  # nameplate decoupling
+    vd, vq = pi_current_step(iq_ref, id_m, iq_m, x[CX.W], integ, cl, h)
     if p[QP.PWM_DELAY] != 0.0:
         vd_apply, vq_apply = v_pending[0], v_pending[1]
         v_pending[0], v_pending[1] = vd, vq

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -39,13 +40,26 @@ class DriveParams:
         return self.bus_voltage_v / math.sqrt(3.0)
 
 
+class CurrentLoop(NamedTuple):
+    """The drive's current loop as it is set: the PI gains, the motor constants its decoupling
+    assumes (the nameplate's on a real drive) and the voltage limit."""
+
+    kp_d: float  # V/A
+    ki_d: float  # V/(A s)
+    kp_q: float
+    ki_q: float
+    ld_h: float
+    lq_h: float
+    pole_pairs: float
+    flux_wb: float
+    v_max: float  # V, the voltage vector's limit
+
+
 @njit(cache=True)
-def pi_current_step(
-    iq_ref: float, i_d: float, i_q: float, w: float, integ: np.ndarray,
-    kp_d: float, ki_d: float, kp_q: float, ki_q: float,
-    ld: float, lq: float, pole_pairs: float, flux: float, v_max: float, dt: float,
-) -> tuple[float, float]:
+def pi_current_step(iq_ref: float, i_d: float, i_q: float, w: float, integ: np.ndarray,
+                    cl: CurrentLoop, dt: float) -> tuple[float, float]:
     """One sample of the dq PI current loop; returns (vd, vq). ``integ`` = [int_ed, int_eq]."""
+    kp_d, ki_d, kp_q, ki_q, ld, lq, pole_pairs, flux, v_max = cl
     e_d = -i_d
     e_q = iq_ref - i_q
     pw = pole_pairs * w

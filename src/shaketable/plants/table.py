@@ -18,11 +18,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from shaketable.laws.pmsm import dq_current_rates, dq_torque
+from shaketable.laws.pmsm import DqMotor, dq_current_rates, dq_torque
 from shaketable.laws.rk4 import declare, rk4
 from shaketable.laws.screw import reflected_inertia_kg_m2, travel_per_radian_m
 from shaketable.params import require_nonnegative, require_positive, require_range
-from shaketable.plants.drive import DriveParams, pi_current_step
+from shaketable.plants.drive import CurrentLoop, DriveParams, pi_current_step
 from shaketable.plants.friction import FrictionParams, coulomb_viscous_force, friction_map
 from shaketable.plants.pmsm import MotorParams
 from shaketable.plants.structure import StructureParams
@@ -190,12 +190,17 @@ def electromagnetic_torque(p: np.ndarray, i_d: float, i_q: float) -> float:
     return dq_torque(p[PP.POLES], p[PP.FLUX], p[PP.LD], p[PP.LQ], i_d, i_q)
 
 
+@njit(cache=True, inline="always")
+def plant_motor(p: np.ndarray) -> DqMotor:
+    """The twin's motor, as the plant's parameters hold it."""
+    return DqMotor(p[PP.LD], p[PP.LQ], p[PP.R], p[PP.FLUX], p[PP.POLES])
+
+
 @njit(cache=True)
 def derivative(p: np.ndarray, x: np.ndarray, vd: float, vq: float, dx: np.ndarray) -> None:
     """dx/dt of the plant state for held voltages (vd, vq)."""
     i_d, i_q, w = x[PX.ID], x[PX.IQ], x[PX.W]
-    dx[PX.ID], dx[PX.IQ] = dq_current_rates(p[PP.LD], p[PP.LQ], p[PP.R], p[PP.FLUX],
-                                            p[PP.POLES] * w, i_d, i_q, vd, vq)
+    dx[PX.ID], dx[PX.IQ] = dq_current_rates(plant_motor(p), w, i_d, i_q, vd, vq)
     l = p[PP.L]
     v = l * w
     f_fric = coulomb_viscous_force(v, p[PP.FC], p[PP.CV], p[PP.VS])
@@ -254,9 +259,9 @@ def current_reference(p: np.ndarray, torque_cmd: float) -> float:
 def drive_substep(p: np.ndarray, x: np.ndarray, iq_ref: float, integ: np.ndarray, h: float,
                   work: np.ndarray) -> tuple[float, float]:
     """One sample of the drive's PI current loop, then RK4 over h with the voltage held."""
-    vd, vq = pi_current_step(iq_ref, x[PX.ID], x[PX.IQ], x[PX.W], integ,
-                             p[PP.KPD], p[PP.KID], p[PP.KPQ], p[PP.KIQ],
-                             p[PP.LD], p[PP.LQ], p[PP.POLES], p[PP.FLUX], p[PP.VMAX], h)
+    cl = CurrentLoop(p[PP.KPD], p[PP.KID], p[PP.KPQ], p[PP.KIQ], p[PP.LD], p[PP.LQ],
+                     p[PP.POLES], p[PP.FLUX], p[PP.VMAX])
+    vd, vq = pi_current_step(iq_ref, x[PX.ID], x[PX.IQ], x[PX.W], integ, cl, h)
     rk4_step(p, x, vd, vq, h, work)
     return vd, vq
 

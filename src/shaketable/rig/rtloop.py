@@ -33,7 +33,7 @@ from shaketable.rig.realtime import (
     sleep_until,
     thaw_gc,
 )
-from shaketable.rig.tap import write_row
+from shaketable.rig.tap import Cycle, write_row
 from shaketable.sensors.accelerometer import AP
 from shaketable.sim import safety as sf
 from shaketable.sim.config import TwinConfig
@@ -237,7 +237,7 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
     truth = np.zeros(N_TRUTH)
     decode_sample(np.zeros(7, np.uint32), np.zeros(3, np.int32), np.zeros(6), np.zeros(7),
                   False, np.ones(6), smp0, truth)
-    log_step(np.zeros((N_SIGNALS, 1)), 0, 0.0, refk, smp0, truth, side.cs, side.est, work)
+    log_step(np.zeros((N_SIGNALS, 1)), 0, 0.0, refk, smp0, truth, side, work)
 
 
 def _copy(c: LoopComponents) -> LoopComponents:
@@ -729,7 +729,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
         sent_ns = now_ns()
         comp[cycle] = sent_ns - t_in
         # -- log --------------------------------------------------------------------------
-        log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, side.cs, side.est, work)
+        log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, side, work)
         if col > 0:
             logarr[LG.IQ_REF_A, col - 1] = smp[SMP_IQ_CMD]
         ph_log[col] = ph
@@ -750,12 +750,13 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
         if tap is not None:
             # After the command went out: the copy (about a microsecond) delays nothing of
             # this cycle's deadline, and no reader can make it wait (see rig/tap.py).
-            # int(ph): the phase array's int8 would be another signature, compiled at the
-            # first armed cycle (a 0.2 s stall) instead of in TapWriter.warm.
-            write_row(tap.ring, tap.seq, step, int(ph), logarr, col, late, comp[cycle],
-                      rtt[cycle], res["missed"], missed_row, missing_row,
-                      res["samples_missing"], client.stale, int(smp[SMP_STATUS]), stst, trip,
-                      stopping)
+            # Cycle.of makes every field a Python int: the phase array's int8 would be another
+            # signature, compiled at the first armed cycle (a 0.2 s stall) instead of in
+            # TapWriter.warm.
+            write_row(tap.ring, tap.seq, logarr, col,
+                      Cycle.of(step, ph, late, comp[cycle], rtt[cycle], res["missed"],
+                               missed_row, missing_row, res["samples_missing"], client.stale,
+                               smp[SMP_STATUS], trip, stopping), stst)
             tap.publish()
         cycle += 1
         step += 1

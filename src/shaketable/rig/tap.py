@@ -22,7 +22,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -107,8 +107,8 @@ class TapWriter:
 
     def warm(self) -> None:
         """Compile (or load) :func:`write_row` now, not at the loop's first deadline."""
-        write_row(self.ring, 0, 0, 0, np.zeros((N_SIGNALS, 1)), 0, 0, 0, -1, 0, 0, 0, 0, 0, 0,
-                  np.zeros(10), 0, False)
+        write_row(self.ring, 0, np.zeros((N_SIGNALS, 1)), 0,
+                  Cycle.of(0, 0, 0, 0, -1, 0, 0, 0, 0, 0, 0, 0, False), np.zeros(10))
         self.ring[0, TC.SEQ] = -1.0
 
     def publish(self) -> None:
@@ -132,33 +132,57 @@ class TapWriter:
         self.buf.flush()
 
 
+class Cycle(NamedTuple):
+    """What the real-time loop knows of one cycle besides its log column, as the tap's row
+    holds it (times in ns, counts since the run started unless said)."""
+
+    step: int
+    phase: int  # rig/rtloop.py PH
+    lateness_ns: int
+    compute_ns: int
+    rtt_ns: int  # the command's round trip, -1: none measured
+    missed: int
+    missed_row: int  # deadlines missed in a row
+    empty_row: int  # cycles without a sample in a row
+    samples_missing: int
+    samples_stale: int
+    status: int  # the rig's status bits
+    trip: int  # sim/safety.py DET
+    stopping: bool
+
+    @classmethod
+    def of(cls, *values: Any) -> Cycle:
+        """The fields as Python ints (the flag a bool), so that every cycle has the one Numba
+        type :meth:`TapWriter.warm` compiled."""
+        *counts, stopping = values
+        return cls(*(int(v) for v in counts), bool(stopping))
+
+
 @njit(cache=True)
-def write_row(ring: np.ndarray, seq: int, step: int, phase: int, log: np.ndarray, col: int,
-              lateness_ns: int, compute_ns: int, rtt_ns: int, missed: int, missed_row: int,
-              empty_row: int, samples_missing: int, samples_stale: int, status: int,
-              stst: np.ndarray, trip: int, stopping: bool) -> None:
+def write_row(ring: np.ndarray, seq: int, log: np.ndarray, col: int, cyc: Cycle,
+              stst: np.ndarray) -> None:
     """Copy cycle ``seq``'s row into the ring (compiled: about a microsecond, no allocation)."""
     cap = ring.shape[0]
     r = ring[seq % cap]
-    r[TC.STEP] = step
-    r[TC.PHASE] = phase
+    r[TC.STEP] = cyc.step
+    r[TC.PHASE] = cyc.phase
     for i in range(log.shape[0]):
         r[TC.LOG + i] = log[i, col]
-    r[TC.LATENESS_US] = lateness_ns * 1e-3
-    r[TC.COMPUTE_US] = compute_ns * 1e-3
-    r[TC.ROUND_TRIP_US] = rtt_ns * 1e-3 if rtt_ns >= 0 else np.nan
-    r[TC.MISSED] = missed
-    r[TC.MISSED_ROW] = missed_row
-    r[TC.EMPTY_ROW] = empty_row
-    r[TC.SAMPLES_MISSING] = samples_missing
-    r[TC.SAMPLES_STALE] = samples_stale
-    r[TC.STATUS] = status
+    r[TC.LATENESS_US] = cyc.lateness_ns * 1e-3
+    r[TC.COMPUTE_US] = cyc.compute_ns * 1e-3
+    r[TC.ROUND_TRIP_US] = cyc.rtt_ns * 1e-3 if cyc.rtt_ns >= 0 else np.nan
+    r[TC.MISSED] = cyc.missed
+    r[TC.MISSED_ROW] = cyc.missed_row
+    r[TC.EMPTY_ROW] = cyc.empty_row
+    r[TC.SAMPLES_MISSING] = cyc.samples_missing
+    r[TC.SAMPLES_STALE] = cyc.samples_stale
+    r[TC.STATUS] = cyc.status
     r[TC.ENC_SAME] = stst[SM.ENC_SAME]
     r[TC.SHAFT_SAME] = stst[SM.SHAFT_SAME]
     r[TC.ACC_SAME] = stst[SM.ACC_SAME]
     r[TC.CAM_NONE] = stst[SM.CAM_AGE_N]
-    r[TC.TRIP] = trip
-    r[TC.STOPPING] = 1.0 if stopping else 0.0
+    r[TC.TRIP] = cyc.trip
+    r[TC.STOPPING] = 1.0 if cyc.stopping else 0.0
     r[TC.SEQ] = seq  # the stamp a reader checks (with the counter re-read after its copy)
 
 

@@ -23,9 +23,11 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from shaketable.controllers.dispatch import ControllerArrays, control_step
 from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
+from shaketable.estimators.bundles import Measurement
 from shaketable.estimators.dispatch import EST, EstimatorArrays, estimate_family_step
 from shaketable.estimators.layout import (
     CH_ACCEL,
@@ -106,19 +108,19 @@ class StepWork(NamedTuple):
     """Work arrays of one step, left holding its measurements, feedback and command (the log
     reads them)."""
 
-    y: np.ndarray  # the channels (estimators/layout.py CHANNELS), standby included
-    mask: np.ndarray  # 1.0 where y[i] is a new sample
-    age: np.ndarray  # s between the instant y[i] describes and t_k
+    meas: Measurement  # the channels (estimators/layout.py CHANNELS), standby included
     u: np.ndarray  # the estimators' input (estimators/layout.py INPUT)
     fb: np.ndarray  # the feedback (feedback.py FEEDBACK)
     cmd: np.ndarray  # the command datagram
     nees_w: np.ndarray  # (6, 4) scratch of the log's NEES
 
 
+@register_jitable
 def step_work() -> StepWork:
-    """Fresh work arrays for :func:`controller_step` and the log's ``log_step``."""
-    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_U), np.zeros(N_FB),
-                    np.zeros(N_COMMAND), np.zeros((6, 4)))
+    """Fresh work arrays for :func:`controller_step` and the log's ``log_step`` (from Python,
+    or inside compiled code, as the batch loop makes them once per call)."""
+    return StepWork(Measurement(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS)), np.zeros(N_U),
+                    np.zeros(N_FB), np.zeros(N_COMMAND), np.zeros((6, 4)))
 
 
 def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_count: float,
@@ -158,7 +160,8 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     """Command ``work.cmd`` for sample ``smp`` and reference ``refk`` = [x, v, a] at its
     instant. Returns the estimator's covariance repairs."""
     cp, cs, est = side.cp, side.cs, side.est
-    y, mask, age, u, fb, cmd = work.y, work.mask, work.age, work.u, work.fb, work.cmd
+    meas, u, fb, cmd = work.meas, work.u, work.fb, work.cmd
+    y, mask, age = meas.y, meas.mask, meas.age
     dt = cp[CP.DT]
     enc = smp[SMP_ENC] * cp[CP.ENC_M]
     shaft_x = cp[CP.SCREW_M_PER_RAD] * (smp[SMP_SHAFT] * cp[CP.SHAFT_RAD])
@@ -203,7 +206,7 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
         fb[FB.T_LOAD] = 0.0
         fb[FB.HAS_LOAD] = 0.0
     else:
-        repairs = estimate_family_step(est, u, y, mask, age, fb)
+        repairs = estimate_family_step(est, u, meas, fb)
         cs[CS.REPAIRS] += repairs
     if cp[CP.LOAD_FEEDBACK] == LF_DOB:
         fb[FB.T_LOAD] = dob_step(cp[CP.DOB:CP.DOB + N_DOB_P], cs[CS.DOB:CS.DOB + N_DOB_S],

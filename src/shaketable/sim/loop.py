@@ -16,17 +16,15 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-from numba.extending import overload, register_jitable
+from numba.extending import overload
 from numba.np.numpy_support import from_dtype
 
-from shaketable.estimators.dispatch import FAMILY_DTYPES, EstimatorArrays
+from shaketable.estimators.dispatch import FAMILY_DTYPES
 from shaketable.estimators.layout import (
     A_FD_FAILED,
     A_LAST_E,
     A_LAST_S,
     A_SB_BAD,
-    N_U,
-    N_YS,
     P_L_M_PER_RAD,
     X_ID,
     X_IQ,
@@ -34,7 +32,7 @@ from shaketable.estimators.layout import (
     X_W,
 )
 from shaketable.estimators.linalg import cholesky_lower
-from shaketable.feedback import FB, N_FB, N_REF, RF
+from shaketable.feedback import FB, N_REF, RF
 from shaketable.plants.table import PX
 from shaketable.sim.controller_step import (
     CP,
@@ -43,10 +41,10 @@ from shaketable.sim.controller_step import (
     StepWork,
     bound_command,
     controller_step,
+    step_work,
 )
 from shaketable.sim.datagram import (
     CMD_TORQUE,
-    N_COMMAND,
     SMP_CAM_AGE,
     SMP_CAM_X,
     SMP_STATUS,
@@ -126,6 +124,15 @@ class CameraDelivery(NamedTuple):
     age_s: float
 
 
+class Chunk(NamedTuple):
+    """The steps ``k0 .. k1-1`` one call of :func:`advance` runs, and the camera sample that
+    rides in one of them (the runner's chunks end at camera events)."""
+
+    k0: int
+    k1: int
+    camera: CameraDelivery
+
+
 class LogBuffer(NamedTuple):
     """The log (N_SIGNALS rows) whose column 0 is step ``k0``."""
 
@@ -172,13 +179,15 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
 
 @njit(cache=True)
 def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarray,
-             truth: np.ndarray, cs: np.ndarray, est: EstimatorArrays, work: StepWork) -> None:
+             truth: np.ndarray, side: ControllerSide, work: StepWork) -> None:
     """Column j of the log: the step's inputs and outputs (the torque is the command sent,
     ``work.cmd``) and the truth at its instant (the batch loop here; the real-time loop,
     rig/rtloop.py, with the virtual rig's truth). The current reference of the period (row
-    IQ_REF_A) is known only after the rig step. It takes the controller step's memory and the
-    estimator, not the controller, so it compiles once per estimator family."""
-    y, mask, fb = work.y, work.mask, work.fb
+    IQ_REF_A) is known only after the rig step. It reads the controller step's memory and the
+    estimator, not the controller (whose type is the same for every kind), so it compiles
+    once per estimator family."""
+    cs, est = side.cs, side.est
+    y, mask, fb = work.meas.y, work.meas.mask, work.fb
     log[LG.T_S, j] = t
     log[LG.X_REF_M, j] = refk[RF.X]
     log[LG.V_REF_M_S, j] = refk[RF.V]
@@ -243,13 +252,6 @@ def _log_estimator(log, j, truth, est, nees_w):
     return a_filter
 
 
-@register_jitable
-def new_step_work() -> StepWork:
-    """The controller step's scratch, as :func:`advance` makes it once per call."""
-    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_U), np.zeros(N_FB),
-                    np.zeros(N_COMMAND), np.zeros((6, 4)))
-
-
 def compile_split(tw: TwinArrays, side: ControllerSide, smp: np.ndarray) -> bool:
     """Compile the loop's two halves at once before its first call (sim/compile_ahead.py): the
     twin's kernels in a child process, the controller step here; :func:`advance` then
@@ -258,7 +260,7 @@ def compile_split(tw: TwinArrays, side: ControllerSide, smp: np.ndarray) -> bool
 
     from shaketable.sim.compile_ahead import compile_in_parallel, loop_signatures
 
-    work = new_step_work()
+    work = step_work()
     refk = np.zeros(N_REF)
     twin_side = loop_signatures({"k": 0, "cmd": work.cmd, "tw": tw, "smp": smp,
                                  "truth": np.zeros(N_TRUTH)})
@@ -267,16 +269,17 @@ def compile_split(tw: TwinArrays, side: ControllerSide, smp: np.ndarray) -> bool
 
 
 @njit(cache=True)
-def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerSide,
-            faults: FaultArrays, cam: CameraDelivery, smp: np.ndarray,
-            log: LogBuffer) -> tuple[int, int]:
-    """Run steps k0..k1-1 from sample ``smp`` (the sample at k0, left holding the next one);
-    returns (next step, status). Stops early on a limit switch or a non-finite value.
+def advance(chunk: Chunk, ref: np.ndarray, tw: TwinArrays, side: ControllerSide,
+            faults: FaultArrays, smp: np.ndarray, log: LogBuffer) -> tuple[int, int]:
+    """Run steps chunk.k0..chunk.k1-1 from sample ``smp`` (the sample at k0, left holding the
+    next one); returns (next step, status). Stops early on a limit switch or a non-finite
+    value.
 
     Step k is logged in column ``k - log.k0``: the log may be a buffer of the latest steps
     (streamed to disk by the runner between calls) rather than the whole run."""
+    k0, k1, cam = chunk
     refk = np.zeros(N_REF)
-    work = new_step_work()
+    work = step_work()
     truth = np.zeros(N_TRUTH)
     data, log_k0 = log.data, log.k0
     dt = side.cp[CP.DT]
@@ -296,7 +299,7 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
         torque = work.cmd[CMD_TORQUE]
         # Log the step's inputs and the state at t_k before the plant moves on.
         twin_truth(tw, truth)
-        log_step(data, k - log_k0, k * dt, refk, smp, truth, side.cs, side.est, work)
+        log_step(data, k - log_k0, k * dt, refk, smp, truth, side, work)
         if not math.isfinite(torque):
             data[LG.IQ_REF_A, k - log_k0] = np.nan
             return k + 1, STATUS.NONFINITE

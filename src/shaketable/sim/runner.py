@@ -42,6 +42,7 @@ from shaketable.sim.loop import (
     SIGNALS,
     STATUS,
     CameraDelivery,
+    Chunk,
     LogBuffer,
     advance,
     compile_split,
@@ -353,8 +354,8 @@ def simulate(
                 cam_step = k
                 cam_value, cam_age = delivered
             stop = max(min(n, schedule.next_event(), log_k0 + cap), k + 1)
-            k, status = advance(k, stop, ref, tw.arrays, side, tw.faults,
-                                CameraDelivery(cam_step, cam_value, cam_age), smp,
+            chunk = Chunk(k, stop, CameraDelivery(cam_step, cam_value, cam_age))
+            k, status = advance(chunk, ref, tw.arrays, side, tw.faults, smp,
                                 LogBuffer(log, log_k0))
             if progress is not None:
                 progress(k, n)

@@ -30,6 +30,7 @@ inverse-normal-CDF table (deviates within +-4.3 sigma), which is several times f
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -245,9 +246,40 @@ _NORMAL_TABLE = ndtri((np.arange(65536, dtype=np.float64) + 0.5) / 65536.0).asty
 _NO_NOISE = np.zeros(0, dtype=np.uint16)
 
 
+class Coverage(NamedTuple):
+    """Per row and per column, the fraction of each pixel the mark and the occluder cover."""
+
+    mark_y: np.ndarray
+    mark_x: np.ndarray
+    occ_y: np.ndarray
+    occ_x: np.ndarray
+
+
+class Levels(NamedTuple):
+    """The frame's grey levels (DN) and lighting."""
+
+    white: float  # the background
+    black: float  # the mark
+    occ_level: float  # the occluder
+    gain: float
+    gx: float  # lighting gradient across the columns, relative
+    gy: float  # and down the rows
+    offset: float
+
+
+class Noise(NamedTuple):
+    """The sensor noise: its std per signal level, 16-bit indices into the normal table."""
+
+    sigma_lut: np.ndarray  # (256,) DN
+    idx: np.ndarray  # uint16, one per pixel; empty: no noise
+    table: np.ndarray  # _NORMAL_TABLE
+
+
 @njit(cache=True, fastmath=True)
-def _compose(cov_y, cov_x, occ_y, occ_x, white, black, occ_level, gain, gx, gy, offset,
-             sigma_lut, noise_idx, table, out):  # fmt: skip
+def _compose(cov: Coverage, lev: Levels, noise: Noise, out: np.ndarray) -> None:
+    cov_y, cov_x, occ_y, occ_x = cov
+    white, black, occ_level, gain, gx, gy, offset = lev
+    sigma_lut, noise_idx, table = noise
     H, W = out.shape
     xc = 0.5 * (W - 1)
     yc = 0.5 * (H - 1)
@@ -318,9 +350,10 @@ def render_frame(
         noise_idx = _NO_NOISE
     sigma_lut = np.sqrt(camera.read_noise_dn**2 + camera.shot_noise_dn * np.arange(256.0))
     out = np.empty((H, W), dtype=np.uint8)
-    _compose(cov_y, cov_x, occ_y, occ_x, float(scene.white_dn), float(scene.black_dn),
-             float(occ_level), float(gain), float(camera.gradient_x), float(camera.gradient_y),
-             float(camera.offset_dn), sigma_lut, noise_idx, _NORMAL_TABLE, out)  # fmt: skip
+    levels = Levels(float(scene.white_dn), float(scene.black_dn), float(occ_level), float(gain),
+                    float(camera.gradient_x), float(camera.gradient_y), float(camera.offset_dn))
+    _compose(Coverage(cov_y, cov_x, occ_y, occ_x), levels,
+             Noise(sigma_lut, noise_idx, _NORMAL_TABLE), out)
     return out
 
 

@@ -210,7 +210,7 @@ def test_the_kinds_are_the_registrys_choices_in_order() -> None:
 @pytest.mark.parametrize("kind", ["ideal", "realistic"])
 def test_the_twins_arrays_fill_their_layouts(kind: str) -> None:
     from shaketable.sim.config import load_config
-    from shaketable.sim.datagram import CMD_ENABLE, CMD_TORQUE, N_COMMAND, N_SAMPLE
+    from shaketable.sim.datagram import CMD, N_COMMAND, N_SAMPLE
     from shaketable.sim.runner import build_camera
     from shaketable.sim.twin_build import build_twin
 
@@ -240,7 +240,7 @@ def test_the_twins_arrays_fill_their_layouts(kind: str) -> None:
     assert fp[0, faults.FP.K0] == 1 and fp[1, faults.FP.K1] == 2
     # an enabled command sets the drive's flags to 1.0, not to any other value
     cmd = np.zeros(N_COMMAND)
-    cmd[CMD_ENABLE], cmd[CMD_TORQUE] = 1.0, 100.0  # far beyond the drive's current limit
+    cmd[CMD.ENABLE], cmd[CMD.TORQUE] = 1.0, 100.0  # far beyond the drive's current limit
     smp = np.zeros(N_SAMPLE)
     for k in range(n - 1):
         twin.rig_step(k, cmd, tw, smp)
@@ -302,12 +302,12 @@ def test_the_tap_row_is_the_log_column_between_the_cycle_and_the_extras() -> Non
 @pytest.mark.parametrize("estimator", ["none", "ekf"])
 def test_the_controller_steps_feedback_fills_its_layout(estimator: str) -> None:
     from shaketable.sim.config import load_config
-    from shaketable.sim.datagram import N_SAMPLE, SMP_CAM_X
+    from shaketable.sim.datagram import N_SAMPLE, SMP
     from shaketable.sim.runner import build_controller, build_estimator, controller_side
 
     cfg = load_config()
     smp = np.zeros(N_SAMPLE)
-    smp[SMP_CAM_X] = np.nan
+    smp[SMP.CAM_X] = np.nan
     est, _ = build_estimator(estimator, cfg)
     side = controller_side(cfg, build_controller("smc", cfg), est)
     work = cstep.step_work()

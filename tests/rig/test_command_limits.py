@@ -12,16 +12,7 @@ import pytest
 from shaketable.rig import protocol as p
 from shaketable.rig.client import RigClient
 from shaketable.sim import safety as sf
-from shaketable.sim.datagram import (
-    N_SAMPLE,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_ENC,
-    SMP_IQ_CMD,
-    SMP_IQ_MEAS,
-    SMP_VD,
-    SMP_VQ,
-)
+from shaketable.sim.datagram import N_SAMPLE, SMP
 
 ENC_M = 5e-6
 STROKE_M = 0.09
@@ -35,13 +26,13 @@ def _check(smp):
 
 
 @pytest.mark.parametrize("index, bad, field", [
-    (SMP_IQ_CMD, math.nan, "iq_cmd"), (SMP_VD, math.inf, "vd"), (SMP_VQ, -math.inf, "vq"),
-    (SMP_IQ_MEAS, math.nan, "iq_meas"), (SMP_CAM_AGE, math.nan, "cam_age"),
-    (SMP_CAM_X, math.inf, "cam_x"), (SMP_ENC, 2**31 - 1, "enc (position, m)"),
+    (SMP.IQ_CMD, math.nan, "iq_cmd"), (SMP.VD, math.inf, "vd"), (SMP.VQ, -math.inf, "vq"),
+    (SMP.IQ_MEAS, math.nan, "iq_meas"), (SMP.CAM_AGE, math.nan, "cam_age"),
+    (SMP.CAM_X, math.inf, "cam_x"), (SMP.ENC, 2**31 - 1, "enc (position, m)"),
 ])
 def test_a_sample_no_rig_sends_is_a_bad_sample_stop(index, bad, field):
     smp = np.zeros(N_SAMPLE)
-    smp[SMP_CAM_X] = 0.0
+    smp[SMP.CAM_X] = 0.0
     smp[index] = bad
     d, value, what = _check(smp)
     assert d == sf.DET.BAD_SAMPLE and what == field
@@ -54,10 +45,10 @@ def test_a_sample_no_rig_sends_is_a_bad_sample_stop(index, bad, field):
 
 def test_an_encoder_inside_the_plausible_travel_is_a_position_trip_not_a_bad_sample():
     smp = np.zeros(N_SAMPLE)
-    smp[SMP_CAM_X] = math.nan  # no camera sample: allowed
-    smp[SMP_ENC] = round(1.5 * STROKE_M / ENC_M)
+    smp[SMP.CAM_X] = math.nan  # no camera sample: allowed
+    smp[SMP.ENC] = round(1.5 * STROKE_M / ENC_M)
     assert _check(smp)[0] == sf.DET.POSITION
-    smp[SMP_ENC] = round(2.01 * STROKE_M / ENC_M)
+    smp[SMP.ENC] = round(2.01 * STROKE_M / ENC_M)
     assert _check(smp)[0] == sf.DET.BAD_SAMPLE
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from shaketable.rig import protocol as p
 from shaketable.rig.client import F8_BYTES, I4_BYTES, TRUTH_BYTES, U4_BYTES, decode_sample
-from shaketable.sim.datagram import N_SAMPLE, SMP_CAM_X, SMP_ENC, SMP_IQ_CMD, SMP_VQ
+from shaketable.sim.datagram import N_SAMPLE, SMP
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "rig-protocol.md"
 SESSION = 0x11223344
@@ -82,8 +82,8 @@ def test_numpy_layout_matches_struct_and_fast_decoder():
     decode_sample(buf[U4_BYTES].view("<u4"), buf[I4_BYTES].view("<i4"),
                   buf[F8_BYTES].view("<f8"), buf[TRUTH_BYTES].view("<f8"), True, scales, smp,
                   truth)
-    assert smp[SMP_ENC] == 2000 and smp[SMP_CAM_X] == 0.0099 and smp[SMP_VQ] == 12.0
-    assert smp[SMP_IQ_CMD] == 2.5 and np.all(truth == 1.0)
+    assert smp[SMP.ENC] == 2000 and smp[SMP.CAM_X] == 0.0099 and smp[SMP.VQ] == 12.0
+    assert smp[SMP.IQ_CMD] == 2.5 and np.all(truth == 1.0)
     cmd = np.frombuffer(p.pack_command(p.Command(SESSION, 1, 2, 1, -3.5)),
                         dtype=p.COMMAND_DTYPE)[0]
     assert cmd["torque"] == -3.5 and cmd["sample_seq"] == 2

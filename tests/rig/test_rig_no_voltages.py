@@ -40,15 +40,15 @@ def test_lockstep_without_voltages_reproduces_the_current_input_batch_run(tmp_pa
 
 def test_bad_sample_takes_nan_voltages_only_from_a_rig_that_said_so():
     from shaketable.sim import safety as sf
-    from shaketable.sim.datagram import N_SAMPLE, SMP_VD, SMP_VQ
+    from shaketable.sim.datagram import N_SAMPLE, SMP
     from shaketable.sim.safety import SafetyParams
 
     smp = np.zeros(N_SAMPLE)
-    smp[SMP_VD] = smp[SMP_VQ] = np.nan
+    smp[SMP.VD] = smp[SMP.VQ] = np.nan
     value = np.zeros(1)
     with_volts = sf.thresholds(SafetyParams(), 0.1, 1e-6, 1e-6, 1e4)
     without = sf.thresholds(SafetyParams(), 0.1, 1e-6, 1e-6, 1e4, no_voltages=True)
     assert sf.BAD_FIELDS[sf.bad_sample(smp, with_volts, value)] == "vd"
     assert sf.bad_sample(smp, without, value) == 0
-    smp[SMP_VQ] = np.inf  # an infinite voltage is still a broken sample
+    smp[SMP.VQ] = np.inf  # an infinite voltage is still a broken sample
     assert sf.BAD_FIELDS[sf.bad_sample(smp, without, value)] == "vq"

@@ -12,7 +12,7 @@ from shaketable.errors import ConfigError
 from shaketable.rig.rtloop import PH, build_plan
 from shaketable.sim import safety as sf
 from shaketable.sim.config import load_config
-from shaketable.sim.datagram import N_SAMPLE, SMP_ACC, SMP_CAM_X, SMP_ENC, SMP_SHAFT, SMP_STATUS
+from shaketable.sim.datagram import N_SAMPLE, SMP
 
 ENC_M, SHAFT_M = 5e-6, 2e-6  # per count (the shaft's through the screw)
 
@@ -33,7 +33,7 @@ def _run(samples, fbs, th, xref=0.0, torque=0.0):
 
 def _sample(enc=0, shaft=0, acc=0, cam=0.0, status=0):
     s = np.zeros(N_SAMPLE)
-    s[SMP_ENC], s[SMP_SHAFT], s[SMP_ACC], s[SMP_CAM_X], s[SMP_STATUS] = (enc, shaft, acc, cam,
+    s[SMP.ENC], s[SMP.SHAFT], s[SMP.ACC], s[SMP.CAM_X], s[SMP.STATUS] = (enc, shaft, acc, cam,
                                                                          status)
     return s
 

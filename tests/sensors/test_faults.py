@@ -11,7 +11,7 @@ import pytest
 from shaketable.errors import ConfigError
 from shaketable.output.summary import fault_metrics, tracking_metrics
 from shaketable.sim.config import load_config
-from shaketable.sim.datagram import N_SAMPLE, SMP_ACC, SMP_CAM_X, SMP_ENC
+from shaketable.sim.datagram import N_SAMPLE, SMP
 from shaketable.sim.faults import apply_faults, fault_table, parse_fault
 from shaketable.sim.reference import prepare_reference
 from shaketable.sim.runner import simulate
@@ -50,7 +50,7 @@ def test_parse_names_the_wrong_part(spec, part):
     assert "\n" not in str(exc.value) and "KIND:CHANNEL@START" in str(exc.value)
 
 
-def _inject(spec: str, n: int = 4000, value: float = 100.0, channel: int = SMP_ENC):
+def _inject(spec: str, n: int = 4000, value: float = 100.0, channel: int = SMP.ENC):
     """The sample's channel after apply_faults, for a constant clean reading ``value``."""
     faults = [parse_fault(spec)]
     fp = fault_table(faults, 1e-3, SCALES)
@@ -60,7 +60,7 @@ def _inject(spec: str, n: int = 4000, value: float = 100.0, channel: int = SMP_E
     smp = np.zeros(N_SAMPLE)
     for k in range(n):
         smp[:] = 0.0
-        smp[channel] = value + (k if channel == SMP_ENC else 0.0)
+        smp[channel] = value + (k if channel == SMP.ENC else 0.0)
         apply_faults(k, smp, fp, fs, 7, spike_p)
         out[k] = smp[channel]
     return out
@@ -82,14 +82,14 @@ def test_each_kind_acts_as_documented():
     sp = _inject("spikes:linear_encoder@0=20") - clean  # 20 per second, 1 mm = 200 counts
     hits = np.flatnonzero(sp != 0)
     assert 50 <= hits.size <= 115 and np.all(np.abs(sp[hits]) == 200.0)
-    sat = _inject("saturate:accelerometer@0=0.3m/s2", value=300.0, channel=SMP_ACC)
+    sat = _inject("saturate:accelerometer@0=0.3m/s2", value=300.0, channel=SMP.ACC)
     assert np.all(sat == 100.0)  # 0.3 m/s^2 is 100 codes of 3e-3
 
 
 def test_camera_faults_act_on_delivered_frames_only():
-    out = _inject("bias:camera@0=1mm", value=np.nan, channel=SMP_CAM_X)
+    out = _inject("bias:camera@0=1mm", value=np.nan, channel=SMP.CAM_X)
     assert np.all(np.isnan(out))  # no frame, nothing to bias
-    out = _inject("bias:camera@0=1mm", value=0.02, channel=SMP_CAM_X)
+    out = _inject("bias:camera@0=1mm", value=0.02, channel=SMP.CAM_X)
     assert np.allclose(out, 0.021)
 
 

@@ -19,20 +19,7 @@ from numba import njit
 from shaketable.errors import ShaketableError
 from shaketable.rig import protocol as proto
 from shaketable.rig.realtime import now_ns
-from shaketable.sim.datagram import (
-    SMP_ACC,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_ENC,
-    SMP_IQ_CMD,
-    SMP_IQ_MEAS,
-    SMP_SEQ,
-    SMP_SHAFT,
-    SMP_STATUS,
-    SMP_T,
-    SMP_VD,
-    SMP_VQ,
-)
+from shaketable.sim.datagram import SMP
 from shaketable.sim.twin import TRUTH
 from shaketable.slots import Layout, Slot
 
@@ -102,18 +89,18 @@ CU4_BYTES, CF8_BYTES = _views(proto.HEADER.size, (COMMAND_U4, 4), (COMMAND_F8, 8
 def decode_sample(u4: np.ndarray, i4: np.ndarray, f8: np.ndarray, tr: np.ndarray,
                   has_truth: bool, scales: np.ndarray, smp: np.ndarray,
                   truth: np.ndarray) -> None:
-    smp[SMP_SEQ] = u4[U4.SEQ]
-    smp[SMP_T] = (u4[U4.T_LO] + 4294967296.0 * u4[U4.T_HI]) * 1e-9
-    smp[SMP_STATUS] = u4[U4.STATUS]
-    smp[SMP_ENC] = i4[I4.ENC]
-    smp[SMP_SHAFT] = i4[I4.SHAFT]
-    smp[SMP_ACC] = i4[I4.ACC]
-    smp[SMP_CAM_X] = f8[F8.CAM_X] * scales[F8.CAM_X]
-    smp[SMP_CAM_AGE] = f8[F8.CAM_AGE] * scales[F8.CAM_AGE]
-    smp[SMP_IQ_CMD] = f8[F8.IQ_CMD] * scales[F8.IQ_CMD]
-    smp[SMP_VD] = f8[F8.VD] * scales[F8.VD]
-    smp[SMP_VQ] = f8[F8.VQ] * scales[F8.VQ]
-    smp[SMP_IQ_MEAS] = f8[F8.IQ_MEAS] * scales[F8.IQ_MEAS]
+    smp[SMP.SEQ] = u4[U4.SEQ]
+    smp[SMP.T] = (u4[U4.T_LO] + 4294967296.0 * u4[U4.T_HI]) * 1e-9
+    smp[SMP.STATUS] = u4[U4.STATUS]
+    smp[SMP.ENC] = i4[I4.ENC]
+    smp[SMP.SHAFT] = i4[I4.SHAFT]
+    smp[SMP.ACC] = i4[I4.ACC]
+    smp[SMP.CAM_X] = f8[F8.CAM_X] * scales[F8.CAM_X]
+    smp[SMP.CAM_AGE] = f8[F8.CAM_AGE] * scales[F8.CAM_AGE]
+    smp[SMP.IQ_CMD] = f8[F8.IQ_CMD] * scales[F8.IQ_CMD]
+    smp[SMP.VD] = f8[F8.VD] * scales[F8.VD]
+    smp[SMP.VQ] = f8[F8.VQ] * scales[F8.VQ]
+    smp[SMP.IQ_MEAS] = f8[F8.IQ_MEAS] * scales[F8.IQ_MEAS]
     if has_truth:
         for i in range(truth.shape[0]):
             truth[i] = tr[i]

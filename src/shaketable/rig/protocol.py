@@ -16,21 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shaketable.errors import ShaketableError
-from shaketable.sim.datagram import (
-    N_SAMPLE,
-    SMP_ACC,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_ENC,
-    SMP_IQ_CMD,
-    SMP_IQ_MEAS,
-    SMP_SEQ,
-    SMP_SHAFT,
-    SMP_STATUS,
-    SMP_T,
-    SMP_VD,
-    SMP_VQ,
-)
+from shaketable.sim.datagram import N_SAMPLE, SMP
 
 MAGIC = 0x5453  # b"ST" on the wire
 VERSION = 1
@@ -305,18 +291,18 @@ def unpack_sample(buf: bytes) -> Sample:
 def sample_to_array(s: Sample, w: Welcome, smp: np.ndarray) -> None:
     """The controller's flat sample (sim/datagram.py) from a decoded datagram: counts stay
     counts (the controller step scales them), the analogue channels become SI units."""
-    smp[SMP_SEQ] = s.seq
-    smp[SMP_T] = s.t_ns * 1e-9
-    smp[SMP_ENC] = s.enc
-    smp[SMP_SHAFT] = s.shaft
-    smp[SMP_ACC] = s.acc
-    smp[SMP_CAM_X] = s.cam_x * w.scale("cam_x")
-    smp[SMP_CAM_AGE] = s.cam_age * w.scale("cam_age")
-    smp[SMP_IQ_CMD] = s.iq_cmd * w.scale("iq_cmd")
-    smp[SMP_VD] = s.vd * w.scale("vd")
-    smp[SMP_VQ] = s.vq * w.scale("vq")
-    smp[SMP_IQ_MEAS] = s.iq_meas * w.scale("iq_meas")
-    smp[SMP_STATUS] = s.status
+    smp[SMP.SEQ] = s.seq
+    smp[SMP.T] = s.t_ns * 1e-9
+    smp[SMP.ENC] = s.enc
+    smp[SMP.SHAFT] = s.shaft
+    smp[SMP.ACC] = s.acc
+    smp[SMP.CAM_X] = s.cam_x * w.scale("cam_x")
+    smp[SMP.CAM_AGE] = s.cam_age * w.scale("cam_age")
+    smp[SMP.IQ_CMD] = s.iq_cmd * w.scale("iq_cmd")
+    smp[SMP.VD] = s.vd * w.scale("vd")
+    smp[SMP.VQ] = s.vq * w.scale("vq")
+    smp[SMP.IQ_MEAS] = s.iq_meas * w.scale("iq_meas")
+    smp[SMP.STATUS] = s.status
 
 
 assert N_SAMPLE == 12

@@ -44,18 +44,7 @@ from shaketable.sim.controller_step import (
     controller_step,
     step_work,
 )
-from shaketable.sim.datagram import (
-    CMD_TORQUE,
-    N_SAMPLE,
-    SMP_ACC,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_ENC,
-    SMP_IQ_CMD,
-    SMP_STATUS,
-    ST_LIMIT_NEG,
-    ST_LIMIT_POS,
-)
+from shaketable.sim.datagram import CMD, N_SAMPLE, SMP, ST_LIMIT_NEG, ST_LIMIT_POS
 from shaketable.sim.loop import LG, N_SIGNALS, SIGNALS, log_step
 from shaketable.sim.result import RunResult
 from shaketable.sim.runner import (
@@ -228,7 +217,7 @@ def warm_kernels(cfg: TwinConfig, controller: str, estimator: str, camera: str) 
     est, _ = build_estimator(estimator, cfg, camera=build_camera(camera, cfg))
     side = controller_side(cfg, _copy(ctrl), _copy(est), scales=(1e-6, 1e-3, 1e-3))
     smp0 = np.zeros(N_SAMPLE)
-    smp0[SMP_CAM_X] = np.nan
+    smp0[SMP.CAM_X] = np.nan
     work, refk = step_work(), np.zeros(N_REF)
     controller_step(smp0, refk, side, work)
     fb = work.fb
@@ -478,16 +467,16 @@ def _pretest(client: RigClient, w: proto.Welcome, lockstep: bool, smp: np.ndarra
                 continue
         client.decode_kept(smp, truth)
         if live_camera is not None:
-            smp[SMP_CAM_X], smp[SMP_CAM_AGE] = live_camera.latest()
+            smp[SMP.CAM_X], smp[SMP.CAM_AGE] = live_camera.latest()
         last = key
         got_n += 1
-        status |= int(smp[SMP_STATUS])
-        enc[j] = smp[SMP_ENC] * cp[CP.ENC_M]
-        acc[j] = smp[SMP_ACC] * cp[CP.ACC_M_S2]
+        status |= int(smp[SMP.STATUS])
+        enc[j] = smp[SMP.ENC] * cp[CP.ENC_M]
+        acc[j] = smp[SMP.ACC] * cp[CP.ACC_M_S2]
         t_in = now_ns()
         controller_step(smp, refk, side, work)
-        if not math.isnan(smp[SMP_CAM_X]):
-            cam_err.append(smp[SMP_CAM_X] - enc[j])
+        if not math.isnan(smp[SMP.CAM_X]):
+            cam_err.append(smp[SMP.CAM_X] - enc[j])
         client.send_command(key, 0.0, 0)  # drive off: the command only pets the watchdog
         comp[j] = now_ns() - t_in
     rep: dict[str, Any] = {"cycles": cycles, "samples": got_n}
@@ -658,7 +647,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
         skipped = 0
         client.decode_kept(smp, truth)
         if live_camera is not None:  # a camera on this host replaces the rig's channel
-            smp[SMP_CAM_X], smp[SMP_CAM_AGE] = live_camera.latest()
+            smp[SMP.CAM_X], smp[SMP.CAM_AGE] = live_camera.latest()
         if client.has_truth():
             res["truth"] = True
         # Round trip of the previous command: its answer's arrival minus the rig's hold.
@@ -698,7 +687,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             break  # the plan is over (ramp out and dwell included)
         # -- controller step and interlocks ----------------------------------------------
         controller_step(smp, refk, side, work)
-        torque = cmd[CMD_TORQUE]
+        torque = cmd[CMD.TORQUE]
         det = sf.check(smp, gap, fb, refk[RF.X], torque, th, stst, value)
         if stopper.flag and trip == sf.DET.NONE:
             det = sf.DET.INTERRUPT
@@ -716,7 +705,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
                 stopping, stop_x, stop_v, stop_t0 = True, float(fb[FB.X]), float(fb[FB.V]), col
                 sf.ramp_down_ref(stop_x, stop_v, a_down, 0.0, refk)
                 controller_step(smp, refk, side, work)
-                torque = cmd[CMD_TORQUE]
+                torque = cmd[CMD.TORQUE]
                 ph = PH.RAMP_DOWN
         if stopping and rest_cycles >= settle_cycles:
             off = True
@@ -725,15 +714,15 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             torque = 0.0
         sent_seq = int(u4[0])
         torque = client.send_command(sent_seq, torque, flags)
-        cmd[CMD_TORQUE] = torque  # what went out, as the log records it
+        cmd[CMD.TORQUE] = torque  # what went out, as the log records it
         sent_ns = now_ns()
         comp[cycle] = sent_ns - t_in
         # -- log --------------------------------------------------------------------------
         log_step(logarr, col, col * CONTROL_DT_S, refk, smp, truth, side, work)
         if col > 0:
-            logarr[LG.IQ_REF_A, col - 1] = smp[SMP_IQ_CMD]
+            logarr[LG.IQ_REF_A, col - 1] = smp[SMP.IQ_CMD]
         ph_log[col] = ph
-        st_log[col] = int(smp[SMP_STATUS])
+        st_log[col] = int(smp[SMP.STATUS])
         # -- overrun policy -----------------------------------------------------------------
         if not lockstep:
             late_send = sent_ns - (t0 + step * PERIOD_NS) > DEADLINE_NS
@@ -756,7 +745,7 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
             write_row(tap.ring, tap.seq, logarr, col,
                       Cycle.of(step, ph, late, comp[cycle], rtt[cycle], res["missed"],
                                missed_row, missing_row, res["samples_missing"], client.stale,
-                               smp[SMP_STATUS], trip, stopping), stst)
+                               smp[SMP.STATUS], trip, stopping), stst)
             tap.publish()
         cycle += 1
         step += 1

@@ -36,20 +36,9 @@ from shaketable.rig.realtime import now_ns, sleep_until
 from shaketable.sensors.accelerometer import AP
 from shaketable.sim.config import TwinConfig
 from shaketable.sim.datagram import (
-    CMD_ENABLE,
-    CMD_ESTOP,
-    CMD_TORQUE,
+    CMD,
     N_COMMAND,
-    SMP_ACC,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_ENC,
-    SMP_IQ_CMD,
-    SMP_IQ_MEAS,
-    SMP_SHAFT,
-    SMP_STATUS,
-    SMP_VD,
-    SMP_VQ,
+    SMP,
     ST_ARMED,
     ST_DRIVE_FAULT,
     ST_LIMIT_NEG,
@@ -238,7 +227,7 @@ class VirtualRig:
         assert self.twin is not None
         s = self.twin.sample
         run_t = self.twin.k * 1e-3 if self.armed else -1.0
-        channel = {"enc": SMP_ENC, "shaft": SMP_SHAFT, "acc": SMP_ACC, "cam": SMP_CAM_X}
+        channel = {"enc": SMP.ENC, "shaft": SMP.SHAFT, "acc": SMP.ACC, "cam": SMP.CAM_X}
         for name, t0 in self.faults.freeze:
             if not (self.armed and run_t >= t0):
                 continue
@@ -247,8 +236,8 @@ class VirtualRig:
             held = self.frozen.setdefault(name, (math.nan if name == "cam" else s[i], 0.0))[0]
             s[i] = held
             if name == "cam":
-                s[SMP_CAM_AGE] = 0.0
-        status = int(s[SMP_STATUS]) | self.latched | (ST_ARMED if self.armed else 0)
+                s[SMP.CAM_AGE] = 0.0
+        status = int(s[SMP.STATUS]) | self.latched | (ST_ARMED if self.armed else 0)
         hold = 0
         if self.cmd_seq != proto.NONE_U32:
             hold = min(max(now_ns() - self.cmd_rx_ns, 0), proto.NONE_U32)
@@ -256,12 +245,12 @@ class VirtualRig:
         if self.truth and truth is None:
             truth = (math.nan,) * 7
         smp = proto.Sample(self.session, self.seq, self.twin.k if self.armed else proto.NONE_U32,
-                       now_ns(), status, self.cmd_seq, hold, int(s[SMP_ENC]),
-                       int(s[SMP_SHAFT]), int(s[SMP_ACC]), float(s[SMP_CAM_X]),
-                       float(s[SMP_CAM_AGE]), float(s[SMP_IQ_CMD]),
-                       math.nan if self.no_voltages else float(s[SMP_VD]),
-                       math.nan if self.no_voltages else float(s[SMP_VQ]),
-                       float(s[SMP_IQ_MEAS]), truth)
+                       now_ns(), status, self.cmd_seq, hold, int(s[SMP.ENC]),
+                       int(s[SMP.SHAFT]), int(s[SMP.ACC]), float(s[SMP.CAM_X]),
+                       float(s[SMP.CAM_AGE]), float(s[SMP.IQ_CMD]),
+                       math.nan if self.no_voltages else float(s[SMP.VD]),
+                       math.nan if self.no_voltages else float(s[SMP.VQ]),
+                       float(s[SMP.IQ_MEAS]), truth)
         return proto.pack_sample(smp)
 
     def _send_sample(self) -> None:
@@ -300,7 +289,7 @@ class VirtualRig:
                            f"{self.twin.k * 1e-3:.3f} s, torque off\n")
         off = bool(self.latched & (ST_WATCHDOG | ST_DRIVE_FAULT | ST_LIMIT_POS | ST_LIMIT_NEG))
         self.twin.step(self.twin.off if off else self.cmd)
-        st = int(self.twin.sample[SMP_STATUS])
+        st = int(self.twin.sample[SMP.STATUS])
         # The limit switches cut the drive's enable input (hard-wired).
         self.latched |= st & (ST_LIMIT_POS | ST_LIMIT_NEG)
         if not self.twin.finite:
@@ -377,9 +366,9 @@ class VirtualRig:
             if self.lockstep and c.sample_seq == self.seq - 1:
                 self._send_sample()
             return
-        self.cmd[CMD_TORQUE] = c.torque_n_m
-        self.cmd[CMD_ENABLE] = 1.0 if c.enable and self.armed else 0.0
-        self.cmd[CMD_ESTOP] = 1.0 if c.estop else 0.0
+        self.cmd[CMD.TORQUE] = c.torque_n_m
+        self.cmd[CMD.ENABLE] = 1.0 if c.enable and self.armed else 0.0
+        self.cmd[CMD.ESTOP] = 1.0 if c.estop else 0.0
         self.cmd_seq = c.seq
         self.cmd_rx_ns = now_ns()
         self.last_valid_ns = self.cmd_rx_ns

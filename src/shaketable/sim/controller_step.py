@@ -43,22 +43,7 @@ from shaketable.estimators.layout import (
 from shaketable.feedback import FB, N_FB, RF
 from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
 from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
-from shaketable.sim.datagram import (
-    CMD_ENABLE,
-    CMD_ESTOP,
-    CMD_SEQ,
-    CMD_TORQUE,
-    N_COMMAND,
-    SMP_ACC,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_ENC,
-    SMP_IQ_MEAS,
-    SMP_SEQ,
-    SMP_SHAFT,
-    SMP_VD,
-    SMP_VQ,
-)
+from shaketable.sim.datagram import CMD, N_COMMAND, SMP
 from shaketable.slots import Layout, Slot
 
 # cp: the period, the handshake's scales, the nominal screw, the load feedback's source, the
@@ -163,9 +148,9 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     meas, u, fb, cmd = work.meas, work.u, work.fb, work.cmd
     y, mask, age = meas.y, meas.mask, meas.age
     dt = cp[CP.DT]
-    enc = smp[SMP_ENC] * cp[CP.ENC_M]
-    shaft_x = cp[CP.SCREW_M_PER_RAD] * (smp[SMP_SHAFT] * cp[CP.SHAFT_RAD])
-    acc = smp[SMP_ACC] * cp[CP.ACC_M_S2]
+    enc = smp[SMP.ENC] * cp[CP.ENC_M]
+    shaft_x = cp[CP.SCREW_M_PER_RAD] * (smp[SMP.SHAFT] * cp[CP.SHAFT_RAD])
+    acc = smp[SMP.ACC] * cp[CP.ACC_M_S2]
     # A channel missing from the sample (NaN: a dropout) is not fused; raw feedback holds its
     # last value, and a missing shaft count leaves the velocity to its filter.
     enc_ok = not math.isnan(enc)
@@ -187,17 +172,17 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     v_raw = (shaft_x - cs[CS.SHAFT_PREV]) / dt
     cs[CS.SHAFT_PREV] = shaft_x
     cs[CS.VFILT] += cp[CP.VFILT_ALPHA] * (v_raw - cs[CS.VFILT])
-    cam = smp[SMP_CAM_X]
+    cam = smp[SMP.CAM_X]
     y[CH_ENCODER] = enc
     y[CH_CAMERA] = cam
     y[CH_ACCEL] = acc
     mask[CH_ENCODER] = 1.0 if enc_ok else 0.0
     mask[CH_CAMERA] = 0.0 if math.isnan(cam) else 1.0
     mask[CH_ACCEL] = 1.0 if acc_ok else 0.0
-    age[CH_CAMERA] = smp[SMP_CAM_AGE]
-    u[U_VD] = smp[SMP_VD]
-    u[U_VQ] = smp[SMP_VQ]
-    u[U_IQ_MEAS] = smp[SMP_IQ_MEAS]
+    age[CH_CAMERA] = smp[SMP.CAM_AGE]
+    u[U_VD] = smp[SMP.VD]
+    u[U_VQ] = smp[SMP.VQ]
+    u[U_IQ_MEAS] = smp[SMP.IQ_MEAS]
     repairs = 0
     if est.kind == EST.NONE:
         fb[FB.X] = cs[CS.LAST_ENC]
@@ -210,7 +195,7 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
         cs[CS.REPAIRS] += repairs
     if cp[CP.LOAD_FEEDBACK] == LF_DOB:
         fb[FB.T_LOAD] = dob_step(cp[CP.DOB:CP.DOB + N_DOB_P], cs[CS.DOB:CS.DOB + N_DOB_S],
-                         smp[SMP_IQ_MEAS], smp[SMP_SHAFT] * cp[CP.SHAFT_RAD])
+                         smp[SMP.IQ_MEAS], smp[SMP.SHAFT] * cp[CP.SHAFT_RAD])
         fb[FB.HAS_LOAD] = 1.0
     elif cp[CP.LOAD_FEEDBACK] == LF_NONE:
         fb[FB.HAS_LOAD] = 0.0
@@ -219,10 +204,10 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     if cp[CP.REV_ON] != 0.0:
         torque += reversal_step(cp[CP.REV:CP.REV + N_REV_P], cs[CS.REV:CS.REV + N_REV_S],
                                 refk[RF.V])
-    cmd[CMD_SEQ] = smp[SMP_SEQ]
-    cmd[CMD_TORQUE] = torque
-    cmd[CMD_ENABLE] = 1.0
-    cmd[CMD_ESTOP] = 0.0
+    cmd[CMD.SEQ] = smp[SMP.SEQ]
+    cmd[CMD.TORQUE] = torque
+    cmd[CMD.ENABLE] = 1.0
+    cmd[CMD.ESTOP] = 0.0
     return repairs
 
 
@@ -234,10 +219,10 @@ def bound_command(cp: np.ndarray, cmd: np.ndarray) -> None:
     lim = cp[CP.CMD_MAX]
     if lim <= 0.0:
         return
-    if cmd[CMD_TORQUE] > lim:
-        cmd[CMD_TORQUE] = lim
-    elif cmd[CMD_TORQUE] < -lim:
-        cmd[CMD_TORQUE] = -lim
+    if cmd[CMD.TORQUE] > lim:
+        cmd[CMD.TORQUE] = lim
+    elif cmd[CMD.TORQUE] < -lim:
+        cmd[CMD.TORQUE] = -lim
 
 
 def new_command() -> np.ndarray:

@@ -5,8 +5,8 @@ The compiled controller step reads a sample and writes a command; the rig step (
 process, the virtual rig over UDP, or a real table) reads a command and writes the next sample.
 Channels travel in the rig's raw units (counts, DAQ codes); their scales come with the
 handshake, so the controller never needs a rig's internals. Both are declared layouts
-(``SAMPLE``, ``COMMAND``); their index constants (``SMP_ENC``, ``CMD_TORQUE``, ...) are bound
-as module constants.
+(``SAMPLE``, ``COMMAND``), read through their index tuples: ``smp[SMP.ENC]``,
+``cmd[CMD.TORQUE]``.
 """
 
 from __future__ import annotations
@@ -38,9 +38,7 @@ COMMAND = Layout("CMD_", [
     Slot("CMD_ENABLE", 1, "", "drive enabled (0.0: torque off)", "flag"),
     Slot("CMD_ESTOP", 1, "", "emergency stop (torque off, brake)", "flag"),
 ])
-for _layout in (SAMPLE, COMMAND):
-    globals().update(_layout.constants())
-del _layout
+SMP, CMD = SAMPLE.index("Sample"), COMMAND.index("Command")  # smp[SMP.ENC], cmd[CMD.TORQUE]
 N_SAMPLE = SAMPLE.n
 N_COMMAND = COMMAND.n
 

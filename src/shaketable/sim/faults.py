@@ -26,7 +26,7 @@ from numba import njit
 from numba.extending import overload
 
 from shaketable.errors import ConfigError
-from shaketable.sim.datagram import SMP_ACC, SMP_CAM_X, SMP_ENC, SMP_SHAFT
+from shaketable.sim.datagram import SMP
 from shaketable.slots import Layout, Slot, codes
 from shaketable.units import G
 
@@ -226,8 +226,8 @@ def apply_faults(k: int, smp: np.ndarray, fp: np.ndarray, fs: np.ndarray, seed: 
         if kind < 0 or k < fp[i, FP.K0] or k >= fp[i, FP.K1]:
             continue
         ch = int(fp[i, FP.CH])
-        slot = (SMP_ENC if ch == FC.LINEAR_ENCODER else SMP_SHAFT if ch == FC.SHAFT_ENCODER
-                else SMP_ACC if ch == FC.ACCELEROMETER else SMP_CAM_X)
+        slot = (SMP.ENC if ch == FC.LINEAR_ENCODER else SMP.SHAFT if ch == FC.SHAFT_ENCODER
+                else SMP.ACC if ch == FC.ACCELEROMETER else SMP.CAM_X)
         v = smp[slot]
         if math.isnan(v) and kind != FK.DROPOUT:
             continue  # no camera frame at this step

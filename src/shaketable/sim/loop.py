@@ -43,16 +43,7 @@ from shaketable.sim.controller_step import (
     controller_step,
     step_work,
 )
-from shaketable.sim.datagram import (
-    CMD_TORQUE,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_STATUS,
-    SMP_VD,
-    SMP_VQ,
-    ST_LIMIT_NEG,
-    ST_LIMIT_POS,
-)
+from shaketable.sim.datagram import CMD, SMP, ST_LIMIT_NEG, ST_LIMIT_POS
 from shaketable.sim.faults import FaultArrays, inject_faults
 from shaketable.sim.twin import (
     N_TRUTH,
@@ -199,14 +190,14 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     log[LG.STRUCT_A_ABS_M_S2, j] = truth[TR.SA]
     log[LG.ID_A, j] = truth[TR.ID]
     log[LG.IQ_A, j] = truth[TR.IQ]
-    log[LG.VD_V, j] = smp[SMP_VD]
-    log[LG.VQ_V, j] = smp[SMP_VQ]
-    log[LG.TORQUE_CMD_N_M, j] = work.cmd[CMD_TORQUE]
+    log[LG.VD_V, j] = smp[SMP.VD]
+    log[LG.VQ_V, j] = smp[SMP.VQ]
+    log[LG.TORQUE_CMD_N_M, j] = work.cmd[CMD.TORQUE]
     log[LG.ENC_X_M, j] = y[0]
     log[LG.SHAFT_X_M, j] = cs[CS.SHAFT_PREV]
     log[LG.ACC_MEAS_M_S2, j] = y[2]
     log[LG.CAM_X_M, j] = y[1]
-    log[LG.CAM_AGE_S, j] = smp[SMP_CAM_AGE] if mask[1] != 0.0 else np.nan
+    log[LG.CAM_AGE_S, j] = smp[SMP.CAM_AGE] if mask[1] != 0.0 else np.nan
     log[LG.X_HAT_M, j] = fb[FB.X]
     log[LG.V_HAT_M_S, j] = fb[FB.V]
     log[LG.A_HAT_M_S2, j] = fb[FB.A]
@@ -286,8 +277,8 @@ def advance(chunk: Chunk, ref: np.ndarray, tw: TwinArrays, side: ControllerSide,
     for k in range(k0, k1):
         # 1. A camera sample whose delivery time has come rides in the sample at t_k.
         if k == cam.step:
-            smp[SMP_CAM_X] = cam.value_m
-            smp[SMP_CAM_AGE] = cam.age_s
+            smp[SMP.CAM_X] = cam.value_m
+            smp[SMP.CAM_AGE] = cam.age_s
         # Injected sensor faults act on the finished sample, as a rig would deliver it.
         inject_faults(k, smp, faults)
         # 2-3. Controller step: estimator and supervisory controller, sample in, command out.
@@ -296,7 +287,7 @@ def advance(chunk: Chunk, ref: np.ndarray, tw: TwinArrays, side: ControllerSide,
         refk[RF.A] = ref[RF.A, k]
         controller_step(smp, refk, side, work)
         bound_command(side.cp, work.cmd)
-        torque = work.cmd[CMD_TORQUE]
+        torque = work.cmd[CMD.TORQUE]
         # Log the step's inputs and the state at t_k before the plant moves on.
         twin_truth(tw, truth)
         log_step(data, k - log_k0, k * dt, refk, smp, truth, side, work)
@@ -309,6 +300,6 @@ def advance(chunk: Chunk, ref: np.ndarray, tw: TwinArrays, side: ControllerSide,
         if not (math.isfinite(tw.xp[PX.W]) and math.isfinite(tw.xp[PX.IQ])):
             return k + 1, STATUS.NONFINITE
         # 5. Limit switches (CNY70 at +-stroke) shut the table down.
-        if int(smp[SMP_STATUS]) & (ST_LIMIT_POS | ST_LIMIT_NEG):
+        if int(smp[SMP.STATUS]) & (ST_LIMIT_POS | ST_LIMIT_NEG):
             return k + 1, STATUS.LIMIT_SWITCH
     return k1, STATUS.OK

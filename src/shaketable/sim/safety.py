@@ -21,22 +21,7 @@ from numba import njit
 
 from shaketable.feedback import FB, N_REF, RF
 from shaketable.params import require_positive
-from shaketable.sim.datagram import (
-    SMP_ACC,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_ENC,
-    SMP_IQ_CMD,
-    SMP_IQ_MEAS,
-    SMP_SHAFT,
-    SMP_STATUS,
-    SMP_VD,
-    SMP_VQ,
-    ST_DRIVE_FAULT,
-    ST_LIMIT_NEG,
-    ST_LIMIT_POS,
-    ST_WATCHDOG,
-)
+from shaketable.sim.datagram import SMP, ST_DRIVE_FAULT, ST_LIMIT_NEG, ST_LIMIT_POS, ST_WATCHDOG
 from shaketable.slots import Layout, Slot, codes
 
 DETECTORS = ("none", "position", "velocity", "acceleration", "command", "tracking_error",
@@ -160,7 +145,7 @@ def bad_sample(smp: np.ndarray, th: np.ndarray, value: np.ndarray) -> int:
     the offending value in ``value[0]``; 0 if none: a non-finite drive monitor or camera age,
     an infinite camera position, a linear encoder beyond the plausible travel. A NaN voltage
     from a rig that said it has no voltage monitor is expected (an infinite one is not)."""
-    fields = (SMP_IQ_CMD, SMP_VD, SMP_VQ, SMP_IQ_MEAS, SMP_CAM_AGE)
+    fields = (SMP.IQ_CMD, SMP.VD, SMP.VQ, SMP.IQ_MEAS, SMP.CAM_AGE)
     for j in range(5):
         if (th[TH.NO_VOLTAGES] != 0.0 and (j == 1 or j == 2)
                 and math.isnan(smp[fields[j]])):
@@ -168,10 +153,10 @@ def bad_sample(smp: np.ndarray, th: np.ndarray, value: np.ndarray) -> int:
         if not math.isfinite(smp[fields[j]]):
             value[0] = smp[fields[j]]
             return j + 1
-    if math.isinf(smp[SMP_CAM_X]):
-        value[0] = smp[SMP_CAM_X]
+    if math.isinf(smp[SMP.CAM_X]):
+        value[0] = smp[SMP.CAM_X]
         return 6
-    x_enc = smp[SMP_ENC] * th[TH.ENC_M]
+    x_enc = smp[SMP.ENC] * th[TH.ENC_M]
     if abs(x_enc) > th[TH.POS_PLAUSIBLE]:
         value[0] = x_enc
         return 7
@@ -185,7 +170,7 @@ def check(smp: np.ndarray, steps: int, fb: np.ndarray, xref: float, torque: floa
 
     ``steps``: run steps since the previous checked sample (1, more after a lost sample).
     """
-    status = int(smp[SMP_STATUS])
+    status = int(smp[SMP.STATUS])
     if status & (ST_LIMIT_POS | ST_LIMIT_NEG):
         value[0] = status
         return DET.LIMIT_SWITCH
@@ -204,9 +189,9 @@ def check(smp: np.ndarray, steps: int, fb: np.ndarray, xref: float, torque: floa
     if not math.isfinite(torque):
         value[0] = torque
         return DET.NAN
-    enc = smp[SMP_ENC]
-    shaft = smp[SMP_SHAFT]
-    acc = smp[SMP_ACC]
+    enc = smp[SMP.ENC]
+    shaft = smp[SMP.SHAFT]
+    acc = smp[SMP.ACC]
     x_enc = enc * th[TH.ENC_M]
     if abs(x_enc) > th[TH.POS]:
         value[0] = x_enc
@@ -263,7 +248,7 @@ def check(smp: np.ndarray, steps: int, fb: np.ndarray, xref: float, torque: floa
     if st[SM.ACC_SAME] >= th[TH.STALE_N]:
         value[0] = st[SM.ACC_SAME] * 1e-3
         return DET.STALE_ACCELEROMETER
-    if math.isnan(smp[SMP_CAM_X]):
+    if math.isnan(smp[SMP.CAM_X]):
         st[SM.CAM_AGE_N] += steps
     else:
         st[SM.CAM_AGE_N] = 0.0

@@ -24,20 +24,7 @@ from shaketable.sim.controller_step import (
     controller_step,
     step_work,
 )
-from shaketable.sim.datagram import (
-    CMD_TORQUE,
-    N_SAMPLE,
-    SMP_ACC,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_ENC,
-    SMP_IQ_CMD,
-    SMP_IQ_MEAS,
-    SMP_SEQ,
-    SMP_SHAFT,
-    SMP_VD,
-    SMP_VQ,
-)
+from shaketable.sim.datagram import CMD, N_SAMPLE, SMP
 from shaketable.slots import Layout, Slot
 
 # One row of :func:`recorded_inputs`: what the controller step took at one step of a run.
@@ -79,18 +66,18 @@ def _steps(n: int, start: int, side: ControllerSide, work: StepWork, inputs: np.
     for j in range(n):
         row = inputs[(start + j) % m]
         unpack_inputs(row, ref, u, y, mask, age)
-        smp[SMP_SEQ] = start + j
-        smp[SMP_ENC] = y[CH_ENCODER] if mask[CH_ENCODER] != 0.0 else np.nan
-        smp[SMP_CAM_X] = y[CH_CAMERA] if mask[CH_CAMERA] != 0.0 else np.nan
-        smp[SMP_CAM_AGE] = age[CH_CAMERA]
-        smp[SMP_ACC] = y[CH_ACCEL] if mask[CH_ACCEL] != 0.0 else np.nan
-        smp[SMP_SHAFT] = row[IN.SHAFT]
-        smp[SMP_VD] = u[0]
-        smp[SMP_VQ] = u[1]
-        smp[SMP_IQ_CMD] = u[2]
-        smp[SMP_IQ_MEAS] = u[2]  # the reference stands in for the measured current
+        smp[SMP.SEQ] = start + j
+        smp[SMP.ENC] = y[CH_ENCODER] if mask[CH_ENCODER] != 0.0 else np.nan
+        smp[SMP.CAM_X] = y[CH_CAMERA] if mask[CH_CAMERA] != 0.0 else np.nan
+        smp[SMP.CAM_AGE] = age[CH_CAMERA]
+        smp[SMP.ACC] = y[CH_ACCEL] if mask[CH_ACCEL] != 0.0 else np.nan
+        smp[SMP.SHAFT] = row[IN.SHAFT]
+        smp[SMP.VD] = u[0]
+        smp[SMP.VQ] = u[1]
+        smp[SMP.IQ_CMD] = u[2]
+        smp[SMP.IQ_MEAS] = u[2]  # the reference stands in for the measured current
         controller_step(smp, ref, side, work)
-        acc += work.cmd[CMD_TORQUE]
+        acc += work.cmd[CMD.TORQUE]
     return acc
 
 

@@ -35,21 +35,8 @@ from shaketable.plants.table import N_PLANT_X, PP, PX, current_reference, deriva
 from shaketable.sensors.accelerometer import AP, daq_code, rc_filter_substep
 from shaketable.sensors.encoder import count
 from shaketable.sim.datagram import (
-    CMD_ENABLE,
-    CMD_ESTOP,
-    CMD_TORQUE,
-    SMP_ACC,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_ENC,
-    SMP_IQ_CMD,
-    SMP_IQ_MEAS,
-    SMP_SEQ,
-    SMP_SHAFT,
-    SMP_STATUS,
-    SMP_T,
-    SMP_VD,
-    SMP_VQ,
+    CMD,
+    SMP,
     ST_CURRENT_LIMIT,
     ST_DRIVE_ENABLED,
     ST_LIMIT_NEG,
@@ -161,17 +148,17 @@ def twin_sense(k: int, tw: TwinArrays, smp: np.ndarray) -> None:
     else:
         x = plant_p[PP.L] * xp[PX.THETA]
         iq_meas = xp[PX.IQ]
-    smp[SMP_SEQ] = k
-    smp[SMP_T] = k * sp[SP.DT]
-    smp[SMP_ENC] = count(x, sp[SP.ENC_RES_M])
-    smp[SMP_SHAFT] = count(xp[PX.THETA], sp[SP.SHAFT_RES_RAD])
-    smp[SMP_ACC] = daq_code(acc_p, rs[RS.ACC_Y], xp[PX.IQ], z_emi[k])
-    smp[SMP_CAM_X] = np.nan
-    smp[SMP_CAM_AGE] = 0.0
-    smp[SMP_IQ_CMD] = rs[RS.IQREF]
-    smp[SMP_VD] = rs[RS.VD]
-    smp[SMP_VQ] = rs[RS.VQ]
-    smp[SMP_IQ_MEAS] = iq_meas
+    smp[SMP.SEQ] = k
+    smp[SMP.T] = k * sp[SP.DT]
+    smp[SMP.ENC] = count(x, sp[SP.ENC_RES_M])
+    smp[SMP.SHAFT] = count(xp[PX.THETA], sp[SP.SHAFT_RES_RAD])
+    smp[SMP.ACC] = daq_code(acc_p, rs[RS.ACC_Y], xp[PX.IQ], z_emi[k])
+    smp[SMP.CAM_X] = np.nan
+    smp[SMP.CAM_AGE] = 0.0
+    smp[SMP.IQ_CMD] = rs[RS.IQREF]
+    smp[SMP.VD] = rs[RS.VD]
+    smp[SMP.VQ] = rs[RS.VQ]
+    smp[SMP.IQ_MEAS] = iq_meas
     status = 0
     if x > sp[SP.STROKE_M]:
         status |= ST_LIMIT_POS
@@ -181,7 +168,7 @@ def twin_sense(k: int, tw: TwinArrays, smp: np.ndarray) -> None:
         status |= ST_DRIVE_ENABLED
     if rs[RS.LIMITED] != 0.0:
         status |= ST_CURRENT_LIMIT
-    smp[SMP_STATUS] = status
+    smp[SMP.STATUS] = status
 
 
 @njit(cache=True)
@@ -240,12 +227,12 @@ def twin_apply(k: int, cmd: np.ndarray, tw: TwinArrays) -> None:
     h = dt / nsub
     rs[RS.BIAS] += acc_p[AP.WALK] * math.sqrt(dt) * z_walk[k]
     bias = acc_p[AP.BIAS0] + rs[RS.BIAS]
-    enabled = cmd[CMD_ENABLE] > 0.5 and cmd[CMD_ESTOP] < 0.5
-    torque = cmd[CMD_TORQUE]
+    enabled = cmd[CMD.ENABLE] > 0.5 and cmd[CMD.ESTOP] < 0.5
+    torque = cmd[CMD.TORQUE]
     if realistic:
         # The delay line: the torque computed d periods ago is the one the drive applies now.
         head = int(rs[RS.CMD_HEAD])
-        rs[RS.CMDQ + head] = cmd[CMD_TORQUE]
+        rs[RS.CMDQ + head] = cmd[CMD.TORQUE]
         torque = rs[RS.CMDQ + (head - int(plant_p[QP.CMD_DELAY])) % N_CMDQ]
         rs[RS.CMD_HEAD] = (head + 1) % N_CMDQ
     if not enabled:

@@ -18,14 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shaketable.sim.config import TwinConfig
-from shaketable.sim.datagram import (
-    N_COMMAND,
-    N_SAMPLE,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_SEQ,
-    SMP_T,
-)
+from shaketable.sim.datagram import N_COMMAND, N_SAMPLE, SMP
 from shaketable.sim.faults import FaultSpec, apply_faults
 from shaketable.sim.runner import CONTROL_DT_S, build_camera
 from shaketable.sim.twin import (
@@ -92,14 +85,14 @@ class TwinSession:
         self._z1[0] = self.idle_rng.standard_normal()
         twin_sense(0, self._idle_tw, self.sample)
         j = self.idle_k
-        self.sample[SMP_SEQ] = j
-        self.sample[SMP_T] = j * CONTROL_DT_S
+        self.sample[SMP.SEQ] = j
+        self.sample[SMP.T] = j * CONTROL_DT_S
         if j >= self._idle_cam_first and (j - self._idle_cam_first) % self._idle_cam_every == 0:
             twin_truth(self.tw, self.truth)
             n_exp = max(1, round(self.cam.exposure_s / CONTROL_DT_S) + 1)
             pos = np.full(n_exp, self.truth[TR.X])
-            self.sample[SMP_CAM_X] = self.cam.measure(pos, self.idle_cam_rng)
-            self.sample[SMP_CAM_AGE] = self.cam.latency_s + 0.5 * self.cam.exposure_s
+            self.sample[SMP.CAM_X] = self.cam.measure(pos, self.idle_cam_rng)
+            self.sample[SMP.CAM_AGE] = self.cam.latency_s + 0.5 * self.cam.exposure_s
         self.idle_k += 1
         return self.sample
 
@@ -130,7 +123,7 @@ class TwinSession:
         self.schedule.measure_ready(k, self.true_x)
         delivered = self.schedule.delivery(k)
         if delivered is not None:
-            self.sample[SMP_CAM_X], self.sample[SMP_CAM_AGE] = delivered
+            self.sample[SMP.CAM_X], self.sample[SMP.CAM_AGE] = delivered
         f = self.faults
         apply_faults(k, self.sample, f.fp, f.fs, f.seed, f.spike_p)
 

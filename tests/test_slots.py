@@ -12,6 +12,7 @@ from shaketable.controllers.pid import PID_PARAMS, PID_STATE, PIDParams
 from shaketable.controllers.reversal import REVERSAL_PARAMS, REVERSAL_STATE, ReversalParams
 from shaketable.controllers.sliding_mode import SMC_PARAMS, SMC_STATE, SMCParams
 from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
+from shaketable.estimators import anchors, common, ekf, ukf
 from shaketable.estimators import layout as lo
 from shaketable.feedback import FB, FEEDBACK, REFERENCE, RF
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
@@ -40,7 +41,20 @@ LAYOUTS = {
     "sample u4": client.SAMPLE_U4, "sample i4": client.SAMPLE_I4, "sample f8": client.SAMPLE_F8,
     "command u4": client.COMMAND_U4, "command f8": client.COMMAND_F8,
     "sample": datagram.SAMPLE, "command": datagram.COMMAND,
+    "update work": common.UPDATE_WORK, "ekf work": ekf.EKF_WORK, "ekf vectors": ekf.EKF_VECTORS,
+    "ukf work": ukf.UKF_WORK, "ukf vectors": ukf.UKF_VECTORS,
+    "sage-husa work": anchors.SAGE_HUSA_WORK, "vb work": anchors.VB_WORK,
+    "vb vectors": anchors.VB_VECTORS, "nees work": cstep.NEES_WORK,
 }
+
+
+def test_the_filters_scratch_rows_fit_their_matrices() -> None:
+    # a vector is a row of one scratch matrix: EKF 5 x 5, UKF N_SIGMA x N_X
+    assert ekf.EKF_VECTORS.n <= lo.N_X and anchors.VB_VECTORS.n <= lo.N_X
+    assert ukf.UKF_VECTORS.n <= lo.N_SIGMA
+    # the anchors continue the EKF's scratch, whose views ekf_predict_select fills
+    assert anchors.SAGE_HUSA_WORK.start == anchors.VB_WORK.start == ekf.EKF_WORK.n
+    assert cstep.NEES_WORK.slot("L").size == loop.NEES_DOF
 
 
 @pytest.mark.parametrize("name", LAYOUTS)

@@ -52,12 +52,40 @@ from numba import njit
 from shaketable.estimators import layout as lo
 from shaketable.estimators.bundles import FilterArrays, Gaussian, Measurement
 from shaketable.estimators.common import (
+    N_UPDATE_WORK,
     apply_update,
     finish_step,
 )
-from shaketable.estimators.ekf import ekf_innovation, ekf_predict_select, innovation_cov
+from shaketable.estimators.ekf import (
+    EV,
+    EW,
+    N_EKF_WORK,
+    ekf_innovation,
+    ekf_predict_select,
+    innovation_cov,
+)
 from shaketable.estimators.fault_detection import inflate_on_isolation
 from shaketable.estimators.linalg import repair_spd
+from shaketable.slots import Layout, Slot
+
+# Each anchor's scratch: the EKF's (ekf.EKF_WORK), then its own 5 x 5 matrices.
+SAGE_HUSA_WORK = Layout("", [
+    Slot("HPH", 1, "", "row 0: (H Pp H^T)_aa of the selected channels"),
+], start=N_EKF_WORK)
+VB_WORK = Layout("", [
+    Slot("PT", 1, "", "P~^(i+1)"),
+    Slot("VEC", 1, "", "the iteration's vectors, one per row (VB_VECTORS)"),
+], start=N_EKF_WORK)
+VB_VECTORS = Layout("", [
+    Slot("RT", 1, "", "R~^(i+1), indexed by channel as R"),
+    Slot("U_PRED", 1, "", "u_{k|k-1} of the selected channels"),
+    Slot("UU_PRED", 1, "", "U_{k|k-1} of the selected channels"),
+    Slot("B", 1, "", "B of the selected channels"),
+])
+SHW, VBW = SAGE_HUSA_WORK.index("SageHusaWork"), VB_WORK.index("VbWork")
+VBV = VB_VECTORS.index("VbVectors")
+N_SAGE_HUSA_WORK, N_VB_WORK = SAGE_HUSA_WORK.end, VB_WORK.end
+UPDATE_END = EW.UPDATE + N_UPDATE_WORK
 
 
 @njit(cache=True)
@@ -85,19 +113,20 @@ def sage_husa_step(f: FilterArrays, u: np.ndarray, meas: Measurement) -> int:
     """One predict + update of the Sage-Husa adaptive EKF in place (x, P, R, Q)."""
     p, x, P, Q, R, aux = f
     n = lo.N_X
-    W = np.empty((17, 5, 5))
-    ib = np.empty(8, dtype=np.int64)  # up to N_YS candidates (standby.py)
-    inn = ekf_innovation(W, ib[0:4])
-    m, repairs = ekf_predict_select(f, u, meas, W, inn, ib[4:8])
+    W = np.empty((N_SAGE_HUSA_WORK, 5, 5))
+    ib = np.empty(2 * lo.N_YS, dtype=np.int64)  # up to N_YS candidates (standby.py)
+    inn = ekf_innovation(W, ib[:lo.N_YS])
+    m, repairs = ekf_predict_select(f, u, meas, W, inn, ib[lo.N_YS:])
     idx, e, S, Hsel = inn.idx, inn.e, inn.S, inn.Hsel
-    xp = W[0, 2]
-    Pp = W[3]
+    xp = W[EW.VEC, EV.XP]
+    Pp = W[EW.PP]
     # S is factorised (and possibly repaired) in apply_update: keep H Pp H^T now
-    hph = W[16, 0, :3]
+    hph = W[SHW.HPH, 0, :3]
     for a in range(m):
         hph[a] = S[a, a] - R[idx[a]]
-    repairs += apply_update(p, Gaussian(xp, Pp), Gaussian(x, P), R, m, inn, True, W[10:15])
-    repairs += repair_spd(P, W[15], n, p[lo.P_JITTER_REL])
+    repairs += apply_update(p, Gaussian(xp, Pp), Gaussian(x, P), R, m, inn, True,
+                            W[EW.UPDATE:UPDATE_END])
+    repairs += repair_spd(P, W[EW.P_CHOL], n, p[lo.P_JITTER_REL])
     b = p[lo.P_SH_B]
     if m > 0 and p[lo.P_SH_ADAPT_R] != 0.0:
         for a in range(m):
@@ -128,7 +157,7 @@ def sage_husa_step(f: FilterArrays, u: np.ndarray, meas: Measurement) -> int:
             if q_new > p[lo.P_Q_MIN + i]:  # else keep q (positivity safeguard)
                 Q[i] = min(q_new, p[lo.P_Q_MAX + i])
     inflate_on_isolation(p, aux, P)
-    repairs += finish_step(p, aux, x, P, W[0, 0], W[1], Q)
+    repairs += finish_step(p, aux, x, P, W[EW.VEC, EV.X_OLD], W[EW.P_OLD], Q)
     aux[lo.A_REPAIRS] += repairs
     return repairs
 
@@ -142,27 +171,28 @@ def vb_akf_step(f: FilterArrays, u: np.ndarray, meas: Measurement) -> int:
     """
     p, x, P, Q, R, aux = f
     n = lo.N_X
-    W = np.empty((18, 5, 5))
-    ib = np.empty(8, dtype=np.int64)  # up to N_YS candidates (standby.py)
-    inn = ekf_innovation(W, ib[0:4])
-    m, repairs = ekf_predict_select(f, u, meas, W, inn, ib[4:8])
+    W = np.empty((N_VB_WORK, 5, 5))
+    ib = np.empty(2 * lo.N_YS, dtype=np.int64)  # up to N_YS candidates (standby.py)
+    inn = ekf_innovation(W, ib[:lo.N_YS])
+    m, repairs = ekf_predict_select(f, u, meas, W, inn, ib[lo.N_YS:])
     idx, e, Hsel = inn.idx, inn.e, inn.Hsel
-    xp = W[0, 2]
-    Pp = W[3]  # the nominal P~_{k|k-1} = F P F^T + Q~
+    xp = W[EW.VEC, EV.XP]
+    Pp = W[EW.PP]  # the nominal P~_{k|k-1} = F P F^T + Q~
     post = Gaussian(x, P)
     if m == 0:
-        repairs += apply_update(p, Gaussian(xp, Pp), post, R, 0, inn, True, W[10:15])
+        repairs += apply_update(p, Gaussian(xp, Pp), post, R, 0, inn, True,
+                                W[EW.UPDATE:UPDATE_END])
     else:
         tau = p[lo.P_VB_TAU]
         rho = p[lo.P_VB_RHO]
         iters = int(p[lo.P_VB_N])
         if iters < 1:
             iters = 1
-        Pt = W[16]  # P~^(i+1)
-        Rt = W[17, 0, :3]  # R~^(i+1), indexed by channel as R
-        u_pred = W[17, 1, :3]
-        U_pred = W[17, 2, :3]
-        B = W[17, 3, :3]
+        Pt = W[VBW.PT]  # P~^(i+1)
+        Rt = W[VBW.VEC, VBV.RT, :3]  # R~^(i+1), indexed by channel as R
+        u_pred = W[VBW.VEC, VBV.U_PRED, :3]
+        U_pred = W[VBW.VEC, VBV.UU_PRED, :3]
+        B = W[VBW.VEC, VBV.B, :3]
         for c in range(lo.N_Y):
             Rt[c] = R[c]
         for a in range(m):
@@ -187,7 +217,8 @@ def vb_akf_step(f: FilterArrays, u: np.ndarray, meas: Measurement) -> int:
                 Rt[idx[a]] = (B[a] + U_pred[a]) / (u_pred[a] + 1.0 - 2.0)
             # q(x_k): the Kalman update with P~^(i+1), R~^(i+1) (the Joseph form)
             innovation_cov(p, Pt, Rt, m, inn)
-            repairs += apply_update(p, Gaussian(xp, Pt), post, Rt, m, inn, True, W[10:15])
+            repairs += apply_update(p, Gaussian(xp, Pt), post, Rt, m, inn, True,
+                                    W[EW.UPDATE:UPDATE_END])
         for a in range(m):
             c = idx[a]
             aux[lo.A_VB_U + c] = u_pred[a] + 1.0
@@ -196,8 +227,8 @@ def vb_akf_step(f: FilterArrays, u: np.ndarray, meas: Measurement) -> int:
             # NIS against what the filter finally believes (its own S of the last iteration)
             aux[lo.A_LAST_S + c] = _hph(Hsel, Pt, a) + Rt[c]
             aux[lo.A_ADAPT_STEPS] += 1.0
-    repairs += repair_spd(P, W[15], n, p[lo.P_JITTER_REL])
+    repairs += repair_spd(P, W[EW.P_CHOL], n, p[lo.P_JITTER_REL])
     inflate_on_isolation(p, aux, P)
-    repairs += finish_step(p, aux, x, P, W[0, 0], W[1], Q)
+    repairs += finish_step(p, aux, x, P, W[EW.VEC, EV.X_OLD], W[EW.P_OLD], Q)
     aux[lo.A_REPAIRS] += repairs
     return repairs

@@ -27,6 +27,18 @@ from shaketable.estimators.standby import (
     standby_wanted,
 )
 from shaketable.feedback import FB
+from shaketable.slots import Layout, Slot
+
+# apply_update's scratch, one matrix (>= 5 x 5) per slot along the first axis.
+UPDATE_WORK = Layout("", [
+    Slot("LS", 1, "", "the innovation covariance's Cholesky factor"),
+    Slot("B", 1, "", "PHt^T, the right-hand side of the gain's solve"),
+    Slot("KT", 1, "", "the gain, transposed"),
+    Slot("IKH", 1, "", "I - K H (Joseph form)"),
+    Slot("T", 1, "", "(I - K H) Pp (Joseph form)"),
+])
+UPW = UPDATE_WORK.index("UpdateWork")
+N_UPDATE_WORK = UPDATE_WORK.n
 
 
 @njit(cache=True)
@@ -191,8 +203,8 @@ def apply_update(
 
     ``joseph``: EKF, P = (I - K H) Pp (I - K H)^T + K R K^T (eq. 34 in Joseph form, which
     stays symmetric positive semi-definite under rounding); else the UKF form
-    P = Pp - K S K^T (eq. 40). work: scratch (>= 5, >= 5, >= 5). Returns the number of
-    covariance repairs.
+    P = Pp - K S K^T (eq. 40). work: scratch (N_UPDATE_WORK, >= 5, >= 5). Returns the number
+    of covariance repairs.
     """
     xp, Pp, x, P = prior.x, prior.P, post.x, post.P
     idx, e, S, PHt, Hsel = inn.idx, inn.e, inn.S, inn.PHt, inn.Hsel
@@ -204,14 +216,14 @@ def apply_update(
             for j in range(n):
                 P[i, j] = Pp[i, j]
         return 0
-    Ls = work[0, :3, :3]
+    Ls = work[UPW.LS, :3, :3]
     repairs += repair_spd(S, Ls, m, p[lo.P_JITTER_REL])
     # K^T = S^-1 PHt^T  (S symmetric)
-    B = work[1, :3, :n]
+    B = work[UPW.B, :3, :n]
     for a in range(m):
         for j in range(n):
             B[a, j] = PHt[j, a]
-    Kt = work[2, :3, :n]
+    Kt = work[UPW.KT, :3, :n]
     cholesky_solve(Ls, B, Kt, m, n)
     for i in range(n):
         s = xp[i]
@@ -219,14 +231,14 @@ def apply_update(
             s += Kt[a, i] * e[a]
         x[i] = s
     if joseph:
-        IKH = work[3, :n, :n]
+        IKH = work[UPW.IKH, :n, :n]
         for i in range(n):
             for j in range(n):
                 s = 1.0 if i == j else 0.0
                 for a in range(m):
                     s -= Kt[a, i] * Hsel[a, j]
                 IKH[i, j] = s
-        T = work[4, :n, :n]
+        T = work[UPW.T, :n, :n]
         for i in range(n):
             for j in range(n):
                 s = 0.0

@@ -89,6 +89,16 @@ class ControllerSide(NamedTuple):
     est: EstimatorArrays
 
 
+# The log's NEES scratch (sim/loop.py nees_known_states), rows of the four known states.
+NEES_WORK = Layout("", [
+    Slot("E", 1, "", "the error of each known state, then its whitened form"),
+    Slot("SCALE", 1, "", "each state's scale to the twin's units (1, 1, l, l)"),
+    Slot("L", 4, "", "their covariance, then its Cholesky factor"),
+])
+NW = NEES_WORK.index("NeesWork")
+N_NEES_WORK = NEES_WORK.n
+
+
 class StepWork(NamedTuple):
     """Work arrays of one step, left holding its measurements, feedback and command (the log
     reads them)."""
@@ -97,7 +107,7 @@ class StepWork(NamedTuple):
     u: np.ndarray  # the estimators' input (estimators/layout.py INPUT)
     fb: np.ndarray  # the feedback (feedback.py FEEDBACK)
     cmd: np.ndarray  # the command datagram
-    nees_w: np.ndarray  # (6, 4) scratch of the log's NEES
+    nees_w: np.ndarray  # (N_NEES_WORK, 4) scratch of the log's NEES (NEES_WORK)
 
 
 @register_jitable
@@ -105,7 +115,7 @@ def step_work() -> StepWork:
     """Fresh work arrays for :func:`controller_step` and the log's ``log_step`` (from Python,
     or inside compiled code, as the batch loop makes them once per call)."""
     return StepWork(Measurement(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS)), np.zeros(N_U),
-                    np.zeros(N_FB), np.zeros(N_COMMAND), np.zeros((6, 4)))
+                    np.zeros(N_FB), np.zeros(N_COMMAND), np.zeros((N_NEES_WORK, 4)))
 
 
 def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_count: float,

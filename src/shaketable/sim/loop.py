@@ -37,6 +37,7 @@ from shaketable.plants.table import PX
 from shaketable.sim.controller_step import (
     CP,
     CS,
+    NW,
     ControllerSide,
     StepWork,
     bound_command,
@@ -139,19 +140,19 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
 
     e is the estimate minus the truth at t_k; P the filter's covariance of those states,
     T P T^T with T = diag(1, 1, l, l) on [id, iq, w, theta]. NaN when P is not positive
-    definite (never seen; then no figure is better than a wrong one). ``w`` is (6, 4) scratch
-    (the loop allocates nothing per step)."""
-    e = w[0]
+    definite (never seen; then no figure is better than a wrong one). ``w`` is the scratch
+    :data:`~shaketable.sim.controller_step.NEES_WORK` (the loop allocates nothing per step)."""
+    e = w[NW.E]
     e[0] = ex[X_ID] - truth[TR.ID]
     e[1] = ex[X_IQ] - truth[TR.IQ]
     e[2] = l_m * ex[X_W] - truth[TR.V]
     e[3] = l_m * ex[X_THETA] - truth[TR.X]
-    sc = w[1]
+    sc = w[NW.SCALE]
     sc[0] = 1.0
     sc[1] = 1.0
     sc[2] = l_m
     sc[3] = l_m
-    L = w[2:6]
+    L = w[NW.L:]
     for i in range(4):
         for j in range(i + 1):
             L[i, j] = sc[i] * sc[j] * eP[KNOWN_STATES[i], KNOWN_STATES[j]]

@@ -199,7 +199,8 @@ def apply_update(
     joseph: bool,
     work: np.ndarray,
 ) -> int:
-    """post.x = xp + K e (eq. 33), K = PHt S^-1 (eq. 31 without its stray F; UKF: Pxy Pyy^-1).
+    """The update of ``prior`` (xp, Pp) into ``post`` (x, P) with the m channels of ``inn``:
+    x = xp + K e (eq. 33), K = PHt S^-1 (eq. 31 without its stray F; UKF: Pxy Pyy^-1).
 
     ``joseph``: EKF, P = (I - K H) Pp (I - K H)^T + K R K^T (eq. 34 in Joseph form, which
     stays symmetric positive semi-definite under rounding); else the UKF form

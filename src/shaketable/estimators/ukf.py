@@ -134,10 +134,10 @@ def ukf_step(f: FilterArrays, u: np.ndarray, meas: Measurement, adaptive: bool) 
     for i in range(ns):
         for j in range(n):
             xs[j] = chi[i, j]
-        Y[i, 0] = lm * xs[3]
-        Y[i, 1] = Y[i, 0]
-        Y[i, 2] = accel_m_s2(p, xs)
-        Y[i, 3] = Y[i, 0]
+        Y[i, lo.CH_ENCODER] = lm * xs[lo.X_THETA]
+        Y[i, lo.CH_CAMERA] = Y[i, lo.CH_ENCODER]
+        Y[i, lo.CH_ACCEL] = accel_m_s2(p, xs)
+        Y[i, lo.CH_SHAFT] = Y[i, lo.CH_ENCODER]
     yhat = W[UW.VEC, UV.YHAT, :lo.N_YS]
     yhat[:] = 0.0
     for i in range(ns):

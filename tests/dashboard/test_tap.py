@@ -50,7 +50,7 @@ def test_write_row_copies_the_loop_column(tmp_path):
     st = SAFETY_MEMORY.zeros()
     st[SM.CAM_AGE_N] = 42.0
     st[SM.ENC_SAME] = 5.0
-    cyc = Cycle.of(3, 1, 1500, 40_000, -1, 7, 2, 0, 1, 2, 0x44, 0, False)
+    cyc = tuple(Cycle(3, 1, 1500, 40_000, -1, 7, 2, 0, 1, 2, 0x44, 0, 0))
     write_row(w.ring, w.seq, log, 3, cyc, st)
     w.publish()
     row = TapReader(w.path).read_new()[0]

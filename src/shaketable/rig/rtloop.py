@@ -33,7 +33,7 @@ from shaketable.rig.realtime import (
     sleep_until,
     thaw_gc,
 )
-from shaketable.rig.tap import Cycle, write_row
+from shaketable.rig.tap import write_row
 from shaketable.sensors.accelerometer import AP
 from shaketable.sim import safety as sf
 from shaketable.sim.config import TwinConfig
@@ -739,13 +739,13 @@ def _loop(client, lockstep, plan, phase, cap, smp, truth, refk, side, work, valu
         if tap is not None:
             # After the command went out: the copy (about a microsecond) delays nothing of
             # this cycle's deadline, and no reader can make it wait (see rig/tap.py).
-            # Cycle.of makes every field a Python int: the phase array's int8 would be another
-            # signature, compiled at the first armed cycle (a 0.2 s stall) instead of in
-            # TapWriter.warm.
-            write_row(tap.ring, tap.seq, logarr, col,
-                      Cycle.of(step, ph, late, comp[cycle], rtt[cycle], res["missed"],
-                               missed_row, missing_row, res["samples_missing"], client.stale,
-                               smp[SMP.STATUS], trip, stopping), stst)
+            # The fields of a tap.Cycle in its order, each a Python int: a NumPy scalar (the
+            # phase array's int8) would be another signature, compiled at the first armed
+            # cycle (a 0.2 s stall) instead of in TapWriter.warm.
+            cyc = (step, int(ph), late, int(comp[cycle]), int(rtt[cycle]), res["missed"],
+                   missed_row, missing_row, res["samples_missing"], client.stale,
+                   int(smp[SMP.STATUS]), trip, int(stopping))
+            write_row(tap.ring, tap.seq, logarr, col, cyc, stst)
             tap.publish()
         cycle += 1
         step += 1

@@ -107,8 +107,8 @@ class TapWriter:
 
     def warm(self) -> None:
         """Compile (or load) :func:`write_row` now, not at the loop's first deadline."""
-        write_row(self.ring, 0, np.zeros((N_SIGNALS, 1)), 0,
-                  Cycle.of(0, 0, 0, 0, -1, 0, 0, 0, 0, 0, 0, 0, False), np.zeros(10))
+        idle = tuple(Cycle(0, 0, 0, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0))
+        write_row(self.ring, 0, np.zeros((N_SIGNALS, 1)), 0, idle, np.zeros(10))
         self.ring[0, TC.SEQ] = -1.0
 
     def publish(self) -> None:
@@ -134,7 +134,12 @@ class TapWriter:
 
 class Cycle(NamedTuple):
     """What the real-time loop knows of one cycle besides its log column, as the tap's row
-    holds it (times in ns, counts since the run started unless said)."""
+    holds it (times in ns, counts since the run started unless said); every field an integer.
+
+    :func:`write_row` takes these as a plain tuple in this order, read by name through
+    :data:`CY`: Numba unboxes a plain tuple of integers from Python as fast as separate
+    arguments, a named tuple about 10 us slower per call (measured on 13 fields), and the row
+    is written once per control period."""
 
     step: int
     phase: int  # rig/rtloop.py PH
@@ -148,41 +153,38 @@ class Cycle(NamedTuple):
     samples_stale: int
     status: int  # the rig's status bits
     trip: int  # sim/safety.py DET
-    stopping: bool
+    stopping: int  # 1: the loop is ramping down
 
-    @classmethod
-    def of(cls, *values: Any) -> Cycle:
-        """The fields as Python ints (the flag a bool), so that every cycle has the one Numba
-        type :meth:`TapWriter.warm` compiled."""
-        *counts, stopping = values
-        return cls(*(int(v) for v in counts), bool(stopping))
+
+CY = Cycle(*range(len(Cycle._fields)))  # each field's position in the tuple write_row takes
 
 
 @njit(cache=True)
-def write_row(ring: np.ndarray, seq: int, log: np.ndarray, col: int, cyc: Cycle,
+def write_row(ring: np.ndarray, seq: int, log: np.ndarray, col: int, cyc: tuple[int, ...],
               stst: np.ndarray) -> None:
-    """Copy cycle ``seq``'s row into the ring (compiled: about a microsecond, no allocation)."""
+    """Copy cycle ``seq``'s row into the ring (compiled: about a microsecond, no allocation).
+    ``cyc``: a :class:`Cycle`'s fields, as a plain tuple of Python ints."""
     cap = ring.shape[0]
     r = ring[seq % cap]
-    r[TC.STEP] = cyc.step
-    r[TC.PHASE] = cyc.phase
+    r[TC.STEP] = cyc[CY.step]
+    r[TC.PHASE] = cyc[CY.phase]
     for i in range(log.shape[0]):
         r[TC.LOG + i] = log[i, col]
-    r[TC.LATENESS_US] = cyc.lateness_ns * 1e-3
-    r[TC.COMPUTE_US] = cyc.compute_ns * 1e-3
-    r[TC.ROUND_TRIP_US] = cyc.rtt_ns * 1e-3 if cyc.rtt_ns >= 0 else np.nan
-    r[TC.MISSED] = cyc.missed
-    r[TC.MISSED_ROW] = cyc.missed_row
-    r[TC.EMPTY_ROW] = cyc.empty_row
-    r[TC.SAMPLES_MISSING] = cyc.samples_missing
-    r[TC.SAMPLES_STALE] = cyc.samples_stale
-    r[TC.STATUS] = cyc.status
+    r[TC.LATENESS_US] = cyc[CY.lateness_ns] * 1e-3
+    r[TC.COMPUTE_US] = cyc[CY.compute_ns] * 1e-3
+    r[TC.ROUND_TRIP_US] = cyc[CY.rtt_ns] * 1e-3 if cyc[CY.rtt_ns] >= 0 else np.nan
+    r[TC.MISSED] = cyc[CY.missed]
+    r[TC.MISSED_ROW] = cyc[CY.missed_row]
+    r[TC.EMPTY_ROW] = cyc[CY.empty_row]
+    r[TC.SAMPLES_MISSING] = cyc[CY.samples_missing]
+    r[TC.SAMPLES_STALE] = cyc[CY.samples_stale]
+    r[TC.STATUS] = cyc[CY.status]
     r[TC.ENC_SAME] = stst[SM.ENC_SAME]
     r[TC.SHAFT_SAME] = stst[SM.SHAFT_SAME]
     r[TC.ACC_SAME] = stst[SM.ACC_SAME]
     r[TC.CAM_NONE] = stst[SM.CAM_AGE_N]
-    r[TC.TRIP] = cyc.trip
-    r[TC.STOPPING] = 1.0 if cyc.stopping else 0.0
+    r[TC.TRIP] = cyc[CY.trip]
+    r[TC.STOPPING] = 1.0 if cyc[CY.stopping] != 0 else 0.0
     r[TC.SEQ] = seq  # the stamp a reader checks (with the counter re-read after its copy)
 
 

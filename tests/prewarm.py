@@ -46,10 +46,37 @@ def _controller_tests_plant() -> None:
              0.0, False)
 
 
+def _step_cost_kernel() -> None:
+    """sim/timing.py's timed controller step, one signature per estimator family of the
+    comparisons' and the bench's configurations (no anchor among them): ``compare``'s step
+    costs (tests/report, tests/experiment) and ``bench`` would otherwise compile it in
+    several processes at once. The inputs' values do not matter to the compile: zeros."""
+    import numpy as np
+
+    from shaketable.sim.config import load_config
+    from shaketable.sim.timing import INPUT_ROW, control_step_cost_us
+
+    cfg = load_config()
+    inputs = np.zeros((2, INPUT_ROW.n))
+    for estimator in ("none", "ekf", "ukf"):  # one of each family
+        control_step_cost_us("fsmc", estimator, cfg, inputs, batch=1, repeats=1)
+
+
+def _rendered_camera_kernel() -> None:
+    """vision/render.py's frame compositor (one signature, noise or none, an occluder or
+    none): the vision tests, the rendered camera's runs and the live camera compile it in
+    several workers at once otherwise."""
+    import numpy as np
+
+    from shaketable.vision.render import ImagerParams, SceneParams, render_frame
+
+    render_frame(ImagerParams(), SceneParams(), 0.0, np.random.default_rng(0))
+
+
 def _other_kernels() -> None:
-    """The virtual rig's twins (both, with and without the structure), the dashboard's tap
-    and the test-local kernels (the estimator tests' loop, the controller tests' plant):
-    kernels no loop variant compiles."""
+    """The virtual rig's twins (both, with and without the structure), the dashboard's tap,
+    the comparisons' step-cost loop, the rendered camera and the test-local kernels (the
+    estimator tests' loop, the controller tests' plant): kernels no loop variant compiles."""
     from shaketable.rig.tap import TapWriter
     from shaketable.sim.config import load_config
     from shaketable.sim.twin_session import TwinOptions, TwinSession
@@ -63,6 +90,8 @@ def _other_kernels() -> None:
             session.step(session.off)
     with tempfile.TemporaryDirectory() as tmp:
         TapWriter(Path(tmp) / "tap", 16).warm()
+    _step_cost_kernel()
+    _rendered_camera_kernel()
     _estimator_tests_loop()
     _controller_tests_plant()
 

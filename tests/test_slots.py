@@ -12,6 +12,7 @@ from shaketable.controllers.pid import PID_PARAMS, PID_STATE, PIDParams
 from shaketable.controllers.reversal import REVERSAL_PARAMS, REVERSAL_STATE, ReversalParams
 from shaketable.controllers.sliding_mode import SMC_PARAMS, SMC_STATE, SMCParams
 from shaketable.controllers.tvc import TVC_PARAMS, TVC_STATE, TVCParams
+from shaketable.estimators import anchors, common, ekf, ukf
 from shaketable.estimators import layout as lo
 from shaketable.feedback import FB, FEEDBACK, REFERENCE, RF
 from shaketable.observers.disturbance import DOB_PARAMS, DOB_STATE
@@ -40,7 +41,20 @@ LAYOUTS = {
     "sample u4": client.SAMPLE_U4, "sample i4": client.SAMPLE_I4, "sample f8": client.SAMPLE_F8,
     "command u4": client.COMMAND_U4, "command f8": client.COMMAND_F8,
     "sample": datagram.SAMPLE, "command": datagram.COMMAND,
+    "update work": common.UPDATE_WORK, "ekf work": ekf.EKF_WORK, "ekf vectors": ekf.EKF_VECTORS,
+    "ukf work": ukf.UKF_WORK, "ukf vectors": ukf.UKF_VECTORS,
+    "sage-husa work": anchors.SAGE_HUSA_WORK, "vb work": anchors.VB_WORK,
+    "vb vectors": anchors.VB_VECTORS, "nees work": cstep.NEES_WORK,
 }
+
+
+def test_the_filters_scratch_rows_fit_their_matrices() -> None:
+    # a vector is a row of one scratch matrix: EKF 5 x 5, UKF N_SIGMA x N_X
+    assert ekf.EKF_VECTORS.n <= lo.N_X and anchors.VB_VECTORS.n <= lo.N_X
+    assert ukf.UKF_VECTORS.n <= lo.N_SIGMA
+    # the anchors continue the EKF's scratch, whose views ekf_predict_select fills
+    assert anchors.SAGE_HUSA_WORK.start == anchors.VB_WORK.start == ekf.EKF_WORK.n
+    assert cstep.NEES_WORK.slot("L").size == loop.NEES_DOF
 
 
 @pytest.mark.parametrize("name", LAYOUTS)
@@ -210,7 +224,7 @@ def test_the_kinds_are_the_registrys_choices_in_order() -> None:
 @pytest.mark.parametrize("kind", ["ideal", "realistic"])
 def test_the_twins_arrays_fill_their_layouts(kind: str) -> None:
     from shaketable.sim.config import load_config
-    from shaketable.sim.datagram import CMD_ENABLE, CMD_TORQUE, N_COMMAND, N_SAMPLE
+    from shaketable.sim.datagram import CMD, N_COMMAND, N_SAMPLE
     from shaketable.sim.runner import build_camera
     from shaketable.sim.twin_build import build_twin
 
@@ -240,7 +254,7 @@ def test_the_twins_arrays_fill_their_layouts(kind: str) -> None:
     assert fp[0, faults.FP.K0] == 1 and fp[1, faults.FP.K1] == 2
     # an enabled command sets the drive's flags to 1.0, not to any other value
     cmd = np.zeros(N_COMMAND)
-    cmd[CMD_ENABLE], cmd[CMD_TORQUE] = 1.0, 100.0  # far beyond the drive's current limit
+    cmd[CMD.ENABLE], cmd[CMD.TORQUE] = 1.0, 100.0  # far beyond the drive's current limit
     smp = np.zeros(N_SAMPLE)
     for k in range(n - 1):
         twin.rig_step(k, cmd, tw, smp)
@@ -302,12 +316,12 @@ def test_the_tap_row_is_the_log_column_between_the_cycle_and_the_extras() -> Non
 @pytest.mark.parametrize("estimator", ["none", "ekf"])
 def test_the_controller_steps_feedback_fills_its_layout(estimator: str) -> None:
     from shaketable.sim.config import load_config
-    from shaketable.sim.datagram import N_SAMPLE, SMP_CAM_X
+    from shaketable.sim.datagram import N_SAMPLE, SMP
     from shaketable.sim.runner import build_controller, build_estimator, controller_side
 
     cfg = load_config()
     smp = np.zeros(N_SAMPLE)
-    smp[SMP_CAM_X] = np.nan
+    smp[SMP.CAM_X] = np.nan
     est, _ = build_estimator(estimator, cfg)
     side = controller_side(cfg, build_controller("smc", cfg), est)
     work = cstep.step_work()

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from shaketable.estimators import layout as lo
+from shaketable.estimators.bundles import Gaussian, Innovation, Measurement
 from shaketable.estimators.fault_detection import observe_channel
 from shaketable.estimators.linalg import cholesky_solve, repair_spd, symmetrize
 from shaketable.estimators.model import accel_m_s2
@@ -26,6 +27,18 @@ from shaketable.estimators.standby import (
     standby_wanted,
 )
 from shaketable.feedback import FB
+from shaketable.slots import Layout, Slot
+
+# apply_update's scratch, one matrix (>= 5 x 5) per slot along the first axis.
+UPDATE_WORK = Layout("", [
+    Slot("LS", 1, "", "the innovation covariance's Cholesky factor"),
+    Slot("B", 1, "", "PHt^T, the right-hand side of the gain's solve"),
+    Slot("KT", 1, "", "the gain, transposed"),
+    Slot("IKH", 1, "", "I - K H (Joseph form)"),
+    Slot("T", 1, "", "(I - K H) Pp (Joseph form)"),
+])
+UPW = UPDATE_WORK.index("UpdateWork")
+N_UPDATE_WORK = UPDATE_WORK.n
 
 
 @njit(cache=True)
@@ -61,9 +74,7 @@ def _history_value(aux: np.ndarray, ch: int, lag: int, now: float) -> float:
 def select_channels(
     p: np.ndarray,
     aux: np.ndarray,
-    y: np.ndarray,
-    mask: np.ndarray,
-    age: np.ndarray,
+    meas: Measurement,
     yhat: np.ndarray,
     idx: np.ndarray,
     e: np.ndarray,
@@ -75,6 +86,7 @@ def select_channels(
     t_k - age, linearly interpolated in the history of posterior estimates (lag 0 is the
     current prediction yhat). A sample older than the history is skipped and counted.
     """
+    y, mask, age = meas.y, meas.mask, meas.age
     dt = p[lo.P_DT_S]
     count = int(aux[lo.A_HIST_COUNT])
     pair_test(p, aux, y, mask)  # may isolate the linear encoder before its sample is used
@@ -120,11 +132,7 @@ def gate_channels(
     p: np.ndarray,
     aux: np.ndarray,
     m: int,
-    idx: np.ndarray,
-    e: np.ndarray,
-    S: np.ndarray,
-    PHt: np.ndarray,
-    Hsel: np.ndarray,
+    inn: Innovation,
     keep: np.ndarray,
     y: np.ndarray,
 ) -> int:
@@ -135,6 +143,7 @@ def gate_channels(
     whose R or P became too small cannot lock itself out of a sensor for good. Records the
     innovation and S_ii of every candidate channel in aux (for NIS diagnostics).
     """
+    idx, e, S, PHt, Hsel = inn.idx, inn.e, inn.S, inn.PHt, inn.Hsel
     gate = p[lo.P_GATE]
     release = p[lo.P_GATE_RELEASE]
     k = 0
@@ -182,27 +191,24 @@ def gate_channels(
 @njit(cache=True)
 def apply_update(
     p: np.ndarray,
-    xp: np.ndarray,
-    Pp: np.ndarray,
-    x: np.ndarray,
-    P: np.ndarray,
+    prior: Gaussian,
+    post: Gaussian,
     R: np.ndarray,
     m: int,
-    idx: np.ndarray,
-    e: np.ndarray,
-    S: np.ndarray,
-    PHt: np.ndarray,
-    Hsel: np.ndarray,
+    inn: Innovation,
     joseph: bool,
     work: np.ndarray,
 ) -> int:
-    """x = xp + K e (eq. 33), K = PHt S^-1 (eq. 31 without its stray F; UKF: Pxy Pyy^-1).
+    """The update of ``prior`` (xp, Pp) into ``post`` (x, P) with the m channels of ``inn``:
+    x = xp + K e (eq. 33), K = PHt S^-1 (eq. 31 without its stray F; UKF: Pxy Pyy^-1).
 
     ``joseph``: EKF, P = (I - K H) Pp (I - K H)^T + K R K^T (eq. 34 in Joseph form, which
     stays symmetric positive semi-definite under rounding); else the UKF form
-    P = Pp - K S K^T (eq. 40). work: scratch (>= 5, >= 5, >= 5). Returns the number of
-    covariance repairs.
+    P = Pp - K S K^T (eq. 40). work: scratch (N_UPDATE_WORK, >= 5, >= 5). Returns the number
+    of covariance repairs.
     """
+    xp, Pp, x, P = prior.x, prior.P, post.x, post.P
+    idx, e, S, PHt, Hsel = inn.idx, inn.e, inn.S, inn.PHt, inn.Hsel
     n = lo.N_X
     repairs = 0
     if m == 0:
@@ -211,14 +217,14 @@ def apply_update(
             for j in range(n):
                 P[i, j] = Pp[i, j]
         return 0
-    Ls = work[0, :3, :3]
+    Ls = work[UPW.LS, :3, :3]
     repairs += repair_spd(S, Ls, m, p[lo.P_JITTER_REL])
     # K^T = S^-1 PHt^T  (S symmetric)
-    B = work[1, :3, :n]
+    B = work[UPW.B, :3, :n]
     for a in range(m):
         for j in range(n):
             B[a, j] = PHt[j, a]
-    Kt = work[2, :3, :n]
+    Kt = work[UPW.KT, :3, :n]
     cholesky_solve(Ls, B, Kt, m, n)
     for i in range(n):
         s = xp[i]
@@ -226,14 +232,14 @@ def apply_update(
             s += Kt[a, i] * e[a]
         x[i] = s
     if joseph:
-        IKH = work[3, :n, :n]
+        IKH = work[UPW.IKH, :n, :n]
         for i in range(n):
             for j in range(n):
                 s = 1.0 if i == j else 0.0
                 for a in range(m):
                     s -= Kt[a, i] * Hsel[a, j]
                 IKH[i, j] = s
-        T = work[4, :n, :n]
+        T = work[UPW.T, :n, :n]
         for i in range(n):
             for j in range(n):
                 s = 0.0

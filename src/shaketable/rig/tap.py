@@ -22,7 +22,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -107,8 +107,8 @@ class TapWriter:
 
     def warm(self) -> None:
         """Compile (or load) :func:`write_row` now, not at the loop's first deadline."""
-        write_row(self.ring, 0, 0, 0, np.zeros((N_SIGNALS, 1)), 0, 0, 0, -1, 0, 0, 0, 0, 0, 0,
-                  np.zeros(10), 0, False)
+        idle = tuple(Cycle(0, 0, 0, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0))
+        write_row(self.ring, 0, np.zeros((N_SIGNALS, 1)), 0, idle, np.zeros(10))
         self.ring[0, TC.SEQ] = -1.0
 
     def publish(self) -> None:
@@ -132,33 +132,59 @@ class TapWriter:
         self.buf.flush()
 
 
+class Cycle(NamedTuple):
+    """What the real-time loop knows of one cycle besides its log column, as the tap's row
+    holds it (times in ns, counts since the run started unless said); every field an integer.
+
+    :func:`write_row` takes these as a plain tuple in this order, read by name through
+    :data:`CY`: Numba unboxes a plain tuple of integers from Python as fast as separate
+    arguments, a named tuple about 10 us slower per call (measured on 13 fields), and the row
+    is written once per control period."""
+
+    step: int
+    phase: int  # rig/rtloop.py PH
+    lateness_ns: int
+    compute_ns: int
+    rtt_ns: int  # the command's round trip, -1: none measured
+    missed: int
+    missed_row: int  # deadlines missed in a row
+    empty_row: int  # cycles without a sample in a row
+    samples_missing: int
+    samples_stale: int
+    status: int  # the rig's status bits
+    trip: int  # sim/safety.py DET
+    stopping: int  # 1: the loop is ramping down
+
+
+CY = Cycle(*range(len(Cycle._fields)))  # each field's position in the tuple write_row takes
+
+
 @njit(cache=True)
-def write_row(ring: np.ndarray, seq: int, step: int, phase: int, log: np.ndarray, col: int,
-              lateness_ns: int, compute_ns: int, rtt_ns: int, missed: int, missed_row: int,
-              empty_row: int, samples_missing: int, samples_stale: int, status: int,
-              stst: np.ndarray, trip: int, stopping: bool) -> None:
-    """Copy cycle ``seq``'s row into the ring (compiled: about a microsecond, no allocation)."""
+def write_row(ring: np.ndarray, seq: int, log: np.ndarray, col: int, cyc: tuple[int, ...],
+              stst: np.ndarray) -> None:
+    """Copy cycle ``seq``'s row into the ring (compiled: about a microsecond, no allocation).
+    ``cyc``: a :class:`Cycle`'s fields, as a plain tuple of Python ints."""
     cap = ring.shape[0]
     r = ring[seq % cap]
-    r[TC.STEP] = step
-    r[TC.PHASE] = phase
+    r[TC.STEP] = cyc[CY.step]
+    r[TC.PHASE] = cyc[CY.phase]
     for i in range(log.shape[0]):
         r[TC.LOG + i] = log[i, col]
-    r[TC.LATENESS_US] = lateness_ns * 1e-3
-    r[TC.COMPUTE_US] = compute_ns * 1e-3
-    r[TC.ROUND_TRIP_US] = rtt_ns * 1e-3 if rtt_ns >= 0 else np.nan
-    r[TC.MISSED] = missed
-    r[TC.MISSED_ROW] = missed_row
-    r[TC.EMPTY_ROW] = empty_row
-    r[TC.SAMPLES_MISSING] = samples_missing
-    r[TC.SAMPLES_STALE] = samples_stale
-    r[TC.STATUS] = status
+    r[TC.LATENESS_US] = cyc[CY.lateness_ns] * 1e-3
+    r[TC.COMPUTE_US] = cyc[CY.compute_ns] * 1e-3
+    r[TC.ROUND_TRIP_US] = cyc[CY.rtt_ns] * 1e-3 if cyc[CY.rtt_ns] >= 0 else np.nan
+    r[TC.MISSED] = cyc[CY.missed]
+    r[TC.MISSED_ROW] = cyc[CY.missed_row]
+    r[TC.EMPTY_ROW] = cyc[CY.empty_row]
+    r[TC.SAMPLES_MISSING] = cyc[CY.samples_missing]
+    r[TC.SAMPLES_STALE] = cyc[CY.samples_stale]
+    r[TC.STATUS] = cyc[CY.status]
     r[TC.ENC_SAME] = stst[SM.ENC_SAME]
     r[TC.SHAFT_SAME] = stst[SM.SHAFT_SAME]
     r[TC.ACC_SAME] = stst[SM.ACC_SAME]
     r[TC.CAM_NONE] = stst[SM.CAM_AGE_N]
-    r[TC.TRIP] = trip
-    r[TC.STOPPING] = 1.0 if stopping else 0.0
+    r[TC.TRIP] = cyc[CY.trip]
+    r[TC.STOPPING] = 1.0 if cyc[CY.stopping] != 0 else 0.0
     r[TC.SEQ] = seq  # the stamp a reader checks (with the counter re-read after its copy)
 
 

@@ -23,9 +23,11 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from shaketable.controllers.dispatch import ControllerArrays, control_step
 from shaketable.controllers.reversal import N_REV_P, N_REV_S, reversal_step
+from shaketable.estimators.bundles import Measurement
 from shaketable.estimators.dispatch import EST, EstimatorArrays, estimate_family_step
 from shaketable.estimators.layout import (
     CH_ACCEL,
@@ -41,22 +43,7 @@ from shaketable.estimators.layout import (
 from shaketable.feedback import FB, N_FB, RF
 from shaketable.observers.disturbance import N_DOB_P, N_DOB_S, dob_step
 from shaketable.observers.load_feedback import LF_DOB, LF_FILTER, LF_NONE
-from shaketable.sim.datagram import (
-    CMD_ENABLE,
-    CMD_ESTOP,
-    CMD_SEQ,
-    CMD_TORQUE,
-    N_COMMAND,
-    SMP_ACC,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_ENC,
-    SMP_IQ_MEAS,
-    SMP_SEQ,
-    SMP_SHAFT,
-    SMP_VD,
-    SMP_VQ,
-)
+from shaketable.sim.datagram import CMD, N_COMMAND, SMP
 from shaketable.slots import Layout, Slot
 
 # cp: the period, the handshake's scales, the nominal screw, the load feedback's source, the
@@ -102,23 +89,33 @@ class ControllerSide(NamedTuple):
     est: EstimatorArrays
 
 
+# The log's NEES scratch (sim/loop.py nees_known_states), rows of the four known states.
+NEES_WORK = Layout("", [
+    Slot("E", 1, "", "the error of each known state, then its whitened form"),
+    Slot("SCALE", 1, "", "each state's scale to the twin's units (1, 1, l, l)"),
+    Slot("L", 4, "", "their covariance, then its Cholesky factor"),
+])
+NW = NEES_WORK.index("NeesWork")
+N_NEES_WORK = NEES_WORK.n
+
+
 class StepWork(NamedTuple):
     """Work arrays of one step, left holding its measurements, feedback and command (the log
     reads them)."""
 
-    y: np.ndarray  # the channels (estimators/layout.py CHANNELS), standby included
-    mask: np.ndarray  # 1.0 where y[i] is a new sample
-    age: np.ndarray  # s between the instant y[i] describes and t_k
+    meas: Measurement  # the channels (estimators/layout.py CHANNELS), standby included
     u: np.ndarray  # the estimators' input (estimators/layout.py INPUT)
     fb: np.ndarray  # the feedback (feedback.py FEEDBACK)
     cmd: np.ndarray  # the command datagram
-    nees_w: np.ndarray  # (6, 4) scratch of the log's NEES
+    nees_w: np.ndarray  # (N_NEES_WORK, 4) scratch of the log's NEES (NEES_WORK)
 
 
+@register_jitable
 def step_work() -> StepWork:
-    """Fresh work arrays for :func:`controller_step` and the log's ``log_step``."""
-    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_U), np.zeros(N_FB),
-                    np.zeros(N_COMMAND), np.zeros((6, 4)))
+    """Fresh work arrays for :func:`controller_step` and the log's ``log_step`` (from Python,
+    or inside compiled code, as the batch loop makes them once per call)."""
+    return StepWork(Measurement(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS)), np.zeros(N_U),
+                    np.zeros(N_FB), np.zeros(N_COMMAND), np.zeros((N_NEES_WORK, 4)))
 
 
 def controller_constants(dt_s: float, enc_m_per_count: float, shaft_rad_per_count: float,
@@ -158,11 +155,12 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     """Command ``work.cmd`` for sample ``smp`` and reference ``refk`` = [x, v, a] at its
     instant. Returns the estimator's covariance repairs."""
     cp, cs, est = side.cp, side.cs, side.est
-    y, mask, age, u, fb, cmd = work.y, work.mask, work.age, work.u, work.fb, work.cmd
+    meas, u, fb, cmd = work.meas, work.u, work.fb, work.cmd
+    y, mask, age = meas.y, meas.mask, meas.age
     dt = cp[CP.DT]
-    enc = smp[SMP_ENC] * cp[CP.ENC_M]
-    shaft_x = cp[CP.SCREW_M_PER_RAD] * (smp[SMP_SHAFT] * cp[CP.SHAFT_RAD])
-    acc = smp[SMP_ACC] * cp[CP.ACC_M_S2]
+    enc = smp[SMP.ENC] * cp[CP.ENC_M]
+    shaft_x = cp[CP.SCREW_M_PER_RAD] * (smp[SMP.SHAFT] * cp[CP.SHAFT_RAD])
+    acc = smp[SMP.ACC] * cp[CP.ACC_M_S2]
     # A channel missing from the sample (NaN: a dropout) is not fused; raw feedback holds its
     # last value, and a missing shaft count leaves the velocity to its filter.
     enc_ok = not math.isnan(enc)
@@ -184,17 +182,17 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     v_raw = (shaft_x - cs[CS.SHAFT_PREV]) / dt
     cs[CS.SHAFT_PREV] = shaft_x
     cs[CS.VFILT] += cp[CP.VFILT_ALPHA] * (v_raw - cs[CS.VFILT])
-    cam = smp[SMP_CAM_X]
+    cam = smp[SMP.CAM_X]
     y[CH_ENCODER] = enc
     y[CH_CAMERA] = cam
     y[CH_ACCEL] = acc
     mask[CH_ENCODER] = 1.0 if enc_ok else 0.0
     mask[CH_CAMERA] = 0.0 if math.isnan(cam) else 1.0
     mask[CH_ACCEL] = 1.0 if acc_ok else 0.0
-    age[CH_CAMERA] = smp[SMP_CAM_AGE]
-    u[U_VD] = smp[SMP_VD]
-    u[U_VQ] = smp[SMP_VQ]
-    u[U_IQ_MEAS] = smp[SMP_IQ_MEAS]
+    age[CH_CAMERA] = smp[SMP.CAM_AGE]
+    u[U_VD] = smp[SMP.VD]
+    u[U_VQ] = smp[SMP.VQ]
+    u[U_IQ_MEAS] = smp[SMP.IQ_MEAS]
     repairs = 0
     if est.kind == EST.NONE:
         fb[FB.X] = cs[CS.LAST_ENC]
@@ -203,11 +201,11 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
         fb[FB.T_LOAD] = 0.0
         fb[FB.HAS_LOAD] = 0.0
     else:
-        repairs = estimate_family_step(est, u, y, mask, age, fb)
+        repairs = estimate_family_step(est, u, meas, fb)
         cs[CS.REPAIRS] += repairs
     if cp[CP.LOAD_FEEDBACK] == LF_DOB:
         fb[FB.T_LOAD] = dob_step(cp[CP.DOB:CP.DOB + N_DOB_P], cs[CS.DOB:CS.DOB + N_DOB_S],
-                         smp[SMP_IQ_MEAS], smp[SMP_SHAFT] * cp[CP.SHAFT_RAD])
+                         smp[SMP.IQ_MEAS], smp[SMP.SHAFT] * cp[CP.SHAFT_RAD])
         fb[FB.HAS_LOAD] = 1.0
     elif cp[CP.LOAD_FEEDBACK] == LF_NONE:
         fb[FB.HAS_LOAD] = 0.0
@@ -216,10 +214,10 @@ def controller_step(smp: np.ndarray, refk: np.ndarray, side: ControllerSide,
     if cp[CP.REV_ON] != 0.0:
         torque += reversal_step(cp[CP.REV:CP.REV + N_REV_P], cs[CS.REV:CS.REV + N_REV_S],
                                 refk[RF.V])
-    cmd[CMD_SEQ] = smp[SMP_SEQ]
-    cmd[CMD_TORQUE] = torque
-    cmd[CMD_ENABLE] = 1.0
-    cmd[CMD_ESTOP] = 0.0
+    cmd[CMD.SEQ] = smp[SMP.SEQ]
+    cmd[CMD.TORQUE] = torque
+    cmd[CMD.ENABLE] = 1.0
+    cmd[CMD.ESTOP] = 0.0
     return repairs
 
 
@@ -231,10 +229,10 @@ def bound_command(cp: np.ndarray, cmd: np.ndarray) -> None:
     lim = cp[CP.CMD_MAX]
     if lim <= 0.0:
         return
-    if cmd[CMD_TORQUE] > lim:
-        cmd[CMD_TORQUE] = lim
-    elif cmd[CMD_TORQUE] < -lim:
-        cmd[CMD_TORQUE] = -lim
+    if cmd[CMD.TORQUE] > lim:
+        cmd[CMD.TORQUE] = lim
+    elif cmd[CMD.TORQUE] < -lim:
+        cmd[CMD.TORQUE] = -lim
 
 
 def new_command() -> np.ndarray:

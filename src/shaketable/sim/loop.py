@@ -16,17 +16,15 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-from numba.extending import overload, register_jitable
+from numba.extending import overload
 from numba.np.numpy_support import from_dtype
 
-from shaketable.estimators.dispatch import FAMILY_DTYPES, EstimatorArrays
+from shaketable.estimators.dispatch import FAMILY_DTYPES
 from shaketable.estimators.layout import (
     A_FD_FAILED,
     A_LAST_E,
     A_LAST_S,
     A_SB_BAD,
-    N_U,
-    N_YS,
     P_L_M_PER_RAD,
     X_ID,
     X_IQ,
@@ -34,27 +32,19 @@ from shaketable.estimators.layout import (
     X_W,
 )
 from shaketable.estimators.linalg import cholesky_lower
-from shaketable.feedback import FB, N_FB, N_REF, RF
+from shaketable.feedback import FB, N_REF, RF
 from shaketable.plants.table import PX
 from shaketable.sim.controller_step import (
     CP,
     CS,
+    NW,
     ControllerSide,
     StepWork,
     bound_command,
     controller_step,
+    step_work,
 )
-from shaketable.sim.datagram import (
-    CMD_TORQUE,
-    N_COMMAND,
-    SMP_CAM_AGE,
-    SMP_CAM_X,
-    SMP_STATUS,
-    SMP_VD,
-    SMP_VQ,
-    ST_LIMIT_NEG,
-    ST_LIMIT_POS,
-)
+from shaketable.sim.datagram import CMD, SMP, ST_LIMIT_NEG, ST_LIMIT_POS
 from shaketable.sim.faults import FaultArrays, inject_faults
 from shaketable.sim.twin import (
     N_TRUTH,
@@ -126,6 +116,15 @@ class CameraDelivery(NamedTuple):
     age_s: float
 
 
+class Chunk(NamedTuple):
+    """The steps ``k0 .. k1-1`` one call of :func:`advance` runs, and the camera sample that
+    rides in one of them (the runner's chunks end at camera events)."""
+
+    k0: int
+    k1: int
+    camera: CameraDelivery
+
+
 class LogBuffer(NamedTuple):
     """The log (N_SIGNALS rows) whose column 0 is step ``k0``."""
 
@@ -141,19 +140,19 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
 
     e is the estimate minus the truth at t_k; P the filter's covariance of those states,
     T P T^T with T = diag(1, 1, l, l) on [id, iq, w, theta]. NaN when P is not positive
-    definite (never seen; then no figure is better than a wrong one). ``w`` is (6, 4) scratch
-    (the loop allocates nothing per step)."""
-    e = w[0]
+    definite (never seen; then no figure is better than a wrong one). ``w`` is the scratch
+    :data:`~shaketable.sim.controller_step.NEES_WORK` (the loop allocates nothing per step)."""
+    e = w[NW.E]
     e[0] = ex[X_ID] - truth[TR.ID]
     e[1] = ex[X_IQ] - truth[TR.IQ]
     e[2] = l_m * ex[X_W] - truth[TR.V]
     e[3] = l_m * ex[X_THETA] - truth[TR.X]
-    sc = w[1]
+    sc = w[NW.SCALE]
     sc[0] = 1.0
     sc[1] = 1.0
     sc[2] = l_m
     sc[3] = l_m
-    L = w[2:6]
+    L = w[NW.L:]
     for i in range(4):
         for j in range(i + 1):
             L[i, j] = sc[i] * sc[j] * eP[KNOWN_STATES[i], KNOWN_STATES[j]]
@@ -172,13 +171,15 @@ def nees_known_states(truth: np.ndarray, ex: np.ndarray, eP: np.ndarray, l_m: fl
 
 @njit(cache=True)
 def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarray,
-             truth: np.ndarray, cs: np.ndarray, est: EstimatorArrays, work: StepWork) -> None:
+             truth: np.ndarray, side: ControllerSide, work: StepWork) -> None:
     """Column j of the log: the step's inputs and outputs (the torque is the command sent,
     ``work.cmd``) and the truth at its instant (the batch loop here; the real-time loop,
     rig/rtloop.py, with the virtual rig's truth). The current reference of the period (row
-    IQ_REF_A) is known only after the rig step. It takes the controller step's memory and the
-    estimator, not the controller, so it compiles once per estimator family."""
-    y, mask, fb = work.y, work.mask, work.fb
+    IQ_REF_A) is known only after the rig step. It reads the controller step's memory and the
+    estimator, not the controller (whose type is the same for every kind), so it compiles
+    once per estimator family."""
+    cs, est = side.cs, side.est
+    y, mask, fb = work.meas.y, work.meas.mask, work.fb
     log[LG.T_S, j] = t
     log[LG.X_REF_M, j] = refk[RF.X]
     log[LG.V_REF_M_S, j] = refk[RF.V]
@@ -190,14 +191,14 @@ def log_step(log: np.ndarray, j: int, t: float, refk: np.ndarray, smp: np.ndarra
     log[LG.STRUCT_A_ABS_M_S2, j] = truth[TR.SA]
     log[LG.ID_A, j] = truth[TR.ID]
     log[LG.IQ_A, j] = truth[TR.IQ]
-    log[LG.VD_V, j] = smp[SMP_VD]
-    log[LG.VQ_V, j] = smp[SMP_VQ]
-    log[LG.TORQUE_CMD_N_M, j] = work.cmd[CMD_TORQUE]
+    log[LG.VD_V, j] = smp[SMP.VD]
+    log[LG.VQ_V, j] = smp[SMP.VQ]
+    log[LG.TORQUE_CMD_N_M, j] = work.cmd[CMD.TORQUE]
     log[LG.ENC_X_M, j] = y[0]
     log[LG.SHAFT_X_M, j] = cs[CS.SHAFT_PREV]
     log[LG.ACC_MEAS_M_S2, j] = y[2]
     log[LG.CAM_X_M, j] = y[1]
-    log[LG.CAM_AGE_S, j] = smp[SMP_CAM_AGE] if mask[1] != 0.0 else np.nan
+    log[LG.CAM_AGE_S, j] = smp[SMP.CAM_AGE] if mask[1] != 0.0 else np.nan
     log[LG.X_HAT_M, j] = fb[FB.X]
     log[LG.V_HAT_M_S, j] = fb[FB.V]
     log[LG.A_HAT_M_S2, j] = fb[FB.A]
@@ -243,13 +244,6 @@ def _log_estimator(log, j, truth, est, nees_w):
     return a_filter
 
 
-@register_jitable
-def new_step_work() -> StepWork:
-    """The controller step's scratch, as :func:`advance` makes it once per call."""
-    return StepWork(np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_YS), np.zeros(N_U), np.zeros(N_FB),
-                    np.zeros(N_COMMAND), np.zeros((6, 4)))
-
-
 def compile_split(tw: TwinArrays, side: ControllerSide, smp: np.ndarray) -> bool:
     """Compile the loop's two halves at once before its first call (sim/compile_ahead.py): the
     twin's kernels in a child process, the controller step here; :func:`advance` then
@@ -258,7 +252,7 @@ def compile_split(tw: TwinArrays, side: ControllerSide, smp: np.ndarray) -> bool
 
     from shaketable.sim.compile_ahead import compile_in_parallel, loop_signatures
 
-    work = new_step_work()
+    work = step_work()
     refk = np.zeros(N_REF)
     twin_side = loop_signatures({"k": 0, "cmd": work.cmd, "tw": tw, "smp": smp,
                                  "truth": np.zeros(N_TRUTH)})
@@ -267,24 +261,25 @@ def compile_split(tw: TwinArrays, side: ControllerSide, smp: np.ndarray) -> bool
 
 
 @njit(cache=True)
-def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerSide,
-            faults: FaultArrays, cam: CameraDelivery, smp: np.ndarray,
-            log: LogBuffer) -> tuple[int, int]:
-    """Run steps k0..k1-1 from sample ``smp`` (the sample at k0, left holding the next one);
-    returns (next step, status). Stops early on a limit switch or a non-finite value.
+def advance(chunk: Chunk, ref: np.ndarray, tw: TwinArrays, side: ControllerSide,
+            faults: FaultArrays, smp: np.ndarray, log: LogBuffer) -> tuple[int, int]:
+    """Run steps chunk.k0..chunk.k1-1 from sample ``smp`` (the sample at k0, left holding the
+    next one); returns (next step, status). Stops early on a limit switch or a non-finite
+    value.
 
     Step k is logged in column ``k - log.k0``: the log may be a buffer of the latest steps
     (streamed to disk by the runner between calls) rather than the whole run."""
+    k0, k1, cam = chunk
     refk = np.zeros(N_REF)
-    work = new_step_work()
+    work = step_work()
     truth = np.zeros(N_TRUTH)
     data, log_k0 = log.data, log.k0
     dt = side.cp[CP.DT]
     for k in range(k0, k1):
         # 1. A camera sample whose delivery time has come rides in the sample at t_k.
         if k == cam.step:
-            smp[SMP_CAM_X] = cam.value_m
-            smp[SMP_CAM_AGE] = cam.age_s
+            smp[SMP.CAM_X] = cam.value_m
+            smp[SMP.CAM_AGE] = cam.age_s
         # Injected sensor faults act on the finished sample, as a rig would deliver it.
         inject_faults(k, smp, faults)
         # 2-3. Controller step: estimator and supervisory controller, sample in, command out.
@@ -293,10 +288,10 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
         refk[RF.A] = ref[RF.A, k]
         controller_step(smp, refk, side, work)
         bound_command(side.cp, work.cmd)
-        torque = work.cmd[CMD_TORQUE]
+        torque = work.cmd[CMD.TORQUE]
         # Log the step's inputs and the state at t_k before the plant moves on.
         twin_truth(tw, truth)
-        log_step(data, k - log_k0, k * dt, refk, smp, truth, side.cs, side.est, work)
+        log_step(data, k - log_k0, k * dt, refk, smp, truth, side, work)
         if not math.isfinite(torque):
             data[LG.IQ_REF_A, k - log_k0] = np.nan
             return k + 1, STATUS.NONFINITE
@@ -306,6 +301,6 @@ def advance(k0: int, k1: int, ref: np.ndarray, tw: TwinArrays, side: ControllerS
         if not (math.isfinite(tw.xp[PX.W]) and math.isfinite(tw.xp[PX.IQ])):
             return k + 1, STATUS.NONFINITE
         # 5. Limit switches (CNY70 at +-stroke) shut the table down.
-        if int(smp[SMP_STATUS]) & (ST_LIMIT_POS | ST_LIMIT_NEG):
+        if int(smp[SMP.STATUS]) & (ST_LIMIT_POS | ST_LIMIT_NEG):
             return k + 1, STATUS.LIMIT_SWITCH
     return k1, STATUS.OK

@@ -31,6 +31,7 @@ class Scenario:
     chattering_record: str = "kobe"
     chattering_estimator: str = "aukf"
     chattering_controllers: tuple = ("smc", "smc-sign")
+    chattering_window_s: tuple = (10.0, 15.0)
     r0_factor: float = 10.0
     q0_factor: float = 0.1
     band_hz: tuple = (0.1, 33.0)

@@ -152,6 +152,11 @@ class PreparedDrive:
     scale_factor: float
     binding_limit: str
 
+    @property
+    def record_end_s(self) -> None:
+        """A drive file does not say where its record ends: the run's end then."""
+        return None
+
 
 def prepared_from_drive(path: Path | str) -> tuple[PreparedDrive, Drive]:
     d = read_drive(path)

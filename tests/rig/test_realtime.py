@@ -1,14 +1,43 @@
-"""rig/realtime.py: what ``setup_realtime`` changes of this process, ``release_realtime`` gives
-back (the CPUs, the scheduler, the locked memory), in this process, no clock involved."""
+"""rig/realtime.py: what ``setup_realtime`` changes of a process, ``release_realtime`` gives
+back (the CPUs, the scheduler, the locked memory), no clock involved.
+
+Each case runs in a small interpreter of its own (``python -c``, importing only
+rig/realtime.py): in a test worker that holds the compiled kernels, ``mlockall`` faults in and
+locks the whole worker, about 15 s of it."""
 
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
+import textwrap
 from pathlib import Path
 
 import pytest
 
 from shaketable.rig.realtime import release_realtime, setup_realtime
+
+SKIP = 3  # a case's exit code for "this machine cannot show it"
+
+
+def _in_small_process(case) -> None:
+    """Run ``case`` (a function of this module) in a fresh interpreter; a skip there is one."""
+    code = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        import pytest
+        from test_realtime import {case.__name__} as case
+        try:
+            case()
+        except pytest.skip.Exception as exc:
+            print(exc, file=sys.stderr)
+            sys.exit({SKIP})
+    """)
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120)
+    if p.returncode == SKIP:
+        pytest.skip(p.stderr.strip().splitlines()[-1])
+    assert p.returncode == 0, p.stderr
 
 
 def _locked_kb() -> int:
@@ -20,6 +49,14 @@ def _locked_kb() -> int:
 
 
 def test_the_cpus_and_the_scheduler_found_are_restored():
+    _in_small_process(cpus_and_scheduler_restored)
+
+
+def test_the_memory_locked_is_unlocked():
+    _in_small_process(memory_unlocked)
+
+
+def cpus_and_scheduler_restored() -> None:
     found_cpus, found_policy = os.sched_getaffinity(0), os.sched_getscheduler(0)
     if len(found_cpus) < 2:
         pytest.skip("this process may run on one CPU only: pinning would change nothing")
@@ -39,7 +76,7 @@ def test_the_cpus_and_the_scheduler_found_are_restored():
     assert os.sched_getaffinity(0) == found_cpus
 
 
-def test_the_memory_locked_is_unlocked():
+def memory_unlocked() -> None:
     before = _locked_kb()
     if before:
         pytest.skip(f"this process already has {before} kB locked: unlocking would undo that")

@@ -71,6 +71,24 @@ def _install_compile_recorder() -> list[dict[str, Any]]:
     return records
 
 
+def _timed(cmd: list[str], env: dict[str, str], timeout_s: float, what: str,
+           cwd: str | None = None) -> tuple[subprocess.CompletedProcess, float]:
+    """Run ``cmd`` to its end and time it from outside; a timeout or a failure is a
+    BenchError naming ``what`` (and the child's last line)."""
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True,
+                              timeout=timeout_s, check=False)
+    except subprocess.TimeoutExpired:
+        raise BenchError(f"{what} exceeded {timeout_s:.0f} s; is the machine overloaded? "
+                         "rerun later") from None
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
+        raise BenchError(f"{what} failed (exit {proc.returncode}): {last}")
+    return proc, wall
+
+
 def cold_run(cache_dir: str, profile: bool = False, timeout_s: float = 600.0) -> dict[str, Any]:
     """One fresh-process 40 s FSMC + AUKF run with NUMBA_CACHE_DIR = ``cache_dir``.
 
@@ -78,17 +96,7 @@ def cold_run(cache_dir: str, profile: bool = False, timeout_s: float = 600.0) ->
     """
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
     cmd = [sys.executable, "-c", CHILD] + (["--profile"] if profile else [])
-    t0 = time.perf_counter()
-    try:
-        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout_s,
-                              check=False)
-    except subprocess.TimeoutExpired:
-        raise BenchError(f"cold-run child exceeded {timeout_s:.0f} s; is the machine "
-                         "overloaded? rerun later") from None
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        last = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
-        raise BenchError(f"cold-run child failed (exit {proc.returncode}): {last}")
+    proc, wall = _timed(cmd, env, timeout_s, "cold-run child")
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     out["wall_s"] = wall
     return out
@@ -118,16 +126,4 @@ def first_use(args: list[str], timeout_s: float = 900.0) -> float:
     with tempfile.TemporaryDirectory(prefix="shaketable-bench-first-") as tmp:
         env["XDG_CACHE_HOME"] = os.path.join(tmp, "cache")
         cmd = [sys.executable, "-m", "shaketable.cli.main", *args]
-        t0 = time.perf_counter()
-        try:
-            proc = subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, text=True,
-                                  timeout=timeout_s, check=False)
-        except subprocess.TimeoutExpired:
-            raise BenchError(f"`shaketable {' '.join(args)}` exceeded {timeout_s:.0f} s; is "
-                             "the machine overloaded? rerun later") from None
-        wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        last = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
-        raise BenchError(f"`shaketable {' '.join(args)}` failed (exit {proc.returncode}): "
-                         f"{last}")
-    return wall
+        return _timed(cmd, env, timeout_s, f"`shaketable {' '.join(args)}`", cwd=tmp)[1]

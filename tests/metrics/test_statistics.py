@@ -9,6 +9,7 @@ import pytest
 from shaketable.metrics.statistics import (
     bootstrap_mean,
     compare_pair,
+    paired_differences,
     rank_with_ties,
     ranking_text,
 )
@@ -93,3 +94,35 @@ def test_few_records_are_strata_many_are_clusters():
     many = compare_pair(_runs(0.2, 3, records=10), "m", "A", "B")
     assert few.interval.clusters == 12 and many.interval.clusters == 10
     assert few.interval.low <= -0.2 <= few.interval.high
+
+
+def _merged(rows: pd.DataFrame, metric: str, a: str, b: str) -> pd.DataFrame:
+    """The pairs as an inner pandas.merge on the units gives them: the oracle."""
+    cols = ["record", "structure", "seed", "plant_seed"]
+    left = rows[rows.config == a][[*cols, metric]].fillna({"plant_seed": -1})
+    right = rows[rows.config == b][[*cols, metric]].fillna({"plant_seed": -1})
+    both = pd.merge(left, right, on=cols, suffixes=("_a", "_b"))
+    both["diff"] = both[f"{metric}_a"] - both[f"{metric}_b"]
+    return both.reset_index(drop=True)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_pairs_are_a_merges_on_the_units(seed):
+    # Runs missing on either side, nominal (NaN) and drawn plants, a record name missing, a
+    # unit run twice, and (from seed 3) seeds missing in a float column: the same pairs,
+    # values, dtypes and order as pandas.merge, which matches a missing key to another.
+    rng = np.random.default_rng(seed)
+    n = 60
+    seeds = rng.integers(0, 4, n)
+    rows = pd.DataFrame({
+        "record": rng.choice(["kobe", "chalfant", None], n, p=[0.45, 0.45, 0.1]),
+        "structure": rng.random(n) < 0.5,
+        "seed": np.where(rng.random(n) < 0.2, np.nan, seeds) if seed >= 3 else seeds,
+        "plant_seed": np.where(rng.random(n) < 0.5, np.nan, rng.integers(100, 102, n)),
+        "config": rng.choice(["A", "B", "C"], n), "m": rng.normal(size=n),
+        "other": rng.normal(size=n)})
+    rows = pd.concat([rows, rows.iloc[:3]], ignore_index=True)  # duplicated units
+    for a, b in (("A", "B"), ("B", "A"), ("A", "C"), ("A", "A"), ("A", "nowhere")):
+        got = paired_differences(rows, "m", a, b)
+        pd.testing.assert_frame_equal(got, _merged(rows, "m", a, b))
+        assert len(got) > 0 or b == "nowhere"

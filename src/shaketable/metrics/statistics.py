@@ -153,19 +153,42 @@ def paired_differences(rows, metric: str, a: str, b: str, *, config_col: str = "
     """A frame of the units both ``a`` and ``b`` ran, with ``diff`` = a - b and the record.
 
     ``rows`` is a pandas DataFrame with one row per run; units missing from either side (a
-    failed run) are left out, never imputed.
+    failed run) are left out, never imputed. The pairs are those of an inner ``pandas.merge``
+    on the units, in its order (each run of ``a`` in turn, with its matches in ``b``), matched
+    here by a dictionary: a report pairs hundreds of times, and a merge costs milliseconds.
     """
     import pandas as pd
 
     cols = [u for u in units if u in rows.columns]
-    left = rows[rows[config_col] == a][[*cols, metric]]
-    right = rows[rows[config_col] == b][[*cols, metric]]
+    config = rows[config_col].to_numpy()
+    in_a, in_b = np.flatnonzero(config == a), np.flatnonzero(config == b)
     # NaN plant seeds (the nominal plant) must still match each other.
-    left = left.fillna({c: -1 for c in cols if c == "plant_seed"})
-    right = right.fillna({c: -1 for c in cols if c == "plant_seed"})
-    both = pd.merge(left, right, on=cols, suffixes=("_a", "_b"))
+    keys = {c: (rows[c].fillna(-1) if c == "plant_seed" else rows[c]).array for c in cols}
+    matches: dict[tuple, list[int]] = {}
+    for pos, unit in zip(in_b.tolist(), _units(keys, in_b), strict=True):
+        matches.setdefault(unit, []).append(pos)
+    left, right = [], []
+    for pos, unit in zip(in_a.tolist(), _units(keys, in_a), strict=True):
+        for other in matches.get(unit, ()):
+            left.append(pos)
+            right.append(other)
+    li, ri = np.asarray(left, dtype=np.intp), np.asarray(right, dtype=np.intp)
+    values = rows[metric].array
+    both = pd.DataFrame({**{c: k[li] for c, k in keys.items()},
+                         f"{metric}_a": values[li], f"{metric}_b": values[ri]})
     both["diff"] = both[f"{metric}_a"] - both[f"{metric}_b"]
     return both
+
+
+_NAN = object()  # a missing unit value: equal to another missing one, as in a merge's keys
+
+
+def _units(keys: dict, positions: np.ndarray) -> list[tuple]:
+    """The unit of each row at ``positions``: a tuple of its values of ``keys``' columns."""
+    if not keys:
+        return [()] * len(positions)
+    columns = [[_NAN if v != v else v for v in k[positions].tolist()] for k in keys.values()]
+    return list(zip(*columns, strict=True))
 
 
 def compare_pair(rows, metric: str, a: str, b: str, *, level: float = 0.95, seed: int = 0,

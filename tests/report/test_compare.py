@@ -16,7 +16,7 @@ ITERATED = {"TVC + iterated drive", "FSMC+AUKF + iterated drive"}
 
 
 @pytest.mark.slow
-def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
+def test_short_comparison_produces_every_output(tmp_path, kobe_at2, cli_in_process):
     # The packaged scenario on 5 s of each record, its chattering window moved inside them
     # (with the 2 s lead-in the records end at 7 s; Table 6's 10-15 s would be empty).
     from importlib.resources import files
@@ -26,11 +26,9 @@ def test_short_comparison_produces_every_output(tmp_path, kobe_at2):
     scenario = tmp_path / "scenario.toml"
     scenario.write_text(text.replace("window_s = [10.0, 15.0]", "window_s = [3.0, 6.5]"))
     out = tmp_path / "cmp"
-    p = subprocess.run(
-        [sys.executable, "-m", "shaketable.cli.main", "compare", "--records",
-         str(kobe_at2.parent), "--scenario", str(scenario), "--seeds", "1", "--duration", "5",
-         "--jobs", "2", "--out", str(out), "--json"],
-        capture_output=True, text=True, timeout=900)
+    p = cli_in_process("compare", "--records", str(kobe_at2.parent), "--scenario",
+                       str(scenario), "--seeds", "1", "--duration", "5", "--jobs", "1",
+                       "--out", str(out), "--json")
     assert p.returncode == 0, p.stderr
     data = json.loads(p.stdout)
     rows = data["rows"]

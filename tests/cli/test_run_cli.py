@@ -115,17 +115,15 @@ def test_unknown_configuration_key(tmp_path, cli_in_process):
 
 
 @pytest.mark.slow
-def test_shared_records_run_bare_and_with_structure(kobe_at2, chalfant_at2, tmp_path):
-    # The two runs side by side: they are independent.
-    procs = [subprocess.Popen([sys.executable, "-m", "shaketable.cli.main", "run", "--motion",
-                               str(rec), "--structure", "--duration", "8", "--json",
-                               "--no-plot", "--out", str(tmp_path / rec.stem)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for rec in (kobe_at2, chalfant_at2)]
-    for proc in procs:
-        stdout, stderr = proc.communicate(timeout=300)
-        assert proc.returncode == 0, stderr
-        d = json.loads(stdout)
+def test_shared_records_run_with_the_structure(kobe_at2, chalfant_at2, tmp_path,
+                                               cli_in_process):
+    # In this process: what is judged is the records' reading and the runs, not an entry
+    # point (test_run_json_and_results_folder's first run is the real one).
+    for rec in (kobe_at2, chalfant_at2):
+        p = cli_in_process("run", "--motion", str(rec), "--structure", "--duration", "8",
+                           "--json", "--no-plot", "--out", str(tmp_path / rec.stem))
+        assert p.returncode == 0, p.stderr
+        d = json.loads(p.stdout)
         assert d["structure"] is True and d["safety_stop"] is None
         assert d["max_abs_displacement_mm"] < 90.0
 

@@ -22,24 +22,34 @@ NOT_COMPILED = ("campaign", "studies", "lab", "motions", "vision", "dashboard", 
                 "figures", "output", "cli")
 
 
-@pytest.fixture
-def tree(tmp_path: Path) -> Path:
-    copy = tmp_path / "shaketable"
+def _copy(folder: Path) -> Path:
+    copy = folder / "shaketable"
     shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
     return copy
+
+
+@pytest.fixture
+def tree(tmp_path: Path) -> Path:
+    return _copy(tmp_path)
+
+
+@pytest.fixture(scope="module")
+def unedited(tmp_path_factory) -> str:
+    """The fingerprint of a copy of the package as it is (a scan of every module: a quarter
+    of a second), which each ``tree`` has until a test edits it."""
+    return _numba_cache.fingerprint(_copy(tmp_path_factory.mktemp("unedited")))
 
 
 def _edit(path: Path) -> None:
     path.write_text(path.read_text() + "\nEDITED = 1\n")
 
 
-def test_edits_outside_the_compiled_code_keep_the_fingerprint(tree: Path) -> None:
-    before = _numba_cache.fingerprint(tree)
+def test_edits_outside_the_compiled_code_keep_the_fingerprint(tree: Path, unedited: str) -> None:
     edited = [p for pkg in NOT_COMPILED for p in (tree / pkg).rglob("*.py")]
     assert len(edited) > 40
     for path in edited:
         _edit(path)
-    assert _numba_cache.fingerprint(tree) == before
+    assert _numba_cache.fingerprint(tree) == unedited
 
 
 @pytest.mark.parametrize("module", [
@@ -49,16 +59,15 @@ def test_edits_outside_the_compiled_code_keep_the_fingerprint(tree: Path) -> Non
     "sim/datagram.py",
     "sim/controller_step.py",
 ])
-def test_edits_to_compiled_code_change_the_fingerprint(tree: Path, module: str) -> None:
-    before = _numba_cache.fingerprint(tree)
+def test_edits_to_compiled_code_change_the_fingerprint(tree: Path, module: str,
+                                                      unedited: str) -> None:
     _edit(tree / module)
-    assert _numba_cache.fingerprint(tree) != before
+    assert _numba_cache.fingerprint(tree) != unedited
 
 
-def test_a_touch_keeps_the_fingerprint(tree: Path) -> None:
-    before = _numba_cache.fingerprint(tree)
+def test_a_touch_keeps_the_fingerprint(tree: Path, unedited: str) -> None:
     os.utime(tree / "plants" / "pmsm.py")
-    assert _numba_cache.fingerprint(tree) == before
+    assert _numba_cache.fingerprint(tree) == unedited
 
 
 def test_every_kernel_module_reaches_the_loop_through_the_fingerprint() -> None:
@@ -135,34 +144,34 @@ def test_parallel_warmups_merged_give_one_cache_with_every_signature(tmp_path: P
     assert len(list(shared.rglob("*.nbc"))) == 3
 
 
-def test_the_kept_scans_give_the_same_fingerprint_and_follow_edits(tree: Path,
-                                                                   tmp_path: Path) -> None:
+def test_the_kept_scans_give_the_same_fingerprint_and_follow_edits(tree: Path, tmp_path: Path,
+                                                                   unedited: str) -> None:
     memo = tmp_path / "scans.json"
-    plain = _numba_cache.fingerprint(tree)
-    assert _numba_cache.fingerprint(tree, memo) == plain  # scanned, kept
+    assert _numba_cache.fingerprint(tree, memo) == unedited  # scanned, kept
     assert memo.exists()
-    assert _numba_cache.fingerprint(tree, memo) == plain  # read back
+    assert _numba_cache.fingerprint(tree, memo) == unedited  # read back
     # an edit that adds an import of an uncompiled module pulls it into the closure
     _edit(tree / "controllers" / "pid.py")
     (tree / "controllers" / "pid.py").write_text(
         (tree / "controllers" / "pid.py").read_text() + "import shaketable.report.numbers\n")
     edited = _numba_cache.fingerprint(tree, memo)
-    assert edited == _numba_cache.fingerprint(tree) != plain
+    assert edited == _numba_cache.fingerprint(tree) != unedited
     names = {str(p.relative_to(tree)) for p in _numba_cache.compiled_sources(tree)}
     assert "report/numbers.py" in names
 
 
-def test_a_damaged_scan_file_is_scanned_again(tree: Path, tmp_path: Path) -> None:
+def test_a_damaged_scan_file_is_scanned_again(tree: Path, tmp_path: Path,
+                                              unedited: str) -> None:
     memo = tmp_path / "scans.json"
     memo.write_text("{not json")
-    assert _numba_cache.fingerprint(tree, memo) == _numba_cache.fingerprint(tree)
+    assert _numba_cache.fingerprint(tree, memo) == unedited
     memo.write_text("[1, 2]")
-    assert _numba_cache.fingerprint(tree, memo) == _numba_cache.fingerprint(tree)
+    assert _numba_cache.fingerprint(tree, memo) == unedited
     # entries of the wrong shape under real files' digests
     digests = [hashlib.sha1((tree / f).read_bytes()).hexdigest()
                for f in ("controllers/pid.py", "sim/loop.py")]
     memo.write_text(json.dumps({digests[0]: 5, digests[1]: [True, [3]]}))
-    assert _numba_cache.fingerprint(tree, memo) == _numba_cache.fingerprint(tree)
+    assert _numba_cache.fingerprint(tree, memo) == unedited
 
 
 def test_pruning_keeps_the_newest_caches_and_what_is_not_a_cache(tmp_path: Path) -> None:

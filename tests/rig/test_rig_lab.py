@@ -28,7 +28,8 @@ PASS_FIGURES = ("nrmse_acceleration_pct", "rmse_acceleration_m_s2", "psa_within_
 
 def _cli(*args: str) -> tuple[CliResult, dict]:
     """The command in this process (the kernels load once for the module's commands); the
-    entry point's own cases are the last two tests'."""
+    entry point's own case is test_iterate_on_a_rig_without_an_operator_needs_yes (no
+    terminal on its standard input)."""
     p = cli_in_process(*args)
     return p, (json.loads(p.stdout) if p.stdout.strip().startswith("{") else {})
 
@@ -129,11 +130,9 @@ def test_iterate_on_a_rig_without_an_operator_needs_yes(tmp_path):
     assert len(lines) == 1 and "--yes" in lines[0], p.stderr
 
 
-@pytest.mark.slow
 def test_a_twin_option_with_a_rig_is_refused(tmp_path):
-    p = subprocess.run([*CLI, "identify", "--rig", "udp://127.0.0.1:9", "--twin", "ideal",
-                        "--out", str(tmp_path / "r")], capture_output=True, text=True,
-                       timeout=120)
+    p, _ = _cli("identify", "--rig", "udp://127.0.0.1:9", "--twin", "ideal",
+                "--out", str(tmp_path / "r"))
     assert p.returncode == 2 and "--twin ideal: with --rig" in p.stderr, p.stderr
 
 

@@ -17,6 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from shaketable.cli.warmup import BESIDE as PRODUCT_BESIDE
+
 
 def _estimator_tests_loop() -> None:
     """tests/estimators/est_sim.py's scenario and filter loop (one signature for every
@@ -73,11 +75,17 @@ def _rendered_camera_kernel() -> None:
     render_frame(ImagerParams(), SceneParams(), 0.0, np.random.default_rng(0))
 
 
-def _other_kernels() -> None:
-    """The virtual rig's twins (both, with and without the structure), the dashboard's tap,
-    the comparisons' step-cost loop, the rendered camera and the test-local kernels (the
-    estimator tests' loop, the controller tests' plant): kernels no loop variant compiles."""
+def _tap_kernel() -> None:
+    """The dashboard's tap (rig/tap.py), which no loop holds."""
     from shaketable.rig.tap import TapWriter
+
+    with tempfile.TemporaryDirectory() as tmp:
+        TapWriter(Path(tmp) / "tap", 16).warm()
+
+
+def _rig_twins() -> None:
+    """The virtual rig's twins, both, with and without the structure (on the kernels the
+    plain loop compiled)."""
     from shaketable.sim.config import load_config
     from shaketable.sim.twin_session import TwinOptions, TwinSession
 
@@ -88,11 +96,19 @@ def _other_kernels() -> None:
             session.idle_sample()
             session.start_run()
             session.step(session.off)
-    with tempfile.TemporaryDirectory() as tmp:
-        TapWriter(Path(tmp) / "tap", 16).warm()
+
+
+# Beside the plain loop's compile (in a process of their own): kernels that share nothing with
+# it: ``shaketable warmup``'s own (a run's metrics, the filters' steps) and the tests'.
+BESIDE = (*PRODUCT_BESIDE, _estimator_tests_loop, _rendered_camera_kernel, _tap_kernel)
+
+
+def _on_every_loop() -> None:
+    """Kernels built on the loops' own (the rig's twins, the timed controller step, the
+    controller tests' plant): compiled here once every loop is in the cache, they compile only
+    themselves."""
+    _rig_twins()
     _step_cost_kernel()
-    _rendered_camera_kernel()
-    _estimator_tests_loop()
     _controller_tests_plant()
 
 
@@ -111,7 +127,7 @@ def prewarm(progress=lambda text: None) -> float:
         progress(f"  {count[0]}/{len(todo)} loops ready ({family}"
                  f"{' with faults' if faulted else ''}, {time.perf_counter() - start:.0f} s)")
 
-    warm(todo, jobs=2, done=done, meanwhile=_other_kernels)
+    warm(todo, jobs=2, done=done, beside=BESIDE, after=_on_every_loop)
     return time.perf_counter() - start
 
 

@@ -22,7 +22,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import typer
@@ -81,6 +81,27 @@ def warm_metrics() -> None:
     warm()
 
 
+def warm_filters() -> None:
+    """Compile every filter's step: one :func:`~shaketable.estimators.estimate_step` holds
+    them all (the estimator is a run-time value there), and the loops of the filter families
+    call the same steps with the same types, so they find them in the cache."""
+    import numpy as np
+
+    from shaketable.estimators import make_estimator_from_config
+    from shaketable.estimators.bundles import FilterArrays, Measurement
+    from shaketable.estimators.dispatch import estimate_step
+    from shaketable.sim.config import load_config
+
+    est = make_estimator_from_config("ekf", load_config())
+    no_sample = Measurement(np.zeros(3), np.zeros(3), np.zeros(3))  # mask 0: predict only
+    estimate_step(est.kind, FilterArrays(est.p, est.x, est.P, est.Q, est.R, est.aux),
+                  np.zeros(3), no_sample, np.zeros(5))
+
+
+# Compiled beside the plain loop (warm): kernels none of its kernels holds.
+BESIDE = (warm_metrics, warm_filters)
+
+
 def _child() -> None:
     """A worker process: compile each ``FAMILY[:faults]`` of each line read from stdin, a
     line on stdout after each, until stdin closes."""
@@ -98,14 +119,64 @@ def _spec(family: str, faulted: bool) -> str:
     return family + (":faults" if faulted else "")
 
 
+def _call() -> None:
+    """A process compiling beside the first loop: each ``module:function`` of its arguments,
+    called in turn."""
+    import importlib
+
+    for name in sys.argv[1:]:
+        module, _, function = name.partition(":")
+        getattr(importlib.import_module(module), function)()
+
+
+_CALL = "from shaketable.cli.warmup import _call; _call()"
+
+
+def _start(code: str, args: list[str], cache: Path, err: Path, path: Sequence[str] = (),
+           **popen) -> subprocess.Popen:
+    """A Python process running ``code`` with its kernels cached in ``cache`` (a private copy
+    of the cache), its standard error in ``err``, ``path`` ahead of its module search path."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    if path:
+        env["PYTHONPATH"] = os.pathsep.join([*path, *filter(None, [env.get("PYTHONPATH")])])
+    with open(err, "w") as stream:
+        return subprocess.Popen([sys.executable, "-c", code, *args], env=env, text=True,
+                                stderr=stream, **popen)
+
+
+def _ended(p: subprocess.Popen, err: Path) -> None:
+    if p.wait() != 0:
+        why = err.read_text()[-2000:]
+        raise RuntimeError(f"a warmup process failed (exit {p.returncode}): {why}")
+
+
+def _named(fn: Callable[[], None]) -> tuple[str, str]:
+    """(``module:function``, the folder ``module`` is imported from) of a module-level
+    function, for a process of its own to call."""
+    import importlib.util
+
+    spec = importlib.util.find_spec(fn.__module__)
+    assert spec is not None and spec.origin is not None, fn
+    folder = Path(spec.origin).parents[fn.__module__.count(".") + (
+        spec.submodule_search_locations is not None)]
+    return f"{fn.__module__}:{fn.__qualname__}", str(folder)
+
+
 def warm(todo: list[tuple[str, bool]], jobs: int = 2,
          done: Callable[[str, bool], None] = lambda family, faulted: None,
-         meanwhile: Callable[[], None] = lambda: None) -> None:
-    """Compile the loops ``todo``: the first here, the others not yet in the cache in ``jobs``
-    processes (each in a private copy of the cache, merged in after; each takes the next
-    family's loops when it is done with one's: a family's loops share its filter's kernels),
-    those in the cache here (they load), calling ``done`` after each; ``meanwhile`` runs here
-    while they work (it may compile kernels no loop uses)."""
+         beside: Sequence[Callable[[], None]] = (),
+         after: Callable[[], None] = lambda: None) -> None:
+    """Compile the loops ``todo``, calling ``done`` after each, and other kernels.
+
+    The first loop here, and meanwhile, if it is not in the cache yet, the functions
+    ``beside`` (module-level, compiling kernels no loop holds: they would otherwise leave a
+    core idle) in a process of their own (else here, after it);
+    then the loops not yet in the cache in ``jobs`` processes (each takes the next family's
+    loops when it is done with one's: a family's loops share its filter's kernels), those in
+    the cache here (they load). Each process compiles into a private copy of the cache, merged
+    in when it has ended, so that no two processes write one index (numba issue 4807).
+    ``after`` runs here at the end, when every loop's kernels are in the cache: what it
+    compiles on top of them is then compiled once."""
     from shaketable._numba_cache import loop_is_compiled
     from shaketable._numba_merge import cache_dir, merge_cache
     from shaketable.estimators.dispatch import FAMILY_EXAMPLE
@@ -116,78 +187,95 @@ def warm(todo: list[tuple[str, bool]], jobs: int = 2,
             compile_variant(family, faulted)
             done(family, faulted)
 
-    if not todo:
-        meanwhile()
-        return
-    here(todo[:1])
-    pending = [v for v in todo[1:] if not loop_is_compiled(loop_variant(FAMILY_EXAMPLE[v[0]],
-                                                                         v[1]))]
-    cached = [v for v in todo[1:] if v not in pending]
-    families = list(dict.fromkeys(family for family, _ in pending))
-    units = [[v for v in pending if v[0] == family] for family in families]
+    def compiled(variant: tuple[str, bool]) -> bool:
+        return loop_is_compiled(loop_variant(FAMILY_EXAMPLE[variant[0]], variant[1]))
+
     root = cache_dir()
-    if jobs <= 1 or root is None or len(units) <= 1:
-        here(cached + pending)
-        meanwhile()
-        return
+    parallel = jobs > 1 and root is not None
     with tempfile.TemporaryDirectory(prefix="shaketable-warmup-") as tmp:
-        procs = []
-        for i in range(min(jobs, len(units))):
-            private = Path(tmp) / str(i)
+        side = None
+        if beside and parallel and not (todo and compiled(todo[0])):
+            named = [_named(fn) for fn in beside]
+            private, err = Path(tmp) / "beside", Path(tmp) / "beside.stderr"
+            root.mkdir(parents=True, exist_ok=True)  # a first use: nothing cached yet
             shutil.copytree(root, private)
-            env = {**os.environ, "NUMBA_CACHE_DIR": str(private)}
-            with open(Path(tmp) / f"{i}.stderr", "w") as err:  # read if it fails
-                p = subprocess.Popen([sys.executable, "-c", _CHILD], env=env, text=True,
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=err)
-            procs.append((private, p))
+            side = (_start(_CALL, [name for name, _ in named], private, err,
+                           list(dict.fromkeys(folder for _, folder in named))), err, private)
+        here(todo[:1])
+        if side is not None:
+            _ended(side[0], side[1])
+            merge_cache(side[2], root)
+        else:
+            for fn in beside:
+                fn()
+        pending = [v for v in todo[1:] if not compiled(v)]
+        cached = [v for v in todo[1:] if v not in pending]
+        families = list(dict.fromkeys(family for family, _ in pending))
+        units = [[v for v in pending if v[0] == family] for family in families]
+        if not parallel or len(units) <= 1:
+            here(cached + pending)
+        else:
+            _in_processes(units, jobs, Path(tmp), root, done, lambda: here(cached))
+    after()
 
-        outstanding: dict[int, int] = {}
 
-        def hand_out(p: subprocess.Popen) -> None:
-            assert p.stdin is not None
-            with contextlib.suppress(BrokenPipeError):  # it died: its exit code says so
-                if units:
-                    unit = units.pop(0)
-                    outstanding[p.pid] = len(unit)
-                    p.stdin.write(" ".join(_spec(*v) for v in unit) + "\n")
-                    p.stdin.flush()
-                else:
-                    p.stdin.close()
+def _in_processes(units: list[list[tuple[str, bool]]], jobs: int, tmp: Path, root: Path,
+                  done: Callable[[str, bool], None], meanwhile: Callable[[], None]) -> None:
+    """Compile the loops of ``units`` in ``jobs`` processes, each in a private copy of the
+    cache ``root``, merged in when they have all ended; ``meanwhile`` runs here."""
+    from shaketable._numba_merge import merge_cache
 
-        for _, p in procs:
+    units = list(units)
+    procs = []
+    for i in range(min(jobs, len(units))):
+        private = tmp / str(i)
+        shutil.copytree(root, private)
+        procs.append((private, tmp / f"{i}.stderr",
+                      _start(_CHILD, [], private, tmp / f"{i}.stderr",
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE)))
+    outstanding: dict[int, int] = {}
+
+    def hand_out(p: subprocess.Popen) -> None:
+        assert p.stdin is not None
+        with contextlib.suppress(BrokenPipeError):  # it died: its exit code says so
+            if units:
+                unit = units.pop(0)
+                outstanding[p.pid] = len(unit)
+                p.stdin.write(" ".join(_spec(*v) for v in unit) + "\n")
+                p.stdin.flush()
+            else:
+                p.stdin.close()
+
+    for *_, p in procs:
+        hand_out(p)
+    meanwhile()
+    # One reader thread per process: a line a process writes is never left in a buffered
+    # reader that a selector would not wake for again (each unit gives several lines).
+    lines: queue.Queue = queue.Queue()
+
+    def read(p: subprocess.Popen) -> None:
+        assert p.stdout is not None
+        for line in p.stdout:
+            lines.put((p, line))
+        lines.put((p, None))
+
+    for *_, p in procs:
+        threading.Thread(target=read, args=(p,), daemon=True).start()
+    running = len(procs)
+    while running:
+        p, line = lines.get()
+        if line is None:
+            running -= 1
+            continue
+        family, _, faults = line.split()[0].partition(":")
+        done(family, bool(faults))
+        outstanding[p.pid] -= 1
+        if not outstanding[p.pid]:
             hand_out(p)
-        here(cached)
-        meanwhile()
-        # One reader thread per process: a line a process writes is never left in a buffered
-        # reader that a selector would not wake for again (each unit gives several lines).
-        lines: queue.Queue = queue.Queue()
-
-        def read(p: subprocess.Popen) -> None:
-            assert p.stdout is not None
-            for line in p.stdout:
-                lines.put((p, line))
-            lines.put((p, None))
-
-        for _, p in procs:
-            threading.Thread(target=read, args=(p,), daemon=True).start()
-        running = len(procs)
-        while running:
-            p, line = lines.get()
-            if line is None:
-                running -= 1
-                continue
-            family, _, faults = line.split()[0].partition(":")
-            done(family, bool(faults))
-            outstanding[p.pid] -= 1
-            if not outstanding[p.pid]:
-                hand_out(p)
-        for i, (_, p) in enumerate(procs):
-            if p.wait() != 0:
-                why = (Path(tmp) / f"{i}.stderr").read_text()[-2000:]
-                raise RuntimeError(f"a warmup process failed (exit {p.returncode}): {why}")
-        for private, _ in procs:
-            merge_cache(private, root)
+    for _, err, p in procs:
+        _ended(p, err)
+    for private, *_ in procs:
+        merge_cache(private, root)
 
 
 def warmup(
@@ -211,6 +299,6 @@ def warmup(
         sys.stderr.write(f"warmup [{bar:<20}] {count[0]}/{len(todo)} loops, {elapsed:.0f} s")
         sys.stderr.flush()
 
-    warm(todo, jobs, done, meanwhile=warm_metrics)
+    warm(todo, jobs, done, beside=BESIDE)
     if not quiet:
         sys.stderr.write("\n")

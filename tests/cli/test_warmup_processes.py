@@ -1,0 +1,67 @@
+"""``shaketable warmup``'s processes (cli/warmup.py ``warm``): the kernels it compiles beside the
+first loop come from a process of their own, into a private copy of the cache, and are in the
+shared cache when its ``after`` work starts; a failing process is an error that names it."""
+
+from __future__ import annotations
+
+import importlib
+import os
+from pathlib import Path
+
+import pytest
+
+from shaketable.cli.warmup import warm
+
+MODULE = """import os
+from numba import njit
+
+
+@njit(cache=True)
+def twice(x):
+    return 2 * x
+
+
+def compile_twice():
+    assert twice(21) == 42
+    with open(os.environ["WARM_PID_FILE"], "w") as f:
+        f.write(str(os.getpid()))
+
+
+def fail():
+    raise SystemExit("this kernel cannot be compiled")
+"""
+
+
+@pytest.fixture
+def kernels(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """A module of one cached kernel, importable here and in a child (its folder is not on the
+    child's path: ``warm`` has to give it), and an empty cache of its own."""
+    where = tmp_path / "mods"
+    where.mkdir()
+    (where / "warm_probe_kernels.py").write_text(MODULE)
+    monkeypatch.syspath_prepend(str(where))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("WARM_PID_FILE", str(tmp_path / "pid"))
+    return importlib.import_module("warm_probe_kernels"), tmp_path
+
+
+def test_beside_compiles_in_its_own_process_and_after_sees_it_merged(kernels) -> None:
+    mod, tmp = kernels
+    merged: list[list[str]] = []
+
+    def after() -> None:
+        merged.append(sorted(p.name.split("-")[0] for p in (tmp / "cache").rglob("*.nbi")))
+
+    warm([], jobs=2, beside=[mod.compile_twice], after=after)
+    assert int((tmp / "pid").read_text()) != os.getpid()  # another process called it
+    assert mod.twice.signatures == []  # nothing compiled here
+    assert merged == [["warm_probe_kernels.twice"]]  # in the shared cache before ``after``
+    assert len(list((tmp / "cache").rglob("*.nbc"))) == 1
+
+
+def test_a_failing_beside_process_is_an_error_with_its_reason(kernels) -> None:
+    mod, _ = kernels
+    ran = []
+    with pytest.raises(RuntimeError, match="this kernel cannot be compiled"):
+        warm([], jobs=2, beside=[mod.fail], after=lambda: ran.append(True))
+    assert not ran

@@ -48,10 +48,15 @@ def _uses_a_module_fixture(item: pytest.Item) -> bool:
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Markers that follow from the fixtures a test uses (FIXTURE_MARKERS); and the tests of a
+    """Markers that follow from the fixtures a test uses (FIXTURE_MARKERS); the tests of a
     module that share a module-scoped fixture in one xdist group (``--dist loadgroup`` in
     pyproject.toml): split over two workers, each would build the fixture (a comparison, a
-    set of runs, a cluster) again."""
+    set of runs, a cluster) again; and the modules that hold a slow test first, each module's
+    tests kept together and in their order: xdist hands tests out in this order, and a slow
+    one handed out last keeps one worker busy while the other has nothing left to do."""
+    slow_modules = {item.nodeid.split("::")[0] for item in items
+                    if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.nodeid.split("::")[0] not in slow_modules)
     for item in items:
         for name in sorted({FIXTURE_MARKERS[f] for f in getattr(item, "fixturenames", ())
                             if f in FIXTURE_MARKERS}):

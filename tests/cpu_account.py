@@ -62,9 +62,28 @@ def pytest_runtest_protocol(item: pytest.Item, nextitem):
     row = {"test": item.nodeid, "wall_s": time.perf_counter() - w0,
            "self_cpu_s": _cpu(resource.RUSAGE_SELF) - s0,
            "children_cpu_s": _cpu(resource.RUSAGE_CHILDREN) - c0,
-           "subprocesses": _spawned[0] - n0, "compiled": _compiled[k0:]}
+           "subprocesses": _spawned[0] - n0, "compiled": _compiled[k0:],
+           "worker": os.environ.get("PYTEST_XDIST_WORKER", "main"), "end": time.time()}
     with open(path, "a") as f:
         f.write(json.dumps(row) + "\n")
+
+
+def _workers(rows: list[dict]) -> None:
+    """Each worker's span (its first test's start to its last test's end), the time it spent
+    in tests, and the tests it ended with: an idle tail is a long test scheduled late."""
+    spans = defaultdict(list)
+    for r in rows:
+        if "end" in r:
+            spans[r["worker"]].append(r)
+    if not spans:
+        return
+    t0 = min(r["end"] - r["wall_s"] for rs in spans.values() for r in rs)
+    for worker, rs in sorted(spans.items()):
+        rs.sort(key=lambda r: r["end"])
+        last = ", ".join(f"{r['test'].split('::')[-1][:40]} {r['wall_s']:.0f} s"
+                         for r in rs[-3:])
+        print(f"{worker}: {rs[0]['end'] - rs[0]['wall_s'] - t0:.0f}-{rs[-1]['end'] - t0:.0f} s,"
+              f" {sum(r['wall_s'] for r in rs):.0f} s in tests; last: {last}")
 
 
 def _table(path: str, top: int = 30) -> None:
@@ -77,6 +96,7 @@ def _table(path: str, top: int = 30) -> None:
     print(f"{len(rows)} tests, {total:.0f} s CPU, {sum(r['wall_s'] for r in rows):.0f} s wall")
     print("| test | CPU s | own | children | subprocs | compiled here |")
     print("|---|---:|---:|---:|---:|---|")
+    _workers(rows)
     for r in rows[:top]:
         kernels = defaultdict(int)
         for k in r["compiled"]:

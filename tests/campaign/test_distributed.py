@@ -169,3 +169,24 @@ def test_local_workers_leave_a_terminals_ctrl_c_to_the_command():
         client.close()
         cluster.close()
     assert len(handlers) == 2 and set(handlers.values()) == {repr(signal.SIG_IGN)}, handlers
+
+
+def test_two_local_clusters_at_once_take_no_port_of_each_other():
+    # The scheduler serves HTTP even without a dashboard, on port 8787 unless told: a second
+    # campaign on the machine (two test workers, two users) warned that the port was taken.
+    import warnings
+
+    from shaketable.campaign.engine import open_client
+
+    opened = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            for _ in range(2):
+                opened.append(open_client(None, 0))
+            ports = {cluster.scheduler.http_server.port for _, cluster in opened}
+        finally:
+            for client, cluster in opened:
+                client.close()
+                cluster.close()
+    assert len(ports) == 2 and 8787 not in ports, ports

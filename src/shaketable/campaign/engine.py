@@ -29,6 +29,9 @@ from shaketable.campaign.store import ResultStore
 from shaketable.errors import ConfigError
 
 ALLOWED_FAILURES = 3  # dask's own default; set explicitly for the LocalCluster
+# No dashboard; the scheduler still serves HTTP (health, metrics), by default on port 8787, so a
+# second campaign on the machine warned that the port was taken: a free port of this host's.
+LOCAL_SCHEDULER = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
 
 Progress = Callable[[int, int, int], None]  # (finished, failed, to run)
 
@@ -62,7 +65,7 @@ def open_client(scheduler: str | None, workers: int) -> tuple[Any, Any]:
     with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=None, worker_dashboard_address=None,
-                               silence_logs=logging.ERROR)
+                               scheduler_kwargs=LOCAL_SCHEDULER, silence_logs=logging.ERROR)
     client = Client(cluster)
     # Ctrl-C goes to the terminal's whole process group: the workers ignore it and leave it to
     # this process, which stops the runs and keeps what finished, instead of each printing a

@@ -18,8 +18,9 @@ def compare(
     records: Path | None = typer.Option(
         None, "--records", help="Folder with the paper's PEER files (e.g. ../shared/motions)."),
     seeds: int | None = typer.Option(None, "--seeds", help="Seeds per configuration (default 5)."),
-    duration: float | None = typer.Option(None, "--duration",
-                                          help="Seconds of each record (default 30)."),
+    duration: float | None = typer.Option(
+        None, "--duration",
+        help="Seconds of each record (default 30; a shorter record is played whole)."),
     jobs: int | None = typer.Option(None, "--jobs", help="Processes (default: all cores)."),
     scenario: Path | None = typer.Option(None, "--scenario", help="Scenario TOML to use."),
     twin: str = typer.Option("realistic", "--twin", help=choices.described(choices.TWINS)),

@@ -64,11 +64,13 @@ def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def scheduler():
-    """One local cluster for the comparisons of this module: its workers load the compiled
-    kernels once (that, not the runs, is most of a small comparison's time)."""
+    """One local cluster of one worker for the comparisons of this module: it loads the
+    compiled kernels once (that, not the runs, is most of a small comparison's time); a
+    second worker would load them again for a few runs (campaigns on several workers are
+    tests/campaign/test_distributed.py's)."""
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:
         yield cluster.scheduler_address
 
@@ -81,7 +83,7 @@ def _compare(scenario_text: str, tmp_path: Path, scheduler: str, out: Path) -> d
     scen = tmp_path / "s.toml"
     scen.write_text(scenario_text)
     return run_comparison(load_scenario(scen), records_dir=None, seeds=None, duration_s=None,
-                          n_procs=2, out_dir=out, progress=None, twin="ideal",
+                          n_procs=1, out_dir=out, progress=None, twin="ideal",
                           scheduler=scheduler)
 
 

@@ -98,9 +98,41 @@ def _rig_twins() -> None:
             session.step(session.off)
 
 
+def _kernels_tests_call() -> None:
+    """The small kernels tests call from Python, with the argument types they call them with
+    (a loop compiles its own signatures of them): the estimator model's laws (test_slots,
+    tests/estimators/test_model.py, the bench's peers), the encoder's quantiser and the
+    accelerometer's DAQ sample (tests/sensors), the drive and plant step (tests/plants, the
+    bench's kernels), which two workers would otherwise compile at once."""
+    import numpy as np
+
+    from shaketable.estimators import layout as lo
+    from shaketable.estimators.model import (
+        EstimatorModelParams,
+        deriv,
+        deriv_jacobian,
+        measure,
+        measure_jacobian,
+    )
+    from shaketable.plants.table import TableParams, drive_and_integrate
+    from shaketable.sensors.accelerometer import AccelerometerParams, daq_sample
+    from shaketable.sensors.encoder import quantize
+
+    p, x = EstimatorModelParams.default().to_array(), lo.STATE.zeros()
+    deriv(p, x, lo.INPUT.zeros(), np.zeros(lo.N_X))
+    deriv_jacobian(p, x, np.zeros((lo.N_X, lo.N_X)))
+    measure(p, x, np.zeros(lo.N_YS))
+    measure_jacobian(p, x, np.zeros((lo.N_YS, lo.N_X)))
+    daq_sample(AccelerometerParams().pack(), 0.0, 0.0, 0.0)
+    quantize(0.0, 1e-6)
+    drive_and_integrate(TableParams().pack(structure=False), np.zeros(6), 0.0, np.zeros(2),
+                        1e-3, np.zeros((5, 6)), np.zeros(2))
+
+
 # Beside the plain loop's compile (in a process of their own): kernels that share nothing with
 # it: ``shaketable warmup``'s own (a run's metrics, the filters' steps) and the tests'.
-BESIDE = (*PRODUCT_BESIDE, _estimator_tests_loop, _rendered_camera_kernel, _tap_kernel)
+BESIDE = (*PRODUCT_BESIDE, _estimator_tests_loop, _rendered_camera_kernel, _tap_kernel,
+          _kernels_tests_call)
 
 
 def _on_every_loop() -> None:

@@ -164,5 +164,10 @@ def prewarm(progress=lambda text: None) -> float:
 
 
 if __name__ == "__main__":
-    seconds = prewarm(lambda text: sys.stderr.write(text + "\n"))
+    # Imported by its name: the functions compiled beside go to another process by name, and
+    # this file's are ``__main__``'s here.
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import prewarm as by_name
+
+    seconds = by_name.prewarm(lambda text: sys.stderr.write(text + "\n"))
     sys.stderr.write(f"kernels ready ({seconds:.1f} s)\n")

@@ -155,6 +155,9 @@ def _named(fn: Callable[[], None]) -> tuple[str, str]:
     function, for a process of its own to call."""
     import importlib.util
 
+    if fn.__module__ == "__main__":
+        raise ValueError(f"{fn.__qualname__} is __main__'s: another process cannot import it "
+                         "by that name; import its module by its own name and pass its function")
     spec = importlib.util.find_spec(fn.__module__)
     assert spec is not None and spec.origin is not None, fn
     folder = Path(spec.origin).parents[fn.__module__.count(".") + (

@@ -65,3 +65,15 @@ def test_a_failing_beside_process_is_an_error_with_its_reason(kernels) -> None:
     with pytest.raises(RuntimeError, match="this kernel cannot be compiled"):
         warm([], jobs=2, beside=[mod.fail], after=lambda: ran.append(True))
     assert not ran
+
+
+def test_warmup_processes_the_default_runs_record(tmp_path, monkeypatch) -> None:
+    # ``shaketable run`` with no option reads the reference warmup left: Kobe, whole, 1 kHz.
+    from shaketable.cli.warmup import warm_reference
+    from shaketable.motions import reference_cache
+    from shaketable.motions.library import DEFAULT, load
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    warm_reference()
+    kept = [p.stem for p in reference_cache.folder().glob("*.npz")]
+    assert kept == [reference_cache.key(load(DEFAULT), 1000.0, 0.0, None)]

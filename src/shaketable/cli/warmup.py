@@ -98,8 +98,20 @@ def warm_filters() -> None:
                   np.zeros(3), no_sample, np.zeros(5))
 
 
-# Compiled beside the plain loop (warm): kernels none of its kernels holds.
-BESIDE = (warm_metrics, warm_filters)
+def warm_reference() -> None:
+    """Process the record of ``shaketable run`` with no option (Kobe, whole, at 1 kHz) into the
+    reference cache (motions/reference_cache.py): the first run after warmup then neither
+    processes it nor imports the SciPy packages that do. Another record or crop is processed
+    by its first run."""
+    from shaketable.motions.library import DEFAULT
+    from shaketable.sim.config import load_config
+    from shaketable.sim.reference import prepare_reference
+
+    prepare_reference(DEFAULT, load_config())
+
+
+# Done beside the plain loop (warm): kernels none of its kernels holds, and the default record.
+BESIDE = (warm_metrics, warm_filters, warm_reference)
 
 
 def _child() -> None:

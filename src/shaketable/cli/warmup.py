@@ -3,7 +3,9 @@
 The loop is compiled once per variant (estimator family, and whether faults are injected:
 runner.loop_variant; the controller is a run-time choice inside it). The first variant is
 compiled in this process, and with it every kernel the variants share (the twin, the sensors,
-the controllers); the others then in ``--jobs`` processes at once. Numba keeps one index file
+the controllers), while a second process compiles what none of its kernels holds (every
+filter's step, a run's metrics) and processes the default run's record; the others then in
+``--jobs`` processes at once. Numba keeps one index file
 per kernel holding all its signatures, and the variants add signatures to the same kernels
 (``advance``, ``controller_step``, the filters' linear algebra): two processes writing one
 index at once can leave it naming the other's code (numba issue 4807). So each process
@@ -184,8 +186,8 @@ def warm(todo: list[tuple[str, bool]], jobs: int = 2,
     """Compile the loops ``todo``, calling ``done`` after each, and other kernels.
 
     The first loop here, and meanwhile, if it is not in the cache yet, the functions
-    ``beside`` (module-level, compiling kernels no loop holds: they would otherwise leave a
-    core idle) in a process of their own (else here, after it);
+    ``beside`` (module-level; work that needs no kernel of that loop, such as kernels no loop
+    holds) in a process of their own (else here, after it);
     then the loops not yet in the cache in ``jobs`` processes (each takes the next family's
     loops when it is done with one's: a family's loops share its filter's kernels), those in
     the cache here (they load). Each process compiles into a private copy of the cache, merged
@@ -297,8 +299,8 @@ def warmup(
     quiet: bool = typer.Option(False, "--quiet", help="Print nothing but errors."),
     jobs: int = typer.Option(2, "--jobs", min=1, help="Processes compiling at once."),
 ) -> None:
-    """Compile the loop of every estimator family, with and without injected faults, so that
-    later runs start at once."""
+    """Compile the loop of every estimator family, with and without injected faults, and
+    process the default run's record, so that later runs start at once."""
     start = time.perf_counter()
     todo = variants()
     count = [0]

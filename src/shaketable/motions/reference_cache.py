@@ -20,13 +20,13 @@ import contextlib
 import hashlib
 import json
 import os
-import tempfile
 import zipfile
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
+from shaketable.motions.npz_file import save_whole
 from shaketable.motions.processing import Reference, process
 from shaketable.motions.readers import GroundMotion
 
@@ -74,15 +74,7 @@ def _write(path: Path, ref: Reference) -> None:
     if json.loads(text) != head:
         return
     with contextlib.suppress(OSError):
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".reference-", suffix=".npz")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, head=np.array(text), **{k: getattr(ref, k) for k in _ARRAYS})
-            os.replace(tmp, path)
-        finally:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
+        save_whole(path, head=np.array(text), **{k: getattr(ref, k) for k in _ARRAYS})
         _prune(path.parent)
 
 

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from shaketable.cli.warmup import BESIDE as PRODUCT_BESIDE
+from shaketable.cli import warmup as product
 
 
 def _estimator_tests_loop() -> None:
@@ -130,18 +130,17 @@ def _kernels_tests_call() -> None:
 
 
 # Beside the plain loop's compile (in a process of their own): kernels that share nothing with
-# it: ``shaketable warmup``'s own (a run's metrics, the filters' steps) and the tests'.
-BESIDE = (*PRODUCT_BESIDE, _estimator_tests_loop, _rendered_camera_kernel, _tap_kernel,
-          _kernels_tests_call)
-
-
-def _on_every_loop() -> None:
-    """Kernels built on the loops' own (the rig's twins, the timed controller step, the
-    controller tests' plant): compiled here once every loop is in the cache, they compile only
-    themselves."""
-    _rig_twins()
-    _step_cost_kernel()
-    _controller_tests_plant()
+# it: ``shaketable warmup``'s own (a run's metrics, the EKF's and the anchors' steps) and the
+# tests'. Then here the UKF's step, while they go on.
+BESIDE = (*product.BESIDE, _rendered_camera_kernel, _tap_kernel, _kernels_tests_call)
+THEN = product.THEN
+# While the other loops compile in their processes: work on the first loop's kernels and the
+# filters' steps (the filters' dispatch, the estimator tests' loop, the rig's twins, the
+# controller tests' plant).
+DURING = (*product.DURING, _estimator_tests_loop, _rig_twins, _controller_tests_plant)
+# Once every loop is in the cache: the timed controller step, which holds the filter families'
+# controller steps (each compiled by its family's loop).
+AFTER = (_step_cost_kernel,)
 
 
 def prewarm(progress=lambda text: None) -> float:
@@ -159,7 +158,7 @@ def prewarm(progress=lambda text: None) -> float:
         progress(f"  {count[0]}/{len(todo)} loops ready ({family}"
                  f"{' with faults' if faulted else ''}, {time.perf_counter() - start:.0f} s)")
 
-    warm(todo, jobs=2, done=done, beside=BESIDE, after=_on_every_loop)
+    warm(todo, jobs=2, done=done, beside=BESIDE, then=THEN, during=DURING, after=AFTER)
     return time.perf_counter() - start
 
 

@@ -3,9 +3,10 @@
 The loop is compiled once per variant (estimator family, and whether faults are injected:
 runner.loop_variant; the controller is a run-time choice inside it). The first variant is
 compiled in this process, and with it every kernel the variants share (the twin, the sensors,
-the controllers), while a second process compiles what none of its kernels holds (every
-filter's step, a run's metrics) and processes the default run's record; the others then in
-``--jobs`` processes at once. Numba keeps one index file
+the controllers), while a second process compiles what none of its kernels holds (the EKF's
+and the anchors' filter steps, a run's metrics) and processes the default run's record, and
+this process then compiles the UKF's step; the other variants then compile in ``--jobs``
+processes at once, and find every filter's step in the cache. Numba keeps one index file
 per kernel holding all its signatures, and the variants add signatures to the same kernels
 (``advance``, ``controller_step``, the filters' linear algebra): two processes writing one
 index at once can leave it naming the other's code (numba issue 4807). So each process
@@ -83,21 +84,46 @@ def warm_metrics() -> None:
     warm()
 
 
-def warm_filters() -> None:
-    """Compile every filter's step: one :func:`~shaketable.estimators.estimate_step` holds
-    them all (the estimator is a run-time value there), and the loops of the filter families
-    call the same steps with the same types, so they find them in the cache."""
+def _filter_inputs():
+    """(filter arrays, input, measurement) of the EKF as the loops pass them, for compiling
+    the filters' steps from here with the loops' argument types (the loops then load them)."""
     import numpy as np
 
     from shaketable.estimators import make_estimator_from_config
     from shaketable.estimators.bundles import FilterArrays, Measurement
-    from shaketable.estimators.dispatch import estimate_step
     from shaketable.sim.config import load_config
 
     est = make_estimator_from_config("ekf", load_config())
     no_sample = Measurement(np.zeros(3), np.zeros(3), np.zeros(3))  # mask 0: predict only
-    estimate_step(est.kind, FilterArrays(est.p, est.x, est.P, est.Q, est.R, est.aux),
-                  np.zeros(3), no_sample, np.zeros(5))
+    return FilterArrays(est.p, est.x, est.P, est.Q, est.R, est.aux), np.zeros(3), no_sample
+
+
+def warm_ekf_steps() -> None:
+    """Compile the EKF's step and the two anchors built on it (Sage-Husa, VB-AKF)."""
+    from shaketable.estimators.dispatch import ekf_step, sage_husa_step, vb_akf_step
+
+    f, u, meas = _filter_inputs()
+    ekf_step(f, u, meas, False)
+    sage_husa_step(f, u, meas)
+    vb_akf_step(f, u, meas)
+
+
+def warm_ukf_step() -> None:
+    """Compile the UKF's step (it shares no kernel with the EKF's beyond the model's laws)."""
+    from shaketable.estimators.dispatch import ukf_step
+
+    ukf_step(*_filter_inputs(), False)
+
+
+def warm_filters() -> None:
+    """Compile :func:`~shaketable.estimators.estimate_step`, which holds every filter's step
+    (the estimator is a run-time value there): on the steps compiled by
+    :func:`warm_ekf_steps` and :func:`warm_ukf_step`, it compiles only itself."""
+    import numpy as np
+
+    from shaketable.estimators.dispatch import EST, estimate_step
+
+    estimate_step(EST.EKF, *_filter_inputs(), np.zeros(5))
 
 
 def warm_reference() -> None:
@@ -112,8 +138,12 @@ def warm_reference() -> None:
     prepare_reference(DEFAULT, load_config())
 
 
-# Done beside the plain loop (warm): kernels none of its kernels holds, and the default record.
-BESIDE = (warm_metrics, warm_filters, warm_reference)
+# Beside the plain loop, in a process of their own (warm's ``beside``): kernels none of its
+# kernels holds, and the default record; then here (``then``) the UKF's step, while they go on;
+# the dispatch over every filter once the others are merged (``during``).
+BESIDE = (warm_metrics, warm_ekf_steps, warm_reference)
+THEN = (warm_ukf_step,)
+DURING = (warm_filters,)
 
 
 def _child() -> None:
@@ -179,21 +209,25 @@ def _named(fn: Callable[[], None]) -> tuple[str, str]:
     return f"{fn.__module__}:{fn.__qualname__}", str(folder)
 
 
+Work = Sequence[Callable[[], None]]
+
+
 def warm(todo: list[tuple[str, bool]], jobs: int = 2,
          done: Callable[[str, bool], None] = lambda family, faulted: None,
-         beside: Sequence[Callable[[], None]] = (),
-         after: Callable[[], None] = lambda: None) -> None:
+         beside: Work = (), then: Work = (), during: Work = (), after: Work = ()) -> None:
     """Compile the loops ``todo``, calling ``done`` after each, and other kernels.
 
     The first loop here, and meanwhile, if it is not in the cache yet, the functions
     ``beside`` (module-level; work that needs no kernel of that loop, such as kernels no loop
-    holds) in a process of their own (else here, after it);
-    then the loops not yet in the cache in ``jobs`` processes (each takes the next family's
-    loops when it is done with one's: a family's loops share its filter's kernels), those in
-    the cache here (they load). Each process compiles into a private copy of the cache, merged
-    in when it has ended, so that no two processes write one index (numba issue 4807).
-    ``after`` runs here at the end, when every loop's kernels are in the cache: what it
-    compiles on top of them is then compiled once."""
+    holds) in a process of their own (else here, after it); ``then`` here once the first loop
+    is compiled, while ``beside``'s process goes on (work on that loop's kernels and on none of
+    ``beside``'s). Then the loops not yet in the cache in ``jobs`` processes (each takes the
+    next family's loops when it is done with one's: a family's loops share its filter's
+    kernels), and meanwhile here those in the cache (they load) and ``during`` (work on the
+    first loop's and ``beside``'s kernels, and on no other loop's). Each process compiles into
+    a private copy of the cache, merged in when it has ended, so that no two processes write
+    one index (numba issue 4807). ``after`` runs here at the end, when every loop's kernels
+    are in the cache: what it compiles on top of them is then compiled once."""
     from shaketable._numba_cache import loop_is_compiled
     from shaketable._numba_merge import cache_dir, merge_cache
     from shaketable.estimators.dispatch import FAMILY_EXAMPLE
@@ -203,6 +237,10 @@ def warm(todo: list[tuple[str, bool]], jobs: int = 2,
         for family, faulted in variants:
             compile_variant(family, faulted)
             done(family, faulted)
+
+    def call(work: Work) -> None:
+        for fn in work:
+            fn()
 
     def compiled(variant: tuple[str, bool]) -> bool:
         return loop_is_compiled(loop_variant(FAMILY_EXAMPLE[variant[0]], variant[1]))
@@ -219,21 +257,26 @@ def warm(todo: list[tuple[str, bool]], jobs: int = 2,
             side = (_start(_CALL, [name for name, _ in named], private, err,
                            list(dict.fromkeys(folder for _, folder in named))), err, private)
         here(todo[:1])
+        call(then)
         if side is not None:
             _ended(side[0], side[1])
             merge_cache(side[2], root)
         else:
-            for fn in beside:
-                fn()
+            call(beside)
         pending = [v for v in todo[1:] if not compiled(v)]
         cached = [v for v in todo[1:] if v not in pending]
         families = list(dict.fromkeys(family for family, _ in pending))
         units = [[v for v in pending if v[0] == family] for family in families]
         if not parallel or len(units) <= 1:
+            call(during)
             here(cached + pending)
         else:
-            _in_processes(units, jobs, Path(tmp), root, done, lambda: here(cached))
-    after()
+            def meanwhile() -> None:
+                here(cached)
+                call(during)
+
+            _in_processes(units, jobs, Path(tmp), root, done, meanwhile)
+    call(after)
 
 
 def _in_processes(units: list[list[tuple[str, bool]]], jobs: int, tmp: Path, root: Path,
@@ -263,9 +306,6 @@ def _in_processes(units: list[list[tuple[str, bool]]], jobs: int, tmp: Path, roo
             else:
                 p.stdin.close()
 
-    for *_, p in procs:
-        hand_out(p)
-    meanwhile()
     # One reader thread per process: a line a process writes is never left in a buffered
     # reader that a selector would not wake for again (each unit gives several lines).
     lines: queue.Queue = queue.Queue()
@@ -276,19 +316,32 @@ def _in_processes(units: list[list[tuple[str, bool]]], jobs: int, tmp: Path, roo
             lines.put((p, line))
         lines.put((p, None))
 
+    def hand_out_as_they_finish() -> None:
+        running = len(procs)
+        while running:
+            p, line = lines.get()
+            if line is None:
+                running -= 1
+                continue
+            family, _, faults = line.split()[0].partition(":")
+            done(family, bool(faults))
+            outstanding[p.pid] -= 1
+            if not outstanding[p.pid]:
+                hand_out(p)
+
     for *_, p in procs:
+        hand_out(p)
         threading.Thread(target=read, args=(p,), daemon=True).start()
-    running = len(procs)
-    while running:
-        p, line = lines.get()
-        if line is None:
-            running -= 1
-            continue
-        family, _, faults = line.split()[0].partition(":")
-        done(family, bool(faults))
-        outstanding[p.pid] -= 1
-        if not outstanding[p.pid]:
-            hand_out(p)
+    # The next unit goes out as soon as a process is done with one, while ``meanwhile`` runs.
+    dispatcher = threading.Thread(target=hand_out_as_they_finish, daemon=True)
+    dispatcher.start()
+    try:
+        meanwhile()
+    except BaseException:
+        for *_, p in procs:
+            p.kill()
+        raise
+    dispatcher.join()
     for _, err, p in procs:
         _ended(p, err)
     for private, *_ in procs:
@@ -316,6 +369,6 @@ def warmup(
         sys.stderr.write(f"warmup [{bar:<20}] {count[0]}/{len(todo)} loops, {elapsed:.0f} s")
         sys.stderr.flush()
 
-    warm(todo, jobs, done, beside=BESIDE)
+    warm(todo, jobs, done, beside=BESIDE, then=THEN, during=DURING)
     if not quiet:
         sys.stderr.write("\n")

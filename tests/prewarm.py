@@ -48,22 +48,6 @@ def _controller_tests_plant() -> None:
              0.0, False)
 
 
-def _step_cost_kernel() -> None:
-    """sim/timing.py's timed controller step, one signature per estimator family of the
-    comparisons' and the bench's configurations (no anchor among them): ``compare``'s step
-    costs (tests/report, tests/experiment) and ``bench`` would otherwise compile it in
-    several processes at once. The inputs' values do not matter to the compile: zeros."""
-    import numpy as np
-
-    from shaketable.sim.config import load_config
-    from shaketable.sim.timing import INPUT_ROW, control_step_cost_us
-
-    cfg = load_config()
-    inputs = np.zeros((2, INPUT_ROW.n))
-    for estimator in ("none", "ekf", "ukf"):  # one of each family
-        control_step_cost_us("fsmc", estimator, cfg, inputs, batch=1, repeats=1)
-
-
 def _rendered_camera_kernel() -> None:
     """vision/render.py's frame compositor (one signature, noise or none, an occluder or
     none): the vision tests, the rendered camera's runs and the live camera compile it in
@@ -138,11 +122,6 @@ THEN = product.THEN
 # filters' steps (the filters' dispatch, the estimator tests' loop, the rig's twins, the
 # controller tests' plant).
 DURING = (*product.DURING, _estimator_tests_loop, _rig_twins, _controller_tests_plant)
-# Once every loop is in the cache: the timed controller step, which holds the filter families'
-# controller steps (each compiled by its family's loop).
-AFTER = (_step_cost_kernel,)
-
-
 def prewarm(progress=lambda text: None) -> float:
     """Compile (or load) every loop variant with the rig path's kernels, the virtual rig's
     twins, the tap and the test-local kernels; ``progress`` gets a line after each loop.
@@ -158,7 +137,7 @@ def prewarm(progress=lambda text: None) -> float:
         progress(f"  {count[0]}/{len(todo)} loops ready ({family}"
                  f"{' with faults' if faulted else ''}, {time.perf_counter() - start:.0f} s)")
 
-    warm(todo, jobs=2, done=done, beside=BESIDE, then=THEN, during=DURING, after=AFTER)
+    warm(todo, jobs=2, done=done, beside=BESIDE, then=THEN, during=DURING)
     return time.perf_counter() - start
 
 

@@ -50,8 +50,8 @@ def _name(family: str, faulted: bool) -> str:
 
 def compile_variant(family: str, faulted: bool = False) -> float:
     """A one-second FSMC run with ``family``'s plain filter (and a fault when ``faulted``):
-    compiles its loop; without faults, the rig path's controller side as well. Returns the
-    seconds it took."""
+    compiles its loop; without faults, the rig path's controller side and the timed controller
+    step of ``compare``'s and ``bench``'s step costs as well. Returns the seconds it took."""
     from types import SimpleNamespace
 
     import numpy as np
@@ -61,6 +61,7 @@ def compile_variant(family: str, faulted: bool = False) -> float:
     from shaketable.sim.config import load_config
     from shaketable.sim.faults import parse_fault
     from shaketable.sim.runner import simulate
+    from shaketable.sim.timing import INPUT_ROW, control_step_cost_us
 
     start = time.perf_counter()
     t = np.arange(0.0, 1.0, 1e-3)
@@ -73,6 +74,9 @@ def compile_variant(family: str, faulted: bool = False) -> float:
              faults=[parse_fault(FAULT)] if faulted else (), compile_alongside=True)
     if not faulted:
         warm_kernels(cfg, "fsmc", estimator, "model")
+        # The inputs' values do not matter to the compile: zeros.
+        control_step_cost_us("fsmc", estimator, cfg, np.zeros((2, INPUT_ROW.n)), batch=1,
+                             repeats=1)
     return time.perf_counter() - start
 
 

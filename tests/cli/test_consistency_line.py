@@ -6,12 +6,13 @@ import math
 import re
 
 import pytest
-from scipy.stats import chi2
 
 from shaketable.cli._consistency import consistency_line, verdict
 
 
 def _band(dof: int, n: int) -> tuple[float, float]:
+    from scipy.stats import chi2  # the oracle; imported here: scipy.stats costs seconds
+
     lo, hi = chi2.ppf([0.025, 0.975], dof * n) / n
     return float(lo), float(hi)
 

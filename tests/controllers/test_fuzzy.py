@@ -8,9 +8,6 @@ import pytest
 from shaketable.controllers.fuzzy import RULES, TERMS, fis_eval, infer, output_peak
 from shaketable.errors import ConfigError
 
-skfuzzy = pytest.importorskip("skfuzzy")
-ctrl = pytest.importorskip("skfuzzy.control")
-
 PEAKS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 
 # Table 1 transcribed independently of the module (rows: velocity error, columns: acceleration
@@ -25,6 +22,9 @@ TABLE1 = [
 
 
 def _skfuzzy_sim(resolution: int):
+    # Imported here, not at collection: skfuzzy.control costs seconds in every worker.
+    skfuzzy = pytest.importorskip("skfuzzy")
+    ctrl = pytest.importorskip("skfuzzy.control")
     u = np.linspace(-1.0, 1.0, resolution)
     ev = ctrl.Antecedent(u, "ev")
     ea = ctrl.Antecedent(u, "ea")

@@ -11,7 +11,6 @@ import json
 import math
 from typing import Annotated, Any
 
-import numpy as np
 import typer
 
 from shaketable.errors import RecordFormatError
@@ -26,6 +25,8 @@ app = typer.Typer(
 
 def _plain(obj: Any) -> Any:
     """``obj`` with NumPy scalars/arrays, tuples and non-finite floats made JSON-safe."""
+    import numpy as np
+
     if isinstance(obj, dict):
         return {str(k): _plain(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):

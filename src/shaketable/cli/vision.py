@@ -9,11 +9,14 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from enum import StrEnum
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
 import typer
 
 from shaketable.errors import ConfigError, MotionError, VisionError
+
+if TYPE_CHECKING:  # NumPy is imported by the commands that use it, not by `--help`
+    import numpy as np
 
 app = typer.Typer(help="Camera displacement by image processing.", no_args_is_help=True)
 
@@ -122,6 +125,8 @@ def _motion_history(
     motion: str, duration: float | None, amplitude_mm: float, frequency_hz: float
 ) -> tuple[np.ndarray, np.ndarray, str]:
     """(t_s, x_m, description) at 1 kHz for a synthetic motion name, a CSV, or a record."""
+    import numpy as np
+
     from shaketable.memory import require_memory
     from shaketable.vision.video import read_displacement_csv
 
@@ -168,6 +173,7 @@ def _motion_history(
 def _run_displacement(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     """The achieved table displacement (t_s, x_m) a run recorded in its signals.h5."""
     import h5py
+    import numpy as np
 
     path = run_dir / "signals.h5"
     if not path.is_file():
@@ -220,6 +226,8 @@ def render(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Render a video of the mark riding on the table, for trying `vision measure` on."""
+    import numpy as np
+
     from shaketable.output.folders import atomic_file
     from shaketable.params import require_seed
     from shaketable.service.folder import check_file

@@ -17,13 +17,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from shaketable.controllers.free_parameters import FreeParameter
 from shaketable.errors import ConfigError
 from shaketable.studies.tuning_objective import Score
+
+if TYPE_CHECKING:  # `shaketable --help` imports this module for its defaults: neither NumPy
+    import numpy as np  # nor the controllers' package (it sets up Numba's cache)
+
+    from shaketable.controllers.free_parameters import FreeParameter
 
 DEFAULT_BUDGET = 40  # evaluations per controller: a 10-member initial population + 3 generations
 DEFAULT_POPULATION = 10
@@ -85,6 +87,7 @@ def optimise(parameters: Sequence[FreeParameter], start: dict[str, float], evalu
     ``on_batch`` is called after each evaluated batch (to keep the best so far on disk). An
     interrupt (KeyboardInterrupt) ends the search: the outcome holds what was evaluated, partial.
     """
+    import numpy as np
     from scipy.optimize import differential_evolution
     from scipy.stats import qmc
 

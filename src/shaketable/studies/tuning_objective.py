@@ -19,9 +19,10 @@ import multiprocessing
 import signal
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from shaketable.sim.config import TwinConfig
+if TYPE_CHECKING:  # the configuration (and with it Numba) is a run's import, not `--help`'s
+    from shaketable.sim.config import TwinConfig
 
 # Equal weight per percent: a displacement NRMSE of 1 % costs as much as 1 % of band
 # acceleration NRMSE. The term keeps a controller from buying acceleration with drift.

@@ -235,3 +235,28 @@ def test_inertia_in_the_plant_includes_the_screw(cfg):
     assert p[PP.J] == pytest.approx(cfg.motor.rotor_inertia_kg_m2 + d.screw_inertia_kg_m2
                                    + d.coupling_inertia_kg_m2)
     assert 200.0 < c.axial_mode_hz(p) < 400.0
+
+
+
+# The mount's frequency, damping ratio and sub-step, up to a sub-step of half the mount's
+# period (w h = 3.1; the twin's is 1.3): beyond, SciPy's expm itself loses digits.
+MOUNTS = [(f, z, h) for f in (10.0, 200.0, 2000.0, 5000.0) for z in (1e-4, 0.05, 0.7, 1.0, 2.0)
+          for h in (1e-5, 1e-4, 1e-3) if 2.0 * np.pi * f * h < 4.0]
+
+
+@pytest.mark.parametrize(("frequency_hz", "damping_ratio", "h"), MOUNTS)
+def test_the_mounts_discretisation_is_scipys_expm(frequency_hz, damping_ratio, h):
+    """The held-input discretisation against SciPy's ``expm`` of the augmented matrix [[A, B],
+    [0, 0]] h: equal to rounding in each coefficient's own unit (r, r' / w, a / w^2)."""
+    from scipy.linalg import expm
+
+    w = 2.0 * np.pi * frequency_hz
+    aug = np.zeros((3, 3))
+    aug[:2, :2] = [[0.0, 1.0], [-w * w, -2.0 * damping_ratio * w]]
+    aug[1, 2] = -1.0
+    e = expm(aug * h)
+    oracle = [e[0, 0], e[0, 1], e[1, 0], e[1, 1], e[0, 2], e[1, 2], -w * w,
+              -2.0 * damping_ratio * w]
+    unit = np.array([1.0, 1.0 / w, w, 1.0, 1.0 / w**2, 1.0 / w, w * w, w])
+    got = c.mount_coefficients(frequency_hz, damping_ratio, h)
+    np.testing.assert_array_less(np.abs(got - oracle) / unit, 1e-14)

@@ -281,20 +281,36 @@ def axial_mode_hz(p: np.ndarray, x_stage_m: float = 0.0) -> float:
     return math.sqrt(k * (1.0 / p[QP.MSTAGE] + l * l / p[PP.J])) / (2.0 * math.pi)
 
 
+def _expm(m: np.ndarray) -> np.ndarray:
+    """exp(m) of a small, balanced matrix by scaling and squaring: the Taylor series of
+    m / 2^s, whose norm is at most 1/2, to 24 terms (the remainder is below 1e-30), squared s
+    times."""
+    norm = float(np.abs(m).sum(axis=1).max())
+    s = max(0, math.ceil(math.log2(2.0 * norm))) if norm > 0.0 else 0
+    a = m / 2.0**s
+    term = np.eye(m.shape[0])
+    e = term.copy()
+    for k in range(1, 25):
+        term = term @ a / k
+        e += term
+    for _ in range(s):
+        e = e @ e
+    return e
+
 
 def mount_coefficients(frequency_hz: float, damping_ratio: float, h: float) -> np.ndarray:
     """[Phi (2x2, row-major), Gamma (2), C (2)] of the mount r'' + 2 z w r' + w^2 r = -a,
-    discretised exactly for an input held over h; the element sees C [r, r']."""
-    from scipy.linalg import expm
+    discretised exactly for an input held over h; the element sees C [r, r'].
 
+    Phi and Gamma are exp([[A, B], [0, 0]] h) (A the oscillator's matrix, B = [0, -1]),
+    taken in the oscillator's own time w t and units ([r, r' / w], input a / w^2), where
+    every entry is of order w h: SciPy's ``expm`` (a quarter of a second's import, for one
+    3x3) gives the same to rounding."""
     w = 2.0 * math.pi * frequency_hz
-    a = np.array([[0.0, 1.0], [-w * w, -2.0 * damping_ratio * w]])
-    aug = np.zeros((3, 3))
-    aug[:2, :2] = a
-    aug[1, 2] = -1.0
-    e = expm(aug * h)
-    return np.array([e[0, 0], e[0, 1], e[1, 0], e[1, 1], e[0, 2], e[1, 2],
-                     -w * w, -2.0 * damping_ratio * w])
+    z = damping_ratio
+    e = _expm(w * h * np.array([[0.0, 1.0, 0.0], [-1.0, -2.0 * z, -1.0], [0.0, 0.0, 0.0]]))
+    return np.array([e[0, 0], e[0, 1] / w, e[1, 0] * w, e[1, 1], e[0, 2] / (w * w),
+                     e[1, 2] / w, -w * w, -2.0 * z * w])
 
 
 def pack_compliant(cfg, structure: bool, control_dt_s: float = 1e-3) -> np.ndarray:
@@ -348,7 +364,9 @@ def pack_compliant(cfg, structure: bool, control_dt_s: float = 1e-3) -> np.ndarr
     p[QP.M00:QP.MC1 + 1] = mount_coefficients(acc.mount_frequency_hz, acc.mount_damping_ratio, h)
     p[QP.SENS] = 1.0 + acc.scale_factor_error
     p[QP.CMD_DELAY] = float(cfg.latency.total_steps)
-    set_temperature(p, me.start_temperature_c)
+    # the kernel's Python: called from here, the kernel would be loaded from Numba's cache
+    # (a few hundredths of a second of every process) for two assignments
+    set_temperature.py_func(p, me.start_temperature_c)
     _regularise_for_rk4(p, h)
     _check_step(p, h)
     return p

@@ -232,7 +232,7 @@ def _check_memory(cfg: Any, steps: int) -> None:
     """The twin draws every noise number of the run up front (as the virtual rig's session
     does): refuse a run that cannot fit the machine's free memory before allocating it."""
     from shaketable.memory import require_memory
-    from shaketable.rig.virtual import twin_bytes
+    from shaketable.sim.twin_session import twin_bytes
 
     require_memory(twin_bytes(cfg, steps),
                    f"a run of {steps} steps at drive.current_loop_hz = "

@@ -45,8 +45,7 @@ from shaketable.sim.datagram import (
     ST_LIMIT_POS,
     ST_WATCHDOG,
 )
-from shaketable.sim.runner import CONTROL_DT_S
-from shaketable.sim.twin_session import DEFAULT_STEPS, EXTENSION_STEPS, TwinOptions, TwinSession
+from shaketable.sim.twin_session import TwinOptions, TwinSession, twin_bytes
 
 SENSORS = ("enc", "shaft", "acc", "cam")
 PERIOD_NS = 1_000_000
@@ -120,15 +119,6 @@ class RigStats:
     malformed: int = 0  # datagrams whose header is not this protocol's, dropped
     max_lateness_ns: int = 0
     lateness: list[int] = field(default_factory=list)
-
-
-def twin_bytes(cfg: TwinConfig, steps_planned: int) -> int:
-    """The memory a session of ``steps_planned`` steps takes at its peak (TwinSession draws
-    every noise number of the run up front: the accelerometer's sub-step draws, twice while
-    they are stacked with the extension's, plus a few per step; measured with tracemalloc at
-    179 bytes a step for 10 sub-steps, where this says 208)."""
-    n = (steps_planned if steps_planned > 0 else DEFAULT_STEPS) + EXTENSION_STEPS
-    return 8 * (2 * cfg.table.substeps(CONTROL_DT_S) + 6) * n
 
 
 class VirtualRig:

@@ -34,6 +34,15 @@ DEFAULT_STEPS = 600_000  # a session that does not say its length: 10 min of noi
 EXTENSION_STEPS = 120_000  # steps past the planned run (ramp-out, ramp-down): 2 min
 
 
+def twin_bytes(cfg: TwinConfig, steps_planned: int) -> int:
+    """The memory a session of ``steps_planned`` steps takes at its peak (TwinSession draws
+    every noise number of the run up front: the accelerometer's sub-step draws, twice while
+    they are stacked with the extension's, plus a few per step; measured with tracemalloc at
+    179 bytes a step for 10 sub-steps, where this says 208)."""
+    n = (steps_planned if steps_planned > 0 else DEFAULT_STEPS) + EXTENSION_STEPS
+    return 8 * (2 * cfg.table.substeps(CONTROL_DT_S) + 6) * n
+
+
 @dataclass(frozen=True)
 class TwinOptions:
     twin: str = "realistic"

@@ -237,7 +237,6 @@ def test_inertia_in_the_plant_includes_the_screw(cfg):
     assert 200.0 < c.axial_mode_hz(p) < 400.0
 
 
-
 # The mount's frequency, damping ratio and sub-step, up to a sub-step of half the mount's
 # period (w h = 3.1; the twin's is 1.3): beyond, SciPy's expm itself loses digits.
 MOUNTS = [(f, z, h) for f in (10.0, 200.0, 2000.0, 5000.0) for z in (1e-4, 0.05, 0.7, 1.0, 2.0)

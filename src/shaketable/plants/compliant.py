@@ -365,7 +365,7 @@ def pack_compliant(cfg, structure: bool, control_dt_s: float = 1e-3) -> np.ndarr
     p[QP.SENS] = 1.0 + acc.scale_factor_error
     p[QP.CMD_DELAY] = float(cfg.latency.total_steps)
     # the kernel's Python: called from here, the kernel would be loaded from Numba's cache
-    # (a few hundredths of a second of every process) for two assignments
+    # (about 0.02 s of every process that builds this twin) for two assignments
     set_temperature.py_func(p, me.start_temperature_c)
     _regularise_for_rk4(p, h)
     _check_step(p, h)

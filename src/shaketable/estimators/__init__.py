@@ -6,38 +6,43 @@ entry point); :func:`factory.make_estimator` builds the arrays and a Python ``st
 See docs/estimation.md.
 """
 
-from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)
-from shaketable.estimators.dispatch import EST, estimate_step
-from shaketable.estimators.factory import (
-    ESTIMATOR_KINDS,
-    AdaptiveParams,
-    EstimatorKernel,
-    RobustParams,
-    SageHusaParams,
-    UKFParams,
-    VBParams,
-    default_p0,
-    default_q,
-    default_r,
-    make_estimator,
-    make_estimator_from_config,
-)
-from shaketable.estimators.model import EstimatorModelParams
+from __future__ import annotations
 
-__all__ = [
-    "EST",
-    "ESTIMATOR_KINDS",
-    "AdaptiveParams",
-    "EstimatorKernel",
-    "EstimatorModelParams",
-    "RobustParams",
-    "SageHusaParams",
-    "UKFParams",
-    "VBParams",
-    "default_p0",
-    "default_q",
-    "default_r",
-    "estimate_step",
-    "make_estimator",
-    "make_estimator_from_config",
-]
+import importlib
+from typing import Any
+
+from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)
+
+# name -> the module that defines it, imported when the name is first used: a module that
+# needs one parameter class (the configuration, the twin's side of a rig) does not decorate
+# every filter's kernels
+_PUBLIC = {
+    "EST": "shaketable.estimators.dispatch",
+    "estimate_step": "shaketable.estimators.dispatch",
+    "ESTIMATOR_KINDS": "shaketable.estimators.factory",
+    "AdaptiveParams": "shaketable.estimators.factory",
+    "EstimatorKernel": "shaketable.estimators.factory",
+    "RobustParams": "shaketable.estimators.factory",
+    "SageHusaParams": "shaketable.estimators.factory",
+    "UKFParams": "shaketable.estimators.factory",
+    "VBParams": "shaketable.estimators.factory",
+    "default_p0": "shaketable.estimators.factory",
+    "default_q": "shaketable.estimators.factory",
+    "default_r": "shaketable.estimators.factory",
+    "make_estimator": "shaketable.estimators.factory",
+    "make_estimator_from_config": "shaketable.estimators.factory",
+    "EstimatorModelParams": "shaketable.estimators.model",
+}
+
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name: str) -> Any:
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module 'shaketable.estimators' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(__all__) | set(globals()))

@@ -30,7 +30,7 @@ from shaketable.controllers.dispatch import ControllerArrays
 from shaketable.errors import ConfigError
 from shaketable.estimators.dispatch import EstimatorArrays
 from shaketable.sensors.accelerometer import AP
-from shaketable.sensors.camera import CameraChannel, ModelCamera
+from shaketable.sensors.camera import CameraChannel
 from shaketable.sensors.noise import measurement_variances
 from shaketable.sim.config import TwinConfig
 from shaketable.sim.controller_step import N_CS, ControllerSide, controller_constants
@@ -49,9 +49,8 @@ from shaketable.sim.loop import (
 )
 from shaketable.sim.result import RunResult
 from shaketable.sim.twin import twin_sense
-from shaketable.sim.twin_build import build_twin
+from shaketable.sim.twin_build import CONTROL_DT_S, build_camera, build_twin
 
-CONTROL_DT_S = 1e-3
 # The names, from the one registry that also writes the help texts.
 CONTROLLERS = tuple(choices.CONTROLLERS)
 PAPER_ESTIMATORS = tuple(choices.PAPER_ESTIMATORS)
@@ -196,15 +195,6 @@ def loop_variant(estimator: str, faulted: bool) -> str:
     from shaketable.estimators.dispatch import FAMILY_OF
 
     return FAMILY_OF[estimator] + ("-faults" if faulted else "")
-
-
-def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
-    choices.require("camera", kind, CAMERAS)
-    if kind == "model":
-        return ModelCamera(cfg.camera)
-    from shaketable.vision.channel import RenderedCamera
-
-    return RenderedCamera.from_camera_params(cfg.camera)
 
 
 def _append(sink: Sink, log: np.ndarray, log_k0: int, k: int, keep: int) -> int:

@@ -16,9 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shaketable import choices
 from shaketable.plants.compliant import pack_compliant
 from shaketable.plants.uncertainty import draw_plant
-from shaketable.sensors.camera import CameraChannel
+from shaketable.sensors.camera import CameraChannel, ModelCamera
 from shaketable.sensors.camera_schedule import CameraSchedule
 from shaketable.sim.config import TwinConfig
 from shaketable.sim.faults import FaultArrays, FaultSpec, fault_arrays
@@ -30,6 +31,18 @@ from shaketable.sim.twin import (
     seed_twin_noise,
     sensor_constants,
 )
+
+CONTROL_DT_S = 1e-3  # the control period: one step of the loop, one sample of the rig
+
+
+def build_camera(kind: str, cfg: TwinConfig) -> CameraChannel:
+    """The camera channel ``kind`` ("model" or "rendered") of the configuration's camera."""
+    choices.require("camera", kind, tuple(choices.CAMERAS))
+    if kind == "model":
+        return ModelCamera(cfg.camera)
+    from shaketable.vision.channel import RenderedCamera
+
+    return RenderedCamera.from_camera_params(cfg.camera)
 
 
 @dataclass

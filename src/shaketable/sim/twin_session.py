@@ -20,7 +20,6 @@ import numpy as np
 from shaketable.sim.config import TwinConfig
 from shaketable.sim.datagram import N_COMMAND, N_SAMPLE, SMP
 from shaketable.sim.faults import FaultSpec, apply_faults
-from shaketable.sim.runner import CONTROL_DT_S, build_camera
 from shaketable.sim.twin import (
     N_TRUTH,
     TR,
@@ -28,7 +27,7 @@ from shaketable.sim.twin import (
     twin_sense,
     twin_truth,
 )
-from shaketable.sim.twin_build import build_twin
+from shaketable.sim.twin_build import CONTROL_DT_S, build_camera, build_twin
 
 DEFAULT_STEPS = 600_000  # a session that does not say its length: 10 min of noise
 EXTENSION_STEPS = 120_000  # steps past the planned run (ramp-out, ramp-down): 2 min

@@ -79,3 +79,22 @@ def test_the_overall_help_imports_neither_numpy_numba_nor_scipy() -> None:
                          check=True)
     assert "Usage" in out.stdout
     assert out.stderr.strip().splitlines()[-1] == "none"
+
+
+VIRTUAL_RIG = """
+import sys
+import shaketable.cli.rig, shaketable.rig.virtual
+print(" ".join(m for m in ("shaketable.estimators.dispatch", "shaketable.estimators.ukf",
+                           "shaketable.sim.loop", "shaketable.sim.runner") if m in sys.modules)
+      or "none")
+"""
+
+
+@pytest.mark.slow
+def test_the_virtual_rigs_modules_leave_the_filters_and_the_loop_out() -> None:
+    """The rig's side runs the twin alone: decorating every filter's kernels and importing the
+    compiled loop would be a tenth of a second of every rig's start for nothing."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    out = subprocess.run([sys.executable, "-c", VIRTUAL_RIG], env=env, capture_output=True,
+                         text=True, check=True)
+    assert out.stdout.strip() == "none"

@@ -81,7 +81,7 @@ def test_import_shaketable_loads_no_kernel_package() -> None:
             "print(sorted(m for m in sys.modules if m.startswith('shaketable.')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
-    assert out == "[]"
+    assert out == "['shaketable._lazy']"  # the names' lazy import, and nothing else
 
 
 def test_the_package_says_it_is_typed() -> None:

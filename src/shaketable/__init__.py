@@ -18,8 +18,7 @@ The names below are imported when first used, so ``import shaketable`` loads no 
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from shaketable._lazy import lazy_getattr
 
 __version__ = "0.1.0"
 
@@ -37,11 +36,7 @@ __all__ = ["PreparedReference", "RunResult", "TwinConfig", "__version__", "load_
            "prepare_reference", "simulate"]
 
 
-def __getattr__(name: str) -> Any:
-    module = _PUBLIC.get(name)
-    if module is None:
-        raise AttributeError(f"module 'shaketable' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+__getattr__ = lazy_getattr("shaketable", _PUBLIC)
 
 
 def __dir__() -> list[str]:

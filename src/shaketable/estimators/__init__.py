@@ -8,10 +8,8 @@ See docs/estimation.md.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
 from shaketable import _numba_cache  # noqa: F401  (sets the cache folder before any kernel)
+from shaketable._lazy import lazy_getattr
 
 # name -> the module that defines it, imported when the name is first used: a module that
 # needs one parameter class (the configuration, the twin's side of a rig) does not decorate
@@ -37,11 +35,7 @@ _PUBLIC = {
 __all__ = sorted(_PUBLIC)
 
 
-def __getattr__(name: str) -> Any:
-    module = _PUBLIC.get(name)
-    if module is None:
-        raise AttributeError(f"module 'shaketable.estimators' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+__getattr__ = lazy_getattr("shaketable.estimators", _PUBLIC)
 
 
 def __dir__() -> list[str]:

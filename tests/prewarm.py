@@ -122,6 +122,8 @@ THEN = product.THEN
 # filters' steps (the filters' dispatch, the estimator tests' loop, the rig's twins, the
 # controller tests' plant).
 DURING = (*product.DURING, _estimator_tests_loop, _rig_twins, _controller_tests_plant)
+
+
 def prewarm(progress=lambda text: None) -> float:
     """Compile (or load) every loop variant with the rig path's kernels, the virtual rig's
     twins, the tap and the test-local kernels; ``progress`` gets a line after each loop.

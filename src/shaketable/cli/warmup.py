@@ -113,7 +113,9 @@ def warm_ekf_steps() -> None:
 
 
 def warm_ukf_step() -> None:
-    """Compile the UKF's step (it shares no kernel with the EKF's beyond the model's laws)."""
+    """Compile the UKF's step. Compiled while the beside process compiles the EKF's, the
+    kernels both steps hold (the common update, the linear algebra, the adaptive law, the
+    fault detector: about 12 s of CPU) are compiled in both; the other core would idle."""
     from shaketable.estimators.dispatch import ukf_step
 
     ukf_step(*_filter_inputs(), False)
@@ -320,18 +322,27 @@ def _in_processes(units: list[list[tuple[str, bool]]], jobs: int, tmp: Path, roo
             lines.put((p, line))
         lines.put((p, None))
 
+    failed: list[BaseException] = []
+
     def hand_out_as_they_finish() -> None:
         running = len(procs)
-        while running:
-            p, line = lines.get()
-            if line is None:
-                running -= 1
-                continue
-            family, _, faults = line.split()[0].partition(":")
-            done(family, bool(faults))
-            outstanding[p.pid] -= 1
-            if not outstanding[p.pid]:
-                hand_out(p)
+        try:
+            while running:
+                p, line = lines.get()
+                if line is None:
+                    running -= 1
+                    continue
+                family, _, faults = line.split()[0].partition(":")
+                done(family, bool(faults))
+                outstanding[p.pid] -= 1
+                if not outstanding[p.pid]:
+                    hand_out(p)
+        except BaseException as exc:  # re-raised in the main thread, after the join
+            failed.append(exc)
+            units.clear()
+            for *_, q in procs:  # no process waits for a unit that will not come
+                with contextlib.suppress(OSError, ValueError):
+                    q.stdin.close()
 
     for *_, p in procs:
         hand_out(p)
@@ -341,11 +352,13 @@ def _in_processes(units: list[list[tuple[str, bool]]], jobs: int, tmp: Path, roo
     dispatcher.start()
     try:
         meanwhile()
+        dispatcher.join()
+        if failed:
+            raise failed[0]
     except BaseException:
         for *_, p in procs:
             p.kill()
         raise
-    dispatcher.join()
     for _, err, p in procs:
         _ended(p, err)
     for private, *_ in procs:

@@ -239,10 +239,17 @@ def warm(todo: list[tuple[str, bool]], jobs: int = 2,
     from shaketable.estimators.dispatch import FAMILY_EXAMPLE
     from shaketable.sim.runner import loop_variant
 
+    # ``done`` is called here and by the thread that hands out the loop processes' work
+    lock = threading.Lock()
+
+    def report(family: str, faulted: bool) -> None:
+        with lock:
+            done(family, faulted)
+
     def here(variants: list[tuple[str, bool]]) -> None:
         for family, faulted in variants:
             compile_variant(family, faulted)
-            done(family, faulted)
+            report(family, faulted)
 
     def call(work: Work) -> None:
         for fn in work:
@@ -281,7 +288,7 @@ def warm(todo: list[tuple[str, bool]], jobs: int = 2,
                 here(cached)
                 call(during)
 
-            _in_processes(units, jobs, Path(tmp), root, done, meanwhile)
+            _in_processes(units, jobs, Path(tmp), root, report, meanwhile)
     call(after)
 
 

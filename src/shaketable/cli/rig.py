@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, TextIO
 
 import typer
 
@@ -19,12 +21,16 @@ from shaketable import choices
 from shaketable.errors import ConfigError
 from shaketable.observers.load_feedback import DEFAULT_LOAD_FEEDBACK
 
+if TYPE_CHECKING:
+    from shaketable.rig.virtual import VirtualRig
+
 app = typer.Typer(help="Run the controller in real time against a rig (virtual or real).",
                   no_args_is_help=True, add_completion=False, rich_markup_mode=None)
 
 
 @app.command("virtual")
 def virtual(
+    ctx: typer.Context,
     port: int = typer.Option(5005, "--port", help="UDP port to listen on (0: any free one)."),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on."),
     lockstep: bool = typer.Option(False, "--lockstep",
@@ -75,6 +81,49 @@ def virtual(
 ) -> None:
     """Serve the twin behind the rig protocol until stopped (Ctrl-C), one session after
     another."""
+    rig = build_virtual_rig(**ctx.params)
+    sys.stdout.write(f"listening on udp://{rig.address[0]}:{rig.address[1]} "
+                     f"({'lockstep' if lockstep else '1 kHz wall clock'}, twin {twin}, "
+                     f"seed {seed})\n")
+    sys.stdout.flush()
+    rig.serve()
+
+
+def build_virtual_rig(*, port: int, host: str, lockstep: bool, no_voltages: bool, twin: str,
+                      structure: bool, seed: int, plant_seed: int | None,
+                      config: Path | None, camera: str, watchdog_ms: float | None,
+                      desktop: bool, drop_pct: float, delay_ms: float, jitter_ms: float,
+                      freeze_sensor: Sequence[str], stop_answering_after: float | None,
+                      stop_answering_session: int | None, trip_watchdog_at: float | None,
+                      fault: Sequence[str], realtime: bool, max_steps: int | None,
+                      session_timeout_s: float | None, log: TextIO | None = None
+                      ) -> VirtualRig:
+    """The rig ``shaketable rig virtual`` serves: its options checked, the rig bound to its
+    port, the twin's kernels warmed; not yet serving (``VirtualRig.serve``).
+
+    Parameters
+    ----------
+    port, host, lockstep, twin, seed, ..., max_steps, session_timeout_s
+        Every option of the command under its parameter name, each as ``shaketable rig
+        virtual --help`` describes it: the command passes its click context's parsed
+        options (``ctx.params``), and a caller building the rig from the command's words
+        parses them with the command's own parser, so the options and their defaults have
+        one source.
+    log
+        Where the rig's notes and log lines go; default the process's stderr. A rig served
+        in a thread of another program's process needs a file of its own.
+
+    Returns
+    -------
+    VirtualRig
+        Bound to its address (``rig.address``), its real-time scheduling asked for when it
+        runs on the wall clock with ``realtime``.
+
+    Raises
+    ------
+    ConfigError
+        An option out of its range, naming the option and the fix.
+    """
     from shaketable.rig.virtual import (
         MAX_STEPS,
         SESSION_TIMEOUT_S,
@@ -83,8 +132,10 @@ def virtual(
         parse_freeze,
     )
     from shaketable.sim.config import load_config
-    from shaketable.sim.twin_session import TwinOptions
+    from shaketable.sim.faults import parse_fault
+    from shaketable.sim.twin_session import TwinOptions, TwinSession
 
+    log = sys.stderr if log is None else log
     choices.require("--twin", twin, choices.TWINS)
     choices.require("--camera", camera, choices.CAMERAS)
     if plant_seed is not None and twin == "ideal":
@@ -98,23 +149,21 @@ def virtual(
         watchdog_ms = SHIPPED_WATCHDOG_MS
         if desktop:
             watchdog_ms = load_profile().watchdog_ms
-            sys.stderr.write(f"virtual rig: desktop profile (not a real table's watchdog): "
-                             f"drive watchdog {SHIPPED_WATCHDOG_MS:g} ms -> {watchdog_ms:g} ms\n")
+            log.write(f"virtual rig: desktop profile (not a real table's watchdog): "
+                      f"drive watchdog {SHIPPED_WATCHDOG_MS:g} ms -> {watchdog_ms:g} ms\n")
     faults = Faults(drop_pct, delay_ms, jitter_ms,
                     tuple(parse_freeze(f) for f in freeze_sensor), stop_answering_after,
                     stop_answering_session, trip_watchdog_at)
     cfg = load_config(config)
     if camera == "rendered" and not lockstep:
-        sys.stderr.write("virtual rig: note: --camera rendered renders and tracks each frame "
-                         "inside the 1 kHz loop (milliseconds per frame); expect late ticks "
-                         "without --lockstep\n")
-    from shaketable.sim.faults import parse_fault
-
+        log.write("virtual rig: note: --camera rendered renders and tracks each frame "
+                  "inside the 1 kHz loop (milliseconds per frame); expect late ticks "
+                  "without --lockstep\n")
     opts = TwinOptions(twin, structure, seed, plant_seed, camera,
                        tuple(parse_fault(f) for f in fault))
     rig = VirtualRig(cfg, opts, host=host, port=port, lockstep=lockstep,
                      no_voltages=no_voltages, watchdog_s=watchdog_ms * 1e-3, faults=faults,
-                     max_steps=MAX_STEPS if max_steps is None else max_steps,
+                     log=log, max_steps=MAX_STEPS if max_steps is None else max_steps,
                      session_timeout_s=(SESSION_TIMEOUT_S if session_timeout_s is None
                                         else session_timeout_s))
     if realtime and not lockstep:
@@ -122,19 +171,17 @@ def virtual(
 
         info = setup_realtime(40, 0)
         for k, v in info.items():
-            sys.stderr.write(f"virtual rig: real time: {k}: {v}\n")
+            log.write(f"virtual rig: real time: {k}: {v}\n")
     # Warm the twin's kernels before the first session (a first session would wait for them).
-    from shaketable.sim.twin_session import TwinSession
-
-    warm = TwinSession(cfg, opts, 10)
-    warm.idle_sample()
-    warm.start_run()
-    warm.step(warm.off)
-    sys.stdout.write(f"listening on udp://{rig.address[0]}:{rig.address[1]} "
-                     f"({'lockstep' if lockstep else '1 kHz wall clock'}, twin {twin}, "
-                     f"seed {seed})\n")
-    sys.stdout.flush()
-    rig.serve()
+    try:
+        warm = TwinSession(cfg, opts, 10)
+        warm.idle_sample()
+        warm.start_run()
+        warm.step(warm.off)
+    except BaseException:
+        rig.sock.close()  # a caller that lives on (a thread's) keeps no bound port
+        raise
+    return rig
 
 
 @app.command("run")

@@ -1,4 +1,5 @@
-"""The virtual rig: the twin served behind the rig protocol over UDP, in its own process.
+"""The virtual rig: the twin served behind the rig protocol over UDP, in a process of its own
+(`shaketable rig virtual`) or a thread of another program's.
 
 Paced by the wall clock at 1 kHz (absolute deadlines, sleep then spin), or, with
 ``lockstep``, one step per command. Each tick of the clock: send the current sample, wait for
@@ -23,6 +24,7 @@ import math
 import signal
 import socket
 import sys
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -470,7 +472,11 @@ class VirtualRig:
     # -- main loops ------------------------------------------------------------------------
 
     def serve(self) -> None:
-        signal.signal(signal.SIGTERM, lambda *_: self.stop())
+        """Serve sessions until ``stop`` (or, in the main thread, SIGTERM or Ctrl-C)."""
+        if threading.current_thread() is threading.main_thread():
+            # Only the main thread may install a handler (signal.signal raises elsewhere); a
+            # rig served by another thread is stopped by its owner's ``stop``.
+            signal.signal(signal.SIGTERM, lambda *_: self.stop())
         try:
             if self.lockstep:
                 self._serve_lockstep()

@@ -182,7 +182,10 @@ def test_the_rigs_own_watchdog_turns_the_torque_off():
 
 @pytest.mark.slow
 def test_sigterm_is_a_controlled_ramp_down(tmp_path):
-    """SIGTERM during the run: ramp down, disable, folder written and marked partial."""
+    """SIGTERM during the run: ramp down, disable, folder written and marked partial. Both
+    sides are processes, as on a test day: the suite's lock-step `rig virtual` process end to
+    end (its first line, its log on stderr, its clean exit on SIGTERM; rigproc.py says why
+    the other lock-step rigs are threads)."""
     import json
     import signal
     import subprocess
@@ -209,6 +212,7 @@ def test_sigterm_is_a_controlled_ramp_down(tmp_path):
     finally:
         rig.terminate()
         rig.wait(120)  # a guard: a busy host may take seconds to run its exit
+    assert rig.returncode == 0, rig.stderr.read()  # alive to the end, then SIGTERM: a clean exit
     assert run.returncode == 130, stderr
     got = json.loads(stdout)
     assert got["detector"] == "interrupt" and got["partial"]

@@ -6,13 +6,12 @@ from __future__ import annotations
 
 import re
 import socket
-import subprocess
 import threading
 import time
 from contextlib import contextmanager
 
 import pytest
-from rigproc import CLI, rig_run
+from rigproc import rig_run, rig_thread
 
 from shaketable.rig import protocol as p
 from shaketable.sim.datagram import ST_ARMED
@@ -22,26 +21,18 @@ pytestmark = pytest.mark.slow  # a virtual rig per test
 
 @contextmanager
 def lockstep_rig(tmp_path, *args: str):
-    """(port, path of the rig's stderr) of `rig virtual --lockstep`; stopped afterwards."""
+    """(the rig, the path of its log) of `rig virtual --lockstep --twin ideal ARGS`, served by
+    a thread of this process (rigproc.py); stopped afterwards, and what it died of raised."""
     err = tmp_path / "rig.stderr"
-    with open(err, "w") as ef:
-        proc = subprocess.Popen([*CLI, "rig", "virtual", "--port", "0", "--lockstep", "--twin",
-                                 "ideal", *args], stdout=subprocess.PIPE, stderr=ef, text=True)
-    try:
-        line = proc.stdout.readline()
-        m = re.search(r"udp://[\d.]+:(\d+)", line)
-        assert m, f"virtual rig did not start: {line!r} {err.read_text()}"
-        yield int(m.group(1)), err
-    finally:
-        proc.terminate()
-        proc.wait(120)  # a guard: a busy host may take seconds to run its exit
-    assert proc.returncode == 0, err.read_text()  # it was alive to the end
+    with rig_thread("--lockstep", "--twin", "ideal", *args, log=err) as rig:
+        yield rig, err
 
 
-def _wait_for_line(err, text: str) -> None:
+def _wait_for_line(rig, err, text: str) -> None:
     """Until the rig's log says ``text`` (it has handled every datagram sent before)."""
     deadline = time.monotonic() + 60.0  # a guard against a hung rig, not a measurement
     while text not in err.read_text():
+        rig.check()
         assert time.monotonic() < deadline, f"the rig never logged {text!r}"
         time.sleep(0.05)
 
@@ -108,34 +99,34 @@ class Controller:
 
 
 def test_a_huge_steps_planned_is_rejected_and_the_rig_lives_on(tmp_path):
-    with lockstep_rig(tmp_path) as (port, err):
-        s = _sock(port)
+    with lockstep_rig(tmp_path) as (rig, err):
+        s = _sock(rig.port)
         s.send(p.pack_hello(p.Hello(7, 0xFFFFFFFF)))
         code, msg = p.unpack_reject(_recv_type(s, p.T_REJECT))
         assert code == p.RJ_BAD_HELLO and "steps_planned 4294967295" in msg
         # The same controller, with a sane plan, is served.
-        c = Controller(port, steps=2000)
+        c = Controller(rig.port, steps=2000)
         assert c.arm().session == c.session
     assert "refused" in err.read_text()
 
 
 def test_the_configured_maximum_of_steps_is_enforced(tmp_path):
-    with lockstep_rig(tmp_path, "--max-steps", "5000") as (port, _):
-        s = _sock(port)
+    with lockstep_rig(tmp_path, "--max-steps", "5000") as (rig, _):
+        s = _sock(rig.port)
         s.send(p.pack_hello(p.Hello(9, 5001)))
         code, msg = p.unpack_reject(_recv_type(s, p.T_REJECT))
         assert code == p.RJ_BAD_HELLO and "5000" in msg and "max-steps" in msg
-        Controller(port, steps=5000)
+        Controller(rig.port, steps=5000)
 
 
 def test_a_stranger_can_neither_end_nor_steer_an_armed_session(tmp_path):
-    with lockstep_rig(tmp_path) as (port, err):
-        owner = Controller(port)
+    with lockstep_rig(tmp_path) as (rig, err):
+        owner = Controller(rig.port)
         owner.arm()
         for _ in range(20):
             owner.step(0.1)
         k = owner.sample.run_step
-        stranger = _sock(port)
+        stranger = _sock(rig.port)
         stranger.settimeout(0.3)
         # A HELLO of its own, then the owner's session number (as a sniffer would know it).
         stranger.send(p.pack_hello(p.Hello(0x666, 3000)))
@@ -157,27 +148,27 @@ def test_a_stranger_can_neither_end_nor_steer_an_armed_session(tmp_path):
             assert smp.session == owner.session and smp.run_step == k + i
             assert smp.status & ST_ARMED and smp.ack_seq == owner.seq
         owner.s.send(p.pack_bye(owner.session))
-        _wait_for_line(err, "ended (BYE)")
+        _wait_for_line(rig, err, "ended (BYE)")
     log = err.read_text()
     assert "belongs to" in log and "new HELLO" not in log
     assert re.search(r"(\d+) datagrams from other addresses", log).group(1) == "54"
 
 
 def test_a_busy_rig_tells_a_second_controller_so(tmp_path):
-    with lockstep_rig(tmp_path) as (port, _):
-        Controller(port)
-        s = _sock(port)
+    with lockstep_rig(tmp_path) as (rig, _):
+        Controller(rig.port)
+        s = _sock(rig.port)
         s.send(p.pack_hello(p.Hello(0x777, 3000)))
         code, msg = p.unpack_reject(_recv_type(s, p.T_REJECT))
         assert code == p.RJ_BUSY and "busy" in msg
 
 
 def test_a_silent_owners_session_expires_and_frees_the_rig(tmp_path):
-    with lockstep_rig(tmp_path, "--session-timeout-s", "0.5") as (port, err):
-        owner = Controller(port)
+    with lockstep_rig(tmp_path, "--session-timeout-s", "0.5") as (rig, err):
+        owner = Controller(rig.port)
         owner.arm()
         owner.step(0.0)
-        newcomer = _sock(port)
+        newcomer = _sock(rig.port)
         newcomer.settimeout(0.25)
         got = None
         deadline = time.monotonic() + 60.0  # a guard, not a measurement
@@ -196,12 +187,12 @@ def test_a_silent_owners_session_expires_and_frees_the_rig(tmp_path):
 def test_a_flood_of_wrong_version_datagrams_costs_no_line_each(tmp_path):
     bad = bytearray(p.pack_hello(p.Hello(5, 100)))
     bad[2] = 2  # version 2
-    with lockstep_rig(tmp_path) as (port, err):
-        flooder = _sock(port)
+    with lockstep_rig(tmp_path) as (rig, err):
+        flooder = _sock(rig.port)
         flooder.settimeout(0.3)
         for _ in range(3000):
             flooder.send(bytes(bad))
-        owner = Controller(port)
+        owner = Controller(rig.port)
         owner.arm()
         for _ in range(3000):  # the owner's own socket speaks a wrong version too
             owner.s.send(bytes(bad))
@@ -213,7 +204,7 @@ def test_a_flood_of_wrong_version_datagrams_costs_no_line_each(tmp_path):
                 flooder.recv(2048)
                 rejects += 1
         owner.s.send(p.pack_bye(owner.session))
-        _wait_for_line(err, "ended (BYE)")
+        _wait_for_line(rig, err, "ended (BYE)")
     log = err.read_text()
     # Rate-limited: a burst of 5 a second per kind, not a line or a REJECT per datagram.
     assert len(re.findall("bad datagram", log)) <= 20, log[:3000]
@@ -249,16 +240,16 @@ def test_a_flood_during_a_run_costs_a_counter_not_the_session(tmp_path):
         flood_s[0] = time.monotonic() - t0
         s.close()
 
-    with lockstep_rig(tmp_path) as (port, err):
-        t = threading.Thread(target=flood, args=(port, err), daemon=True)
+    with lockstep_rig(tmp_path) as (rig, err):
+        t = threading.Thread(target=flood, args=(rig.port, err), daemon=True)
         t.start()
         try:
-            proc, got = rig_run(port, tmp_path / "r", "--duration", "2", "--controller", "pid",
+            proc, got = rig_run(rig.port, tmp_path / "r", "--duration", "2", "--controller", "pid",
                                 "--estimator", "none")
         finally:
             stop.set()
             t.join(30)
-        _wait_for_line(err, "ended (")
+        _wait_for_line(rig, err, "ended (")
     assert proc.returncode == 0, proc.stderr
     assert got["safety_stop"] is None and not got["partial"]
     log = err.read_text()

@@ -5,15 +5,15 @@ built by the command's own builder from the same words (cli/rig.py ``build_virtu
 words parsed by the command's parser): it waits in ``recvfrom`` (the GIL released) and steps
 only when a command comes, while the controller waits for the sample, so the two never need
 the CPU at once, and the process's start (the interpreter, NumPy, Numba, the kernels) is paid
-once. A wall-clock rig is a process of its own, as a real one is: its clock must not share an
-interpreter with the loop it paces. The real entry point's cases keep their processes too:
-test_rig_faults.py's SIGTERM test runs `rig virtual --lockstep` and `rig run` as two processes
-end to end, as on a test day (the rig's first line on stdout, its log on stderr as a process
-prints it, its clean exit on SIGTERM); test_rig_cli.py its bad input.
+once. A wall-clock rig is a process of its own, as a real one is: its clock sleeps then spins,
+and in the loop's interpreter it would take the GIL from the loop it paces. The entry point's
+own cases keep their processes: test_rig_faults.py's SIGTERM test runs `rig virtual
+--lockstep` and `rig run` as two processes end to end, as on a test day (the rig's first line
+on stdout, its log on stderr as a process prints it, its clean exit on SIGTERM), and
+test_rig_cli.py feeds both commands bad input.
 
 `rig run` and the batch `run` are called in the test's process (tests/cli_call.py: the
-kernels load once, not once per command); the real entry point's cases (its errors, SIGTERM,
-its exit) start `rig run` in a subprocess themselves (test_rig_cli.py, test_rig_faults.py)."""
+kernels load once, not once per command)."""
 
 from __future__ import annotations
 

@@ -113,15 +113,15 @@ def _kernels_tests_call() -> None:
                         1e-3, np.zeros((5, 6)), np.zeros(2))
 
 
-# Beside the plain loop's compile (in a process of their own): kernels that share nothing with
-# it: ``shaketable warmup``'s own (a run's metrics, the EKF's and the anchors' steps) and the
-# tests'. Then here the UKF's step, while they go on.
-BESIDE = (*product.BESIDE, _rendered_camera_kernel, _tap_kernel, _kernels_tests_call)
-THEN = product.THEN
-# While the other loops compile in their processes: work on the first loop's kernels and the
-# filters' steps (the filters' dispatch, the estimator tests' loop, the rig's twins, the
-# controller tests' plant).
-DURING = (*product.DURING, _estimator_tests_loop, _rig_twins, _controller_tests_plant)
+# Beside the plain loop's compile (in a process of their own): ``shaketable warmup``'s (the
+# filters' steps). Then here, while they go on, the product's and the tests' kernels that share
+# nothing with the filters (the rig's twins and the controller tests' plant on the plain loop's).
+BESIDE = product.BESIDE
+THEN = (*product.THEN, _rendered_camera_kernel, _tap_kernel, _kernels_tests_call, _rig_twins,
+        _controller_tests_plant)
+# While the other loops compile in their processes: work on the filters' steps (the filters'
+# dispatch, the estimator tests' loop).
+DURING = (*product.DURING, _estimator_tests_loop)
 
 
 def prewarm(progress=lambda text: None) -> float:

@@ -113,9 +113,10 @@ def warm_ekf_steps() -> None:
 
 
 def warm_ukf_step() -> None:
-    """Compile the UKF's step. Compiled while the beside process compiles the EKF's, the
-    kernels both steps hold (the common update, the linear algebra, the adaptive law, the
-    fault detector: about 12 s of CPU) are compiled in both; the other core would idle."""
+    """Compile the UKF's step. After :func:`warm_ekf_steps` in the same process: the kernels
+    both steps hold (the common update, the linear algebra, the adaptive law, the fault
+    detector) are then loaded, and the UKF's own part compiles in 10-12 s of CPU instead of
+    24-26 s."""
     from shaketable.estimators.dispatch import ukf_step
 
     ukf_step(*_filter_inputs(), False)
@@ -144,11 +145,13 @@ def warm_reference() -> None:
     prepare_reference(DEFAULT, load_config())
 
 
-# Beside the plain loop, in a process of their own (warm's ``beside``): kernels none of its
-# kernels holds, and the default record; then here (``then``) the UKF's step, while they go on;
-# the dispatch over every filter once the others are merged (``during``).
-BESIDE = (warm_metrics, warm_ekf_steps, warm_reference)
-THEN = (warm_ukf_step,)
+# Beside the plain loop, in a process of their own (warm's ``beside``): the filters' steps,
+# which none of its kernels holds, one after the other so that the UKF's loads what it shares
+# with the EKF's (compiled from an empty cache: about 45 s of CPU against the plain loop's 30);
+# here once that loop is done (``then``), while they go on: a run's metrics and the default
+# record; the dispatch over every filter once the others are merged (``during``).
+BESIDE = (warm_ekf_steps, warm_ukf_step)
+THEN = (warm_metrics, warm_reference)
 DURING = (warm_filters,)
 
 

@@ -3,9 +3,10 @@
 The loop is compiled once per variant (estimator family, and whether faults are injected:
 runner.loop_variant; the controller is a run-time choice inside it). The first variant is
 compiled in this process, and with it every kernel the variants share (the twin, the sensors,
-the controllers), while a second process compiles what none of its kernels holds (the EKF's
-and the anchors' filter steps, a run's metrics) and processes the default run's record, and
-this process then compiles the UKF's step; the other variants then compile in ``--jobs``
+the controllers), while a second process compiles what none of its kernels holds (the
+filters' steps: the EKF's and the anchors', then the UKF's on what it shares with them), and
+this process then compiles a run's metrics and processes the default run's record; the other
+variants then compile in ``--jobs``
 processes at once, and find every filter's step in the cache. Numba keeps one index file
 per kernel holding all its signatures, and the variants add signatures to the same kernels
 (``advance``, ``controller_step``, the filters' linear algebra): two processes writing one

@@ -127,7 +127,7 @@ class VirtualRig:
     def __init__(self, cfg: TwinConfig, opts: TwinOptions, *, host: str = "127.0.0.1",
                  port: int = 0, lockstep: bool = False, no_voltages: bool = False,
                  watchdog_s: float = 0.010,
-                 faults: Faults = Faults(), log=sys.stderr, max_steps: int = MAX_STEPS,
+                 faults: Faults = Faults(), log=None, max_steps: int = MAX_STEPS,
                  session_timeout_s: float = SESSION_TIMEOUT_S) -> None:
         if not 0.001 <= watchdog_s <= 10:
             raise ConfigError(f"--watchdog-ms {watchdog_s * 1e3:g}: expected 1 to 10000 ms")
@@ -150,8 +150,8 @@ class VirtualRig:
             self.sock.close()
             raise bind_error(host, port, exc) from None
         self.address = self.sock.getsockname()
-        self.log = log
-        self.notes = RateLimitedLog(log)
+        self.log = sys.stderr if log is None else log  # the stderr of now, not of the import
+        self.notes = RateLimitedLog(self.log)
         self.reject_limit = RateLimiter()
         self.rng = np.random.default_rng([opts.seed, 0xD20])
         self.running = True
